@@ -1,0 +1,33 @@
+# armtrack: the README's two commands are `make reports` and `make test`.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+PY := $(VENV)/bin/python
+DEMO := data/demo
+
+.PHONY: reports test bench demo lint clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $@
+
+$(DEMO)/participants.tsv: | $(VENV)/.installed
+	$(VENV)/bin/armtrack simulate --demo $(DEMO)
+
+demo: $(DEMO)/participants.tsv
+
+reports: $(VENV)/.installed demo
+	$(VENV)/bin/armtrack summary $(DEMO) --out reports/summary.tsv
+
+test: $(VENV)/.installed
+	$(PY) -m pytest -q
+
+bench: $(VENV)/.installed
+	$(PY) tests/bench/run_benchmarks.py --out reports/benchmarks.md
+
+lint: $(VENV)/.installed
+	$(VENV)/bin/ruff check armtrack tests
+
+clean:
+	rm -rf $(VENV) $(DEMO) reports/summary.tsv

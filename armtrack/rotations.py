@@ -1,0 +1,191 @@
+"""Quaternion and rotation helpers: the one convention of armtrack.
+
+Every quaternion in armtrack's files and public APIs is scalar first, ``(w, x, y, z)``, and
+maps a vector from the frame it belongs to into the world frame (``world_from_sensor``):
+``v_world = q * v_sensor * conj(q)``.  scipy's :class:`~scipy.spatial.transform.Rotation`
+is scalar last; convert only through :func:`to_rotation` and :func:`from_rotation`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+__all__ = [
+    "check_quaternions",
+    "to_rotation",
+    "from_rotation",
+    "quat_multiply",
+    "quat_conjugate",
+    "quat_rotate",
+    "quat_from_rotvec",
+    "quat_cumulative_product",
+    "twist_angle",
+    "wrap_angle",
+    "elementary_rotation",
+    "skew",
+]
+
+
+def check_quaternions(quat: np.ndarray) -> np.ndarray:
+    """Validate and normalise quaternions.
+
+    Parameters
+    ----------
+    quat : array_like, shape (..., 4)
+        Quaternions ``(w, x, y, z)``.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        Unit quaternions, float64.
+    """
+    q = np.asarray(quat, dtype=float)
+    if q.shape[-1] != 4:
+        raise ValueError(f"quaternions need a last axis of length 4, got shape {q.shape}")
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(norm == 0) or not np.all(np.isfinite(norm)):
+        raise ValueError("quaternions must be finite and non-zero")
+    return q / norm
+
+
+def to_rotation(quat: np.ndarray) -> Rotation:
+    """scipy Rotation from scalar-first quaternions ``(w, x, y, z)``, shape (..., 4)."""
+    q = np.asarray(quat, dtype=float)
+    return Rotation.from_quat(q[..., [1, 2, 3, 0]])
+
+
+def from_rotation(rotation: Rotation) -> np.ndarray:
+    """Scalar-first quaternions ``(w, x, y, z)``, shape (..., 4), from a scipy Rotation.
+
+    The sign is chosen with ``w >= 0``.
+    """
+    q = np.atleast_1d(rotation.as_quat())[..., [3, 0, 1, 2]]
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product ``p * q`` of scalar-first quaternions, broadcasting over (..., 4)."""
+    p = np.asarray(p, dtype=float)
+    q = np.asarray(q, dtype=float)
+    pw, px, py, pz = np.moveaxis(p, -1, 0)
+    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugate (inverse for unit quaternions), shape (..., 4)."""
+    q = np.asarray(q, dtype=float)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4): ``q v q*``."""
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) from rotation vectors (..., 3) in rad (axis times angle)."""
+    rv = np.asarray(rotvec, dtype=float)
+    angle = np.linalg.norm(rv, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(half)/angle, with its limit 1/2 near zero
+    scale = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5)
+    return np.concatenate([np.cos(half), rv * scale], axis=-1)
+
+
+def quat_cumulative_product(q: np.ndarray) -> np.ndarray:
+    """Running product ``q[0] * q[1] * ... * q[k]`` for every k, shape (N, 4).
+
+    A log-depth (Hillis-Steele) scan: about ``log2(N)`` vectorised passes instead of a
+    Python loop over samples.  The result is renormalised.
+    """
+    out = np.array(q, dtype=float, copy=True)
+    n = len(out)
+    shift = 1
+    while shift < n:
+        out[shift:] = quat_multiply(out[:-shift], out[shift:])
+        shift *= 2
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def twist_angle(q: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Angle (rad) of the twist of ``q`` about a unit ``axis`` (swing-twist decomposition).
+
+    Parameters
+    ----------
+    q : ndarray, shape (..., 4)
+        Unit quaternions ``(w, x, y, z)``.
+    axis : ndarray, shape (3,)
+        Unit twist axis, in the frame the rotation is expressed in.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Twist angle in ``(-pi, pi]``.
+    """
+    q = np.asarray(q, dtype=float)
+    projection = q[..., 1:] @ np.asarray(axis, dtype=float)
+    angle = 2.0 * np.arctan2(projection, q[..., 0])
+    return wrap_angle(angle)
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Wrap angles (rad) into ``[-pi, pi)``."""
+    return (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def elementary_rotation(axis: int, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices about coordinate axis 0 (x), 1 (y) or 2 (z).
+
+    Parameters
+    ----------
+    axis : int
+        0, 1 or 2.
+    angle : array_like, shape (...)
+        Angle in rad, right-handed.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    angle = np.asarray(angle, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    one, zero = np.ones_like(angle), np.zeros_like(angle)
+    if axis == 0:
+        rows = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
+    elif axis == 1:
+        rows = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
+    elif axis == 2:
+        rows = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
+    else:
+        raise ValueError("axis must be 0, 1 or 2")
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Skew-symmetric cross-product matrices ``[v x]``, shape (..., 3, 3), from (..., 3)."""
+    v = np.asarray(v, dtype=float)
+    x, y, z = np.moveaxis(v, -1, 0)
+    zero = np.zeros_like(x)
+    return np.stack(
+        [
+            np.stack([zero, -z, y], axis=-1),
+            np.stack([z, zero, -x], axis=-1),
+            np.stack([-y, x, zero], axis=-1),
+        ],
+        axis=-2,
+    )

@@ -1,0 +1,243 @@
+"""Simulated recording sessions: IMUs, optical reference and ground truth, written as BIDS-Motion."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import bids
+from ..errors import ArmtrackError
+from ..rotations import from_rotation
+from .arm import ArmGeometry, SensorMount, arm_state, isb_shoulder_angles
+from .optical import MARKERS, OpticalSettings, corrupt_markers, marker_positions, random_lab_transform
+from .sensors import ImuErrorModel, earth_field, ideal_imu, measured_imu
+from .tasks import TASKS, task_trajectory
+
+from scipy.spatial.transform import Rotation
+
+TRUTH_POSITION_COLUMNS = [f"{joint}_{axis}" for joint in ("wrist", "elbow", "shoulder")
+                          for axis in "xyz"]
+TRUTH_ANGLE_COLUMNS = ["elbow_flexion", "forearm_rotation", "shoulder_plane_of_elevation",
+                       "shoulder_elevation", "shoulder_axial_rotation"]
+SENSORS = ("upper_arm", "forearm")
+
+
+@dataclass
+class Session:
+    """One simulated session.
+
+    Attributes
+    ----------
+    imu : bids.Recording
+        Tracked points ``upper_arm`` and ``forearm`` with ACCEL, GYRO, MAGN.
+    optical : bids.Recording or None
+        Markers (POS) in the lab frame at the optical rate and clock.
+    truth : DataFrame
+        At the IMU sample times: ``time`` (s), joint centres (m, world axes, origin at the
+        start shoulder), angles (deg), sensor orientations ``<sensor>_q{w,x,y,z}``.
+    info : dict
+        Everything the tracker is not told: geometry, sensor mounts, lab transform, clock
+        offset, error models, seed.
+    """
+
+    imu: bids.Recording
+    optical: bids.Recording | None
+    truth: pd.DataFrame
+    info: dict = field(default_factory=dict)
+
+
+def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float = 25.0,
+                  noise: float = 1.0, seed: int = 0, duration: float | None = None,
+                  optical: OpticalSettings | bool = True, field_strength: float = 50.0,
+                  inclination_deg: float = 64.0,
+                  error_models: dict[str, ImuErrorModel] | None = None) -> Session:
+    """Simulate one task for one subject.
+
+    Parameters
+    ----------
+    task : str
+        One of :data:`~armtrack.simulate.tasks.TASKS`.
+    geometry : ArmGeometry, optional
+        Subject geometry; defaults to :class:`ArmGeometry` ().
+    fs : float
+        IMU sampling rate, Hz.
+    noise : float
+        Scale of all IMU stochastic errors (0 = ideal sensors); ignored for sensors given
+        in ``error_models``.
+    seed : int
+        Seeds everything (motion variability, sensor errors, optical errors).
+    duration : float, optional
+        s; the task's default otherwise.
+    optical : OpticalSettings or bool
+        Optical reference settings, True for defaults, False for none.
+    field_strength, inclination_deg : float
+        Earth magnetic field, uT and deg.
+    error_models : dict, optional
+        ``{"upper_arm": ImuErrorModel, "forearm": ImuErrorModel}``.
+
+    Returns
+    -------
+    Session
+    """
+    geometry = geometry or ArmGeometry()
+    streams = np.random.default_rng(seed).spawn(5)
+    trajectory = task_trajectory(task, geometry, streams[0], duration)
+    length = trajectory.t1
+    n = int(np.floor(length * fs + 1e-9))
+    time = np.arange(n) / fs
+    state = arm_state(geometry, trajectory, time)
+    field_world = earth_field(field_strength, inclination_deg)
+
+    error_models = dict(error_models or {})
+    points, truth = {}, {"time": time}
+    for index, name in enumerate(SENSORS):
+        mount: SensorMount = getattr(geometry, f"{name}_sensor")
+        segment = getattr(state, name)
+        rotation = segment.rotation @ mount.segment_from_sensor()
+        acceleration = getattr(state, f"{name}_sensor_acceleration")
+        ideal = ideal_imu(rotation, segment.angular_velocity, acceleration, field_world)
+        model = error_models.setdefault(name, ImuErrorModel(noise=noise))
+        acc, gyr, mag = measured_imu(*ideal, model, fs, streams[1 + index])
+        points[name] = bids.TrackedPoint(name, acc=acc, gyr=gyr, mag=mag)
+        quat = from_rotation(Rotation.from_matrix(rotation))
+        for k, c in enumerate("wxyz"):
+            truth[f"{name}_q{c}"] = quat[:, k]
+
+    for joint in ("wrist", "elbow", "shoulder"):
+        for k, axis in enumerate("xyz"):
+            truth[f"{joint}_{axis}"] = getattr(state, joint)[:, k]
+    angles = np.rad2deg(isb_shoulder_angles(state.pose))
+    truth["elbow_flexion"] = np.rad2deg(state.pose[:, 3])
+    truth["forearm_rotation"] = np.rad2deg(state.pose[:, 4])
+    truth["shoulder_plane_of_elevation"] = angles[:, 0]
+    truth["shoulder_elevation"] = angles[:, 1]
+    truth["shoulder_axial_rotation"] = angles[:, 2]
+    columns = ["time", *TRUTH_POSITION_COLUMNS, *TRUTH_ANGLE_COLUMNS] + [
+        f"{s}_q{c}" for s in SENSORS for c in "wxyz"]
+    truth_frame = pd.DataFrame(truth)[columns]
+
+    imu = bids.Recording(
+        sampling_frequency=float(fs), points=points, task=task, tracking_system="imu",
+        metadata={"Manufacturer": "armtrack simulator", "ManufacturersModelName": "MT9B-like",
+                  "TaskDescription": f"simulated {task}", "TrackedPointsCount": 2,
+                  "SoftwareFilters": "n/a"})
+
+    info = {
+        "task": task, "seed": seed, "noise": noise, "imu_sampling_frequency": fs,
+        "geometry": {**asdict(geometry)},
+        "earth_field_uT": field_world.tolist(),
+        "error_models": {k: m.describe() for k, m in error_models.items()},
+    }
+
+    optical_recording = None
+    if optical:
+        settings = optical if isinstance(optical, OpticalSettings) else OpticalSettings()
+        rng = streams[3]
+        if settings.lab_rotation is None:
+            settings.lab_rotation, settings.lab_translation = random_lab_transform(rng)
+        ofs = settings.sampling_frequency
+        n_opt = int(np.floor((length + settings.lead + settings.lag) * ofs))
+        optical_time = np.arange(n_opt) / ofs
+        imu_time = optical_time - settings.clock_offset
+        opt_state = arm_state(geometry, trajectory, imu_time)
+        markers = marker_positions(geometry, opt_state, streams[4], settings.soft_tissue)
+        markers = corrupt_markers(markers, settings, rng)
+        optical_recording = bids.Recording(
+            sampling_frequency=ofs, task=task, tracking_system="optical",
+            points={m: bids.TrackedPoint(m, pos=markers[m]) for m in MARKERS},
+            metadata={"Manufacturer": "armtrack simulator",
+                      "TaskDescription": f"simulated {task}, optical reference",
+                      "SpatialAxes": "n/a", "TrackedPointsCount": len(MARKERS)})
+        info["optical"] = {
+            "sampling_frequency": ofs, "clock_offset_s": settings.clock_offset,
+            "lab_from_world_rotation": np.asarray(settings.lab_rotation).tolist(),
+            "lab_from_world_translation_m": np.asarray(settings.lab_translation).tolist(),
+            "marker_noise_m": settings.marker_noise, "soft_tissue_m": settings.soft_tissue,
+        }
+    return Session(imu=imu, optical=optical_recording, truth=truth_frame, info=info)
+
+
+def truth_path(root: str | Path, subject: str, task: str) -> Path:
+    """Where the ground truth of a simulated recording lives (a derivatives dataset)."""
+    return (Path(root) / "derivatives" / "simulation" / f"sub-{subject}" / "motion"
+            / f"sub-{subject}_task-{task}_truth.tsv")
+
+
+def write_session(root: str | Path, subject: str, session: Session, *,
+                  overwrite: bool = False) -> dict[str, Path]:
+    """Write a session's IMU, optical and truth files into a BIDS-Motion dataset."""
+    root = Path(root)
+    task = session.imu.task
+    written = {"imu": bids.write_motion(bids.motion_path(root, subject, task, "imu"),
+                                        session.imu, overwrite=overwrite)}
+    if session.optical is not None:
+        written["optical"] = bids.write_motion(
+            bids.motion_path(root, subject, task, "optical"), session.optical,
+            overwrite=overwrite)
+    truth_file = truth_path(root, subject, task)
+    if truth_file.exists() and not overwrite:
+        raise ArmtrackError(truth_file, "exists already; not overwritten")
+    truth_file.parent.mkdir(parents=True, exist_ok=True)
+    session.truth.to_csv(truth_file, sep="\t", index=False, float_format="%.10g")
+    truth_file.with_suffix(".json").write_text(json.dumps(session.info, indent=2) + "\n")
+    written["truth"] = truth_file
+    return written
+
+
+def demo_subjects(seed: int = 2008) -> dict[str, tuple[ArmGeometry, int]]:
+    """Four demo subjects with different segment lengths, sensor mounts and seeds."""
+    rng = np.random.default_rng(seed)
+    subjects = {}
+    for i in range(4):
+        geometry = ArmGeometry(
+            upper_arm_length=round(float(rng.uniform(0.27, 0.33)), 3),
+            forearm_length=round(float(rng.uniform(0.24, 0.29)), 3),
+            upper_arm_sensor=SensorMount(distance_from_joint=round(float(rng.uniform(0.02, 0.03)), 3),
+                                         skin_radius=round(float(rng.uniform(0.04, 0.05)), 3),
+                                         roll=float(rng.uniform(-np.pi, np.pi))),
+            forearm_sensor=SensorMount(distance_from_joint=round(float(rng.uniform(0.02, 0.03)), 3),
+                                       skin_radius=round(float(rng.uniform(0.025, 0.035)), 3),
+                                       roll=float(rng.uniform(-np.pi, np.pi))),
+            facing=float(rng.uniform(-np.pi, np.pi)),
+            shoulder_height=round(float(rng.uniform(1.0, 1.1)), 3),
+        )
+        subjects[f"{i + 1:02d}"] = (geometry, int(rng.integers(0, 2**31)))
+    return subjects
+
+
+def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
+              overwrite: bool = False, progress: bool = False) -> Path:
+    """Generate the demo dataset (4 subjects x all tasks, IMU + optical + truth).
+
+    Deterministic: the same call always writes the same files.
+    """
+    root = Path(root)
+    chosen = demo_subjects()
+    if subjects is not None:
+        chosen = {k: v for k, v in chosen.items() if k in subjects}
+    bids.write_dataset_description(root, "armtrack demo (simulated)", "armtrack simulate")
+    participants = pd.DataFrame(
+        {"upper_arm_length": [g.upper_arm_length for g, _ in chosen.values()],
+         "forearm_length": [g.forearm_length for g, _ in chosen.values()]},
+        index=list(chosen))
+    bids.write_participants(root, participants)
+    derivative = root / "derivatives" / "simulation"
+    bids.write_dataset_description(derivative, "armtrack demo ground truth", "armtrack simulate")
+    (derivative / "dataset_description.json").write_text(json.dumps(
+        {"Name": "armtrack demo ground truth", "BIDSVersion": "1.9.0",
+         "DatasetType": "derivative", "GeneratedBy": [{"Name": "armtrack simulate"}]},
+        indent=2) + "\n")
+    jobs = [(s, t) for s in chosen for t in tasks]
+    iterator = jobs
+    if progress:
+        from tqdm import tqdm
+        iterator = tqdm(jobs, desc="simulating", unit="recording")
+    for subject, task in iterator:
+        geometry, seed = chosen[subject]
+        session = simulate_task(task, geometry, fs=fs, seed=seed + TASKS.index(task))
+        write_session(root, subject, session, overwrite=overwrite)
+    return root

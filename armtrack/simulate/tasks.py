@@ -1,0 +1,260 @@
+"""Simulated tasks: pose trajectories on the internal grid, each starting with the static pose.
+
+Every task begins with ``START_STILL`` s of the start pose (arm hanging straight down,
+forearm neutral, all pose parameters zero) and ends with the arm still.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .arm import POSE_CHANNELS, START_POSE, ArmGeometry
+from .profiles import INTERNAL_RATE, Trajectory, keyframes, minimum_jerk, smooth_window
+
+START_STILL = 2.0  # s
+END_STILL = 1.0  # s
+DESK_HEIGHT = 0.75  # m above the floor
+WRIST_ABOVE_DESK = 0.03  # m, wrist centre above the paper
+CIRCLE_RADIUS = 0.10  # m
+RECTANGLE_SIZE = (0.20, 0.14)  # m, lateral x anterior
+TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle", "lambdacal")
+DEFAULT_DURATION = {"reaching": 20.0, "shrugging": 20.0, "rotation": 20.0,
+                    "circle": 120.0, "rectangle": 120.0, "lambdacal": 50.0}
+
+_deg = np.deg2rad
+
+
+def _grid(duration: float) -> np.ndarray:
+    return np.arange(int(round(duration * INTERNAL_RATE)) + 1) / INTERNAL_RATE
+
+
+def _pose(t: np.ndarray, **channels) -> np.ndarray:
+    pose = np.zeros((len(t), len(POSE_CHANNELS)))
+    for name, values in channels.items():
+        pose[:, POSE_CHANNELS.index(name)] = values
+    return pose
+
+
+def _repetitions(rng, start: float, stop: float, period: float, jitter: float = 0.1):
+    """Start times of repetitions of about ``period`` s that fit in [start, stop]."""
+    times, t = [], start
+    while True:
+        length = period * (1.0 + jitter * rng.uniform(-1, 1))
+        if t + length > stop:
+            return times
+        times.append((t, length))
+        t += length
+
+
+def reaching(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+    """Reaching forward with the shoulder still; elbow flexion between ~10 and ~100 deg."""
+    t = _grid(duration)
+    keys_t, elev, flex, axial = [0.0, START_STILL], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
+    ready = START_STILL + 1.5
+    keys_t.append(ready)
+    elev.append(_deg(20))
+    flex.append(_deg(100))
+    axial.append(_deg(10))
+    stop = duration - END_STILL - 1.5
+    for t0, length in _repetitions(rng, ready + 0.2, stop - 0.2, 3.0):
+        keys_t += [t0 + 0.45 * length, t0 + 0.55 * length, t0 + length]
+        elev += [_deg(rng.uniform(50, 65)), None, _deg(20)]
+        flex += [_deg(rng.uniform(8, 15)), None, _deg(100)]
+        axial += [_deg(rng.uniform(0, 10)), None, _deg(10)]
+        for series in (elev, flex, axial):  # hold at the target
+            series[-2] = series[-3]
+    keys_t += [stop, duration - END_STILL]
+    for series in (elev, flex, axial):
+        series += [series[-1], 0.0]
+    plane = _deg(75.0)
+    return t, _pose(t, plane=np.full_like(t, plane), elevation=keyframes(t, keys_t, elev),
+                    flexion=keyframes(t, keys_t, flex), axial=keyframes(t, keys_t, axial))
+
+
+def shrugging(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+    """Shoulder shrugs of ~8 cm with the arm hanging straight."""
+    t = _grid(duration)
+    keys_t, lift, forward, elev = [0.0, START_STILL + 0.5], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
+    for t0, length in _repetitions(rng, START_STILL + 0.5, duration - END_STILL, 2.2):
+        height = rng.uniform(0.07, 0.09)
+        keys_t += [t0 + 0.4 * length, t0 + 0.55 * length, t0 + length]
+        lift += [height, height, 0.0]
+        fwd = rng.uniform(-0.01, 0.01)
+        forward += [fwd, fwd, 0.0]
+        e = _deg(rng.uniform(2, 5))
+        elev += [e, e, 0.0]
+    keys_t.append(duration - END_STILL)
+    for series in (lift, forward, elev):
+        series.append(0.0)
+    flexion = _deg(5.0) * smooth_window(t, START_STILL, duration - END_STILL, 0.8)
+    return t, _pose(t, plane=np.full_like(t, _deg(30)), elevation=keyframes(t, keys_t, elev),
+                    flexion=flexion, shoulder_z=keyframes(t, keys_t, lift),
+                    shoulder_y=keyframes(t, keys_t, forward))
+
+
+def rotation(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+    """Forearm pronation/supination of about +-70 deg with the elbow at 90 deg."""
+    t = _grid(duration)
+    up, down = START_STILL + 1.5, duration - END_STILL - 1.5
+    keys_t = [0.0, START_STILL, up, down, duration - END_STILL]
+    flexion = keyframes(t, keys_t, [0.0, 0.0, _deg(90), _deg(90), 0.0])
+    elevation = keyframes(t, keys_t, [0.0, 0.0, _deg(10), _deg(10), 0.0])
+    frequency = rng.uniform(0.35, 0.45)
+    amplitude = _deg(rng.uniform(65, 75))
+    pronation = amplitude * np.sin(2 * np.pi * frequency * (t - up)) * smooth_window(
+        t, up, down, 1.0)
+    return t, _pose(t, plane=np.full_like(t, _deg(80)), elevation=elevation, flexion=flexion,
+                    pronation=pronation)
+
+
+def lambdacal(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+    """About 20 repetitions of combined shoulder and elbow flexion, shoulder held still."""
+    t = _grid(duration)
+    keys_t, elev, flex = [0.0, START_STILL], [0.0, 0.0], [0.0, 0.0]
+    for t0, length in _repetitions(rng, START_STILL, duration - END_STILL, 2.3):
+        keys_t += [t0 + 0.5 * length, t0 + length]
+        elev += [_deg(rng.uniform(40, 70)), 0.0]
+        flex += [_deg(rng.uniform(60, 100)), 0.0]
+    keys_t.append(duration - END_STILL)
+    elev.append(0.0)
+    flex.append(0.0)
+    return t, _pose(t, plane=np.full_like(t, _deg(70)), elevation=keyframes(t, keys_t, elev),
+                    flexion=keyframes(t, keys_t, flex))
+
+
+def _desk_frame(geometry: ArmGeometry) -> tuple[np.ndarray, float]:
+    """Centre of the drawing on the desk (subject frame, from the shoulder) and its height."""
+    height = DESK_HEIGHT - geometry.shoulder_height + WRIST_ABOVE_DESK
+    reach = geometry.upper_arm_length + geometry.forearm_length
+    return np.array([0.12, 0.42 * reach, height]), height
+
+
+def inverse_kinematics(geometry: ArmGeometry, wrist: np.ndarray, pronation: float) -> np.ndarray:
+    """Pose parameters placing the wrist at ``wrist`` (subject frame, m, (M, 3)).
+
+    The elbow swings on its circle of solutions towards a low, lateral, slightly backward
+    hint direction, as a seated person's elbow does.  Returns (M, 8) pose parameters.
+    """
+    la, lf = geometry.upper_arm_length, geometry.forearm_length
+    distance = np.linalg.norm(wrist, axis=1)
+    if np.any(distance >= la + lf) or np.any(distance <= abs(la - lf)):
+        raise ValueError("target out of the arm's reach")
+    n = wrist / distance[:, None]
+    along = (la**2 - lf**2 + distance**2) / (2 * distance)
+    radius = np.sqrt(la**2 - along**2)
+    hint = np.array([0.6, -0.2, -1.0])
+    perp = hint - (n @ hint)[:, None] * n
+    perp /= np.linalg.norm(perp, axis=1, keepdims=True)
+    elbow = along[:, None] * n + radius[:, None] * perp
+    u = elbow / la
+    v = (wrist - elbow) / lf
+    z = np.cross(u, v)
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    y = np.cross(z, u)
+    upper = np.stack([u, y, z], axis=-1)  # subject_from_segment
+    elevation = np.arccos(np.clip(-u[:, 2], -1, 1))
+    plane = np.unwrap(np.arctan2(u[:, 1], u[:, 0]))
+    # remainder after plane/elevation is Rx(axial)
+    c, s = np.cos(plane), np.sin(plane)
+    ce, se = np.cos(elevation), np.sin(elevation)
+    rz = np.zeros((len(u), 3, 3))
+    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = c, -s, s, c, 1
+    ry = np.zeros_like(rz)
+    ry[:, 0, 0], ry[:, 0, 2], ry[:, 2, 0], ry[:, 2, 2], ry[:, 1, 1] = ce, -se, se, ce, 1
+    swing = rz @ ry @ np.transpose(rz, (0, 2, 1)) @ START_POSE
+    rest = np.transpose(swing, (0, 2, 1)) @ upper
+    axial = np.unwrap(np.arctan2(rest[:, 2, 1], rest[:, 1, 1]))
+    flexion = np.arccos(np.clip(np.sum(u * v, axis=1), -1, 1))
+    pose = np.zeros((len(u), len(POSE_CHANNELS)))
+    pose[:, 0], pose[:, 1], pose[:, 2], pose[:, 3] = plane, elevation, axial, flexion
+    pose[:, 4] = pronation
+    return pose
+
+
+def _designed_path(geometry, duration, wrist_path) -> tuple[np.ndarray, np.ndarray]:
+    """Blend from the start pose to the path start in joint space, then follow the path."""
+    t = _grid(duration)
+    pronation = _deg(70)
+    begin, settle = START_STILL, START_STILL + 2.0
+    drawing = t >= settle
+    pose = np.zeros((len(t), len(POSE_CHANNELS)))
+    pose[drawing] = inverse_kinematics(geometry, wrist_path(t[drawing] - settle), pronation)
+    first = pose[drawing][0]
+    blend = minimum_jerk((t[~drawing] - begin) / (settle - begin))[:, None]
+    start = np.zeros_like(first)
+    start[0] = first[0]  # the plane of elevation is free while the arm hangs straight
+    pose[~drawing] = start + blend * (first - start)
+    return t, pose
+
+
+def _phase(t: np.ndarray, stop: float, period: float, ramp: float = 1.0) -> np.ndarray:
+    """Cycles completed by time t: speed ramps up from rest and back down to rest by ``stop``."""
+    dt = 1.0 / INTERNAL_RATE
+    speed = smooth_window(t, 0.0, stop, ramp) / period
+    return np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * dt)])
+
+
+def circle(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+    """The wrist traces a 0.10 m-radius circle on a 0.75 m desk, about 4 s a turn."""
+    centre, _ = _desk_frame(geometry)
+    period = rng.uniform(3.6, 4.4)
+    stop = duration - START_STILL - 2.0 - END_STILL
+
+    def path(tau):
+        angle = 2 * np.pi * _phase(tau, stop, period) - np.pi / 2
+        return centre + CIRCLE_RADIUS * np.column_stack(
+            [np.cos(angle), np.sin(angle), np.zeros_like(angle)])
+
+    return _designed_path(geometry, duration, path)
+
+
+def rectangle(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+    """The wrist traces a 0.20 x 0.14 m rectangle on the desk, stopping at each corner."""
+    centre, _ = _desk_frame(geometry)
+    width, depth = RECTANGLE_SIZE
+    corners = centre + np.array([[-width / 2, -depth / 2, 0], [width / 2, -depth / 2, 0],
+                                 [width / 2, depth / 2, 0], [-width / 2, depth / 2, 0]])
+    side_time = {0: 1.3, 1: 1.0, 2: 1.3, 3: 1.0}
+    scale = rng.uniform(0.9, 1.1)
+    stop = duration - START_STILL - 2.0 - END_STILL
+
+    def path(tau):
+        times, points, clock, side = [0.0], [corners[0]], 0.0, 0
+        while True:
+            clock += side_time[side % 4] * scale
+            if clock > stop:
+                break
+            times.append(clock)
+            points.append(corners[(side + 1) % 4])
+            side += 1
+        points = np.array(points)
+        return np.column_stack([keyframes(tau, times, list(points[:, k])) for k in range(3)])
+
+    return _designed_path(geometry, duration, path)
+
+
+_TASK_FUNCTIONS = {"reaching": reaching, "shrugging": shrugging, "rotation": rotation,
+                   "circle": circle, "rectangle": rectangle, "lambdacal": lambdacal}
+
+
+def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
+                    duration: float | None = None) -> Trajectory:
+    """Pose trajectory (8 channels, :data:`~armtrack.simulate.arm.POSE_CHANNELS`) of a task.
+
+    Parameters
+    ----------
+    task : str
+        One of :data:`TASKS`.
+    geometry : ArmGeometry
+    rng : numpy.random.Generator
+        Source of the task's variability (repetition timing and amplitudes).
+    duration : float, optional
+        s; defaults to :data:`DEFAULT_DURATION` of the task.
+    """
+    if task not in _TASK_FUNCTIONS:
+        raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS)})")
+    duration = DEFAULT_DURATION[task] if duration is None else float(duration)
+    if duration < START_STILL + END_STILL + 4.0:
+        raise ValueError(f"duration {duration} s is too short for task {task!r}")
+    t, pose = _TASK_FUNCTIONS[task](geometry, rng, duration)
+    return Trajectory(t, pose)

@@ -1,0 +1,148 @@
+"""BIDS-Motion reading and writing: round trips, units, channel order, bad input."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from armtrack import bids
+from armtrack.errors import ArmtrackError
+from armtrack.simulate import simulate_task
+
+
+@pytest.fixture(scope="module")
+def session():
+    return simulate_task("reaching", seed=4, duration=8.0)
+
+
+def assert_lossless(actual, expected):
+    """Equal to 12 significant digits of the column peak, at most 12 decimals (the writer)."""
+    peak = np.nanmax(np.abs(expected), axis=0)
+    assert np.array_equal(np.isnan(actual), np.isnan(expected))
+    assert np.all(np.nan_to_num(np.abs(actual - expected)) <= np.maximum(1e-11 * peak, 1e-12))
+
+
+def _write(tmp_path, session, name="sub-01_task-reaching_tracksys-imu_motion.tsv", **kw):
+    path = tmp_path / "sub-01" / "motion" / name
+    return bids.write_motion(path, session.imu, **kw)
+
+
+def test_round_trip_imu_and_optical(tmp_path, session):
+    path = _write(tmp_path, session)
+    back = bids.read_motion(path)
+    assert back.sampling_frequency == 25.0 and back.task == "reaching"
+    assert back.subject == "01" and back.tracking_system == "imu"
+    for name, point in session.imu.points.items():
+        for kind in ("acc", "gyr", "mag"):
+            assert_lossless(getattr(back.points[name], kind), getattr(point, kind))
+    opt = bids.write_motion(tmp_path / "sub-01/motion/sub-01_task-reaching_tracksys-optical_motion.tsv",
+                            session.optical)
+    back = bids.read_motion(opt)
+    for name, point in session.optical.points.items():
+        assert_lossless(back.points[name].pos, point.pos)
+    assert np.isnan(np.concatenate([p.pos for p in back.points.values()])).any()
+
+
+def test_units_and_shuffled_channel_order(tmp_path, session):
+    path = _write(tmp_path, session, units={"ACCEL": "g", "GYRO": "deg/s", "MAGN": "nT"})
+    channels_path, _ = bids.sidecar_paths(path)
+    channels = pd.read_csv(channels_path, sep="\t")
+    values = pd.read_csv(path, sep="\t", header=None).to_numpy()
+    # the file really is in those units: a still accelerometer reads about 1 g
+    acc_z = [i for i, r in channels.iterrows() if r.type == "ACCEL"]
+    assert np.allclose(np.linalg.norm(values[:40, acc_z[:3]], axis=1), 9.81 / 9.80665, atol=0.02)
+    order = np.random.default_rng(0).permutation(len(channels))
+    channels.iloc[order].to_csv(channels_path, sep="\t", index=False)
+    np.savetxt(path, values[:, order], delimiter="\t", fmt="%.12g")
+    back = bids.read_motion(path)
+    for name, point in session.imu.points.items():
+        np.testing.assert_allclose(back.points[name].gyr, point.gyr, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(back.points[name].acc, point.acc, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(back.points[name].mag, point.mag, rtol=1e-8, atol=1e-10)
+
+
+def test_positions_in_mm(tmp_path, session):
+    path = bids.write_motion(tmp_path / "sub-01/motion/sub-01_task-x_tracksys-optical_motion.tsv",
+                             session.optical, units={"POS": "mm"})
+    raw = pd.read_csv(path, sep="\t", header=None, na_values="n/a").to_numpy()
+    assert np.nanmax(np.abs(raw)) > 100  # millimetres in the file
+    back = bids.read_motion(path)
+    np.testing.assert_allclose(back.points["wrist_centre"].pos,
+                               session.optical.points["wrist_centre"].pos, rtol=1e-8, atol=1e-9)
+
+
+def test_never_overwrites(tmp_path, session):
+    path = _write(tmp_path, session)
+    before = path.read_bytes()
+    with pytest.raises(ArmtrackError, match="not overwritten"):
+        _write(tmp_path, session)
+    assert path.read_bytes() == before
+
+
+def test_participants(tmp_path):
+    table = pd.DataFrame({"upper_arm_length": [0.3, 0.31], "forearm_length": [0.25, 0.26]},
+                         index=["01", "02"])
+    bids.write_participants(tmp_path, table)
+    back = bids.read_participants(tmp_path)
+    assert back.loc["02", "forearm_length"] == 0.26
+    assert (tmp_path / "participants.tsv").read_text().startswith("participant_id")
+
+
+def _corrupt(tmp_path, session, how):
+    path = _write(tmp_path, session)
+    channels_path, json_path = bids.sidecar_paths(path)
+    how(path, channels_path, json_path)
+    return path
+
+
+BAD = {
+    "missing sidecar": (lambda p, c, j: c.unlink(), "missing sidecar"),
+    "missing json": (lambda p, c, j: j.unlink(), "missing sidecar"),
+    "absent channel": (lambda p, c, j: c.write_text(c.read_text() + "extra\tx\tACCEL\thand\tm/s^2\t25\n"),
+                       "lists 19 channels"),
+    "unknown unit": (lambda p, c, j: c.write_text(c.read_text().replace("rad/s", "furlong/s")),
+                     "unknown unit 'furlong/s'"),
+    "duplicate channel": (lambda p, c, j: c.write_text(c.read_text().replace("forearm_accel_y", "forearm_accel_x")),
+                          "duplicate channel name"),
+    "non-numeric": (lambda p, c, j: p.write_text(p.read_text().replace("\t", "\tabc", 1)),
+                    "non-numeric value 'abc"),
+    "truncated": (lambda p, c, j: p.write_bytes(p.read_bytes()[:-40]), "truncated file"),
+    "bad json": (lambda p, c, j: j.write_text("{"), "invalid JSON"),
+    "no rate": (lambda p, c, j: j.write_text(json.dumps({"TaskName": "x"})), "SamplingFrequency"),
+    "mixed rate": (lambda p, c, j: c.write_text(c.read_text().replace("\t25.0\n", "\t100\n", 1)),
+                   "mixed rates"),
+    "missing component": (lambda p, c, j: c.write_text(c.read_text().replace("\tz\tGYRO\tforearm", "\tw\tGYRO\tforearm")),
+                          "lacks component"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_input_names_file_and_problem(tmp_path, session, case):
+    how, message = BAD[case]
+    path = _corrupt(tmp_path, session, how)
+    with pytest.raises(ArmtrackError, match=message) as info:
+        bids.read_motion(path)
+    assert "sub-01_task-reaching_tracksys-imu" in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_missing_point_and_kind(tmp_path, session):
+    back = bids.read_motion(_write(tmp_path, session))
+    with pytest.raises(ArmtrackError, match="no tracked point 'hand'"):
+        back.point("hand", "ACCEL")
+    with pytest.raises(ArmtrackError, match="no POS"):
+        back.point("forearm", "POS")
+
+
+def test_latency_channel_read_as_timestamps(tmp_path, session):
+    path = _write(tmp_path, session)
+    channels_path, _ = bids.sidecar_paths(path)
+    channels = pd.read_csv(channels_path, sep="\t")
+    channels.loc[len(channels)] = ["t", "n/a", "LATENCY", "n/a", "ms", 25.0]
+    channels.to_csv(channels_path, sep="\t", index=False)
+    values = pd.read_csv(path, sep="\t", header=None).to_numpy()
+    times = np.arange(len(values)) * 40.0
+    np.savetxt(path, np.column_stack([values, times]), delimiter="\t", fmt="%.12g")
+    back = bids.read_motion(path)
+    np.testing.assert_allclose(back.timestamps, times / 1000)
