@@ -1,7 +1,137 @@
-"""Tracking subcommands of the ``armtrack`` CLI (track, orientation, summary)."""
+"""Tracking subcommands of the ``armtrack`` CLI: ``track``, ``orientation``, ``summary``."""
 
 from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import bids, tracking
+from .errors import ArmtrackError
+from .tsv import write_table
+
+#: decimals written: positions to 1 um, angles to 1e-4 deg, time to 1 us, quaternions 1e-9
+_DECIMALS = {"time": 6, "interpolated": 0}
+
+
+def _decimals(columns: list[str]) -> list[int]:
+    out = []
+    for name in columns:
+        if name in _DECIMALS:
+            out.append(_DECIMALS[name])
+        elif name.endswith(("_x", "_y", "_z")):
+            out.append(6)
+        elif name.startswith("q"):
+            out.append(9)
+        else:
+            out.append(4)
+    return out
+
+
+def _check_output(out: Path) -> Path:
+    out = Path(out)
+    if out.exists():
+        raise ArmtrackError(out, "exists already; not overwritten (remove it or choose another "
+                            "--out)")
+    if out.parent and not out.parent.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def write_frame(out: Path, frame: pd.DataFrame) -> None:
+    """Write a numeric table with a header (fast TSV writer)."""
+    columns = list(frame.columns)
+    write_table(out, frame.to_numpy(dtype=float), _decimals(columns), header=columns)
+
+
+def _cmd_track(args) -> int:
+    out = _check_output(args.out)
+    recording = bids.read_motion(args.imu)
+    upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
+                                           args.forearm_length)
+    result = tracking.track(recording, upper, fore, method=args.method)
+    write_frame(out, result.to_frame())
+    if not args.quiet:
+        print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
+              f"with {args.method}: {out}")
+    return 0
+
+
+def _cmd_orientation(args) -> int:
+    from . import orientation
+
+    out = _check_output(args.out)
+    recording = bids.read_motion(args.imu)
+    names = sorted(recording.points)
+    point_name = args.point
+    if point_name is None:
+        imus = [n for n in names if recording.points[n].gyr is not None]
+        if len(imus) != 1:
+            raise ArmtrackError(args.imu, f"several tracked points ({', '.join(imus)}); "
+                                "choose one with --point")
+        point_name = imus[0]
+    tracking.check_imu(recording, points=(point_name,))
+    point = recording.points[point_name]
+    acc, gyr, mag, _ = tracking._sensor_arrays(point, recording.sampling_frequency,
+                                               str(args.imu))
+    if args.method == "vqf" and mag is None:
+        warnings.warn(f"{args.imu}: no magnetometer; 6D orientation (heading arbitrary)",
+                      stacklevel=1)
+    quat = orientation.estimate_orientation(gyr, acc, mag, recording.sampling_frequency,
+                                            method=args.method)
+    frame = pd.DataFrame(np.column_stack([recording.time, quat]),
+                         columns=["time", "qw", "qx", "qy", "qz"])
+    write_frame(out, frame)
+    if not args.quiet:
+        print(f"orientation of {point_name} ({args.method}): {out}")
+    return 0
 
 
 def add_commands(sub) -> None:
     """Register the tracking subcommands on an argparse subparsers object."""
+    from .orientation import METHODS as ORIENTATION_METHODS
+
+    tr = sub.add_parser("track", help="track the arm through a two-IMU BIDS-Motion recording",
+                        description="Writes time, wrist/elbow/shoulder x y z (m), "
+                        "elbow_flexion and forearm_rotation (deg), then ISB shoulder angles.")
+    tr.add_argument("imu", metavar="IMU_MOTION_TSV", help="*_tracksys-imu_motion.tsv")
+    tr.add_argument("--upper-arm-length", type=float, metavar="M",
+                    help="m (default: participants.tsv)")
+    tr.add_argument("--forearm-length", type=float, metavar="M",
+                    help="m (default: participants.tsv)")
+    tr.add_argument("--method", default=tracking.DEFAULT_METHOD, choices=tracking.METHODS,
+                    help=f"default {tracking.DEFAULT_METHOD}; zhou2008 = the paper's pipeline")
+    tr.add_argument("--out", required=True, metavar="OUT.tsv")
+    tr.add_argument("--quiet", action="store_true")
+    tr.set_defaults(func=_cmd_track)
+
+    ori = sub.add_parser("orientation", help="orientation of one IMU (time qw qx qy qz)")
+    ori.add_argument("imu", metavar="IMU_MOTION_TSV")
+    ori.add_argument("--point", help="tracked point (needed when the file has several)")
+    ori.add_argument("--method", default="vqf", choices=ORIENTATION_METHODS)
+    ori.add_argument("--out", required=True, metavar="OUT.tsv")
+    ori.add_argument("--quiet", action="store_true")
+    ori.set_defaults(func=_cmd_orientation)
+
+    summ = sub.add_parser("summary", help="track every IMU recording of a dataset and "
+                          "tabulate the errors against the simulation truth or optical data")
+    summ.add_argument("dataset", metavar="DATASET")
+    summ.add_argument("--method", action="append", choices=tracking.METHODS,
+                      help="method(s) to run (default: all)")
+    summ.add_argument("--out", metavar="SUMMARY.tsv", help="also write the table here")
+    summ.set_defaults(func=_cmd_summary)
+
+
+def _cmd_summary(args) -> int:
+    from .summary import summarise_dataset
+
+    table = summarise_dataset(Path(args.dataset), methods=args.method or list(tracking.METHODS))
+    with pd.option_context("display.width", 200, "display.max_rows", 500):
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        table.to_csv(args.out, sep="\t", index=False, float_format="%.4f")
+        print(f"written: {args.out}")
+    return 0

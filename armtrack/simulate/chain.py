@@ -90,7 +90,8 @@ def chain_state(n: int, elements: list, start: ChainState | None = None) -> Chai
         if isinstance(element, Joint):
             axis_world = rotation[:, :, element.axis]
             rate = element.rate[:, None]
-            alpha = alpha + np.cross(omega, axis_world) * rate + axis_world * element.acceleration[:, None]
+            alpha = (alpha + np.cross(omega, axis_world) * rate
+                     + axis_world * element.acceleration[:, None])
             omega = omega + axis_world * rate
             rotation = rotation @ elementary_rotation(element.axis, element.angle)
         else:

@@ -1,4 +1,4 @@
-"""Simulated recording sessions: IMUs, optical reference and ground truth, written as BIDS-Motion."""
+"""Simulated sessions: IMUs, optical reference and ground truth, written as BIDS-Motion."""
 
 from __future__ import annotations
 
@@ -8,16 +8,21 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy.spatial.transform import Rotation
 
 from .. import bids
 from ..errors import ArmtrackError
 from ..rotations import from_rotation
 from .arm import ArmGeometry, SensorMount, arm_state, isb_shoulder_angles
-from .optical import MARKERS, OpticalSettings, corrupt_markers, marker_positions, random_lab_transform
+from .optical import (
+    MARKERS,
+    OpticalSettings,
+    corrupt_markers,
+    marker_positions,
+    random_lab_transform,
+)
 from .sensors import ImuErrorModel, earth_field, ideal_imu, measured_imu
 from .tasks import TASKS, task_trajectory
-
-from scipy.spatial.transform import Rotation
 
 TRUTH_POSITION_COLUMNS = [f"{joint}_{axis}" for joint in ("wrist", "elbow", "shoulder")
                           for axis in "xyz"]
@@ -196,12 +201,14 @@ def demo_subjects(seed: int = 2008) -> dict[str, tuple[ArmGeometry, int]]:
         geometry = ArmGeometry(
             upper_arm_length=round(float(rng.uniform(0.27, 0.33)), 3),
             forearm_length=round(float(rng.uniform(0.24, 0.29)), 3),
-            upper_arm_sensor=SensorMount(distance_from_joint=round(float(rng.uniform(0.02, 0.03)), 3),
-                                         skin_radius=round(float(rng.uniform(0.04, 0.05)), 3),
-                                         roll=float(rng.uniform(-np.pi, np.pi))),
-            forearm_sensor=SensorMount(distance_from_joint=round(float(rng.uniform(0.02, 0.03)), 3),
-                                       skin_radius=round(float(rng.uniform(0.025, 0.035)), 3),
-                                       roll=float(rng.uniform(-np.pi, np.pi))),
+            upper_arm_sensor=SensorMount(
+                distance_from_joint=round(float(rng.uniform(0.02, 0.03)), 3),
+                skin_radius=round(float(rng.uniform(0.04, 0.05)), 3),
+                roll=float(rng.uniform(-np.pi, np.pi))),
+            forearm_sensor=SensorMount(
+                distance_from_joint=round(float(rng.uniform(0.02, 0.03)), 3),
+                skin_radius=round(float(rng.uniform(0.025, 0.035)), 3),
+                roll=float(rng.uniform(-np.pi, np.pi))),
             facing=float(rng.uniform(-np.pi, np.pi)),
             shoulder_height=round(float(rng.uniform(1.0, 1.1)), 3),
         )

@@ -1,0 +1,123 @@
+"""The command line as users run it: outputs, one-line errors, exit status 2."""
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from armtrack import bids
+from armtrack.cli import main
+from armtrack.tracking import TRACK_COLUMNS
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ds")
+    assert main(["simulate", "--task", "reaching", "--subject", "01", "--out", str(root),
+                 "--seed", "3", "--upper-arm-length", "0.31", "--forearm-length", "0.27"]) == 0
+    return root
+
+
+def _imu(root):
+    return bids.motion_path(root, "01", "reaching", "imu")
+
+
+def test_simulate_writes_bids(dataset):
+    assert (dataset / "participants.tsv").exists()
+    assert (dataset / "dataset_description.json").exists()
+    assert bids.motion_path(dataset, "01", "reaching", "optical").exists()
+    assert bids.read_participants(dataset).loc["01", "upper_arm_length"] == 0.31
+
+
+def test_track_output_contract(dataset, tmp_path, capsys):
+    out = tmp_path / "track.tsv"
+    assert main(["track", str(_imu(dataset)), "--out", str(out)]) == 0
+    table = pd.read_csv(out, sep="\t")
+    assert list(table.columns[:12]) == TRACK_COLUMNS[:12]
+    assert list(table.columns) == TRACK_COLUMNS
+    rec = bids.read_motion(_imu(dataset))
+    assert len(table) == rec.n_samples
+    assert np.allclose(table.time, rec.time)
+    # lengths came from participants.tsv: the straight arm at the start is 0.58 m long
+    assert np.isclose(np.linalg.norm(table[["wrist_x", "wrist_y", "wrist_z"]].iloc[0]), 0.58,
+                      atol=0.005)
+    assert main(["track", str(_imu(dataset)), "--method", "zhou2008", "--upper-arm-length",
+                 "0.3", "--forearm-length", "0.25", "--out", str(tmp_path / "z.tsv")]) == 0
+    z = pd.read_csv(tmp_path / "z.tsv", sep="\t")
+    assert np.isclose(np.linalg.norm(z[["wrist_x", "wrist_y", "wrist_z"]].iloc[0]), 0.55,
+                      atol=0.005)
+
+
+def test_orientation_output(dataset, tmp_path):
+    out = tmp_path / "q.tsv"
+    assert main(["orientation", str(_imu(dataset)), "--point", "forearm", "--out", str(out)]) == 0
+    q = pd.read_csv(out, sep="\t")
+    assert list(q.columns) == ["time", "qw", "qx", "qy", "qz"]
+    assert np.allclose(np.linalg.norm(q[["qw", "qx", "qy", "qz"]], axis=1), 1, atol=1e-6)
+    truth = pd.read_csv(dataset / "derivatives/simulation/sub-01/motion/sub-01_task-reaching_truth.tsv",
+                        sep="\t")
+    from armtrack.rotations import to_rotation
+
+    err = (to_rotation(q[["qw", "qx", "qy", "qz"]].to_numpy()).inv()
+           * to_rotation(truth[[f"forearm_q{c}" for c in "wxyz"]].to_numpy())).magnitude()
+    assert np.rad2deg(np.sqrt(np.mean(err**2))) < 3.0
+
+
+def _error_of(argv, capsys):
+    code = main(argv)
+    captured = capsys.readouterr()
+    return code, captured.err.strip()
+
+
+def test_errors_are_one_line_with_exit_2(dataset, tmp_path, capsys):
+    imu = _imu(dataset)
+    out = tmp_path / "x.tsv"
+    code, err = _error_of(["track", str(tmp_path / "none_motion.tsv"), "--out", str(out)], capsys)
+    assert code == 2 and "none_motion.tsv" in err and err.count("\n") == 0
+    # an existing output is never overwritten
+    out.write_text("precious")
+    code, err = _error_of(["track", str(imu), "--out", str(out)], capsys)
+    assert code == 2 and "not overwritten" in err and out.read_text() == "precious"
+    # a single-IMU file
+    single = tmp_path / "sub-09" / "motion" / "sub-09_task-reaching_tracksys-imu_motion.tsv"
+    rec = bids.read_motion(imu)
+    del rec.points["upper_arm"]
+    bids.write_motion(single, rec)
+    code, err = _error_of(["track", str(single), "--upper-arm-length", "0.3",
+                           "--forearm-length", "0.26", "--out", str(tmp_path / "y.tsv")], capsys)
+    assert code == 2 and "missing upper_arm" in err
+    # no lengths anywhere
+    code, err = _error_of(["track", str(single), "--out", str(tmp_path / "y.tsv")], capsys)
+    assert code == 2 and ("segment lengths unknown" in err or "no row for sub-09" in err)
+    code, err = _error_of(["simulate", "--task", "juggling", "--out", str(tmp_path)], capsys)
+    assert code == 2 and "unknown task 'juggling'" in err
+    # the orientation of one point of a single-IMU file needs no --point
+    assert main(["orientation", str(single), "--out", str(tmp_path / "o.tsv")]) == 0
+
+
+def test_console_script_no_traceback(dataset, tmp_path):
+    exe = shutil.which("armtrack", path=str(__import__("pathlib").Path(sys.executable).parent))
+    if exe is None:
+        pytest.skip("console script not installed in this environment")
+    channels, _ = bids.sidecar_paths(_imu(dataset))
+    broken = tmp_path / "sub-01" / "motion"
+    broken.mkdir(parents=True)
+    for f in _imu(dataset).parent.glob("sub-01_task-reaching_tracksys-imu_*"):
+        shutil.copy(f, broken / f.name)
+    target = broken / _imu(dataset).name
+    target.write_bytes(target.read_bytes()[:-25])  # truncated
+    proc = subprocess.run([exe, "track", str(target), "--upper-arm-length", "0.3",
+                           "--forearm-length", "0.26", "--out", str(tmp_path / "t.tsv")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and "truncated file" in proc.stderr
+    assert not (tmp_path / "t.tsv").exists()
+
+
+def test_summary_on_a_dataset(dataset, capsys):
+    assert main(["summary", str(dataset), "--method", "armtrack"]) == 0
+    out = capsys.readouterr().out
+    assert "reaching" in out and "wrist_rms_cm" in out

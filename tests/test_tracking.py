@@ -1,0 +1,224 @@
+"""Tracking core on simulated sessions, against the simulator's truth."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from armtrack import calibration, kinematics, orientation, signals
+from armtrack.errors import ArmtrackError, ArmtrackWarning
+from armtrack.metrics import aligned_position_errors, rms
+from armtrack.rotations import from_rotation, quat_from_rotvec, quat_multiply, to_rotation
+from armtrack.tracking import track
+
+from .conftest import GEOMETRY
+
+L_UA, L_FA = GEOMETRY.upper_arm_length, GEOMETRY.forearm_length
+
+
+def _truth(session, joint):
+    return session.truth[[f"{joint}_{a}" for a in "xyz"]].to_numpy()
+
+
+def _quiet_track(session, method="armtrack", **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ArmtrackWarning)
+        return track(session.imu, L_UA, L_FA, method=method, **kw)
+
+
+@pytest.mark.parametrize("task", ["reaching", "rotation", "circle"])
+def test_noise_free_tracking_is_exact(sessions, task):
+    s = sessions(task, noise=0.0, duration=30.0 if task == "circle" else None)
+    result = _quiet_track(s)
+    # no alignment: positions are in world axes from the start shoulder
+    assert np.abs(result.wrist - _truth(s, "wrist")).max() < 0.004
+    assert np.abs(result.elbow - _truth(s, "elbow")).max() < 0.002
+    assert rms(np.rad2deg(result.elbow_flexion) - s.truth.elbow_flexion) < 0.3
+    assert rms(np.rad2deg(result.forearm_rotation) - s.truth.forearm_rotation) < 0.5
+
+
+def test_rolls_recovered(sessions):
+    result = _quiet_track(sessions("reaching"))
+    assert result.info["roll_source"] == "flexion"
+    for name, mount in (("upper_arm", GEOMETRY.upper_arm_sensor),
+                        ("forearm", GEOMETRY.forearm_sensor)):
+        err = (result.info[f"{name}_roll_deg"] - np.rad2deg(mount.roll) + 180) % 360 - 180
+        assert abs(err) < 2.0, name
+
+
+def test_isb_angles_match_closed_form(sessions):
+    s = sessions("reaching", noise=0.0)
+    result = _quiet_track(s)
+    raised = s.truth.shoulder_elevation.to_numpy() > 20
+    est = np.rad2deg(result.shoulder_angles[raised])
+    ref = s.truth[["shoulder_plane_of_elevation", "shoulder_elevation",
+                   "shoulder_axial_rotation"]].to_numpy()[raised]
+    diff = (est - ref + 180) % 360 - 180
+    assert np.abs(diff).max() < 1.0
+
+
+def test_noisy_reaching_beats_plain_vqf_and_paper(sessions):
+    s = sessions("reaching")
+    errors = {}
+    for method in ("armtrack", "vqf", "zhou2008"):
+        result = _quiet_track(s, method)
+        errors[method] = (aligned_position_errors(result.wrist, _truth(s, "wrist"))["rms"],
+                          rms(np.rad2deg(result.elbow_flexion) - s.truth.elbow_flexion))
+    assert errors["armtrack"][0] < 0.01 and errors["armtrack"][1] < 2.0
+    assert errors["armtrack"][0] <= errors["vqf"][0]
+    assert errors["armtrack"][0] < errors["zhou2008"][0]
+
+
+def test_hinge_correction_removes_injected_heading_drift(sessions):
+    s = sessions("reaching", noise=0.0)
+    t = s.truth.time.to_numpy()
+    q_ua = s.truth[[f"upper_arm_q{c}" for c in "wxyz"]].to_numpy()
+    q_fa = s.truth[[f"forearm_q{c}" for c in "wxyz"]].to_numpy()
+    upper = kinematics.segment_orientation(q_ua, GEOMETRY.upper_arm_sensor.roll)
+    fore = kinematics.segment_orientation(q_fa, GEOMETRY.forearm_sensor.roll)
+    drift = np.deg2rad(8.0) * t / t[-1]
+    drifted = quat_multiply(quat_from_rotvec(drift[:, None] * [0, 0, 1.0]), fore)
+    corrected, heading = calibration.hinge_heading_correction(upper, drifted, 25.0)
+    moving = (t > 5) & (t < t[-1] - 5)
+    before = np.rad2deg((to_rotation(drifted).inv() * to_rotation(fore)).magnitude())[moving]
+    after = np.rad2deg((to_rotation(corrected).inv() * to_rotation(fore)).magnitude())[moving]
+    assert rms(after) < 0.3 * rms(before)
+    assert np.abs(np.rad2deg(heading[moving]) + np.rad2deg(drift[moving])).mean() < 1.5
+
+
+def test_strapdown_paper_rule_against_a_loop():
+    """Reference implementation of eq. (2): R[k+1] = R[k](I + S dt), re-orthonormalised."""
+    rng = np.random.default_rng(3)
+    gyr = rng.normal(scale=2.0, size=(60, 3))
+    fs = 25.0
+    q0 = from_rotation(to_rotation(np.array([0.9, 0.1, -0.3, 0.2]) / np.linalg.norm(
+        [0.9, 0.1, -0.3, 0.2])))
+    R = to_rotation(q0).as_matrix()
+    expected = [R]
+    for w in gyr[:-1]:
+        S = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+        M = R @ (np.eye(3) + S / fs)
+        u, _, vt = np.linalg.svd(M)
+        R = u @ vt
+        expected.append(R)
+    fast = to_rotation(orientation.strapdown(gyr, fs, q0, rule="paper")).as_matrix()
+    assert np.allclose(fast, np.array(expected), atol=1e-9)
+
+
+def test_streaming_matches_causal_batch(sessions):
+    s = sessions("reaching", noise=1.0)
+    p = s.imu.points["forearm"]
+    batch = orientation.vqf_orientation(p.gyr, p.acc, p.mag, 25.0, offline=False)["quat"]
+    stream = orientation.StreamingOrientation(25.0, "vqf")
+    chunks = [stream.update(p.gyr[i:i + 37], p.acc[i:i + 37], p.mag[i:i + 37])
+              for i in range(0, len(p.gyr), 37)]
+    assert np.allclose(np.vstack(chunks), batch, atol=1e-10)
+    strap = orientation.StreamingOrientation(25.0, "strapdown")
+    parts = [strap.update(p.gyr[i:i + 50], p.acc[i:i + 50], p.mag[i:i + 50])
+             for i in range(0, len(p.gyr), 50)]
+    whole = orientation.strapdown(p.gyr, 25.0, orientation.initial_orientation(
+        p.acc[:50], p.mag[:50]))
+    assert np.allclose(np.vstack(parts), whole, atol=1e-9)
+
+
+def test_initial_orientation_is_enu():
+    inc = np.deg2rad(64)
+    field = 50 * np.array([0, np.cos(inc), -np.sin(inc)])
+    true = to_rotation(quat_from_rotvec(np.array([0.3, -1.2, 2.0])))
+    acc = true.inv().apply([0, 0, 9.81])
+    mag = true.inv().apply(field)
+    q = orientation.initial_orientation(acc, mag)
+    assert (to_rotation(q).inv() * true).magnitude() < 1e-9
+
+
+def test_filters_and_gaps():
+    fs = 25.0
+    t = np.arange(500) / fs
+    slow = np.sin(2 * np.pi * 1.0 * t)[:, None]
+    fast = 0.5 * np.sin(2 * np.pi * 11.5 * t)[:, None]
+    low = signals.lowpass(slow + fast, fs, 10.0)
+    assert np.abs(low - slow)[50:-50].max() < 0.15  # 11.5 Hz attenuated, no phase shift at 1 Hz
+    biased = slow + 0.3
+    high = signals.highpass(biased, fs, 0.05)
+    assert abs(high[100:-100].mean()) < 0.05
+    x = np.column_stack([t, 2 * t])
+    x[10:13] = np.nan
+    x[100:120] = np.nan
+    with pytest.warns(ArmtrackWarning, match="interpolated 3"):
+        filled, report = signals.fill_gaps(x, fs, max_gap=0.2)
+    assert np.allclose(filled[10:13, 1], 2 * t[10:13])
+    assert report.filled.sum() == 3 and len(report.segments) == 2
+    assert report.long_gaps == [(4.0, 4.8)]
+
+
+def test_resample_keeps_timing():
+    fs_in, fs_out = 200.0, 25.0
+    t = np.arange(4000) / fs_in
+    x = np.sin(2 * np.pi * 0.7 * t)[:, None]
+    y = signals.resample(x, fs_in, fs_out)
+    t_out = np.arange(len(y)) / fs_out
+    assert np.abs(y[10:-10, 0] - np.sin(2 * np.pi * 0.7 * t_out[10:-10])).max() < 1e-2
+
+
+def test_short_and_long_gaps_in_tracking(sessions):
+    s = sessions("reaching")
+    import copy
+
+    rec = copy.deepcopy(s.imu)
+    rec.points["forearm"].gyr[200:203] = np.nan
+    with pytest.warns(ArmtrackWarning, match="interpolated"):
+        result = track(rec, L_UA, L_FA)
+    assert result.interpolated[200:203].all() and np.isfinite(result.wrist).all()
+    rec.points["upper_arm"].acc[300:340] = np.nan
+    with pytest.warns(ArmtrackWarning, match="split the recording"):
+        result = track(rec, L_UA, L_FA)
+    assert np.isnan(result.wrist[300:340]).all() and np.isfinite(result.wrist[345:]).all()
+
+
+def test_bad_inputs(sessions):
+    import copy
+
+    s = sessions("reaching")
+    one = copy.deepcopy(s.imu)
+    del one.points["forearm"]
+    with pytest.raises(ArmtrackError, match="missing forearm"):
+        track(one, L_UA, L_FA)
+    nogyro = copy.deepcopy(s.imu)
+    nogyro.points["forearm"].gyr = None
+    with pytest.raises(ArmtrackError, match="no GYRO"):
+        track(nogyro, L_UA, L_FA)
+    stuck = copy.deepcopy(s.imu)
+    stuck.points["upper_arm"].gyr[:] = 0.01
+    with pytest.raises(ArmtrackError, match="constant"):
+        track(stuck, L_UA, L_FA)
+    short = copy.deepcopy(s.imu)
+    for p in short.points.values():
+        p.acc, p.gyr, p.mag = p.acc[:40], p.gyr[:40], p.mag[:40]
+    with pytest.raises(ArmtrackError, match="at least 2 s"):
+        track(short, L_UA, L_FA)
+    timed = copy.deepcopy(s.imu)
+    timed.timestamps = np.arange(timed.n_samples) / 100.0
+    with pytest.raises(ArmtrackError, match="disagrees with the time column"):
+        track(timed, L_UA, L_FA)
+    with pytest.raises(ArmtrackError, match="implausible"):
+        track(s.imu, 300.0, 260.0)  # millimetres
+    nomag = copy.deepcopy(s.imu)
+    nomag.points["forearm"].mag = None
+    with pytest.warns(ArmtrackWarning, match="no magnetometer"):
+        track(nomag, L_UA, L_FA)
+    saturated = copy.deepcopy(s.imu)
+    g = saturated.points["forearm"].gyr
+    np.clip(g, -1.0, 1.0, out=g)
+    with pytest.warns(ArmtrackWarning, match="saturated"):
+        track(saturated, L_UA, L_FA)
+
+
+def test_non_static_start_warns():
+    from armtrack.simulate import simulate_task
+
+    s = simulate_task("reaching", GEOMETRY, seed=2, optical=False)
+    moving = s.imu
+    for p in moving.points.values():  # drop the still window
+        p.acc, p.gyr, p.mag = p.acc[60:], p.gyr[60:], p.mag[60:]
+    with pytest.warns(ArmtrackWarning, match="not static"):
+        track(moving, L_UA, L_FA)
