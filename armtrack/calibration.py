@@ -15,11 +15,16 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from .errors import ArmtrackWarning
 from .kinematics import X_AXIS, segment_axis, segment_orientation
-from .rotations import quat_conjugate, quat_from_rotvec, quat_multiply, quat_rotate, twist_angle
+from .rotations import (
+    quat_axis,
+    quat_conjugate,
+    quat_multiply,
+    quat_rotate,
+    twist_angle,
+)
 
 START_DURATION = 2.0  # s
 STILL_GYRO_LIMIT = np.deg2rad(10.0)  # rad/s, RMS of the rate about its mean in the window
@@ -94,6 +99,34 @@ def flexion_roll(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray) -> fl
     return float(np.arctan2(-lean[1], lean[0]))
 
 
+def smooth_slowly(x: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing (S.D. ``sigma`` samples) of a slowly varying signal (N,).
+
+    Block means over ``sigma / 8`` samples are smoothed and interpolated back: the same
+    result to well under a percent for sigma of hundreds of samples, at a small fraction of
+    the cost of a long direct kernel.
+    """
+    block = max(1, int(sigma // 8))
+    n = len(x)
+    if block == 1:
+        return gaussian_smooth(x, sigma)
+    pad = (-n) % block
+    means = np.concatenate([x, np.full(pad, x[-1])]).reshape(-1, block).mean(axis=1)
+    smooth = gaussian_smooth(means, sigma / block)
+    centres = np.arange(len(means)) * block + 0.5 * (block - 1)
+    return np.interp(np.arange(n), centres, smooth)
+
+
+def gaussian_smooth(x: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing (S.D. ``sigma`` samples, kernel +-4 S.D.) of (N,), edges held."""
+    half = max(1, int(np.ceil(4.0 * sigma)))
+    offsets = np.arange(-half, half + 1)
+    kernel = np.exp(-0.5 * (offsets / max(sigma, 1e-9)) ** 2)
+    kernel /= kernel.sum()
+    padded = np.concatenate([np.full(half, x[0]), x, np.full(half, x[-1])])
+    return np.convolve(padded, kernel, mode="valid")
+
+
 def hinge_heading_correction(upper_arm_segment: np.ndarray, forearm_segment: np.ndarray,
                              fs: float, *, smoothing: float = 4.0,
                              iterations: int = 3) -> tuple[np.ndarray, np.ndarray]:
@@ -125,21 +158,23 @@ def hinge_heading_correction(upper_arm_segment: np.ndarray, forearm_segment: np.
     heading : ndarray (N,)
         The heading correction applied (about the world z axis), rad: minus the error.
     """
-    z_ua = quat_rotate(upper_arm_segment, np.array([0.0, 0.0, 1.0]))
-    up = np.array([0.0, 0.0, 1.0])
+    z_ua = quat_axis(upper_arm_segment, 2)
+    x_fa = segment_axis(forearm_segment)
     heading = np.zeros(len(z_ua))
-    corrected = forearm_segment
     sigma = smoothing * fs
     for _ in range(iterations):
-        x_fa = segment_axis(corrected)
-        a = np.sum(z_ua * x_fa, axis=1)
-        b = np.sum(z_ua * np.cross(up, x_fa), axis=1)
-        num = gaussian_filter1d(a * b, sigma, mode="nearest")
-        den = gaussian_filter1d(b * b, sigma, mode="nearest")
-        step = -num / (den + HINGE_PRIOR)
-        heading = heading + step
-        corrected = quat_multiply(quat_from_rotvec(step[:, None] * up), corrected)
-    return corrected, heading
+        c, s = np.cos(heading), np.sin(heading)
+        x = c * x_fa[:, 0] - s * x_fa[:, 1]  # x_fa turned about the vertical by `heading`
+        y = s * x_fa[:, 0] + c * x_fa[:, 1]
+        a = z_ua[:, 0] * x + z_ua[:, 1] * y + z_ua[:, 2] * x_fa[:, 2]
+        # z_ua . (e_z x x_fa) with e_z x x_fa = (-y, x, 0)
+        b = z_ua[:, 1] * x - z_ua[:, 0] * y
+        num = smooth_slowly(a * b, sigma)
+        den = smooth_slowly(b * b, sigma)
+        heading = heading - num / (den + HINGE_PRIOR)
+    turn = np.zeros((len(heading), 4))
+    turn[:, 0], turn[:, 3] = np.cos(0.5 * heading), np.sin(0.5 * heading)
+    return quat_multiply(turn, forearm_segment), heading
 
 
 @dataclass

@@ -42,8 +42,12 @@ def _check_output(out: Path) -> Path:
 
 def write_frame(out: Path, frame: pd.DataFrame) -> None:
     """Write a numeric table with a header (fast TSV writer)."""
-    columns = list(frame.columns)
-    write_table(out, frame.to_numpy(dtype=float), _decimals(columns), header=columns)
+    write_array(out, frame.to_numpy(dtype=float), list(frame.columns))
+
+
+def write_array(out: Path, values: np.ndarray, columns: list[str]) -> None:
+    """Write (N, C) floats with a header line of C column names."""
+    write_table(out, values, _decimals(columns), header=columns)
 
 
 def _cmd_track(args) -> int:
@@ -52,7 +56,7 @@ def _cmd_track(args) -> int:
     upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
                                            args.forearm_length)
     result = tracking.track(recording, upper, fore, method=args.method)
-    write_frame(out, result.to_frame())
+    write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
               f"with {args.method}: {out}")

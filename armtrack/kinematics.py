@@ -14,6 +14,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .rotations import (
+    from_rotation,
+    quat_axis,
     quat_conjugate,
     quat_from_rotvec,
     quat_multiply,
@@ -40,7 +42,7 @@ def segment_orientation(sensor_quat: np.ndarray, roll: float) -> np.ndarray:
 
 def segment_axis(segment_quat: np.ndarray) -> np.ndarray:
     """Segment long axis (distal direction) in the world, unit vectors (N, 3)."""
-    return quat_rotate(segment_quat, X_AXIS)
+    return quat_axis(segment_quat, 0)
 
 
 def joint_positions(upper_arm_quat: np.ndarray, forearm_quat: np.ndarray,
@@ -111,11 +113,13 @@ def isb_shoulder_angles(upper_arm_segment: np.ndarray, thorax: np.ndarray) -> np
     ok = np.all(np.isfinite(upper_arm_segment), axis=1)
     if not ok.any():
         return out
-    humerus = to_rotation(upper_arm_segment[ok]).as_matrix() @ SEGMENT_FROM_ISB_HUMERUS
-    relative = thorax.T @ humerus
+    thorax_q = from_rotation(Rotation.from_matrix(thorax))
+    humerus_q = from_rotation(Rotation.from_matrix(SEGMENT_FROM_ISB_HUMERUS))
+    relative = quat_multiply(quat_multiply(quat_conjugate(thorax_q), upper_arm_segment[ok]),
+                             humerus_q)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # gimbal lock at zero elevation
-        alpha, beta, gamma = Rotation.from_matrix(relative).as_euler("YXY").T
+        alpha, beta, gamma = to_rotation(relative).as_euler("YXY").T
     # scipy keeps the middle angle in [0, pi]; ISB's is -elevation: Ry(a+pi)Rx(b)Ry(c+pi)
     out[ok] = np.column_stack([wrap_angle(alpha - np.pi), beta, wrap_angle(gamma - np.pi)])
     return out

@@ -18,6 +18,7 @@ __all__ = [
     "quat_multiply",
     "quat_conjugate",
     "quat_rotate",
+    "quat_axis",
     "quat_from_rotvec",
     "quat_cumulative_product",
     "twist_angle",
@@ -68,17 +69,14 @@ def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product ``p * q`` of scalar-first quaternions, broadcasting over (..., 4)."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
-    pw, px, py, pz = np.moveaxis(p, -1, 0)
-    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
+    pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = pw * qw - px * qx - py * qy - pz * qz
+    out[..., 1] = pw * qx + px * qw + py * qz - pz * qy
+    out[..., 2] = pw * qy - px * qz + py * qw + pz * qx
+    out[..., 3] = pw * qz + px * qy - py * qx + pz * qw
+    return out
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -95,6 +93,24 @@ def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     u = q[..., 1:]
     t = 2.0 * np.cross(u, v)
     return v + w * t + np.cross(u, t)
+
+
+def quat_axis(q: np.ndarray, axis: int) -> np.ndarray:
+    """Column ``axis`` (0 x, 1 y, 2 z) of the rotation matrix of ``q`` (..., 4): (..., 3).
+
+    The frame's own axis seen in the world; cheaper than rotating a unit vector.
+    """
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    if axis == 0:
+        cols = (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
+    elif axis == 1:
+        cols = (2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x))
+    elif axis == 2:
+        cols = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
+    else:
+        raise ValueError("axis must be 0, 1 or 2")
+    return np.stack(cols, axis=-1)
 
 
 def quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:

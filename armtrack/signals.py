@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
-from scipy import signal
 
 from .errors import ArmtrackWarning
 
@@ -22,8 +21,15 @@ PAPER_GYR_HIGHPASS_HZ = 0.05
 FILTER_ORDER = 2
 
 
+def _signal():
+    # scipy.signal takes ~0.7 s to import; only the paper's pipeline and resampling need it
+    from scipy import signal
+
+    return signal
+
+
 def _sos(kind: str, cutoff: float, fs: float, order: int):
-    return signal.butter(order, cutoff, btype=kind, fs=fs, output="sos")
+    return _signal().butter(order, cutoff, btype=kind, fs=fs, output="sos")
 
 
 def lowpass(x: np.ndarray, fs: float, cutoff: float = PAPER_ACC_LOWPASS_HZ, *,
@@ -49,6 +55,7 @@ def lowpass(x: np.ndarray, fs: float, cutoff: float = PAPER_ACC_LOWPASS_HZ, *,
     if cutoff >= 0.5 * fs:
         return x.copy()
     sos = _sos("lowpass", cutoff, fs, order)
+    signal = _signal()
     if causal:
         zi = signal.sosfilt_zi(sos)[:, :, None] * x[:1].reshape(1, 1, -1)
         return signal.sosfilt(sos, x.reshape(len(x), -1), axis=0,
@@ -61,6 +68,7 @@ def highpass(x: np.ndarray, fs: float, cutoff: float = PAPER_GYR_HIGHPASS_HZ, *,
     """Butterworth high-pass along axis 0 (see :func:`lowpass` for the parameters)."""
     x = np.asarray(x, dtype=float)
     sos = _sos("highpass", cutoff, fs, order)
+    signal = _signal()
     if causal:
         return signal.sosfilt(sos, x, axis=0)
     # long padding: a 0.05 Hz filter rings for tens of seconds
@@ -84,7 +92,7 @@ def resample(x: np.ndarray, fs_in: float, fs_out: float) -> np.ndarray:
         Row ``k`` is the value at ``k / fs_out`` s.
     """
     ratio = Fraction(fs_out / fs_in).limit_denominator(1000)
-    return signal.resample_poly(np.asarray(x, dtype=float), ratio.numerator,
+    return _signal().resample_poly(np.asarray(x, dtype=float), ratio.numerator,
                                 ratio.denominator, axis=0, padtype="line")
 
 

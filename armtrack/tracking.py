@@ -77,20 +77,19 @@ class TrackResult:
     interpolated: np.ndarray
     info: dict = field(default_factory=dict)
 
+    def to_array(self) -> np.ndarray:
+        """The ``armtrack track`` table as (N, 16) floats, columns :data:`TRACK_COLUMNS`.
+
+        Positions in m, angles in deg, ``interpolated`` 0/1.
+        """
+        return np.column_stack([
+            self.time, self.wrist, self.elbow, self.shoulder,
+            np.rad2deg(self.elbow_flexion), np.rad2deg(self.forearm_rotation),
+            np.rad2deg(self.shoulder_angles), self.interpolated.astype(float)])
+
     def to_frame(self) -> pd.DataFrame:
-        """The ``armtrack track`` table: positions in m, angles in deg."""
-        data = {"time": self.time}
-        for name in ("wrist", "elbow", "shoulder"):
-            for k, axis in enumerate("xyz"):
-                data[f"{name}_{axis}"] = getattr(self, name)[:, k]
-        data["elbow_flexion"] = np.rad2deg(self.elbow_flexion)
-        data["forearm_rotation"] = np.rad2deg(self.forearm_rotation)
-        angles = np.rad2deg(self.shoulder_angles)
-        data["shoulder_plane_of_elevation"] = angles[:, 0]
-        data["shoulder_elevation"] = angles[:, 1]
-        data["shoulder_axial_rotation"] = angles[:, 2]
-        data["interpolated"] = self.interpolated.astype(float)
-        return pd.DataFrame(data)[TRACK_COLUMNS]
+        """The ``armtrack track`` table as a DataFrame (see :meth:`to_array`)."""
+        return pd.DataFrame(self.to_array(), columns=TRACK_COLUMNS)
 
 
 def check_imu(recording: bids.Recording, points=SENSORS) -> dict[str, bids.TrackedPoint]:
@@ -123,10 +122,11 @@ def check_imu(recording: bids.Recording, points=SENSORS) -> dict[str, bids.Track
                                 f"{1.0 / np.median(steps):.4g} Hz)")
     for name, point in found.items():
         for kind, data in (("gyroscope", point.gyr), ("accelerometer", point.acc)):
-            finite = data[np.all(np.isfinite(data), axis=1)]
-            if len(finite) == 0:
+            if not np.isfinite(data).any():
                 raise ArmtrackError(source, f"{name} {kind} has no finite samples")
-            flat = np.ptp(finite, axis=0) == 0
+            finite = data
+            highest, lowest = np.nanmax(data, axis=0), np.nanmin(data, axis=0)
+            flat = highest == lowest
             if flat.all():
                 raise ArmtrackError(source, f"{name} {kind} is constant over the whole "
                                     "recording (sensor stuck or disconnected)")
@@ -134,8 +134,8 @@ def check_imu(recording: bids.Recording, points=SENSORS) -> dict[str, bids.Track
                 warnings.warn(f"{source}: {name} {kind} axis {'xyz'[int(np.argmax(flat))]} is "
                               "constant over the whole recording (stuck axis?)",
                               ArmtrackWarning, stacklevel=2)
-            limit = max(3, SATURATION_FRACTION * len(finite))
-            for extreme in (finite.max(axis=0), finite.min(axis=0)):
+            limit = max(3, SATURATION_FRACTION * len(data))
+            for extreme in (highest, lowest):
                 hits = np.sum(finite == extreme, axis=0)
                 if np.any((hits > limit) & (extreme != 0) & ~flat):
                     warnings.warn(f"{source}: {name} {kind} appears saturated "
@@ -165,17 +165,17 @@ def _sensor_arrays(point: bids.TrackedPoint, fs: float, source: str):
 
 
 def _orientations(method: str, arrays: dict, fs: float, start: int) -> dict[str, np.ndarray]:
+    if method != "zhou2008":
+        quats = orientation.vqf_orientations([(g, a, m) for a, g, m in arrays.values()], fs,
+                                             midpoint=method == "armtrack")
+        return dict(zip(arrays, quats, strict=True))
     quats = {}
     for name, (acc, gyr, mag) in arrays.items():
-        if method == "zhou2008":
-            acc_f = signals.lowpass(acc, fs, signals.PAPER_ACC_LOWPASS_HZ)
-            gyr_f = signals.highpass(gyr, fs, signals.PAPER_GYR_HIGHPASS_HZ)
-            initial = orientation.initial_orientation(acc_f[:start],
-                                                      None if mag is None else mag[:start])
-            quats[name] = orientation.strapdown(gyr_f, fs, initial, rule="paper")
-        else:
-            quats[name] = orientation.vqf_orientation(gyr, acc, mag, fs, offline=True,
-                                                      midpoint=method == "armtrack")["quat"]
+        acc_f = signals.lowpass(acc, fs, signals.PAPER_ACC_LOWPASS_HZ)
+        gyr_f = signals.highpass(gyr, fs, signals.PAPER_GYR_HIGHPASS_HZ)
+        initial = orientation.initial_orientation(acc_f[:start],
+                                                  None if mag is None else mag[:start])
+        quats[name] = orientation.strapdown(gyr_f, fs, initial, rule="paper")
     return quats
 
 

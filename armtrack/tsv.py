@@ -8,10 +8,13 @@ passes over the whole table.  NaN is written as ``n/a`` (the BIDS missing value)
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 _MAX_DIGITS = 18  # int64 holds 18 decimal digits safely
 _PAD = 0
+_PARALLEL_CELLS = 2_000_000
 _POWERS = 10 ** np.arange(1, _MAX_DIGITS, dtype=np.int64)
 _LUT_WORDS = np.frombuffer("".join(f"{i:04d}" for i in range(10000)).encode(), dtype=np.uint32)
 
@@ -27,7 +30,7 @@ def column_decimals(values: np.ndarray, significant: int = 10, most: int = 12) -
     return np.clip(decimals, 0, most)
 
 
-def format_table(values: np.ndarray, decimals) -> bytes:
+def format_table(values: np.ndarray, decimals, *, parallel: bool = True) -> bytes:
     """Tab-separated text (one line per row, trailing newline) of a 2-D float array.
 
     Parameters
@@ -36,6 +39,8 @@ def format_table(values: np.ndarray, decimals) -> bytes:
         Numbers; NaN becomes ``n/a``.  Infinite values are refused.
     decimals : int or sequence of int, length C
         Decimals written per column (rounded half to even).
+    parallel : bool
+        Format large tables in two threads.
 
     Returns
     -------
@@ -51,6 +56,11 @@ def format_table(values: np.ndarray, decimals) -> bytes:
     if np.isinf(values).any():
         raise ValueError("cannot write infinite values")
     decimals = np.broadcast_to(np.asarray(decimals, dtype=int), (n_cols,))
+    if parallel and n_rows * n_cols > _PARALLEL_CELLS:  # numpy releases the GIL: 2 cores
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            halves = pool.map(lambda part: format_table(values[part], decimals, parallel=False),
+                              (slice(0, n_rows // 2), slice(n_rows // 2, n_rows)))
+            return b"".join(halves)
     blocks = []
     for column in range(n_cols):
         blocks.append(_format_column(values[:, column], int(decimals[column])))

@@ -222,3 +222,23 @@ def test_non_static_start_warns():
         p.acc, p.gyr, p.mag = p.acc[60:], p.gyr[60:], p.mag[60:]
     with pytest.warns(ArmtrackWarning, match="not static"):
         track(moving, L_UA, L_FA)
+
+
+def test_smooth_slowly_matches_direct_gaussian():
+    from scipy.ndimage import gaussian_filter1d
+
+    rng = np.random.default_rng(0)
+    x = np.cumsum(rng.normal(size=20000)) + 5 * np.sin(np.arange(20000) / 900)
+    fast = calibration.smooth_slowly(x, 400.0)
+    direct = gaussian_filter1d(x, 400.0, mode="nearest")
+    assert np.abs(fast - direct)[2000:-2000].max() < 0.01 * np.ptp(direct)
+
+
+def test_parallel_vqf_equals_sequential(sessions, monkeypatch):
+    s = sessions("reaching")
+    sensors = [(p.gyr, p.acc, p.mag) for p in s.imu.points.values()]
+    sequential = orientation.vqf_orientations(sensors, 25.0)
+    monkeypatch.setattr(orientation, "PARALLEL_SAMPLES", 1)
+    parallel = orientation.vqf_orientations(sensors, 25.0)
+    for a, b in zip(sequential, parallel, strict=True):
+        assert np.array_equal(a, b)

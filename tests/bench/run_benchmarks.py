@@ -1,0 +1,261 @@
+"""armtrack benchmarks: accuracy on simulated tasks, orientation on BROAD, speed.
+
+Run with ``make bench`` (or ``python tests/bench/run_benchmarks.py --out reports/benchmarks.md``).
+Not collected by pytest.  Every figure in the written report is measured by this run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armtrack import bids, orientation
+from armtrack.benchmarks import broad_errors
+from armtrack.errors import ArmtrackWarning
+from armtrack.metrics import aligned_position_errors, rigid_transform, rms
+from armtrack.simulate import ArmGeometry, SensorMount, simulate_task
+from armtrack.tracking import METHODS, track
+
+ROOT = Path(__file__).resolve().parents[2]
+SHARED = ROOT.parent / "shared" / "data"
+TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
+DURATION = {"circle": 40.0, "rectangle": 40.0}  # shorter than the 2-min demo, for run time
+PAPER = {  # Zhou et al. 2008, RMS: wrist / elbow cm, flexion / rotation deg
+    "reaching": {"wrist": 0.7, "elbow": 1.0, "flexion": 2.41},
+    "shrugging": {"wrist": 0.7, "elbow": 0.5},
+    "rotation": {"rotation": 4.83},
+    "circle": {"wrist": 1.5},
+    "rectangle": {"wrist": 1.2},
+}
+
+
+def random_geometry(rng: np.random.Generator) -> ArmGeometry:
+    return ArmGeometry(
+        upper_arm_length=rng.uniform(0.27, 0.33), forearm_length=rng.uniform(0.24, 0.29),
+        upper_arm_sensor=SensorMount(rng.uniform(0.02, 0.03), rng.uniform(0.04, 0.05),
+                                     rng.uniform(-np.pi, np.pi)),
+        forearm_sensor=SensorMount(rng.uniform(0.02, 0.03), rng.uniform(0.025, 0.035),
+                                   rng.uniform(-np.pi, np.pi)),
+        facing=rng.uniform(-np.pi, np.pi), shoulder_height=rng.uniform(1.0, 1.1))
+
+
+def accuracy(seeds: int, rates, noises) -> pd.DataFrame:
+    rows = []
+    for task in TASKS:
+        for fs in rates:
+            for noise in noises:
+                for seed in range(seeds):
+                    geometry = random_geometry(np.random.default_rng(1000 + seed))
+                    session = simulate_task(task, geometry, fs=fs, noise=noise, seed=seed,
+                                            optical=False, duration=DURATION.get(task))
+                    truth = session.truth
+                    for method in METHODS:
+                        with warnings.catch_warnings():
+                            warnings.simplefilter("ignore", ArmtrackWarning)
+                            result = track(session.imu, geometry.upper_arm_length,
+                                           geometry.forearm_length, method)
+                        ref_w = truth[[f"wrist_{a}" for a in "xyz"]].to_numpy()
+                        ref_e = truth[[f"elbow_{a}" for a in "xyz"]].to_numpy()
+                        transform = rigid_transform(np.vstack([result.wrist, result.elbow]),
+                                                    np.vstack([ref_w, ref_e]))
+                        wrist = aligned_position_errors(result.wrist, ref_w, transform)
+                        elbow = aligned_position_errors(result.elbow, ref_e, transform)
+                        rows.append({
+                            "task": task, "fs": fs, "noise": noise, "seed": seed,
+                            "method": method,
+                            "wrist": 100 * wrist["rms"], "wrist_3d": 100 * wrist["rms_3d"],
+                            "elbow": 100 * elbow["rms"], "elbow_3d": 100 * elbow["rms_3d"],
+                            "flexion": rms(np.rad2deg(result.elbow_flexion)
+                                           - truth.elbow_flexion),
+                            "rotation": rms(np.rad2deg(result.forearm_rotation)
+                                            - truth.forearm_rotation),
+                        })
+    return pd.DataFrame(rows)
+
+
+def broad() -> pd.DataFrame | None:
+    import scipy.io
+    import vqf
+
+    folder = SHARED / "broad"
+    if not folder.exists():
+        return None
+    rows = []
+    for path in sorted(folder.glob("*.mat")):
+        data = scipy.io.loadmat(path, squeeze_me=True)
+        fs = float(data["sampling_rate"])
+        gyr, acc, mag = (np.ascontiguousarray(data[k]) for k in ("imu_gyr", "imu_acc", "imu_mag"))
+        ref, movement = data["opt_quat"], data["movement"].astype(bool)
+        estimates = {
+            "offlineVQF 9D (package, raw rates)": vqf.offlineVQF(gyr, acc, mag, 1 / fs)["quat9D"],
+            "offlineVQF 6D (package, raw rates)": vqf.offlineVQF(gyr, acc, None, 1 / fs)["quat6D"],
+            "armtrack vqf (9D, mid-step rates)":
+                orientation.estimate_orientation(gyr, acc, mag, fs, "vqf"),
+            "armtrack vqf6d (mid-step rates)":
+                orientation.estimate_orientation(gyr, acc, mag, fs, "vqf6d"),
+            "armtrack strapdown (paper, eq. 2)":
+                orientation.estimate_orientation(gyr, acc, mag, fs, "strapdown"),
+        }
+        for name, quat in estimates.items():
+            errors = broad_errors(quat, ref, movement)
+            rows.append({"trial": path.stem, "estimator": name, **errors})
+    return pd.DataFrame(rows)
+
+
+def _long_recording(folder: Path, minutes: int, fs: float) -> Path:
+    """A 1-hour two-sensor recording: simulated 1-minute sessions laid end to end.
+
+    Each session starts and ends in the still start pose, so the joins are continuous.
+    """
+    session = simulate_task("reaching", fs=fs, seed=1, optical=False, duration=60.0)
+    rec = session.imu
+    for point in rec.points.values():
+        for kind in ("acc", "gyr", "mag"):
+            setattr(point, kind, np.tile(getattr(point, kind), (minutes, 1)))
+    path = bids.motion_path(folder, "01", "long", "imu")
+    bids.write_motion(path, rec)
+    bids.write_participants(folder, pd.DataFrame({"upper_arm_length": [0.3],
+                                                  "forearm_length": [0.26]}, index=["01"]))
+    return path
+
+
+BASELINE = """
+import sys, numpy as np, vqf
+from armtrack import bids
+rec = bids.read_motion(sys.argv[1])
+for p in rec.points.values():
+    vqf.offlineVQF(np.ascontiguousarray(p.gyr), np.ascontiguousarray(p.acc),
+                   np.ascontiguousarray(p.mag), 1.0 / rec.sampling_frequency)
+"""
+
+
+def speed(repeats: int = 3) -> dict:
+    exe = Path(sys.executable).with_name("armtrack")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = _long_recording(Path(tmp), 60, 100.0)
+        baseline, tracked = [], []
+        for i in range(repeats):
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-c", BASELINE, str(path)], check=True)
+            baseline.append(time.perf_counter() - t)
+            out = Path(tmp) / f"track{i}.tsv"
+            t = time.perf_counter()
+            subprocess.run([str(exe), "track", str(path), "--out", str(out), "--quiet"],
+                           check=True)
+            tracked.append(time.perf_counter() - t)
+        samples = bids.read_motion(path).n_samples
+    b, k = float(np.median(baseline)), float(np.median(tracked))
+    return {"samples": samples, "baseline_s": b, "track_s": k, "ratio": k / b,
+            "samples_per_s": 2 * samples / k}
+
+
+def _fmt(x, digits=2):
+    return f"{x:.{digits}f}"
+
+
+def report(acc: pd.DataFrame, broad_table, speed_result, args) -> str:
+    lines = ["# Benchmarks", "",
+             f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
+             f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
+             f"{platform.machine()}, {__import__('os').cpu_count()} cores.", ""]
+    lines += ["## Accuracy on simulated tasks", "",
+              f"{args.seeds} seeds (each a different random subject geometry and sensor "
+              f"mounting) per cell; noise = scale of the MT9B-like sensor errors. Positions: "
+              "per-axis RMS averaged over x, y, z after one rigid alignment fitted on wrist "
+              "and elbow together (the paper's metric), cm; `3d` = Euclidean RMS. Angles: "
+              "RMS, deg. Shoulder held fixed by every method in this version, so shrugging "
+              f"positions include the ~8 cm shoulder motion. Circle/rectangle sessions are "
+              f"{DURATION['circle']:.0f} s here.", ""]
+    mean = acc.groupby(["task", "fs", "noise", "method"])[
+        ["wrist", "wrist_3d", "elbow", "elbow_3d", "flexion", "rotation"]].mean().reset_index()
+    lines.append("| task | fs (Hz) | noise | method | wrist | wrist 3d | elbow | elbow 3d | "
+                 "flexion | rotation |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
+    for _, r in mean.iterrows():
+        lines.append(f"| {r.task} | {r.fs:g} | {r.noise:g} | {r.method} | {_fmt(r.wrist)} | "
+                     f"{_fmt(r.wrist_3d)} | {_fmt(r.elbow)} | {_fmt(r.elbow_3d)} | "
+                     f"{_fmt(r.flexion)} | {_fmt(r.rotation)} |")
+    lines += ["", "### Targets (25 Hz, noise 1)", "",
+              "| target | paper | armtrack | plain VQF | met |", "|---|---|---|---|---|"]
+    cell = mean[(mean.fs == 25) & (mean.noise == 1)].set_index(["task", "method"])
+
+    def target(label, task, column, limit, paper):
+        ours = cell.loc[(task, "armtrack"), column]
+        plain = cell.loc[(task, "vqf"), column]
+        lines.append(f"| {label} <= {limit} | {paper} | {_fmt(ours)} | {_fmt(plain)} | "
+                     f"{'yes' if ours <= limit else '**no**'} |")
+
+    target("reaching wrist RMS (cm)", "reaching", "wrist", 0.5, 0.7)
+    target("reaching elbow RMS (cm)", "reaching", "elbow", 0.3, 1.0)
+    target("reaching elbow flexion RMS (deg)", "reaching", "flexion", 1.2, 2.41)
+    target("forearm rotation RMS (deg)", "rotation", "rotation", 2.4, 4.83)
+    worse = []
+    for (task, fs, noise), group in mean.groupby(["task", "fs", "noise"]):
+        g = group.set_index("method")
+        for column in ("wrist", "elbow", "flexion", "rotation"):
+            if g.loc["armtrack", column] > g.loc["vqf", column] * 1.02 + 1e-3:
+                worse.append(f"{task} {fs:g} Hz noise {noise:g} {column}: "
+                             f"{_fmt(g.loc['armtrack', column], 3)} vs "
+                             f"{_fmt(g.loc['vqf', column], 3)}")
+    lines += ["", "No worse than plain VQF on any task (armtrack > 1.02 x VQF + 0.001 listed): "
+              + ("none" if not worse else ""), ""]
+    lines += [f"- {w}" for w in worse]
+    if broad_table is not None:
+        lines += ["", "## Orientation on BROAD (real data, ../shared/data/broad)", "",
+                  "RMSE over the movement samples, deg, after removing one constant heading "
+                  "offset between the optical and the IMU's world frame (Laidig et al., Data "
+                  "2021). Published reference: Madgwick's best single gain averages 4.96 deg "
+                  "total over all BROAD trials, VQF 2.9 deg over public sets.", "",
+                  "| trial | estimator | total | heading | inclination |", "|---|---|---|---|---|"]
+        for _, r in broad_table.iterrows():
+            lines.append(f"| {r.trial} | {r.estimator} | {_fmt(r.total)} | {_fmt(r.heading)} "
+                         f"| {_fmt(r.inclination)} |")
+    else:
+        lines += ["", "## Orientation on BROAD", "", "skipped: ../shared/data/broad not found"]
+    if speed_result:
+        s = speed_result
+        lines += ["", "## Speed", "",
+                  f"`armtrack track` on a 1-hour, 100 Hz two-sensor recording ({s['samples']} "
+                  f"samples per sensor), whole command (start-up, read, track, write), median "
+                  f"of 3: **{_fmt(s['track_s'])} s**; baseline, a Python process that reads "
+                  f"the same file with `armtrack.bids.read_motion` and runs `vqf.offlineVQF` on "
+                  f"both sensors: **{_fmt(s['baseline_s'])} s**. Ratio **{_fmt(s['ratio'])}** "
+                  f"(target <= 1.5); {s['samples_per_s'] / 1e6:.2f} M sensor-samples/s "
+                  "end to end."]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", default=str(ROOT / "reports" / "benchmarks.md"))
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--quick", action="store_true", help="1 seed, 25 Hz, noise 1")
+    parser.add_argument("--no-speed", action="store_true")
+    args = parser.parse_args()
+    rates, noises = ((25.0,), (1.0,)) if args.quick else ((25.0, 100.0), (0.5, 1.0, 2.0))
+    if args.quick:
+        args.seeds = 1
+    t = time.perf_counter()
+    acc = accuracy(args.seeds, rates, noises)
+    print(f"accuracy: {time.perf_counter() - t:.0f} s", file=sys.stderr)
+    broad_table = broad()
+    speed_result = None if args.no_speed else speed()
+    text = report(acc, broad_table, speed_result, args)
+    Path(args.out).write_text(text)
+    acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
