@@ -8,19 +8,14 @@ whole arrays (N samples) at once.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .rotations import (
-    from_rotation,
     quat_axis,
     quat_conjugate,
     quat_from_rotvec,
     quat_multiply,
     quat_rotate,
-    to_rotation,
     twist_angle,
     wrap_angle,
 )
@@ -102,6 +97,23 @@ def thorax_frame(upper_arm_segment_start: np.ndarray) -> np.ndarray:
     return np.column_stack([anterior, up, np.cross(anterior, up)])
 
 
+def euler_yxy(matrix: np.ndarray) -> np.ndarray:
+    """Intrinsic Y-X-Y Euler angles (rad, (N, 3)) of rotation matrices (N, 3, 3).
+
+    ``R = Ry(a) Rx(b) Ry(c)`` with ``b`` in [0, pi] (scipy's ``as_euler("YXY")`` convention);
+    at ``b`` = 0 or pi only ``a + c`` (or ``a - c``) is defined and ``c`` is set to 0.
+    """
+    beta = np.arccos(np.clip(matrix[:, 1, 1], -1.0, 1.0))
+    alpha = np.arctan2(matrix[:, 0, 1], matrix[:, 2, 1])
+    gamma = np.arctan2(matrix[:, 1, 0], -matrix[:, 1, 2])
+    locked = np.sin(beta) < 1e-6
+    if locked.any():  # R = Ry(a +- c): put it all in a
+        m = matrix[locked]
+        alpha[locked] = np.arctan2(m[:, 0, 2], m[:, 2, 2])
+        gamma[locked] = 0.0
+    return np.column_stack([alpha, beta, gamma])
+
+
 def isb_shoulder_angles(upper_arm_segment: np.ndarray, thorax: np.ndarray) -> np.ndarray:
     """ISB humerus angles against the thorax (Wu et al. 2005, Y-X-Y), rad (N, 3).
 
@@ -113,13 +125,10 @@ def isb_shoulder_angles(upper_arm_segment: np.ndarray, thorax: np.ndarray) -> np
     ok = np.all(np.isfinite(upper_arm_segment), axis=1)
     if not ok.any():
         return out
-    thorax_q = from_rotation(Rotation.from_matrix(thorax))
-    humerus_q = from_rotation(Rotation.from_matrix(SEGMENT_FROM_ISB_HUMERUS))
-    relative = quat_multiply(quat_multiply(quat_conjugate(thorax_q), upper_arm_segment[ok]),
-                             humerus_q)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # gimbal lock at zero elevation
-        alpha, beta, gamma = to_rotation(relative).as_euler("YXY").T
+    q = upper_arm_segment[ok]
+    segment = np.stack([quat_axis(q, 0), quat_axis(q, 1), quat_axis(q, 2)], axis=-1)
+    relative = thorax.T @ segment @ SEGMENT_FROM_ISB_HUMERUS
+    alpha, beta, gamma = euler_yxy(relative).T
     # scipy keeps the middle angle in [0, pi]; ISB's is -elevation: Ry(a+pi)Rx(b)Ry(c+pi)
     out[ok] = np.column_stack([wrap_angle(alpha - np.pi), beta, wrap_angle(gamma - np.pi)])
     return out

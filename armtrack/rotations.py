@@ -8,8 +8,12 @@ is scalar last; convert only through :func:`to_rotation` and :func:`from_rotatio
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+if TYPE_CHECKING:  # scipy.spatial is imported where it is used: it costs start-up time
+    from scipy.spatial.transform import Rotation
 
 __all__ = [
     "check_quaternions",
@@ -52,6 +56,8 @@ def check_quaternions(quat: np.ndarray) -> np.ndarray:
 
 def to_rotation(quat: np.ndarray) -> Rotation:
     """scipy Rotation from scalar-first quaternions ``(w, x, y, z)``, shape (..., 4)."""
+    from scipy.spatial.transform import Rotation
+
     q = np.asarray(quat, dtype=float)
     return Rotation.from_quat(q[..., [1, 2, 3, 0]])
 

@@ -242,3 +242,15 @@ def test_parallel_vqf_equals_sequential(sessions, monkeypatch):
     parallel = orientation.vqf_orientations(sensors, 25.0)
     for a, b in zip(sequential, parallel, strict=True):
         assert np.array_equal(a, b)
+
+
+def test_euler_yxy_matches_scipy():
+    from scipy.spatial.transform import Rotation
+
+    rots = Rotation.random(200, random_state=4)
+    ours = kinematics.euler_yxy(rots.as_matrix())
+    assert np.allclose(Rotation.from_euler("YXY", ours).as_matrix(), rots.as_matrix(), atol=1e-9)
+    assert np.allclose(ours, rots.as_euler("YXY"), atol=1e-7)
+    locked = Rotation.from_euler("Y", [[0.3], [-1.0]]).as_matrix()
+    back = Rotation.from_euler("YXY", kinematics.euler_yxy(locked)).as_matrix()
+    assert np.allclose(back, locked, atol=1e-9)
