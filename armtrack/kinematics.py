@@ -109,8 +109,11 @@ def euler_yxy(matrix: np.ndarray) -> np.ndarray:
     locked = np.sin(beta) < 1e-6
     if locked.any():  # R = Ry(a +- c): put it all in a
         m = matrix[locked]
-        alpha[locked] = np.arctan2(m[:, 0, 2], m[:, 2, 2])
+        up = m[:, 1, 1] > 0  # b = 0: R = Ry(a); b = pi: R = Ry(a) diag(1, -1, -1)
+        sign = np.where(up, 1.0, -1.0)
+        alpha[locked] = np.arctan2(sign * m[:, 0, 2], sign * m[:, 2, 2])
         gamma[locked] = 0.0
+        beta[locked] = np.where(up, 0.0, np.pi)
     return np.column_stack([alpha, beta, gamma])
 
 

@@ -251,6 +251,7 @@ def test_euler_yxy_matches_scipy():
     ours = kinematics.euler_yxy(rots.as_matrix())
     assert np.allclose(Rotation.from_euler("YXY", ours).as_matrix(), rots.as_matrix(), atol=1e-9)
     assert np.allclose(ours, rots.as_euler("YXY"), atol=1e-7)
-    locked = Rotation.from_euler("Y", [[0.3], [-1.0]]).as_matrix()
+    locked = np.concatenate([Rotation.from_euler("Y", [[0.3], [-1.0]]).as_matrix(),
+                             Rotation.from_euler("YXY", [[0.4, np.pi, 0.0]]).as_matrix()])
     back = Rotation.from_euler("YXY", kinematics.euler_yxy(locked)).as_matrix()
     assert np.allclose(back, locked, atol=1e-9)
