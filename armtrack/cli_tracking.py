@@ -55,11 +55,34 @@ def _cmd_track(args) -> int:
     recording = bids.read_motion(args.imu)
     upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
                                            args.forearm_length)
-    result = tracking.track(recording, upper, fore, method=args.method)
+    lam = None
+    if args.lambda_file:
+        from .shoulder import LambdaCalibration
+
+        lam = LambdaCalibration.load(args.lambda_file)
+    mode = args.shoulder
+    if mode is None and lam is not None:
+        mode = "lambda"
+    result = tracking.track(recording, upper, fore, method=args.method, shoulder_mode=mode,
+                            lambda_calibration=lam)
     write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
               f"with {args.method}: {out}")
+    return 0
+
+
+def _cmd_calibrate_lambda(args) -> int:
+    out = Path(args.out)
+    if out.exists():
+        raise ArmtrackError(out, "exists already; not overwritten")
+    recording = bids.read_motion(args.imu)
+    upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
+                                           args.forearm_length)
+    calibration = tracking.calibrate_lambda(recording, upper, fore, degree=args.degree)
+    calibration.save(out)
+    lam = ", ".join(f"{v:.3f}" for v in calibration.lam)
+    print(f"λ = diag({lam}) from {calibration.repetitions} repetitions: {out}")
     return 0
 
 
@@ -107,9 +130,23 @@ def add_commands(sub) -> None:
                     help="m (default: participants.tsv)")
     tr.add_argument("--method", default=tracking.DEFAULT_METHOD, choices=tracking.METHODS,
                     help=f"default {tracking.DEFAULT_METHOD}; zhou2008 = the paper's pipeline")
+    tr.add_argument("--lambda", dest="lambda_file", metavar="LAMBDA.json",
+                    help="λ calibration for the paper's shoulder estimator")
+    tr.add_argument("--shoulder", choices=tracking.SHOULDER_MODES,
+                    help="shoulder translation: estimate (armtrack default), lambda (paper, "
+                    "zhou2008 default, needs --lambda), fixed (vqf default)")
     tr.add_argument("--out", required=True, metavar="OUT.tsv")
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(func=_cmd_track)
+
+    cal = sub.add_parser("calibrate-lambda", help="fit the paper's λ on a calibration "
+                         "recording (shoulder still, ~20 repetitions)")
+    cal.add_argument("imu", metavar="CAL_IMU_TSV")
+    cal.add_argument("--upper-arm-length", type=float, metavar="M")
+    cal.add_argument("--forearm-length", type=float, metavar="M")
+    cal.add_argument("--degree", type=int, default=3, help="polynomial degree (default 3)")
+    cal.add_argument("--out", required=True, metavar="LAMBDA.json")
+    cal.set_defaults(func=_cmd_calibrate_lambda)
 
     ori = sub.add_parser("orientation", help="orientation of one IMU (time qw qx qy qz)")
     ori.add_argument("imu", metavar="IMU_MOTION_TSV")

@@ -14,9 +14,9 @@ Methods
     (zero phase), strapdown integration from the static start (eq. 2), eqs. 4-5, rolls as
     the paper has them (sensor axes taken as the segment axes; relative roll from the start).
 
-The shoulder is held at its start position (shoulder columns 0) until a shoulder estimator
-is selected.  Positions are in world axes (ENU with a magnetometer) with the origin at the
-start position of the shoulder.
+Shoulder translation (see :mod:`armtrack.shoulder`): armtrack's smoother by default, the
+paper's λ estimator for ``zhou2008`` (needs a λ calibration), or held fixed.  Positions are in
+world axes (ENU with a magnetometer) with the origin at the start position of the shoulder.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import bids, calibration, kinematics, orientation, signals
+from . import bids, calibration, kinematics, orientation, shoulder, signals
 from .errors import ArmtrackError, ArmtrackWarning
 
 METHODS = ("armtrack", "vqf", "zhou2008")
@@ -39,6 +39,8 @@ ANGLE_COLUMNS = ["elbow_flexion", "forearm_rotation"]
 EXTRA_COLUMNS = ["shoulder_plane_of_elevation", "shoulder_elevation", "shoulder_axial_rotation",
                  "interpolated"]
 TRACK_COLUMNS = ["time", *POSITION_COLUMNS, *ANGLE_COLUMNS, *EXTRA_COLUMNS]
+SHOULDER_MODES = ("estimate", "lambda", "fixed")
+DEFAULT_SHOULDER = {"armtrack": "estimate", "vqf": "fixed", "zhou2008": "lambda"}
 MAX_INTERPOLATED_GAP = 0.2  # s
 SATURATION_FRACTION = 0.001
 
@@ -180,6 +182,7 @@ def _orientations(method: str, arrays: dict, fs: float, start: int) -> dict[str,
 
 
 def _track_segment(method, arrays, fs, start, calib, source):
+    """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
     quats = _orientations(method, arrays, fs, start)
     if calib is None:
         calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
@@ -189,11 +192,23 @@ def _track_segment(method, arrays, fs, start, calib, source):
     # the hinge axis must be known for its constraint to say anything about heading
     if method == "armtrack" and calib.roll_source == "flexion":
         fore, heading = calibration.hinge_heading_correction(upper, fore, fs)
-    return upper, fore, heading, calib
+    return quats, upper, fore, heading, calib
+
+
+def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam):
+    if mode == "fixed":
+        return np.zeros((len(upper), 3))
+    (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+    arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
+                              gyr_u, gyr_f, fs, lengths[0], lengths[1], start)
+    if mode == "lambda":
+        return shoulder.paper_shoulder(arm, lam.lam)
+    return shoulder.estimate_shoulder(arm)
 
 
 def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
-          method: str = DEFAULT_METHOD) -> TrackResult:
+          method: str = DEFAULT_METHOD, *, shoulder_mode: str | None = None,
+          lambda_calibration: shoulder.LambdaCalibration | None = None) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -205,6 +220,12 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         m.
     method : str
         One of :data:`METHODS`.
+    shoulder_mode : {"estimate", "lambda", "fixed"}, optional
+        Shoulder translation: armtrack's smoother (default of ``armtrack``), the paper's λ
+        estimator (default of ``zhou2008``, needs ``lambda_calibration``) or held at its
+        start (default of ``vqf``).
+    lambda_calibration : LambdaCalibration, optional
+        From :func:`calibrate_lambda`; checked against the recording's subject and rate.
 
     Returns
     -------
@@ -218,6 +239,20 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
             raise ArmtrackError(source, f"{label} length {value} m is implausible "
                                 "(expected metres, 0.05 to 1)")
     fs = recording.sampling_frequency
+    mode = shoulder_mode or DEFAULT_SHOULDER[method]
+    if mode not in SHOULDER_MODES:
+        raise ArmtrackError(None, f"unknown shoulder mode {mode!r} "
+                            f"(known: {', '.join(SHOULDER_MODES)})")
+    if mode == "lambda":
+        if lambda_calibration is None:
+            raise ArmtrackError(source, "the paper's shoulder estimator needs a λ calibration "
+                                "(armtrack calibrate-lambda, then --lambda FILE) or "
+                                "--shoulder fixed")
+        lambda_calibration.check_applies(recording.subject, fs, source)
+        if lambda_calibration.orientation_method != method:
+            warnings.warn(f"{source}: λ was fitted with the {lambda_calibration.orientation_method}"
+                          f" orientation pipeline, tracking uses {method}", ArmtrackWarning,
+                          stacklevel=2)
     points = check_imu(recording)
     arrays, reports = {}, {}
     for name, point in points.items():
@@ -240,25 +275,33 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     upper = np.full((n, 4), np.nan)
     fore = np.full((n, 4), np.nan)
     heading = np.full(n, np.nan)
+    shoulder_path = np.full((n, 3), np.nan)
     calib = None
     for seg in segments:
         part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
-        u, f, h, calib = _track_segment(method, part, fs, start if calib is None else 1,
-                                        calib, source)
+        first = calib is None
+        quats, u, f, h, calib = _track_segment(method, part, fs, start if first else 1,
+                                               calib, source)
         upper[seg], fore[seg], heading[seg] = u, f, h
-    elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length)
+        # later stretches have no static start: nothing pins their shoulder
+        shoulder_path[seg] = _shoulder_path(mode, part, quats, u, f, fs, start if first else 0,
+                                            (upper_arm_length, forearm_length),
+                                            lambda_calibration)
+    elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length,
+                                              shoulder_path)
     thorax = kinematics.thorax_frame(upper[:start])
     interpolated = np.zeros(n, dtype=bool)
     for report in reports.values():
         interpolated |= report.filled
     return TrackResult(
         time=recording.time, wrist=wrist, elbow=elbow,
-        shoulder=np.where(np.isnan(elbow), np.nan, 0.0),
+        shoulder=shoulder_path,
         elbow_flexion=kinematics.elbow_flexion(upper, fore),
         forearm_rotation=kinematics.forearm_rotation(upper, fore),
         shoulder_angles=kinematics.isb_shoulder_angles(upper, thorax),
         upper_arm=upper, forearm=fore, interpolated=interpolated,
-        info={"method": method, "upper_arm_roll_deg": float(np.rad2deg(calib.upper_arm_roll)),
+        info={"method": method, "shoulder": mode,
+              "upper_arm_roll_deg": float(np.rad2deg(calib.upper_arm_roll)),
               "forearm_roll_deg": float(np.rad2deg(calib.forearm_roll)),
               "roll_source": calib.roll_source,
               "max_heading_correction_deg": float(np.rad2deg(np.nanmax(np.abs(heading))))
@@ -291,3 +334,48 @@ def segment_lengths(motion_tsv: Path, upper_arm_length: float | None,
             raise ArmtrackError(participants_file, f"no {column} for sub-{subject}")
         values.append(float(table.loc[subject, column]))
     return values[0], values[1]
+
+
+def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
+                     *, degree: int = 3, min_repetitions: int = shoulder.MIN_REPETITIONS,
+                     method: str = "zhou2008") -> shoulder.LambdaCalibration:
+    """Fit the paper's λ on a calibration recording (shoulder still, ~20 repetitions).
+
+    ``method`` is the orientation pipeline whose free accelerations and segment angles make
+    ``Sa`` and ``Sb`` (the paper's own by default); use the same one when tracking with it.
+
+    The recording is refused (ArmtrackError) when it has fewer than ``min_repetitions``
+    elbow movements, or when armtrack's own shoulder estimate says the shoulder moved by
+    more than ``MAX_CALIBRATION_SHOULDER_MOTION``.
+    """
+    source = str(recording.path or "recording")
+    ours = track(recording, upper_arm_length, forearm_length, "armtrack")
+    reps = shoulder.count_repetitions(ours.elbow_flexion, recording.sampling_frequency)
+    if reps == 0:
+        raise ArmtrackError(source, "no movement found: a λ calibration needs ~20 repetitions "
+                            "of elbow/shoulder movement with the shoulder held still")
+    if reps < min_repetitions:
+        raise ArmtrackError(source, f"only {reps} repetitions found; a λ calibration needs at "
+                            f"least {min_repetitions} (the paper used about 20)")
+    moved = float(np.nanmax(np.linalg.norm(ours.shoulder, axis=1)))
+    if moved > shoulder.MAX_CALIBRATION_SHOULDER_MOTION:
+        raise ArmtrackError(source, f"the shoulder moved (by up to {100 * moved:.1f} cm); a λ "
+                            "calibration needs it held still")
+    fs = recording.sampling_frequency
+    points = check_imu(recording)
+    arrays = {}
+    for name, point in points.items():
+        acc, gyr, mag, _ = _sensor_arrays(point, fs, source)
+        arrays[name] = (acc, gyr, mag)
+    start = int(round(calibration.START_DURATION * fs))
+    quats, upper, fore, _, _ = _track_segment(method, arrays, fs, start, None, source)
+    (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+    arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
+                              gyr_u, gyr_f, fs, upper_arm_length, forearm_length, start)
+    sa, sb, _ = shoulder.paper_terms(arm)
+    lam, residual = shoulder.fit_lambda(sa, sb, fs, degree)
+    return shoulder.LambdaCalibration(
+        lam=[float(v) for v in lam], degree=degree, residual_rms=[float(v) for v in residual],
+        source=str(recording.path or ""), subject=recording.subject, sampling_frequency=fs,
+        repetitions=reps, upper_arm_length=upper_arm_length, forearm_length=forearm_length,
+        orientation_method=method)

@@ -44,8 +44,9 @@ def test_track_output_contract(dataset, tmp_path, capsys):
     # lengths came from participants.tsv: the straight arm at the start is 0.58 m long
     assert np.isclose(np.linalg.norm(table[["wrist_x", "wrist_y", "wrist_z"]].iloc[0]), 0.58,
                       atol=0.005)
-    assert main(["track", str(_imu(dataset)), "--method", "zhou2008", "--upper-arm-length",
-                 "0.3", "--forearm-length", "0.25", "--out", str(tmp_path / "z.tsv")]) == 0
+    assert main(["track", str(_imu(dataset)), "--method", "zhou2008", "--shoulder", "fixed",
+                 "--upper-arm-length", "0.3", "--forearm-length", "0.25",
+                 "--out", str(tmp_path / "z.tsv")]) == 0
     z = pd.read_csv(tmp_path / "z.tsv", sep="\t")
     assert np.isclose(np.linalg.norm(z[["wrist_x", "wrist_y", "wrist_z"]].iloc[0]), 0.55,
                       atol=0.005)

@@ -21,6 +21,8 @@ def _truth(session, joint):
 
 
 def _quiet_track(session, method="armtrack", **kw):
+    if method == "zhou2008":
+        kw.setdefault("shoulder_mode", "fixed")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ArmtrackWarning)
         return track(session.imu, L_UA, L_FA, method=method, **kw)

@@ -72,17 +72,18 @@ def reaching(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -
 
 
 def shrugging(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
-    """Shoulder shrugs of ~8 cm with the arm hanging straight."""
+    """Shoulder shrugs of ~8 cm with the arm hanging straight, pausing at top and bottom."""
     t = _grid(duration)
     keys_t, lift, forward, elev = [0.0, START_STILL + 0.5], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
-    for t0, length in _repetitions(rng, START_STILL + 0.5, duration - END_STILL, 2.2):
+    # up, hold, down, a short rest: a person shrugging pauses at both ends
+    for t0, length in _repetitions(rng, START_STILL + 0.5, duration - END_STILL, 2.5):
         height = rng.uniform(0.07, 0.09)
-        keys_t += [t0 + 0.4 * length, t0 + 0.55 * length, t0 + length]
-        lift += [height, height, 0.0]
+        keys_t += [t0 + 0.35 * length, t0 + 0.5 * length, t0 + 0.85 * length, t0 + length]
+        lift += [height, height, 0.0, 0.0]
         fwd = rng.uniform(-0.01, 0.01)
-        forward += [fwd, fwd, 0.0]
+        forward += [fwd, fwd, 0.0, 0.0]
         e = _deg(rng.uniform(2, 5))
-        elev += [e, e, 0.0]
+        elev += [e, e, 0.0, 0.0]
     keys_t.append(duration - END_STILL)
     for series in (lift, forward, elev):
         series.append(0.0)
