@@ -22,7 +22,7 @@ def _positive(value: str) -> float:
 def _cmd_simulate(args) -> int:
     from . import bids
     from .simulate import ArmGeometry, make_demo, simulate_task, write_session
-    from .simulate.tasks import TASKS
+    from .simulate.tasks import EXTRA_TASKS, TASKS
 
     if args.demo:
         root = Path(args.demo)
@@ -34,8 +34,9 @@ def _cmd_simulate(args) -> int:
         return 0
     if not args.task or not args.out:
         raise ArmtrackError(None, "simulate needs --demo DIR, or --task and --out")
-    if args.task not in TASKS:
-        raise ArmtrackError(None, f"unknown task {args.task!r} (known: {', '.join(TASKS)})")
+    if args.task not in TASKS + EXTRA_TASKS:
+        raise ArmtrackError(None, f"unknown task {args.task!r} "
+                            f"(known: {', '.join(TASKS + EXTRA_TASKS)})")
     geometry = ArmGeometry(upper_arm_length=args.upper_arm_length,
                            forearm_length=args.forearm_length)
     session = simulate_task(args.task, geometry, fs=args.fs, noise=args.noise, seed=args.seed,

@@ -285,7 +285,7 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
     reweighted least squares, on top of the Gaussian ``sigma_p``): displacements the
     accelerations only weakly support, such as double-integrated noise while the shoulder
     is still, shrink to zero, while a clear excursion (a shrug) is kept.  ``anchor``, if
-    given, pins sample 0 to that position (streaming windows).
+    given ((3,) or (K, 3)), pins the first K samples to those positions (streaming).
     """
     from scipy.linalg import solveh_banded
 
@@ -296,8 +296,10 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
     base = np.full(n, 1.0 / settings.excursion**2)
     base[:start] = pin
     if anchor is not None:
-        base[0] += pin
-        rhs[0] += pin * np.asarray(anchor)
+        anchor = np.atleast_2d(anchor)
+        for k, position in enumerate(anchor):
+            base[k] += pin
+            rhs[k] += pin * position
     path = np.empty((n, 3))
     for axis in range(3):
         extra = np.zeros(n)
@@ -322,8 +324,9 @@ class StreamingShoulder:
     """Fixed-lag version of :func:`estimate_shoulder`: bounded latency for live use.
 
     Feed chunks of :func:`shoulder_acceleration` output (acceleration, weight, rest);
-    each call returns the positions that are now ``lag`` s old, solved over the last
-    ``window`` s with the first sample of the window pinned to what was already output.
+    each call returns the positions that are now ``lag`` s old.  Every solve covers the
+    last ``window`` s, with its first two samples pinned to what was already output
+    (position and velocity stay continuous).
 
     Parameters
     ----------
@@ -343,39 +346,42 @@ class StreamingShoulder:
             raise ValueError("window must be longer than lag")
         self.fs, self.start = fs, start
         self.lag_samples = max(1, int(round(lag * fs)))
-        self.window_samples = int(round(window * fs))
+        self.window_samples = max(int(round(window * fs)), self.lag_samples + 3)
         self.settings = settings or ShoulderSettings()
         self._acc = np.zeros((0, 3))
         self._weight = np.zeros(0)
         self._rest = np.zeros(0, dtype=bool)
         self._offset = 0  # absolute index of the buffer's first sample
-        self._out: list[np.ndarray] = []
-        self._emitted = 0  # absolute number of samples output
+        self._done = np.zeros((0, 3))  # output positions still inside the buffer
+        self._emitted = 0
+
+    def _solve(self, upto: int) -> np.ndarray:
+        """Solve over the buffer and return the new positions up to absolute ``upto``."""
+        pinned = min(2, len(self._done))
+        anchors = self._done[:pinned] if self._emitted else None
+        path = solve_path(self._acc, self._weight, self._rest, self.fs,
+                          max(0, self.start - self._offset), self.settings,
+                          anchor=anchors)
+        fresh = path[self._emitted - self._offset:upto - self._offset]
+        self._done = np.vstack([self._done, fresh])
+        self._emitted = upto
+        return fresh
 
     def update(self, acceleration, weight, rest) -> np.ndarray:
         """Add (M, 3), (M,), (M,) samples; returns the newly final positions (K, 3), m."""
         self._acc = np.vstack([self._acc, acceleration])
         self._weight = np.concatenate([self._weight, weight])
         self._rest = np.concatenate([self._rest, rest])
-        total = self._offset + len(self._acc)
-        ready = total - self.lag_samples
+        ready = self._offset + len(self._acc) - self.lag_samples
         if ready <= self._emitted:
             return np.zeros((0, 3))
-        anchor = self._out[-1][-1] if self._out else None
-        begin = self._emitted - 1 if self._emitted else 0  # re-solve from the last output
-        local = begin - self._offset
-        start = max(0, self.start - begin)
-        path = solve_path(self._acc[local:], self._weight[local:], self._rest[local:],
-                          self.fs, start, self.settings,
-                          anchor=anchor if self._emitted else None)
-        fresh = path[(self._emitted - begin):(ready - begin)]
-        self._out.append(fresh)
-        self._emitted = ready
-        keep_from = max(0, self._emitted - 1 - self._offset - self.window_samples)
-        if keep_from:
-            self._acc, self._weight = self._acc[keep_from:], self._weight[keep_from:]
-            self._rest = self._rest[keep_from:]
-            self._offset += keep_from
+        fresh = self._solve(ready)
+        drop = max(0, len(self._acc) - self.window_samples)
+        drop = min(drop, self._emitted - self._offset - 2)  # keep two output samples
+        if drop > 0:
+            self._acc, self._weight = self._acc[drop:], self._weight[drop:]
+            self._rest, self._done = self._rest[drop:], self._done[drop:]
+            self._offset += drop
         return fresh
 
     def finish(self) -> np.ndarray:
@@ -383,14 +389,7 @@ class StreamingShoulder:
         total = self._offset + len(self._acc)
         if total <= self._emitted:
             return np.zeros((0, 3))
-        begin = max(self._emitted - 1, 0)
-        local = begin - self._offset
-        anchor = self._out[-1][-1] if self._out else None
-        path = solve_path(self._acc[local:], self._weight[local:], self._rest[local:], self.fs,
-                          max(0, self.start - begin), self.settings, anchor=anchor)
-        fresh = path[(self._emitted - begin):]
-        self._emitted = total
-        return fresh
+        return self._solve(total)
 
 
 # ---------------------------------------------------------------------------------------

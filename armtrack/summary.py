@@ -25,20 +25,17 @@ def recording_errors(result: tracking.TrackResult, truth: pd.DataFrame) -> dict[
     """Paper-style errors of one tracked recording against its truth table.
 
     Positions: per-axis RMS averaged over x, y, z after one rigid alignment (fitted on the
-    wrist and elbow together), in cm; angles: RMS in deg.
+    wrist, elbow and shoulder together), in cm; angles: RMS in deg.
     """
     from .metrics import rigid_transform
 
-    est = np.vstack([result.wrist, result.elbow])
-    ref = np.vstack([truth[[f"wrist_{a}" for a in "xyz"]].to_numpy(),
-                     truth[[f"elbow_{a}" for a in "xyz"]].to_numpy()])
-    transform = rigid_transform(est, ref)
+    joints = ("wrist", "elbow", "shoulder")
+    refs = {j: truth[[f"{j}_{a}" for a in "xyz"]].to_numpy() for j in joints}
+    transform = rigid_transform(np.vstack([getattr(result, j) for j in joints]),
+                                np.vstack([refs[j] for j in joints]))
     out = {}
-    for joint in ("wrist", "elbow", "shoulder"):
-        stats = aligned_position_errors(getattr(result, joint),
-                                        truth[[f"{joint}_{a}" for a in "xyz"]].to_numpy(),
-                                        transform=transform if joint != "shoulder" else
-                                        (np.eye(3), np.zeros(3)))
+    for joint in joints:
+        stats = aligned_position_errors(getattr(result, joint), refs[joint], transform)
         out[f"{joint}_rms_cm"] = 100 * stats["rms"]
     out["elbow_flexion_rms_deg"] = rms(np.rad2deg(result.elbow_flexion) - truth.elbow_flexion)
     out["forearm_rotation_rms_deg"] = rms(np.rad2deg(result.forearm_rotation)
@@ -46,17 +43,32 @@ def recording_errors(result: tracking.TrackResult, truth: pd.DataFrame) -> dict[
     return out
 
 
+def subject_lambda(root: Path, subject: str, lengths, cache: dict):
+    """The paper's λ for a subject, fitted on its ``lambdacal`` recording (None without one)."""
+    if subject not in cache:
+        files = bids.find_recordings(root, subject=subject, task="lambdacal",
+                                     tracking_system="imu")
+        cache[subject] = None
+        if files:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ArmtrackWarning)
+                cache[subject] = tracking.calibrate_lambda(bids.read_motion(files[0]), *lengths)
+    return cache[subject]
+
+
 def summarise_dataset(root: Path, methods=tracking.METHODS) -> pd.DataFrame:
     """Track all IMU recordings of a dataset with each method; one row per task and method.
 
     Rows carry the mean over subjects of :func:`recording_errors` (truth needed; recordings
-    without truth are tracked and counted, their errors left empty).
+    without truth are tracked and counted, their errors left empty).  ``zhou2008`` uses the
+    λ fitted on the subject's ``lambdacal`` recording (a fixed shoulder without one).
     """
     root = Path(root)
     files = bids.find_recordings(root, tracking_system="imu")
     if not files:
         raise ArmtrackError(root, "no IMU recordings (*_tracksys-imu_motion.tsv) found")
     participants = bids.read_participants(root)
+    lambdas = {}
     rows = []
     for path in files:
         ent = bids.parse_entities(path)
@@ -66,11 +78,17 @@ def summarise_dataset(root: Path, methods=tracking.METHODS) -> pd.DataFrame:
         recording = bids.read_motion(path)
         truth_path = truth_file(root, path)
         truth = pd.read_csv(truth_path, sep="\t") if truth_path else None
+        lengths = (participants.loc[subject, "upper_arm_length"],
+                   participants.loc[subject, "forearm_length"])
         for method in methods:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ArmtrackWarning)
-                result = tracking.track(recording, participants.loc[subject, "upper_arm_length"],
-                                        participants.loc[subject, "forearm_length"], method)
+                options = {}
+                if method == "zhou2008":
+                    lam = subject_lambda(root, subject, lengths, lambdas)
+                    options = ({"lambda_calibration": lam} if lam is not None
+                               else {"shoulder_mode": "fixed"})
+                result = tracking.track(recording, *lengths, method, **options)
             row = {"task": ent.get("task"), "method": method, "subject": subject}
             if truth is not None:
                 row.update(recording_errors(result, truth))

@@ -350,6 +350,10 @@ def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm
     """
     source = str(recording.path or "recording")
     ours = track(recording, upper_arm_length, forearm_length, "armtrack")
+    moved = float(np.nanmax(np.linalg.norm(ours.shoulder, axis=1)))
+    if moved > shoulder.MAX_CALIBRATION_SHOULDER_MOTION:
+        raise ArmtrackError(source, f"the shoulder moved (by up to {100 * moved:.1f} cm); a λ "
+                            "calibration needs it held still")
     reps = shoulder.count_repetitions(ours.elbow_flexion, recording.sampling_frequency)
     if reps == 0:
         raise ArmtrackError(source, "no movement found: a λ calibration needs ~20 repetitions "
@@ -357,10 +361,6 @@ def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm
     if reps < min_repetitions:
         raise ArmtrackError(source, f"only {reps} repetitions found; a λ calibration needs at "
                             f"least {min_repetitions} (the paper used about 20)")
-    moved = float(np.nanmax(np.linalg.norm(ours.shoulder, axis=1)))
-    if moved > shoulder.MAX_CALIBRATION_SHOULDER_MOTION:
-        raise ArmtrackError(source, f"the shoulder moved (by up to {100 * moved:.1f} cm); a λ "
-                            "calibration needs it held still")
     fs = recording.sampling_frequency
     points = check_imu(recording)
     arrays = {}

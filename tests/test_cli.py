@@ -122,3 +122,36 @@ def test_summary_on_a_dataset(dataset, capsys):
     assert main(["summary", str(dataset), "--method", "armtrack"]) == 0
     out = capsys.readouterr().out
     assert "reaching" in out and "wrist_rms_cm" in out
+
+
+def test_calibrate_lambda_and_track_with_it(dataset, tmp_path, capsys):
+    assert main(["simulate", "--task", "lambdacal", "--subject", "01", "--out", str(dataset),
+                 "--seed", "4", "--upper-arm-length", "0.31", "--forearm-length", "0.27",
+                 "--no-optical"]) == 0
+    cal_file = bids.motion_path(dataset, "01", "lambdacal", "imu")
+    lam = tmp_path / "lambda.json"
+    assert main(["calibrate-lambda", str(cal_file), "--out", str(lam)]) == 0
+    assert "λ = diag(" in capsys.readouterr().out
+    out = tmp_path / "paper.tsv"
+    assert main(["track", str(_imu(dataset)), "--method", "zhou2008", "--lambda", str(lam),
+                 "--out", str(out)]) == 0
+    assert len(pd.read_csv(out, sep="\t")) == bids.read_motion(_imu(dataset)).n_samples
+    # without λ the paper's method refuses, naming the way out
+    code, err = _error_of(["track", str(_imu(dataset)), "--method", "zhou2008",
+                           "--out", str(tmp_path / "p2.tsv")], capsys)
+    assert code == 2 and "--lambda" in err
+    # a calibration made on a recording whose shoulder is not still is refused
+    code, err = _error_of(["calibrate-lambda", str(_imu(dataset)), "--out",
+                           str(tmp_path / "l2.json")], capsys)
+    assert code == 2 and "repetitions" in err and not (tmp_path / "l2.json").exists()
+    # a λ file from another subject
+    data = __import__("json").loads(lam.read_text())
+    data["subject"] = "02"
+    other = tmp_path / "other.json"
+    other.write_text(__import__("json").dumps(data))
+    code, err = _error_of(["track", str(_imu(dataset)), "--method", "zhou2008", "--lambda",
+                           str(other), "--out", str(tmp_path / "p3.tsv")], capsys)
+    assert code == 2 and "sub-02" in err
+    code, err = _error_of(["track", str(_imu(dataset)), "--lambda", str(tmp_path / "nope.json"),
+                           "--out", str(tmp_path / "p4.tsv")], capsys)
+    assert code == 2 and "not found" in err

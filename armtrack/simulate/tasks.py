@@ -18,8 +18,11 @@ WRIST_ABOVE_DESK = 0.03  # m, wrist centre above the paper
 CIRCLE_RADIUS = 0.10  # m
 RECTANGLE_SIZE = (0.20, 0.14)  # m, lateral x anterior
 TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle", "lambdacal")
+#: tasks the simulator knows besides the demo's: a long session of intermittent movement
+EXTRA_TASKS = ("intermittent",)
 DEFAULT_DURATION = {"reaching": 20.0, "shrugging": 20.0, "rotation": 20.0,
-                    "circle": 120.0, "rectangle": 120.0, "lambdacal": 50.0}
+                    "circle": 120.0, "rectangle": 120.0, "lambdacal": 50.0,
+                    "intermittent": 600.0}
 
 _deg = np.deg2rad
 
@@ -234,8 +237,30 @@ def rectangle(geometry: ArmGeometry, rng: np.random.Generator, duration: float) 
     return _designed_path(geometry, duration, path)
 
 
+def intermittent(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+    """A long session: bouts of reaching, shrugging or forearm rotation between rests.
+
+    Each bout starts and ends in the start pose, so the pieces join smoothly.
+    """
+    t = _grid(duration)
+    pose = np.zeros((len(t), len(POSE_CHANNELS)))
+    clock = START_STILL
+    bouts = (reaching, shrugging, rotation)
+    while True:
+        clock += rng.uniform(3.0, 15.0)  # rest
+        length = rng.uniform(10.0, 16.0)
+        if clock + length > duration - END_STILL:
+            break
+        _, part = bouts[int(rng.integers(len(bouts)))](geometry, rng, length)
+        begin = int(round(clock * INTERNAL_RATE))
+        pose[begin:begin + len(part)] = part
+        clock += length
+    return t, pose
+
+
 _TASK_FUNCTIONS = {"reaching": reaching, "shrugging": shrugging, "rotation": rotation,
-                   "circle": circle, "rectangle": rectangle, "lambdacal": lambdacal}
+                   "circle": circle, "rectangle": rectangle, "lambdacal": lambdacal,
+                   "intermittent": intermittent}
 
 
 def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
@@ -253,7 +278,7 @@ def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
         s; defaults to :data:`DEFAULT_DURATION` of the task.
     """
     if task not in _TASK_FUNCTIONS:
-        raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS)})")
+        raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS + EXTRA_TASKS)})")
     duration = DEFAULT_DURATION[task] if duration is None else float(duration)
     if duration < START_STILL + END_STILL + 4.0:
         raise ValueError(f"duration {duration} s is too short for task {task!r}")
