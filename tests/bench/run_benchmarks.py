@@ -24,11 +24,12 @@ from armtrack.benchmarks import broad_errors
 from armtrack.errors import ArmtrackWarning
 from armtrack.metrics import aligned_position_errors, rigid_transform, rms
 from armtrack.simulate import ArmGeometry, SensorMount, simulate_task
-from armtrack.tracking import METHODS, track
+from armtrack.tracking import calibrate_lambda, track
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "data"
 TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
+SHOULDER_TASKS = ("reaching", "shrugging")
 DURATION = {"circle": 40.0, "rectangle": 40.0}  # shorter than the 2-min demo, for run time
 PAPER = {  # Zhou et al. 2008, RMS: wrist / elbow cm, flexion / rotation deg
     "reaching": {"wrist": 0.7, "elbow": 1.0, "flexion": 2.41},
@@ -49,37 +50,82 @@ def random_geometry(rng: np.random.Generator) -> ArmGeometry:
         facing=rng.uniform(-np.pi, np.pi), shoulder_height=rng.uniform(1.0, 1.1))
 
 
+#: (label, tracking method, shoulder mode, λ orientation pipeline)
+VARIANTS = (
+    ("armtrack", "armtrack", "estimate", None),
+    ("armtrack, fixed shoulder", "armtrack", "fixed", None),
+    ("vqf", "vqf", "fixed", None),
+    ("zhou2008", "zhou2008", "lambda", "zhou2008"),
+    ("λ on armtrack orientation", "armtrack", "lambda", "armtrack"),
+)
+
+
+def _quiet(function, *args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ArmtrackWarning)
+        return function(*args, **kwargs)
+
+
 def accuracy(seeds: int, rates, noises) -> pd.DataFrame:
     rows = []
-    for task in TASKS:
-        for fs in rates:
-            for noise in noises:
-                for seed in range(seeds):
-                    geometry = random_geometry(np.random.default_rng(1000 + seed))
+    for fs in rates:
+        for noise in noises:
+            for seed in range(seeds):
+                geometry = random_geometry(np.random.default_rng(1000 + seed))
+                lengths = (geometry.upper_arm_length, geometry.forearm_length)
+                cal = simulate_task("lambdacal", geometry, fs=fs, noise=noise, seed=500 + seed,
+                                    optical=False)
+                lambdas = {m: _quiet(calibrate_lambda, cal.imu, *lengths, method=m)
+                           for m in ("zhou2008", "armtrack")}
+                for task in TASKS:
                     session = simulate_task(task, geometry, fs=fs, noise=noise, seed=seed,
                                             optical=False, duration=DURATION.get(task))
                     truth = session.truth
-                    for method in METHODS:
-                        with warnings.catch_warnings():
-                            warnings.simplefilter("ignore", ArmtrackWarning)
-                            result = track(session.imu, geometry.upper_arm_length,
-                                           geometry.forearm_length, method)
-                        ref_w = truth[[f"wrist_{a}" for a in "xyz"]].to_numpy()
-                        ref_e = truth[[f"elbow_{a}" for a in "xyz"]].to_numpy()
-                        transform = rigid_transform(np.vstack([result.wrist, result.elbow]),
-                                                    np.vstack([ref_w, ref_e]))
-                        wrist = aligned_position_errors(result.wrist, ref_w, transform)
-                        elbow = aligned_position_errors(result.elbow, ref_e, transform)
-                        rows.append({
-                            "task": task, "fs": fs, "noise": noise, "seed": seed,
-                            "method": method,
-                            "wrist": 100 * wrist["rms"], "wrist_3d": 100 * wrist["rms_3d"],
-                            "elbow": 100 * elbow["rms"], "elbow_3d": 100 * elbow["rms_3d"],
-                            "flexion": rms(np.rad2deg(result.elbow_flexion)
-                                           - truth.elbow_flexion),
-                            "rotation": rms(np.rad2deg(result.forearm_rotation)
-                                            - truth.forearm_rotation),
-                        })
+                    refs = {j: truth[[f"{j}_{a}" for a in "xyz"]].to_numpy()
+                            for j in ("wrist", "elbow", "shoulder")}
+                    for label, method, mode, lam_method in VARIANTS:
+                        if task not in SHOULDER_TASKS and label not in ("armtrack", "vqf",
+                                                                        "zhou2008"):
+                            continue
+                        result = _quiet(track, session.imu, *lengths, method,
+                                        shoulder_mode=mode,
+                                        lambda_calibration=lambdas.get(lam_method))
+                        est = {j: getattr(result, j) for j in refs}
+                        transform = rigid_transform(np.vstack(list(est.values())),
+                                                    np.vstack(list(refs.values())))
+                        row = {"task": task, "fs": fs, "noise": noise, "seed": seed,
+                               "method": label}
+                        for joint in refs:
+                            stats = aligned_position_errors(est[joint], refs[joint], transform)
+                            row[joint] = 100 * stats["rms"]
+                            row[f"{joint}_3d"] = 100 * stats["rms_3d"]
+                        row["flexion"] = rms(np.rad2deg(result.elbow_flexion)
+                                             - truth.elbow_flexion)
+                        row["rotation"] = rms(np.rad2deg(result.forearm_rotation)
+                                              - truth.forearm_rotation)
+                        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def drift(seeds: int, minutes: float = 10.0) -> pd.DataFrame:
+    """Shoulder and wrist error against time on long intermittent sessions (25 Hz)."""
+    rows = []
+    for seed in range(seeds):
+        geometry = random_geometry(np.random.default_rng(2000 + seed))
+        session = simulate_task("intermittent", geometry, fs=25.0, seed=seed, optical=False,
+                                duration=60.0 * minutes)
+        result = _quiet(track, session.imu, geometry.upper_arm_length,
+                        geometry.forearm_length)
+        t = session.truth.time.to_numpy()
+        for joint in ("shoulder", "wrist"):
+            ref = session.truth[[f"{joint}_{a}" for a in "xyz"]].to_numpy()
+            err = np.linalg.norm(getattr(result, joint) - ref, axis=1)
+            slope = np.polyfit(t / 60.0, err, 1)[0]
+            per_minute = [float(np.sqrt(np.mean(err[(t >= 60 * m) & (t < 60 * (m + 1))] ** 2)))
+                          for m in range(int(minutes))]
+            rows.append({"seed": seed, "joint": joint, "slope_cm_per_min": 100 * slope,
+                         "max_cm": 100 * err.max(),
+                         **{f"min{m + 1}": 100 * v for m, v in enumerate(per_minute)}})
     return pd.DataFrame(rows)
 
 
@@ -163,7 +209,7 @@ def _fmt(x, digits=2):
     return f"{x:.{digits}f}"
 
 
-def report(acc: pd.DataFrame, broad_table, speed_result, args) -> str:
+def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -173,32 +219,40 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args) -> str:
               f"mounting) per cell; noise = scale of the MT9B-like sensor errors. Positions: "
               "per-axis RMS averaged over x, y, z after one rigid alignment fitted on wrist "
               "and elbow together (the paper's metric), cm; `3d` = Euclidean RMS. Angles: "
-              "RMS, deg. Shoulder held fixed by every method in this version, so shrugging "
-              f"positions include the ~8 cm shoulder motion. Circle/rectangle sessions are "
+              "RMS, deg; one alignment fitted on wrist, elbow and shoulder together. "
+              "Methods: `armtrack` (default; shoulder smoother), `armtrack, fixed shoulder`, "
+              "`vqf` (plain VQF + kinematics, fixed shoulder), `zhou2008` (the paper's "
+              "pipeline with λ fitted on a `lambdacal` session of the same subject), `λ on "
+              "armtrack orientation` (the paper's shoulder estimator fed armtrack's "
+              "orientations, to separate its two parts). Circle/rectangle sessions are "
               f"{DURATION['circle']:.0f} s here.", ""]
-    mean = acc.groupby(["task", "fs", "noise", "method"])[
-        ["wrist", "wrist_3d", "elbow", "elbow_3d", "flexion", "rotation"]].mean().reset_index()
+    columns = ["wrist", "wrist_3d", "elbow", "elbow_3d", "shoulder", "flexion", "rotation"]
+    mean = acc.groupby(["task", "fs", "noise", "method"])[columns].mean().reset_index()
     lines.append("| task | fs (Hz) | noise | method | wrist | wrist 3d | elbow | elbow 3d | "
-                 "flexion | rotation |")
-    lines.append("|---|---|---|---|---|---|---|---|---|---|")
+                 "shoulder | flexion | rotation |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
     for _, r in mean.iterrows():
         lines.append(f"| {r.task} | {r.fs:g} | {r.noise:g} | {r.method} | {_fmt(r.wrist)} | "
                      f"{_fmt(r.wrist_3d)} | {_fmt(r.elbow)} | {_fmt(r.elbow_3d)} | "
-                     f"{_fmt(r.flexion)} | {_fmt(r.rotation)} |")
+                     f"{_fmt(r.shoulder)} | {_fmt(r.flexion)} | {_fmt(r.rotation)} |")
     lines += ["", "### Targets (25 Hz, noise 1)", "",
-              "| target | paper | armtrack | plain VQF | met |", "|---|---|---|---|---|"]
+              "| target | paper | armtrack | comparison | met |", "|---|---|---|---|---|"]
     cell = mean[(mean.fs == 25) & (mean.noise == 1)].set_index(["task", "method"])
 
-    def target(label, task, column, limit, paper):
+    def target(label, task, column, limit, paper, other="vqf"):
         ours = cell.loc[(task, "armtrack"), column]
-        plain = cell.loc[(task, "vqf"), column]
-        lines.append(f"| {label} <= {limit} | {paper} | {_fmt(ours)} | {_fmt(plain)} | "
+        versus = cell.loc[(task, other), column]
+        lines.append(f"| {label} <= {limit} | {paper} | {_fmt(ours)} | {other}: {_fmt(versus)} | "
                      f"{'yes' if ours <= limit else '**no**'} |")
 
     target("reaching wrist RMS (cm)", "reaching", "wrist", 0.5, 0.7)
     target("reaching elbow RMS (cm)", "reaching", "elbow", 0.3, 1.0)
     target("reaching elbow flexion RMS (deg)", "reaching", "flexion", 1.2, 2.41)
     target("forearm rotation RMS (deg)", "rotation", "rotation", 2.4, 4.83)
+    target("shrugging shoulder RMS (cm)", "shrugging", "shoulder", 0.3, 0.4,
+           "armtrack, fixed shoulder")
+    target("shrugging wrist RMS (cm)", "shrugging", "wrist", 0.5, 0.7, "armtrack, fixed shoulder")
+    target("shrugging elbow RMS (cm)", "shrugging", "elbow", 0.4, 0.5, "armtrack, fixed shoulder")
     worse = []
     for (task, fs, noise), group in mean.groupby(["task", "fs", "noise"]):
         g = group.set_index("method")
@@ -210,6 +264,30 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args) -> str:
     lines += ["", "No worse than plain VQF on any task (armtrack > 1.02 x VQF + 0.001 listed): "
               + ("none" if not worse else ""), ""]
     lines += [f"- {w}" for w in worse]
+    fixed_worse = []
+    for (fs, noise), group in mean[mean.task == "reaching"].groupby(["fs", "noise"]):
+        g = group.set_index("method")
+        for column in ("wrist", "elbow", "shoulder"):
+            if g.loc["armtrack", column] > g.loc["armtrack, fixed shoulder", column] + 0.005:
+                fixed_worse.append(f"{fs:g} Hz noise {noise:g} {column}: "
+                                   f"{_fmt(g.loc['armtrack', column], 3)} vs "
+                                   f"{_fmt(g.loc['armtrack, fixed shoulder', column], 3)}")
+    lines += ["", "Reaching (shoulder still): estimated shoulder no worse than a fixed one "
+              "(listed where worse by > 0.005 cm): " + ("none" if not fixed_worse else ""), ""]
+    lines += [f"- {w}" for w in fixed_worse]
+    if drift_table is not None and len(drift_table):
+        lines += ["", "## Drift over a 10-minute session (25 Hz, intermittent movement)", "",
+                  f"{drift_table.seed.nunique()} sessions of bouts of reaching, shrugging and "
+                  "forearm rotation between rests; 3-D error without alignment, cm; slope of a "
+                  "line fitted to the error against time, cm/min.", "",
+                  "| joint | slope (cm/min) | max error | RMS error per minute 1..10 |",
+                  "|---|---|---|---|"]
+        for joint, g in drift_table.groupby("joint"):
+            per_min = " ".join(_fmt(g[f"min{m}"].mean()) for m in range(1, 11)
+                               if f"min{m}" in g)
+            lines.append(f"| {joint} | {_fmt(g.slope_cm_per_min.mean(), 3)} (worst "
+                         f"{_fmt(g.slope_cm_per_min.abs().max(), 3)}) | "
+                         f"{_fmt(g.max_cm.max())} | {per_min} |")
     if broad_table is not None:
         lines += ["", "## Orientation on BROAD (real data, ../shared/data/broad)", "",
                   "RMSE over the movement samples, deg, after removing one constant heading "
@@ -248,9 +326,10 @@ def main() -> int:
     t = time.perf_counter()
     acc = accuracy(args.seeds, rates, noises)
     print(f"accuracy: {time.perf_counter() - t:.0f} s", file=sys.stderr)
+    drift_table = drift(1 if args.quick else args.seeds, 10.0)
     broad_table = broad()
     speed_result = None if args.no_speed else speed()
-    text = report(acc, broad_table, speed_result, args)
+    text = report(acc, broad_table, speed_result, args, drift_table)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
