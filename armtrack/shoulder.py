@@ -72,19 +72,28 @@ class ShoulderSettings:
     Attributes
     ----------
     acceleration_noise : float
-        S.D. of a shoulder-acceleration estimate with the arm not rotating, m/s^2 (noise and
-        gravity leakage from a fraction of a degree of tilt error).
+        S.D. of a shoulder-acceleration estimate with the arm not rotating, m/s^2 (gravity
+        leakage from a fraction of a degree of tilt error); raised to the noise measured in
+        the static start window when that is larger.
+    acceleration_noise_density : float
+        White accelerometer noise, m/s^2/sqrt(Hz) (adds ``density^2 fs / 2`` to the variance).
     lever_uncertainty : float
         Uncertainty of the lever arms, m; the rotation terms' error grows with it.
     excursion : float
         S.D. of the shoulder's displacement from its start position, m.
     rest_velocity : float
-        S.D. of the shoulder velocity while the arm is still, m/s.
+        S.D. of the shoulder velocity while the arm is still or its acceleration quiet, m/s.
     rest_rate, rest_acceleration : float
         Both sensors below these (rad/s, m/s^2 of free acceleration) around a sample make
         it a rest sample.
     rest_window : float
         Half-width of the window those limits must hold in, s.
+    quiet_window, quiet_energy : float
+        The shoulder counts as still where its normalised acceleration energy
+        ``w |a|^2 / 3``, averaged over +-``quiet_window`` s, stays below ``quiet_energy``
+        throughout that window (pure noise averages 1).
+    sparsity_weight, sparsity_scale, robust_iterations : float, float, int
+        Optional L1 excursion prior (off by default).
     """
 
     acceleration_noise: float = 0.03
@@ -206,8 +215,13 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
     scale_ua = np.linalg.norm(al_ua, axis=1) + np.sum(w_ua**2, axis=1)
     scale_fa = scale_ua + np.linalg.norm(al_fa, axis=1) + np.sum(w_fa**2, axis=1)
     floor = settings.acceleration_noise**2 + settings.acceleration_noise_density**2 * arm.fs / 2
-    weight_ua = 1.0 / (floor + (settings.lever_uncertainty * scale_ua) ** 2)
-    weight_fa = 1.0 / (floor + (settings.lever_uncertainty * scale_fa) ** 2)
+    # the sensors' own noise, measured where it is pure noise: the still start window
+    floor_ua, floor_fa = floor, floor
+    if arm.start >= 10:
+        floor_ua = max(floor, float(np.nanmean(est_ua[1:arm.start - 1] ** 2)))
+        floor_fa = max(floor, float(np.nanmean(est_fa[1:arm.start - 1] ** 2)))
+    weight_ua = 1.0 / (floor_ua + (settings.lever_uncertainty * scale_ua) ** 2)
+    weight_fa = 1.0 / (floor_fa + (settings.lever_uncertainty * scale_fa) ** 2)
     combined = (est_ua * weight_ua[:, None] + est_fa * weight_fa[:, None]) / (
         weight_ua + weight_fa)[:, None]
     still = ((np.linalg.norm(w_ua, axis=1) < settings.rest_rate)
