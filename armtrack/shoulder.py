@@ -51,6 +51,8 @@ from .rotations import quat_axis, quat_rotate
 GRAVITY = 9.81
 DEFAULT_DISTANCE_FROM_JOINT = 0.02  # m, SPEC
 DEFAULT_SKIN_RADIUS = {"upper_arm": 0.04, "forearm": 0.03}  # m, sensor off the bone axis
+MAX_PLAUSIBLE_EXCURSION = 0.15  # m
+FALLBACK_EXCURSION = 0.02  # m
 
 
 @dataclass
@@ -259,18 +261,17 @@ def _accumulate(bands: np.ndarray, rhs: np.ndarray, first: np.ndarray, coeffs, w
     """Add residual rows ``sum_i c_i p[first+i] - target`` to the normal equations.
 
     ``bands`` is the upper banded form of the symmetric matrix (``solveh_banded``,
-    ``bands[u + i - j, j] = M[i, j]``), ``rhs`` (N, D).
+    ``bands[u + i - j, j] = M[i, j]``), ``rhs`` (N, D).  ``first`` must be strictly
+    increasing (each row touches distinct samples per coefficient), so plain fancy-index
+    additions are exact and no ``np.add.at`` is needed.
     """
     u = bands.shape[0] - 1
     for i, ci in enumerate(coeffs):
         rows = first + i
         if targets is not None:
-            np.add.at(rhs, rows, (weights * ci)[:, None] * targets)
-        for j, cj in enumerate(coeffs):
-            if j < i:
-                continue
-            cols = first + j
-            np.add.at(bands[u + i - j], cols, weights * ci * cj)
+            rhs[rows] += (weights * ci)[:, None] * targets
+        for j in range(i, len(coeffs)):
+            bands[u + i - j, first + j] += weights * ci * coeffs[j]
 
 
 def _normal_equations(acceleration, weight, rest, fs, settings):
@@ -327,11 +328,33 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
 
 
 def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
-                      settings: ShoulderSettings | None = None) -> np.ndarray:
-    """armtrack's shoulder displacement from its start position, world frame, m (N, 3)."""
+                      settings: ShoulderSettings | None = None,
+                      source: str = "recording") -> np.ndarray:
+    """armtrack's shoulder displacement from its start position, world frame, m (N, 3).
+
+    A path leaving ``MAX_PLAUSIBLE_EXCURSION`` (the humeral head does not travel that far
+    from its rest position) means the accelerations carry an error the model does not
+    explain, typically gravity leaking through an orientation error; the path is then
+    solved again with a tight excursion prior and a warning is given.
+    """
+    import warnings
+
+    from .errors import ArmtrackWarning
+
+    settings = settings or ShoulderSettings()
     parts = shoulder_acceleration(arm, levers, settings)
-    return solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs, arm.start,
+    path = solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs, arm.start,
                       settings)
+    peak = float(np.nanmax(np.linalg.norm(path, axis=1), initial=0.0))
+    if peak > MAX_PLAUSIBLE_EXCURSION:
+        warnings.warn(f"{source}: shoulder estimate implausible (up to {100 * peak:.0f} cm); "
+                      f"re-solved with its excursion held to ~{100 * FALLBACK_EXCURSION:.0f} cm "
+                      "(check the orientation: accelerations look biased)", ArmtrackWarning,
+                      stacklevel=2)
+        tight = ShoulderSettings(**{**asdict(settings), "excursion": FALLBACK_EXCURSION})
+        path = solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs,
+                          arm.start, tight)
+    return path
 
 
 class StreamingShoulder:

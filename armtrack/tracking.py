@@ -195,7 +195,7 @@ def _track_segment(method, arrays, fs, start, calib, source):
     return quats, upper, fore, heading, calib
 
 
-def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam):
+def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, source):
     if mode == "fixed":
         return np.zeros((len(upper), 3))
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
@@ -203,7 +203,7 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam):
                               gyr_u, gyr_f, fs, lengths[0], lengths[1], start)
     if mode == "lambda":
         return shoulder.paper_shoulder(arm, lam.lam)
-    return shoulder.estimate_shoulder(arm)
+    return shoulder.estimate_shoulder(arm, source=source)
 
 
 def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
@@ -286,7 +286,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         # later stretches have no static start: nothing pins their shoulder
         shoulder_path[seg] = _shoulder_path(mode, part, quats, u, f, fs, start if first else 0,
                                             (upper_arm_length, forearm_length),
-                                            lambda_calibration)
+                                            lambda_calibration, source)
     elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length,
                                               shoulder_path)
     thorax = kinematics.thorax_frame(upper[:start])

@@ -1,0 +1,109 @@
+"""Agreement statistics between a tracked quantity and its reference, as the paper reports.
+
+Per axis: mean error, S.D. of the error, RMS error, Pearson r between the two series,
+Wilcoxon signed-rank p (``scipy.stats.wilcoxon``; p > 0.05 = no significant difference);
+then the mean over x, y, z, as Tables 1-5 of Zhou et al. (2008) give them.  Periodic
+movements are cut into cycles and analysed cycle by cycle.  Bland-Altman bias and 95 %
+limits of agreement complete the picture.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+STAT_COLUMNS = ["Mean", "S.D.", "RMS", "Correlation", "p-Value"]
+
+
+def _pairs(estimate, reference):
+    est = np.asarray(estimate, dtype=float)
+    ref = np.asarray(reference, dtype=float)
+    if est.ndim == 1:
+        est, ref = est[:, None], ref[:, None]
+    ok = np.all(np.isfinite(est), axis=1) & np.all(np.isfinite(ref), axis=1)
+    return est[ok], ref[ok]
+
+
+def axis_agreement(estimate: np.ndarray, reference: np.ndarray) -> pd.DataFrame:
+    """Statistics per axis (rows) for (N, D) or (N,) series; NaN rows dropped.
+
+    Columns :data:`STAT_COLUMNS`; ``n`` the number of pairs.
+    """
+    from scipy import stats
+
+    est, ref = _pairs(estimate, reference)
+    rows = []
+    for d in range(est.shape[1]):
+        e, r = est[:, d], ref[:, d]
+        diff = e - r
+        n = len(diff)
+        row = {"n": n, "Mean": np.nan, "S.D.": np.nan, "RMS": np.nan, "Correlation": np.nan,
+               "p-Value": np.nan}
+        if n >= 2:
+            row.update({"Mean": diff.mean(), "S.D.": diff.std(ddof=1),
+                        "RMS": float(np.sqrt(np.mean(diff**2)))})
+            if np.std(e) > 0 and np.std(r) > 0:
+                row["Correlation"] = float(stats.pearsonr(e, r).statistic)
+            if np.any(diff != 0):
+                row["p-Value"] = float(stats.wilcoxon(e, r).pvalue)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def agreement(estimate: np.ndarray, reference: np.ndarray) -> dict[str, float]:
+    """The paper's row: :func:`axis_agreement` averaged over the axes."""
+    table = axis_agreement(estimate, reference)
+    out = {c: float(table[c].mean()) for c in STAT_COLUMNS}
+    out["n"] = int(table["n"].min()) if len(table) else 0
+    return out
+
+
+def bland_altman(estimate: np.ndarray, reference: np.ndarray) -> pd.DataFrame:
+    """Bias and 95 % limits of agreement (bias +- 1.96 S.D.) per axis."""
+    est, ref = _pairs(estimate, reference)
+    diff = est - ref
+    bias = diff.mean(axis=0)
+    sd = diff.std(axis=0, ddof=1)
+    return pd.DataFrame({"bias": bias, "lower": bias - 1.96 * sd, "upper": bias + 1.96 * sd,
+                         "sd": sd})
+
+
+def segment_cycles(signal: np.ndarray, fs: float, *, min_period: float = 0.8,
+                   prominence: float = 0.3) -> list[slice]:
+    """Cycles of a periodic movement: from one trough of ``signal`` (N,) to the next.
+
+    Troughs must be ``prominence`` x the signal's range deep and ``min_period`` s apart.
+    Returns an empty list when fewer than two troughs are found.
+    """
+    from scipy.signal import find_peaks
+
+    x = np.asarray(signal, dtype=float)
+    ok = np.isfinite(x)
+    if ok.sum() < 3:
+        return []
+    x = np.interp(np.arange(len(x)), np.flatnonzero(ok), x[ok])
+    span = np.ptp(x)
+    if span == 0:
+        return []
+    troughs, _ = find_peaks(-x, prominence=prominence * span,
+                            distance=max(1, int(min_period * fs)))
+    return [slice(int(a), int(b)) for a, b in zip(troughs[:-1], troughs[1:], strict=True)]
+
+
+def principal_signal(path: np.ndarray) -> np.ndarray:
+    """Projection of a (N, 3) path on its first principal direction (N,)."""
+    ok = np.all(np.isfinite(path), axis=1)
+    centred = path - np.nanmean(path, axis=0)
+    _, _, vt = np.linalg.svd(centred[ok], full_matrices=False)
+    return centred @ vt[0]
+
+
+def cycle_agreement(estimate: np.ndarray, reference: np.ndarray,
+                    cycles: list[slice]) -> pd.DataFrame:
+    """:func:`agreement` per cycle (one row per cycle, with its start and stop index)."""
+    rows = []
+    for k, cycle in enumerate(cycles):
+        row = agreement(estimate[cycle], reference[cycle])
+        row.update({"cycle": k + 1, "start": cycle.start, "stop": cycle.stop})
+        rows.append(row)
+    return pd.DataFrame(rows)
