@@ -74,10 +74,14 @@ def trunk_frame(table: MarkerTable, labels: dict | None = None,
     up = np.nanmean(table.marker(labels["chair_top"]) - table.marker(labels["chair_bottom"]),
                     axis=0)
     up /= np.linalg.norm(up)
+    lateral = np.full(3, np.nan)
     if start and labels["upper_arm_wand"] in table.positions:
         arm_mid = 0.5 * (table.marker(labels["acromion"]) + table.marker(labels["epicondyle"]))
-        lateral = np.nanmean((table.marker(labels["upper_arm_wand"]) - arm_mid)[:start], axis=0)
-    else:
+        wand = (table.marker(labels["upper_arm_wand"]) - arm_mid)[:start]
+        wand = wand[np.all(np.isfinite(wand), axis=1)]
+        if len(wand):
+            lateral = wand.mean(axis=0)
+    if not np.all(np.isfinite(lateral)):
         lateral = np.nanmean(table.marker(labels["acromion"]) - table.marker(labels["C7"]),
                              axis=0)
     lateral -= (lateral @ up) * up

@@ -100,7 +100,7 @@ def validation_figures(result, out_dir: Path) -> dict:
     }
     fig = angle_traces(result.time, result.tracked, result.reference)
     if fig is not None:
-        written["angles"] = _save(fig, out / "angle_traces.png")
+        written["angle_traces"] = _save(fig, out / "angle_traces.png")
     return written
 
 

@@ -1,0 +1,250 @@
+"""Validation against optical data: readers, joint centres, sync, statistics, designed paths."""
+
+import json
+import warnings
+
+import ezc3d
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats as sps
+from scipy.spatial.transform import Rotation
+
+from armtrack import designed_paths, joint_centres, markers, stats, sync
+from armtrack.cli import main
+from armtrack.errors import ArmtrackError, ArmtrackWarning
+from armtrack.simulate import OpticalSettings, simulate_task
+from armtrack.validate import validate, write_validation
+
+from .conftest import GEOMETRY
+
+
+def test_statistics_against_hand_values_and_scipy():
+    est = np.array([[1.0, 2.0], [2.0, 2.5], [4.0, 2.0], [3.5, 3.0], [5.0, 4.0]])
+    ref = np.array([[1.5, 2.0], [2.0, 2.0], [3.0, 2.5], [3.0, 3.5], [4.0, 4.5]])
+    table = stats.axis_agreement(est, ref)
+    diff = est[:, 0] - ref[:, 0]  # 0.5 - 0 + 1 + 0.5 + 1 with signs
+    assert np.isclose(table.Mean[0], np.mean(diff)) and np.isclose(table.Mean[0], 0.4)
+    assert np.isclose(table["S.D."][0], np.sqrt(np.sum((diff - 0.4) ** 2) / 4))
+    assert np.isclose(table.RMS[0], np.sqrt((0.25 + 0 + 1 + 0.25 + 1) / 5))
+    assert np.isclose(table.Correlation[0], sps.pearsonr(est[:, 0], ref[:, 0]).statistic)
+    assert np.isclose(table["p-Value"][1], sps.wilcoxon(est[:, 1], ref[:, 1]).pvalue)
+    row = stats.agreement(est, ref)
+    assert np.isclose(row["RMS"], table.RMS.mean())
+    ba = stats.bland_altman(est, ref)
+    assert np.isclose(ba.upper[0] - ba.bias[0], 1.96 * table["S.D."][0])
+    # NaN rows are dropped, not propagated
+    est_nan = np.vstack([est, [np.nan, 1.0]])
+    ref_nan = np.vstack([ref, [1.0, 1.0]])
+    assert np.isclose(stats.agreement(est_nan, ref_nan)["RMS"], row["RMS"])
+
+
+def test_cycle_segmentation():
+    fs = 25.0
+    t = np.arange(0, 20, 1 / fs)
+    signal = np.sin(2 * np.pi * 0.5 * t) + 0.05 * np.random.default_rng(0).normal(size=t.size)
+    cycles = stats.segment_cycles(signal, fs)
+    assert len(cycles) == 9  # 10 troughs in 20 s at 0.5 Hz
+    lengths = [c.stop - c.start for c in cycles]
+    assert np.allclose(lengths, 50, atol=6) and abs(np.mean(lengths) - 50) < 1
+
+
+def test_rigid_transform_and_lag_recovered():
+    rng = np.random.default_rng(1)
+    pts = rng.normal(size=(200, 3))
+    rot = Rotation.from_euler("zyx", [40, -10, 5], degrees=True).as_matrix()
+    moved = pts @ rot.T + [0.3, -1.0, 2.0]
+    r, t, out = sync.align({"a": moved}, {"a": pts})
+    assert np.allclose(r, rot) and np.allclose(t, [0.3, -1.0, 2.0]) and np.allclose(out["a"], moved)
+    fs_imu, fs_opt, true_lag = 25.0, 200.0, 0.437
+    t_imu = np.arange(0, 20, 1 / fs_imu)
+    t_opt = np.arange(0, 22, 1 / fs_opt)
+    shape = lambda x: np.sin(1.3 * x) + 0.5 * np.sin(3.1 * x + 1)  # noqa: E731
+    lag = sync.estimate_lag(shape(t_imu), fs_imu, shape(t_opt - true_lag), fs_opt)
+    assert abs(lag.seconds - true_lag) < 0.005 and lag.correlation > 0.99
+    with pytest.raises(ArmtrackError, match="edge of the"):
+        sync.estimate_lag(shape(t_imu), fs_imu, shape(t_opt - 1.2), fs_opt, max_lag=1.0)
+
+
+def test_resampling_keeps_gaps_out():
+    fs_in, fs_out = 200.0, 25.0
+    t = np.arange(0, 10, 1 / fs_in)
+    x = np.column_stack([np.sin(t), np.cos(t), t])
+    x[400:430] = np.nan
+    y = sync.resample_with_gaps(x, fs_in, fs_out)
+    t_out = np.arange(len(y)) / fs_out
+    gap = (t_out > 2.0 - 0.03) & (t_out < 2.145 + 0.03)
+    assert np.isnan(y[gap]).all()
+    good = ~np.isnan(y[:, 0]) & (t_out > 0.5) & (t_out < 9.5)
+    assert np.abs(y[good, 0] - np.sin(t_out[good])).max() < 1e-3
+
+
+def _table(rate=120.0, n=240):
+    t = np.arange(n) / rate
+    return markers.MarkerTable(rate, {
+        "WRIST": np.column_stack([np.sin(t), np.cos(t), t]) * 0.1,
+        "ELB": np.column_stack([t, 2 * t, -t]) * 0.05,
+    }, "memory")
+
+
+def test_c3d_round_trip_with_ezc3d_in_mm(tmp_path):
+    table = _table()
+    table.positions["ELB"][10:20] = np.nan
+    path = tmp_path / "trial.c3d"
+    # written by ezc3d itself, in millimetres, at 120 Hz
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [120.0]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = ("WRIST", "ELB")
+    c3d.add_parameter("POINT", "UNITS", "mm")
+    points = np.ones((4, 2, 240))
+    points[:3, 0] = table.positions["WRIST"].T * 1000
+    points[:3, 1] = table.positions["ELB"].T * 1000
+    c3d["data"]["points"] = points
+    c3d.write(str(path))
+    back = markers.read_markers(path)
+    assert back.sampling_frequency == 120.0 and back.labels == ["WRIST", "ELB"]
+    assert np.allclose(back.marker("WRIST"), table.positions["WRIST"], atol=1e-6)
+    assert np.isnan(back.marker("ELB")[10:20]).all()
+    # and our writer produces what ezc3d reads back the same way
+    ours = markers.write_c3d(tmp_path / "ours.c3d", back)
+    again = markers.read_c3d(ours)
+    assert np.allclose(np.nan_to_num(again.marker("ELB")), np.nan_to_num(back.marker("ELB")),
+                       atol=1e-6)
+
+
+def test_trc_and_coda_tsv_readers(tmp_path):
+    table = _table(rate=100.0)
+    table.positions["WRIST"][5] = np.nan
+    trc = markers.write_trc(tmp_path / "trial.trc", table, unit="mm")
+    back = markers.read_markers(trc)
+    assert back.sampling_frequency == 100.0
+    assert np.allclose(np.nan_to_num(back.marker("WRIST")), np.nan_to_num(table.positions["WRIST"]),
+                       atol=1e-6)
+    frame = pd.DataFrame({"time": table.time})
+    for label, p in table.positions.items():
+        for k, a in enumerate("xyz"):
+            frame[f"{label}_{a}"] = p[:, k] * 1000
+    path = tmp_path / "coda.tsv"
+    frame.to_csv(path, sep="\t", index=False, na_rep="")
+    coda = markers.read_markers(path)
+    assert np.isclose(coda.sampling_frequency, 100.0)
+    assert np.allclose(coda.marker("ELB"), table.positions["ELB"])
+    with pytest.raises(ArmtrackError, match="no marker 'HAND'"):
+        coda.marker("HAND")
+
+
+def test_sphere_fit_finds_a_centre():
+    rng = np.random.default_rng(2)
+    centre = np.array([0.2, -0.1, 1.1])
+    d = rng.normal(size=(300, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    found, radii = joint_centres.sphere_fit([centre + 0.28 * d, centre + 0.15 * d[::-1]])
+    assert np.allclose(found, centre, atol=1e-9) and np.allclose(radii, [0.28, 0.15])
+
+
+@pytest.fixture(scope="module")
+def tracked(tmp_path_factory):
+    """A reaching session: tracked TSV, optical BIDS file, the session."""
+    from armtrack import bids
+
+    root = tmp_path_factory.mktemp("val")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_task("reaching", GEOMETRY, seed=9,
+                                optical=OpticalSettings(clock_offset=0.27, lead=0.3))
+    from armtrack.simulate import write_session
+
+    written = write_session(root, "01", session)
+    bids.write_participants(root, pd.DataFrame({"upper_arm_length": [GEOMETRY.upper_arm_length],
+                                                "forearm_length": [GEOMETRY.forearm_length]},
+                                               index=["01"]))
+    out = root / "track.tsv"
+    assert main(["track", str(written["imu"]), "--out", str(out), "--quiet"]) == 0
+    return out, written["optical"], session
+
+
+def test_validate_recovers_lag_and_agrees(tracked, tmp_path):
+    out, optical, session = tracked
+    result = validate(out, optical)
+    assert abs(result.sync["lag_s"] - 0.27) < 0.01
+    pos = result.positions.set_index("Location")
+    assert list(result.positions.columns) == ["Test", "Location", "Mean", "S.D.", "RMS",
+                                              "Correlation", "p-Value"]
+    assert pos.loc["Wrist", "RMS"] < 0.005 and pos.loc["Elbow", "RMS"] < 0.005
+    assert pos.loc["Wrist", "Correlation"] > 0.99
+    angles = result.angles.set_index("Quantity")
+    assert angles.loc["elbow flexion", "RMS"] < 2.0
+    files = write_validation(result, tmp_path / "v")
+    assert {"positions", "angles", "sync", "traces", "bland_altman"} <= set(files)
+    assert json.loads((tmp_path / "v" / "sync.json").read_text())["lag_s"] == pytest.approx(
+        result.sync["lag_s"])
+    with pytest.raises(ArmtrackError, match="not overwritten"):
+        write_validation(result, tmp_path / "v")
+
+
+def test_validate_cli_direct_markers_and_bad_input(tracked, tmp_path, capsys):
+    out, optical, _ = tracked
+    code = main(["validate", str(out), str(optical), "--markers",
+                 "wrist=wrist_centre,elbow=lateral_epicondyle,shoulder=acromion",
+                 "--no-figures", "--out", str(tmp_path / "d")])
+    assert code == 0
+    table = pd.read_csv(tmp_path / "d" / "positions.tsv", sep="\t")
+    assert list(table.Location) == ["Wrist", "Elbow", "Shoulder"]
+    capsys.readouterr()
+    code = main(["validate", str(out), str(optical), "--markers",
+                 "wrist=WRJ,elbow=lateral_epicondyle,shoulder=acromion", "--out",
+                 str(tmp_path / "e")])
+    err = capsys.readouterr().err
+    assert code == 2 and "no marker 'WRJ'" in err and "optical_motion.tsv" in err
+
+
+def test_short_reference_warns_and_disjoint_fails(tracked):
+    out, optical, session = tracked
+    from armtrack.markers import from_recording
+
+    table = from_recording(session.optical)
+    short = markers.MarkerTable(table.sampling_frequency,
+                                {k: v[: int(0.7 * len(v))] for k, v in table.positions.items()},
+                                "short.c3d")
+    with pytest.warns(ArmtrackWarning, match="ends before"):
+        result = validate(out, short)
+    assert result.sync["samples_compared"] < 0.75 * len(result.time)
+    shifted = markers.MarkerTable(table.sampling_frequency,
+                                  {k: np.vstack([np.full((2000, 3), np.nan), v])
+                                   for k, v in table.positions.items()}, "late.c3d")
+    with pytest.raises(ArmtrackError):
+        validate(out, shifted, max_lag=2.0)
+
+
+@pytest.mark.parametrize("shape,radius_error", [("circle", 0.0), ("circle", 0.01),
+                                               ("rectangle", 0.0)])
+def test_designed_path_against_template(shape, radius_error):
+    fs = 25.0
+    rng = np.random.default_rng(3)
+    outline = designed_paths.template(shape, points=100)
+    if shape == "circle":
+        outline *= (designed_paths.CIRCLE_RADIUS + radius_error) / designed_paths.CIRCLE_RADIUS
+    laps = np.tile(outline, (12, 1))
+    path2d = laps @ Rotation.from_euler("z", 30, degrees=True).as_matrix()[:2, :2].T + [0.4, 0.1]
+    wrist = np.column_stack([path2d, np.full(len(path2d), -0.3)])
+    wrist = wrist @ Rotation.from_euler("x", 12, degrees=True).as_matrix().T  # tilted desk
+    wrist += 0.0005 * rng.normal(size=wrist.shape)
+    result = designed_paths.analyse(wrist, fs, shape)
+    assert result.cycles >= 10
+    if radius_error:
+        assert 0.004 < result.table["RMS"] < 0.01
+    else:
+        assert result.table["RMS"] < 0.0008 and result.table["Correlation"] > 0.999
+
+
+def test_paper_tables_on_one_subject(tmp_path):
+    from armtrack.simulate import make_demo
+
+    root = make_demo(tmp_path / "demo", subjects=["01"],
+                     tasks=("reaching", "rotation", "circle", "lambdacal"))
+    out = tmp_path / "tables.md"
+    assert main(["paper-tables", "--data", str(root), "--method", "armtrack",
+                 "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "Table 1" in text and "Table 2" in text and "Table 5" in text
+    assert "| reaching | wrist | paper | 0.0030" in text
