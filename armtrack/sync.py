@@ -92,8 +92,7 @@ def estimate_lag(imu_signal: np.ndarray, imu_fs: float, optical_signal: np.ndarr
     # the IMU signal on the optical grid, over its own span
     grid = np.arange(0, t_imu[-1], 1.0 / optical_fs)
     a = np.interp(grid, t_imu[ok], imu_signal[ok])
-    b = np.where(np.isfinite(optical_signal), optical_signal,
-                 np.nanmean(optical_signal))
+    b = np.asarray(optical_signal, dtype=float)
     a = a - a.mean()
     steps = int(round(max_lag * optical_fs))
     lags = np.arange(-steps, steps + 1)
@@ -102,8 +101,12 @@ def estimate_lag(imu_signal: np.ndarray, imu_fs: float, optical_signal: np.ndarr
         lo, hi = max(0, -lag), min(len(a), len(b) - lag)
         if hi - lo < 0.5 * len(a):
             continue
-        seg_a, seg_b = a[lo:hi], b[lo + lag:hi + lag]
-        seg_b = seg_b - seg_b.mean()
+        seg_b = b[lo + lag:hi + lag]
+        valid = np.isfinite(seg_b)
+        if valid.sum() < 0.7 * len(a):  # long occlusions or no overlap: not comparable
+            continue
+        seg_a = a[lo:hi][valid] - a[lo:hi][valid].mean()
+        seg_b = seg_b[valid] - seg_b[valid].mean()
         denominator = np.linalg.norm(seg_a) * np.linalg.norm(seg_b)
         if denominator > 0:
             scores[i] = float(seg_a @ seg_b) / denominator
