@@ -315,6 +315,10 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
         for k, position in enumerate(anchor):
             base[k] += pin
             rhs[k] += pin * position
+    if not settings.robust_iterations:  # one factorisation for the three axes
+        system = bands.copy()
+        system[2] += base
+        return solveh_banded(system, rhs, lower=False)
     path = np.empty((n, 3))
     for axis in range(3):
         extra = np.zeros(n)
