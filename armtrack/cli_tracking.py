@@ -12,21 +12,24 @@ from . import bids, tracking
 from .errors import ArmtrackError
 from .tsv import write_table
 
-#: decimals written: positions to 1 um, angles to 1e-4 deg, time to 1 us, quaternions 1e-9
-_DECIMALS = {"time": 6, "interpolated": 0}
+#: decimals written per column: positions 1 um, angles 1e-4 deg, time 1 us, counters whole
+_INTEGER_COLUMNS = {"interpolated", "packet_counter", "sample_time_fine", "sample_time_coarse",
+                    "status_word", "baro_pressure"}
+_ANGLE_COLUMNS = {"elbow_flexion", "forearm_rotation", "shoulder_plane_of_elevation",
+                  "shoulder_elevation", "shoulder_axial_rotation"}
 
 
 def _decimals(columns: list[str]) -> list[int]:
     out = []
     for name in columns:
-        if name in _DECIMALS:
-            out.append(_DECIMALS[name])
-        elif name.endswith(("_x", "_y", "_z")):
-            out.append(6)
-        elif name.startswith("q"):
-            out.append(9)
-        else:
+        if name in _INTEGER_COLUMNS:
+            out.append(0)
+        elif name in _ANGLE_COLUMNS or name.startswith("euler_"):
             out.append(4)
+        elif name.startswith(("q", "quat_", "mat_", "delta_q_")):
+            out.append(9)
+        else:  # time (s), positions (m) and sensor values: 6 decimals
+            out.append(6)
     return out
 
 
@@ -156,6 +159,22 @@ def add_commands(sub) -> None:
     ori.add_argument("--quiet", action="store_true")
     ori.set_defaults(func=_cmd_orientation)
 
+    dec = sub.add_parser("xbus-decode", help="decode a raw Xbus byte log into a TSV")
+    dec.add_argument("file", metavar="FILE.bin")
+    dec.add_argument("--out", required=True, metavar="OUT.tsv")
+    dec.set_defaults(func=_cmd_xbus_decode)
+
+    imp = sub.add_parser("import", help="import files from other software")
+    kinds = imp.add_subparsers(dest="kind", required=True)
+    mtm = kinds.add_parser("mtmanager", help="Xsens MT Manager ASCII exports (one per sensor)")
+    mtm.add_argument("files", nargs="+", metavar="FILE.txt")
+    mtm.add_argument("--out", required=True, metavar="DATASET")
+    mtm.add_argument("--subject", default="01")
+    mtm.add_argument("--task", default="imported")
+    mtm.add_argument("--points", help="tracked point names, comma separated (default: "
+                     "upper_arm,forearm for two files)")
+    mtm.set_defaults(func=_cmd_import_mtmanager)
+
     summ = sub.add_parser("summary", help="track every IMU recording of a dataset and "
                           "tabulate the errors against the simulation truth or optical data")
     summ.add_argument("dataset", metavar="DATASET")
@@ -163,6 +182,27 @@ def add_commands(sub) -> None:
                       help="method(s) to run (default: all)")
     summ.add_argument("--out", metavar="SUMMARY.tsv", help="also write the table here")
     summ.set_defaults(func=_cmd_summary)
+
+
+def _cmd_xbus_decode(args) -> int:
+    from .importers import decode_xbus_file
+
+    out = _check_output(args.out)
+    table, parser = decode_xbus_file(args.file)
+    write_array(out, table.to_numpy(dtype=float), list(table.columns))
+    print(f"{len(table)} packets, {parser.checksum_errors} checksum errors, "
+          f"{parser.skipped_bytes} bytes skipped: {out}")
+    return 0
+
+
+def _cmd_import_mtmanager(args) -> int:
+    from .importers import import_mtmanager
+
+    points = args.points.split(",") if args.points else None
+    path = import_mtmanager(args.files, args.out, subject=args.subject, task=args.task,
+                            points=points)
+    print(f"imported: {path}")
+    return 0
 
 
 def _cmd_summary(args) -> int:

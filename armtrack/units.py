@@ -25,6 +25,8 @@ _FACTORS = {
     "MAGN": {
         "t": 1e6, "mt": 1e3, "ut": 1.0, "µt": 1.0, "μt": 1.0, "nt": 1e-3,
         "gauss": 100.0, "g": 100.0, "mgauss": 0.1, "mg": 0.1,
+        # normalised field (Xsens MT Manager): only the direction is meaningful
+        "a.u.": 1.0, "au": 1.0, "arbitrary": 1.0,
     },
     "POS": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
     "ORNT": {"n/a": 1.0, "": 1.0, "1": 1.0},
