@@ -78,10 +78,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
 
-    from . import cli_tracking, cli_validation
+    from . import cli_acquire, cli_tracking, cli_validation
 
     cli_tracking.add_commands(sub)
     cli_validation.add_commands(sub)
+    cli_acquire.add_commands(sub)
     return parser
 
 

@@ -1,0 +1,214 @@
+"""Virtual serial IMUs on pseudo-terminals, for tests and demos without hardware.
+
+``VirtualMTi`` speaks Xbus: it answers GoToConfig, ReqDID, SetOutputConfiguration and
+GoToMeasurement, then streams MTData2 packets (PacketCounter, SampleTimeFine, Acceleration,
+RateOfTurn, MagneticField) from given signals.  ``VirtualLineIMU`` prints CSV lines.  Both
+sit on the master side of an ``os.openpty()`` pair; pyserial opens ``.port`` (the slave)
+exactly as it opens hardware.  A fault mode corrupts bytes, drops packets, stalls and
+disconnects.  Everything sent is kept in ``sent`` for comparison.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import struct
+import threading
+import time
+import tty
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import xbus
+
+
+@dataclass
+class Faults:
+    """Misbehaviour of a virtual device.
+
+    Attributes
+    ----------
+    corrupt : float
+        Probability that a byte is flipped.
+    drop : float
+        Probability that a packet is not sent at all.
+    stall_at, stall_for : float or None
+        Stop sending for ``stall_for`` s once ``stall_at`` s of samples were sent.
+    disconnect_at : float or None
+        Close the port (as if unplugged) after this many seconds of samples.
+    """
+
+    corrupt: float = 0.0
+    drop: float = 0.0
+    stall_at: float | None = None
+    stall_for: float = 0.0
+    disconnect_at: float | None = None
+
+
+class _VirtualDevice(threading.Thread):
+    def __init__(self, acc, gyr, mag, fs: float, *, speed: float = 1.0,
+                 faults: Faults | None = None, seed: int = 0, name: str = "virtual"):
+        super().__init__(name=f"armtrack-{name}", daemon=True)
+        self.acc, self.gyr, self.mag = (np.asarray(a, dtype=float) for a in (acc, gyr, mag))
+        self.fs, self.speed = fs, speed
+        self.faults = faults or Faults()
+        self.rng = np.random.default_rng(seed)
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.port = os.ttyname(self.slave)
+        self.sent: list[dict] = []  # per sample: index, dropped, corrupted
+        self._halt = threading.Event()
+        self.streaming = threading.Event()
+        self.disconnected = False
+        self.started_at: float | None = None  # host time of the first sample
+
+    def stop(self) -> None:
+        self._halt.set()
+        self.join(timeout=2)
+        self._close()
+
+    def _close(self):
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def _write(self, data: bytes) -> bool:
+        """Send bytes (with the fault mode's corruption); True when any byte was altered."""
+        corrupted = False
+        if self.faults.corrupt:
+            flips = self.rng.random(len(data)) < self.faults.corrupt
+            if flips.any():
+                corrupted = True
+                buf = bytearray(data)
+                for i in np.flatnonzero(flips):
+                    buf[i] ^= int(self.rng.integers(1, 256))
+                data = bytes(buf)
+        view = memoryview(data)
+        while view and not self._halt.is_set():
+            try:
+                written = os.write(self.master, view)
+            except BlockingIOError:
+                time.sleep(0.001)
+                continue
+            view = view[written:]
+        return corrupted
+
+    def _encode(self, index: int) -> bytes:
+        raise NotImplementedError
+
+    def _commands(self) -> None:
+        """Read and answer what the host sent (Xbus only)."""
+
+    def run(self) -> None:
+        start, index = None, 0
+        stalled = 0.0
+        while not self._halt.is_set() and index < len(self.acc):
+            self._commands()
+            if not self.streaming.is_set():
+                time.sleep(0.002)
+                continue
+            if start is None:
+                start = time.monotonic()
+                self.started_at = start
+            elapsed = index / self.fs
+            f = self.faults
+            if f.disconnect_at is not None and elapsed >= f.disconnect_at:
+                self.disconnected = True
+                self._close()
+                return
+            if f.stall_at is not None and elapsed >= f.stall_at and not stalled:
+                stalled = f.stall_for
+                time.sleep(f.stall_for / self.speed)
+                start += f.stall_for / self.speed
+            due = start + elapsed / self.speed
+            delay = due - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            dropped = bool(self.faults.drop and self.rng.random() < self.faults.drop)
+            frame = self._encode(index)
+            corrupted = False if dropped else self._write(frame)
+            self.sent.append({"index": index, "dropped": dropped, "corrupted": corrupted})
+            index += 1
+
+
+class VirtualMTi(_VirtualDevice):
+    """A simulated Xsens MTi on a pty (see the module docstring).
+
+    Parameters
+    ----------
+    acc, gyr, mag : ndarray (N, 3)
+        m/s^2, rad/s, field (any unit) to stream.
+    fs : float
+        Output rate, Hz (SetOutputConfiguration may set another; this one is used).
+    speed : float
+        Real-time factor (2 streams twice as fast); device time stays ``k / fs``.
+    device_id : int
+        Answer to ReqDID.
+    counter_start : int
+        First PacketCounter (16 bit, wraps).
+    """
+
+    def __init__(self, acc, gyr, mag, fs, *, device_id: int = 0x00B421E6,
+                 counter_start: int = 0, time_offset: float = 0.0, **kwargs):
+        super().__init__(acc, gyr, mag, fs, **kwargs)
+        self.device_id = device_id
+        self.counter_start = counter_start
+        self.time_offset = time_offset
+        self.parser = xbus.XbusParser()
+        self.output_configuration: list = []
+        os.set_blocking(self.master, False)
+
+    def _encode(self, index: int) -> bytes:
+        counter = (self.counter_start + index) & 0xFFFF
+        fine = int(round((self.time_offset + index / self.fs) * 1e4)) & 0xFFFFFFFF
+        payload = (struct.pack(">HBH", 0x1020, 2, counter)
+                   + struct.pack(">HBI", 0x1060, 4, fine)
+                   + struct.pack(">HB3f", 0x4020, 12, *self.acc[index])
+                   + struct.pack(">HB3f", 0x8020, 12, *self.gyr[index])
+                   + struct.pack(">HB3f", 0xC020, 12, *self.mag[index]))
+        return xbus.encode(xbus.MID["MTData2"], payload)
+
+    def _commands(self) -> None:
+        ready, _, _ = select.select([self.master], [], [], 0)
+        if not ready:
+            return
+        try:
+            data = os.read(self.master, 4096)
+        except OSError:
+            return
+        for message in self.parser.feed(data):
+            mid = message.mid
+            if mid == xbus.MID["GoToConfig"]:
+                self.streaming.clear()
+                os.write(self.master, xbus.encode(mid + 1))
+            elif mid == xbus.MID["ReqDID"]:
+                os.write(self.master, xbus.encode(xbus.MID["DeviceID"],
+                                                  self.device_id.to_bytes(4, "big")))
+            elif mid == xbus.MID["SetOutputConfiguration"]:
+                if self.streaming.is_set():  # only in config mode, as the real device
+                    os.write(self.master, xbus.encode(xbus.MID["Error"], b"\x04"))
+                    continue
+                self.output_configuration = xbus.parse_output_configuration(message.payload)
+                os.write(self.master, xbus.encode(mid + 1, message.payload))
+            elif mid == xbus.MID["GoToMeasurement"]:
+                os.write(self.master, xbus.encode(mid + 1))
+                self.streaming.set()
+            else:
+                os.write(self.master, xbus.encode(xbus.MID["Error"], b"\x04"))
+
+
+class VirtualLineIMU(_VirtualDevice):
+    """A microcontroller IMU printing ``t_ms,ax,ay,az,gx,gy,gz,mx,my,mz`` lines (acc in g,
+    rates in deg/s, field in uT), streaming as soon as it exists."""
+
+    def __init__(self, acc, gyr, mag, fs, **kwargs):
+        super().__init__(acc, gyr, mag, fs, **kwargs)
+        self.streaming.set()
+
+    def _encode(self, index: int) -> bytes:
+        values = np.concatenate([[1000.0 * index / self.fs], self.acc[index] / 9.80665,
+                                 np.rad2deg(self.gyr[index]), self.mag[index]])
+        return (",".join(f"{v:.6f}" for v in values) + "\n").encode()

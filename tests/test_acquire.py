@@ -1,0 +1,161 @@
+"""Recording from virtual serial devices on pseudo-terminals, as from hardware."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+import serial
+
+from armtrack import bids, xbus
+from armtrack.cli import main
+from armtrack.devices import LineFormat, XbusDevice
+from armtrack.errors import ArmtrackError
+from armtrack.recorder import Recorder
+from armtrack.simulate import simulate_task
+from armtrack.virtual import Faults, VirtualLineIMU, VirtualMTi
+
+FS = 100.0
+
+
+@pytest.fixture(scope="module")
+def signals():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = simulate_task("reaching", fs=FS, seed=2, optical=False, duration=8.0)
+    return {p: (s.imu.points[p].acc, s.imu.points[p].gyr, s.imu.points[p].mag)
+            for p in ("upper_arm", "forearm")}
+
+
+def _placement(device, written):
+    """Shift (sent index - row) of rows, rows found, good packets missing, foreign rows.
+
+    A foreign row holds values never sent: a corrupted frame that the 8-bit checksum let
+    through (1 in 256 of them) with its item structure intact.
+    """
+    sent = device.acc.astype(np.float32)
+    lookup = {tuple(sent[k].tolist()): k for k in range(len(sent))}  # -0.0 == 0.0
+    shifts, found, foreign = [], set(), 0
+    for row, values in enumerate(written):
+        if np.all(np.isfinite(values)):
+            k = lookup.get(tuple(values.astype(np.float32).tolist()))
+            if k is None:
+                foreign += 1
+                continue
+            shifts.append(k - row)
+            found.add(k)
+    good = [e["index"] for e in device.sent if not (e["dropped"] or e["corrupted"])]
+    missing = [k for k in good if min(found) <= k <= max(found) and k not in found]
+    return set(shifts), found, missing, foreign
+
+
+def _record(tmp_path, devices, protocol="xbus", duration=3.0, extra=()):
+    args = ["acquire", "--protocol", protocol, "--rate", str(FS), "--subject", "01",
+            "--task", "reaching", "--out", str(tmp_path), "--duration", str(duration),
+            "--quiet", *extra]
+    for d in devices:
+        args += ["--port", d.port]
+    return main(args)
+
+
+def test_two_virtual_mti_lose_no_good_packet(tmp_path, signals):
+    devices = [VirtualMTi(*signals["upper_arm"], FS, counter_start=65500, seed=1),
+               VirtualMTi(*signals["forearm"], FS, time_offset=12.3, seed=2,
+                          faults=Faults(corrupt=0.01, drop=0.02))]
+    for d in devices:
+        d.start()
+    try:
+        assert _record(tmp_path, devices) == 0
+    finally:
+        for d in devices:
+            d.stop()
+    path = bids.motion_path(tmp_path, "01", "reaching", "imu")
+    rec = bids.read_motion(path)
+    assert 3.0 * FS <= rec.n_samples <= 3.3 * FS
+    placements = [_placement(d, rec.points[p].acc)
+                  for d, p in zip(devices, ("upper_arm", "forearm"), strict=True)]
+    for shifts, _found, missing, _foreign in placements:
+        assert len(shifts) == 1 and not missing  # one clock, nothing good lost
+    corrupted = sum(e["corrupted"] for e in devices[1].sent)
+    assert placements[0][3] == 0 and placements[1][3] <= 2 + corrupted / 100
+    # the devices' clocks (one 12.3 s ahead) are matched to within a sample
+    expected = round((devices[1].started_at - devices[0].started_at) * FS)
+    relative = next(iter(placements[1][0])) - next(iter(placements[0][0]))
+    assert abs(relative + expected) <= 1
+    meta = json.loads(path.with_name(path.name.replace("_motion.tsv", "_motion.json")).read_text())
+    assert meta["RecordingStatus"] == "complete" and meta["SamplingFrequency"] == FS
+    lost = np.isnan(rec.points["forearm"].acc[:, 0]).sum()
+    assert meta["MissingSamples"]["forearm"] == lost > 0 and meta["ChecksumErrors"]["forearm"] > 0
+    assert meta["MissingSamples"]["upper_arm"] == 0
+    raw = tmp_path / meta["RawLogs"]["upper_arm"]
+    frames = xbus.XbusParser().feed(raw.read_bytes())
+    assert sum(f.mid == 0x36 for f in frames) >= rec.n_samples  # raw log holds everything
+
+
+def test_existing_recording_is_never_overwritten(tmp_path):
+    rec = Recorder(tmp_path, "01", "reaching", FS, ["upper_arm", "forearm"])
+    rec.open()
+    rec.close()
+    before = rec.motion.read_bytes()
+    with pytest.raises(ArmtrackError, match="never overwritten"):
+        Recorder(tmp_path, "01", "reaching", FS, ["upper_arm", "forearm"])
+    assert rec.motion.read_bytes() == before
+
+
+def test_unplugged_device_leaves_valid_files(tmp_path, signals):
+    devices = [VirtualMTi(*signals["upper_arm"], FS, seed=3),
+               VirtualMTi(*signals["forearm"], FS, seed=4, faults=Faults(disconnect_at=1.5))]
+    for d in devices:
+        d.start()
+    try:
+        code = _record(tmp_path, devices, duration=4.0)
+    finally:
+        for d in devices:
+            d.stop()
+    assert code == 1
+    path = bids.motion_path(tmp_path, "01", "reaching", "imu")
+    rec = bids.read_motion(path)  # valid up to the last good sample
+    assert 0.8 * FS < rec.n_samples < 2.5 * FS
+    meta = json.loads(path.with_name(path.name.replace("_motion.tsv", "_motion.json")).read_text())
+    assert meta["RecordingStatus"].startswith("stopped: forearm")
+
+
+def test_line_protocol_units(tmp_path, signals):
+    device = VirtualLineIMU(*signals["forearm"], FS, seed=5)
+    device.start()
+    try:
+        assert _record(tmp_path, [device], protocol="lines", duration=1.5,
+                       extra=["--points", "forearm", "--units", "acc=g,gyr=deg/s,mag=uT,t=ms"]) == 0
+    finally:
+        device.stop()
+    rec = bids.read_motion(bids.motion_path(tmp_path, "01", "reaching", "imu"))
+    acc = rec.points["forearm"].acc
+    # still start: the accelerometer reads ~9.81 m/s^2 again after g -> m/s^2
+    norms = np.linalg.norm(acc[:50], axis=1)
+    assert abs(norms.mean() - 9.81) < 0.1 and np.allclose(norms, 9.81, atol=0.4)
+    assert np.isfinite(acc).all()
+
+
+def test_xbus_commands_and_errors(signals):
+    device = VirtualMTi(*signals["upper_arm"], FS, device_id=0x0123ABCD)
+    device.start()
+    try:
+        port = serial.Serial(device.port, timeout=0.05)
+        mti = XbusDevice(port)
+        mti.go_to_config()
+        assert mti.device_id() == 0x0123ABCD
+        echoed = mti.set_output_configuration(100)
+        assert (0x4020, 100) in echoed and (0x1020, 0xFFFF) in echoed
+        mti.go_to_measurement()
+        with pytest.raises(xbus.XbusError, match="refused"):
+            mti.set_output_configuration(50)  # not allowed while measuring
+        port.close()
+    finally:
+        device.stop()
+
+
+def test_line_format_parsing():
+    fmt = LineFormat.parse("n,ax,ay,az", units="acc=g")
+    assert fmt.units["acc"] == "g"
+    with pytest.raises(ArmtrackError, match="unknown unit"):
+        LineFormat.parse("ax,ay,az", units="acc=furlong")
