@@ -18,7 +18,8 @@ $(DEMO)/participants.tsv: | $(VENV)/.installed
 demo: $(DEMO)/participants.tsv
 
 reports: $(VENV)/.installed demo
-	$(VENV)/bin/armtrack summary $(DEMO) --out reports/summary.tsv
+	$(VENV)/bin/armtrack report --all --data $(DEMO) --out reports --jobs 2
+	$(VENV)/bin/armtrack paper-tables --data $(DEMO) --out reports/paper_tables.md --overwrite
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q
@@ -30,4 +31,4 @@ lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check armtrack tests
 
 clean:
-	rm -rf $(VENV) $(DEMO) reports/summary.tsv
+	rm -rf $(VENV) $(DEMO) reports/subjects reports/index.html reports/summary_tables.*

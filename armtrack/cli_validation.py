@@ -53,8 +53,34 @@ def _cmd_paper_tables(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from .report import run_batch
+
+    if not args.all and not args.subject:
+        raise ArmtrackError(None, "report needs --subject ID (repeatable) or --all")
+    outcomes = run_batch(args.data, args.out, subjects=None if args.all else args.subject,
+                         method=args.method, jobs=args.jobs, progress=not args.quiet)
+    failed = [o for o in outcomes if not o["ok"]]
+    for outcome in failed:
+        print(f"sub-{outcome['subject']} failed: {outcome['error']}")
+    print(f"{len(outcomes) - len(failed)} of {len(outcomes)} subjects reported: "
+          f"{Path(args.out) / 'index.html'}")
+    return 1 if failed else 0
+
+
 def add_commands(sub) -> None:
-    """Register the validation subcommands."""
+    """Register the validation and report subcommands."""
+    rep = sub.add_parser("report", help="execute the notebooks per subject (papermill) and "
+                         "write HTML reports with a study summary")
+    rep.add_argument("--subject", action="append", help="subject label (repeatable)")
+    rep.add_argument("--all", action="store_true", help="every subject in participants.tsv")
+    rep.add_argument("--data", required=True, metavar="DATASET")
+    rep.add_argument("--out", default="reports", metavar="DIR")
+    rep.add_argument("--jobs", type=int, default=1, help="parallel processes")
+    rep.add_argument("--method", default="armtrack", choices=("armtrack", "vqf", "zhou2008"))
+    rep.add_argument("--quiet", action="store_true")
+    rep.set_defaults(func=_cmd_report)
+
     val = sub.add_parser("validate", help="compare an armtrack track table with an optical "
                          "reference (C3D, TRC, CODA TSV, BIDS-Motion)")
     val.add_argument("tracked", metavar="TRACKED.tsv")

@@ -1,25 +1,34 @@
 """Figures: traces like the paper's Figs. 5-7, error histograms, Bland-Altman, designed paths.
 
-Every axis is labelled with its quantity and unit.  Functions return the files written.
+Every axis is labelled with its quantity and unit.  Plot functions return closed Figure
+objects (shown where they are displayed, not again by a notebook's inline backend);
+:func:`validation_figures` returns the files written.
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")  # files only; notebooks display the returned figures themselves
+if "ipykernel" not in sys.modules:  # scripts and the CLI write files; notebooks keep inline
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import stats  # noqa: E402
 
+
+def _done(fig):
+    fig.tight_layout()
+    plt.close(fig)
+    return fig
+
 _AXES = "xyz"
 
 
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -41,7 +50,23 @@ def traces(time, tracked: dict, reference: dict, joints=("wrist", "elbow"), titl
     axes[0, 0].legend(loc="best", fontsize=8)
     if title:
         fig.suptitle(title)
-    return fig
+    return _done(fig)
+
+
+def positions(time, joints: dict, title: str = ""):
+    """Joint positions per axis (cm), one system (the paper's Fig. 6 layout); a Figure."""
+    names = list(joints)
+    fig, axes = plt.subplots(len(names), 3, figsize=(12, 3.0 * len(names)), sharex=True,
+                             squeeze=False)
+    for row, joint in enumerate(names):
+        for k, axis_name in enumerate(_AXES):
+            axes[row, k].plot(time, 100 * joints[joint][:, k], lw=1)
+            axes[row, k].set_ylabel(f"{joint} {axis_name} (cm)")
+            if row == len(names) - 1:
+                axes[row, k].set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title)
+    return _done(fig)
 
 
 def error_histograms(tracked: dict, reference: dict, joints=("wrist", "elbow", "shoulder")):
@@ -55,7 +80,7 @@ def error_histograms(tracked: dict, reference: dict, joints=("wrist", "elbow", "
         ax.set_xlabel(f"{joint} error (cm)")
         ax.set_ylabel("samples")
         ax.legend(fontsize=8)
-    return fig
+    return _done(fig)
 
 
 def bland_altman(tracked: dict, reference: dict, joint: str = "wrist"):
@@ -68,7 +93,7 @@ def bland_altman(tracked: dict, reference: dict, joint: str = "wrist"):
         mean_diff_plot(est[:, 0], ref[:, 0], ax=ax)
         ax.set_xlabel(f"mean of IMU and optical {joint} {_AXES[k]} (cm)")
         ax.set_ylabel("IMU - optical (cm)")
-    return fig
+    return _done(fig)
 
 
 def angle_traces(time, tracked: dict, reference: dict):
@@ -84,7 +109,7 @@ def angle_traces(time, tracked: dict, reference: dict):
         ax.set_ylabel(f"{key.replace('_', ' ')} (deg)")
     axes[-1, 0].set_xlabel("time (s)")
     axes[0, 0].legend(fontsize=8)
-    return fig
+    return _done(fig)
 
 
 def validation_figures(result, out_dir: Path) -> dict:
@@ -113,7 +138,7 @@ def orientation_traces(time, upper_euler, fore_euler):
             axes[row, k].set_ylabel(f"{name} Euler {_AXES[k]} (deg)")
     for k in range(3):
         axes[1, k].set_xlabel("time (s)")
-    return fig
+    return _done(fig)
 
 
 def designed_path(mean_path_2d: np.ndarray, template_2d: np.ndarray, title: str = ""):
@@ -128,4 +153,4 @@ def designed_path(mean_path_2d: np.ndarray, template_2d: np.ndarray, title: str 
     ax.legend(fontsize=8)
     if title:
         ax.set_title(title)
-    return fig
+    return _done(fig)

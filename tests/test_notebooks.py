@@ -1,0 +1,79 @@
+"""Every notebook executed by papermill on a small demo subject; the batch on two subjects."""
+
+import json
+
+import papermill
+import pytest
+
+from armtrack.report import NOTEBOOK_DIR, run_batch
+from armtrack.simulate import make_demo
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    return make_demo(tmp_path_factory.mktemp("demo"), subjects=["01", "02"])
+
+
+@pytest.mark.parametrize("name", ["02_calibrate_lambda", "03_track", "04_validate_optical",
+                                  "05_designed_paths"])
+def test_notebook_executes(demo, tmp_path, name):
+    out = tmp_path / "out"
+    executed = tmp_path / f"{name}.ipynb"
+    params = {"dataset": str(demo), "subject": "01", "method": "armtrack",
+              "out_dir": str(out)}
+    papermill.execute_notebook(str(NOTEBOOK_DIR / f"{name}.ipynb"), str(executed),
+                               parameters=params, progress_bar=False, kernel_name="python3",
+                               cwd=str(tmp_path))
+    book = json.loads(executed.read_text())
+    tags = [c.get("metadata", {}).get("tags", []) for c in book["cells"]]
+    assert ["parameters"] in tags  # the parameters cell papermill fills in
+    assert any("injected-parameters" in t for t in tags)
+    errors = [o for c in book["cells"] for o in c.get("outputs", []) if o.get("output_type")
+              == "error"]
+    assert not errors
+    written = {p.name for p in out.rglob("*")}
+    expected = {"02_calibrate_lambda": "sub-01_lambda.json",
+                "03_track": "sub-01_task-reaching_armtrack_track.tsv",
+                "04_validate_optical": "positions.tsv",
+                "05_designed_paths": "designed_paths_armtrack.json"}[name]
+    assert expected in written
+
+
+def test_acquire_notebook_with_virtual_devices(tmp_path):
+    executed = tmp_path / "01.ipynb"
+    papermill.execute_notebook(str(NOTEBOOK_DIR / "01_acquire.ipynb"), str(executed),
+                               parameters={"dataset": str(tmp_path / "rec"), "subject": "07",
+                                           "duration": 2.0, "out_dir": str(tmp_path)},
+                               progress_bar=False, kernel_name="python3", cwd=str(tmp_path))
+    summary = json.loads((tmp_path / "sub-07_acquired.json").read_text())
+    assert summary["status"] == "complete" and summary["samples"] >= 200
+
+
+def test_batch_on_two_subjects(demo, tmp_path):
+    out = tmp_path / "reports"
+    outcomes = run_batch(demo, out, subjects=["01", "02"], jobs=2, progress=False)
+    assert all(o["ok"] for o in outcomes), outcomes
+    index = (out / "index.html").read_text()
+    assert "sub-01" in index and "sub-02" in index and "Table 2" in index
+    assert "<table>" in index and "paper" in index
+    html = (out / "subjects" / "sub-02" / "04_validate_optical.html").read_text()
+    assert "<img" in html and "RMS" in html
+    assert "step_validate(" not in html  # inputs hidden
+    assert (out / "subjects" / "sub-01" / "04_validate_optical.ipynb").exists()
+
+
+def test_failing_subject_does_not_stop_the_others(demo, tmp_path):
+    broken = tmp_path / "broken"
+    import shutil
+
+    shutil.copytree(demo, broken)
+    for f in (broken / "sub-02" / "motion").glob("*task-lambdacal*"):
+        f.unlink()
+    out = tmp_path / "reports"
+    outcomes = {o["subject"]: o for o in run_batch(broken, out, subjects=["01", "02"],
+                                                    progress=False)}
+    assert outcomes["01"]["ok"] and not outcomes["02"]["ok"]
+    index = (out / "index.html").read_text()
+    assert "failed" in index and "lambdacal" in index
