@@ -212,3 +212,46 @@ class VirtualLineIMU(_VirtualDevice):
         values = np.concatenate([[1000.0 * index / self.fs], self.acc[index] / 9.80665,
                                  np.rad2deg(self.gyr[index]), self.mag[index]])
         return (",".join(f"{v:.6f}" for v in values) + "\n").encode()
+
+
+@dataclass
+class Comparison:
+    """What a recording kept of what a virtual device sent.
+
+    Attributes
+    ----------
+    shifts : set of int
+        ``sent index - row`` over the rows found; one value means one consistent clock.
+    found : set of int
+        Sent samples present in the recording.
+    missing_good : list of int
+        Samples sent intact (neither dropped nor corrupted) yet absent, within the
+        recorded span.
+    foreign : int
+        Rows holding values never sent: corrupted frames that the 8-bit checksum let
+        through (about 1 in 256 of them) with their item structure intact.
+    """
+
+    shifts: set
+    found: set
+    missing_good: list
+    foreign: int
+
+
+def compare_sent(device: _VirtualDevice, written_acc: np.ndarray) -> Comparison:
+    """Match recorded accelerometer rows (N, 3) to the samples a virtual device sent."""
+    sent = device.acc.astype(np.float32)
+    lookup = {tuple(sent[k].tolist()): k for k in range(len(sent))}  # -0.0 == 0.0
+    shifts, found, foreign = set(), set(), 0
+    for row, values in enumerate(written_acc):
+        if np.all(np.isfinite(values)):
+            k = lookup.get(tuple(values.astype(np.float32).tolist()))
+            if k is None:
+                foreign += 1
+                continue
+            shifts.add(k - row)
+            found.add(k)
+    good = [e["index"] for e in device.sent if not (e["dropped"] or e["corrupted"])]
+    missing = ([k for k in good if min(found) <= k <= max(found) and k not in found]
+               if found else good)
+    return Comparison(shifts, found, missing, foreign)

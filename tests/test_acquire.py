@@ -13,7 +13,7 @@ from armtrack.devices import LineFormat, XbusDevice
 from armtrack.errors import ArmtrackError
 from armtrack.recorder import Recorder
 from armtrack.simulate import simulate_task
-from armtrack.virtual import Faults, VirtualLineIMU, VirtualMTi
+from armtrack.virtual import Faults, VirtualLineIMU, VirtualMTi, compare_sent
 
 FS = 100.0
 
@@ -25,28 +25,6 @@ def signals():
         s = simulate_task("reaching", fs=FS, seed=2, optical=False, duration=8.0)
     return {p: (s.imu.points[p].acc, s.imu.points[p].gyr, s.imu.points[p].mag)
             for p in ("upper_arm", "forearm")}
-
-
-def _placement(device, written):
-    """Shift (sent index - row) of rows, rows found, good packets missing, foreign rows.
-
-    A foreign row holds values never sent: a corrupted frame that the 8-bit checksum let
-    through (1 in 256 of them) with its item structure intact.
-    """
-    sent = device.acc.astype(np.float32)
-    lookup = {tuple(sent[k].tolist()): k for k in range(len(sent))}  # -0.0 == 0.0
-    shifts, found, foreign = [], set(), 0
-    for row, values in enumerate(written):
-        if np.all(np.isfinite(values)):
-            k = lookup.get(tuple(values.astype(np.float32).tolist()))
-            if k is None:
-                foreign += 1
-                continue
-            shifts.append(k - row)
-            found.add(k)
-    good = [e["index"] for e in device.sent if not (e["dropped"] or e["corrupted"])]
-    missing = [k for k in good if min(found) <= k <= max(found) and k not in found]
-    return set(shifts), found, missing, foreign
 
 
 def _record(tmp_path, devices, protocol="xbus", duration=3.0, extra=()):
@@ -72,15 +50,15 @@ def test_two_virtual_mti_lose_no_good_packet(tmp_path, signals):
     path = bids.motion_path(tmp_path, "01", "reaching", "imu")
     rec = bids.read_motion(path)
     assert 3.0 * FS <= rec.n_samples <= 3.3 * FS
-    placements = [_placement(d, rec.points[p].acc)
+    placements = [compare_sent(d, rec.points[p].acc)
                   for d, p in zip(devices, ("upper_arm", "forearm"), strict=True)]
-    for shifts, _found, missing, _foreign in placements:
-        assert len(shifts) == 1 and not missing  # one clock, nothing good lost
+    for c in placements:
+        assert len(c.shifts) == 1 and not c.missing_good  # one clock, nothing good lost
     corrupted = sum(e["corrupted"] for e in devices[1].sent)
-    assert placements[0][3] == 0 and placements[1][3] <= 2 + corrupted / 100
+    assert placements[0].foreign == 0 and placements[1].foreign <= 2 + corrupted / 100
     # the devices' clocks (one 12.3 s ahead) are matched to within a sample
     expected = round((devices[1].started_at - devices[0].started_at) * FS)
-    relative = next(iter(placements[1][0])) - next(iter(placements[0][0]))
+    relative = next(iter(placements[1].shifts)) - next(iter(placements[0].shifts))
     assert abs(relative + expected) <= 1
     meta = json.loads(path.with_name(path.name.replace("_motion.tsv", "_motion.json")).read_text())
     assert meta["RecordingStatus"] == "complete" and meta["SamplingFrequency"] == FS

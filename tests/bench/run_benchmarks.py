@@ -205,11 +205,84 @@ def speed(repeats: int = 3) -> dict:
             "samples_per_s": 2 * samples / k}
 
 
+def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) -> dict:
+    """Record two virtual MTi (1 % corrupted bytes) for ``minutes`` of device time.
+
+    The virtual devices run in a forked child process, ``speed`` times faster than real
+    time; this process only records, so its CPU time (``getrusage``) over the wall time is
+    the recorder's load at that speed, and divided by ``speed`` its real-time load.
+    """
+    import multiprocessing
+    import resource
+
+    import serial
+
+    from armtrack.devices import DeviceThread, XbusDevice, XbusStream
+    from armtrack.recorder import Recorder, record
+    from armtrack.virtual import Faults, VirtualMTi, compare_sent
+
+    session = simulate_task("intermittent", fs=fs, seed=3, optical=False,
+                            duration=minutes * 60 + 30)
+    points = ("upper_arm", "forearm")
+    devices = [VirtualMTi(session.imu.points[p].acc, session.imu.points[p].gyr,
+                          session.imu.points[p].mag, fs, speed=speed, seed=i,
+                          faults=Faults(corrupt=0.01)) for i, p in enumerate(points)]
+    context = multiprocessing.get_context("fork")
+    parent_end, child_end = context.Pipe()
+
+    def serve():
+        for device in devices:
+            device.start()
+        child_end.recv()
+        for device in devices:
+            device.stop()
+        child_end.send([device.sent for device in devices])
+
+    child = context.Process(target=serve, daemon=True)
+    child.start()
+    with tempfile.TemporaryDirectory() as tmp:
+        recorder = Recorder(Path(tmp), "01", "load", fs, list(points), mag_unit="uT")
+        handles = recorder.open()
+        threads, ports = [], []
+        for device, point in zip(devices, points, strict=True):
+            port = serial.Serial(device.port, timeout=0.05)
+            mti = XbusDevice(port)
+            mti.go_to_config()
+            mti.set_output_configuration(int(fs))
+            mti.go_to_measurement()
+            ports.append(port)
+            threads.append(DeviceThread(point, port, XbusStream(), handles[point]))
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        cpu0 = usage.ru_utime + usage.ru_stime
+        wall = time.perf_counter()
+        status = record(recorder, threads, duration=minutes * 60, progress=False)
+        wall = time.perf_counter() - wall
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        cpu = usage.ru_utime + usage.ru_stime - cpu0
+        parent_end.send("stop")
+        for device, sent in zip(devices, parent_end.recv(), strict=True):
+            device.sent = sent
+        child.join(timeout=10)
+        for port in ports:
+            port.close()
+        recording = bids.read_motion(recorder.motion)
+        kept = [compare_sent(d, recording.points[p].acc)
+                for d, p in zip(devices, points, strict=True)]
+        stats = {p: vars(st) for p, st in recorder.stats.items()}
+    return {"minutes": minutes, "speed": speed, "rows": recording.n_samples, "wall_s": wall,
+            "cpu_s": cpu, "status": status, "stats": stats,
+            "missing_good": [len(k.missing_good) for k in kept],
+            "foreign": [k.foreign for k in kept],
+            "one_clock": [len(k.shifts) == 1 for k in kept],
+            "received": [len(k.found) for k in kept]}
+
+
 def _fmt(x, digits=2):
     return f"{x:.{digits}f}"
 
 
-def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None) -> str:
+def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
+           load=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -300,6 +373,25 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None)
                          f"| {_fmt(r.inclination)} |")
     else:
         lines += ["", "## Orientation on BROAD", "", "skipped: ../shared/data/broad not found"]
+    if load is not None:
+        cores = load["cpu_s"] / load["wall_s"]
+        lines += ["", "## Recorder load", "",
+                  f"Two virtual MTi on pseudo-terminals at 100 Hz with 1 % of the bytes "
+                  f"corrupted, {load['minutes']:g} minutes of device time streamed "
+                  f"{load['speed']:g}x faster than real time ({_fmt(load['wall_s'], 0)} s wall). "
+                  f"Recorder CPU (this process; the devices run in a child): "
+                  f"{_fmt(load['cpu_s'], 1)} s, **{_fmt(100 * cores, 1)} % of one core** at "
+                  f"{load['speed']:g}x, so about **{_fmt(100 * cores / load['speed'], 1)} %** "
+                  f"in real time. Rows written: {load['rows']}; status {load['status']}.", "",
+                  "| device | packets kept | intact packets lost | foreign rows | one clock | "
+                  "checksum errors | missing rows |", "|---|---|---|---|---|---|---|"]
+        for k, point in enumerate(("upper_arm", "forearm")):
+            st = load["stats"][point]
+            lines.append(f"| {point} | {load['received'][k]} | {load['missing_good'][k]} | "
+                         f"{load['foreign'][k]} | {load['one_clock'][k]} | "
+                         f"{st['checksum_errors']} | {st['rows_missing']} |")
+        lines += ["", "Intact packets lost must be 0; foreign rows are corrupted frames that "
+                  "passed the 8-bit Xbus checksum (about 1 in 256 corrupted frames)."]
     if speed_result:
         s = speed_result
         lines += ["", "## Speed", "",
@@ -319,6 +411,7 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="1 seed, 25 Hz, noise 1")
     parser.add_argument("--no-speed", action="store_true")
+    parser.add_argument("--no-recorder", action="store_true")
     args = parser.parse_args()
     rates, noises = ((25.0,), (1.0,)) if args.quick else ((25.0, 100.0), (0.5, 1.0, 2.0))
     if args.quick:
@@ -329,7 +422,8 @@ def main() -> int:
     drift_table = drift(1 if args.quick else args.seeds, 10.0)
     broad_table = broad()
     speed_result = None if args.no_speed else speed()
-    text = report(acc, broad_table, speed_result, args, drift_table)
+    load = None if args.no_recorder else recorder_load(2.0 if args.quick else 10.0)
+    text = report(acc, broad_table, speed_result, args, drift_table, load)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
