@@ -60,8 +60,15 @@ def xbus_sample(message: xbus.Message, host_time: float) -> Sample | None:
         # structure no longer parses is one of them
         return None
     fine = items.get("SampleTimeFine")
+    acc, gyr, mag = (items.get(k) for k in ("Acceleration", "RateOfTurn", "MagneticField"))
+    if not _plausible(acc, 1e3) or not _plausible(gyr, 1e2) or not _plausible(mag, 1e4):
+        return None  # a corrupted frame past the checksum: 100 g, 100 rad/s are not real
     return Sample(host_time, None if fine is None else fine / 1e4, items.get("PacketCounter"),
-                  items.get("Acceleration"), items.get("RateOfTurn"), items.get("MagneticField"))
+                  acc, gyr, mag)
+
+
+def _plausible(values, limit: float) -> bool:
+    return values is None or bool(np.all(np.isfinite(values)) and np.all(np.abs(values) < limit))
 
 
 class XbusDevice:

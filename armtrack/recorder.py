@@ -215,7 +215,10 @@ class Recorder:
                 for j, value in enumerate((sample.acc, sample.gyr, sample.mag)):
                     if value is not None:
                         block[row, 9 * k + 3 * j:9 * k + 3 * j + 3] = value
-        self._data.write(format_table(block, 12))  # float32 values round-trip exactly
+        # 12 decimals: float32 values round-trip exactly; a value too large for them came
+        # from a corrupted frame and is dropped rather than stopping the recording
+        block[~(np.abs(block) < 1e5)] = np.nan
+        self._data.write(format_table(block, 12))
         self._rows_written += count
         now = time.monotonic()
         if final or now - self._last_flush >= 0.5:

@@ -137,3 +137,18 @@ def test_line_format_parsing():
     assert fmt.units["acc"] == "g"
     with pytest.raises(ArmtrackError, match="unknown unit"):
         LineFormat.parse("ax,ay,az", units="acc=furlong")
+
+
+def test_implausible_frames_are_refused():
+    import struct
+
+    from armtrack.devices import xbus_sample
+
+    def frame(acc):
+        payload = (struct.pack(">HBH", 0x1020, 2, 1) + struct.pack(">HBI", 0x1060, 4, 100)
+                   + struct.pack(">HB3f", 0x4020, 12, *acc))
+        return xbus.XbusParser().feed(xbus.encode(0x36, payload))[0]
+
+    assert xbus_sample(frame([0.0, 0.0, 9.81]), 0.0) is not None
+    assert xbus_sample(frame([1e30, 0.0, 9.81]), 0.0) is None
+    assert xbus_sample(frame([float("nan"), 0.0, 9.81]), 0.0) is None
