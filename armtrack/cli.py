@@ -39,8 +39,12 @@ def _cmd_simulate(args) -> int:
                             f"(known: {', '.join(TASKS + EXTRA_TASKS)})")
     geometry = ArmGeometry(upper_arm_length=args.upper_arm_length,
                            forearm_length=args.forearm_length)
-    session = simulate_task(args.task, geometry, fs=args.fs, noise=args.noise, seed=args.seed,
-                            duration=args.duration, optical=not args.no_optical)
+    try:
+        session = simulate_task(args.task, geometry, fs=args.fs, noise=args.noise,
+                                seed=args.seed, duration=args.duration,
+                                optical=not args.no_optical)
+    except ValueError as exc:  # impossible geometry or duration for the task
+        raise ArmtrackError(None, f"cannot simulate {args.task}: {exc}") from None
     written = write_session(args.out, args.subject, session, overwrite=args.overwrite)
     participants_file = Path(args.out) / "participants.tsv"
     import pandas as pd

@@ -8,6 +8,7 @@ raw log *before* parsing, and queues samples for the recorder.
 from __future__ import annotations
 
 import queue
+import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -128,7 +129,10 @@ class XbusStream:
     def feed(self, data: bytes, host_time: float) -> list[Sample]:
         out = []
         for message in self.parser.feed(data):
-            sample = xbus_sample(message, host_time)
+            try:
+                sample = xbus_sample(message, host_time)
+            except (struct.error, ValueError, IndexError):  # a frame we cannot read: skip it
+                sample = None
             if sample is not None:
                 out.append(sample)
             elif message.mid == xbus.MID["MTData2"]:

@@ -88,6 +88,7 @@ class Recorder:
         self._first: dict[str, list] = {p: [] for p in self.points}
         self._last_index = {p: -1 for p in self.points}
         self._t0: float | None = None
+        self._row_offsets: dict[str, int] = {}
         self._status = "recording"
         self._counter_key: dict[str, float] = {}
         self._keys: dict[str, list] = {}
@@ -138,7 +139,9 @@ class Recorder:
     def _index(self, point: str, sample) -> int | None:
         """Row of a sample on the common clock (None while the clocks are being matched)."""
         if self._t0 is not None:
-            return int(round((self._time(sample) + self._offsets[point] - self._t0) * self.rate))
+            # whole-row offset per device: samples at k / rate of their own clock then land
+            # on rows without rounding jitter (devices are matched to +-half a sample)
+            return int(round(self._time(sample) * self.rate)) + self._row_offsets[point]
         self._first[point].append(sample)
         if point not in self._offsets and len(self._first[point]) >= OFFSET_SAMPLES:
             self._offsets[point] = float(np.median(
@@ -147,6 +150,8 @@ class Recorder:
             # time zero: the latest first sample of the devices, on the common clock
             self._t0 = max(self._time(self._first[p][0]) + self._offsets[p]
                            for p in self.points)
+            self._row_offsets = {p: int(round((self._offsets[p] - self._t0) * self.rate))
+                                 for p in self.points}
             buffered, self._first = self._first, {p: [] for p in self.points}
             for p, samples in buffered.items():
                 for s in samples:

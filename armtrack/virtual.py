@@ -239,18 +239,32 @@ class Comparison:
 
 
 def compare_sent(device: _VirtualDevice, written_acc: np.ndarray) -> Comparison:
-    """Match recorded accelerometer rows (N, 3) to the samples a virtual device sent."""
+    """Match recorded accelerometer rows (N, 3) to the samples a virtual device sent.
+
+    Quantised sensors repeat values now and then; a row whose values were sent more than
+    once is matched to the occurrence that fits the shift of the unambiguous rows.
+    """
+    from collections import Counter
+
     sent = device.acc.astype(np.float32)
-    lookup = {tuple(sent[k].tolist()): k for k in range(len(sent))}  # -0.0 == 0.0
-    shifts, found, foreign = set(), set(), 0
+    lookup: dict[tuple, list] = {}
+    for k in range(len(sent)):
+        lookup.setdefault(tuple(sent[k].tolist()), []).append(k)  # -0.0 == 0.0
+    candidates, foreign = [], 0
     for row, values in enumerate(written_acc):
         if np.all(np.isfinite(values)):
-            k = lookup.get(tuple(values.astype(np.float32).tolist()))
-            if k is None:
+            ks = lookup.get(tuple(values.astype(np.float32).tolist()))
+            if ks is None:
                 foreign += 1
-                continue
-            shifts.add(k - row)
-            found.add(k)
+            else:
+                candidates.append((row, ks))
+    unique = Counter(ks[0] - row for row, ks in candidates if len(ks) == 1)
+    usual = unique.most_common(1)[0][0] if unique else 0
+    shifts, found = set(), set()
+    for row, ks in candidates:
+        k = min(ks, key=lambda k: abs(k - row - usual))
+        shifts.add(k - row)
+        found.add(k)
     good = [e["index"] for e in device.sent if not (e["dropped"] or e["corrupted"])]
     missing = ([k for k in good if min(found) <= k <= max(found) and k not in found]
                if found else good)

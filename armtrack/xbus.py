@@ -52,6 +52,8 @@ COORDINATES = {0x0: "EastNorthUp", 0x4: "NorthEastDown", 0x8: "NorthWestUp"}
 _INTEGER_FIELDS = {0x1020: ">H", 0x1060: ">I", 0x1070: ">I", 0x3010: ">I", 0xE010: ">B",
                    0xE020: ">I"}
 _VALUE_SIZE = {0: 4, 1: 4, 2: 6, 3: 8}
+#: byte sizes of the fixed-size items (integers and UTCTime)
+_FIELD_SIZE = {q: struct.calcsize(f) for q, f in _INTEGER_FIELDS.items()} | {0x1010: 12}
 
 
 class XbusError(Exception):
@@ -220,6 +222,10 @@ def decode_mtdata2(payload: bytes) -> dict:
             out["_unknown"].append(data_id)
             continue
         name, labels = QUANTITIES[quantity]
+        expected = _FIELD_SIZE.get(quantity)
+        if expected is not None and size != expected:  # a size no device sends: corrupted
+            out["_unknown"].append(data_id)
+            continue
         out["_ids"][name] = data_id
         if quantity in _INTEGER_FIELDS:
             out[name] = struct.unpack(_INTEGER_FIELDS[quantity], data)[0]
@@ -228,6 +234,10 @@ def decode_mtdata2(payload: bytes) -> dict:
             out[name] = {"ns": ns, "year": year, "month": month, "day": day, "hour": hour,
                          "minute": minute, "second": second, "flags": flags}
         else:
+            if size % _VALUE_SIZE[data_id & 0x0003]:
+                out["_unknown"].append(data_id)
+                out["_ids"].pop(name)
+                continue
             values = _values(data, data_id & 0x0003)
             if len(values) != len(labels):
                 out["_unknown"].append(data_id)

@@ -154,3 +154,17 @@ def test_fuzz_random_bytes_never_crash(data):
         assert sum(message.raw[1:]) % 256 == 0
         if message.mid == 0x36:
             xbus.decode_mtdata2(message.payload)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=200))
+def test_fuzz_mtdata2_payloads_never_crash(payload):
+    items = xbus.decode_mtdata2(payload)
+    assert isinstance(items["_unknown"], list)
+
+
+def test_wrong_item_sizes_are_skipped():
+    payload = struct.pack(">HB", 0x1020, 1) + b"\x05" + struct.pack(">HB3f", 0x4020, 12, 1, 2, 3)
+    items = xbus.decode_mtdata2(payload)
+    assert "PacketCounter" not in items and 0x1020 in items["_unknown"]
+    assert np.allclose(items["Acceleration"], [1, 2, 3])
