@@ -189,20 +189,21 @@ def speed(repeats: int = 3) -> dict:
     exe = Path(sys.executable).with_name("armtrack")
     with tempfile.TemporaryDirectory() as tmp:
         path = _long_recording(Path(tmp), 60, 100.0)
-        baseline, tracked = [], []
+        baseline, tracked, fixed = [], [], []
         for i in range(repeats):
             t = time.perf_counter()
             subprocess.run([sys.executable, "-c", BASELINE, str(path)], check=True)
             baseline.append(time.perf_counter() - t)
-            out = Path(tmp) / f"track{i}.tsv"
-            t = time.perf_counter()
-            subprocess.run([str(exe), "track", str(path), "--out", str(out), "--quiet"],
-                           check=True)
-            tracked.append(time.perf_counter() - t)
+            for times, extra in ((tracked, []), (fixed, ["--shoulder", "fixed"])):
+                out = Path(tmp) / f"track{i}{len(extra)}.tsv"
+                t = time.perf_counter()
+                subprocess.run([str(exe), "track", str(path), "--out", str(out), "--quiet",
+                                *extra], check=True)
+                times.append(time.perf_counter() - t)
         samples = bids.read_motion(path).n_samples
-    b, k = float(np.median(baseline)), float(np.median(tracked))
+    b, k, f = (float(np.median(x)) for x in (baseline, tracked, fixed))
     return {"samples": samples, "baseline_s": b, "track_s": k, "ratio": k / b,
-            "samples_per_s": 2 * samples / k}
+            "fixed_s": f, "fixed_ratio": f / b, "samples_per_s": 2 * samples / k}
 
 
 def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) -> dict:
@@ -401,7 +402,9 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"the same file with `armtrack.bids.read_motion` and runs `vqf.offlineVQF` on "
                   f"both sensors: **{_fmt(s['baseline_s'])} s**. Ratio **{_fmt(s['ratio'])}** "
                   f"(target <= 1.5); {s['samples_per_s'] / 1e6:.2f} M sensor-samples/s "
-                  "end to end."]
+                  f"end to end. With `--shoulder fixed` (no shoulder smoother, which also "
+                  f"imports scipy.linalg): **{_fmt(s['fixed_s'])} s**, ratio "
+                  f"**{_fmt(s['fixed_ratio'])}**."]
     return "\n".join(lines) + "\n"
 
 
