@@ -120,11 +120,22 @@ class XbusDevice:
         self.command(xbus.MID["GoToMeasurement"])
 
 
+def genuine(message: xbus.Message) -> bool:
+    """Whether a checksum-valid frame can be real: MTData2 must decode cleanly into
+    plausible values; other messages are taken as they are."""
+    if message.mid != xbus.MID["MTData2"]:
+        return True
+    try:
+        return xbus_sample(message, 0.0) is not None
+    except (struct.error, ValueError, IndexError):
+        return False
+
+
 class XbusStream:
     """Bytes to samples for a measuring Xbus device."""
 
     def __init__(self):
-        self.parser = xbus.XbusParser()
+        self.parser = xbus.XbusParser(validate=genuine)
 
     def feed(self, data: bytes, host_time: float) -> list[Sample]:
         out = []

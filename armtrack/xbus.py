@@ -103,11 +103,13 @@ class XbusParser:
     After garbage or a bad checksum it resynchronises at the next preamble, so a valid
     frame is never lost because of what came before it; a false preamble announcing a
     long frame can hold later frames back until its bytes have arrived (or :meth:`flush`
-    at the end of the stream).  Counters: ``frames``,
+    at the end of the stream).  ``validate`` may refuse frames that pass the checksum but
+    cannot be genuine; they count as checksum errors.  Counters: ``frames``,
     ``checksum_errors``, ``skipped_bytes``.
     """
 
     max_length: int = 4096
+    validate: object = None  # optional callable(Message) -> bool, a check beyond the checksum
     frames: int = 0
     checksum_errors: int = 0
     skipped_bytes: int = 0
@@ -147,7 +149,15 @@ class XbusParser:
                 self.skipped_bytes += 1
                 del buf[:1]  # resynchronise on a later preamble (maybe inside this frame)
                 continue
-            out.append(Message(frame[2], frame[header:header + length], frame[1], frame))
+            message = Message(frame[2], frame[header:header + length], frame[1], frame)
+            if self.validate is not None and not self.validate(message):
+                # passed the 8-bit checksum by chance (1 in 256 corrupted frames): look for
+                # the real frames it may have swallowed
+                self.checksum_errors += 1
+                self.skipped_bytes += 1
+                del buf[:1]
+                continue
+            out.append(message)
             self.frames += 1
             del buf[:total]
         return out
