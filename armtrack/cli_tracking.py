@@ -110,7 +110,7 @@ def _cmd_orientation(args) -> int:
         warnings.warn(f"{args.imu}: no magnetometer; 6D orientation (heading arbitrary)",
                       stacklevel=1)
     quat = orientation.estimate_orientation(gyr, acc, mag, recording.sampling_frequency,
-                                            method=args.method)
+                                            method=args.method, rate_timing=args.rate_timing)
     frame = pd.DataFrame(np.column_stack([recording.time, quat]),
                          columns=["time", "qw", "qx", "qy", "qz"])
     write_frame(out, frame)
@@ -155,6 +155,9 @@ def add_commands(sub) -> None:
     ori.add_argument("imu", metavar="IMU_MOTION_TSV")
     ori.add_argument("--point", help="tracked point (needed when the file has several)")
     ori.add_argument("--method", default="vqf", choices=ORIENTATION_METHODS)
+    ori.add_argument("--rate-timing", choices=("instant", "interval"), default="instant",
+                     help="instant: a row is the rate at its time (BIDS-Motion, default); "
+                     "interval: the mean over the period ending there (filtered sensors)")
     ori.add_argument("--out", required=True, metavar="OUT.tsv")
     ori.add_argument("--quiet", action="store_true")
     ori.set_defaults(func=_cmd_orientation)

@@ -228,8 +228,12 @@ def vqf_orientations(sensors: list[tuple], fs: float, *, midpoint: bool = True) 
     return first + [collect() for collect in pending]
 
 
+RATE_TIMINGS = ("instant", "interval")
+
+
 def estimate_orientation(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None, fs: float,
-                         method: str = "vqf", *, static_samples: int | None = None) -> np.ndarray:
+                         method: str = "vqf", *, static_samples: int | None = None,
+                         rate_timing: str = "instant") -> np.ndarray:
     """Batch orientation of one IMU, quaternions (N, 4), sensor to world.
 
     Parameters
@@ -243,14 +247,22 @@ def estimate_orientation(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | Non
     static_samples : int, optional
         Length of the static start window (strapdown's initial state and gyro bias);
         2 s by default.
+    rate_timing : {"instant", "interval"}
+        ``instant``: row k is the rate at k / fs (the SPEC's convention, and the
+        simulator's); VQF is fed mid-step rates.  ``interval``: row k is the mean rate over
+        the sample period ending at k (sensors with integrating or decimating filters, as
+        in BROAD); fed as they are.
     """
+    if rate_timing not in RATE_TIMINGS:
+        raise ValueError(f"unknown rate timing {rate_timing!r} (known: instant, interval)")
     if method not in METHODS:
         raise ValueError(f"unknown orientation method {method!r} (known: {', '.join(METHODS)})")
     if method == "strapdown":
         n0 = static_samples or max(1, int(2 * fs))
         initial = initial_orientation(acc[:n0], None if mag is None else mag[:n0])
         return strapdown(gyr, fs, initial, rule="paper")
-    return vqf_orientation(gyr, acc, None if method == "vqf6d" else mag, fs)["quat"]
+    return vqf_orientation(gyr, acc, None if method == "vqf6d" else mag, fs,
+                           midpoint=rate_timing == "instant")["quat"]
 
 
 class StreamingOrientation:

@@ -65,6 +65,10 @@ def test_orientation_output(dataset, tmp_path):
     err = (to_rotation(q[["qw", "qx", "qy", "qz"]].to_numpy()).inv()
            * to_rotation(truth[[f"forearm_q{c}" for c in "wxyz"]].to_numpy())).magnitude()
     assert np.rad2deg(np.sqrt(np.mean(err**2))) < 3.0
+    raw = tmp_path / "q_interval.tsv"
+    assert main(["orientation", str(_imu(dataset)), "--point", "forearm", "--rate-timing",
+                 "interval", "--out", str(raw)]) == 0
+    assert len(pd.read_csv(raw, sep="\t")) == len(q)
 
 
 def _error_of(argv, capsys):

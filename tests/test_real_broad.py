@@ -21,6 +21,12 @@ def test_vqf_on_broad(trial):
     errors = broad_errors(quat, data["opt_quat"], data["movement"].astype(bool))
     # published VQF figures are a few degrees; far below Madgwick's 4.96 deg average
     assert errors["total"] < 4.0 and errors["inclination"] < 2.0
+    # BROAD's IMU delivers interval rates: fed as they are, armtrack is offline VQF itself
+    import vqf
+
+    interval = orientation.estimate_orientation(gyr, acc, mag, fs, "vqf", rate_timing="interval")
+    package = vqf.offlineVQF(gyr, acc, mag, 1 / fs)["quat9D"]
+    assert np.allclose(interval, package)
     strap = orientation.estimate_orientation(gyr, acc, mag, fs, "strapdown")
     # pure integration has no inclination correction: clearly worse on a long trial
     assert broad_errors(strap, data["opt_quat"], data["movement"].astype(bool))["total"] > \

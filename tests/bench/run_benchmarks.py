@@ -149,6 +149,9 @@ def broad() -> pd.DataFrame | None:
                 orientation.estimate_orientation(gyr, acc, mag, fs, "vqf"),
             "armtrack vqf6d (mid-step rates)":
                 orientation.estimate_orientation(gyr, acc, mag, fs, "vqf6d"),
+            "armtrack vqf, --rate-timing interval (BROAD's sensor)":
+                orientation.estimate_orientation(gyr, acc, mag, fs, "vqf",
+                                                 rate_timing="interval"),
             "armtrack strapdown (paper, eq. 2)":
                 orientation.estimate_orientation(gyr, acc, mag, fs, "strapdown"),
         }
