@@ -24,3 +24,12 @@ class ArmtrackError(Exception):
 
 class ArmtrackWarning(UserWarning):
     """Something questionable in the input that armtrack can work around."""
+
+
+def quietly(function, *args, **kwargs):
+    """Call ``function`` with :class:`ArmtrackWarning` silenced (batch jobs that tabulate)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ArmtrackWarning)
+        return function(*args, **kwargs)

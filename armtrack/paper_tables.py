@@ -10,14 +10,13 @@ subjects.
 from __future__ import annotations
 
 import tempfile
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import bids, designed_paths, tracking, validate
-from .errors import ArmtrackError, ArmtrackWarning
+from .errors import ArmtrackError, quietly
 from .summary import subject_lambda
 
 #: Zhou et al. (2008), Tables 1-5: (table, test, location) -> (mean, S.D., RMS, r, p)
@@ -38,12 +37,10 @@ TITLES = {1: "Table 1: wrist position (m), designed paths",
           4: "Table 4: joint positions (m), shrugging",
           5: "Table 5: forearm rotation (deg)"}
 COLUMNS = ["Mean", "S.D.", "RMS", "Correlation", "p-Value"]
-
-
-def _quiet(function, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ArmtrackWarning)
-        return function(*args, **kwargs)
+#: rows of Tables 2-5 that each optical test provides: (table, location or angle)
+OPTICAL_ITEMS = {"reaching": [(2, "wrist"), (2, "elbow"), (3, "elbow flexion")],
+                 "shrugging": [(4, "wrist"), (4, "elbow"), (4, "shoulder")],
+                 "rotation": [(5, "forearm rotation")]}
 
 
 def subject_rows(root: Path, subject: str, lengths, method: str, workdir: Path,
@@ -60,7 +57,7 @@ def subject_rows(root: Path, subject: str, lengths, method: str, workdir: Path,
         if not files:
             return None, None
         recording = bids.read_motion(files[0])
-        result = _quiet(tracking.track, recording, *lengths, method, **options)
+        result = quietly(tracking.track, recording, *lengths, method, **options)
         return files[0], result
 
     for task, shape in (("circle", "circle"), ("rectangle", "rectangle")):
@@ -76,10 +73,7 @@ def subject_rows(root: Path, subject: str, lengths, method: str, workdir: Path,
             values = {c: np.nan for c in COLUMNS}
             values["note"] = exc.problem
         rows.append({"table": 1, "test": task, "location": "wrist", **values})
-    wanted = {"reaching": [(2, "wrist"), (2, "elbow"), (3, "elbow flexion")],
-              "shrugging": [(4, "wrist"), (4, "elbow"), (4, "shoulder")],
-              "rotation": [(5, "forearm rotation")]}
-    for task, items in wanted.items():
+    for task, items in OPTICAL_ITEMS.items():
         path, result = tracked(task)
         optical = bids.find_recordings(root, subject=subject, task=task,
                                        tracking_system="optical")
@@ -90,7 +84,7 @@ def subject_rows(root: Path, subject: str, lengths, method: str, workdir: Path,
 
         write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
         try:
-            check = _quiet(validate.validate, out, optical[0], test=task)
+            check = quietly(validate.validate, out, optical[0], test=task)
         except ArmtrackError as exc:
             rows += [{"table": t, "test": task, "location": loc, "note": exc.problem,
                       **{c: np.nan for c in COLUMNS}} for t, loc in items]

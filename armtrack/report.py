@@ -13,7 +13,6 @@ from __future__ import annotations
 import html
 import json
 import traceback
-import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -21,19 +20,13 @@ import numpy as np
 import pandas as pd
 
 from . import bids, designed_paths, tracking
-from .errors import ArmtrackError, ArmtrackWarning
+from .errors import ArmtrackError, quietly
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 #: notebooks the batch runs per subject, in order
 BATCH_NOTEBOOKS = ("02_calibrate_lambda", "03_track", "04_validate_optical", "05_designed_paths")
 OPTICAL_TASKS = ("reaching", "shrugging", "rotation")
 DESIGNED_TASKS = ("circle", "rectangle")
-
-
-def _quiet(function, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ArmtrackWarning)
-        return function(*args, **kwargs)
 
 
 def subject_lengths(dataset: str | Path, subject: str) -> tuple[float, float]:
@@ -65,7 +58,7 @@ def _track(dataset, subject, task, method, out_dir):
     if method == "zhou2008":
         lam = _lambda(out_dir, subject)
         options = {"lambda_calibration": lam} if lam else {"shoulder_mode": "fixed"}
-    return recording, _quiet(tracking.track, recording, *subject_lengths(dataset, subject),
+    return recording, quietly(tracking.track, recording, *subject_lengths(dataset, subject),
                              method, **options)
 
 
@@ -74,7 +67,7 @@ def step_calibrate_lambda(dataset, subject, out_dir) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     recording = bids.read_motion(_imu(dataset, subject, "lambdacal"))
-    calibration = _quiet(tracking.calibrate_lambda, recording,
+    calibration = quietly(tracking.calibrate_lambda, recording,
                          *subject_lengths(dataset, subject))
     target = out_dir / f"sub-{subject}_lambda.json"
     target.unlink(missing_ok=True)  # the batch's own output, regenerated
@@ -132,7 +125,7 @@ def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
             continue
         tracked = step_track(dataset, subject, task, method, out_dir)
         track_file = out_dir / tracked["summary"]["file"]
-        check = _quiet(validate.validate, track_file, optical[0], test=task)
+        check = quietly(validate.validate, track_file, optical[0], test=task)
         folder = out_dir / f"{task}_{method}"
         for name in ("positions.tsv", "angles.tsv", "sync.json", "cycles.tsv",
                      "bland_altman.tsv"):
@@ -196,11 +189,10 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks) -
 
 def collect_rows(out: Path, subjects: list[str], method: str) -> pd.DataFrame:
     """Tables 1-5 rows from the files the notebooks wrote."""
+    from .paper_tables import COLUMNS as columns
+    from .paper_tables import OPTICAL_ITEMS
+
     rows = []
-    wanted = {"reaching": [(2, "wrist"), (2, "elbow"), (3, "elbow flexion")],
-              "shrugging": [(4, "wrist"), (4, "elbow"), (4, "shoulder")],
-              "rotation": [(5, "forearm rotation")]}
-    columns = ["Mean", "S.D.", "RMS", "Correlation", "p-Value"]
     for subject in subjects:
         folder = out / "subjects" / f"sub-{subject}"
         paths = folder / f"designed_paths_{method}.json"
@@ -210,7 +202,7 @@ def collect_rows(out: Path, subjects: list[str], method: str) -> pd.DataFrame:
                     rows.append({"table": 1, "test": task, "location": "wrist",
                                  **{c: values[c] for c in columns}, "subject": subject,
                                  "method": method})
-        for task, items in wanted.items():
+        for task, items in OPTICAL_ITEMS.items():
             positions = folder / f"{task}_{method}" / "positions.tsv"
             angles = folder / f"{task}_{method}" / "angles.tsv"
             if not positions.exists():

@@ -94,8 +94,6 @@ class ShoulderSettings:
         The shoulder counts as still where its normalised acceleration energy
         ``w |a|^2 / 3``, averaged over +-``quiet_window`` s, stays below ``quiet_energy``
         throughout that window (pure noise averages 1).
-    sparsity_weight, sparsity_scale, robust_iterations : float, float, int
-        Optional L1 excursion prior (off by default).
     """
 
     acceleration_noise: float = 0.03
@@ -108,9 +106,6 @@ class ShoulderSettings:
     rest_window: float = 0.12
     quiet_window: float = 0.15
     quiet_energy: float = 3.0
-    sparsity_weight: float = 0.0
-    sparsity_scale: float = 0.003
-    robust_iterations: int = 0
 
 
 def free_acceleration(sensor_quat: np.ndarray, acc: np.ndarray, start: int) -> np.ndarray:
@@ -296,11 +291,8 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
                anchor: np.ndarray | None = None) -> np.ndarray:
     """The regularised least-squares shoulder path (N, 3), m (see the module docstring).
 
-    The excursion prior is robust (an L1 penalty ``|p| / sparsity`` solved by iteratively
-    reweighted least squares, on top of the Gaussian ``sigma_p``): displacements the
-    accelerations only weakly support, such as double-integrated noise while the shoulder
-    is still, shrink to zero, while a clear excursion (a shrug) is kept.  ``anchor``, if
-    given ((3,) or (K, 3)), pins the first K samples to those positions (streaming).
+    One banded factorisation serves the three axes.  ``anchor``, if given ((3,) or
+    (K, 3)), pins the first K samples to those positions (streaming windows).
     """
     from scipy.linalg import solveh_banded
 
@@ -315,20 +307,8 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
         for k, position in enumerate(anchor):
             base[k] += pin
             rhs[k] += pin * position
-    if not settings.robust_iterations:  # one factorisation for the three axes
-        system = bands.copy()
-        system[2] += base
-        return solveh_banded(system, rhs, lower=False)
-    path = np.empty((n, 3))
-    for axis in range(3):
-        extra = np.zeros(n)
-        for _ in range(settings.robust_iterations + 1):
-            system = bands.copy()
-            system[2] += base + extra
-            path[:, axis] = solveh_banded(system, rhs[:, axis], lower=False)
-            extra = settings.sparsity_weight / np.sqrt(path[:, axis] ** 2
-                                                       + settings.sparsity_scale**2)
-    return path
+    bands[2] += base
+    return solveh_banded(bands, rhs, lower=False)
 
 
 def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
