@@ -104,7 +104,7 @@ def _cmd_orientation(args) -> int:
         point_name = imus[0]
     tracking.check_imu(recording, points=(point_name,))
     point = recording.points[point_name]
-    acc, gyr, mag, _ = tracking._sensor_arrays(point, recording.sampling_frequency,
+    acc, gyr, mag, _ = tracking.sensor_arrays(point, recording.sampling_frequency,
                                                str(args.imu))
     if args.method == "vqf" and mag is None:
         warnings.warn(f"{args.imu}: no magnetometer; 6D orientation (heading arbitrary)",

@@ -136,6 +136,7 @@ class XbusStream:
 
     def __init__(self):
         self.parser = xbus.XbusParser(validate=genuine)
+        self.malformed = 0  # MTData2 frames that passed the checksum but do not decode
 
     def feed(self, data: bytes, host_time: float) -> list[Sample]:
         out = []
@@ -149,8 +150,6 @@ class XbusStream:
             elif message.mid == xbus.MID["MTData2"]:
                 self.malformed += 1
         return out
-
-    malformed: int = 0
 
     @property
     def errors(self) -> int:

@@ -248,7 +248,7 @@ class Recorder:
 
 
 def record(recorder: Recorder, threads: list[DeviceThread], *, duration: float | None = None,
-           progress: bool = True, streams=None) -> str:
+           progress: bool = True) -> str:
     """Run the device threads into the recorder until ``duration`` s, Ctrl-C or a fault.
 
     Returns the final status (``complete``, ``interrupted``, or the device error).

@@ -156,8 +156,9 @@ def check_imu(recording: bids.Recording, points=SENSORS) -> dict[str, bids.Track
     return found
 
 
-def _sensor_arrays(point: bids.TrackedPoint, fs: float, source: str):
-    """Gap-filled (acc, gyr, mag) of a sensor and its gap report."""
+def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str):
+    """Gap-filled (acc, gyr, mag) of a sensor, (N, 3) each in SI units, and its gap report
+    (short NaN runs interpolated, long ones left NaN)."""
     columns = [point.acc, point.gyr] + ([point.mag] if point.mag is not None else [])
     filled, report = signals.fill_gaps(np.hstack(columns), fs, MAX_INTERPOLATED_GAP,
                                        source=f"{source} {point.name}")
@@ -256,7 +257,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     points = check_imu(recording)
     arrays, reports = {}, {}
     for name, point in points.items():
-        acc, gyr, mag, reports[name] = _sensor_arrays(point, fs, source)
+        acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source)
         arrays[name] = (acc, gyr, mag)
     n = recording.n_samples
     bad = np.zeros(n, dtype=bool)
@@ -365,7 +366,7 @@ def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm
     points = check_imu(recording)
     arrays = {}
     for name, point in points.items():
-        acc, gyr, mag, _ = _sensor_arrays(point, fs, source)
+        acc, gyr, mag, _ = sensor_arrays(point, fs, source)
         arrays[name] = (acc, gyr, mag)
     start = int(round(calibration.START_DURATION * fs))
     quats, upper, fore, _, _ = _track_segment(method, arrays, fs, start, None, source)

@@ -104,7 +104,7 @@ class _VirtualDevice(threading.Thread):
 
     def run(self) -> None:
         start, index = None, 0
-        stalled = 0.0
+        stalled = False
         while not self._halt.is_set() and index < len(self.acc):
             self._commands()
             if not self.streaming.is_set():
@@ -120,7 +120,7 @@ class _VirtualDevice(threading.Thread):
                 self._close()
                 return
             if f.stall_at is not None and elapsed >= f.stall_at and not stalled:
-                stalled = f.stall_for
+                stalled = True
                 time.sleep(f.stall_for / self.speed)
                 start += f.stall_for / self.speed
             due = start + elapsed / self.speed
