@@ -120,41 +120,88 @@ class XbusDevice:
         self.command(xbus.MID["GoToMeasurement"])
 
 
-def genuine(message: xbus.Message) -> bool:
-    """Whether a checksum-valid frame can be real: MTData2 must decode cleanly into
-    plausible values; other messages are taken as they are."""
+#: what a measuring device may send, with the payload lengths it can have: data, errors
+#: (a code, sometimes with detail), wake-up, and the replies to our commands
+MEASUREMENT_MESSAGES = {
+    xbus.MID["MTData2"]: range(1, xbus.XbusParser.max_length + 1),
+    xbus.MID["Error"]: range(1, 6),
+    xbus.MID["WakeUp"]: (0,),
+    xbus.MID["GoToConfigAck"]: (0,),
+    xbus.MID["GoToMeasurementAck"]: (0,),
+    xbus.MID["DeviceID"]: (4, 8),
+    xbus.MID["SetOutputConfigurationAck"]: range(0, 4 * 33, 4),
+}
+
+
+def _check(message: xbus.Message, bus_id: int, host_time: float) -> tuple[bool, Sample | None]:
+    """(genuine, its sample if it is a data frame); see :func:`genuine`."""
+    lengths = MEASUREMENT_MESSAGES.get(message.mid, ())
+    if message.bus_id != bus_id or len(message.payload) not in lengths:
+        return False, None
     if message.mid != xbus.MID["MTData2"]:
-        return True
+        return True, None
     try:
-        return xbus_sample(message, 0.0) is not None
+        sample = xbus_sample(message, host_time)
     except (struct.error, ValueError, IndexError):
-        return False
+        return False, None
+    return sample is not None, sample
+
+
+def genuine(message: xbus.Message, bus_id: int = xbus.MASTER) -> bool:
+    """Whether a checksum-valid frame can come from a measuring device on ``bus_id``.
+
+    The 8-bit checksum passes 1 in 256 corrupted frames, and a 0xFA inside sample data
+    can start a false frame that swallows the real ones after it.  A frame is taken only
+    from the expected bus, with a message id and length the device sends while measuring
+    (:data:`MEASUREMENT_MESSAGES`), and, for MTData2, items that decode cleanly into
+    plausible values.
+    """
+    return _check(message, bus_id, 0.0)[0]
 
 
 class XbusStream:
-    """Bytes to samples for a measuring Xbus device."""
+    """Bytes to samples for a measuring Xbus device.
 
-    def __init__(self):
-        self.parser = xbus.XbusParser(validate=genuine)
-        self.malformed = 0  # MTData2 frames that passed the checksum but do not decode
+    Parameters
+    ----------
+    bus_id : int
+        Bus id of the device's frames: 0xFF (master) for a device on its own port, 1 to
+        32 behind an Xbus Master.
+    """
+
+    def __init__(self, bus_id: int = xbus.MASTER):
+        self.bus_id = bus_id
+        self.parser = xbus.XbusParser(validate=self._accept)
+        self._host_time = 0.0
+        self._samples: list[Sample] = []
+
+    def _accept(self, message: xbus.Message) -> bool:
+        # the check that accepts a frame also yields its sample: each frame decoded once
+        ok, sample = _check(message, self.bus_id, self._host_time)
+        if sample is not None:
+            self._samples.append(sample)
+        return ok
+
+    def _take(self) -> list[Sample]:
+        out, self._samples = self._samples, []
+        return out
 
     def feed(self, data: bytes, host_time: float) -> list[Sample]:
-        out = []
-        for message in self.parser.feed(data):
-            try:
-                sample = xbus_sample(message, host_time)
-            except (struct.error, ValueError, IndexError):  # a frame we cannot read: skip it
-                sample = None
-            if sample is not None:
-                out.append(sample)
-            elif message.mid == xbus.MID["MTData2"]:
-                self.malformed += 1
-        return out
+        """Samples completed by ``data`` (arrived at ``host_time``, monotonic s)."""
+        self._host_time = host_time
+        self.parser.feed(data)
+        return self._take()
+
+    def flush(self, host_time: float) -> list[Sample]:
+        """At the end of a stream: samples held back behind a false frame start."""
+        self._host_time = host_time
+        self.parser.flush()
+        return self._take()
 
     @property
     def errors(self) -> int:
-        """Frames refused: bad checksum, or an MTData2 whose items do not parse."""
-        return self.parser.checksum_errors + self.malformed
+        """Frames refused: bad checksum, or not a frame the device can have sent."""
+        return self.parser.checksum_errors
 
 
 # --------------------------------------------------------------------------------- lines
@@ -238,6 +285,13 @@ class LineStream:
                               self._triple(values, ("mx", "my", "mz"), self._scale["mag"])))
         return out
 
+    def flush(self, host_time: float) -> list[Sample]:
+        """At the end of a stream: an unterminated last line is not a sample."""
+        if self._partial.strip():
+            self.errors += 1
+        self._partial = b""
+        return []
+
 
 # -------------------------------------------------------------------------------- threads
 
@@ -282,6 +336,9 @@ class DeviceThread(threading.Thread):
             self.error = f"{type(exc).__name__}: {exc}"
         finally:
             self.raw_log.flush()
+            # frames held back behind a false frame start are complete: keep them
+            for sample in self.stream.flush(time.monotonic()):
+                self.samples.put(sample)
 
 
 def list_ports() -> list[tuple[str, str]]:

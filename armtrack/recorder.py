@@ -260,6 +260,7 @@ def record(recorder: Recorder, threads: list[DeviceThread], *, duration: float |
 
         bar = tqdm(total=None, unit="row", desc="recording", mininterval=0.5)
     start = time.monotonic()
+    shown = ({p: 0 for p in recorder.points}, start)  # samples per device, when shown
     try:
         for thread in threads:
             thread.start()
@@ -272,8 +273,8 @@ def record(recorder: Recorder, threads: list[DeviceThread], *, duration: float |
             written = recorder.commit()
             if bar is not None and written:
                 bar.update(written)
-                bar.set_postfix({p: f"miss {s.rows_missing} crc {s.checksum_errors}"
-                                 for p, s in recorder.stats.items()}, refresh=False)
+                if time.monotonic() - shown[1] >= 1.0:
+                    shown = _show_status(bar, recorder, shown)
             dead = [t for t in threads if not t.is_alive()]
             if dead:
                 status = f"stopped: {dead[0].point}: {dead[0].error or 'no more data'}"
@@ -296,3 +297,14 @@ def record(recorder: Recorder, threads: list[DeviceThread], *, duration: float |
         if bar is not None:
             bar.close()
     return status
+
+
+def _show_status(bar, recorder: Recorder, shown: tuple) -> tuple:
+    """Per device on the status line: samples/s received since last shown, rows missing,
+    frames refused; returns what is now shown."""
+    counts, then = shown
+    now = time.monotonic()
+    bar.set_postfix({
+        p: f"{(s.samples - counts[p]) / (now - then):.0f}/s miss {s.rows_missing} "
+           f"crc {s.checksum_errors}" for p, s in recorder.stats.items()}, refresh=False)
+    return {p: s.samples for p, s in recorder.stats.items()}, now

@@ -75,17 +75,34 @@ class _VirtualDevice(threading.Thread):
             except OSError:
                 pass
 
+    def _corrupt(self, data: bytes) -> tuple[bytes, bool]:
+        """The fault mode's byte corruption; also whether any byte was altered."""
+        if not self.faults.corrupt:
+            return data, False
+        flips = self.rng.random(len(data)) < self.faults.corrupt
+        if not flips.any():
+            return data, False
+        buf = bytearray(data)
+        for i in np.flatnonzero(flips):
+            buf[i] ^= int(self.rng.integers(1, 256))
+        return bytes(buf), True
+
+    def stream_bytes(self, count: int | None = None) -> bytes:
+        """What the device would send for its first ``count`` samples, faults included
+        (corruption and drops; no timing), without a port; recorded in ``sent``."""
+        out = []
+        for index in range(len(self.acc) if count is None else count):
+            dropped = bool(self.faults.drop and self.rng.random() < self.faults.drop)
+            corrupted = False
+            if not dropped:
+                frame, corrupted = self._corrupt(self._encode(index))
+                out.append(frame)
+            self.sent.append({"index": index, "dropped": dropped, "corrupted": corrupted})
+        return b"".join(out)
+
     def _write(self, data: bytes) -> bool:
         """Send bytes (with the fault mode's corruption); True when any byte was altered."""
-        corrupted = False
-        if self.faults.corrupt:
-            flips = self.rng.random(len(data)) < self.faults.corrupt
-            if flips.any():
-                corrupted = True
-                buf = bytearray(data)
-                for i in np.flatnonzero(flips):
-                    buf[i] ^= int(self.rng.integers(1, 256))
-                data = bytes(buf)
+        data, corrupted = self._corrupt(data)
         view = memoryview(data)
         while view and not self._halt.is_set():
             try:
@@ -266,6 +283,9 @@ def compare_sent(device: _VirtualDevice, written_acc: np.ndarray) -> Comparison:
         shifts.add(k - row)
         found.add(k)
     good = [e["index"] for e in device.sent if not (e["dropped"] or e["corrupted"])]
-    missing = ([k for k in good if min(found) <= k <= max(found) and k not in found]
-               if found else good)
+    if found:
+        first, last = min(found), max(found)
+        missing = [k for k in good if first <= k <= last and k not in found]
+    else:
+        missing = good
     return Comparison(shifts, found, missing, foreign)

@@ -22,7 +22,7 @@ MASTER = 0xFF
 
 MID = {
     "ReqDID": 0x00, "DeviceID": 0x01, "GoToMeasurement": 0x10, "GoToMeasurementAck": 0x11,
-    "GoToConfig": 0x30, "GoToConfigAck": 0x31, "MTData": 0x32, "MTData2": 0x36,
+    "GoToConfig": 0x30, "GoToConfigAck": 0x31, "MTData": 0x32, "MTData2": 0x36, "WakeUp": 0x3E,
     "Error": 0x42, "SetOutputConfiguration": 0xC0, "SetOutputConfigurationAck": 0xC1,
     "ReqOutputConfiguration": 0xC0,
 }

@@ -156,3 +156,25 @@ def test_implausible_frames_are_refused():
     assert xbus_sample(frame([0.0, 0.0, 9.81]), 0.0) is not None
     assert xbus_sample(frame([1e30, 0.0, 9.81]), 0.0) is None
     assert xbus_sample(frame([float("nan"), 0.0, 9.81]), 0.0) is None
+
+
+def test_status_line_shows_rate_drops_and_errors_per_device(tmp_path):
+    from armtrack.recorder import _show_status
+
+    class Bar:
+        def set_postfix(self, values, refresh):
+            self.values = values
+
+    recorder = Recorder(tmp_path, "01", "reaching", FS, ["upper_arm", "forearm"])
+    recorder.stats["upper_arm"].samples = 200
+    recorder.stats["forearm"].samples = 150
+    recorder.stats["forearm"].rows_missing, recorder.stats["forearm"].checksum_errors = 3, 7
+    bar = Bar()
+    import time
+
+    shown = _show_status(bar, recorder, ({"upper_arm": 100, "forearm": 100},
+                                          time.monotonic() - 1.0))
+    rate = float(bar.values["upper_arm"].split("/s")[0])
+    assert 90 <= rate <= 100  # 100 samples in a little over 1 s
+    assert bar.values["forearm"].endswith("miss 3 crc 7")
+    assert shown[0] == {"upper_arm": 200, "forearm": 150}
