@@ -130,7 +130,10 @@ def isb_shoulder_angles(upper_arm_segment: np.ndarray, thorax: np.ndarray) -> np
         return out
     q = upper_arm_segment[ok]
     segment = np.stack([quat_axis(q, 0), quat_axis(q, 1), quat_axis(q, 2)], axis=-1)
-    relative = thorax.T @ segment @ SEGMENT_FROM_ISB_HUMERUS
+    # thorax^T @ segment @ M for every sample as one (N, 9) x (9, 9) product:
+    # kron(T, M)[3k + l, 3i + j] = T[k, i] M[l, j]
+    relative = (segment.reshape(-1, 9) @ np.kron(thorax, SEGMENT_FROM_ISB_HUMERUS)).reshape(
+        -1, 3, 3)
     alpha, beta, gamma = euler_yxy(relative).T
     # scipy keeps the middle angle in [0, pi]; ISB's is -elevation: Ry(a+pi)Rx(b)Ry(c+pi)
     out[ok] = np.column_stack([wrap_angle(alpha - np.pi), beta, wrap_angle(gamma - np.pi)])

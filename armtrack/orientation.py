@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 import vqf
 
+from . import parallel
 from .rotations import quat_cumulative_product, quat_from_rotvec
 
 METHODS = ("strapdown", "vqf", "vqf6d")
@@ -152,50 +153,8 @@ def vqf_orientation(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None, fs
             "mag_disturbed": None if disturbed is None else np.asarray(disturbed, dtype=bool)}
 
 
-PARALLEL_SAMPLES = 200_000  # below this a second process costs more than it saves
-
-
 def _vqf_quat(gyr, acc, mag, fs, midpoint):
     return vqf_orientation(gyr, acc, mag, fs, offline=True, midpoint=midpoint)["quat"]
-
-
-def _forked(function, *args):
-    """Start ``function(*args)`` (returning an (N, 4) array) in a forked child.
-
-    Returns a callable that collects the result, or None when forking is unavailable.
-    """
-    import os
-
-    if not hasattr(os, "fork"):
-        return None
-    read_end, write_end = os.pipe()
-    try:
-        pid = os.fork()
-    except OSError:
-        os.close(read_end)
-        os.close(write_end)
-        return None
-    if pid == 0:  # child: compute, send raw float64 bytes, leave without cleanup handlers
-        status = 1
-        try:
-            os.close(read_end)
-            result = np.ascontiguousarray(function(*args), dtype=float)
-            with os.fdopen(write_end, "wb") as pipe:
-                pipe.write(result.tobytes())
-            status = 0
-        finally:
-            os._exit(status)
-    os.close(write_end)
-
-    def collect():
-        with os.fdopen(read_end, "rb") as pipe:
-            data = pipe.read()
-        _, status = os.waitpid(pid, 0)
-        if status != 0 or not data:
-            return function(*args)  # the child failed: compute here
-        return np.frombuffer(data, dtype=float).reshape(-1, 4).copy()
-
-    return collect
 
 
 def vqf_orientations(sensors: list[tuple], fs: float, *, midpoint: bool = True) -> list:
@@ -216,14 +175,10 @@ def vqf_orientations(sensors: list[tuple], fs: float, *, midpoint: bool = True) 
     but the first runs in a forked child (POSIX, more than one core) while this process
     computes the first.  Results are identical to running them in turn.
     """
-    import os
-
     total = sum(len(g) for g, _, _ in sensors)
-    pending = []
-    parallel = total >= PARALLEL_SAMPLES and (os.cpu_count() or 1) > 1
-    for gyr, acc, mag in sensors[1:]:
-        collect = _forked(_vqf_quat, gyr, acc, mag, fs, midpoint) if parallel else None
-        pending.append(collect or (lambda g=gyr, a=acc, m=mag: _vqf_quat(g, a, m, fs, midpoint)))
+    fork = parallel.worth_forking(total)
+    pending = [parallel.start(_vqf_quat, gyr, acc, mag, fs, midpoint, fork=fork)
+               for gyr, acc, mag in sensors[1:]]
     first = [_vqf_quat(*sensors[0], fs, midpoint)] if sensors else []
     return first + [collect() for collect in pending]
 

@@ -37,7 +37,9 @@ zhou2008 (paper eqs. 6-9), as read here
 
 from __future__ import annotations
 
+import importlib
 import json
+import threading
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -261,12 +263,15 @@ def _accumulate(bands: np.ndarray, rhs: np.ndarray, first: np.ndarray, coeffs, w
     additions are exact and no ``np.add.at`` is needed.
     """
     u = bands.shape[0] - 1
+    contiguous = len(first) and first[-1] - first[0] == len(first) - 1
     for i, ci in enumerate(coeffs):
-        rows = first + i
+        # a run of consecutive rows (the acceleration rows) is added through slices
+        rows = slice(first[0] + i, first[-1] + i + 1) if contiguous else first + i
         if targets is not None:
             rhs[rows] += (weights * ci)[:, None] * targets
         for j in range(i, len(coeffs)):
-            bands[u + i - j, first + j] += weights * ci * coeffs[j]
+            columns = slice(first[0] + j, first[-1] + j + 1) if contiguous else first + j
+            bands[u + i - j, columns] += weights * ci * coeffs[j]
 
 
 def _normal_equations(acceleration, weight, rest, fs, settings):
@@ -326,7 +331,11 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     from .errors import ArmtrackWarning
 
     settings = settings or ShoulderSettings()
+    # scipy.linalg takes a quarter of a second to import: load it while numpy works
+    loader = threading.Thread(target=importlib.import_module, args=("scipy.linalg",))
+    loader.start()
     parts = shoulder_acceleration(arm, levers, settings)
+    loader.join()
     path = solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs, arm.start,
                       settings)
     peak = float(np.nanmax(np.linalg.norm(path, axis=1), initial=0.0))

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import bids, calibration, kinematics, orientation, shoulder, signals
+from . import bids, calibration, kinematics, orientation, parallel, shoulder, signals
 from .errors import ArmtrackError, ArmtrackWarning
 
 METHODS = ("armtrack", "vqf", "zhou2008")
@@ -278,28 +278,33 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     heading = np.full(n, np.nan)
     shoulder_path = np.full((n, 3), np.nan)
     calib = None
+    paths = []  # (stretch, shoulder path collector)
     for seg in segments:
         part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
         first = calib is None
         quats, u, f, h, calib = _track_segment(method, part, fs, start if first else 1,
                                                calib, source)
         upper[seg], fore[seg], heading[seg] = u, f, h
+        # a long stretch's shoulder is solved in a child while the angles are computed here;
         # later stretches have no static start: nothing pins their shoulder
-        shoulder_path[seg] = _shoulder_path(mode, part, quats, u, f, fs, start if first else 0,
-                                            (upper_arm_length, forearm_length),
-                                            lambda_calibration, source)
+        fork = mode == "estimate" and parallel.worth_forking(len(u))
+        paths.append((seg, parallel.start(_shoulder_path, mode, part, quats, u, f, fs,
+                                          start if first else 0,
+                                          (upper_arm_length, forearm_length),
+                                          lambda_calibration, source, fork=fork)))
+    thorax = kinematics.thorax_frame(upper[:start])
+    angles = {"elbow_flexion": kinematics.elbow_flexion(upper, fore),
+              "forearm_rotation": kinematics.forearm_rotation(upper, fore),
+              "shoulder_angles": kinematics.isb_shoulder_angles(upper, thorax)}
+    for seg, collect in paths:
+        shoulder_path[seg] = collect()
     elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length,
                                               shoulder_path)
-    thorax = kinematics.thorax_frame(upper[:start])
     interpolated = np.zeros(n, dtype=bool)
     for report in reports.values():
         interpolated |= report.filled
     return TrackResult(
-        time=recording.time, wrist=wrist, elbow=elbow,
-        shoulder=shoulder_path,
-        elbow_flexion=kinematics.elbow_flexion(upper, fore),
-        forearm_rotation=kinematics.forearm_rotation(upper, fore),
-        shoulder_angles=kinematics.isb_shoulder_angles(upper, thorax),
+        time=recording.time, wrist=wrist, elbow=elbow, shoulder=shoulder_path, **angles,
         upper_arm=upper, forearm=fore, interpolated=interpolated,
         info={"method": method, "shoulder": mode,
               "upper_arm_roll_deg": float(np.rad2deg(calib.upper_arm_roll)),

@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
-from armtrack import calibration, kinematics, orientation, signals
+from armtrack import calibration, kinematics, orientation, parallel, signals
 from armtrack.errors import ArmtrackError, ArmtrackWarning
 from armtrack.metrics import aligned_position_errors, rms
 from armtrack.rotations import from_rotation, quat_from_rotvec, quat_multiply, to_rotation
@@ -240,10 +240,42 @@ def test_parallel_vqf_equals_sequential(sessions, monkeypatch):
     s = sessions("reaching")
     sensors = [(p.gyr, p.acc, p.mag) for p in s.imu.points.values()]
     sequential = orientation.vqf_orientations(sensors, 25.0)
-    monkeypatch.setattr(orientation, "PARALLEL_SAMPLES", 1)
-    parallel = orientation.vqf_orientations(sensors, 25.0)
-    for a, b in zip(sequential, parallel, strict=True):
+    monkeypatch.setattr(parallel, "PARALLEL_SAMPLES", 1)
+    forked = orientation.vqf_orientations(sensors, 25.0)
+    for a, b in zip(sequential, forked, strict=True):
         assert np.array_equal(a, b)
+
+
+def _warn_and_square(x):
+    warnings.warn("from the child", ArmtrackWarning, stacklevel=1)
+    return x**2, {"pid": __import__("os").getpid()}
+
+
+def _fail(x):
+    raise ValueError(f"bad {x}")
+
+
+def test_forked_work_returns_results_and_warnings():
+    import os
+
+    collect = parallel.start(_warn_and_square, np.arange(5.0))
+    with pytest.warns(ArmtrackWarning, match="from the child"):
+        squares, info = collect()
+    assert np.array_equal(squares, np.arange(5.0) ** 2) and info["pid"] != os.getpid()
+    with pytest.raises(ValueError, match="bad 3"):  # the child's error is raised here
+        parallel.start(_fail, 3)()
+
+
+def test_forked_shoulder_equals_in_process(sessions, monkeypatch):
+    s = sessions("shrugging")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ArmtrackWarning)  # the elbow barely flexes: roll 0
+        here = track(s.imu, L_UA, L_FA)
+        monkeypatch.setattr(parallel, "PARALLEL_SAMPLES", 1)
+        forked = track(s.imu, L_UA, L_FA)
+    assert np.array_equal(here.shoulder, forked.shoulder)
+    assert np.array_equal(here.wrist, forked.wrist)
+    assert np.abs(here.shoulder).max() > 0.005  # the shrug moved it: a real path compared
 
 
 def test_euler_yxy_matches_scipy():
@@ -257,3 +289,19 @@ def test_euler_yxy_matches_scipy():
                              Rotation.from_euler("YXY", [[0.4, np.pi, 0.0]]).as_matrix()])
     back = Rotation.from_euler("YXY", kinematics.euler_yxy(locked)).as_matrix()
     assert np.allclose(back, locked, atol=1e-9)
+
+
+def test_isb_shoulder_angles_match_scipy():
+    from scipy.spatial.transform import Rotation
+
+    upper = from_rotation(Rotation.random(300, random_state=6))
+    upper[7] = np.nan
+    thorax = kinematics.thorax_frame(upper[:5])
+    ours = kinematics.isb_shoulder_angles(upper, thorax)
+    relative = thorax.T @ to_rotation(upper[np.arange(300) != 7]).as_matrix() \
+        @ kinematics.SEGMENT_FROM_ISB_HUMERUS
+    a, b, c = Rotation.from_matrix(relative).as_euler("YXY").T
+    expected = np.column_stack([a - np.pi, b, c - np.pi])
+    difference = np.angle(np.exp(1j * (ours[np.arange(300) != 7] - expected)))
+    assert np.abs(difference).max() < 1e-6
+    assert np.all(np.isnan(ours[7]))
