@@ -37,9 +37,7 @@ zhou2008 (paper eqs. 6-9), as read here
 
 from __future__ import annotations
 
-import importlib
 import json
-import threading
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -185,9 +183,48 @@ class ArmSignals:
     start: int
 
 
+@dataclass
+class SensorMotion:
+    """World-frame motion of both sensors: the part of the shoulder's inputs that needs the
+    sensor orientations only (not the segment calibration).
+
+    Attributes
+    ----------
+    upper_free_acc, fore_free_acc : ndarray (N, 3)
+        Gravity-free acceleration, m/s^2.
+    upper_rate, fore_rate : ndarray (N, 3)
+        Angular velocity, rad/s.
+    upper_rate_change, fore_rate_change : ndarray (N, 3)
+        Angular acceleration, rad/s^2.
+    """
+
+    upper_free_acc: np.ndarray
+    fore_free_acc: np.ndarray
+    upper_rate: np.ndarray
+    fore_rate: np.ndarray
+    upper_rate_change: np.ndarray
+    fore_rate_change: np.ndarray
+
+
+def sensor_motion(upper_sensor: np.ndarray, fore_sensor: np.ndarray, upper_acc: np.ndarray,
+                  fore_acc: np.ndarray, upper_gyr: np.ndarray, fore_gyr: np.ndarray,
+                  fs: float, start: int) -> SensorMotion:
+    """:class:`SensorMotion` from ``world_from_sensor`` quaternions (N, 4), specific force
+    (N, 3) m/s^2 and rates (N, 3) rad/s in the sensor frames; ``fs`` Hz; ``start`` samples
+    of the still start window."""
+    upper_rate, upper_rate_change = world_rates(upper_sensor, upper_gyr, start, fs)
+    fore_rate, fore_rate_change = world_rates(fore_sensor, fore_gyr, start, fs)
+    return SensorMotion(free_acceleration(upper_sensor, upper_acc, start),
+                        free_acceleration(fore_sensor, fore_acc, start),
+                        upper_rate, fore_rate, upper_rate_change, fore_rate_change)
+
+
 def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
-                          settings: ShoulderSettings | None = None) -> dict:
+                          settings: ShoulderSettings | None = None,
+                          motion: SensorMotion | None = None) -> dict:
     """Shoulder acceleration from both sensors, world frame, with per-sample weights.
+
+    ``motion`` is :func:`sensor_motion` of ``arm`` if already computed.
 
     Returns
     -------
@@ -198,10 +235,12 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
     """
     settings = settings or ShoulderSettings()
     levers = levers or LeverArms()
-    a_ua = free_acceleration(arm.upper_sensor, arm.upper_acc, arm.start)
-    a_fa = free_acceleration(arm.fore_sensor, arm.fore_acc, arm.start)
-    w_ua, al_ua = world_rates(arm.upper_sensor, arm.upper_gyr, arm.start, arm.fs)
-    w_fa, al_fa = world_rates(arm.fore_sensor, arm.fore_gyr, arm.start, arm.fs)
+    if motion is None:
+        motion = sensor_motion(arm.upper_sensor, arm.fore_sensor, arm.upper_acc, arm.fore_acc,
+                               arm.upper_gyr, arm.fore_gyr, arm.fs, arm.start)
+    a_ua, a_fa = motion.upper_free_acc, motion.fore_free_acc
+    w_ua, al_ua = motion.upper_rate, motion.upper_rate_change
+    w_fa, al_fa = motion.fore_rate, motion.fore_rate_change
     r_ua = _lever_world(arm.upper_segment, arm.upper_sensor, arm.upper_arm_length,
                         levers.upper_arm, "upper_arm")
     r_fa = _lever_world(arm.fore_segment, arm.fore_sensor, arm.forearm_length,
@@ -318,8 +357,11 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
 
 def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
                       settings: ShoulderSettings | None = None,
-                      source: str = "recording") -> np.ndarray:
+                      source: str = "recording", motion: SensorMotion | None = None
+                      ) -> np.ndarray:
     """armtrack's shoulder displacement from its start position, world frame, m (N, 3).
+
+    ``motion``, if given, is :func:`sensor_motion` of ``arm`` computed beforehand.
 
     A path leaving ``MAX_PLAUSIBLE_EXCURSION`` (the humeral head does not travel that far
     from its rest position) means the accelerations carry an error the model does not
@@ -331,11 +373,7 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     from .errors import ArmtrackWarning
 
     settings = settings or ShoulderSettings()
-    # scipy.linalg takes a quarter of a second to import: load it while numpy works
-    loader = threading.Thread(target=importlib.import_module, args=("scipy.linalg",))
-    loader.start()
-    parts = shoulder_acceleration(arm, levers, settings)
-    loader.join()
+    parts = shoulder_acceleration(arm, levers, settings, motion)
     path = solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs, arm.start,
                       settings)
     peak = float(np.nanmax(np.linalg.norm(path, axis=1), initial=0.0))

@@ -182,9 +182,10 @@ def _orientations(method: str, arrays: dict, fs: float, start: int) -> dict[str,
     return quats
 
 
-def _track_segment(method, arrays, fs, start, calib, source):
+def _track_segment(method, arrays, fs, start, calib, source, quats=None):
     """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
-    quats = _orientations(method, arrays, fs, start)
+    if quats is None:
+        quats = _orientations(method, arrays, fs, start)
     if calib is None:
         calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
                                             functional=method != "zhou2008", source=source)
@@ -196,7 +197,21 @@ def _track_segment(method, arrays, fs, start, calib, source):
     return quats, upper, fore, heading, calib
 
 
-def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, source):
+def _sensor_stage(mode, arrays, quats, fs, start, lengths, lam, source):
+    """The shoulder work that needs no segment calibration (run while it is made)."""
+    motion = None
+    if mode == "estimate":
+        import scipy.linalg  # noqa: F401  (a quarter of a second to load: done here, early)
+
+        (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+        motion = shoulder.sensor_motion(quats["upper_arm"], quats["forearm"], acc_u, acc_f,
+                                        gyr_u, gyr_f, fs, start)
+    return mode, arrays, quats, fs, start, lengths, lam, source, motion
+
+
+def _segment_stage(state, upper, fore):
+    """The shoulder path (N, 3), m, once the segment orientations are known."""
+    mode, arrays, quats, fs, start, lengths, lam, source, motion = state
     if mode == "fixed":
         return np.zeros((len(upper), 3))
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
@@ -204,7 +219,7 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
                               gyr_u, gyr_f, fs, lengths[0], lengths[1], start)
     if mode == "lambda":
         return shoulder.paper_shoulder(arm, lam.lam)
-    return shoulder.estimate_shoulder(arm, source=source)
+    return shoulder.estimate_shoulder(arm, source=source, motion=motion)
 
 
 def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
@@ -278,26 +293,35 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     heading = np.full(n, np.nan)
     shoulder_path = np.full((n, 3), np.nan)
     calib = None
-    paths = []  # (stretch, shoulder path collector)
-    for seg in segments:
-        part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
-        first = calib is None
-        quats, u, f, h, calib = _track_segment(method, part, fs, start if first else 1,
-                                               calib, source)
-        upper[seg], fore[seg], heading[seg] = u, f, h
-        # a long stretch's shoulder is solved in a child while the angles are computed here;
-        # later stretches have no static start: nothing pins their shoulder
-        fork = mode == "estimate" and parallel.worth_forking(len(u))
-        paths.append((seg, parallel.start(_shoulder_path, mode, part, quats, u, f, fs,
-                                          start if first else 0,
-                                          (upper_arm_length, forearm_length),
-                                          lambda_calibration, source, fork=fork)))
-    thorax = kinematics.thorax_frame(upper[:start])
-    angles = {"elbow_flexion": kinematics.elbow_flexion(upper, fore),
-              "forearm_rotation": kinematics.forearm_rotation(upper, fore),
-              "shoulder_angles": kinematics.isb_shoulder_angles(upper, thorax)}
-    for seg, collect in paths:
-        shoulder_path[seg] = collect()
+    jobs = []  # (stretch, shoulder job)
+    try:
+        for seg in segments:
+            part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
+            first = calib is None
+            quats = _orientations(method, part, fs, start if first else 1)
+            # a long stretch's shoulder smoother runs in a child: its first stage while the
+            # segments are calibrated here, the rest while the angles are computed; later
+            # stretches have no static start: nothing pins their shoulder
+            job = parallel.Staged(_sensor_stage, _segment_stage, mode, part, quats, fs,
+                                  start if first else 0, (upper_arm_length, forearm_length),
+                                  lambda_calibration, source,
+                                  fork=mode == "estimate" and parallel.worth_forking(seg.stop
+                                                                                     - seg.start))
+            jobs.append((seg, job))
+            _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
+                                               source, quats)
+            upper[seg], fore[seg], heading[seg] = u, f, h
+            job.send(u, f)
+        thorax = kinematics.thorax_frame(upper[:start])
+        angles = {"elbow_flexion": kinematics.elbow_flexion(upper, fore),
+                  "forearm_rotation": kinematics.forearm_rotation(upper, fore),
+                  "shoulder_angles": kinematics.isb_shoulder_angles(upper, thorax)}
+        for seg, job in jobs:
+            shoulder_path[seg] = job.result()
+    except BaseException:
+        for _, job in jobs:
+            job.cancel()
+        raise
     elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length,
                                               shoulder_path)
     interpolated = np.zeros(n, dtype=bool)

@@ -266,6 +266,34 @@ def test_forked_work_returns_results_and_warnings():
         parallel.start(_fail, 3)()
 
 
+def _prepare(x):
+    warnings.warn("prepared", ArmtrackWarning, stacklevel=1)
+    return x * 2, __import__("os").getpid()
+
+
+def _finish(state, y):
+    doubled, pid = state
+    return doubled + y, pid
+
+
+def test_staged_work_takes_its_second_arguments_later():
+    import os
+
+    for fork in (True, False):
+        job = parallel.Staged(_prepare, _finish, np.arange(3.0), fork=fork)
+        job.send(np.ones(3))
+        with pytest.warns(ArmtrackWarning, match="prepared"):
+            total, pid = job.result()
+        assert np.array_equal(total, [1.0, 3.0, 5.0]) and (pid != os.getpid()) == fork
+    waiting = parallel.Staged(_prepare, _finish, np.arange(3.0))
+    child = waiting._pid
+    waiting.cancel()  # an error before send(): the child must not linger
+    with pytest.raises(ChildProcessError):
+        os.waitpid(child, os.WNOHANG)
+    with pytest.raises(RuntimeError, match="send"):
+        parallel.Staged(_prepare, _finish, 1.0, fork=False).result()
+
+
 def test_forked_shoulder_equals_in_process(sessions, monkeypatch):
     s = sessions("shrugging")
     with warnings.catch_warnings():
