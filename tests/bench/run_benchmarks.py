@@ -188,7 +188,7 @@ for p in rec.points.values():
 """
 
 
-def speed(repeats: int = 3) -> dict:
+def speed(repeats: int = 5) -> dict:
     exe = Path(sys.executable).with_name("armtrack")
     with tempfile.TemporaryDirectory() as tmp:
         path = _long_recording(Path(tmp), 60, 100.0)
@@ -205,7 +205,10 @@ def speed(repeats: int = 3) -> dict:
                 times.append(time.perf_counter() - t)
         samples = bids.read_motion(path).n_samples
     b, k, f = (float(np.median(x)) for x in (baseline, tracked, fixed))
+    # runs are interleaved (baseline, track, fixed); each run's own ratio shows the spread
+    ratios = np.asarray(tracked) / np.asarray(baseline)
     return {"samples": samples, "baseline_s": b, "track_s": k, "ratio": k / b,
+            "repeats": repeats, "ratio_range": (float(ratios.min()), float(ratios.max())),
             "fixed_s": f, "fixed_ratio": f / b, "samples_per_s": 2 * samples / k}
 
 
@@ -401,10 +404,12 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += ["", "## Speed", "",
                   f"`armtrack track` on a 1-hour, 100 Hz two-sensor recording ({s['samples']} "
                   f"samples per sensor), whole command (start-up, read, track, write), median "
-                  f"of 3: **{_fmt(s['track_s'])} s**; baseline, a Python process that reads "
-                  f"the same file with `armtrack.bids.read_motion` and runs `vqf.offlineVQF` on "
-                  f"both sensors: **{_fmt(s['baseline_s'])} s**. Ratio **{_fmt(s['ratio'])}** "
-                  f"(target <= 1.5); {s['samples_per_s'] / 1e6:.2f} M sensor-samples/s "
+                  f"of {s['repeats']}: **{_fmt(s['track_s'])} s**; baseline, a Python process "
+                  f"that reads the same file with `armtrack.bids.read_motion` and runs "
+                  f"`vqf.offlineVQF` on both sensors: **{_fmt(s['baseline_s'])} s**. Ratio "
+                  f"**{_fmt(s['ratio'])}** (target <= 1.5; single runs "
+                  f"{_fmt(s['ratio_range'][0])} to {_fmt(s['ratio_range'][1])}: this virtual "
+                  f"machine's speed varies); {s['samples_per_s'] / 1e6:.2f} M sensor-samples/s "
                   f"end to end. With `--shoulder fixed` (no shoulder smoother, which also "
                   f"imports scipy.linalg): **{_fmt(s['fixed_s'])} s**, ratio "
                   f"**{_fmt(s['fixed_ratio'])}**."]
