@@ -90,12 +90,40 @@ def segment_cycles(signal: np.ndarray, fs: float, *, min_period: float = 0.8,
     return [slice(int(a), int(b)) for a, b in zip(troughs[:-1], troughs[1:], strict=True)]
 
 
-def principal_signal(path: np.ndarray) -> np.ndarray:
-    """Projection of a (N, 3) path on its first principal direction (N,)."""
+def principal_signal(path: np.ndarray, component: int = 0) -> np.ndarray:
+    """Projection of a (N, 3) path on its principal direction number ``component`` (N,)
+    (0: the direction of largest variance)."""
     ok = np.all(np.isfinite(path), axis=1)
     centred = path - np.nanmean(path, axis=0)
     _, _, vt = np.linalg.svd(centred[ok], full_matrices=False)
-    return centred @ vt[0]
+    return centred @ vt[component]
+
+
+def active_span(path: np.ndarray, start: int) -> slice | None:
+    """The working part of a (N, 3) path: from the first to the last sample farther from
+    the start position (mean of the first ``start`` samples) than half the largest such
+    distance.  It leaves out the still start and end and half of the moves into and out
+    of a working posture away from the start (reaching), which otherwise dominate the
+    path's main direction and range.  None when the path is too short or never moves."""
+    path = np.asarray(path, dtype=float)
+    head = path[:max(1, start)]
+    head = head[np.all(np.isfinite(head), axis=1)]
+    if not len(head):
+        return None
+    distance = np.linalg.norm(path - head.mean(axis=0), axis=1)
+    if not np.isfinite(distance).any() or np.nanmax(distance) == 0:
+        return None
+    far = np.flatnonzero(distance > 0.5 * np.nanmax(distance))
+    return slice(int(far[0]), int(far[-1]) + 1) if len(far) >= 3 else None
+
+
+def regular_cycles(cycles: list[slice], tolerance: float = 0.25) -> bool:
+    """Whether at least two cycles were found and their durations vary by at most
+    ``tolerance`` (coefficient of variation): repetitions, not troughs of noise."""
+    if len(cycles) < 2:
+        return False
+    durations = np.array([c.stop - c.start for c in cycles], dtype=float)
+    return bool(durations.std() <= tolerance * durations.mean())
 
 
 def cycle_agreement(estimate: np.ndarray, reference: np.ndarray,

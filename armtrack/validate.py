@@ -90,6 +90,43 @@ def _sync_signal(tracked: pd.DataFrame, fs: float, centres: jc.JointCentres,
     return "wrist_speed", _speed(wrist, fs, fs / 2.5), None
 
 
+#: reference angles that can drive the cycles, and the range (deg) they must span
+CYCLE_ANGLES = ("forearm_rotation", "elbow_flexion")
+CYCLE_ANGLE_RANGE = 30.0
+#: range (m) a wrist signal must span to drive the cycles
+CYCLE_POSITION_RANGE = 0.02
+
+
+def _cycles(wrist: np.ndarray, angles: dict, fs: float, start: int) -> tuple[str, list]:
+    """Cycles of the reference movement and the signal that cut them.
+
+    Candidates: the wrist path along its main direction; along its first two directions
+    over its working part (:func:`stats.active_span`: repetitions around a posture away
+    from the start, as in reaching); the forearm rotation and elbow flexion angles
+    (rotation tests, where the wrist barely moves).  Each must span a real range
+    (:data:`CYCLE_POSITION_RANGE`, :data:`CYCLE_ANGLE_RANGE`) and cut regular cycles;
+    the one with the most cycles wins, the first listed on ties.
+    """
+    positions = {"wrist": stats.principal_signal(wrist)}
+    span = stats.active_span(wrist, start)
+    if span is not None:
+        for component in (0, 1):
+            signal = np.full(len(wrist), np.nan)
+            signal[span] = stats.principal_signal(wrist[span], component)
+            positions[f"wrist, working part, direction {component + 1}"] = signal
+    candidates = [(name, signal, CYCLE_POSITION_RANGE) for name, signal in positions.items()]
+    candidates += [(key, angles[key], CYCLE_ANGLE_RANGE) for key in CYCLE_ANGLES
+                   if key in angles]
+    best_name, best = None, []
+    for name, signal, needed in candidates:
+        if np.isfinite(signal).sum() < 3 or np.nanmax(signal) - np.nanmin(signal) < needed:
+            continue
+        cycles = stats.segment_cycles(signal, fs)
+        if stats.regular_cycles(cycles) and len(cycles) > len(best):
+            best_name, best = name, cycles
+    return best_name, best
+
+
 def _speed(path: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     """Speed (N,) of a (N, 3) path, low-passed at ``cutoff`` Hz (gaps filled first)."""
     from .signals import lowpass
@@ -165,11 +202,10 @@ def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
     tracked_angles = {k: tracked[k].to_numpy() for k in ANGLES if k in tracked}
 
     position_rows, angle_rows, cycle_rows, ba_rows = [], [], [], []
-    cycles = []
+    cycles, driver = [], None
     if periodic:
-        driver = stats.principal_signal(np.where(valid[:, None], reference_joints["wrist"],
-                                                 np.nan))
-        cycles = stats.segment_cycles(driver, fs)
+        driver, cycles = _cycles(np.where(valid[:, None], reference_joints["wrist"], np.nan),
+                                 reference_angles, fs, int(START_SECONDS * fs))
     for joint in JOINTS:
         row = stats.agreement(tracked_joints[joint], reference_joints[joint])
         position_rows.append({"Test": test, "Location": joint.capitalize(),
@@ -206,6 +242,7 @@ def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
               "rotation_imu_from_reference": rotation.tolist(),
               "translation_imu_from_reference_m": translation.tolist(),
               "samples_compared": int(valid.sum()), "cycles": len(cycles),
+              "cycle_signal": driver if cycles else None,
               "joint_centres": centres.method, "reference": source},
     )
 

@@ -49,6 +49,43 @@ def test_cycle_segmentation():
     assert np.allclose(lengths, 50, atol=6) and abs(np.mean(lengths) - 50) < 1
 
 
+def test_cycles_of_repetitions_away_from_the_start():
+    fs = 50.0
+    t = np.arange(0, 30, 1 / fs)
+    posture = np.clip((t - 2) / 2, 0, 1) * np.clip((28 - t) / 2, 0, 1)  # out, hold, back
+    path = np.zeros((len(t), 3))
+    path[:, 2] = 0.5 * posture  # the big move into the working posture
+    held = (t > 5) & (t < 25)
+    path[held, 0] = 0.05 * np.sin(2 * np.pi * 0.5 * (t[held] - 5))  # 10 repetitions
+    assert stats.segment_cycles(stats.principal_signal(path), fs) == []  # whole path: none
+    span = stats.active_span(path, int(2 * fs))
+    assert abs(span.start - 3 * fs) <= 1 and abs(span.stop - 27 * fs) <= 1
+    along = stats.principal_signal(path[span], 1)  # the repetitions' direction
+    cycles = stats.segment_cycles(along, fs)
+    assert len(cycles) == 9 and all(abs(c.stop - c.start - 2 * fs) <= 1 for c in cycles)
+    assert stats.regular_cycles(cycles)
+    assert not stats.regular_cycles([slice(0, 10), slice(10, 40), slice(40, 45)])
+
+
+def test_rotation_cycles_follow_the_forearm(tmp_path):
+    from armtrack import bids
+    from armtrack.simulate import write_session
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_task("rotation", GEOMETRY, seed=4, optical=OpticalSettings())
+    written = write_session(tmp_path, "01", session)
+    bids.write_participants(tmp_path, pd.DataFrame(
+        {"upper_arm_length": [GEOMETRY.upper_arm_length],
+         "forearm_length": [GEOMETRY.forearm_length]}, index=["01"]))
+    out = tmp_path / "track.tsv"
+    assert main(["track", str(written["imu"]), "--out", str(out), "--quiet"]) == 0
+    result = validate(out, written["optical"])
+    assert result.sync["cycle_signal"] == "forearm_rotation" and result.sync["cycles"] >= 3
+    rotation = result.cycles[result.cycles["quantity"] == "forearm_rotation"]
+    assert len(rotation) == result.sync["cycles"] and (rotation["RMS"] < 5).all()
+
+
 def test_rigid_transform_and_lag_recovered():
     rng = np.random.default_rng(1)
     pts = rng.normal(size=(200, 3))
@@ -174,8 +211,11 @@ def test_validate_recovers_lag_and_agrees(tracked, tmp_path):
     assert pos.loc["Wrist", "Correlation"] > 0.99
     angles = result.angles.set_index("Quantity")
     assert angles.loc["elbow flexion", "RMS"] < 2.0
+    # reaching repeats around a posture away from the start: cycles cut on the wrist path
+    assert result.sync["cycles"] >= 2
+    assert result.sync["cycle_signal"].startswith("wrist, working part")
     files = write_validation(result, tmp_path / "v")
-    assert {"positions", "angles", "sync", "traces", "bland_altman"} <= set(files)
+    assert {"positions", "angles", "sync", "traces", "bland_altman", "cycles"} <= set(files)
     assert json.loads((tmp_path / "v" / "sync.json").read_text())["lag_s"] == pytest.approx(
         result.sync["lag_s"])
     with pytest.raises(ArmtrackError, match="not overwritten"):
