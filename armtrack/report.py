@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import html
 import json
+import sys
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -22,7 +23,21 @@ import pandas as pd
 from . import bids, designed_paths, tracking
 from .errors import ArmtrackError, quietly
 
-NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
+#: the notebooks of a source checkout; an installed wheel carries them in
+#: ``<prefix>/share/armtrack/notebooks`` (pyproject's data-files)
+SOURCE_NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+INSTALLED_NOTEBOOKS = Path(sys.prefix) / "share" / "armtrack" / "notebooks"
+
+
+def notebook_dir() -> Path:
+    """Where the report notebooks are: the source checkout's, else the installed copy."""
+    for folder in (SOURCE_NOTEBOOKS, INSTALLED_NOTEBOOKS):
+        if all((folder / f"{name}.ipynb").exists() for name in BATCH_NOTEBOOKS):
+            return folder
+    raise ArmtrackError(SOURCE_NOTEBOOKS, f"report notebooks not found (nor in "
+                        f"{INSTALLED_NOTEBOOKS}); reinstall armtrack")
+
+
 #: notebooks the batch runs per subject, in order
 BATCH_NOTEBOOKS = ("02_calibrate_lambda", "03_track", "04_validate_optical", "05_designed_paths")
 OPTICAL_TASKS = ("reaching", "shrugging", "rotation")
@@ -159,8 +174,9 @@ def step_designed_paths(dataset, subject, method, out_dir) -> dict:
 
 # ------------------------------------------------------------------------------- batch
 
-def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks) -> dict:
-    """Execute and render one subject's notebooks (runs in a worker process)."""
+def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
+                 source: str) -> dict:
+    """Execute and render one subject's notebooks from ``source`` (in a worker process)."""
     import papermill
     from nbconvert import HTMLExporter
 
@@ -171,7 +187,7 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks) -
         for name in notebooks:
             executed = folder / f"{name}.ipynb"
             papermill.execute_notebook(
-                str(NOTEBOOK_DIR / f"{name}.ipynb"), str(executed),
+                str(Path(source) / f"{name}.ipynb"), str(executed),
                 parameters={"dataset": str(Path(dataset).resolve()), "subject": subject,
                             "method": method, "out_dir": str(folder.resolve())},
                 progress_bar=False, kernel_name="python3", cwd=str(folder))
@@ -300,6 +316,7 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     unknown = [s for s in chosen if s not in participants.index]
     if unknown:
         raise ArmtrackError(dataset / "participants.tsv", f"no subject(s) {', '.join(unknown)}")
+    source = notebook_dir()
     out.mkdir(parents=True, exist_ok=True)
     outcomes = []
     bar = None
@@ -309,7 +326,8 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
         bar = tqdm(total=len(chosen), desc="subjects", unit="subject")
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(_run_subject, s, str(dataset), str(out), method, notebooks)
+            futures = [pool.submit(_run_subject, s, str(dataset), str(out), method, notebooks,
+                                   str(source))
                        for s in chosen]
             for future in as_completed(futures):
                 outcomes.append(future.result())
@@ -317,7 +335,8 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
                     bar.update(1)
     else:
         for subject in chosen:
-            outcomes.append(_run_subject(subject, str(dataset), str(out), method, notebooks))
+            outcomes.append(_run_subject(subject, str(dataset), str(out), method, notebooks,
+                                         str(source)))
             if bar is not None:
                 bar.update(1)
     if bar is not None:

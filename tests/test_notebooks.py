@@ -5,7 +5,7 @@ import json
 import papermill
 import pytest
 
-from armtrack.report import NOTEBOOK_DIR, run_batch
+from armtrack.report import notebook_dir, run_batch
 from armtrack.simulate import make_demo
 
 pytestmark = pytest.mark.slow
@@ -23,7 +23,7 @@ def test_notebook_executes(demo, tmp_path, name):
     executed = tmp_path / f"{name}.ipynb"
     params = {"dataset": str(demo), "subject": "01", "method": "armtrack",
               "out_dir": str(out)}
-    papermill.execute_notebook(str(NOTEBOOK_DIR / f"{name}.ipynb"), str(executed),
+    papermill.execute_notebook(str(notebook_dir() / f"{name}.ipynb"), str(executed),
                                parameters=params, progress_bar=False, kernel_name="python3",
                                cwd=str(tmp_path))
     book = json.loads(executed.read_text())
@@ -43,7 +43,7 @@ def test_notebook_executes(demo, tmp_path, name):
 
 def test_acquire_notebook_with_virtual_devices(tmp_path):
     executed = tmp_path / "01.ipynb"
-    papermill.execute_notebook(str(NOTEBOOK_DIR / "01_acquire.ipynb"), str(executed),
+    papermill.execute_notebook(str(notebook_dir() / "01_acquire.ipynb"), str(executed),
                                parameters={"dataset": str(tmp_path / "rec"), "subject": "07",
                                            "duration": 2.0, "out_dir": str(tmp_path)},
                                progress_bar=False, kernel_name="python3", cwd=str(tmp_path))
@@ -77,3 +77,21 @@ def test_failing_subject_does_not_stop_the_others(demo, tmp_path):
     assert outcomes["01"]["ok"] and not outcomes["02"]["ok"]
     index = (out / "index.html").read_text()
     assert "failed" in index and "lambdacal" in index
+
+
+def test_installed_notebooks_are_found_and_missing_ones_named(tmp_path, monkeypatch):
+    import shutil
+
+    from armtrack import report
+    from armtrack.errors import ArmtrackError
+
+    installed = tmp_path / "share" / "armtrack" / "notebooks"
+    installed.mkdir(parents=True)
+    for name in report.BATCH_NOTEBOOKS:
+        shutil.copy(report.SOURCE_NOTEBOOKS / f"{name}.ipynb", installed)
+    monkeypatch.setattr(report, "SOURCE_NOTEBOOKS", tmp_path / "no-checkout")
+    monkeypatch.setattr(report, "INSTALLED_NOTEBOOKS", installed)
+    assert report.notebook_dir() == installed  # a wheel install: the copy in <prefix>/share
+    (installed / "03_track.ipynb").unlink()
+    with pytest.raises(ArmtrackError, match="report notebooks not found"):
+        report.notebook_dir()
