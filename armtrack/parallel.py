@@ -21,6 +21,8 @@ import warnings
 
 #: below this many samples a second process costs more than it saves
 PARALLEL_SAMPLES = 200_000
+#: bytes any pipe takes without a reader (POSIX guarantees at least 4096 of buffer)
+SMALL_PIPE_WRITE = 4096
 
 
 def worth_forking(samples: int) -> bool:
@@ -38,42 +40,13 @@ def start(function, *args, fork: bool = True):
     fork : bool
         Run it in a forked child now; False runs it in this process when collected.
     """
-    if not fork or not hasattr(os, "fork"):
-        return lambda: function(*args)
-    read_end, write_end = os.pipe()
-    try:
-        pid = os.fork()
-    except OSError:
-        os.close(read_end)
-        os.close(write_end)
-        return lambda: function(*args)
-    if pid == 0:  # child: compute, send (result, warnings), leave without cleanup handlers
-        status = 1
-        try:
-            os.close(read_end)
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                result = function(*args)
-            raised = [(w.message, w.category) for w in caught]
-            with os.fdopen(write_end, "wb") as pipe:
-                pickle.dump((result, raised), pipe, protocol=pickle.HIGHEST_PROTOCOL)
-            status = 0
-        finally:
-            os._exit(status)
-    os.close(write_end)
+    job = Staged(function, _as_is, *args, fork=fork)
+    job.send()
+    return job.result
 
-    def collect():
-        with os.fdopen(read_end, "rb") as pipe:
-            data = pipe.read()
-        _, status = os.waitpid(pid, 0)
-        if status != 0 or not data:
-            return function(*args)  # the child failed (an error, say): raise it here
-        result, raised = pickle.loads(data)
-        for message, category in raised:
-            warnings.warn(message, category, stacklevel=2)
-        return result
 
-    return collect
+def _as_is(state):
+    return state
 
 
 class Staged:
@@ -131,6 +104,10 @@ class Staged:
         if self._pid is None:
             return
         data = pickle.dumps(later, protocol=pickle.HIGHEST_PROTOCOL)
+        if len(data) <= SMALL_PIPE_WRITE:  # fits the empty pipe: no need to wait
+            with os.fdopen(self._later_write, "wb") as pipe:
+                pipe.write(data)
+            return
 
         def feed():
             try:
@@ -148,10 +125,10 @@ class Staged:
             return
         os.kill(self._pid, signal.SIGKILL)
         os.waitpid(self._pid, 0)
-        if self._sender is None:
-            os.close(self._later_write)
-        else:
+        if self._sender is not None:
             self._sender.join()  # its write fails now that the child is gone
+        elif self._later is None:
+            os.close(self._later_write)
         os.close(self._result_read)
         self._pid = None
 
@@ -161,7 +138,8 @@ class Staged:
             raise RuntimeError("send() the second stage's arguments first")
         if self._pid is None:
             return self._finish(self._prepare(*self._args), *self._later)
-        self._sender.join()
+        if self._sender is not None:
+            self._sender.join()
         with os.fdopen(self._result_read, "rb") as pipe:
             data = pipe.read()
         _, status = os.waitpid(self._pid, 0)
