@@ -87,22 +87,23 @@ class _VirtualDevice(threading.Thread):
             buf[i] ^= int(self.rng.integers(1, 256))
         return bytes(buf), True
 
+    def _emit(self, index: int) -> bytes | None:
+        """Sample ``index`` as it leaves the device under the fault mode (None: dropped),
+        recorded in ``sent``."""
+        dropped = bool(self.faults.drop and self.rng.random() < self.faults.drop)
+        frame, corrupted = (None, False) if dropped else self._corrupt(self._encode(index))
+        self.sent.append({"index": index, "dropped": dropped, "corrupted": corrupted})
+        return frame
+
     def stream_bytes(self, count: int | None = None) -> bytes:
         """What the device would send for its first ``count`` samples, faults included
         (corruption and drops; no timing), without a port; recorded in ``sent``."""
-        out = []
-        for index in range(len(self.acc) if count is None else count):
-            dropped = bool(self.faults.drop and self.rng.random() < self.faults.drop)
-            corrupted = False
-            if not dropped:
-                frame, corrupted = self._corrupt(self._encode(index))
-                out.append(frame)
-            self.sent.append({"index": index, "dropped": dropped, "corrupted": corrupted})
-        return b"".join(out)
+        frames = (self._emit(index) for index in range(len(self.acc) if count is None
+                                                        else count))
+        return b"".join(frame for frame in frames if frame is not None)
 
-    def _write(self, data: bytes) -> bool:
-        """Send bytes (with the fault mode's corruption); True when any byte was altered."""
-        data, corrupted = self._corrupt(data)
+    def _write(self, data: bytes) -> None:
+        """Send bytes as they are (blocking until the pty takes them, or a stop)."""
         view = memoryview(data)
         while view and not self._halt.is_set():
             try:
@@ -111,7 +112,6 @@ class _VirtualDevice(threading.Thread):
                 time.sleep(0.001)
                 continue
             view = view[written:]
-        return corrupted
 
     def _encode(self, index: int) -> bytes:
         raise NotImplementedError
@@ -144,10 +144,9 @@ class _VirtualDevice(threading.Thread):
             delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            dropped = bool(self.faults.drop and self.rng.random() < self.faults.drop)
-            frame = self._encode(index)
-            corrupted = False if dropped else self._write(frame)
-            self.sent.append({"index": index, "dropped": dropped, "corrupted": corrupted})
+            frame = self._emit(index)
+            if frame is not None:
+                self._write(frame)
             index += 1
 
 
