@@ -15,7 +15,7 @@ import numpy as np
 _MAX_DIGITS = 18  # int64 holds 18 decimal digits safely
 _PAD = 0
 _PARALLEL_CELLS = 2_000_000
-_POWERS = 10 ** np.arange(1, _MAX_DIGITS, dtype=np.int64)
+_CHUNK_ROWS = 32_768
 _LUT_WORDS = np.frombuffer("".join(f"{i:04d}" for i in range(10000)).encode(), dtype=np.uint32)
 
 
@@ -56,11 +56,19 @@ def format_table(values: np.ndarray, decimals, *, parallel: bool = True) -> byte
     if np.isinf(values).any():
         raise ValueError("cannot write infinite values")
     decimals = np.broadcast_to(np.asarray(decimals, dtype=int), (n_cols,))
-    if parallel and n_rows * n_cols > _PARALLEL_CELLS:  # numpy releases the GIL: 2 cores
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            halves = pool.map(lambda part: format_table(values[part], decimals, parallel=False),
-                              (slice(0, n_rows // 2), slice(n_rows // 2, n_rows)))
-            return b"".join(halves)
+    if n_rows > _CHUNK_ROWS:  # row chunks stay in cache; two threads (numpy frees the GIL)
+        parts = [slice(i, i + _CHUNK_ROWS) for i in range(0, n_rows, _CHUNK_ROWS)]
+        if parallel and n_rows * n_cols > _PARALLEL_CELLS:
+            with ThreadPoolExecutor(max_workers=2) as pool:
+                return b"".join(pool.map(lambda part: _format_rows(values[part], decimals),
+                                         parts))
+        return b"".join(_format_rows(values[part], decimals) for part in parts)
+    return _format_rows(values, decimals)
+
+
+def _format_rows(values: np.ndarray, decimals: np.ndarray) -> bytes:
+    """The text of a block of rows: pad-filled columns side by side, then pads dropped."""
+    n_rows, n_cols = values.shape
     blocks = []
     for column in range(n_cols):
         blocks.append(_format_column(values[:, column], int(decimals[column])))
@@ -74,35 +82,55 @@ def _digits(numbers: np.ndarray, width: int) -> np.ndarray:
     """Zero-padded decimal digits (N, width) uint8 of non-negative integers, 4 at a time."""
     groups = -(-width // 4)
     words = np.empty((len(numbers), groups), dtype=np.uint32)
-    rest = numbers
+    # uint32 arithmetic where the numbers allow: several times faster than int64 divmod
+    rest = numbers.astype(np.uint32) if numbers.max(initial=0) < 2**32 else numbers
     for g in range(groups):
-        rest, chunk = np.divmod(rest, 10000)
-        words[:, groups - 1 - g] = _LUT_WORDS[chunk]
+        quotient = rest // 10000
+        words[:, groups - 1 - g] = np.take(_LUT_WORDS, rest - quotient * 10000)
+        rest = quotient
     return words.view(np.uint8)[:, groups * 4 - width:]
 
 
 def _format_column(column: np.ndarray, decimals: int) -> np.ndarray:
     """Right-aligned, pad-filled text of one column, shape (N, width) uint8."""
     missing = np.isnan(column)
-    scaled = np.round(np.where(missing, 0.0, column) * 10.0**decimals)
-    if np.abs(scaled).max(initial=0) >= 10.0**_MAX_DIGITS:
+    has_missing = bool(missing.any())
+    scaled = np.round((np.where(missing, 0.0, column) if has_missing else column)
+                      * 10.0**decimals)
+    magnitude = np.abs(scaled)
+    peak = float(magnitude.max(initial=0))
+    if peak >= 10.0**_MAX_DIGITS:
         raise ValueError("value too large for its number of decimals")
-    ints = scaled.astype(np.int64)
-    negative = ints < 0
-    integer, fraction = np.divmod(np.abs(ints), 10**decimals)
-    n_int = np.searchsorted(_POWERS, integer, side="right") + 1
-    int_width = int(n_int.max(initial=1))
+    negative = scaled < 0
+    unit = 10**decimals
+    if peak < 2**53:  # exact in float64: split without int64 division
+        integer = np.floor(magnitude / unit)
+        fraction = magnitude - integer * unit
+        low = fraction < 0
+        integer[low] -= 1
+        fraction[low] += unit
+        high = fraction >= unit
+        integer[high] += 1
+        fraction[high] -= unit
+        integer, fraction = integer.astype(np.int64), fraction.astype(np.int64)
+    else:
+        integer, fraction = np.divmod(magnitude.astype(np.int64), unit)
+    int_width = max(1, len(str(int(integer.max(initial=0)))))
+    n_int = np.ones(len(column), dtype=np.int64)
+    for k in range(1, int_width):
+        n_int += integer >= 10**k
     parts = [np.full((len(column), 1), _PAD, dtype=np.uint8), _digits(integer, int_width)]
     if decimals:
         parts += [np.full((len(column), 1), ord("."), dtype=np.uint8),
                   _digits(fraction, decimals)]
     block = np.concatenate(parts, axis=1)
     # leading zeros of the integer part become padding, then the sign goes before the digits
-    leading = np.arange(int_width)[None, :] < (int_width - n_int)[:, None]
-    block[:, 1:1 + int_width] = np.where(leading, _PAD, block[:, 1:1 + int_width])
+    if int_width > 1:
+        leading = np.arange(int_width)[None, :] < (int_width - n_int)[:, None]
+        block[:, 1:1 + int_width][leading] = _PAD
     rows = np.flatnonzero(negative)
     block[rows, int_width - n_int[rows]] = ord("-")
-    if missing.any():
+    if has_missing:
         block[missing] = _PAD
         if block.shape[1] < 3:
             block = np.concatenate([np.full((len(column), 3 - block.shape[1]), _PAD,

@@ -1,0 +1,40 @@
+"""The vectorised TSV writer against Python's own number formatting."""
+
+import numpy as np
+import pytest
+
+from armtrack import tsv
+
+
+def python_cell(value: float, decimals: int) -> str:
+    if np.isnan(value):
+        return "n/a"
+    text = f"{value:.{decimals}f}"
+    # a negative number that rounds to zero is written without its sign
+    return text[1:] if text.startswith("-") and not text.strip("-0.") else text
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_cells_match_python_formatting(parallel):
+    rng = np.random.default_rng(3)
+    rows = 3 * tsv._CHUNK_ROWS + 17  # several chunks, a ragged last one
+    scales = 10.0 ** np.array([-7, -3, 0, 2, 5, 0, -1, 3])
+    values = rng.standard_normal((rows, len(scales))) * scales
+    values[rng.random(values.shape) < 0.01] = np.nan
+    values[:5, 0] = [0.0, -0.0, -4e-8, 4e-8, -0.0]  # zeros and values rounding to zero
+    values[5, :] = [-1e-12, 123456.5, -999.9999999, 9.5, -0.5, 1.5, 2.5, 1e6]
+    decimals = [6, 12, 0, 4, 2, 0, 3, 1]
+    text = tsv.format_table(values, decimals, parallel=parallel).decode()
+    lines = text.split("\n")
+    assert lines[-1] == "" and len(lines) == rows + 1
+    ours = [line.split("\t") for line in lines[:-1]]
+    expected = [[python_cell(v, d) for v, d in zip(row, decimals, strict=True)]
+                for row in values.tolist()]
+    assert ours == expected
+
+
+def test_refuses_infinite_and_too_large_values():
+    with pytest.raises(ValueError, match="infinite"):
+        tsv.format_table(np.array([[np.inf]]), 3)
+    with pytest.raises(ValueError, match="too large"):
+        tsv.format_table(np.array([[1e15]]), 6)
