@@ -185,38 +185,54 @@ class ArmSignals:
 
 @dataclass
 class SensorMotion:
-    """World-frame motion of both sensors: the part of the shoulder's inputs that needs the
-    sensor orientations only (not the segment calibration).
+    """What the shoulder smoother takes from the sensors' own motion: the part of its
+    inputs that needs the sensor orientations only (not the segment calibration).
 
     Attributes
     ----------
     upper_free_acc, fore_free_acc : ndarray (N, 3)
-        Gravity-free acceleration, m/s^2.
-    upper_rate, fore_rate : ndarray (N, 3)
-        Angular velocity, rad/s.
-    upper_rate_change, fore_rate_change : ndarray (N, 3)
-        Angular acceleration, rad/s^2.
+        Gravity-free acceleration, world frame, m/s^2.
+    upper_rotation, fore_rotation : ndarray (N,)
+        ``|alpha| + |omega|^2`` of the chain up to each sensor, 1/s^2: how much of its
+        acceleration comes from rotation (times a lever length, m/s^2).
+    still : ndarray (N,) bool
+        Both sensors still (slow rates, small free acceleration) throughout the rest window
+        around each sample.
     """
 
     upper_free_acc: np.ndarray
     fore_free_acc: np.ndarray
-    upper_rate: np.ndarray
-    fore_rate: np.ndarray
-    upper_rate_change: np.ndarray
-    fore_rate_change: np.ndarray
+    upper_rotation: np.ndarray
+    fore_rotation: np.ndarray
+    still: np.ndarray
+
+
+def _row_norm(x: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("ij,ij->i", x, x))
 
 
 def sensor_motion(upper_sensor: np.ndarray, fore_sensor: np.ndarray, upper_acc: np.ndarray,
                   fore_acc: np.ndarray, upper_gyr: np.ndarray, fore_gyr: np.ndarray,
-                  fs: float, start: int) -> SensorMotion:
+                  fs: float, start: int, settings: ShoulderSettings | None = None
+                  ) -> SensorMotion:
     """:class:`SensorMotion` from ``world_from_sensor`` quaternions (N, 4), specific force
     (N, 3) m/s^2 and rates (N, 3) rad/s in the sensor frames; ``fs`` Hz; ``start`` samples
     of the still start window."""
-    upper_rate, upper_rate_change = world_rates(upper_sensor, upper_gyr, start, fs)
-    fore_rate, fore_rate_change = world_rates(fore_sensor, fore_gyr, start, fs)
-    return SensorMotion(free_acceleration(upper_sensor, upper_acc, start),
-                        free_acceleration(fore_sensor, fore_acc, start),
-                        upper_rate, fore_rate, upper_rate_change, fore_rate_change)
+    settings = settings or ShoulderSettings()
+    rate_ua, change_ua = world_rates(upper_sensor, upper_gyr, start, fs)
+    rate_fa, change_fa = world_rates(fore_sensor, fore_gyr, start, fs)
+    free_ua = free_acceleration(upper_sensor, upper_acc, start)
+    free_fa = free_acceleration(fore_sensor, fore_acc, start)
+    speed_ua, speed_fa = _row_norm(rate_ua), _row_norm(rate_fa)
+    rotation_ua = _row_norm(change_ua) + speed_ua**2
+    rotation_fa = rotation_ua + _row_norm(change_fa) + speed_fa**2
+    still = ((speed_ua < settings.rest_rate) & (speed_fa < settings.rest_rate)
+             & (_row_norm(free_ua) < settings.rest_acceleration)
+             & (_row_norm(free_fa) < settings.rest_acceleration))
+    # every sample within the window must look still: a ZUPT at the slow start or end of a
+    # movement would pull the path (the velocity there is small but not zero)
+    still = _all_within(still, max(1, int(round(settings.rest_window * fs))))
+    return SensorMotion(free_ua, free_fa, rotation_ua, rotation_fa, still)
 
 
 def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
@@ -237,10 +253,8 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
     levers = levers or LeverArms()
     if motion is None:
         motion = sensor_motion(arm.upper_sensor, arm.fore_sensor, arm.upper_acc, arm.fore_acc,
-                               arm.upper_gyr, arm.fore_gyr, arm.fs, arm.start)
+                               arm.upper_gyr, arm.fore_gyr, arm.fs, arm.start, settings)
     a_ua, a_fa = motion.upper_free_acc, motion.fore_free_acc
-    w_ua, al_ua = motion.upper_rate, motion.upper_rate_change
-    w_fa, al_fa = motion.fore_rate, motion.fore_rate_change
     r_ua = _lever_world(arm.upper_segment, arm.upper_sensor, arm.upper_arm_length,
                         levers.upper_arm, "upper_arm")
     r_fa = _lever_world(arm.fore_segment, arm.fore_sensor, arm.forearm_length,
@@ -250,8 +264,7 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
     # difference the path is fitted with (consistent discretisation, no numerical alpha)
     est_ua = a_ua - second_difference(r_ua, arm.fs)
     est_fa = a_fa - second_difference(elbow + r_fa, arm.fs)
-    scale_ua = np.linalg.norm(al_ua, axis=1) + np.sum(w_ua**2, axis=1)
-    scale_fa = scale_ua + np.linalg.norm(al_fa, axis=1) + np.sum(w_fa**2, axis=1)
+    scale_ua, scale_fa = motion.upper_rotation, motion.fore_rotation
     floor = settings.acceleration_noise**2 + settings.acceleration_noise_density**2 * arm.fs / 2
     # the sensors' own noise, measured where it is pure noise: the still start window
     floor_ua, floor_fa = floor, floor
@@ -262,13 +275,7 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
     weight_fa = 1.0 / (floor_fa + (settings.lever_uncertainty * scale_fa) ** 2)
     combined = (est_ua * weight_ua[:, None] + est_fa * weight_fa[:, None]) / (
         weight_ua + weight_fa)[:, None]
-    still = ((np.linalg.norm(w_ua, axis=1) < settings.rest_rate)
-             & (np.linalg.norm(w_fa, axis=1) < settings.rest_rate)
-             & (np.linalg.norm(a_ua, axis=1) < settings.rest_acceleration)
-             & (np.linalg.norm(a_fa, axis=1) < settings.rest_acceleration))
-    # every sample within the window must look still: a ZUPT at the slow start or end of a
-    # movement would pull the path (the velocity there is small but not zero)
-    rest = _all_within(still, max(1, int(round(settings.rest_window * arm.fs))))
+    rest = motion.still
     weight = weight_ua + weight_fa
     # a shoulder whose acceleration stays within its noise for a while is not moving: the
     # normalised energy w |a|^2 / 3 averaged over the window is about 1 for pure noise
