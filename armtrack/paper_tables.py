@@ -125,7 +125,10 @@ def reproduce(root: str | Path, methods=("armtrack", "zhou2008"),
 
 
 def _cell(value, digits):
-    return "n/a" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
+    if value is None or not np.isfinite(value):
+        return "n/a"
+    text = f"{value:.{digits}f}"
+    return text[1:] if text.startswith("-") and not text.strip("-0.") else text  # no "-0.00"
 
 
 def markdown(rows: pd.DataFrame) -> str:
