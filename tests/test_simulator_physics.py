@@ -106,7 +106,8 @@ def test_task_ranges():
 
 @pytest.mark.parametrize("task,size", [("circle", 0.10), ("rectangle", None)])
 def test_designed_paths_lie_on_the_desk(task, size):
-    truth = simulate_task(task, GEOMETRY, noise=0, seed=1, optical=False, duration=40).truth
+    truth = simulate_task(task, GEOMETRY, noise=0, seed=1, optical=False, duration=40,
+                          tracing=None).truth
     drawing = truth[(truth.time > 6) & (truth.time < 30)]
     wrist = drawing[["wrist_x", "wrist_y", "wrist_z"]].to_numpy()
     assert np.ptp(wrist[:, 2]) < 1e-6  # on a horizontal plane
@@ -120,6 +121,25 @@ def test_designed_paths_lie_on_the_desk(task, size):
         c, s = np.cos(GEOMETRY.facing), np.sin(GEOMETRY.facing)
         local = centred @ np.array([[c, -s], [s, c]])
         assert np.allclose(np.ptp(local, axis=0), [0.20, 0.14], atol=1e-3)
+
+
+def test_subjects_trace_the_printed_circle_imperfectly():
+    spreads, radii = [], []
+    for seed in range(4):
+        truth = simulate_task("circle", GEOMETRY, noise=0, seed=seed, optical=False,
+                              duration=40).truth
+        drawing = truth[(truth.time > 6) & (truth.time < 30)]
+        wrist = drawing[["wrist_x", "wrist_y", "wrist_z"]].to_numpy()
+        centred = wrist[:, :2] - wrist[:, :2].mean(axis=0)
+        radius = np.linalg.norm(centred, axis=1)
+        radii.append(radius.mean())
+        spreads.append(radius.std())
+        assert np.std(wrist[:, 2]) < 3e-3  # still on the desk, within millimetres
+        end = truth[truth.time > truth.time.max() - 1.0]
+        assert np.ptp(end[["wrist_x", "wrist_y", "wrist_z"]].to_numpy(), axis=0).max() < 1e-4
+    # sizes a few percent off the printed 0.10 m, and wander of millimetres, differing by seed
+    assert all(abs(r - 0.10) < 0.01 for r in radii) and np.ptp(radii) > 5e-4
+    assert all(1e-3 < s < 8e-3 for s in spreads)
 
 
 def test_deterministic():

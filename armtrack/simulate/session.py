@@ -22,7 +22,7 @@ from .optical import (
     random_lab_transform,
 )
 from .sensors import ImuErrorModel, earth_field, ideal_imu, measured_imu
-from .tasks import TASKS, task_trajectory
+from .tasks import TASKS, TRACING, TracingError, task_trajectory
 
 TRUTH_POSITION_COLUMNS = [f"{joint}_{axis}" for joint in ("wrist", "elbow", "shoulder")
                           for axis in "xyz"]
@@ -59,7 +59,8 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
                   noise: float = 1.0, seed: int = 0, duration: float | None = None,
                   optical: OpticalSettings | bool = True, field_strength: float = 50.0,
                   inclination_deg: float = 64.0,
-                  error_models: dict[str, ImuErrorModel] | None = None) -> Session:
+                  error_models: dict[str, ImuErrorModel] | None = None,
+                  tracing: TracingError | None = TRACING) -> Session:
     """Simulate one task for one subject.
 
     Parameters
@@ -83,6 +84,9 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         Earth magnetic field, uT and deg.
     error_models : dict, optional
         ``{"upper_arm": ImuErrorModel, "forearm": ImuErrorModel}``.
+    tracing : TracingError or None
+        The subject's deviation from a printed path (designed-path tasks); None traces
+        it exactly.
 
     Returns
     -------
@@ -90,7 +94,7 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
     """
     geometry = geometry or ArmGeometry()
     streams = np.random.default_rng(seed).spawn(5)
-    trajectory = task_trajectory(task, geometry, streams[0], duration)
+    trajectory = task_trajectory(task, geometry, streams[0], duration, tracing)
     length = trajectory.t1
     n = int(np.floor(length * fs + 1e-9))
     time = np.arange(n) / fs

@@ -6,6 +6,8 @@ forearm neutral, all pose parameters zero) and ends with the arm still.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .arm import POSE_CHANNELS, START_POSE, ArmGeometry
@@ -198,7 +200,59 @@ def _phase(t: np.ndarray, stop: float, period: float, ramp: float = 1.0) -> np.n
     return np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * dt)])
 
 
-def circle(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+@dataclass(frozen=True)
+class TracingError:
+    """How a subject's wrist strays from a printed path (the designed-path tasks).
+
+    Attributes
+    ----------
+    scale_sd : float
+        Relative error of the traced size, S.D. (the analysis does not fit the size).
+    stretch_sd : float
+        Relative stretch along a random in-plane direction, S.D. (an oval circle).
+    wobble : float
+        In-plane wander, m RMS per axis, from 0.1 to 1.5 Hz.
+    lift : float
+        Out-of-plane wander, m RMS (the hand's pressure on the desk changes).
+    """
+
+    scale_sd: float = 0.02
+    stretch_sd: float = 0.02
+    wobble: float = 0.003
+    lift: float = 0.001
+
+
+TRACING = TracingError()
+
+
+def _traced(path, centre: np.ndarray, stop: float, rng: np.random.Generator,
+            error: TracingError | None):
+    """``path`` (tau -> (M, 3) wrist positions on the printed shape) as a subject traces it:
+    a little too large or small, a little oval, wandering; still at start and end.  The
+    printed path itself when ``error`` is None."""
+    if error is None:
+        return path
+    scale = 1.0 + rng.normal(0.0, error.scale_sd)
+    stretch = 1.0 + rng.normal(0.0, error.stretch_sd)
+    direction = rng.uniform(0.0, np.pi)
+    axis = np.array([np.cos(direction), np.sin(direction), 0.0])
+    components = 6
+    frequency = rng.uniform(0.1, 1.5, (components, 3))
+    phase = rng.uniform(0.0, 2 * np.pi, (components, 3))
+    amplitude = np.sqrt(2.0 / components) * np.array([error.wobble, error.wobble, error.lift])
+
+    def traced(tau):
+        offset = path(tau) - centre
+        offset = scale * (offset + (stretch - 1.0) * (offset @ axis)[:, None] * axis)
+        wander = (np.sin(2 * np.pi * tau[:, None, None] * frequency + phase)
+                  * amplitude).sum(axis=1)
+        return centre + offset + wander * smooth_window(tau, 0.0, stop, 1.0)[:, None]
+
+    return traced
+
+
+def circle(geometry: ArmGeometry, rng: np.random.Generator, duration: float,
+           tracing: TracingError | None = TRACING) -> np.ndarray:
     """The wrist traces a 0.10 m-radius circle on a 0.75 m desk, about 4 s a turn."""
     centre, _ = _desk_frame(geometry)
     period = rng.uniform(3.6, 4.4)
@@ -209,10 +263,11 @@ def circle(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> 
         return centre + CIRCLE_RADIUS * np.column_stack(
             [np.cos(angle), np.sin(angle), np.zeros_like(angle)])
 
-    return _designed_path(geometry, duration, path)
+    return _designed_path(geometry, duration, _traced(path, centre, stop, rng, tracing))
 
 
-def rectangle(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+def rectangle(geometry: ArmGeometry, rng: np.random.Generator, duration: float,
+              tracing: TracingError | None = TRACING) -> np.ndarray:
     """The wrist traces a 0.20 x 0.14 m rectangle on the desk, stopping at each corner."""
     centre, _ = _desk_frame(geometry)
     width, depth = RECTANGLE_SIZE
@@ -234,7 +289,7 @@ def rectangle(geometry: ArmGeometry, rng: np.random.Generator, duration: float) 
         points = np.array(points)
         return np.column_stack([keyframes(tau, times, list(points[:, k])) for k in range(3)])
 
-    return _designed_path(geometry, duration, path)
+    return _designed_path(geometry, duration, _traced(path, centre, stop, rng, tracing))
 
 
 def intermittent(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
@@ -264,7 +319,8 @@ _TASK_FUNCTIONS = {"reaching": reaching, "shrugging": shrugging, "rotation": rot
 
 
 def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
-                    duration: float | None = None) -> Trajectory:
+                    duration: float | None = None,
+                    tracing: TracingError | None = TRACING) -> Trajectory:
     """Pose trajectory (8 channels, :data:`~armtrack.simulate.arm.POSE_CHANNELS`) of a task.
 
     Parameters
@@ -276,11 +332,16 @@ def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
         Source of the task's variability (repetition timing and amplitudes).
     duration : float, optional
         s; defaults to :data:`DEFAULT_DURATION` of the task.
+    tracing : TracingError or None
+        How the subject strays from a printed path (circle, rectangle); None: exactly on it.
     """
     if task not in _TASK_FUNCTIONS:
         raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS + EXTRA_TASKS)})")
     duration = DEFAULT_DURATION[task] if duration is None else float(duration)
     if duration < START_STILL + END_STILL + 4.0:
         raise ValueError(f"duration {duration} s is too short for task {task!r}")
-    t, pose = _TASK_FUNCTIONS[task](geometry, rng, duration)
+    if task in ("circle", "rectangle"):
+        t, pose = _TASK_FUNCTIONS[task](geometry, rng, duration, tracing)
+    else:
+        t, pose = _TASK_FUNCTIONS[task](geometry, rng, duration)
     return Trajectory(t, pose)
