@@ -13,6 +13,15 @@ GEOMETRY = ArmGeometry(upper_arm_length=0.30, forearm_length=0.26,
                        forearm_sensor=SensorMount(0.02, 0.03, roll=-1.7), facing=0.6)
 
 
+def device_signals(task: str, fs: float, seed: int, duration: float) -> dict:
+    """(acc, gyr, mag) per IMU of a simulated session, to stream from virtual devices."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = simulate_task(task, fs=fs, seed=seed, optical=False, duration=duration)
+    return {p: (s.imu.points[p].acc, s.imu.points[p].gyr, s.imu.points[p].mag)
+            for p in ("upper_arm", "forearm")}
+
+
 def shared(*parts) -> Path:
     """Path under ../shared/data, skipping the test when it is absent (a user's clone)."""
     path = SHARED_DATA.joinpath(*parts)

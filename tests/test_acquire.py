@@ -1,7 +1,6 @@
 """Recording from virtual serial devices on pseudo-terminals, as from hardware."""
 
 import json
-import warnings
 
 import numpy as np
 import pytest
@@ -12,19 +11,16 @@ from armtrack.cli import main
 from armtrack.devices import LineFormat, XbusDevice
 from armtrack.errors import ArmtrackError
 from armtrack.recorder import Recorder
-from armtrack.simulate import simulate_task
 from armtrack.virtual import Faults, VirtualLineIMU, VirtualMTi, compare_sent
+
+from .conftest import device_signals
 
 FS = 100.0
 
 
 @pytest.fixture(scope="module")
 def signals():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        s = simulate_task("reaching", fs=FS, seed=2, optical=False, duration=8.0)
-    return {p: (s.imu.points[p].acc, s.imu.points[p].gyr, s.imu.points[p].mag)
-            for p in ("upper_arm", "forearm")}
+    return device_signals("reaching", FS, seed=2, duration=8.0)
 
 
 def _record(tmp_path, devices, protocol="xbus", duration=3.0, extra=()):

@@ -9,7 +9,6 @@ minutes of corrupted two-device traffic through the recorder without ports.
 import queue
 import struct
 import time
-import warnings
 
 import numpy as np
 import pytest
@@ -19,8 +18,9 @@ from hypothesis import strategies as st
 from armtrack import bids, xbus
 from armtrack.devices import DeviceThread, XbusStream, genuine
 from armtrack.recorder import Recorder
-from armtrack.simulate import simulate_task
 from armtrack.virtual import Faults, VirtualMTi, compare_sent
+
+from .conftest import device_signals
 
 FS = 100.0
 
@@ -135,11 +135,7 @@ def test_thread_keeps_frames_held_behind_a_false_start_when_stopped(tmp_path):
 
 @pytest.fixture(scope="module")
 def long_signals():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        s = simulate_task("intermittent", fs=FS, seed=3, optical=False, duration=150.0)
-    return {p: (s.imu.points[p].acc, s.imu.points[p].gyr, s.imu.points[p].mag)
-            for p in ("upper_arm", "forearm")}
+    return device_signals("intermittent", FS, seed=3, duration=150.0)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
