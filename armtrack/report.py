@@ -179,6 +179,11 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
     """Execute and render one subject's notebooks from ``source`` (in a worker process)."""
     import papermill
     from nbconvert import HTMLExporter
+    from traitlets.config import Config
+
+    # the kernel is local; curve-encrypted sockets where the kernel offers them (no warning
+    # about plain TCP), plain ones otherwise
+    kernel_config = Config({"KernelManager": {"transport_encryption": "auto"}})
 
     folder = Path(out) / "subjects" / f"sub-{subject}"
     folder.mkdir(parents=True, exist_ok=True)
@@ -190,7 +195,8 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
                 str(Path(source) / f"{name}.ipynb"), str(executed),
                 parameters={"dataset": str(Path(dataset).resolve()), "subject": subject,
                             "method": method, "out_dir": str(folder.resolve())},
-                progress_bar=False, kernel_name="python3", cwd=str(folder))
+                progress_bar=False, kernel_name="python3", cwd=str(folder),
+                config=kernel_config)
             exporter = HTMLExporter(exclude_input=True)
             body, _ = exporter.from_filename(str(executed))
             (folder / f"{name}.html").write_text(body, encoding="utf-8")
