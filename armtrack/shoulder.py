@@ -240,7 +240,8 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
                           motion: SensorMotion | None = None) -> dict:
     """Shoulder acceleration from both sensors, world frame, with per-sample weights.
 
-    ``motion`` is :func:`sensor_motion` of ``arm`` if already computed.
+    ``motion`` is :func:`sensor_motion` of ``arm`` (with the same ``settings``) if already
+    computed.
 
     Returns
     -------
@@ -368,7 +369,8 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
                       ) -> np.ndarray:
     """armtrack's shoulder displacement from its start position, world frame, m (N, 3).
 
-    ``motion``, if given, is :func:`sensor_motion` of ``arm`` computed beforehand.
+    ``motion``, if given, is :func:`sensor_motion` of ``arm`` computed beforehand with the
+    same ``settings``.
 
     A path leaving ``MAX_PLAUSIBLE_EXCURSION`` (the humeral head does not travel that far
     from its rest position) means the accelerations carry an error the model does not

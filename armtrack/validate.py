@@ -97,7 +97,7 @@ CYCLE_ANGLE_RANGE = 30.0
 CYCLE_POSITION_RANGE = 0.02
 
 
-def _cycles(wrist: np.ndarray, angles: dict, fs: float, start: int) -> tuple[str, list]:
+def _cycles(wrist: np.ndarray, angles: dict, fs: float, start: int) -> tuple[str | None, list]:
     """Cycles of the reference movement and the signal that cut them.
 
     Candidates: the wrist path along its main direction; along its first two directions
@@ -242,7 +242,7 @@ def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
               "rotation_imu_from_reference": rotation.tolist(),
               "translation_imu_from_reference_m": translation.tolist(),
               "samples_compared": int(valid.sum()), "cycles": len(cycles),
-              "cycle_signal": driver if cycles else None,
+              "cycle_signal": driver,
               "joint_centres": centres.method, "reference": source},
     )
 
