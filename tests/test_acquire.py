@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import serial
 
-from armtrack import bids, xbus
+from armtrack.acquire.devices import LineFormat, XbusDevice
+from armtrack.acquire.recorder import Recorder
+from armtrack.acquire.virtual import Faults, VirtualLineIMU, VirtualMTi, compare_sent
 from armtrack.cli import main
-from armtrack.devices import LineFormat, XbusDevice
-from armtrack.errors import ArmtrackError
-from armtrack.recorder import Recorder
-from armtrack.virtual import Faults, VirtualLineIMU, VirtualMTi, compare_sent
+from armtrack.core.errors import ArmtrackError
+from armtrack.io import bids, xbus
 
 from .conftest import device_signals
 
@@ -142,7 +142,7 @@ def test_line_format_parsing():
 def test_implausible_frames_are_refused():
     import struct
 
-    from armtrack.devices import xbus_sample
+    from armtrack.acquire.devices import xbus_sample
 
     def frame(acc):
         payload = (struct.pack(">HBH", 0x1020, 2, 1) + struct.pack(">HBI", 0x1060, 4, 100)
@@ -155,7 +155,7 @@ def test_implausible_frames_are_refused():
 
 
 def test_status_line_shows_rate_drops_and_errors_per_device(tmp_path):
-    from armtrack.recorder import _show_status
+    from armtrack.acquire.recorder import _show_status
 
     class Bar:
         def set_postfix(self, values, refresh):

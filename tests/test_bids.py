@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from armtrack import bids
-from armtrack.errors import ArmtrackError
+from armtrack.core.errors import ArmtrackError
+from armtrack.io import bids
 from armtrack.simulate import simulate_task
 
 

@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from armtrack import bids
 from armtrack.cli import main
-from armtrack.tracking import TRACK_COLUMNS
+from armtrack.io import bids
+from armtrack.tracking.pipeline import TRACK_COLUMNS
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +60,7 @@ def test_orientation_output(dataset, tmp_path):
     assert np.allclose(np.linalg.norm(q[["qw", "qx", "qy", "qz"]], axis=1), 1, atol=1e-6)
     truth = pd.read_csv(dataset / "derivatives/simulation/sub-01/motion/sub-01_task-reaching_truth.tsv",
                         sep="\t")
-    from armtrack.rotations import to_rotation
+    from armtrack.core.rotations import to_rotation
 
     err = (to_rotation(q[["qw", "qx", "qy", "qz"]].to_numpy()).inv()
            * to_rotation(truth[[f"forearm_q{c}" for c in "wxyz"]].to_numpy())).magnitude()

@@ -3,10 +3,11 @@
 import numpy as np
 import pandas as pd
 
-from armtrack import bids, orientation
 from armtrack.cli import main
-from armtrack.importers import read_mtmanager
-from armtrack.rotations import to_rotation
+from armtrack.core.rotations import to_rotation
+from armtrack.io import bids
+from armtrack.io.importers import read_mtmanager
+from armtrack.tracking import orientation
 
 from .conftest import shared
 

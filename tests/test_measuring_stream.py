@@ -15,10 +15,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from armtrack import bids, xbus
-from armtrack.devices import DeviceThread, XbusStream, genuine
-from armtrack.recorder import Recorder
-from armtrack.virtual import Faults, VirtualMTi, compare_sent
+from armtrack.acquire.devices import DeviceThread, XbusStream, genuine
+from armtrack.acquire.recorder import Recorder
+from armtrack.acquire.virtual import Faults, VirtualMTi, compare_sent
+from armtrack.io import bids, xbus
 
 from .conftest import device_signals
 

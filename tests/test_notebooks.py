@@ -5,7 +5,7 @@ import json
 import papermill
 import pytest
 
-from armtrack.report import notebook_dir, run_batch
+from armtrack.reports.batch import notebook_dir, run_batch
 from armtrack.simulate import make_demo
 
 pytestmark = pytest.mark.slow
@@ -82,8 +82,8 @@ def test_failing_subject_does_not_stop_the_others(demo, tmp_path):
 def test_installed_notebooks_are_found_and_missing_ones_named(tmp_path, monkeypatch):
     import shutil
 
-    from armtrack import report
-    from armtrack.errors import ArmtrackError
+    from armtrack.core.errors import ArmtrackError
+    from armtrack.reports import batch as report
 
     installed = tmp_path / "share" / "armtrack" / "notebooks"
     installed.mkdir(parents=True)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import scipy.io
 
-from armtrack import orientation
-from armtrack.benchmarks import broad_errors
+from armtrack.tracking import orientation
+from armtrack.validation.broad import broad_errors
 
 from .conftest import shared
 

@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
 
-from armtrack import rotations as r
+from armtrack.core import rotations as r
 
 finite = st.floats(-1, 1, allow_nan=False)
 quats = arrays(float, (5, 4), elements=finite).filter(

@@ -6,9 +6,9 @@ import warnings
 import numpy as np
 import pytest
 
-from armtrack import kinematics, shoulder
-from armtrack.errors import ArmtrackError, ArmtrackWarning
-from armtrack.tracking import calibrate_lambda, track
+from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.tracking import kinematics, shoulder
+from armtrack.tracking.pipeline import calibrate_lambda, track
 
 from .conftest import GEOMETRY
 
@@ -122,7 +122,7 @@ def test_streaming_shoulder_matches_batch(sessions):
         *[None] * 2, result.upper_arm, result.forearm, points["upper_arm"].acc,
         points["forearm"].acc, points["upper_arm"].gyr, points["forearm"].gyr, 25.0, L_UA, L_FA,
         50)
-    from armtrack import orientation
+    from armtrack.tracking import orientation
 
     arm.upper_sensor, arm.fore_sensor = orientation.vqf_orientations(
         [(p.gyr, p.acc, p.mag) for p in (points["upper_arm"], points["forearm"])], 25.0)

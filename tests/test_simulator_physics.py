@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from armtrack.rotations import quat_cumulative_product, quat_from_rotvec, to_rotation
+from armtrack.core.rotations import quat_cumulative_product, quat_from_rotvec, to_rotation
 from armtrack.simulate import ArmGeometry, SensorMount, arm_state, simulate_task, task_trajectory
 from armtrack.simulate.sensors import earth_field, ideal_imu
 

@@ -5,11 +5,12 @@ import warnings
 import numpy as np
 import pytest
 
-from armtrack import calibration, kinematics, orientation, parallel, signals
-from armtrack.errors import ArmtrackError, ArmtrackWarning
-from armtrack.metrics import aligned_position_errors, rms
-from armtrack.rotations import from_rotation, quat_from_rotvec, quat_multiply, to_rotation
-from armtrack.tracking import track
+from armtrack.core import signals
+from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.core.rotations import from_rotation, quat_from_rotvec, quat_multiply, to_rotation
+from armtrack.tracking import calibration, kinematics, orientation, parallel
+from armtrack.tracking.pipeline import track
+from armtrack.validation.metrics import aligned_position_errors, rms
 
 from .conftest import GEOMETRY
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from armtrack import tsv
+from armtrack.io import tsv
 
 
 def python_cell(value: float, decimals: int) -> str:

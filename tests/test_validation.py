@@ -10,11 +10,12 @@ import pytest
 from scipy import stats as sps
 from scipy.spatial.transform import Rotation
 
-from armtrack import designed_paths, joint_centres, markers, stats, sync
 from armtrack.cli import main
-from armtrack.errors import ArmtrackError, ArmtrackWarning
+from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.io import markers
 from armtrack.simulate import OpticalSettings, simulate_task
-from armtrack.validate import validate, write_validation
+from armtrack.validation import designed_paths, joint_centres, stats, sync
+from armtrack.validation.validate import validate, write_validation
 
 from .conftest import GEOMETRY
 
@@ -68,7 +69,7 @@ def test_cycles_of_repetitions_away_from_the_start():
 
 
 def test_rotation_cycles_follow_the_forearm(tmp_path):
-    from armtrack import bids
+    from armtrack.io import bids
     from armtrack.simulate import write_session
 
     with warnings.catch_warnings():
@@ -182,7 +183,7 @@ def test_sphere_fit_finds_a_centre():
 @pytest.fixture(scope="module")
 def tracked(tmp_path_factory):
     """A reaching session: tracked TSV, optical BIDS file, the session."""
-    from armtrack import bids
+    from armtrack.io import bids
 
     root = tmp_path_factory.mktemp("val")
     with warnings.catch_warnings():
@@ -240,7 +241,7 @@ def test_validate_cli_direct_markers_and_bad_input(tracked, tmp_path, capsys):
 
 def test_short_reference_warns_and_disjoint_fails(tracked):
     out, optical, session = tracked
-    from armtrack.markers import from_recording
+    from armtrack.io.markers import from_recording
 
     table = from_recording(session.optical)
     short = markers.MarkerTable(table.sampling_frequency,

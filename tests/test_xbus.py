@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from armtrack import xbus
+from armtrack.io import xbus
 
 from .conftest import shared
 

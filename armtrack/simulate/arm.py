@@ -28,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..rotations import elementary_rotation
+from armtrack.core.rotations import elementary_rotation
+
 from .chain import ChainState, Joint, chain_state, point_acceleration
 from .profiles import Trajectory
 

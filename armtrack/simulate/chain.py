@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..rotations import elementary_rotation
+from armtrack.core.rotations import elementary_rotation
 
 
 @dataclass

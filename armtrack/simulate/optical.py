@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..rotations import elementary_rotation
+from armtrack.core.rotations import elementary_rotation
+
 from .arm import ArmGeometry, ArmState
 
 LATERAL_EPICONDYLE_OFFSET = 0.03  # m

@@ -10,9 +10,10 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from .. import bids
-from ..errors import ArmtrackError
-from ..rotations import from_rotation
+from armtrack.core.errors import ArmtrackError
+from armtrack.core.rotations import from_rotation
+from armtrack.io import bids
+
 from .arm import ArmGeometry, SensorMount, arm_state, isb_shoulder_angles
 from .optical import (
     MARKERS,

@@ -19,12 +19,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from armtrack import bids, orientation
-from armtrack.benchmarks import broad_errors
-from armtrack.errors import ArmtrackWarning
-from armtrack.metrics import aligned_position_errors, rigid_transform, rms
+from armtrack.core.errors import ArmtrackWarning
+from armtrack.io import bids
 from armtrack.simulate import ArmGeometry, SensorMount, simulate_task
-from armtrack.tracking import calibrate_lambda, track
+from armtrack.tracking import orientation
+from armtrack.tracking.pipeline import calibrate_lambda, track
+from armtrack.validation.broad import broad_errors
+from armtrack.validation.metrics import aligned_position_errors, rigid_transform, rms
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "data"
@@ -180,7 +181,7 @@ def _long_recording(folder: Path, minutes: int, fs: float) -> Path:
 
 BASELINE = """
 import sys, numpy as np, vqf
-from armtrack import bids
+from armtrack.io import bids
 rec = bids.read_motion(sys.argv[1])
 for p in rec.points.values():
     vqf.offlineVQF(np.ascontiguousarray(p.gyr), np.ascontiguousarray(p.acc),
@@ -224,9 +225,9 @@ def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) 
 
     import serial
 
-    from armtrack.devices import DeviceThread, XbusDevice, XbusStream
-    from armtrack.recorder import Recorder, record
-    from armtrack.virtual import Faults, VirtualMTi, compare_sent
+    from armtrack.acquire.devices import DeviceThread, XbusDevice, XbusStream
+    from armtrack.acquire.recorder import Recorder, record
+    from armtrack.acquire.virtual import Faults, VirtualMTi, compare_sent
 
     session = simulate_task("intermittent", fs=fs, seed=3, optical=False,
                             duration=minutes * 60 + 30)
@@ -405,7 +406,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"`armtrack track` on a 1-hour, 100 Hz two-sensor recording ({s['samples']} "
                   f"samples per sensor), whole command (start-up, read, track, write), median "
                   f"of {s['repeats']}: **{_fmt(s['track_s'])} s**; baseline, a Python process "
-                  f"that reads the same file with `armtrack.bids.read_motion` and runs "
+                  f"that reads the same file with `armtrack.io.bids.read_motion` and runs "
                   f"`vqf.offlineVQF` on both sensors: **{_fmt(s['baseline_s'])} s**. Ratio "
                   f"**{_fmt(s['ratio'])}** (target <= 1.5; single runs "
                   f"{_fmt(s['ratio_range'][0])} to {_fmt(s['ratio_range'][1])}: this virtual "

@@ -1,0 +1,290 @@
+"""Virtual serial IMUs on pseudo-terminals, for tests and demos without hardware.
+
+``VirtualMTi`` speaks Xbus: it answers GoToConfig, ReqDID, SetOutputConfiguration and
+GoToMeasurement, then streams MTData2 packets (PacketCounter, SampleTimeFine, Acceleration,
+RateOfTurn, MagneticField) from given signals.  ``VirtualLineIMU`` prints CSV lines.  Both
+sit on the master side of an ``os.openpty()`` pair; pyserial opens ``.port`` (the slave)
+exactly as it opens hardware.  A fault mode corrupts bytes, drops packets, stalls and
+disconnects.  Everything sent is kept in ``sent`` for comparison.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import struct
+import threading
+import time
+import tty
+from dataclasses import dataclass
+
+import numpy as np
+
+from armtrack.io import xbus
+
+
+@dataclass
+class Faults:
+    """Misbehaviour of a virtual device.
+
+    Attributes
+    ----------
+    corrupt : float
+        Probability that a byte is flipped.
+    drop : float
+        Probability that a packet is not sent at all.
+    stall_at, stall_for : float or None
+        Stop sending for ``stall_for`` s once ``stall_at`` s of samples were sent.
+    disconnect_at : float or None
+        Close the port (as if unplugged) after this many seconds of samples.
+    """
+
+    corrupt: float = 0.0
+    drop: float = 0.0
+    stall_at: float | None = None
+    stall_for: float = 0.0
+    disconnect_at: float | None = None
+
+
+class _VirtualDevice(threading.Thread):
+    def __init__(self, acc, gyr, mag, fs: float, *, speed: float = 1.0,
+                 faults: Faults | None = None, seed: int = 0, name: str = "virtual"):
+        super().__init__(name=f"armtrack-{name}", daemon=True)
+        self.acc, self.gyr, self.mag = (np.asarray(a, dtype=float) for a in (acc, gyr, mag))
+        self.fs, self.speed = fs, speed
+        self.faults = faults or Faults()
+        self.rng = np.random.default_rng(seed)
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.port = os.ttyname(self.slave)
+        self.sent: list[dict] = []  # per sample: index, dropped, corrupted
+        self._halt = threading.Event()
+        self.streaming = threading.Event()
+        self.disconnected = False
+        self.started_at: float | None = None  # host time of the first sample
+
+    def stop(self) -> None:
+        self._halt.set()
+        self.join(timeout=2)
+        self._close()
+
+    def _close(self):
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def _corrupt(self, data: bytes) -> tuple[bytes, bool]:
+        """The fault mode's byte corruption; also whether any byte was altered."""
+        if not self.faults.corrupt:
+            return data, False
+        flips = self.rng.random(len(data)) < self.faults.corrupt
+        if not flips.any():
+            return data, False
+        buf = bytearray(data)
+        for i in np.flatnonzero(flips):
+            buf[i] ^= int(self.rng.integers(1, 256))
+        return bytes(buf), True
+
+    def _emit(self, index: int) -> bytes | None:
+        """Sample ``index`` as it leaves the device under the fault mode (None: dropped),
+        recorded in ``sent``."""
+        dropped = bool(self.faults.drop and self.rng.random() < self.faults.drop)
+        frame, corrupted = (None, False) if dropped else self._corrupt(self._encode(index))
+        self.sent.append({"index": index, "dropped": dropped, "corrupted": corrupted})
+        return frame
+
+    def stream_bytes(self, count: int | None = None) -> bytes:
+        """What the device would send for its first ``count`` samples, faults included
+        (corruption and drops; no timing), without a port; recorded in ``sent``."""
+        frames = (self._emit(index) for index in range(len(self.acc) if count is None
+                                                        else count))
+        return b"".join(frame for frame in frames if frame is not None)
+
+    def _write(self, data: bytes) -> None:
+        """Send bytes as they are (blocking until the pty takes them, or a stop)."""
+        view = memoryview(data)
+        while view and not self._halt.is_set():
+            try:
+                written = os.write(self.master, view)
+            except BlockingIOError:
+                time.sleep(0.001)
+                continue
+            view = view[written:]
+
+    def _encode(self, index: int) -> bytes:
+        raise NotImplementedError
+
+    def _commands(self) -> None:
+        """Read and answer what the host sent (Xbus only)."""
+
+    def run(self) -> None:
+        start, index = None, 0
+        stalled = False
+        while not self._halt.is_set() and index < len(self.acc):
+            self._commands()
+            if not self.streaming.is_set():
+                time.sleep(0.002)
+                continue
+            if start is None:
+                start = time.monotonic()
+                self.started_at = start
+            elapsed = index / self.fs
+            f = self.faults
+            if f.disconnect_at is not None and elapsed >= f.disconnect_at:
+                self.disconnected = True
+                self._close()
+                return
+            if f.stall_at is not None and elapsed >= f.stall_at and not stalled:
+                stalled = True
+                time.sleep(f.stall_for / self.speed)
+                start += f.stall_for / self.speed
+            due = start + elapsed / self.speed
+            delay = due - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            frame = self._emit(index)
+            if frame is not None:
+                self._write(frame)
+            index += 1
+
+
+class VirtualMTi(_VirtualDevice):
+    """A simulated Xsens MTi on a pty (see the module docstring).
+
+    Parameters
+    ----------
+    acc, gyr, mag : ndarray (N, 3)
+        m/s^2, rad/s, field (any unit) to stream.
+    fs : float
+        Output rate, Hz (SetOutputConfiguration may set another; this one is used).
+    speed : float
+        Real-time factor (2 streams twice as fast); device time stays ``k / fs``.
+    device_id : int
+        Answer to ReqDID.
+    counter_start : int
+        First PacketCounter (16 bit, wraps).
+    """
+
+    def __init__(self, acc, gyr, mag, fs, *, device_id: int = 0x00B421E6,
+                 counter_start: int = 0, time_offset: float = 0.0, **kwargs):
+        super().__init__(acc, gyr, mag, fs, **kwargs)
+        self.device_id = device_id
+        self.counter_start = counter_start
+        self.time_offset = time_offset
+        self.parser = xbus.XbusParser()
+        self.output_configuration: list = []
+        os.set_blocking(self.master, False)
+
+    def _encode(self, index: int) -> bytes:
+        counter = (self.counter_start + index) & 0xFFFF
+        fine = int(round((self.time_offset + index / self.fs) * 1e4)) & 0xFFFFFFFF
+        payload = (struct.pack(">HBH", 0x1020, 2, counter)
+                   + struct.pack(">HBI", 0x1060, 4, fine)
+                   + struct.pack(">HB3f", 0x4020, 12, *self.acc[index])
+                   + struct.pack(">HB3f", 0x8020, 12, *self.gyr[index])
+                   + struct.pack(">HB3f", 0xC020, 12, *self.mag[index]))
+        return xbus.encode(xbus.MID["MTData2"], payload)
+
+    def _commands(self) -> None:
+        ready, _, _ = select.select([self.master], [], [], 0)
+        if not ready:
+            return
+        try:
+            data = os.read(self.master, 4096)
+        except OSError:
+            return
+        for message in self.parser.feed(data):
+            mid = message.mid
+            if mid == xbus.MID["GoToConfig"]:
+                self.streaming.clear()
+                os.write(self.master, xbus.encode(mid + 1))
+            elif mid == xbus.MID["ReqDID"]:
+                os.write(self.master, xbus.encode(xbus.MID["DeviceID"],
+                                                  self.device_id.to_bytes(4, "big")))
+            elif mid == xbus.MID["SetOutputConfiguration"]:
+                if self.streaming.is_set():  # only in config mode, as the real device
+                    os.write(self.master, xbus.encode(xbus.MID["Error"], b"\x04"))
+                    continue
+                self.output_configuration = xbus.parse_output_configuration(message.payload)
+                os.write(self.master, xbus.encode(mid + 1, message.payload))
+            elif mid == xbus.MID["GoToMeasurement"]:
+                os.write(self.master, xbus.encode(mid + 1))
+                self.streaming.set()
+            else:
+                os.write(self.master, xbus.encode(xbus.MID["Error"], b"\x04"))
+
+
+class VirtualLineIMU(_VirtualDevice):
+    """A microcontroller IMU printing ``t_ms,ax,ay,az,gx,gy,gz,mx,my,mz`` lines (acc in g,
+    rates in deg/s, field in uT), streaming as soon as it exists."""
+
+    def __init__(self, acc, gyr, mag, fs, **kwargs):
+        super().__init__(acc, gyr, mag, fs, **kwargs)
+        self.streaming.set()
+
+    def _encode(self, index: int) -> bytes:
+        values = np.concatenate([[1000.0 * index / self.fs], self.acc[index] / 9.80665,
+                                 np.rad2deg(self.gyr[index]), self.mag[index]])
+        return (",".join(f"{v:.6f}" for v in values) + "\n").encode()
+
+
+@dataclass
+class Comparison:
+    """What a recording kept of what a virtual device sent.
+
+    Attributes
+    ----------
+    shifts : set of int
+        ``sent index - row`` over the rows found; one value means one consistent clock.
+    found : set of int
+        Sent samples present in the recording.
+    missing_good : list of int
+        Samples sent intact (neither dropped nor corrupted) yet absent, within the
+        recorded span.
+    foreign : int
+        Rows holding values never sent: corrupted frames that the 8-bit checksum let
+        through (about 1 in 256 of them) with their item structure intact.
+    """
+
+    shifts: set
+    found: set
+    missing_good: list
+    foreign: int
+
+
+def compare_sent(device: _VirtualDevice, written_acc: np.ndarray) -> Comparison:
+    """Match recorded accelerometer rows (N, 3) to the samples a virtual device sent.
+
+    Quantised sensors repeat values now and then; a row whose values were sent more than
+    once is matched to the occurrence that fits the shift of the unambiguous rows.
+    """
+    from collections import Counter
+
+    sent = device.acc.astype(np.float32)
+    lookup: dict[tuple, list] = {}
+    for k in range(len(sent)):
+        lookup.setdefault(tuple(sent[k].tolist()), []).append(k)  # -0.0 == 0.0
+    candidates, foreign = [], 0
+    for row, values in enumerate(written_acc):
+        if np.all(np.isfinite(values)):
+            ks = lookup.get(tuple(values.astype(np.float32).tolist()))
+            if ks is None:
+                foreign += 1
+            else:
+                candidates.append((row, ks))
+    unique = Counter(ks[0] - row for row, ks in candidates if len(ks) == 1)
+    usual = unique.most_common(1)[0][0] if unique else 0
+    shifts, found = set(), set()
+    for row, ks in candidates:
+        k = min(ks, key=lambda k: abs(k - row - usual))
+        shifts.add(k - row)
+        found.add(k)
+    good = [e["index"] for e in device.sent if not (e["dropped"] or e["corrupted"])]
+    if found:
+        first, last = min(found), max(found)
+        missing = [k for k in good if first <= k <= last and k not in found]
+    else:
+        missing = good
+    return Comparison(shifts, found, missing, foreign)

@@ -1,0 +1,117 @@
+"""The ``armtrack`` command line.  Input problems print one line and exit with status 2."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+
+EXIT_INPUT_ERROR = 2
+
+
+def _positive(value: str) -> float:
+    number = float(value)
+    if not number > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {value}")
+    return number
+
+
+def _cmd_simulate(args) -> int:
+    from armtrack.io import bids
+    from armtrack.simulate import ArmGeometry, make_demo, simulate_task, write_session
+
+    from armtrack.simulate.tasks import EXTRA_TASKS, TASKS
+
+    if args.demo:
+        root = Path(args.demo)
+        if (root / "participants.tsv").exists() and not args.overwrite:
+            raise ArmtrackError(root, "demo dataset exists already; not overwritten "
+                                "(use --overwrite to regenerate)")
+        make_demo(root, fs=args.fs, overwrite=args.overwrite, progress=not args.quiet)
+        print(f"demo dataset written to {root}")
+        return 0
+    if not args.task or not args.out:
+        raise ArmtrackError(None, "simulate needs --demo DIR, or --task and --out")
+    if args.task not in TASKS + EXTRA_TASKS:
+        raise ArmtrackError(None, f"unknown task {args.task!r} "
+                            f"(known: {', '.join(TASKS + EXTRA_TASKS)})")
+    geometry = ArmGeometry(upper_arm_length=args.upper_arm_length,
+                           forearm_length=args.forearm_length)
+    try:
+        session = simulate_task(args.task, geometry, fs=args.fs, noise=args.noise,
+                                seed=args.seed, duration=args.duration,
+                                optical=not args.no_optical)
+    except ValueError as exc:  # impossible geometry or duration for the task
+        raise ArmtrackError(None, f"cannot simulate {args.task}: {exc}") from None
+    written = write_session(args.out, args.subject, session, overwrite=args.overwrite)
+    participants_file = Path(args.out) / "participants.tsv"
+    import pandas as pd
+
+    table = (bids.read_participants(args.out) if participants_file.exists()
+             else pd.DataFrame(columns=["upper_arm_length", "forearm_length"]))
+    table.loc[args.subject, ["upper_arm_length", "forearm_length"]] = [
+        geometry.upper_arm_length, geometry.forearm_length]
+    bids.write_participants(args.out, table)
+    if not (Path(args.out) / "dataset_description.json").exists():
+        bids.write_dataset_description(args.out, "armtrack simulation", "armtrack simulate")
+    for kind, path in written.items():
+        print(f"{kind}: {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``armtrack`` (subcommands)."""
+    parser = argparse.ArgumentParser(prog="armtrack", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("simulate", help="simulate recordings (or the demo dataset)")
+    sim.add_argument("--demo", metavar="DIR", help="write the 4-subject demo dataset to DIR")
+    sim.add_argument("--task", help="task to simulate")
+    sim.add_argument("--subject", default="01", help="subject label (default 01)")
+    sim.add_argument("--out", metavar="DATASET", help="BIDS-Motion dataset folder")
+    sim.add_argument("--fs", type=_positive, default=25.0, help="IMU rate, Hz (default 25)")
+    sim.add_argument("--noise", type=float, default=1.0, help="sensor error scale (default 1)")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--duration", type=_positive, help="s (default: the task's)")
+    sim.add_argument("--upper-arm-length", type=_positive, default=0.30, help="m")
+    sim.add_argument("--forearm-length", type=_positive, default=0.26, help="m")
+    sim.add_argument("--no-optical", action="store_true", help="no optical reference")
+    sim.add_argument("--overwrite", action="store_true", help="replace existing files")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.set_defaults(func=_cmd_simulate)
+
+    from armtrack.cli import acquire as cli_acquire
+    from armtrack.cli import tracking as cli_tracking
+    from armtrack.cli import validation as cli_validation
+
+    cli_tracking.add_commands(sub)
+    cli_validation.add_commands(sub)
+    cli_acquire.add_commands(sub)
+    return parser
+
+
+def _format_warning(message, category, filename, lineno, line=None):
+    return f"armtrack: warning: {message}\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status (0 ok, 2 bad input, 1 failure)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    warnings.formatwarning = _format_warning
+    warnings.simplefilter("always", ArmtrackWarning)
+    try:
+        return int(args.func(args) or 0)
+    except ArmtrackError as exc:
+        print(f"armtrack: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    except KeyboardInterrupt:
+        print("armtrack: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,222 @@
+"""Tracking subcommands of the ``armtrack`` CLI: ``track``, ``orientation``, ``summary``."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armtrack.core.errors import ArmtrackError
+from armtrack.io import bids
+from armtrack.io.tsv import write_table
+from armtrack.tracking import pipeline as tracking
+
+#: decimals written per column: positions 1 um, angles 1e-4 deg, time 1 us, counters whole
+_INTEGER_COLUMNS = {"interpolated", "packet_counter", "sample_time_fine", "sample_time_coarse",
+                    "status_word", "baro_pressure"}
+_ANGLE_COLUMNS = {"elbow_flexion", "forearm_rotation", "shoulder_plane_of_elevation",
+                  "shoulder_elevation", "shoulder_axial_rotation"}
+
+
+def _decimals(columns: list[str]) -> list[int]:
+    out = []
+    for name in columns:
+        if name in _INTEGER_COLUMNS:
+            out.append(0)
+        elif name in _ANGLE_COLUMNS or name.startswith("euler_"):
+            out.append(4)
+        elif name.startswith(("q", "quat_", "mat_", "delta_q_")):
+            out.append(9)
+        else:  # time (s), positions (m) and sensor values: 6 decimals
+            out.append(6)
+    return out
+
+
+def _check_output(out: Path) -> Path:
+    out = Path(out)
+    if out.exists():
+        raise ArmtrackError(out, "exists already; not overwritten (remove it or choose another "
+                            "--out)")
+    if out.parent and not out.parent.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def write_frame(out: Path, frame: pd.DataFrame) -> None:
+    """Write a numeric table with a header (fast TSV writer)."""
+    write_array(out, frame.to_numpy(dtype=float), list(frame.columns))
+
+
+def write_array(out: Path, values: np.ndarray, columns: list[str]) -> None:
+    """Write (N, C) floats with a header line of C column names."""
+    write_table(out, values, _decimals(columns), header=columns)
+
+
+def _cmd_track(args) -> int:
+    out = _check_output(args.out)
+    recording = bids.read_motion(args.imu)
+    upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
+                                           args.forearm_length)
+    lam = None
+    if args.lambda_file:
+        from armtrack.tracking.shoulder import LambdaCalibration
+
+        lam = LambdaCalibration.load(args.lambda_file)
+    mode = args.shoulder
+    if mode is None and lam is not None:
+        mode = "lambda"
+    result = tracking.track(recording, upper, fore, method=args.method, shoulder_mode=mode,
+                            lambda_calibration=lam)
+    write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
+    if not args.quiet:
+        print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
+              f"with {args.method}: {out}")
+    return 0
+
+
+def _cmd_calibrate_lambda(args) -> int:
+    out = Path(args.out)
+    if out.exists():
+        raise ArmtrackError(out, "exists already; not overwritten")
+    recording = bids.read_motion(args.imu)
+    upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
+                                           args.forearm_length)
+    calibration = tracking.calibrate_lambda(recording, upper, fore, degree=args.degree)
+    calibration.save(out)
+    lam = ", ".join(f"{v:.3f}" for v in calibration.lam)
+    print(f"λ = diag({lam}) from {calibration.repetitions} repetitions: {out}")
+    return 0
+
+
+def _cmd_orientation(args) -> int:
+    from armtrack.tracking import orientation
+
+    out = _check_output(args.out)
+    recording = bids.read_motion(args.imu)
+    names = sorted(recording.points)
+    point_name = args.point
+    if point_name is None:
+        imus = [n for n in names if recording.points[n].gyr is not None]
+        if len(imus) != 1:
+            raise ArmtrackError(args.imu, f"several tracked points ({', '.join(imus)}); "
+                                "choose one with --point")
+        point_name = imus[0]
+    tracking.check_imu(recording, points=(point_name,))
+    point = recording.points[point_name]
+    acc, gyr, mag, _ = tracking.sensor_arrays(point, recording.sampling_frequency,
+                                               str(args.imu))
+    if args.method == "vqf" and mag is None:
+        warnings.warn(f"{args.imu}: no magnetometer; 6D orientation (heading arbitrary)",
+                      stacklevel=1)
+    quat = orientation.estimate_orientation(gyr, acc, mag, recording.sampling_frequency,
+                                            method=args.method, rate_timing=args.rate_timing)
+    frame = pd.DataFrame(np.column_stack([recording.time, quat]),
+                         columns=["time", "qw", "qx", "qy", "qz"])
+    write_frame(out, frame)
+    if not args.quiet:
+        print(f"orientation of {point_name} ({args.method}): {out}")
+    return 0
+
+
+def add_commands(sub) -> None:
+    """Register the tracking subcommands on an argparse subparsers object."""
+    from armtrack.tracking.orientation import METHODS as ORIENTATION_METHODS
+
+    tr = sub.add_parser("track", help="track the arm through a two-IMU BIDS-Motion recording",
+                        description="Writes time, wrist/elbow/shoulder x y z (m), "
+                        "elbow_flexion and forearm_rotation (deg), then ISB shoulder angles.")
+    tr.add_argument("imu", metavar="IMU_MOTION_TSV", help="*_tracksys-imu_motion.tsv")
+    tr.add_argument("--upper-arm-length", type=float, metavar="M",
+                    help="m (default: participants.tsv)")
+    tr.add_argument("--forearm-length", type=float, metavar="M",
+                    help="m (default: participants.tsv)")
+    tr.add_argument("--method", default=tracking.DEFAULT_METHOD, choices=tracking.METHODS,
+                    help=f"default {tracking.DEFAULT_METHOD}; zhou2008 = the paper's pipeline")
+    tr.add_argument("--lambda", dest="lambda_file", metavar="LAMBDA.json",
+                    help="λ calibration for the paper's shoulder estimator")
+    tr.add_argument("--shoulder", choices=tracking.SHOULDER_MODES,
+                    help="shoulder translation: estimate (armtrack default), lambda (paper, "
+                    "zhou2008 default, needs --lambda), fixed (vqf default)")
+    tr.add_argument("--out", required=True, metavar="OUT.tsv")
+    tr.add_argument("--quiet", action="store_true")
+    tr.set_defaults(func=_cmd_track)
+
+    cal = sub.add_parser("calibrate-lambda", help="fit the paper's λ on a calibration "
+                         "recording (shoulder still, ~20 repetitions)")
+    cal.add_argument("imu", metavar="CAL_IMU_TSV")
+    cal.add_argument("--upper-arm-length", type=float, metavar="M")
+    cal.add_argument("--forearm-length", type=float, metavar="M")
+    cal.add_argument("--degree", type=int, default=3, help="polynomial degree (default 3)")
+    cal.add_argument("--out", required=True, metavar="LAMBDA.json")
+    cal.set_defaults(func=_cmd_calibrate_lambda)
+
+    ori = sub.add_parser("orientation", help="orientation of one IMU (time qw qx qy qz)")
+    ori.add_argument("imu", metavar="IMU_MOTION_TSV")
+    ori.add_argument("--point", help="tracked point (needed when the file has several)")
+    ori.add_argument("--method", default="vqf", choices=ORIENTATION_METHODS)
+    ori.add_argument("--rate-timing", choices=("instant", "interval"), default="instant",
+                     help="instant: a row is the rate at its time (BIDS-Motion, default); "
+                     "interval: the mean over the period ending there (filtered sensors)")
+    ori.add_argument("--out", required=True, metavar="OUT.tsv")
+    ori.add_argument("--quiet", action="store_true")
+    ori.set_defaults(func=_cmd_orientation)
+
+    dec = sub.add_parser("xbus-decode", help="decode a raw Xbus byte log into a TSV")
+    dec.add_argument("file", metavar="FILE.bin")
+    dec.add_argument("--out", required=True, metavar="OUT.tsv")
+    dec.set_defaults(func=_cmd_xbus_decode)
+
+    imp = sub.add_parser("import", help="import files from other software")
+    kinds = imp.add_subparsers(dest="kind", required=True)
+    mtm = kinds.add_parser("mtmanager", help="Xsens MT Manager ASCII exports (one per sensor)")
+    mtm.add_argument("files", nargs="+", metavar="FILE.txt")
+    mtm.add_argument("--out", required=True, metavar="DATASET")
+    mtm.add_argument("--subject", default="01")
+    mtm.add_argument("--task", default="imported")
+    mtm.add_argument("--points", help="tracked point names, comma separated (default: "
+                     "upper_arm,forearm for two files)")
+    mtm.set_defaults(func=_cmd_import_mtmanager)
+
+    summ = sub.add_parser("summary", help="track every IMU recording of a dataset and "
+                          "tabulate the errors against the simulation truth or optical data")
+    summ.add_argument("dataset", metavar="DATASET")
+    summ.add_argument("--method", action="append", choices=tracking.METHODS,
+                      help="method(s) to run (default: all)")
+    summ.add_argument("--out", metavar="SUMMARY.tsv", help="also write the table here")
+    summ.set_defaults(func=_cmd_summary)
+
+
+def _cmd_xbus_decode(args) -> int:
+    from armtrack.io.importers import decode_xbus_file
+
+    out = _check_output(args.out)
+    table, parser = decode_xbus_file(args.file)
+    write_array(out, table.to_numpy(dtype=float), list(table.columns))
+    print(f"{len(table)} packets, {parser.checksum_errors} checksum errors, "
+          f"{parser.skipped_bytes} bytes skipped: {out}")
+    return 0
+
+
+def _cmd_import_mtmanager(args) -> int:
+    from armtrack.io.importers import import_mtmanager
+
+    points = args.points.split(",") if args.points else None
+    path = import_mtmanager(args.files, args.out, subject=args.subject, task=args.task,
+                            points=points)
+    print(f"imported: {path}")
+    return 0
+
+
+def _cmd_summary(args) -> int:
+    from armtrack.reports.summary import summarise_dataset
+
+    table = summarise_dataset(Path(args.dataset), methods=args.method or list(tracking.METHODS))
+    with pd.option_context("display.width", 200, "display.max_rows", 500):
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        table.to_csv(args.out, sep="\t", index=False, float_format="%.4f")
+        print(f"written: {args.out}")
+    return 0

@@ -1,0 +1,107 @@
+"""Validation subcommands of the ``armtrack`` CLI: ``validate``, ``paper-tables``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from armtrack.core.errors import ArmtrackError
+
+
+def _mapping(text: str | None, option: str) -> dict | None:
+    """``a=B,c=D`` into a dict; one-line error on malformed input."""
+    if not text:
+        return None
+    out = {}
+    for item in text.split(","):
+        if "=" not in item:
+            raise ArmtrackError(None, f"{option}: expected NAME=LABEL pairs, got {item!r}")
+        key, value = (part.strip() for part in item.split("=", 1))
+        out[key] = value
+    return out
+
+
+def _cmd_validate(args) -> int:
+    from armtrack.validation.validate import validate, write_validation
+
+    direct = _mapping(args.markers, "--markers")
+    if direct:
+        unknown = set(direct) - {"wrist", "elbow", "shoulder"}
+        if unknown:
+            raise ArmtrackError(None, f"--markers: unknown joint(s) {', '.join(sorted(unknown))}"
+                                " (use wrist, elbow, shoulder)")
+    result = validate(args.tracked, args.reference, direct=direct,
+                      labels=_mapping(args.labels, "--labels"), test=args.test,
+                      shoulder_centre=args.shoulder_centre, max_lag=args.max_lag)
+    written = write_validation(result, args.out, figures=not args.no_figures)
+    print(result.positions.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
+    if len(result.angles):
+        print(result.angles.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    print(f"lag {result.sync['lag_s']:+.3f} s ({result.sync['signal']}); "
+          f"written to {Path(args.out)} ({', '.join(p.name for p in written.values())})")
+    return 0
+
+
+def _cmd_paper_tables(args) -> int:
+    from armtrack.reports.paper_tables import write
+
+    out = Path(args.out)
+    if out.exists() and not args.overwrite:
+        raise ArmtrackError(out, "exists already; not overwritten (use --overwrite)")
+    write(args.data, out, methods=tuple(args.method or ("armtrack", "zhou2008")),
+          subjects=args.subject)
+    print(f"written: {out}")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from armtrack.reports.batch import run_batch
+
+    if not args.all and not args.subject:
+        raise ArmtrackError(None, "report needs --subject ID (repeatable) or --all")
+    outcomes = run_batch(args.data, args.out, subjects=None if args.all else args.subject,
+                         method=args.method, jobs=args.jobs, progress=not args.quiet)
+    failed = [o for o in outcomes if not o["ok"]]
+    for outcome in failed:
+        print(f"sub-{outcome['subject']} failed: {outcome['error']}")
+    print(f"{len(outcomes) - len(failed)} of {len(outcomes)} subjects reported: "
+          f"{Path(args.out) / 'index.html'}")
+    return 1 if failed else 0
+
+
+def add_commands(sub) -> None:
+    """Register the validation and report subcommands."""
+    rep = sub.add_parser("report", help="execute the notebooks per subject (papermill) and "
+                         "write HTML reports with a study summary")
+    rep.add_argument("--subject", action="append", help="subject label (repeatable)")
+    rep.add_argument("--all", action="store_true", help="every subject in participants.tsv")
+    rep.add_argument("--data", required=True, metavar="DATASET")
+    rep.add_argument("--out", default="reports", metavar="DIR")
+    rep.add_argument("--jobs", type=int, default=1, help="parallel processes")
+    rep.add_argument("--method", default="armtrack", choices=("armtrack", "vqf", "zhou2008"))
+    rep.add_argument("--quiet", action="store_true")
+    rep.set_defaults(func=_cmd_report)
+
+    val = sub.add_parser("validate", help="compare an armtrack track table with an optical "
+                         "reference (C3D, TRC, CODA TSV, BIDS-Motion)")
+    val.add_argument("tracked", metavar="TRACKED.tsv")
+    val.add_argument("reference", metavar="REFERENCE")
+    val.add_argument("--markers", metavar="wrist=LABEL,elbow=LABEL,shoulder=LABEL",
+                     help="joint centres straight from these markers (no offsets)")
+    val.add_argument("--labels", metavar="landmark=LABEL,...",
+                     help="rename the default landmarks (wrist, epicondyle, acromion, C7, "
+                     "forearm_wand, upper_arm_wand, chair_top, chair_bottom, ...)")
+    val.add_argument("--shoulder-centre", choices=("acromion", "functional"),
+                     default="acromion")
+    val.add_argument("--test", help="name of the test in the tables (default: the task)")
+    val.add_argument("--max-lag", type=float, default=3.0, help="clock search window, s")
+    val.add_argument("--no-figures", action="store_true")
+    val.add_argument("--out", required=True, metavar="DIR")
+    val.set_defaults(func=_cmd_validate)
+
+    tab = sub.add_parser("paper-tables", help="reproduce the paper's Tables 1-5 on a dataset")
+    tab.add_argument("--data", required=True, metavar="DATASET")
+    tab.add_argument("--subject", action="append", help="subject label(s) (default: all)")
+    tab.add_argument("--method", action="append", choices=("armtrack", "vqf", "zhou2008"))
+    tab.add_argument("--out", default="reports/paper_tables.md")
+    tab.add_argument("--overwrite", action="store_true")
+    tab.set_defaults(func=_cmd_paper_tables)

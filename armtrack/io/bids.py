@@ -1,0 +1,458 @@
+"""BIDS-Motion reading and writing (BIDS 1.9+ motion datatype).
+
+Layout: ``<root>/sub-<id>/motion/sub-<id>_task-<task>_tracksys-<sys>_motion.tsv`` (no
+header, one column per row of ``_channels.tsv``), ``_channels.tsv`` (name, component, type,
+tracked_point, units[, sampling_frequency]) and ``_motion.json`` (SamplingFrequency,
+TaskName, TrackingSystemName, ...).  The reader honours the units and the channel order
+given in ``_channels.tsv`` and converts to internal SI units (see :mod:`armtrack.io.units`).
+Row ``k`` of a recording holds the values at time ``k / SamplingFrequency`` s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armtrack.core.errors import ArmtrackError
+from armtrack.io.tsv import column_decimals, format_table
+from armtrack.io.units import INTERNAL_UNITS, unit_factor
+
+__all__ = [
+    "TrackedPoint",
+    "Recording",
+    "read_motion",
+    "write_motion",
+    "motion_path",
+    "sidecar_paths",
+    "read_participants",
+    "write_participants",
+    "write_dataset_description",
+    "find_recordings",
+    "parse_entities",
+]
+
+#: attribute of :class:`TrackedPoint` for each channel type, and its components in order
+CHANNEL_KINDS = {
+    "ACCEL": ("acc", ("x", "y", "z")),
+    "GYRO": ("gyr", ("x", "y", "z")),
+    "MAGN": ("mag", ("x", "y", "z")),
+    "POS": ("pos", ("x", "y", "z")),
+    "ORNT": ("quat", ("quat_w", "quat_x", "quat_y", "quat_z")),
+}
+_REQUIRED_CHANNEL_COLUMNS = ("name", "component", "type", "tracked_point", "units")
+_NA_STRINGS = ("n/a", "NaN", "nan", "NA", "")
+#: significant digits written, relative to each column's largest value (float64 keeps ~16)
+_SIGNIFICANT_DIGITS = 12
+
+
+@dataclass
+class TrackedPoint:
+    """The signals of one tracked point (an IMU or an optical marker), internal SI units.
+
+    Attributes
+    ----------
+    name : str
+        ``tracked_point`` label, e.g. ``"upper_arm"``, ``"forearm"``, ``"wrist_centre"``.
+    acc : ndarray, shape (N, 3) or None
+        Specific force in the sensor frame, m/s^2 (reads +9.81 on the up axis at rest).
+    gyr : ndarray, shape (N, 3) or None
+        Angular rate in the sensor frame, rad/s.
+    mag : ndarray, shape (N, 3) or None
+        Magnetic field in the sensor frame, uT.
+    pos : ndarray, shape (N, 3) or None
+        Position in the tracking system's frame, m (NaN where occluded).
+    quat : ndarray, shape (N, 4) or None
+        Orientation ``(w, x, y, z)``, sensor to world.
+    """
+
+    name: str
+    acc: np.ndarray | None = None
+    gyr: np.ndarray | None = None
+    mag: np.ndarray | None = None
+    pos: np.ndarray | None = None
+    quat: np.ndarray | None = None
+
+    def kinds(self) -> list[str]:
+        """Channel types present, e.g. ``["ACCEL", "GYRO"]``."""
+        return [t for t, (attr, _) in CHANNEL_KINDS.items() if getattr(self, attr) is not None]
+
+
+@dataclass
+class Recording:
+    """One BIDS-Motion recording (one tracking system, one task, one subject).
+
+    Attributes
+    ----------
+    sampling_frequency : float
+        Hz; row ``k`` is at time ``k / sampling_frequency`` s.
+    points : dict of str to TrackedPoint
+        Signals per tracked point, in internal SI units.
+    task : str
+        BIDS task label, e.g. ``"reaching"``.
+    tracking_system : str
+        BIDS ``tracksys`` label, e.g. ``"imu"`` or ``"optical"``.
+    subject : str or None
+        Subject label without ``sub-``.
+    metadata : dict
+        Remaining ``_motion.json`` content.
+    path : Path or None
+        The ``_motion.tsv`` read from, if any.
+    timestamps : ndarray, shape (N,), or None
+        Time column of the file (a LATENCY channel), s, when it has one.
+    """
+
+    sampling_frequency: float
+    points: dict[str, TrackedPoint]
+    task: str = "unknown"
+    tracking_system: str = "imu"
+    subject: str | None = None
+    metadata: dict = field(default_factory=dict)
+    path: Path | None = None
+    timestamps: np.ndarray | None = None
+
+    @property
+    def n_samples(self) -> int:
+        """Number of rows (samples)."""
+        for point in self.points.values():
+            for kind in point.kinds():
+                return len(getattr(point, CHANNEL_KINDS[kind][0]))
+        return 0
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times, s, shape (N,): ``k / sampling_frequency``."""
+        return np.arange(self.n_samples) / self.sampling_frequency
+
+    @property
+    def duration(self) -> float:
+        """Duration covered by the samples, s (``N / sampling_frequency``)."""
+        return self.n_samples / self.sampling_frequency
+
+    def point(self, name: str, *kinds: str) -> TrackedPoint:
+        """The tracked point ``name``, requiring the channel types ``kinds``.
+
+        Raises
+        ------
+        ArmtrackError
+            Naming the file when the point or one of the channel types is missing.
+        """
+        source = self.path or "recording"
+        if name not in self.points:
+            raise ArmtrackError(source, f"no tracked point {name!r} "
+                                f"(has: {', '.join(sorted(self.points)) or 'none'})")
+        point = self.points[name]
+        missing = [k for k in kinds if getattr(point, CHANNEL_KINDS[k][0]) is None]
+        if missing:
+            raise ArmtrackError(source, f"tracked point {name!r} has no {'/'.join(missing)} "
+                                "channels")
+        return point
+
+
+def sidecar_paths(motion_tsv: str | Path) -> tuple[Path, Path]:
+    """``(_channels.tsv, _motion.json)`` belonging to a ``_motion.tsv`` path."""
+    motion_tsv = Path(motion_tsv)
+    stem = motion_tsv.name
+    if not stem.endswith("_motion.tsv"):
+        raise ArmtrackError(motion_tsv, "not a BIDS-Motion file (name must end in _motion.tsv)")
+    base = stem[: -len("_motion.tsv")]
+    return motion_tsv.with_name(base + "_channels.tsv"), motion_tsv.with_name(base + "_motion.json")
+
+
+def parse_entities(path: str | Path) -> dict[str, str]:
+    """BIDS entities of a file name, e.g. ``{"sub": "01", "task": "reaching", ...}``."""
+    return dict(re.findall(r"([a-zA-Z]+)-([a-zA-Z0-9]+)(?=_)", Path(path).name))
+
+
+def motion_path(root: str | Path, subject: str, task: str, tracking_system: str) -> Path:
+    """``<root>/sub-<subject>/motion/sub-<subject>_task-<task>_tracksys-<sys>_motion.tsv``."""
+    name = f"sub-{subject}_task-{task}_tracksys-{tracking_system}_motion.tsv"
+    return Path(root) / f"sub-{subject}" / "motion" / name
+
+
+def _read_channels(path: Path) -> pd.DataFrame:
+    if not path.exists():
+        raise ArmtrackError(path, "missing sidecar: channels file not found")
+    try:
+        channels = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False)
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ArmtrackError(path, f"cannot parse channels table ({exc})") from None
+    missing = [c for c in _REQUIRED_CHANNEL_COLUMNS if c not in channels.columns]
+    if missing:
+        raise ArmtrackError(path, f"channels table lacks column(s) {', '.join(missing)}")
+    duplicated = channels["name"][channels["name"].duplicated()].tolist()
+    if duplicated:
+        raise ArmtrackError(path, f"duplicate channel name {duplicated[0]!r}")
+    key = channels[["tracked_point", "type", "component"]].apply(tuple, axis=1)
+    if key.duplicated().any():
+        point, kind, comp = key[key.duplicated()].iloc[0]
+        raise ArmtrackError(path, f"duplicate channel {kind} {comp} for tracked point {point!r}")
+    return channels
+
+
+def _first_and_last_lines(path: Path) -> tuple[str | None, str | None]:
+    """First and last non-blank lines, reading only the ends of the file."""
+    with open(path, "rb") as handle:
+        head = handle.read(1 << 16)
+        handle.seek(0, 2)
+        size = handle.tell()
+        handle.seek(max(0, size - (1 << 16)))
+        tail = handle.read()
+    head_lines = [ln for ln in head.decode("utf-8", "replace").splitlines() if ln.strip()]
+    tail_lines = [ln for ln in tail.decode("utf-8", "replace").splitlines() if ln.strip()]
+    if not head_lines:
+        return None, None
+    return head_lines[0], tail_lines[-1]
+
+
+def _read_values(path: Path, n_columns: int) -> np.ndarray:
+    if not path.exists():
+        raise ArmtrackError(path, "file not found")
+    first, last = _first_and_last_lines(path)
+    if first is None:
+        raise ArmtrackError(path, "no samples (empty file)")
+    for label, line in (("row 1", first), ("truncated file: last", last)):
+        found = line.count("\t") + 1
+        if found != n_columns:
+            raise ArmtrackError(path, f"{label} row has {found} values, the channels table "
+                                f"lists {n_columns} channels")
+    try:
+        frame = pd.read_csv(path, sep="\t", header=None, names=range(n_columns),
+                            na_values=list(_NA_STRINGS), keep_default_na=False, dtype=float,
+                            skip_blank_lines=True, engine="c")
+        return frame.to_numpy(dtype=float)
+    except (ValueError, pd.errors.ParserError):
+        pass  # find the offending cell below
+    try:
+        frame = pd.read_csv(path, sep="\t", header=None, dtype=str, keep_default_na=False,
+                            names=range(n_columns), skip_blank_lines=True)
+    except pd.errors.ParserError as exc:
+        raise ArmtrackError(path, f"cannot parse values ({exc})") from None
+    for column in range(n_columns):
+        cells = frame[column].str.strip()
+        numbers = pd.to_numeric(cells.where(~cells.isin(_NA_STRINGS)), errors="coerce")
+        bad = numbers.isna() & ~cells.isin(_NA_STRINGS)
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise ArmtrackError(path, f"non-numeric value {cells.iloc[row]!r} at row {row + 1}, "
+                                f"column {column + 1}")
+    raise ArmtrackError(path, "cannot parse values")
+
+
+def read_motion(motion_tsv: str | Path) -> Recording:
+    """Read a BIDS-Motion recording into internal SI units.
+
+    Parameters
+    ----------
+    motion_tsv : str or Path
+        Path of a ``*_motion.tsv``; its ``_channels.tsv`` and ``_motion.json`` must sit beside it.
+
+    Returns
+    -------
+    Recording
+        Signals per tracked point: ACCEL m/s^2, GYRO rad/s, MAGN uT, POS m, ORNT (w, x, y, z).
+
+    Raises
+    ------
+    ArmtrackError
+        Missing sidecar, unknown unit, duplicate or missing channel, non-numeric cell,
+        truncated file, incomplete x/y/z triple; the message names the file.
+    """
+    motion_tsv = Path(motion_tsv)
+    channels_path, json_path = sidecar_paths(motion_tsv)
+    if not motion_tsv.exists():
+        raise ArmtrackError(motion_tsv, "file not found")
+    if not json_path.exists():
+        raise ArmtrackError(json_path, "missing sidecar: motion JSON not found")
+    try:
+        metadata = json.loads(json_path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ArmtrackError(json_path, f"invalid JSON ({exc.msg} at line {exc.lineno})") from None
+    fs = metadata.get("SamplingFrequency")
+    if not isinstance(fs, (int, float)) or not math.isfinite(fs) or fs <= 0:
+        raise ArmtrackError(json_path, f"SamplingFrequency must be a positive number, got {fs!r}")
+    channels = _read_channels(channels_path)
+    if "sampling_frequency" in channels.columns:
+        rates = pd.to_numeric(channels["sampling_frequency"].replace("n/a", np.nan),
+                              errors="coerce")
+        off = rates.notna() & ~np.isclose(rates, fs)
+        if off.any():
+            raise ArmtrackError(channels_path, f"channel {channels['name'][off].iloc[0]!r} has "
+                                f"sampling_frequency {rates[off].iloc[0]} Hz, the recording "
+                                f"{fs} Hz (mixed rates are not supported)")
+    values = _read_values(motion_tsv, len(channels))
+
+    points: dict[str, TrackedPoint] = {}
+    for (point_name, kind), group in channels.groupby(["tracked_point", "type"], sort=False):
+        if kind not in CHANNEL_KINDS:
+            continue  # e.g. LATENCY or a type armtrack does not use
+        attr, components = CHANNEL_KINDS[kind]
+        by_component = dict(zip(group["component"], group.index, strict=True))
+        absent = [c for c in components if c not in by_component]
+        if absent:
+            raise ArmtrackError(channels_path, f"{kind} of {point_name!r} lacks component(s) "
+                                f"{', '.join(absent)}")
+        units = set(group["units"].str.strip())
+        if len(units) != 1:
+            raise ArmtrackError(channels_path, f"{kind} of {point_name!r} mixes units {units}")
+        unit = units.pop()
+        try:
+            factor = unit_factor(kind, unit)
+        except KeyError as exc:
+            raise ArmtrackError(channels_path, exc.args[0]) from None
+        data = values[:, [by_component[c] for c in components]] * factor
+        point = points.setdefault(point_name, TrackedPoint(point_name))
+        setattr(point, attr, data)
+
+    timestamps = None
+    latency = channels.index[channels["type"].str.upper() == "LATENCY"]
+    if len(latency):
+        unit = channels.loc[latency[0], "units"].strip()
+        scale = {"s": 1.0, "ms": 1e-3, "us": 1e-6}.get(unit)
+        if scale is None:
+            raise ArmtrackError(channels_path, f"unknown unit {unit!r} for the LATENCY channel")
+        timestamps = values[:, latency[0]] * scale
+
+    entities = parse_entities(motion_tsv)
+    return Recording(
+        timestamps=timestamps,
+        sampling_frequency=float(fs),
+        points=points,
+        task=str(metadata.get("TaskName", entities.get("task", "unknown"))),
+        tracking_system=str(metadata.get("TrackingSystemName", entities.get("tracksys", "imu"))),
+        subject=entities.get("sub"),
+        metadata={k: v for k, v in metadata.items()
+                  if k not in ("SamplingFrequency", "TaskName", "TrackingSystemName")},
+        path=motion_tsv,
+    )
+
+
+def write_motion(motion_tsv: str | Path, recording: Recording, *, overwrite: bool = False,
+                 units: dict[str, str] | None = None) -> Path:
+    """Write a recording as BIDS-Motion (``_motion.tsv``, ``_channels.tsv``, ``_motion.json``).
+
+    Parameters
+    ----------
+    motion_tsv : str or Path
+        Target ``*_motion.tsv``; parent folders are created.
+    recording : Recording
+        Signals in internal SI units.
+    overwrite : bool
+        Refuse (ArmtrackError) to replace existing files unless True.
+    units : dict of str to str, optional
+        Unit to write per channel type (e.g. ``{"GYRO": "deg/s"}``); internal units otherwise.
+
+    Returns
+    -------
+    Path
+        The ``_motion.tsv`` written.
+    """
+    motion_tsv = Path(motion_tsv)
+    channels_path, json_path = sidecar_paths(motion_tsv)
+    for target in (motion_tsv, channels_path, json_path):
+        if target.exists() and not overwrite:
+            raise ArmtrackError(target, "exists already; not overwritten")
+    units = {**INTERNAL_UNITS, **(units or {})}
+    rows, columns = [], []
+    n = recording.n_samples
+    for point in recording.points.values():
+        for kind in point.kinds():
+            attr, components = CHANNEL_KINDS[kind]
+            data = np.asarray(getattr(point, attr), dtype=float)
+            if data.shape != (n, len(components)):
+                raise ValueError(f"{point.name} {kind}: shape {data.shape}, expected "
+                                 f"({n}, {len(components)})")
+            factor = unit_factor(kind, units[kind])
+            for i, component in enumerate(components):
+                rows.append({"name": f"{point.name}_{kind.lower()}_{component}",
+                             "component": component, "type": kind,
+                             "tracked_point": point.name, "units": units[kind],
+                             "sampling_frequency": recording.sampling_frequency})
+                columns.append(data[:, i] / factor)
+    if not columns:
+        raise ValueError("recording has no channels to write")
+    motion_tsv.parent.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_csv(channels_path, sep="\t", index=False)
+    table = np.column_stack(columns)
+    motion_tsv.write_bytes(format_table(table, column_decimals(table, _SIGNIFICANT_DIGITS)))
+    metadata = {
+        "TaskName": recording.task,
+        "TrackingSystemName": recording.tracking_system,
+        "SamplingFrequency": recording.sampling_frequency,
+        "RecordingDuration": recording.duration,
+        "MissingValues": "n/a",
+        **recording.metadata,
+    }
+    json_path.write_text(json.dumps(metadata, indent=2) + "\n", encoding="utf-8")
+    return motion_tsv
+
+
+def read_participants(root: str | Path) -> pd.DataFrame:
+    """``participants.tsv`` of a dataset, indexed by subject label (without ``sub-``).
+
+    Returns
+    -------
+    DataFrame
+        At least ``upper_arm_length`` and ``forearm_length`` (m) when present in the file.
+    """
+    path = Path(root) / "participants.tsv"
+    if not path.exists():
+        raise ArmtrackError(path, "participants file not found")
+    table = pd.read_csv(path, sep="\t", na_values=["n/a"])
+    if "participant_id" not in table.columns:
+        raise ArmtrackError(path, "participants table lacks column participant_id")
+    table.index = table.pop("participant_id").str.removeprefix("sub-")
+    return table
+
+
+def write_participants(root: str | Path, table: pd.DataFrame) -> Path:
+    """Write ``participants.tsv`` (index = subject label) and its JSON description."""
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    out = table.copy()
+    out.insert(0, "participant_id", ["sub-" + s for s in out.index])
+    path = root / "participants.tsv"
+    out.to_csv(path, sep="\t", index=False, na_rep="n/a")
+    description = {
+        "upper_arm_length": {"Description": "shoulder (humeral head centre) to elbow",
+                             "Units": "m"},
+        "forearm_length": {"Description": "elbow to wrist centre", "Units": "m"},
+    }
+    (root / "participants.json").write_text(json.dumps(description, indent=2) + "\n")
+    return path
+
+
+def write_dataset_description(root: str | Path, name: str, generated_by: str) -> Path:
+    """Write ``dataset_description.json`` (BIDS 1.9, raw dataset)."""
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    path = root / "dataset_description.json"
+    description = {
+        "Name": name,
+        "BIDSVersion": "1.9.0",
+        "DatasetType": "raw",
+        "GeneratedBy": [{"Name": generated_by}],
+    }
+    path.write_text(json.dumps(description, indent=2) + "\n")
+    return path
+
+
+def find_recordings(root: str | Path, *, subject: str | None = None, task: str | None = None,
+                    tracking_system: str | None = None) -> list[Path]:
+    """``_motion.tsv`` files of a dataset matching the given entities, sorted."""
+    found = []
+    for path in sorted(Path(root).glob("sub-*/motion/*_motion.tsv")):
+        ent = parse_entities(path)
+        if subject is not None and ent.get("sub") != subject:
+            continue
+        if task is not None and ent.get("task") != task:
+            continue
+        if tracking_system is not None and ent.get("tracksys") != tracking_system:
+            continue
+        found.append(path)
+    return found

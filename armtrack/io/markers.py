@@ -1,0 +1,238 @@
+"""Optical marker data: one table type and readers for C3D, CODA-style TSV, TRC, BIDS-Motion.
+
+Every reader returns a :class:`MarkerTable`: positions in metres, NaN where a marker is
+occluded (or its C3D residual is negative), the system's own frame and clock.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armtrack.core.errors import ArmtrackError
+
+_LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
+
+
+@dataclass
+class MarkerTable:
+    """Marker trajectories of one optical recording.
+
+    Attributes
+    ----------
+    sampling_frequency : float
+        Hz; frame ``k`` is at ``k / sampling_frequency`` s of the optical clock.
+    positions : dict of str to ndarray (N, 3)
+        Marker label to position, m, in the optical system's frame; NaN when occluded.
+    source : str
+        File it came from.
+    """
+
+    sampling_frequency: float
+    positions: dict[str, np.ndarray]
+    source: str = ""
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def labels(self) -> list[str]:
+        """Marker labels in file order."""
+        return list(self.positions)
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames."""
+        return len(next(iter(self.positions.values()))) if self.positions else 0
+
+    @property
+    def time(self) -> np.ndarray:
+        """Frame times, s, (N,)."""
+        return np.arange(self.n_frames) / self.sampling_frequency
+
+    def marker(self, label: str) -> np.ndarray:
+        """Positions (N, 3) of ``label``; ArmtrackError naming the file when it is absent."""
+        if label not in self.positions:
+            raise ArmtrackError(self.source or "markers", f"no marker {label!r} "
+                                f"(has: {', '.join(self.labels) or 'none'})")
+        return self.positions[label]
+
+
+def _unit_factor(unit: str, source) -> float:
+    key = unit.strip().lower()
+    if key not in _LENGTH_UNITS:
+        raise ArmtrackError(source, f"unknown length unit {unit!r} (known: m, cm, mm)")
+    return _LENGTH_UNITS[key]
+
+
+def read_c3d(path: str | Path) -> MarkerTable:
+    """Markers of a C3D file (``ezc3d``): POINT RATE, LABELS, UNITS; negative residual = NaN."""
+    import ezc3d
+
+    path = Path(path)
+    if not path.exists():
+        raise ArmtrackError(path, "file not found")
+    try:
+        c3d = ezc3d.c3d(str(path))
+    except Exception as exc:  # ezc3d raises plain RuntimeError/IOError on bad files
+        raise ArmtrackError(path, f"cannot read C3D ({exc})") from None
+    point = c3d["parameters"]["POINT"]
+    rate = float(np.atleast_1d(point["RATE"]["value"])[0])
+    labels = list(point["LABELS"]["value"])
+    unit = point["UNITS"]["value"][0] if "UNITS" in point else "mm"
+    factor = _unit_factor(unit, path)
+    data = np.array(c3d["data"]["points"][:3], dtype=float) * factor  # (3, M, N)
+    residuals = c3d["data"]["meta_points"]["residuals"][0]
+    data[:, residuals < 0] = np.nan
+    positions = {label.strip(): data[:, i, :].T for i, label in enumerate(labels)}
+    return MarkerTable(rate, positions, str(path), {"units": unit})
+
+
+def write_c3d(path: str | Path, table: MarkerTable, unit: str = "mm") -> Path:
+    """Write markers to a C3D file (NaN frames marked missing)."""
+    import ezc3d
+
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [table.sampling_frequency]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(table.labels)
+    c3d.add_parameter("POINT", "UNITS", unit)
+    factor = _unit_factor(unit, path)
+    points = np.ones((4, len(table.labels), table.n_frames))
+    for i, label in enumerate(table.labels):
+        points[:3, i, :] = table.positions[label].T / factor
+    c3d["data"]["points"] = points
+    c3d.write(str(path))
+    return Path(path)
+
+
+def read_coda_tsv(path: str | Path, unit: str | None = None) -> MarkerTable:
+    """A CODA-style export: a time column (s) then ``<marker>_x/_y/_z`` columns.
+
+    Tab- or comma-separated with one header row; the unit comes from ``unit``, else from a
+    ``(mm)``-style suffix in the header, else mm (CODA's default).  The rate is taken from
+    the time column.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ArmtrackError(path, "file not found")
+    sep = "," if path.suffix.lower() == ".csv" else "\t"
+    try:
+        frame = pd.read_csv(path, sep=sep, na_values=["", "n/a", "NaN", "-"])
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ArmtrackError(path, f"cannot parse ({exc})") from None
+    columns = [str(c).strip() for c in frame.columns]
+    header_unit = None
+    for i, c in enumerate(columns):
+        if c.endswith(")") and "(" in c:
+            header_unit = c[c.rindex("(") + 1:-1]
+            columns[i] = c[:c.rindex("(")].strip()
+    frame.columns = columns
+    time_column = next((c for c in columns if c.lower() in ("time", "time_s", "t")), None)
+    if time_column is None:
+        raise ArmtrackError(path, "no time column (time, time_s or t)")
+    t = frame[time_column].to_numpy(dtype=float)
+    steps = np.diff(t)
+    if len(steps) == 0 or not np.all(steps > 0):
+        raise ArmtrackError(path, "time column is not strictly increasing")
+    rate = float(1.0 / np.median(steps))
+    factor = _unit_factor(unit or (header_unit if header_unit not in (None, "s") else "mm"),
+                          path)
+    positions = {}
+    for c in columns:
+        if c.endswith("_x"):
+            label = c[:-2]
+            needed = [f"{label}_{a}" for a in "xyz"]
+            if not all(n in frame.columns for n in needed):
+                raise ArmtrackError(path, f"marker {label!r} lacks a _y or _z column")
+            try:
+                positions[label] = frame[needed].to_numpy(dtype=float) * factor
+            except ValueError:
+                raise ArmtrackError(path, f"non-numeric values for marker {label!r}") from None
+    if not positions:
+        raise ArmtrackError(path, "no <marker>_x/_y/_z columns")
+    return MarkerTable(rate, positions, str(path), {"units": unit or header_unit or "mm"})
+
+
+def read_trc(path: str | Path) -> MarkerTable:
+    """An OpenSim TRC file (tab separated; header with DataRate and Units; 2 label rows)."""
+    path = Path(path)
+    if not path.exists():
+        raise ArmtrackError(path, "file not found")
+    lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    if len(lines) < 6:
+        raise ArmtrackError(path, "truncated TRC file (needs 5 header lines and data)")
+    keys = lines[1].split("\t")
+    values = lines[2].split("\t")
+    header = dict(zip([k.strip() for k in keys], [v.strip() for v in values], strict=False))
+    try:
+        rate = float(header.get("DataRate") or header["CameraRate"])
+    except (KeyError, ValueError):
+        raise ArmtrackError(path, "TRC header lacks DataRate") from None
+    factor = _unit_factor(header.get("Units", "mm"), path)
+    names = [n.strip() for n in lines[3].split("\t")]
+    labels = [n for n in names[2:] if n]
+    rows = [ln.split("\t") for ln in lines[5:] if ln.strip()]
+    width = 2 + 3 * len(labels)
+    data = np.full((len(rows), width), np.nan)
+    for i, row in enumerate(rows):
+        cells = [c.strip() for c in row[:width]]
+        for j, cell in enumerate(cells):
+            if cell:
+                try:
+                    data[i, j] = float(cell)
+                except ValueError:
+                    raise ArmtrackError(path, f"non-numeric value {cell!r} at data row "
+                                        f"{i + 1}") from None
+    positions = {label: data[:, 2 + 3 * k:5 + 3 * k] * factor for k, label in enumerate(labels)}
+    return MarkerTable(rate, positions, str(path), {"units": header.get("Units", "mm")})
+
+
+def write_trc(path: str | Path, table: MarkerTable, unit: str = "mm") -> Path:
+    """Write an OpenSim TRC file (empty cells where occluded)."""
+    factor = _unit_factor(unit, path)
+    n = table.n_frames
+    head = [f"PathFileType\t4\t(X/Y/Z)\t{Path(path).name}",
+            "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
+            "OrigDataStartFrame\tOrigNumFrames",
+            f"{table.sampling_frequency:g}\t{table.sampling_frequency:g}\t{n}\t"
+            f"{len(table.labels)}\t{unit}\t{table.sampling_frequency:g}\t1\t{n}",
+            "Frame#\tTime\t" + "\t\t\t".join(table.labels),
+            "\t\t" + "\t".join(f"X{k + 1}\tY{k + 1}\tZ{k + 1}" for k in range(len(table.labels)))]
+    body = []
+    for i in range(n):
+        cells = [str(i + 1), f"{i / table.sampling_frequency:.6f}"]
+        for label in table.labels:
+            p = table.positions[label][i] / factor
+            cells += ["" if np.isnan(v) else f"{v:.4f}" for v in p]
+        body.append("\t".join(cells))
+    Path(path).write_text("\n".join(head + body) + "\n")
+    return Path(path)
+
+
+def from_recording(recording) -> MarkerTable:
+    """A BIDS-Motion optical recording (POS channels per tracked point) as a MarkerTable."""
+    positions = {name: point.pos for name, point in recording.points.items()
+                 if point.pos is not None}
+    if not positions:
+        raise ArmtrackError(recording.path or "recording", "no POS channels (not an optical "
+                            "recording)")
+    return MarkerTable(recording.sampling_frequency, positions, str(recording.path or ""))
+
+
+def read_markers(path: str | Path) -> MarkerTable:
+    """Any supported optical file, by name: ``.c3d``, ``.trc``, ``*_motion.tsv``, ``.tsv/.csv``."""
+    path = Path(path)
+    name = path.name.lower()
+    if name.endswith(".c3d"):
+        return read_c3d(path)
+    if name.endswith(".trc"):
+        return read_trc(path)
+    if name.endswith("_motion.tsv"):
+        from armtrack.io.bids import read_motion
+
+        return from_recording(read_motion(path))
+    if name.endswith((".tsv", ".csv", ".txt")):
+        return read_coda_tsv(path)
+    raise ArmtrackError(path, "unknown optical file type (expected .c3d, .trc, _motion.tsv, "
+                        ".tsv or .csv)")

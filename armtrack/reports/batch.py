@@ -1,0 +1,359 @@
+"""Per-subject reports: the steps the notebooks call, and the papermill batch.
+
+The notebooks in ``notebooks/`` are thin: each calls one ``step_*`` function here with its
+parameters, shows what it returns, and the step writes the files the batch needs
+(JSON/TSV) into the subject's output folder.  :func:`run_batch` executes the notebooks per
+subject with papermill (in parallel processes), keeps the executed ``.ipynb``, renders HTML
+with the inputs hidden and writes ``index.html`` with a study summary: the paper's Tables
+1-5 over all subjects beside the published numbers.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import sys
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armtrack.core.errors import ArmtrackError, quietly
+from armtrack.io import bids
+from armtrack.tracking import pipeline as tracking
+from armtrack.validation import designed_paths
+
+#: the notebooks of a source checkout; an installed wheel carries them in
+#: ``<prefix>/share/armtrack/notebooks`` (pyproject's data-files)
+SOURCE_NOTEBOOKS = Path(__file__).resolve().parents[2] / "notebooks"
+INSTALLED_NOTEBOOKS = Path(sys.prefix) / "share" / "armtrack" / "notebooks"
+
+
+def notebook_dir() -> Path:
+    """Where the report notebooks are: the source checkout's, else the installed copy."""
+    for folder in (SOURCE_NOTEBOOKS, INSTALLED_NOTEBOOKS):
+        if all((folder / f"{name}.ipynb").exists() for name in BATCH_NOTEBOOKS):
+            return folder
+    raise ArmtrackError(SOURCE_NOTEBOOKS, f"report notebooks not found (nor in "
+                        f"{INSTALLED_NOTEBOOKS}); reinstall armtrack")
+
+
+#: notebooks the batch runs per subject, in order
+BATCH_NOTEBOOKS = ("02_calibrate_lambda", "03_track", "04_validate_optical", "05_designed_paths")
+OPTICAL_TASKS = ("reaching", "shrugging", "rotation")
+DESIGNED_TASKS = ("circle", "rectangle")
+
+
+def subject_lengths(dataset: str | Path, subject: str) -> tuple[float, float]:
+    """Segment lengths of a subject from ``participants.tsv``, m."""
+    table = bids.read_participants(dataset)
+    if subject not in table.index:
+        raise ArmtrackError(Path(dataset) / "participants.tsv", f"no row for sub-{subject}")
+    return (float(table.loc[subject, "upper_arm_length"]),
+            float(table.loc[subject, "forearm_length"]))
+
+
+def _imu(dataset, subject, task):
+    files = bids.find_recordings(dataset, subject=subject, task=task, tracking_system="imu")
+    if not files:
+        raise ArmtrackError(dataset, f"no IMU recording of sub-{subject} task {task}")
+    return files[0]
+
+
+def _lambda(out_dir: Path, subject: str):
+    from armtrack.tracking.shoulder import LambdaCalibration
+
+    path = Path(out_dir) / f"sub-{subject}_lambda.json"
+    return LambdaCalibration.load(path) if path.exists() else None
+
+
+def _track(dataset, subject, task, method, out_dir):
+    recording = bids.read_motion(_imu(dataset, subject, task))
+    options = {}
+    if method == "zhou2008":
+        lam = _lambda(out_dir, subject)
+        options = {"lambda_calibration": lam} if lam else {"shoulder_mode": "fixed"}
+    return recording, quietly(tracking.track, recording, *subject_lengths(dataset, subject),
+                             method, **options)
+
+
+def step_calibrate_lambda(dataset, subject, out_dir) -> dict:
+    """Fit the paper's λ on the subject's ``lambdacal`` session; writes ``sub-XX_lambda.json``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    recording = bids.read_motion(_imu(dataset, subject, "lambdacal"))
+    calibration = quietly(tracking.calibrate_lambda, recording,
+                         *subject_lengths(dataset, subject))
+    target = out_dir / f"sub-{subject}_lambda.json"
+    target.unlink(missing_ok=True)  # the batch's own output, regenerated
+    calibration.save(target)
+    return {"λ": calibration.lam, "repetitions": calibration.repetitions,
+            "residual_rms_m_per_s": calibration.residual_rms, "file": target.name}
+
+
+def step_track(dataset, subject, task, method, out_dir) -> dict:
+    """Track one session; writes the track TSV; returns the result and figures."""
+    from armtrack.cli.tracking import write_array
+    from armtrack.core.rotations import to_rotation
+    from armtrack.reports import plots
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    recording, result = _track(dataset, subject, task, method, out_dir)
+    target = out_dir / f"sub-{subject}_task-{task}_{method}_track.tsv"
+    target.unlink(missing_ok=True)
+    write_array(target, result.to_array(), tracking.TRACK_COLUMNS)
+    ok = np.all(np.isfinite(result.upper_arm), axis=1)
+    euler = {}
+    for name in ("upper_arm", "forearm"):
+        q = getattr(result, name)
+        values = np.full((len(q), 3), np.nan)
+        values[ok] = np.rad2deg(to_rotation(q[ok]).as_euler("xyz"))
+        euler[name] = np.unwrap(values, axis=0, period=360)
+    figures = {
+        "euler": plots.orientation_traces(result.time, euler["upper_arm"], euler["forearm"]),
+        "positions": plots.positions(result.time, {"wrist": result.wrist, "elbow": result.elbow,
+                                                   "shoulder": result.shoulder},
+                                     title=f"sub-{subject} {task}: positions ({method})"),
+    }
+    angles = pd.DataFrame({"elbow flexion (deg)": np.rad2deg(result.elbow_flexion),
+                           "forearm rotation (deg)": np.rad2deg(result.forearm_rotation)},
+                          index=pd.Index(result.time, name="time (s)"))
+    summary = {"samples": len(result.time), "duration_s": recording.duration,
+               "method": method, "shoulder": result.info["shoulder"],
+               "roll_source": result.info["roll_source"], "file": target.name}
+    (out_dir / f"sub-{subject}_task-{task}_{method}_track.json").write_text(
+        json.dumps(summary, indent=2) + "\n")
+    return {"result": result, "figures": figures, "angles": angles, "summary": summary}
+
+
+def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
+    """Track and validate each optical task; writes ``<task>/positions.tsv`` etc."""
+    from armtrack.validation import validate
+
+    out_dir = Path(out_dir)
+    results = {}
+    for task in tasks:
+        optical = bids.find_recordings(dataset, subject=subject, task=task,
+                                       tracking_system="optical")
+        if not optical:
+            continue
+        tracked = step_track(dataset, subject, task, method, out_dir)
+        track_file = out_dir / tracked["summary"]["file"]
+        check = quietly(validate.validate, track_file, optical[0], test=task)
+        folder = out_dir / f"{task}_{method}"
+        for name in ("positions.tsv", "angles.tsv", "sync.json", "cycles.tsv",
+                     "bland_altman.tsv"):
+            (folder / name).unlink(missing_ok=True)
+        validate.write_validation(check, folder)
+        results[task] = check
+    return results
+
+
+def step_designed_paths(dataset, subject, method, out_dir) -> dict:
+    """Table 1 analysis of the circle and rectangle sessions; writes ``designed_paths.json``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results, table = {}, {}
+    for task in DESIGNED_TASKS:
+        try:
+            _, result = _track(dataset, subject, task, method, out_dir)
+        except ArmtrackError:
+            continue
+        fs = 1.0 / np.median(np.diff(result.time))
+        try:
+            analysis = designed_paths.analyse(result.wrist, fs, task)
+        except ArmtrackError as exc:
+            table[task] = {"error": exc.problem}
+            continue
+        results[task] = analysis
+        table[task] = {**analysis.table, "cycles": analysis.cycles}
+    (out_dir / f"designed_paths_{method}.json").write_text(json.dumps(table, indent=2) + "\n")
+    return results
+
+
+# ------------------------------------------------------------------------------- batch
+
+def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
+                 source: str) -> dict:
+    """Execute and render one subject's notebooks from ``source`` (in a worker process)."""
+    import papermill
+    from nbconvert import HTMLExporter
+    from traitlets.config import Config
+
+    # the kernel is local; curve-encrypted sockets where the kernel offers them (no warning
+    # about plain TCP), plain ones otherwise
+    kernel_config = Config({"KernelManager": {"transport_encryption": "auto"}})
+
+    folder = Path(out) / "subjects" / f"sub-{subject}"
+    folder.mkdir(parents=True, exist_ok=True)
+    done = []
+    try:
+        for name in notebooks:
+            executed = folder / f"{name}.ipynb"
+            papermill.execute_notebook(
+                str(Path(source) / f"{name}.ipynb"), str(executed),
+                parameters={"dataset": str(Path(dataset).resolve()), "subject": subject,
+                            "method": method, "out_dir": str(folder.resolve())},
+                progress_bar=False, kernel_name="python3", cwd=str(folder),
+                config=kernel_config)
+            exporter = HTMLExporter(exclude_input=True)
+            body, _ = exporter.from_filename(str(executed))
+            (folder / f"{name}.html").write_text(body, encoding="utf-8")
+            done.append(name)
+        return {"subject": subject, "ok": True, "notebooks": done, "error": None}
+    except Exception as exc:  # report it in the index; the other subjects go on
+        message = str(exc).strip().splitlines()
+        return {"subject": subject, "ok": False, "notebooks": done,
+                "error": (message[-1] if message else type(exc).__name__)[:500],
+                "detail": traceback.format_exc(limit=3)}
+
+
+def collect_rows(out: Path, subjects: list[str], method: str) -> pd.DataFrame:
+    """Tables 1-5 rows from the files the notebooks wrote."""
+    from armtrack.reports.paper_tables import COLUMNS as columns
+    from armtrack.reports.paper_tables import OPTICAL_ITEMS
+
+    rows = []
+    for subject in subjects:
+        folder = out / "subjects" / f"sub-{subject}"
+        paths = folder / f"designed_paths_{method}.json"
+        if paths.exists():
+            for task, values in json.loads(paths.read_text()).items():
+                if "error" not in values:
+                    rows.append({"table": 1, "test": task, "location": "wrist",
+                                 **{c: values[c] for c in columns}, "subject": subject,
+                                 "method": method})
+        for task, items in OPTICAL_ITEMS.items():
+            positions = folder / f"{task}_{method}" / "positions.tsv"
+            angles = folder / f"{task}_{method}" / "angles.tsv"
+            if not positions.exists():
+                continue
+            pos = pd.read_csv(positions, sep="\t").set_index("Location")
+            pos.index = pos.index.str.lower()
+            ang = pd.read_csv(angles, sep="\t").set_index("Quantity") if angles.exists() \
+                else pd.DataFrame()
+            for number, location in items:
+                source = ang if location in ang.index else pos
+                if location in source.index:
+                    rows.append({"table": number, "test": task, "location": location,
+                                 **source.loc[location, columns].to_dict(),
+                                 "subject": subject, "method": method})
+    return pd.DataFrame(rows)
+
+
+def _markdown_to_html(text: str) -> str:
+    """The small Markdown subset of :func:`armtrack.reports.paper_tables.markdown` as HTML."""
+    out, in_table = [], False
+    for line in text.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if set("".join(cells)) <= set("-"):
+                continue
+            if not in_table:
+                out.append("<table>")
+                in_table = True
+                out.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cells)
+                           + "</tr>")
+                continue
+            cls = ' class="paper"' if "paper" in cells else ""
+            out.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells)
+                       + "</tr>")
+            continue
+        if in_table:
+            out.append("</table>")
+            in_table = False
+        if line.startswith("## "):
+            out.append(f"<h3>{html.escape(line[3:])}</h3>")
+        elif line.startswith("# "):
+            continue
+        elif line.strip():
+            out.append(f"<p>{html.escape(line)}</p>")
+    if in_table:
+        out.append("</table>")
+    return "\n".join(out)
+
+
+_STYLE = """<style>
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 70em; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
+th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
+th { background: #eee; } td:first-child, td:nth-child(2), td:nth-child(3) { text-align: left; }
+tr.paper td { color: #555; font-style: italic; } .fail { color: #b00; }
+</style>"""
+
+
+def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame) -> Path:
+    """``index.html``: a link per subject and notebook, failures, and the study summary."""
+    from armtrack.reports.paper_tables import markdown
+
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>armtrack report"
+             f"</title>{_STYLE}</head><body><h1>armtrack study report</h1>",
+             f"<p>Method: <b>{html.escape(method)}</b>. Each subject's notebooks were executed "
+             "with papermill and rendered without their code.</p>", "<h2>Subjects</h2><ul>"]
+    for outcome in sorted(outcomes, key=lambda o: o["subject"]):
+        links = ", ".join(f"<a href='subjects/sub-{outcome['subject']}/{n}.html'>{n}</a>"
+                          for n in outcome["notebooks"])
+        status = "" if outcome["ok"] else (
+            f" <span class='fail'>failed: {html.escape(outcome['error'] or '')}</span>")
+        parts.append(f"<li>sub-{html.escape(outcome['subject'])}: {links}{status}</li>")
+    parts.append("</ul><h2>Study summary: the paper's Tables 1-5</h2>")
+    if len(rows):
+        parts.append(_markdown_to_html(markdown(rows)))
+    else:
+        parts.append("<p class='fail'>No results to summarise.</p>")
+    parts.append("</body></html>")
+    path = out / "index.html"
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path
+
+
+def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | None = None,
+              method: str = tracking.DEFAULT_METHOD, jobs: int = 1, progress: bool = True,
+              notebooks=BATCH_NOTEBOOKS) -> list[dict]:
+    """Execute the notebooks for each subject; write HTML, ``index.html`` and summary TSV.
+
+    Returns one outcome per subject (``ok``, ``error``); a failing subject does not stop the
+    others.
+    """
+    dataset, out = Path(dataset), Path(out)
+    participants = bids.read_participants(dataset)
+    chosen = list(participants.index) if not subjects else list(subjects)
+    unknown = [s for s in chosen if s not in participants.index]
+    if unknown:
+        raise ArmtrackError(dataset / "participants.tsv", f"no subject(s) {', '.join(unknown)}")
+    source = notebook_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    outcomes = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(chosen), desc="subjects", unit="subject")
+    if jobs > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(_run_subject, s, str(dataset), str(out), method, notebooks,
+                                   str(source))
+                       for s in chosen]
+            for future in as_completed(futures):
+                outcomes.append(future.result())
+                if bar is not None:
+                    bar.update(1)
+    else:
+        for subject in chosen:
+            outcomes.append(_run_subject(subject, str(dataset), str(out), method, notebooks,
+                                         str(source)))
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    rows = collect_rows(out, [o["subject"] for o in outcomes], method)
+    if len(rows):
+        rows.to_csv(out / "summary_tables.tsv", sep="\t", index=False, float_format="%.6g")
+        from armtrack.reports.paper_tables import markdown
+
+        (out / "summary_tables.md").write_text(markdown(rows) + "\n")
+    write_index(out, outcomes, method, rows)
+    return outcomes

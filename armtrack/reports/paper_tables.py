@@ -1,0 +1,176 @@
+"""The paper's Tables 1-5 reproduced on a dataset, beside the published numbers.
+
+For each subject: reaching, shrugging and rotation are tracked and validated against the
+optical reference (Tables 2-5); circle and rectangle go through the designed-paths
+analysis (Table 1).  Each method is run: ``armtrack`` (default) and ``zhou2008`` (the
+paper's pipeline with λ fitted on the subject's ``lambdacal`` session).  Rows are means over
+subjects.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armtrack.core.errors import ArmtrackError, quietly
+from armtrack.io import bids
+from armtrack.reports.summary import subject_lambda
+from armtrack.tracking import pipeline as tracking
+from armtrack.validation import designed_paths, validate
+
+#: Zhou et al. (2008), Tables 1-5: (table, test, location) -> (mean, S.D., RMS, r, p)
+PAPER = {
+    (1, "circle", "wrist"): (0.006, 0.014, 0.015, 0.96, 0.48),
+    (1, "rectangle", "wrist"): (0.004, 0.011, 0.012, 0.98, 0.56),
+    (2, "reaching", "wrist"): (0.003, 0.006, 0.007, 0.98, 0.31),
+    (2, "reaching", "elbow"): (0.006, 0.009, 0.010, 0.97, 0.43),
+    (3, "reaching", "elbow flexion"): (0.41, 2.34, 2.41, 0.98, 0.44),
+    (4, "shrugging", "wrist"): (-0.003, 0.006, 0.007, 0.98, 0.63),
+    (4, "shrugging", "elbow"): (-0.004, 0.006, 0.005, 0.98, 0.43),
+    (4, "shrugging", "shoulder"): (-0.002, 0.005, 0.004, 0.96, 0.46),
+    (5, "rotation", "forearm rotation"): (0.06, 4.82, 4.83, 0.94, 0.35),
+}
+TITLES = {1: "Table 1: wrist position (m), designed paths",
+          2: "Table 2: wrist and elbow positions (m), reaching",
+          3: "Table 3: elbow flexion/extension (deg), reaching",
+          4: "Table 4: joint positions (m), shrugging",
+          5: "Table 5: forearm rotation (deg)"}
+COLUMNS = ["Mean", "S.D.", "RMS", "Correlation", "p-Value"]
+#: rows of Tables 2-5 that each optical test provides: (table, location or angle)
+OPTICAL_ITEMS = {"reaching": [(2, "wrist"), (2, "elbow"), (3, "elbow flexion")],
+                 "shrugging": [(4, "wrist"), (4, "elbow"), (4, "shoulder")],
+                 "rotation": [(5, "forearm rotation")]}
+
+
+def subject_rows(root: Path, subject: str, lengths, method: str, workdir: Path,
+                 lambdas: dict) -> list[dict]:
+    """The table rows of one subject and method."""
+    options = {}
+    if method == "zhou2008":
+        lam = subject_lambda(root, subject, lengths, lambdas)
+        options = {"lambda_calibration": lam} if lam else {"shoulder_mode": "fixed"}
+    rows = []
+
+    def tracked(task):
+        files = bids.find_recordings(root, subject=subject, task=task, tracking_system="imu")
+        if not files:
+            return None, None
+        recording = bids.read_motion(files[0])
+        result = quietly(tracking.track, recording, *lengths, method, **options)
+        return files[0], result
+
+    for task, shape in (("circle", "circle"), ("rectangle", "rectangle")):
+        path, result = tracked(task)
+        if result is None:
+            continue
+        try:
+            analysis = designed_paths.analyse(result.wrist,
+                                              1.0 / np.median(np.diff(result.time)), shape,
+                                              source=str(path))
+            values = analysis.table
+        except ArmtrackError as exc:  # e.g. a drifting path that never lies on the desk
+            values = {c: np.nan for c in COLUMNS}
+            values["note"] = exc.problem
+        rows.append({"table": 1, "test": task, "location": "wrist", **values})
+    for task, items in OPTICAL_ITEMS.items():
+        path, result = tracked(task)
+        optical = bids.find_recordings(root, subject=subject, task=task,
+                                       tracking_system="optical")
+        if result is None or not optical:
+            continue
+        out = workdir / f"sub-{subject}_task-{task}_{method}_track.tsv"
+        from armtrack.cli.tracking import write_array
+
+        write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
+        try:
+            check = quietly(validate.validate, out, optical[0], test=task)
+        except ArmtrackError as exc:
+            rows += [{"table": t, "test": task, "location": loc, "note": exc.problem,
+                      **{c: np.nan for c in COLUMNS}} for t, loc in items]
+            continue
+        positions = check.positions.set_index(check.positions.Location.str.lower())
+        angles = check.angles.set_index("Quantity")
+        for table_number, location in items:
+            source = angles if location in angles.index else positions
+            if location not in source.index:
+                continue
+            rows.append({"table": table_number, "test": task, "location": location,
+                         **source.loc[location, COLUMNS].to_dict()})
+    for row in rows:
+        row.update({"subject": subject, "method": method})
+    return rows
+
+
+def reproduce(root: str | Path, methods=("armtrack", "zhou2008"),
+              subjects: list[str] | None = None) -> pd.DataFrame:
+    """Rows of Tables 1-5 per subject and method (see the module docstring)."""
+    root = Path(root)
+    participants = bids.read_participants(root)
+    chosen = subjects or list(participants.index)
+    lambdas: dict = {}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for subject in chosen:
+            if subject not in participants.index:
+                raise ArmtrackError(root / "participants.tsv", f"no row for sub-{subject}")
+            lengths = (float(participants.loc[subject, "upper_arm_length"]),
+                       float(participants.loc[subject, "forearm_length"]))
+            for method in methods:
+                rows += subject_rows(root, subject, lengths, method, Path(tmp), lambdas)
+    if not rows:
+        raise ArmtrackError(root, "no reaching/shrugging/rotation/circle/rectangle sessions "
+                            "with the data they need")
+    return pd.DataFrame(rows)
+
+
+def _cell(value, digits):
+    if value is None or not np.isfinite(value):
+        return "n/a"
+    text = f"{value:.{digits}f}"
+    return text[1:] if text.startswith("-") and not text.strip("-0.") else text  # no "-0.00"
+
+
+def markdown(rows: pd.DataFrame) -> str:
+    """Tables 1-5 as Markdown: ours per method (mean over subjects) beside the paper's."""
+    mean = rows.groupby(["table", "test", "location", "method"])[COLUMNS].mean().reset_index()
+    count = rows.groupby(["table", "test", "location", "method"]).size()
+    lines = ["# The paper's Tables 1-5, reproduced", "",
+             "Zhou et al. (2008) next to this dataset, per method; means over subjects "
+             f"({rows.subject.nunique()}). Positions in m, angles in deg; statistics per axis "
+             "averaged over x, y, z (designed paths: in-plane x, y and out-of-plane z; "
+             "correlation over the in-plane axes). Wilcoxon p > 0.05: no significant "
+             "difference.", ""]
+    for number, title in TITLES.items():
+        part = mean[mean.table == number]
+        if part.empty:
+            continue
+        digits = 2 if number in (3, 5) else 4
+        lines += [f"## {title}", "", "| test | location | source | Mean | S.D. | RMS | "
+                  "Correlation | p-Value |", "|---|---|---|---|---|---|---|---|"]
+        for (test, location), group in part.groupby(["test", "location"], sort=False):
+            paper = PAPER.get((number, test, location))
+            if paper:
+                lines.append(f"| {test} | {location} | paper | "
+                             + " | ".join(_cell(v, digits if i < 3 else 2)
+                                          for i, v in enumerate(paper)) + " |")
+            for _, r in group.iterrows():
+                n = count[(number, test, location, r.method)]
+                lines.append(f"| {test} | {location} | {r.method} (n={n}) | "
+                             + " | ".join(_cell(r[c], digits if i < 3 else 2)
+                                          for i, c in enumerate(COLUMNS)) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write(root: str | Path, out: str | Path, methods=("armtrack", "zhou2008"),
+          subjects=None) -> Path:
+    """Reproduce the tables and write them as Markdown (plus a TSV of every row)."""
+    out = Path(out)
+    rows = reproduce(root, methods, subjects)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(markdown(rows) + "\n")
+    rows.to_csv(out.with_suffix(".tsv"), sep="\t", index=False, float_format="%.6g")
+    return out

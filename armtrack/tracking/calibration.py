@@ -1,0 +1,229 @@
+"""Calibration from the static start pose and from the elbow's kinematic constraint.
+
+The start pose (SPEC): >= 2 s still, arm hanging straight down, forearm neutral.  There the
+two segment frames coincide, so the sensors' relative orientation is their relative roll.
+The upper-arm sensor's own roll (where "anterior" is) is not visible while the arm hangs
+vertically; it is found from elbow flexion: flexion swings the forearm towards the upper
+arm's +y (anterior) axis.  The elbow is a hinge about the upper arm's z axis, so the forearm
+axis stays perpendicular to it; a heading error between the two sensors' estimates breaks
+that, which is how :func:`hinge_heading_correction` finds and removes it.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from armtrack.core.errors import ArmtrackWarning
+from armtrack.core.rotations import (
+    quat_axis,
+    quat_conjugate,
+    quat_multiply,
+    quat_rotate,
+    twist_angle,
+)
+from armtrack.tracking.kinematics import X_AXIS, segment_axis, segment_orientation
+
+START_DURATION = 2.0  # s
+STILL_GYRO_LIMIT = np.deg2rad(10.0)  # rad/s, RMS of the rate about its mean in the window
+STILL_ACC_LIMIT = 0.5  # m/s^2, S.D. of |acc| in the window
+MIN_FLEXION_FOR_ROLL = np.deg2rad(20.0)
+#: ridge term of the heading fit: where the constraint says little (B^2 well below this,
+#: a straight or vertical forearm) the correction shrinks to zero instead of chasing noise
+HINGE_PRIOR = 0.05
+
+
+@dataclass
+class StartWindow:
+    """The static start window of one sensor.
+
+    Attributes
+    ----------
+    samples : int
+        Rows in the window.
+    gyro_bias : ndarray (3,)
+        Mean rate in the window, rad/s.
+    gyro_motion : float
+        RMS of the rate about its mean, rad/s.
+    acc_spread : float
+        S.D. of the specific-force magnitude, m/s^2.
+    still : bool
+        Whether the window passes the stillness limits.
+    """
+
+    samples: int
+    gyro_bias: np.ndarray
+    gyro_motion: float
+    acc_spread: float
+    still: bool
+
+
+def start_window(gyr: np.ndarray, acc: np.ndarray, fs: float,
+                 duration: float = START_DURATION) -> StartWindow:
+    """Measure the start window (first ``duration`` s) of one sensor (arrays (N, 3))."""
+    n = max(2, int(round(duration * fs)))
+    g, a = gyr[:n], acc[:n]
+    bias = np.nanmean(g, axis=0)
+    motion = float(np.sqrt(np.nanmean(np.sum((g - bias) ** 2, axis=1))))
+    spread = float(np.nanstd(np.linalg.norm(a, axis=1)))
+    still = motion < STILL_GYRO_LIMIT and spread < STILL_ACC_LIMIT
+    return StartWindow(n, bias, motion, spread, still)
+
+
+def _mean_twist(quat: np.ndarray) -> float:
+    angles = twist_angle(quat, X_AXIS)
+    return float(np.angle(np.mean(np.exp(1j * angles))))
+
+
+def relative_roll(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray) -> float:
+    """``roll_forearm - roll_upper_arm`` (rad) from sensor quaternions (M, 4) in the start pose."""
+    relative = quat_multiply(quat_conjugate(upper_arm_sensor), forearm_sensor)
+    return _mean_twist(relative)
+
+
+def flexion_roll(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray) -> float | None:
+    """Roll of the upper-arm sensor about its segment (rad), from elbow flexion.
+
+    In the upper-arm sensor's frame the forearm axis leans towards the segment's +y axis,
+    which is ``(0, cos roll, -sin roll)``; the flexed samples' mean lean gives the roll.
+    Returns None when the elbow never flexes by ``MIN_FLEXION_FOR_ROLL``.
+    """
+    forearm_axis = segment_axis(forearm_sensor)
+    in_upper = quat_rotate(quat_conjugate(upper_arm_sensor), forearm_axis)
+    flexed = in_upper[:, 0] < np.cos(MIN_FLEXION_FOR_ROLL)
+    if flexed.sum() < 5:
+        return None
+    lean = in_upper[flexed, 1:].sum(axis=0)
+    return float(np.arctan2(-lean[1], lean[0]))
+
+
+def smooth_slowly(x: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing (S.D. ``sigma`` samples) of a slowly varying signal (N,).
+
+    Block means over ``sigma / 8`` samples are smoothed and interpolated back: the same
+    result to well under a percent for sigma of hundreds of samples, at a small fraction of
+    the cost of a long direct kernel.
+    """
+    block = max(1, int(sigma // 8))
+    n = len(x)
+    if block == 1:
+        return gaussian_smooth(x, sigma)
+    pad = (-n) % block
+    means = np.concatenate([x, np.full(pad, x[-1])]).reshape(-1, block).mean(axis=1)
+    smooth = gaussian_smooth(means, sigma / block)
+    centres = np.arange(len(means)) * block + 0.5 * (block - 1)
+    return np.interp(np.arange(n), centres, smooth)
+
+
+def gaussian_smooth(x: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing (S.D. ``sigma`` samples, kernel +-4 S.D.) of (N,), edges held."""
+    half = max(1, int(np.ceil(4.0 * sigma)))
+    offsets = np.arange(-half, half + 1)
+    kernel = np.exp(-0.5 * (offsets / max(sigma, 1e-9)) ** 2)
+    kernel /= kernel.sum()
+    padded = np.concatenate([np.full(half, x[0]), x, np.full(half, x[-1])])
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def hinge_heading_correction(upper_arm_segment: np.ndarray, forearm_segment: np.ndarray,
+                             fs: float, *, smoothing: float = 4.0,
+                             iterations: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Remove a slowly varying heading error of the forearm relative to the upper arm.
+
+    For a hinge elbow the forearm axis ``x_fa`` is perpendicular to the upper arm's flexion
+    axis ``z_ua``.  A heading error ``d`` (rotation about the world vertical) of the forearm
+    estimate turns ``x_fa`` and makes ``c = z_ua . Rz(d) x_fa`` non-zero; to first order
+    ``c = A + B d`` with ``A = z_ua . x_fa`` and ``B = z_ua . (e_z x x_fa)``.  ``d(t)`` is the
+    Gaussian-windowed ridge solution ``-sum(A B) / (sum(B^2) + HINGE_PRIOR)``, iterated;
+    samples where the heading is unobservable (``B`` near 0, a vertical forearm) carry no
+    weight and the correction shrinks to zero where none carry weight.
+
+    Parameters
+    ----------
+    upper_arm_segment, forearm_segment : ndarray (N, 4)
+        ``world_from_segment`` quaternions.
+    fs : float
+        Hz.
+    smoothing : float
+        S.D. of the Gaussian window, s (the error is assumed to change slower than that).
+    iterations : int
+        Linearisation passes.
+
+    Returns
+    -------
+    corrected : ndarray (N, 4)
+        Forearm segment quaternions with the heading error removed.
+    heading : ndarray (N,)
+        The heading correction applied (about the world z axis), rad: minus the error.
+    """
+    z_ua = quat_axis(upper_arm_segment, 2)
+    x_fa = segment_axis(forearm_segment)
+    heading = np.zeros(len(z_ua))
+    sigma = smoothing * fs
+    for _ in range(iterations):
+        c, s = np.cos(heading), np.sin(heading)
+        x = c * x_fa[:, 0] - s * x_fa[:, 1]  # x_fa turned about the vertical by `heading`
+        y = s * x_fa[:, 0] + c * x_fa[:, 1]
+        a = z_ua[:, 0] * x + z_ua[:, 1] * y + z_ua[:, 2] * x_fa[:, 2]
+        # z_ua . (e_z x x_fa) with e_z x x_fa = (-y, x, 0)
+        b = z_ua[:, 1] * x - z_ua[:, 0] * y
+        num = smooth_slowly(a * b, sigma)
+        den = smooth_slowly(b * b, sigma)
+        heading = heading - num / (den + HINGE_PRIOR)
+    turn = np.zeros((len(heading), 4))
+    turn[:, 0], turn[:, 3] = np.cos(0.5 * heading), np.sin(0.5 * heading)
+    return quat_multiply(turn, forearm_segment), heading
+
+
+@dataclass
+class ArmCalibration:
+    """Sensor-to-segment rolls and what they were found from.
+
+    Attributes
+    ----------
+    upper_arm_roll, forearm_roll : float
+        rad; ``world_from_sensor = world_from_segment Rx(roll)``.
+    roll_source : str
+        ``"flexion"`` (functional) or ``"assumed"`` (0: sensor z taken as lateral).
+    """
+
+    upper_arm_roll: float
+    forearm_roll: float
+    roll_source: str
+
+
+def calibrate_rolls(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, start: int,
+                    *, functional: bool = True, source: str = "recording") -> ArmCalibration:
+    """Rolls of both sensors from the start pose and (if ``functional``) elbow flexion.
+
+    Parameters
+    ----------
+    upper_arm_sensor, forearm_sensor : ndarray (N, 4)
+        Sensor-to-world quaternions on a shared heading.
+    start : int
+        Samples in the static start window.
+    functional : bool
+        Find the upper-arm roll from flexion; otherwise assume 0.
+    source : str
+        Named in warnings.
+    """
+    rel = relative_roll(upper_arm_sensor[:start], forearm_sensor[:start])
+    roll = flexion_roll(upper_arm_sensor, forearm_sensor) if functional else None
+    how = "flexion"
+    if roll is None:
+        if functional:
+            warnings.warn(f"{source}: the elbow never flexes by "
+                          f"{np.rad2deg(MIN_FLEXION_FOR_ROLL):.0f} deg; sensor roll assumed 0 "
+                          "(sensor z lateral), shoulder plane/axial angles uncertain",
+                          ArmtrackWarning, stacklevel=2)
+        roll, how = 0.0, "assumed"
+    return ArmCalibration(upper_arm_roll=roll, forearm_roll=roll + rel, roll_source=how)
+
+
+def segments(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
+             calibration: ArmCalibration) -> tuple[np.ndarray, np.ndarray]:
+    """Segment quaternions (N, 4) of both segments from sensor quaternions and the rolls."""
+    return (segment_orientation(upper_arm_sensor, calibration.upper_arm_roll),
+            segment_orientation(forearm_sensor, calibration.forearm_roll))

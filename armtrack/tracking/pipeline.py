@@ -1,0 +1,413 @@
+"""Two-IMU arm tracking: from a BIDS-Motion IMU recording to joint positions and angles.
+
+Methods
+-------
+``armtrack`` (default)
+    Offline VQF per sensor (9D, mid-step rates; 6D without magnetometer), rolls from the
+    start pose and elbow flexion, the hinge constraint keeping the two segments' headings
+    consistent, then SPEC eqs. 4-5 and the joint angles.
+``vqf``
+    Plain VQF + kinematics: offline VQF fed the raw rates, the same roll calibration, no
+    hinge correction.  The baseline we must beat.
+``zhou2008``
+    The paper's pipeline: accelerometer low-pass 10 Hz and gyroscope high-pass 0.05 Hz
+    (zero phase), strapdown integration from the static start (eq. 2), eqs. 4-5, rolls as
+    the paper has them (sensor axes taken as the segment axes; relative roll from the start).
+
+Shoulder translation (see :mod:`armtrack.tracking.shoulder`): armtrack's smoother by default, the
+paper's λ estimator for ``zhou2008`` (needs a λ calibration), or held fixed.  Positions are in
+world axes (ENU with a magnetometer) with the origin at the start position of the shoulder.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armtrack.core import signals
+from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.io import bids
+from armtrack.tracking import calibration, kinematics, orientation, parallel, shoulder
+
+METHODS = ("armtrack", "vqf", "zhou2008")
+DEFAULT_METHOD = "armtrack"
+SENSORS = ("upper_arm", "forearm")
+POSITION_COLUMNS = [f"{j}_{a}" for j in ("wrist", "elbow", "shoulder") for a in "xyz"]
+ANGLE_COLUMNS = ["elbow_flexion", "forearm_rotation"]
+EXTRA_COLUMNS = ["shoulder_plane_of_elevation", "shoulder_elevation", "shoulder_axial_rotation",
+                 "interpolated"]
+TRACK_COLUMNS = ["time", *POSITION_COLUMNS, *ANGLE_COLUMNS, *EXTRA_COLUMNS]
+SHOULDER_MODES = ("estimate", "lambda", "fixed")
+DEFAULT_SHOULDER = {"armtrack": "estimate", "vqf": "fixed", "zhou2008": "lambda"}
+MAX_INTERPOLATED_GAP = 0.2  # s
+SATURATION_FRACTION = 0.001
+
+
+@dataclass
+class TrackResult:
+    """Tracked arm, one row per input sample.
+
+    Attributes
+    ----------
+    time : ndarray (N,)
+        s.
+    wrist, elbow, shoulder : ndarray (N, 3)
+        m, world axes, origin at the start shoulder.
+    elbow_flexion, forearm_rotation : ndarray (N,)
+        rad.
+    shoulder_angles : ndarray (N, 3)
+        ISB plane of elevation, elevation, axial rotation, rad.
+    upper_arm, forearm : ndarray (N, 4)
+        Segment orientations, ``world_from_segment`` quaternions.
+    interpolated : ndarray (N,) bool
+        Rows whose IMU samples were interpolated over a short gap.
+    info : dict
+        Calibration and diagnostics (rolls, heading correction, warnings).
+    """
+
+    time: np.ndarray
+    wrist: np.ndarray
+    elbow: np.ndarray
+    shoulder: np.ndarray
+    elbow_flexion: np.ndarray
+    forearm_rotation: np.ndarray
+    shoulder_angles: np.ndarray
+    upper_arm: np.ndarray
+    forearm: np.ndarray
+    interpolated: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    def to_array(self) -> np.ndarray:
+        """The ``armtrack track`` table as (N, 16) floats, columns :data:`TRACK_COLUMNS`.
+
+        Positions in m, angles in deg, ``interpolated`` 0/1.
+        """
+        return np.column_stack([
+            self.time, self.wrist, self.elbow, self.shoulder,
+            np.rad2deg(self.elbow_flexion), np.rad2deg(self.forearm_rotation),
+            np.rad2deg(self.shoulder_angles), self.interpolated.astype(float)])
+
+    def to_frame(self) -> pd.DataFrame:
+        """The ``armtrack track`` table as a DataFrame (see :meth:`to_array`)."""
+        return pd.DataFrame(self.to_array(), columns=TRACK_COLUMNS)
+
+
+def check_imu(recording: bids.Recording, points=SENSORS) -> dict[str, bids.TrackedPoint]:
+    """Validate an IMU recording for tracking; returns the sensors' tracked points.
+
+    Errors (ArmtrackError): a missing sensor or ACCEL/GYRO channel, fewer than 2 s of data,
+    a time column that disagrees with the sampling rate, a constant (stuck) triad.
+    Warnings: no magnetometer (6D, heading drifts), a constant axis, saturated samples
+    (many samples at the same extreme value), a non-static start.
+    """
+    source = recording.path or "recording"
+    fs = recording.sampling_frequency
+    if len(points) > 1:
+        present = [p for p in points if p in recording.points]
+        if len(present) < len(points):
+            missing = [p for p in points if p not in recording.points]
+            raise ArmtrackError(source, f"tracking needs tracked points {' and '.join(points)}; "
+                                f"missing {', '.join(missing)} "
+                                f"(has: {', '.join(sorted(recording.points)) or 'none'})")
+    found = {p: recording.point(p, "ACCEL", "GYRO") for p in points}
+    if recording.duration < calibration.START_DURATION + 1.0 / fs:
+        raise ArmtrackError(source, f"only {recording.duration:.2f} s of data; tracking needs "
+                            f"at least {calibration.START_DURATION:.0f} s (the static start)")
+    if recording.timestamps is not None:
+        steps = np.diff(recording.timestamps)
+        steps = steps[np.isfinite(steps)]
+        if len(steps) and not np.isclose(np.median(steps), 1.0 / fs, rtol=0.01):
+            raise ArmtrackError(source, f"sampling rate {fs:g} Hz disagrees with the time "
+                                f"column (median step {np.median(steps):.6g} s = "
+                                f"{1.0 / np.median(steps):.4g} Hz)")
+    for name, point in found.items():
+        for kind, data in (("gyroscope", point.gyr), ("accelerometer", point.acc)):
+            if not np.isfinite(data).any():
+                raise ArmtrackError(source, f"{name} {kind} has no finite samples")
+            finite = data
+            highest, lowest = np.nanmax(data, axis=0), np.nanmin(data, axis=0)
+            flat = highest == lowest
+            if flat.all():
+                raise ArmtrackError(source, f"{name} {kind} is constant over the whole "
+                                    "recording (sensor stuck or disconnected)")
+            if flat.any():
+                warnings.warn(f"{source}: {name} {kind} axis {'xyz'[int(np.argmax(flat))]} is "
+                              "constant over the whole recording (stuck axis?)",
+                              ArmtrackWarning, stacklevel=2)
+            limit = max(3, SATURATION_FRACTION * len(data))
+            for extreme in (highest, lowest):
+                hits = np.sum(finite == extreme, axis=0)
+                if np.any((hits > limit) & (extreme != 0) & ~flat):
+                    warnings.warn(f"{source}: {name} {kind} appears saturated "
+                                  f"({int(hits.max())} samples at its extreme value)",
+                                  ArmtrackWarning, stacklevel=2)
+                    break
+        if point.mag is None:
+            warnings.warn(f"{source}: {name} has no magnetometer; using 6D orientation "
+                          "(heading from the elbow constraint only)", ArmtrackWarning,
+                          stacklevel=2)
+        window = calibration.start_window(point.gyr, point.acc, fs)
+        if not window.still:
+            warnings.warn(f"{source}: the first {calibration.START_DURATION:.0f} s of {name} are "
+                          f"not static (rate {np.rad2deg(window.gyro_motion):.1f} deg/s RMS); "
+                          "calibration is uncertain", ArmtrackWarning, stacklevel=2)
+    return found
+
+
+def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str):
+    """Gap-filled (acc, gyr, mag) of a sensor, (N, 3) each in SI units, and its gap report
+    (short NaN runs interpolated, long ones left NaN)."""
+    columns = [point.acc, point.gyr] + ([point.mag] if point.mag is not None else [])
+    filled, report = signals.fill_gaps(np.hstack(columns), fs, MAX_INTERPOLATED_GAP,
+                                       source=f"{source} {point.name}")
+    acc, gyr = filled[:, 0:3], filled[:, 3:6]
+    mag = filled[:, 6:9] if point.mag is not None else None
+    return acc, gyr, mag, report
+
+
+def _orientations(method: str, arrays: dict, fs: float, start: int) -> dict[str, np.ndarray]:
+    if method != "zhou2008":
+        quats = orientation.vqf_orientations([(g, a, m) for a, g, m in arrays.values()], fs,
+                                             midpoint=method == "armtrack")
+        return dict(zip(arrays, quats, strict=True))
+    quats = {}
+    for name, (acc, gyr, mag) in arrays.items():
+        acc_f = signals.lowpass(acc, fs, signals.PAPER_ACC_LOWPASS_HZ)
+        gyr_f = signals.highpass(gyr, fs, signals.PAPER_GYR_HIGHPASS_HZ)
+        initial = orientation.initial_orientation(acc_f[:start],
+                                                  None if mag is None else mag[:start])
+        quats[name] = orientation.strapdown(gyr_f, fs, initial, rule="paper")
+    return quats
+
+
+def _track_segment(method, arrays, fs, start, calib, source, quats=None):
+    """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
+    if quats is None:
+        quats = _orientations(method, arrays, fs, start)
+    if calib is None:
+        calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
+                                            functional=method != "zhou2008", source=source)
+    upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
+    heading = np.zeros(len(upper))
+    # the hinge axis must be known for its constraint to say anything about heading
+    if method == "armtrack" and calib.roll_source == "flexion":
+        fore, heading = calibration.hinge_heading_correction(upper, fore, fs)
+    return quats, upper, fore, heading, calib
+
+
+def _sensor_stage(mode, arrays, quats, fs, start, lengths, lam, source):
+    """The shoulder work that needs no segment calibration (run while it is made)."""
+    motion = None
+    if mode == "estimate":
+        import scipy.linalg  # noqa: F401  (a quarter of a second to load: done here, early)
+
+        (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+        motion = shoulder.sensor_motion(quats["upper_arm"], quats["forearm"], acc_u, acc_f,
+                                        gyr_u, gyr_f, fs, start)
+    return mode, arrays, quats, fs, start, lengths, lam, source, motion
+
+
+def _segment_stage(state, upper, fore):
+    """The shoulder path (N, 3), m, once the segment orientations are known."""
+    mode, arrays, quats, fs, start, lengths, lam, source, motion = state
+    if mode == "fixed":
+        return np.zeros((len(upper), 3))
+    (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+    arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
+                              gyr_u, gyr_f, fs, lengths[0], lengths[1], start)
+    if mode == "lambda":
+        return shoulder.paper_shoulder(arm, lam.lam)
+    return shoulder.estimate_shoulder(arm, source=source, motion=motion)
+
+
+def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
+          method: str = DEFAULT_METHOD, *, shoulder_mode: str | None = None,
+          lambda_calibration: shoulder.LambdaCalibration | None = None) -> TrackResult:
+    """Track the arm through a two-IMU recording.
+
+    Parameters
+    ----------
+    recording : bids.Recording
+        Tracked points ``upper_arm`` and ``forearm`` with ACCEL and GYRO (MAGN optional),
+        starting with the static pose.
+    upper_arm_length, forearm_length : float
+        m.
+    method : str
+        One of :data:`METHODS`.
+    shoulder_mode : {"estimate", "lambda", "fixed"}, optional
+        Shoulder translation: armtrack's smoother (default of ``armtrack``), the paper's λ
+        estimator (default of ``zhou2008``, needs ``lambda_calibration``) or held at its
+        start (default of ``vqf``).
+    lambda_calibration : LambdaCalibration, optional
+        From :func:`calibrate_lambda`; checked against the recording's subject and rate.
+
+    Returns
+    -------
+    TrackResult
+    """
+    source = str(recording.path or "recording")
+    if method not in METHODS:
+        raise ArmtrackError(None, f"unknown method {method!r} (known: {', '.join(METHODS)})")
+    for label, value in (("upper arm", upper_arm_length), ("forearm", forearm_length)):
+        if not (np.isfinite(value) and 0.05 < value < 1.0):
+            raise ArmtrackError(source, f"{label} length {value} m is implausible "
+                                "(expected metres, 0.05 to 1)")
+    fs = recording.sampling_frequency
+    mode = shoulder_mode or DEFAULT_SHOULDER[method]
+    if mode not in SHOULDER_MODES:
+        raise ArmtrackError(None, f"unknown shoulder mode {mode!r} "
+                            f"(known: {', '.join(SHOULDER_MODES)})")
+    if mode == "lambda":
+        if lambda_calibration is None:
+            raise ArmtrackError(source, "the paper's shoulder estimator needs a λ calibration "
+                                "(armtrack calibrate-lambda, then --lambda FILE) or "
+                                "--shoulder fixed")
+        lambda_calibration.check_applies(recording.subject, fs, source)
+        if lambda_calibration.orientation_method != method:
+            warnings.warn(f"{source}: λ was fitted with the {lambda_calibration.orientation_method}"
+                          f" orientation pipeline, tracking uses {method}", ArmtrackWarning,
+                          stacklevel=2)
+    points = check_imu(recording)
+    arrays, reports = {}, {}
+    for name, point in points.items():
+        acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source)
+        arrays[name] = (acc, gyr, mag)
+    n = recording.n_samples
+    bad = np.zeros(n, dtype=bool)
+    for report in reports.values():
+        for s0, s1 in report.long_gaps:
+            bad[int(round(s0 * fs)):int(round(s1 * fs))] = True
+    segments = [slice(a, b) for a, b in signals.nan_runs(~bad)]
+    if bad.any():
+        warnings.warn(f"{source}: {len(signals.nan_runs(bad))} gap(s) longer than "
+                      f"{MAX_INTERPOLATED_GAP} s split the recording; rows inside are NaN",
+                      ArmtrackWarning, stacklevel=2)
+    start = int(round(calibration.START_DURATION * fs))
+    if not segments or segments[0].start != 0 or segments[0].stop < start:
+        raise ArmtrackError(source, "the static start window has missing samples")
+
+    upper = np.full((n, 4), np.nan)
+    fore = np.full((n, 4), np.nan)
+    heading = np.full(n, np.nan)
+    shoulder_path = np.full((n, 3), np.nan)
+    calib = None
+    jobs = []  # (stretch, shoulder job)
+    try:
+        for seg in segments:
+            part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
+            first = calib is None
+            quats = _orientations(method, part, fs, start if first else 1)
+            # a long stretch's shoulder smoother runs in a child: its first stage while the
+            # segments are calibrated here, the rest while the angles are computed; later
+            # stretches have no static start: nothing pins their shoulder
+            job = parallel.Staged(_sensor_stage, _segment_stage, mode, part, quats, fs,
+                                  start if first else 0, (upper_arm_length, forearm_length),
+                                  lambda_calibration, source,
+                                  fork=mode == "estimate" and parallel.worth_forking(seg.stop
+                                                                                     - seg.start))
+            jobs.append((seg, job))
+            _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
+                                               source, quats)
+            upper[seg], fore[seg], heading[seg] = u, f, h
+            job.send(u, f)
+        thorax = kinematics.thorax_frame(upper[:start])
+        angles = {"elbow_flexion": kinematics.elbow_flexion(upper, fore),
+                  "forearm_rotation": kinematics.forearm_rotation(upper, fore),
+                  "shoulder_angles": kinematics.isb_shoulder_angles(upper, thorax)}
+        for seg, job in jobs:
+            shoulder_path[seg] = job.result()
+    except BaseException:
+        for _, job in jobs:
+            job.cancel()
+        raise
+    elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length,
+                                              shoulder_path)
+    interpolated = np.zeros(n, dtype=bool)
+    for report in reports.values():
+        interpolated |= report.filled
+    return TrackResult(
+        time=recording.time, wrist=wrist, elbow=elbow, shoulder=shoulder_path, **angles,
+        upper_arm=upper, forearm=fore, interpolated=interpolated,
+        info={"method": method, "shoulder": mode,
+              "upper_arm_roll_deg": float(np.rad2deg(calib.upper_arm_roll)),
+              "forearm_roll_deg": float(np.rad2deg(calib.forearm_roll)),
+              "roll_source": calib.roll_source,
+              "max_heading_correction_deg": float(np.rad2deg(np.nanmax(np.abs(heading))))
+              if np.isfinite(heading).any() else 0.0,
+              "long_gaps_s": [g for r in reports.values() for g in r.long_gaps]},
+    )
+
+
+def segment_lengths(motion_tsv: Path, upper_arm_length: float | None,
+                    forearm_length: float | None) -> tuple[float, float]:
+    """Lengths given on the command line, else from the dataset's ``participants.tsv``."""
+    if upper_arm_length is not None and forearm_length is not None:
+        return upper_arm_length, forearm_length
+    subject = bids.parse_entities(motion_tsv).get("sub")
+    root = Path(motion_tsv).resolve().parents[2]
+    participants_file = root / "participants.tsv"
+    if subject is None or not participants_file.exists():
+        raise ArmtrackError(motion_tsv, "segment lengths unknown: give --upper-arm-length and "
+                            "--forearm-length, or put them in the dataset's participants.tsv")
+    table = bids.read_participants(root)
+    if subject not in table.index:
+        raise ArmtrackError(participants_file, f"no row for sub-{subject}")
+    values = []
+    for column, given in (("upper_arm_length", upper_arm_length),
+                          ("forearm_length", forearm_length)):
+        if given is not None:
+            values.append(given)
+            continue
+        if column not in table.columns or not np.isfinite(table.loc[subject, column]):
+            raise ArmtrackError(participants_file, f"no {column} for sub-{subject}")
+        values.append(float(table.loc[subject, column]))
+    return values[0], values[1]
+
+
+def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
+                     *, degree: int = 3, min_repetitions: int = shoulder.MIN_REPETITIONS,
+                     method: str = "zhou2008") -> shoulder.LambdaCalibration:
+    """Fit the paper's λ on a calibration recording (shoulder still, ~20 repetitions).
+
+    ``method`` is the orientation pipeline whose free accelerations and segment angles make
+    ``Sa`` and ``Sb`` (the paper's own by default); use the same one when tracking with it.
+
+    The recording is refused (ArmtrackError) when it has fewer than ``min_repetitions``
+    elbow movements, or when armtrack's own shoulder estimate says the shoulder moved by
+    more than ``MAX_CALIBRATION_SHOULDER_MOTION``.
+    """
+    source = str(recording.path or "recording")
+    ours = track(recording, upper_arm_length, forearm_length, "armtrack")
+    moved = float(np.nanmax(np.linalg.norm(ours.shoulder, axis=1)))
+    if moved > shoulder.MAX_CALIBRATION_SHOULDER_MOTION:
+        raise ArmtrackError(source, f"the shoulder moved (by up to {100 * moved:.1f} cm); a λ "
+                            "calibration needs it held still")
+    reps = shoulder.count_repetitions(ours.elbow_flexion, recording.sampling_frequency)
+    if reps == 0:
+        raise ArmtrackError(source, "no movement found: a λ calibration needs ~20 repetitions "
+                            "of elbow/shoulder movement with the shoulder held still")
+    if reps < min_repetitions:
+        raise ArmtrackError(source, f"only {reps} repetitions found; a λ calibration needs at "
+                            f"least {min_repetitions} (the paper used about 20)")
+    fs = recording.sampling_frequency
+    points = check_imu(recording)
+    arrays = {}
+    for name, point in points.items():
+        acc, gyr, mag, _ = sensor_arrays(point, fs, source)
+        arrays[name] = (acc, gyr, mag)
+    start = int(round(calibration.START_DURATION * fs))
+    quats, upper, fore, _, _ = _track_segment(method, arrays, fs, start, None, source)
+    (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+    arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
+                              gyr_u, gyr_f, fs, upper_arm_length, forearm_length, start)
+    sa, sb, _ = shoulder.paper_terms(arm)
+    lam, residual = shoulder.fit_lambda(sa, sb, fs, degree)
+    return shoulder.LambdaCalibration(
+        lam=[float(v) for v in lam], degree=degree, residual_rms=[float(v) for v in residual],
+        source=str(recording.path or ""), subject=recording.subject, sampling_frequency=fs,
+        repetitions=reps, upper_arm_length=upper_arm_length, forearm_length=forearm_length,
+        orientation_method=method)

@@ -1,0 +1,611 @@
+"""Shoulder translation from the two IMUs: the paper's λ estimator and armtrack's smoother.
+
+Both work on gravity-free accelerations in the world frame, ``a = R f - g`` with ``g`` the
+mean of ``R f`` over the static start window (that also absorbs the accelerometer's bias
+along the vertical at the start pose).
+
+armtrack (default)
+    The shoulder's acceleration is what remains of each sensor's acceleration once the arm's
+    rotation about the shoulder is taken out: for the upper-arm sensor at ``r`` from the
+    shoulder, ``a_s = a - (alpha x r + omega x (omega x r))``; for the forearm sensor the same
+    through the rigid chain (elbow at ``L_ua x_ua``, then ``r`` from the elbow).  The two
+    estimates are combined with weights that fall as the rotation terms (and so their
+    errors) grow.  The shoulder path ``p`` (per axis) is the regularised least-squares fit
+
+    ``sum w_k (D2 p - a_s)_k^2 + sum_rest w_v (D1 p)^2 + sum p^2 / sigma_p^2``,
+
+    a banded system solved in O(N): the second difference matches the measured
+    acceleration, the velocity is zero while the arm is still (both sensors at rest), and a
+    bounded-excursion prior (``sigma_p``) keeps double-integration drift from accumulating.
+    The start window is pinned at 0.  Equivalent to an RTS smoother of a constant-
+    acceleration model with zero-velocity updates and a mean-reverting position.
+
+zhou2008 (paper eqs. 6-9), as read here
+    ``Sa = II a_e - Pe - Ps`` and ``Sb = II a_w - II a_e - Dw``, where ``II`` is the double
+    integral from the static start (zero velocity), ``a_e`` / ``a_w`` are the free
+    accelerations of the upper-arm (near the elbow) and forearm (near the wrist) sensors,
+    ``Pe`` is the displacement of the elbow by the upper arm's rotation (eq. 4, from its start
+    value) and ``Dw`` the displacement of the wrist by the forearm's rotation about the elbow.
+    With perfect data both vanish; in practice both drift.  The KKT condition of eq. (9),
+    ``dSa/dt = λ dSb/dt`` with λ diagonal, is read as: the drift of ``Sa`` is proportional,
+    axis by axis, to the drift of ``Sb``.  λ is fitted on a calibration recording with the
+    shoulder still (``Ps = 0``) by polynomial regression: ``Sa`` and ``Sb`` of each axis are
+    fitted with polynomials in time and ``λ_ii`` is the least-squares ratio of their
+    derivatives.  While the shoulder moves, ``Ps`` is the value that makes ``L = Sa - λ Sb``
+    vanish (its minimum magnitude): ``Ps = II a_e - Pe - λ Sb``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from armtrack.core.errors import ArmtrackError
+from armtrack.core.rotations import quat_axis, quat_rotate
+from armtrack.tracking.kinematics import segment_axis
+
+GRAVITY = 9.81
+DEFAULT_DISTANCE_FROM_JOINT = 0.02  # m, SPEC
+DEFAULT_SKIN_RADIUS = {"upper_arm": 0.04, "forearm": 0.03}  # m, sensor off the bone axis
+MAX_PLAUSIBLE_EXCURSION = 0.15  # m
+FALLBACK_EXCURSION = 0.02  # m
+
+
+@dataclass
+class LeverArms:
+    """Sensor origins in their segment frames, m (3,) each, from the proximal joint.
+
+    Defaults: 2 cm before the distal joint, and the skin radius along the sensor's outward
+    z axis (added in the world frame from the sensor orientation).
+    """
+
+    upper_arm: np.ndarray | None = None
+    forearm: np.ndarray | None = None
+
+
+@dataclass
+class ShoulderSettings:
+    """Tuning of the armtrack shoulder smoother.
+
+    Attributes
+    ----------
+    acceleration_noise : float
+        S.D. of a shoulder-acceleration estimate with the arm not rotating, m/s^2 (gravity
+        leakage from a fraction of a degree of tilt error); raised to the noise measured in
+        the static start window when that is larger.
+    acceleration_noise_density : float
+        White accelerometer noise, m/s^2/sqrt(Hz) (adds ``density^2 fs / 2`` to the variance).
+    lever_uncertainty : float
+        Uncertainty of the lever arms, m; the rotation terms' error grows with it.
+    excursion : float
+        S.D. of the shoulder's displacement from its start position, m.
+    rest_velocity : float
+        S.D. of the shoulder velocity while the arm is still or its acceleration quiet, m/s.
+    rest_rate, rest_acceleration : float
+        Both sensors below these (rad/s, m/s^2 of free acceleration) around a sample make
+        it a rest sample.
+    rest_window : float
+        Half-width of the window those limits must hold in, s.
+    quiet_window, quiet_energy : float
+        The shoulder counts as still where its normalised acceleration energy
+        ``w |a|^2 / 3``, averaged over +-``quiet_window`` s, stays below ``quiet_energy``
+        throughout that window (pure noise averages 1).
+    """
+
+    acceleration_noise: float = 0.03
+    acceleration_noise_density: float = 0.012
+    lever_uncertainty: float = 0.1
+    excursion: float = 1.0
+    rest_velocity: float = 0.0005
+    rest_rate: float = 0.2
+    rest_acceleration: float = 0.25
+    rest_window: float = 0.12
+    quiet_window: float = 0.15
+    quiet_energy: float = 3.0
+
+
+def free_acceleration(sensor_quat: np.ndarray, acc: np.ndarray, start: int) -> np.ndarray:
+    """Gravity-free acceleration in the world frame, m/s^2 (N, 3).
+
+    ``R f - g`` with ``g`` the mean of ``R f`` over the first ``start`` samples (still);
+    ``(0, 0, 9.81)`` when there is no start window (``start`` 0).
+    """
+    world = quat_rotate(sensor_quat, acc)
+    gravity = np.nanmean(world[:start], axis=0) if start > 0 else np.array([0, 0, GRAVITY])
+    return world - gravity
+
+
+def world_rates(sensor_quat: np.ndarray, gyr: np.ndarray, start: int,
+                fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """Angular velocity (rad/s) and acceleration (rad/s^2) in the world frame, (N, 3) each.
+
+    The gyroscope bias is the mean rate over the static start window.
+    """
+    bias = np.nanmean(gyr[:start], axis=0) if start > 0 else np.zeros(3)
+    omega = quat_rotate(sensor_quat, gyr - bias)
+    alpha = np.gradient(omega, 1.0 / fs, axis=0)
+    return omega, alpha
+
+
+def second_difference(x: np.ndarray, fs: float) -> np.ndarray:
+    """``(x[k+1] - 2 x[k] + x[k-1]) fs^2`` (N, D), ends copied from their neighbours."""
+    out = np.empty_like(x)
+    out[1:-1] = (x[2:] - 2.0 * x[1:-1] + x[:-2]) * fs * fs
+    out[0], out[-1] = out[1], out[-2]
+    return out
+
+
+def _lever_world(segment_quat, sensor_quat, length, lever, name):
+    """Sensor origin from the proximal joint, world frame (N, 3)."""
+    if lever is not None:
+        return quat_rotate(segment_quat, np.asarray(lever, dtype=float))
+    return ((length - DEFAULT_DISTANCE_FROM_JOINT) * segment_axis(segment_quat)
+            + DEFAULT_SKIN_RADIUS[name] * quat_axis(sensor_quat, 2))
+
+
+@dataclass
+class ArmSignals:
+    """What the shoulder estimators need of one two-IMU recording.
+
+    Attributes
+    ----------
+    upper_sensor, fore_sensor : ndarray (N, 4)
+        ``world_from_sensor`` quaternions.
+    upper_segment, fore_segment : ndarray (N, 4)
+        ``world_from_segment`` quaternions.
+    upper_acc, fore_acc : ndarray (N, 3)
+        Specific force, sensor frames, m/s^2.
+    upper_gyr, fore_gyr : ndarray (N, 3)
+        Rates, sensor frames, rad/s.
+    fs : float
+        Hz.
+    upper_arm_length, forearm_length : float
+        m.
+    start : int
+        Samples in the static start window.
+    """
+
+    upper_sensor: np.ndarray
+    fore_sensor: np.ndarray
+    upper_segment: np.ndarray
+    fore_segment: np.ndarray
+    upper_acc: np.ndarray
+    fore_acc: np.ndarray
+    upper_gyr: np.ndarray
+    fore_gyr: np.ndarray
+    fs: float
+    upper_arm_length: float
+    forearm_length: float
+    start: int
+
+
+@dataclass
+class SensorMotion:
+    """What the shoulder smoother takes from the sensors' own motion: the part of its
+    inputs that needs the sensor orientations only (not the segment calibration).
+
+    Attributes
+    ----------
+    upper_free_acc, fore_free_acc : ndarray (N, 3)
+        Gravity-free acceleration, world frame, m/s^2.
+    upper_rotation, fore_rotation : ndarray (N,)
+        ``|alpha| + |omega|^2`` of the chain up to each sensor, 1/s^2: how much of its
+        acceleration comes from rotation (times a lever length, m/s^2).
+    still : ndarray (N,) bool
+        Both sensors still (slow rates, small free acceleration) throughout the rest window
+        around each sample.
+    """
+
+    upper_free_acc: np.ndarray
+    fore_free_acc: np.ndarray
+    upper_rotation: np.ndarray
+    fore_rotation: np.ndarray
+    still: np.ndarray
+
+
+def _row_norm(x: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("ij,ij->i", x, x))
+
+
+def sensor_motion(upper_sensor: np.ndarray, fore_sensor: np.ndarray, upper_acc: np.ndarray,
+                  fore_acc: np.ndarray, upper_gyr: np.ndarray, fore_gyr: np.ndarray,
+                  fs: float, start: int, settings: ShoulderSettings | None = None
+                  ) -> SensorMotion:
+    """:class:`SensorMotion` from ``world_from_sensor`` quaternions (N, 4), specific force
+    (N, 3) m/s^2 and rates (N, 3) rad/s in the sensor frames; ``fs`` Hz; ``start`` samples
+    of the still start window."""
+    settings = settings or ShoulderSettings()
+    rate_ua, change_ua = world_rates(upper_sensor, upper_gyr, start, fs)
+    rate_fa, change_fa = world_rates(fore_sensor, fore_gyr, start, fs)
+    free_ua = free_acceleration(upper_sensor, upper_acc, start)
+    free_fa = free_acceleration(fore_sensor, fore_acc, start)
+    speed_ua, speed_fa = _row_norm(rate_ua), _row_norm(rate_fa)
+    rotation_ua = _row_norm(change_ua) + speed_ua**2
+    rotation_fa = rotation_ua + _row_norm(change_fa) + speed_fa**2
+    still = ((speed_ua < settings.rest_rate) & (speed_fa < settings.rest_rate)
+             & (_row_norm(free_ua) < settings.rest_acceleration)
+             & (_row_norm(free_fa) < settings.rest_acceleration))
+    # every sample within the window must look still: a ZUPT at the slow start or end of a
+    # movement would pull the path (the velocity there is small but not zero)
+    still = _all_within(still, max(1, int(round(settings.rest_window * fs))))
+    return SensorMotion(free_ua, free_fa, rotation_ua, rotation_fa, still)
+
+
+def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
+                          settings: ShoulderSettings | None = None,
+                          motion: SensorMotion | None = None) -> dict:
+    """Shoulder acceleration from both sensors, world frame, with per-sample weights.
+
+    ``motion`` is :func:`sensor_motion` of ``arm`` (with the same ``settings``) if already
+    computed.
+
+    Returns
+    -------
+    dict
+        ``acceleration`` (N, 3) m/s^2 (inverse-variance mean of the two sensors' estimates),
+        ``weight`` (N,) 1/(m/s^2)^2, ``rest`` (N,) bool (both sensors still around it),
+        ``upper`` and ``forearm`` (N, 3), the two estimates.
+    """
+    settings = settings or ShoulderSettings()
+    levers = levers or LeverArms()
+    if motion is None:
+        motion = sensor_motion(arm.upper_sensor, arm.fore_sensor, arm.upper_acc, arm.fore_acc,
+                               arm.upper_gyr, arm.fore_gyr, arm.fs, arm.start, settings)
+    a_ua, a_fa = motion.upper_free_acc, motion.fore_free_acc
+    r_ua = _lever_world(arm.upper_segment, arm.upper_sensor, arm.upper_arm_length,
+                        levers.upper_arm, "upper_arm")
+    r_fa = _lever_world(arm.fore_segment, arm.fore_sensor, arm.forearm_length,
+                        levers.forearm, "forearm")
+    elbow = arm.upper_arm_length * segment_axis(arm.upper_segment)
+    # the rotation part of each sensor's motion, differentiated with the same second
+    # difference the path is fitted with (consistent discretisation, no numerical alpha)
+    est_ua = a_ua - second_difference(r_ua, arm.fs)
+    est_fa = a_fa - second_difference(elbow + r_fa, arm.fs)
+    scale_ua, scale_fa = motion.upper_rotation, motion.fore_rotation
+    floor = settings.acceleration_noise**2 + settings.acceleration_noise_density**2 * arm.fs / 2
+    # the sensors' own noise, measured where it is pure noise: the still start window
+    floor_ua, floor_fa = floor, floor
+    if arm.start >= 10:
+        floor_ua = max(floor, float(np.nanmean(est_ua[1:arm.start - 1] ** 2)))
+        floor_fa = max(floor, float(np.nanmean(est_fa[1:arm.start - 1] ** 2)))
+    weight_ua = 1.0 / (floor_ua + (settings.lever_uncertainty * scale_ua) ** 2)
+    weight_fa = 1.0 / (floor_fa + (settings.lever_uncertainty * scale_fa) ** 2)
+    combined = (est_ua * weight_ua[:, None] + est_fa * weight_fa[:, None]) / (
+        weight_ua + weight_fa)[:, None]
+    rest = motion.still
+    weight = weight_ua + weight_fa
+    # a shoulder whose acceleration stays within its noise for a while is not moving: the
+    # normalised energy w |a|^2 / 3 averaged over the window is about 1 for pure noise
+    energy = np.sum(combined**2, axis=1) * weight / 3.0
+    half = max(1, int(round(settings.quiet_window * arm.fs)))
+    kernel = np.ones(2 * half + 1) / (2 * half + 1)
+    local = np.convolve(np.concatenate([np.full(half, energy[0]), energy,
+                                        np.full(half, energy[-1])]), kernel, mode="valid")
+    quiet = _all_within(local < settings.quiet_energy, half)
+    return {"acceleration": combined, "weight": weight, "rest": rest | quiet,
+            "still": rest, "quiet": quiet, "upper": est_ua, "forearm": est_fa}
+
+
+def _all_within(flags: np.ndarray, half: int) -> np.ndarray:
+    """True where ``flags`` holds for every sample within +-half samples."""
+    bad = (~flags).astype(np.int64)
+    csum = np.concatenate([[0], np.cumsum(bad)])
+    n = len(flags)
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+    return (csum[hi] - csum[lo]) == 0
+
+
+def _accumulate(bands: np.ndarray, rhs: np.ndarray, first: np.ndarray, coeffs, weights,
+                targets) -> None:
+    """Add residual rows ``sum_i c_i p[first+i] - target`` to the normal equations.
+
+    ``bands`` is the upper banded form of the symmetric matrix (``solveh_banded``,
+    ``bands[u + i - j, j] = M[i, j]``), ``rhs`` (N, D).  ``first`` must be strictly
+    increasing (each row touches distinct samples per coefficient), so plain fancy-index
+    additions are exact and no ``np.add.at`` is needed.
+    """
+    u = bands.shape[0] - 1
+    contiguous = len(first) and first[-1] - first[0] == len(first) - 1
+    for i, ci in enumerate(coeffs):
+        # a run of consecutive rows (the acceleration rows) is added through slices
+        rows = slice(first[0] + i, first[-1] + i + 1) if contiguous else first + i
+        if targets is not None:
+            rhs[rows] += (weights * ci)[:, None] * targets
+        for j in range(i, len(coeffs)):
+            columns = slice(first[0] + j, first[-1] + j + 1) if contiguous else first + j
+            bands[u + i - j, columns] += weights * ci * coeffs[j]
+
+
+def _normal_equations(acceleration, weight, rest, fs, settings):
+    n = len(acceleration)
+    dt = 1.0 / fs
+    bands = np.zeros((3, n))
+    rhs = np.zeros((n, 3))
+    ok = np.all(np.isfinite(acceleration[1:-1]), axis=1) & np.isfinite(weight[1:-1])
+    w_acc = np.where(ok, weight[1:-1], 0.0)
+    target = np.where(ok[:, None], acceleration[1:-1], 0.0)
+    _accumulate(bands, rhs, np.arange(n - 2), (1 / dt**2, -2 / dt**2, 1 / dt**2), w_acc,
+                target)
+    still = np.flatnonzero(rest[:-1])
+    if len(still):
+        w_rest = np.full(len(still), 1.0 / settings.rest_velocity**2)
+        _accumulate(bands, rhs, still, (-1 / dt, 1 / dt), w_rest, None)
+    return bands, rhs
+
+
+def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, fs: float,
+               start: int, settings: ShoulderSettings | None = None,
+               anchor: np.ndarray | None = None) -> np.ndarray:
+    """The regularised least-squares shoulder path (N, 3), m (see the module docstring).
+
+    One banded factorisation serves the three axes.  ``anchor``, if given ((3,) or
+    (K, 3)), pins the first K samples to those positions (streaming windows).
+    """
+    from scipy.linalg import solveh_banded
+
+    settings = settings or ShoulderSettings()
+    bands, rhs = _normal_equations(acceleration, weight, rest, fs, settings)
+    n = len(acceleration)
+    pin = 1e10
+    base = np.full(n, 1.0 / settings.excursion**2)
+    base[:start] = pin
+    if anchor is not None:
+        anchor = np.atleast_2d(anchor)
+        for k, position in enumerate(anchor):
+            base[k] += pin
+            rhs[k] += pin * position
+    bands[2] += base
+    return solveh_banded(bands, rhs, lower=False)
+
+
+def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
+                      settings: ShoulderSettings | None = None,
+                      source: str = "recording", motion: SensorMotion | None = None
+                      ) -> np.ndarray:
+    """armtrack's shoulder displacement from its start position, world frame, m (N, 3).
+
+    ``motion``, if given, is :func:`sensor_motion` of ``arm`` computed beforehand with the
+    same ``settings``.
+
+    A path leaving ``MAX_PLAUSIBLE_EXCURSION`` (the humeral head does not travel that far
+    from its rest position) means the accelerations carry an error the model does not
+    explain, typically gravity leaking through an orientation error; the path is then
+    solved again with a tight excursion prior and a warning is given.
+    """
+    import warnings
+
+    from armtrack.core.errors import ArmtrackWarning
+
+    settings = settings or ShoulderSettings()
+    parts = shoulder_acceleration(arm, levers, settings, motion)
+    path = solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs, arm.start,
+                      settings)
+    peak = float(np.nanmax(np.linalg.norm(path, axis=1), initial=0.0))
+    if peak > MAX_PLAUSIBLE_EXCURSION:
+        warnings.warn(f"{source}: shoulder estimate implausible (up to {100 * peak:.0f} cm); "
+                      f"re-solved with its excursion held to ~{100 * FALLBACK_EXCURSION:.0f} cm "
+                      "(check the orientation: accelerations look biased)", ArmtrackWarning,
+                      stacklevel=2)
+        tight = ShoulderSettings(**{**asdict(settings), "excursion": FALLBACK_EXCURSION})
+        path = solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs,
+                          arm.start, tight)
+    return path
+
+
+class StreamingShoulder:
+    """Fixed-lag version of :func:`estimate_shoulder`: bounded latency for live use.
+
+    Feed chunks of :func:`shoulder_acceleration` output (acceleration, weight, rest);
+    each call returns the positions that are now ``lag`` s old.  Every solve covers the
+    last ``window`` s, with its first two samples pinned to what was already output
+    (position and velocity stay continuous).
+
+    Parameters
+    ----------
+    fs : float
+        Hz.
+    start : int
+        Samples of the static start (pinned at 0).
+    lag : float
+        Latency, s.
+    window : float
+        Length of the sliding least-squares window, s (> lag).
+    """
+
+    def __init__(self, fs: float, start: int, lag: float = 1.0, window: float = 8.0,
+                 settings: ShoulderSettings | None = None):
+        if window <= lag:
+            raise ValueError("window must be longer than lag")
+        self.fs, self.start = fs, start
+        self.lag_samples = max(1, int(round(lag * fs)))
+        self.window_samples = max(int(round(window * fs)), self.lag_samples + 3)
+        self.settings = settings or ShoulderSettings()
+        self._acc = np.zeros((0, 3))
+        self._weight = np.zeros(0)
+        self._rest = np.zeros(0, dtype=bool)
+        self._offset = 0  # absolute index of the buffer's first sample
+        self._done = np.zeros((0, 3))  # output positions still inside the buffer
+        self._emitted = 0
+
+    def _solve(self, upto: int) -> np.ndarray:
+        """Solve over the buffer and return the new positions up to absolute ``upto``."""
+        pinned = min(2, len(self._done))
+        anchors = self._done[:pinned] if self._emitted else None
+        path = solve_path(self._acc, self._weight, self._rest, self.fs,
+                          max(0, self.start - self._offset), self.settings,
+                          anchor=anchors)
+        fresh = path[self._emitted - self._offset:upto - self._offset]
+        self._done = np.vstack([self._done, fresh])
+        self._emitted = upto
+        return fresh
+
+    def update(self, acceleration, weight, rest) -> np.ndarray:
+        """Add (M, 3), (M,), (M,) samples; returns the newly final positions (K, 3), m."""
+        self._acc = np.vstack([self._acc, acceleration])
+        self._weight = np.concatenate([self._weight, weight])
+        self._rest = np.concatenate([self._rest, rest])
+        ready = self._offset + len(self._acc) - self.lag_samples
+        if ready <= self._emitted:
+            return np.zeros((0, 3))
+        fresh = self._solve(ready)
+        drop = max(0, len(self._acc) - self.window_samples)
+        drop = min(drop, self._emitted - self._offset - 2)  # keep two output samples
+        if drop > 0:
+            self._acc, self._weight = self._acc[drop:], self._weight[drop:]
+            self._rest, self._done = self._rest[drop:], self._done[drop:]
+            self._offset += drop
+        return fresh
+
+    def finish(self) -> np.ndarray:
+        """Positions of the last ``lag`` s (at the end of a recording)."""
+        total = self._offset + len(self._acc)
+        if total <= self._emitted:
+            return np.zeros((0, 3))
+        return self._solve(total)
+
+
+# ---------------------------------------------------------------------------------------
+# The paper's estimator (Zhou et al. 2008, eqs. 6-9)
+
+LAMBDA_FORMAT = "armtrack-lambda/1"
+MIN_REPETITIONS = 10
+MAX_CALIBRATION_SHOULDER_MOTION = 0.02  # m
+
+
+def _double_integral(a: np.ndarray, fs: float) -> np.ndarray:
+    """Double integral from rest (trapezoidal), (N, 3)."""
+    dt = 1.0 / fs
+    v = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (a[1:] + a[:-1]) * dt, axis=0)])
+    return np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (v[1:] + v[:-1]) * dt, axis=0)])
+
+
+def paper_terms(arm: ArmSignals) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(II a_e - Pe, Sb, II a_e)`` of the paper with ``Ps`` left out, each (N, 3), m.
+
+    The accelerations are low-passed at 10 Hz (the paper's filter) before integration.
+    """
+    from armtrack.core.signals import PAPER_ACC_LOWPASS_HZ, lowpass
+
+    a_e = lowpass(free_acceleration(arm.upper_sensor, arm.upper_acc, arm.start), arm.fs,
+                  PAPER_ACC_LOWPASS_HZ)
+    a_w = lowpass(free_acceleration(arm.fore_sensor, arm.fore_acc, arm.start), arm.fs,
+                  PAPER_ACC_LOWPASS_HZ)
+    elbow = arm.upper_arm_length * segment_axis(arm.upper_segment)
+    forearm = arm.forearm_length * segment_axis(arm.fore_segment)
+    pe = elbow - elbow[:arm.start].mean(axis=0)
+    dw = forearm - forearm[:arm.start].mean(axis=0)
+    ii_e, ii_w = _double_integral(a_e, arm.fs), _double_integral(a_w, arm.fs)
+    return ii_e - pe, ii_w - ii_e - dw, ii_e
+
+
+@dataclass
+class LambdaCalibration:
+    """λ of the paper's shoulder estimator, with its provenance.
+
+    Attributes
+    ----------
+    lam : list of float
+        ``[λ11, λ22, λ33]`` (dimensionless).
+    degree : int
+        Polynomial degree of the regression.
+    residual_rms : list of float
+        Per axis, RMS of ``dSa/dt - λ dSb/dt`` over the calibration, m/s.
+    source, subject : str
+        Calibration file and its subject label.
+    sampling_frequency : float
+        Hz of the calibration recording.
+    repetitions : int
+        Movement repetitions counted in it.
+    upper_arm_length, forearm_length : float
+        m, as used for the fit.
+    orientation_method : str
+        Tracking method whose orientations made ``Sa`` and ``Sb``.
+    created : str
+        ISO date and time.
+    """
+
+    lam: list
+    degree: int
+    residual_rms: list
+    source: str
+    subject: str | None
+    sampling_frequency: float
+    repetitions: int
+    upper_arm_length: float
+    forearm_length: float
+    orientation_method: str = "zhou2008"
+    created: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(
+        timespec="seconds"))
+    format: str = LAMBDA_FORMAT
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        if path.exists():
+            raise ArmtrackError(path, "exists already; not overwritten")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(asdict(self), indent=2) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> LambdaCalibration:
+        path = Path(path)
+        if not path.exists():
+            raise ArmtrackError(path, "λ calibration file not found")
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ArmtrackError(path, f"invalid JSON ({exc.msg})") from None
+        if not isinstance(data, dict) or data.get("format") != LAMBDA_FORMAT:
+            raise ArmtrackError(path, f"not an armtrack λ calibration (format {LAMBDA_FORMAT})")
+        try:
+            return cls(**data)
+        except TypeError as exc:
+            raise ArmtrackError(path, f"malformed λ calibration ({exc})") from None
+
+    def check_applies(self, subject: str | None, fs: float, source: str | Path) -> None:
+        """Refuse a calibration from another subject or sampling rate."""
+        if self.subject and subject and self.subject != subject:
+            raise ArmtrackError(source, f"λ calibration is for sub-{self.subject}, the "
+                                f"recording is sub-{subject}")
+        if not np.isclose(self.sampling_frequency, fs):
+            raise ArmtrackError(source, f"λ calibration was made at {self.sampling_frequency:g} "
+                                f"Hz, the recording is {fs:g} Hz")
+
+
+def count_repetitions(flexion: np.ndarray, fs: float, prominence: float = np.deg2rad(20)) -> int:
+    """Movement repetitions: peaks of elbow flexion (rad, (N,)) of at least ``prominence``."""
+    from scipy.signal import find_peaks
+
+    peaks, _ = find_peaks(np.nan_to_num(flexion), prominence=prominence,
+                          distance=max(1, int(0.5 * fs)))
+    return len(peaks)
+
+
+def fit_lambda(sa: np.ndarray, sb: np.ndarray, fs: float, degree: int = 3):
+    """λ per axis from polynomial fits of ``Sa(t)`` and ``Sb(t)`` (the KKT condition).
+
+    Returns ``(lam (3,), residual_rms (3,))``.
+    """
+    t = np.arange(len(sa)) / fs
+    scale = max(t[-1], 1e-9)
+    lam, residual = np.zeros(3), np.zeros(3)
+    for axis in range(3):
+        ca = np.polynomial.polynomial.polyfit(t / scale, sa[:, axis], degree)
+        cb = np.polynomial.polynomial.polyfit(t / scale, sb[:, axis], degree)
+        da = np.polynomial.polynomial.polyval(t / scale, np.polynomial.polynomial.polyder(ca))
+        db = np.polynomial.polynomial.polyval(t / scale, np.polynomial.polynomial.polyder(cb))
+        denominator = float(db @ db)
+        lam[axis] = float(da @ db) / denominator if denominator > 0 else 0.0
+        residual[axis] = float(np.sqrt(np.mean((da - lam[axis] * db) ** 2))) / scale
+    return lam, residual
+
+
+def paper_shoulder(arm: ArmSignals, lam) -> np.ndarray:
+    """The paper's shoulder displacement ``Ps = II a_e - Pe - λ Sb`` (N, 3), m."""
+    sa_without_ps, sb, _ = paper_terms(arm)
+    return sa_without_ps - np.asarray(lam, dtype=float) * sb

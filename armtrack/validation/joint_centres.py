@@ -1,0 +1,220 @@
+"""Joint centres and joint angles from optical markers.
+
+Default landmark labels are those of the paper's marker set (and of the simulator):
+``wrist_centre``, ``lateral_epicondyle``, ``acromion``, ``trapezius``, ``C7``, ``T5``,
+``forearm_wand``, ``upper_arm_wand``, ``chair_top``, ``chair_bottom``; a label map renames
+them for another lab's set.
+
+Offsets (documented approximations for adults; use a functional centre where possible):
+
+- wrist centre: the marker itself (placed midway between the styloids);
+- elbow centre: ``EPICONDYLE_OFFSET`` (3 cm, about half the epicondylar width) medial of
+  the lateral epicondyle marker, along the elbow's flexion axis;
+- shoulder (humeral head) centre: ``ACROMION_OFFSET`` from the acromion marker in the trunk
+  frame, 4 cm below and 1 cm medial; or :func:`functional_centre`, a least-squares sphere fit
+  to humerus markers moving about a still shoulder (the idea of SCoRE with one segment's
+  markers expressed in the still trunk frame).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from armtrack.core.errors import ArmtrackError
+from armtrack.io.markers import MarkerTable
+
+DEFAULT_LABELS = {
+    "wrist": "wrist_centre", "epicondyle": "lateral_epicondyle", "acromion": "acromion",
+    "C7": "C7", "T5": "T5", "trapezius": "trapezius", "forearm_wand": "forearm_wand",
+    "upper_arm_wand": "upper_arm_wand", "chair_top": "chair_top",
+    "chair_bottom": "chair_bottom",
+}
+EPICONDYLE_OFFSET = 0.03  # m
+ACROMION_OFFSET = np.array([-0.01, 0.0, -0.04])  # m, trunk frame (lateral, anterior, up)
+MIN_FLEXION_FOR_AXIS = np.deg2rad(15.0)
+
+
+@dataclass
+class JointCentres:
+    """Joint centres (N, 3, m, optical frame) and how they were made."""
+
+    wrist: np.ndarray
+    elbow: np.ndarray
+    shoulder: np.ndarray
+    method: dict = field(default_factory=dict)
+
+
+def _unit(v):
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / norm
+
+
+def _fill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Hold the last valid row forwards (the first valid one backwards)."""
+    index = np.where(valid, np.arange(len(valid)), -1)
+    np.maximum.accumulate(index, out=index)
+    first = int(np.argmax(valid)) if valid.any() else 0
+    index[index < 0] = first
+    return values[index]
+
+
+def trunk_frame(table: MarkerTable, labels: dict | None = None,
+                start: int | None = None) -> np.ndarray:
+    """Trunk axes in the optical frame, (3, 3) columns lateral (right), anterior, up.
+
+    Up from the chair markers (bottom to top).  Lateral, made horizontal: the upper-arm
+    wand's direction in the start pose (first ``start`` frames, arm hanging, wand on the
+    lateral upper arm) when there is one, else C7 towards the acromion.  The trunk is taken
+    as still.
+    """
+    labels = {**DEFAULT_LABELS, **(labels or {})}
+    up = np.nanmean(table.marker(labels["chair_top"]) - table.marker(labels["chair_bottom"]),
+                    axis=0)
+    up /= np.linalg.norm(up)
+    lateral = np.full(3, np.nan)
+    if start and labels["upper_arm_wand"] in table.positions:
+        arm_mid = 0.5 * (table.marker(labels["acromion"]) + table.marker(labels["epicondyle"]))
+        wand = (table.marker(labels["upper_arm_wand"]) - arm_mid)[:start]
+        wand = wand[np.all(np.isfinite(wand), axis=1)]
+        if len(wand):
+            lateral = wand.mean(axis=0)
+    if not np.all(np.isfinite(lateral)):
+        lateral = np.nanmean(table.marker(labels["acromion"]) - table.marker(labels["C7"]),
+                             axis=0)
+    lateral -= (lateral @ up) * up
+    lateral /= np.linalg.norm(lateral)
+    return np.column_stack([lateral, np.cross(up, lateral), up])
+
+
+def flexion_axis(shoulder, elbow, wrist, fallback: np.ndarray | None = None) -> np.ndarray:
+    """The elbow's flexion (lateral) axis (N, 3): ``upper arm x forearm``, held where the
+    elbow is too straight to define it (``fallback`` where never defined)."""
+    upper = _unit(elbow - shoulder)
+    fore = _unit(wrist - elbow)
+    cross = np.cross(upper, fore)
+    valid = np.linalg.norm(cross, axis=1) > np.sin(MIN_FLEXION_FOR_AXIS)
+    valid &= np.all(np.isfinite(cross), axis=1)
+    if not valid.any():
+        if fallback is None:
+            raise ValueError("elbow never flexes enough to define its axis")
+        return np.tile(fallback, (len(upper), 1))
+    return _fill(_unit(cross), valid)
+
+
+def sphere_fit(points: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Common centre (3,) and radii of marker paths on spheres about one point.
+
+    Linear least squares: ``|p|^2 = 2 c.p + (r^2 - |c|^2)`` per marker, shared ``c``.
+    """
+    rows, rhs = [], []
+    for k, path in enumerate(points):
+        p = path[np.all(np.isfinite(path), axis=1)]
+        block = np.zeros((len(p), 3 + len(points)))
+        block[:, :3] = 2 * p
+        block[:, 3 + k] = 1.0
+        rows.append(block)
+        rhs.append(np.sum(p**2, axis=1))
+    a, b = np.vstack(rows), np.concatenate(rhs)
+    if len(b) < 4 + len(points):
+        raise ValueError("too few marker positions for a sphere fit")
+    solution = np.linalg.lstsq(a, b, rcond=None)[0]
+    centre = solution[:3]
+    radii = np.sqrt(solution[3:] + centre @ centre)
+    return centre, radii
+
+
+def functional_centre(table: MarkerTable, labels: dict | None = None) -> np.ndarray:
+    """Shoulder centre (3,) from the humerus markers of a trial with the shoulder still."""
+    labels = {**DEFAULT_LABELS, **(labels or {})}
+    paths = [table.marker(labels["epicondyle"])]
+    if labels["upper_arm_wand"] in table.positions:
+        paths.append(table.marker(labels["upper_arm_wand"]))
+    centre, _ = sphere_fit(paths)
+    return centre
+
+
+def joint_centres(table: MarkerTable, labels: dict | None = None, *,
+                  direct: dict | None = None, shoulder: str = "acromion",
+                  start: int | None = None) -> JointCentres:
+    """Wrist, elbow and shoulder centres from markers.
+
+    Parameters
+    ----------
+    table : MarkerTable
+    labels : dict, optional
+        Landmark name to marker label (see :data:`DEFAULT_LABELS`).
+    direct : dict, optional
+        ``{"wrist": LABEL, "elbow": LABEL, "shoulder": LABEL}``: take those markers as the
+        joint centres with no anatomical offset (the CLI's ``--markers``).
+    shoulder : {"acromion", "functional"}
+        Shoulder from the acromion with the documented offset, or the sphere fit.
+    start : int, optional
+        Frames of the static start pose (for the trunk's lateral axis).
+    """
+    labels = {**DEFAULT_LABELS, **(labels or {})}
+    source = table.source or "markers"
+    if direct:
+        missing = {"wrist", "elbow", "shoulder"} - set(direct)
+        if missing:
+            raise ArmtrackError(source, f"--markers lacks {', '.join(sorted(missing))}")
+        return JointCentres(*(table.marker(direct[j]) for j in ("wrist", "elbow", "shoulder")),
+                            method={"direct": dict(direct)})
+    trunk = trunk_frame(table, labels, start)
+    wrist = table.marker(labels["wrist"])
+    epicondyle = table.marker(labels["epicondyle"])
+    if shoulder == "functional":
+        centre = functional_centre(table, labels)
+        shoulder_path = np.tile(centre, (table.n_frames, 1))
+    elif shoulder == "acromion":
+        shoulder_path = table.marker(labels["acromion"]) + trunk @ ACROMION_OFFSET
+    else:
+        raise ArmtrackError(None, f"unknown shoulder centre method {shoulder!r}")
+    fallback = trunk[:, 0]
+    if labels["upper_arm_wand"] in table.positions:  # a wand on the lateral upper arm
+        mid = 0.5 * (shoulder_path + epicondyle)
+        wand = _perpendicular(table.marker(labels["upper_arm_wand"]) - mid,
+                              _unit(epicondyle - shoulder_path))
+        fallback = np.nanmean(wand, axis=0)
+        fallback /= np.linalg.norm(fallback)
+    # the axis through the epicondyle is biased by the offset itself: refine the centre
+    elbow = epicondyle
+    for _ in range(4):
+        axis = flexion_axis(shoulder_path, elbow, wrist, fallback=fallback)
+        elbow = epicondyle - EPICONDYLE_OFFSET * axis
+    return JointCentres(wrist, elbow, shoulder_path,
+                        method={"shoulder": shoulder, "epicondyle_offset_m": EPICONDYLE_OFFSET,
+                                "acromion_offset_m": ACROMION_OFFSET.tolist()})
+
+
+def _perpendicular(vector, axis):
+    return _unit(vector - np.sum(vector * axis, axis=1, keepdims=True) * axis)
+
+
+def marker_angles(table: MarkerTable, centres: JointCentres, labels: dict | None = None,
+                  start: int | None = None) -> dict[str, np.ndarray]:
+    """Elbow flexion and (if both wands are there) forearm rotation, rad (N,).
+
+    Forearm rotation: the signed angle about the forearm axis from the upper-arm wand to the
+    forearm wand (both made perpendicular to the forearm axis), minus its mean over the
+    first ``start`` frames (the neutral start pose).
+    """
+    labels = {**DEFAULT_LABELS, **(labels or {})}
+    upper = _unit(centres.elbow - centres.shoulder)
+    fore = _unit(centres.wrist - centres.elbow)
+    out = {"elbow_flexion": np.arccos(np.clip(np.sum(upper * fore, axis=1), -1, 1))}
+    if labels["forearm_wand"] in table.positions and labels["upper_arm_wand"] in table.positions:
+        mid_fore = 0.5 * (centres.elbow + centres.wrist)
+        mid_upper = 0.5 * (centres.shoulder + centres.elbow)
+        w_fore = _perpendicular(table.marker(labels["forearm_wand"]) - mid_fore, fore)
+        w_upper = _perpendicular(table.marker(labels["upper_arm_wand"]) - mid_upper, fore)
+        angle = np.arctan2(np.sum(np.cross(w_upper, w_fore) * fore, axis=1),
+                           np.sum(w_upper * w_fore, axis=1))
+        if start:
+            ok = np.isfinite(angle[:start])
+            if ok.any():
+                angle = angle - np.angle(np.mean(np.exp(1j * angle[:start][ok])))
+        out["forearm_rotation"] = (angle + np.pi) % (2 * np.pi) - np.pi
+    return out

@@ -1,0 +1,277 @@
+"""Validation of a tracked recording against an optical reference.
+
+``validate(tracked, reference)`` puts both on the IMU clock and frame
+(:mod:`armtrack.validation.sync`),
+derives joint centres and angles from the markers (:mod:`armtrack.validation.joint_centres`) and
+computes the paper's statistics (:mod:`armtrack.validation.stats`) overall, cycle by cycle and as
+Bland-Altman limits.  :func:`write_validation` lays them out like Tables 2-5 of the paper.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.io.markers import MarkerTable, read_markers
+from armtrack.validation import joint_centres as jc
+from armtrack.validation import stats, sync
+
+JOINTS = ("wrist", "elbow", "shoulder")
+ANGLES = ("elbow_flexion", "forearm_rotation")
+START_SECONDS = 2.0
+
+
+@dataclass
+class Validation:
+    """Everything a validation produced.
+
+    Attributes
+    ----------
+    test : str
+        Name of the test (task), e.g. ``"reaching"``.
+    time : ndarray (N,)
+        IMU time, s.
+    tracked, reference : dict of str to ndarray
+        Joint positions (N, 3) m in the IMU frame, and angles (N,) deg.
+    positions, angles : DataFrame
+        Tables laid out like the paper's (Test, Location/Quantity, Mean, S.D., RMS,
+        Correlation, p-Value); positions in m, angles in deg.
+    cycles : DataFrame
+        Per-cycle statistics of each quantity.
+    bland_altman : DataFrame
+        Bias and limits of agreement per quantity and axis.
+    sync : dict
+        Lag (s), its correlation, the signal used, the fitted transform.
+    """
+
+    test: str
+    time: np.ndarray
+    tracked: dict
+    reference: dict
+    positions: pd.DataFrame
+    angles: pd.DataFrame
+    cycles: pd.DataFrame
+    bland_altman: pd.DataFrame
+    sync: dict = field(default_factory=dict)
+
+
+def read_tracked(path: str | Path) -> tuple[pd.DataFrame, float]:
+    """An ``armtrack track`` table and its sampling rate (from the time column)."""
+    path = Path(path)
+    if not path.exists():
+        raise ArmtrackError(path, "file not found")
+    try:
+        table = pd.read_csv(path, sep="\t")
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ArmtrackError(path, f"cannot parse ({exc})") from None
+    needed = ["time"] + [f"{j}_{a}" for j in JOINTS for a in "xyz"]
+    missing = [c for c in needed if c not in table.columns]
+    if missing:
+        raise ArmtrackError(path, f"not an armtrack track table: lacks {', '.join(missing)}")
+    steps = np.diff(table["time"].to_numpy())
+    if len(steps) < 2 or not np.all(steps > 0):
+        raise ArmtrackError(path, "time column is not strictly increasing")
+    return table, float(1.0 / np.median(steps))
+
+
+def _sync_signal(tracked: pd.DataFrame, fs: float, centres: jc.JointCentres,
+                 angles: dict):
+    """A frame-invariant signal for the lag: elbow flexion, else wrist speed."""
+    if "elbow_flexion" in tracked and "elbow_flexion" in angles:
+        imu = np.deg2rad(tracked["elbow_flexion"].to_numpy())
+        if np.nanmax(imu) - np.nanmin(imu) > np.deg2rad(10):
+            return "elbow_flexion", imu, angles["elbow_flexion"]
+    wrist = tracked[[f"wrist_{a}" for a in "xyz"]].to_numpy()
+    return "wrist_speed", _speed(wrist, fs, fs / 2.5), None
+
+
+#: reference angles that can drive the cycles, and the range (deg) they must span
+CYCLE_ANGLES = ("forearm_rotation", "elbow_flexion")
+CYCLE_ANGLE_RANGE = 30.0
+#: range (m) a wrist signal must span to drive the cycles
+CYCLE_POSITION_RANGE = 0.02
+
+
+def _cycles(wrist: np.ndarray, angles: dict, fs: float, start: int) -> tuple[str | None, list]:
+    """Cycles of the reference movement and the signal that cut them.
+
+    Candidates: the wrist path along its main direction; along its first two directions
+    over its working part (:func:`stats.active_span`: repetitions around a posture away
+    from the start, as in reaching); the forearm rotation and elbow flexion angles
+    (rotation tests, where the wrist barely moves).  Each must span a real range
+    (:data:`CYCLE_POSITION_RANGE`, :data:`CYCLE_ANGLE_RANGE`) and cut regular cycles;
+    the one with the most cycles wins, the first listed on ties.
+    """
+    positions = {"wrist": stats.principal_signal(wrist)}
+    span = stats.active_span(wrist, start)
+    if span is not None:
+        for component in (0, 1):
+            signal = np.full(len(wrist), np.nan)
+            signal[span] = stats.principal_signal(wrist[span], component)
+            positions[f"wrist, working part, direction {component + 1}"] = signal
+    candidates = [(name, signal, CYCLE_POSITION_RANGE) for name, signal in positions.items()]
+    candidates += [(key, angles[key], CYCLE_ANGLE_RANGE) for key in CYCLE_ANGLES
+                   if key in angles]
+    best_name, best = None, []
+    for name, signal, needed in candidates:
+        if np.isfinite(signal).sum() < 3 or np.nanmax(signal) - np.nanmin(signal) < needed:
+            continue
+        cycles = stats.segment_cycles(signal, fs)
+        if stats.regular_cycles(cycles) and len(cycles) > len(best):
+            best_name, best = name, cycles
+    return best_name, best
+
+
+def _speed(path: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
+    """Speed (N,) of a (N, 3) path, low-passed at ``cutoff`` Hz (gaps filled first)."""
+    from armtrack.core.signals import lowpass
+
+    ok = np.all(np.isfinite(path), axis=1)
+    t = np.arange(len(path))
+    filled = np.column_stack([np.interp(t, t[ok], path[ok, k]) for k in range(3)])
+    smooth = lowpass(filled, fs, cutoff)
+    speed = np.linalg.norm(np.gradient(smooth, 1.0 / fs, axis=0), axis=1)
+    speed[~ok] = np.nan
+    return speed
+
+
+def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
+             direct: dict | None = None, labels: dict | None = None, test: str | None = None,
+             shoulder_centre: str = "acromion", max_lag: float = 3.0,
+             periodic: bool = True) -> Validation:
+    """Compare an ``armtrack track`` output with an optical reference.
+
+    Parameters
+    ----------
+    tracked_path : path
+        TSV written by ``armtrack track``.
+    reference : path or MarkerTable
+        C3D, TRC, CODA-style TSV or BIDS-Motion optical recording.
+    direct : dict, optional
+        Joint centre to marker label with no anatomical offset (``--markers``).
+    labels : dict, optional
+        Landmark to marker label for the default joint-centre model.
+    test : str, optional
+        Name in the tables; from the file names' ``task`` entity by default.
+    shoulder_centre : {"acromion", "functional"}
+    max_lag : float
+        Clock-offset search window, s.
+    periodic : bool
+        Also analyse cycle by cycle.
+    """
+    from armtrack.io.bids import parse_entities
+
+    tracked, fs = read_tracked(tracked_path)
+    table = reference if isinstance(reference, MarkerTable) else read_markers(reference)
+    source = table.source or str(reference)
+    test = test or parse_entities(tracked_path).get("task") or parse_entities(
+        source).get("task") or "test"
+    start_frames = int(START_SECONDS * table.sampling_frequency)
+    centres = jc.joint_centres(table, labels, direct=direct, shoulder=shoulder_centre,
+                               start=start_frames)
+    marker_angles = {} if direct else jc.marker_angles(table, centres, labels, start_frames)
+
+    name, imu_signal, optical_signal = _sync_signal(tracked, fs, centres, marker_angles)
+    if optical_signal is None:
+        optical_signal = _speed(centres.wrist, table.sampling_frequency, fs / 2.5)
+    lag = sync.estimate_lag(imu_signal, fs, optical_signal, table.sampling_frequency,
+                            max_lag=max_lag, source=source)
+    n = len(tracked)
+    if table.n_frames / table.sampling_frequency < (n / fs) + lag.seconds - 1e-9:
+        warnings.warn(f"{source}: the reference ends before the IMU recording "
+                      f"({table.n_frames / table.sampling_frequency:.2f} s of optical data, "
+                      f"IMU needs {(n / fs) + lag.seconds:.2f} s); only the overlap is "
+                      "compared", ArmtrackWarning, stacklevel=2)
+    reference_joints = {j: sync.on_imu_clock(getattr(centres, j), table.sampling_frequency,
+                                             lag.seconds, fs, n) for j in JOINTS}
+    tracked_joints = {j: tracked[[f"{j}_{a}" for a in "xyz"]].to_numpy() for j in JOINTS}
+    valid = np.all([np.all(np.isfinite(reference_joints[j]), axis=1) for j in JOINTS], axis=0)
+    if valid.sum() < 10:
+        raise ArmtrackError(source, "no overlap between the recordings after synchronisation")
+    rotation, translation, reference_joints = sync.align(tracked_joints, reference_joints, valid)
+    reference_angles = {}
+    for key, values in marker_angles.items():
+        resampled = sync.on_imu_clock(values[:, None], table.sampling_frequency, lag.seconds,
+                                      fs, n)[:, 0]
+        reference_angles[key] = np.rad2deg(resampled)
+    tracked_angles = {k: tracked[k].to_numpy() for k in ANGLES if k in tracked}
+
+    position_rows, angle_rows, cycle_rows, ba_rows = [], [], [], []
+    cycles, driver = [], None
+    if periodic:
+        driver, cycles = _cycles(np.where(valid[:, None], reference_joints["wrist"], np.nan),
+                                 reference_angles, fs, int(START_SECONDS * fs))
+    for joint in JOINTS:
+        row = stats.agreement(tracked_joints[joint], reference_joints[joint])
+        position_rows.append({"Test": test, "Location": joint.capitalize(),
+                              **{c: row[c] for c in stats.STAT_COLUMNS}})
+        ba = stats.bland_altman(tracked_joints[joint], reference_joints[joint])
+        for axis, r in zip("xyz", ba.itertuples(), strict=True):
+            ba_rows.append({"quantity": joint, "axis": axis, "bias": r.bias, "lower": r.lower,
+                            "upper": r.upper, "unit": "m"})
+        if cycles:
+            per = stats.cycle_agreement(tracked_joints[joint], reference_joints[joint], cycles)
+            per.insert(0, "quantity", joint)
+            cycle_rows.append(per)
+    for key in ANGLES:
+        if key in tracked_angles and key in reference_angles:
+            row = stats.agreement(tracked_angles[key], reference_angles[key])
+            angle_rows.append({"Test": test, "Quantity": key.replace("_", " "),
+                               **{c: row[c] for c in stats.STAT_COLUMNS}})
+            ba = stats.bland_altman(tracked_angles[key], reference_angles[key])
+            ba_rows.append({"quantity": key, "axis": "-", "bias": ba.bias[0],
+                            "lower": ba.lower[0], "upper": ba.upper[0], "unit": "deg"})
+            if cycles:
+                per = stats.cycle_agreement(tracked_angles[key], reference_angles[key], cycles)
+                per.insert(0, "quantity", key)
+                cycle_rows.append(per)
+    return Validation(
+        test=test, time=tracked["time"].to_numpy(),
+        tracked={**tracked_joints, **tracked_angles},
+        reference={**reference_joints, **reference_angles},
+        positions=pd.DataFrame(position_rows),
+        angles=pd.DataFrame(angle_rows, columns=["Test", "Quantity", *stats.STAT_COLUMNS]),
+        cycles=pd.concat(cycle_rows, ignore_index=True) if cycle_rows else pd.DataFrame(),
+        bland_altman=pd.DataFrame(ba_rows),
+        sync={"lag_s": lag.seconds, "correlation": lag.correlation, "signal": name,
+              "rotation_imu_from_reference": rotation.tolist(),
+              "translation_imu_from_reference_m": translation.tolist(),
+              "samples_compared": int(valid.sum()), "cycles": len(cycles),
+              "cycle_signal": driver,
+              "joint_centres": centres.method, "reference": source},
+    )
+
+
+def write_validation(result: Validation, out_dir: str | Path, *, figures: bool = True) -> dict:
+    """Write ``positions.tsv``, ``angles.tsv``, ``cycles.tsv``, ``bland_altman.tsv``,
+    ``sync.json`` and the figures into ``out_dir`` (never overwriting)."""
+    out = Path(out_dir)
+    targets = [out / n for n in ("positions.tsv", "angles.tsv", "sync.json")]
+    for target in targets:
+        if target.exists():
+            raise ArmtrackError(target, "exists already; not overwritten")
+    out.mkdir(parents=True, exist_ok=True)
+    written = {}
+    result.positions.to_csv(out / "positions.tsv", sep="\t", index=False, float_format="%.4f")
+    written["positions"] = out / "positions.tsv"
+    if len(result.angles):
+        result.angles.to_csv(out / "angles.tsv", sep="\t", index=False, float_format="%.3f")
+        written["angles"] = out / "angles.tsv"
+    if len(result.cycles):
+        result.cycles.to_csv(out / "cycles.tsv", sep="\t", index=False, float_format="%.5f")
+        written["cycles"] = out / "cycles.tsv"
+    result.bland_altman.to_csv(out / "bland_altman.tsv", sep="\t", index=False,
+                               float_format="%.5f")
+    (out / "sync.json").write_text(json.dumps(result.sync, indent=2) + "\n")
+    written["sync"] = out / "sync.json"
+    if figures:
+        from armtrack.reports import plots
+
+        written.update(plots.validation_figures(result, out))
+    return written
