@@ -8,7 +8,7 @@ import pytest
 from armtrack.core import signals
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.rotations import from_rotation, quat_from_rotvec, quat_multiply, to_rotation
-from armtrack.tracking import calibration, kinematics, orientation, parallel
+from armtrack.tracking import calibration, kinematics, orientation
 from armtrack.tracking.pipeline import track
 from armtrack.validation.metrics import aligned_position_errors, rms
 
@@ -235,76 +235,6 @@ def test_smooth_slowly_matches_direct_gaussian():
     fast = calibration.smooth_slowly(x, 400.0)
     direct = gaussian_filter1d(x, 400.0, mode="nearest")
     assert np.abs(fast - direct)[2000:-2000].max() < 0.01 * np.ptp(direct)
-
-
-def test_parallel_vqf_equals_sequential(sessions, monkeypatch):
-    s = sessions("reaching")
-    sensors = [(p.gyr, p.acc, p.mag) for p in s.imu.points.values()]
-    sequential = orientation.vqf_orientations(sensors, 25.0)
-    monkeypatch.setattr(parallel, "PARALLEL_SAMPLES", 1)
-    forked = orientation.vqf_orientations(sensors, 25.0)
-    for a, b in zip(sequential, forked, strict=True):
-        assert np.array_equal(a, b)
-
-
-def _warn_and_square(x):
-    warnings.warn("from the child", ArmtrackWarning, stacklevel=1)
-    return x**2, {"pid": __import__("os").getpid()}
-
-
-def _fail(x):
-    raise ValueError(f"bad {x}")
-
-
-def test_forked_work_returns_results_and_warnings():
-    import os
-
-    collect = parallel.start(_warn_and_square, np.arange(5.0))
-    with pytest.warns(ArmtrackWarning, match="from the child"):
-        squares, info = collect()
-    assert np.array_equal(squares, np.arange(5.0) ** 2) and info["pid"] != os.getpid()
-    with pytest.raises(ValueError, match="bad 3"):  # the child's error is raised here
-        parallel.start(_fail, 3)()
-
-
-def _prepare(x):
-    warnings.warn("prepared", ArmtrackWarning, stacklevel=1)
-    return x * 2, __import__("os").getpid()
-
-
-def _finish(state, y):
-    doubled, pid = state
-    return doubled + y, pid
-
-
-def test_staged_work_takes_its_second_arguments_later():
-    import os
-
-    for fork in (True, False):
-        job = parallel.Staged(_prepare, _finish, np.arange(3.0), fork=fork)
-        job.send(np.ones(3))
-        with pytest.warns(ArmtrackWarning, match="prepared"):
-            total, pid = job.result()
-        assert np.array_equal(total, [1.0, 3.0, 5.0]) and (pid != os.getpid()) == fork
-    waiting = parallel.Staged(_prepare, _finish, np.arange(3.0))
-    child = waiting._pid
-    waiting.cancel()  # an error before send(): the child must not linger
-    with pytest.raises(ChildProcessError):
-        os.waitpid(child, os.WNOHANG)
-    with pytest.raises(RuntimeError, match="send"):
-        parallel.Staged(_prepare, _finish, 1.0, fork=False).result()
-
-
-def test_forked_shoulder_equals_in_process(sessions, monkeypatch):
-    s = sessions("shrugging")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ArmtrackWarning)  # the elbow barely flexes: roll 0
-        here = track(s.imu, L_UA, L_FA)
-        monkeypatch.setattr(parallel, "PARALLEL_SAMPLES", 1)
-        forked = track(s.imu, L_UA, L_FA)
-    assert np.array_equal(here.shoulder, forked.shoulder)
-    assert np.array_equal(here.wrist, forked.wrist)
-    assert np.abs(here.shoulder).max() > 0.005  # the shrug moved it: a real path compared
 
 
 def test_euler_yxy_matches_scipy():

@@ -13,9 +13,12 @@ from scipy.spatial.transform import Rotation
 from armtrack.cli import main
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io import markers
+from armtrack.io.markers import read_markers
+from armtrack.io.track_table import read_track_table
+from armtrack.reports.validation_files import write_validation
 from armtrack.simulate import OpticalSettings, simulate_task
 from armtrack.validation import designed_paths, joint_centres, stats, sync
-from armtrack.validation.validate import validate, write_validation
+from armtrack.validation.validate import validate
 
 from .conftest import GEOMETRY
 
@@ -81,7 +84,7 @@ def test_rotation_cycles_follow_the_forearm(tmp_path):
          "forearm_length": [GEOMETRY.forearm_length]}, index=["01"]))
     out = tmp_path / "track.tsv"
     assert main(["track", str(written["imu"]), "--out", str(out), "--quiet"]) == 0
-    result = validate(out, written["optical"])
+    result = validate(read_track_table(out), read_markers(written["optical"]))
     assert result.sync["cycle_signal"] == "forearm_rotation" and result.sync["cycles"] >= 3
     rotation = result.cycles[result.cycles["quantity"] == "forearm_rotation"]
     assert len(rotation) == result.sync["cycles"] and (rotation["RMS"] < 5).all()
@@ -203,7 +206,7 @@ def tracked(tmp_path_factory):
 
 def test_validate_recovers_lag_and_agrees(tracked, tmp_path):
     out, optical, session = tracked
-    result = validate(out, optical)
+    result = validate(read_track_table(out), read_markers(optical))
     assert abs(result.sync["lag_s"] - 0.27) < 0.01
     pos = result.positions.set_index("Location")
     assert list(result.positions.columns) == ["Test", "Location", "Mean", "S.D.", "RMS",
@@ -248,13 +251,13 @@ def test_short_reference_warns_and_disjoint_fails(tracked):
                                 {k: v[: int(0.7 * len(v))] for k, v in table.positions.items()},
                                 "short.c3d")
     with pytest.warns(ArmtrackWarning, match="ends before"):
-        result = validate(out, short)
+        result = validate(read_track_table(out), short)
     assert result.sync["samples_compared"] < 0.75 * len(result.time)
     shifted = markers.MarkerTable(table.sampling_frequency,
                                   {k: np.vstack([np.full((2000, 3), np.nan), v])
                                    for k, v in table.positions.items()}, "late.c3d")
     with pytest.raises(ArmtrackError):
-        validate(out, shifted, max_lag=2.0)
+        validate(read_track_table(out), shifted, max_lag=2.0)
 
 
 @pytest.mark.parametrize("shape,radius_error", [("circle", 0.0), ("circle", 0.01),

@@ -22,7 +22,6 @@ def _positive(value: str) -> float:
 def _cmd_simulate(args) -> int:
     from armtrack.io import bids
     from armtrack.simulate import ArmGeometry, make_demo, simulate_task, write_session
-
     from armtrack.simulate.tasks import EXTRA_TASKS, TASKS
 
     if args.demo:

@@ -9,6 +9,7 @@ from armtrack.core.errors import ArmtrackError
 
 def _cmd_acquire(args) -> int:
     from armtrack.acquire import devices
+    from armtrack.acquire.session import acquire
 
     if args.list:
         ports = devices.list_ports()
@@ -32,51 +33,6 @@ def _cmd_acquire(args) -> int:
                      baudrate=args.baudrate, progress=not args.quiet)
     print(f"recording {status}")
     return 0 if status in ("complete", "interrupted") else 1
-
-
-def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
-            columns=None, units=None, baudrate=115200, progress=True) -> str:
-    """Open the ports, configure Xbus devices, record until done; returns the status."""
-    import serial
-
-    from armtrack.acquire.devices import (
-        DeviceThread,
-        LineFormat,
-        LineStream,
-        XbusDevice,
-        XbusStream,
-    )
-    from armtrack.acquire.recorder import Recorder, record
-    from armtrack.io.xbus import XbusError
-
-    recorder = Recorder(out, subject, task, rate, points,
-                        mag_unit="a.u." if protocol == "xbus" else "uT")
-    opened = []
-    try:
-        for port_name in ports:
-            try:
-                opened.append(serial.Serial(port_name, baudrate=baudrate, timeout=0.05))
-            except (serial.SerialException, OSError) as exc:
-                raise ArmtrackError(port_name, f"cannot open serial port ({exc})") from None
-        if protocol == "xbus":
-            for port_name, port in zip(ports, opened, strict=True):
-                device = XbusDevice(port)
-                try:
-                    device.go_to_config()
-                    device.set_output_configuration(int(rate))
-                    device.go_to_measurement()
-                except XbusError as exc:
-                    raise ArmtrackError(port_name, str(exc)) from None
-        handles = recorder.open()
-        threads = []
-        for point, port in zip(points, opened, strict=True):
-            stream = XbusStream() if protocol == "xbus" else LineStream(
-                LineFormat.parse(columns or "t,ax,ay,az,gx,gy,gz,mx,my,mz", ",", units))
-            threads.append(DeviceThread(point, port, stream, handles[point]))
-        return record(recorder, threads, duration=duration, progress=progress)
-    finally:
-        for port in opened:
-            port.close()
 
 
 def add_commands(sub) -> None:

@@ -10,28 +10,8 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
-from armtrack.io.tsv import write_table
+from armtrack.io.tsv import write_array, write_frame
 from armtrack.tracking import pipeline as tracking
-
-#: decimals written per column: positions 1 um, angles 1e-4 deg, time 1 us, counters whole
-_INTEGER_COLUMNS = {"interpolated", "packet_counter", "sample_time_fine", "sample_time_coarse",
-                    "status_word", "baro_pressure"}
-_ANGLE_COLUMNS = {"elbow_flexion", "forearm_rotation", "shoulder_plane_of_elevation",
-                  "shoulder_elevation", "shoulder_axial_rotation"}
-
-
-def _decimals(columns: list[str]) -> list[int]:
-    out = []
-    for name in columns:
-        if name in _INTEGER_COLUMNS:
-            out.append(0)
-        elif name in _ANGLE_COLUMNS or name.startswith("euler_"):
-            out.append(4)
-        elif name.startswith(("q", "quat_", "mat_", "delta_q_")):
-            out.append(9)
-        else:  # time (s), positions (m) and sensor values: 6 decimals
-            out.append(6)
-    return out
 
 
 def _check_output(out: Path) -> Path:
@@ -42,16 +22,6 @@ def _check_output(out: Path) -> Path:
     if out.parent and not out.parent.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
     return out
-
-
-def write_frame(out: Path, frame: pd.DataFrame) -> None:
-    """Write a numeric table with a header (fast TSV writer)."""
-    write_array(out, frame.to_numpy(dtype=float), list(frame.columns))
-
-
-def write_array(out: Path, values: np.ndarray, columns: list[str]) -> None:
-    """Write (N, C) floats with a header line of C column names."""
-    write_table(out, values, _decimals(columns), header=columns)
 
 
 def _cmd_track(args) -> int:

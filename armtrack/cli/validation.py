@@ -21,7 +21,10 @@ def _mapping(text: str | None, option: str) -> dict | None:
 
 
 def _cmd_validate(args) -> int:
-    from armtrack.validation.validate import validate, write_validation
+    from armtrack.io.markers import read_markers
+    from armtrack.io.track_table import read_track_table
+    from armtrack.reports.validation_files import write_validation
+    from armtrack.validation.validate import validate
 
     direct = _mapping(args.markers, "--markers")
     if direct:
@@ -29,7 +32,8 @@ def _cmd_validate(args) -> int:
         if unknown:
             raise ArmtrackError(None, f"--markers: unknown joint(s) {', '.join(sorted(unknown))}"
                                 " (use wrist, elbow, shoulder)")
-    result = validate(args.tracked, args.reference, direct=direct,
+    result = validate(read_track_table(args.tracked), read_markers(args.reference),
+                      direct=direct,
                       labels=_mapping(args.labels, "--labels"), test=args.test,
                       shoulder_centre=args.shoulder_centre, max_lag=args.max_lag)
     written = write_validation(result, args.out, figures=not args.no_figures)

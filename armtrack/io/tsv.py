@@ -145,3 +145,39 @@ def write_table(path, values: np.ndarray, decimals, header: list[str] | None = N
         if header is not None:
             handle.write(("\t".join(header) + "\n").encode())
         handle.write(format_table(values, decimals))
+
+
+#: decimals written per column: positions 1 um, angles 1e-4 deg, time 1 us, counters whole
+_INTEGER_COLUMNS = {"interpolated", "packet_counter", "sample_time_fine", "sample_time_coarse",
+                    "status_word", "baro_pressure"}
+_ANGLE_COLUMNS = {"elbow_flexion", "forearm_rotation", "shoulder_plane_of_elevation",
+                  "shoulder_elevation", "shoulder_axial_rotation"}
+
+
+def named_decimals(columns: list[str]) -> list[int]:
+    """Decimals per named column: 1 um for positions, 1e-4 deg for angles, 1 us for time,
+    whole counters, 1e-9 for quaternion and matrix elements."""
+    out = []
+    for name in columns:
+        if name in _INTEGER_COLUMNS:
+            out.append(0)
+        elif name in _ANGLE_COLUMNS or name.startswith("euler_"):
+            out.append(4)
+        elif name.startswith(("q", "quat_", "mat_", "delta_q_")):
+            out.append(9)
+        else:  # time (s), positions (m) and sensor values: 6 decimals
+            out.append(6)
+    return out
+
+
+def write_array(path, values: np.ndarray, columns: list[str]) -> None:
+    """Write (N, C) floats with a header line of the C column names, decimals by name.
+
+    See :func:`named_decimals`; NaN is written as ``n/a``.
+    """
+    write_table(path, values, named_decimals(columns), header=columns)
+
+
+def write_frame(path, frame) -> None:
+    """Write a numeric DataFrame with its column names as header (see :func:`write_array`)."""
+    write_array(path, frame.to_numpy(dtype=float), list(frame.columns))

@@ -95,8 +95,8 @@ def step_calibrate_lambda(dataset, subject, out_dir) -> dict:
 
 def step_track(dataset, subject, task, method, out_dir) -> dict:
     """Track one session; writes the track TSV; returns the result and figures."""
-    from armtrack.cli.tracking import write_array
     from armtrack.core.rotations import to_rotation
+    from armtrack.io.tsv import write_array
     from armtrack.reports import plots
 
     out_dir = Path(out_dir)
@@ -131,6 +131,8 @@ def step_track(dataset, subject, task, method, out_dir) -> dict:
 
 def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
     """Track and validate each optical task; writes ``<task>/positions.tsv`` etc."""
+    from armtrack.io.markers import read_markers
+    from armtrack.reports.validation_files import write_validation
     from armtrack.validation import validate
 
     out_dir = Path(out_dir)
@@ -141,13 +143,13 @@ def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
         if not optical:
             continue
         tracked = step_track(dataset, subject, task, method, out_dir)
-        track_file = out_dir / tracked["summary"]["file"]
-        check = quietly(validate.validate, track_file, optical[0], test=task)
+        check = quietly(validate.validate, tracked["result"], read_markers(optical[0]),
+                        test=task)
         folder = out_dir / f"{task}_{method}"
         for name in ("positions.tsv", "angles.tsv", "sync.json", "cycles.tsv",
                      "bland_altman.tsv"):
             (folder / name).unlink(missing_ok=True)
-        validate.write_validation(check, folder)
+        write_validation(check, folder)
         results[task] = check
     return results
 

@@ -9,7 +9,6 @@ subjects.
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError, quietly
 from armtrack.io import bids
+from armtrack.io.markers import read_markers
 from armtrack.reports.summary import subject_lambda
 from armtrack.tracking import pipeline as tracking
 from armtrack.validation import designed_paths, validate
@@ -45,8 +45,7 @@ OPTICAL_ITEMS = {"reaching": [(2, "wrist"), (2, "elbow"), (3, "elbow flexion")],
                  "rotation": [(5, "forearm rotation")]}
 
 
-def subject_rows(root: Path, subject: str, lengths, method: str, workdir: Path,
-                 lambdas: dict) -> list[dict]:
+def subject_rows(root: Path, subject: str, lengths, method: str, lambdas: dict) -> list[dict]:
     """The table rows of one subject and method."""
     options = {}
     if method == "zhou2008":
@@ -81,12 +80,8 @@ def subject_rows(root: Path, subject: str, lengths, method: str, workdir: Path,
                                        tracking_system="optical")
         if result is None or not optical:
             continue
-        out = workdir / f"sub-{subject}_task-{task}_{method}_track.tsv"
-        from armtrack.cli.tracking import write_array
-
-        write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
         try:
-            check = quietly(validate.validate, out, optical[0], test=task)
+            check = quietly(validate.validate, result, read_markers(optical[0]), test=task)
         except ArmtrackError as exc:
             rows += [{"table": t, "test": task, "location": loc, "note": exc.problem,
                       **{c: np.nan for c in COLUMNS}} for t, loc in items]
@@ -112,14 +107,13 @@ def reproduce(root: str | Path, methods=("armtrack", "zhou2008"),
     chosen = subjects or list(participants.index)
     lambdas: dict = {}
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for subject in chosen:
-            if subject not in participants.index:
-                raise ArmtrackError(root / "participants.tsv", f"no row for sub-{subject}")
-            lengths = (float(participants.loc[subject, "upper_arm_length"]),
-                       float(participants.loc[subject, "forearm_length"]))
-            for method in methods:
-                rows += subject_rows(root, subject, lengths, method, Path(tmp), lambdas)
+    for subject in chosen:
+        if subject not in participants.index:
+            raise ArmtrackError(root / "participants.tsv", f"no row for sub-{subject}")
+        lengths = (float(participants.loc[subject, "upper_arm_length"]),
+                   float(participants.loc[subject, "forearm_length"]))
+        for method in methods:
+            rows += subject_rows(root, subject, lengths, method, lambdas)
     if not rows:
         raise ArmtrackError(root, "no reaching/shrugging/rotation/circle/rectangle sessions "
                             "with the data they need")

@@ -27,7 +27,6 @@ import numpy as np
 import vqf
 
 from armtrack.core.rotations import quat_cumulative_product, quat_from_rotvec
-from armtrack.tracking import parallel
 
 METHODS = ("strapdown", "vqf", "vqf6d")
 
@@ -158,7 +157,7 @@ def _vqf_quat(gyr, acc, mag, fs, midpoint):
 
 
 def vqf_orientations(sensors: list[tuple], fs: float, *, midpoint: bool = True) -> list:
-    """Offline VQF quaternions (N, 4) for several sensors, in parallel processes when long.
+    """Offline VQF quaternions (N, 4) for several sensors, one after the other.
 
     Parameters
     ----------
@@ -171,16 +170,12 @@ def vqf_orientations(sensors: list[tuple], fs: float, *, midpoint: bool = True) 
 
     Notes
     -----
-    VQF's C++ core holds the GIL, so threads do not help; for long recordings every sensor
-    but the first runs in a forked child (POSIX, more than one core) while this process
-    computes the first.  Results are identical to running them in turn.
+    In turn, not in parallel: VQF's core holds the GIL, so threads do not overlap, and a
+    spawned process (the only start method on every platform) costs about as long to import
+    numpy and vqf as the second sensor takes.  Measured on 1 h at 100 Hz, 2 cores: forked
+    children saved nothing over this (2.3-2.7 s either way).
     """
-    total = sum(len(g) for g, _, _ in sensors)
-    fork = parallel.worth_forking(total)
-    pending = [parallel.start(_vqf_quat, gyr, acc, mag, fs, midpoint, fork=fork)
-               for gyr, acc, mag in sensors[1:]]
-    first = [_vqf_quat(*sensors[0], fs, midpoint)] if sensors else []
-    return first + [collect() for collect in pending]
+    return [_vqf_quat(gyr, acc, mag, fs, midpoint) for gyr, acc, mag in sensors]
 
 
 RATE_TIMINGS = ("instant", "interval")

@@ -31,7 +31,7 @@ import pandas as pd
 from armtrack.core import signals
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io import bids
-from armtrack.tracking import calibration, kinematics, orientation, parallel, shoulder
+from armtrack.tracking import calibration, kinematics, orientation, shoulder
 
 METHODS = ("armtrack", "vqf", "zhou2008")
 DEFAULT_METHOD = "armtrack"
@@ -199,21 +199,17 @@ def _track_segment(method, arrays, fs, start, calib, source, quats=None):
     return quats, upper, fore, heading, calib
 
 
-def _sensor_stage(mode, arrays, quats, fs, start, lengths, lam, source):
-    """The shoulder work that needs no segment calibration (run while it is made)."""
-    motion = None
-    if mode == "estimate":
-        import scipy.linalg  # noqa: F401  (a quarter of a second to load: done here, early)
-
-        (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
-        motion = shoulder.sensor_motion(quats["upper_arm"], quats["forearm"], acc_u, acc_f,
-                                        gyr_u, gyr_f, fs, start)
-    return mode, arrays, quats, fs, start, lengths, lam, source, motion
+def _sensor_motion(mode, arrays, quats, fs, start):
+    """The shoulder smoother's sensor-only inputs (None unless the shoulder is estimated)."""
+    if mode != "estimate":
+        return None
+    (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+    return shoulder.sensor_motion(quats["upper_arm"], quats["forearm"], acc_u, acc_f,
+                                  gyr_u, gyr_f, fs, start)
 
 
-def _segment_stage(state, upper, fore):
+def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, source, motion):
     """The shoulder path (N, 3), m, once the segment orientations are known."""
-    mode, arrays, quats, fs, start, lengths, lam, source, motion = state
     if mode == "fixed":
         return np.zeros((len(upper), 3))
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
@@ -295,35 +291,23 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     heading = np.full(n, np.nan)
     shoulder_path = np.full((n, 3), np.nan)
     calib = None
-    jobs = []  # (stretch, shoulder job)
-    try:
-        for seg in segments:
-            part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
-            first = calib is None
-            quats = _orientations(method, part, fs, start if first else 1)
-            # a long stretch's shoulder smoother runs in a child: its first stage while the
-            # segments are calibrated here, the rest while the angles are computed; later
-            # stretches have no static start: nothing pins their shoulder
-            job = parallel.Staged(_sensor_stage, _segment_stage, mode, part, quats, fs,
-                                  start if first else 0, (upper_arm_length, forearm_length),
-                                  lambda_calibration, source,
-                                  fork=mode == "estimate" and parallel.worth_forking(seg.stop
-                                                                                     - seg.start))
-            jobs.append((seg, job))
-            _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
-                                               source, quats)
-            upper[seg], fore[seg], heading[seg] = u, f, h
-            job.send(u, f)
-        thorax = kinematics.thorax_frame(upper[:start])
-        angles = {"elbow_flexion": kinematics.elbow_flexion(upper, fore),
-                  "forearm_rotation": kinematics.forearm_rotation(upper, fore),
-                  "shoulder_angles": kinematics.isb_shoulder_angles(upper, thorax)}
-        for seg, job in jobs:
-            shoulder_path[seg] = job.result()
-    except BaseException:
-        for _, job in jobs:
-            job.cancel()
-        raise
+    for seg in segments:
+        part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
+        first = calib is None
+        # later stretches have no static start: nothing pins their shoulder
+        shoulder_start = start if first else 0
+        quats = _orientations(method, part, fs, start if first else 1)
+        motion = _sensor_motion(mode, part, quats, fs, shoulder_start)
+        _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
+                                           source, quats)
+        upper[seg], fore[seg], heading[seg] = u, f, h
+        shoulder_path[seg] = _shoulder_path(mode, part, quats, u, f, fs, shoulder_start,
+                                            (upper_arm_length, forearm_length),
+                                            lambda_calibration, source, motion)
+    thorax = kinematics.thorax_frame(upper[:start])
+    angles = {"elbow_flexion": kinematics.elbow_flexion(upper, fore),
+              "forearm_rotation": kinematics.forearm_rotation(upper, fore),
+              "shoulder_angles": kinematics.isb_shoulder_angles(upper, thorax)}
     elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length,
                                               shoulder_path)
     interpolated = np.zeros(n, dtype=bool)

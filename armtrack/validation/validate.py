@@ -4,21 +4,20 @@
 (:mod:`armtrack.validation.sync`),
 derives joint centres and angles from the markers (:mod:`armtrack.validation.joint_centres`) and
 computes the paper's statistics (:mod:`armtrack.validation.stats`) overall, cycle by cycle and as
-Bland-Altman limits.  :func:`write_validation` lays them out like Tables 2-5 of the paper.
+Bland-Altman limits; :func:`armtrack.reports.validation_files.write_validation` lays them out
+like Tables 2-5 of the paper.
 """
 
 from __future__ import annotations
 
-import json
 import warnings
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.io.markers import MarkerTable, read_markers
+from armtrack.io.markers import MarkerTable
 from armtrack.validation import joint_centres as jc
 from armtrack.validation import stats, sync
 
@@ -61,34 +60,13 @@ class Validation:
     sync: dict = field(default_factory=dict)
 
 
-def read_tracked(path: str | Path) -> tuple[pd.DataFrame, float]:
-    """An ``armtrack track`` table and its sampling rate (from the time column)."""
-    path = Path(path)
-    if not path.exists():
-        raise ArmtrackError(path, "file not found")
-    try:
-        table = pd.read_csv(path, sep="\t")
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise ArmtrackError(path, f"cannot parse ({exc})") from None
-    needed = ["time"] + [f"{j}_{a}" for j in JOINTS for a in "xyz"]
-    missing = [c for c in needed if c not in table.columns]
-    if missing:
-        raise ArmtrackError(path, f"not an armtrack track table: lacks {', '.join(missing)}")
-    steps = np.diff(table["time"].to_numpy())
-    if len(steps) < 2 or not np.all(steps > 0):
-        raise ArmtrackError(path, "time column is not strictly increasing")
-    return table, float(1.0 / np.median(steps))
-
-
-def _sync_signal(tracked: pd.DataFrame, fs: float, centres: jc.JointCentres,
-                 angles: dict):
+def _sync_signal(tracked, fs: float, angles: dict):
     """A frame-invariant signal for the lag: elbow flexion, else wrist speed."""
-    if "elbow_flexion" in tracked and "elbow_flexion" in angles:
-        imu = np.deg2rad(tracked["elbow_flexion"].to_numpy())
+    imu = getattr(tracked, "elbow_flexion", None)
+    if imu is not None and "elbow_flexion" in angles:
         if np.nanmax(imu) - np.nanmin(imu) > np.deg2rad(10):
             return "elbow_flexion", imu, angles["elbow_flexion"]
-    wrist = tracked[[f"wrist_{a}" for a in "xyz"]].to_numpy()
-    return "wrist_speed", _speed(wrist, fs, fs / 2.5), None
+    return "wrist_speed", _speed(tracked.wrist, fs, fs / 2.5), None
 
 
 #: reference angles that can drive the cycles, and the range (deg) they must span
@@ -141,18 +119,21 @@ def _speed(path: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     return speed
 
 
-def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
+def validate(tracked, reference: MarkerTable, *,
              direct: dict | None = None, labels: dict | None = None, test: str | None = None,
              shoulder_centre: str = "acromion", max_lag: float = 3.0,
              periodic: bool = True) -> Validation:
-    """Compare an ``armtrack track`` output with an optical reference.
+    """Compare a tracked arm with an optical reference.
 
     Parameters
     ----------
-    tracked_path : path
-        TSV written by ``armtrack track``.
-    reference : path or MarkerTable
-        C3D, TRC, CODA-style TSV or BIDS-Motion optical recording.
+    tracked : TrackedArm or TrackResult
+        ``time`` (N,) s, ``wrist``/``elbow``/``shoulder`` (N, 3) m, and optionally
+        ``elbow_flexion``/``forearm_rotation`` (N,) rad (see
+        :func:`armtrack.io.track_table.read_track_table` for a ``track`` TSV).
+    reference : MarkerTable
+        Optical markers (:func:`armtrack.io.markers.read_markers` reads C3D, TRC,
+        CODA-style TSV and BIDS-Motion).
     direct : dict, optional
         Joint centre to marker label with no anatomical offset (``--markers``).
     labels : dict, optional
@@ -167,22 +148,23 @@ def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
     """
     from armtrack.io.bids import parse_entities
 
-    tracked, fs = read_tracked(tracked_path)
-    table = reference if isinstance(reference, MarkerTable) else read_markers(reference)
-    source = table.source or str(reference)
-    test = test or parse_entities(tracked_path).get("task") or parse_entities(
-        source).get("task") or "test"
+    table = reference
+    steps = np.diff(tracked.time)
+    fs = float(1.0 / np.median(steps))
+    source = table.source or "optical reference"
+    test = test or parse_entities(getattr(tracked, "source", None) or "").get("task") or \
+        parse_entities(source).get("task") or "test"
     start_frames = int(START_SECONDS * table.sampling_frequency)
     centres = jc.joint_centres(table, labels, direct=direct, shoulder=shoulder_centre,
                                start=start_frames)
     marker_angles = {} if direct else jc.marker_angles(table, centres, labels, start_frames)
 
-    name, imu_signal, optical_signal = _sync_signal(tracked, fs, centres, marker_angles)
+    name, imu_signal, optical_signal = _sync_signal(tracked, fs, marker_angles)
     if optical_signal is None:
         optical_signal = _speed(centres.wrist, table.sampling_frequency, fs / 2.5)
     lag = sync.estimate_lag(imu_signal, fs, optical_signal, table.sampling_frequency,
                             max_lag=max_lag, source=source)
-    n = len(tracked)
+    n = len(tracked.time)
     if table.n_frames / table.sampling_frequency < (n / fs) + lag.seconds - 1e-9:
         warnings.warn(f"{source}: the reference ends before the IMU recording "
                       f"({table.n_frames / table.sampling_frequency:.2f} s of optical data, "
@@ -190,7 +172,7 @@ def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
                       "compared", ArmtrackWarning, stacklevel=2)
     reference_joints = {j: sync.on_imu_clock(getattr(centres, j), table.sampling_frequency,
                                              lag.seconds, fs, n) for j in JOINTS}
-    tracked_joints = {j: tracked[[f"{j}_{a}" for a in "xyz"]].to_numpy() for j in JOINTS}
+    tracked_joints = {j: np.asarray(getattr(tracked, j), dtype=float) for j in JOINTS}
     valid = np.all([np.all(np.isfinite(reference_joints[j]), axis=1) for j in JOINTS], axis=0)
     if valid.sum() < 10:
         raise ArmtrackError(source, "no overlap between the recordings after synchronisation")
@@ -200,7 +182,8 @@ def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
         resampled = sync.on_imu_clock(values[:, None], table.sampling_frequency, lag.seconds,
                                       fs, n)[:, 0]
         reference_angles[key] = np.rad2deg(resampled)
-    tracked_angles = {k: tracked[k].to_numpy() for k in ANGLES if k in tracked}
+    tracked_angles = {k: np.rad2deg(getattr(tracked, k)) for k in ANGLES
+                      if getattr(tracked, k, None) is not None}
 
     position_rows, angle_rows, cycle_rows, ba_rows = [], [], [], []
     cycles, driver = [], None
@@ -232,7 +215,7 @@ def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
                 per.insert(0, "quantity", key)
                 cycle_rows.append(per)
     return Validation(
-        test=test, time=tracked["time"].to_numpy(),
+        test=test, time=np.asarray(tracked.time, dtype=float),
         tracked={**tracked_joints, **tracked_angles},
         reference={**reference_joints, **reference_angles},
         positions=pd.DataFrame(position_rows),
@@ -246,32 +229,3 @@ def validate(tracked_path: str | Path, reference: str | Path | MarkerTable, *,
               "cycle_signal": driver,
               "joint_centres": centres.method, "reference": source},
     )
-
-
-def write_validation(result: Validation, out_dir: str | Path, *, figures: bool = True) -> dict:
-    """Write ``positions.tsv``, ``angles.tsv``, ``cycles.tsv``, ``bland_altman.tsv``,
-    ``sync.json`` and the figures into ``out_dir`` (never overwriting)."""
-    out = Path(out_dir)
-    targets = [out / n for n in ("positions.tsv", "angles.tsv", "sync.json")]
-    for target in targets:
-        if target.exists():
-            raise ArmtrackError(target, "exists already; not overwritten")
-    out.mkdir(parents=True, exist_ok=True)
-    written = {}
-    result.positions.to_csv(out / "positions.tsv", sep="\t", index=False, float_format="%.4f")
-    written["positions"] = out / "positions.tsv"
-    if len(result.angles):
-        result.angles.to_csv(out / "angles.tsv", sep="\t", index=False, float_format="%.3f")
-        written["angles"] = out / "angles.tsv"
-    if len(result.cycles):
-        result.cycles.to_csv(out / "cycles.tsv", sep="\t", index=False, float_format="%.5f")
-        written["cycles"] = out / "cycles.tsv"
-    result.bland_altman.to_csv(out / "bland_altman.tsv", sep="\t", index=False,
-                               float_format="%.5f")
-    (out / "sync.json").write_text(json.dumps(result.sync, indent=2) + "\n")
-    written["sync"] = out / "sync.json"
-    if figures:
-        from armtrack.reports import plots
-
-        written.update(plots.validation_figures(result, out))
-    return written

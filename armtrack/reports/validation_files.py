@@ -1,0 +1,38 @@
+"""A :class:`~armtrack.validation.validate.Validation` written out as the paper's tables."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from armtrack.core.errors import ArmtrackError
+from armtrack.validation.validate import Validation
+
+
+def write_validation(result: Validation, out_dir: str | Path, *, figures: bool = True) -> dict:
+    """Write ``positions.tsv``, ``angles.tsv``, ``cycles.tsv``, ``bland_altman.tsv``,
+    ``sync.json`` and the figures into ``out_dir`` (never overwriting)."""
+    out = Path(out_dir)
+    targets = [out / n for n in ("positions.tsv", "angles.tsv", "sync.json")]
+    for target in targets:
+        if target.exists():
+            raise ArmtrackError(target, "exists already; not overwritten")
+    out.mkdir(parents=True, exist_ok=True)
+    written = {}
+    result.positions.to_csv(out / "positions.tsv", sep="\t", index=False, float_format="%.4f")
+    written["positions"] = out / "positions.tsv"
+    if len(result.angles):
+        result.angles.to_csv(out / "angles.tsv", sep="\t", index=False, float_format="%.3f")
+        written["angles"] = out / "angles.tsv"
+    if len(result.cycles):
+        result.cycles.to_csv(out / "cycles.tsv", sep="\t", index=False, float_format="%.5f")
+        written["cycles"] = out / "cycles.tsv"
+    result.bland_altman.to_csv(out / "bland_altman.tsv", sep="\t", index=False,
+                               float_format="%.5f")
+    (out / "sync.json").write_text(json.dumps(result.sync, indent=2) + "\n")
+    written["sync"] = out / "sync.json"
+    if figures:
+        from armtrack.reports import plots  # matplotlib only when figures are wanted
+
+        written.update(plots.validation_figures(result, out))
+    return written
