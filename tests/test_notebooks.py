@@ -57,7 +57,7 @@ def test_batch_on_two_subjects(demo, tmp_path):
     assert all(o["ok"] for o in outcomes), outcomes
     index = (out / "index.html").read_text()
     assert "sub-01" in index and "sub-02" in index and "Table 2" in index
-    assert "<table>" in index and "paper" in index
+    assert "<table" in index and ">paper<" in index
     html = (out / "subjects" / "sub-02" / "04_validate_optical.html").read_text()
     assert "<img" in html and "RMS" in html
     assert "step_validate(" not in html  # inputs hidden

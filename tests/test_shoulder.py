@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.tracking import kinematics, shoulder
+from armtrack.tracking import kinematics, lambda_calibration, shoulder, zhou2008
 from armtrack.tracking.pipeline import calibrate_lambda, track
+from tests.streaming_shoulder import StreamingShoulder
 
 from .conftest import GEOMETRY
 
@@ -58,13 +59,13 @@ def test_noise_free_paper_terms_match_the_kinematics(sessions):
         kinematics.segment_orientation(fa_q, GEOMETRY.forearm_sensor.roll),
         s.imu.points["upper_arm"].acc, s.imu.points["forearm"].acc,
         s.imu.points["upper_arm"].gyr, s.imu.points["forearm"].gyr, 25.0, L_UA, L_FA, 50)
-    sa_without_ps, sb, _ = shoulder.paper_terms(arm)
+    sa_without_ps, sb, _ = zhou2008.paper_terms(arm)
     truth = _shoulder_truth(s)
     early = s.truth.time.to_numpy() < 8.0  # before the quantisation's double integral drifts
     assert np.abs(sa_without_ps - truth)[early].max() < 0.005
     assert np.abs(sb)[early].max() < 0.005
     # and so Ps = II a_e - Pe - λ Sb stays on the truth for any modest λ
-    assert np.abs(shoulder.paper_shoulder(arm, [0.5, 0.5, 0.5]) - truth)[early].max() < 0.008
+    assert np.abs(zhou2008.paper_shoulder(arm, [0.5, 0.5, 0.5]) - truth)[early].max() < 0.008
 
 
 def test_lambda_calibration_round_trip_and_checks(sessions, tmp_path):
@@ -72,7 +73,7 @@ def test_lambda_calibration_round_trip_and_checks(sessions, tmp_path):
     lam = calibrate_lambda(cal.imu, L_UA, L_FA)
     assert lam.repetitions >= 15 and len(lam.lam) == 3 and np.all(np.isfinite(lam.lam))
     path = lam.save(tmp_path / "lambda.json")
-    loaded = shoulder.LambdaCalibration.load(path)
+    loaded = lambda_calibration.LambdaCalibration.load(path)
     assert loaded.lam == lam.lam and loaded.degree == 3
     data = json.loads(path.read_text())
     assert {"source", "residual_rms", "created", "sampling_frequency"} <= set(data)
@@ -82,11 +83,11 @@ def test_lambda_calibration_round_trip_and_checks(sessions, tmp_path):
     s = sessions("shrugging")
     result = _track(s, method="zhou2008", lambda_calibration=loaded)
     assert result.info["shoulder"] == "lambda" and np.isfinite(result.shoulder).all()
-    other_rate = shoulder.LambdaCalibration(**{**data, "sampling_frequency": 100.0})
+    other_rate = lambda_calibration.LambdaCalibration(**{**data, "sampling_frequency": 100.0})
     with pytest.raises(ArmtrackError, match="made at 100 Hz"):
         _track(s, method="zhou2008", lambda_calibration=other_rate)
     s.imu.subject = "07"
-    other_subject = shoulder.LambdaCalibration(**{**data, "subject": "01"})
+    other_subject = lambda_calibration.LambdaCalibration(**{**data, "subject": "01"})
     with pytest.raises(ArmtrackError, match="for sub-01"):
         _track(s, method="zhou2008", lambda_calibration=other_subject)
     s.imu.subject = None
@@ -110,7 +111,7 @@ def test_lambda_fit_recovers_a_known_ratio():
     drift_b = np.column_stack([0.01 * t**2, -0.02 * t**2 + 0.1 * t, 0.003 * t**3])
     lam_true = np.array([0.4, 1.5, -0.7])
     sa = drift_b * lam_true + 0.3
-    lam, residual = shoulder.fit_lambda(sa, drift_b, fs, degree=3)
+    lam, residual = zhou2008.fit_lambda(sa, drift_b, fs, degree=3)
     assert np.allclose(lam, lam_true, atol=1e-6) and np.all(residual < 1e-6)
 
 
@@ -128,7 +129,7 @@ def test_streaming_shoulder_matches_batch(sessions):
         [(p.gyr, p.acc, p.mag) for p in (points["upper_arm"], points["forearm"])], 25.0)
     parts = shoulder.shoulder_acceleration(arm)
     batch = shoulder.solve_path(parts["acceleration"], parts["weight"], parts["rest"], 25.0, 50)
-    stream = shoulder.StreamingShoulder(25.0, 50, lag=1.0, window=8.0)
+    stream = StreamingShoulder(25.0, 50, lag=1.0, window=8.0)
     out = []
     for i in range(0, len(batch), 13):
         sl = slice(i, i + 13)

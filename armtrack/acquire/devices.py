@@ -17,6 +17,7 @@ import numpy as np
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import xbus
+from armtrack.io.units import STANDARD_GRAVITY
 
 DEG = np.pi / 180.0
 
@@ -206,7 +207,7 @@ class XbusStream:
 
 # --------------------------------------------------------------------------------- lines
 
-_LINE_UNITS = {"m/s^2": 1.0, "g": 9.80665, "rad/s": 1.0, "deg/s": DEG, "uT": 1.0,
+_LINE_UNITS = {"m/s^2": 1.0, "g": STANDARD_GRAVITY, "rad/s": 1.0, "deg/s": DEG, "uT": 1.0,
                "mT": 1e3, "gauss": 100.0, "a.u.": 1.0, "s": 1.0, "ms": 1e-3, "us": 1e-6}
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armtrack.io import xbus
+from armtrack.io.units import STANDARD_GRAVITY
 
 
 @dataclass
@@ -225,7 +226,7 @@ class VirtualLineIMU(_VirtualDevice):
         self.streaming.set()
 
     def _encode(self, index: int) -> bytes:
-        values = np.concatenate([[1000.0 * index / self.fs], self.acc[index] / 9.80665,
+        values = np.concatenate([[1000.0 * index / self.fs], self.acc[index] / STANDARD_GRAVITY,
                                  np.rad2deg(self.gyr[index]), self.mag[index]])
         return (",".join(f"{v:.6f}" for v in values) + "\n").encode()
 

@@ -31,7 +31,7 @@ def _cmd_track(args) -> int:
                                            args.forearm_length)
     lam = None
     if args.lambda_file:
-        from armtrack.tracking.shoulder import LambdaCalibration
+        from armtrack.tracking.lambda_calibration import LambdaCalibration
 
         lam = LambdaCalibration.load(args.lambda_file)
     mode = args.shoulder

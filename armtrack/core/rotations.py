@@ -162,7 +162,7 @@ def twist_angle(q: np.ndarray, axis: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (...)
-        Twist angle in ``(-pi, pi]``.
+        Twist angle in ``[-pi, pi)``.
     """
     q = np.asarray(q, dtype=float)
     projection = q[..., 1:] @ np.asarray(axis, dtype=float)

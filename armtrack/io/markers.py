@@ -6,6 +6,7 @@ occluded (or its C3D residual is negative), the system's own frame and clock.
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -172,18 +173,17 @@ def read_trc(path: str | Path) -> MarkerTable:
     factor = _unit_factor(header.get("Units", "mm"), path)
     names = [n.strip() for n in lines[3].split("\t")]
     labels = [n for n in names[2:] if n]
-    rows = [ln.split("\t") for ln in lines[5:] if ln.strip()]
     width = 2 + 3 * len(labels)
-    data = np.full((len(rows), width), np.nan)
-    for i, row in enumerate(rows):
-        cells = [c.strip() for c in row[:width]]
-        for j, cell in enumerate(cells):
-            if cell:
-                try:
-                    data[i, j] = float(cell)
-                except ValueError:
-                    raise ArmtrackError(path, f"non-numeric value {cell!r} at data row "
-                                        f"{i + 1}") from None
+    body = "\n".join(ln for ln in lines[5:] if ln.strip())
+    table = pd.read_csv(io.StringIO(body), sep="\t", header=None, usecols=range(width),
+                        names=range(width), skipinitialspace=True, dtype=str)
+    numbers = table.apply(pd.to_numeric, errors="coerce")
+    bad = numbers.isna() & table.notna() & (table.apply(lambda c: c.str.strip()) != "")
+    if bad.to_numpy().any():
+        i, j = np.argwhere(bad.to_numpy())[0]
+        raise ArmtrackError(path, f"non-numeric value {table.iat[i, j].strip()!r} at data row "
+                            f"{i + 1}")
+    data = numbers.to_numpy(dtype=float)
     positions = {label: data[:, 2 + 3 * k:5 + 3 * k] * factor for k, label in enumerate(labels)}
     return MarkerTable(rate, positions, str(path), {"units": header.get("Units", "mm")})
 

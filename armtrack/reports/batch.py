@@ -22,6 +22,7 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError, quietly
 from armtrack.io import bids
+from armtrack.reports.summary import track_for_tables
 from armtrack.tracking import pipeline as tracking
 from armtrack.validation import designed_paths
 
@@ -63,7 +64,7 @@ def _imu(dataset, subject, task):
 
 
 def _lambda(out_dir: Path, subject: str):
-    from armtrack.tracking.shoulder import LambdaCalibration
+    from armtrack.tracking.lambda_calibration import LambdaCalibration
 
     path = Path(out_dir) / f"sub-{subject}_lambda.json"
     return LambdaCalibration.load(path) if path.exists() else None
@@ -71,12 +72,9 @@ def _lambda(out_dir: Path, subject: str):
 
 def _track(dataset, subject, task, method, out_dir):
     recording = bids.read_motion(_imu(dataset, subject, task))
-    options = {}
-    if method == "zhou2008":
-        lam = _lambda(out_dir, subject)
-        options = {"lambda_calibration": lam} if lam else {"shoulder_mode": "fixed"}
-    return recording, quietly(tracking.track, recording, *subject_lengths(dataset, subject),
-                             method, **options)
+    lam = _lambda(out_dir, subject) if method == "zhou2008" else None
+    return recording, track_for_tables(recording, subject_lengths(dataset, subject), method,
+                                       lam)
 
 
 def step_calibrate_lambda(dataset, subject, out_dir) -> dict:
@@ -246,38 +244,6 @@ def collect_rows(out: Path, subjects: list[str], method: str) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _markdown_to_html(text: str) -> str:
-    """The small Markdown subset of :func:`armtrack.reports.paper_tables.markdown` as HTML."""
-    out, in_table = [], False
-    for line in text.splitlines():
-        if line.startswith("|"):
-            cells = [c.strip() for c in line.strip("|").split("|")]
-            if set("".join(cells)) <= set("-"):
-                continue
-            if not in_table:
-                out.append("<table>")
-                in_table = True
-                out.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cells)
-                           + "</tr>")
-                continue
-            cls = ' class="paper"' if "paper" in cells else ""
-            out.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells)
-                       + "</tr>")
-            continue
-        if in_table:
-            out.append("</table>")
-            in_table = False
-        if line.startswith("## "):
-            out.append(f"<h3>{html.escape(line[3:])}</h3>")
-        elif line.startswith("# "):
-            continue
-        elif line.strip():
-            out.append(f"<p>{html.escape(line)}</p>")
-    if in_table:
-        out.append("</table>")
-    return "\n".join(out)
-
-
 _STYLE = """<style>
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 70em; }
 table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
@@ -289,7 +255,7 @@ tr.paper td { color: #555; font-style: italic; } .fail { color: #b00; }
 
 def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame) -> Path:
     """``index.html``: a link per subject and notebook, failures, and the study summary."""
-    from armtrack.reports.paper_tables import markdown
+    from armtrack.reports.paper_tables import html as tables_html
 
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>armtrack report"
              f"</title>{_STYLE}</head><body><h1>armtrack study report</h1>",
@@ -303,7 +269,7 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
         parts.append(f"<li>sub-{html.escape(outcome['subject'])}: {links}{status}</li>")
     parts.append("</ul><h2>Study summary: the paper's Tables 1-5</h2>")
     if len(rows):
-        parts.append(_markdown_to_html(markdown(rows)))
+        parts.append(tables_html(rows))
     else:
         parts.append("<p class='fail'>No results to summarise.</p>")
     parts.append("</body></html>")

@@ -9,6 +9,7 @@ subjects.
 
 from __future__ import annotations
 
+from html import escape
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +18,7 @@ import pandas as pd
 from armtrack.core.errors import ArmtrackError, quietly
 from armtrack.io import bids
 from armtrack.io.markers import read_markers
-from armtrack.reports.summary import subject_lambda
-from armtrack.tracking import pipeline as tracking
+from armtrack.reports.summary import subject_lambda, track_for_tables
 from armtrack.validation import designed_paths, validate
 
 #: Zhou et al. (2008), Tables 1-5: (table, test, location) -> (mean, S.D., RMS, r, p)
@@ -47,10 +47,7 @@ OPTICAL_ITEMS = {"reaching": [(2, "wrist"), (2, "elbow"), (3, "elbow flexion")],
 
 def subject_rows(root: Path, subject: str, lengths, method: str, lambdas: dict) -> list[dict]:
     """The table rows of one subject and method."""
-    options = {}
-    if method == "zhou2008":
-        lam = subject_lambda(root, subject, lengths, lambdas)
-        options = {"lambda_calibration": lam} if lam else {"shoulder_mode": "fixed"}
+    lam = subject_lambda(root, subject, lengths, lambdas) if method == "zhou2008" else None
     rows = []
 
     def tracked(task):
@@ -58,7 +55,7 @@ def subject_rows(root: Path, subject: str, lengths, method: str, lambdas: dict) 
         if not files:
             return None, None
         recording = bids.read_motion(files[0])
-        result = quietly(tracking.track, recording, *lengths, method, **options)
+        result = track_for_tables(recording, lengths, method, lam)
         return files[0], result
 
     for task, shape in (("circle", "circle"), ("rectangle", "rectangle")):
@@ -127,36 +124,61 @@ def _cell(value, digits):
     return text[1:] if text.startswith("-") and not text.strip("-0.") else text  # no "-0.00"
 
 
-def markdown(rows: pd.DataFrame) -> str:
-    """Tables 1-5 as Markdown: ours per method (mean over subjects) beside the paper's."""
+def introduction(rows: pd.DataFrame) -> str:
+    """The sentence that says how to read :func:`tables`."""
+    return ("Zhou et al. (2008) next to this dataset, per method; means over subjects "
+            f"({rows.subject.nunique()}). Positions in m, angles in deg; statistics per axis "
+            "averaged over x, y, z (designed paths: in-plane x, y and out-of-plane z; "
+            "correlation over the in-plane axes). Wilcoxon p > 0.05: no significant "
+            "difference.")
+
+
+def tables(rows: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Tables 1-5, title to a table of formatted cells: ours per method (mean over
+    subjects, ``n`` of them) beside the paper's row (``source`` = ``paper``)."""
     mean = rows.groupby(["table", "test", "location", "method"])[COLUMNS].mean().reset_index()
     count = rows.groupby(["table", "test", "location", "method"]).size()
-    lines = ["# The paper's Tables 1-5, reproduced", "",
-             "Zhou et al. (2008) next to this dataset, per method; means over subjects "
-             f"({rows.subject.nunique()}). Positions in m, angles in deg; statistics per axis "
-             "averaged over x, y, z (designed paths: in-plane x, y and out-of-plane z; "
-             "correlation over the in-plane axes). Wilcoxon p > 0.05: no significant "
-             "difference.", ""]
+    out = {}
     for number, title in TITLES.items():
         part = mean[mean.table == number]
         if part.empty:
             continue
-        digits = 2 if number in (3, 5) else 4
-        lines += [f"## {title}", "", "| test | location | source | Mean | S.D. | RMS | "
-                  "Correlation | p-Value |", "|---|---|---|---|---|---|---|---|"]
+        digits = [2 if number in (3, 5) else 4] * 3 + [2, 2]
+        lines = []
         for (test, location), group in part.groupby(["test", "location"], sort=False):
             paper = PAPER.get((number, test, location))
             if paper:
-                lines.append(f"| {test} | {location} | paper | "
-                             + " | ".join(_cell(v, digits if i < 3 else 2)
-                                          for i, v in enumerate(paper)) + " |")
+                lines.append([test, location, "paper",
+                              *(_cell(v, d) for v, d in zip(paper, digits, strict=True))])
             for _, r in group.iterrows():
                 n = count[(number, test, location, r.method)]
-                lines.append(f"| {test} | {location} | {r.method} (n={n}) | "
-                             + " | ".join(_cell(r[c], digits if i < 3 else 2)
-                                          for i, c in enumerate(COLUMNS)) + " |")
+                lines.append([test, location, f"{r.method} (n={n})",
+                              *(_cell(r[c], d) for c, d in zip(COLUMNS, digits, strict=True))])
+        out[title] = pd.DataFrame(lines, columns=["test", "location", "source", *COLUMNS])
+    return out
+
+
+def markdown(rows: pd.DataFrame) -> str:
+    """Tables 1-5 as Markdown (see :func:`tables`)."""
+    lines = ["# The paper's Tables 1-5, reproduced", "", introduction(rows), ""]
+    for title, table in tables(rows).items():
+        lines += [f"## {title}", "", "| " + " | ".join(table.columns) + " |",
+                  "|" + "---|" * len(table.columns)]
+        lines += ["| " + " | ".join(row) + " |" for row in table.itertuples(index=False)]
         lines.append("")
     return "\n".join(lines)
+
+
+def html(rows: pd.DataFrame) -> str:
+    """Tables 1-5 as HTML fragments (``DataFrame.to_html``), the paper's rows of class
+    ``paper``."""
+    parts = [f"<p>{escape(introduction(rows))}</p>"]
+    for title, table in tables(rows).items():
+        styled = table.style.hide(axis="index").set_table_attributes("class='tables'")
+        styled = styled.apply(lambda r: ["font-style: italic; color: #555" if r.source == "paper"
+                                         else "" for _ in r], axis=1)
+        parts += [f"<h3>{escape(title)}</h3>", styled.to_html()]
+    return "\n".join(parts)
 
 
 def write(root: str | Path, out: str | Path, methods=("armtrack", "zhou2008"),

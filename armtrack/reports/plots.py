@@ -84,13 +84,21 @@ def error_histograms(tracked: dict, reference: dict, joints=("wrist", "elbow", "
 
 
 def bland_altman(tracked: dict, reference: dict, joint: str = "wrist"):
-    """Bland-Altman plots of one joint per axis (statsmodels' mean-difference plot)."""
-    from statsmodels.graphics.agreement import mean_diff_plot
-
+    """Bland-Altman plots of one joint per axis, with the limits of
+    :func:`armtrack.validation.stats.bland_altman` (the ones ``bland_altman.tsv`` holds)."""
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
+    est_cm, ref_cm = 100 * tracked[joint], 100 * reference[joint]
+    limits = stats.bland_altman(est_cm, ref_cm)
     for k, ax in enumerate(axes):
-        est, ref = stats._pairs(100 * tracked[joint][:, k], 100 * reference[joint][:, k])
-        mean_diff_plot(est[:, 0], ref[:, 0], ax=ax)
+        est, ref = stats._pairs(est_cm[:, k], ref_cm[:, k])
+        ax.scatter(0.5 * (est[:, 0] + ref[:, 0]), est[:, 0] - ref[:, 0], s=4, alpha=0.4)
+        row = limits.iloc[k]
+        for value, style, label in ((row.bias, "-", f"bias {row.bias:.2f}"),
+                                    (row.lower, "--", f"-1.96 SD {row.lower:.2f}"),
+                                    (row.upper, "--", f"+1.96 SD {row.upper:.2f}")):
+            ax.axhline(value, color="k", linestyle=style, linewidth=1)
+            ax.annotate(label, (1.0, value), xycoords=("axes fraction", "data"),
+                        ha="right", va="bottom", fontsize=8)
         ax.set_xlabel(f"mean of IMU and optical {joint} {_AXES[k]} (cm)")
         ax.set_ylabel("IMU - optical (cm)")
     return _done(fig)

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.core.errors import ArmtrackError, quietly
 from armtrack.io import bids
 from armtrack.tracking import pipeline as tracking
 from armtrack.validation.metrics import aligned_position_errors, rms
@@ -28,7 +27,7 @@ def recording_errors(result: tracking.TrackResult, truth: pd.DataFrame) -> dict[
     Positions: per-axis RMS averaged over x, y, z after one rigid alignment (fitted on the
     wrist, elbow and shoulder together), in cm; angles: RMS in deg.
     """
-    from armtrack.validation.metrics import rigid_transform
+    from armtrack.core.geometry import rigid_transform
 
     joints = ("wrist", "elbow", "shoulder")
     refs = {j: truth[[f"{j}_{a}" for a in "xyz"]].to_numpy() for j in joints}
@@ -51,10 +50,20 @@ def subject_lambda(root: Path, subject: str, lengths, cache: dict):
                                      tracking_system="imu")
         cache[subject] = None
         if files:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ArmtrackWarning)
-                cache[subject] = tracking.calibrate_lambda(bids.read_motion(files[0]), *lengths)
+            cache[subject] = quietly(tracking.calibrate_lambda, bids.read_motion(files[0]),
+                                     *lengths)
     return cache[subject]
+
+
+def track_for_tables(recording: bids.Recording, lengths: tuple[float, float], method: str,
+                     lambda_calibration=None) -> tracking.TrackResult:
+    """Track as the batch tables do: warnings silenced, and ``zhou2008`` with the subject's
+    λ, or with its shoulder held fixed where the subject has no λ calibration."""
+    options = {}
+    if method == "zhou2008":
+        options = ({"lambda_calibration": lambda_calibration}
+                   if lambda_calibration is not None else {"shoulder_mode": "fixed"})
+    return quietly(tracking.track, recording, *lengths, method, **options)
 
 
 def summarise_dataset(root: Path, methods=tracking.METHODS) -> pd.DataFrame:
@@ -82,14 +91,9 @@ def summarise_dataset(root: Path, methods=tracking.METHODS) -> pd.DataFrame:
         lengths = (participants.loc[subject, "upper_arm_length"],
                    participants.loc[subject, "forearm_length"])
         for method in methods:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ArmtrackWarning)
-                options = {}
-                if method == "zhou2008":
-                    lam = subject_lambda(root, subject, lengths, lambdas)
-                    options = ({"lambda_calibration": lam} if lam is not None
-                               else {"shoulder_mode": "fixed"})
-                result = tracking.track(recording, *lengths, method, **options)
+            lam = subject_lambda(root, subject, lengths, lambdas) if method == "zhou2008" \
+                else None
+            result = track_for_tables(recording, lengths, method, lam)
             row = {"task": ent.get("task"), "method": method, "subject": subject}
             if truth is not None:
                 row.update(recording_errors(result, truth))

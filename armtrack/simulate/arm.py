@@ -1,6 +1,7 @@
 """A two-segment right arm with a translating shoulder: geometry and exact kinematics.
 
-Frames (SPEC conventions): world ENU, z up.  The subject frame is the world turned about z
+Frames (the package conventions, :mod:`armtrack`): world ENU, z up.  The subject frame is
+the world turned about z
 by the subject's ``facing`` angle: x lateral (right), y anterior, z up.  Each segment frame
 has x along the segment pointing distally; in the start pose (arm hanging, forearm neutral)
 y is anterior and z lateral.  A sensor frame is its segment frame rolled about x by the
@@ -35,7 +36,7 @@ from .profiles import Trajectory
 
 POSE_CHANNELS = ("plane", "elevation", "axial", "flexion", "pronation",
                  "shoulder_x", "shoulder_y", "shoulder_z")
-GRAVITY = 9.81  # m/s^2, SPEC
+GRAVITY = 9.81  # m/s^2, world z up (the package conventions)
 #: segment frame in the start pose, world_from_segment when facing = 0
 START_POSE = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 

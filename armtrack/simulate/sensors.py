@@ -17,6 +17,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from armtrack.io.units import STANDARD_GRAVITY
+
 from .arm import GRAVITY
 
 
@@ -53,8 +55,8 @@ class ChannelErrors:
 
 def _mt9b_acc() -> ChannelErrors:
     return ChannelErrors(noise_density=0.01, bias=0.02, bias_random_walk=2e-4, scale=0.003,
-                         misalignment=np.deg2rad(0.1), measurement_range=2 * 9.80665,
-                         resolution=4 * 9.80665 / 2**16)
+                         misalignment=np.deg2rad(0.1), measurement_range=2 * STANDARD_GRAVITY,
+                         resolution=4 * STANDARD_GRAVITY / 2**16)
 
 
 def _mt9b_gyr() -> ChannelErrors:

@@ -51,8 +51,17 @@ def _repetitions(rng, start: float, stop: float, period: float, jitter: float = 
         t += length
 
 
-def reaching(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
-    """Reaching forward with the shoulder still; elbow flexion between ~10 and ~100 deg."""
+def reaching(geometry: ArmGeometry, rng: np.random.Generator,
+             duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """Reaching forward with the shoulder still; elbow flexion between ~10 and ~100 deg.
+
+    Returns
+    -------
+    t : ndarray (M,)
+        s, on the internal grid.
+    pose : ndarray (M, 8)
+        Pose channels (:data:`~armtrack.simulate.arm.POSE_CHANNELS`), rad and m.
+    """
     t = _grid(duration)
     keys_t, elev, flex, axial = [0.0, START_STILL], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
     ready = START_STILL + 1.5
@@ -76,7 +85,8 @@ def reaching(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -
                     flexion=keyframes(t, keys_t, flex), axial=keyframes(t, keys_t, axial))
 
 
-def shrugging(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+def shrugging(geometry: ArmGeometry, rng: np.random.Generator,
+              duration: float) -> tuple[np.ndarray, np.ndarray]:
     """Shoulder shrugs of ~8 cm with the arm hanging straight, pausing at top and bottom."""
     t = _grid(duration)
     keys_t, lift, forward, elev = [0.0, START_STILL + 0.5], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
@@ -98,7 +108,8 @@ def shrugging(geometry: ArmGeometry, rng: np.random.Generator, duration: float) 
                     shoulder_y=keyframes(t, keys_t, forward))
 
 
-def rotation(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+def rotation(geometry: ArmGeometry, rng: np.random.Generator,
+             duration: float) -> tuple[np.ndarray, np.ndarray]:
     """Forearm pronation/supination of about +-70 deg with the elbow at 90 deg."""
     t = _grid(duration)
     up, down = START_STILL + 1.5, duration - END_STILL - 1.5
@@ -113,7 +124,8 @@ def rotation(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -
                     pronation=pronation)
 
 
-def lambdacal(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+def lambdacal(geometry: ArmGeometry, rng: np.random.Generator,
+              duration: float) -> tuple[np.ndarray, np.ndarray]:
     """About 20 repetitions of combined shoulder and elbow flexion, shoulder held still."""
     t = _grid(duration)
     keys_t, elev, flex = [0.0, START_STILL], [0.0, 0.0], [0.0, 0.0]
@@ -252,7 +264,7 @@ def _traced(path, centre: np.ndarray, stop: float, rng: np.random.Generator,
 
 
 def circle(geometry: ArmGeometry, rng: np.random.Generator, duration: float,
-           tracing: TracingError | None = TRACING) -> np.ndarray:
+           tracing: TracingError | None = TRACING) -> tuple[np.ndarray, np.ndarray]:
     """The wrist traces a 0.10 m-radius circle on a 0.75 m desk, about 4 s a turn."""
     centre, _ = _desk_frame(geometry)
     period = rng.uniform(3.6, 4.4)
@@ -267,7 +279,7 @@ def circle(geometry: ArmGeometry, rng: np.random.Generator, duration: float,
 
 
 def rectangle(geometry: ArmGeometry, rng: np.random.Generator, duration: float,
-              tracing: TracingError | None = TRACING) -> np.ndarray:
+              tracing: TracingError | None = TRACING) -> tuple[np.ndarray, np.ndarray]:
     """The wrist traces a 0.20 x 0.14 m rectangle on the desk, stopping at each corner."""
     centre, _ = _desk_frame(geometry)
     width, depth = RECTANGLE_SIZE
@@ -292,7 +304,8 @@ def rectangle(geometry: ArmGeometry, rng: np.random.Generator, duration: float,
     return _designed_path(geometry, duration, _traced(path, centre, stop, rng, tracing))
 
 
-def intermittent(geometry: ArmGeometry, rng: np.random.Generator, duration: float) -> np.ndarray:
+def intermittent(geometry: ArmGeometry, rng: np.random.Generator,
+                 duration: float) -> tuple[np.ndarray, np.ndarray]:
     """A long session: bouts of reaching, shrugging or forearm rotation between rests.
 
     Each bout starts and ends in the start pose, so the pieces join smoothly.

@@ -1,6 +1,7 @@
 """Calibration from the static start pose and from the elbow's kinematic constraint.
 
-The start pose (SPEC): >= 2 s still, arm hanging straight down, forearm neutral.  There the
+The start pose (every recording begins so): >= 2 s still, arm hanging straight down,
+forearm neutral.  There the
 two segment frames coincide, so the sensors' relative orientation is their relative roll.
 The upper-arm sensor's own roll (where "anterior" is) is not visible while the arm hangs
 vertically; it is found from elbow flexion: flexion swings the forearm towards the upper
@@ -15,8 +16,10 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from armtrack.core.errors import ArmtrackWarning
+from armtrack.core.geometry import circular_mean
 from armtrack.core.rotations import (
     quat_axis,
     quat_conjugate,
@@ -73,8 +76,7 @@ def start_window(gyr: np.ndarray, acc: np.ndarray, fs: float,
 
 
 def _mean_twist(quat: np.ndarray) -> float:
-    angles = twist_angle(quat, X_AXIS)
-    return float(np.angle(np.mean(np.exp(1j * angles))))
+    return circular_mean(twist_angle(quat, X_AXIS))
 
 
 def relative_roll(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray) -> float:
@@ -109,22 +111,12 @@ def smooth_slowly(x: np.ndarray, sigma: float) -> np.ndarray:
     block = max(1, int(sigma // 8))
     n = len(x)
     if block == 1:
-        return gaussian_smooth(x, sigma)
+        return gaussian_filter1d(x, sigma, mode="nearest", truncate=4.0)
     pad = (-n) % block
     means = np.concatenate([x, np.full(pad, x[-1])]).reshape(-1, block).mean(axis=1)
-    smooth = gaussian_smooth(means, sigma / block)
+    smooth = gaussian_filter1d(means, sigma / block, mode="nearest", truncate=4.0)
     centres = np.arange(len(means)) * block + 0.5 * (block - 1)
     return np.interp(np.arange(n), centres, smooth)
-
-
-def gaussian_smooth(x: np.ndarray, sigma: float) -> np.ndarray:
-    """Gaussian smoothing (S.D. ``sigma`` samples, kernel +-4 S.D.) of (N,), edges held."""
-    half = max(1, int(np.ceil(4.0 * sigma)))
-    offsets = np.arange(-half, half + 1)
-    kernel = np.exp(-0.5 * (offsets / max(sigma, 1e-9)) ** 2)
-    kernel /= kernel.sum()
-    padded = np.concatenate([np.full(half, x[0]), x, np.full(half, x[-1])])
-    return np.convolve(padded, kernel, mode="valid")
 
 
 def hinge_heading_correction(upper_arm_segment: np.ndarray, forearm_segment: np.ndarray,

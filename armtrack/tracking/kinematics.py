@@ -1,6 +1,7 @@
 """Arm kinematics from segment orientations: joint positions and joint angles.
 
-Segment frames (SPEC): x along the segment pointing distally; in the start pose (arm
+Segment frames (the package conventions): x along the segment pointing distally; in the
+start pose (arm
 hanging, forearm neutral) y anterior and z lateral.  A sensor's frame is its segment's frame
 rolled about x: ``world_from_sensor = world_from_segment Rx(roll)``.  All functions work on
 whole arrays (N samples) at once.
@@ -43,7 +44,7 @@ def segment_axis(segment_quat: np.ndarray) -> np.ndarray:
 def joint_positions(upper_arm_quat: np.ndarray, forearm_quat: np.ndarray,
                     upper_arm_length: float, forearm_length: float,
                     shoulder: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Elbow and wrist positions (SPEC eqs. 4-5 with the right lengths).
+    """Elbow and wrist positions (the paper's eqs. 4-5 with the right lengths).
 
     Parameters
     ----------

@@ -198,7 +198,7 @@ def estimate_orientation(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | Non
         Length of the static start window (strapdown's initial state and gyro bias);
         2 s by default.
     rate_timing : {"instant", "interval"}
-        ``instant``: row k is the rate at k / fs (the SPEC's convention, and the
+        ``instant``: row k is the rate at k / fs (an idealised simulator's convention, and the
         simulator's); VQF is fed mid-step rates.  ``interval``: row k is the mean rate over
         the sample period ending at k (sensors with integrating or decimating filters, as
         in BROAD); fed as they are.

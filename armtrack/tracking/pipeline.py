@@ -5,7 +5,7 @@ Methods
 ``armtrack`` (default)
     Offline VQF per sensor (9D, mid-step rates; 6D without magnetometer), rolls from the
     start pose and elbow flexion, the hinge constraint keeping the two segments' headings
-    consistent, then SPEC eqs. 4-5 and the joint angles.
+    consistent, then the paper's eqs. 4-5 and the joint angles.
 ``vqf``
     Plain VQF + kinematics: offline VQF fed the raw rates, the same roll calibration, no
     hinge correction.  The baseline we must beat.
@@ -31,7 +31,14 @@ import pandas as pd
 from armtrack.core import signals
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io import bids
-from armtrack.tracking import calibration, kinematics, orientation, shoulder
+from armtrack.tracking import (
+    calibration,
+    kinematics,
+    orientation,
+    shoulder,
+    zhou2008,
+)
+from armtrack.tracking.lambda_calibration import LambdaCalibration
 
 METHODS = ("armtrack", "vqf", "zhou2008")
 DEFAULT_METHOD = "armtrack"
@@ -216,13 +223,13 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
     arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
                               gyr_u, gyr_f, fs, lengths[0], lengths[1], start)
     if mode == "lambda":
-        return shoulder.paper_shoulder(arm, lam.lam)
+        return zhou2008.paper_shoulder(arm, lam.lam)
     return shoulder.estimate_shoulder(arm, source=source, motion=motion)
 
 
 def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
           method: str = DEFAULT_METHOD, *, shoulder_mode: str | None = None,
-          lambda_calibration: shoulder.LambdaCalibration | None = None) -> TrackResult:
+          lambda_calibration: LambdaCalibration | None = None) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -353,8 +360,8 @@ def segment_lengths(motion_tsv: Path, upper_arm_length: float | None,
 
 
 def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
-                     *, degree: int = 3, min_repetitions: int = shoulder.MIN_REPETITIONS,
-                     method: str = "zhou2008") -> shoulder.LambdaCalibration:
+                     *, degree: int = 3, min_repetitions: int = zhou2008.MIN_REPETITIONS,
+                     method: str = "zhou2008") -> LambdaCalibration:
     """Fit the paper's λ on a calibration recording (shoulder still, ~20 repetitions).
 
     ``method`` is the orientation pipeline whose free accelerations and segment angles make
@@ -367,10 +374,10 @@ def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm
     source = str(recording.path or "recording")
     ours = track(recording, upper_arm_length, forearm_length, "armtrack")
     moved = float(np.nanmax(np.linalg.norm(ours.shoulder, axis=1)))
-    if moved > shoulder.MAX_CALIBRATION_SHOULDER_MOTION:
+    if moved > zhou2008.MAX_CALIBRATION_SHOULDER_MOTION:
         raise ArmtrackError(source, f"the shoulder moved (by up to {100 * moved:.1f} cm); a λ "
                             "calibration needs it held still")
-    reps = shoulder.count_repetitions(ours.elbow_flexion, recording.sampling_frequency)
+    reps = zhou2008.count_repetitions(ours.elbow_flexion, recording.sampling_frequency)
     if reps == 0:
         raise ArmtrackError(source, "no movement found: a λ calibration needs ~20 repetitions "
                             "of elbow/shoulder movement with the shoulder held still")
@@ -388,9 +395,9 @@ def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
     arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
                               gyr_u, gyr_f, fs, upper_arm_length, forearm_length, start)
-    sa, sb, _ = shoulder.paper_terms(arm)
-    lam, residual = shoulder.fit_lambda(sa, sb, fs, degree)
-    return shoulder.LambdaCalibration(
+    sa, sb, _ = zhou2008.paper_terms(arm)
+    lam, residual = zhou2008.fit_lambda(sa, sb, fs, degree)
+    return LambdaCalibration(
         lam=[float(v) for v in lam], degree=degree, residual_rms=[float(v) for v in residual],
         source=str(recording.path or ""), subject=recording.subject, sampling_frequency=fs,
         repetitions=reps, upper_arm_length=upper_arm_length, forearm_length=forearm_length,

@@ -1,6 +1,7 @@
-"""Shoulder translation from the two IMUs: the paper's λ estimator and armtrack's smoother.
+"""Shoulder translation from the two IMUs: armtrack's smoother.
 
-Both work on gravity-free accelerations in the world frame, ``a = R f - g`` with ``g`` the
+It works (as the paper's estimator does) on gravity-free accelerations in the world frame,
+``a = R f - g`` with ``g`` the
 mean of ``R f`` over the static start window (that also absorbs the accelerometer's bias
 along the vertical at the start pose).
 
@@ -20,36 +21,21 @@ armtrack (default)
     The start window is pinned at 0.  Equivalent to an RTS smoother of a constant-
     acceleration model with zero-velocity updates and a mean-reverting position.
 
-zhou2008 (paper eqs. 6-9), as read here
-    ``Sa = II a_e - Pe - Ps`` and ``Sb = II a_w - II a_e - Dw``, where ``II`` is the double
-    integral from the static start (zero velocity), ``a_e`` / ``a_w`` are the free
-    accelerations of the upper-arm (near the elbow) and forearm (near the wrist) sensors,
-    ``Pe`` is the displacement of the elbow by the upper arm's rotation (eq. 4, from its start
-    value) and ``Dw`` the displacement of the wrist by the forearm's rotation about the elbow.
-    With perfect data both vanish; in practice both drift.  The KKT condition of eq. (9),
-    ``dSa/dt = λ dSb/dt`` with λ diagonal, is read as: the drift of ``Sa`` is proportional,
-    axis by axis, to the drift of ``Sb``.  λ is fitted on a calibration recording with the
-    shoulder still (``Ps = 0``) by polynomial regression: ``Sa`` and ``Sb`` of each axis are
-    fitted with polynomials in time and ``λ_ii`` is the least-squares ratio of their
-    derivatives.  While the shoulder moves, ``Ps`` is the value that makes ``L = Sa - λ Sb``
-    vanish (its minimum magnitude): ``Ps = II a_e - Pe - λ Sb``.
+The paper's λ estimator is :mod:`armtrack.tracking.zhou2008`.
 """
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field
-from datetime import datetime, timezone
-from pathlib import Path
+from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy.ndimage import minimum_filter1d
 
-from armtrack.core.errors import ArmtrackError
 from armtrack.core.rotations import quat_axis, quat_rotate
 from armtrack.tracking.kinematics import segment_axis
 
 GRAVITY = 9.81
-DEFAULT_DISTANCE_FROM_JOINT = 0.02  # m, SPEC
+DEFAULT_DISTANCE_FROM_JOINT = 0.02  # m, the paper's set-up
 DEFAULT_SKIN_RADIUS = {"upper_arm": 0.04, "forearm": 0.03}  # m, sensor off the bone axis
 MAX_PLAUSIBLE_EXCURSION = 0.15  # m
 FALLBACK_EXCURSION = 0.02  # m
@@ -291,13 +277,10 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
 
 
 def _all_within(flags: np.ndarray, half: int) -> np.ndarray:
-    """True where ``flags`` holds for every sample within +-half samples."""
-    bad = (~flags).astype(np.int64)
-    csum = np.concatenate([[0], np.cumsum(bad)])
-    n = len(flags)
-    lo = np.clip(np.arange(n) - half, 0, n)
-    hi = np.clip(np.arange(n) + half + 1, 0, n)
-    return (csum[hi] - csum[lo]) == 0
+    """True where ``flags`` holds for every sample within +-half samples (the recording's
+    ends count as holding)."""
+    return minimum_filter1d(flags.astype(np.uint8), 2 * half + 1, mode="constant",
+                            cval=1).astype(bool)
 
 
 def _accumulate(bands: np.ndarray, rhs: np.ndarray, first: np.ndarray, coeffs, weights,
@@ -395,217 +378,3 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
         path = solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs,
                           arm.start, tight)
     return path
-
-
-class StreamingShoulder:
-    """Fixed-lag version of :func:`estimate_shoulder`: bounded latency for live use.
-
-    Feed chunks of :func:`shoulder_acceleration` output (acceleration, weight, rest);
-    each call returns the positions that are now ``lag`` s old.  Every solve covers the
-    last ``window`` s, with its first two samples pinned to what was already output
-    (position and velocity stay continuous).
-
-    Parameters
-    ----------
-    fs : float
-        Hz.
-    start : int
-        Samples of the static start (pinned at 0).
-    lag : float
-        Latency, s.
-    window : float
-        Length of the sliding least-squares window, s (> lag).
-    """
-
-    def __init__(self, fs: float, start: int, lag: float = 1.0, window: float = 8.0,
-                 settings: ShoulderSettings | None = None):
-        if window <= lag:
-            raise ValueError("window must be longer than lag")
-        self.fs, self.start = fs, start
-        self.lag_samples = max(1, int(round(lag * fs)))
-        self.window_samples = max(int(round(window * fs)), self.lag_samples + 3)
-        self.settings = settings or ShoulderSettings()
-        self._acc = np.zeros((0, 3))
-        self._weight = np.zeros(0)
-        self._rest = np.zeros(0, dtype=bool)
-        self._offset = 0  # absolute index of the buffer's first sample
-        self._done = np.zeros((0, 3))  # output positions still inside the buffer
-        self._emitted = 0
-
-    def _solve(self, upto: int) -> np.ndarray:
-        """Solve over the buffer and return the new positions up to absolute ``upto``."""
-        pinned = min(2, len(self._done))
-        anchors = self._done[:pinned] if self._emitted else None
-        path = solve_path(self._acc, self._weight, self._rest, self.fs,
-                          max(0, self.start - self._offset), self.settings,
-                          anchor=anchors)
-        fresh = path[self._emitted - self._offset:upto - self._offset]
-        self._done = np.vstack([self._done, fresh])
-        self._emitted = upto
-        return fresh
-
-    def update(self, acceleration, weight, rest) -> np.ndarray:
-        """Add (M, 3), (M,), (M,) samples; returns the newly final positions (K, 3), m."""
-        self._acc = np.vstack([self._acc, acceleration])
-        self._weight = np.concatenate([self._weight, weight])
-        self._rest = np.concatenate([self._rest, rest])
-        ready = self._offset + len(self._acc) - self.lag_samples
-        if ready <= self._emitted:
-            return np.zeros((0, 3))
-        fresh = self._solve(ready)
-        drop = max(0, len(self._acc) - self.window_samples)
-        drop = min(drop, self._emitted - self._offset - 2)  # keep two output samples
-        if drop > 0:
-            self._acc, self._weight = self._acc[drop:], self._weight[drop:]
-            self._rest, self._done = self._rest[drop:], self._done[drop:]
-            self._offset += drop
-        return fresh
-
-    def finish(self) -> np.ndarray:
-        """Positions of the last ``lag`` s (at the end of a recording)."""
-        total = self._offset + len(self._acc)
-        if total <= self._emitted:
-            return np.zeros((0, 3))
-        return self._solve(total)
-
-
-# ---------------------------------------------------------------------------------------
-# The paper's estimator (Zhou et al. 2008, eqs. 6-9)
-
-LAMBDA_FORMAT = "armtrack-lambda/1"
-MIN_REPETITIONS = 10
-MAX_CALIBRATION_SHOULDER_MOTION = 0.02  # m
-
-
-def _double_integral(a: np.ndarray, fs: float) -> np.ndarray:
-    """Double integral from rest (trapezoidal), (N, 3)."""
-    dt = 1.0 / fs
-    v = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (a[1:] + a[:-1]) * dt, axis=0)])
-    return np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (v[1:] + v[:-1]) * dt, axis=0)])
-
-
-def paper_terms(arm: ArmSignals) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(II a_e - Pe, Sb, II a_e)`` of the paper with ``Ps`` left out, each (N, 3), m.
-
-    The accelerations are low-passed at 10 Hz (the paper's filter) before integration.
-    """
-    from armtrack.core.signals import PAPER_ACC_LOWPASS_HZ, lowpass
-
-    a_e = lowpass(free_acceleration(arm.upper_sensor, arm.upper_acc, arm.start), arm.fs,
-                  PAPER_ACC_LOWPASS_HZ)
-    a_w = lowpass(free_acceleration(arm.fore_sensor, arm.fore_acc, arm.start), arm.fs,
-                  PAPER_ACC_LOWPASS_HZ)
-    elbow = arm.upper_arm_length * segment_axis(arm.upper_segment)
-    forearm = arm.forearm_length * segment_axis(arm.fore_segment)
-    pe = elbow - elbow[:arm.start].mean(axis=0)
-    dw = forearm - forearm[:arm.start].mean(axis=0)
-    ii_e, ii_w = _double_integral(a_e, arm.fs), _double_integral(a_w, arm.fs)
-    return ii_e - pe, ii_w - ii_e - dw, ii_e
-
-
-@dataclass
-class LambdaCalibration:
-    """λ of the paper's shoulder estimator, with its provenance.
-
-    Attributes
-    ----------
-    lam : list of float
-        ``[λ11, λ22, λ33]`` (dimensionless).
-    degree : int
-        Polynomial degree of the regression.
-    residual_rms : list of float
-        Per axis, RMS of ``dSa/dt - λ dSb/dt`` over the calibration, m/s.
-    source, subject : str
-        Calibration file and its subject label.
-    sampling_frequency : float
-        Hz of the calibration recording.
-    repetitions : int
-        Movement repetitions counted in it.
-    upper_arm_length, forearm_length : float
-        m, as used for the fit.
-    orientation_method : str
-        Tracking method whose orientations made ``Sa`` and ``Sb``.
-    created : str
-        ISO date and time.
-    """
-
-    lam: list
-    degree: int
-    residual_rms: list
-    source: str
-    subject: str | None
-    sampling_frequency: float
-    repetitions: int
-    upper_arm_length: float
-    forearm_length: float
-    orientation_method: str = "zhou2008"
-    created: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(
-        timespec="seconds"))
-    format: str = LAMBDA_FORMAT
-
-    def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        if path.exists():
-            raise ArmtrackError(path, "exists already; not overwritten")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(asdict(self), indent=2) + "\n")
-        return path
-
-    @classmethod
-    def load(cls, path: str | Path) -> LambdaCalibration:
-        path = Path(path)
-        if not path.exists():
-            raise ArmtrackError(path, "λ calibration file not found")
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise ArmtrackError(path, f"invalid JSON ({exc.msg})") from None
-        if not isinstance(data, dict) or data.get("format") != LAMBDA_FORMAT:
-            raise ArmtrackError(path, f"not an armtrack λ calibration (format {LAMBDA_FORMAT})")
-        try:
-            return cls(**data)
-        except TypeError as exc:
-            raise ArmtrackError(path, f"malformed λ calibration ({exc})") from None
-
-    def check_applies(self, subject: str | None, fs: float, source: str | Path) -> None:
-        """Refuse a calibration from another subject or sampling rate."""
-        if self.subject and subject and self.subject != subject:
-            raise ArmtrackError(source, f"λ calibration is for sub-{self.subject}, the "
-                                f"recording is sub-{subject}")
-        if not np.isclose(self.sampling_frequency, fs):
-            raise ArmtrackError(source, f"λ calibration was made at {self.sampling_frequency:g} "
-                                f"Hz, the recording is {fs:g} Hz")
-
-
-def count_repetitions(flexion: np.ndarray, fs: float, prominence: float = np.deg2rad(20)) -> int:
-    """Movement repetitions: peaks of elbow flexion (rad, (N,)) of at least ``prominence``."""
-    from scipy.signal import find_peaks
-
-    peaks, _ = find_peaks(np.nan_to_num(flexion), prominence=prominence,
-                          distance=max(1, int(0.5 * fs)))
-    return len(peaks)
-
-
-def fit_lambda(sa: np.ndarray, sb: np.ndarray, fs: float, degree: int = 3):
-    """λ per axis from polynomial fits of ``Sa(t)`` and ``Sb(t)`` (the KKT condition).
-
-    Returns ``(lam (3,), residual_rms (3,))``.
-    """
-    t = np.arange(len(sa)) / fs
-    scale = max(t[-1], 1e-9)
-    lam, residual = np.zeros(3), np.zeros(3)
-    for axis in range(3):
-        ca = np.polynomial.polynomial.polyfit(t / scale, sa[:, axis], degree)
-        cb = np.polynomial.polynomial.polyfit(t / scale, sb[:, axis], degree)
-        da = np.polynomial.polynomial.polyval(t / scale, np.polynomial.polynomial.polyder(ca))
-        db = np.polynomial.polynomial.polyval(t / scale, np.polynomial.polynomial.polyder(cb))
-        denominator = float(db @ db)
-        lam[axis] = float(da @ db) / denominator if denominator > 0 else 0.0
-        residual[axis] = float(np.sqrt(np.mean((da - lam[axis] * db) ** 2))) / scale
-    return lam, residual
-
-
-def paper_shoulder(arm: ArmSignals, lam) -> np.ndarray:
-    """The paper's shoulder displacement ``Ps = II a_e - Pe - λ Sb`` (N, 3), m."""
-    sa_without_ps, sb, _ = paper_terms(arm)
-    return sa_without_ps - np.asarray(lam, dtype=float) * sb

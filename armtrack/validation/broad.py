@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from armtrack.core.geometry import circular_mean
 from armtrack.core.rotations import quat_conjugate, quat_from_rotvec, quat_multiply
 from armtrack.validation.metrics import orientation_errors
 
@@ -19,7 +20,7 @@ def remove_heading_offset(estimate: np.ndarray, reference: np.ndarray,
     diff = quat_multiply(estimate, quat_conjugate(reference))
     angle = 2.0 * np.arctan2(diff[:, 3], diff[:, 0])
     ok = mask & np.all(np.isfinite(diff), axis=1)
-    offset = np.angle(np.mean(np.exp(1j * angle[ok])))
+    offset = circular_mean(angle[ok])
     return quat_multiply(quat_from_rotvec(np.array([0.0, 0.0, -offset])), estimate)
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armtrack.core.errors import ArmtrackError
+from armtrack.core.geometry import rigid_transform
 from armtrack.validation import stats
 
 CIRCLE_RADIUS = 0.10
@@ -96,11 +97,7 @@ def _fit_template(points: np.ndarray, outline: np.ndarray, iterations: int = 50)
         moved = points @ rotation.T + shift
         _, index = tree.query(moved)
         target = outline[index]
-        pc, tc = points.mean(axis=0), target.mean(axis=0)
-        u, _, vt = np.linalg.svd((points - pc).T @ (target - tc))
-        d = np.sign(np.linalg.det(vt.T @ u.T))
-        new_rotation = vt.T @ np.diag([1.0, d]) @ u.T
-        new_shift = tc - new_rotation @ pc
+        new_rotation, new_shift = rigid_transform(points, target)
         done = np.allclose(new_rotation, rotation) and np.allclose(new_shift, shift)
         rotation, shift = new_rotation, new_shift
         if done:

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from armtrack.core.errors import ArmtrackError
+from armtrack.core.geometry import circular_mean
 from armtrack.io.markers import MarkerTable
 
 DEFAULT_LABELS = {
@@ -215,6 +216,6 @@ def marker_angles(table: MarkerTable, centres: JointCentres, labels: dict | None
         if start:
             ok = np.isfinite(angle[:start])
             if ok.any():
-                angle = angle - np.angle(np.mean(np.exp(1j * angle[:start][ok])))
+                angle = angle - circular_mean(angle[:start])
         out["forearm_rotation"] = (angle + np.pi) % (2 * np.pi) - np.pi
     return out

@@ -8,38 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from armtrack.core.geometry import apply_transform, rigid_transform
 from armtrack.core.rotations import quat_conjugate, quat_multiply
-
-
-def rigid_transform(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares rotation and translation with ``target ~ source @ R.T + t`` (Kabsch).
-
-    Parameters
-    ----------
-    source, target : ndarray (N, 3)
-        Corresponding points; rows with NaN in either are ignored.
-
-    Returns
-    -------
-    rotation : ndarray (3, 3)
-        Proper rotation (det +1), ``target_from_source``.
-    translation : ndarray (3,)
-    """
-    ok = np.all(np.isfinite(source), axis=1) & np.all(np.isfinite(target), axis=1)
-    if ok.sum() < 3:
-        raise ValueError("need at least 3 finite point pairs to fit a rigid transform")
-    s, t = source[ok], target[ok]
-    sc, tc = s.mean(axis=0), t.mean(axis=0)
-    u, _, vt = np.linalg.svd((s - sc).T @ (t - tc))
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    rotation = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-    return rotation, tc - rotation @ sc
-
-
-def apply_transform(points: np.ndarray, rotation: np.ndarray,
-                    translation: np.ndarray) -> np.ndarray:
-    """``points @ rotation.T + translation`` for points (N, 3)."""
-    return points @ rotation.T + translation
 
 
 def axis_statistics(estimate: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarray]:

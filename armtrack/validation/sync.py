@@ -19,7 +19,7 @@ from fractions import Fraction
 import numpy as np
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.validation.metrics import rigid_transform
+from armtrack.core.geometry import rigid_transform
 
 
 def resample_with_gaps(x: np.ndarray, fs_in: float, fs_out: float) -> np.ndarray:

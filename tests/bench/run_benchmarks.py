@@ -20,12 +20,13 @@ import numpy as np
 import pandas as pd
 
 from armtrack.core.errors import ArmtrackWarning
+from armtrack.core.geometry import rigid_transform
 from armtrack.io import bids
 from armtrack.simulate import ArmGeometry, SensorMount, simulate_task
 from armtrack.tracking import orientation
 from armtrack.tracking.pipeline import calibrate_lambda, track
 from armtrack.validation.broad import broad_errors
-from armtrack.validation.metrics import aligned_position_errors, rigid_transform, rms
+from armtrack.validation.metrics import aligned_position_errors, rms
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "data"

@@ -1,0 +1,88 @@
+"""A fitted λ of the paper's shoulder estimator, with its provenance, saved as JSON."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from armtrack.core.errors import ArmtrackError
+
+LAMBDA_FORMAT = "armtrack-lambda/1"
+
+
+@dataclass
+class LambdaCalibration:
+    """λ of the paper's shoulder estimator, with its provenance.
+
+    Attributes
+    ----------
+    lam : list of float
+        ``[λ11, λ22, λ33]`` (dimensionless).
+    degree : int
+        Polynomial degree of the regression.
+    residual_rms : list of float
+        Per axis, RMS of ``dSa/dt - λ dSb/dt`` over the calibration, m/s.
+    source, subject : str
+        Calibration file and its subject label.
+    sampling_frequency : float
+        Hz of the calibration recording.
+    repetitions : int
+        Movement repetitions counted in it.
+    upper_arm_length, forearm_length : float
+        m, as used for the fit.
+    orientation_method : str
+        Tracking method whose orientations made ``Sa`` and ``Sb``.
+    created : str
+        ISO date and time.
+    """
+
+    lam: list
+    degree: int
+    residual_rms: list
+    source: str
+    subject: str | None
+    sampling_frequency: float
+    repetitions: int
+    upper_arm_length: float
+    forearm_length: float
+    orientation_method: str = "zhou2008"
+    created: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(
+        timespec="seconds"))
+    format: str = LAMBDA_FORMAT
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        if path.exists():
+            raise ArmtrackError(path, "exists already; not overwritten")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(asdict(self), indent=2) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> LambdaCalibration:
+        path = Path(path)
+        if not path.exists():
+            raise ArmtrackError(path, "λ calibration file not found")
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ArmtrackError(path, f"invalid JSON ({exc.msg})") from None
+        if not isinstance(data, dict) or data.get("format") != LAMBDA_FORMAT:
+            raise ArmtrackError(path, f"not an armtrack λ calibration (format {LAMBDA_FORMAT})")
+        try:
+            return cls(**data)
+        except TypeError as exc:
+            raise ArmtrackError(path, f"malformed λ calibration ({exc})") from None
+
+    def check_applies(self, subject: str | None, fs: float, source: str | Path) -> None:
+        """Refuse a calibration from another subject or sampling rate."""
+        if self.subject and subject and self.subject != subject:
+            raise ArmtrackError(source, f"λ calibration is for sub-{self.subject}, the "
+                                f"recording is sub-{subject}")
+        if not np.isclose(self.sampling_frequency, fs):
+            raise ArmtrackError(source, f"λ calibration was made at {self.sampling_frequency:g} "
+                                f"Hz, the recording is {fs:g} Hz")
