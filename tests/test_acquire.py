@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import numpy.testing as npt
 import pytest
 import serial
 
@@ -110,7 +111,8 @@ def test_line_protocol_units(tmp_path, signals):
     acc = rec.points["forearm"].acc
     # still start: the accelerometer reads ~9.81 m/s^2 again after g -> m/s^2
     norms = np.linalg.norm(acc[:50], axis=1)
-    assert abs(norms.mean() - 9.81) < 0.1 and np.allclose(norms, 9.81, atol=0.4)
+    npt.assert_allclose(norms.mean(), 9.81, rtol=0, atol=0.1)
+    npt.assert_allclose(norms, 9.81, rtol=1e-05, atol=0.4)
     assert np.isfinite(acc).all()
 
 

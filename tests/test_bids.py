@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import numpy.testing as npt
 import pandas as pd
 import pytest
 
@@ -19,7 +20,7 @@ def session():
 def assert_lossless(actual, expected):
     """Equal to 12 significant digits of the column peak, at most 12 decimals (the writer)."""
     peak = np.nanmax(np.abs(expected), axis=0)
-    assert np.array_equal(np.isnan(actual), np.isnan(expected))
+    npt.assert_array_equal(np.isnan(actual), np.isnan(expected))
     assert np.all(np.nan_to_num(np.abs(actual - expected)) <= np.maximum(1e-11 * peak, 1e-12))
 
 
@@ -51,7 +52,7 @@ def test_units_and_shuffled_channel_order(tmp_path, session):
     values = pd.read_csv(path, sep="\t", header=None).to_numpy()
     # the file really is in those units: a still accelerometer reads about 1 g
     acc_z = [i for i, r in channels.iterrows() if r.type == "ACCEL"]
-    assert np.allclose(np.linalg.norm(values[:40, acc_z[:3]], axis=1), 9.81 / 9.80665, atol=0.02)
+    npt.assert_allclose(np.linalg.norm(values[:40, acc_z[:3]], axis=1), 9.81 / 9.80665, rtol=1e-05, atol=0.02)
     order = np.random.default_rng(0).permutation(len(channels))
     channels.iloc[order].to_csv(channels_path, sep="\t", index=False)
     np.savetxt(path, values[:, order], delimiter="\t", fmt="%.12g")

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import numpy.testing as npt
 import pandas as pd
 import pytest
 
@@ -40,16 +41,14 @@ def test_track_output_contract(dataset, tmp_path, capsys):
     assert list(table.columns) == TRACK_COLUMNS
     rec = bids.read_motion(_imu(dataset))
     assert len(table) == rec.n_samples
-    assert np.allclose(table.time, rec.time)
+    npt.assert_allclose(table.time, rec.time, rtol=1e-05, atol=1e-08)
     # lengths came from participants.tsv: the straight arm at the start is 0.58 m long
-    assert np.isclose(np.linalg.norm(table[["wrist_x", "wrist_y", "wrist_z"]].iloc[0]), 0.58,
-                      atol=0.005)
+    npt.assert_allclose(np.linalg.norm(table[['wrist_x', 'wrist_y', 'wrist_z']].iloc[0]), 0.58, rtol=1e-05, atol=0.005)
     assert main(["track", str(_imu(dataset)), "--method", "zhou2008", "--shoulder", "fixed",
                  "--upper-arm-length", "0.3", "--forearm-length", "0.25",
                  "--out", str(tmp_path / "z.tsv")]) == 0
     z = pd.read_csv(tmp_path / "z.tsv", sep="\t")
-    assert np.isclose(np.linalg.norm(z[["wrist_x", "wrist_y", "wrist_z"]].iloc[0]), 0.55,
-                      atol=0.005)
+    npt.assert_allclose(np.linalg.norm(z[['wrist_x', 'wrist_y', 'wrist_z']].iloc[0]), 0.55, rtol=1e-05, atol=0.005)
 
 
 def test_orientation_output(dataset, tmp_path):
@@ -57,7 +56,7 @@ def test_orientation_output(dataset, tmp_path):
     assert main(["orientation", str(_imu(dataset)), "--point", "forearm", "--out", str(out)]) == 0
     q = pd.read_csv(out, sep="\t")
     assert list(q.columns) == ["time", "qw", "qx", "qy", "qz"]
-    assert np.allclose(np.linalg.norm(q[["qw", "qx", "qy", "qz"]], axis=1), 1, atol=1e-6)
+    npt.assert_allclose(np.linalg.norm(q[['qw', 'qx', 'qy', 'qz']], axis=1), 1, rtol=1e-05, atol=1e-06)
     truth = pd.read_csv(dataset / "derivatives/simulation/sub-01/motion/sub-01_task-reaching_truth.tsv",
                         sep="\t")
     from armtrack.core.rotations import to_rotation

@@ -1,6 +1,7 @@
 """Importers on real files: Xsens MT Manager export and raw Xbus logs (../shared/data)."""
 
 import numpy as np
+import numpy.testing as npt
 import pandas as pd
 
 from armtrack.cli import main
@@ -22,10 +23,10 @@ def test_mtmanager_export_reads_and_imports(tmp_path, capsys):
     rec = bids.read_motion(bids.motion_path(tmp_path, "02", "demo", "imu"))
     point = rec.points["forearm"]
     assert rec.sampling_frequency == 100.0
-    assert np.allclose(point.acc[0], [0.102257, 4.888482, -8.5033])
+    npt.assert_allclose(point.acc[0], [0.102257, 4.888482, -8.5033], rtol=1e-05, atol=1e-08)
     # the matrix became a quaternion: it rotates the sensor's gravity reading to the vertical
     up = to_rotation(point.quat[:50]).apply(point.acc[:50]).mean(axis=0)
-    assert np.allclose(up / np.linalg.norm(up), [0, 0, 1], atol=0.02)
+    npt.assert_allclose(up / np.linalg.norm(up), [0, 0, 1], rtol=1e-05, atol=0.02)
     # an existing recording is never overwritten
     capsys.readouterr()
     assert main(["import", "mtmanager", str(path), "--out", str(tmp_path), "--points",
@@ -42,11 +43,10 @@ def test_xbus_decode_cli_columns(tmp_path):
         "packet_counter", "sample_time_fine", "acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y",
         "gyr_z", "mag_x", "mag_y", "mag_z", "quat_w", "quat_x", "quat_y", "quat_z"]
     assert len(table) == 100 and table.packet_counter.iloc[0] == 43798
-    assert np.allclose(table.loc[1, ["mag_x", "mag_y", "mag_z"]].astype(float),
-                       [0.06534180045127869, 0.19179955124855042, 0.15100254118442535],
-                       atol=1e-6)
+    npt.assert_allclose(table.loc[1, ['mag_x', 'mag_y', 'mag_z']].astype(float), [0.06534180045127869, 0.19179955124855042, 0.15100254118442535], rtol=1e-05, atol=1e-06)
     quats = table[["quat_w", "quat_x", "quat_y", "quat_z"]].dropna().to_numpy()
-    assert len(quats) > 50 and np.allclose(np.linalg.norm(quats, axis=1), 1, atol=1e-5)
+    assert len(quats) > 50
+    npt.assert_allclose(np.linalg.norm(quats, axis=1), 1, rtol=1e-05, atol=1e-05)
 
 
 def test_vqf_on_the_mtmanager_export_agrees_with_the_device():

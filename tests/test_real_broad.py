@@ -1,6 +1,7 @@
 """Orientation on real data: two BROAD trials (Laidig et al. 2021) from ../shared/data/broad."""
 
 import numpy as np
+import numpy.testing as npt
 import pytest
 import scipy.io
 
@@ -26,7 +27,7 @@ def test_vqf_on_broad(trial):
 
     interval = orientation.estimate_orientation(gyr, acc, mag, fs, "vqf", rate_timing="interval")
     package = vqf.offlineVQF(gyr, acc, mag, 1 / fs)["quat9D"]
-    assert np.allclose(interval, package)
+    npt.assert_allclose(interval, package, rtol=1e-05, atol=1e-08)
     strap = orientation.estimate_orientation(gyr, acc, mag, fs, "strapdown")
     # pure integration has no inclination correction: clearly worse on a long trial
     assert broad_errors(strap, data["opt_quat"], data["movement"].astype(bool))["total"] > \

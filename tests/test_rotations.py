@@ -1,6 +1,7 @@
 """Quaternion convention: scalar first, sensor to world; conversions tested against scipy."""
 
 import numpy as np
+import numpy.testing as npt
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -16,11 +17,11 @@ quats = arrays(float, (5, 4), elements=finite).filter(
 def test_scalar_first_boundary():
     q = np.array([np.cos(0.25), 0.0, 0.0, np.sin(0.25)])  # 0.5 rad about z
     rot = r.to_rotation(q)
-    assert np.allclose(rot.as_rotvec(), [0, 0, 0.5])
-    assert np.allclose(rot.as_quat(), [0, 0, np.sin(0.25), np.cos(0.25)])  # scipy: last
-    assert np.allclose(r.from_rotation(rot), q)
+    npt.assert_allclose(rot.as_rotvec(), [0, 0, 0.5], rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(rot.as_quat(), [0, 0, np.sin(0.25), np.cos(0.25)], rtol=1e-05, atol=1e-08)  # scipy: last
+    npt.assert_allclose(r.from_rotation(rot), q, rtol=1e-05, atol=1e-08)
     # sensor to world: the sensor's x axis seen in the world
-    assert np.allclose(r.quat_rotate(q, [1, 0, 0]), [np.cos(0.5), np.sin(0.5), 0])
+    npt.assert_allclose(r.quat_rotate(q, [1, 0, 0]), [np.cos(0.5), np.sin(0.5), 0], rtol=1e-05, atol=1e-08)
 
 
 @settings(max_examples=50, deadline=None)
@@ -28,9 +29,9 @@ def test_scalar_first_boundary():
 def test_product_and_rotate_match_scipy(p, q):
     prod = r.quat_multiply(p, q)
     expected = (r.to_rotation(p) * r.to_rotation(q)).as_matrix()
-    assert np.allclose(r.to_rotation(prod).as_matrix(), expected, atol=1e-9)
+    npt.assert_allclose(r.to_rotation(prod).as_matrix(), expected, rtol=1e-05, atol=1e-09)
     v = np.arange(15.0).reshape(5, 3)
-    assert np.allclose(r.quat_rotate(p, v), r.to_rotation(p).apply(v), atol=1e-9)
+    npt.assert_allclose(r.quat_rotate(p, v), r.to_rotation(p).apply(v), rtol=1e-05, atol=1e-09)
 
 
 def test_cumulative_product_equals_loop():
@@ -40,14 +41,14 @@ def test_cumulative_product_equals_loop():
     for s in steps[1:]:
         loop.append(r.quat_multiply(loop[-1], s))
     fast = r.quat_cumulative_product(steps)
-    assert np.allclose(np.abs(np.sum(fast * np.array(loop), axis=1)), 1.0, atol=1e-12)
+    npt.assert_allclose(np.abs(np.sum(fast * np.array(loop), axis=1)), 1.0, rtol=1e-05, atol=1e-12)
 
 
 def test_rotvec_and_twist():
     rv = np.array([[0.3, -0.2, 0.1], [0, 0, 0], [1e-14, 0, 0]])
-    assert np.allclose(r.to_rotation(r.quat_from_rotvec(rv)).as_rotvec(), rv, atol=1e-12)
+    npt.assert_allclose(r.to_rotation(r.quat_from_rotvec(rv)).as_rotvec(), rv, rtol=1e-05, atol=1e-12)
     twist = Rotation.from_euler("x", 0.7) * Rotation.from_euler("z", 0.0)
     swing_twist = Rotation.from_euler("z", 0.4) * Rotation.from_euler("x", -1.1)
-    assert np.isclose(r.twist_angle(r.from_rotation(twist), [1, 0, 0]), 0.7)
-    assert np.isclose(r.twist_angle(r.from_rotation(swing_twist), [1, 0, 0]), -1.1)
-    assert np.allclose(r.elementary_rotation(2, 0.3), Rotation.from_euler("z", 0.3).as_matrix())
+    npt.assert_allclose(r.twist_angle(r.from_rotation(twist), [1, 0, 0]), 0.7, rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(r.twist_angle(r.from_rotation(swing_twist), [1, 0, 0]), -1.1, rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(r.elementary_rotation(2, 0.3), Rotation.from_euler('z', 0.3).as_matrix(), rtol=1e-05, atol=1e-08)

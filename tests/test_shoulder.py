@@ -4,6 +4,7 @@ import json
 import warnings
 
 import numpy as np
+import numpy.testing as npt
 import pytest
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
@@ -35,7 +36,7 @@ def test_shrug_is_recovered_and_beats_a_fixed_shoulder(sessions):
     truth = _shoulder_truth(s)
     ours = _track(s)
     fixed = _track(s, shoulder_mode="fixed")
-    assert np.allclose(fixed.shoulder, 0.0)
+    npt.assert_allclose(fixed.shoulder, 0.0, rtol=1e-05, atol=1e-08)
     assert _per_axis_rms(ours.shoulder, truth) < 0.6 * _per_axis_rms(fixed.shoulder, truth)
     assert 0.06 < ours.shoulder[:, 2].max() < 0.10  # the ~8 cm lift, upwards
     # the wrist follows the shoulder
@@ -46,7 +47,7 @@ def test_shrug_is_recovered_and_beats_a_fixed_shoulder(sessions):
 def test_still_shoulder_stays_put_while_the_arm_reaches(sessions):
     s = sessions("reaching")
     ours = _track(s)
-    assert np.abs(ours.shoulder).max() < 0.01
+    npt.assert_array_less(np.abs(ours.shoulder), 0.01)
 
 
 def test_noise_free_paper_terms_match_the_kinematics(sessions):
@@ -62,10 +63,10 @@ def test_noise_free_paper_terms_match_the_kinematics(sessions):
     sa_without_ps, sb, _ = zhou2008.paper_terms(arm)
     truth = _shoulder_truth(s)
     early = s.truth.time.to_numpy() < 8.0  # before the quantisation's double integral drifts
-    assert np.abs(sa_without_ps - truth)[early].max() < 0.005
-    assert np.abs(sb)[early].max() < 0.005
+    npt.assert_array_less(np.abs(sa_without_ps - truth)[early], 0.005)
+    npt.assert_array_less(np.abs(sb)[early], 0.005)
     # and so Ps = II a_e - Pe - λ Sb stays on the truth for any modest λ
-    assert np.abs(zhou2008.paper_shoulder(arm, [0.5, 0.5, 0.5]) - truth)[early].max() < 0.008
+    npt.assert_array_less(np.abs(zhou2008.paper_shoulder(arm, [0.5, 0.5, 0.5]) - truth)[early], 0.008)
 
 
 def test_lambda_calibration_round_trip_and_checks(sessions, tmp_path):
@@ -112,7 +113,8 @@ def test_lambda_fit_recovers_a_known_ratio():
     lam_true = np.array([0.4, 1.5, -0.7])
     sa = drift_b * lam_true + 0.3
     lam, residual = zhou2008.fit_lambda(sa, drift_b, fs, degree=3)
-    assert np.allclose(lam, lam_true, atol=1e-6) and np.all(residual < 1e-6)
+    npt.assert_allclose(lam, lam_true, rtol=1e-05, atol=1e-06)
+    npt.assert_array_less(residual, 1e-06)
 
 
 def test_streaming_shoulder_matches_batch(sessions):
@@ -148,6 +150,6 @@ def test_long_intermittent_session_stays_bounded():
     result = _track(s)
     err = np.linalg.norm(result.shoulder - _shoulder_truth(s), axis=1)
     t = s.truth.time.to_numpy()
-    assert err.max() < 0.04
+    npt.assert_array_less(err, 0.04)
     slope = np.polyfit(t / 60.0, err, 1)[0]  # m per minute
     assert abs(slope) < 0.005

@@ -1,6 +1,7 @@
 """The simulator checked against physics, not against itself."""
 
 import numpy as np
+import numpy.testing as npt
 import pytest
 from scipy.spatial.transform import Rotation
 
@@ -29,23 +30,26 @@ def test_rest_reads_gravity_and_earth_field():
     still = session.imu.time < 1.9
     field = earth_field(50.0, 64.0)
     for point in session.imu.points.values():
-        assert np.allclose(np.linalg.norm(point.acc[still], axis=1), 9.81, atol=2e-3)
-        assert np.allclose(np.linalg.norm(point.gyr[still], axis=1), 0.0, atol=1e-3)
-        assert np.allclose(np.linalg.norm(point.mag[still], axis=1), 50.0, atol=0.01)
+        npt.assert_allclose(np.linalg.norm(point.acc[still], axis=1), 9.81, rtol=1e-05, atol=0.002)
+        npt.assert_allclose(np.linalg.norm(point.gyr[still], axis=1), 0.0, rtol=1e-05, atol=0.001)
+        npt.assert_allclose(np.linalg.norm(point.mag[still], axis=1), 50.0, rtol=1e-05, atol=0.01)
         # inclination: angle between gravity (up) and the field
         cos = np.sum(point.acc[still] * point.mag[still], axis=1) / (
             np.linalg.norm(point.acc[still], axis=1) * np.linalg.norm(point.mag[still], axis=1))
-        assert np.allclose(np.rad2deg(np.arccos(cos)), 90 + 64, atol=0.05)
-    assert np.allclose(field, [0, 50 * np.cos(np.deg2rad(64)), -50 * np.sin(np.deg2rad(64))])
+        npt.assert_allclose(np.rad2deg(np.arccos(cos)), 90 + 64, rtol=1e-05, atol=0.05)
+    npt.assert_allclose(field, [0, 50 * np.cos(np.deg2rad(64)), -50 * np.sin(np.deg2rad(64))], rtol=1e-05, atol=1e-08)
 
 
 def test_start_pose_is_arm_hanging_straight(fine):
     _, t, state = fine
     start = t < 1.9
     down = np.array([0.0, 0.0, -1.0])
-    assert np.allclose(state.upper_arm.rotation[start][:, :, 0], down, atol=1e-9)
-    assert np.allclose(state.forearm.rotation[start][:, :, 0], down, atol=1e-9)
-    assert np.allclose(state.wrist[start], [0, 0, -0.58], atol=1e-9)
+    axes = state.upper_arm.rotation[start][:, :, 0]
+    npt.assert_allclose(axes, np.broadcast_to(down, axes.shape), rtol=1e-05, atol=1e-09)
+    axes = state.forearm.rotation[start][:, :, 0]
+    npt.assert_allclose(axes, np.broadcast_to(down, axes.shape), rtol=1e-05, atol=1e-09)
+    wrist = state.wrist[start]
+    npt.assert_allclose(wrist, np.broadcast_to([0, 0, -0.58], wrist.shape), rtol=1e-05, atol=1e-09)
 
 
 def test_integrated_gyro_reproduces_orientation(fine):
@@ -74,23 +78,23 @@ def test_acceleration_is_second_derivative_of_position(fine):
         numeric = (pos[2] - 2 * pos[1] + pos[0]) / h**2
         acc = getattr(now, f"{name}_sensor_acceleration")
         scale = max(1.0, np.abs(acc).max())
-        assert np.abs(numeric - acc).max() < 1e-4 * scale, (task, name)
+        npt.assert_array_less(np.abs(numeric - acc), 0.0001 * scale, err_msg=(task, name))
         # and the accelerometer model: R f - g equals that acceleration
         seg = getattr(now, name)
         mount = getattr(GEOMETRY, f"{name}_sensor")
         rot = seg.rotation @ mount.segment_from_sensor()
         f, _, _ = ideal_imu(rot, seg.angular_velocity, acc, np.zeros(3))
         free = np.einsum("nij,nj->ni", rot, f) - [0, 0, 9.81]
-        assert np.abs(free - numeric).max() < 1e-4 * scale
+        npt.assert_array_less(np.abs(free - numeric), 0.0001 * scale)
 
 
 def test_segment_lengths_and_elbow_constraint(fine):
     _, _, state = fine
-    assert np.allclose(np.linalg.norm(state.elbow - state.shoulder, axis=1), 0.31)
-    assert np.allclose(np.linalg.norm(state.wrist - state.elbow, axis=1), 0.27)
+    npt.assert_allclose(np.linalg.norm(state.elbow - state.shoulder, axis=1), 0.31, rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(np.linalg.norm(state.wrist - state.elbow, axis=1), 0.27, rtol=1e-05, atol=1e-08)
     # hinge: the forearm axis stays perpendicular to the upper arm's flexion (z) axis
     dot = np.sum(state.forearm.rotation[:, :, 0] * state.upper_arm.rotation[:, :, 2], axis=1)
-    assert np.abs(dot).max() < 1e-9
+    npt.assert_array_less(np.abs(dot), 1e-09)
 
 
 def test_task_ranges():
@@ -111,16 +115,16 @@ def test_designed_paths_lie_on_the_desk(task, size):
     drawing = truth[(truth.time > 6) & (truth.time < 30)]
     wrist = drawing[["wrist_x", "wrist_y", "wrist_z"]].to_numpy()
     assert np.ptp(wrist[:, 2]) < 1e-6  # on a horizontal plane
-    assert np.allclose(wrist[:, 2], 0.75 - GEOMETRY.shoulder_height + 0.03, atol=1e-6)
+    npt.assert_allclose(wrist[:, 2], 0.75 - GEOMETRY.shoulder_height + 0.03, rtol=1e-05, atol=1e-06)
     centred = wrist[:, :2] - 0.5 * (wrist[:, :2].max(axis=0) + wrist[:, :2].min(axis=0))
     radius = np.linalg.norm(centred, axis=1)
     if size:
-        assert np.allclose(radius, size, atol=2e-3)
+        npt.assert_allclose(radius, size, rtol=1e-05, atol=0.002)
     else:
         # the rectangle's sides, in the subject frame
         c, s = np.cos(GEOMETRY.facing), np.sin(GEOMETRY.facing)
         local = centred @ np.array([[c, -s], [s, c]])
-        assert np.allclose(np.ptp(local, axis=0), [0.20, 0.14], atol=1e-3)
+        npt.assert_allclose(np.ptp(local, axis=0), [0.2, 0.14], rtol=1e-05, atol=0.001)
 
 
 def test_subjects_trace_the_printed_circle_imperfectly():
@@ -136,7 +140,7 @@ def test_subjects_trace_the_printed_circle_imperfectly():
         spreads.append(radius.std())
         assert np.std(wrist[:, 2]) < 3e-3  # still on the desk, within millimetres
         end = truth[truth.time > truth.time.max() - 1.0]
-        assert np.ptp(end[["wrist_x", "wrist_y", "wrist_z"]].to_numpy(), axis=0).max() < 1e-4
+        npt.assert_array_less(np.ptp(end[['wrist_x', 'wrist_y', 'wrist_z']].to_numpy(), axis=0), 0.0001)
     # sizes a few percent off the printed 0.10 m, and wander of millimetres, differing by seed
     assert all(abs(r - 0.10) < 0.01 for r in radii) and np.ptp(radii) > 5e-4
     assert all(1e-3 < s < 8e-3 for s in spreads)
@@ -146,9 +150,8 @@ def test_deterministic():
     a = simulate_task("shrugging", GEOMETRY, seed=11)
     b = simulate_task("shrugging", GEOMETRY, seed=11)
     c = simulate_task("shrugging", GEOMETRY, seed=12)
-    assert np.array_equal(a.imu.points["forearm"].gyr, b.imu.points["forearm"].gyr)
-    assert np.array_equal(a.optical.points["acromion"].pos, b.optical.points["acromion"].pos,
-                          equal_nan=True)
+    npt.assert_array_equal(a.imu.points['forearm'].gyr, b.imu.points['forearm'].gyr)
+    npt.assert_array_equal(a.optical.points['acromion'].pos, b.optical.points['acromion'].pos)
     assert not np.array_equal(a.imu.points["forearm"].gyr, c.imu.points["forearm"].gyr)
 
 

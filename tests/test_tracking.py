@@ -3,6 +3,7 @@
 import warnings
 
 import numpy as np
+import numpy.testing as npt
 import pytest
 
 from armtrack.core import signals
@@ -34,8 +35,8 @@ def test_noise_free_tracking_is_exact(sessions, task):
     s = sessions(task, noise=0.0, duration=30.0 if task == "circle" else None)
     result = _quiet_track(s)
     # no alignment: positions are in world axes from the start shoulder
-    assert np.abs(result.wrist - _truth(s, "wrist")).max() < 0.004
-    assert np.abs(result.elbow - _truth(s, "elbow")).max() < 0.002
+    npt.assert_array_less(np.abs(result.wrist - _truth(s, 'wrist')), 0.004)
+    npt.assert_array_less(np.abs(result.elbow - _truth(s, 'elbow')), 0.002)
     assert rms(np.rad2deg(result.elbow_flexion) - s.truth.elbow_flexion) < 0.3
     assert rms(np.rad2deg(result.forearm_rotation) - s.truth.forearm_rotation) < 0.5
 
@@ -57,7 +58,7 @@ def test_isb_angles_match_closed_form(sessions):
     ref = s.truth[["shoulder_plane_of_elevation", "shoulder_elevation",
                    "shoulder_axial_rotation"]].to_numpy()[raised]
     diff = (est - ref + 180) % 360 - 180
-    assert np.abs(diff).max() < 1.0
+    npt.assert_array_less(np.abs(diff), 1.0)
 
 
 def test_noisy_reaching_beats_plain_vqf_and_paper(sessions):
@@ -105,7 +106,7 @@ def test_strapdown_paper_rule_against_a_loop():
         R = u @ vt
         expected.append(R)
     fast = to_rotation(orientation.strapdown(gyr, fs, q0, rule="paper")).as_matrix()
-    assert np.allclose(fast, np.array(expected), atol=1e-9)
+    npt.assert_allclose(fast, np.array(expected), rtol=1e-05, atol=1e-09)
 
 
 def test_streaming_matches_causal_batch(sessions):
@@ -115,13 +116,13 @@ def test_streaming_matches_causal_batch(sessions):
     stream = orientation.StreamingOrientation(25.0, "vqf")
     chunks = [stream.update(p.gyr[i:i + 37], p.acc[i:i + 37], p.mag[i:i + 37])
               for i in range(0, len(p.gyr), 37)]
-    assert np.allclose(np.vstack(chunks), batch, atol=1e-10)
+    npt.assert_allclose(np.vstack(chunks), batch, rtol=1e-05, atol=1e-10)
     strap = orientation.StreamingOrientation(25.0, "strapdown")
     parts = [strap.update(p.gyr[i:i + 50], p.acc[i:i + 50], p.mag[i:i + 50])
              for i in range(0, len(p.gyr), 50)]
     whole = orientation.strapdown(p.gyr, 25.0, orientation.initial_orientation(
         p.acc[:50], p.mag[:50]))
-    assert np.allclose(np.vstack(parts), whole, atol=1e-9)
+    npt.assert_allclose(np.vstack(parts), whole, rtol=1e-05, atol=1e-09)
 
 
 def test_initial_orientation_is_enu():
@@ -140,7 +141,7 @@ def test_filters_and_gaps():
     slow = np.sin(2 * np.pi * 1.0 * t)[:, None]
     fast = 0.5 * np.sin(2 * np.pi * 11.5 * t)[:, None]
     low = signals.lowpass(slow + fast, fs, 10.0)
-    assert np.abs(low - slow)[50:-50].max() < 0.15  # 11.5 Hz attenuated, no phase shift at 1 Hz
+    npt.assert_array_less(np.abs(low - slow)[50:-50], 0.15)  # 11.5 Hz attenuated, no phase shift at 1 Hz
     biased = slow + 0.3
     high = signals.highpass(biased, fs, 0.05)
     assert abs(high[100:-100].mean()) < 0.05
@@ -149,7 +150,7 @@ def test_filters_and_gaps():
     x[100:120] = np.nan
     with pytest.warns(ArmtrackWarning, match="interpolated 3"):
         filled, report = signals.fill_gaps(x, fs, max_gap=0.2)
-    assert np.allclose(filled[10:13, 1], 2 * t[10:13])
+    npt.assert_allclose(filled[10:13, 1], 2 * t[10:13], rtol=1e-05, atol=1e-08)
     assert report.filled.sum() == 3 and len(report.segments) == 2
     assert report.long_gaps == [(4.0, 4.8)]
 
@@ -160,7 +161,7 @@ def test_resample_keeps_timing():
     x = np.sin(2 * np.pi * 0.7 * t)[:, None]
     y = signals.resample(x, fs_in, fs_out)
     t_out = np.arange(len(y)) / fs_out
-    assert np.abs(y[10:-10, 0] - np.sin(2 * np.pi * 0.7 * t_out[10:-10])).max() < 1e-2
+    npt.assert_array_less(np.abs(y[10:-10, 0] - np.sin(2 * np.pi * 0.7 * t_out[10:-10])), 0.01)
 
 
 def test_short_and_long_gaps_in_tracking(sessions):
@@ -234,7 +235,7 @@ def test_smooth_slowly_matches_direct_gaussian():
     x = np.cumsum(rng.normal(size=20000)) + 5 * np.sin(np.arange(20000) / 900)
     fast = calibration.smooth_slowly(x, 400.0)
     direct = gaussian_filter1d(x, 400.0, mode="nearest")
-    assert np.abs(fast - direct)[2000:-2000].max() < 0.01 * np.ptp(direct)
+    npt.assert_array_less(np.abs(fast - direct)[2000:-2000], 0.01 * np.ptp(direct))
 
 
 def test_euler_yxy_matches_scipy():
@@ -242,12 +243,12 @@ def test_euler_yxy_matches_scipy():
 
     rots = Rotation.random(200, random_state=4)
     ours = kinematics.euler_yxy(rots.as_matrix())
-    assert np.allclose(Rotation.from_euler("YXY", ours).as_matrix(), rots.as_matrix(), atol=1e-9)
-    assert np.allclose(ours, rots.as_euler("YXY"), atol=1e-7)
+    npt.assert_allclose(Rotation.from_euler('YXY', ours).as_matrix(), rots.as_matrix(), rtol=1e-05, atol=1e-09)
+    npt.assert_allclose(ours, rots.as_euler('YXY'), rtol=1e-05, atol=1e-07)
     locked = np.concatenate([Rotation.from_euler("Y", [[0.3], [-1.0]]).as_matrix(),
                              Rotation.from_euler("YXY", [[0.4, np.pi, 0.0]]).as_matrix()])
     back = Rotation.from_euler("YXY", kinematics.euler_yxy(locked)).as_matrix()
-    assert np.allclose(back, locked, atol=1e-9)
+    npt.assert_allclose(back, locked, rtol=1e-05, atol=1e-09)
 
 
 def test_isb_shoulder_angles_match_scipy():
@@ -262,5 +263,5 @@ def test_isb_shoulder_angles_match_scipy():
     a, b, c = Rotation.from_matrix(relative).as_euler("YXY").T
     expected = np.column_stack([a - np.pi, b, c - np.pi])
     difference = np.angle(np.exp(1j * (ours[np.arange(300) != 7] - expected)))
-    assert np.abs(difference).max() < 1e-6
+    npt.assert_array_less(np.abs(difference), 1e-06)
     assert np.all(np.isnan(ours[7]))

@@ -5,6 +5,7 @@ import warnings
 
 import ezc3d
 import numpy as np
+import numpy.testing as npt
 import pandas as pd
 import pytest
 from scipy import stats as sps
@@ -28,19 +29,20 @@ def test_statistics_against_hand_values_and_scipy():
     ref = np.array([[1.5, 2.0], [2.0, 2.0], [3.0, 2.5], [3.0, 3.5], [4.0, 4.5]])
     table = stats.axis_agreement(est, ref)
     diff = est[:, 0] - ref[:, 0]  # 0.5 - 0 + 1 + 0.5 + 1 with signs
-    assert np.isclose(table.Mean[0], np.mean(diff)) and np.isclose(table.Mean[0], 0.4)
-    assert np.isclose(table["S.D."][0], np.sqrt(np.sum((diff - 0.4) ** 2) / 4))
-    assert np.isclose(table.RMS[0], np.sqrt((0.25 + 0 + 1 + 0.25 + 1) / 5))
-    assert np.isclose(table.Correlation[0], sps.pearsonr(est[:, 0], ref[:, 0]).statistic)
-    assert np.isclose(table["p-Value"][1], sps.wilcoxon(est[:, 1], ref[:, 1]).pvalue)
+    npt.assert_allclose(table.Mean[0], np.mean(diff), rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(table.Mean[0], 0.4, rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(table['S.D.'][0], np.sqrt(np.sum((diff - 0.4) ** 2) / 4), rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(table.RMS[0], np.sqrt((0.25 + 0 + 1 + 0.25 + 1) / 5), rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(table.Correlation[0], sps.pearsonr(est[:, 0], ref[:, 0]).statistic, rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(table['p-Value'][1], sps.wilcoxon(est[:, 1], ref[:, 1]).pvalue, rtol=1e-05, atol=1e-08)
     row = stats.agreement(est, ref)
-    assert np.isclose(row["RMS"], table.RMS.mean())
+    npt.assert_allclose(row['RMS'], table.RMS.mean(), rtol=1e-05, atol=1e-08)
     ba = stats.bland_altman(est, ref)
-    assert np.isclose(ba.upper[0] - ba.bias[0], 1.96 * table["S.D."][0])
+    npt.assert_allclose(ba.upper[0] - ba.bias[0], 1.96 * table['S.D.'][0], rtol=1e-05, atol=1e-08)
     # NaN rows are dropped, not propagated
     est_nan = np.vstack([est, [np.nan, 1.0]])
     ref_nan = np.vstack([ref, [1.0, 1.0]])
-    assert np.isclose(stats.agreement(est_nan, ref_nan)["RMS"], row["RMS"])
+    npt.assert_allclose(stats.agreement(est_nan, ref_nan)['RMS'], row['RMS'], rtol=1e-05, atol=1e-08)
 
 
 def test_cycle_segmentation():
@@ -50,7 +52,8 @@ def test_cycle_segmentation():
     cycles = stats.segment_cycles(signal, fs)
     assert len(cycles) == 9  # 10 troughs in 20 s at 0.5 Hz
     lengths = [c.stop - c.start for c in cycles]
-    assert np.allclose(lengths, 50, atol=6) and abs(np.mean(lengths) - 50) < 1
+    npt.assert_allclose(lengths, 50, rtol=1e-05, atol=6)
+    npt.assert_allclose(np.mean(lengths), 50, rtol=0, atol=1)
 
 
 def test_cycles_of_repetitions_away_from_the_start():
@@ -96,13 +99,16 @@ def test_rigid_transform_and_lag_recovered():
     rot = Rotation.from_euler("zyx", [40, -10, 5], degrees=True).as_matrix()
     moved = pts @ rot.T + [0.3, -1.0, 2.0]
     r, t, out = sync.align({"a": moved}, {"a": pts})
-    assert np.allclose(r, rot) and np.allclose(t, [0.3, -1.0, 2.0]) and np.allclose(out["a"], moved)
+    npt.assert_allclose(r, rot, rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(t, [0.3, -1.0, 2.0], rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(out['a'], moved, rtol=1e-05, atol=1e-08)
     fs_imu, fs_opt, true_lag = 25.0, 200.0, 0.437
     t_imu = np.arange(0, 20, 1 / fs_imu)
     t_opt = np.arange(0, 22, 1 / fs_opt)
     shape = lambda x: np.sin(1.3 * x) + 0.5 * np.sin(3.1 * x + 1)  # noqa: E731
     lag = sync.estimate_lag(shape(t_imu), fs_imu, shape(t_opt - true_lag), fs_opt)
-    assert abs(lag.seconds - true_lag) < 0.005 and lag.correlation > 0.99
+    npt.assert_allclose(lag.seconds, true_lag, rtol=0, atol=0.005)
+    assert lag.correlation > 0.99
     with pytest.raises(ArmtrackError, match="edge of the"):
         sync.estimate_lag(shape(t_imu), fs_imu, shape(t_opt - 1.2), fs_opt, max_lag=1.0)
 
@@ -117,7 +123,7 @@ def test_resampling_keeps_gaps_out():
     gap = (t_out > 2.0 - 0.03) & (t_out < 2.145 + 0.03)
     assert np.isnan(y[gap]).all()
     good = ~np.isnan(y[:, 0]) & (t_out > 0.5) & (t_out < 9.5)
-    assert np.abs(y[good, 0] - np.sin(t_out[good])).max() < 1e-3
+    npt.assert_array_less(np.abs(y[good, 0] - np.sin(t_out[good])), 0.001)
 
 
 def _table(rate=120.0, n=240):
@@ -144,13 +150,12 @@ def test_c3d_round_trip_with_ezc3d_in_mm(tmp_path):
     c3d.write(str(path))
     back = markers.read_markers(path)
     assert back.sampling_frequency == 120.0 and back.labels == ["WRIST", "ELB"]
-    assert np.allclose(back.marker("WRIST"), table.positions["WRIST"], atol=1e-6)
+    npt.assert_allclose(back.marker('WRIST'), table.positions['WRIST'], rtol=1e-05, atol=1e-06)
     assert np.isnan(back.marker("ELB")[10:20]).all()
     # and our writer produces what ezc3d reads back the same way
     ours = markers.write_c3d(tmp_path / "ours.c3d", back)
     again = markers.read_c3d(ours)
-    assert np.allclose(np.nan_to_num(again.marker("ELB")), np.nan_to_num(back.marker("ELB")),
-                       atol=1e-6)
+    npt.assert_allclose(np.nan_to_num(again.marker('ELB')), np.nan_to_num(back.marker('ELB')), rtol=1e-05, atol=1e-06)
 
 
 def test_trc_and_coda_tsv_readers(tmp_path):
@@ -159,8 +164,7 @@ def test_trc_and_coda_tsv_readers(tmp_path):
     trc = markers.write_trc(tmp_path / "trial.trc", table, unit="mm")
     back = markers.read_markers(trc)
     assert back.sampling_frequency == 100.0
-    assert np.allclose(np.nan_to_num(back.marker("WRIST")), np.nan_to_num(table.positions["WRIST"]),
-                       atol=1e-6)
+    npt.assert_allclose(np.nan_to_num(back.marker('WRIST')), np.nan_to_num(table.positions['WRIST']), rtol=1e-05, atol=1e-06)
     frame = pd.DataFrame({"time": table.time})
     for label, p in table.positions.items():
         for k, a in enumerate("xyz"):
@@ -168,8 +172,8 @@ def test_trc_and_coda_tsv_readers(tmp_path):
     path = tmp_path / "coda.tsv"
     frame.to_csv(path, sep="\t", index=False, na_rep="")
     coda = markers.read_markers(path)
-    assert np.isclose(coda.sampling_frequency, 100.0)
-    assert np.allclose(coda.marker("ELB"), table.positions["ELB"])
+    npt.assert_allclose(coda.sampling_frequency, 100.0, rtol=1e-05, atol=1e-08)
+    npt.assert_allclose(coda.marker('ELB'), table.positions['ELB'], rtol=1e-05, atol=1e-08)
     with pytest.raises(ArmtrackError, match="no marker 'HAND'"):
         coda.marker("HAND")
 
@@ -180,7 +184,8 @@ def test_sphere_fit_finds_a_centre():
     d = rng.normal(size=(300, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     found, radii = joint_centres.sphere_fit([centre + 0.28 * d, centre + 0.15 * d[::-1]])
-    assert np.allclose(found, centre, atol=1e-9) and np.allclose(radii, [0.28, 0.15])
+    npt.assert_allclose(found, centre, rtol=1e-05, atol=1e-09)
+    npt.assert_allclose(radii, [0.28, 0.15], rtol=1e-05, atol=1e-08)
 
 
 @pytest.fixture(scope="module")
@@ -207,7 +212,7 @@ def tracked(tmp_path_factory):
 def test_validate_recovers_lag_and_agrees(tracked, tmp_path):
     out, optical, session = tracked
     result = validate(read_track_table(out), read_markers(optical))
-    assert abs(result.sync["lag_s"] - 0.27) < 0.01
+    npt.assert_allclose(result.sync['lag_s'], 0.27, rtol=0, atol=0.01)
     pos = result.positions.set_index("Location")
     assert list(result.positions.columns) == ["Test", "Location", "Mean", "S.D.", "RMS",
                                               "Correlation", "p-Value"]

@@ -3,6 +3,7 @@
 import struct
 
 import numpy as np
+import numpy.testing as npt
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -58,7 +59,7 @@ def test_decoding_matches_golden(capture):
             elif isinstance(value, (int, np.integer)):
                 assert value == int(values[0]), golden_name
             else:
-                assert np.allclose(value, [float(v) for v in values], rtol=1e-7), golden_name
+                npt.assert_allclose(value, [float(v) for v in values], rtol=1e-07, atol=1e-08, err_msg=golden_name)
             compared += 1
     assert compared > 800
 
@@ -99,21 +100,23 @@ def test_fixed_point_and_float64_formats():
         struct.pack(">HB", 0x1020, 2) + struct.pack(">H", 7),
     ])
     items = xbus.decode_mtdata2(payload)
-    assert np.allclose(items["Acceleration"], value, atol=1e-6)  # last of the two acc items
-    assert np.allclose(items["RateOfTurn"], [1.5, -2.5, 3.25])
+    npt.assert_allclose(items['Acceleration'], value, rtol=1e-05, atol=1e-06)  # last of the two acc items
+    npt.assert_allclose(items['RateOfTurn'], [1.5, -2.5, 3.25], rtol=1e-05, atol=1e-08)
     assert items["PacketCounter"] == 7 and 0x9999 in items["_unknown"]
     only_1220 = xbus.decode_mtdata2(payload[:15])
-    assert np.allclose(only_1220["Acceleration"], value, atol=1e-6)
+    npt.assert_allclose(only_1220['Acceleration'], value, rtol=1e-05, atol=1e-06)
 
 
 def test_legacy_mtdata():
     floats = np.arange(9, dtype=float) / 4
     payload = struct.pack(">9f", *floats) + struct.pack(">H", 513)
     out = xbus.decode_mtdata(payload)
-    assert np.allclose(out["acc"], floats[:3]) and out["sample_counter"] == 513
+    npt.assert_allclose(out['acc'], floats[:3], rtol=1e-05, atol=1e-08)
+    assert out['sample_counter'] == 513
     with_quat = struct.pack(">13f", *range(13))
     out = xbus.decode_mtdata(with_quat, orientation="quaternion")
-    assert np.allclose(out["orientation"], [9, 10, 11, 12]) and "sample_counter" not in out
+    npt.assert_allclose(out['orientation'], [9, 10, 11, 12], rtol=1e-05, atol=1e-08)
+    assert 'sample_counter' not in out
     with pytest.raises(ValueError, match="does not fit"):
         xbus.decode_mtdata(payload[:-3])
 
@@ -167,4 +170,4 @@ def test_wrong_item_sizes_are_skipped():
     payload = struct.pack(">HB", 0x1020, 1) + b"\x05" + struct.pack(">HB3f", 0x4020, 12, 1, 2, 3)
     items = xbus.decode_mtdata2(payload)
     assert "PacketCounter" not in items and 0x1020 in items["_unknown"]
-    assert np.allclose(items["Acceleration"], [1, 2, 3])
+    npt.assert_allclose(items['Acceleration'], [1, 2, 3], rtol=1e-05, atol=1e-08)
