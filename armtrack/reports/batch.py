@@ -198,7 +198,10 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
                 parameters={"dataset": str(Path(dataset).resolve()), "subject": subject,
                             "method": method, "out_dir": str(folder.resolve())},
                 progress_bar=False, kernel_name="python3", cwd=str(folder),
-                config=kernel_config)
+                config=kernel_config,
+                # the notebook is done: stop its kernel at once (a graceful stop interrupts it
+                # first, and the kernel logs an ERROR about the KeyboardInterrupt)
+                shutdown_kernel="immediate")
             exporter = HTMLExporter(exclude_input=True)
             body, _ = exporter.from_filename(str(executed))
             (folder / f"{name}.html").write_text(body, encoding="utf-8")
