@@ -19,8 +19,7 @@ from armtrack.acquire.devices import DeviceThread, XbusStream, genuine
 from armtrack.acquire.recorder import Recorder
 from armtrack.acquire.virtual import Faults, VirtualMTi, compare_sent
 from armtrack.io import bids, xbus
-
-from .conftest import device_signals
+from tests.conftest import device_signals
 
 FS = 100.0
 

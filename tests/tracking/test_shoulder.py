@@ -10,9 +10,8 @@ import pytest
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.tracking import kinematics, lambda_calibration, shoulder, zhou2008
 from armtrack.tracking.pipeline import calibrate_lambda, track
-from tests.streaming_shoulder import StreamingShoulder
-
-from .conftest import GEOMETRY
+from tests.conftest import GEOMETRY
+from tests.tracking.streaming_shoulder import StreamingShoulder
 
 L_UA, L_FA = GEOMETRY.upper_arm_length, GEOMETRY.forearm_length
 

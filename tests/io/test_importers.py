@@ -9,8 +9,7 @@ from armtrack.core.rotations import to_rotation
 from armtrack.io import bids
 from armtrack.io.importers import read_mtmanager
 from armtrack.tracking import orientation
-
-from .conftest import shared
+from tests.conftest import shared
 
 
 def test_mtmanager_export_reads_and_imports(tmp_path, capsys):

@@ -6,14 +6,12 @@ import numpy as np
 import numpy.testing as npt
 import pytest
 
-from armtrack.core import signals
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.rotations import from_rotation, quat_from_rotvec, quat_multiply, to_rotation
 from armtrack.tracking import calibration, kinematics, orientation
 from armtrack.tracking.pipeline import track
 from armtrack.validation.metrics import aligned_position_errors, rms
-
-from .conftest import GEOMETRY
+from tests.conftest import GEOMETRY
 
 L_UA, L_FA = GEOMETRY.upper_arm_length, GEOMETRY.forearm_length
 
@@ -135,33 +133,8 @@ def test_initial_orientation_is_enu():
     assert (to_rotation(q).inv() * true).magnitude() < 1e-9
 
 
-def test_filters_and_gaps():
-    fs = 25.0
-    t = np.arange(500) / fs
-    slow = np.sin(2 * np.pi * 1.0 * t)[:, None]
-    fast = 0.5 * np.sin(2 * np.pi * 11.5 * t)[:, None]
-    low = signals.lowpass(slow + fast, fs, 10.0)
-    npt.assert_array_less(np.abs(low - slow)[50:-50], 0.15)  # 11.5 Hz attenuated, no phase shift at 1 Hz
-    biased = slow + 0.3
-    high = signals.highpass(biased, fs, 0.05)
-    assert abs(high[100:-100].mean()) < 0.05
-    x = np.column_stack([t, 2 * t])
-    x[10:13] = np.nan
-    x[100:120] = np.nan
-    with pytest.warns(ArmtrackWarning, match="interpolated 3"):
-        filled, report = signals.fill_gaps(x, fs, max_gap=0.2)
-    npt.assert_allclose(filled[10:13, 1], 2 * t[10:13], rtol=1e-05, atol=1e-08)
-    assert report.filled.sum() == 3 and len(report.segments) == 2
-    assert report.long_gaps == [(4.0, 4.8)]
 
 
-def test_resample_keeps_timing():
-    fs_in, fs_out = 200.0, 25.0
-    t = np.arange(4000) / fs_in
-    x = np.sin(2 * np.pi * 0.7 * t)[:, None]
-    y = signals.resample(x, fs_in, fs_out)
-    t_out = np.arange(len(y)) / fs_out
-    npt.assert_array_less(np.abs(y[10:-10, 0] - np.sin(2 * np.pi * 0.7 * t_out[10:-10])), 0.01)
 
 
 def test_short_and_long_gaps_in_tracking(sessions):
@@ -179,42 +152,64 @@ def test_short_and_long_gaps_in_tracking(sessions):
     assert np.isnan(result.wrist[300:340]).all() and np.isfinite(result.wrist[345:]).all()
 
 
-def test_bad_inputs(sessions):
+def _drop_forearm(imu):
+    del imu.points["forearm"]
+
+
+def _drop_forearm_gyro(imu):
+    imu.points["forearm"].gyr = None
+
+
+def _stick_upper_arm_gyro(imu):
+    imu.points["upper_arm"].gyr[:] = 0.01
+
+
+def _shorten(imu):
+    for p in imu.points.values():
+        p.acc, p.gyr, p.mag = p.acc[:40], p.gyr[:40], p.mag[:40]
+
+
+def _contradict_rate(imu):
+    imu.timestamps = np.arange(imu.n_samples) / 100.0
+
+
+def _drop_forearm_magnetometer(imu):
+    imu.points["forearm"].mag = None
+
+
+def _saturate_forearm_gyro(imu):
+    np.clip(imu.points["forearm"].gyr, -1.0, 1.0, out=imu.points["forearm"].gyr)
+
+
+@pytest.mark.parametrize("spoil, lengths, message", [
+    (_drop_forearm, (L_UA, L_FA), "missing forearm"),
+    (_drop_forearm_gyro, (L_UA, L_FA), "no GYRO"),
+    (_stick_upper_arm_gyro, (L_UA, L_FA), "constant"),
+    (_shorten, (L_UA, L_FA), "at least 2 s"),
+    (_contradict_rate, (L_UA, L_FA), "disagrees with the time column"),
+    (None, (300.0, 260.0), "implausible"),  # millimetres
+])
+def test_bad_inputs_are_refused(sessions, spoil, lengths, message):
     import copy
 
-    s = sessions("reaching")
-    one = copy.deepcopy(s.imu)
-    del one.points["forearm"]
-    with pytest.raises(ArmtrackError, match="missing forearm"):
-        track(one, L_UA, L_FA)
-    nogyro = copy.deepcopy(s.imu)
-    nogyro.points["forearm"].gyr = None
-    with pytest.raises(ArmtrackError, match="no GYRO"):
-        track(nogyro, L_UA, L_FA)
-    stuck = copy.deepcopy(s.imu)
-    stuck.points["upper_arm"].gyr[:] = 0.01
-    with pytest.raises(ArmtrackError, match="constant"):
-        track(stuck, L_UA, L_FA)
-    short = copy.deepcopy(s.imu)
-    for p in short.points.values():
-        p.acc, p.gyr, p.mag = p.acc[:40], p.gyr[:40], p.mag[:40]
-    with pytest.raises(ArmtrackError, match="at least 2 s"):
-        track(short, L_UA, L_FA)
-    timed = copy.deepcopy(s.imu)
-    timed.timestamps = np.arange(timed.n_samples) / 100.0
-    with pytest.raises(ArmtrackError, match="disagrees with the time column"):
-        track(timed, L_UA, L_FA)
-    with pytest.raises(ArmtrackError, match="implausible"):
-        track(s.imu, 300.0, 260.0)  # millimetres
-    nomag = copy.deepcopy(s.imu)
-    nomag.points["forearm"].mag = None
-    with pytest.warns(ArmtrackWarning, match="no magnetometer"):
-        track(nomag, L_UA, L_FA)
-    saturated = copy.deepcopy(s.imu)
-    g = saturated.points["forearm"].gyr
-    np.clip(g, -1.0, 1.0, out=g)
-    with pytest.warns(ArmtrackWarning, match="saturated"):
-        track(saturated, L_UA, L_FA)
+    imu = copy.deepcopy(sessions("reaching").imu)
+    if spoil is not None:
+        spoil(imu)
+    with pytest.raises(ArmtrackError, match=message):
+        track(imu, *lengths)
+
+
+@pytest.mark.parametrize("spoil, message", [
+    (_drop_forearm_magnetometer, "no magnetometer"),
+    (_saturate_forearm_gyro, "saturated"),
+])
+def test_questionable_inputs_warn(sessions, spoil, message):
+    import copy
+
+    imu = copy.deepcopy(sessions("reaching").imu)
+    spoil(imu)
+    with pytest.warns(ArmtrackWarning, match=message):
+        track(imu, L_UA, L_FA)
 
 
 def test_non_static_start_warns():

@@ -9,8 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from armtrack.io import xbus
-
-from .conftest import shared
+from tests.conftest import shared
 
 
 def parse_golden(path):

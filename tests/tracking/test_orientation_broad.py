@@ -7,8 +7,7 @@ import scipy.io
 
 from armtrack.tracking import orientation
 from armtrack.validation.broad import broad_errors
-
-from .conftest import shared
+from tests.conftest import shared
 
 TRIALS = ["02_undisturbed_slow_rotation_B", "32_disturbed_attached_magnet_1cm"]
 

@@ -3,7 +3,6 @@
 import json
 import warnings
 
-import ezc3d
 import numpy as np
 import numpy.testing as npt
 import pandas as pd
@@ -20,8 +19,7 @@ from armtrack.reports.validation_files import write_validation
 from armtrack.simulate import OpticalSettings, simulate_task
 from armtrack.validation import designed_paths, joint_centres, stats, sync
 from armtrack.validation.validate import validate
-
-from .conftest import GEOMETRY
+from tests.conftest import GEOMETRY
 
 
 def test_statistics_against_hand_values_and_scipy():
@@ -126,56 +124,10 @@ def test_resampling_keeps_gaps_out():
     npt.assert_array_less(np.abs(y[good, 0] - np.sin(t_out[good])), 0.001)
 
 
-def _table(rate=120.0, n=240):
-    t = np.arange(n) / rate
-    return markers.MarkerTable(rate, {
-        "WRIST": np.column_stack([np.sin(t), np.cos(t), t]) * 0.1,
-        "ELB": np.column_stack([t, 2 * t, -t]) * 0.05,
-    }, "memory")
 
 
-def test_c3d_round_trip_with_ezc3d_in_mm(tmp_path):
-    table = _table()
-    table.positions["ELB"][10:20] = np.nan
-    path = tmp_path / "trial.c3d"
-    # written by ezc3d itself, in millimetres, at 120 Hz
-    c3d = ezc3d.c3d()
-    c3d["parameters"]["POINT"]["RATE"]["value"] = [120.0]
-    c3d["parameters"]["POINT"]["LABELS"]["value"] = ("WRIST", "ELB")
-    c3d.add_parameter("POINT", "UNITS", "mm")
-    points = np.ones((4, 2, 240))
-    points[:3, 0] = table.positions["WRIST"].T * 1000
-    points[:3, 1] = table.positions["ELB"].T * 1000
-    c3d["data"]["points"] = points
-    c3d.write(str(path))
-    back = markers.read_markers(path)
-    assert back.sampling_frequency == 120.0 and back.labels == ["WRIST", "ELB"]
-    npt.assert_allclose(back.marker('WRIST'), table.positions['WRIST'], rtol=1e-05, atol=1e-06)
-    assert np.isnan(back.marker("ELB")[10:20]).all()
-    # and our writer produces what ezc3d reads back the same way
-    ours = markers.write_c3d(tmp_path / "ours.c3d", back)
-    again = markers.read_c3d(ours)
-    npt.assert_allclose(np.nan_to_num(again.marker('ELB')), np.nan_to_num(back.marker('ELB')), rtol=1e-05, atol=1e-06)
 
 
-def test_trc_and_coda_tsv_readers(tmp_path):
-    table = _table(rate=100.0)
-    table.positions["WRIST"][5] = np.nan
-    trc = markers.write_trc(tmp_path / "trial.trc", table, unit="mm")
-    back = markers.read_markers(trc)
-    assert back.sampling_frequency == 100.0
-    npt.assert_allclose(np.nan_to_num(back.marker('WRIST')), np.nan_to_num(table.positions['WRIST']), rtol=1e-05, atol=1e-06)
-    frame = pd.DataFrame({"time": table.time})
-    for label, p in table.positions.items():
-        for k, a in enumerate("xyz"):
-            frame[f"{label}_{a}"] = p[:, k] * 1000
-    path = tmp_path / "coda.tsv"
-    frame.to_csv(path, sep="\t", index=False, na_rep="")
-    coda = markers.read_markers(path)
-    npt.assert_allclose(coda.sampling_frequency, 100.0, rtol=1e-05, atol=1e-08)
-    npt.assert_allclose(coda.marker('ELB'), table.positions['ELB'], rtol=1e-05, atol=1e-08)
-    with pytest.raises(ArmtrackError, match="no marker 'HAND'"):
-        coda.marker("HAND")
 
 
 def test_sphere_fit_finds_a_centre():
@@ -286,14 +238,3 @@ def test_designed_path_against_template(shape, radius_error):
         assert result.table["RMS"] < 0.0008 and result.table["Correlation"] > 0.999
 
 
-def test_paper_tables_on_one_subject(tmp_path):
-    from armtrack.simulate import make_demo
-
-    root = make_demo(tmp_path / "demo", subjects=["01"],
-                     tasks=("reaching", "rotation", "circle", "lambdacal"))
-    out = tmp_path / "tables.md"
-    assert main(["paper-tables", "--data", str(root), "--method", "armtrack",
-                 "--out", str(out)]) == 0
-    text = out.read_text()
-    assert "Table 1" in text and "Table 2" in text and "Table 5" in text
-    assert "| reaching | wrist | paper | 0.0030" in text

@@ -41,6 +41,7 @@ def test_notebook_executes(demo, tmp_path, name):
     assert expected in written
 
 
+@pytest.mark.slow  # real-time streaming over pseudo-terminals
 def test_acquire_notebook_with_virtual_devices(tmp_path):
     executed = tmp_path / "01.ipynb"
     papermill.execute_notebook(str(notebook_dir() / "01_acquire.ipynb"), str(executed),

@@ -13,8 +13,7 @@ from armtrack.acquire.virtual import Faults, VirtualLineIMU, VirtualMTi, compare
 from armtrack.cli import main
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids, xbus
-
-from .conftest import device_signals
+from tests.conftest import device_signals
 
 FS = 100.0
 
@@ -33,6 +32,7 @@ def _record(tmp_path, devices, protocol="xbus", duration=3.0, extra=()):
     return main(args)
 
 
+@pytest.mark.slow  # real-time streaming over pseudo-terminals
 def test_two_virtual_mti_lose_no_good_packet(tmp_path, signals):
     devices = [VirtualMTi(*signals["upper_arm"], FS, counter_start=65500, seed=1),
                VirtualMTi(*signals["forearm"], FS, time_offset=12.3, seed=2,
@@ -81,6 +81,7 @@ def test_existing_recording_is_never_overwritten(tmp_path):
     assert rec.motion.read_bytes() == before
 
 
+@pytest.mark.slow  # real-time streaming over pseudo-terminals
 def test_unplugged_device_leaves_valid_files(tmp_path, signals):
     devices = [VirtualMTi(*signals["upper_arm"], FS, seed=3),
                VirtualMTi(*signals["forearm"], FS, seed=4, faults=Faults(disconnect_at=1.5))]
@@ -99,6 +100,7 @@ def test_unplugged_device_leaves_valid_files(tmp_path, signals):
     assert meta["RecordingStatus"].startswith("stopped: forearm")
 
 
+@pytest.mark.slow  # real-time streaming over pseudo-terminals
 def test_line_protocol_units(tmp_path, signals):
     device = VirtualLineIMU(*signals["forearm"], FS, seed=5)
     device.start()
@@ -116,6 +118,7 @@ def test_line_protocol_units(tmp_path, signals):
     assert np.isfinite(acc).all()
 
 
+@pytest.mark.slow  # real-time streaming over pseudo-terminals
 def test_xbus_commands_and_errors(signals):
     device = VirtualMTi(*signals["upper_arm"], FS, device_id=0x0123ABCD)
     device.start()
