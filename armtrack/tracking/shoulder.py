@@ -221,9 +221,38 @@ def sensor_motion(upper_sensor: np.ndarray, fore_sensor: np.ndarray, upper_acc: 
     return SensorMotion(free_ua, free_fa, rotation_ua, rotation_fa, still)
 
 
+@dataclass
+class ShoulderAcceleration:
+    """The shoulder's acceleration as both sensors see it, world frame.
+
+    Attributes
+    ----------
+    acceleration : ndarray (N, 3)
+        m/s^2, inverse-variance mean of the two sensors' estimates.
+    weight : ndarray (N,)
+        1/(m/s^2)^2, its inverse variance.
+    rest : ndarray (N,) bool
+        Zero-velocity samples: ``still`` or ``quiet``.
+    still : ndarray (N,) bool
+        Both sensors at rest around the sample.
+    quiet : ndarray (N,) bool
+        The shoulder's acceleration within its noise for a while.
+    upper, forearm : ndarray (N, 3)
+        m/s^2, the upper-arm and forearm sensors' own estimates.
+    """
+
+    acceleration: np.ndarray
+    weight: np.ndarray
+    rest: np.ndarray
+    still: np.ndarray
+    quiet: np.ndarray
+    upper: np.ndarray
+    forearm: np.ndarray
+
+
 def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
                           settings: ShoulderSettings | None = None,
-                          motion: SensorMotion | None = None) -> dict:
+                          motion: SensorMotion | None = None) -> ShoulderAcceleration:
     """Shoulder acceleration from both sensors, world frame, with per-sample weights.
 
     ``motion`` is :func:`sensor_motion` of ``arm`` (with the same ``settings``) if already
@@ -231,10 +260,7 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
 
     Returns
     -------
-    dict
-        ``acceleration`` (N, 3) m/s^2 (inverse-variance mean of the two sensors' estimates),
-        ``weight`` (N,) 1/(m/s^2)^2, ``rest`` (N,) bool (both sensors still around it),
-        ``upper`` and ``forearm`` (N, 3), the two estimates.
+    ShoulderAcceleration
     """
     settings = settings or ShoulderSettings()
     levers = levers or LeverArms()
@@ -272,8 +298,8 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
     local = np.convolve(np.concatenate([np.full(half, energy[0]), energy,
                                         np.full(half, energy[-1])]), kernel, mode="valid")
     quiet = _all_within(local < settings.quiet_energy, half)
-    return {"acceleration": combined, "weight": weight, "rest": rest | quiet,
-            "still": rest, "quiet": quiet, "upper": est_ua, "forearm": est_fa}
+    return ShoulderAcceleration(acceleration=combined, weight=weight, rest=rest | quiet,
+                                still=rest, quiet=quiet, upper=est_ua, forearm=est_fa)
 
 
 def _all_within(flags: np.ndarray, half: int) -> np.ndarray:
@@ -366,8 +392,7 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
 
     settings = settings or ShoulderSettings()
     parts = shoulder_acceleration(arm, levers, settings, motion)
-    path = solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs, arm.start,
-                      settings)
+    path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start, settings)
     peak = float(np.nanmax(np.linalg.norm(path, axis=1), initial=0.0))
     if peak > MAX_PLAUSIBLE_EXCURSION:
         warnings.warn(f"{source}: shoulder estimate implausible (up to {100 * peak:.0f} cm); "
@@ -375,6 +400,6 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
                       "(check the orientation: accelerations look biased)", ArmtrackWarning,
                       stacklevel=2)
         tight = ShoulderSettings(**{**asdict(settings), "excursion": FALLBACK_EXCURSION})
-        path = solve_path(parts["acceleration"], parts["weight"], parts["rest"], arm.fs,
-                          arm.start, tight)
+        path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start,
+                          tight)
     return path

@@ -129,13 +129,13 @@ def test_streaming_shoulder_matches_batch(sessions):
     arm.upper_sensor, arm.fore_sensor = orientation.vqf_orientations(
         [(p.gyr, p.acc, p.mag) for p in (points["upper_arm"], points["forearm"])], 25.0)
     parts = shoulder.shoulder_acceleration(arm)
-    batch = shoulder.solve_path(parts["acceleration"], parts["weight"], parts["rest"], 25.0, 50)
+    batch = shoulder.solve_path(parts.acceleration, parts.weight, parts.rest, 25.0, 50)
     stream = StreamingShoulder(25.0, 50, lag=1.0, window=8.0)
     out = []
     for i in range(0, len(batch), 13):
         sl = slice(i, i + 13)
-        out.append(stream.update(parts["acceleration"][sl], parts["weight"][sl],
-                                 parts["rest"][sl]))
+        out.append(stream.update(parts.acceleration[sl], parts.weight[sl],
+                                 parts.rest[sl]))
     out.append(stream.finish())
     streamed = np.vstack(out)
     assert streamed.shape == batch.shape
