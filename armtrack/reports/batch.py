@@ -15,6 +15,7 @@ import json
 import sys
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -77,25 +78,63 @@ def _track(dataset, subject, task, method, out_dir):
                                        lam)
 
 
-def step_calibrate_lambda(dataset, subject, out_dir) -> dict:
-    """Fit the paper's λ on the subject's ``lambdacal`` session; writes ``sub-XX_lambda.json``."""
+def step_calibrate_lambda(dataset, subject, out_dir, method: str = "zhou2008"):
+    """Fit the paper's λ on the subject's ``lambdacal`` session with ``method``'s
+    orientations; writes ``sub-XX_lambda.json``; returns the
+    :class:`~armtrack.tracking.lambda_calibration.LambdaCalibration`."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     recording = bids.read_motion(_imu(dataset, subject, "lambdacal"))
     calibration = quietly(tracking.calibrate_lambda, recording,
-                         *subject_lengths(dataset, subject))
+                          *subject_lengths(dataset, subject), method=method)
     target = out_dir / f"sub-{subject}_lambda.json"
     target.unlink(missing_ok=True)  # the batch's own output, regenerated
     calibration.save(target)
-    return {"λ": calibration.lam, "repetitions": calibration.repetitions,
-            "residual_rms_m_per_s": calibration.residual_rms, "file": target.name}
+    return calibration
 
 
-def step_track(dataset, subject, task, method, out_dir) -> dict:
-    """Track one session; writes the track TSV; returns the result and figures."""
-    from armtrack.core.rotations import to_rotation
+@dataclass
+class TrackStep:
+    """One tracked session as the tracking notebook shows it.
+
+    Attributes
+    ----------
+    recording : bids.Recording
+        The IMU recording (SI units).
+    result : TrackResult
+        Positions, angles, orientations and each stage's diagnostics.
+    summary : DataFrame
+        One row per calibration item and value (written as JSON beside the track file).
+    file : Path
+        The track TSV written.
+    """
+
+    recording: bids.Recording
+    result: tracking.TrackResult
+    summary: pd.DataFrame
+    file: Path
+
+    def euler(self, segment: str) -> np.ndarray:
+        """Euler angles (x-y-z, deg, unwrapped over time) of ``upper_arm`` or ``forearm``,
+        (N, 3); NaN where the orientation is unknown."""
+        from armtrack.core.rotations import to_rotation
+
+        q = getattr(self.result, segment)
+        ok = np.all(np.isfinite(q), axis=1)
+        values = np.full((len(q), 3), np.nan)
+        values[ok] = np.rad2deg(to_rotation(q[ok]).as_euler("xyz"))
+        return np.unwrap(values, axis=0, period=360)
+
+    def angles(self) -> pd.DataFrame:
+        """Elbow flexion and forearm rotation (deg) indexed by time (s)."""
+        return pd.DataFrame({"elbow flexion (deg)": np.rad2deg(self.result.elbow_flexion),
+                             "forearm rotation (deg)": np.rad2deg(self.result.forearm_rotation)},
+                            index=pd.Index(self.result.time, name="time (s)"))
+
+
+def step_track(dataset, subject, task, method, out_dir) -> TrackStep:
+    """Track one session; writes the track TSV and a JSON summary beside it."""
     from armtrack.io.tsv import write_array
-    from armtrack.reports import plots
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -103,28 +142,19 @@ def step_track(dataset, subject, task, method, out_dir) -> dict:
     target = out_dir / f"sub-{subject}_task-{task}_{method}_track.tsv"
     target.unlink(missing_ok=True)
     write_array(target, result.to_array(), tracking.TRACK_COLUMNS)
-    ok = np.all(np.isfinite(result.upper_arm), axis=1)
-    euler = {}
-    for name in ("upper_arm", "forearm"):
-        q = getattr(result, name)
-        values = np.full((len(q), 3), np.nan)
-        values[ok] = np.rad2deg(to_rotation(q[ok]).as_euler("xyz"))
-        euler[name] = np.unwrap(values, axis=0, period=360)
-    figures = {
-        "euler": plots.orientation_traces(result.time, euler["upper_arm"], euler["forearm"]),
-        "positions": plots.positions(result.time, {"wrist": result.wrist, "elbow": result.elbow,
-                                                   "shoulder": result.shoulder},
-                                     title=f"sub-{subject} {task}: positions ({method})"),
-    }
-    angles = pd.DataFrame({"elbow flexion (deg)": np.rad2deg(result.elbow_flexion),
-                           "forearm rotation (deg)": np.rad2deg(result.forearm_rotation)},
-                          index=pd.Index(result.time, name="time (s)"))
-    summary = {"samples": len(result.time), "duration_s": recording.duration,
-               "method": method, "shoulder": result.info["shoulder"],
-               "roll_source": result.info["roll_source"], "file": target.name}
+    info = result.info
+    summary = {"samples": len(result.time), "duration (s)": recording.duration,
+               "method": method, "shoulder": info.shoulder,
+               "upper-arm sensor roll (deg)": round(float(np.rad2deg(info.upper_arm_roll)), 2),
+               "forearm sensor roll (deg)": round(float(np.rad2deg(info.forearm_roll)), 2),
+               "upper-arm roll found from": info.roll_source,
+               "largest heading correction (deg)":
+                   round(float(np.rad2deg(info.max_heading_correction)), 2),
+               "file": target.name}
     (out_dir / f"sub-{subject}_task-{task}_{method}_track.json").write_text(
         json.dumps(summary, indent=2) + "\n")
-    return {"result": result, "figures": figures, "angles": angles, "summary": summary}
+    table = pd.DataFrame({"value": pd.Series(summary, dtype=object)})
+    return TrackStep(recording, result, table, target)
 
 
 def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
@@ -141,7 +171,7 @@ def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
         if not optical:
             continue
         tracked = step_track(dataset, subject, task, method, out_dir)
-        check = quietly(validate.validate, tracked["result"], read_markers(optical[0]),
+        check = quietly(validate.validate, tracked.result, read_markers(optical[0]),
                         test=task)
         folder = out_dir / f"{task}_{method}"
         for name in ("positions.tsv", "angles.tsv", "sync.json", "cycles.tsv",

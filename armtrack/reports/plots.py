@@ -1,8 +1,8 @@
 """Figures: traces like the paper's Figs. 5-7, error histograms, Bland-Altman, designed paths.
 
-Every axis is labelled with its quantity and unit.  Plot functions return closed Figure
-objects (shown where they are displayed, not again by a notebook's inline backend);
-:func:`validation_figures` returns the files written.
+Every axis is labelled with its quantity and unit.  Plot functions return open Figure
+objects: a notebook shows them (zoomable with ``%matplotlib widget`` in JupyterLab);
+:func:`validation_figures` writes PNG files and closes its figures.
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ from armtrack.validation import stats  # noqa: E402
 
 def _done(fig):
     fig.tight_layout()
-    plt.close(fig)
     return fig
 
 _AXES = "xyz"
@@ -161,4 +160,95 @@ def designed_path(mean_path_2d: np.ndarray, template_2d: np.ndarray, title: str 
     ax.legend(fontsize=8)
     if title:
         ax.set_title(title)
+    return _done(fig)
+
+
+def start_window(time, rates: dict, accelerations: dict, start_samples: int):
+    """The static start each calibration rests on: rate of turn (deg/s) and specific force
+    magnitude (m/s^2) per sensor, the start window shaded; ``rates`` and
+    ``accelerations`` map a sensor name to (N, 3) rad/s and m/s^2."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 4.5), sharex=True)
+    for name in rates:
+        axes[0].plot(time, np.rad2deg(np.linalg.norm(rates[name], axis=1)), lw=0.8, label=name)
+        axes[1].plot(time, np.linalg.norm(accelerations[name], axis=1), lw=0.8, label=name)
+    for ax in axes:
+        ax.axvspan(time[0], time[min(start_samples, len(time) - 1)], color="0.85",
+                   label="static start")
+    axes[0].set_ylabel("|rate of turn| (deg/s)")
+    axes[1].set_ylabel("|specific force| (m/s^2)")
+    axes[1].set_xlabel("time (s)")
+    axes[0].legend(fontsize=8)
+    return _done(fig)
+
+
+def heading_correction(time, correction):
+    """The hinge constraint's heading correction of the forearm (deg) over time."""
+    fig, ax = plt.subplots(figsize=(10, 2.8))
+    ax.plot(time, np.rad2deg(correction), lw=1)
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("heading correction (deg)")
+    return _done(fig)
+
+
+def shoulder_smoother(time, path, weight, rest):
+    """The shoulder path (cm) with what pinned it: the weight of the measured acceleration
+    (log scale) and the zero-velocity samples (shaded)."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 4.5), sharex=True)
+    for k, axis_name in enumerate(_AXES):
+        axes[0].plot(time, 100 * path[:, k], lw=1, label=axis_name)
+    axes[0].set_ylabel("shoulder (cm)")
+    axes[0].legend(fontsize=8, ncol=3)
+    axes[1].semilogy(time, weight, lw=0.8, color="C4")
+    axes[1].set_ylabel("weight (1/(m/s^2)^2)")
+    axes[1].set_xlabel("time (s)")
+    for ax in axes:
+        ax.fill_between(time, 0, 1, where=rest, transform=ax.get_xaxis_transform(),
+                        color="0.6", alpha=0.25, lw=0, label="zero velocity")
+    return _done(fig)
+
+
+def sync_correlation(candidates_s, scores, best_s: float, signal: str = ""):
+    """Normalised cross-correlation against the clock offset tried; the chosen offset marked."""
+    fig, ax = plt.subplots(figsize=(8, 2.8))
+    finite = np.isfinite(scores)
+    ax.plot(candidates_s[finite], scores[finite], lw=1)
+    ax.axvline(best_s, color="C3", lw=1, label=f"lag {best_s:+.3f} s")
+    ax.set_xlabel("optical clock offset (s)")
+    ax.set_ylabel(f"correlation{' of ' + signal.replace('_', ' ') if signal else ''}")
+    ax.legend(fontsize=8)
+    return _done(fig)
+
+
+def stick_figures(time, tracked: dict, reference: dict | None = None, instants=None,
+                  count: int = 4):
+    """The arm as sticks (shoulder-elbow-wrist, m) at a few instants, one 3-D panel each,
+    IMUs in red beside the optical reference in black; ``tracked`` and ``reference`` map
+    ``shoulder``, ``elbow``, ``wrist`` to (N, 3) in one frame; ``instants`` are s."""
+    time = np.asarray(time, dtype=float)
+    if instants is None:
+        instants = np.linspace(time[0], time[-1], count + 2)[1:-1]
+    joints = ("shoulder", "elbow", "wrist")
+    fig = plt.figure(figsize=(3.2 * len(instants), 3.6))
+    everything = [tracked[j] for j in joints] + ([reference[j] for j in joints]
+                                                 if reference else [])
+    stacked = np.vstack(everything)
+    centre = np.nanmean(stacked, axis=0)
+    half = 0.55 * np.nanmax(np.ptp(stacked[np.all(np.isfinite(stacked), axis=1)], axis=0))
+    for i, instant in enumerate(instants):
+        k = int(np.argmin(np.abs(time - instant)))
+        ax = fig.add_subplot(1, len(instants), i + 1, projection="3d")
+        for source, colour, label in ((reference, "k", "optical"), (tracked, "C3", "IMUs")):
+            if source is None:
+                continue
+            points = np.array([source[j][k] for j in joints])
+            ax.plot(*points.T, "-o", color=colour, ms=3, lw=2, label=label)
+        for axis_index, setter in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
+            setter(centre[axis_index] - half, centre[axis_index] + half)
+        ax.set_title(f"t = {time[k]:.1f} s", fontsize=9)
+        ax.set_xlabel("x (m)", fontsize=8)
+        ax.set_ylabel("y (m)", fontsize=8)
+        ax.set_zlabel("z (m)", fontsize=8)
+        ax.tick_params(labelsize=6)
+    fig.axes[0].legend(fontsize=8, loc="upper left")
     return _done(fig)

@@ -55,6 +55,49 @@ SATURATION_FRACTION = 0.001
 
 
 @dataclass
+class TrackInfo:
+    """How a recording was tracked: the calibration found and each stage's diagnostics.
+
+    Attributes
+    ----------
+    method, shoulder : str
+        Tracking method and shoulder mode used.
+    upper_arm_roll, forearm_roll : float
+        rad, each sensor's roll about its segment axis.
+    roll_source : str
+        What set the upper-arm roll: ``flexion`` (the elbow's flexion axis) or ``assumed``.
+    start_samples : int
+        Samples of the static start window.
+    heading_correction : ndarray (N,)
+        rad, the hinge constraint's heading correction of the forearm (0 where not applied).
+    shoulder_weight : ndarray (N,)
+        1/(m/s^2)^2, the shoulder smoother's weight of the measured shoulder acceleration
+        (NaN where it did not run).
+    shoulder_rest : ndarray (N,) bool
+        Samples the smoother held at zero velocity.
+    long_gaps_s : list of (float, float)
+        Gaps too long to interpolate, start and end in s.
+    """
+
+    method: str
+    shoulder: str
+    upper_arm_roll: float
+    forearm_roll: float
+    roll_source: str
+    start_samples: int
+    heading_correction: np.ndarray
+    shoulder_weight: np.ndarray
+    shoulder_rest: np.ndarray
+    long_gaps_s: list = field(default_factory=list)
+
+    @property
+    def max_heading_correction(self) -> float:
+        """rad, the largest heading correction applied."""
+        finite = np.isfinite(self.heading_correction)
+        return float(np.max(np.abs(self.heading_correction[finite]))) if finite.any() else 0.0
+
+
+@dataclass
 class TrackResult:
     """Tracked arm, one row per input sample.
 
@@ -72,8 +115,8 @@ class TrackResult:
         Segment orientations, ``world_from_segment`` quaternions.
     interpolated : ndarray (N,) bool
         Rows whose IMU samples were interpolated over a short gap.
-    info : dict
-        Calibration and diagnostics (rolls, heading correction, warnings).
+    info : TrackInfo
+        Calibration and each stage's diagnostics.
     """
 
     time: np.ndarray
@@ -86,7 +129,7 @@ class TrackResult:
     upper_arm: np.ndarray
     forearm: np.ndarray
     interpolated: np.ndarray
-    info: dict = field(default_factory=dict)
+    info: TrackInfo
 
     def to_array(self) -> np.ndarray:
         """The ``armtrack track`` table as (N, 16) floats, columns :data:`TRACK_COLUMNS`.
@@ -216,15 +259,17 @@ def _sensor_motion(mode, arrays, quats, fs, start):
 
 
 def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, source, motion):
-    """The shoulder path (N, 3), m, once the segment orientations are known."""
+    """The shoulder path (N, 3), m, once the segment orientations are known, and the
+    smoother's weights (N,) and zero-velocity flags (N,) (None unless it ran)."""
     if mode == "fixed":
-        return np.zeros((len(upper), 3))
+        return np.zeros((len(upper), 3)), None
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
     arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
                               gyr_u, gyr_f, fs, lengths[0], lengths[1], start)
     if mode == "lambda":
-        return zhou2008.paper_shoulder(arm, lam.lam)
-    return shoulder.estimate_shoulder(arm, source=source, motion=motion)
+        return zhou2008.paper_shoulder(arm, lam.lam), None
+    estimate = shoulder.estimate_shoulder(arm, source=source, motion=motion)
+    return estimate.path, estimate.parts
 
 
 def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
@@ -297,6 +342,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     fore = np.full((n, 4), np.nan)
     heading = np.full(n, np.nan)
     shoulder_path = np.full((n, 3), np.nan)
+    shoulder_weight = np.full(n, np.nan)
+    shoulder_rest = np.zeros(n, dtype=bool)
     calib = None
     for seg in segments:
         part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
@@ -308,9 +355,11 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
                                            source, quats)
         upper[seg], fore[seg], heading[seg] = u, f, h
-        shoulder_path[seg] = _shoulder_path(mode, part, quats, u, f, fs, shoulder_start,
-                                            (upper_arm_length, forearm_length),
-                                            lambda_calibration, source, motion)
+        shoulder_path[seg], parts = _shoulder_path(mode, part, quats, u, f, fs, shoulder_start,
+                                                   (upper_arm_length, forearm_length),
+                                                   lambda_calibration, source, motion)
+        if parts is not None:
+            shoulder_weight[seg], shoulder_rest[seg] = parts.weight, parts.rest
     thorax = kinematics.thorax_frame(upper[:start])
     angles = {"elbow_flexion": kinematics.elbow_flexion(upper, fore),
               "forearm_rotation": kinematics.forearm_rotation(upper, fore),
@@ -323,13 +372,11 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     return TrackResult(
         time=recording.time, wrist=wrist, elbow=elbow, shoulder=shoulder_path, **angles,
         upper_arm=upper, forearm=fore, interpolated=interpolated,
-        info={"method": method, "shoulder": mode,
-              "upper_arm_roll_deg": float(np.rad2deg(calib.upper_arm_roll)),
-              "forearm_roll_deg": float(np.rad2deg(calib.forearm_roll)),
-              "roll_source": calib.roll_source,
-              "max_heading_correction_deg": float(np.rad2deg(np.nanmax(np.abs(heading))))
-              if np.isfinite(heading).any() else 0.0,
-              "long_gaps_s": [g for r in reports.values() for g in r.long_gaps]},
+        info=TrackInfo(method=method, shoulder=mode, upper_arm_roll=float(calib.upper_arm_roll),
+                       forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,
+                       start_samples=start, heading_correction=heading,
+                       shoulder_weight=shoulder_weight, shoulder_rest=shoulder_rest,
+                       long_gaps_s=[g for r in reports.values() for g in r.long_gaps]),
     )
 
 

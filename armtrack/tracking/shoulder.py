@@ -372,11 +372,31 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
     return solveh_banded(bands, rhs, lower=False)
 
 
+@dataclass
+class ShoulderEstimate:
+    """The smoother's shoulder path and what it was fitted to.
+
+    Attributes
+    ----------
+    path : ndarray (N, 3)
+        m, displacement from the start position, world frame.
+    parts : ShoulderAcceleration
+        The measured shoulder acceleration, its weights and the zero-velocity samples.
+    excursion_held : bool
+        The path was re-solved with a tight excursion prior (implausible first solution).
+    """
+
+    path: np.ndarray
+    parts: ShoulderAcceleration
+    excursion_held: bool = False
+
+
 def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
                       settings: ShoulderSettings | None = None,
                       source: str = "recording", motion: SensorMotion | None = None
-                      ) -> np.ndarray:
-    """armtrack's shoulder displacement from its start position, world frame, m (N, 3).
+                      ) -> ShoulderEstimate:
+    """armtrack's shoulder displacement from its start position (see
+    :class:`ShoulderEstimate`; the path is in m, world frame, (N, 3)).
 
     ``motion``, if given, is :func:`sensor_motion` of ``arm`` computed beforehand with the
     same ``settings``.
@@ -402,4 +422,5 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
         tight = ShoulderSettings(**{**asdict(settings), "excursion": FALLBACK_EXCURSION})
         path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start,
                           tight)
-    return path
+        return ShoulderEstimate(path, parts, excursion_held=True)
+    return ShoulderEstimate(path, parts)

@@ -13,7 +13,7 @@
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
@@ -61,10 +61,15 @@ class Lag:
         Optical time of the IMU's time zero: IMU time ``t`` is optical time ``t + seconds``.
     correlation : float
         Peak normalised cross-correlation.
+    candidates_s, scores : ndarray (K,)
+        The lags tried (s) and their normalised cross-correlation (-inf where the two
+        did not overlap enough to compare).
     """
 
     seconds: float
     correlation: float
+    candidates_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    scores: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def estimate_lag(imu_signal: np.ndarray, imu_fs: float, optical_signal: np.ndarray,
@@ -123,7 +128,8 @@ def estimate_lag(imu_signal: np.ndarray, imu_fs: float, optical_signal: np.ndarr
     if scores[best] < 0.8:
         warnings.warn(f"{source}: weak correlation between the systems ({scores[best]:.2f}); "
                       "check the synchronisation", ArmtrackWarning, stacklevel=2)
-    return Lag(float((lags[best] + shift) / optical_fs), float(scores[best]))
+    return Lag(float((lags[best] + shift) / optical_fs), float(scores[best]),
+               lags / optical_fs, scores)
 
 
 def on_imu_clock(positions: np.ndarray, optical_fs: float, lag: float, imu_fs: float,

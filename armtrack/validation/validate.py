@@ -47,6 +47,8 @@ class Validation:
         Bias and limits of agreement per quantity and axis.
     sync : dict
         Lag (s), its correlation, the signal used, the fitted transform.
+    lag : sync.Lag or None
+        The clock offset with the correlation curve it was read from.
     """
 
     test: str
@@ -58,6 +60,7 @@ class Validation:
     cycles: pd.DataFrame
     bland_altman: pd.DataFrame
     sync: dict = field(default_factory=dict)
+    lag: sync.Lag | None = None
 
 
 def _sync_signal(tracked, fs: float, angles: dict):
@@ -228,4 +231,5 @@ def validate(tracked, reference: MarkerTable, *,
               "samples_compared": int(valid.sum()), "cycles": len(cycles),
               "cycle_signal": driver,
               "joint_centres": centres.method, "reference": source},
+        lag=lag,
     )

@@ -41,10 +41,10 @@ def test_noise_free_tracking_is_exact(sessions, task):
 
 def test_rolls_recovered(sessions):
     result = _quiet_track(sessions("reaching"))
-    assert result.info["roll_source"] == "flexion"
+    assert result.info.roll_source == "flexion"
     for name, mount in (("upper_arm", GEOMETRY.upper_arm_sensor),
                         ("forearm", GEOMETRY.forearm_sensor)):
-        err = (result.info[f"{name}_roll_deg"] - np.rad2deg(mount.roll) + 180) % 360 - 180
+        err = (np.rad2deg(getattr(result.info, f"{name}_roll") - mount.roll) + 180) % 360 - 180
         assert abs(err) < 2.0, name
 
 

@@ -82,7 +82,7 @@ def test_lambda_calibration_round_trip_and_checks(sessions, tmp_path):
     # used by the paper's estimator; refused for another rate or subject
     s = sessions("shrugging")
     result = _track(s, method="zhou2008", lambda_calibration=loaded)
-    assert result.info["shoulder"] == "lambda" and np.isfinite(result.shoulder).all()
+    assert result.info.shoulder == "lambda" and np.isfinite(result.shoulder).all()
     other_rate = lambda_calibration.LambdaCalibration(**{**data, "sampling_frequency": 100.0})
     with pytest.raises(ArmtrackError, match="made at 100 Hz"):
         _track(s, method="zhou2008", lambda_calibration=other_rate)
