@@ -8,7 +8,6 @@ raw log *before* parsing, and queues samples for the recorder.
 from __future__ import annotations
 
 import queue
-import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -18,6 +17,7 @@ import numpy as np
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import xbus
 from armtrack.io.units import STANDARD_GRAVITY
+from armtrack.io.xbus_measuring import FINE_TICKS_PER_S, MeasuringCheck
 
 DEG = np.pi / 180.0
 
@@ -48,29 +48,16 @@ class Sample:
 
 # ----------------------------------------------------------------------------------- Xbus
 
-#: MTData2 items a recording needs: counter, fine sample time, acc, rate of turn, field
+#: MTData2 items a recording asks for: counter, fine sample time, acc, rate of turn, field
 RECORDING_OUTPUTS = (0x1020, 0x1060, 0x4020, 0x8020, 0xC020)
 
 
-def xbus_sample(message: xbus.Message, host_time: float) -> Sample | None:
-    """A :class:`Sample` from an MTData2 message (None for other messages)."""
-    if message.mid != xbus.MID["MTData2"]:
-        return None
-    items = xbus.decode_mtdata2(message.payload)
-    if items.get("_truncated") or items["_unknown"]:
-        # the 8-bit checksum lets 1 in 256 corrupted frames through: a frame whose item
-        # structure no longer parses is one of them
-        return None
+def xbus_sample(items: xbus.MTData2, host_time: float) -> Sample:
+    """A :class:`Sample` from the decoded items of an MTData2 message."""
     fine = items.get("SampleTimeFine")
-    acc, gyr, mag = (items.get(k) for k in ("Acceleration", "RateOfTurn", "MagneticField"))
-    if not _plausible(acc, 1e3) or not _plausible(gyr, 1e2) or not _plausible(mag, 1e4):
-        return None  # a corrupted frame past the checksum: 100 g, 100 rad/s are not real
-    return Sample(host_time, None if fine is None else fine / 1e4, items.get("PacketCounter"),
-                  acc, gyr, mag)
-
-
-def _plausible(values, limit: float) -> bool:
-    return values is None or bool(np.all(np.isfinite(values)) and np.all(np.abs(values) < limit))
+    return Sample(host_time, None if fine is None else fine / FINE_TICKS_PER_S,
+                  items.get("PacketCounter"), items.get("Acceleration"),
+                  items.get("RateOfTurn"), items.get("MagneticField"))
 
 
 class XbusDevice:
@@ -121,66 +108,39 @@ class XbusDevice:
         self.command(xbus.MID["GoToMeasurement"])
 
 
-#: what a measuring device may send, with the payload lengths it can have: data, errors
-#: (a code, sometimes with detail), wake-up, and the replies to our commands
-MEASUREMENT_MESSAGES = {
-    xbus.MID["MTData2"]: range(1, xbus.XbusParser.max_length + 1),
-    xbus.MID["Error"]: range(1, 6),
-    xbus.MID["WakeUp"]: (0,),
-    xbus.MID["GoToConfigAck"]: (0,),
-    xbus.MID["GoToMeasurementAck"]: (0,),
-    xbus.MID["DeviceID"]: (4, 8),
-    xbus.MID["SetOutputConfigurationAck"]: range(0, 4 * 33, 4),
-}
-
-
-def _check(message: xbus.Message, bus_id: int, host_time: float) -> tuple[bool, Sample | None]:
-    """(genuine, its sample if it is a data frame); see :func:`genuine`."""
-    lengths = MEASUREMENT_MESSAGES.get(message.mid, ())
-    if message.bus_id != bus_id or len(message.payload) not in lengths:
-        return False, None
-    if message.mid != xbus.MID["MTData2"]:
-        return True, None
-    try:
-        sample = xbus_sample(message, host_time)
-    except (struct.error, ValueError, IndexError):
-        return False, None
-    return sample is not None, sample
-
-
 def genuine(message: xbus.Message, bus_id: int = xbus.MASTER) -> bool:
-    """Whether a checksum-valid frame can come from a measuring device on ``bus_id``.
-
-    The 8-bit checksum passes 1 in 256 corrupted frames, and a 0xFA inside sample data
-    can start a false frame that swallows the real ones after it.  A frame is taken only
-    from the expected bus, with a message id and length the device sends while measuring
-    (:data:`MEASUREMENT_MESSAGES`), and, for MTData2, items that decode cleanly into
-    plausible values.
-    """
-    return _check(message, bus_id, 0.0)[0]
+    """Whether a checksum-valid frame, judged alone, can come from a measuring device on
+    ``bus_id`` (see :mod:`armtrack.io.xbus_measuring`; continuity needs a stream)."""
+    return MeasuringCheck(bus_id).check(message)[0]
 
 
 class XbusStream:
     """Bytes to samples for a measuring Xbus device.
+
+    Frames are judged by :class:`~armtrack.io.xbus_measuring.MeasuringCheck`; a refused
+    frame counts as a checksum error and the parser looks for genuine frames inside it.
 
     Parameters
     ----------
     bus_id : int
         Bus id of the device's frames: 0xFF (master) for a device on its own port, 1 to
         32 behind an Xbus Master.
+    rate : float, optional
+        Packet rate, Hz (learnt from the stream when not given).
     """
 
-    def __init__(self, bus_id: int = xbus.MASTER):
+    def __init__(self, bus_id: int = xbus.MASTER, rate: float | None = None):
         self.bus_id = bus_id
+        self.check = MeasuringCheck(bus_id, rate)
         self.parser = xbus.XbusParser(validate=self._accept)
         self._host_time = 0.0
         self._samples: list[Sample] = []
 
     def _accept(self, message: xbus.Message) -> bool:
-        # the check that accepts a frame also yields its sample: each frame decoded once
-        ok, sample = _check(message, self.bus_id, self._host_time)
-        if sample is not None:
-            self._samples.append(sample)
+        # the check that accepts a frame also yields its items: each frame decoded once
+        ok, items = self.check.check(message)
+        if ok and items is not None:
+            self._samples.append(xbus_sample(items, self._host_time))
         return ok
 
     def _take(self) -> list[Sample]:

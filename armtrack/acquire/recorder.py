@@ -90,8 +90,6 @@ class Recorder:
         self._t0: float | None = None
         self._row_offsets: dict[str, int] = {}
         self._status = "recording"
-        self._counter_key: dict[str, float] = {}
-        self._keys: dict[str, list] = {}
 
     # ------------------------------------------------------------------ files
     def open(self) -> dict:
@@ -171,31 +169,9 @@ class Recorder:
         slot[point] = sample
         self._last_index[point] = max(self._last_index[point], index)
 
-    def _consistent(self, point: str, sample) -> bool:
-        """Counter and sample time must advance together (one sample = 1 / rate s).
-
-        A corrupted frame that slipped past the 8-bit checksum seldom keeps that relation.
-        """
-        if sample.counter is None or sample.device_time is None:
-            return True
-        key = sample.device_time * self.rate - sample.counter
-        reference = self._counter_key.get(point)
-        if reference is None:
-            keys = self._keys.setdefault(point, [])
-            keys.append(key)
-            if len(keys) >= 9:
-                self._counter_key[point] = float(np.median(keys))
-            return True
-        # the 16-bit counter wraps: compare modulo 65536
-        drift = (key - reference + 32768) % 65536 - 32768
-        return abs(drift) < 0.5
-
     def add(self, point: str, sample) -> None:
         """Take one sample of a device."""
         self.stats[point].samples += 1
-        if not self._consistent(point, sample):
-            self.stats[point].rejected += 1
-            return
         index = self._index(point, sample)
         if index is not None:
             self._put(point, index, sample)

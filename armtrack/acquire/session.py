@@ -66,7 +66,7 @@ def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
         handles = recorder.open()
         threads = []
         for point, port in zip(points, opened, strict=True):
-            stream = XbusStream() if protocol == "xbus" else LineStream(
+            stream = XbusStream(rate=rate) if protocol == "xbus" else LineStream(
                 LineFormat.parse(columns or "t,ax,ay,az,gx,gy,gz,mx,my,mz", ",", units))
             threads.append(DeviceThread(point, port, stream, handles[point]))
         return record(recorder, threads, duration=duration, progress=progress)

@@ -1,8 +1,12 @@
 """Virtual serial IMUs on pseudo-terminals, for tests and demos without hardware.
 
 ``VirtualMTi`` speaks Xbus: it answers GoToConfig, ReqDID, SetOutputConfiguration and
-GoToMeasurement, then streams MTData2 packets (PacketCounter, SampleTimeFine, Acceleration,
-RateOfTurn, MagneticField) from given signals.  ``VirtualLineIMU`` prints CSV lines.  Both
+GoToMeasurement, then streams MTData2 packets from given signals with the item layout of a
+real MTi-G-710 (the captures in ``shared/data/xbus``: PacketCounter, SampleTimeFine,
+UTCTime, StatusWord, EulerAngles, Acceleration, DeltaV, RateOfTurn, DeltaQ, MagneticField,
+and GNSS items: LatLon, AltitudeEllipsoid, VelocityXYZ every packet, a 94-byte PVT record at
+4 Hz) in any of the four number formats; ``layout="minimal"`` sends only what a recording
+asks for.  ``VirtualLineIMU`` prints CSV lines.  Both
 sit on the master side of an ``os.openpty()`` pair; pyserial opens ``.port`` (the slave)
 exactly as it opens hardware.  A fault mode corrupts bytes, drops packets, stalls and
 disconnects.  Everything sent is kept in ``sent`` for comparison.
@@ -12,7 +16,6 @@ from __future__ import annotations
 
 import os
 import select
-import struct
 import threading
 import time
 import tty
@@ -166,27 +169,61 @@ class VirtualMTi(_VirtualDevice):
         Answer to ReqDID.
     counter_start : int
         First PacketCounter (16 bit, wraps).
+    time_offset : float
+        Device time of the first sample, s (SampleTimeFine = 10 kHz ticks, wraps at 2^32).
+    layout : {"mti-g-710", "minimal"}
+        The captured device's items, or PacketCounter, SampleTimeFine, Acceleration,
+        RateOfTurn, MagneticField only.
+    number_format : int
+        0 Float32 (the captures'), 1 FP12.20, 2 FP16.32, 3 Float64.
     """
 
     def __init__(self, acc, gyr, mag, fs, *, device_id: int = 0x00B421E6,
-                 counter_start: int = 0, time_offset: float = 0.0, **kwargs):
+                 counter_start: int = 0, time_offset: float = 0.0, layout: str = "mti-g-710",
+                 number_format: int = 0, **kwargs):
         super().__init__(acc, gyr, mag, fs, **kwargs)
+        if layout not in ("mti-g-710", "minimal"):
+            raise ValueError(f"unknown layout {layout!r}")
         self.device_id = device_id
         self.counter_start = counter_start
         self.time_offset = time_offset
+        self.layout, self.number_format = layout, number_format
         self.parser = xbus.XbusParser()
         self.output_configuration: list = []
+        # what the device's own filter would report: the rates integrated from rest
+        from armtrack.core.rotations import quat_cumulative_product, quat_from_rotvec
+
+        self._delta_q = quat_from_rotvec(self.gyr / fs)
+        self._orientation = quat_cumulative_product(self._delta_q)
         os.set_blocking(self.master, False)
 
-    def _encode(self, index: int) -> bytes:
+    def values(self, index: int) -> list[tuple[int, object]]:
+        """The MTData2 items of sample ``index`` as ``(data_id, value)`` pairs."""
+        from armtrack.core.rotations import to_rotation
+
         counter = (self.counter_start + index) & 0xFFFF
         fine = int(round((self.time_offset + index / self.fs) * 1e4)) & 0xFFFFFFFF
-        payload = (struct.pack(">HBH", 0x1020, 2, counter)
-                   + struct.pack(">HBI", 0x1060, 4, fine)
-                   + struct.pack(">HB3f", 0x4020, 12, *self.acc[index])
-                   + struct.pack(">HB3f", 0x8020, 12, *self.gyr[index])
-                   + struct.pack(">HB3f", 0xC020, 12, *self.mag[index]))
-        return xbus.encode(xbus.MID["MTData2"], payload)
+        f = self.number_format
+        if self.layout == "minimal":
+            return [(0x1020, counter), (0x1060, fine), (0x4020 | f, self.acc[index]),
+                    (0x8020 | f, self.gyr[index]), (0xC020 | f, self.mag[index])]
+        seconds = self.time_offset + index / self.fs
+        utc = {"ns": int(round((seconds % 1) * 1e9)) % 1_000_000_000, "year": 2026,
+               "month": 12, "day": 13, "hour": 10, "minute": int(seconds // 60) % 60,
+               "second": int(seconds) % 60, "flags": 0x37}
+        euler = np.rad2deg(to_rotation(self._orientation[index]).as_euler("xyz"))
+        items = [(0x1020, counter), (0x1060, fine), (0x1010, utc), (0xE020, 0x00000005),
+                 (0x2030 | f, euler), (0x4020 | f, self.acc[index]),
+                 (0x4010 | f, self.acc[index] / self.fs), (0x8020 | f, self.gyr[index]),
+                 (0x8030 | f, self._delta_q[index]), (0xC020 | f, self.mag[index]),
+                 (0x5040 | f, [57.679447, 11.882570]), (0x5020 | f, [81.78]),
+                 (0xD010 | f, [0.0, 0.0, 0.0])]
+        if index % max(1, int(round(self.fs / 4))) == 0:  # the receiver's 4 Hz PVT record
+            items.append((0x7010, bytes(94)))
+        return items
+
+    def _encode(self, index: int) -> bytes:
+        return xbus.encode(xbus.MID["MTData2"], xbus.encode_mtdata2(self.values(index)))
 
     def _commands(self) -> None:
         ready, _, _ = select.select([self.master], [], [], 0)

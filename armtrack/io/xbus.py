@@ -7,7 +7,8 @@ preamble, checksum included, sum to 0 modulo 256.
 MTData2 (MID 0x36) payloads are a sequence of items: a 2-byte data id, a 1-byte size and
 the data (big-endian).  ``id & 0x0003`` is the number format (float32, FP12.20, FP16.32,
 float64) and ``id & 0x000C`` the coordinate system (ENU, NED, NWU); ``id & 0xFFF0`` the
-quantity.  Unknown items are skipped by their size.
+quantity.  Items are described once, in :data:`ITEMS` (every documented quantity); others
+are skipped by their size.
 """
 
 from __future__ import annotations
@@ -27,33 +28,107 @@ MID = {
     "ReqOutputConfiguration": 0xC0,
 }
 
-#: quantity (id & 0xFFF0) -> (name, component labels or None for an integer/raw field)
-QUANTITIES = {
-    0x0810: ("Temperature", ("",)),
-    0x1010: ("UTCTime", None),
-    0x1020: ("PacketCounter", None),
-    0x1060: ("SampleTimeFine", None),
-    0x1070: ("SampleTimeCoarse", None),
-    0x2010: ("Quaternion", ("Q0", "Q1", "Q2", "Q3")),
-    0x2020: ("RotationMatrix", tuple("ABCDEFGHI")),
-    0x2030: ("EulerAngles", ("X", "Y", "Z")),
-    0x3010: ("BaroPressure", None),
-    0x4010: ("DeltaV", ("X", "Y", "Z")),
-    0x4020: ("Acceleration", ("X", "Y", "Z")),
-    0x4030: ("FreeAcceleration", ("X", "Y", "Z")),
-    0x8020: ("RateOfTurn", ("X", "Y", "Z")),
-    0x8030: ("DeltaQ", ("Q0", "Q1", "Q2", "Q3")),
-    0xC020: ("MagneticField", ("X", "Y", "Z")),
-    0xE010: ("StatusByte", None),
-    0xE020: ("StatusWord", None),
+@dataclass(frozen=True)
+class ItemSpec:
+    """What an MTData2 item carries, by its quantity (``data_id & 0xFFF0``).
+
+    Attributes
+    ----------
+    name : str
+        The Xsens name (``Acceleration``, ``PacketCounter``, ...).
+    kind : {"numbers", "integer", "utc", "bytes", "variable"}
+        ``numbers``: ``count`` values in the id's number format (Float32, FP12.20,
+        FP16.32, Float64); ``integer``: one big-endian integer of struct format ``fmt``;
+        ``utc``: the 12-byte UTC time; ``bytes``: ``size`` bytes kept as they are;
+        ``variable``: bytes of any length (lists of satellites).
+    count : int
+        Values of a ``numbers`` item.
+    fmt : str
+        Struct format of an ``integer`` item.
+    size : int
+        Bytes of a ``utc`` or ``bytes`` item.
+    frame : bool
+        The id carries a coordinate system (ENU, NED, NWU) in ``data_id & 0x000C``.
+    """
+
+    name: str
+    kind: str
+    count: int = 0
+    fmt: str = ""
+    size: int = 0
+    frame: bool = False
+
+    def fits(self, data_id: int, size: int) -> bool:
+        """Whether ``size`` bytes are what this item is with the id's number format."""
+        if self.kind == "numbers":
+            return size == self.count * VALUE_SIZE[data_id & 0x0003]
+        if self.kind == "integer":
+            return size == struct.calcsize(self.fmt)
+        if self.kind in ("utc", "bytes"):
+            return size == self.size
+        return True
+
+
+def _numbers(name, count, frame=False):
+    return ItemSpec(name, "numbers", count=count, frame=frame)
+
+
+def _integer(name, fmt):
+    return ItemSpec(name, "integer", fmt=fmt)
+
+
+#: every MTData2 quantity of the Xsens MT Low-Level Communication Protocol (MTi 1/10/100/
+#: 600-series and MTi-G), by ``data_id & 0xFFF0``; items not listed here are skipped by
+#: their size and do not make a frame suspect
+ITEMS = {
+    0x0810: _numbers("Temperature", 1),
+    0x1010: ItemSpec("UTCTime", "utc", size=12),
+    0x1020: _integer("PacketCounter", ">H"),
+    0x1030: _integer("ITOW", ">I"),
+    0x1040: _integer("GPSAge", ">B"),
+    0x1050: _integer("PressureAge", ">B"),
+    0x1060: _integer("SampleTimeFine", ">I"),
+    0x1070: _integer("SampleTimeCoarse", ">I"),
+    0x1080: ItemSpec("FrameRange", "bytes", size=4),
+    0x2010: _numbers("Quaternion", 4, frame=True),
+    0x2020: _numbers("RotationMatrix", 9, frame=True),
+    0x2030: _numbers("EulerAngles", 3, frame=True),
+    0x3010: _integer("BaroPressure", ">I"),
+    0x4010: _numbers("DeltaV", 3),
+    0x4020: _numbers("Acceleration", 3),
+    0x4030: _numbers("FreeAcceleration", 3),
+    0x4040: _numbers("AccelerationHR", 3),
+    0x5010: _numbers("AltitudeMSL", 1),
+    0x5020: _numbers("AltitudeEllipsoid", 1),
+    0x5030: _numbers("PositionECEF", 3),
+    0x5040: _numbers("LatLon", 2),
+    0x7010: ItemSpec("GNSSPVTData", "bytes", size=94),
+    0x7020: ItemSpec("GNSSSatInfo", "variable"),
+    0x7030: ItemSpec("GNSSPVTPulse", "bytes", size=4),
+    0x8020: _numbers("RateOfTurn", 3),
+    0x8030: _numbers("DeltaQ", 4),
+    0x8040: _numbers("RateOfTurnHR", 3),
+    0x8830: ItemSpec("GPSDOP", "variable"),
+    0x8840: ItemSpec("GPSSOL", "variable"),
+    0x8880: ItemSpec("GPSTimeUTC", "variable"),
+    0x88A0: ItemSpec("GPSSVInfo", "variable"),
+    0xA010: ItemSpec("RawAccGyrMagTemp", "bytes", size=20),
+    0xA020: ItemSpec("RawGyroTemp", "bytes", size=6),
+    0xB010: ItemSpec("AnalogIn1", "bytes", size=2),
+    0xB020: ItemSpec("AnalogIn2", "bytes", size=2),
+    0xC020: _numbers("MagneticField", 3),
+    0xD010: _numbers("VelocityXYZ", 3, frame=True),
+    0xE010: _integer("StatusByte", ">B"),
+    0xE020: _integer("StatusWord", ">I"),
+    0xE080: _integer("DeviceID", ">I"),
+    0xE090: _integer("LocationID", ">H"),
 }
+#: quantity of each item name
+ITEM_IDS = {spec.name: quantity for quantity, spec in ITEMS.items()}
 FORMATS = {0: "Float32", 1: "Fp1220", 2: "Fp1632", 3: "Float64"}
 COORDINATES = {0x0: "EastNorthUp", 0x4: "NorthEastDown", 0x8: "NorthWestUp"}
-_INTEGER_FIELDS = {0x1020: ">H", 0x1060: ">I", 0x1070: ">I", 0x3010: ">I", 0xE010: ">B",
-                   0xE020: ">I"}
-_VALUE_SIZE = {0: 4, 1: 4, 2: 6, 3: 8}
-#: byte sizes of the fixed-size items (integers and UTCTime)
-_FIELD_SIZE = {q: struct.calcsize(f) for q, f in _INTEGER_FIELDS.items()} | {0x1010: 12}
+#: bytes of one value per number format
+VALUE_SIZE = {0: 4, 1: 4, 2: 6, 3: 8}
 
 
 class XbusError(Exception):
@@ -178,82 +253,148 @@ class XbusParser:
         return len(self._buffer)
 
 
-def _fixed(raw: bytes, fmt: int) -> float:
-    if fmt == 1:  # FP12.20: signed 32-bit, 20 fractional bits
-        return struct.unpack(">i", raw)[0] / 2**20
-    # FP16.32: 4 bytes fraction then a signed 2-byte integer part
-    fraction, integer = struct.unpack(">Ih", raw)
-    return integer + fraction / 2**32
-
-
-def _values(data: bytes, fmt: int) -> list[float]:
-    size = _VALUE_SIZE[fmt]
+def _values(data: bytes, fmt: int) -> np.ndarray:
+    """Big-endian numbers of one number format (0 Float32, 1 FP12.20, 2 FP16.32, 3 Float64)."""
     if fmt == 0:
-        return list(struct.unpack(f">{len(data) // 4}f", data))
+        return np.frombuffer(data, dtype=">f4").astype(float)
     if fmt == 3:
-        return list(struct.unpack(f">{len(data) // 8}d", data))
-    return [_fixed(data[i:i + size], fmt) for i in range(0, len(data), size)]
+        return np.frombuffer(data, dtype=">f8").astype(float)
+    if fmt == 1:  # FP12.20: signed 32-bit, 20 fractional bits
+        return np.frombuffer(data, dtype=">i4") / 2.0**20
+    # FP16.32: 4 bytes of fraction, then a signed 2-byte integer part
+    words = np.frombuffer(data, dtype=np.uint8).reshape(-1, 6)
+    fraction = words[:, :4].copy().view(">u4")[:, 0]
+    integer = words[:, 4:].copy().view(">i2")[:, 0]
+    return integer + fraction / 2.0**32
+
+
+def _encode_values(values, fmt: int) -> bytes:
+    values = np.asarray(values, dtype=float).ravel()
+    if fmt == 0:
+        return values.astype(">f4").tobytes()
+    if fmt == 3:
+        return values.astype(">f8").tobytes()
+    if fmt == 1:
+        return np.round(values * 2**20).astype(">i4").tobytes()
+    integer = np.floor(values)
+    fraction = np.round((values - integer) * 2**32)
+    carry = fraction >= 2**32  # a fraction that rounds up to one
+    integer, fraction = integer + carry, np.where(carry, 0, fraction)
+    return b"".join(struct.pack(">Ih", int(f), int(i)) for f, i in zip(fraction, integer,
+                                                                        strict=True))
 
 
 def field_name(data_id: int) -> str:
     """Golden-style name of a data id, e.g. ``EulerAngles(EastNorthUp,Float32)``."""
-    quantity = data_id & 0xFFF0
-    name, labels = QUANTITIES.get(quantity, (f"0x{quantity:04X}", None))
-    if labels is None:
-        return name
+    spec = ITEMS.get(data_id & 0xFFF0)
+    if spec is None:
+        return f"0x{data_id & 0xFFF0:04X}"
+    if spec.kind != "numbers":
+        return spec.name
     fmt = FORMATS[data_id & 0x0003]
-    if quantity in (0x2010, 0x2020, 0x2030):  # orientations carry their reference frame
-        return f"{name}({COORDINATES.get(data_id & 0x000C, 'Unknown')},{fmt})"
-    return f"{name}({fmt})"
+    if spec.frame:
+        return f"{spec.name}({COORDINATES.get(data_id & 0x000C, 'Unknown')},{fmt})"
+    return f"{spec.name}({fmt})"
 
 
-def decode_mtdata2(payload: bytes) -> dict:
-    """Items of an MTData2 payload.
+@dataclass
+class MTData2:
+    """The items of one MTData2 message.
 
-    Returns
-    -------
-    dict
-        Quantity name (``"Acceleration"``, ``"PacketCounter"``, ...) to its value: a float
-        array for vectors, an int for counters/status, a dict for UTCTime; plus
-        ``"_ids"`` (quantity name to full data id) and ``"_unknown"`` (ids skipped).
+    Attributes
+    ----------
+    values : dict
+        Item name to its value: float ndarray for numbers (in the device's units: m/s^2,
+        rad/s, normalised field, deg for Euler angles), int for integers, a dict for
+        UTCTime, bytes for items kept as they are.
+    ids : dict
+        Item name to its full data id (number format and coordinate system included).
+    unknown : list of int
+        Data ids outside :data:`ITEMS`, skipped by their size (the frame stays valid).
+    malformed : list of int
+        Data ids of :data:`ITEMS` whose size their number format cannot have.
+    truncated : bool
+        The last item ran past the payload.
     """
-    out: dict = {"_ids": {}, "_unknown": []}
+
+    values: dict = field(default_factory=dict)
+    ids: dict = field(default_factory=dict)
+    unknown: list = field(default_factory=list)
+    malformed: list = field(default_factory=list)
+    truncated: bool = False
+
+    @property
+    def intact(self) -> bool:
+        """Every item has the size the protocol gives it and the items fill the payload."""
+        return not self.truncated and not self.malformed
+
+    def get(self, name: str, default=None):
+        return self.values.get(name, default)
+
+    def __getitem__(self, name: str):
+        return self.values[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.values
+
+
+def decode_mtdata2(payload: bytes) -> MTData2:
+    """The items of an MTData2 payload (see :class:`MTData2`); never raises."""
+    out = MTData2()
     i = 0
-    while i + 3 <= len(payload):
+    while i < len(payload):
+        if i + 3 > len(payload):
+            out.truncated = True
+            break
         data_id = (payload[i] << 8) | payload[i + 1]
         size = payload[i + 2]
         data = payload[i + 3:i + 3 + size]
         i += 3 + size
         if len(data) < size:
-            out["_truncated"] = True
+            out.truncated = True
             break
-        quantity = data_id & 0xFFF0
-        if quantity not in QUANTITIES:
-            out["_unknown"].append(data_id)
+        spec = ITEMS.get(data_id & 0xFFF0)
+        if spec is None:
+            out.unknown.append(data_id)
             continue
-        name, labels = QUANTITIES[quantity]
-        expected = _FIELD_SIZE.get(quantity)
-        if expected is not None and size != expected:  # a size no device sends: corrupted
-            out["_unknown"].append(data_id)
+        if not spec.fits(data_id, size):
+            out.malformed.append(data_id)
             continue
-        out["_ids"][name] = data_id
-        if quantity in _INTEGER_FIELDS:
-            out[name] = struct.unpack(_INTEGER_FIELDS[quantity], data)[0]
-        elif quantity == 0x1010:
+        out.ids[spec.name] = data_id
+        if spec.kind == "numbers":
+            out.values[spec.name] = _values(data, data_id & 0x0003)
+        elif spec.kind == "integer":
+            out.values[spec.name] = struct.unpack(spec.fmt, data)[0]
+        elif spec.kind == "utc":
             ns, year, month, day, hour, minute, second, flags = struct.unpack(">IHBBBBBB", data)
-            out[name] = {"ns": ns, "year": year, "month": month, "day": day, "hour": hour,
-                         "minute": minute, "second": second, "flags": flags}
+            out.values[spec.name] = {"ns": ns, "year": year, "month": month, "day": day,
+                                     "hour": hour, "minute": minute, "second": second,
+                                     "flags": flags}
         else:
-            if size % _VALUE_SIZE[data_id & 0x0003]:
-                out["_unknown"].append(data_id)
-                out["_ids"].pop(name)
-                continue
-            values = _values(data, data_id & 0x0003)
-            if len(values) != len(labels):
-                out["_unknown"].append(data_id)
-                continue
-            out[name] = np.array(values)
+            out.values[spec.name] = bytes(data)
     return out
+
+
+def encode_mtdata2(items: list[tuple[int, object]]) -> bytes:
+    """An MTData2 payload from ``(data_id, value)`` pairs, the inverse of
+    :func:`decode_mtdata2`: numbers as array-likes (the id's number format), integers as
+    int, UTCTime as its dict, other items as bytes."""
+    parts = []
+    for data_id, value in items:
+        spec = ITEMS.get(data_id & 0xFFF0)
+        if spec is None or spec.kind in ("bytes", "variable"):
+            data = bytes(value)
+        elif spec.kind == "numbers":
+            data = _encode_values(value, data_id & 0x0003)
+        elif spec.kind == "integer":
+            data = struct.pack(spec.fmt, int(value))
+        else:
+            data = struct.pack(">IHBBBBBB", *(value[k] for k in (
+                "ns", "year", "month", "day", "hour", "minute", "second", "flags")))
+        if len(data) > 255:
+            raise ValueError(f"MTData2 item 0x{data_id:04X} of {len(data)} bytes (255 at most)")
+        parts.append(struct.pack(">HB", data_id, len(data)) + data)
+    return b"".join(parts)
 
 
 MTDATA_ORIENTATION = {"quaternion": 4, "euler": 3, "matrix": 9}
@@ -331,7 +472,7 @@ def packets_table(messages: list[Message]):
     for message in messages:
         if message.mid != MID["MTData2"]:
             continue
-        items = decode_mtdata2(message.payload)
+        items = decode_mtdata2(message.payload).values
         row = {}
         for column, (name, k) in DECODE_COLUMNS.items():
             value = items.get(name)

@@ -46,11 +46,16 @@ def test_decoding_matches_golden(capture):
     compared = 0
     for message, expected in zip(messages, golden, strict=True):
         items = xbus.decode_mtdata2(message.payload)
-        names = {xbus.field_name(i): q for q, i in items["_ids"].items()}
+        names = {xbus.field_name(i): q for q, i in items.ids.items()}
+        assert items.intact
+        # every item the device sent is one of the vocabulary's, under the Go library's name
+        assert set(expected) == set(names), set(expected) ^ set(names)
         for golden_name, values in expected.items():
-            if golden_name not in names:
-                continue
             value = items[names[golden_name]]
+            if isinstance(value, bytes):  # kept as they are (GNSS records)
+                assert len(value) == xbus.ITEMS[items.ids[names[golden_name]] & 0xFFF0].size \
+                    or xbus.ITEMS[items.ids[names[golden_name]] & 0xFFF0].kind == "variable"
+                continue
             if golden_name == "StatusWord":
                 assert format(value, "032b") == values[0]
             elif golden_name == "UTCTime":
@@ -101,7 +106,7 @@ def test_fixed_point_and_float64_formats():
     items = xbus.decode_mtdata2(payload)
     npt.assert_allclose(items['Acceleration'], value, rtol=1e-05, atol=1e-06)  # last of the two acc items
     npt.assert_allclose(items['RateOfTurn'], [1.5, -2.5, 3.25], rtol=1e-05, atol=1e-08)
-    assert items["PacketCounter"] == 7 and 0x9999 in items["_unknown"]
+    assert items["PacketCounter"] == 7 and 0x9999 in items.unknown and items.intact
     only_1220 = xbus.decode_mtdata2(payload[:15])
     npt.assert_allclose(only_1220['Acceleration'], value, rtol=1e-05, atol=1e-06)
 
@@ -162,11 +167,11 @@ def test_fuzz_random_bytes_never_crash(data):
 @given(st.binary(max_size=200))
 def test_fuzz_mtdata2_payloads_never_crash(payload):
     items = xbus.decode_mtdata2(payload)
-    assert isinstance(items["_unknown"], list)
+    assert isinstance(items.unknown, list) and isinstance(items.values, dict)
 
 
 def test_wrong_item_sizes_are_skipped():
     payload = struct.pack(">HB", 0x1020, 1) + b"\x05" + struct.pack(">HB3f", 0x4020, 12, 1, 2, 3)
     items = xbus.decode_mtdata2(payload)
-    assert "PacketCounter" not in items and 0x1020 in items["_unknown"]
+    assert "PacketCounter" not in items and 0x1020 in items.malformed and not items.intact
     npt.assert_allclose(items['Acceleration'], [1, 2, 3], rtol=1e-05, atol=1e-08)
