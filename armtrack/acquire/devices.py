@@ -17,7 +17,7 @@ import numpy as np
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import xbus
 from armtrack.io.units import STANDARD_GRAVITY
-from armtrack.io.xbus_measuring import FINE_TICKS_PER_S, MeasuringCheck
+from armtrack.io.xbus_measuring import FINE_TICKS_PER_S, MeasuringCheck, is_event
 
 DEG = np.pi / 180.0
 
@@ -139,12 +139,18 @@ class XbusStream:
     def _accept(self, message: xbus.Message) -> bool:
         # the check that accepts a frame also yields its items: each frame decoded once
         ok, items = self.check.check(message)
-        if ok and items is not None:
+        if ok and items is not None and not is_event(items):  # GNSS records: no sample
             self._samples.append(xbus_sample(items, self._host_time))
         return ok
 
     def _take(self) -> list[Sample]:
-        out, self._samples = self._samples, []
+        if self.check.learning:
+            return []  # held back until the packet rate is known and they can be judged
+        untrusted = self.check.take_learnt()
+        out = [s for s in self._samples if (s.counter, None if s.device_time is None else
+                                            round(s.device_time * FINE_TICKS_PER_S))
+               not in untrusted] if untrusted else self._samples
+        self._samples = []
         return out
 
     def feed(self, data: bytes, host_time: float) -> list[Sample]:
@@ -154,9 +160,11 @@ class XbusStream:
         return self._take()
 
     def flush(self, host_time: float) -> list[Sample]:
-        """At the end of a stream: samples held back behind a false frame start."""
+        """At the end of a stream: samples held back behind a false frame start (or while
+        the packet rate was being learnt)."""
         self._host_time = host_time
         self.parser.flush()
+        self.check.finish_learning()
         return self._take()
 
     @property

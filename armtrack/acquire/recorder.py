@@ -163,9 +163,10 @@ class Recorder:
             self.stats[point].late += 1
             return
         slot = self._pending.setdefault(index, {})
-        if point in slot:  # two samples for one row: keep the first
-            self.stats[point].rejected += 1
-            return
+        if point in slot:  # two samples for one row: keep the first that carries values
+            if _carries_values(slot[point]) or not _carries_values(sample):
+                self.stats[point].rejected += 1
+                return
         slot[point] = sample
         self._last_index[point] = max(self._last_index[point], index)
 
@@ -221,6 +222,12 @@ class Recorder:
     @property
     def rows(self) -> int:
         return self._rows_written
+
+
+def _carries_values(sample) -> bool:
+    """Whether a sample holds a recorded quantity (a device's first packets may hold only
+    its barometer or temperature, off the sample grid)."""
+    return any(v is not None for v in (sample.acc, sample.gyr, sample.mag))
 
 
 def record(recorder: Recorder, threads: list[DeviceThread], *, duration: float | None = None,

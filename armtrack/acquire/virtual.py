@@ -197,30 +197,44 @@ class VirtualMTi(_VirtualDevice):
         self._orientation = quat_cumulative_product(self._delta_q)
         os.set_blocking(self.master, False)
 
+    #: item ids of each layout before number format: the captured MTi-G-710's, and what
+    #: a recording configures (:data:`armtrack.acquire.devices.RECORDING_OUTPUTS`)
+    LAYOUTS = {"mti-g-710": (0x1020, 0x1060, 0x1010, 0xE020, 0x2030, 0x4020, 0x4010, 0x8020,
+                             0x8030, 0xC020, 0x5040, 0x5020, 0xD010, 0x7010),
+               "minimal": (0x1020, 0x1060, 0x4020, 0x8020, 0xC020)}
+
+    def layout_ids(self) -> list[int]:
+        """Data ids sent: those of SetOutputConfiguration once configured (as a real device
+        does), the layout's otherwise (numbers in ``number_format``)."""
+        if self.output_configuration:
+            return [data_id for data_id, _ in self.output_configuration
+                    if data_id & 0xFFF0 in self.LAYOUTS["mti-g-710"]]
+        numbers = {q for q, spec in xbus.ITEMS.items() if spec.kind == "numbers"}
+        return [q | self.number_format if q in numbers else q for q in self.LAYOUTS[self.layout]]
+
     def values(self, index: int) -> list[tuple[int, object]]:
         """The MTData2 items of sample ``index`` as ``(data_id, value)`` pairs."""
         from armtrack.core.rotations import to_rotation
 
-        counter = (self.counter_start + index) & 0xFFFF
-        fine = int(round((self.time_offset + index / self.fs) * 1e4)) & 0xFFFFFFFF
-        f = self.number_format
-        if self.layout == "minimal":
-            return [(0x1020, counter), (0x1060, fine), (0x4020 | f, self.acc[index]),
-                    (0x8020 | f, self.gyr[index]), (0xC020 | f, self.mag[index])]
         seconds = self.time_offset + index / self.fs
-        utc = {"ns": int(round((seconds % 1) * 1e9)) % 1_000_000_000, "year": 2026,
-               "month": 12, "day": 13, "hour": 10, "minute": int(seconds // 60) % 60,
-               "second": int(seconds) % 60, "flags": 0x37}
-        euler = np.rad2deg(to_rotation(self._orientation[index]).as_euler("xyz"))
-        items = [(0x1020, counter), (0x1060, fine), (0x1010, utc), (0xE020, 0x00000005),
-                 (0x2030 | f, euler), (0x4020 | f, self.acc[index]),
-                 (0x4010 | f, self.acc[index] / self.fs), (0x8020 | f, self.gyr[index]),
-                 (0x8030 | f, self._delta_q[index]), (0xC020 | f, self.mag[index]),
-                 (0x5040 | f, [57.679447, 11.882570]), (0x5020 | f, [81.78]),
-                 (0xD010 | f, [0.0, 0.0, 0.0])]
-        if index % max(1, int(round(self.fs / 4))) == 0:  # the receiver's 4 Hz PVT record
-            items.append((0x7010, bytes(94)))
-        return items
+        available = {
+            0x1020: lambda: (self.counter_start + index) & 0xFFFF,
+            0x1060: lambda: int(round(seconds * 1e4)) & 0xFFFFFFFF,
+            0x1010: lambda: {"ns": int(round((seconds % 1) * 1e9)) % 1_000_000_000,
+                             "year": 2026, "month": 12, "day": 13, "hour": 10,
+                             "minute": int(seconds // 60) % 60, "second": int(seconds) % 60,
+                             "flags": 0x37},
+            0xE020: lambda: 0x00000005,
+            0x2030: lambda: np.rad2deg(to_rotation(self._orientation[index]).as_euler("xyz")),
+            0x4020: lambda: self.acc[index], 0x4010: lambda: self.acc[index] / self.fs,
+            0x8020: lambda: self.gyr[index], 0x8030: lambda: self._delta_q[index],
+            0xC020: lambda: self.mag[index], 0x5040: lambda: [57.679447, 11.882570],
+            0x5020: lambda: [81.78], 0xD010: lambda: [0.0, 0.0, 0.0],
+            0x7010: lambda: bytes(94),
+        }
+        pvt_every = max(1, int(round(self.fs / 4)))  # the GNSS receiver's 4 Hz PVT record
+        return [(data_id, available[data_id & 0xFFF0]()) for data_id in self.layout_ids()
+                if data_id & 0xFFF0 != 0x7010 or index % pvt_every == 0]
 
     def _encode(self, index: int) -> bytes:
         return xbus.encode(xbus.MID["MTData2"], xbus.encode_mtdata2(self.values(index)))

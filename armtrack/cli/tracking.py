@@ -148,6 +148,15 @@ def add_commands(sub) -> None:
     mtm.add_argument("--points", help="tracked point names, comma separated (default: "
                      "upper_arm,forearm for two files)")
     mtm.set_defaults(func=_cmd_import_mtmanager)
+    xb = kinds.add_parser("xbus", help="raw Xbus byte logs (a recorder's sourcedata logs or "
+                          "MTi captures), one per sensor, through the live decoding path")
+    xb.add_argument("files", nargs="+", metavar="FILE.bin")
+    xb.add_argument("--out", required=True, metavar="DATASET")
+    xb.add_argument("--subject", default="01")
+    xb.add_argument("--task", default="imported")
+    xb.add_argument("--points", help="tracked point names, comma separated (default: "
+                    "upper_arm,forearm for two files)")
+    xb.set_defaults(func=_cmd_import_xbus)
 
     summ = sub.add_parser("summary", help="track every IMU recording of a dataset and "
                           "tabulate the errors against the simulation truth or optical data")
@@ -176,6 +185,20 @@ def _cmd_import_mtmanager(args) -> int:
     path = import_mtmanager(args.files, args.out, subject=args.subject, task=args.task,
                             points=points)
     print(f"imported: {path}")
+    return 0
+
+
+def _cmd_import_xbus(args) -> int:
+    import json
+
+    from armtrack.acquire.replay import import_xbus
+
+    points = args.points.split(",") if args.points else None
+    path = import_xbus(args.files, args.out, subject=args.subject, task=args.task,
+                       points=points)
+    meta = json.loads(bids.sidecar_paths(path)[1].read_text())
+    print(f"imported {meta['RecordingDuration']:.2f} s at {meta['SamplingFrequency']:g} Hz, "
+          f"missing rows {meta['MissingSamples']}: {path}")
     return 0
 
 

@@ -12,10 +12,14 @@ a false frame that would swallow the genuine ones after it.  A frame is taken on
 - its layout is the stream's: once frames have carried PacketCounter and SampleTimeFine, a
   frame without them is refused, and an item id outside the vocabulary is believed from
   its second sighting on (a corrupted id would otherwise drop an item unnoticed);
-- its PacketCounter and SampleTimeFine advance together from the last frame taken: ``k``
-  packets later the fine time (10 kHz ticks) is ``k`` sample periods later (the counter
-  wraps at 2^16, the fine time at 2^32).  After three refused frames that agree with each
-  other the stream re-anchors on them (the frame anchored on was the corrupted one).
+- its PacketCounter and SampleTimeFine advance together from the last data frame taken:
+  ``m`` sample periods later (the fine time counts 10 kHz ticks and wraps at 2^32) the
+  counter is ``m`` packets later (it wraps at 2^16), plus one for each event packet in
+  between.  Event packets (a GNSS receiver's PVT and satellite records, which a real
+  MTi-G-710 interleaves with its own counter value and the fix's time stamp, off the
+  sample grid) carry no sampled quantity; they must come within a few packets and a second
+  of the last data frame.  After three refused data frames that agree with each other the
+  stream re-anchors on them (the frame anchored on was the corrupted one).
 """
 
 from __future__ import annotations
@@ -48,6 +52,19 @@ LIMITS = {"Acceleration": 400.0, "FreeAcceleration": 400.0, "AccelerationHR": 40
 FINE_TICKS_PER_S = 10_000
 _COUNTER_WRAP, _FINE_WRAP = 1 << 16, 1 << 32
 REANCHOR_FRAMES = 3
+#: data packets taken while the packet rate is learnt (rate not given); judged after
+LEARNING_PACKETS = 8
+#: quantities sampled on the device's grid: a packet without any is an event packet (GNSS
+#: records; the barometer and thermometer run on their own slow clocks)
+SAMPLED = {0x2010, 0x2020, 0x2030, 0x4010, 0x4020, 0x4030, 0x4040, 0x8020, 0x8030, 0x8040,
+           0xA010, 0xA020, 0xC020, 0xD010}
+#: how far (packets) an event packet may come after the last data frame
+EVENT_PACKETS = 8
+
+
+def is_event(items: xbus.MTData2) -> bool:
+    """An MTData2 packet that carries no sampled quantity (GNSS records only)."""
+    return not any(data_id & 0xFFF0 in SAMPLED for data_id in items.ids.values())
 
 
 def plausible(items: xbus.MTData2) -> bool:
@@ -91,12 +108,17 @@ class MeasuringCheck:
     _period: float | None = None
     _chain: list = field(default_factory=list)
     _refused_in_a_row: int = 0
+    _events: int = 0
+    _learning: list = field(default_factory=list)
+    _previous: tuple | None = None
+    _untrusted: set = field(default_factory=set)
 
     def __post_init__(self):
         self._reset()
 
     def _reset(self) -> None:
-        self._anchor, self._chain, self._refused_in_a_row = None, [], 0
+        self._anchor, self._chain, self._refused_in_a_row, self._events = None, [], 0, 0
+        self._previous = None
         self._period = FINE_TICKS_PER_S / self.rate if self.rate else None
 
     def check(self, message: xbus.Message) -> tuple[bool, xbus.MTData2 | None]:
@@ -117,7 +139,8 @@ class MeasuringCheck:
         if not plausible(items):
             self.refused["values"] += 1
             return False, None
-        if not self._continuous(items.get("PacketCounter"), items.get("SampleTimeFine")):
+        if not self._continuous(items.get("PacketCounter"), items.get("SampleTimeFine"),
+                                is_event(items)):
             self.refused["continuity"] += 1
             return False, None
         return True, items
@@ -133,32 +156,93 @@ class MeasuringCheck:
             believed &= self._sightings[data_id] >= 2
         return believed
 
+    @property
+    def learning(self) -> bool:
+        """Frames are being taken unjudged while the packet rate is learnt."""
+        return self._period is None and bool(self._learning)
+
+    def _learn(self) -> None:
+        """The period from the median step of the first packets, then which of them lie on
+        its grid (the others were corrupted frames taken while learning)."""
+        steps = [self._steps(a, b) for a, b in
+                 zip(self._learning[:-1], self._learning[1:], strict=True)]
+        periods = [ticks / packets for packets, ticks in steps if 0 < packets < 100]
+        period = float(np.median(periods)) if periods else 0.0
+        if not 10 <= period <= FINE_TICKS_PER_S:  # 1 Hz to 1 kHz
+            self._learning = self._learning[1:]
+            return
+        self._period = period
+        first = self._learning[0]
+        offsets = [(b[1] - first[1]) % _FINE_WRAP - period * ((b[0] - first[0]) % _COUNTER_WRAP)
+                   for b in self._learning]
+        grid = float(np.median(offsets))
+        self._untrusted = {b for b, off in zip(self._learning, offsets, strict=True)
+                           if abs(off - grid) > 1.0 + 1e-3 * abs(off)}
+        trusted = [b for b in self._learning if b not in self._untrusted]
+        self._anchor = trusted[-1] if trusted else None
+        self._learning = []
+
+    def finish_learning(self) -> None:
+        """At the end of a stream shorter than the learning: judge what there is."""
+        if self.learning:
+            if len(self._learning) >= 3:
+                self._learn()
+            self._learning = []
+
+    def take_learnt(self) -> set:
+        """(counter, fine time) of frames taken while learning that proved off the grid,
+        once; the caller drops their samples."""
+        out, self._untrusted = self._untrusted, set()
+        return out
+
     @staticmethod
     def _steps(earlier: tuple, later: tuple) -> tuple[int, int]:
         return ((later[0] - earlier[0]) % _COUNTER_WRAP, (later[1] - earlier[1]) % _FINE_WRAP)
 
-    def _agrees(self, packets: int, ticks: int) -> bool:
-        """``packets`` counter steps and ``ticks`` of fine time describe the same interval."""
+    def _agrees(self, packets: int, ticks: int, events: int = 0) -> bool:
+        """``packets`` counter steps and ``ticks`` of fine time describe the same interval,
+        with ``events`` event packets seen in between (more may have been lost)."""
         if packets == 0 or self._period is None:
             return False
         periods = int(round(ticks / self._period))
         tolerance = 1.0 + 1e-3 * ticks  # rates whose period is not a whole tick jitter by one
-        return (periods >= 1 and periods % _COUNTER_WRAP == packets
-                and abs(ticks - periods * self._period) <= tolerance)
+        spare = (packets - periods) % _COUNTER_WRAP  # counter values taken by event packets
+        # beyond one wrap of the counter the two cannot be checked against each other (and
+        # a corrupted fine-time byte jumps by whole multiples of 2^16 periods): such a gap is
+        # taken only by re-anchoring on frames that agree with each other
+        return (1 <= periods < _COUNTER_WRAP and abs(ticks - periods * self._period) <= tolerance
+                and spare <= events + periods // 8)
 
-    def _continuous(self, counter, fine) -> bool:
+    def _continuous(self, counter, fine, event: bool = False) -> bool:
         if counter is None or fine is None:
             return True  # nothing to judge by
         here = (int(counter), int(fine))
+        if event:
+            if self._anchor is None:
+                return True
+            packets, _ = self._steps(self._anchor, here)
+            ticks = (here[1] - self._anchor[1] + _FINE_WRAP // 2) % _FINE_WRAP - _FINE_WRAP // 2
+            if 1 <= packets <= EVENT_PACKETS + self._events and abs(ticks) <= FINE_TICKS_PER_S:
+                self._events += 1
+                return True
+            return False
+        if self._period is None:
+            # the rate is learnt from the first data packets: taken for now, judged once the
+            # rate is known (see :meth:`take_learnt`)
+            self._learning.append(here)
+            if len(self._learning) >= LEARNING_PACKETS:
+                self._learn()
+            return True
         if self._anchor is None:
             self._anchor = here
             return True
-        packets, ticks = self._steps(self._anchor, here)
-        if self._period is None and packets and 10 <= ticks / packets <= FINE_TICKS_PER_S:
-            self._period = ticks / packets  # 1 Hz to 1 kHz, learnt from the first packets
-        if self._agrees(packets, ticks):
-            self._anchor, self._chain, self._refused_in_a_row = here, [], 0
-            return True
+        # against the last data frame taken, else the one before it (the last may have been
+        # a corrupted frame that slipped through: it must not shut out the genuine ones)
+        for anchor in (self._anchor, self._previous):
+            if anchor is not None and self._agrees(*self._steps(anchor, here), self._events):
+                self._previous = anchor if anchor is self._anchor else self._previous
+                self._anchor, self._chain, self._refused_in_a_row, self._events = here, [], 0, 0
+                return True
         # refused: if it and the frames refused just before agree with each other, the
         # anchor was the corrupted one
         self._refused_in_a_row += 1
@@ -166,7 +250,7 @@ class MeasuringCheck:
             self._chain = []
         self._chain.append(here)
         if len(self._chain) >= REANCHOR_FRAMES:
-            self._anchor, self._chain = here, []
+            self._anchor, self._previous, self._chain = here, None, []
         elif self._refused_in_a_row >= 4 * REANCHOR_FRAMES:
             self._reset()  # nothing agrees: a period learnt from a corrupted pair; start over
         return False

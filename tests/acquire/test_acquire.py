@@ -144,19 +144,21 @@ def test_line_format_parsing():
         LineFormat.parse("ax,ay,az", units="acc=furlong")
 
 
-def test_implausible_frames_are_refused():
+@pytest.mark.parametrize("acc, genuine", [
+    ([0.0, 0.0, 9.81], True),
+    ([1e30, 0.0, 9.81], False),       # no accelerometer measures that
+    ([float("nan"), 0.0, 9.81], False),
+])
+def test_implausible_frames_are_refused(acc, genuine):
     import struct
 
-    from armtrack.acquire.devices import xbus_sample
+    from armtrack.io.xbus_measuring import MeasuringCheck
 
-    def frame(acc):
-        payload = (struct.pack(">HBH", 0x1020, 2, 1) + struct.pack(">HBI", 0x1060, 4, 100)
-                   + struct.pack(">HB3f", 0x4020, 12, *acc))
-        return xbus.XbusParser().feed(xbus.encode(0x36, payload))[0]
-
-    assert xbus_sample(frame([0.0, 0.0, 9.81]), 0.0) is not None
-    assert xbus_sample(frame([1e30, 0.0, 9.81]), 0.0) is None
-    assert xbus_sample(frame([float("nan"), 0.0, 9.81]), 0.0) is None
+    payload = (struct.pack(">HBH", 0x1020, 2, 1) + struct.pack(">HBI", 0x1060, 4, 100)
+               + struct.pack(">HB3f", 0x4020, 12, *acc))
+    message = xbus.XbusParser().feed(xbus.encode(0x36, payload))[0]
+    ok, items = MeasuringCheck().check(message)
+    assert ok == genuine and (items is not None) == genuine
 
 
 def test_status_line_shows_rate_drops_and_errors_per_device(tmp_path):

@@ -57,7 +57,7 @@ def test_false_frame_passing_the_checksum_swallows_nothing(bus_id, mid, length):
     assert len(trusted) < 4 or any(not genuine(m) for m in trusted)
     # ... the measuring stream keeps all four, in order, in any chunking
     for size in (1, 7, 64, len(stream)):
-        reader = XbusStream()
+        reader = XbusStream(rate=FS)
         samples = []
         for i in range(0, len(stream), size):
             samples += reader.feed(stream[i:i + size], 0.0)
@@ -67,8 +67,8 @@ def test_false_frame_passing_the_checksum_swallows_nothing(bus_id, mid, length):
 
 def test_the_stream_takes_only_the_expected_bus():
     frame = data_frame(1, bus_id=3)  # a device behind an Xbus Master
-    assert [s.counter for s in XbusStream(bus_id=3).feed(frame, 0.0)] == [1]
-    assert XbusStream().feed(frame, 0.0) == []
+    assert [s.counter for s in XbusStream(bus_id=3, rate=FS).feed(frame, 0.0)] == [1]
+    assert XbusStream(rate=FS).feed(frame, 0.0) == []
 
 
 frame_values = st.tuples(st.integers(0, 65535),
@@ -85,9 +85,11 @@ garbage = st.one_of(
 @given(st.lists(frame_values, min_size=1, max_size=8), st.lists(garbage, min_size=9, max_size=9),
        st.lists(st.integers(1, 80), min_size=1, max_size=10))
 def test_fuzz_measuring_stream_never_loses_or_alters_a_frame(values, junk, chunks):
+    # a measuring device's counter only advances (packets may be missing)
+    values = sorted({n: acc for n, acc in values}.items())
     frames = [data_frame(n, acc) for n, acc in values]
     stream = junk[0] + b"".join(f + junk[k + 1] for k, f in enumerate(frames))
-    reader = XbusStream()
+    reader = XbusStream(rate=FS)
     out, i, k = [], 0, 0
     while i < len(stream):
         out += reader.feed(stream[i:i + chunks[k % len(chunks)]], 0.0)
@@ -120,7 +122,7 @@ def test_thread_keeps_frames_held_behind_a_false_start_when_stopped(tmp_path):
     # a false start announcing 200 bytes holds the last two frames back until the end
     stream = data_frame(1) + bytes([0xFA, 0xFF, 0x36, 200]) + data_frame(2) + data_frame(3)
     with open(tmp_path / "raw.bin", "ab") as log:
-        thread = DeviceThread("forearm", _Port([stream]), XbusStream(), log)
+        thread = DeviceThread("forearm", _Port([stream]), XbusStream(rate=FS), log)
         thread.start()
         time.sleep(0.1)
         thread.stop()
@@ -141,14 +143,16 @@ def long_signals():
 def test_replayed_corrupted_minutes_keep_every_intact_packet(tmp_path, long_signals, seed):
     points = ("upper_arm", "forearm")
     samples = int(120 * FS)
+    # the layout a recording configures (the full one at 2 % corruption loses nearly all)
     devices = [VirtualMTi(*long_signals[p], FS, seed=seed * 10 + i, counter_start=65000 * i,
-                          faults=Faults(corrupt=0.02, drop=0.01)) for i, p in enumerate(points)]
+                          layout="minimal", faults=Faults(corrupt=0.02, drop=0.01))
+               for i, p in enumerate(points)]
     streams = [d.stream_bytes(samples) for d in devices]
     for d in devices:
         d._close()
     recorder = Recorder(tmp_path, "01", "replay", FS, list(points))
     recorder.open()
-    readers = [XbusStream() for _ in points]
+    readers = [XbusStream(rate=FS) for _ in points]
     rng = np.random.default_rng(seed)
     cursor = [0, 0]
     while any(c < len(s) for c, s in zip(cursor, streams, strict=True)):

@@ -1,0 +1,135 @@
+"""Real MTi-G-710 bytes (../shared/data/xbus) through the live decoding path and through
+``armtrack import xbus``; the virtual device against the captures' layout."""
+
+import numpy as np
+import numpy.testing as npt
+import pytest
+
+from armtrack.acquire.devices import XbusStream
+from armtrack.acquire.virtual import VirtualMTi
+from armtrack.cli import main
+from armtrack.io import bids, xbus
+from armtrack.io.xbus_measuring import SAMPLED
+from tests.conftest import device_signals, shared
+from tests.io.test_xbus import parse_golden
+
+CAPTURES = ["capture1", "capture5"]
+
+
+def _golden_data_packets(capture):
+    """Golden packets that carry a sampled quantity (the rest are GNSS event packets)."""
+    names = {spec.name for q, spec in xbus.ITEMS.items() if q in SAMPLED}
+    return [p for p in parse_golden(shared("xbus", capture, "output.golden"))
+            if any(key.split("(")[0] in names for key in p)]
+
+
+def _golden_vector(packet, name):
+    for key, values in packet.items():
+        if key.split("(")[0] == name:
+            return np.array([float(v) for v in values])
+    return None
+
+
+@pytest.mark.parametrize("capture", CAPTURES)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_every_data_frame_of_a_real_capture_is_kept(capture, seed):
+    raw = shared("xbus", capture, "output.bin").read_bytes()
+    golden = _golden_data_packets(capture)
+    stream, samples, rng, i = XbusStream(), [], np.random.default_rng(seed), 0
+    while i < len(raw):  # uneven pieces, as serial reads deliver them
+        piece = int(rng.integers(1, 300))
+        samples += stream.feed(raw[i:i + piece], 0.0)
+        i += piece
+    samples += stream.flush(0.0)
+    assert len(samples) == len(golden)
+    assert sum(stream.check.refused.values()) == 0, stream.check.refused
+    for sample, packet in zip(samples, golden, strict=True):
+        assert sample.counter == int(packet["PacketCounter"][0])
+        for value, name in ((sample.acc, "Acceleration"), (sample.gyr, "RateOfTurn"),
+                            (sample.mag, "MagneticField")):
+            expected = _golden_vector(packet, name)
+            if expected is None:
+                assert value is None
+            else:
+                npt.assert_allclose(value, expected, rtol=0, atol=1e-5, err_msg=name)
+
+
+def test_import_xbus_writes_bids_from_the_captures(tmp_path, capsys):
+    logs = [shared("xbus", c, "output.bin") for c in CAPTURES]
+    out = tmp_path / "ds"
+    with pytest.warns(UserWarning, match="never overlap"):
+        code = main(["import", "xbus", *map(str, logs), "--out", str(out), "--subject", "03",
+                     "--task", "capture"])
+    assert code == 0
+    path = bids.motion_path(out, "03", "capture", "imu")
+    recording = bids.read_motion(path)
+    acc = recording.points["upper_arm"].acc
+    golden = [_golden_vector(p, "Acceleration") for p in _golden_data_packets("capture1")]
+    rows = acc[np.all(np.isfinite(acc), axis=1)]
+    npt.assert_allclose(rows, np.array(golden), rtol=0, atol=1e-5)
+    mag = recording.points["forearm"].mag
+    golden_mag = [_golden_vector(p, "MagneticField") for p in _golden_data_packets("capture5")]
+    golden_mag = np.array([g for g in golden_mag if g is not None])
+    npt.assert_allclose(mag[np.all(np.isfinite(mag), axis=1)], golden_mag, rtol=0, atol=1e-5)
+    raw_copy = out / "sourcedata" / "sub-03" / "motion"
+    assert sorted(p.read_bytes() for p in raw_copy.glob("*_raw.bin")) == sorted(
+        p.read_bytes() for p in logs)  # the raw bytes, byte for byte
+    capsys.readouterr()
+    # never overwritten
+    code = main(["import", "xbus", *map(str, logs), "--out", str(out), "--subject", "03",
+                 "--task", "capture"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "never overwritten" in err and err.count("\n") == 0
+
+
+def test_import_xbus_truncated_and_foreign_files(tmp_path, capsys):
+    raw = shared("xbus", "capture1", "output.bin").read_bytes()
+    cut = tmp_path / "cut.bin"
+    cut.write_bytes(raw[:len(raw) // 2 + 17])  # ends inside a frame
+    with pytest.warns(UserWarning, match="ends inside a frame"):
+        assert main(["import", "xbus", str(cut), str(cut), "--out", str(tmp_path / "a"),
+                     "--task", "cut"]) == 0
+    kept = bids.read_motion(bids.motion_path(tmp_path / "a", "01", "cut", "imu"))
+    assert np.isfinite(kept.points["upper_arm"].acc).all(axis=1).sum() >= 45
+    text = tmp_path / "notes.bin"
+    text.write_text("this is a text file, not an Xbus log\n" * 20)
+    capsys.readouterr()
+    code = main(["import", "xbus", str(text), str(text), "--out", str(tmp_path / "b")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "notes.bin" in err and "not an Xbus log" in err
+    assert err.count("\n") == 0 and not (tmp_path / "b").exists()
+
+
+def test_the_virtual_device_sends_the_captured_layout():
+    golden = {key for p in parse_golden(shared("xbus", "capture1", "output.golden")) for key in p}
+    signals = device_signals("reaching", 100.0, seed=1, duration=10.0)
+    device = VirtualMTi(*signals["forearm"], 100.0)
+    device._close()
+    messages = xbus.XbusParser().feed(device.stream_bytes(50))
+    names = {xbus.field_name(i) for m in messages for i in xbus.decode_mtdata2(m.payload).ids
+             .values()}
+    assert golden <= names | {""}  # everything the real device sent ...
+    assert names - golden == {"MagneticField(Float32)"}  # ... plus the field we record
+
+
+@pytest.mark.parametrize("number_format, atol", [(0, 1e-5), (1, 2e-6), (2, 1e-9), (3, 1e-12)])
+def test_every_number_format_through_the_stream(number_format, atol):
+    signals = device_signals("reaching", 100.0, seed=2, duration=10.0)
+    device = VirtualMTi(*signals["upper_arm"], 100.0, number_format=number_format)
+    device._close()
+    samples = XbusStream().feed(device.stream_bytes(), 0.0)
+    assert len(samples) == len(device.acc)
+    npt.assert_allclose(np.array([s.acc for s in samples]), device.acc, rtol=1e-7, atol=atol)
+    npt.assert_allclose(np.array([s.gyr for s in samples]), device.gyr, rtol=1e-7, atol=atol)
+
+
+@pytest.mark.parametrize("fs", [25.0, 100.0])
+def test_intact_frames_are_never_refused_with_packets_missing(fs):
+    signals = device_signals("rotation", fs, seed=3, duration=60.0)
+    device = VirtualMTi(*signals["forearm"], fs, counter_start=65000, layout="minimal")
+    device._close()
+    frames = xbus.XbusParser().feed(device.stream_bytes())
+    keep = np.random.default_rng(4).random(len(frames)) > 0.05  # 5 % lost on the way
+    stream = XbusStream()
+    samples = stream.feed(b"".join(m.raw for m, k in zip(frames, keep, strict=True) if k), 0.0)
+    assert len(samples) == keep.sum() and sum(stream.check.refused.values()) == 0
