@@ -12,6 +12,12 @@ from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
 from armtrack.io.tsv import write_array, write_frame
 from armtrack.tracking import pipeline as tracking
+from armtrack.tracking.orientation import RATE_TIMINGS
+
+RATE_TIMING_HELP = ("instant: a row's rates are the rate at its time (an idealised "
+                    "simulator); interval: the mean over the sample period ending there (real "
+                    "sensors' decimation filters). Default: the recording's SampleTiming "
+                    "sidecar field, else interval")
 
 
 def _check_output(out: Path) -> Path:
@@ -38,7 +44,7 @@ def _cmd_track(args) -> int:
     if mode is None and lam is not None:
         mode = "lambda"
     result = tracking.track(recording, upper, fore, method=args.method, shoulder_mode=mode,
-                            lambda_calibration=lam)
+                            lambda_calibration=lam, rate_timing=args.rate_timing)
     write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
@@ -81,7 +87,9 @@ def _cmd_orientation(args) -> int:
         warnings.warn(f"{args.imu}: no magnetometer; 6D orientation (heading arbitrary)",
                       stacklevel=1)
     quat = orientation.estimate_orientation(gyr, acc, mag, recording.sampling_frequency,
-                                            method=args.method, rate_timing=args.rate_timing)
+                                            method=args.method,
+                                            rate_timing=tracking.rate_timing_of(
+                                                recording, args.rate_timing))
     frame = pd.DataFrame(np.column_stack([recording.time, quat]),
                          columns=["time", "qw", "qx", "qy", "qz"])
     write_frame(out, frame)
@@ -109,6 +117,7 @@ def add_commands(sub) -> None:
     tr.add_argument("--shoulder", choices=tracking.SHOULDER_MODES,
                     help="shoulder translation: estimate (armtrack default), lambda (paper, "
                     "zhou2008 default, needs --lambda), fixed (vqf default)")
+    tr.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
     tr.add_argument("--out", required=True, metavar="OUT.tsv")
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(func=_cmd_track)
@@ -126,9 +135,7 @@ def add_commands(sub) -> None:
     ori.add_argument("imu", metavar="IMU_MOTION_TSV")
     ori.add_argument("--point", help="tracked point (needed when the file has several)")
     ori.add_argument("--method", default="vqf", choices=ORIENTATION_METHODS)
-    ori.add_argument("--rate-timing", choices=("instant", "interval"), default="instant",
-                     help="instant: a row is the rate at its time (BIDS-Motion, default); "
-                     "interval: the mean over the period ending there (filtered sensors)")
+    ori.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
     ori.add_argument("--out", required=True, metavar="OUT.tsv")
     ori.add_argument("--quiet", action="store_true")
     ori.set_defaults(func=_cmd_orientation)

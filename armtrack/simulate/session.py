@@ -61,7 +61,8 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
                   optical: OpticalSettings | bool = True, field_strength: float = 50.0,
                   inclination_deg: float = 64.0,
                   error_models: dict[str, ImuErrorModel] | None = None,
-                  tracing: TracingError | None = TRACING) -> Session:
+                  tracing: TracingError | None = TRACING,
+                  sample_timing: str = "instant") -> Session:
     """Simulate one task for one subject.
 
     Parameters
@@ -88,11 +89,18 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
     tracing : TracingError or None
         The subject's deviation from a printed path (designed-path tasks); None traces
         it exactly.
+    sample_timing : {"instant", "interval"}
+        ``instant``: each IMU row is the ideal signal at its time; ``interval``: the mean
+        over the sample period ending there, as a sensor's decimation filter reports it
+        (:data:`INTERVAL_SUBSTEPS` instants a period).  Written to the sidecar as
+        ``SampleTiming``.
 
     Returns
     -------
     Session
     """
+    if sample_timing not in ("instant", "interval"):
+        raise ValueError(f"unknown sample timing {sample_timing!r} (instant or interval)")
     geometry = geometry or ArmGeometry()
     streams = np.random.default_rng(seed).spawn(5)
     trajectory = task_trajectory(task, geometry, streams[0], duration, tracing)
@@ -109,7 +117,10 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         segment = getattr(state, name)
         rotation = segment.rotation @ mount.segment_from_sensor()
         acceleration = getattr(state, f"{name}_sensor_acceleration")
-        ideal = ideal_imu(rotation, segment.angular_velocity, acceleration, field_world)
+        if sample_timing == "interval":
+            ideal = _period_means(geometry, trajectory, time, fs, name, field_world)
+        else:
+            ideal = ideal_imu(rotation, segment.angular_velocity, acceleration, field_world)
         model = error_models.setdefault(name, ImuErrorModel(noise=noise))
         acc, gyr, mag = measured_imu(*ideal, model, fs, streams[1 + index])
         points[name] = bids.TrackedPoint(name, acc=acc, gyr=gyr, mag=mag)
@@ -134,7 +145,7 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         sampling_frequency=float(fs), points=points, task=task, tracking_system="imu",
         metadata={"Manufacturer": "armtrack simulator", "ManufacturersModelName": "MT9B-like",
                   "TaskDescription": f"simulated {task}", "TrackedPointsCount": 2,
-                  "SoftwareFilters": "n/a"})
+                  "SoftwareFilters": "n/a", "SampleTiming": sample_timing})
 
     info = {
         "task": task, "seed": seed, "noise": noise, "imu_sampling_frequency": fs,
@@ -169,6 +180,25 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
             "marker_noise_m": settings.marker_noise, "soft_tissue_m": settings.soft_tissue,
         }
     return Session(imu=imu, optical=optical_recording, truth=truth_frame, info=info)
+
+
+#: instants averaged over each sample period for period-mean samples
+INTERVAL_SUBSTEPS = 8
+
+
+def _period_means(geometry, trajectory, time, fs, name, field_world):
+    """Ideal (acc, gyr, mag) of a sensor, each row the mean over the period ending at its
+    time (instants at the middle of ``INTERVAL_SUBSTEPS`` equal parts; before 0 the start
+    pose, which is still)."""
+    offsets = (np.arange(INTERVAL_SUBSTEPS) + 0.5) / INTERVAL_SUBSTEPS - 1.0
+    fine = np.clip((time[:, None] + offsets[None, :] / fs).ravel(), 0.0, None)
+    state = arm_state(geometry, trajectory, fine)
+    mount: SensorMount = getattr(geometry, f"{name}_sensor")
+    segment = getattr(state, name)
+    rotation = segment.rotation @ mount.segment_from_sensor()
+    ideal = ideal_imu(rotation, segment.angular_velocity,
+                      getattr(state, f"{name}_sensor_acceleration"), field_world)
+    return tuple(x.reshape(len(time), INTERVAL_SUBSTEPS, 3).mean(axis=1) for x in ideal)
 
 
 def truth_path(root: str | Path, subject: str, task: str) -> Path:

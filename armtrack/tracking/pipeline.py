@@ -77,6 +77,8 @@ class TrackInfo:
         Samples the smoother held at zero velocity.
     long_gaps_s : list of (float, float)
         Gaps too long to interpolate, start and end in s.
+    rate_timing : str
+        How the rates were read: ``interval`` or ``instant``.
     """
 
     method: str
@@ -89,6 +91,7 @@ class TrackInfo:
     shoulder_weight: np.ndarray
     shoulder_rest: np.ndarray
     long_gaps_s: list = field(default_factory=list)
+    rate_timing: str = "interval"
 
     @property
     def max_heading_correction(self) -> float:
@@ -219,10 +222,28 @@ def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str):
     return acc, gyr, mag, report
 
 
-def _orientations(method: str, arrays: dict, fs: float, start: int) -> dict[str, np.ndarray]:
+#: the ``_motion.json`` field that says how a recording's rates relate to their rows
+SAMPLE_TIMING_FIELD = "SampleTiming"
+
+
+def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None) -> str:
+    """How the recording's rates are timed: as given, else its sidecar's
+    :data:`SAMPLE_TIMING_FIELD`, else ``interval`` (real sensors report the mean over the
+    sample period ending at each row)."""
+    timing = rate_timing or recording.metadata.get(SAMPLE_TIMING_FIELD) or "interval"
+    if timing not in orientation.RATE_TIMINGS:
+        raise ArmtrackError(recording.path or "recording", f"unknown rate timing {timing!r} "
+                            f"(known: {', '.join(orientation.RATE_TIMINGS)})")
+    return timing
+
+
+def _orientations(method: str, arrays: dict, fs: float, start: int,
+                  rate_timing: str = "interval") -> dict[str, np.ndarray]:
     if method != "zhou2008":
+        # instantaneous rates are fed at mid-step (armtrack); plain VQF takes them as they are
         quats = orientation.vqf_orientations([(g, a, m) for a, g, m in arrays.values()], fs,
-                                             midpoint=method == "armtrack")
+                                             midpoint=method == "armtrack"
+                                             and rate_timing == "instant")
         return dict(zip(arrays, quats, strict=True))
     quats = {}
     for name, (acc, gyr, mag) in arrays.items():
@@ -234,10 +255,11 @@ def _orientations(method: str, arrays: dict, fs: float, start: int) -> dict[str,
     return quats
 
 
-def _track_segment(method, arrays, fs, start, calib, source, quats=None):
+def _track_segment(method, arrays, fs, start, calib, source, quats=None,
+                   rate_timing: str = "interval"):
     """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
     if quats is None:
-        quats = _orientations(method, arrays, fs, start)
+        quats = _orientations(method, arrays, fs, start, rate_timing)
     if calib is None:
         calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
                                             functional=method != "zhou2008", source=source)
@@ -274,7 +296,8 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
 
 def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
           method: str = DEFAULT_METHOD, *, shoulder_mode: str | None = None,
-          lambda_calibration: LambdaCalibration | None = None) -> TrackResult:
+          lambda_calibration: LambdaCalibration | None = None,
+          rate_timing: str | None = None) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -292,6 +315,11 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         start (default of ``vqf``).
     lambda_calibration : LambdaCalibration, optional
         From :func:`calibrate_lambda`; checked against the recording's subject and rate.
+    rate_timing : {"interval", "instant"}, optional
+        ``interval``: a row's rates are the mean over the sample period ending at its time
+        (real sensors' decimation filters); ``instant``: the rate at that time (an idealised
+        simulator).  From the recording's sidecar (``SampleTiming``) when not given, else
+        ``interval``.
 
     Returns
     -------
@@ -319,6 +347,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
             warnings.warn(f"{source}: λ was fitted with the {lambda_calibration.orientation_method}"
                           f" orientation pipeline, tracking uses {method}", ArmtrackWarning,
                           stacklevel=2)
+    timing = rate_timing_of(recording, rate_timing)
     points = check_imu(recording)
     arrays, reports = {}, {}
     for name, point in points.items():
@@ -350,7 +379,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         first = calib is None
         # later stretches have no static start: nothing pins their shoulder
         shoulder_start = start if first else 0
-        quats = _orientations(method, part, fs, start if first else 1)
+        quats = _orientations(method, part, fs, start if first else 1, timing)
         motion = _sensor_motion(mode, part, quats, fs, shoulder_start)
         _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
                                            source, quats)
@@ -376,7 +405,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,
                        start_samples=start, heading_correction=heading,
                        shoulder_weight=shoulder_weight, shoulder_rest=shoulder_rest,
-                       long_gaps_s=[g for r in reports.values() for g in r.long_gaps]),
+                       long_gaps_s=[g for r in reports.values() for g in r.long_gaps],
+                       rate_timing=timing),
     )
 
 
@@ -438,7 +468,8 @@ def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm
         acc, gyr, mag, _ = sensor_arrays(point, fs, source)
         arrays[name] = (acc, gyr, mag)
     start = int(round(calibration.START_DURATION * fs))
-    quats, upper, fore, _, _ = _track_segment(method, arrays, fs, start, None, source)
+    quats, upper, fore, _, _ = _track_segment(method, arrays, fs, start, None, source,
+                                              rate_timing=rate_timing_of(recording))
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
     arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
                               gyr_u, gyr_f, fs, upper_arm_length, forearm_length, start)

@@ -49,6 +49,11 @@ def test_track_output_contract(dataset, tmp_path, capsys):
                  "--out", str(tmp_path / "z.tsv")]) == 0
     z = pd.read_csv(tmp_path / "z.tsv", sep="\t")
     npt.assert_allclose(np.linalg.norm(z[['wrist_x', 'wrist_y', 'wrist_z']].iloc[0]), 0.55, rtol=1e-05, atol=0.005)
+    # the simulator's sidecar says its rows are instants; read as intervals they lag
+    assert main(["track", str(_imu(dataset)), "--rate-timing", "interval",
+                 "--out", str(tmp_path / "i.tsv")]) == 0
+    lagged = pd.read_csv(tmp_path / "i.tsv", sep="\t")
+    assert 0 < np.abs(lagged.elbow_flexion - table.elbow_flexion).max() < 20
 
 
 def test_orientation_output(dataset, tmp_path):

@@ -260,3 +260,35 @@ def test_isb_shoulder_angles_match_scipy():
     difference = np.angle(np.exp(1j * (ours[np.arange(300) != 7] - expected)))
     npt.assert_array_less(np.abs(difference), 1e-06)
     assert np.all(np.isnan(ours[7]))
+
+
+@pytest.mark.parametrize("sidecar, given, expected", [
+    (None, None, "interval"),          # real sensors: the mean over the period
+    ("instant", None, "instant"),      # the simulator says its rows are instants
+    ("instant", "interval", "interval"),
+])
+def test_rate_timing_comes_from_the_sidecar_unless_given(sessions, sidecar, given, expected):
+    import copy
+
+    imu = copy.deepcopy(sessions("reaching").imu)
+    imu.metadata.pop("SampleTiming", None)
+    if sidecar:
+        imu.metadata["SampleTiming"] = sidecar
+    assert track(imu, L_UA, L_FA, rate_timing=given).info.rate_timing == expected
+
+
+@pytest.mark.parametrize("task", ["reaching", "rotation"])
+def test_period_mean_samples_are_read_best_as_intervals(task):
+    from armtrack.simulate import simulate_task
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_task(task, GEOMETRY, fs=25.0, seed=1, optical=False,
+                                sample_timing="interval")
+        errors = {timing: np.rad2deg(np.sqrt(np.mean(
+            (track(session.imu, L_UA, L_FA, rate_timing=timing).elbow_flexion
+             - np.deg2rad(session.truth.elbow_flexion.to_numpy())) ** 2)))
+            for timing in ("interval", "instant")}
+    assert session.imu.metadata["SampleTiming"] == "interval"
+    # a half-sample lag of the rates at 25 Hz costs degrees of flexion
+    assert errors["interval"] < 0.6 * errors["instant"], errors
