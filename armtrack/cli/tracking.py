@@ -147,23 +147,19 @@ def add_commands(sub) -> None:
 
     imp = sub.add_parser("import", help="import files from other software")
     kinds = imp.add_subparsers(dest="kind", required=True)
-    mtm = kinds.add_parser("mtmanager", help="Xsens MT Manager ASCII exports (one per sensor)")
-    mtm.add_argument("files", nargs="+", metavar="FILE.txt")
-    mtm.add_argument("--out", required=True, metavar="DATASET")
-    mtm.add_argument("--subject", default="01")
-    mtm.add_argument("--task", default="imported")
-    mtm.add_argument("--points", help="tracked point names, comma separated (default: "
-                     "upper_arm,forearm for two files)")
-    mtm.set_defaults(func=_cmd_import_mtmanager)
-    xb = kinds.add_parser("xbus", help="raw Xbus byte logs (a recorder's sourcedata logs or "
-                          "MTi captures), one per sensor, through the live decoding path")
-    xb.add_argument("files", nargs="+", metavar="FILE.bin")
-    xb.add_argument("--out", required=True, metavar="DATASET")
-    xb.add_argument("--subject", default="01")
-    xb.add_argument("--task", default="imported")
-    xb.add_argument("--points", help="tracked point names, comma separated (default: "
-                    "upper_arm,forearm for two files)")
-    xb.set_defaults(func=_cmd_import_xbus)
+    for kind, help_text, metavar, command in (
+            ("mtmanager", "Xsens MT Manager ASCII exports (one per sensor)", "FILE.txt",
+             _cmd_import_mtmanager),
+            ("xbus", "raw Xbus byte logs (a recorder's sourcedata logs or MTi captures), one "
+             "per sensor, through the live decoding path", "FILE.bin", _cmd_import_xbus)):
+        importer = kinds.add_parser(kind, help=help_text)
+        importer.add_argument("files", nargs="+", metavar=metavar)
+        importer.add_argument("--out", required=True, metavar="DATASET")
+        importer.add_argument("--subject", default="01")
+        importer.add_argument("--task", default="imported")
+        importer.add_argument("--points", help="tracked point names, comma separated "
+                              "(default: upper_arm,forearm for two files)")
+        importer.set_defaults(func=command)
 
     summ = sub.add_parser("summary", help="track every IMU recording of a dataset and "
                           "tabulate the errors against the simulation truth or optical data")

@@ -260,7 +260,7 @@ def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) 
             mti.set_output_configuration(int(fs))
             mti.go_to_measurement()
             ports.append(port)
-            threads.append(DeviceThread(point, port, XbusStream(), handles[point]))
+            threads.append(DeviceThread(point, port, XbusStream(rate=fs), handles[point]))
         usage = resource.getrusage(resource.RUSAGE_SELF)
         cpu0 = usage.ru_utime + usage.ru_stime
         wall = time.perf_counter()
@@ -286,12 +286,102 @@ def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) 
             "received": [len(k.found) for k in kept]}
 
 
+def rate_timing_table(seeds: int) -> pd.DataFrame:
+    """Simulated samples as instants or as period means, read either way, per method."""
+    from armtrack.reports.summary import recording_errors
+
+    rows = []
+    for sample_timing in ("instant", "interval"):
+        for task in ("reaching", "rotation"):
+            for seed in range(seeds):
+                geometry = random_geometry(np.random.default_rng(seed))
+                session = _quiet(simulate_task, task, geometry, fs=25.0, seed=seed,
+                                 optical=False, sample_timing=sample_timing)
+                for read_as in ("instant", "interval"):
+                    for method in ("armtrack", "vqf"):
+                        result = _quiet(track, session.imu, geometry.upper_arm_length,
+                                        geometry.forearm_length, method, rate_timing=read_as)
+                        rows.append({"samples": sample_timing, "task": task, "read as": read_as,
+                                     "method": method, **recording_errors(result,
+                                                                          session.truth)})
+    table = pd.DataFrame(rows)
+    keys = ["wrist_rms_cm", "elbow_flexion_rms_deg", "forearm_rotation_rms_deg"]
+    return table.groupby(["samples", "task", "read as", "method"], sort=False)[keys].mean() \
+        .reset_index()
+
+
+def corruption_replay(minutes: float = 10.0, fs: float = 100.0, seeds=(1, 2, 3)) -> pd.DataFrame:
+    """Offline replays of two virtual MTi through the measuring stream: 1 % of the bytes
+    corrupted and 1 % of the packets dropped, in the layout a recording configures and in
+    the captured MTi-G-710's full layout; intact packets lost and corrupted rows taken."""
+    from armtrack.acquire.devices import XbusStream
+    from armtrack.acquire.virtual import Faults, VirtualMTi
+
+    session = simulate_task("intermittent", fs=fs, seed=3, optical=False,
+                            duration=minutes * 60 + 30)
+    rows = []
+    for layout in ("minimal", "mti-g-710"):
+        for seed in seeds:
+            for k, point in enumerate(("upper_arm", "forearm")):
+                p = session.imu.points[point]
+                device = VirtualMTi(p.acc, p.gyr, p.mag, fs, seed=10 * seed + k, layout=layout,
+                                    counter_start=65000 * k,
+                                    faults=Faults(corrupt=0.01, drop=0.01))
+                device._close()
+                data = device.stream_bytes(int(minutes * 60 * fs))
+                stream, samples = XbusStream(rate=fs), []
+                for i in range(0, len(data), 997):
+                    samples += stream.feed(data[i:i + 997], 0.0)
+                samples += stream.flush(0.0)
+                sent = {}
+                for e in device.sent:
+                    sent.setdefault((e["index"] + device.counter_start) & 0xFFFF, []).append(e)
+                taken = {s.counter for s in samples}
+                intact = [e for e in device.sent if not (e["dropped"] or e["corrupted"])]
+                lost = sum((e["index"] + device.counter_start) & 0xFFFF not in taken
+                           for e in intact)
+
+                def genuine(s, device=device, sent=sent):
+                    return any(all(np.array_equal(v, getattr(device, n)[e["index"]]
+                                                  .astype(np.float32))
+                                   for v, n in ((s.acc, "acc"), (s.gyr, "gyr"), (s.mag, "mag")))
+                               for e in sent.get(s.counter, []))
+
+                foreign = sum(not genuine(s) for s in samples)
+                rows.append({"layout": layout, "seed": seed, "device": point,
+                             "frames": len(device.sent), "intact": len(intact),
+                             "taken": len(samples), "intact lost": lost,
+                             "corrupted rows taken": foreign,
+                             "per device-hour": foreign * 60 / minutes})
+    return pd.DataFrame(rows)
+
+
+def real_captures() -> pd.DataFrame | None:
+    """The real MTi-G-710 captures through the measuring stream."""
+    from armtrack.acquire.devices import XbusStream
+    from armtrack.io import xbus
+
+    folder = ROOT.parent / "shared" / "data" / "xbus"
+    if not folder.exists():
+        return None
+    rows = []
+    for capture in sorted(p.name for p in folder.iterdir() if p.is_dir()):
+        raw = (folder / capture / "output.bin").read_bytes()
+        frames = [m for m in xbus.XbusParser().feed(raw) if m.mid == xbus.MID["MTData2"]]
+        stream = XbusStream()
+        samples = stream.feed(raw, 0.0) + stream.flush(0.0)
+        rows.append({"capture": capture, "MTData2 frames": len(frames),
+                     "data samples": len(samples),
+                     "refused": sum(stream.check.refused.values())})
+    return pd.DataFrame(rows)
+
+
 def _fmt(x, digits=2):
     return f"{x:.{digits}f}"
 
 
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
-           load=None) -> str:
+           load=None, timing=None, replay=None, captures=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -401,6 +491,58 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                          f"{st['checksum_errors']} | {st['rows_missing']} |")
         lines += ["", "Intact packets lost must be 0; foreign rows are corrupted frames that "
                   "passed the 8-bit Xbus checksum (about 1 in 256 corrupted frames)."]
+    if timing is not None:
+        lines += ["", "## Rate timing: instants or period means", "",
+                  f"Simulated 25 Hz sessions ({args.seeds} seeds, noise 1) whose IMU rows are the "
+                  "ideal signal at their instant (the simulator's default) or its mean over the "
+                  "sample period ending there (what real sensors' decimation filters report), "
+                  "each read both ways; RMS against the simulation truth. `armtrack` feeds "
+                  "instants at mid-step and intervals as they are; plain `vqf` always feeds them "
+                  "as they are.", "",
+                  "| samples | task | read as | method | wrist (cm) | flexion (deg) | rotation (deg) |",
+                  "|---|---|---|---|---|---|---|"]
+        for _, r in timing.iterrows():
+            lines.append(f"| {r['samples']} | {r.task} | {r['read as']} | {r.method} | "
+                         f"{_fmt(r.wrist_rms_cm)} | {_fmt(r.elbow_flexion_rms_deg)} | "
+                         f"{_fmt(r.forearm_rotation_rms_deg)} |")
+        lines += ["", "Read the way they were sampled, period-mean samples give armtrack and plain "
+                  "VQF nearly the same accuracy: much of armtrack's lead over plain VQF in the "
+                  "accuracy table above comes from the idealised (instant) sampling, not from "
+                  "the tracker. `track` reads a recording's `SampleTiming` sidecar field "
+                  "(the simulator writes `instant`) and assumes `interval` without it."]
+    if captures is not None:
+        lines += ["", "## Real Xsens captures (../shared/data/xbus)", "",
+                  "| capture | MTData2 frames | data samples | refused |", "|---|---|---|---|"]
+        for _, r in captures.iterrows():
+            lines.append(f"| {r.capture} | {r['MTData2 frames']} | {r['data samples']} | "
+                         f"{r.refused} |")
+        lines += ["", "Frames without a sampled quantity are the GNSS receiver's event packets "
+                  "(PVT and satellite records): taken, but no sample."]
+    if replay is not None:
+        summary = replay.groupby("layout", sort=False)[["frames", "intact", "taken",
+                                                         "intact lost",
+                                                         "corrupted rows taken"]].sum()
+        hours = replay.groupby("layout", sort=False).size() * (
+            replay.frames.iloc[0] / 100.0 / 3600)
+        lines += ["", "## Corrupted bytes, offline replay", "",
+                  "Two virtual MTi at 100 Hz, 10 minutes, 1 % of the bytes corrupted and 1 % of "
+                  "the packets dropped, seeds 1-3, through the measuring stream; the layout a "
+                  "recording configures (counter, fine time, acc, gyr, mag) and the captured "
+                  "MTi-G-710's full layout.", "",
+                  "| layout | frames | intact | taken | intact lost | corrupted rows taken | "
+                  "per device-hour |", "|---|---|---|---|---|---|---|"]
+        for layout, r in summary.iterrows():
+            lines.append(f"| {layout} | {r.frames} | {r.intact} | {r.taken} | "
+                         f"{r['intact lost']} | {r['corrupted rows taken']} | "
+                         f"{r['corrupted rows taken'] / hours[layout]:.0f} |")
+        lost = int(summary["intact lost"].sum())
+        worst = max(summary.loc[layout, "corrupted rows taken"] / hours[layout]
+                    for layout in summary.index)
+        lines += ["", f"Targets: 0 intact packets lost ({'met' if lost == 0 else 'missed'}: "
+                  f"{lost}); at most 1 corrupted row per device-hour "
+                  f"({'met' if worst <= 1 else 'missed'}: {worst:.0f} at worst). The corrupted "
+                  "frames that pass the 8-bit checksum and every structural and continuity check "
+                  "mostly differ from what was sent in the low bytes of a float."]
     if speed_result:
         s = speed_result
         lines += ["", "## Speed", "",
@@ -436,7 +578,10 @@ def main() -> int:
     broad_table = broad()
     speed_result = None if args.no_speed else speed()
     load = None if args.no_recorder else recorder_load(2.0 if args.quick else 10.0)
-    text = report(acc, broad_table, speed_result, args, drift_table, load)
+    timing = rate_timing_table(args.seeds)
+    replay = corruption_replay(2.0 if args.quick else 10.0)
+    text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
+                  real_captures())
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
