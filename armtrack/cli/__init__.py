@@ -22,6 +22,7 @@ def _positive(value: str) -> float:
 def _cmd_simulate(args) -> int:
     from armtrack.io import bids
     from armtrack.simulate import ArmGeometry, make_demo, simulate_task, write_session
+    from armtrack.simulate.realism import Realism
     from armtrack.simulate.tasks import EXTRA_TASKS, TASKS
 
     if args.demo:
@@ -29,8 +30,9 @@ def _cmd_simulate(args) -> int:
         if (root / "participants.tsv").exists() and not args.overwrite:
             raise ArmtrackError(root, "demo dataset exists already; not overwritten "
                                 "(use --overwrite to regenerate)")
-        make_demo(root, fs=args.fs, overwrite=args.overwrite, progress=not args.quiet)
-        print(f"demo dataset written to {root}")
+        make_demo(root, fs=args.fs, overwrite=args.overwrite, progress=not args.quiet,
+                  profile=args.profile)
+        print(f"demo dataset ({args.profile} profile) written to {root}")
         return 0
     if not args.task or not args.out:
         raise ArmtrackError(None, "simulate needs --demo DIR, or --task and --out")
@@ -42,7 +44,8 @@ def _cmd_simulate(args) -> int:
     try:
         session = simulate_task(args.task, geometry, fs=args.fs, noise=args.noise,
                                 seed=args.seed, duration=args.duration,
-                                optical=not args.no_optical)
+                                optical=not args.no_optical,
+                                realism=Realism.profile(args.profile))
     except ValueError as exc:  # impossible geometry or duration for the task
         raise ArmtrackError(None, f"cannot simulate {args.task}: {exc}") from None
     written = write_session(args.out, args.subject, session, overwrite=args.overwrite)
@@ -51,8 +54,9 @@ def _cmd_simulate(args) -> int:
 
     table = (bids.read_participants(args.out) if participants_file.exists()
              else pd.DataFrame(columns=["upper_arm_length", "forearm_length"]))
+    measured = session.info["measured_lengths_m"]  # tape measures in the realistic profile
     table.loc[args.subject, ["upper_arm_length", "forearm_length"]] = [
-        geometry.upper_arm_length, geometry.forearm_length]
+        measured["upper_arm_length"], measured["forearm_length"]]
     bids.write_participants(args.out, table)
     if not (Path(args.out) / "dataset_description.json").exists():
         bids.write_dataset_description(args.out, "armtrack simulation", "armtrack simulate")
@@ -68,6 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="simulate recordings (or the demo dataset)")
     sim.add_argument("--demo", metavar="DIR", help="write the 4-subject demo dataset to DIR")
+    sim.add_argument("--profile", choices=("ideal", "realistic"), default="ideal",
+                     help="realistic: people and sensors as they are (strap tilt, relaxed "
+                     "start, soft tissue, tape-measured lengths, drift, field gradient, "
+                     "period-mean samples, ...); ideal: none of it (default ideal)")
     sim.add_argument("--task", help="task to simulate")
     sim.add_argument("--subject", default="01", help="subject label (default 01)")
     sim.add_argument("--out", metavar="DATASET", help="BIDS-Motion dataset folder")

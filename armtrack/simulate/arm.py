@@ -53,11 +53,15 @@ class SensorMount:
         Distance from the segment's long axis to the sensor, along the sensor's z axis, m.
     roll : float
         Rotation of the sensor about the segment axis, rad (unknown to the tracker).
+    tilt : tuple of float
+        Rotations of the sensor about its own y and z axes after the roll, rad: how far a
+        strap leaves its x axis off the bone (0, 0 for an exact strap).
     """
 
     distance_from_joint: float = 0.02
     skin_radius: float = 0.04
     roll: float = 0.0
+    tilt: tuple = (0.0, 0.0)
 
     def offset(self, segment_length: float) -> np.ndarray:
         """Sensor origin in the segment frame from the proximal joint, m, shape (3,)."""
@@ -67,7 +71,8 @@ class SensorMount:
 
     def segment_from_sensor(self) -> np.ndarray:
         """Rotation matrix (3, 3) ``segment_from_sensor``."""
-        return elementary_rotation(0, self.roll)
+        return (elementary_rotation(0, self.roll) @ elementary_rotation(1, self.tilt[0])
+                @ elementary_rotation(2, self.tilt[1]))
 
 
 @dataclass

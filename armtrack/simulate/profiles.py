@@ -54,6 +54,7 @@ class Trajectory:
     """
 
     def __init__(self, t: np.ndarray, values: np.ndarray):
+        self.t, self.values = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
         self.t0, self.t1 = float(t[0]), float(t[-1])
         self._spline = make_interp_spline(t, values, k=5)
         self._d1 = self._spline.derivative(1)

@@ -42,6 +42,10 @@ class ChannelErrors:
         Output saturates at +- this, unit.
     resolution : float
         Quantisation step, unit (0 for none).
+    warmup_drift : float
+        S.D. per axis of the bias change while the sensor warms up, unit.
+    warmup_time : float
+        Time constant of that change, s.
     """
 
     noise_density: float
@@ -51,6 +55,8 @@ class ChannelErrors:
     misalignment: float
     measurement_range: float
     resolution: float
+    warmup_drift: float = 0.0
+    warmup_time: float = 120.0
 
 
 def _mt9b_acc() -> ChannelErrors:
@@ -120,8 +126,8 @@ def ideal_imu(rotation: np.ndarray, angular_velocity: np.ndarray, acceleration: 
         World frame, rad/s.
     acceleration : ndarray (N, 3)
         Kinematic acceleration of the sensor, world frame, m/s^2.
-    field_world : ndarray (3,)
-        Magnetic field, world frame, uT.
+    field_world : ndarray (3,) or (N, 3)
+        Magnetic field, world frame, uT (per sample where it varies in space).
 
     Returns
     -------
@@ -132,7 +138,9 @@ def ideal_imu(rotation: np.ndarray, angular_velocity: np.ndarray, acceleration: 
     specific_force = acceleration + np.array([0.0, 0.0, GRAVITY])
     acc = np.einsum("nij,nj->ni", rt, specific_force)
     gyr = np.einsum("nij,nj->ni", rt, angular_velocity)
-    mag = np.einsum("nij,j->ni", rt, field_world)
+    field_world = np.asarray(field_world, dtype=float)
+    mag = (np.einsum("nij,j->ni", rt, field_world) if field_world.ndim == 1
+           else np.einsum("nij,nj->ni", rt, field_world))
     return acc, gyr, mag
 
 
@@ -146,6 +154,9 @@ def _corrupt(ideal: np.ndarray, errors: ChannelErrors, noise: float, fs: float,
     out = out + noise * errors.bias * rng.standard_normal(3)
     steps = noise * errors.bias_random_walk * np.sqrt(1.0 / fs) * rng.standard_normal((n, 3))
     out = out + np.cumsum(steps, axis=0)
+    if errors.warmup_drift:
+        settle = 1.0 - np.exp(-np.arange(n) / fs / errors.warmup_time)
+        out = out + settle[:, None] * (noise * errors.warmup_drift * rng.standard_normal(3))
     out = out + noise * errors.noise_density * np.sqrt(fs / 2.0) * rng.standard_normal((n, 3))
     out = np.clip(out, -errors.measurement_range, errors.measurement_range)
     if errors.resolution > 0:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -22,8 +22,16 @@ from .optical import (
     marker_positions,
     random_lab_transform,
 )
+from .realism import (
+    Realism,
+    adjust_error_model,
+    adjust_geometry,
+    adjust_trajectory,
+    measured_lengths,
+)
 from .sensors import ImuErrorModel, earth_field, ideal_imu, measured_imu
-from .tasks import TASKS, TRACING, TracingError, task_trajectory
+from .skin import SkinSensor
+from .tasks import START_STILL, TASKS, TRACING, TracingError, task_trajectory
 
 TRUTH_POSITION_COLUMNS = [f"{joint}_{axis}" for joint in ("wrist", "elbow", "shoulder")
                           for axis in "xyz"]
@@ -62,7 +70,7 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
                   inclination_deg: float = 64.0,
                   error_models: dict[str, ImuErrorModel] | None = None,
                   tracing: TracingError | None = TRACING,
-                  sample_timing: str = "instant") -> Session:
+                  sample_timing: str = "instant", realism: Realism | None = None) -> Session:
     """Simulate one task for one subject.
 
     Parameters
@@ -94,6 +102,9 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         over the sample period ending there, as a sensor's decimation filter reports it
         (:data:`INTERVAL_SUBSTEPS` instants a period).  Written to the sidecar as
         ``SampleTiming``.
+    realism : Realism, optional
+        Effects of real people and sensors (:mod:`armtrack.simulate.realism`); none by
+        default (the idealised profile).  Its ``period_means`` sets ``sample_timing``.
 
     Returns
     -------
@@ -102,8 +113,21 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
     if sample_timing not in ("instant", "interval"):
         raise ValueError(f"unknown sample timing {sample_timing!r} (instant or interval)")
     geometry = geometry or ArmGeometry()
+    realism = realism or Realism.ideal()
+    if realism.period_means:
+        sample_timing = "interval"
     streams = np.random.default_rng(seed).spawn(5)
-    trajectory = task_trajectory(task, geometry, streams[0], duration, tracing)
+    # the effects draw from a stream of their own: the idealised session stays as it was
+    extra = np.random.default_rng([seed, 2008]).spawn(6)
+    true_geometry = geometry
+    geometry = adjust_geometry(geometry, realism, extra[0])
+    trajectory = task_trajectory(task, geometry, streams[0], duration, tracing,
+                                 continuous_shrugs=realism.continuous_shrugs)
+    if realism.any():
+        # a λ calibration is made with the shoulder held still: no scapular motion there
+        moving_shoulder = replace(realism, protraction=realism.protraction and
+                                  task != "lambdacal")
+        trajectory = adjust_trajectory(trajectory, moving_shoulder, extra[1], START_STILL)
     length = trajectory.t1
     n = int(np.floor(length * fs + 1e-9))
     time = np.arange(n) / fs
@@ -117,11 +141,20 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         segment = getattr(state, name)
         rotation = segment.rotation @ mount.segment_from_sensor()
         acceleration = getattr(state, f"{name}_sensor_acceleration")
-        if sample_timing == "interval":
+        if realism.soft_tissue or realism.field_gradient:
+            sensor = SkinSensor(geometry, trajectory, name, field_world, realism,
+                                extra[2 + index])
+            ideal = sensor.period_means(time, fs) if sample_timing == "interval" \
+                else sensor.ideal(time)
+            rotation = sensor.rotation(time)
+        elif sample_timing == "interval":
             ideal = _period_means(geometry, trajectory, time, fs, name, field_world)
         else:
             ideal = ideal_imu(rotation, segment.angular_velocity, acceleration, field_world)
-        model = error_models.setdefault(name, ImuErrorModel(noise=noise))
+        if name not in error_models:
+            error_models[name] = adjust_error_model(ImuErrorModel(noise=noise), realism,
+                                                    extra[4 + index])
+        model = error_models[name]
         acc, gyr, mag = measured_imu(*ideal, model, fs, streams[1 + index])
         points[name] = bids.TrackedPoint(name, acc=acc, gyr=gyr, mag=mag)
         quat = from_rotation(Rotation.from_matrix(rotation))
@@ -133,7 +166,8 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
             truth[f"{joint}_{axis}"] = getattr(state, joint)[:, k]
     angles = np.rad2deg(isb_shoulder_angles(state.pose))
     truth["elbow_flexion"] = np.rad2deg(state.pose[:, 3])
-    truth["forearm_rotation"] = np.rad2deg(state.pose[:, 4])
+    # forearm rotation relative to the start pose (neutral is not observable)
+    truth["forearm_rotation"] = np.rad2deg(state.pose[:, 4] - state.pose[0, 4])
     truth["shoulder_plane_of_elevation"] = angles[:, 0]
     truth["shoulder_elevation"] = angles[:, 1]
     truth["shoulder_axial_rotation"] = angles[:, 2]
@@ -147,8 +181,11 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
                   "TaskDescription": f"simulated {task}", "TrackedPointsCount": 2,
                   "SoftwareFilters": "n/a", "SampleTiming": sample_timing})
 
+    lengths = measured_lengths(true_geometry, realism, extra[1])
     info = {
         "task": task, "seed": seed, "noise": noise, "imu_sampling_frequency": fs,
+        "realism": realism.name, "sample_timing": sample_timing,
+        "measured_lengths_m": {"upper_arm_length": lengths[0], "forearm_length": lengths[1]},
         "geometry": {**asdict(geometry)},
         "earth_field_uT": field_world.tolist(),
         "error_models": {k: m.describe() for k, m in error_models.items()},
@@ -252,19 +289,28 @@ def demo_subjects(seed: int = 2008) -> dict[str, tuple[ArmGeometry, int]]:
 
 
 def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
-              overwrite: bool = False, progress: bool = False) -> Path:
+              overwrite: bool = False, progress: bool = False,
+              profile: str = "ideal") -> Path:
     """Generate the demo dataset (4 subjects x all tasks, IMU + optical + truth).
 
+    ``profile`` is ``ideal`` or ``realistic`` (every effect of
+    :mod:`armtrack.simulate.realism`, the lengths in participants.tsv tape-measured).  The
+    demo stays ideal until the tracker's shoulder estimate passes the λ calibration's
+    still-shoulder check on realistic sessions (it reports 2-5 cm of motion there).
     Deterministic: the same call always writes the same files.
     """
     root = Path(root)
+    realism = Realism.profile(profile)
     chosen = demo_subjects()
     if subjects is not None:
         chosen = {k: v for k, v in chosen.items() if k in subjects}
-    bids.write_dataset_description(root, "armtrack demo (simulated)", "armtrack simulate")
+    bids.write_dataset_description(root, f"armtrack demo (simulated, {profile} profile)",
+                                   "armtrack simulate")
+    measured = {s: measured_lengths(g, realism, np.random.default_rng([seed, 1]))
+                for s, (g, seed) in chosen.items()}
     participants = pd.DataFrame(
-        {"upper_arm_length": [g.upper_arm_length for g, _ in chosen.values()],
-         "forearm_length": [g.forearm_length for g, _ in chosen.values()]},
+        {"upper_arm_length": [measured[s][0] for s in chosen],
+         "forearm_length": [measured[s][1] for s in chosen]},
         index=list(chosen))
     bids.write_participants(root, participants)
     derivative = root / "derivatives" / "simulation"
@@ -280,6 +326,7 @@ def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
         iterator = tqdm(jobs, desc="simulating", unit="recording")
     for subject, task in iterator:
         geometry, seed = chosen[subject]
-        session = simulate_task(task, geometry, fs=fs, seed=seed + TASKS.index(task))
+        session = simulate_task(task, geometry, fs=fs, seed=seed + TASKS.index(task),
+                                realism=realism)
         write_session(root, subject, session, overwrite=overwrite)
     return root

@@ -86,9 +86,21 @@ def reaching(geometry: ArmGeometry, rng: np.random.Generator,
 
 
 def shrugging(geometry: ArmGeometry, rng: np.random.Generator,
-              duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """Shoulder shrugs of ~8 cm with the arm hanging straight, pausing at top and bottom."""
+              duration: float, continuous: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Shoulder shrugs of ~8 cm with the arm hanging straight, pausing at top and bottom
+    (``continuous``: one shrug after the other, a smooth oscillation of about 0.5 Hz with
+    no pause)."""
     t = _grid(duration)
+    if continuous:
+        window = smooth_window(t, START_STILL + 0.5, duration - END_STILL, 1.0)
+        period = rng.uniform(1.8, 2.4)
+        phase = 2 * np.pi * (t - START_STILL - 0.5) / period
+        wave = 0.5 * (1.0 - np.cos(phase)) * window
+        height, fwd = rng.uniform(0.07, 0.09), rng.uniform(-0.01, 0.01)
+        flexion = _deg(5.0) * smooth_window(t, START_STILL, duration - END_STILL, 0.8)
+        return t, _pose(t, plane=np.full_like(t, _deg(30)),
+                        elevation=_deg(rng.uniform(2, 5)) * wave, flexion=flexion,
+                        shoulder_z=height * wave, shoulder_y=fwd * wave)
     keys_t, lift, forward, elev = [0.0, START_STILL + 0.5], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
     # up, hold, down, a short rest: a person shrugging pauses at both ends
     for t0, length in _repetitions(rng, START_STILL + 0.5, duration - END_STILL, 2.5):
@@ -333,7 +345,8 @@ _TASK_FUNCTIONS = {"reaching": reaching, "shrugging": shrugging, "rotation": rot
 
 def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
                     duration: float | None = None,
-                    tracing: TracingError | None = TRACING) -> Trajectory:
+                    tracing: TracingError | None = TRACING,
+                    continuous_shrugs: bool = False) -> Trajectory:
     """Pose trajectory (8 channels, :data:`~armtrack.simulate.arm.POSE_CHANNELS`) of a task.
 
     Parameters
@@ -347,6 +360,8 @@ def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
         s; defaults to :data:`DEFAULT_DURATION` of the task.
     tracing : TracingError or None
         How the subject strays from a printed path (circle, rectangle); None: exactly on it.
+    continuous_shrugs : bool
+        Shrugging without pauses.
     """
     if task not in _TASK_FUNCTIONS:
         raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS + EXTRA_TASKS)})")
@@ -355,6 +370,8 @@ def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
         raise ValueError(f"duration {duration} s is too short for task {task!r}")
     if task in ("circle", "rectangle"):
         t, pose = _TASK_FUNCTIONS[task](geometry, rng, duration, tracing)
+    elif task == "shrugging":
+        t, pose = shrugging(geometry, rng, duration, continuous=continuous_shrugs)
     else:
         t, pose = _TASK_FUNCTIONS[task](geometry, rng, duration)
     return Trajectory(t, pose)

@@ -1,5 +1,6 @@
 """The command line as users run it: outputs, one-line errors, exit status 2."""
 
+import json
 import shutil
 import subprocess
 import sys
@@ -17,8 +18,10 @@ from armtrack.tracking.pipeline import TRACK_COLUMNS
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     root = tmp_path_factory.mktemp("ds")
+    # the idealised profile: these tests check the command's contract, not accuracy
     assert main(["simulate", "--task", "reaching", "--subject", "01", "--out", str(root),
-                 "--seed", "3", "--upper-arm-length", "0.31", "--forearm-length", "0.27"]) == 0
+                 "--seed", "3", "--upper-arm-length", "0.31", "--forearm-length", "0.27",
+                 "--profile", "ideal"]) == 0
     return root
 
 
@@ -26,11 +29,26 @@ def _imu(root):
     return bids.motion_path(root, "01", "reaching", "imu")
 
 
+def _imu_of(root, subject):
+    return bids.motion_path(root, subject, "reaching", "imu")
+
+
 def test_simulate_writes_bids(dataset):
     assert (dataset / "participants.tsv").exists()
     assert (dataset / "dataset_description.json").exists()
     assert bids.motion_path(dataset, "01", "reaching", "optical").exists()
     assert bids.read_participants(dataset).loc["01", "upper_arm_length"] == 0.31
+
+
+def test_realistic_simulation_writes_tape_measured_lengths(tmp_path):
+    assert main(["simulate", "--task", "reaching", "--subject", "02", "--out", str(tmp_path),
+                 "--seed", "3", "--upper-arm-length", "0.31", "--forearm-length", "0.27",
+                 "--no-optical", "--profile", "realistic"]) == 0
+    measured = bids.read_participants(tmp_path).loc["02"]
+    errors = np.array([measured.upper_arm_length - 0.31, measured.forearm_length - 0.27])
+    assert 0 < np.abs(errors).max() < 0.04  # about 1 cm, never exact
+    meta = json.loads(bids.sidecar_paths(_imu_of(tmp_path, "02"))[1].read_text())
+    assert meta["SampleTiming"] == "interval"  # period-mean samples, as real sensors
 
 
 def test_track_output_contract(dataset, tmp_path, capsys):
@@ -135,7 +153,7 @@ def test_summary_on_a_dataset(dataset, capsys):
 def test_calibrate_lambda_and_track_with_it(dataset, tmp_path, capsys):
     assert main(["simulate", "--task", "lambdacal", "--subject", "01", "--out", str(dataset),
                  "--seed", "4", "--upper-arm-length", "0.31", "--forearm-length", "0.27",
-                 "--no-optical"]) == 0
+                 "--no-optical", "--profile", "ideal"]) == 0
     cal_file = bids.motion_path(dataset, "01", "lambdacal", "imu")
     lam = tmp_path / "lambda.json"
     assert main(["calibrate-lambda", str(cal_file), "--out", str(lam)]) == 0
