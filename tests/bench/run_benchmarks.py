@@ -286,6 +286,49 @@ def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) 
             "received": [len(k.found) for k in kept]}
 
 
+def _scored(result, truth) -> dict:
+    """The accuracy table's metrics: per-axis RMS after one rigid alignment (cm), angles."""
+    refs = {j: truth[[f"{j}_{a}" for a in "xyz"]].to_numpy() for j in ("wrist", "elbow",
+                                                                       "shoulder")}
+    est = {j: getattr(result, j) for j in refs}
+    transform = rigid_transform(np.vstack(list(est.values())), np.vstack(list(refs.values())))
+    row = {j: 100 * aligned_position_errors(est[j], refs[j], transform)["rms"] for j in refs}
+    row["flexion"] = rms(np.rad2deg(result.elbow_flexion) - truth.elbow_flexion)
+    row["rotation"] = rms(np.rad2deg(result.forearm_rotation) - truth.forearm_rotation)
+    return row
+
+
+def realism_matrix(seeds: int) -> pd.DataFrame:
+    """Each task under the ideal and the realistic profile, and reaching under each effect
+    alone: armtrack (default) and plain VQF + kinematics at 25 Hz, against the truth, with
+    the lengths a tape measure gives."""
+    from armtrack.simulate import EFFECTS, Realism
+
+    conditions = [("ideal", task) for task in REALISM_TASKS]
+    conditions += [("realistic", task) for task in REALISM_TASKS]
+    conditions += [(effect, "reaching") for effect in EFFECTS
+                   if effect != "continuous_shrugs"]
+    conditions += [("continuous_shrugs", "shrugging")]
+    rows = []
+    for condition, task in conditions:
+        realism = (Realism.profile(condition) if condition in ("ideal", "realistic")
+                   else Realism.only(condition))
+        for seed in range(seeds):
+            geometry = random_geometry(np.random.default_rng(1000 + seed))
+            session = _quiet(simulate_task, task, geometry, fs=25.0, seed=seed, optical=False,
+                             duration=DURATION.get(task), realism=realism)
+            lengths = session.info["measured_lengths_m"]
+            for method in ("armtrack", "vqf"):
+                result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                lengths["forearm_length"], method)
+                rows.append({"condition": condition, "task": task, "seed": seed,
+                             "method": method, **_scored(result, session.truth)})
+    return pd.DataFrame(rows)
+
+
+REALISM_TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
+
+
 def rate_timing_table(seeds: int) -> pd.DataFrame:
     """Simulated samples as instants or as period means, read either way, per method."""
     from armtrack.reports.summary import recording_errors
@@ -381,7 +424,7 @@ def _fmt(x, digits=2):
 
 
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
-           load=None, timing=None, replay=None, captures=None) -> str:
+           load=None, timing=None, replay=None, captures=None, matrix=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -491,6 +534,38 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                          f"{st['checksum_errors']} | {st['rows_missing']} |")
         lines += ["", "Intact packets lost must be 0; foreign rows are corrupted frames that "
                   "passed the 8-bit Xbus checksum (about 1 in 256 corrupted frames)."]
+    if matrix is not None:
+        metrics = ["wrist", "elbow", "shoulder", "flexion", "rotation"]
+        mean = matrix.groupby(["condition", "task", "method"], sort=False)[metrics].mean()
+        lines += ["", "## Realistic profile and robustness (issue: accuracy on real arms)", "",
+                  f"25 Hz, {args.seeds} seeds (random geometry per seed), noise 1, lengths as "
+                  "participants.tsv would give them; RMS against the simulation truth (cm, "
+                  "deg; positions after one rigid alignment). `ideal`: the simulator's "
+                  "idealised profile; `realistic`: every effect of `armtrack.simulate.realism`;"
+                  " the other rows: reaching (or continuous shrugging) with that effect alone. "
+                  "Ratio = armtrack / plain VQF (below 1: armtrack better).", "",
+                  "| condition | task | armtrack wrist | vqf wrist | ratio | armtrack flexion | "
+                  "vqf flexion | ratio | armtrack rotation | vqf rotation | ratio | armtrack "
+                  "shoulder |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        ratios = []
+        for (condition, task), _ in mean.groupby(level=[0, 1], sort=False):
+            ours, theirs = mean.loc[(condition, task, "armtrack")], mean.loc[(condition, task,
+                                                                              "vqf")]
+            cells = []
+            for metric in ("wrist", "flexion", "rotation"):
+                ratio = ours[metric] / theirs[metric]
+                ratios.append({"condition": condition, "task": task, "metric": metric,
+                               "ratio": ratio})
+                cells += [_fmt(ours[metric]), _fmt(theirs[metric]), _fmt(ratio)]
+            lines.append(f"| {condition} | {task} | " + " | ".join(cells)
+                         + f" | {_fmt(ours['shoulder'])} |")
+        ratio_table = pd.DataFrame(ratios)
+        realistic = ratio_table[ratio_table.condition == "realistic"]
+        worse = realistic[realistic.ratio > 1.0]
+        lines += ["", f"Realistic profile: armtrack/VQF ratio above 1 in {len(worse)} of "
+                  f"{len(realistic)} cells (target 0); mean ratio wrist "
+                  f"{realistic[realistic.metric == 'wrist'].ratio.mean():.2f}, flexion "
+                  f"{realistic[realistic.metric == 'flexion'].ratio.mean():.2f} (target <= 0.75)."]
     if timing is not None:
         lines += ["", "## Rate timing: instants or period means", "",
                   f"Simulated 25 Hz sessions ({args.seeds} seeds, noise 1) whose IMU rows are the "
@@ -579,9 +654,10 @@ def main() -> int:
     speed_result = None if args.no_speed else speed()
     load = None if args.no_recorder else recorder_load(2.0 if args.quick else 10.0)
     timing = rate_timing_table(args.seeds)
+    matrix = realism_matrix(args.seeds)
     replay = corruption_replay(2.0 if args.quick else 10.0)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
-                  real_captures())
+                  real_captures(), matrix)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
