@@ -255,10 +255,9 @@ class XbusParser:
 
 def _values(data: bytes, fmt: int) -> np.ndarray:
     """Big-endian numbers of one number format (0 Float32, 1 FP12.20, 2 FP16.32, 3 Float64)."""
-    if fmt == 0:
-        return np.frombuffer(data, dtype=">f4").astype(float)
-    if fmt == 3:
-        return np.frombuffer(data, dtype=">f8").astype(float)
+    if fmt in (0, 3):
+        with np.errstate(invalid="ignore"):  # corrupted bytes may spell a signalling NaN
+            return np.frombuffer(data, dtype=">f4" if fmt == 0 else ">f8").astype(float)
     if fmt == 1:  # FP12.20: signed 32-bit, 20 fractional bits
         return np.frombuffer(data, dtype=">i4") / 2.0**20
     # FP16.32: 4 bytes of fraction, then a signed 2-byte integer part
