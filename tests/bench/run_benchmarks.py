@@ -298,6 +298,36 @@ def _scored(result, truth) -> dict:
     return row
 
 
+def optical_scores(seeds: int) -> pd.DataFrame:
+    """The paper's scoring: the optical tests (reaching, shrugging, rotation) validated
+    against the simulated optical markers (sync, rigid alignment, joint centres from the
+    markers), ideal and realistic profiles, armtrack and plain VQF, 25 Hz."""
+    from armtrack.io.markers import from_recording
+    from armtrack.simulate import Realism
+    from armtrack.validation.validate import validate
+
+    rows = []
+    for profile in ("ideal", "realistic"):
+        for task in ("reaching", "shrugging", "rotation"):
+            for seed in range(seeds):
+                geometry = random_geometry(np.random.default_rng(1000 + seed))
+                session = _quiet(simulate_task, task, geometry, fs=25.0, seed=seed,
+                                 realism=Realism.profile(profile))
+                lengths = session.info["measured_lengths_m"]
+                optical = from_recording(session.optical)
+                for method in ("armtrack", "vqf"):
+                    result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                    lengths["forearm_length"], method)
+                    check = _quiet(validate, result, optical, test=task)
+                    row = {"profile": profile, "task": task, "seed": seed, "method": method}
+                    for _, r in check.positions.iterrows():
+                        row[r.Location.lower()] = 100 * r.RMS
+                    for _, r in check.angles.iterrows():
+                        row[r.Quantity.replace(" ", "_")] = r.RMS
+                    rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def realism_matrix(seeds: int) -> pd.DataFrame:
     """Each task under the ideal and the realistic profile, and reaching under each effect
     alone: armtrack (default) and plain VQF + kinematics at 25 Hz, against the truth, with
@@ -424,7 +454,8 @@ def _fmt(x, digits=2):
 
 
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
-           load=None, timing=None, replay=None, captures=None, matrix=None) -> str:
+           load=None, timing=None, replay=None, captures=None, matrix=None,
+           optical=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -566,6 +597,22 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"{len(realistic)} cells (target 0); mean ratio wrist "
                   f"{realistic[realistic.metric == 'wrist'].ratio.mean():.2f}, flexion "
                   f"{realistic[realistic.metric == 'flexion'].ratio.mean():.2f} (target <= 0.75)."]
+    if optical is not None:
+        columns = ["wrist", "elbow", "shoulder", "elbow_flexion", "forearm_rotation"]
+        mean = optical.groupby(["profile", "task", "method"], sort=False)[columns].mean()
+        lines += ["", "## Scored as the paper scored: against the optical markers", "",
+                  f"`validate` on the simulated optical reference (200 Hz markers with noise "
+                  f"and soft tissue, their own clock and lab frame): 25 Hz, {args.seeds} seeds, "
+                  "lengths from participants.tsv; per-axis RMS (cm) averaged over x, y, z and "
+                  "angle RMS (deg), as in the paper's Tables 2-5. Paper: reaching wrist 0.7, "
+                  "elbow 1.0, flexion 2.41; shrugging shoulder 0.4, wrist 0.7, elbow 0.5; "
+                  "rotation 4.83.", "",
+                  "| profile | task | method | wrist | elbow | shoulder | flexion | rotation |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for (profile, task, method), r in mean.iterrows():
+            lines.append(f"| {profile} | {task} | {method} | {_fmt(r.wrist)} | "
+                         f"{_fmt(r.elbow)} | {_fmt(r.shoulder)} | {_fmt(r.elbow_flexion)} | "
+                         f"{_fmt(r.forearm_rotation)} |")
     if timing is not None:
         lines += ["", "## Rate timing: instants or period means", "",
                   f"Simulated 25 Hz sessions ({args.seeds} seeds, noise 1) whose IMU rows are the "
@@ -655,9 +702,10 @@ def main() -> int:
     load = None if args.no_recorder else recorder_load(2.0 if args.quick else 10.0)
     timing = rate_timing_table(args.seeds)
     matrix = realism_matrix(args.seeds)
+    optical = optical_scores(args.seeds)
     replay = corruption_replay(2.0 if args.quick else 10.0)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
-                  real_captures(), matrix)
+                  real_captures(), matrix, optical)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
