@@ -14,7 +14,7 @@ effect                  what it does (source of the magnitude)
                         flexed, forearm within 10 deg of neutral, with about 1 deg of
                         postural sway (quiet-standing sway, e.g. Winter 1995)
 ``soft_tissue``         the upper-arm skin follows about 70 % of humeral axial rotation and
-                        the distal forearm about 90 % of pronation (Cutti et al. 2006,
+                        the distal forearm about 90 % of pronation (Cutti et al. 2005,
                         Müller et al. 2017), plus a damped 5-8 Hz skin wobble of the
                         sensor driven by its acceleration (wobbling-mass frequencies of
                         soft tissue, mm-level)
