@@ -175,7 +175,7 @@ def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
                         test=task)
         folder = out_dir / f"{task}_{method}"
         for name in ("positions.tsv", "angles.tsv", "sync.json", "cycles.tsv",
-                     "bland_altman.tsv"):
+                     "bland_altman.tsv", "agreement.tsv"):
             (folder / name).unlink(missing_ok=True)
         write_validation(check, folder)
         results[task] = check

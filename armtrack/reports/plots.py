@@ -82,19 +82,31 @@ def error_histograms(tracked: dict, reference: dict, joints=("wrist", "elbow", "
     return _done(fig)
 
 
-def bland_altman(tracked: dict, reference: dict, joint: str = "wrist"):
-    """Bland-Altman plots of one joint per axis, with the limits of
-    :func:`armtrack.validation.stats.bland_altman` (the ones ``bland_altman.tsv`` holds)."""
+def bland_altman(tracked: dict, reference: dict, joint: str = "wrist", agreement=None):
+    """Bland-Altman plots of one joint per axis.  With ``agreement`` (the table of
+    :func:`armtrack.validation.agreement.agreement_table`) the limits are the
+    repeated-measures ones (Bland & Altman 2007); otherwise those of
+    :func:`armtrack.validation.stats.bland_altman` (all samples pooled)."""
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
     est_cm, ref_cm = 100 * tracked[joint], 100 * reference[joint]
     limits = stats.bland_altman(est_cm, ref_cm)
+    repeated = None
+    if agreement is not None and len(agreement):
+        repeated = agreement[agreement.location == joint].set_index("quantity")
     for k, ax in enumerate(axes):
         est, ref = stats._pairs(est_cm[:, k], ref_cm[:, k])
         ax.scatter(0.5 * (est[:, 0] + ref[:, 0]), est[:, 0] - ref[:, 0], s=4, alpha=0.4)
         row = limits.iloc[k]
-        for value, style, label in ((row.bias, "-", f"bias {row.bias:.2f}"),
-                                    (row.lower, "--", f"-1.96 SD {row.lower:.2f}"),
-                                    (row.upper, "--", f"+1.96 SD {row.upper:.2f}")):
+        bias, lower, upper, kind = row.bias, row.lower, row.upper, "pooled"
+        if repeated is not None and _AXES[k] in repeated.index and np.isfinite(
+                repeated.loc[_AXES[k], "loa_low"]):
+            r = repeated.loc[_AXES[k]]
+            bias, lower, upper = 100 * r.bias, 100 * r.loa_low, 100 * r.loa_high
+            kind = "repeated measures"
+        ax.set_title(f"95 % limits, {kind}", fontsize=9)
+        for value, style, label in ((bias, "-", f"bias {bias:.2f}"),
+                                    (lower, "--", f"lower {lower:.2f}"),
+                                    (upper, "--", f"upper {upper:.2f}")):
             ax.axhline(value, color="k", linestyle=style, linewidth=1)
             ax.annotate(label, (1.0, value), xycoords=("axes fraction", "data"),
                         ha="right", va="bottom", fontsize=8)
@@ -127,7 +139,8 @@ def validation_figures(result, out_dir: Path) -> dict:
                                title=result.test), out / "traces.png"),
         "error_histograms": _save(error_histograms(result.tracked, result.reference),
                                   out / "error_histograms.png"),
-        "bland_altman": _save(bland_altman(result.tracked, result.reference),
+        "bland_altman": _save(bland_altman(result.tracked, result.reference,
+                                           agreement=result.agreement),
                               out / "bland_altman.png"),
     }
     fig = angle_traces(result.time, result.tracked, result.reference)

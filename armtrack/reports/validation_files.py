@@ -29,6 +29,10 @@ def write_validation(result: Validation, out_dir: str | Path, *, figures: bool =
         written["cycles"] = out / "cycles.tsv"
     result.bland_altman.to_csv(out / "bland_altman.tsv", sep="\t", index=False,
                                float_format="%.5f")
+    if len(result.agreement):
+        result.agreement.to_csv(out / "agreement.tsv", sep="\t", index=False,
+                                float_format="%.6g")
+        written["agreement"] = out / "agreement.tsv"
     (out / "sync.json").write_text(json.dumps(result.sync, indent=2) + "\n")
     written["sync"] = out / "sync.json"
     if figures:

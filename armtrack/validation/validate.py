@@ -20,6 +20,7 @@ from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io.markers import MarkerTable
 from armtrack.validation import joint_centres as jc
 from armtrack.validation import stats, sync
+from armtrack.validation.agreement import agreement_table
 
 JOINTS = ("wrist", "elbow", "shoulder")
 ANGLES = ("elbow_flexion", "forearm_rotation")
@@ -49,6 +50,10 @@ class Validation:
         Lag (s), its correlation, the signal used, the fitted transform.
     lag : sync.Lag or None
         The clock offset with the correlation curve it was read from.
+    agreement : DataFrame
+        Agreement for repeated measures, per joint axis and angle
+        (:func:`armtrack.validation.agreement.agreement_table`): the statistics to report;
+        the paper-style tables are for comparison with Zhou et al.
     """
 
     test: str
@@ -61,6 +66,7 @@ class Validation:
     bland_altman: pd.DataFrame
     sync: dict = field(default_factory=dict)
     lag: sync.Lag | None = None
+    agreement: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 def _sync_signal(tracked, fs: float, angles: dict):
@@ -232,4 +238,6 @@ def validate(tracked, reference: MarkerTable, *,
               "cycle_signal": driver,
               "joint_centres": centres.method, "reference": source},
         lag=lag,
+        agreement=agreement_table(test, {**tracked_joints, **tracked_angles},
+                                  {**reference_joints, **reference_angles}, cycles, fs),
     )

@@ -359,6 +359,34 @@ def realism_matrix(seeds: int) -> pd.DataFrame:
 REALISM_TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
 
 
+def statistics_calibration(repeats: int = 400) -> dict:
+    """False-positive rates at nominal 5 % of the cycle-level test and of the paper's
+    per-sample Wilcoxon, on a zero-mean AR(1) error (1-s correlation time, 5 mm) over
+    60 s at 25 Hz cut into 3-s cycles; no tracking."""
+    from scipy import stats as sps
+
+    from armtrack.validation.agreement import cycle_tests
+
+    fs, seconds, period, tau = 25.0, 60.0, 3.0, 1.0
+    n = int(fs * seconds)
+    cycles = [slice(int(k * period * fs), int((k + 1) * period * fs))
+              for k in range(int(seconds / period))]
+    rng = np.random.default_rng(15)
+    phi = np.exp(-1.0 / (fs * tau))
+    cycle_p, sample_p = [], []
+    for _ in range(repeats):
+        e = np.empty(n)
+        e[0] = rng.normal(scale=0.005)
+        shocks = rng.normal(scale=0.005 * np.sqrt(1 - phi**2), size=n)
+        for k in range(1, n):
+            e[k] = phi * e[k - 1] + shocks[k]
+        p_t, _ = cycle_tests(e, cycles)
+        cycle_p.append(p_t)
+        sample_p.append(sps.wilcoxon(e).pvalue)
+    return {"repeats": repeats, "cycle": float(np.mean(np.array(cycle_p) < 0.05)),
+            "sample": float(np.mean(np.array(sample_p) < 0.05))}
+
+
 def rate_timing_table(seeds: int) -> pd.DataFrame:
     """Simulated samples as instants or as period means, read either way, per method."""
     from armtrack.reports.summary import recording_errors
@@ -455,7 +483,7 @@ def _fmt(x, digits=2):
 
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
-           optical=None) -> str:
+           optical=None, calibration=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -597,6 +625,14 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"{len(realistic)} cells (target 0); mean ratio wrist "
                   f"{realistic[realistic.metric == 'wrist'].ratio.mean():.2f}, flexion "
                   f"{realistic[realistic.metric == 'flexion'].ratio.mean():.2f} (target <= 0.75)."]
+    if calibration is not None:
+        c = calibration
+        lines += ["", "## Validation statistics: false positives on autocorrelated errors", "",
+                  f"{c['repeats']} repeats of a zero-mean AR(1) error (1-s correlation time, "
+                  "5 mm) over 60 s at 25 Hz, 3-s cycles, nominal 5 %: the cycle-level test of "
+                  "`agreement.tsv` (`p_t_cycles`, target 3-8 %) rejects in "
+                  f"**{100 * c['cycle']:.1f} %**; the paper's per-sample Wilcoxon in "
+                  f"**{100 * c['sample']:.1f} %**."]
     if optical is not None:
         columns = ["wrist", "elbow", "shoulder", "elbow_flexion", "forearm_rotation"]
         mean = optical.groupby(["profile", "task", "method"], sort=False)[columns].mean()
@@ -703,9 +739,10 @@ def main() -> int:
     timing = rate_timing_table(args.seeds)
     matrix = realism_matrix(args.seeds)
     optical = optical_scores(args.seeds)
+    calibration = statistics_calibration()
     replay = corruption_replay(2.0 if args.quick else 10.0)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
-                  real_captures(), matrix, optical)
+                  real_captures(), matrix, optical, calibration)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

@@ -176,7 +176,12 @@ def test_validate_recovers_lag_and_agrees(tracked, tmp_path):
     assert result.sync["cycles"] >= 2
     assert result.sync["cycle_signal"].startswith("wrist, working part")
     files = write_validation(result, tmp_path / "v")
-    assert {"positions", "angles", "sync", "traces", "bland_altman", "cycles"} <= set(files)
+    assert {"positions", "angles", "sync", "traces", "bland_altman", "cycles",
+            "agreement"} <= set(files)
+    agreement = pd.read_csv(tmp_path / "v" / "agreement.tsv", sep="\t")
+    wrist = agreement[agreement.location == "wrist"]
+    assert len(wrist) == 3 and (wrist.loa_low < wrist.bias).all() and (wrist.bias < wrist.loa_high).all()
+    assert (agreement.n_cycles >= 2).all()
     assert json.loads((tmp_path / "v" / "sync.json").read_text())["lag_s"] == pytest.approx(
         result.sync["lag_s"])
     with pytest.raises(ArmtrackError, match="not overwritten"):
