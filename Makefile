@@ -32,4 +32,4 @@ lint: $(VENV)/.installed
 	$(VENV)/bin/lint-imports --no-cache
 
 clean:
-	rm -rf $(VENV) $(DEMO) reports/subjects reports/index.html reports/summary_tables.*
+	rm -rf $(VENV) $(DEMO) reports/subjects reports/index.html reports/summary_tables.* reports/summary_agreement.tsv

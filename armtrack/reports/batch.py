@@ -175,7 +175,7 @@ def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
                         test=task)
         folder = out_dir / f"{task}_{method}"
         for name in ("positions.tsv", "angles.tsv", "sync.json", "cycles.tsv",
-                     "bland_altman.tsv", "agreement.tsv"):
+                     "bland_altman.tsv", "agreement.tsv", "cycle_differences.tsv"):
             (folder / name).unlink(missing_ok=True)
         write_validation(check, folder)
         results[task] = check
@@ -286,7 +286,30 @@ tr.paper td { color: #555; font-style: italic; } .fail { color: #b00; }
 </style>"""
 
 
-def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame) -> Path:
+def collect_cycle_differences(out: Path, subjects: list[str], method: str) -> pd.DataFrame:
+    """Every subject's ``cycle_differences.tsv`` of the optical tests, with a subject column."""
+    from armtrack.reports.paper_tables import OPTICAL_ITEMS
+
+    frames = []
+    for subject in subjects:
+        for task in OPTICAL_ITEMS:
+            path = out / "subjects" / f"sub-{subject}" / f"{task}_{method}" / \
+                "cycle_differences.tsv"
+            if path.exists():
+                frames.append(pd.read_csv(path, sep="\t").assign(subject=subject))
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+_STUDY_SENTENCE = (
+    "Agreement over the subjects, from every subject's movement cycles: the bias with its "
+    "95 % CI from a mixed model with the subject as a random effect (a CI that contains 0: "
+    "no detectable bias), the 95 % limits of agreement for repeated measures (Bland & Altman "
+    "2007: where a single cycle of a new subject falls), and Wilcoxon over the subject means. "
+    "Positions in m, angles in deg.")
+
+
+def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame,
+                study: pd.DataFrame | None = None) -> Path:
     """``index.html``: a link per subject and notebook, failures, and the study summary."""
     from armtrack.reports.paper_tables import html as tables_html
 
@@ -300,7 +323,12 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
         status = "" if outcome["ok"] else (
             f" <span class='fail'>failed: {html.escape(outcome['error'] or '')}</span>")
         parts.append(f"<li>sub-{html.escape(outcome['subject'])}: {links}{status}</li>")
-    parts.append("</ul><h2>Study summary: the paper's Tables 1-5</h2>")
+    parts.append("</ul>")
+    if study is not None and len(study):
+        styled = study.style.hide(axis="index").format(precision=4)
+        parts += ["<h2>Study summary: agreement for repeated measures</h2>",
+                  f"<p>{html.escape(_STUDY_SENTENCE)}</p>", styled.to_html()]
+    parts.append("<h2>Study summary: the paper's Tables 1-5, for comparison</h2>")
     if len(rows):
         parts.append(tables_html(rows))
     else:
@@ -356,5 +384,11 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
         from armtrack.reports.paper_tables import markdown
 
         (out / "summary_tables.md").write_text(markdown(rows) + "\n")
-    write_index(out, outcomes, method, rows)
+    from armtrack.validation.agreement import study_agreement
+
+    differences = collect_cycle_differences(out, [o["subject"] for o in outcomes], method)
+    study = study_agreement(differences) if len(differences) else pd.DataFrame()
+    if len(study):
+        study.to_csv(out / "summary_agreement.tsv", sep="\t", index=False, float_format="%.6g")
+    write_index(out, outcomes, method, rows, study)
     return outcomes

@@ -33,6 +33,10 @@ def write_validation(result: Validation, out_dir: str | Path, *, figures: bool =
         result.agreement.to_csv(out / "agreement.tsv", sep="\t", index=False,
                                 float_format="%.6g")
         written["agreement"] = out / "agreement.tsv"
+    if len(result.cycle_differences):
+        result.cycle_differences.to_csv(out / "cycle_differences.tsv", sep="\t", index=False,
+                                        float_format="%.6g")
+        written["cycle_differences"] = out / "cycle_differences.tsv"
     (out / "sync.json").write_text(json.dumps(result.sync, indent=2) + "\n")
     written["sync"] = out / "sync.json"
     if figures:

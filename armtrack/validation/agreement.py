@@ -223,3 +223,56 @@ def study_bias(values: pd.DataFrame) -> dict:
     low, high = fit.conf_int().loc["Intercept"]
     return {"bias": float(fit.params["Intercept"]), "ci_low": float(low),
             "ci_high": float(high), "subjects": int(data.subject.nunique())}
+
+
+def cycle_differences(test: str, tracked: dict, reference: dict, cycles: list[slice],
+                      fs: float) -> pd.DataFrame:
+    """The mean difference of every cycle (or window) per joint axis and angle: columns
+    test, location, quantity, cycle, difference (m or deg); what a study-level analysis
+    pools over subjects."""
+    n = len(next(iter(tracked.values())))
+    units = cycles if cycles else windows(n, fs)
+    rows = []
+    for key in tracked:
+        if key not in reference:
+            continue
+        est, ref = np.asarray(tracked[key]), np.asarray(reference[key])
+        parts = ([(axis, est[:, k] - ref[:, k]) for k, axis in enumerate("xyz")]
+                 if est.ndim == 2 else [("angle", est - ref)])
+        for quantity, difference in parts:
+            for k, group in enumerate(_groups(difference, units)):
+                rows.append({"test": test, "location": key, "quantity": quantity,
+                             "cycle": k + 1, "difference": float(group.mean())})
+    return pd.DataFrame(rows, columns=["test", "location", "quantity", "cycle", "difference"])
+
+
+#: columns of the study-level agreement table
+STUDY_COLUMNS = ["test", "location", "quantity", "subjects", "cycles", "bias", "bias_ci_low",
+                 "bias_ci_high", "loa_low", "loa_high", "p_wilcoxon_subjects"]
+
+
+def study_agreement(cycles: pd.DataFrame) -> pd.DataFrame:
+    """Subject-level agreement from every subject's cycle differences (columns subject,
+    test, location, quantity, difference): the bias with its CI from a mixed model with the
+    subject as a random effect, limits of agreement for repeated measures with the subjects
+    as the groups (Bland & Altman 2007), and Wilcoxon over the subject means."""
+    import warnings
+
+    from scipy import stats
+
+    rows = []
+    for (test, location, quantity), part in cycles.groupby(["test", "location", "quantity"],
+                                                           sort=False):
+        with warnings.catch_warnings():  # boundary fits (no between-subject variance) warn
+            warnings.simplefilter("ignore")
+            bias = study_bias(part)
+        groups = [g.difference.to_numpy() for _, g in part.groupby("subject")]
+        subject_means = np.array([g.mean() for g in groups])
+        _, low, high = repeated_limits(groups) if len(groups) > 1 else (np.nan,) * 3
+        p = (float(stats.wilcoxon(subject_means).pvalue)
+             if len(subject_means) > 1 and np.any(subject_means != 0) else np.nan)
+        rows.append({"test": test, "location": location, "quantity": quantity,
+                     "subjects": len(groups), "cycles": len(part), "bias": bias["bias"],
+                     "bias_ci_low": bias["ci_low"], "bias_ci_high": bias["ci_high"],
+                     "loa_low": low, "loa_high": high, "p_wilcoxon_subjects": p})
+    return pd.DataFrame(rows, columns=STUDY_COLUMNS)

@@ -20,7 +20,7 @@ from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io.markers import MarkerTable
 from armtrack.validation import joint_centres as jc
 from armtrack.validation import stats, sync
-from armtrack.validation.agreement import agreement_table
+from armtrack.validation.agreement import agreement_table, cycle_differences
 
 JOINTS = ("wrist", "elbow", "shoulder")
 ANGLES = ("elbow_flexion", "forearm_rotation")
@@ -54,6 +54,8 @@ class Validation:
         Agreement for repeated measures, per joint axis and angle
         (:func:`armtrack.validation.agreement.agreement_table`): the statistics to report;
         the paper-style tables are for comparison with Zhou et al.
+    cycle_differences : DataFrame
+        The mean difference of every cycle per joint axis and angle (what a study pools).
     """
 
     test: str
@@ -67,6 +69,7 @@ class Validation:
     sync: dict = field(default_factory=dict)
     lag: sync.Lag | None = None
     agreement: pd.DataFrame = field(default_factory=pd.DataFrame)
+    cycle_differences: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 def _sync_signal(tracked, fs: float, angles: dict):
@@ -240,4 +243,7 @@ def validate(tracked, reference: MarkerTable, *,
         lag=lag,
         agreement=agreement_table(test, {**tracked_joints, **tracked_angles},
                                   {**reference_joints, **reference_angles}, cycles, fs),
+        cycle_differences=cycle_differences(test, {**tracked_joints, **tracked_angles},
+                                            {**reference_joints, **reference_angles}, cycles,
+                                            fs),
     )

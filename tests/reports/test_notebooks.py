@@ -2,6 +2,7 @@
 
 import json
 
+import pandas as pd
 import papermill
 import pytest
 
@@ -59,6 +60,11 @@ def test_batch_on_two_subjects(demo, tmp_path):
     index = (out / "index.html").read_text()
     assert "sub-01" in index and "sub-02" in index and "Table 2" in index
     assert "<table" in index and ">paper<" in index
+    # the statistics to report come first, the paper-style tables after them
+    assert index.index("agreement for repeated measures") < index.index("Tables 1-5")
+    study = pd.read_csv(out / "summary_agreement.tsv", sep="\t")
+    assert (study.subjects == 2).all() and {"reaching", "shrugging", "rotation"} <= set(study.test)
+    assert (study.loa_low <= study.bias).all() and (study.bias <= study.loa_high).all()
     html = (out / "subjects" / "sub-02" / "04_validate_optical.html").read_text()
     assert "<img" in html and "RMS" in html
     assert "step_validate(" not in html  # inputs hidden

@@ -111,3 +111,20 @@ def test_study_bias_from_a_mixed_model(subjects):
     npt.assert_allclose(result["bias"], frame.groupby("subject").difference.mean().mean(),
                         atol=1e-6)
     assert result["ci_low"] < result["bias"] < result["ci_high"]
+
+
+def test_study_agreement_pools_the_subjects_cycles():
+    rng = np.random.default_rng(6)
+    rows = [{"subject": f"{s:02d}", "test": "reaching", "location": "wrist", "quantity": "x",
+             "cycle": c, "difference": 0.002 + 0.001 * s + rng.normal(scale=0.001)}
+            for s in range(6) for c in range(5)]
+    frame = pd.DataFrame(rows)
+    study = ag.study_agreement(frame)
+    assert list(study.columns) == ag.STUDY_COLUMNS and study.subjects.iloc[0] == 6
+    subject_means = frame.groupby("subject").difference.mean().to_numpy()
+    npt.assert_allclose(study.p_wilcoxon_subjects.iloc[0], stats.wilcoxon(subject_means).pvalue,
+                        atol=1e-12)
+    npt.assert_allclose(study.bias.iloc[0], subject_means.mean(), atol=1e-6)
+    groups = [g.difference.to_numpy() for _, g in frame.groupby("subject")]
+    npt.assert_allclose([study.loa_low.iloc[0], study.loa_high.iloc[0]],
+                        ag.repeated_limits(groups)[1:], atol=1e-12)
