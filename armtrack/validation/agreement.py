@@ -258,6 +258,8 @@ def study_agreement(cycles: pd.DataFrame) -> pd.DataFrame:
     as the groups (Bland & Altman 2007), and Wilcoxon over the subject means."""
     import warnings
 
+    # importing statsmodels sets its own warning filters: done before ours are set below
+    import statsmodels.formula.api  # noqa: F401
     from scipy import stats
 
     rows = []
