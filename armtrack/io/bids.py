@@ -23,6 +23,11 @@ from armtrack.core.errors import ArmtrackError
 from armtrack.io.tsv import column_decimals, format_table
 from armtrack.io.units import INTERNAL_UNITS, unit_factor
 
+#: ``_motion.json`` field saying how an IMU recording's rates relate to their rows:
+#: ``instant`` (the rate at the row's time) or ``interval`` (the mean over the period ending
+#: there)
+SAMPLE_TIMING_FIELD = "SampleTiming"
+
 __all__ = [
     "TrackedPoint",
     "Recording",

@@ -179,7 +179,7 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         sampling_frequency=float(fs), points=points, task=task, tracking_system="imu",
         metadata={"Manufacturer": "armtrack simulator", "ManufacturersModelName": "MT9B-like",
                   "TaskDescription": f"simulated {task}", "TrackedPointsCount": 2,
-                  "SoftwareFilters": "n/a", "SampleTiming": sample_timing})
+                  "SoftwareFilters": "n/a", bids.SAMPLE_TIMING_FIELD: sample_timing})
 
     lengths = measured_lengths(true_geometry, realism, extra[1])
     info = {

@@ -222,15 +222,11 @@ def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str):
     return acc, gyr, mag, report
 
 
-#: the ``_motion.json`` field that says how a recording's rates relate to their rows
-SAMPLE_TIMING_FIELD = "SampleTiming"
-
-
 def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None) -> str:
     """How the recording's rates are timed: as given, else its sidecar's
-    :data:`SAMPLE_TIMING_FIELD`, else ``interval`` (real sensors report the mean over the
-    sample period ending at each row)."""
-    timing = rate_timing or recording.metadata.get(SAMPLE_TIMING_FIELD) or "interval"
+    :data:`armtrack.io.bids.SAMPLE_TIMING_FIELD`, else ``interval`` (real sensors report
+    the mean over the sample period ending at each row)."""
+    timing = rate_timing or recording.metadata.get(bids.SAMPLE_TIMING_FIELD) or "interval"
     if timing not in orientation.RATE_TIMINGS:
         raise ArmtrackError(recording.path or "recording", f"unknown rate timing {timing!r} "
                             f"(known: {', '.join(orientation.RATE_TIMINGS)})")

@@ -186,6 +186,23 @@ def quantity_agreement(estimate: np.ndarray, reference: np.ndarray, cycles: list
     return out
 
 
+def _scalar_series(tracked: dict, reference: dict, cycles: list[slice], fs: float):
+    """``(location, quantity, estimate (N,), reference (N,))`` for every joint axis and
+    angle both dicts hold, and the cycles to use (:data:`WINDOW`-s windows without)."""
+    n = len(next(iter(tracked.values())))
+    units = cycles if cycles else windows(n, fs)
+    series = []
+    for key in tracked:
+        if key not in reference:
+            continue
+        est, ref = np.asarray(tracked[key]), np.asarray(reference[key])
+        if est.ndim == 2:
+            series += [(key, axis, est[:, k], ref[:, k]) for k, axis in enumerate("xyz")]
+        else:
+            series.append((key, "angle", est, ref))
+    return series, units
+
+
 def agreement_table(test: str, tracked: dict, reference: dict, cycles: list[slice],
                     fs: float) -> pd.DataFrame:
     """``agreement.tsv``: one row per joint axis (positions, m) and per angle (deg).
@@ -193,18 +210,9 @@ def agreement_table(test: str, tracked: dict, reference: dict, cycles: list[slic
     ``tracked`` and ``reference`` map joints to (N, 3) and angles to (N,); without cycles
     the statistics use :data:`WINDOW`-s windows.
     """
-    n = len(next(iter(tracked.values())))
-    units = cycles if cycles else windows(n, fs)
-    rows = []
-    for key in tracked:
-        if key not in reference:
-            continue
-        est, ref = np.asarray(tracked[key]), np.asarray(reference[key])
-        parts = ([(axis, est[:, k], ref[:, k]) for k, axis in enumerate("xyz")]
-                 if est.ndim == 2 else [("angle", est, ref)])
-        for quantity, e, r in parts:
-            rows.append({"test": test, "location": key, "quantity": quantity,
-                         **quantity_agreement(e, r, units)})
+    series, units = _scalar_series(tracked, reference, cycles, fs)
+    rows = [{"test": test, "location": location, "quantity": quantity,
+             **quantity_agreement(e, r, units)} for location, quantity, e, r in series]
     return pd.DataFrame(rows, columns=AGREEMENT_COLUMNS)
 
 
@@ -230,19 +238,11 @@ def cycle_differences(test: str, tracked: dict, reference: dict, cycles: list[sl
     """The mean difference of every cycle (or window) per joint axis and angle: columns
     test, location, quantity, cycle, difference (m or deg); what a study-level analysis
     pools over subjects."""
-    n = len(next(iter(tracked.values())))
-    units = cycles if cycles else windows(n, fs)
-    rows = []
-    for key in tracked:
-        if key not in reference:
-            continue
-        est, ref = np.asarray(tracked[key]), np.asarray(reference[key])
-        parts = ([(axis, est[:, k] - ref[:, k]) for k, axis in enumerate("xyz")]
-                 if est.ndim == 2 else [("angle", est - ref)])
-        for quantity, difference in parts:
-            for k, group in enumerate(_groups(difference, units)):
-                rows.append({"test": test, "location": key, "quantity": quantity,
-                             "cycle": k + 1, "difference": float(group.mean())})
+    series, units = _scalar_series(tracked, reference, cycles, fs)
+    rows = [{"test": test, "location": location, "quantity": quantity, "cycle": k + 1,
+             "difference": float(group.mean())}
+            for location, quantity, e, r in series
+            for k, group in enumerate(_groups(e - r, units))]
     return pd.DataFrame(rows, columns=["test", "location", "quantity", "cycle", "difference"])
 
 

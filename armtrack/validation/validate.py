@@ -18,11 +18,11 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io.markers import MarkerTable
+from armtrack.io.track_table import JOINTS
 from armtrack.validation import joint_centres as jc
 from armtrack.validation import stats, sync
 from armtrack.validation.agreement import agreement_table, cycle_differences
 
-JOINTS = ("wrist", "elbow", "shoulder")
 ANGLES = ("elbow_flexion", "forearm_rotation")
 START_SECONDS = 2.0
 
