@@ -75,7 +75,7 @@ def _track(dataset, subject, task, method, out_dir):
     recording = bids.read_motion(_imu(dataset, subject, task))
     lam = _lambda(out_dir, subject) if method == "zhou2008" else None
     return recording, track_for_tables(recording, subject_lengths(dataset, subject), method,
-                                       lam)
+                                       lam, task)
 
 
 def step_calibrate_lambda(dataset, subject, out_dir, method: str = "zhou2008"):

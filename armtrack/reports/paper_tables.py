@@ -3,7 +3,8 @@
 For each subject: reaching, shrugging and rotation are tracked and validated against the
 optical reference (Tables 2-5); circle and rectangle go through the designed-paths
 analysis (Table 1).  Each method is run: ``armtrack`` (default) and ``zhou2008`` (the
-paper's pipeline with λ fitted on the subject's ``lambdacal`` session).  Rows are means over
+paper's pipeline: λ fitted on the subject's ``lambdacal`` session and applied in the
+shrugging test, the shoulder-originated frame in the others, as the paper did).  Rows are means over
 subjects.
 """
 
@@ -55,7 +56,7 @@ def subject_rows(root: Path, subject: str, lengths, method: str, lambdas: dict) 
         if not files:
             return None, None
         recording = bids.read_motion(files[0])
-        result = track_for_tables(recording, lengths, method, lam)
+        result = track_for_tables(recording, lengths, method, lam, task)
         return files[0], result
 
     for task, shape in (("circle", "circle"), ("rectangle", "rectangle")):

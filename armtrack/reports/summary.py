@@ -10,6 +10,7 @@ import pandas as pd
 from armtrack.core.errors import ArmtrackError, quietly
 from armtrack.io import bids
 from armtrack.tracking import pipeline as tracking
+from armtrack.tracking import zhou2008
 from armtrack.validation.metrics import aligned_position_errors, rms
 
 
@@ -56,13 +57,17 @@ def subject_lambda(root: Path, subject: str, lengths, cache: dict):
 
 
 def track_for_tables(recording: bids.Recording, lengths: tuple[float, float], method: str,
-                     lambda_calibration=None) -> tracking.TrackResult:
-    """Track as the batch tables do: warnings silenced, and ``zhou2008`` with the subject's
-    λ, or with its shoulder held fixed where the subject has no λ calibration."""
+                     lambda_calibration=None, task: str | None = None) -> tracking.TrackResult:
+    """Track as the batch tables do: warnings silenced, and ``zhou2008`` as the paper ran it:
+    the λ estimator in the tests where the shoulder moves (shrugging; any task when ``task``
+    is not known), the shoulder-originated frame elsewhere, and a fixed shoulder where the
+    subject has no λ calibration."""
     options = {}
     if method == "zhou2008":
-        options = ({"lambda_calibration": lambda_calibration}
-                   if lambda_calibration is not None else {"shoulder_mode": "fixed"})
+        uses_lambda = (lambda_calibration is not None
+                       and (task is None or task in zhou2008.SHOULDER_ESTIMATOR_TASKS))
+        options = ({"lambda_calibration": lambda_calibration} if uses_lambda
+                   else {"shoulder_mode": "fixed"})
     return quietly(tracking.track, recording, *lengths, method, **options)
 
 
@@ -93,7 +98,7 @@ def summarise_dataset(root: Path, methods=tracking.METHODS) -> pd.DataFrame:
         for method in methods:
             lam = subject_lambda(root, subject, lengths, lambdas) if method == "zhou2008" \
                 else None
-            result = track_for_tables(recording, lengths, method, lam)
+            result = track_for_tables(recording, lengths, method, lam, ent.get("task"))
             row = {"task": ent.get("task"), "method": method, "subject": subject}
             if truth is not None:
                 row.update(recording_errors(result, truth))

@@ -11,7 +11,9 @@ import numpy as np
 
 from armtrack.core.errors import ArmtrackError
 
-LAMBDA_FORMAT = "armtrack-lambda/1"
+LAMBDA_FORMAT = "armtrack-lambda/2"
+#: formats whose λ came from another reading of the paper (double integrals from the start)
+OLD_FORMATS = ("armtrack-lambda/1",)
 
 
 @dataclass
@@ -36,6 +38,8 @@ class LambdaCalibration:
         m, as used for the fit.
     orientation_method : str
         Tracking method whose orientations made ``Sa`` and ``Sb``.
+    gyro_reading, integral_reading : str
+        The readings of the paper it was fitted with (:class:`zhou2008.PaperReading`).
     created : str
         ISO date and time.
     """
@@ -50,6 +54,8 @@ class LambdaCalibration:
     upper_arm_length: float
     forearm_length: float
     orientation_method: str = "zhou2008"
+    gyro_reading: str = "rest-offset"
+    integral_reading: str = "still-windows-highpass"
     created: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(
         timespec="seconds"))
     format: str = LAMBDA_FORMAT
@@ -71,6 +77,9 @@ class LambdaCalibration:
             data = json.loads(path.read_text())
         except json.JSONDecodeError as exc:
             raise ArmtrackError(path, f"invalid JSON ({exc.msg})") from None
+        if isinstance(data, dict) and data.get("format") in OLD_FORMATS:
+            raise ArmtrackError(path, f"λ calibration of an older armtrack ({data['format']}, "
+                                "double integrals from the start); run calibrate-lambda again")
         if not isinstance(data, dict) or data.get("format") != LAMBDA_FORMAT:
             raise ArmtrackError(path, f"not an armtrack λ calibration (format {LAMBDA_FORMAT})")
         try:

@@ -234,28 +234,24 @@ def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None) ->
 
 
 def _orientations(method: str, arrays: dict, fs: float, start: int,
-                  rate_timing: str = "interval") -> dict[str, np.ndarray]:
+                  rate_timing: str = "interval",
+                  reading: zhou2008.PaperReading | None = None) -> dict[str, np.ndarray]:
     if method != "zhou2008":
         # instantaneous rates are fed at mid-step (armtrack); plain VQF takes them as they are
         quats = orientation.vqf_orientations([(g, a, m) for a, g, m in arrays.values()], fs,
                                              midpoint=method == "armtrack"
                                              and rate_timing == "instant")
         return dict(zip(arrays, quats, strict=True))
-    quats = {}
-    for name, (acc, gyr, mag) in arrays.items():
-        acc_f = signals.lowpass(acc, fs, signals.PAPER_ACC_LOWPASS_HZ)
-        gyr_f = signals.highpass(gyr, fs, signals.PAPER_GYR_HIGHPASS_HZ)
-        initial = orientation.initial_orientation(acc_f[:start],
-                                                  None if mag is None else mag[:start])
-        quats[name] = orientation.strapdown(gyr_f, fs, initial, rule="paper")
-    return quats
+    gyro_reading = (reading or zhou2008.PaperReading()).gyro
+    return {name: zhou2008.paper_orientation(acc, gyr, mag, fs, start, gyro_reading)
+            for name, (acc, gyr, mag) in arrays.items()}
 
 
 def _track_segment(method, arrays, fs, start, calib, source, quats=None,
-                   rate_timing: str = "interval"):
+                   rate_timing: str = "interval", reading=None):
     """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
     if quats is None:
-        quats = _orientations(method, arrays, fs, start, rate_timing)
+        quats = _orientations(method, arrays, fs, start, rate_timing, reading)
     if calib is None:
         calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
                                             functional=method != "zhou2008", source=source)
@@ -276,7 +272,8 @@ def _sensor_motion(mode, arrays, quats, fs, start):
                                   gyr_u, gyr_f, fs, start)
 
 
-def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, source, motion):
+def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, source, motion,
+                   reading=None):
     """The shoulder path (N, 3), m, once the segment orientations are known, and the
     smoother's weights (N,) and zero-velocity flags (N,) (None unless it ran)."""
     if mode == "fixed":
@@ -285,7 +282,8 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
     arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
                               gyr_u, gyr_f, fs, lengths[0], lengths[1], start)
     if mode == "lambda":
-        return zhou2008.paper_shoulder(arm, lam.lam), None
+        return zhou2008.paper_shoulder(arm, lam.lam,
+                                       (reading or zhou2008.PaperReading()).integral), None
     estimate = shoulder.estimate_shoulder(arm, source=source, motion=motion)
     return estimate.path, estimate.parts
 
@@ -293,7 +291,8 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
 def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
           method: str = DEFAULT_METHOD, *, shoulder_mode: str | None = None,
           lambda_calibration: LambdaCalibration | None = None,
-          rate_timing: str | None = None) -> TrackResult:
+          rate_timing: str | None = None,
+          paper_reading: zhou2008.PaperReading | None = None) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -316,6 +315,11 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         (real sensors' decimation filters); ``instant``: the rate at that time (an idealised
         simulator).  From the recording's sidecar (``SampleTiming``) when not given, else
         ``interval``.
+    paper_reading : zhou2008.PaperReading, optional
+        How ``zhou2008`` reads the paper's gyroscope filter and double integrals (its
+        module docstring); the chosen readings by default.  The paper itself gives wrist and
+        elbow in the shoulder-originated frame where the shoulder is held still (reaching,
+        rotation, designed paths): ``shoulder_mode="fixed"`` reproduces that protocol.
 
     Returns
     -------
@@ -342,6 +346,13 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         if lambda_calibration.orientation_method != method:
             warnings.warn(f"{source}: λ was fitted with the {lambda_calibration.orientation_method}"
                           f" orientation pipeline, tracking uses {method}", ArmtrackWarning,
+                          stacklevel=2)
+        reading = paper_reading or zhou2008.PaperReading()
+        fitted_with = zhou2008.PaperReading(lambda_calibration.gyro_reading,
+                                            lambda_calibration.integral_reading)
+        if fitted_with != reading:
+            warnings.warn(f"{source}: λ was fitted with another reading of the paper "
+                          f"({fitted_with}) than tracking uses ({reading})", ArmtrackWarning,
                           stacklevel=2)
     timing = rate_timing_of(recording, rate_timing)
     points = check_imu(recording)
@@ -375,14 +386,15 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         first = calib is None
         # later stretches have no static start: nothing pins their shoulder
         shoulder_start = start if first else 0
-        quats = _orientations(method, part, fs, start if first else 1, timing)
+        quats = _orientations(method, part, fs, start if first else 1, timing, paper_reading)
         motion = _sensor_motion(mode, part, quats, fs, shoulder_start)
         _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
                                            source, quats)
         upper[seg], fore[seg], heading[seg] = u, f, h
         shoulder_path[seg], parts = _shoulder_path(mode, part, quats, u, f, fs, shoulder_start,
                                                    (upper_arm_length, forearm_length),
-                                                   lambda_calibration, source, motion)
+                                                   lambda_calibration, source, motion,
+                                                   paper_reading)
         if parts is not None:
             shoulder_weight[seg], shoulder_rest[seg] = parts.weight, parts.rest
     thorax = kinematics.thorax_frame(upper[:start])
@@ -432,9 +444,33 @@ def segment_lengths(motion_tsv: Path, upper_arm_length: float | None,
     return values[0], values[1]
 
 
+def lambda_regression(recording: bids.Recording, upper_arm_length: float,
+                      forearm_length: float, *, degree: int = 3, method: str = "zhou2008",
+                      paper_reading: zhou2008.PaperReading | None = None) -> zhou2008.LambdaFit:
+    """The regression of eq. (9) on a recording, without vetting it (see
+    :func:`calibrate_lambda`): λ, its residuals and the derivatives it was fitted to."""
+    source = str(recording.path or "recording")
+    fs = recording.sampling_frequency
+    points = check_imu(recording)
+    arrays = {}
+    for name, point in points.items():
+        acc, gyr, mag, _ = sensor_arrays(point, fs, source)
+        arrays[name] = (acc, gyr, mag)
+    start = int(round(calibration.START_DURATION * fs))
+    quats, upper, fore, _, _ = _track_segment(method, arrays, fs, start, None, source,
+                                              rate_timing=rate_timing_of(recording),
+                                              reading=paper_reading)
+    (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+    arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
+                              gyr_u, gyr_f, fs, upper_arm_length, forearm_length, start)
+    terms = zhou2008.paper_terms(arm, (paper_reading or zhou2008.PaperReading()).integral)
+    return zhou2008.fit_lambda(terms.sa_without_shoulder, terms.sb, fs, degree)
+
+
 def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
                      *, degree: int = 3, min_repetitions: int = zhou2008.MIN_REPETITIONS,
-                     method: str = "zhou2008") -> LambdaCalibration:
+                     method: str = "zhou2008",
+                     paper_reading: zhou2008.PaperReading | None = None) -> LambdaCalibration:
     """Fit the paper's λ on a calibration recording (shoulder still, ~20 repetitions).
 
     ``method`` is the orientation pipeline whose free accelerations and segment angles make
@@ -457,22 +493,13 @@ def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm
     if reps < min_repetitions:
         raise ArmtrackError(source, f"only {reps} repetitions found; a λ calibration needs at "
                             f"least {min_repetitions} (the paper used about 20)")
-    fs = recording.sampling_frequency
-    points = check_imu(recording)
-    arrays = {}
-    for name, point in points.items():
-        acc, gyr, mag, _ = sensor_arrays(point, fs, source)
-        arrays[name] = (acc, gyr, mag)
-    start = int(round(calibration.START_DURATION * fs))
-    quats, upper, fore, _, _ = _track_segment(method, arrays, fs, start, None, source,
-                                              rate_timing=rate_timing_of(recording))
-    (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
-    arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
-                              gyr_u, gyr_f, fs, upper_arm_length, forearm_length, start)
-    sa, sb, _ = zhou2008.paper_terms(arm)
-    lam, residual = zhou2008.fit_lambda(sa, sb, fs, degree)
+    reading = paper_reading or zhou2008.PaperReading()
+    fit = lambda_regression(recording, upper_arm_length, forearm_length, degree=degree,
+                            method=method, paper_reading=reading)
     return LambdaCalibration(
-        lam=[float(v) for v in lam], degree=degree, residual_rms=[float(v) for v in residual],
-        source=str(recording.path or ""), subject=recording.subject, sampling_frequency=fs,
+        lam=[float(v) for v in fit.lam], degree=degree,
+        residual_rms=[float(v) for v in fit.residual_rms], source=str(recording.path or ""),
+        subject=recording.subject, sampling_frequency=recording.sampling_frequency,
         repetitions=reps, upper_arm_length=upper_arm_length, forearm_length=forearm_length,
-        orientation_method=method)
+        orientation_method=method, gyro_reading=reading.gyro,
+        integral_reading=reading.integral)

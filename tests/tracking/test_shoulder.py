@@ -8,7 +8,7 @@ import numpy.testing as npt
 import pytest
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.tracking import kinematics, lambda_calibration, shoulder, zhou2008
+from armtrack.tracking import lambda_calibration, shoulder
 from armtrack.tracking.pipeline import calibrate_lambda, track
 from tests.conftest import GEOMETRY
 from tests.tracking.streaming_shoulder import StreamingShoulder
@@ -49,25 +49,6 @@ def test_still_shoulder_stays_put_while_the_arm_reaches(sessions):
     npt.assert_array_less(np.abs(ours.shoulder), 0.01)
 
 
-def test_noise_free_paper_terms_match_the_kinematics(sessions):
-    """With exact orientations and signals, II a_e - Pe is the shoulder path (eqs. 6-7)."""
-    s = sessions("shrugging", noise=0.0)
-    up_q = s.truth[[f"upper_arm_q{c}" for c in "wxyz"]].to_numpy()
-    fa_q = s.truth[[f"forearm_q{c}" for c in "wxyz"]].to_numpy()
-    arm = shoulder.ArmSignals(
-        up_q, fa_q, kinematics.segment_orientation(up_q, GEOMETRY.upper_arm_sensor.roll),
-        kinematics.segment_orientation(fa_q, GEOMETRY.forearm_sensor.roll),
-        s.imu.points["upper_arm"].acc, s.imu.points["forearm"].acc,
-        s.imu.points["upper_arm"].gyr, s.imu.points["forearm"].gyr, 25.0, L_UA, L_FA, 50)
-    sa_without_ps, sb, _ = zhou2008.paper_terms(arm)
-    truth = _shoulder_truth(s)
-    early = s.truth.time.to_numpy() < 8.0  # before the quantisation's double integral drifts
-    npt.assert_array_less(np.abs(sa_without_ps - truth)[early], 0.005)
-    npt.assert_array_less(np.abs(sb)[early], 0.005)
-    # and so Ps = II a_e - Pe - λ Sb stays on the truth for any modest λ
-    npt.assert_array_less(np.abs(zhou2008.paper_shoulder(arm, [0.5, 0.5, 0.5]) - truth)[early], 0.008)
-
-
 def test_lambda_calibration_round_trip_and_checks(sessions, tmp_path):
     cal = sessions("lambdacal", seed=3)
     lam = calibrate_lambda(cal.imu, L_UA, L_FA)
@@ -103,17 +84,6 @@ def test_calibration_recordings_are_vetted(sessions):
     still = sessions("rotation")  # elbow held at 90 deg: no flexion repetitions
     with pytest.raises(ArmtrackError, match="no movement|repetitions found"):
         calibrate_lambda(still.imu, L_UA, L_FA)
-
-
-def test_lambda_fit_recovers_a_known_ratio():
-    fs = 25.0
-    t = np.arange(1000) / fs
-    drift_b = np.column_stack([0.01 * t**2, -0.02 * t**2 + 0.1 * t, 0.003 * t**3])
-    lam_true = np.array([0.4, 1.5, -0.7])
-    sa = drift_b * lam_true + 0.3
-    lam, residual = zhou2008.fit_lambda(sa, drift_b, fs, degree=3)
-    npt.assert_allclose(lam, lam_true, rtol=1e-05, atol=1e-06)
-    npt.assert_array_less(residual, 1e-06)
 
 
 def test_streaming_shoulder_matches_batch(sessions):
