@@ -221,6 +221,27 @@ def shoulder_smoother(time, path, weight, rest):
     return _done(fig)
 
 
+def lambda_regression(time, sa_rate, sb_rate, lam):
+    """The paper's λ fit (eq. 9): per world axis, ``dSa/dt`` against ``dSb/dt`` (m/s) with
+    the fitted slope λ, and the residual ``dSa/dt - λ dSb/dt`` over time (s)."""
+    lam = np.asarray(lam, dtype=float)
+    fig, axes = plt.subplots(2, 3, figsize=(11, 5.5))
+    for k, axis_name in enumerate(_AXES):
+        ax = axes[0, k]
+        ax.plot(sb_rate[:, k], sa_rate[:, k], ".", ms=1.5, alpha=0.4, color="C0")
+        reach = np.nanmax(np.abs(sb_rate[:, k])) if len(sb_rate) else 1.0
+        ax.plot([-reach, reach], [-lam[k] * reach, lam[k] * reach], color="C3",
+                label=f"λ{k + 1}{k + 1} = {lam[k]:.3f}")
+        ax.set_xlabel(f"dSb/dt, {axis_name} (m/s)")
+        ax.set_ylabel(f"dSa/dt, {axis_name} (m/s)")
+        ax.legend(fontsize=8)
+        axes[1, k].plot(time, sa_rate[:, k] - lam[k] * sb_rate[:, k], lw=0.6, color="C2")
+        axes[1, k].set_xlabel("time (s)")
+        axes[1, k].set_ylabel("residual (m/s)")
+    fig.tight_layout()
+    return _done(fig)
+
+
 def sync_correlation(candidates_s, scores, best_s: float, signal: str = ""):
     """Normalised cross-correlation against the clock offset tried; the chosen offset marked."""
     fig, ax = plt.subplots(figsize=(8, 2.8))

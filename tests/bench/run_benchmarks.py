@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from armtrack.core.errors import ArmtrackWarning
+from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.geometry import rigid_transform
 from armtrack.io import bids
 from armtrack.simulate import ArmGeometry, SensorMount, simulate_task
-from armtrack.tracking import orientation
-from armtrack.tracking.pipeline import calibrate_lambda, track
+from armtrack.tracking import orientation, zhou2008
+from armtrack.tracking.pipeline import calibrate_lambda, lambda_regression, track
 from armtrack.validation.broad import broad_errors
 from armtrack.validation.metrics import aligned_position_errors, rms
 
@@ -52,14 +52,21 @@ def random_geometry(rng: np.random.Generator) -> ArmGeometry:
         facing=rng.uniform(-np.pi, np.pi), shoulder_height=rng.uniform(1.0, 1.1))
 
 
-#: (label, tracking method, shoulder mode, λ orientation pipeline)
+#: (label, tracking method, shoulder mode, λ orientation pipeline); "paper": the paper's
+#: protocol, λ where the shoulder moves (shrugging), shoulder-originated elsewhere
 VARIANTS = (
     ("armtrack", "armtrack", "estimate", None),
     ("armtrack, fixed shoulder", "armtrack", "fixed", None),
     ("vqf", "vqf", "fixed", None),
-    ("zhou2008", "zhou2008", "lambda", "zhou2008"),
+    ("zhou2008", "zhou2008", "paper", "zhou2008"),
+    ("zhou2008, λ everywhere", "zhou2008", "lambda", "zhou2008"),
     ("λ on armtrack orientation", "armtrack", "lambda", "armtrack"),
 )
+
+
+def paper_mode(task: str) -> str:
+    """The shoulder mode of the paper's protocol for a task."""
+    return "lambda" if task in zhou2008.SHOULDER_ESTIMATOR_TASKS else "fixed"
 
 
 def _quiet(function, *args, **kwargs):
@@ -86,11 +93,12 @@ def accuracy(seeds: int, rates, noises) -> pd.DataFrame:
                     refs = {j: truth[[f"{j}_{a}" for a in "xyz"]].to_numpy()
                             for j in ("wrist", "elbow", "shoulder")}
                     for label, method, mode, lam_method in VARIANTS:
-                        if task not in SHOULDER_TASKS and label not in ("armtrack", "vqf",
-                                                                        "zhou2008"):
+                        if task not in SHOULDER_TASKS and label not in (
+                                "armtrack", "vqf", "zhou2008", "zhou2008, λ everywhere"):
                             continue
                         result = _quiet(track, session.imu, *lengths, method,
-                                        shoulder_mode=mode,
+                                        shoulder_mode=paper_mode(task) if mode == "paper"
+                                        else mode,
                                         lambda_calibration=lambdas.get(lam_method))
                         est = {j: getattr(result, j) for j in refs}
                         transform = rigid_transform(np.vstack(list(est.values())),
@@ -301,12 +309,14 @@ def _scored(result, truth) -> dict:
 def optical_scores(seeds: int) -> pd.DataFrame:
     """The paper's scoring: the optical tests (reaching, shrugging, rotation) validated
     against the simulated optical markers (sync, rigid alignment, joint centres from the
-    markers), ideal and realistic profiles, armtrack and plain VQF, 25 Hz."""
+    markers), ideal and realistic profiles, armtrack, plain VQF and zhou2008 (the paper's
+    protocol, λ from a separate still-shoulder session), 25 Hz."""
     from armtrack.io.markers import from_recording
     from armtrack.simulate import Realism
     from armtrack.validation.validate import validate
 
     rows = []
+    lambdas = {"ideal": {}, "realistic": {}}
     for profile in ("ideal", "realistic"):
         for task in ("reaching", "shrugging", "rotation"):
             for seed in range(seeds):
@@ -315,9 +325,18 @@ def optical_scores(seeds: int) -> pd.DataFrame:
                                  realism=Realism.profile(profile))
                 lengths = session.info["measured_lengths_m"]
                 optical = from_recording(session.optical)
-                for method in ("armtrack", "vqf"):
+                if seed not in lambdas[profile]:
+                    cal = _quiet(simulate_task, "lambdacal", geometry, fs=25.0, seed=500 + seed,
+                                 optical=False, realism=Realism.profile(profile))
+                    c = cal.info["measured_lengths_m"]
+                    lambdas[profile][seed] = _subject_lambda(
+                        cal, (c["upper_arm_length"], c["forearm_length"]))[0]
+                for method in ("armtrack", "vqf", "zhou2008"):
+                    options = ({"shoulder_mode": paper_mode(task),
+                                "lambda_calibration": lambdas[profile][seed]}
+                               if method == "zhou2008" else {})
                     result = _quiet(track, session.imu, lengths["upper_arm_length"],
-                                    lengths["forearm_length"], method)
+                                    lengths["forearm_length"], method, **options)
                     check = _quiet(validate, result, optical, test=task)
                     row = {"profile": profile, "task": task, "seed": seed, "method": method}
                     for _, r in check.positions.iterrows():
@@ -357,6 +376,134 @@ def realism_matrix(seeds: int) -> pd.DataFrame:
 
 
 REALISM_TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
+
+#: issue 13's targets on the idealised profile (the paper x 2, cm / deg); realistic: paper x 3
+ZHOU_TARGETS_IDEAL = {("reaching", "wrist"): 1.4, ("reaching", "elbow"): 2.0,
+                      ("reaching", "flexion"): 4.8, ("rotation", "rotation"): 9.7,
+                      ("shrugging", "shoulder"): 0.8, ("shrugging", "wrist"): 1.4,
+                      ("shrugging", "elbow"): 1.0, ("circle", "wrist"): 3.0,
+                      ("rectangle", "wrist"): 3.0}
+ZHOU_PAPER = {("reaching", "wrist"): 0.7, ("reaching", "elbow"): 1.0,
+              ("reaching", "flexion"): 2.41, ("rotation", "rotation"): 4.83,
+              ("shrugging", "shoulder"): 0.4, ("shrugging", "wrist"): 0.7,
+              ("shrugging", "elbow"): 0.5, ("circle", "wrist"): 1.5, ("rectangle", "wrist"): 1.2}
+
+
+def _subject_lambda(session, lengths, reading=None):
+    """λ of a calibration session: vetted as a user's would be; where the vetting refuses it
+    (armtrack's smoother sees the shoulder move), the bare regression, counted."""
+    try:
+        return _quiet(calibrate_lambda, session.imu, *lengths, paper_reading=reading), False
+    except ArmtrackError:
+        fit = _quiet(lambda_regression, session.imu, *lengths, paper_reading=reading)
+        from armtrack.tracking.lambda_calibration import LambdaCalibration
+        reading = reading or zhou2008.PaperReading()
+        return LambdaCalibration(lam=list(fit.lam), degree=3, residual_rms=list(fit.residual_rms),
+                                 source="", subject=None, sampling_frequency=25.0,
+                                 repetitions=0, upper_arm_length=lengths[0],
+                                 forearm_length=lengths[1], gyro_reading=reading.gyro,
+                                 integral_reading=reading.integral), True
+
+
+def zhou2008_table(seeds: int) -> pd.DataFrame:
+    """zhou2008 at 25 Hz on both profiles, λ fitted on a separate still-shoulder session of
+    the same subject (same profile), with the lengths a tape measure gives: the paper's
+    protocol and the estimator everywhere, against the truth."""
+    from armtrack.simulate import Realism
+
+    rows = []
+    for profile in ("ideal", "realistic"):
+        realism = Realism.profile(profile)
+        for seed in range(seeds):
+            geometry = random_geometry(np.random.default_rng(1000 + seed))
+            cal = _quiet(simulate_task, "lambdacal", geometry, fs=25.0, seed=500 + seed,
+                         optical=False, realism=realism)
+            c = cal.info["measured_lengths_m"]
+            lam, refused = _subject_lambda(cal, (c["upper_arm_length"], c["forearm_length"]))
+            for task in TASKS:
+                session = _quiet(simulate_task, task, geometry, fs=25.0, seed=seed,
+                                 optical=False, duration=DURATION.get(task), realism=realism)
+                m = session.info["measured_lengths_m"]
+                for protocol, mode in (("paper protocol", paper_mode(task)),
+                                       ("λ everywhere", "lambda")):
+                    result = _quiet(track, session.imu, m["upper_arm_length"],
+                                    m["forearm_length"], "zhou2008", shoulder_mode=mode,
+                                    lambda_calibration=lam)
+                    rows.append({"profile": profile, "task": task, "seed": seed,
+                                 "protocol": protocol, "vetting refused λ session": refused,
+                                 **_scored(result, session.truth)})
+    return pd.DataFrame(rows)
+
+
+def zhou2008_readings(seeds: int) -> pd.DataFrame:
+    """Each reading of the paper alone (the other as chosen), ideal profile, 25 Hz."""
+    readings = [zhou2008.PaperReading(gyro=g) for g in zhou2008.GYRO_READINGS]
+    readings += [zhou2008.PaperReading(integral=i) for i in zhou2008.INTEGRAL_READINGS[1:]]
+    rows = []
+    for reading in readings:
+        for seed in range(seeds):
+            geometry = random_geometry(np.random.default_rng(1000 + seed))
+            lengths = (geometry.upper_arm_length, geometry.forearm_length)
+            cal = _quiet(simulate_task, "lambdacal", geometry, fs=25.0, seed=500 + seed,
+                         optical=False)
+            lam, _ = _subject_lambda(cal, lengths, reading)
+            row = {"gyro": reading.gyro, "integral": reading.integral, "seed": seed}
+            for task, mode in (("reaching", "fixed"), ("circle", "fixed"),
+                               ("shrugging", "lambda"), ("reaching", "lambda")):
+                session = _quiet(simulate_task, task, geometry, fs=25.0, seed=seed,
+                                 optical=False, duration=DURATION.get(task))
+                scored = _scored(_quiet(track, session.imu, *lengths, "zhou2008",
+                                        shoulder_mode=mode, lambda_calibration=lam,
+                                        paper_reading=reading), session.truth)
+                if mode == "fixed":
+                    row[f"{task} wrist"] = scored["wrist"]
+                    row[f"{task} flexion"] = scored["flexion"]
+                else:
+                    row[f"{task} λ {'shoulder' if task == 'shrugging' else 'wrist'}"] = \
+                        scored["shoulder" if task == "shrugging" else "wrist"]
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def lambda_transfer(seeds: int) -> pd.DataFrame:
+    """λ fitted on one still-shoulder session applied to another of the same subject."""
+    from armtrack.simulate import Realism
+
+    rows = []
+    for profile in ("ideal", "realistic"):
+        realism = Realism.profile(profile)
+        for seed in range(seeds):
+            geometry = random_geometry(np.random.default_rng(1000 + seed))
+            fits, lams = [], []
+            for cal_seed in (500 + seed, 600 + seed):
+                cal = _quiet(simulate_task, "lambdacal", geometry, fs=25.0, seed=cal_seed,
+                             optical=False, realism=realism)
+                c = cal.info["measured_lengths_m"]
+                lengths = (c["upper_arm_length"], c["forearm_length"])
+                fits.append(_quiet(lambda_regression, cal.imu, *lengths))
+                lams.append(_subject_lambda(cal, lengths)[0])
+            second = fits[1]
+
+            def residual(lam, fit=second):
+                return float(np.mean(np.sqrt(np.mean((fit.sa_rate - np.asarray(lam)
+                                                      * fit.sb_rate) ** 2, axis=0))))
+
+            session = _quiet(simulate_task, "shrugging", geometry, fs=25.0, seed=seed,
+                             optical=False, realism=realism)
+            m = session.info["measured_lengths_m"]
+            shoulder_cm = [_scored(_quiet(track, session.imu, m["upper_arm_length"],
+                                          m["forearm_length"], "zhou2008",
+                                          lambda_calibration=lam), session.truth)["shoulder"]
+                           for lam in lams]
+            rows.append({"profile": profile, "seed": seed,
+                         "λ difference": float(np.mean(np.abs(np.subtract(fits[0].lam,
+                                                                          fits[1].lam)))),
+                         "residual, own λ": residual(second.lam),
+                         "residual, λ of the other session": residual(fits[0].lam),
+                         "residual, λ = 0": residual(np.zeros(3)),
+                         "shrug shoulder, λ of session 1": shoulder_cm[0],
+                         "shrug shoulder, λ of session 2": shoulder_cm[1]})
+    return pd.DataFrame(rows)
 
 
 def statistics_calibration(repeats: int = 400) -> dict:
@@ -483,7 +630,7 @@ def _fmt(x, digits=2):
 
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
-           optical=None, calibration=None) -> str:
+           optical=None, calibration=None, zhou=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -549,6 +696,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
     lines += ["", "Reaching (shoulder still): estimated shoulder no worse than a fixed one "
               "(listed where worse by > 0.005 cm): " + ("none" if not fixed_worse else ""), ""]
     lines += [f"- {w}" for w in fixed_worse]
+    if zhou is not None:
+        lines += _zhou_report(zhou, args)
     if drift_table is not None and len(drift_table):
         lines += ["", "## Drift over a 10-minute session (25 Hz, intermittent movement)", "",
                   f"{drift_table.seed.nunique()} sessions of bouts of reaching, shrugging and "
@@ -718,6 +867,68 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
     return "\n".join(lines) + "\n"
 
 
+def _zhou_report(zhou: dict, args) -> list[str]:
+    table, readings, transfer = zhou["table"], zhou["readings"], zhou["transfer"]
+    columns = ["wrist", "elbow", "shoulder", "flexion", "rotation"]
+    mean = table.groupby(["profile", "protocol", "task"], sort=False)[columns].mean()
+    refused = int(table.groupby(["profile", "seed"])["vetting refused λ session"].first().sum())
+    lines = ["", "## zhou2008: the paper's pipeline against its own numbers", "",
+             f"25 Hz, {args.seeds} seeds (random geometry per seed), λ fitted on a separate "
+             "`lambdacal` session of the same subject and profile, lengths as participants.tsv "
+             "gives them, scored against the simulation truth as the accuracy table is (cm, "
+             "deg). *paper protocol*: the λ estimator in the shrugging test, the "
+             "shoulder-originated frame (fixed shoulder) in the others, as the paper ran "
+             "them; *λ everywhere*: the estimator on every task. Targets (issue 13): ideal "
+             "within 2 x the paper, realistic within 3 x. "
+             f"λ sessions refused by the vetting (bare regression used): {refused}.", "",
+             "| profile | protocol | target | paper | measured | limit | met |",
+             "|---|---|---|---|---|---|---|"]
+    misses = []
+    for profile in ("ideal", "realistic"):
+        for protocol in ("paper protocol", "λ everywhere"):
+            for (task, column), paper in ZHOU_PAPER.items():
+                limit = (ZHOU_TARGETS_IDEAL[(task, column)] if profile == "ideal"
+                         else round(3 * paper, 2))
+                value = mean.loc[(profile, protocol, task), column]
+                met = bool(np.isfinite(value) and value <= limit)
+                if not met:
+                    misses.append(f"{profile}, {protocol}: {task} {column} {_fmt(value)} > "
+                                  f"{limit:g}")
+                lines.append(f"| {profile} | {protocol} | {task} {column} | {paper:g} | "
+                             f"{_fmt(value)} | {limit:g} | {'yes' if met else '**no**'} |")
+    finite = bool(np.isfinite(table[columns].to_numpy()).all())
+    lines += ["", f"Finite everywhere: {'yes' if finite else '**no**'}. Missed: "
+              + ("none" if not misses else "; ".join(misses)) + "."]
+    cols = [c for c in readings.columns if c not in ("gyro", "integral", "seed")]
+    by = readings.groupby(["gyro", "integral"], sort=False)[cols].mean()
+    lines += ["", "### Readings of the paper, each alone", "",
+              f"Idealised profile, 25 Hz, {args.seeds} seeds, λ refitted with each reading; "
+              "reaching and circle with the shoulder fixed, shrugging and `reaching λ` with "
+              "the estimator (cm, deg). Chosen: gyroscope `rest-offset`, integrals "
+              "`still-windows-highpass` (armtrack/tracking/zhou2008.py explains each).", "",
+              "| gyroscope | integrals | " + " | ".join(cols) + " |",
+              "|---|---|" + "---|" * len(cols)]
+    for (gyro, integral), r in by.iterrows():
+        lines.append(f"| {gyro} | {integral} | " + " | ".join(_fmt(r[c]) for c in cols) + " |")
+    t = transfer.groupby("profile", sort=False).mean(numeric_only=True)
+    lines += ["", "### λ from one session applied to another", "",
+              f"Two `lambdacal` sessions per subject ({args.seeds} subjects): the mean "
+              "absolute difference of their λ, the KKT residual of session 2 (RMS of "
+              "dSa/dt − λ dSb/dt, m/s, mean of the axes) under its own λ, under session 1's "
+              "and under λ = 0, and the shrug shoulder error (cm) with each session's λ.", "",
+              "| profile | λ difference | residual, own λ | residual, other session's λ | "
+              "residual, λ = 0 | shrug shoulder, λ 1 | shrug shoulder, λ 2 |",
+              "|---|---|---|---|---|---|---|"]
+    for profile, r in t.iterrows():
+        lines.append(f"| {profile} | {_fmt(r['λ difference'])} | "
+                     f"{_fmt(r['residual, own λ'], 4)} | "
+                     f"{_fmt(r['residual, λ of the other session'], 4)} | "
+                     f"{_fmt(r['residual, λ = 0'], 4)} | "
+                     f"{_fmt(r['shrug shoulder, λ of session 1'])} | "
+                     f"{_fmt(r['shrug shoulder, λ of session 2'])} |")
+    return lines
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", default=str(ROOT / "reports" / "benchmarks.md"))
@@ -740,9 +951,13 @@ def main() -> int:
     matrix = realism_matrix(args.seeds)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
+    t = time.perf_counter()
+    zhou = {"table": zhou2008_table(args.seeds), "readings": zhou2008_readings(args.seeds),
+            "transfer": lambda_transfer(args.seeds)}
+    print(f"zhou2008: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     replay = corruption_replay(2.0 if args.quick else 10.0)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
-                  real_captures(), matrix, optical, calibration)
+                  real_captures(), matrix, optical, calibration, zhou)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

@@ -17,3 +17,19 @@ def test_paper_tables_on_one_subject(tmp_path):
     assert "Table 1" in text and "Table 2" in text and "Table 5" in text
     assert "| reaching | wrist | paper | 0.0030" in text
 
+
+
+def test_zhou2008_rows_are_centimetres_not_metres(tmp_path):
+    """The paper's own method, as the tables run it (λ from the subject's lambdacal session in
+    shrugging, the shoulder-originated frame in reaching), scored against the optical
+    markers: within twice the paper's RMS (wrist 0.7 cm, shoulder 0.4 cm)."""
+    from armtrack.reports import paper_tables
+    from armtrack.simulate import make_demo
+
+    root = make_demo(tmp_path / "demo", subjects=["01"],
+                     tasks=("reaching", "shrugging", "lambdacal"))
+    table = paper_tables.reproduce(root, methods=("zhou2008",)).set_index(["test", "location"])
+    assert table.loc[("reaching", "wrist"), "RMS"] < 0.014
+    assert table.loc[("reaching", "elbow"), "RMS"] < 0.020
+    assert table.loc[("shrugging", "shoulder"), "RMS"] < 0.008
+    assert table.loc[("shrugging", "wrist"), "RMS"] < 0.014
