@@ -30,7 +30,33 @@ def _check_output(out: Path) -> Path:
     return out
 
 
+def _cmd_track_dataset(args) -> int:
+    from armtrack.reports.dataset_tracking import track_dataset
+
+    if args.imu:
+        raise ArmtrackError(args.imu, "give either one IMU recording or --all --data DATASET")
+    if not args.data:
+        raise ArmtrackError(None, "--all needs --data DATASET")
+    if args.lambda_file or args.shoulder or args.upper_arm_length or args.forearm_length:
+        raise ArmtrackError(None, "--all takes lengths from participants.tsv and each "
+                            "subject's λ from its lambdacal recording; --lambda, --shoulder "
+                            "and the length options apply to one recording")
+    outcomes = track_dataset(args.data, args.out, method=args.method, subjects=args.subject,
+                             jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet)
+    failed = [o for o in outcomes if not o.ok]
+    for outcome in failed:
+        print(f"sub-{outcome.label} failed: {outcome.error}")
+    files = sum(len(o.value) for o in outcomes if o.ok)
+    print(f"{len(outcomes) - len(failed)} of {len(outcomes)} subjects tracked "
+          f"({files} recordings): {args.out}")
+    return 1 if failed else 0
+
+
 def _cmd_track(args) -> int:
+    if args.all or args.data:
+        return _cmd_track_dataset(args)
+    if not args.imu:
+        raise ArmtrackError(None, "track needs an IMU recording, or --all --data DATASET")
     out = _check_output(args.out)
     recording = bids.read_motion(args.imu)
     upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
@@ -105,7 +131,17 @@ def add_commands(sub) -> None:
     tr = sub.add_parser("track", help="track the arm through a two-IMU BIDS-Motion recording",
                         description="Writes time, wrist/elbow/shoulder x y z (m), "
                         "elbow_flexion and forearm_rotation (deg), then ISB shoulder angles.")
-    tr.add_argument("imu", metavar="IMU_MOTION_TSV", help="*_tracksys-imu_motion.tsv")
+    tr.add_argument("imu", metavar="IMU_MOTION_TSV", nargs="?",
+                    help="*_tracksys-imu_motion.tsv (or --all --data DATASET)")
+    tr.add_argument("--all", action="store_true", help="every IMU recording of every subject "
+                    "of --data, one task per subject; --out is then a folder")
+    tr.add_argument("--data", metavar="DATASET", help="BIDS-Motion dataset for --all")
+    tr.add_argument("--subject", action="append", help="with --all: only this subject "
+                    "(repeatable)")
+    tr.add_argument("--jobs", type=int, default=1,
+                    help="with --all: worker processes of a local Dask cluster (default 1)")
+    tr.add_argument("--scheduler", metavar="ADDRESS", help="with --all: an existing Dask "
+                    "cluster (tcp://host:port) whose workers see the dataset and --out")
     tr.add_argument("--upper-arm-length", type=float, metavar="M",
                     help="m (default: participants.tsv)")
     tr.add_argument("--forearm-length", type=float, metavar="M",
@@ -118,7 +154,8 @@ def add_commands(sub) -> None:
                     help="shoulder translation: estimate (armtrack default), lambda (paper, "
                     "zhou2008 default, needs --lambda), fixed (vqf default)")
     tr.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
-    tr.add_argument("--out", required=True, metavar="OUT.tsv")
+    tr.add_argument("--out", required=True, metavar="OUT.tsv",
+                    help="the track table (a folder with --all)")
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(func=_cmd_track)
 

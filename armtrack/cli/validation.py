@@ -63,7 +63,8 @@ def _cmd_report(args) -> int:
     if not args.all and not args.subject:
         raise ArmtrackError(None, "report needs --subject ID (repeatable) or --all")
     outcomes = run_batch(args.data, args.out, subjects=None if args.all else args.subject,
-                         method=args.method, jobs=args.jobs, progress=not args.quiet)
+                         method=args.method, jobs=args.jobs, progress=not args.quiet,
+                         scheduler=args.scheduler)
     failed = [o for o in outcomes if not o["ok"]]
     for outcome in failed:
         print(f"sub-{outcome['subject']} failed: {outcome['error']}")
@@ -80,7 +81,11 @@ def add_commands(sub) -> None:
     rep.add_argument("--all", action="store_true", help="every subject in participants.tsv")
     rep.add_argument("--data", required=True, metavar="DATASET")
     rep.add_argument("--out", default="reports", metavar="DIR")
-    rep.add_argument("--jobs", type=int, default=1, help="parallel processes")
+    rep.add_argument("--jobs", type=int, default=1,
+                     help="worker processes of a local Dask cluster (default 1: serial)")
+    rep.add_argument("--scheduler", metavar="ADDRESS",
+                     help="run on an existing Dask cluster (tcp://host:port); its workers must "
+                     "see --data and --out at the same paths")
     rep.add_argument("--method", default="armtrack", choices=("armtrack", "vqf", "zhou2008"))
     rep.add_argument("--quiet", action="store_true")
     rep.set_defaults(func=_cmd_report)

@@ -14,7 +14,6 @@ import html
 import json
 import sys
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError, quietly
 from armtrack.io import bids
+from armtrack.reports.cluster import run_tasks
 from armtrack.reports.summary import track_for_tables
 from armtrack.tracking import pipeline as tracking
 from armtrack.validation import designed_paths
@@ -339,13 +339,19 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
     return path
 
 
+def _subject_task(arguments: tuple) -> dict:
+    return _run_subject(*arguments)
+
+
 def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | None = None,
               method: str = tracking.DEFAULT_METHOD, jobs: int = 1, progress: bool = True,
-              notebooks=BATCH_NOTEBOOKS) -> list[dict]:
+              notebooks=BATCH_NOTEBOOKS, scheduler: str | None = None) -> list[dict]:
     """Execute the notebooks for each subject; write HTML, ``index.html`` and summary TSV.
 
-    Returns one outcome per subject (``ok``, ``error``); a failing subject does not stop the
-    others.
+    One task per subject: in this process (``jobs`` 1), on a local Dask cluster of ``jobs``
+    worker processes, or on the Dask scheduler at ``scheduler`` (whose workers must see
+    ``dataset`` and ``out`` at the same paths).  Returns one outcome per subject (``ok``,
+    ``error``) in the subjects' order; a failing subject does not stop the others.
     """
     dataset, out = Path(dataset), Path(out)
     participants = bids.read_participants(dataset)
@@ -361,21 +367,12 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
         from tqdm import tqdm
 
         bar = tqdm(total=len(chosen), desc="subjects", unit="subject")
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(_run_subject, s, str(dataset), str(out), method, notebooks,
-                                   str(source))
-                       for s in chosen]
-            for future in as_completed(futures):
-                outcomes.append(future.result())
-                if bar is not None:
-                    bar.update(1)
-    else:
-        for subject in chosen:
-            outcomes.append(_run_subject(subject, str(dataset), str(out), method, notebooks,
-                                         str(source)))
-            if bar is not None:
-                bar.update(1)
+    arguments = [(s, str(dataset), str(out), method, notebooks, str(source)) for s in chosen]
+    done = run_tasks(_subject_task, arguments, chosen, jobs=jobs, scheduler=scheduler,
+                     progress=None if bar is None else (lambda _: bar.update(1)))
+    for subject, task in zip(chosen, done, strict=True):
+        outcomes.append(task.value if task.ok else {"subject": subject, "ok": False,
+                                                    "notebooks": [], "error": task.error})
     if bar is not None:
         bar.close()
     rows = collect_rows(out, [o["subject"] for o in outcomes], method)

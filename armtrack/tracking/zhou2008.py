@@ -42,7 +42,9 @@ Eqs. (8)-(9), as read here
     in practice it carries the errors both sensors share.  The KKT condition of eq. (9),
     ``dSa/dt = λ dSb/dt`` with λ diagonal, holds while ``dPs/dt`` is constant; on a
     calibration recording with the shoulder still (``Ps = 0``) λ is fitted per axis by least
-    squares, the derivatives taken by local polynomial regression (cubic, 1 s windows).
+    squares, the derivatives taken by local polynomial regression (cubic, 1 s windows), and
+    kept on an axis only where λ from one half of the calibration predicts the other half
+    better than λ = 0 (cross-validated: without it, realistic circle wrist 49 cm, with it 24).
     While the shoulder moves, ``Ps`` is the value that makes ``L = Sa - λ Sb`` vanish:
     ``Ps = II a_e - Pe - λ Sb``.
 
@@ -110,7 +112,7 @@ class PaperReading:
 #: a sensor is still where its bias-free rate stays below this (rad/s) ...
 STILL_RATE = np.deg2rad(2.5)
 #: ... and its specific force varies by less than this about its local mean (m/s^2) ...
-STILL_ACC_DEVIATION = 0.1
+STILL_ACC_DEVIATION = 0.2
 #: ... for at least this long (s); both averaged over the same span
 STILL_SPAN = 0.2
 #: local polynomial regression of the KKT derivatives: window, s
@@ -133,6 +135,8 @@ def still_samples(gyr: np.ndarray, acc: np.ndarray, fs: float, start: int) -> np
     from scipy.ndimage import minimum_filter1d, uniform_filter1d
 
     span = max(3, int(round(STILL_SPAN * fs)))
+    # the paper's 10 Hz low-pass first: the test then sees the same noise at any rate
+    acc = lowpass(acc, fs, PAPER_ACC_LOWPASS_HZ)
     offset = np.mean(gyr[:start], axis=0) if start > 0 else np.zeros(3)
     rate = np.linalg.norm(uniform_filter1d(gyr - offset, span, axis=0), axis=1)
     wobble = np.linalg.norm(acc - uniform_filter1d(acc, span, axis=0), axis=1)
@@ -327,7 +331,8 @@ class LambdaFit:
     sb_rate: np.ndarray
 
 
-def fit_lambda(sa: np.ndarray, sb: np.ndarray, fs: float, degree: int = 3) -> LambdaFit:
+def fit_lambda(sa: np.ndarray, sb: np.ndarray, fs: float, degree: int = 3, *,
+               cross_validate: bool = True) -> LambdaFit:
     """λ per axis from the KKT condition ``dSa/dt = λ dSb/dt`` on a still-shoulder recording.
 
     Parameters
@@ -338,6 +343,9 @@ def fit_lambda(sa: np.ndarray, sb: np.ndarray, fs: float, degree: int = 3) -> La
         Hz.
     degree : int
         Degree of the local polynomial regression (Savitzky-Golay) giving the derivatives.
+    cross_validate : bool
+        Keep an axis's λ only where λ fitted on one half of the recording predicts the other
+        half's ``dSa/dt`` better than λ = 0 (else 0: ``Sb`` says nothing about that axis).
     """
     from scipy.signal import savgol_filter
 
@@ -345,11 +353,27 @@ def fit_lambda(sa: np.ndarray, sb: np.ndarray, fs: float, degree: int = 3) -> La
     window = min(window + (window % 2 == 0), len(sa) - (len(sa) % 2 == 0))  # odd, fits
     sa_rate = savgol_filter(sa, window, degree, deriv=1, delta=1.0 / fs, axis=0)
     sb_rate = savgol_filter(sb, window, degree, deriv=1, delta=1.0 / fs, axis=0)
-    power = np.sum(sb_rate**2, axis=0)
-    lam = np.divide(np.sum(sa_rate * sb_rate, axis=0), power, out=np.zeros(3),
-                    where=power > 0)
+    lam = _slope(sa_rate, sb_rate)
+    if cross_validate:
+        # an axis keeps its λ only if λ from one half of the calibration predicts the other
+        # half's dSa/dt better than λ = 0 does (a slope fitted to noise transfers as noise)
+        half = len(sa_rate) // 2
+        parts = [slice(0, half), slice(half, None)]
+        predicts = np.zeros(3)
+        for fit_part, test_part in (parts, parts[::-1]):
+            lam_half = _slope(sa_rate[fit_part], sb_rate[fit_part])
+            with_lam = np.mean((sa_rate[test_part] - lam_half * sb_rate[test_part]) ** 2, axis=0)
+            predicts += np.mean(sa_rate[test_part] ** 2, axis=0) - with_lam
+        lam = np.where(predicts > 0, lam, 0.0)
     residual = np.sqrt(np.mean((sa_rate - lam * sb_rate) ** 2, axis=0))
     return LambdaFit(lam, residual, sa_rate, sb_rate)
+
+
+def _slope(sa_rate: np.ndarray, sb_rate: np.ndarray) -> np.ndarray:
+    """Least-squares slope through the origin per axis, (3,)."""
+    power = np.sum(sb_rate**2, axis=0)
+    return np.divide(np.sum(sa_rate * sb_rate, axis=0), power, out=np.zeros(3),
+                     where=power > 0)
 
 
 def paper_shoulder(arm: ArmSignals, lam, reading: str = DEFAULT_INTEGRAL_READING) -> np.ndarray:

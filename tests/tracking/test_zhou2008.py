@@ -146,6 +146,21 @@ def test_lambda_fit_recovers_a_known_ratio():
     npt.assert_allclose(fit.sb_rate[10:-10, 2], 0.009 * t[10:-10] ** 2, rtol=1e-6)
 
 
+def test_lambda_that_does_not_transfer_is_dropped():
+    """x: Sa follows +0.5 Sb in the first half and -0.5 Sb (twice as large) in the second, so
+    the whole-record slope (-0.3) predicts neither half: cross-validated, it is 0.  y keeps its
+    ratio throughout and keeps its λ."""
+    t = np.arange(1500) / FS
+    first = t < t[750]
+    wave = np.sin(2 * np.pi * 0.3 * t)
+    sb = np.column_stack([np.where(first, 1.0, 2.0) * wave, np.cos(t), np.zeros_like(t)])
+    sa = np.column_stack([np.where(first, 0.5, -0.5) * sb[:, 0], 0.8 * np.cos(t),
+                          np.zeros_like(t)])
+    npt.assert_allclose(zhou2008.fit_lambda(sa, sb, FS, cross_validate=False).lam[:2],
+                        [-0.3, 0.8], atol=0.01)
+    npt.assert_allclose(zhou2008.fit_lambda(sa, sb, FS).lam, [0.0, 0.8, 0.0], atol=1e-6)
+
+
 def test_paper_reading_is_checked():
     with pytest.raises(ValueError, match="unknown integral reading"):
         zhou2008.PaperReading(integral="from-t1")

@@ -1,0 +1,107 @@
+"""Run one task per subject or recording, serially, on a local Dask cluster, or on an existing
+one (``dask.distributed``), collecting each task's result or error.
+
+``jobs`` > 1 starts a :class:`distributed.LocalCluster` of that many single-threaded worker
+processes on the loopback interface (no dashboard); ``scheduler`` connects to a running
+scheduler instead (``dask scheduler`` / ``dask worker``, or ``dask-jobqueue`` on SLURM/PBS,
+see ``environment.md``).  A task that raises is reported with its error, and the others
+complete.  Results come back in the order of the inputs, whatever the order of completion, so
+that what a batch writes does not depend on how it ran.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+LOOPBACK = "127.0.0.1"
+
+
+@dataclass
+class TaskOutcome:
+    """What one task gave.
+
+    Attributes
+    ----------
+    label : str
+        The task's name (a subject, a recording).
+    ok : bool
+        False when the task raised.
+    value : object
+        Its return value (None when it failed).
+    error : str or None
+        ``ExceptionType: message`` when it failed.
+    """
+
+    label: str
+    ok: bool
+    value: Any = None
+    error: str | None = None
+
+
+def _guarded(function: Callable, label: str, argument) -> TaskOutcome:
+    """Run one task, turning an exception into a failed outcome (in the worker)."""
+    try:
+        return TaskOutcome(label, True, function(argument))
+    except Exception as exc:  # reported per task; the batch goes on
+        return TaskOutcome(label, False, None, f"{type(exc).__name__}: {exc}")
+
+
+def run_tasks(function: Callable, arguments: Sequence, labels: Sequence[str], *,
+              jobs: int = 1, scheduler: str | None = None,
+              progress: Callable[[TaskOutcome], None] | None = None) -> list[TaskOutcome]:
+    """``function(argument)`` for every argument; outcomes in the order of ``arguments``.
+
+    Parameters
+    ----------
+    function : callable
+        A module-level function (it is pickled to the workers).
+    arguments : sequence
+        One argument per task (picklable).
+    labels : sequence of str
+        A name per task, for the outcomes and their errors.
+    jobs : int
+        1 runs in this process; more starts a LocalCluster with that many worker processes.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:port``); overrides ``jobs``.
+    progress : callable, optional
+        Called with each outcome as it completes.
+    """
+    if len(arguments) != len(labels):
+        raise ValueError("one label per task")
+    if scheduler is None and jobs <= 1:
+        outcomes = []
+        for label, argument in zip(labels, arguments, strict=True):
+            outcomes.append(_guarded(function, label, argument))
+            if progress is not None:
+                progress(outcomes[-1])
+        return outcomes
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                               host=LOOPBACK, dashboard_address=None)
+    try:
+        with Client(cluster if cluster is not None else scheduler) as client:
+            futures = [client.submit(_guarded, function, label, argument, pure=False,
+                                     key=f"armtrack-{index}-{label}")
+                       for index, (label, argument) in enumerate(zip(labels, arguments,
+                                                                     strict=True))]
+            position = {future.key: index for index, future in enumerate(futures)}
+            outcomes: list[TaskOutcome | None] = [None] * len(futures)
+            for future in as_completed(futures):
+                index = position[future.key]
+                try:
+                    outcome = future.result()
+                except Exception as exc:  # the worker died or could not run it
+                    outcome = TaskOutcome(labels[index], False, None,
+                                          f"{type(exc).__name__}: {exc}")
+                outcomes[index] = outcome
+                if progress is not None:
+                    progress(outcome)
+            return outcomes
+    finally:
+        if cluster is not None:
+            cluster.close()
