@@ -265,11 +265,12 @@ def write_session(root: str | Path, subject: str, session: Session, *,
     return written
 
 
-def demo_subjects(seed: int = 2008) -> dict[str, tuple[ArmGeometry, int]]:
-    """Four demo subjects with different segment lengths, sensor mounts and seeds."""
+def demo_subjects(seed: int = 2008, count: int = 4) -> dict[str, tuple[ArmGeometry, int]]:
+    """``count`` demo subjects (``01``, ``02``, ...) with different segment lengths, sensor
+    mounts and seeds; the first four are the demo's whatever ``count`` is."""
     rng = np.random.default_rng(seed)
     subjects = {}
-    for i in range(4):
+    for i in range(count):
         geometry = ArmGeometry(
             upper_arm_length=round(float(rng.uniform(0.27, 0.33)), 3),
             forearm_length=round(float(rng.uniform(0.24, 0.29)), 3),
@@ -290,18 +291,19 @@ def demo_subjects(seed: int = 2008) -> dict[str, tuple[ArmGeometry, int]]:
 
 def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
               overwrite: bool = False, progress: bool = False,
-              profile: str = "ideal") -> Path:
+              profile: str = "ideal", n_subjects: int = 4) -> Path:
     """Generate the demo dataset (4 subjects x all tasks, IMU + optical + truth).
 
     ``profile`` is ``ideal`` or ``realistic`` (every effect of
     :mod:`armtrack.simulate.realism`, the lengths in participants.tsv tape-measured).  The
     demo stays ideal until the tracker's shoulder estimate passes the λ calibration's
     still-shoulder check on realistic sessions (it reports 2-5 cm of motion there).
-    Deterministic: the same call always writes the same files.
+    Deterministic: the same call always writes the same files.  ``n_subjects`` makes a larger
+    simulated study (the first four subjects unchanged).
     """
     root = Path(root)
     realism = Realism.profile(profile)
-    chosen = demo_subjects()
+    chosen = demo_subjects(count=n_subjects)
     if subjects is not None:
         chosen = {k: v for k, v in chosen.items() if k in subjects}
     bids.write_dataset_description(root, f"armtrack demo (simulated, {profile} profile)",

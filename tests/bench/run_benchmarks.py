@@ -222,6 +222,53 @@ def speed(repeats: int = 5) -> dict:
             "fixed_s": f, "fixed_ratio": f / b, "samples_per_s": 2 * samples / k}
 
 
+def _without_creation_time(path: Path) -> bytes:
+    if path.name.endswith("_lambda.json"):
+        import json
+
+        data = json.loads(path.read_text())
+        data.pop("created", None)
+        return json.dumps(data, sort_keys=True).encode()
+    return path.read_bytes()
+
+
+def _timed_batches(exe: Path, tmp: Path, command: list[str], workers: int) -> dict:
+    walls, trees = {}, []
+    for label, extra in (("serial", []), ("cluster", ["--jobs", str(workers)])):
+        out = tmp / f"{command[0]}-{label}"
+        t = time.perf_counter()
+        subprocess.run([str(exe), *command, "--out", str(out), "--quiet", *extra],
+                       check=True, stdout=subprocess.DEVNULL)
+        walls[label] = time.perf_counter() - t
+        # what the batch computes (an executed notebook's own files carry run times, and a λ
+        # file its creation time)
+        trees.append({p.relative_to(out): _without_creation_time(p)
+                      for p in sorted(out.rglob("*")) if p.suffix in (".tsv", ".json", ".md")})
+    return {"serial_s": walls["serial"], "cluster_s": walls["cluster"],
+            "files": len(trees[0]), "identical": trees[0] == trees[1]}
+
+
+def dask_batch(subjects: int = 20, workers: int = 2) -> dict:
+    """A simulated study of ``subjects`` subjects (all tasks, 25 Hz) through ``armtrack
+    report --all`` and, at 100 Hz, ``armtrack track --all``: serial, then on a LocalCluster
+    of ``workers`` processes; wall times of the whole commands and whether the outputs
+    match."""
+    from armtrack.simulate import make_demo
+
+    exe = Path(sys.executable).with_name("armtrack")
+    result = {"subjects": subjects, "workers": workers}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        study = make_demo(tmp / "study", n_subjects=subjects)
+        result["report"] = _timed_batches(exe, tmp, ["report", "--all", "--data", str(study)],
+                                          workers)
+        fast = make_demo(tmp / "study100", n_subjects=subjects, fs=100.0,
+                         tasks=("reaching", "shrugging", "rotation", "circle", "rectangle"))
+        result["track"] = _timed_batches(exe, tmp, ["track", "--all", "--data", str(fast)],
+                                         workers)
+    return result
+
+
 def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) -> dict:
     """Record two virtual MTi (1 % corrupted bytes) for ``minutes`` of device time.
 
@@ -630,7 +677,7 @@ def _fmt(x, digits=2):
 
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
-           optical=None, calibration=None, zhou=None) -> str:
+           optical=None, calibration=None, zhou=None, batch=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -850,6 +897,26 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"({'met' if worst <= 1 else 'missed'}: {worst:.0f} at worst). The corrupted "
                   "frames that pass the 8-bit checksum and every structural and continuity check "
                   "mostly differ from what was sent in the low bytes of a float."]
+    if batch is not None:
+        lines += ["", "## A study on Dask", "",
+                  f"A simulated study of {batch['subjects']} subjects, one task per subject, "
+                  "whole commands, serial and on a LocalCluster of "
+                  f"{batch['workers']} worker processes (`--jobs {batch['workers']}`); target "
+                  "<= 0.6 x serial, outputs byte-identical (the TSV, JSON and Markdown files "
+                  "a batch computes; a λ file's creation time left out).", "",
+                  "| batch | files | serial (s) | LocalCluster (s) | ratio | target | "
+                  "identical |", "|---|---|---|---|---|---|---|"]
+        for name, label in (("report", "`report --all` (all tasks, 25 Hz: the notebooks)"),
+                            ("track", "`track --all` (5 tasks, 100 Hz)")):
+            r = batch[name]
+            ratio = r["cluster_s"] / r["serial_s"]
+            lines.append(f"| {label} | {r['files']} | {_fmt(r['serial_s'], 1)} | "
+                         f"{_fmt(r['cluster_s'], 1)} | {_fmt(ratio)} | "
+                         f"{'met' if ratio <= 0.6 else '**missed**'} | "
+                         f"{'yes' if r['identical'] else '**no**'} |")
+        lines += ["", "Starting the cluster (two worker processes importing numpy, scipy, "
+                  "pandas and vqf) costs seconds: a batch whose tasks take tens of "
+                  "milliseconds, as `track --all` on this study, gains nothing from it."]
     if speed_result:
         s = speed_result
         lines += ["", "## Speed", "",
@@ -956,8 +1023,9 @@ def main() -> int:
             "transfer": lambda_transfer(args.seeds)}
     print(f"zhou2008: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     replay = corruption_replay(2.0 if args.quick else 10.0)
+    batch = dask_batch(4 if args.quick else 20)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
-                  real_captures(), matrix, optical, calibration, zhou)
+                  real_captures(), matrix, optical, calibration, zhou, batch)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
