@@ -36,6 +36,10 @@ class Sample:
         Device packet counter (16 bit for Xbus).
     acc, gyr, mag : ndarray (3,) or None
         m/s^2, rad/s, and the field in the device's unit.
+    delta_q : ndarray (4,) or None
+        The device's orientation increment over the sample period (Xsens DeltaQ, w x y z).
+    delta_v : ndarray (3,) or None
+        The device's velocity increment over the sample period, m/s (Xsens DeltaV).
     """
 
     host_time: float
@@ -44,12 +48,16 @@ class Sample:
     acc: np.ndarray | None
     gyr: np.ndarray | None
     mag: np.ndarray | None
+    delta_q: np.ndarray | None = None
+    delta_v: np.ndarray | None = None
 
 
 # ----------------------------------------------------------------------------------- Xbus
 
-#: MTData2 items a recording asks for: counter, fine sample time, acc, rate of turn, field
-RECORDING_OUTPUTS = (0x1020, 0x1060, 0x4020, 0x8020, 0xC020)
+#: MTData2 items a recording asks for: counter, fine sample time, acc, rate of turn, field,
+#: and the device's own increments over each period (DeltaV, DeltaQ: what orientation
+#: estimation is fed by default, reports/benchmarks.md "Device increments")
+RECORDING_OUTPUTS = (0x1020, 0x1060, 0x4020, 0x8020, 0xC020, 0x4010, 0x8030)
 
 
 def xbus_sample(items: xbus.MTData2, host_time: float) -> Sample:
@@ -57,7 +65,8 @@ def xbus_sample(items: xbus.MTData2, host_time: float) -> Sample:
     fine = items.get("SampleTimeFine")
     return Sample(host_time, None if fine is None else fine / FINE_TICKS_PER_S,
                   items.get("PacketCounter"), items.get("Acceleration"),
-                  items.get("RateOfTurn"), items.get("MagneticField"))
+                  items.get("RateOfTurn"), items.get("MagneticField"),
+                  items.get("DeltaQ"), items.get("DeltaV"))
 
 
 class XbusDevice:

@@ -28,6 +28,7 @@ from armtrack.acquire.devices import DeviceThread
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
 from armtrack.io.tsv import format_table
+from armtrack.io.units import INTERNAL_UNITS
 
 KINDS = (("ACCEL", "m/s^2"), ("GYRO", "rad/s"))
 OFFSET_SAMPLES = 50  # samples per device used for the clock offset
@@ -59,6 +60,9 @@ class Recorder:
         Tracked point of each device, in order (e.g. ``["upper_arm", "forearm"]``).
     mag_unit : str
         Unit of the devices' magnetic field (``"a.u."`` for Xsens, ``"uT"`` for most MCUs).
+    increments : bool
+        Also record the devices' own increments (DeltaQ, DeltaV: Xsens devices configured
+        with :data:`~armtrack.acquire.devices.RECORDING_OUTPUTS`), as MISC channels.
     """
 
     root: Path
@@ -67,6 +71,7 @@ class Recorder:
     rate: float
     points: list
     mag_unit: str = "uT"
+    increments: bool = False
     stats: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -81,7 +86,8 @@ class Recorder:
             if target.exists():
                 raise ArmtrackError(target, "exists already; a recording is never overwritten")
         self.stats = {p: DeviceStats() for p in self.points}
-        self._columns = 9 * len(self.points)
+        self._per_point = 9 + (7 if self.increments else 0)
+        self._columns = self._per_point * len(self.points)
         self._rows_written = 0
         self._pending: dict[int, dict] = {}
         self._offsets: dict[str, float] = {}
@@ -102,6 +108,13 @@ class Recorder:
                     rows.append({"name": f"{point}_{kind.lower()}_{comp}", "component": comp,
                                  "type": kind, "tracked_point": point, "units": unit,
                                  "sampling_frequency": self.rate})
+            if self.increments:
+                for kind in ("DELTAQ", "DELTAV"):
+                    for comp in bids.CHANNEL_KINDS[kind][1]:
+                        rows.append({"name": f"{point}_{comp}", "component": comp,
+                                     "type": bids.BIDS_TYPE[kind], "tracked_point": point,
+                                     "units": INTERNAL_UNITS[kind],
+                                     "sampling_frequency": self.rate})
         pd.DataFrame(rows).to_csv(self.channels_path, sep="\t", index=False)
         self._write_json()
         self._data = open(self.motion, "ab")
@@ -194,9 +207,15 @@ class Recorder:
                 if sample is None:
                     self.stats[point].rows_missing += 1
                     continue
+                first = self._per_point * k
                 for j, value in enumerate((sample.acc, sample.gyr, sample.mag)):
                     if value is not None:
-                        block[row, 9 * k + 3 * j:9 * k + 3 * j + 3] = value
+                        block[row, first + 3 * j:first + 3 * j + 3] = value
+                if self.increments:
+                    if sample.delta_q is not None:
+                        block[row, first + 9:first + 13] = sample.delta_q
+                    if sample.delta_v is not None:
+                        block[row, first + 13:first + 16] = sample.delta_v
         # 12 decimals: float32 values round-trip exactly; a value too large for them came
         # from a corrupted frame and is dropped rather than stopping the recording
         block[~(np.abs(block) < 1e5)] = np.nan

@@ -115,8 +115,10 @@ def import_xbus(logs: list[str | Path], out: str | Path, *, subject: str, task: 
         warnings.warn(f"{decoded[0].path}: the devices' sample times never overlap (no shared "
                       "time base); aligned on their first samples", ArmtrackWarning,
                       stacklevel=2)
+    # the devices' own increments are kept where every log carries them
+    increments = all(any(s.delta_q is not None for s in log.samples) for log in decoded)
     recorder = Recorder(Path(out), subject, task, round(rates[0], 6), list(points),
-                        mag_unit="a.u.")
+                        mag_unit="a.u.", increments=increments)
     handles = recorder.open()
     status = "complete"
     try:

@@ -46,7 +46,8 @@ def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
     from armtrack.io.xbus import XbusError
 
     recorder = Recorder(out, subject, task, rate, points,
-                        mag_unit="a.u." if protocol == "xbus" else "uT")
+                        mag_unit="a.u." if protocol == "xbus" else "uT",
+                        increments=protocol == "xbus")
     opened = []
     try:
         for port_name in ports:

@@ -201,7 +201,7 @@ class VirtualMTi(_VirtualDevice):
     #: a recording configures (:data:`armtrack.acquire.devices.RECORDING_OUTPUTS`)
     LAYOUTS = {"mti-g-710": (0x1020, 0x1060, 0x1010, 0xE020, 0x2030, 0x4020, 0x4010, 0x8020,
                              0x8030, 0xC020, 0x5040, 0x5020, 0xD010, 0x7010),
-               "minimal": (0x1020, 0x1060, 0x4020, 0x8020, 0xC020)}
+               "minimal": (0x1020, 0x1060, 0x4020, 0x8020, 0xC020, 0x4010, 0x8030)}
 
     def layout_ids(self) -> list[int]:
         """Data ids sent: those of SetOutputConfiguration once configured (as a real device

@@ -20,6 +20,12 @@ RATE_TIMING_HELP = ("instant: a row's rates are the rate at its time (an idealis
                     "sidecar field, else interval")
 
 
+INCREMENTS_HELP = ("what orientation estimation is fed: rate (the sampled rate of turn), "
+                   "delta-q (the rate of the device's own DeltaQ over each period), delta-qv "
+                   "(and DeltaV for the specific force). Default: delta-q when the recording "
+                   "has DeltaQ channels (Xsens devices), else rate")
+
+
 def _check_output(out: Path) -> Path:
     out = Path(out)
     if out.exists():
@@ -70,7 +76,8 @@ def _cmd_track(args) -> int:
     if mode is None and lam is not None:
         mode = "lambda"
     result = tracking.track(recording, upper, fore, method=args.method, shoulder_mode=mode,
-                            lambda_calibration=lam, rate_timing=args.rate_timing)
+                            lambda_calibration=lam, rate_timing=args.rate_timing,
+                            increments=args.increments)
     write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
@@ -107,15 +114,17 @@ def _cmd_orientation(args) -> int:
         point_name = imus[0]
     tracking.check_imu(recording, points=(point_name,))
     point = recording.points[point_name]
+    feed = tracking.increments_of(recording, args.increments)
     acc, gyr, mag, _ = tracking.sensor_arrays(point, recording.sampling_frequency,
-                                               str(args.imu))
+                                               str(args.imu), feed)
     if args.method == "vqf" and mag is None:
         warnings.warn(f"{args.imu}: no magnetometer; 6D orientation (heading arbitrary)",
                       stacklevel=1)
     quat = orientation.estimate_orientation(gyr, acc, mag, recording.sampling_frequency,
                                             method=args.method,
-                                            rate_timing=tracking.rate_timing_of(
-                                                recording, args.rate_timing))
+                                            rate_timing="interval" if feed != "rate" else
+                                            tracking.rate_timing_of(recording,
+                                                                    args.rate_timing))
     frame = pd.DataFrame(np.column_stack([recording.time, quat]),
                          columns=["time", "qw", "qx", "qy", "qz"])
     write_frame(out, frame)
@@ -154,6 +163,7 @@ def add_commands(sub) -> None:
                     help="shoulder translation: estimate (armtrack default), lambda (paper, "
                     "zhou2008 default, needs --lambda), fixed (vqf default)")
     tr.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
+    tr.add_argument("--increments", choices=tracking.INCREMENT_SOURCES, help=INCREMENTS_HELP)
     tr.add_argument("--out", required=True, metavar="OUT.tsv",
                     help="the track table (a folder with --all)")
     tr.add_argument("--quiet", action="store_true")
@@ -173,6 +183,7 @@ def add_commands(sub) -> None:
     ori.add_argument("--point", help="tracked point (needed when the file has several)")
     ori.add_argument("--method", default="vqf", choices=ORIENTATION_METHODS)
     ori.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
+    ori.add_argument("--increments", choices=tracking.INCREMENT_SOURCES, help=INCREMENTS_HELP)
     ori.add_argument("--out", required=True, metavar="OUT.tsv")
     ori.add_argument("--quiet", action="store_true")
     ori.set_defaults(func=_cmd_orientation)

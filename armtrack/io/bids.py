@@ -49,7 +49,13 @@ CHANNEL_KINDS = {
     "MAGN": ("mag", ("x", "y", "z")),
     "POS": ("pos", ("x", "y", "z")),
     "ORNT": ("quat", ("quat_w", "quat_x", "quat_y", "quat_z")),
+    # a device's own increments over each sample period: BIDS has no type for them, so they
+    # are MISC channels told apart by their components
+    "DELTAQ": ("delta_q", ("delta_q_w", "delta_q_x", "delta_q_y", "delta_q_z")),
+    "DELTAV": ("delta_v", ("delta_v_x", "delta_v_y", "delta_v_z")),
 }
+#: the BIDS channel type each internal kind is written as
+BIDS_TYPE = {"DELTAQ": "MISC", "DELTAV": "MISC"}
 _REQUIRED_CHANNEL_COLUMNS = ("name", "component", "type", "tracked_point", "units")
 _NA_STRINGS = ("n/a", "NaN", "nan", "NA", "")
 #: significant digits written, relative to each column's largest value (float64 keeps ~16)
@@ -74,6 +80,13 @@ class TrackedPoint:
         Position in the tracking system's frame, m (NaN where occluded).
     quat : ndarray, shape (N, 4) or None
         Orientation ``(w, x, y, z)``, sensor to world.
+    delta_q : ndarray, shape (N, 4) or None
+        The device's orientation increment over the sample period ending at each row
+        ``(w, x, y, z)``, sensor frame at the period's start to its end (Xsens DeltaQ,
+        integrated at the device's internal rate).
+    delta_v : ndarray, shape (N, 3) or None
+        The device's integral of the specific force over that period, m/s, sensor frame
+        (Xsens DeltaV).
     """
 
     name: str
@@ -82,6 +95,8 @@ class TrackedPoint:
     mag: np.ndarray | None = None
     pos: np.ndarray | None = None
     quat: np.ndarray | None = None
+    delta_q: np.ndarray | None = None
+    delta_v: np.ndarray | None = None
 
     def kinds(self) -> list[str]:
         """Channel types present, e.g. ``["ACCEL", "GYRO"]``."""
@@ -293,7 +308,13 @@ def read_motion(motion_tsv: str | Path) -> Recording:
     values = _read_values(motion_tsv, len(channels))
 
     points: dict[str, TrackedPoint] = {}
-    for (point_name, kind), group in channels.groupby(["tracked_point", "type"], sort=False):
+    kinds = channels["type"].copy()
+    misc = kinds == "MISC"
+    for internal, (_, components) in CHANNEL_KINDS.items():
+        if BIDS_TYPE.get(internal) == "MISC":
+            kinds[misc & channels["component"].isin(components)] = internal
+    for (point_name, kind), group in channels.groupby([channels["tracked_point"], kinds],
+                                                      sort=False):
         if kind not in CHANNEL_KINDS:
             continue  # e.g. LATENCY or a type armtrack does not use
         attr, components = CHANNEL_KINDS[kind]
@@ -374,8 +395,10 @@ def write_motion(motion_tsv: str | Path, recording: Recording, *, overwrite: boo
                                  f"({n}, {len(components)})")
             factor = unit_factor(kind, units[kind])
             for i, component in enumerate(components):
-                rows.append({"name": f"{point.name}_{kind.lower()}_{component}",
-                             "component": component, "type": kind,
+                name = (f"{point.name}_{component}" if kind in BIDS_TYPE
+                        else f"{point.name}_{kind.lower()}_{component}")
+                rows.append({"name": name,
+                             "component": component, "type": BIDS_TYPE.get(kind, kind),
                              "tracked_point": point.name, "units": units[kind],
                              "sampling_frequency": recording.sampling_frequency})
                 columns.append(data[:, i] / factor)

@@ -11,7 +11,8 @@ import math
 STANDARD_GRAVITY = 9.80665  # m/s^2 per g, by definition
 
 #: internal unit of each BIDS-Motion channel type
-INTERNAL_UNITS = {"ACCEL": "m/s^2", "GYRO": "rad/s", "MAGN": "uT", "POS": "m", "ORNT": "n/a"}
+INTERNAL_UNITS = {"ACCEL": "m/s^2", "GYRO": "rad/s", "MAGN": "uT", "POS": "m", "ORNT": "n/a",
+                  "DELTAQ": "n/a", "DELTAV": "m/s"}
 
 _FACTORS = {
     "ACCEL": {
@@ -30,6 +31,9 @@ _FACTORS = {
     },
     "POS": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
     "ORNT": {"n/a": 1.0, "": 1.0, "1": 1.0},
+    # a device's own increments over each sample period (Xsens DeltaQ, DeltaV)
+    "DELTAQ": {"n/a": 1.0, "": 1.0, "1": 1.0},
+    "DELTAV": {"m/s": 1.0, "m s-1": 1.0, "m*s^-1": 1.0},
 }
 
 #: channel types whose unit symbols are compared case-insensitively (T vs t is unambiguous)
@@ -42,7 +46,8 @@ def unit_factor(channel_type: str, unit: str) -> float:
     Parameters
     ----------
     channel_type : str
-        BIDS-Motion channel type: ACCEL, GYRO, MAGN, POS or ORNT.
+        BIDS-Motion channel type: ACCEL, GYRO, MAGN, POS or ORNT; or DELTAQ / DELTAV (written
+        as MISC channels, see :mod:`armtrack.io.bids`).
     unit : str
         Unit symbol as written in ``_channels.tsv`` (e.g. ``"deg/s"``, ``"g"``, ``"mm"``).
 

@@ -15,6 +15,7 @@ from armtrack.core.rotations import from_rotation
 from armtrack.io import bids
 
 from .arm import ArmGeometry, SensorMount, arm_state, isb_shoulder_angles
+from .increments import orientation_increments, velocity_increments
 from .optical import (
     MARKERS,
     OpticalSettings,
@@ -70,7 +71,8 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
                   inclination_deg: float = 64.0,
                   error_models: dict[str, ImuErrorModel] | None = None,
                   tracing: TracingError | None = TRACING,
-                  sample_timing: str = "instant", realism: Realism | None = None) -> Session:
+                  sample_timing: str = "instant", realism: Realism | None = None,
+                  increments: bool = False) -> Session:
     """Simulate one task for one subject.
 
     Parameters
@@ -105,6 +107,10 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
     realism : Realism, optional
         Effects of real people and sensors (:mod:`armtrack.simulate.realism`); none by
         default (the idealised profile).  Its ``period_means`` sets ``sample_timing``.
+    increments : bool
+        Also record the device's own increments per sample, as an Xsens MTi reports them
+        (DeltaQ and DeltaV, :mod:`armtrack.simulate.increments`), with the same sensor errors
+        as the row's rate and specific force.
 
     Returns
     -------
@@ -157,6 +163,15 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         model = error_models[name]
         acc, gyr, mag = measured_imu(*ideal, model, fs, streams[1 + index])
         points[name] = bids.TrackedPoint(name, acc=acc, gyr=gyr, mag=mag)
+        if increments:
+            if sample_timing == "interval":
+                force = ideal[0]
+            elif realism.soft_tissue or realism.field_gradient:
+                force = sensor.period_means(time, fs)[0]
+            else:
+                force = _period_means(geometry, trajectory, time, fs, name, field_world)[0]
+            points[name].delta_q = orientation_increments(rotation, gyr - ideal[1], fs)
+            points[name].delta_v = velocity_increments(force, acc - ideal[0], fs)
         quat = from_rotation(Rotation.from_matrix(rotation))
         for k, c in enumerate("wxyz"):
             truth[f"{name}_q{c}"] = quat[:, k]

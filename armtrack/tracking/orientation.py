@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 import vqf
 
-from armtrack.core.rotations import quat_cumulative_product, quat_from_rotvec
+from armtrack.core.rotations import quat_cumulative_product, quat_from_rotvec, to_rotation
 
 METHODS = ("strapdown", "vqf", "vqf6d")
 
@@ -92,6 +92,14 @@ def strapdown(gyr: np.ndarray, fs: float, initial: np.ndarray, *,
         raise ValueError(f"unknown strapdown rule {rule!r}")
     steps = np.vstack([np.asarray(initial, dtype=float)[None, :], quat_from_rotvec(rotvec)])
     return quat_cumulative_product(steps)
+
+
+def rates_from_increments(delta_q: np.ndarray, fs: float) -> np.ndarray:
+    """The constant rate (rad/s, (N, 3), sensor frame) that turns the sensor by each of a
+    device's orientation increments (Xsens DeltaQ, ``start_from_end`` of the period ending at
+    each row, (N, 4) w, x, y, z) over its period of ``1 / fs`` s: one rate per row for a
+    filter, timed as the mean over the period (``interval``)."""
+    return to_rotation(delta_q).as_rotvec() * fs
 
 
 def midpoint_rates(gyr: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:

@@ -79,6 +79,8 @@ class TrackInfo:
         Gaps too long to interpolate, start and end in s.
     rate_timing : str
         How the rates were read: ``interval`` or ``instant``.
+    increments : str
+        What the orientation filter was fed (:data:`INCREMENT_SOURCES`).
     """
 
     method: str
@@ -92,6 +94,7 @@ class TrackInfo:
     shoulder_rest: np.ndarray
     long_gaps_s: list = field(default_factory=list)
     rate_timing: str = "interval"
+    increments: str = "rate"
 
     @property
     def max_heading_correction(self) -> float:
@@ -211,10 +214,50 @@ def check_imu(recording: bids.Recording, points=SENSORS) -> dict[str, bids.Track
     return found
 
 
-def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str):
+#: what orientation estimation is fed: ``rate`` the sampled rate of turn and specific force;
+#: ``delta-q`` the rate that turns the sensor by the device's own DeltaQ over each period;
+#: ``delta-qv`` that and the specific force from DeltaV
+INCREMENT_SOURCES = ("rate", "delta-q", "delta-qv")
+#: used when a recording carries the device's increments (measured: reports/benchmarks.md)
+DEFAULT_WITH_INCREMENTS = "delta-q"
+
+
+def increments_of(recording: bids.Recording, increments: str | None = None) -> str:
+    """The increment source for a recording: as given (checked against what it carries),
+    else :data:`DEFAULT_WITH_INCREMENTS` when every sensor has DeltaQ, else ``rate``."""
+    source = recording.path or "recording"
+    imus = [p for p in recording.points.values() if p.gyr is not None]
+    has_q = bool(imus) and all(p.delta_q is not None for p in imus)
+    has_v = bool(imus) and all(p.delta_v is not None for p in imus)
+    if increments is None:
+        return DEFAULT_WITH_INCREMENTS if has_q and (
+            DEFAULT_WITH_INCREMENTS != "delta-qv" or has_v) else "rate"
+    if increments not in INCREMENT_SOURCES:
+        raise ArmtrackError(source, f"unknown increment source {increments!r} "
+                            f"(known: {', '.join(INCREMENT_SOURCES)})")
+    if increments != "rate" and not has_q:
+        raise ArmtrackError(source, "no DeltaQ channels (delta_q_w..z) for --increments "
+                            f"{increments}")
+    if increments == "delta-qv" and not has_v:
+        raise ArmtrackError(source, "no DeltaV channels (delta_v_x..z) for --increments "
+                            "delta-qv")
+    return increments
+
+
+def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str, increments: str = "rate"):
     """Gap-filled (acc, gyr, mag) of a sensor, (N, 3) each in SI units, and its gap report
-    (short NaN runs interpolated, long ones left NaN)."""
-    columns = [point.acc, point.gyr] + ([point.mag] if point.mag is not None else [])
+    (short NaN runs interpolated, long ones left NaN).
+
+    ``increments`` (:data:`INCREMENT_SOURCES`) replaces the sampled rate by the rate of each
+    DeltaQ over its period (and, for ``delta-qv``, the specific force by DeltaV x fs)."""
+    gyr, acc = point.gyr, point.acc
+    if increments != "rate":
+        finite = np.all(np.isfinite(point.delta_q), axis=1)
+        gyr = np.full((len(point.delta_q), 3), np.nan)
+        gyr[finite] = orientation.rates_from_increments(point.delta_q[finite], fs)
+        if increments == "delta-qv":
+            acc = np.asarray(point.delta_v) * fs
+    columns = [acc, gyr] + ([point.mag] if point.mag is not None else [])
     filled, report = signals.fill_gaps(np.hstack(columns), fs, MAX_INTERPOLATED_GAP,
                                        source=f"{source} {point.name}")
     acc, gyr = filled[:, 0:3], filled[:, 3:6]
@@ -292,7 +335,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
           method: str = DEFAULT_METHOD, *, shoulder_mode: str | None = None,
           lambda_calibration: LambdaCalibration | None = None,
           rate_timing: str | None = None,
-          paper_reading: zhou2008.PaperReading | None = None) -> TrackResult:
+          paper_reading: zhou2008.PaperReading | None = None,
+          increments: str | None = None) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -315,6 +359,11 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         (real sensors' decimation filters); ``instant``: the rate at that time (an idealised
         simulator).  From the recording's sidecar (``SampleTiming``) when not given, else
         ``interval``.
+    increments : {"rate", "delta-q", "delta-qv"}, optional
+        Feed orientation estimation the sampled rate of turn, or the device's own
+        increments where the recording carries them (Xsens DeltaQ / DeltaV channels; they are
+        integrals over the sample period, so read as ``interval``).  Default: ``delta-q``
+        when every sensor has DeltaQ, else ``rate``.
     paper_reading : zhou2008.PaperReading, optional
         How ``zhou2008`` reads the paper's gyroscope filter and double integrals (its
         module docstring); the chosen readings by default.  The paper itself gives wrist and
@@ -355,10 +404,13 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                           f"({fitted_with}) than tracking uses ({reading})", ArmtrackWarning,
                           stacklevel=2)
     timing = rate_timing_of(recording, rate_timing)
+    feed = increments_of(recording, increments)
+    if feed != "rate":
+        timing = "interval"  # increments are integrals over the period ending at each row
     points = check_imu(recording)
     arrays, reports = {}, {}
     for name, point in points.items():
-        acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source)
+        acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source, feed)
         arrays[name] = (acc, gyr, mag)
     n = recording.n_samples
     bad = np.zeros(n, dtype=bool)
@@ -414,7 +466,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        start_samples=start, heading_correction=heading,
                        shoulder_weight=shoulder_weight, shoulder_rest=shoulder_rest,
                        long_gaps_s=[g for r in reports.values() for g in r.long_gaps],
-                       rate_timing=timing),
+                       rate_timing=timing, increments=feed),
     )
 
 
@@ -452,14 +504,15 @@ def lambda_regression(recording: bids.Recording, upper_arm_length: float,
     source = str(recording.path or "recording")
     fs = recording.sampling_frequency
     points = check_imu(recording)
+    feed = increments_of(recording)
     arrays = {}
     for name, point in points.items():
-        acc, gyr, mag, _ = sensor_arrays(point, fs, source)
+        acc, gyr, mag, _ = sensor_arrays(point, fs, source, feed)
         arrays[name] = (acc, gyr, mag)
     start = int(round(calibration.START_DURATION * fs))
+    timing = "interval" if feed != "rate" else rate_timing_of(recording)
     quats, upper, fore, _, _ = _track_segment(method, arrays, fs, start, None, source,
-                                              rate_timing=rate_timing_of(recording),
-                                              reading=paper_reading)
+                                              rate_timing=timing, reading=paper_reading)
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
     arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
                               gyr_u, gyr_f, fs, upper_arm_length, forearm_length, start)

@@ -69,6 +69,13 @@ def test_two_virtual_mti_lose_no_good_packet(tmp_path, signals):
     raw = tmp_path / meta["RawLogs"]["upper_arm"]
     frames = xbus.XbusParser().feed(raw.read_bytes())
     assert sum(f.mid == 0x36 for f in frames) >= rec.n_samples  # raw log holds everything
+    # the devices' own increments were configured and recorded with every row
+    dq = rec.points["upper_arm"].delta_q
+    kept = ~np.isnan(rec.points["upper_arm"].acc[:, 0])
+    assert dq is not None and np.isfinite(dq[kept]).all()
+    npt.assert_allclose(np.linalg.norm(dq[kept], axis=1), 1.0, atol=1e-6)
+    npt.assert_allclose(rec.points["upper_arm"].delta_v[kept] * FS,
+                        rec.points["upper_arm"].acc[kept], atol=1e-4)
 
 
 def test_existing_recording_is_never_overwritten(tmp_path):

@@ -174,6 +174,7 @@ def test_replayed_corrupted_minutes_keep_every_intact_packet(tmp_path, long_sign
         intact = sum(not (e["dropped"] or e["corrupted"]) for e in d.sent)
         assert not kept.missing_good, f"{point}: lost intact packets {kept.missing_good[:5]}"
         assert len(kept.shifts) == 1  # one clock
-        assert min(kept.found) < 20 and max(kept.found) > samples - 20  # the whole span
-        assert len(kept.found) >= intact - 40 > 0.2 * samples
+        # the whole span (at 2 % of the bytes, about one 90-byte frame in six arrives intact)
+        assert min(kept.found) < 60 and max(kept.found) > samples - 60
+        assert len(kept.found) >= intact - 40 > 0.1 * samples
         assert kept.foreign <= 0.01 * samples

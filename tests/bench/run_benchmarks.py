@@ -605,6 +605,44 @@ def rate_timing_table(seeds: int) -> pd.DataFrame:
         .reset_index()
 
 
+def increments_table(seeds: int) -> tuple[pd.DataFrame, dict | None]:
+    """The sampled rate against the device's own increments (DeltaQ, DeltaV) as what the
+    orientation filter is fed: simulated at 25 and 100 Hz with instant or period-mean rows
+    (reaching, rotation, circle), and on the real capture 1 the two compared directly."""
+    rows = []
+    for fs in (25.0, 100.0):
+        for timing in ("instant", "interval"):
+            for seed in range(seeds):
+                geometry = random_geometry(np.random.default_rng(1000 + seed))
+                for task in ("reaching", "rotation", "circle"):
+                    session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
+                                     optical=False, duration=DURATION.get(task),
+                                     sample_timing=timing, increments=True)
+                    for method in ("armtrack", "vqf"):
+                        for feed in ("rate", "delta-q", "delta-qv"):
+                            result = _quiet(track, session.imu, geometry.upper_arm_length,
+                                            geometry.forearm_length, method, increments=feed)
+                            rows.append({"fs": fs, "samples": timing, "method": method,
+                                         "feed": feed, **_scored(result, session.truth)})
+    table = pd.DataFrame(rows).groupby(["fs", "samples", "method", "feed"], sort=False)[
+        ["wrist", "flexion", "rotation"]].mean().reset_index()
+    capture = None
+    path = SHARED / "xbus" / "capture1" / "output.bin"
+    if path.exists():
+        from armtrack.acquire.devices import XbusStream
+
+        stream = XbusStream()
+        samples = [x for x in stream.feed(path.read_bytes(), 0.0) + stream.flush(0.0)
+                   if x.delta_q is not None and x.gyr is not None]
+        delta_q = np.array([x.delta_q for x in samples])
+        rates = np.array([x.gyr for x in samples])
+        difference = orientation.rates_from_increments(delta_q, 100.0) - rates
+        capture = {"frames": len(samples),
+                   "max_difference_deg_s": float(np.rad2deg(np.abs(difference).max())),
+                   "rate_rms_deg_s": float(np.rad2deg(np.sqrt(np.mean(rates**2))))}
+    return table, capture
+
+
 def corruption_replay(minutes: float = 10.0, fs: float = 100.0, seeds=(1, 2, 3)) -> pd.DataFrame:
     """Offline replays of two virtual MTi through the measuring stream: 1 % of the bytes
     corrupted and 1 % of the packets dropped, in the layout a recording configures and in
@@ -677,7 +715,7 @@ def _fmt(x, digits=2):
 
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
-           optical=None, calibration=None, zhou=None, batch=None) -> str:
+           optical=None, calibration=None, zhou=None, batch=None, increments=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -864,6 +902,33 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "accuracy table above comes from the idealised (instant) sampling, not from "
                   "the tracker. `track` reads a recording's `SampleTiming` sidecar field "
                   "(the simulator writes `instant`) and assumes `interval` without it."]
+    if increments is not None:
+        table, capture = increments
+        lines += ["", "## Device increments: DeltaQ / DeltaV or the sampled rate", "",
+                  f"Simulated sessions with the device's own increments ({args.seeds} seeds; "
+                  "reaching, rotation, circle; noise 1; the increments carry the same sensor "
+                  "errors as the row's rate, only their timing differs), rows sampled at "
+                  "their instant or as period means; what orientation estimation is fed: "
+                  "`rate` (the sampled rate of turn, armtrack at mid-step for instants), "
+                  "`delta-q` (the rate that turns the sensor by DeltaQ over the period), "
+                  "`delta-qv` (and DeltaV x fs for the specific force). RMS against the "
+                  "truth (cm, deg).", "",
+                  "| fs (Hz) | samples | method | feed | wrist | flexion | rotation |",
+                  "|---|---|---|---|---|---|---|"]
+        for _, r in table.iterrows():
+            lines.append(f"| {r.fs:g} | {r.samples} | {r.method} | {r.feed} | "
+                         f"{_fmt(r.wrist, 3)} | {_fmt(r.flexion, 3)} | {_fmt(r.rotation, 3)} |")
+        if capture is not None:
+            lines += ["", f"Real capture 1 (MTi-G-710, 100 Hz, {capture['frames']} frames "
+                      "carrying both): the rate of each DeltaQ over its period differs from "
+                      "the frame's RateOfTurn by at most "
+                      f"{capture['max_difference_deg_s']:.1e} deg/s (the rate itself "
+                      f"{capture['rate_rms_deg_s']:.2f} deg/s RMS): this device reports its "
+                      "rate of turn as the period's mean, and on it the two feeds coincide."]
+        lines += ["", "`delta-q` is never worse than the sampled rate and is much better "
+                  "for a filter fed instants as they are; `delta-qv` gains nothing. "
+                  "Default: `delta-q` where a recording carries DeltaQ (a recording from "
+                  "Xsens devices configures it; `--increments rate` declines)."]
     if captures is not None:
         lines += ["", "## Real Xsens captures (../shared/data/xbus)", "",
                   "| capture | MTData2 frames | data samples | refused |", "|---|---|---|---|"]
@@ -1023,9 +1088,10 @@ def main() -> int:
             "transfer": lambda_transfer(args.seeds)}
     print(f"zhou2008: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     replay = corruption_replay(2.0 if args.quick else 10.0)
+    increments = increments_table(args.seeds)
     batch = dask_batch(4 if args.quick else 20)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
-                  real_captures(), matrix, optical, calibration, zhou, batch)
+                  real_captures(), matrix, optical, calibration, zhou, batch, increments)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
