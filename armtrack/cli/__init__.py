@@ -34,8 +34,11 @@ def _cmd_simulate(args) -> int:
                   profile=args.profile)
         print(f"demo dataset ({args.profile} profile) written to {root}")
         return 0
+    if args.from_markers:
+        return _simulate_from_markers(args)
     if not args.task or not args.out:
-        raise ArmtrackError(None, "simulate needs --demo DIR, or --task and --out")
+        raise ArmtrackError(None, "simulate needs --demo DIR, or --task and --out, or "
+                            "--from-markers FILE and --out")
     if args.task not in TASKS + EXTRA_TASKS:
         raise ArmtrackError(None, f"unknown task {args.task!r} "
                             f"(known: {', '.join(TASKS + EXTRA_TASKS)})")
@@ -65,6 +68,47 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _label_map(text: str | None) -> dict:
+    if not text:
+        return {}
+    pairs = [item.split("=", 1) for item in text.split(",") if item.strip()]
+    if any(len(p) != 2 or not p[0].strip() or not p[1].strip() for p in pairs):
+        raise ArmtrackError(None, f"--labels must be landmark=LABEL,..., got {text!r}")
+    return {k.strip(): v.strip() for k, v in pairs}
+
+
+def _simulate_from_markers(args) -> int:
+    import pandas as pd
+
+    from armtrack.io import bids
+    from armtrack.io.markers import read_markers
+    from armtrack.simulate import write_session
+    from armtrack.simulate.from_markers import simulate_from_markers
+
+    if not args.out:
+        raise ArmtrackError(None, "--from-markers needs --out DATASET")
+    table = read_markers(args.from_markers)
+    try:
+        session = simulate_from_markers(table, up=args.up, labels=_label_map(args.labels),
+                                        fs=args.fs, noise=args.noise, seed=args.seed)
+    except ValueError as exc:
+        raise ArmtrackError(args.from_markers, str(exc)) from None
+    written = write_session(args.out, args.subject, session, overwrite=args.overwrite)
+    participants_file = Path(args.out) / "participants.tsv"
+    table = (bids.read_participants(args.out) if participants_file.exists()
+             else pd.DataFrame(columns=["upper_arm_length", "forearm_length"]))
+    lengths = session.info["measured_lengths_m"]
+    table.loc[args.subject, ["upper_arm_length", "forearm_length"]] = [
+        lengths["upper_arm_length"], lengths["forearm_length"]]
+    bids.write_participants(args.out, table)
+    if not (Path(args.out) / "dataset_description.json").exists():
+        bids.write_dataset_description(args.out, "armtrack simulation from markers",
+                                       "armtrack simulate --from-markers")
+    for kind, path in written.items():
+        print(f"{kind}: {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``armtrack`` (subcommands)."""
     parser = argparse.ArgumentParser(prog="armtrack", description=__doc__)
@@ -77,6 +121,14 @@ def build_parser() -> argparse.ArgumentParser:
                      "start, soft tissue, tape-measured lengths, drift, field gradient, "
                      "period-mean samples, ...); ideal: none of it (default ideal)")
     sim.add_argument("--task", help="task to simulate")
+    sim.add_argument("--from-markers", metavar="FILE", help="synthesise the two IMUs from a "
+                     "right arm's optical markers (C3D, TRC, CODA TSV; task 'markers'): "
+                     "acromion, epicondyles and styloids give the segments and the truth")
+    sim.add_argument("--up", default="z", help="with --from-markers: the lab's vertical axis "
+                     "(x, y, z, -x, ...; default z)")
+    sim.add_argument("--labels", metavar="landmark=LABEL,...", help="with --from-markers: "
+                     "marker labels of acromion, lateral_epicondyle, medial_epicondyle, "
+                     "radial_styloid, ulnar_styloid (default AcromionR, ...)")
     sim.add_argument("--subject", default="01", help="subject label (default 01)")
     sim.add_argument("--out", metavar="DATASET", help="BIDS-Motion dataset folder")
     sim.add_argument("--fs", type=_positive, default=25.0, help="IMU rate, Hz (default 25)")

@@ -13,7 +13,7 @@ every stochastic error (noise densities, biases, random walks, scale and misalig
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -100,6 +100,18 @@ class ImuErrorModel:
     noise: float = 1.0
     hard_iron: np.ndarray = field(default_factory=lambda: np.zeros(3))
     soft_iron: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+    @classmethod
+    def wide_range(cls, noise: float = 1.0) -> ImuErrorModel:
+        """The MT9B's errors with a current IMU's ranges (+-16 g, +-2000 deg/s, as an Xsens
+        MTw Awinda): fast movements (wheelchair racing reaches 1000 deg/s and 3 g) saturate
+        the MT9B's +-2 g and +-900 deg/s."""
+        acc, gyr = _mt9b_acc(), _mt9b_gyr()
+        acc = replace(acc, measurement_range=16 * STANDARD_GRAVITY,
+                      resolution=32 * STANDARD_GRAVITY / 2**16)
+        gyr = replace(gyr, measurement_range=np.deg2rad(2000.0),
+                      resolution=np.deg2rad(4000.0) / 2**16)
+        return cls(acc=acc, gyr=gyr, noise=noise)
 
     def describe(self) -> dict:
         """Plain-data description (for the ground-truth sidecar)."""

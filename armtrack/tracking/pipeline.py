@@ -4,8 +4,11 @@ Methods
 -------
 ``armtrack`` (default)
     Offline VQF per sensor (9D, mid-step rates; 6D without magnetometer), rolls from the
-    start pose and elbow flexion, the hinge constraint keeping the two segments' headings
-    consistent, then the paper's eqs. 4-5 and the joint angles.
+    start pose and elbow flexion, then the paper's eqs. 4-5 and the joint angles.  The hinge
+    constraint on the forearm's heading (:func:`calibration.hinge_heading_correction`) is
+    off by default: on IMUs synthesised from a real elbow's markers it made flexion worse
+    (0.9 -> 2.2 deg RMS) and on the simulator it changed nothing measurable
+    (reports/benchmarks.md); ``hinge_correction=True`` applies it.
 ``vqf``
     Plain VQF + kinematics: offline VQF fed the raw rates, the same roll calibration, no
     hinge correction.  The baseline we must beat.
@@ -291,7 +294,7 @@ def _orientations(method: str, arrays: dict, fs: float, start: int,
 
 
 def _track_segment(method, arrays, fs, start, calib, source, quats=None,
-                   rate_timing: str = "interval", reading=None):
+                   rate_timing: str = "interval", reading=None, hinge_correction=False):
     """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
     if quats is None:
         quats = _orientations(method, arrays, fs, start, rate_timing, reading)
@@ -301,7 +304,7 @@ def _track_segment(method, arrays, fs, start, calib, source, quats=None,
     upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
     heading = np.zeros(len(upper))
     # the hinge axis must be known for its constraint to say anything about heading
-    if method == "armtrack" and calib.roll_source == "flexion":
+    if hinge_correction and method == "armtrack" and calib.roll_source == "flexion":
         fore, heading = calibration.hinge_heading_correction(upper, fore, fs)
     return quats, upper, fore, heading, calib
 
@@ -336,7 +339,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
           lambda_calibration: LambdaCalibration | None = None,
           rate_timing: str | None = None,
           paper_reading: zhou2008.PaperReading | None = None,
-          increments: str | None = None) -> TrackResult:
+          increments: str | None = None, hinge_correction: bool = False) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -364,6 +367,9 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         increments where the recording carries them (Xsens DeltaQ / DeltaV channels; they are
         integrals over the sample period, so read as ``interval``).  Default: ``delta-q``
         when every sensor has DeltaQ, else ``rate``.
+    hinge_correction : bool
+        ``armtrack`` only: remove a slowly varying heading error of the forearm by the hinge
+        constraint (off by default; see the module docstring).
     paper_reading : zhou2008.PaperReading, optional
         How ``zhou2008`` reads the paper's gyroscope filter and double integrals (its
         module docstring); the chosen readings by default.  The paper itself gives wrist and
@@ -441,7 +447,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         quats = _orientations(method, part, fs, start if first else 1, timing, paper_reading)
         motion = _sensor_motion(mode, part, quats, fs, shoulder_start)
         _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
-                                           source, quats)
+                                           source, quats, hinge_correction=hinge_correction)
         upper[seg], fore[seg], heading[seg] = u, f, h
         shoulder_path[seg], parts = _shoulder_path(mode, part, quats, u, f, fs, shoulder_start,
                                                    (upper_arm_length, forearm_length),

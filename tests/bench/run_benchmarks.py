@@ -353,6 +353,35 @@ def _scored(result, truth) -> dict:
     return row
 
 
+def human_motion(seeds: int) -> pd.DataFrame | None:
+    """IMUs synthesised from the real wheelchair-racing markers (../shared/data/human-motion,
+    right arm, y up): armtrack (with and without the hinge correction), plain VQF and zhou2008
+    with the shoulder fixed, 25 and 100 Hz, each seed a different sensor roll and noise."""
+    from armtrack.io.markers import read_markers
+    from armtrack.simulate.from_markers import simulate_from_markers
+
+    path = SHARED / "human-motion" / "kinematics_racing_full.c3d"
+    if not path.exists():
+        return None
+    table = read_markers(path)
+    rows = []
+    for fs in (25.0, 100.0):
+        for seed in range(seeds):
+            session = simulate_from_markers(table, up="y", fs=fs, seed=seed)
+            lengths = session.info["measured_lengths_m"]
+            for label, method, options in (
+                    ("armtrack", "armtrack", {}),
+                    ("armtrack, hinge correction", "armtrack", {"hinge_correction": True}),
+                    ("vqf", "vqf", {}),
+                    ("zhou2008", "zhou2008", {"shoulder_mode": "fixed"})):
+                result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                lengths["forearm_length"], method, **options)
+                rows.append({"fs": fs, "seed": seed, "method": label,
+                             **_scored(result, session.truth)})
+    return pd.DataFrame(rows).groupby(["fs", "method"], sort=False)[
+        ["wrist", "elbow", "shoulder", "flexion", "rotation"]].mean().reset_index()
+
+
 def optical_scores(seeds: int) -> pd.DataFrame:
     """The paper's scoring: the optical tests (reaching, shrugging, rotation) validated
     against the simulated optical markers (sync, rigid alignment, joint centres from the
@@ -715,7 +744,8 @@ def _fmt(x, digits=2):
 
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
-           optical=None, calibration=None, zhou=None, batch=None, increments=None) -> str:
+           optical=None, calibration=None, zhou=None, batch=None, increments=None,
+           human=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -859,6 +889,25 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"{len(realistic)} cells (target 0); mean ratio wrist "
                   f"{realistic[realistic.metric == 'wrist'].ratio.mean():.2f}, flexion "
                   f"{realistic[realistic.metric == 'flexion'].ratio.mean():.2f} (target <= 0.75)."]
+    if human is not None:
+        lines += ["", "## Real human motion: IMUs synthesised from optical markers", "",
+                  "`armtrack simulate --from-markers` on the wheelchair-racing capture "
+                  "(`../shared/data/human-motion/kinematics_racing_full.c3d`, right arm, 10 s "
+                  "at 70 Hz, elbow 8-107 deg, rates to 1000 deg/s): the segments, joint "
+                  "centres and angles from the markers are the truth; a 2.5-s start pose and a "
+                  "2-s move into the first recorded pose precede the movement (the protocol a "
+                  "recording follows); MT9B errors with +-16 g / +-2000 deg/s ranges; "
+                  f"{args.seeds} seeds (sensor rolls and noise). Shoulder fixed in every "
+                  "method (the trunk moves in this task: the shoulder travels 20 cm, which no "
+                  "arm-only tracker follows, hence the 5-cm positions). RMS (cm, deg).", "",
+                  "| fs (Hz) | method | wrist | elbow | shoulder | flexion | rotation |",
+                  "|---|---|---|---|---|---|---|"]
+        for _, r in human.iterrows():
+            lines.append(f"| {r.fs:g} | {r.method} | {_fmt(r.wrist)} | {_fmt(r.elbow)} | "
+                         f"{_fmt(r.shoulder)} | {_fmt(r.flexion)} | {_fmt(r.rotation)} |")
+        lines += ["", "The hinge correction, which changes nothing measurable on the simulator "
+                  "(a perfect hinge), makes a real elbow's flexion and rotation worse: it is "
+                  "off by default."]
     if calibration is not None:
         c = calibration
         lines += ["", "## Validation statistics: false positives on autocorrelated errors", "",
@@ -1089,9 +1138,11 @@ def main() -> int:
     print(f"zhou2008: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     replay = corruption_replay(2.0 if args.quick else 10.0)
     increments = increments_table(args.seeds)
+    human = human_motion(args.seeds)
     batch = dask_batch(4 if args.quick else 20)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
-                  real_captures(), matrix, optical, calibration, zhou, batch, increments)
+                  real_captures(), matrix, optical, calibration, zhou, batch, increments,
+                  human)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
