@@ -77,7 +77,9 @@ def _cmd_track(args) -> int:
         mode = "lambda"
     result = tracking.track(recording, upper, fore, method=args.method, shoulder_mode=mode,
                             lambda_calibration=lam, rate_timing=args.rate_timing,
-                            increments=args.increments, hinge_correction=args.hinge_correction)
+                            increments=args.increments,
+                            hinge_correction={"auto": None, "on": True,
+                                              "off": False}[args.hinge_correction])
     write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
@@ -164,9 +166,10 @@ def add_commands(sub) -> None:
                     "zhou2008 default, needs --lambda), fixed (vqf default)")
     tr.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
     tr.add_argument("--increments", choices=tracking.INCREMENT_SOURCES, help=INCREMENTS_HELP)
-    tr.add_argument("--hinge-correction", action="store_true",
-                    help="armtrack: correct the forearm's heading by the hinge constraint "
-                    "(off by default: a real elbow is no exact hinge)")
+    tr.add_argument("--hinge-correction", choices=("auto", "on", "off"), default="auto",
+                    help="armtrack: correct the forearm's heading by the hinge constraint; "
+                    "auto (default): only without a magnetometer (a real elbow is no exact "
+                    "hinge, and with a magnetometer the headings need no help)")
     tr.add_argument("--out", required=True, metavar="OUT.tsv",
                     help="the track table (a folder with --all)")
     tr.add_argument("--quiet", action="store_true")

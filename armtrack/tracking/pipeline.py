@@ -6,9 +6,10 @@ Methods
     Offline VQF per sensor (9D, mid-step rates; 6D without magnetometer), rolls from the
     start pose and elbow flexion, then the paper's eqs. 4-5 and the joint angles.  The hinge
     constraint on the forearm's heading (:func:`calibration.hinge_heading_correction`) is
-    off by default: on IMUs synthesised from a real elbow's markers it made flexion worse
-    (0.9 -> 2.2 deg RMS) and on the simulator it changed nothing measurable
-    (reports/benchmarks.md); ``hinge_correction=True`` applies it.
+    applied only without a magnetometer: on IMUs synthesised from a real elbow's markers it
+    made 9D flexion worse (0.9 -> 2.2 deg RMS) but 6D flexion, whose relative heading drifts,
+    better (39 -> 15 deg); on the simulator it changed nothing measurable
+    (reports/benchmarks.md).
 ``vqf``
     Plain VQF + kinematics: offline VQF fed the raw rates, the same roll calibration, no
     hinge correction.  The baseline we must beat.
@@ -339,7 +340,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
           lambda_calibration: LambdaCalibration | None = None,
           rate_timing: str | None = None,
           paper_reading: zhou2008.PaperReading | None = None,
-          increments: str | None = None, hinge_correction: bool = False) -> TrackResult:
+          increments: str | None = None, hinge_correction: bool | None = None) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -367,9 +368,9 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         increments where the recording carries them (Xsens DeltaQ / DeltaV channels; they are
         integrals over the sample period, so read as ``interval``).  Default: ``delta-q``
         when every sensor has DeltaQ, else ``rate``.
-    hinge_correction : bool
+    hinge_correction : bool, optional
         ``armtrack`` only: remove a slowly varying heading error of the forearm by the hinge
-        constraint (off by default; see the module docstring).
+        constraint; by default only where a sensor has no magnetometer (module docstring).
     paper_reading : zhou2008.PaperReading, optional
         How ``zhou2008`` reads the paper's gyroscope filter and double integrals (its
         module docstring); the chosen readings by default.  The paper itself gives wrist and
@@ -414,6 +415,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     if feed != "rate":
         timing = "interval"  # increments are integrals over the period ending at each row
     points = check_imu(recording)
+    if hinge_correction is None:
+        hinge_correction = any(point.mag is None for point in points.values())
     arrays, reports = {}, {}
     for name, point in points.items():
         acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source, feed)

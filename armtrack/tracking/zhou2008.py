@@ -17,21 +17,23 @@ The gyroscope's 0.05 Hz high-pass "to reduce the internal drift"
     sensor, the rate it reports at rest, measured over the static start and subtracted.
     Reaching flexion 1.4°, circle wrist 0.26 cm with the shoulder fixed.
     ``still-phases``: the offset re-measured in every still phase and interpolated between
-    them.  Slow movement passes for stillness and is erased: circle wrist 0.30-0.87 cm,
-    and no better than ``rest-offset`` with a drifting bias.  Rejected.
+    them.  Slow movement passes for stillness and is erased: circle wrist 0.87 cm and
+    flexion 5.1°, and no better than ``rest-offset`` with a drifting bias.  Rejected.
 
 The double integrals of eqs. (6)-(7), "between two instants t1 and t2"
     ``from-start``: ``t1`` is the start of the recording.  Velocity errors integrate without
-    bound: tens of metres after 40 s (the previous implementation).  Rejected.
+    bound: shrug shoulder 75 cm, reaching wrist with the estimator 1.8 m (the previous
+    implementation: tens of metres over 40 s).  Rejected.
     ``still-windows``: each sensor's acceleration is integrated only over its windows of
     movement, from a still moment (zero velocity) to the next, the velocity corrected
     linearly so that it is zero again where the window ends still.  Bounded between still
-    moments, but a window that ends mid-movement, or a long one without pause, still drifts
-    (rotation task 0.5 m, circle 5 m).  Rejected alone.
+    moments (shrug shoulder 0.39 cm), but a window that ends mid-movement, or a long one
+    without pause, still drifts (reaching wrist with the estimator 9.7 cm; realistic
+    sessions metres).  Rejected alone.
     ``still-windows-highpass`` (chosen): the same, and the paper's 0.05 Hz high-pass
     (zero-phase) applied to the integrated velocity and displacement, where the drift is, and
-    to ``Pe`` and ``Dw`` alike so that the terms stay comparable.  Shrug shoulder 0.6 cm,
-    bounded everywhere.
+    to ``Pe`` and ``Dw`` alike so that the terms stay comparable.  Shrug shoulder 0.61 cm,
+    reaching wrist with the estimator 3.0 cm, bounded on every task and profile.
 
 Eqs. (8)-(9), as read here
     ``Sa = II a_e - Pe - Ps`` and ``Sb = II a_w - II a_e - Dw``, where ``II`` is the windowed

@@ -68,7 +68,10 @@ def test_two_virtual_mti_lose_no_good_packet(tmp_path, signals):
     assert np.all(upper_nan >= rec.n_samples - 10)
     raw = tmp_path / meta["RawLogs"]["upper_arm"]
     frames = xbus.XbusParser().feed(raw.read_bytes())
-    assert sum(f.mid == 0x36 for f in frames) >= rec.n_samples  # raw log holds everything
+    # the raw log holds every frame a row was made from (rows past the device's last frame,
+    # made by the other device, are NaN for it)
+    recorded = int(np.isfinite(rec.points["upper_arm"].acc[:, 0]).sum())
+    assert sum(f.mid == 0x36 for f in frames) >= recorded
     # the devices' own increments were configured and recorded with every row
     dq = rec.points["upper_arm"].delta_q
     kept = ~np.isnan(rec.points["upper_arm"].acc[:, 0])

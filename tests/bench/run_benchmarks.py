@@ -13,6 +13,7 @@ import sys
 import tempfile
 import time
 import warnings
+from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -369,12 +370,21 @@ def human_motion(seeds: int) -> pd.DataFrame | None:
         for seed in range(seeds):
             session = simulate_from_markers(table, up="y", fs=fs, seed=seed)
             lengths = session.info["measured_lengths_m"]
-            for label, method, options in (
-                    ("armtrack", "armtrack", {}),
-                    ("armtrack, hinge correction", "armtrack", {"hinge_correction": True}),
-                    ("vqf", "vqf", {}),
-                    ("zhou2008", "zhou2008", {"shoulder_mode": "fixed"})):
-                result = _quiet(track, session.imu, lengths["upper_arm_length"],
+            without_mag = bids.Recording(
+                session.imu.sampling_frequency,
+                {n: replace(p, mag=None) for n, p in session.imu.points.items()},
+                session.imu.task, metadata=session.imu.metadata)
+            for label, method, options, recording in (
+                    ("armtrack", "armtrack", {}, session.imu),
+                    ("armtrack, hinge correction", "armtrack", {"hinge_correction": True},
+                     session.imu),
+                    ("vqf", "vqf", {}, session.imu),
+                    ("zhou2008", "zhou2008", {"shoulder_mode": "fixed"}, session.imu),
+                    ("armtrack 6D (hinge correction)", "armtrack", {}, without_mag),
+                    ("armtrack 6D, no hinge correction", "armtrack",
+                     {"hinge_correction": False}, without_mag),
+                    ("vqf 6D", "vqf", {}, without_mag)):
+                result = _quiet(track, recording, lengths["upper_arm_length"],
                                 lengths["forearm_length"], method, **options)
                 rows.append({"fs": fs, "seed": seed, "method": label,
                              **_scored(result, session.truth)})
@@ -906,8 +916,9 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
             lines.append(f"| {r.fs:g} | {r.method} | {_fmt(r.wrist)} | {_fmt(r.elbow)} | "
                          f"{_fmt(r.shoulder)} | {_fmt(r.flexion)} | {_fmt(r.rotation)} |")
         lines += ["", "The hinge correction, which changes nothing measurable on the simulator "
-                  "(a perfect hinge), makes a real elbow's flexion and rotation worse: it is "
-                  "off by default."]
+                  "(a perfect hinge), makes a real elbow's flexion and rotation worse with a "
+                  "magnetometer and better without one (6D, where the sensors' relative "
+                  "heading drifts): it runs by default only without a magnetometer."]
     if calibration is not None:
         c = calibration
         lines += ["", "## Validation statistics: false positives on autocorrelated errors", "",
