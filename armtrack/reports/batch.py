@@ -339,6 +339,21 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
     return path
 
 
+def _comparison_rows(dataset: Path, outcomes: list[dict], method: str) -> pd.DataFrame:
+    """Tables 1-5 of the other method (the paper's pipeline beside armtrack, or armtrack
+    beside it) for the subjects that were reported, computed in this process."""
+    from armtrack.reports.paper_tables import reproduce
+
+    other = "zhou2008" if method != "zhou2008" else "armtrack"
+    reported = [o["subject"] for o in outcomes if o["ok"]]
+    if not reported:
+        return pd.DataFrame()
+    try:
+        return quietly(reproduce, dataset, methods=(other,), subjects=reported)
+    except ArmtrackError:  # e.g. no session the tables need
+        return pd.DataFrame()
+
+
 def _subject_task(arguments: tuple) -> dict:
     return _run_subject(*arguments)
 
@@ -376,6 +391,7 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     if bar is not None:
         bar.close()
     rows = collect_rows(out, [o["subject"] for o in outcomes], method)
+    rows = pd.concat([rows, _comparison_rows(dataset, outcomes, method)], ignore_index=True)
     if len(rows):
         rows.to_csv(out / "summary_tables.tsv", sep="\t", index=False, float_format="%.6g")
         from armtrack.reports.paper_tables import markdown
