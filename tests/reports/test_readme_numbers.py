@@ -1,0 +1,44 @@
+"""The README's accuracy table quotes reports/benchmarks.md (written by `make bench`): every
+number in it must be the benchmark's, so the two cannot drift apart."""
+
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+#: README row -> (benchmark task, benchmark column)
+ROWS = {"reaching wrist (cm)": ("reaching", "wrist"),
+        "reaching elbow (cm)": ("reaching", "elbow"),
+        "reaching elbow flexion (deg)": ("reaching", "flexion"),
+        "shrugging shoulder (cm)": ("shrugging", "shoulder"),
+        "forearm rotation (deg)": ("rotation", "rotation")}
+COLUMNS = [("ideal", "armtrack"), ("ideal", "vqf"), ("ideal", "zhou2008"),
+           ("realistic", "armtrack"), ("realistic", "vqf"), ("realistic", "zhou2008")]
+
+
+def _table(lines, start):
+    rows = []
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            if rows:
+                break
+            continue
+        rows.append([cell.strip() for cell in line.strip().strip("|").split("|")])
+    return rows[2:]  # header and rule
+
+
+def _section(lines, title):
+    return next(i for i, line in enumerate(lines) if line.startswith(title))
+
+
+def test_readme_accuracy_table_is_the_benchmarks():
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    scored = _table(bench, _section(bench, "## Scored as the paper scored"))
+    header = ["profile", "task", "method", "wrist", "elbow", "shoulder", "flexion", "rotation"]
+    measured = {(r[0], r[1], r[2]): dict(zip(header[3:], r[3:], strict=True)) for r in scored}
+    readme = (ROOT / "README.md").read_text().splitlines()
+    quoted = _table(readme, _section(readme, "### Measured accuracy"))
+    assert {r[0] for r in quoted} == set(ROWS)
+    for row in quoted:
+        task, column = ROWS[row[0]]
+        for (profile, method), cell in zip(COLUMNS, row[2:], strict=True):
+            value = cell.split()[0]  # "1.29 (held fixed)"
+            assert value == measured[(profile, task, method)][column], (row[0], profile, method)
