@@ -30,9 +30,10 @@ def _cmd_simulate(args) -> int:
         if (root / "participants.tsv").exists() and not args.overwrite:
             raise ArmtrackError(root, "demo dataset exists already; not overwritten "
                                 "(use --overwrite to regenerate)")
+        profile = args.profile or "realistic"
         make_demo(root, fs=args.fs, overwrite=args.overwrite, progress=not args.quiet,
-                  profile=args.profile)
-        print(f"demo dataset ({args.profile} profile) written to {root}")
+                  profile=profile)
+        print(f"demo dataset ({profile} profile) written to {root}")
         return 0
     if args.from_markers:
         return _simulate_from_markers(args)
@@ -48,7 +49,7 @@ def _cmd_simulate(args) -> int:
         session = simulate_task(args.task, geometry, fs=args.fs, noise=args.noise,
                                 seed=args.seed, duration=args.duration,
                                 optical=not args.no_optical,
-                                realism=Realism.profile(args.profile))
+                                realism=Realism.profile(args.profile or "ideal"))
     except ValueError as exc:  # impossible geometry or duration for the task
         raise ArmtrackError(None, f"cannot simulate {args.task}: {exc}") from None
     written = write_session(args.out, args.subject, session, overwrite=args.overwrite)
@@ -116,10 +117,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="simulate recordings (or the demo dataset)")
     sim.add_argument("--demo", metavar="DIR", help="write the 4-subject demo dataset to DIR")
-    sim.add_argument("--profile", choices=("ideal", "realistic"), default="ideal",
+    sim.add_argument("--profile", choices=("ideal", "realistic"),
                      help="realistic: people and sensors as they are (strap tilt, relaxed "
                      "start, soft tissue, tape-measured lengths, drift, field gradient, "
-                     "period-mean samples, ...); ideal: none of it (default ideal)")
+                     "period-mean samples, ...); ideal: none of it (default: realistic for "
+                     "--demo, ideal for one --task)")
     sim.add_argument("--task", help="task to simulate")
     sim.add_argument("--from-markers", metavar="FILE", help="synthesise the two IMUs from a "
                      "right arm's optical markers (C3D, TRC, CODA TSV; task 'markers'): "

@@ -306,13 +306,12 @@ def demo_subjects(seed: int = 2008, count: int = 4) -> dict[str, tuple[ArmGeomet
 
 def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
               overwrite: bool = False, progress: bool = False,
-              profile: str = "ideal", n_subjects: int = 4) -> Path:
+              profile: str = "realistic", n_subjects: int = 4) -> Path:
     """Generate the demo dataset (4 subjects x all tasks, IMU + optical + truth).
 
-    ``profile`` is ``ideal`` or ``realistic`` (every effect of
-    :mod:`armtrack.simulate.realism`, the lengths in participants.tsv tape-measured).  The
-    demo stays ideal until the tracker's shoulder estimate passes the λ calibration's
-    still-shoulder check on realistic sessions (it reports 2-5 cm of motion there).
+    ``profile`` is ``realistic`` (every effect of :mod:`armtrack.simulate.realism`, the
+    lengths in participants.tsv tape-measured; the default, as people and sensors are) or
+    ``ideal``.
     Deterministic: the same call always writes the same files.  ``n_subjects`` makes a larger
     simulated study (the first four subjects unchanged).
     """

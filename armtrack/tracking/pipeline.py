@@ -539,15 +539,18 @@ def calibrate_lambda(recording: bids.Recording, upper_arm_length: float, forearm
     ``Sa`` and ``Sb`` (the paper's own by default); use the same one when tracking with it.
 
     The recording is refused (ArmtrackError) when it has fewer than ``min_repetitions``
-    elbow movements, or when armtrack's own shoulder estimate says the shoulder moved by
-    more than ``MAX_CALIBRATION_SHOULDER_MOTION``.
+    elbow movements, or when armtrack's own shoulder estimate moves by more than
+    ``MAX_CALIBRATION_SHOULDER_MOTION`` RMS.
     """
     source = str(recording.path or "recording")
     ours = track(recording, upper_arm_length, forearm_length, "armtrack")
-    moved = float(np.nanmax(np.linalg.norm(ours.shoulder, axis=1)))
+    displacement = np.linalg.norm(ours.shoulder, axis=1)
+    # the RMS, not the peak: the estimate makes brief excursions where the shoulder is still
+    moved = float(np.sqrt(np.nanmean(displacement**2)))
     if moved > zhou2008.MAX_CALIBRATION_SHOULDER_MOTION:
-        raise ArmtrackError(source, f"the shoulder moved (by up to {100 * moved:.1f} cm); a λ "
-                            "calibration needs it held still")
+        raise ArmtrackError(source, f"the shoulder moved ({100 * moved:.1f} cm RMS, up to "
+                            f"{100 * float(np.nanmax(displacement)):.1f} cm); a λ calibration "
+                            "needs it held still")
     reps = zhou2008.count_repetitions(ours.elbow_flexion, recording.sampling_frequency)
     if reps == 0:
         raise ArmtrackError(source, "no movement found: a λ calibration needs ~20 repetitions "

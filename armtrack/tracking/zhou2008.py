@@ -80,7 +80,10 @@ from armtrack.tracking.shoulder import ArmSignals, free_acceleration
 #: elsewhere it gives positions in the shoulder-originated frame
 SHOULDER_ESTIMATOR_TASKS = ("shrugging",)
 MIN_REPETITIONS = 10
-MAX_CALIBRATION_SHOULDER_MOTION = 0.02  # m
+#: RMS of armtrack's shoulder displacement above which a λ calibration is refused, m: a
+#: still shoulder gives <= 0.25 cm (realistic simulated sessions, with brief excursions of the
+#: estimate to 4 cm), a shrug >= 1.1 cm
+MAX_CALIBRATION_SHOULDER_MOTION = 0.008
 
 GYRO_READINGS = ("rest-offset", "literal", "still-phases")
 INTEGRAL_READINGS = ("still-windows-highpass", "still-windows", "from-start")

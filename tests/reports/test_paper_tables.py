@@ -26,7 +26,7 @@ def test_zhou2008_rows_are_centimetres_not_metres(tmp_path):
     from armtrack.reports import paper_tables
     from armtrack.simulate import make_demo
 
-    root = make_demo(tmp_path / "demo", subjects=["01"],
+    root = make_demo(tmp_path / "demo", subjects=["01"], profile="ideal",
                      tasks=("reaching", "shrugging", "lambdacal"))
     table = paper_tables.reproduce(root, methods=("zhou2008",)).set_index(["test", "location"])
     assert table.loc[("reaching", "wrist"), "RMS"] < 0.014
