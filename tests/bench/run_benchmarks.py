@@ -768,7 +768,9 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
               "RMS, deg; one alignment fitted on wrist, elbow and shoulder together. "
               "Methods: `armtrack` (default; shoulder smoother), `armtrack, fixed shoulder`, "
               "`vqf` (plain VQF + kinematics, fixed shoulder), `zhou2008` (the paper's "
-              "pipeline with λ fitted on a `lambdacal` session of the same subject), `λ on "
+              "pipeline as the paper ran it: λ fitted on a `lambdacal` session of the same "
+              "subject and applied in shrugging, the shoulder-originated frame elsewhere), "
+              "`zhou2008, λ everywhere` (its estimator on every task), `λ on "
               "armtrack orientation` (the paper's shoulder estimator fed armtrack's "
               "orientations, to separate its two parts). Circle/rectangle sessions are "
               f"{DURATION['circle']:.0f} s here.", ""]
