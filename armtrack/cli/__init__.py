@@ -20,8 +20,7 @@ def _positive(value: str) -> float:
 
 
 def _cmd_simulate(args) -> int:
-    from armtrack.io import bids
-    from armtrack.simulate import ArmGeometry, make_demo, simulate_task, write_session
+    from armtrack.simulate import ArmGeometry, make_demo, simulate_task
     from armtrack.simulate.realism import Realism
     from armtrack.simulate.tasks import EXTRA_TASKS, TASKS
 
@@ -52,18 +51,27 @@ def _cmd_simulate(args) -> int:
                                 realism=Realism.profile(args.profile or "ideal"))
     except ValueError as exc:  # impossible geometry or duration for the task
         raise ArmtrackError(None, f"cannot simulate {args.task}: {exc}") from None
-    written = write_session(args.out, args.subject, session, overwrite=args.overwrite)
-    participants_file = Path(args.out) / "participants.tsv"
+    return _write_simulated(args, session, "armtrack simulation", "armtrack simulate")
+
+
+def _write_simulated(args, session, name: str, generated_by: str) -> int:
+    """Write a simulated session into ``args.out``: its files, the subject's segment lengths
+    in participants.tsv, the dataset description if there is none; print what was written."""
     import pandas as pd
 
+    from armtrack.io import bids
+    from armtrack.simulate import write_session
+
+    written = write_session(args.out, args.subject, session, overwrite=args.overwrite)
+    participants_file = Path(args.out) / "participants.tsv"
     table = (bids.read_participants(args.out) if participants_file.exists()
              else pd.DataFrame(columns=["upper_arm_length", "forearm_length"]))
-    measured = session.info["measured_lengths_m"]  # tape measures in the realistic profile
+    lengths = session.info["measured_lengths_m"]  # tape measures in the realistic profile
     table.loc[args.subject, ["upper_arm_length", "forearm_length"]] = [
-        measured["upper_arm_length"], measured["forearm_length"]]
+        lengths["upper_arm_length"], lengths["forearm_length"]]
     bids.write_participants(args.out, table)
     if not (Path(args.out) / "dataset_description.json").exists():
-        bids.write_dataset_description(args.out, "armtrack simulation", "armtrack simulate")
+        bids.write_dataset_description(args.out, name, generated_by)
     for kind, path in written.items():
         print(f"{kind}: {path}")
     return 0
@@ -79,11 +87,7 @@ def _label_map(text: str | None) -> dict:
 
 
 def _simulate_from_markers(args) -> int:
-    import pandas as pd
-
-    from armtrack.io import bids
     from armtrack.io.markers import read_markers
-    from armtrack.simulate import write_session
     from armtrack.simulate.from_markers import simulate_from_markers
 
     if not args.out:
@@ -94,20 +98,8 @@ def _simulate_from_markers(args) -> int:
                                         fs=args.fs, noise=args.noise, seed=args.seed)
     except ValueError as exc:
         raise ArmtrackError(args.from_markers, str(exc)) from None
-    written = write_session(args.out, args.subject, session, overwrite=args.overwrite)
-    participants_file = Path(args.out) / "participants.tsv"
-    table = (bids.read_participants(args.out) if participants_file.exists()
-             else pd.DataFrame(columns=["upper_arm_length", "forearm_length"]))
-    lengths = session.info["measured_lengths_m"]
-    table.loc[args.subject, ["upper_arm_length", "forearm_length"]] = [
-        lengths["upper_arm_length"], lengths["forearm_length"]]
-    bids.write_participants(args.out, table)
-    if not (Path(args.out) / "dataset_description.json").exists():
-        bids.write_dataset_description(args.out, "armtrack simulation from markers",
-                                       "armtrack simulate --from-markers")
-    for kind, path in written.items():
-        print(f"{kind}: {path}")
-    return 0
+    return _write_simulated(args, session, "armtrack simulation from markers",
+                            "armtrack simulate --from-markers")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -124,9 +124,8 @@ def _cmd_orientation(args) -> int:
                       stacklevel=1)
     quat = orientation.estimate_orientation(gyr, acc, mag, recording.sampling_frequency,
                                             method=args.method,
-                                            rate_timing="interval" if feed != "rate" else
-                                            tracking.rate_timing_of(recording,
-                                                                    args.rate_timing))
+                                            rate_timing=tracking.rate_timing_of(
+                                                recording, args.rate_timing, feed))
     frame = pd.DataFrame(np.column_stack([recording.time, quat]),
                          columns=["time", "qw", "qx", "qy", "qz"])
     write_frame(out, frame)

@@ -377,19 +377,12 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     source = notebook_dir()
     out.mkdir(parents=True, exist_ok=True)
     outcomes = []
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(chosen), desc="subjects", unit="subject")
     arguments = [(s, str(dataset), str(out), method, notebooks, str(source)) for s in chosen]
     done = run_tasks(_subject_task, arguments, chosen, jobs=jobs, scheduler=scheduler,
-                     progress=None if bar is None else (lambda _: bar.update(1)))
+                     progress="subject" if progress else None)
     for subject, task in zip(chosen, done, strict=True):
         outcomes.append(task.value if task.ok else {"subject": subject, "ok": False,
                                                     "notebooks": [], "error": task.error})
-    if bar is not None:
-        bar.close()
     rows = collect_rows(out, [o["subject"] for o in outcomes], method)
     rows = pd.concat([rows, _comparison_rows(dataset, outcomes, method)], ignore_index=True)
     if len(rows):

@@ -50,7 +50,7 @@ def _guarded(function: Callable, label: str, argument) -> TaskOutcome:
 
 def run_tasks(function: Callable, arguments: Sequence, labels: Sequence[str], *,
               jobs: int = 1, scheduler: str | None = None,
-              progress: Callable[[TaskOutcome], None] | None = None) -> list[TaskOutcome]:
+              progress: str | None = None) -> list[TaskOutcome]:
     """``function(argument)`` for every argument; outcomes in the order of ``arguments``.
 
     Parameters
@@ -65,17 +65,31 @@ def run_tasks(function: Callable, arguments: Sequence, labels: Sequence[str], *,
         1 runs in this process; more starts a LocalCluster with that many worker processes.
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://host:port``); overrides ``jobs``.
-    progress : callable, optional
-        Called with each outcome as it completes.
+    progress : str, optional
+        Show a progress bar (tqdm) counting the completed tasks in these units
+        (e.g. ``"subject"``).
     """
     if len(arguments) != len(labels):
         raise ValueError("one label per task")
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(arguments), desc=f"{progress}s", unit=progress)
+    try:
+        return _run(function, arguments, labels, jobs, scheduler, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _run(function, arguments, labels, jobs, scheduler, bar) -> list[TaskOutcome]:
     if scheduler is None and jobs <= 1:
         outcomes = []
         for label, argument in zip(labels, arguments, strict=True):
             outcomes.append(_guarded(function, label, argument))
-            if progress is not None:
-                progress(outcomes[-1])
+            if bar is not None:
+                bar.update(1)
         return outcomes
     from distributed import Client, LocalCluster, as_completed
 
@@ -99,8 +113,8 @@ def run_tasks(function: Callable, arguments: Sequence, labels: Sequence[str], *,
                     outcome = TaskOutcome(labels[index], False, None,
                                           f"{type(exc).__name__}: {exc}")
                 outcomes[index] = outcome
-                if progress is not None:
-                    progress(outcome)
+                if bar is not None:
+                    bar.update(1)
             return outcomes
     finally:
         if cluster is not None:

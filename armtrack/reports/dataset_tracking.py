@@ -98,15 +98,5 @@ def track_dataset(dataset: str | Path, out: str | Path, *, method: str = trackin
     ``scheduler``); outcomes in the subjects' order, each with the files written or its
     error."""
     planned = plan(dataset, out, method, subjects)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(planned), desc="subjects", unit="subject")
-    try:
-        return run_tasks(track_subject, planned, [job.subject for job in planned], jobs=jobs,
-                         scheduler=scheduler,
-                         progress=None if bar is None else (lambda _: bar.update(1)))
-    finally:
-        if bar is not None:
-            bar.close()
+    return run_tasks(track_subject, planned, [job.subject for job in planned], jobs=jobs,
+                     scheduler=scheduler, progress="subject" if progress else None)

@@ -40,7 +40,7 @@ from armtrack.core.rotations import from_rotation
 from armtrack.io import bids
 from armtrack.io.markers import MarkerTable
 
-from .arm import SensorMount
+from .arm import START_POSE, SensorMount
 from .increments import orientation_increments, velocity_increments
 from .sensors import ImuErrorModel, earth_field, ideal_imu, measured_imu
 
@@ -107,6 +107,11 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
+def _unit_normal_to(v: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """The unit part of vectors ``v`` (N, 3) normal to unit ``axis`` vectors (N, 3)."""
+    return _unit(v - np.sum(v * axis, axis=1, keepdims=True) * axis)
+
+
 def _warp(t: np.ndarray, duration: float) -> np.ndarray:
     """Movement time tau (s) at real time ``t`` (s): 0 through the still start, eased in
     over ``EASE`` s (minimum-jerk speed, so the pose is left with zero velocity and
@@ -166,12 +171,10 @@ def arm_from_markers(table: MarkerTable, *, side: str = "right", up: str = "z",
     wrist = 0.5 * (at["radial_styloid"] + at["ulnar_styloid"])
     shoulder = at["acromion"] + ACROMION_DROP * _unit(elbow - at["acromion"])
     x_ua = _unit(elbow - shoulder)
-    lateral = at["lateral_epicondyle"] - at["medial_epicondyle"]
-    z_ua = _unit(lateral - np.sum(lateral * x_ua, axis=1, keepdims=True) * x_ua)
+    z_ua = _unit_normal_to(at["lateral_epicondyle"] - at["medial_epicondyle"], x_ua)
     upper = np.stack([x_ua, np.cross(z_ua, x_ua), z_ua], axis=2)
     x_fa = _unit(wrist - elbow)
-    thumb = at["radial_styloid"] - at["ulnar_styloid"]
-    y_fa = _unit(thumb - np.sum(thumb * x_fa, axis=1, keepdims=True) * x_fa)
+    y_fa = _unit_normal_to(at["radial_styloid"] - at["ulnar_styloid"], x_fa)
     fore = np.stack([x_fa, y_fa, np.cross(x_fa, y_fa)], axis=2)
     _calibration_start(time, shoulder, elbow, wrist, upper, fore)
     return MarkerArm(time, shoulder, elbow, wrist, upper, fore)
@@ -181,8 +184,6 @@ def _calibration_start(time, shoulder, elbow, wrist, upper, fore) -> None:
     """Replace the still start (in place) by the start pose and the move into the first pose.
 
     The start pose faces the way the upper arm's lateral axis points in the first pose."""
-    from .arm import START_POSE
-
     first = int(np.searchsorted(time, START_STILL))  # the recording's first pose from here
     lateral = upper[first, :, 2]
     facing = np.arctan2(lateral[1], lateral[0])
@@ -203,8 +204,8 @@ def _angular_velocity(rotation: np.ndarray, dt: float) -> np.ndarray:
     """World-frame angular velocity (N, 3), rad/s, of ``world_from_body`` matrices."""
     rates = Rotation.from_matrix(rotation[1:]) * Rotation.from_matrix(rotation[:-1]).inv()
     step = rates.as_rotvec() / dt
-    mid = np.vstack([step[:1], 0.5 * (step[1:] + step[:-1]), step[-1:]])
-    return mid
+    # each step's rate belongs between its samples: average the two around each sample
+    return np.vstack([step[:1], 0.5 * (step[1:] + step[:-1]), step[-1:]])
 
 
 def _period_means(fine: np.ndarray, pick: np.ndarray) -> np.ndarray:

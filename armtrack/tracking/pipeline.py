@@ -234,8 +234,7 @@ def increments_of(recording: bids.Recording, increments: str | None = None) -> s
     has_q = bool(imus) and all(p.delta_q is not None for p in imus)
     has_v = bool(imus) and all(p.delta_v is not None for p in imus)
     if increments is None:
-        return DEFAULT_WITH_INCREMENTS if has_q and (
-            DEFAULT_WITH_INCREMENTS != "delta-qv" or has_v) else "rate"
+        return DEFAULT_WITH_INCREMENTS if has_q else "rate"
     if increments not in INCREMENT_SOURCES:
         raise ArmtrackError(source, f"unknown increment source {increments!r} "
                             f"(known: {', '.join(INCREMENT_SOURCES)})")
@@ -269,15 +268,18 @@ def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str, increments: 
     return acc, gyr, mag, report
 
 
-def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None) -> str:
+def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None,
+                   increments: str = "rate") -> str:
     """How the recording's rates are timed: as given, else its sidecar's
     :data:`armtrack.io.bids.SAMPLE_TIMING_FIELD`, else ``interval`` (real sensors report
-    the mean over the sample period ending at each row)."""
+    the mean over the sample period ending at each row).  Rates from the device's own
+    increments (``increments`` other than ``rate``) are integrals over the period ending at
+    each row: ``interval`` whatever the rest says."""
     timing = rate_timing or recording.metadata.get(bids.SAMPLE_TIMING_FIELD) or "interval"
     if timing not in orientation.RATE_TIMINGS:
         raise ArmtrackError(recording.path or "recording", f"unknown rate timing {timing!r} "
                             f"(known: {', '.join(orientation.RATE_TIMINGS)})")
-    return timing
+    return "interval" if increments != "rate" else timing
 
 
 def _orientations(method: str, arrays: dict, fs: float, start: int,
@@ -410,10 +412,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
             warnings.warn(f"{source}: λ was fitted with another reading of the paper "
                           f"({fitted_with}) than tracking uses ({reading})", ArmtrackWarning,
                           stacklevel=2)
-    timing = rate_timing_of(recording, rate_timing)
     feed = increments_of(recording, increments)
-    if feed != "rate":
-        timing = "interval"  # increments are integrals over the period ending at each row
+    timing = rate_timing_of(recording, rate_timing, feed)
     points = check_imu(recording)
     if hinge_correction is None:
         hinge_correction = any(point.mag is None for point in points.values())
@@ -519,7 +519,7 @@ def lambda_regression(recording: bids.Recording, upper_arm_length: float,
         acc, gyr, mag, _ = sensor_arrays(point, fs, source, feed)
         arrays[name] = (acc, gyr, mag)
     start = int(round(calibration.START_DURATION * fs))
-    timing = "interval" if feed != "rate" else rate_timing_of(recording)
+    timing = rate_timing_of(recording, increments=feed)
     quats, upper, fore, _, _ = _track_segment(method, arrays, fs, start, None, source,
                                               rate_timing=timing, reading=paper_reading)
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]

@@ -214,8 +214,10 @@ def paper_orientation(acc: np.ndarray, gyr: np.ndarray, mag: np.ndarray | None, 
 
 
 def _cumulative_trapezoid(x: np.ndarray, fs: float) -> np.ndarray:
-    return np.concatenate([np.zeros((1,) + x.shape[1:]),
-                           np.cumsum(0.5 * (x[1:] + x[:-1]) / fs, axis=0)])
+    """Running trapezoidal integral along axis 0 from 0 at the first sample."""
+    from scipy.integrate import cumulative_trapezoid
+
+    return cumulative_trapezoid(x, dx=1.0 / fs, axis=0, initial=0)
 
 
 def windowed_velocity(a: np.ndarray, fs: float, still: np.ndarray) -> np.ndarray:
