@@ -64,9 +64,12 @@ def _cmd_track(args) -> int:
     if not args.imu:
         raise ArmtrackError(None, "track needs an IMU recording, or --all --data DATASET")
     out = _check_output(args.out)
-    recording = bids.read_motion(args.imu)
     upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
                                            args.forearm_length)
+    window = _window_of(args)
+    if window:
+        return _track_in_windows(args, out, upper, fore, window)
+    recording = bids.read_motion(args.imu)
     lam = None
     if args.lambda_file:
         from armtrack.tracking.lambda_calibration import LambdaCalibration
@@ -84,6 +87,55 @@ def _cmd_track(args) -> int:
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
               f"with {args.method}: {out}")
+    return 0
+
+
+def _window_of(args) -> float | None:
+    """s of rows per window, or None to track the recording whole."""
+    from armtrack.tracking import long_recordings
+
+    whole = (args.method not in long_recordings.METHODS or args.lambda_file
+             or args.shoulder == "lambda")
+    if args.window is not None:
+        if args.window < 0 or (0 < args.window < 10):
+            raise ArmtrackError(None, f"--window {args.window:g}: give 0 (whole) or at least "
+                                "10 s")
+        if args.window and whole:
+            raise ArmtrackError(None, f"--window: {args.method} with the λ estimator tracks a "
+                                "recording whole")
+        return args.window or None
+    if whole:
+        return None
+    long = bids.motion_duration(args.imu) > long_recordings.WHOLE_RECORDING_DURATION
+    return long_recordings.WINDOW_DURATION if long else None
+
+
+def _track_in_windows(args, out: Path, upper: float, fore: float, window: float) -> int:
+    """``armtrack track`` of a long recording: windows written as they are done (to a
+    ``.partial`` file renamed at the end, so an interrupted run leaves no table)."""
+    from armtrack.io.tsv import ArrayWriter
+    from armtrack.tracking import long_recordings
+
+    partial = out.with_name(out.name + ".partial")
+    if partial.exists():
+        raise ArmtrackError(partial, "exists already (an interrupted run?); remove it")
+    chunks = bids.iter_motion(args.imu, long_recordings.READ_ROWS)
+    results = long_recordings.track_windows(
+        chunks, upper, fore, args.method, shoulder_mode=args.shoulder,
+        rate_timing=args.rate_timing, increments=args.increments,
+        hinge_correction={"auto": None, "on": True, "off": False}[args.hinge_correction],
+        window=window, progress=not args.quiet)
+    rows = 0
+    try:
+        with ArrayWriter(partial, tracking.TRACK_COLUMNS) as writer:
+            for result in results:
+                writer.write(result.to_array())
+                rows += len(result.time)
+        partial.replace(out)
+    finally:
+        partial.unlink(missing_ok=True)
+    if not args.quiet:
+        print(f"tracked {rows} samples in windows of {window:g} s with {args.method}: {out}")
     return 0
 
 
@@ -169,6 +221,10 @@ def add_commands(sub) -> None:
                     help="armtrack: correct the forearm's heading by the hinge constraint; "
                     "auto (default): only without a magnetometer (a real elbow is no exact "
                     "hinge, and with a magnetometer the headings need no help)")
+    tr.add_argument("--window", type=float, metavar="S",
+                    help="track in windows writing S s of rows each, in bounded memory "
+                    "(default: the whole recording up to 75 min, windows of 1200 s beyond; 0: "
+                    "always whole)")
     tr.add_argument("--out", required=True, metavar="OUT.tsv",
                     help="the track table (a folder with --all)")
     tr.add_argument("--quiet", action="store_true")

@@ -134,18 +134,32 @@ def quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), rv * scale], axis=-1)
 
 
-def quat_cumulative_product(q: np.ndarray) -> np.ndarray:
+def quat_cumulative_product(q: np.ndarray, block: int = 64) -> np.ndarray:
     """Running product ``q[0] * q[1] * ... * q[k]`` for every k, shape (N, 4).
 
-    A log-depth (Hillis-Steele) scan: about ``log2(N)`` vectorised passes instead of a
-    Python loop over samples.  The result is renormalised.
+    A blocked log-depth scan: a Hillis-Steele scan inside blocks of ``block`` samples
+    (``log2(block)`` vectorised passes), the blocks' totals scanned the same way, then one
+    pass applying each block's prefix; no Python loop over samples.  The result is
+    renormalised.
     """
     out = np.array(q, dtype=float, copy=True)
     n = len(out)
+    if n <= block:
+        shift = 1
+        while shift < n:
+            out[shift:] = quat_multiply(out[:-shift], out[shift:])
+            shift *= 2
+        return out / np.linalg.norm(out, axis=-1, keepdims=True)
+    pad = (-n) % block
+    blocks = np.concatenate([out, np.tile([1.0, 0.0, 0.0, 0.0], (pad, 1))]).reshape(
+        -1, block, 4)
     shift = 1
-    while shift < n:
-        out[shift:] = quat_multiply(out[:-shift], out[shift:])
+    while shift < block:
+        blocks[:, shift:] = quat_multiply(blocks[:, :-shift], blocks[:, shift:])
         shift *= 2
+    prefix = quat_cumulative_product(blocks[:-1, -1], block)
+    blocks[1:] = quat_multiply(prefix[:, None, :], blocks[1:])
+    out = blocks.reshape(-1, 4)[:n]
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 

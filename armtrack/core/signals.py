@@ -121,8 +121,39 @@ def nan_runs(bad: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
 
 
+def gap_report(missing: np.ndarray, fs: float, max_gap: float = 0.2) -> GapReport:
+    """Which missing rows :func:`fill_gaps` interpolates and which gaps split the recording.
+
+    Parameters
+    ----------
+    missing : ndarray of bool, shape (N,)
+        Rows with a missing value.
+    fs : float
+        Hz.
+    max_gap : float
+        Longest run interpolated, s; longer runs and runs at either end are long gaps.
+    """
+    n = len(missing)
+    filled = np.zeros(n, dtype=bool)
+    long_gaps, cuts = [], []
+    for start, stop in nan_runs(missing):
+        if (stop - start) / fs <= max_gap and start != 0 and stop != n:
+            filled[start:stop] = True
+        else:
+            long_gaps.append((start / fs, stop / fs))
+            cuts.append((start, stop))
+    segments, begin = [], 0
+    for start, stop in cuts:
+        if start > begin:
+            segments.append(slice(begin, start))
+        begin = stop
+    if begin < n:
+        segments.append(slice(begin, n))
+    return GapReport(filled=filled, segments=segments, long_gaps=long_gaps)
+
+
 def fill_gaps(x: np.ndarray, fs: float, max_gap: float = 0.2, *,
-              source: str = "signal") -> tuple[np.ndarray, GapReport]:
+              source: str = "signal", warn: bool = True) -> tuple[np.ndarray, GapReport]:
     """Interpolate short NaN runs; report long ones (which split the recording).
 
     Parameters
@@ -135,6 +166,8 @@ def fill_gaps(x: np.ndarray, fs: float, max_gap: float = 0.2, *,
         Longest run interpolated (linearly), s.
     source : str
         Named in warnings.
+    warn : bool
+        Warn when samples were interpolated.
 
     Returns
     -------
@@ -143,28 +176,14 @@ def fill_gaps(x: np.ndarray, fs: float, max_gap: float = 0.2, *,
     report : GapReport
     """
     x = np.array(x, dtype=float, copy=True)
-    bad = ~np.all(np.isfinite(x), axis=1)
-    filled = np.zeros(len(x), dtype=bool)
-    long_gaps, cuts = [], []
-    good = np.flatnonzero(~bad)
-    for start, stop in nan_runs(bad):
-        length = (stop - start) / fs
-        at_edge = start == 0 or stop == len(x)
-        if length <= max_gap and not at_edge:
-            for d in range(x.shape[1]):
-                x[start:stop, d] = np.interp(np.arange(start, stop), good, x[good, d])
-            filled[start:stop] = True
-        else:
-            long_gaps.append((start / fs, stop / fs))
-            cuts.append((start, stop))
-    if filled.any():
-        warnings.warn(f"{source}: interpolated {filled.sum()} missing samples in "
-                      f"{len(nan_runs(filled))} short gap(s)", ArmtrackWarning, stacklevel=2)
-    segments, begin = [], 0
-    for start, stop in cuts:
-        if start > begin:
-            segments.append(slice(begin, start))
-        begin = stop
-    if begin < len(x):
-        segments.append(slice(begin, len(x)))
-    return x, GapReport(filled=filled, segments=segments, long_gaps=long_gaps)
+    report = gap_report(~np.all(np.isfinite(x), axis=1), fs, max_gap)
+    if report.filled.any():
+        good = np.flatnonzero(np.all(np.isfinite(x), axis=1))
+        rows = np.flatnonzero(report.filled)
+        for d in range(x.shape[1]):
+            x[rows, d] = np.interp(rows, good, x[good, d])
+        if warn:
+            warnings.warn(f"{source}: interpolated {report.filled.sum()} missing samples in "
+                          f"{len(nan_runs(report.filled))} short gap(s)", ArmtrackWarning,
+                          stacklevel=2)
+    return x, report

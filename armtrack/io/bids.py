@@ -32,6 +32,9 @@ __all__ = [
     "TrackedPoint",
     "Recording",
     "read_motion",
+    "iter_motion",
+    "count_rows",
+    "motion_duration",
     "write_motion",
     "motion_path",
     "sidecar_paths",
@@ -230,9 +233,9 @@ def _first_and_last_lines(path: Path) -> tuple[str | None, str | None]:
     return head_lines[0], tail_lines[-1]
 
 
-def _read_values(path: Path, n_columns: int) -> np.ndarray:
-    if not path.exists():
-        raise ArmtrackError(path, "file not found")
+def _check_row_lengths(path: Path, n_columns: int) -> None:
+    """The first and last rows have one value per channel (a cheap test for a wrong
+    channels table or a truncated file)."""
     first, last = _first_and_last_lines(path)
     if first is None:
         raise ArmtrackError(path, "no samples (empty file)")
@@ -241,6 +244,9 @@ def _read_values(path: Path, n_columns: int) -> np.ndarray:
         if found != n_columns:
             raise ArmtrackError(path, f"{label} row has {found} values, the channels table "
                                 f"lists {n_columns} channels")
+
+
+def _read_values(path: Path, n_columns: int) -> np.ndarray:
     try:
         frame = pd.read_csv(path, sep="\t", header=None, names=range(n_columns),
                             na_values=list(_NA_STRINGS), keep_default_na=False, dtype=float,
@@ -264,26 +270,20 @@ def _read_values(path: Path, n_columns: int) -> np.ndarray:
     raise ArmtrackError(path, "cannot parse values")
 
 
-def read_motion(motion_tsv: str | Path) -> Recording:
-    """Read a BIDS-Motion recording into internal SI units.
+@dataclass
+class _MotionLayout:
+    """What a recording's sidecars say: rate, metadata and where each channel's values are."""
 
-    Parameters
-    ----------
-    motion_tsv : str or Path
-        Path of a ``*_motion.tsv``; its ``_channels.tsv`` and ``_motion.json`` must sit beside it.
+    path: Path
+    sampling_frequency: float
+    metadata: dict
+    n_columns: int
+    #: (tracked point, internal kind, value columns, SI factor)
+    channels: list[tuple[str, str, list[int], float]]
+    latency: tuple[int, float] | None
 
-    Returns
-    -------
-    Recording
-        Signals per tracked point: ACCEL m/s^2, GYRO rad/s, MAGN uT, POS m, ORNT (w, x, y, z).
 
-    Raises
-    ------
-    ArmtrackError
-        Missing sidecar, unknown unit, duplicate or missing channel, non-numeric cell,
-        truncated file, incomplete x/y/z triple; the message names the file.
-    """
-    motion_tsv = Path(motion_tsv)
+def _motion_layout(motion_tsv: Path) -> _MotionLayout:
     channels_path, json_path = sidecar_paths(motion_tsv)
     if not motion_tsv.exists():
         raise ArmtrackError(motion_tsv, "file not found")
@@ -305,9 +305,8 @@ def read_motion(motion_tsv: str | Path) -> Recording:
             raise ArmtrackError(channels_path, f"channel {channels['name'][off].iloc[0]!r} has "
                                 f"sampling_frequency {rates[off].iloc[0]} Hz, the recording "
                                 f"{fs} Hz (mixed rates are not supported)")
-    values = _read_values(motion_tsv, len(channels))
-
-    points: dict[str, TrackedPoint] = {}
+    _check_row_lengths(motion_tsv, len(channels))
+    layout = []
     kinds = channels["type"].copy()
     misc = kinds == "MISC"
     for internal, (_, components) in CHANNEL_KINDS.items():
@@ -317,7 +316,7 @@ def read_motion(motion_tsv: str | Path) -> Recording:
                                                       sort=False):
         if kind not in CHANNEL_KINDS:
             continue  # e.g. LATENCY or a type armtrack does not use
-        attr, components = CHANNEL_KINDS[kind]
+        _, components = CHANNEL_KINDS[kind]
         by_component = dict(zip(group["component"], group.index, strict=True))
         absent = [c for c in components if c not in by_component]
         if absent:
@@ -331,31 +330,115 @@ def read_motion(motion_tsv: str | Path) -> Recording:
             factor = unit_factor(kind, unit)
         except KeyError as exc:
             raise ArmtrackError(channels_path, exc.args[0]) from None
-        data = values[:, [by_component[c] for c in components]] * factor
-        point = points.setdefault(point_name, TrackedPoint(point_name))
-        setattr(point, attr, data)
-
-    timestamps = None
-    latency = channels.index[channels["type"].str.upper() == "LATENCY"]
-    if len(latency):
-        unit = channels.loc[latency[0], "units"].strip()
+        layout.append((point_name, kind, [int(by_component[c]) for c in components], factor))
+    latency = None
+    latency_rows = channels.index[channels["type"].str.upper() == "LATENCY"]
+    if len(latency_rows):
+        unit = channels.loc[latency_rows[0], "units"].strip()
         scale = {"s": 1.0, "ms": 1e-3, "us": 1e-6}.get(unit)
         if scale is None:
             raise ArmtrackError(channels_path, f"unknown unit {unit!r} for the LATENCY channel")
-        timestamps = values[:, latency[0]] * scale
+        latency = (int(latency_rows[0]), scale)
+    return _MotionLayout(motion_tsv, float(fs), metadata, len(channels), layout, latency)
 
-    entities = parse_entities(motion_tsv)
+
+def _recording_from(values: np.ndarray, layout: _MotionLayout) -> Recording:
+    points: dict[str, TrackedPoint] = {}
+    for point_name, kind, columns, factor in layout.channels:
+        point = points.setdefault(point_name, TrackedPoint(point_name))
+        setattr(point, CHANNEL_KINDS[kind][0], values[:, columns] * factor)
+    timestamps = None
+    if layout.latency is not None:
+        timestamps = values[:, layout.latency[0]] * layout.latency[1]
+    entities = parse_entities(layout.path)
+    metadata = layout.metadata
     return Recording(
         timestamps=timestamps,
-        sampling_frequency=float(fs),
+        sampling_frequency=layout.sampling_frequency,
         points=points,
         task=str(metadata.get("TaskName", entities.get("task", "unknown"))),
         tracking_system=str(metadata.get("TrackingSystemName", entities.get("tracksys", "imu"))),
         subject=entities.get("sub"),
         metadata={k: v for k, v in metadata.items()
                   if k not in ("SamplingFrequency", "TaskName", "TrackingSystemName")},
-        path=motion_tsv,
+        path=layout.path,
     )
+
+
+def read_motion(motion_tsv: str | Path) -> Recording:
+    """Read a BIDS-Motion recording into internal SI units.
+
+    Parameters
+    ----------
+    motion_tsv : str or Path
+        Path of a ``*_motion.tsv``; its ``_channels.tsv`` and ``_motion.json`` must sit beside it.
+
+    Returns
+    -------
+    Recording
+        Signals per tracked point: ACCEL m/s^2, GYRO rad/s, MAGN uT, POS m, ORNT (w, x, y, z).
+
+    Raises
+    ------
+    ArmtrackError
+        Missing sidecar, unknown unit, duplicate or missing channel, non-numeric cell,
+        truncated file, incomplete x/y/z triple; the message names the file.
+    """
+    layout = _motion_layout(Path(motion_tsv))
+    return _recording_from(_read_values(layout.path, layout.n_columns), layout)
+
+
+def motion_duration(motion_tsv: str | Path) -> float:
+    """s covered by a recording's rows (rows / SamplingFrequency), without parsing them."""
+    layout = _motion_layout(Path(motion_tsv))
+    return count_rows(layout.path) / layout.sampling_frequency
+
+
+def count_rows(motion_tsv: str | Path) -> int:
+    """Rows (samples) of a ``_motion.tsv``, counted without parsing it (non-blank lines)."""
+    path = Path(motion_tsv)
+    if not path.exists():
+        raise ArmtrackError(path, "file not found")
+    rows, last = 0, b"\n"
+    with open(path, "rb") as handle:
+        while block := handle.read(1 << 24):
+            rows += block.count(b"\n") - block.count(b"\n\n")
+            last = block[-1:]
+    return rows + (last != b"\n")
+
+
+def iter_motion(motion_tsv: str | Path, rows: int):
+    """Read a recording ``rows`` samples at a time (bounded memory for long recordings).
+
+    Yields
+    ------
+    Recording
+        The next ``rows`` samples (fewer at the end), as :func:`read_motion` reads them
+        (same metadata and path).
+
+    Raises
+    ------
+    ArmtrackError
+        As :func:`read_motion`; a non-numeric cell or a row of the wrong length is named by
+        its row range.
+    """
+    layout = _motion_layout(Path(motion_tsv))
+    path = layout.path
+    reader = pd.read_csv(path, sep="\t", header=None, names=range(layout.n_columns),
+                         na_values=list(_NA_STRINGS), keep_default_na=False, dtype=float,
+                         skip_blank_lines=True, engine="c", chunksize=rows)
+    first = 0
+    while True:
+        try:
+            frame = next(reader)
+        except StopIteration:
+            return
+        except (ValueError, pd.errors.ParserError) as exc:
+            raise ArmtrackError(path, f"cannot parse values after row {first} "
+                                f"({str(exc).splitlines()[0]})") from None
+        values = frame.to_numpy(dtype=float)
+        yield _recording_from(values, layout)
+        first += len(values)
 
 
 def write_motion(motion_tsv: str | Path, recording: Recording, *, overwrite: bool = False,

@@ -147,6 +147,32 @@ def write_table(path, values: np.ndarray, decimals, header: list[str] | None = N
         handle.write(format_table(values, decimals))
 
 
+class ArrayWriter:
+    """Write a table of named columns a block of rows at a time (bounded memory): the
+    same text as :func:`write_array` of all the rows at once.
+
+    Use as a context manager; ``write(values)`` appends (M, C) floats.
+    """
+
+    def __init__(self, path, columns: list[str]):
+        self.path = path
+        self._decimals = named_decimals(columns)
+        self._handle = open(path, "wb")
+        self._handle.write(("\t".join(columns) + "\n").encode())
+
+    def write(self, values: np.ndarray) -> None:
+        self._handle.write(format_table(values, self._decimals))
+
+    def close(self) -> None:
+        self._handle.close()
+
+    def __enter__(self) -> ArrayWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 #: decimals written per column: positions 1 um, angles 1e-4 deg, time 1 us, counters whole
 _INTEGER_COLUMNS = {"interpolated", "packet_counter", "sample_time_fine", "sample_time_coarse",
                     "status_word", "baro_pressure"}

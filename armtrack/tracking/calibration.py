@@ -36,6 +36,8 @@ MIN_FLEXION_FOR_ROLL = np.deg2rad(20.0)
 #: ridge term of the heading fit: where the constraint says little (B^2 well below this,
 #: a straight or vertical forearm) the correction shrinks to zero instead of chasing noise
 HINGE_PRIOR = 0.05
+#: s, S.D. of the heading correction's Gaussian window
+HINGE_SMOOTHING = 4.0
 
 
 @dataclass
@@ -85,6 +87,42 @@ def relative_roll(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray) -> f
     return _mean_twist(relative)
 
 
+@dataclass
+class FlexionLean:
+    """The flexed samples' lean of the forearm axis in the upper-arm sensor's frame, summed
+    (so that windows of a long recording add up to the whole recording's).
+
+    Attributes
+    ----------
+    lean : ndarray (2,)
+        Sum of the forearm axis' y and z components (upper-arm sensor frame) over the
+        samples flexed by at least ``MIN_FLEXION_FOR_ROLL``.
+    samples : int
+        How many samples that is.
+    """
+
+    lean: np.ndarray
+    samples: int
+
+    @classmethod
+    def of(cls, upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray) -> FlexionLean:
+        """From sensor quaternions (N, 4) on a shared heading."""
+        forearm_axis = segment_axis(forearm_sensor)
+        in_upper = quat_rotate(quat_conjugate(upper_arm_sensor), forearm_axis)
+        flexed = in_upper[:, 0] < np.cos(MIN_FLEXION_FOR_ROLL)
+        return cls(in_upper[flexed, 1:].sum(axis=0), int(flexed.sum()))
+
+    def __add__(self, other: FlexionLean) -> FlexionLean:
+        return FlexionLean(self.lean + other.lean, self.samples + other.samples)
+
+    @property
+    def roll(self) -> float | None:
+        """rad, the upper-arm sensor's roll; None with fewer than 5 flexed samples."""
+        if self.samples < 5:
+            return None
+        return float(np.arctan2(-self.lean[1], self.lean[0]))
+
+
 def flexion_roll(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray) -> float | None:
     """Roll of the upper-arm sensor about its segment (rad), from elbow flexion.
 
@@ -92,13 +130,7 @@ def flexion_roll(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray) -> fl
     which is ``(0, cos roll, -sin roll)``; the flexed samples' mean lean gives the roll.
     Returns None when the elbow never flexes by ``MIN_FLEXION_FOR_ROLL``.
     """
-    forearm_axis = segment_axis(forearm_sensor)
-    in_upper = quat_rotate(quat_conjugate(upper_arm_sensor), forearm_axis)
-    flexed = in_upper[:, 0] < np.cos(MIN_FLEXION_FOR_ROLL)
-    if flexed.sum() < 5:
-        return None
-    lean = in_upper[flexed, 1:].sum(axis=0)
-    return float(np.arctan2(-lean[1], lean[0]))
+    return FlexionLean.of(upper_arm_sensor, forearm_sensor).roll
 
 
 def smooth_slowly(x: np.ndarray, sigma: float) -> np.ndarray:
@@ -120,7 +152,7 @@ def smooth_slowly(x: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def hinge_heading_correction(upper_arm_segment: np.ndarray, forearm_segment: np.ndarray,
-                             fs: float, *, smoothing: float = 4.0,
+                             fs: float, *, smoothing: float = HINGE_SMOOTHING,
                              iterations: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """Remove a slowly varying heading error of the forearm relative to the upper arm.
 
@@ -187,7 +219,8 @@ class ArmCalibration:
 
 
 def calibrate_rolls(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, start: int,
-                    *, functional: bool = True, source: str = "recording") -> ArmCalibration:
+                    *, functional: bool = True, source: str = "recording",
+                    lean: FlexionLean | None = None) -> ArmCalibration:
     """Rolls of both sensors from the start pose and (if ``functional``) elbow flexion.
 
     Parameters
@@ -200,9 +233,14 @@ def calibrate_rolls(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, st
         Find the upper-arm roll from flexion; otherwise assume 0.
     source : str
         Named in warnings.
+    lean : FlexionLean, optional
+        The flexion lean of the whole recording when the quaternions are only its start
+        (a long recording tracked in windows).
     """
     rel = relative_roll(upper_arm_sensor[:start], forearm_sensor[:start])
-    roll = flexion_roll(upper_arm_sensor, forearm_sensor) if functional else None
+    roll = None
+    if functional:
+        roll = (lean or FlexionLean.of(upper_arm_sensor, forearm_sensor)).roll
     how = "flexion"
     if roll is None:
         if functional:

@@ -42,6 +42,7 @@ from armtrack.tracking import (
     shoulder,
     zhou2008,
 )
+from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.lambda_calibration import LambdaCalibration
 
 METHODS = ("armtrack", "vqf", "zhou2008")
@@ -55,7 +56,6 @@ TRACK_COLUMNS = ["time", *POSITION_COLUMNS, *ANGLE_COLUMNS, *EXTRA_COLUMNS]
 SHOULDER_MODES = ("estimate", "lambda", "fixed")
 DEFAULT_SHOULDER = {"armtrack": "estimate", "vqf": "fixed", "zhou2008": "lambda"}
 MAX_INTERPOLATED_GAP = 0.2  # s
-SATURATION_FRACTION = 0.001
 
 
 @dataclass
@@ -159,62 +159,11 @@ class TrackResult:
 def check_imu(recording: bids.Recording, points=SENSORS) -> dict[str, bids.TrackedPoint]:
     """Validate an IMU recording for tracking; returns the sensors' tracked points.
 
-    Errors (ArmtrackError): a missing sensor or ACCEL/GYRO channel, fewer than 2 s of data,
-    a time column that disagrees with the sampling rate, a constant (stuck) triad.
-    Warnings: no magnetometer (6D, heading drifts), a constant axis, saturated samples
-    (many samples at the same extreme value), a non-static start.
+    The checks of :class:`armtrack.tracking.imu_checks.ImuChecks` on the whole recording.
     """
-    source = recording.path or "recording"
-    fs = recording.sampling_frequency
-    if len(points) > 1:
-        present = [p for p in points if p in recording.points]
-        if len(present) < len(points):
-            missing = [p for p in points if p not in recording.points]
-            raise ArmtrackError(source, f"tracking needs tracked points {' and '.join(points)}; "
-                                f"missing {', '.join(missing)} "
-                                f"(has: {', '.join(sorted(recording.points)) or 'none'})")
-    found = {p: recording.point(p, "ACCEL", "GYRO") for p in points}
-    if recording.duration < calibration.START_DURATION + 1.0 / fs:
-        raise ArmtrackError(source, f"only {recording.duration:.2f} s of data; tracking needs "
-                            f"at least {calibration.START_DURATION:.0f} s (the static start)")
-    if recording.timestamps is not None:
-        steps = np.diff(recording.timestamps)
-        steps = steps[np.isfinite(steps)]
-        if len(steps) and not np.isclose(np.median(steps), 1.0 / fs, rtol=0.01):
-            raise ArmtrackError(source, f"sampling rate {fs:g} Hz disagrees with the time "
-                                f"column (median step {np.median(steps):.6g} s = "
-                                f"{1.0 / np.median(steps):.4g} Hz)")
-    for name, point in found.items():
-        for kind, data in (("gyroscope", point.gyr), ("accelerometer", point.acc)):
-            if not np.isfinite(data).any():
-                raise ArmtrackError(source, f"{name} {kind} has no finite samples")
-            finite = data
-            highest, lowest = np.nanmax(data, axis=0), np.nanmin(data, axis=0)
-            flat = highest == lowest
-            if flat.all():
-                raise ArmtrackError(source, f"{name} {kind} is constant over the whole "
-                                    "recording (sensor stuck or disconnected)")
-            if flat.any():
-                warnings.warn(f"{source}: {name} {kind} axis {'xyz'[int(np.argmax(flat))]} is "
-                              "constant over the whole recording (stuck axis?)",
-                              ArmtrackWarning, stacklevel=2)
-            limit = max(3, SATURATION_FRACTION * len(data))
-            for extreme in (highest, lowest):
-                hits = np.sum(finite == extreme, axis=0)
-                if np.any((hits > limit) & (extreme != 0) & ~flat):
-                    warnings.warn(f"{source}: {name} {kind} appears saturated "
-                                  f"({int(hits.max())} samples at its extreme value)",
-                                  ArmtrackWarning, stacklevel=2)
-                    break
-        if point.mag is None:
-            warnings.warn(f"{source}: {name} has no magnetometer; using 6D orientation "
-                          "(heading from the elbow constraint only)", ArmtrackWarning,
-                          stacklevel=2)
-        window = calibration.start_window(point.gyr, point.acc, fs)
-        if not window.still:
-            warnings.warn(f"{source}: the first {calibration.START_DURATION:.0f} s of {name} are "
-                          f"not static (rate {np.rad2deg(window.gyro_motion):.1f} deg/s RMS); "
-                          "calibration is uncertain", ArmtrackWarning, stacklevel=2)
+    checks = ImuChecks(points)
+    found = checks.update(recording)
+    checks.finish()
     return found
 
 
@@ -247,9 +196,10 @@ def increments_of(recording: bids.Recording, increments: str | None = None) -> s
     return increments
 
 
-def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str, increments: str = "rate"):
-    """Gap-filled (acc, gyr, mag) of a sensor, (N, 3) each in SI units, and its gap report
-    (short NaN runs interpolated, long ones left NaN).
+def sensor_columns(point: bids.TrackedPoint, fs: float, increments: str = "rate"
+                   ) -> np.ndarray:
+    """A sensor's specific force, rate (and field) side by side, (N, 6) or (N, 9), SI units,
+    gaps still NaN.
 
     ``increments`` (:data:`INCREMENT_SOURCES`) replaces the sampled rate by the rate of each
     DeltaQ over its period (and, for ``delta-qv``, the specific force by DeltaV x fs)."""
@@ -260,12 +210,22 @@ def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str, increments: 
         gyr[finite] = orientation.rates_from_increments(point.delta_q[finite], fs)
         if increments == "delta-qv":
             acc = np.asarray(point.delta_v) * fs
-    columns = [acc, gyr] + ([point.mag] if point.mag is not None else [])
-    filled, report = signals.fill_gaps(np.hstack(columns), fs, MAX_INTERPOLATED_GAP,
-                                       source=f"{source} {point.name}")
-    acc, gyr = filled[:, 0:3], filled[:, 3:6]
-    mag = filled[:, 6:9] if point.mag is not None else None
-    return acc, gyr, mag, report
+    return np.hstack([acc, gyr] + ([point.mag] if point.mag is not None else []))
+
+
+def split_columns(columns: np.ndarray, fs: float, source: str, *, warn: bool = True):
+    """Gap-filled (acc, gyr, mag) of :func:`sensor_columns`, (N, 3) each (mag None for 6
+    columns), and the gap report (short NaN runs interpolated, long ones left NaN)."""
+    filled, report = signals.fill_gaps(columns, fs, MAX_INTERPOLATED_GAP, source=source,
+                                       warn=warn)
+    mag = filled[:, 6:9] if columns.shape[1] == 9 else None
+    return filled[:, 0:3], filled[:, 3:6], mag, report
+
+
+def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str, increments: str = "rate"):
+    """Gap-filled (acc, gyr, mag) of a sensor, (N, 3) each in SI units, and its gap report
+    (short NaN runs interpolated, long ones left NaN); see :func:`sensor_columns`."""
+    return split_columns(sensor_columns(point, fs, increments), fs, f"{source} {point.name}")
 
 
 def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None,
@@ -282,9 +242,12 @@ def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None,
     return "interval" if increments != "rate" else timing
 
 
-def _orientations(method: str, arrays: dict, fs: float, start: int,
-                  rate_timing: str = "interval",
-                  reading: zhou2008.PaperReading | None = None) -> dict[str, np.ndarray]:
+def orientations_of(method: str, arrays: dict, fs: float, rate_timing: str = "interval",
+                    start: int = 1, reading: zhou2008.PaperReading | None = None
+                    ) -> dict[str, np.ndarray]:
+    """Each sensor's ``world_from_sensor`` quaternions (N, 4) as ``method`` estimates them,
+    from ``{name: (acc, gyr, mag)}`` gap-free arrays; ``start`` samples of static start
+    (the paper's strapdown integration starts there)."""
     if method != "zhou2008":
         # instantaneous rates are fed at mid-step (armtrack); plain VQF takes them as they are
         quats = orientation.vqf_orientations([(g, a, m) for a, g, m in arrays.values()], fs,
@@ -300,7 +263,7 @@ def _track_segment(method, arrays, fs, start, calib, source, quats=None,
                    rate_timing: str = "interval", reading=None, hinge_correction=False):
     """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
     if quats is None:
-        quats = _orientations(method, arrays, fs, start, rate_timing, reading)
+        quats = orientations_of(method, arrays, fs, rate_timing, start, reading)
     if calib is None:
         calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
                                             functional=method != "zhou2008", source=source)
@@ -335,6 +298,14 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
                                        (reading or zhou2008.PaperReading()).integral), None
     estimate = shoulder.estimate_shoulder(arm, source=source, motion=motion)
     return estimate.path, estimate.parts
+
+
+def check_lengths(source: str, upper_arm_length: float, forearm_length: float) -> None:
+    """Refuse (ArmtrackError naming ``source``) segment lengths that are not metres."""
+    for label, value in (("upper arm", upper_arm_length), ("forearm", forearm_length)):
+        if not (np.isfinite(value) and 0.05 < value < 1.0):
+            raise ArmtrackError(source, f"{label} length {value} m is implausible "
+                                "(expected metres, 0.05 to 1)")
 
 
 def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,
@@ -386,10 +357,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     source = str(recording.path or "recording")
     if method not in METHODS:
         raise ArmtrackError(None, f"unknown method {method!r} (known: {', '.join(METHODS)})")
-    for label, value in (("upper arm", upper_arm_length), ("forearm", forearm_length)):
-        if not (np.isfinite(value) and 0.05 < value < 1.0):
-            raise ArmtrackError(source, f"{label} length {value} m is implausible "
-                                "(expected metres, 0.05 to 1)")
+    check_lengths(source, upper_arm_length, forearm_length)
     fs = recording.sampling_frequency
     mode = shoulder_mode or DEFAULT_SHOULDER[method]
     if mode not in SHOULDER_MODES:
@@ -447,7 +415,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         first = calib is None
         # later stretches have no static start: nothing pins their shoulder
         shoulder_start = start if first else 0
-        quats = _orientations(method, part, fs, start if first else 1, timing, paper_reading)
+        quats = orientations_of(method, part, fs, timing, start if first else 1,
+                                paper_reading)
         motion = _sensor_motion(mode, part, quats, fs, shoulder_start)
         _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
                                            source, quats, hinge_correction=hinge_correction)

@@ -26,11 +26,13 @@ The paper's λ estimator is :mod:`armtrack.tracking.zhou2008`.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import warnings
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 from scipy.ndimage import minimum_filter1d
 
+from armtrack.core.errors import ArmtrackWarning
 from armtrack.core.rotations import quat_axis, quat_rotate
 from armtrack.tracking.kinematics import segment_axis
 
@@ -94,24 +96,38 @@ class ShoulderSettings:
     quiet_energy: float = 3.0
 
 
-def free_acceleration(sensor_quat: np.ndarray, acc: np.ndarray, start: int) -> np.ndarray:
+def start_gravity(sensor_quat: np.ndarray, acc: np.ndarray, start: int) -> np.ndarray:
+    """Gravity as the sensor measures it, world frame, m/s^2 (3,): the mean of ``R f`` over
+    the first ``start`` samples (still); ``(0, 0, 9.81)`` when there is no start window."""
+    if start <= 0:
+        return np.array([0.0, 0.0, GRAVITY])
+    return np.nanmean(quat_rotate(sensor_quat[:start], acc[:start]), axis=0)
+
+
+def start_gyro_bias(gyr: np.ndarray, start: int) -> np.ndarray:
+    """Gyroscope bias, rad/s (3,): the mean rate over the first ``start`` samples (0 when
+    there is no start window)."""
+    return np.nanmean(gyr[:start], axis=0) if start > 0 else np.zeros(3)
+
+
+def free_acceleration(sensor_quat: np.ndarray, acc: np.ndarray, start: int,
+                      gravity: np.ndarray | None = None) -> np.ndarray:
     """Gravity-free acceleration in the world frame, m/s^2 (N, 3).
 
-    ``R f - g`` with ``g`` the mean of ``R f`` over the first ``start`` samples (still);
-    ``(0, 0, 9.81)`` when there is no start window (``start`` 0).
+    ``R f - g`` with ``g`` given, else :func:`start_gravity` of the first ``start`` samples.
     """
     world = quat_rotate(sensor_quat, acc)
-    gravity = np.nanmean(world[:start], axis=0) if start > 0 else np.array([0, 0, GRAVITY])
-    return world - gravity
+    return world - (start_gravity(sensor_quat, acc, start) if gravity is None else gravity)
 
 
 def world_rates(sensor_quat: np.ndarray, gyr: np.ndarray, start: int,
-                fs: float) -> tuple[np.ndarray, np.ndarray]:
+                fs: float, bias: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Angular velocity (rad/s) and acceleration (rad/s^2) in the world frame, (N, 3) each.
 
-    The gyroscope bias is the mean rate over the static start window.
+    The gyroscope bias is ``bias`` if given, else :func:`start_gyro_bias` of the first
+    ``start`` samples.
     """
-    bias = np.nanmean(gyr[:start], axis=0) if start > 0 else np.zeros(3)
+    bias = start_gyro_bias(gyr, start) if bias is None else bias
     omega = quat_rotate(sensor_quat, gyr - bias)
     alpha = np.gradient(omega, 1.0 / fs, axis=0)
     return omega, alpha
@@ -170,6 +186,30 @@ class ArmSignals:
 
 
 @dataclass
+class StartReference:
+    """What the shoulder smoother measures in the static start window and holds for the
+    whole recording (so that later windows of a long recording use the start's values).
+
+    Attributes
+    ----------
+    upper_gravity, fore_gravity : ndarray (3,)
+        m/s^2, world frame (:func:`start_gravity`).
+    upper_gyro_bias, fore_gyro_bias : ndarray (3,)
+        rad/s, sensor frames (:func:`start_gyro_bias`).
+    upper_noise_floor, fore_noise_floor : float or None
+        (m/s^2)^2, variance of each sensor's shoulder-acceleration estimate at rest (None
+        until :func:`shoulder_acceleration` has measured it).
+    """
+
+    upper_gravity: np.ndarray
+    fore_gravity: np.ndarray
+    upper_gyro_bias: np.ndarray
+    fore_gyro_bias: np.ndarray
+    upper_noise_floor: float | None = None
+    fore_noise_floor: float | None = None
+
+
+@dataclass
 class SensorMotion:
     """What the shoulder smoother takes from the sensors' own motion: the part of its
     inputs that needs the sensor orientations only (not the segment calibration).
@@ -184,6 +224,8 @@ class SensorMotion:
     still : ndarray (N,) bool
         Both sensors still (slow rates, small free acceleration) throughout the rest window
         around each sample.
+    reference : StartReference
+        The gravity and gyroscope biases removed.
     """
 
     upper_free_acc: np.ndarray
@@ -191,6 +233,7 @@ class SensorMotion:
     upper_rotation: np.ndarray
     fore_rotation: np.ndarray
     still: np.ndarray
+    reference: StartReference
 
 
 def _row_norm(x: np.ndarray) -> np.ndarray:
@@ -199,16 +242,24 @@ def _row_norm(x: np.ndarray) -> np.ndarray:
 
 def sensor_motion(upper_sensor: np.ndarray, fore_sensor: np.ndarray, upper_acc: np.ndarray,
                   fore_acc: np.ndarray, upper_gyr: np.ndarray, fore_gyr: np.ndarray,
-                  fs: float, start: int, settings: ShoulderSettings | None = None
-                  ) -> SensorMotion:
+                  fs: float, start: int, settings: ShoulderSettings | None = None,
+                  reference: StartReference | None = None) -> SensorMotion:
     """:class:`SensorMotion` from ``world_from_sensor`` quaternions (N, 4), specific force
     (N, 3) m/s^2 and rates (N, 3) rad/s in the sensor frames; ``fs`` Hz; ``start`` samples
-    of the still start window."""
+    of the still start window, whose gravity and biases are removed unless ``reference``
+    gives them."""
     settings = settings or ShoulderSettings()
-    rate_ua, change_ua = world_rates(upper_sensor, upper_gyr, start, fs)
-    rate_fa, change_fa = world_rates(fore_sensor, fore_gyr, start, fs)
-    free_ua = free_acceleration(upper_sensor, upper_acc, start)
-    free_fa = free_acceleration(fore_sensor, fore_acc, start)
+    if reference is None:
+        reference = StartReference(start_gravity(upper_sensor, upper_acc, start),
+                                   start_gravity(fore_sensor, fore_acc, start),
+                                   start_gyro_bias(upper_gyr, start),
+                                   start_gyro_bias(fore_gyr, start))
+    rate_ua, change_ua = world_rates(upper_sensor, upper_gyr, start, fs,
+                                     reference.upper_gyro_bias)
+    rate_fa, change_fa = world_rates(fore_sensor, fore_gyr, start, fs,
+                                     reference.fore_gyro_bias)
+    free_ua = free_acceleration(upper_sensor, upper_acc, start, reference.upper_gravity)
+    free_fa = free_acceleration(fore_sensor, fore_acc, start, reference.fore_gravity)
     speed_ua, speed_fa = _row_norm(rate_ua), _row_norm(rate_fa)
     rotation_ua = _row_norm(change_ua) + speed_ua**2
     rotation_fa = rotation_ua + _row_norm(change_fa) + speed_fa**2
@@ -218,7 +269,7 @@ def sensor_motion(upper_sensor: np.ndarray, fore_sensor: np.ndarray, upper_acc: 
     # every sample within the window must look still: a ZUPT at the slow start or end of a
     # movement would pull the path (the velocity there is small but not zero)
     still = _all_within(still, max(1, int(round(settings.rest_window * fs))))
-    return SensorMotion(free_ua, free_fa, rotation_ua, rotation_fa, still)
+    return SensorMotion(free_ua, free_fa, rotation_ua, rotation_fa, still, reference)
 
 
 @dataclass
@@ -239,6 +290,8 @@ class ShoulderAcceleration:
         The shoulder's acceleration within its noise for a while.
     upper, forearm : ndarray (N, 3)
         m/s^2, the upper-arm and forearm sensors' own estimates.
+    reference : StartReference
+        The start's gravity, biases and noise floors used.
     """
 
     acceleration: np.ndarray
@@ -248,6 +301,7 @@ class ShoulderAcceleration:
     quiet: np.ndarray
     upper: np.ndarray
     forearm: np.ndarray
+    reference: StartReference
 
 
 def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
@@ -281,9 +335,13 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
     floor = settings.acceleration_noise**2 + settings.acceleration_noise_density**2 * arm.fs / 2
     # the sensors' own noise, measured where it is pure noise: the still start window
     floor_ua, floor_fa = floor, floor
-    if arm.start >= 10:
+    reference = motion.reference
+    if reference.upper_noise_floor is not None:
+        floor_ua, floor_fa = reference.upper_noise_floor, reference.fore_noise_floor
+    elif arm.start >= 10:
         floor_ua = max(floor, float(np.nanmean(est_ua[1:arm.start - 1] ** 2)))
         floor_fa = max(floor, float(np.nanmean(est_fa[1:arm.start - 1] ** 2)))
+    reference = replace(reference, upper_noise_floor=floor_ua, fore_noise_floor=floor_fa)
     weight_ua = 1.0 / (floor_ua + (settings.lever_uncertainty * scale_ua) ** 2)
     weight_fa = 1.0 / (floor_fa + (settings.lever_uncertainty * scale_fa) ** 2)
     combined = (est_ua * weight_ua[:, None] + est_fa * weight_fa[:, None]) / (
@@ -299,7 +357,8 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
                                         np.full(half, energy[-1])]), kernel, mode="valid")
     quiet = _all_within(local < settings.quiet_energy, half)
     return ShoulderAcceleration(acceleration=combined, weight=weight, rest=rest | quiet,
-                                still=rest, quiet=quiet, upper=est_ua, forearm=est_fa)
+                                still=rest, quiet=quiet, upper=est_ua, forearm=est_fa,
+                                reference=reference)
 
 
 def _all_within(flags: np.ndarray, half: int) -> np.ndarray:
@@ -406,21 +465,25 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     explain, typically gravity leaking through an orientation error; the path is then
     solved again with a tight excursion prior and a warning is given.
     """
-    import warnings
-
-    from armtrack.core.errors import ArmtrackWarning
-
     settings = settings or ShoulderSettings()
     parts = shoulder_acceleration(arm, levers, settings, motion)
     path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start, settings)
     peak = float(np.nanmax(np.linalg.norm(path, axis=1), initial=0.0))
     if peak > MAX_PLAUSIBLE_EXCURSION:
-        warnings.warn(f"{source}: shoulder estimate implausible (up to {100 * peak:.0f} cm); "
-                      f"re-solved with its excursion held to ~{100 * FALLBACK_EXCURSION:.0f} cm "
-                      "(check the orientation: accelerations look biased)", ArmtrackWarning,
-                      stacklevel=2)
-        tight = ShoulderSettings(**{**asdict(settings), "excursion": FALLBACK_EXCURSION})
+        warnings.warn(implausible_message(source, peak), ArmtrackWarning, stacklevel=2)
         path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start,
-                          tight)
+                          tight_settings(settings))
         return ShoulderEstimate(path, parts, excursion_held=True)
     return ShoulderEstimate(path, parts)
+
+
+def tight_settings(settings: ShoulderSettings) -> ShoulderSettings:
+    """``settings`` with the excursion prior held to :data:`FALLBACK_EXCURSION`."""
+    return ShoulderSettings(**{**asdict(settings), "excursion": FALLBACK_EXCURSION})
+
+
+def implausible_message(source: str, peak: float) -> str:
+    """The warning for a path that left :data:`MAX_PLAUSIBLE_EXCURSION` (``peak``, m)."""
+    return (f"{source}: shoulder estimate implausible (up to {100 * peak:.0f} cm); re-solved "
+            f"with its excursion held to ~{100 * FALLBACK_EXCURSION:.0f} cm (check the "
+            "orientation: accelerations look biased)")

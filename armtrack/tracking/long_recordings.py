@@ -1,0 +1,494 @@
+"""Tracking of long recordings (hours to days at home) in bounded memory.
+
+A recording is read a chunk at a time and kept, in SI units with its short gaps
+interpolated, in a temporary file (``8 x 9`` bytes a sample per 9-D sensor).  Every step of
+whole-recording tracking (:func:`armtrack.tracking.pipeline.track`) is then done either by
+a recursion that carries its state from one chunk to the next, or on windows of rows with
+enough context each side for the local operations (the heading correction's Gaussian
+window, the shoulder smoother's rest and quiet tests, second differences):
+
+1. orientation: offline VQF per sensor and gap-free stretch, chunk by chunk
+   (:mod:`armtrack.tracking.streamed_vqf`, equal to ``vqf.offlineVQF``);
+2. per window: the rolls (the upper-arm roll from the flexion lean summed over the first
+   stretch, as whole-recording tracking finds it), the heading correction, the shoulder
+   smoother's inputs (the start window's gravity, biases and noise floors held throughout)
+   and its normal equations for the window's rows;
+3. the shoulder path per stretch, solved block by block (:mod:`armtrack.tracking.
+   shoulder_blocks`, the same solution as the whole banded solve), re-solved with the tight
+   prior when implausible, as whole-recording tracking does;
+4. joint positions and angles per window, yielded as they are done.
+
+Equal to whole-recording tracking to rounding (``tests/tracking/test_long_recordings.py``:
+under 1e-9 m and 1e-9 deg on realistic reaching, continuous shrugs, gaps, 6-D).  The
+paper's pipeline (``zhou2008``: strapdown integration and zero-phase filters from the
+start, the λ estimator's windows) is tracked whole.  Temporary files take about 0.3 GB per
+hour of a two-sensor 100 Hz recording.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from armtrack.core import signals
+from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.io import bids
+from armtrack.tracking import calibration, kinematics, orientation, shoulder, shoulder_blocks
+from armtrack.tracking import pipeline as whole
+from armtrack.tracking.imu_checks import ImuChecks
+from armtrack.tracking.row_store import RowStore
+from armtrack.tracking.streamed_vqf import streamed_offline_vqf
+
+#: s of rows each window writes
+WINDOW_DURATION = 1200.0
+#: s of context each side of a window: the heading correction's Gaussian reaches 16 s
+MARGIN_DURATION = 30.0
+#: recordings up to this long (s) are tracked whole by ``armtrack track`` (about 0.6 GB)
+WHOLE_RECORDING_DURATION = 75 * 60.0
+#: rows read from the file at a time
+READ_ROWS = 65_536
+#: rows of the smallest window (a stretch's remainder joins the window before)
+MIN_CORE_ROWS = 8
+METHODS = ("armtrack", "vqf")
+
+
+@dataclass
+class Window:
+    """One window of a long recording.
+
+    Attributes
+    ----------
+    stretch : int
+        Index of the gap-free stretch it lies in.
+    core : slice
+        Rows it writes.
+    context : slice
+        Rows it processes (the core with margins, inside the stretch).
+    """
+
+    stretch: int
+    core: slice
+    context: slice
+
+
+def plan_windows(stretches: list[slice], core_rows: int, margin_rows: int) -> list[Window]:
+    """Windows covering every gap-free stretch (rows), in row order: ``core_rows`` written
+    per window, ``margin_rows`` of context each side (within the stretch).  With both a
+    multiple of a block-wise smoother's block, every context starts on the block grid of
+    its stretch, so the smoother sees the blocks it sees on the whole stretch."""
+    windows = []
+    for index, stretch in enumerate(stretches):
+        begin = stretch.start
+        while begin < stretch.stop:
+            stop = begin + core_rows
+            if stretch.stop - stop < MIN_CORE_ROWS:  # no sliver of a last window
+                stop = stretch.stop
+            core = slice(begin, stop)
+            begin = stop
+            context = slice(max(stretch.start, core.start - margin_rows),
+                            min(stretch.stop, core.stop + margin_rows))
+            windows.append(Window(index, core, context))
+    return windows
+
+
+@dataclass
+class StoredRecording:
+    """A recording read chunk by chunk into a :class:`RowStore`.
+
+    Attributes
+    ----------
+    head : bids.Recording
+        Its first chunk (metadata, path, subject, the start window).
+    samples : int
+        Rows.
+    store : RowStore
+        Each sensor's :func:`~armtrack.tracking.pipeline.sensor_columns`, side by side.
+    columns : dict of str to slice
+        Each sensor's columns in the store.
+    reports : dict of str to GapReport
+        Each sensor's gaps over the whole recording.
+    increments, rate_timing : str
+        What orientation is fed and how its rates are timed.
+    """
+
+    head: bids.Recording
+    samples: int
+    store: RowStore
+    columns: dict
+    reports: dict
+    increments: str
+    rate_timing: str
+
+    @property
+    def fs(self) -> float:
+        return self.head.sampling_frequency
+
+    @property
+    def source(self) -> str:
+        return str(self.head.path or "recording")
+
+    def arrays(self, rows: slice) -> dict:
+        """``(acc, gyr, mag)`` per sensor for ``rows`` ((M, 3) each, SI, short gaps
+        interpolated; mag None without a magnetometer)."""
+        values = self.store.read(rows)
+        return {name: _split(values[:, cols]) for name, cols in self.columns.items()}
+
+
+def _split(columns: np.ndarray) -> tuple:
+    mag = np.ascontiguousarray(columns[:, 6:9]) if columns.shape[1] == 9 else None
+    return np.ascontiguousarray(columns[:, 0:3]), np.ascontiguousarray(columns[:, 3:6]), mag
+
+
+def store_recording(chunks: Iterable[bids.Recording], points=whole.SENSORS, *,
+                    increments: str | None = None, rate_timing: str | None = None,
+                    directory=None) -> StoredRecording:
+    """Check a recording given as consecutive chunks and keep it in a temporary file.
+
+    Runs the checks of :class:`~armtrack.tracking.imu_checks.ImuChecks` and gives the gap
+    warnings whole-recording tracking gives.  The first chunk must hold the static start.
+    """
+    checks = ImuChecks(points)
+    store = head = None
+    masks = {name: [] for name in points}
+    columns = {}
+    feed = timing = None
+    first = 0
+    try:
+        for chunk in chunks:
+            found = checks.update(chunk)
+            if head is None:
+                head = chunk
+                feed = whole.increments_of(chunk, increments)
+                timing = whole.rate_timing_of(chunk, rate_timing, feed)
+            parts = [whole.sensor_columns(found[name], chunk.sampling_frequency, feed)
+                     for name in points]
+            if store is None:
+                offset = 0
+                for name, part in zip(points, parts, strict=True):
+                    columns[name] = slice(offset, offset + part.shape[1])
+                    offset += part.shape[1]
+                store = RowStore(offset, directory)
+            for name, part in zip(points, parts, strict=True):
+                masks[name].append(~np.all(np.isfinite(part), axis=1))
+            store.write(first, np.hstack(parts))
+            first += chunk.n_samples
+        if head is None:
+            raise ArmtrackError(None, "no samples")
+        checks.finish()
+    except BaseException:
+        if store is not None:
+            store.close()
+        raise
+    fs = head.sampling_frequency
+    reports = {}
+    for name in points:
+        missing = np.concatenate(masks[name])
+        reports[name] = signals.gap_report(missing, fs, whole.MAX_INTERPOLATED_GAP)
+        filled = reports[name].filled
+        _interpolate(store, columns[name], filled)
+        if filled.any():
+            warnings.warn(f"{head.path or 'recording'} {name}: interpolated {filled.sum()} "
+                          f"missing samples in {len(signals.nan_runs(filled))} short gap(s)",
+                          ArmtrackWarning, stacklevel=2)
+    return StoredRecording(head, first, store, columns, reports, feed, timing)
+
+
+def _interpolate(store: RowStore, columns: slice, filled: np.ndarray) -> None:
+    """Interpolate a sensor's short gaps in the store, linearly between their neighbours
+    (as :func:`armtrack.core.signals.fill_gaps` does)."""
+    for start, stop in signals.nan_runs(filled):
+        rows = slice(start - 1, stop + 1)
+        block = store.read(rows)
+        ends = [0, len(block) - 1]
+        for column in range(columns.start, columns.stop):
+            block[1:-1, column] = np.interp(np.arange(1, len(block) - 1), ends,
+                                            block[ends, column])
+        store.write(rows.start, block)
+
+
+def _stretches(stored: StoredRecording, start: int) -> list[slice]:
+    """The gap-free stretches, as whole-recording tracking splits the recording."""
+    bad = np.zeros(stored.samples, dtype=bool)
+    for report in stored.reports.values():
+        for s0, s1 in report.long_gaps:
+            bad[int(round(s0 * stored.fs)):int(round(s1 * stored.fs))] = True
+    stretches = [slice(a, b) for a, b in signals.nan_runs(~bad)]
+    if bad.any():
+        warnings.warn(f"{stored.source}: {len(signals.nan_runs(bad))} gap(s) longer than "
+                      f"{whole.MAX_INTERPOLATED_GAP} s split the recording; rows inside are NaN",
+                      ArmtrackWarning, stacklevel=3)
+    if not stretches or stretches[0].start != 0 or stretches[0].stop < start:
+        raise ArmtrackError(stored.source, "the static start window has missing samples")
+    return stretches
+
+
+def _rows(seconds: float, fs: float, step: int) -> int:
+    return max(step, int(round(seconds * fs / step)) * step)
+
+
+def _progress(total: int, show: bool, what: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=what, unit="step", disable=not show, mininterval=0.5)
+
+
+def stretch_orientations(stored: StoredRecording, stretches: list[slice], method: str,
+                         directory=None, progress=None) -> dict[str, RowStore]:
+    """Pass 1: each sensor's offline VQF orientation over each stretch
+    (:func:`~armtrack.tracking.streamed_vqf.streamed_offline_vqf`, fed as
+    whole-recording tracking feeds it), ``world_from_sensor`` quaternions in one
+    :class:`RowStore` (4 columns) per sensor."""
+    midpoint = method == "armtrack" and stored.rate_timing == "instant"
+    stores = {}
+    try:
+        for name, cols in stored.columns.items():
+            stores[name] = RowStore(4, directory)
+            for stretch in stretches:
+                def read(rows, cols=cols, stretch=stretch):
+                    before = max(stretch.start, rows.start - 1)
+                    acc, gyr, mag = _split(stored.store.read(slice(before, rows.stop))[:, cols])
+                    if midpoint:  # instantaneous rates fed at mid-step, as track() does
+                        gyr = orientation.midpoint_rates(gyr)
+                    skip = rows.start - before
+                    return (np.ascontiguousarray(gyr[skip:]), acc[skip:],
+                            None if mag is None else mag[skip:])
+                streamed_offline_vqf(read, stretch, stored.fs, stores[name].write,
+                                     directory=directory)
+                if progress is not None:
+                    progress.update()
+    except BaseException:
+        for store in stores.values():
+            store.close()
+        raise
+    return stores
+
+
+def flexion_lean(quats: dict[str, RowStore], stretch: slice,
+                 rows: int = 65_536) -> calibration.FlexionLean:
+    """The flexion lean of a stretch (the upper-arm roll's evidence), read in chunks."""
+    lean = calibration.FlexionLean(np.zeros(2), 0)
+    for begin in range(stretch.start, stretch.stop, rows):
+        part = slice(begin, min(begin + rows, stretch.stop))
+        lean = lean + calibration.FlexionLean.of(quats["upper_arm"].read(part),
+                                                 quats["forearm"].read(part))
+    return lean
+
+
+def _check_options(source: str, method: str, mode: str) -> None:
+    if method not in METHODS:
+        raise ArmtrackError(source, f"method {method} tracks a recording whole (strapdown "
+                            f"from the start); in windows: {', '.join(METHODS)}")
+    if mode not in ("estimate", "fixed"):
+        raise ArmtrackError(source, f"shoulder mode {mode} tracks a recording whole; in "
+                            "windows: estimate, fixed")
+
+
+def _gap_result(rows: slice, fs: float, info: whole.TrackInfo) -> whole.TrackResult:
+    """NaN rows of a long gap between stretches."""
+    n = rows.stop - rows.start
+
+    def nan(*shape):
+        return np.full((n, *shape), np.nan)
+
+    return whole.TrackResult(time=np.arange(rows.start, rows.stop) / fs, wrist=nan(3),
+                             elbow=nan(3), shoulder=nan(3), elbow_flexion=nan(),
+                             forearm_rotation=nan(), shoulder_angles=nan(3),
+                             upper_arm=nan(4), forearm=nan(4),
+                             interpolated=np.zeros(n, dtype=bool), info=info)
+
+
+def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
+                  forearm_length: float, method: str = whole.DEFAULT_METHOD, *,
+                  shoulder_mode: str | None = None, rate_timing: str | None = None,
+                  increments: str | None = None, hinge_correction: bool | None = None,
+                  window: float = WINDOW_DURATION, margin: float = MARGIN_DURATION,
+                  progress: bool = False, directory=None) -> Iterator[whole.TrackResult]:
+    """Track a long recording window by window, in bounded memory.
+
+    Parameters
+    ----------
+    chunks : iterable of bids.Recording
+        The recording's consecutive chunks (:func:`armtrack.io.bids.iter_motion`); the first
+        holds the static start.
+    upper_arm_length, forearm_length, method, shoulder_mode, rate_timing, increments, \
+hinge_correction
+        As :func:`armtrack.tracking.pipeline.track` (methods :data:`METHODS`, shoulder
+        ``estimate`` or ``fixed``).
+    window, margin : float
+        s of rows each window writes, and of context each side.
+    progress : bool
+        Show a progress bar (tqdm) over the windows of both passes.
+    directory : str or Path, optional
+        Folder for the temporary files (the system's temporary folder by default).
+
+    Yields
+    ------
+    TrackResult
+        Consecutive rows, one window (or one long gap) at a time; ``info`` describes those
+        rows (the calibration is the whole recording's).
+    """
+    mode = shoulder_mode or whole.DEFAULT_SHOULDER.get(method, "estimate")
+    _check_options("recording", method, mode)
+    stored = store_recording(chunks, increments=increments, rate_timing=rate_timing,
+                             directory=directory)
+    source, fs = stored.source, stored.fs
+    quats = None
+    try:
+        _check_options(source, method, mode)
+        whole.check_lengths(source, upper_arm_length, forearm_length)
+        start = int(round(calibration.START_DURATION * fs))
+        stretches = _stretches(stored, start)
+        names = list(stored.columns)
+        has_mag = [stored.columns[n].stop - stored.columns[n].start == 9 for n in names]
+        if hinge_correction is None:
+            hinge_correction = not all(has_mag)
+        # contexts start on the heading correction's block grid (calibration.smooth_slowly)
+        step = max(1, int(calibration.HINGE_SMOOTHING * fs // 8))
+        windows = plan_windows(stretches, _rows(window, fs, step), _rows(margin, fs, step))
+        with _progress(len(windows) + len(names) * len(stretches), progress,
+                       "tracking") as bar:
+            quats = stretch_orientations(stored, stretches, method, directory, bar)
+            lean = flexion_lean(quats, stretches[0])
+            yield from _track_pass(stored, windows, quats, lean, method, mode,
+                                   (upper_arm_length, forearm_length), start,
+                                   hinge_correction, bar, directory)
+    finally:
+        stored.store.close()
+        for store in (quats or {}).values():
+            store.close()
+
+
+def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, start,
+                  hinge_correction, segments, equations, bar):
+    """Pass 2: per window, the segment orientations (heading-corrected) and the shoulder
+    smoother's inputs and normal equations for the window's rows; returns the calibration,
+    the thorax frame and the equations' blocks per stretch."""
+    fs, source = stored.fs, stored.source
+    settings = shoulder.ShoulderSettings()
+    calib = thorax = reference = None
+    blocks: dict[int, list[shoulder_blocks.PathBlock]] = {}
+    for window in windows:
+        ctx = window.context
+        arrays = stored.arrays(ctx)
+        quats = {name: store.read(ctx) for name, store in quat_stores.items()}
+        at_start = ctx.start == 0
+        if calib is None:
+            calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
+                                                functional=True, source=source, lean=lean)
+        upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
+        heading = np.zeros(len(upper))
+        if hinge_correction and method == "armtrack" and calib.roll_source == "flexion":
+            fore, heading = calibration.hinge_heading_correction(upper, fore, fs)
+        if thorax is None:
+            thorax = kinematics.thorax_frame(upper[:start])
+        core = slice(window.core.start - ctx.start, window.core.stop - ctx.start)
+        weight = np.full(len(upper), np.nan)
+        rest = np.zeros(len(upper), dtype=bool)
+        if mode == "estimate":
+            shoulder_start = start if at_start else 0
+            (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+            # the start window's gravity, biases and noise floors hold for its whole stretch
+            carried = reference if window.stretch == 0 and not at_start else None
+            motion = shoulder.sensor_motion(quats["upper_arm"], quats["forearm"], acc_u, acc_f,
+                                            gyr_u, gyr_f, fs, shoulder_start, settings,
+                                            reference=carried)
+            arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore,
+                                      acc_u, acc_f, gyr_u, gyr_f, fs, lengths[0], lengths[1],
+                                      shoulder_start)
+            parts = shoulder.shoulder_acceleration(arm, settings=settings, motion=motion)
+            if at_start:
+                reference = parts.reference
+            weight, rest = parts.weight, parts.rest
+            rows, block = shoulder_blocks.block_equations(parts.acceleration, parts.weight,
+                                                          parts.rest, fs, settings, ctx,
+                                                          window.core)
+            equations.write(window.core.start, rows)
+            blocks.setdefault(window.stretch, []).append(block)
+        segments.write(window.core.start, np.column_stack([
+            upper[core], fore[core], heading[core], weight[core], rest[core]]))
+        bar.update()
+    return calib, thorax, blocks
+
+
+def _shoulder_paths(stored, blocks, equations, start, path, directory):
+    """Pass 3: each stretch's shoulder path, solved block by block; a path leaving
+    :data:`~armtrack.tracking.shoulder.MAX_PLAUSIBLE_EXCURSION` is solved again with the
+    tight prior, as whole-recording tracking does."""
+    settings = shoulder.ShoulderSettings()
+    for index in sorted(blocks):
+        pinned = start if index == 0 else 0
+        shoulder_blocks.solve_blocks(blocks[index], equations, pinned, settings, path,
+                                     directory)
+        peak = 0.0
+        for block in blocks[index]:
+            values = path.read(block.rows)
+            peak = max(peak, float(np.nanmax(np.linalg.norm(values, axis=1), initial=0.0)))
+        if peak > shoulder.MAX_PLAUSIBLE_EXCURSION:
+            warnings.warn(shoulder.implausible_message(stored.source, peak), ArmtrackWarning,
+                          stacklevel=4)
+            shoulder_blocks.solve_blocks(blocks[index], equations, pinned,
+                                         shoulder.tight_settings(settings), path, directory)
+
+
+def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start,
+                hinge_correction, bar, directory=None):
+    """Passes 2-4 (module docstring): yields each window's rows, and NaN rows for long
+    gaps."""
+    fs = stored.fs
+    interpolated = np.zeros(stored.samples, dtype=bool)
+    for report in stored.reports.values():
+        interpolated |= report.filled
+    long_gaps = [g for r in stored.reports.values() for g in r.long_gaps]
+    segments = RowStore(11, directory)
+    equations = path = None
+    try:
+        if mode == "estimate":
+            equations, path = RowStore(6, directory), RowStore(3, directory)
+        calib, thorax, blocks = _segment_pass(stored, windows, quat_stores, lean, method,
+                                              mode, lengths, start, hinge_correction,
+                                              segments, equations, bar)
+        # the samples and orientations are done with: free their disk
+        stored.store.close()
+        for store in quat_stores.values():
+            store.close()
+        if mode == "estimate":
+            _shoulder_paths(stored, blocks, equations, start, path, directory)
+            equations.close()
+            equations = None
+        written = 0
+        info = None
+        for window in windows:
+            values = segments.read(window.core)
+            upper, fore = values[:, 0:4], values[:, 4:8]
+            shoulder_path = (path.read(window.core) if path is not None
+                             else np.zeros((len(upper), 3)))
+            info = whole.TrackInfo(
+                method=method, shoulder=mode, upper_arm_roll=float(calib.upper_arm_roll),
+                forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,
+                start_samples=start, heading_correction=values[:, 8],
+                shoulder_weight=values[:, 9], shoulder_rest=values[:, 10] > 0,
+                long_gaps_s=long_gaps, rate_timing=stored.rate_timing,
+                increments=stored.increments)
+            if window.core.start > written:
+                yield _gap_result(slice(written, window.core.start), fs, info)
+            elbow, wrist = kinematics.joint_positions(upper, fore, lengths[0], lengths[1],
+                                                      shoulder_path)
+            yield whole.TrackResult(
+                time=np.arange(window.core.start, window.core.stop) / fs, wrist=wrist,
+                elbow=elbow, shoulder=shoulder_path,
+                elbow_flexion=kinematics.elbow_flexion(upper, fore),
+                forearm_rotation=kinematics.forearm_rotation(upper, fore),
+                shoulder_angles=kinematics.isb_shoulder_angles(upper, thorax),
+                upper_arm=upper, forearm=fore, interpolated=interpolated[window.core],
+                info=info)
+            written = window.core.stop
+        if written < stored.samples:
+            yield _gap_result(slice(written, stored.samples), fs, info)
+    finally:
+        for store in (segments, equations, path):
+            if store is not None:
+                store.close()
+

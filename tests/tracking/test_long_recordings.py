@@ -1,0 +1,182 @@
+"""Long recordings tracked in windows equal the same recordings tracked whole."""
+
+import copy
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+from armtrack.cli import main
+from armtrack.io import bids
+from armtrack.simulate.realism import Realism
+from armtrack.simulate.session import simulate_task
+from armtrack.tracking import long_recordings, pipeline
+from armtrack.tracking.imu_checks import ImuChecks
+
+FS = 25.0
+LENGTHS = (0.3, 0.26)
+#: the issue's tolerances: 0.1 mm and 0.01 deg
+POSITION_TOLERANCE = 1e-4
+ANGLE_TOLERANCE = np.deg2rad(0.01)
+#: windows of 100 s with the default margins: a 6-min recording needs four
+WINDOW, MARGIN = 100.0, long_recordings.MARGIN_DURATION
+
+
+def _session(seed=5, duration=360.0, magnetometer=True, task="reaching"):
+    session = simulate_task(task, fs=FS, seed=seed, duration=duration, optical=False,
+                            realism=Realism.realistic())
+    if not magnetometer:
+        for point in session.imu.points.values():
+            point.mag = None
+    return session.imu
+
+
+def _chunks(recording, rows):
+    """The recording as consecutive chunks of ``rows`` samples, as bids.iter_motion gives."""
+    for first in range(0, recording.n_samples, rows):
+        chunk = copy.copy(recording)
+        chunk.points = {
+            name: bids.TrackedPoint(name, **{
+                kind: None if getattr(p, kind) is None else getattr(p, kind)[first:first + rows]
+                for kind in ("acc", "gyr", "mag", "delta_q", "delta_v")})
+            for name, p in recording.points.items()}
+        yield chunk
+
+
+def _windowed(recording, rows=1000, **options):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        parts = list(long_recordings.track_windows(_chunks(recording, rows), *LENGTHS,
+                                                   window=WINDOW, margin=MARGIN, **options))
+    return {field: np.concatenate([getattr(p, field) for p in parts])
+            for field in ("time", "wrist", "elbow", "shoulder", "elbow_flexion",
+                          "forearm_rotation", "shoulder_angles", "interpolated")}, parts
+
+
+def _whole(recording, **options):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return pipeline.track(recording, *LENGTHS, **options)
+
+
+def _assert_equal(windowed, whole):
+    assert_array_equal(windowed["time"], whole.time)
+    assert_array_equal(windowed["interpolated"], whole.interpolated)
+    for joint in ("wrist", "elbow", "shoulder"):
+        assert_array_equal(np.isnan(windowed[joint]), np.isnan(getattr(whole, joint)))
+        assert_allclose(windowed[joint], getattr(whole, joint), atol=POSITION_TOLERANCE,
+                        equal_nan=True, err_msg=joint)
+    for angle in ("elbow_flexion", "forearm_rotation", "shoulder_angles"):
+        assert_allclose(windowed[angle], getattr(whole, angle), atol=ANGLE_TOLERANCE,
+                        equal_nan=True, err_msg=angle)
+
+
+@pytest.fixture(scope="module")
+def recording():
+    return _session()
+
+
+@pytest.mark.parametrize("method", ["armtrack", "vqf"])
+def test_windows_equal_whole_recording(recording, method):
+    windowed, parts = _windowed(recording, method=method)
+    assert sum(p.info.method == method for p in parts) == len(parts)
+    assert len(parts) == 4, "the recording must need several windows"
+    _assert_equal(windowed, _whole(recording, method=method))
+
+
+@pytest.mark.parametrize("task, seed, expect_fallback", [
+    ("shrugging", 1, False),   # continuous shrugs: no rest ties the smoother down locally
+    ("reaching", 2, True),     # an implausible path, re-solved with the tight prior
+])
+def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback):
+    recording = _session(seed=seed, task=task)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        whole = pipeline.track(recording, *LENGTHS)
+    assert any("implausible" in str(w.message) for w in caught) == expect_fallback
+    windowed, _ = _windowed(recording)
+    _assert_equal(windowed, whole)
+
+
+def test_windows_equal_whole_recording_6d():
+    recording = _session(seed=5, duration=300.0, magnetometer=False)
+    windowed, _ = _windowed(recording, rows=777)
+    _assert_equal(windowed, _whole(recording))
+
+
+def test_gaps_short_and_long(recording):
+    """A short gap across a chunk boundary is interpolated, a long one splits the
+    recording, in windows as whole."""
+    gappy = copy.deepcopy(recording)
+    forearm = gappy.points["forearm"]
+    forearm.acc[998:1002] = np.nan           # 0.16 s across the 1000-row chunk boundary
+    forearm.gyr[5000:5030] = np.nan          # 1.2 s: a long gap
+    windowed, _ = _windowed(gappy)
+    whole = _whole(gappy)
+    assert whole.interpolated[998:1002].all() and np.isnan(whole.wrist[5000:5030]).all()
+    _assert_equal(windowed, whole)
+
+
+def test_refuses_methods_that_need_the_whole_recording(recording):
+    with pytest.raises(Exception, match="tracks a recording whole"):
+        next(long_recordings.track_windows(_chunks(recording, 1000), *LENGTHS,
+                                           method="zhou2008"))
+
+
+@pytest.mark.parametrize("rows", [500, 4096])
+def test_checks_in_chunks_equal_whole(recording, rows):
+    """Saturation found over the whole recording is found chunk by chunk."""
+    clipped = copy.deepcopy(recording)
+    gyr = clipped.points["upper_arm"].gyr
+    gyr[:, 1] = np.minimum(gyr[:, 1], np.quantile(gyr[:, 1], 0.99))
+
+    def messages(chunks):
+        checks = ImuChecks()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            for chunk in chunks:
+                checks.update(chunk)
+            checks.finish()
+        return sorted(str(w.message) for w in caught)
+
+    found = messages([clipped])
+    assert any("saturated" in m for m in found)
+    assert messages(_chunks(clipped, rows)) == found
+
+
+def test_iter_motion_reads_what_read_motion_reads(tmp_path, recording):
+    path = bids.motion_path(tmp_path, "01", "long", "imu")
+    bids.write_motion(path, recording)
+    whole = bids.read_motion(path)
+    chunks = list(bids.iter_motion(path, 2000))
+    assert [c.n_samples for c in chunks[:-1]] == [2000] * (len(chunks) - 1)
+    assert bids.count_rows(path) == whole.n_samples
+    for name, point in whole.points.items():
+        assert_array_equal(np.concatenate([c.points[name].gyr for c in chunks]), point.gyr)
+
+
+def _cli(*args):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return main([str(a) for a in args])
+
+
+def test_cli_track_in_windows(tmp_path, recording, capsys):
+    path = bids.motion_path(tmp_path, "01", "long", "imu")
+    bids.write_motion(path, recording)
+    common = ["--upper-arm-length", LENGTHS[0], "--forearm-length", LENGTHS[1], "--quiet"]
+    assert _cli("track", path, "--out", tmp_path / "whole.tsv", "--window", 0, *common) == 0
+    assert _cli("track", path, "--out", tmp_path / "windows.tsv", "--window", WINDOW,
+                *common) == 0
+    whole = pd.read_csv(tmp_path / "whole.tsv", sep="\t")
+    windows = pd.read_csv(tmp_path / "windows.tsv", sep="\t")
+    assert list(windows.columns) == list(whole.columns) and len(windows) == len(whole)
+    positions = [c for c in whole.columns if c.endswith(("_x", "_y", "_z"))]
+    assert_allclose(windows[positions], whole[positions], atol=POSITION_TOLERANCE + 1e-6)
+    assert not (tmp_path / "windows.tsv.partial").exists()
+    capsys.readouterr()
+    assert _cli("track", path, "--out", tmp_path / "other.tsv", "--window", 3, *common) == 2
+    assert "at least 10 s" in capsys.readouterr().err
+    assert not (tmp_path / "other.tsv").exists()
