@@ -90,8 +90,9 @@ def _cmd_track(args) -> int:
     return 0
 
 
-def _window_of(args) -> float | None:
-    """s of rows per window, or None to track the recording whole."""
+def _window_of(args) -> float | str | None:
+    """s of rows per window (``auto``: the default for the recording), or None to track
+    it whole."""
     from armtrack.tracking import long_recordings
 
     whole = (args.method not in long_recordings.METHODS or args.lambda_file
@@ -107,7 +108,7 @@ def _window_of(args) -> float | None:
     if whole:
         return None
     long = bids.motion_duration(args.imu) > long_recordings.WHOLE_RECORDING_DURATION
-    return long_recordings.WINDOW_DURATION if long else None
+    return "auto" if long else None
 
 
 def _track_in_windows(args, out: Path, upper: float, fore: float, window: float) -> int:
@@ -124,7 +125,7 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float)
         chunks, upper, fore, args.method, shoulder_mode=args.shoulder,
         rate_timing=args.rate_timing, increments=args.increments,
         hinge_correction={"auto": None, "on": True, "off": False}[args.hinge_correction],
-        window=window, progress=not args.quiet)
+        window=None if window == "auto" else window, progress=not args.quiet)
     rows = 0
     try:
         with ArrayWriter(partial, tracking.TRACK_COLUMNS) as writer:
@@ -135,7 +136,7 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float)
     finally:
         partial.unlink(missing_ok=True)
     if not args.quiet:
-        print(f"tracked {rows} samples in windows of {window:g} s with {args.method}: {out}")
+        print(f"tracked {rows} samples in windows with {args.method}: {out}")
     return 0
 
 
@@ -153,10 +154,49 @@ def _cmd_calibrate_lambda(args) -> int:
     return 0
 
 
+def _orientation_in_chunks(args, out: Path) -> int:
+    """``armtrack orientation`` of a long recording, in bounded memory."""
+    from armtrack.io.tsv import ArrayWriter
+    from armtrack.tracking import long_recordings
+
+    point_name = args.point
+    if point_name is None:
+        head = next(iter(bids.iter_motion(args.imu, 1000)))
+        imus = sorted(n for n, p in head.points.items() if p.gyr is not None)
+        if len(imus) != 1:
+            raise ArmtrackError(args.imu, f"several tracked points ({', '.join(imus)}); "
+                                "choose one with --point")
+        point_name = imus[0]
+    partial = out.with_name(out.name + ".partial")
+    if partial.exists():
+        raise ArmtrackError(partial, "exists already (an interrupted run?); remove it")
+    blocks = long_recordings.orientation_rows(
+        bids.iter_motion(args.imu, long_recordings.READ_ROWS), point_name, args.method,
+        rate_timing=args.rate_timing, increments=args.increments, progress=not args.quiet)
+    try:
+        with ArrayWriter(partial, ["time", "qw", "qx", "qy", "qz"]) as writer:
+            for block in blocks:
+                writer.write(np.column_stack([block.time, block.quat]))
+        partial.replace(out)
+    finally:
+        partial.unlink(missing_ok=True)
+    if not args.quiet:
+        print(f"orientation of {point_name} ({args.method}, chunk by chunk): {out}")
+    return 0
+
+
 def _cmd_orientation(args) -> int:
-    from armtrack.tracking import orientation
+    from armtrack.tracking import long_recordings, orientation
 
     out = _check_output(args.out)
+    chunked = args.method in long_recordings.ORIENTATION_METHODS and (
+        args.chunked or bids.motion_duration(args.imu)
+        > long_recordings.WHOLE_RECORDING_DURATION)
+    if chunked:
+        return _orientation_in_chunks(args, out)
+    if args.chunked:
+        raise ArmtrackError(None, f"--chunked: {args.method} runs on the whole recording "
+                            f"(chunk by chunk: {', '.join(long_recordings.ORIENTATION_METHODS)})")
     recording = bids.read_motion(args.imu)
     names = sorted(recording.points)
     point_name = args.point
@@ -222,9 +262,9 @@ def add_commands(sub) -> None:
                     "auto (default): only without a magnetometer (a real elbow is no exact "
                     "hinge, and with a magnetometer the headings need no help)")
     tr.add_argument("--window", type=float, metavar="S",
-                    help="track in windows writing S s of rows each, in bounded memory "
-                    "(default: the whole recording up to 75 min, windows of 1200 s beyond; 0: "
-                    "always whole)")
+                    help="track in windows writing S s of rows each, in bounded memory, with "
+                    "the same result (default: the whole recording up to 20 min, windows "
+                    "beyond; 0: always whole)")
     tr.add_argument("--out", required=True, metavar="OUT.tsv",
                     help="the track table (a folder with --all)")
     tr.add_argument("--quiet", action="store_true")
@@ -245,6 +285,9 @@ def add_commands(sub) -> None:
     ori.add_argument("--method", default="vqf", choices=ORIENTATION_METHODS)
     ori.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
     ori.add_argument("--increments", choices=tracking.INCREMENT_SOURCES, help=INCREMENTS_HELP)
+    ori.add_argument("--chunked", action="store_true",
+                     help="vqf, vqf6d: read and filter chunk by chunk in bounded memory, "
+                     "with the same result (default beyond 20 min)")
     ori.add_argument("--out", required=True, metavar="OUT.tsv")
     ori.add_argument("--quiet", action="store_true")
     ori.set_defaults(func=_cmd_orientation)

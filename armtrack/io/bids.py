@@ -388,10 +388,19 @@ def read_motion(motion_tsv: str | Path) -> Recording:
     return _recording_from(_read_values(layout.path, layout.n_columns), layout)
 
 
-def motion_duration(motion_tsv: str | Path) -> float:
-    """s covered by a recording's rows (rows / SamplingFrequency), without parsing them."""
+def motion_duration(motion_tsv: str | Path, *, exact: bool = False) -> float:
+    """s covered by a recording's rows (rows / SamplingFrequency), without parsing them:
+    the rows counted (``exact``), else estimated from the file's size and its first rows'
+    length (to a few per cent, in no time)."""
     layout = _motion_layout(Path(motion_tsv))
-    return count_rows(layout.path) / layout.sampling_frequency
+    if exact:
+        return count_rows(layout.path) / layout.sampling_frequency
+    with open(layout.path, "rb") as handle:
+        head = handle.read(1 << 16)
+    lines = max(1, head.count(b"\n"))
+    size = layout.path.stat().st_size
+    rows = lines if size <= len(head) else size / (len(head) / lines)
+    return rows / layout.sampling_frequency
 
 
 def count_rows(motion_tsv: str | Path) -> int:

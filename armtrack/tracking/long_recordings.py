@@ -40,14 +40,20 @@ from armtrack.tracking import calibration, kinematics, orientation, shoulder, sh
 from armtrack.tracking import pipeline as whole
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.row_store import RowStore
-from armtrack.tracking.streamed_vqf import streamed_offline_vqf
+from armtrack.tracking.streamed_vqf import Workspace, streamed_offline_vqf
 
-#: s of rows each window writes
-WINDOW_DURATION = 1200.0
-#: s of context each side of a window: the heading correction's Gaussian reaches 16 s
-MARGIN_DURATION = 30.0
-#: recordings up to this long (s) are tracked whole by ``armtrack track`` (about 0.6 GB)
-WHOLE_RECORDING_DURATION = 75 * 60.0
+#: s of rows each window writes (small windows stay in cache: on 4 h at 100 Hz, 300 s
+#: windows took 13 s, 1200 s windows 16 s), and with the heading correction's margins
+WINDOW_DURATION = 300.0
+HINGE_WINDOW_DURATION = 600.0
+#: s of context each side of a window with the heading correction (three passes of a
+#: Gaussian window reaching 4 S.D. = 16 s: 20 s left 0.016 deg), and without it (the
+#: shoulder smoother's rest and quiet tests reach 0.3 s)
+HINGE_MARGIN_DURATION = 60.0
+MARGIN_DURATION = 2.0
+#: recordings longer than this (s) are tracked in windows by ``armtrack track`` (as fast as
+#: whole on 1 h, in 0.23 instead of 0.59 GB)
+WHOLE_RECORDING_DURATION = 20 * 60.0
 #: rows read from the file at a time
 READ_ROWS = 65_536
 #: rows of the smallest window (a stretch's remainder joins the window before)
@@ -235,14 +241,16 @@ def _progress(total: int, show: bool, what: str):
     return tqdm(total=total, desc=what, unit="step", disable=not show, mininterval=0.5)
 
 
-def stretch_orientations(stored: StoredRecording, stretches: list[slice], method: str,
-                         directory=None, progress=None) -> dict[str, RowStore]:
+def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoint: bool,
+                         directory=None, progress=None, *, magnetometer: bool = True
+                         ) -> dict[str, RowStore]:
     """Pass 1: each sensor's offline VQF orientation over each stretch
-    (:func:`~armtrack.tracking.streamed_vqf.streamed_offline_vqf`, fed as
-    whole-recording tracking feeds it), ``world_from_sensor`` quaternions in one
-    :class:`RowStore` (4 columns) per sensor."""
-    midpoint = method == "armtrack" and stored.rate_timing == "instant"
+    (:func:`~armtrack.tracking.streamed_vqf.streamed_offline_vqf`), ``world_from_sensor``
+    quaternions in one :class:`RowStore` (4 columns) per sensor.  ``midpoint``: feed
+    mid-step rates (instantaneous rates, as :func:`armtrack.tracking.orientation.
+    vqf_orientation` does); ``magnetometer`` False: 6-D even where there is one."""
     stores = {}
+    workspace = Workspace(directory)
     try:
         for name, cols in stored.columns.items():
             stores[name] = RowStore(4, directory)
@@ -254,15 +262,17 @@ def stretch_orientations(stored: StoredRecording, stretches: list[slice], method
                         gyr = orientation.midpoint_rates(gyr)
                     skip = rows.start - before
                     return (np.ascontiguousarray(gyr[skip:]), acc[skip:],
-                            None if mag is None else mag[skip:])
+                            None if mag is None or not magnetometer else mag[skip:])
                 streamed_offline_vqf(read, stretch, stored.fs, stores[name].write,
-                                     directory=directory)
+                                     workspace=workspace)
                 if progress is not None:
                     progress.update()
     except BaseException:
         for store in stores.values():
             store.close()
         raise
+    finally:
+        workspace.close()
     return stores
 
 
@@ -304,7 +314,7 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
                   forearm_length: float, method: str = whole.DEFAULT_METHOD, *,
                   shoulder_mode: str | None = None, rate_timing: str | None = None,
                   increments: str | None = None, hinge_correction: bool | None = None,
-                  window: float = WINDOW_DURATION, margin: float = MARGIN_DURATION,
+                  window: float | None = None, margin: float | None = None,
                   progress: bool = False, directory=None) -> Iterator[whole.TrackResult]:
     """Track a long recording window by window, in bounded memory.
 
@@ -317,8 +327,12 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
 hinge_correction
         As :func:`armtrack.tracking.pipeline.track` (methods :data:`METHODS`, shoulder
         ``estimate`` or ``fixed``).
-    window, margin : float
-        s of rows each window writes, and of context each side.
+    window : float, optional
+        s of rows each window writes (default :data:`WINDOW_DURATION`, or
+        :data:`HINGE_WINDOW_DURATION` with the heading correction).
+    margin : float, optional
+        s of context each side (default :data:`HINGE_MARGIN_DURATION` with the heading
+        correction, else :data:`MARGIN_DURATION`).
     progress : bool
         Show a progress bar (tqdm) over the windows of both passes.
     directory : str or Path, optional
@@ -347,10 +361,15 @@ hinge_correction
             hinge_correction = not all(has_mag)
         # contexts start on the heading correction's block grid (calibration.smooth_slowly)
         step = max(1, int(calibration.HINGE_SMOOTHING * fs // 8))
+        if margin is None:
+            margin = HINGE_MARGIN_DURATION if hinge_correction else MARGIN_DURATION
+        if window is None:
+            window = HINGE_WINDOW_DURATION if hinge_correction else WINDOW_DURATION
         windows = plan_windows(stretches, _rows(window, fs, step), _rows(margin, fs, step))
         with _progress(len(windows) + len(names) * len(stretches), progress,
                        "tracking") as bar:
-            quats = stretch_orientations(stored, stretches, method, directory, bar)
+            midpoint = method == "armtrack" and stored.rate_timing == "instant"
+            quats = stretch_orientations(stored, stretches, midpoint, directory, bar)
             lean = flexion_lean(quats, stretches[0])
             yield from _track_pass(stored, windows, quats, lean, method, mode,
                                    (upper_arm_length, forearm_length), start,
@@ -492,3 +511,75 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
             if store is not None:
                 store.close()
 
+
+
+@dataclass
+class OrientationRows:
+    """Consecutive rows of one sensor's orientation.
+
+    Attributes
+    ----------
+    time : ndarray (M,)
+        s.
+    quat : ndarray (M, 4)
+        ``world_from_sensor`` (NaN inside long gaps).
+    """
+
+    time: np.ndarray
+    quat: np.ndarray
+
+
+#: orientation methods that run chunk by chunk
+ORIENTATION_METHODS = ("vqf", "vqf6d")
+
+
+def orientation_rows(chunks: Iterable[bids.Recording], point: str, method: str = "vqf", *,
+                     rate_timing: str | None = None, increments: str | None = None,
+                     rows: int = 65_536, progress: bool = False,
+                     directory=None) -> Iterator[OrientationRows]:
+    """One sensor's offline VQF orientation through a long recording, in bounded memory.
+
+    Parameters
+    ----------
+    chunks : iterable of bids.Recording
+        The recording's consecutive chunks (:func:`armtrack.io.bids.iter_motion`).
+    point : str
+        The sensor's tracked point.
+    method : {"vqf", "vqf6d"}
+        As :func:`armtrack.tracking.orientation.estimate_orientation`; equal to it on a
+        recording without long gaps (each gap-free stretch is filtered on its own).
+    rate_timing, increments : str, optional
+        As :func:`armtrack.tracking.pipeline.track`.
+    rows : int
+        Rows per yielded block.
+
+    Yields
+    ------
+    OrientationRows
+    """
+    if method not in ORIENTATION_METHODS:
+        raise ArmtrackError(None, f"orientation method {method} runs on the whole "
+                            f"recording; chunk by chunk: {', '.join(ORIENTATION_METHODS)}")
+    stored = store_recording(chunks, points=(point,), increments=increments,
+                             rate_timing=rate_timing, directory=directory)
+    quats = None
+    try:
+        bad = np.zeros(stored.samples, dtype=bool)
+        for s0, s1 in stored.reports[point].long_gaps:
+            bad[int(round(s0 * stored.fs)):int(round(s1 * stored.fs))] = True
+        stretches = [slice(a, b) for a, b in signals.nan_runs(~bad)]
+        with _progress(len(stretches), progress, "orientation") as bar:
+            quats = stretch_orientations(stored, stretches, stored.rate_timing == "instant",
+                                         directory, bar, magnetometer=method == "vqf")[point]
+        for begin in range(0, stored.samples, rows):
+            part = slice(begin, min(begin + rows, stored.samples))
+            quat = np.full((part.stop - part.start, 4), np.nan)
+            for stretch in stretches:
+                inside = slice(max(part.start, stretch.start), min(part.stop, stretch.stop))
+                if inside.start < inside.stop:
+                    quat[inside.start - begin:inside.stop - begin] = quats.read(inside)
+            yield OrientationRows(np.arange(part.start, part.stop) / stored.fs, quat)
+    finally:
+        stored.store.close()
+        if quats is not None:
+            quats.close()

@@ -27,15 +27,18 @@ class RowStore:
         """Put ``values`` (M, columns) at rows ``first`` to ``first + M``."""
         values = np.ascontiguousarray(values, dtype=np.float64)
         self._file.seek(first * self.columns * 8)
-        self._file.write(values.tobytes())
+        self._file.write(memoryview(values).cast("B"))
         self.rows = max(self.rows, first + len(values))
 
     def read(self, rows: slice) -> np.ndarray:
         """Rows ``rows.start`` to ``rows.stop`` as a (M, columns) array."""
         self._file.seek(rows.start * self.columns * 8)
         count = (rows.stop - rows.start) * self.columns
-        data = np.frombuffer(self._file.read(count * 8), dtype=np.float64, count=count)
-        return data.reshape(-1, self.columns).copy()
+        data = np.empty((rows.stop - rows.start, self.columns))
+        got = self._file.readinto(memoryview(data).cast("B"))
+        if got != count * 8:
+            raise ValueError(f"rows {rows.start}-{rows.stop} were never written")
+        return data
 
     def close(self) -> None:
         self._file.close()

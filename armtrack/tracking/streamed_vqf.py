@@ -36,8 +36,9 @@ from scipy.signal import lfilter
 from armtrack.core.rotations import quat_cumulative_product, quat_multiply, quat_rotate
 from armtrack.tracking.row_store import RowStore
 
-#: samples per chunk of every pass
-CHUNK_ROWS = 65_536
+#: samples per chunk of every pass (small chunks stay in cache: 8192 rows took half the
+#: time of 65536 on 1 h at 100 Hz)
+CHUNK_ROWS = 8192
 _EPS = np.finfo(float).eps
 
 
@@ -191,7 +192,8 @@ def _to_vertical(v: np.ndarray) -> np.ndarray:
 
 def streamed_offline_vqf(read: Callable[[slice], tuple], rows: slice, fs: float,
                          write: Callable[[int, np.ndarray], None], *,
-                         chunk_rows: int = CHUNK_ROWS, directory=None) -> None:
+                         chunk_rows: int = CHUNK_ROWS, directory=None,
+                         workspace: Workspace | None = None) -> None:
     """``vqf.offlineVQF`` of one sensor over ``rows``, a chunk at a time.
 
     Parameters
@@ -210,6 +212,9 @@ def streamed_offline_vqf(read: Callable[[slice], tuple], rows: slice, fs: float,
         Samples per chunk.
     directory : str or Path, optional
         Folder for the temporary files.
+    workspace : Workspace, optional
+        Temporary files to use (and keep), e.g. across the sensors of a recording: the
+        disk pages are then taken once.
     """
     ts = 1.0 / fs
     chunks = _chunks(rows, chunk_rows)
@@ -226,7 +231,9 @@ def streamed_offline_vqf(read: Callable[[slice], tuple], rows: slice, fs: float,
         return slice(part.start - origin, part.stop - origin)
 
     # the backward pass first, kept; the forward pass then fuses and integrates at once
-    backward = RowStore(10, directory)
+    owned = workspace is None
+    workspace = workspace or Workspace(directory)
+    backward = workspace.backward
     try:
         filt = vqf.VQF(ts)
         params = filt.params
@@ -240,32 +247,44 @@ def streamed_offline_vqf(read: Callable[[slice], tuple], rows: slice, fs: float,
             inverse, weighted = _information(out["biasP"][::-1], -out["bias"][::-1])
             backward.write(local(part).start,
                            np.column_stack([weighted, inverse, out["magDistDetected"][::-1]]))
-        frames = RowStore(7, directory)  # quat3D (later quat6D) and the low-passed force
         disturbed = np.zeros(n, dtype=bool)
-        try:
-            filt = vqf.VQF(ts)
-            turned = np.array([1.0, 0.0, 0.0, 0.0])
-            lowpass = _ForwardLowpass(params["tauAcc"], ts)
-            for part in chunks:
-                gyr, acc, mag = read(part)
-                out = (filt.updateBatchFullState(gyr, acc, mag) if has_mag
-                       else filt.updateBatchFullState(gyr, acc))
-                inverse1, weighted1 = _information(out["biasP"], out["bias"])
-                behind = backward.read(local(part))
-                # covariance-weighted mean of both directions' bias estimates
-                bias = _solve_symmetric(inverse1 + behind[:, 3:9], weighted1 + behind[:, 0:3])
-                disturbed[local(part)] = out["magDistDetected"] & (behind[:, 9] > 0)
-                quat3d = quat_multiply(np.broadcast_to(turned, (len(gyr), 4)),
-                                       _integrated(gyr - bias, ts))
-                turned = quat3d[-1]
-                frames.write(local(part).start,
-                             np.column_stack([quat3d, lowpass(quat_rotate(quat3d, acc))]))
-            _orientation_passes(read, chunks, local, frames, disturbed, lowpass, ts, params,
-                                has_mag, write, origin)
-        finally:
-            frames.close()
+        filt = vqf.VQF(ts)
+        turned = np.array([1.0, 0.0, 0.0, 0.0])
+        lowpass = _ForwardLowpass(params["tauAcc"], ts)
+        for part in chunks:
+            gyr, acc, mag = read(part)
+            out = (filt.updateBatchFullState(gyr, acc, mag) if has_mag
+                   else filt.updateBatchFullState(gyr, acc))
+            inverse1, weighted1 = _information(out["biasP"], out["bias"])
+            behind = backward.read(local(part))
+            # covariance-weighted mean of both directions' bias estimates
+            bias = _solve_symmetric(inverse1 + behind[:, 3:9], weighted1 + behind[:, 0:3])
+            disturbed[local(part)] = out["magDistDetected"] & (behind[:, 9] > 0)
+            quat3d = _integrated(gyr - bias, ts, turned)
+            turned = quat3d[-1]
+            workspace.orientation.write(local(part).start, quat3d)
+            workspace.force.write(local(part).start, lowpass(quat_rotate(quat3d, acc)))
+        _orientation_passes(read, chunks, local, workspace, disturbed, lowpass, ts, params,
+                            has_mag, write, origin)
     finally:
-        backward.close()
+        if owned:
+            workspace.close()
+
+
+class Workspace:
+    """The temporary files of :func:`streamed_offline_vqf`: the backward pass's bias
+    information (10 columns), the orientation (quat3D, later quat6D), the low-passed force
+    and the heading correction.  ``directory``: where they go."""
+
+    def __init__(self, directory=None):
+        self.backward = RowStore(10, directory)
+        self.orientation = RowStore(4, directory)
+        self.force = RowStore(3, directory)
+        self.heading = RowStore(1, directory)
+
+    def close(self) -> None:
+        for store in (self.backward, self.orientation, self.force, self.heading):
+            store.close()
 
 
 def _information(covariance: np.ndarray, bias: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -298,9 +317,9 @@ def _solve_symmetric(m: np.ndarray, v: np.ndarray) -> np.ndarray:
     return _times(_inverse_symmetric(m), v)
 
 
-def _integrated(rates: np.ndarray, ts: float) -> np.ndarray:
-    """Running product of the rotations by ``rates`` (N, 3) rad/s over each period
-    (``integrateGyr``), from the identity."""
+def _integrated(rates: np.ndarray, ts: float, initial: np.ndarray) -> np.ndarray:
+    """``initial`` (4,) times the running product of the rotations by ``rates`` (N, 3)
+    rad/s over each period (``integrateGyr``)."""
     speed = np.linalg.norm(rates, axis=1)
     moving = speed > _EPS
     half = 0.5 * speed * ts
@@ -308,27 +327,25 @@ def _integrated(rates: np.ndarray, ts: float) -> np.ndarray:
     steps[:, 0] = 1.0
     steps[moving, 0] = np.cos(half[moving])
     steps[moving, 1:] = (np.sin(half[moving]) / speed[moving])[:, None] * rates[moving]
+    steps[0] = quat_multiply(initial, steps[0])
     return quat_cumulative_product(steps)
 
 
-def _orientation_passes(read, chunks, local, frames, disturbed, lowpass, ts, params, has_mag,
-                        write, origin):
+def _orientation_passes(read, chunks, local, workspace, disturbed, lowpass, ts, params,
+                        has_mag, write, origin):
     """Steps 4 (its backward part) to 6 of the module docstring."""
     b, a = lowpass.b, lowpass.a
     state = None
     for part in reversed(chunks):
-        block = frames.read(local(part))
-        force = block[::-1, 4:7]
+        force = workspace.force.read(local(part))[::-1]
         if state is None:
             state = _steady_state(force[0], b, a)
         smoothed, state = lfilter(b, a, force, axis=0, zi=state)
-        block[:, 4:7] = smoothed[::-1]
-        frames.write(local(part).start, block)
+        workspace.force.write(local(part).start, smoothed[::-1])
     correction = previous = None
     heading = _HeadingFilter(ts, params)
     for part in chunks:
-        block = frames.read(local(part))
-        force = block[:, 4:7]
+        force = workspace.force.read(local(part))
         direction = force / np.linalg.norm(force, axis=1, keepdims=True)
         if previous is None:
             correction = _to_vertical(direction[0])
@@ -336,26 +353,26 @@ def _orientation_passes(read, chunks, local, frames, disturbed, lowpass, ts, par
                                     _smallest_rotation(direction[1:], direction[:-1])])
         else:
             steps = _smallest_rotation(direction, np.vstack([previous, direction[:-1]]))
-        corrections = quat_multiply(np.broadcast_to(correction, steps.shape),
-                                    quat_cumulative_product(steps))
+        steps[0] = quat_multiply(correction, steps[0])
+        corrections = quat_cumulative_product(steps)
         correction, previous = corrections[-1], direction[-1]
-        quat6d = quat_multiply(corrections, block[:, 0:4])
+        quat6d = quat_multiply(corrections, workspace.orientation.read(local(part)))
         if not has_mag:
             write(origin + local(part).start, quat6d)
             continue
         _, _, mag = read(part)
         field = quat_rotate(quat6d, mag)
         delta = heading(np.arctan2(field[:, 0], field[:, 1]), disturbed[local(part)])
-        frames.write(local(part).start,
-                     np.column_stack([quat6d, delta, np.zeros((len(delta), 2))]))
+        workspace.orientation.write(local(part).start, quat6d)
+        workspace.heading.write(local(part).start, delta[:, None])
     if not has_mag:
         return
     heading = _HeadingFilter(ts, params)
     for part in reversed(chunks):
-        block = frames.read(local(part))
-        delta = heading(block[::-1, 4], disturbed[local(part)][::-1])[::-1]
+        delta = heading(workspace.heading.read(local(part))[::-1, 0],
+                        disturbed[local(part)][::-1])[::-1]
         c, s = np.cos(delta / 2), np.sin(delta / 2)
-        q = block[:, 0:4]
+        q = workspace.orientation.read(local(part))
         write(origin + local(part).start, np.column_stack([
             c * q[:, 0] - s * q[:, 3], c * q[:, 1] - s * q[:, 2],
             c * q[:, 2] + s * q[:, 1], c * q[:, 3] + s * q[:, 0]]))

@@ -189,6 +189,84 @@ def _long_recording(folder: Path, minutes: int, fs: float) -> Path:
     return path
 
 
+def _repeated_recording(source: Path, folder: Path, times: int) -> Path:
+    """``source`` (a recording that starts and ends in its still start pose) laid end to
+    end ``times`` times, its rows copied as bytes (a day-long file in seconds)."""
+    import json
+
+    path = bids.motion_path(folder, "01", "long", "imu")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rows = source.read_bytes()
+    with open(path, "wb") as handle:
+        for _ in range(times):
+            handle.write(rows)
+    channels, sidecar = bids.sidecar_paths(source)
+    target_channels, target_sidecar = bids.sidecar_paths(path)
+    target_channels.write_bytes(channels.read_bytes())
+    meta = json.loads(sidecar.read_text())
+    meta["RecordingDuration"] = meta["RecordingDuration"] * times
+    target_sidecar.write_text(json.dumps(meta, indent=2) + "\n")
+    bids.write_participants(folder, pd.DataFrame({"upper_arm_length": [0.3],
+                                                  "forearm_length": [0.26]}, index=["01"]))
+    return path
+
+
+#: runs a command and reports its wall time (s) and the peak resident memory of the
+#: processes it started
+MEASURED = """
+import resource, subprocess, sys, time
+t = time.perf_counter()
+subprocess.run(sys.argv[1:], check=True)
+peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+print(time.perf_counter() - t, peak * (1 if sys.platform == "darwin" else 1024))
+"""
+
+
+def _measured(command: list) -> tuple[float, float]:
+    """Wall time (s) and peak resident memory (bytes) of a command."""
+    out = subprocess.run([sys.executable, "-c", MEASURED, *map(str, command)], check=True,
+                         capture_output=True, text=True).stdout.split()
+    return float(out[0]), float(out[1])
+
+
+def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
+    """``armtrack track`` on one hour and on ``hours`` hours at 100 Hz (two sensors): time
+    and peak memory; and windowed against whole tracking on two hours."""
+    exe = Path(sys.executable).with_name("armtrack")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        one = _long_recording(tmp / "one", 60, 100.0)
+        hour = [_measured([exe, "track", one, "--out", tmp / f"one{i}.tsv", "--quiet"])
+                for i in range(repeats)]
+        hour_s = float(np.median([h[0] for h in hour]))
+        hour_peak = max(h[1] for h in hour)
+        two = _repeated_recording(one, tmp / "two", 2)
+        _measured([exe, "track", two, "--out", tmp / "two_whole.tsv", "--window", "0",
+                   "--quiet"])
+        windows_s, windows_peak = _measured([exe, "track", two, "--out",
+                                             tmp / "two_windows.tsv", "--quiet"])
+        whole = pd.read_csv(tmp / "two_whole.tsv", sep="\t")
+        windowed = pd.read_csv(tmp / "two_windows.tsv", sep="\t")
+        positions = [c for c in whole.columns if c.endswith(("_x", "_y", "_z"))]
+        angles = [c for c in whole.columns if c not in positions and c not in
+                  ("time", "interpolated")]
+        for name in ("one0.tsv", "two_whole.tsv", "two_windows.tsv"):
+            (tmp / name).unlink()
+        for path in list((tmp / "two").rglob("*_motion.tsv")):
+            path.unlink()
+        day = _repeated_recording(one, tmp / "day", hours)
+        day_s, day_peak = _measured([exe, "track", day, "--out", tmp / "day.tsv", "--quiet"])
+        day_rows = sum(1 for _ in open(tmp / "day.tsv", "rb")) - 1
+    return {"hours": hours, "hour_s": hour_s, "hour_peak_mb": hour_peak / 1e6,
+            "day_s": day_s, "day_peak_mb": day_peak / 1e6, "day_rows": day_rows,
+            "day_ratio": day_s / (hours * hour_s),
+            "two_hour_windows_s": windows_s, "two_hour_windows_peak_mb": windows_peak / 1e6,
+            "two_hour_position_diff_mm": 1000 * float(
+                (windowed[positions] - whole[positions]).abs().max().max()),
+            "two_hour_angle_diff_deg": float(
+                (windowed[angles] - whole[angles]).abs().max().max())}
+
+
 BASELINE = """
 import sys, numpy as np, vqf
 from armtrack.io import bids

@@ -20,8 +20,8 @@ LENGTHS = (0.3, 0.26)
 #: the issue's tolerances: 0.1 mm and 0.01 deg
 POSITION_TOLERANCE = 1e-4
 ANGLE_TOLERANCE = np.deg2rad(0.01)
-#: windows of 100 s with the default margins: a 6-min recording needs four
-WINDOW, MARGIN = 100.0, long_recordings.MARGIN_DURATION
+#: windows of 100 s (with the default margins): a 6-min recording needs four
+WINDOW = 100.0
 
 
 def _session(seed=5, duration=360.0, magnetometer=True, task="reaching"):
@@ -49,7 +49,7 @@ def _windowed(recording, rows=1000, **options):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         parts = list(long_recordings.track_windows(_chunks(recording, rows), *LENGTHS,
-                                                   window=WINDOW, margin=MARGIN, **options))
+                                                   window=WINDOW, **options))
     return {field: np.concatenate([getattr(p, field) for p in parts])
             for field in ("time", "wrist", "elbow", "shoulder", "elbow_flexion",
                           "forearm_rotation", "shoulder_angles", "interpolated")}, parts
@@ -180,3 +180,20 @@ def test_cli_track_in_windows(tmp_path, recording, capsys):
     assert _cli("track", path, "--out", tmp_path / "other.tsv", "--window", 3, *common) == 2
     assert "at least 10 s" in capsys.readouterr().err
     assert not (tmp_path / "other.tsv").exists()
+
+
+@pytest.mark.parametrize("method", ["vqf", "vqf6d"])
+def test_cli_orientation_in_chunks(tmp_path, recording, method):
+    path = bids.motion_path(tmp_path, "01", "long", "imu")
+    bids.write_motion(path, recording)
+    common = ["--point", "forearm", "--method", method, "--quiet"]
+    assert _cli("orientation", path, "--out", tmp_path / "whole.tsv", *common) == 0
+    assert _cli("orientation", path, "--out", tmp_path / "chunks.tsv", "--chunked",
+                *common) == 0
+    whole = pd.read_csv(tmp_path / "whole.tsv", sep="\t").to_numpy()
+    chunks = pd.read_csv(tmp_path / "chunks.tsv", sep="\t").to_numpy()
+    assert chunks.shape == whole.shape
+    assert_array_equal(chunks[:, 0], whole[:, 0])
+    # the same rotation (a quaternion and its negative alike), to the 1e-9 written
+    same_sign = np.sign(np.sum(chunks[:, 1:] * whole[:, 1:], axis=1))[:, None]
+    assert_allclose(chunks[:, 1:] * same_sign, whole[:, 1:], atol=1e-8)
