@@ -350,7 +350,7 @@ def _cmd_import_xbus(args) -> int:
 
     points = args.points.split(",") if args.points else None
     path = import_xbus(args.files, args.out, subject=args.subject, task=args.task,
-                       points=points)
+                       points=points, progress=None)
     meta = json.loads(bids.sidecar_paths(path)[1].read_text())
     print(f"imported {meta['RecordingDuration']:.2f} s at {meta['SamplingFrequency']:g} Hz, "
           f"missing rows {meta['MissingSamples']}: {path}")

@@ -133,3 +133,36 @@ def test_intact_frames_are_never_refused_with_packets_missing(fs):
     stream = XbusStream()
     samples = stream.feed(b"".join(m.raw for m, k in zip(frames, keep, strict=True) if k), 0.0)
     assert len(samples) == keep.sum() and sum(stream.check.refused.values()) == 0
+
+
+def test_import_xbus_streams_long_logs(tmp_path, monkeypatch):
+    """Two 3-minute logs: every frame kept, values as the devices sent them, and the rows
+    waiting for the other device stay within a few rounds (bounded memory)."""
+    from armtrack.acquire import replay
+    from armtrack.acquire.recorder import Recorder
+
+    fs = 100.0
+    logs, sent = [], {}
+    for k, point in enumerate(("upper_arm", "forearm")):
+        signals = device_signals("reaching", fs, seed=7, duration=180.0)
+        device = VirtualMTi(*signals[point], fs, seed=k, time_offset=0.0)
+        device._close()
+        path = tmp_path / f"{point}.bin"
+        path.write_bytes(device.stream_bytes())
+        logs.append(path)
+        sent[point] = signals[point][0]
+    waiting = []
+    commit = Recorder.commit
+
+    def counting(self, final=False):
+        waiting.append(len(self._pending))
+        return commit(self, final)
+
+    monkeypatch.setattr(Recorder, "commit", counting)
+    monkeypatch.setattr(replay, "READ_BYTES", 1 << 14)  # many reads per round
+    motion = replay.import_xbus(logs, tmp_path / "out", subject="01", task="long")
+    recording = bids.read_motion(motion)
+    assert recording.n_samples == len(sent["upper_arm"])
+    for point, acc in sent.items():
+        npt.assert_allclose(recording.points[point].acc, acc, atol=1e-5)
+    assert max(waiting) <= 3 * replay.ROUND_SECONDS * fs

@@ -236,10 +236,16 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         one = _long_recording(tmp / "one", 60, 100.0)
-        hour = [_measured([exe, "track", one, "--out", tmp / f"one{i}.tsv", "--quiet"])
-                for i in range(repeats)]
+        hour, hour_whole = [], []
+        for i in range(repeats):  # interleaved: the machine's speed drifts
+            hour.append(_measured([exe, "track", one, "--out", tmp / f"one{i}.tsv",
+                                   "--quiet"]))
+            hour_whole.append(_measured([exe, "track", one, "--out", tmp / f"whole{i}.tsv",
+                                         "--window", "0", "--quiet"]))
         hour_s = float(np.median([h[0] for h in hour]))
         hour_peak = max(h[1] for h in hour)
+        whole_s = float(np.median([h[0] for h in hour_whole]))
+        whole_peak = max(h[1] for h in hour_whole)
         two = _repeated_recording(one, tmp / "two", 2)
         _measured([exe, "track", two, "--out", tmp / "two_whole.tsv", "--window", "0",
                    "--quiet"])
@@ -258,6 +264,7 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
         day_s, day_peak = _measured([exe, "track", day, "--out", tmp / "day.tsv", "--quiet"])
         day_rows = sum(1 for _ in open(tmp / "day.tsv", "rb")) - 1
     return {"hours": hours, "hour_s": hour_s, "hour_peak_mb": hour_peak / 1e6,
+            "hour_whole_s": whole_s, "hour_whole_peak_mb": whole_peak / 1e6,
             "day_s": day_s, "day_peak_mb": day_peak / 1e6, "day_rows": day_rows,
             "day_ratio": day_s / (hours * hour_s),
             "two_hour_windows_s": windows_s, "two_hour_windows_peak_mb": windows_peak / 1e6,
@@ -833,6 +840,7 @@ def _fmt(x, digits=2):
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
+           long=None,
            human=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
@@ -1122,6 +1130,33 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += ["", "Starting the cluster (two worker processes importing numpy, scipy, "
                   "pandas and vqf) costs seconds: a batch whose tasks take tens of "
                   "milliseconds, as `track --all` on this study, gains nothing from it."]
+    if long is not None:
+        day_target = long["day_ratio"] <= 1.2
+        memory_target = long["day_peak_mb"] <= 1000
+        lines += ["", "## Day-long recordings in bounded memory", "",
+                  f"`armtrack track` (default options) on 1 h and on {long['hours']} h at "
+                  "100 Hz, two 9-D sensors (1-minute reaching sessions laid end to end); peak "
+                  "resident memory of the process, wall time of the whole command (the 1-hour "
+                  "time the median of 3). Beyond 20 minutes a recording is tracked in "
+                  "windows (`armtrack.tracking.long_recordings`).", "",
+                  "| recording | rows | time (s) | peak memory (MB) | target |",
+                  "|---|---|---|---|---|",
+                  f"| 1 h, whole (`--window 0`, as before) | {long['day_rows'] // long['hours']}"
+                  f" | {_fmt(long['hour_whole_s'])} | {long['hour_whole_peak_mb']:.0f} | |",
+                  f"| 1 h | {long['day_rows'] // long['hours']} | {_fmt(long['hour_s'])} | "
+                  f"{long['hour_peak_mb']:.0f} | no slower than whole: "
+                  f"{_fmt(long['hour_s'] / long['hour_whole_s'])} x "
+                  f"({'met' if long['hour_s'] <= 1.05 * long['hour_whole_s'] else '**missed**'}"
+                  ", within 5 %) |",
+                  f"| {long['hours']} h | {long['day_rows']} | {_fmt(long['day_s'], 1)} | "
+                  f"{long['day_peak_mb']:.0f} | <= 1000 MB "
+                  f"({'met' if memory_target else '**missed**'}); <= 1.2 x {long['hours']} x "
+                  f"the 1-hour time: {_fmt(long['day_ratio'])} "
+                  f"({'met' if day_target else '**missed**'}) |", "",
+                  f"Windows against whole-recording tracking (`--window 0`) on 2 h: largest "
+                  f"difference {long['two_hour_position_diff_mm']:.3f} mm in the positions "
+                  f"and {long['two_hour_angle_diff_deg']:.4f} deg in the angles, as written "
+                  "(1 um and 1e-4 deg); the tests find under 1e-9 of either before writing."]
     if speed_result:
         s = speed_result
         lines += ["", "## Speed", "",
@@ -1231,9 +1266,10 @@ def main() -> int:
     increments = increments_table(args.seeds)
     human = human_motion(args.seeds)
     batch = dask_batch(4 if args.quick else 20)
+    long = None if args.no_speed else long_tracking(4 if args.quick else 24)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
-                  human)
+                  human, long)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
