@@ -840,8 +840,7 @@ def _fmt(x, digits=2):
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
-           long=None,
-           human=None) -> str:
+           human=None, long=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
