@@ -263,7 +263,7 @@ def add_commands(sub) -> None:
                     "hinge, and with a magnetometer the headings need no help)")
     tr.add_argument("--window", type=float, metavar="S",
                     help="track in windows writing S s of rows each, in bounded memory, with "
-                    "the same result (default: the whole recording up to 20 min, windows "
+                    "the same result (default: the whole recording up to 75 min, windows "
                     "beyond; 0: always whole)")
     tr.add_argument("--out", required=True, metavar="OUT.tsv",
                     help="the track table (a folder with --all)")
@@ -287,7 +287,7 @@ def add_commands(sub) -> None:
     ori.add_argument("--increments", choices=tracking.INCREMENT_SOURCES, help=INCREMENTS_HELP)
     ori.add_argument("--chunked", action="store_true",
                      help="vqf, vqf6d: read and filter chunk by chunk in bounded memory, "
-                     "with the same result (default beyond 20 min)")
+                     "with the same result (default beyond 75 min)")
     ori.add_argument("--out", required=True, metavar="OUT.tsv")
     ori.add_argument("--quiet", action="store_true")
     ori.set_defaults(func=_cmd_orientation)

@@ -51,9 +51,9 @@ HINGE_WINDOW_DURATION = 600.0
 #: shoulder smoother's rest and quiet tests reach 0.3 s)
 HINGE_MARGIN_DURATION = 60.0
 MARGIN_DURATION = 2.0
-#: recordings longer than this (s) are tracked in windows by ``armtrack track`` (as fast as
-#: whole on 1 h, in 0.23 instead of 0.59 GB)
-WHOLE_RECORDING_DURATION = 20 * 60.0
+#: recordings longer than this (s) are tracked in windows by ``armtrack track`` (1 h whole
+#: takes 0.6 GB; in windows 0.24 GB, 0-8 % slower: reports/benchmarks.md)
+WHOLE_RECORDING_DURATION = 75 * 60.0
 #: rows read from the file at a time
 READ_ROWS = 65_536
 #: rows of the smallest window (a stretch's remainder joins the window before)

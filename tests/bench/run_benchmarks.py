@@ -236,16 +236,17 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         one = _long_recording(tmp / "one", 60, 100.0)
-        hour, hour_whole = [], []
+        hour, hour_windows = [], []
         for i in range(repeats):  # interleaved: the machine's speed drifts
             hour.append(_measured([exe, "track", one, "--out", tmp / f"one{i}.tsv",
                                    "--quiet"]))
-            hour_whole.append(_measured([exe, "track", one, "--out", tmp / f"whole{i}.tsv",
-                                         "--window", "0", "--quiet"]))
+            hour_windows.append(_measured([exe, "track", one, "--out",
+                                           tmp / f"windows{i}.tsv", "--window", "300",
+                                           "--quiet"]))
         hour_s = float(np.median([h[0] for h in hour]))
         hour_peak = max(h[1] for h in hour)
-        whole_s = float(np.median([h[0] for h in hour_whole]))
-        whole_peak = max(h[1] for h in hour_whole)
+        windows_hour_s = float(np.median([h[0] for h in hour_windows]))
+        windows_hour_peak = max(h[1] for h in hour_windows)
         two = _repeated_recording(one, tmp / "two", 2)
         _measured([exe, "track", two, "--out", tmp / "two_whole.tsv", "--window", "0",
                    "--quiet"])
@@ -264,7 +265,7 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
         day_s, day_peak = _measured([exe, "track", day, "--out", tmp / "day.tsv", "--quiet"])
         day_rows = sum(1 for _ in open(tmp / "day.tsv", "rb")) - 1
     return {"hours": hours, "hour_s": hour_s, "hour_peak_mb": hour_peak / 1e6,
-            "hour_whole_s": whole_s, "hour_whole_peak_mb": whole_peak / 1e6,
+            "hour_windows_s": windows_hour_s, "hour_windows_peak_mb": windows_hour_peak / 1e6,
             "day_s": day_s, "day_peak_mb": day_peak / 1e6, "day_rows": day_rows,
             "day_ratio": day_s / (hours * hour_s),
             "two_hour_windows_s": windows_s, "two_hour_windows_peak_mb": windows_peak / 1e6,
@@ -1136,17 +1137,16 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"`armtrack track` (default options) on 1 h and on {long['hours']} h at "
                   "100 Hz, two 9-D sensors (1-minute reaching sessions laid end to end); peak "
                   "resident memory of the process, wall time of the whole command (the 1-hour "
-                  "time the median of 3). Beyond 20 minutes a recording is tracked in "
-                  "windows (`armtrack.tracking.long_recordings`).", "",
+                  "time the median of 3). Beyond 75 minutes a recording is tracked in "
+                  "windows (`armtrack.tracking.long_recordings`); up to that, whole, as "
+                  "before, unless `--window` asks for windows.", "",
                   "| recording | rows | time (s) | peak memory (MB) | target |",
                   "|---|---|---|---|---|",
-                  f"| 1 h, whole (`--window 0`, as before) | {long['day_rows'] // long['hours']}"
-                  f" | {_fmt(long['hour_whole_s'])} | {long['hour_whole_peak_mb']:.0f} | |",
-                  f"| 1 h | {long['day_rows'] // long['hours']} | {_fmt(long['hour_s'])} | "
-                  f"{long['hour_peak_mb']:.0f} | no slower than whole: "
-                  f"{_fmt(long['hour_s'] / long['hour_whole_s'])} x "
-                  f"({'met' if long['hour_s'] <= 1.05 * long['hour_whole_s'] else '**missed**'}"
-                  ", within 5 %) |",
+                  f"| 1 h (default: whole, as before) | {long['day_rows'] // long['hours']}"
+                  f" | {_fmt(long['hour_s'])} | {long['hour_peak_mb']:.0f} | unchanged |",
+                  f"| 1 h in windows (`--window 300`) | {long['day_rows'] // long['hours']} | "
+                  f"{_fmt(long['hour_windows_s'])} | {long['hour_windows_peak_mb']:.0f} | "
+                  f"{_fmt(long['hour_windows_s'] / long['hour_s'])} x the time |",
                   f"| {long['hours']} h | {long['day_rows']} | {_fmt(long['day_s'], 1)} | "
                   f"{long['day_peak_mb']:.0f} | <= 1000 MB "
                   f"({'met' if memory_target else '**missed**'}); <= 1.2 x {long['hours']} x "
