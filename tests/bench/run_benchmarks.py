@@ -263,6 +263,12 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
             path.unlink()
         day = _repeated_recording(one, tmp / "day", hours)
         day_s, day_peak = _measured([exe, "track", day, "--out", tmp / "day.tsv", "--quiet"])
+        # the 1-hour time again right after the day run: this machine's speed drifts over
+        # minutes, and the ratio compares the two
+        for i in range(repeats):
+            hour.append(_measured([exe, "track", one, "--out", tmp / f"after{i}.tsv",
+                                   "--quiet"]))
+        hour_s = float(np.median([h[0] for h in hour]))
         day_rows = sum(1 for _ in open(tmp / "day.tsv", "rb")) - 1
     return {"hours": hours, "hour_s": hour_s, "hour_peak_mb": hour_peak / 1e6,
             "hour_windows_s": windows_hour_s, "hour_windows_peak_mb": windows_hour_peak / 1e6,
@@ -1137,7 +1143,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"`armtrack track` (default options) on 1 h and on {long['hours']} h at "
                   "100 Hz, two 9-D sensors (1-minute reaching sessions laid end to end); peak "
                   "resident memory of the process, wall time of the whole command (the 1-hour "
-                  "time the median of 3). Beyond 75 minutes a recording is tracked in "
+                  "time the median of 3 runs before the day run and 3 after it). Beyond 75 "
+                  "minutes a recording is tracked in "
                   "windows (`armtrack.tracking.long_recordings`); up to that, whole, as "
                   "before, unless `--window` asks for windows.", "",
                   "| recording | rows | time (s) | peak memory (MB) | target |",
