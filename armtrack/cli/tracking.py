@@ -111,30 +111,38 @@ def _window_of(args) -> float | str | None:
     return "auto" if long else None
 
 
-def _track_in_windows(args, out: Path, upper: float, fore: float, window: float) -> int:
-    """``armtrack track`` of a long recording: windows written as they are done (to a
-    ``.partial`` file renamed at the end, so an interrupted run leaves no table)."""
+def _write_blocks(out: Path, columns: list[str], blocks) -> int:
+    """Write a table a block of rows (arrays (M, C)) at a time, to a ``.partial`` file renamed
+    to ``out`` at the end (an interrupted run leaves no table); returns the rows written."""
     from armtrack.io.tsv import ArrayWriter
-    from armtrack.tracking import long_recordings
 
     partial = out.with_name(out.name + ".partial")
     if partial.exists():
         raise ArmtrackError(partial, "exists already (an interrupted run?); remove it")
+    rows = 0
+    try:
+        with ArrayWriter(partial, columns) as writer:
+            for block in blocks:
+                writer.write(block)
+                rows += len(block)
+        partial.replace(out)
+    finally:
+        partial.unlink(missing_ok=True)
+    return rows
+
+
+def _track_in_windows(args, out: Path, upper: float, fore: float, window: float) -> int:
+    """``armtrack track`` of a long recording: windows written as they are done."""
+    from armtrack.tracking import long_recordings
+
     chunks = bids.iter_motion(args.imu, long_recordings.READ_ROWS)
     results = long_recordings.track_windows(
         chunks, upper, fore, args.method, shoulder_mode=args.shoulder,
         rate_timing=args.rate_timing, increments=args.increments,
         hinge_correction={"auto": None, "on": True, "off": False}[args.hinge_correction],
         window=None if window == "auto" else window, progress=not args.quiet)
-    rows = 0
-    try:
-        with ArrayWriter(partial, tracking.TRACK_COLUMNS) as writer:
-            for result in results:
-                writer.write(result.to_array())
-                rows += len(result.time)
-        partial.replace(out)
-    finally:
-        partial.unlink(missing_ok=True)
+    rows = _write_blocks(out, tracking.TRACK_COLUMNS,
+                         (result.to_array() for result in results))
     if not args.quiet:
         print(f"tracked {rows} samples in windows with {args.method}: {out}")
     return 0
@@ -154,32 +162,29 @@ def _cmd_calibrate_lambda(args) -> int:
     return 0
 
 
+ORIENTATION_COLUMNS = ["time", "qw", "qx", "qy", "qz"]
+
+
+def _only_imu(path, recording: bids.Recording) -> str:
+    """The recording's one IMU (a tracked point with GYRO); ArmtrackError with several."""
+    imus = sorted(n for n, p in recording.points.items() if p.gyr is not None)
+    if len(imus) != 1:
+        raise ArmtrackError(path, f"several tracked points ({', '.join(imus)}); choose one "
+                            "with --point")
+    return imus[0]
+
+
 def _orientation_in_chunks(args, out: Path) -> int:
     """``armtrack orientation`` of a long recording, in bounded memory."""
-    from armtrack.io.tsv import ArrayWriter
     from armtrack.tracking import long_recordings
 
-    point_name = args.point
-    if point_name is None:
-        head = next(iter(bids.iter_motion(args.imu, 1000)))
-        imus = sorted(n for n, p in head.points.items() if p.gyr is not None)
-        if len(imus) != 1:
-            raise ArmtrackError(args.imu, f"several tracked points ({', '.join(imus)}); "
-                                "choose one with --point")
-        point_name = imus[0]
-    partial = out.with_name(out.name + ".partial")
-    if partial.exists():
-        raise ArmtrackError(partial, "exists already (an interrupted run?); remove it")
+    point_name = args.point or _only_imu(args.imu, next(iter(bids.iter_motion(args.imu,
+                                                                             1000))))
     blocks = long_recordings.orientation_rows(
         bids.iter_motion(args.imu, long_recordings.READ_ROWS), point_name, args.method,
         rate_timing=args.rate_timing, increments=args.increments, progress=not args.quiet)
-    try:
-        with ArrayWriter(partial, ["time", "qw", "qx", "qy", "qz"]) as writer:
-            for block in blocks:
-                writer.write(np.column_stack([block.time, block.quat]))
-        partial.replace(out)
-    finally:
-        partial.unlink(missing_ok=True)
+    _write_blocks(out, ORIENTATION_COLUMNS,
+                  (np.column_stack([block.time, block.quat]) for block in blocks))
     if not args.quiet:
         print(f"orientation of {point_name} ({args.method}, chunk by chunk): {out}")
     return 0
@@ -198,14 +203,7 @@ def _cmd_orientation(args) -> int:
         raise ArmtrackError(None, f"--chunked: {args.method} runs on the whole recording "
                             f"(chunk by chunk: {', '.join(long_recordings.ORIENTATION_METHODS)})")
     recording = bids.read_motion(args.imu)
-    names = sorted(recording.points)
-    point_name = args.point
-    if point_name is None:
-        imus = [n for n in names if recording.points[n].gyr is not None]
-        if len(imus) != 1:
-            raise ArmtrackError(args.imu, f"several tracked points ({', '.join(imus)}); "
-                                "choose one with --point")
-        point_name = imus[0]
+    point_name = args.point or _only_imu(args.imu, recording)
     tracking.check_imu(recording, points=(point_name,))
     point = recording.points[point_name]
     feed = tracking.increments_of(recording, args.increments)
@@ -218,8 +216,7 @@ def _cmd_orientation(args) -> int:
                                             method=args.method,
                                             rate_timing=tracking.rate_timing_of(
                                                 recording, args.rate_timing, feed))
-    frame = pd.DataFrame(np.column_stack([recording.time, quat]),
-                         columns=["time", "qw", "qx", "qy", "qz"])
+    frame = pd.DataFrame(np.column_stack([recording.time, quat]), columns=ORIENTATION_COLUMNS)
     write_frame(out, frame)
     if not args.quiet:
         print(f"orientation of {point_name} ({args.method}): {out}")

@@ -183,7 +183,12 @@ def fill_gaps(x: np.ndarray, fs: float, max_gap: float = 0.2, *,
         for d in range(x.shape[1]):
             x[rows, d] = np.interp(rows, good, x[good, d])
         if warn:
-            warnings.warn(f"{source}: interpolated {report.filled.sum()} missing samples in "
-                          f"{len(nan_runs(report.filled))} short gap(s)", ArmtrackWarning,
-                          stacklevel=2)
+            warn_interpolated(report.filled, source)
     return x, report
+
+
+def warn_interpolated(filled: np.ndarray, source: str) -> None:
+    """Say how many samples (``filled``, (N,) bool) were interpolated, in how many gaps."""
+    if filled.any():
+        warnings.warn(f"{source}: interpolated {filled.sum()} missing samples in "
+                      f"{len(nan_runs(filled))} short gap(s)", ArmtrackWarning, stacklevel=3)

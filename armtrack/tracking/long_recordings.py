@@ -193,12 +193,8 @@ def store_recording(chunks: Iterable[bids.Recording], points=whole.SENSORS, *,
     for name in points:
         missing = np.concatenate(masks[name])
         reports[name] = signals.gap_report(missing, fs, whole.MAX_INTERPOLATED_GAP)
-        filled = reports[name].filled
-        _interpolate(store, columns[name], filled)
-        if filled.any():
-            warnings.warn(f"{head.path or 'recording'} {name}: interpolated {filled.sum()} "
-                          f"missing samples in {len(signals.nan_runs(filled))} short gap(s)",
-                          ArmtrackWarning, stacklevel=2)
+        _interpolate(store, columns[name], reports[name].filled)
+        signals.warn_interpolated(reports[name].filled, f"{head.path or 'recording'} {name}")
     return StoredRecording(head, first, store, columns, reports, feed, timing)
 
 
@@ -213,22 +209,6 @@ def _interpolate(store: RowStore, columns: slice, filled: np.ndarray) -> None:
             block[1:-1, column] = np.interp(np.arange(1, len(block) - 1), ends,
                                             block[ends, column])
         store.write(rows.start, block)
-
-
-def _stretches(stored: StoredRecording, start: int) -> list[slice]:
-    """The gap-free stretches, as whole-recording tracking splits the recording."""
-    bad = np.zeros(stored.samples, dtype=bool)
-    for report in stored.reports.values():
-        for s0, s1 in report.long_gaps:
-            bad[int(round(s0 * stored.fs)):int(round(s1 * stored.fs))] = True
-    stretches = [slice(a, b) for a, b in signals.nan_runs(~bad)]
-    if bad.any():
-        warnings.warn(f"{stored.source}: {len(signals.nan_runs(bad))} gap(s) longer than "
-                      f"{whole.MAX_INTERPOLATED_GAP} s split the recording; rows inside are NaN",
-                      ArmtrackWarning, stacklevel=3)
-    if not stretches or stretches[0].start != 0 or stretches[0].stop < start:
-        raise ArmtrackError(stored.source, "the static start window has missing samples")
-    return stretches
 
 
 def _rows(seconds: float, fs: float, step: int) -> int:
@@ -261,7 +241,7 @@ def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoi
                     if midpoint:  # instantaneous rates fed at mid-step, as track() does
                         gyr = orientation.midpoint_rates(gyr)
                     skip = rows.start - before
-                    return (np.ascontiguousarray(gyr[skip:]), acc[skip:],
+                    return (gyr[skip:], acc[skip:],
                             None if mag is None or not magnetometer else mag[skip:])
                 streamed_offline_vqf(read, stretch, stored.fs, stores[name].write,
                                      workspace=workspace)
@@ -351,10 +331,10 @@ hinge_correction
     source, fs = stored.source, stored.fs
     quats = None
     try:
-        _check_options(source, method, mode)
         whole.check_lengths(source, upper_arm_length, forearm_length)
         start = int(round(calibration.START_DURATION * fs))
-        stretches = _stretches(stored, start)
+        stretches = whole.gap_free_stretches(list(stored.reports.values()), stored.samples,
+                                             fs, source, start=start)
         names = list(stored.columns)
         has_mag = [stored.columns[n].stop - stored.columns[n].start == 9 for n in names]
         if hinge_correction is None:
@@ -564,10 +544,8 @@ def orientation_rows(chunks: Iterable[bids.Recording], point: str, method: str =
                              rate_timing=rate_timing, directory=directory)
     quats = None
     try:
-        bad = np.zeros(stored.samples, dtype=bool)
-        for s0, s1 in stored.reports[point].long_gaps:
-            bad[int(round(s0 * stored.fs)):int(round(s1 * stored.fs))] = True
-        stretches = [slice(a, b) for a, b in signals.nan_runs(~bad)]
+        stretches = whole.gap_free_stretches([stored.reports[point]], stored.samples,
+                                             stored.fs, stored.source, warn=False)
         with _progress(len(stretches), progress, "orientation") as bar:
             quats = stretch_orientations(stored, stretches, stored.rate_timing == "instant",
                                          directory, bar, magnetometer=method == "vqf")[point]

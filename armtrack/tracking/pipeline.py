@@ -228,6 +228,30 @@ def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str, increments: 
     return split_columns(sensor_columns(point, fs, increments), fs, f"{source} {point.name}")
 
 
+def gap_free_stretches(reports: list, n: int, fs: float, source: str, *,
+                       start: int | None = None, warn: bool = True) -> list[slice]:
+    """The stretches (row slices) between the long gaps of any sensor's
+    :class:`~armtrack.core.signals.GapReport`, over ``n`` rows at ``fs`` Hz.
+
+    ``warn``: say how many long gaps split the recording.  ``start``: refuse
+    (ArmtrackError naming ``source``) a first stretch that does not hold that many rows
+    from row 0 (the static start window).
+    """
+    bad = np.zeros(n, dtype=bool)
+    for report in reports:
+        for s0, s1 in report.long_gaps:
+            bad[int(round(s0 * fs)):int(round(s1 * fs))] = True
+    stretches = [slice(a, b) for a, b in signals.nan_runs(~bad)]
+    if warn and bad.any():
+        warnings.warn(f"{source}: {len(signals.nan_runs(bad))} gap(s) longer than "
+                      f"{MAX_INTERPOLATED_GAP} s split the recording; rows inside are NaN",
+                      ArmtrackWarning, stacklevel=3)
+    if start is not None and (not stretches or stretches[0].start != 0
+                              or stretches[0].stop < start):
+        raise ArmtrackError(source, "the static start window has missing samples")
+    return stretches
+
+
 def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None,
                    increments: str = "rate") -> str:
     """How the recording's rates are timed: as given, else its sidecar's
@@ -390,18 +414,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source, feed)
         arrays[name] = (acc, gyr, mag)
     n = recording.n_samples
-    bad = np.zeros(n, dtype=bool)
-    for report in reports.values():
-        for s0, s1 in report.long_gaps:
-            bad[int(round(s0 * fs)):int(round(s1 * fs))] = True
-    segments = [slice(a, b) for a, b in signals.nan_runs(~bad)]
-    if bad.any():
-        warnings.warn(f"{source}: {len(signals.nan_runs(bad))} gap(s) longer than "
-                      f"{MAX_INTERPOLATED_GAP} s split the recording; rows inside are NaN",
-                      ArmtrackWarning, stacklevel=2)
     start = int(round(calibration.START_DURATION * fs))
-    if not segments or segments[0].start != 0 or segments[0].stop < start:
-        raise ArmtrackError(source, "the static start window has missing samples")
+    segments = gap_free_stretches(list(reports.values()), n, fs, source, start=start)
 
     upper = np.full((n, 4), np.nan)
     fore = np.full((n, 4), np.nan)

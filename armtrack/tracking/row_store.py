@@ -20,7 +20,6 @@ class RowStore:
 
     def __init__(self, columns: int, directory=None):
         self.columns = columns
-        self.rows = 0
         self._file = tempfile.TemporaryFile(dir=directory)
 
     def write(self, first: int, values: np.ndarray) -> None:
@@ -28,7 +27,6 @@ class RowStore:
         values = np.ascontiguousarray(values, dtype=np.float64)
         self._file.seek(first * self.columns * 8)
         self._file.write(memoryview(values).cast("B"))
-        self.rows = max(self.rows, first + len(values))
 
     def read(self, rows: slice) -> np.ndarray:
         """Rows ``rows.start`` to ``rows.stop`` as a (M, columns) array."""
