@@ -151,6 +151,9 @@ def step_track(dataset, subject, task, method, out_dir) -> TrackStep:
                "largest heading correction (deg)":
                    round(float(np.rad2deg(info.max_heading_correction)), 2),
                "file": target.name}
+    if info.shoulder_rhythms:
+        summary["shoulder rhythm: acceleration explained"] = round(info.shoulder_rhythm_fit, 2)
+        summary["shoulder rhythm used"] = any(r.used for r in info.shoulder_rhythms)
     (out_dir / f"sub-{subject}_task-{task}_{method}_track.json").write_text(
         json.dumps(summary, indent=2) + "\n")
     table = pd.DataFrame({"value": pd.Series(summary, dtype=object)})

@@ -48,9 +48,9 @@ WINDOW_DURATION = 300.0
 HINGE_WINDOW_DURATION = 600.0
 #: s of context each side of a window with the heading correction (three passes of a
 #: Gaussian window reaching 4 S.D. = 16 s: 20 s left 0.016 deg), and without it (the
-#: shoulder smoother's rest and quiet tests reach 0.3 s)
+#: shoulder rhythm's band-pass reaches 3.2 s, the rest tests 1.6 s)
 HINGE_MARGIN_DURATION = 60.0
-MARGIN_DURATION = 2.0
+MARGIN_DURATION = 4.0
 #: recordings longer than this (s) are tracked in windows by ``armtrack track`` (1 h whole
 #: takes 0.6 GB; in windows 0.24 GB, 0-8 % slower: reports/benchmarks.md)
 WHOLE_RECORDING_DURATION = 75 * 60.0
@@ -369,6 +369,8 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
     settings = shoulder.ShoulderSettings()
     calib = thorax = reference = None
     blocks: dict[int, list[shoulder_blocks.PathBlock]] = {}
+    rhythms: dict[int, shoulder.RhythmSums] = {}
+    origin = None
     for window in windows:
         ctx = window.context
         arrays = stored.arrays(ctx)
@@ -400,7 +402,13 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
             parts = shoulder.shoulder_acceleration(arm, settings=settings, motion=motion)
             if at_start:
                 reference = parts.reference
+            if origin is None:
+                origin = shoulder.rhythm_origin(upper, shoulder_start)
             weight, rest = parts.weight, parts.rest
+            rhythms[window.stretch] = rhythms.get(
+                window.stretch, shoulder.RhythmSums.zero()) + shoulder.rhythm_sums(
+                parts.acceleration, parts.weight, kinematics.segment_axis(upper), fs,
+                settings, core)
             rows, block = shoulder_blocks.block_equations(parts.acceleration, parts.weight,
                                                           parts.rest, fs, settings, ctx,
                                                           window.core)
@@ -409,18 +417,48 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
         segments.write(window.core.start, np.column_stack([
             upper[core], fore[core], heading[core], weight[core], rest[core]]))
         bar.update()
-    return calib, thorax, blocks
+    return calib, thorax, ShoulderEquations(blocks, rhythms, origin)
 
 
-def _shoulder_paths(stored, blocks, equations, start, path, directory):
-    """Pass 3: each stretch's shoulder path, solved block by block; a path leaving
+@dataclass
+class ShoulderEquations:
+    """What the segment pass gathers for the shoulder smoother, per stretch.
+
+    Attributes
+    ----------
+    blocks : dict of int to list of PathBlock
+        The normal equations' blocks (their rows in the equations store).
+    rhythms : dict of int to RhythmSums
+        The shoulder rhythm's fit.
+    origin : ndarray (3,) or None
+        The upper arm's axis in the static start, world frame.
+    """
+
+    blocks: dict
+    rhythms: dict
+    origin: np.ndarray | None
+
+
+def _shoulder_paths(stored, equations_of: ShoulderEquations, equations, segments, start,
+                    path, directory):
+    """Pass 3: each stretch's shoulder path, solved block by block (with the prior about
+    the stretch's shoulder rhythm where it is used); a path leaving
     :data:`~armtrack.tracking.shoulder.MAX_PLAUSIBLE_EXCURSION` is solved again with the
     tight prior, as whole-recording tracking does."""
     settings = shoulder.ShoulderSettings()
+    blocks = equations_of.blocks
+    rhythms = []
     for index in sorted(blocks):
         pinned = start if index == 0 else 0
+        rhythm = equations_of.rhythms[index].solve(settings)
+        rhythms.append(rhythm)
+        prior = None
+        if rhythm.used:
+            def prior(rows, rhythm=rhythm):
+                return shoulder.rhythm_prior(segments.read(rows)[:, 0:4],
+                                             equations_of.origin, rhythm)
         shoulder_blocks.solve_blocks(blocks[index], equations, pinned, settings, path,
-                                     directory)
+                                     directory, prior)
         peak = 0.0
         for block in blocks[index]:
             values = path.read(block.rows)
@@ -429,7 +467,9 @@ def _shoulder_paths(stored, blocks, equations, start, path, directory):
             warnings.warn(shoulder.implausible_message(stored.source, peak), ArmtrackWarning,
                           stacklevel=4)
             shoulder_blocks.solve_blocks(blocks[index], equations, pinned,
-                                         shoulder.tight_settings(settings), path, directory)
+                                         shoulder.tight_settings(settings), path, directory,
+                                         prior)
+    return rhythms
 
 
 def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start,
@@ -443,18 +483,20 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
     long_gaps = [g for r in stored.reports.values() for g in r.long_gaps]
     segments = RowStore(11, directory)
     equations = path = None
+    rhythms = []
     try:
         if mode == "estimate":
             equations, path = RowStore(6, directory), RowStore(3, directory)
-        calib, thorax, blocks = _segment_pass(stored, windows, quat_stores, lean, method,
-                                              mode, lengths, start, hinge_correction,
-                                              segments, equations, bar)
+        calib, thorax, shoulder_equations = _segment_pass(
+            stored, windows, quat_stores, lean, method, mode, lengths, start,
+            hinge_correction, segments, equations, bar)
         # the samples and orientations are done with: free their disk
         stored.store.close()
         for store in quat_stores.values():
             store.close()
         if mode == "estimate":
-            _shoulder_paths(stored, blocks, equations, start, path, directory)
+            rhythms = _shoulder_paths(stored, shoulder_equations, equations, segments, start,
+                                      path, directory)
             equations.close()
             equations = None
         written = 0
@@ -469,7 +511,7 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
                 forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,
                 start_samples=start, heading_correction=values[:, 8],
                 shoulder_weight=values[:, 9], shoulder_rest=values[:, 10] > 0,
-                long_gaps_s=long_gaps, rate_timing=stored.rate_timing,
+                shoulder_rhythms=rhythms, long_gaps_s=long_gaps, rate_timing=stored.rate_timing,
                 increments=stored.increments)
             if window.core.start > written:
                 yield _gap_result(slice(written, window.core.start), fs, info)

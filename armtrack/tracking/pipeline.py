@@ -79,6 +79,8 @@ class TrackInfo:
         (NaN where it did not run).
     shoulder_rest : ndarray (N,) bool
         Samples the smoother held at zero velocity.
+    shoulder_rhythms : list of ShoulderRhythm
+        The shoulder rhythm fitted to each gap-free stretch (empty unless the smoother ran).
     long_gaps_s : list of (float, float)
         Gaps too long to interpolate, start and end in s.
     rate_timing : str
@@ -96,9 +98,16 @@ class TrackInfo:
     heading_correction: np.ndarray
     shoulder_weight: np.ndarray
     shoulder_rest: np.ndarray
+    shoulder_rhythms: list = field(default_factory=list)
     long_gaps_s: list = field(default_factory=list)
     rate_timing: str = "interval"
     increments: str = "rate"
+
+    @property
+    def shoulder_rhythm_fit(self) -> float:
+        """The largest fraction of the shoulder's acceleration a stretch's rhythm explains
+        (NaN unless the smoother ran)."""
+        return max((r.fit for r in self.shoulder_rhythms), default=float("nan"))
 
     @property
     def max_heading_correction(self) -> float:
@@ -309,19 +318,20 @@ def _sensor_motion(mode, arrays, quats, fs, start):
 
 
 def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, source, motion,
-                   reading=None):
-    """The shoulder path (N, 3), m, once the segment orientations are known, and the
-    smoother's weights (N,) and zero-velocity flags (N,) (None unless it ran)."""
+                   reading=None, origin=None):
+    """The shoulder path (N, 3), m, once the segment orientations are known, the
+    smoother's :class:`~armtrack.tracking.shoulder.ShoulderAcceleration` and its
+    :class:`~armtrack.tracking.shoulder.ShoulderRhythm` (None unless it ran)."""
     if mode == "fixed":
-        return np.zeros((len(upper), 3)), None
+        return np.zeros((len(upper), 3)), None, None
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
     arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f,
                               gyr_u, gyr_f, fs, lengths[0], lengths[1], start)
     if mode == "lambda":
         return zhou2008.paper_shoulder(arm, lam.lam,
-                                       (reading or zhou2008.PaperReading()).integral), None
-    estimate = shoulder.estimate_shoulder(arm, source=source, motion=motion)
-    return estimate.path, estimate.parts
+                                       (reading or zhou2008.PaperReading()).integral), None, None
+    estimate = shoulder.estimate_shoulder(arm, source=source, motion=motion, origin=origin)
+    return estimate.path, estimate.parts, estimate.rhythm
 
 
 def check_lengths(source: str, upper_arm_length: float, forearm_length: float) -> None:
@@ -423,7 +433,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     shoulder_path = np.full((n, 3), np.nan)
     shoulder_weight = np.full(n, np.nan)
     shoulder_rest = np.zeros(n, dtype=bool)
-    calib = None
+    calib = origin = None
+    rhythms = []
     for seg in segments:
         part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
         first = calib is None
@@ -435,10 +446,13 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
                                            source, quats, hinge_correction=hinge_correction)
         upper[seg], fore[seg], heading[seg] = u, f, h
-        shoulder_path[seg], parts = _shoulder_path(mode, part, quats, u, f, fs, shoulder_start,
-                                                   (upper_arm_length, forearm_length),
-                                                   lambda_calibration, source, motion,
-                                                   paper_reading)
+        if origin is None:  # the shoulder rhythm's reference: the static start
+            origin = shoulder.rhythm_origin(u, shoulder_start)
+        shoulder_path[seg], parts, rhythm = _shoulder_path(
+            mode, part, quats, u, f, fs, shoulder_start, (upper_arm_length, forearm_length),
+            lambda_calibration, source, motion, paper_reading, origin)
+        if rhythm is not None:
+            rhythms.append(rhythm)
         if parts is not None:
             shoulder_weight[seg], shoulder_rest[seg] = parts.weight, parts.rest
     thorax = kinematics.thorax_frame(upper[:start])
@@ -457,6 +471,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,
                        start_samples=start, heading_correction=heading,
                        shoulder_weight=shoulder_weight, shoulder_rest=shoulder_rest,
+                       shoulder_rhythms=rhythms,
                        long_gaps_s=[g for r in reports.values() for g in r.long_gaps],
                        rate_timing=timing, increments=feed),
     )

@@ -21,6 +21,18 @@ armtrack (default)
     The start window is pinned at 0.  Equivalent to an RTS smoother of a constant-
     acceleration model with zero-velocity updates and a mean-reverting position.
 
+    Two parts serve movement without pauses (continuous shrugs):
+
+    * a rest sample is refused where the velocity integrated from the shoulder's own
+      acceleration says it moves (:func:`moving_shoulder`): mid-stroke of a slow
+      oscillation the acceleration is small, but the speed is largest;
+    * the shoulder rhythm (:class:`ShoulderRhythm`): the shoulder girdle moves with the
+      humerus, so its displacement is fitted per recording as a linear function of the
+      upper arm's direction, in the band where the acceleration measures it; where that
+      explains most of the acceleration, the excursion prior pulls towards its prediction
+      (S.D. ``rhythm_spread``) instead of 0.  Double integration alone drifts by
+      centimetres within seconds without a rest; the rhythm has no drift.
+
 The paper's λ estimator is :mod:`armtrack.tracking.zhou2008`.
 """
 
@@ -82,6 +94,18 @@ class ShoulderSettings:
         The shoulder counts as still where its normalised acceleration energy
         ``w |a|^2 / 3``, averaged over +-``quiet_window`` s, stays below ``quiet_energy``
         throughout that window (pure noise averages 1).
+    motion_window, motion_speed, motion_trust : float
+        A rest sample is refused where the shoulder's velocity, integrated from its
+        acceleration and taken about its mean over ``motion_window`` s, exceeds
+        ``motion_speed`` m/s, wherever the acceleration is trusted over that window (weight
+        at least ``motion_trust`` of the still arm's): a slow shoulder oscillation passes
+        the rest tests mid-stroke, where its speed is largest.
+    rhythm_band : tuple of float
+        Hz, the band the shoulder rhythm is fitted in (Gaussian band-pass).
+    rhythm_min_fit : float
+        Fraction of the band's weighted acceleration the rhythm must explain to be used.
+    rhythm_spread : float
+        S.D. of the shoulder about the rhythm's prediction, m (replaces ``excursion``).
     """
 
     acceleration_noise: float = 0.03
@@ -94,6 +118,12 @@ class ShoulderSettings:
     rest_window: float = 0.12
     quiet_window: float = 0.15
     quiet_energy: float = 3.0
+    motion_window: float = 2.5
+    motion_speed: float = 0.04
+    motion_trust: float = 0.2
+    rhythm_band: tuple = (0.2, 3.0)
+    rhythm_min_fit: float = 0.5
+    rhythm_spread: float = 0.02
 
 
 def start_gravity(sensor_quat: np.ndarray, acc: np.ndarray, start: int) -> np.ndarray:
@@ -283,11 +313,13 @@ class ShoulderAcceleration:
     weight : ndarray (N,)
         1/(m/s^2)^2, its inverse variance.
     rest : ndarray (N,) bool
-        Zero-velocity samples: ``still`` or ``quiet``.
+        Zero-velocity samples: ``still`` or ``quiet``, and not ``moving``.
     still : ndarray (N,) bool
         Both sensors at rest around the sample.
     quiet : ndarray (N,) bool
         The shoulder's acceleration within its noise for a while.
+    moving : ndarray (N,) bool
+        The integrated acceleration says the shoulder moves (:func:`moving_shoulder`).
     upper, forearm : ndarray (N, 3)
         m/s^2, the upper-arm and forearm sensors' own estimates.
     reference : StartReference
@@ -299,6 +331,7 @@ class ShoulderAcceleration:
     rest: np.ndarray
     still: np.ndarray
     quiet: np.ndarray
+    moving: np.ndarray
     upper: np.ndarray
     forearm: np.ndarray
     reference: StartReference
@@ -356,9 +389,37 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
     local = np.convolve(np.concatenate([np.full(half, energy[0]), energy,
                                         np.full(half, energy[-1])]), kernel, mode="valid")
     quiet = _all_within(local < settings.quiet_energy, half)
-    return ShoulderAcceleration(acceleration=combined, weight=weight, rest=rest | quiet,
-                                still=rest, quiet=quiet, upper=est_ua, forearm=est_fa,
+    moving = moving_shoulder(combined, weight, 1.0 / floor_ua + 1.0 / floor_fa, arm.fs,
+                             settings)
+    return ShoulderAcceleration(acceleration=combined, weight=weight,
+                                rest=(rest | quiet) & ~moving, still=rest, quiet=quiet,
+                                moving=moving, upper=est_ua, forearm=est_fa,
                                 reference=reference)
+
+
+def moving_shoulder(acceleration: np.ndarray, weight: np.ndarray, still_weight: float,
+                    fs: float, settings: ShoulderSettings) -> np.ndarray:
+    """Samples (N,) bool where the shoulder's own acceleration says it is moving.
+
+    The velocity change ``v(t) - v(s)`` is the integral of the acceleration (N, 3), m/s^2,
+    between them, so the velocity about its mean over ``settings.motion_window`` needs no
+    start value and drifts little within the window.  Where it exceeds
+    ``settings.motion_speed`` the shoulder is moving, whatever the rest tests say; only
+    where the estimate is trusted throughout the window (``weight`` (N,) at least
+    ``settings.motion_trust`` of ``still_weight``, the inverse variance with the arm not
+    rotating): with the arm turning, the lever arms' errors would fake the speed.
+    """
+    from scipy.ndimage import maximum_filter1d, uniform_filter1d
+
+    velocity = np.cumsum(np.nan_to_num(acceleration), axis=0) / fs
+    size = max(3, int(round(settings.motion_window * fs)) | 1)
+    about_mean = velocity - uniform_filter1d(velocity, size, axis=0, mode="nearest")
+    fast = maximum_filter1d((_row_norm(about_mean) > settings.motion_speed).astype(np.uint8),
+                            5, mode="nearest")
+    trusted = minimum_filter1d(
+        (np.nan_to_num(weight) >= settings.motion_trust * still_weight).astype(np.uint8),
+        size, mode="nearest")
+    return (fast & trusted).astype(bool)
 
 
 def _all_within(flags: np.ndarray, half: int) -> np.ndarray:
@@ -408,11 +469,14 @@ def _normal_equations(acceleration, weight, rest, fs, settings):
 
 def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, fs: float,
                start: int, settings: ShoulderSettings | None = None,
-               anchor: np.ndarray | None = None) -> np.ndarray:
+               anchor: np.ndarray | None = None,
+               prior_mean: np.ndarray | None = None) -> np.ndarray:
     """The regularised least-squares shoulder path (N, 3), m (see the module docstring).
 
     One banded factorisation serves the three axes.  ``anchor``, if given ((3,) or
     (K, 3)), pins the first K samples to those positions (streaming windows).
+    ``prior_mean`` (N, 3), m, if given, is where the excursion prior pulls each sample
+    (the shoulder rhythm's prediction), with S.D. :func:`prior_spread`; 0 otherwise.
     """
     from scipy.linalg import solveh_banded
 
@@ -420,7 +484,9 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
     bands, rhs = _normal_equations(acceleration, weight, rest, fs, settings)
     n = len(acceleration)
     pin = 1e10
-    base = np.full(n, 1.0 / settings.excursion**2)
+    base = np.full(n, 1.0 / prior_spread(settings, prior_mean is not None) ** 2)
+    if prior_mean is not None:
+        rhs[start:] += base[start:, None] * prior_mean[start:]
     base[:start] = pin
     if anchor is not None:
         anchor = np.atleast_2d(anchor)
@@ -429,6 +495,118 @@ def solve_path(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarray, f
             rhs[k] += pin * position
     bands[2] += base
     return solveh_banded(bands, rhs, lower=False)
+
+
+def prior_spread(settings: ShoulderSettings, rhythm: bool) -> float:
+    """S.D. of the excursion prior, m: ``excursion``, or with a shoulder rhythm the smaller
+    of it and ``rhythm_spread``."""
+    return min(settings.excursion, settings.rhythm_spread) if rhythm else settings.excursion
+
+
+# ------------------------------------------------------------------ the shoulder rhythm
+def band_pass(x: np.ndarray, fs: float, band: tuple) -> np.ndarray:
+    """Zero-phase Gaussian band-pass (difference of two Gaussian smoothings) of (N, D)
+    rows; ``band`` (Hz) sets the Gaussians' S.D.s to ``1 / (2 pi f)``.  Its support is
+    finite (4 S.D.s of the low cut-off), so windows of a long recording reproduce it."""
+    from scipy.ndimage import gaussian_filter1d
+
+    low, high = (fs / (2.0 * np.pi * f) for f in band)
+    return (gaussian_filter1d(x, high, axis=0, mode="nearest", truncate=4.0)
+            - gaussian_filter1d(x, low, axis=0, mode="nearest", truncate=4.0))
+
+
+@dataclass
+class ShoulderRhythm:
+    """The shoulder's displacement as a linear function of the upper arm's direction,
+    fitted to one recording.
+
+    The shoulder girdle moves with the humerus (the shoulder rhythm: de Groot & Brand 2001
+    regress the clavicle and scapula on humeral elevation); a shrug lifts the arm's
+    direction with it.  ``p = (u - u0) @ coupling`` with ``u`` the upper arm's axis (world
+    frame) and ``u0`` its direction in the static start; fitted where the shoulder's
+    acceleration is measurable, in :data:`ShoulderSettings.rhythm_band`, by weighted least
+    squares of ``D2 u @ coupling`` on the acceleration.
+
+    Attributes
+    ----------
+    coupling : ndarray (3, 3)
+        m per unit change of each axis component.
+    fit : float
+        Fraction of the band-passed, weighted acceleration it explains (0-1).
+    used : bool
+        ``fit`` reaches ``rhythm_min_fit``: the smoother's prior follows it.
+    """
+
+    coupling: np.ndarray
+    fit: float
+    used: bool
+
+
+@dataclass
+class RhythmSums:
+    """The rhythm fit's weighted normal equations, summed over rows (windows add up).
+
+    Attributes
+    ----------
+    gram : ndarray (3, 3)
+        ``sum w A^T A`` with ``A`` the band-passed second difference of the axis, 1/s^2.
+    cross : ndarray (3, 3)
+        ``sum w A^T b`` with ``b`` the band-passed shoulder acceleration, m/s^4.
+    energy : float
+        ``sum w |b|^2``.
+    """
+
+    gram: np.ndarray
+    cross: np.ndarray
+    energy: float
+
+    def __add__(self, other: RhythmSums) -> RhythmSums:
+        return RhythmSums(self.gram + other.gram, self.cross + other.cross,
+                          self.energy + other.energy)
+
+    @classmethod
+    def zero(cls) -> RhythmSums:
+        return cls(np.zeros((3, 3)), np.zeros((3, 3)), 0.0)
+
+    def solve(self, settings: ShoulderSettings | None = None) -> ShoulderRhythm:
+        """The least-squares coupling and how much it explains."""
+        settings = settings or ShoulderSettings()
+        if not self.energy > 0.0:
+            return ShoulderRhythm(np.zeros((3, 3)), 0.0, False)
+        coupling = np.linalg.pinv(self.gram, rcond=1e-8, hermitian=True) @ self.cross
+        residual = (self.energy - 2.0 * np.sum(coupling * self.cross)
+                    + np.sum(coupling * (self.gram @ coupling)))
+        fit = float(np.clip(1.0 - residual / self.energy, 0.0, 1.0))
+        return ShoulderRhythm(coupling, fit, fit >= settings.rhythm_min_fit)
+
+
+def rhythm_sums(acceleration: np.ndarray, weight: np.ndarray, upper_axis: np.ndarray,
+                fs: float, settings: ShoulderSettings | None = None,
+                rows: slice = slice(None)) -> RhythmSums:
+    """:class:`RhythmSums` of ``rows`` from the shoulder acceleration (N, 3), m/s^2, its
+    weights (N,) and the upper arm's axis (N, 3), world frame, over a context around them
+    (the band-pass reaches ``4 fs / (2 pi rhythm_band[0])`` samples)."""
+    settings = settings or ShoulderSettings()
+    ok = np.all(np.isfinite(acceleration), axis=1) & np.isfinite(weight)
+    target = band_pass(np.where(ok[:, None], acceleration, 0.0), fs, settings.rhythm_band)
+    basis = band_pass(second_difference(upper_axis, fs), fs, settings.rhythm_band)
+    w = np.where(ok, weight, 0.0)[rows]
+    a, b = basis[rows], target[rows]
+    return RhythmSums((a * w[:, None]).T @ a, (a * w[:, None]).T @ b,
+                      float(np.sum(w * np.sum(b * b, axis=1))))
+
+
+def rhythm_origin(upper_segment: np.ndarray, start: int) -> np.ndarray:
+    """The upper arm's axis in the static start (mean of the first ``start`` samples; the
+    first sample without one), world frame (3,)."""
+    axis = segment_axis(upper_segment[:max(1, start)])
+    return np.nanmean(axis, axis=0)
+
+
+def rhythm_prior(upper_segment: np.ndarray, origin: np.ndarray,
+                 rhythm: ShoulderRhythm) -> np.ndarray:
+    """The rhythm's shoulder displacement (N, 3), m, from ``world_from_segment`` (N, 4)."""
+    return (segment_axis(upper_segment) - origin) @ rhythm.coupling
 
 
 @dataclass
@@ -441,24 +619,28 @@ class ShoulderEstimate:
         m, displacement from the start position, world frame.
     parts : ShoulderAcceleration
         The measured shoulder acceleration, its weights and the zero-velocity samples.
+    rhythm : ShoulderRhythm
+        The shoulder rhythm fitted to the recording (the prior's mean where ``used``).
     excursion_held : bool
         The path was re-solved with a tight excursion prior (implausible first solution).
     """
 
     path: np.ndarray
     parts: ShoulderAcceleration
+    rhythm: ShoulderRhythm
     excursion_held: bool = False
 
 
 def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
                       settings: ShoulderSettings | None = None,
-                      source: str = "recording", motion: SensorMotion | None = None
-                      ) -> ShoulderEstimate:
+                      source: str = "recording", motion: SensorMotion | None = None,
+                      origin: np.ndarray | None = None) -> ShoulderEstimate:
     """armtrack's shoulder displacement from its start position (see
     :class:`ShoulderEstimate`; the path is in m, world frame, (N, 3)).
 
     ``motion``, if given, is :func:`sensor_motion` of ``arm`` computed beforehand with the
-    same ``settings``.
+    same ``settings``.  ``origin`` (3,) is the upper arm's axis in the static start
+    (:func:`rhythm_origin`; taken from ``arm`` when not given, which needs its start).
 
     A path leaving ``MAX_PLAUSIBLE_EXCURSION`` (the humeral head does not travel that far
     from its rest position) means the accelerations carry an error the model does not
@@ -467,14 +649,22 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     """
     settings = settings or ShoulderSettings()
     parts = shoulder_acceleration(arm, levers, settings, motion)
-    path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start, settings)
+    rhythm = rhythm_sums(parts.acceleration, parts.weight, segment_axis(arm.upper_segment),
+                         arm.fs, settings).solve(settings)
+    prior = None
+    if rhythm.used:
+        if origin is None:
+            origin = rhythm_origin(arm.upper_segment, arm.start)
+        prior = rhythm_prior(arm.upper_segment, origin, rhythm)
+    path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start, settings,
+                      prior_mean=prior)
     peak = float(np.nanmax(np.linalg.norm(path, axis=1), initial=0.0))
     if peak > MAX_PLAUSIBLE_EXCURSION:
         warnings.warn(implausible_message(source, peak), ArmtrackWarning, stacklevel=2)
         path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start,
-                          tight_settings(settings))
-        return ShoulderEstimate(path, parts, excursion_held=True)
-    return ShoulderEstimate(path, parts)
+                          tight_settings(settings), prior_mean=prior)
+        return ShoulderEstimate(path, parts, rhythm, excursion_held=True)
+    return ShoulderEstimate(path, parts, rhythm)
 
 
 def tight_settings(settings: ShoulderSettings) -> ShoulderSettings:

@@ -18,6 +18,7 @@ One banded factorisation per block, the same arithmetic as the whole solve to ro
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,21 +82,17 @@ def block_equations(acceleration: np.ndarray, weight: np.ndarray, rest: np.ndarr
     return np.column_stack([own.T, rhs[first:last]]), PathBlock(rows, coupling)
 
 
-def _base(rows: slice, start: int, settings: shoulder.ShoulderSettings) -> np.ndarray:
-    base = np.full(rows.stop - rows.start, 1.0 / settings.excursion**2)
-    base[:max(0, min(start, rows.stop) - rows.start)] += _PIN - 1.0 / settings.excursion**2
-    return base
-
-
 def solve_blocks(blocks: list[PathBlock], equations: RowStore, start: int,
                  settings: shoulder.ShoulderSettings, path: RowStore,
-                 directory=None) -> None:
+                 directory=None, prior: Callable[[slice], np.ndarray] | None = None) -> None:
     """Solve one stretch's normal equations block by block into ``path`` (3 columns, m).
 
     ``equations`` holds :func:`block_equations` per row; ``start`` rows from the stretch's
-    first are pinned at 0 (the static start; 0 for stretches after a long gap).  The prior
-    ``1 / settings.excursion^2`` is added here, so the same equations serve a re-solve.
+    first are pinned at 0 (the static start; 0 for stretches after a long gap).  The
+    excursion prior is added here, so the same equations serve a re-solve: about 0, or
+    about ``prior(rows)`` ((B, 3), m: the shoulder rhythm's prediction) when given.
     """
+    spread = shoulder.prior_spread(settings, prior is not None)
     kept = RowStore(5, directory)
     try:
         corner = offset = None
@@ -103,8 +100,13 @@ def solve_blocks(blocks: list[PathBlock], equations: RowStore, start: int,
         for k, block in enumerate(blocks):
             values = equations.read(block.rows)
             bands = np.ascontiguousarray(values[:, 0:3].T)
-            bands[2] += _base(block.rows, origin + start, settings)
+            pinned = max(0, min(origin + start, block.rows.stop) - block.rows.start)
+            base = np.full(block.rows.stop - block.rows.start, 1.0 / spread**2)
             target = values[:, 3:6].copy()
+            if prior is not None:
+                target[pinned:] += base[pinned:, None] * prior(block.rows)[pinned:]
+            base[:pinned] = _PIN
+            bands[2] += base
             if k:
                 coupling = blocks[k - 1].coupling
                 change = coupling.T @ corner @ coupling

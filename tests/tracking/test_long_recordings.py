@@ -96,8 +96,12 @@ def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback):
         warnings.simplefilter("always")
         whole = pipeline.track(recording, *LENGTHS)
     assert any("implausible" in str(w.message) for w in caught) == expect_fallback
-    windowed, _ = _windowed(recording)
+    windowed, parts = _windowed(recording)
     _assert_equal(windowed, whole)
+    # continuous shrugs: the shoulder rhythm carries the path, windowed as whole
+    assert [r.used for r in whole.info.shoulder_rhythms] == [task == "shrugging"]
+    assert_allclose(parts[-1].info.shoulder_rhythm_fit, whole.info.shoulder_rhythm_fit,
+                    rtol=1e-9)
 
 
 def test_windows_equal_whole_recording_6d():

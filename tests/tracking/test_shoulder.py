@@ -122,3 +122,101 @@ def test_long_intermittent_session_stays_bounded():
     npt.assert_array_less(err, 0.04)
     slope = np.polyfit(t / 60.0, err, 1)[0]  # m per minute
     assert abs(slope) < 0.005
+
+
+FS = 25.0
+
+
+def _oscillating_shoulder(seconds=20.0, period=2.1, lift=0.08):
+    """A shoulder shrugging without pauses: its height (N,), m, and acceleration (N, 3)."""
+    t = np.arange(0.0, seconds, 1.0 / FS)
+    height = 0.5 * lift * (1.0 - np.cos(2.0 * np.pi * t / period))
+    acceleration = np.zeros((len(t), 3))
+    acceleration[:, 2] = 0.5 * lift * (2.0 * np.pi / period) ** 2 * np.cos(2.0 * np.pi * t / period)
+    return t, height, acceleration
+
+
+@pytest.mark.parametrize("moving, expected", [(True, 0.9), (False, 0.0)])
+def test_rest_is_refused_where_the_integrated_acceleration_moves(moving, expected):
+    """Mid-stroke of a continuous shrug the acceleration is small (the rest tests pass) but
+    the speed is largest: the velocity check refuses those samples, and never refuses a
+    still shoulder."""
+    _, _, acceleration = _oscillating_shoulder()
+    rng = np.random.default_rng(0)
+    acceleration = (acceleration if moving else 0.0 * acceleration) + 0.03 * rng.standard_normal(
+        acceleration.shape)
+    weight = np.full(len(acceleration), 300.0)
+    flags = shoulder.moving_shoulder(acceleration, weight, 300.0, FS, shoulder.ShoulderSettings())
+    core = flags[50:-50]
+    if moving:
+        assert core.mean() > expected
+    else:
+        npt.assert_array_equal(core, False)
+
+
+def test_rest_check_ignores_untrusted_acceleration():
+    """With the arm turning (weights far below the still arm's), the lever arms' errors
+    can fake a speed: the check does not refuse rests there."""
+    _, _, acceleration = _oscillating_shoulder()
+    weight = np.full(len(acceleration), 10.0)
+    flags = shoulder.moving_shoulder(acceleration, weight, 300.0, FS, shoulder.ShoulderSettings())
+    assert not flags.any()
+
+
+@pytest.mark.parametrize("related", [True, False])
+def test_rhythm_is_fitted_and_gated(related):
+    """A shoulder that moves with the arm's direction is recovered from its acceleration;
+    one that does not is not given a rhythm."""
+    t, height, _ = _oscillating_shoulder()
+    rng = np.random.default_rng(1)
+    # the arm's direction swings by ~4 deg with the shrug (a lift of 8 cm)
+    swing = np.deg2rad(4.0) * height / height.max()
+    axis = np.column_stack([np.sin(swing), 0.3 * np.sin(swing), -np.cos(swing)])
+    coupling = np.zeros((3, 3))
+    coupling[0, 2] = 0.08 / np.sin(np.deg2rad(4.0))  # m per unit of the axis' x component
+    path = (axis - axis[0]) @ coupling
+    if not related:
+        path = np.roll(path, 26, axis=0)  # out of phase with the arm
+    acceleration = shoulder.second_difference(path, FS) + 0.02 * rng.standard_normal(path.shape)
+    weight = np.full(len(t), 300.0)
+    rhythm = shoulder.rhythm_sums(acceleration, weight, axis, FS).solve()
+    assert rhythm.used == related
+    if related:
+        assert rhythm.fit > 0.9
+        predicted = (axis - axis[0]) @ rhythm.coupling
+        npt.assert_allclose(predicted[:, 2], path[:, 2], atol=0.005)
+    else:
+        assert rhythm.fit < 0.3
+
+
+def test_rhythm_sums_add_up_over_windows():
+    t, height, acceleration = _oscillating_shoulder(seconds=30.0)
+    axis = np.column_stack([0.05 * height, np.zeros_like(t), -np.ones_like(t)])
+    weight = np.linspace(100.0, 300.0, len(t))
+    whole = shoulder.rhythm_sums(acceleration, weight, axis, FS)
+    margin = int(4.0 * FS)
+    parts = shoulder.RhythmSums.zero()
+    for first in range(0, len(t), 200):
+        rows = slice(first, min(first + 200, len(t)))
+        context = slice(max(0, first - margin), min(len(t), rows.stop + margin))
+        inner = slice(rows.start - context.start, rows.stop - context.start)
+        parts = parts + shoulder.rhythm_sums(acceleration[context], weight[context],
+                                             axis[context], FS, rows=inner)
+    npt.assert_allclose(parts.gram, whole.gram, rtol=1e-9, atol=1e-12)
+    npt.assert_allclose(parts.cross, whole.cross, rtol=1e-9, atol=1e-12)
+    npt.assert_allclose(parts.energy, whole.energy, rtol=1e-9)
+
+
+def test_continuous_shrugs_beat_a_fixed_shoulder():
+    """Realistic profile, shrugs without pauses (no rest ties the path down): the
+    smoother, its false rests refused and its prior following the shoulder rhythm, is
+    well under a fixed shoulder (the benchmark's realistic shrugging row)."""
+    from armtrack.simulate import Realism, simulate_task
+
+    session = simulate_task("shrugging", fs=FS, seed=0, optical=False,
+                            realism=Realism.realistic())
+    truth = _shoulder_truth(session)
+    ours = _track(session)
+    fixed = _track(session, shoulder_mode="fixed")
+    assert ours.info.shoulder_rhythms[0].used
+    assert _per_axis_rms(ours.shoulder, truth) < 0.45 * _per_axis_rms(fixed.shoulder, truth)
