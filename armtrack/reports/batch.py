@@ -148,12 +148,14 @@ def step_track(dataset, subject, task, method, out_dir) -> TrackStep:
                "upper-arm sensor roll (deg)": round(float(np.rad2deg(info.upper_arm_roll)), 2),
                "forearm sensor roll (deg)": round(float(np.rad2deg(info.forearm_roll)), 2),
                "upper-arm roll found from": info.roll_source,
+               "segment frames from": info.alignment,
                "largest heading correction (deg)":
                    round(float(np.rad2deg(info.max_heading_correction)), 2),
                "file": target.name}
-    if info.shoulder_rhythms:
-        summary["shoulder rhythm: acceleration explained"] = round(info.shoulder_rhythm_fit, 2)
-        summary["shoulder rhythm used"] = any(r.used for r in info.shoulder_rhythms)
+    if info.shoulder_fits:
+        summary["shoulder path from"] = ", ".join(sorted({f.mode for f in info.shoulder_fits}))
+        summary["shoulder acceleration explained by the path"] = round(
+            max(f.fit for f in info.shoulder_fits), 2)
     (out_dir / f"sub-{subject}_task-{task}_{method}_track.json").write_text(
         json.dumps(summary, indent=2) + "\n")
     table = pd.DataFrame({"value": pd.Series(summary, dtype=object)})

@@ -8,26 +8,39 @@ vertically; it is found from elbow flexion: flexion swings the forearm towards t
 arm's +y (anterior) axis.  The elbow is a hinge about the upper arm's z axis, so the forearm
 axis stays perpendicular to it; a heading error between the two sensors' estimates breaks
 that, which is how :func:`hinge_heading_correction` finds and removes it.
+
+The rolls take each sensor's x axis as its bone.  A strap leaves it a few degrees off; where
+the motion shows the elbow's flexion and pronation axes well enough
+(:mod:`armtrack.tracking.elbow_axes`), :func:`align_to_elbow_axes` sets both segment frames
+from them (and removes a constant heading error of the forearm found with them).
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
 
 from armtrack.core.errors import ArmtrackWarning
 from armtrack.core.geometry import circular_mean
 from armtrack.core.rotations import (
+    from_rotation,
     quat_axis,
     quat_conjugate,
     quat_multiply,
     quat_rotate,
     twist_angle,
 )
-from armtrack.tracking.kinematics import X_AXIS, segment_axis, segment_orientation
+from armtrack.tracking import elbow_axes
+from armtrack.tracking.kinematics import (
+    X_AXIS,
+    roll_quaternion,
+    segment_axis,
+    segment_orientation,
+)
 
 START_DURATION = 2.0  # s
 STILL_GYRO_LIMIT = np.deg2rad(10.0)  # rad/s, RMS of the rate about its mean in the window
@@ -211,11 +224,23 @@ class ArmCalibration:
         rad; ``world_from_sensor = world_from_segment Rx(roll)``.
     roll_source : str
         ``"flexion"`` (functional) or ``"assumed"`` (0: sensor z taken as lateral).
+    upper_arm_alignment, forearm_alignment : ndarray (4,), optional
+        ``sensor_from_segment`` quaternions from the elbow's fitted axes
+        (:func:`align_to_elbow_axes`); the rolls alone (sensor x along the bone) otherwise.
+    axes : ElbowAxes, optional
+        The fitted axes.
+    forearm_heading : float
+        rad, turn of the forearm's orientation about the vertical (world z) that removes
+        the constant heading error the axes' fit found (0 without one).
     """
 
     upper_arm_roll: float
     forearm_roll: float
     roll_source: str
+    upper_arm_alignment: np.ndarray | None = None
+    forearm_alignment: np.ndarray | None = None
+    axes: elbow_axes.ElbowAxes | None = None
+    forearm_heading: float = 0.0
 
 
 def calibrate_rolls(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, start: int,
@@ -252,8 +277,53 @@ def calibrate_rolls(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, st
     return ArmCalibration(upper_arm_roll=roll, forearm_roll=roll + rel, roll_source=how)
 
 
+def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarray,
+                        forearm_sensor: np.ndarray, start: int, fs: float) -> ArmCalibration:
+    """The calibration with both segment frames set by the elbow's fitted axes, where the
+    fit is plausible (:func:`~armtrack.tracking.elbow_axes.checked_elbow_axes`; the rolls
+    alone otherwise, with the rejected fit kept in ``axes``).
+
+    Parameters
+    ----------
+    calibration : ArmCalibration
+        The rolls (they give the assumed axes the fit starts from and is held to).
+    upper_arm_sensor, forearm_sensor : ndarray (N, 4)
+        ``world_from_sensor`` quaternions on a shared heading: the first
+        :data:`~armtrack.tracking.elbow_axes.FIT_DURATION` s of the recording's first
+        gap-free stretch, starting with the static start.
+    start : int
+        Samples in the static start window.
+    fs : float
+        Hz.
+    """
+    x_axis = np.array([1.0, 0.0, 0.0])
+    flexion_prior = quat_rotate(roll_quaternion(-calibration.upper_arm_roll),
+                                np.array([0.0, 0.0, 1.0]))
+    axes = elbow_axes.checked_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior,
+                                         x_axis, fs)
+    if not axes.plausible:
+        return replace(calibration, axes=axes)
+    turn = _heading_turn(-axes.heading)
+    upper, fore = elbow_axes.segment_frames(axes, x_axis, upper_arm_sensor[:max(1, start)],
+                                            quat_multiply(turn, forearm_sensor[:max(1, start)]))
+    return replace(calibration, upper_arm_alignment=from_rotation(Rotation.from_matrix(upper)),
+                   forearm_alignment=from_rotation(Rotation.from_matrix(fore)), axes=axes,
+                   forearm_heading=-axes.heading)
+
+
+def _heading_turn(angle: float) -> np.ndarray:
+    """Quaternion (4,) of a turn by ``angle`` (rad) about the world vertical."""
+    return np.array([np.cos(0.5 * angle), 0.0, 0.0, np.sin(0.5 * angle)])
+
+
 def segments(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
              calibration: ArmCalibration) -> tuple[np.ndarray, np.ndarray]:
-    """Segment quaternions (N, 4) of both segments from sensor quaternions and the rolls."""
+    """Segment quaternions (N, 4) of both segments from sensor quaternions and the
+    calibration (the fitted alignments where there are, else the rolls)."""
+    if calibration.upper_arm_alignment is not None:
+        fore = quat_multiply(forearm_sensor, calibration.forearm_alignment)
+        if calibration.forearm_heading:
+            fore = quat_multiply(_heading_turn(calibration.forearm_heading), fore)
+        return quat_multiply(upper_arm_sensor, calibration.upper_arm_alignment), fore
     return (segment_orientation(upper_arm_sensor, calibration.upper_arm_roll),
             segment_orientation(forearm_sensor, calibration.forearm_roll))

@@ -36,7 +36,14 @@ import numpy as np
 from armtrack.core import signals
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io import bids
-from armtrack.tracking import calibration, kinematics, orientation, shoulder, shoulder_blocks
+from armtrack.tracking import (
+    calibration,
+    elbow_axes,
+    kinematics,
+    orientation,
+    shoulder,
+    shoulder_blocks,
+)
 from armtrack.tracking import pipeline as whole
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.row_store import RowStore
@@ -295,7 +302,8 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
                   shoulder_mode: str | None = None, rate_timing: str | None = None,
                   increments: str | None = None, hinge_correction: bool | None = None,
                   window: float | None = None, margin: float | None = None,
-                  progress: bool = False, directory=None) -> Iterator[whole.TrackResult]:
+                  progress: bool = False, directory=None,
+                  fit_axes: bool = True) -> Iterator[whole.TrackResult]:
     """Track a long recording window by window, in bounded memory.
 
     Parameters
@@ -304,7 +312,7 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
         The recording's consecutive chunks (:func:`armtrack.io.bids.iter_motion`); the first
         holds the static start.
     upper_arm_length, forearm_length, method, shoulder_mode, rate_timing, increments, \
-hinge_correction
+hinge_correction, fit_axes
         As :func:`armtrack.tracking.pipeline.track` (methods :data:`METHODS`, shoulder
         ``estimate`` or ``fixed``).
     window : float, optional
@@ -353,15 +361,20 @@ hinge_correction
             lean = flexion_lean(quats, stretches[0])
             yield from _track_pass(stored, windows, quats, lean, method, mode,
                                    (upper_arm_length, forearm_length), start,
-                                   hinge_correction, bar, directory)
+                                   hinge_correction, bar, directory, fit_axes)
     finally:
         stored.store.close()
         for store in (quats or {}).values():
             store.close()
 
 
+def _stretch_end(windows, stretch: int) -> int:
+    """The last row (exclusive) of a stretch's windows."""
+    return max(w.context.stop for w in windows if w.stretch == stretch)
+
+
 def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, start,
-                  hinge_correction, segments, equations, bar):
+                  hinge_correction, segments, equations, bar, fit_axes=True, targets=None):
     """Pass 2: per window, the segment orientations (heading-corrected) and the shoulder
     smoother's inputs and normal equations for the window's rows; returns the calibration,
     the thorax frame and the equations' blocks per stretch."""
@@ -376,9 +389,13 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
         arrays = stored.arrays(ctx)
         quats = {name: store.read(ctx) for name, store in quat_stores.items()}
         at_start = ctx.start == 0
-        if calib is None:
-            calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
-                                                functional=True, source=source, lean=lean)
+        if calib is None:  # the first stretch's start, as whole-recording tracking has it
+            first = windows[0].context.start
+            span = slice(first, min(first + int(round(elbow_axes.FIT_DURATION * fs)),
+                                    _stretch_end(windows, windows[0].stretch)))
+            calib = whole.first_calibration(
+                method, {name: store.read(span) for name, store in quat_stores.items()}, fs,
+                start, source, fit_axes=fit_axes, lean=lean)
         upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
         heading = np.zeros(len(upper))
         if hinge_correction and method == "armtrack" and calib.roll_source == "flexion":
@@ -405,10 +422,14 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
             if origin is None:
                 origin = shoulder.rhythm_origin(upper, shoulder_start)
             weight, rest = parts.weight, parts.rest
+            target, target_weight = shoulder.band_target(parts.acceleration, parts.weight, fs,
+                                                         settings)
             rhythms[window.stretch] = rhythms.get(
                 window.stretch, shoulder.RhythmSums.zero()) + shoulder.rhythm_sums(
                 parts.acceleration, parts.weight, kinematics.segment_axis(upper), fs,
-                settings, core)
+                settings, core, band=(target, target_weight))
+            targets.write(window.core.start, np.column_stack([target[core],
+                                                              target_weight[core]]))
             rows, block = shoulder_blocks.block_equations(parts.acceleration, parts.weight,
                                                           parts.rest, fs, settings, ctx,
                                                           window.core)
@@ -439,19 +460,18 @@ class ShoulderEquations:
     origin: np.ndarray | None
 
 
-def _shoulder_paths(stored, equations_of: ShoulderEquations, equations, segments, start,
-                    path, directory):
+def _shoulder_paths(stored, equations_of: ShoulderEquations, equations, segments, targets,
+                    start, path, directory):
     """Pass 3: each stretch's shoulder path, solved block by block (with the prior about
     the stretch's shoulder rhythm where it is used); a path leaving
     :data:`~armtrack.tracking.shoulder.MAX_PLAUSIBLE_EXCURSION` is solved again with the
     tight prior, as whole-recording tracking does."""
     settings = shoulder.ShoulderSettings()
     blocks = equations_of.blocks
-    rhythms = []
+    fits = []
     for index in sorted(blocks):
         pinned = start if index == 0 else 0
         rhythm = equations_of.rhythms[index].solve(settings)
-        rhythms.append(rhythm)
         prior = None
         if rhythm.used:
             def prior(rows, rhythm=rhythm):
@@ -463,17 +483,41 @@ def _shoulder_paths(stored, equations_of: ShoulderEquations, equations, segments
         for block in blocks[index]:
             values = path.read(block.rows)
             peak = max(peak, float(np.nanmax(np.linalg.norm(values, axis=1), initial=0.0)))
-        if peak > shoulder.MAX_PLAUSIBLE_EXCURSION:
+        held = peak > shoulder.MAX_PLAUSIBLE_EXCURSION
+        if held:
             warnings.warn(shoulder.implausible_message(stored.source, peak), ArmtrackWarning,
                           stacklevel=4)
             shoulder_blocks.solve_blocks(blocks[index], equations, pinned,
                                          shoulder.tight_settings(settings), path, directory,
                                          prior)
-    return rhythms
+        fit = _hold_if_unexplained(blocks[index], equations_of.rhythms[index].energy, path,
+                                   targets, stored.fs, settings)
+        fits.append(shoulder.ShoulderFit(rhythm, fit, fit < settings.path_min_fit, held))
+    return fits
+
+
+def _hold_if_unexplained(blocks, energy, path, targets, fs, settings) -> float:
+    """A stretch's path that explains too little of the shoulder's acceleration is set to
+    0, as :func:`~armtrack.tracking.shoulder.estimate_shoulder` does: the misfit is summed
+    block by block, each read with the band-pass's reach of context."""
+    first, last = blocks[0].rows.start, blocks[-1].rows.stop
+    reach = shoulder.band_reach(fs, settings)
+    misfit = 0.0
+    for block in blocks:
+        context = slice(max(first, block.rows.start - reach), min(last, block.rows.stop + reach))
+        inner = slice(block.rows.start - context.start, block.rows.stop - context.start)
+        values = targets.read(block.rows)
+        misfit += shoulder.path_misfit(path.read(context), values[:, 0:3], values[:, 3], fs,
+                                       settings, inner)
+    fit = shoulder.path_fit(misfit, energy)
+    if fit < settings.path_min_fit:
+        for block in blocks:
+            path.write(block.rows.start, np.zeros((block.rows.stop - block.rows.start, 3)))
+    return fit
 
 
 def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start,
-                hinge_correction, bar, directory=None):
+                hinge_correction, bar, directory=None, fit_axes=True):
     """Passes 2-4 (module docstring): yields each window's rows, and NaN rows for long
     gaps."""
     fs = stored.fs
@@ -482,23 +526,25 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
         interpolated |= report.filled
     long_gaps = [g for r in stored.reports.values() for g in r.long_gaps]
     segments = RowStore(11, directory)
-    equations = path = None
-    rhythms = []
+    equations = path = targets = None
+    fits = []
     try:
         if mode == "estimate":
             equations, path = RowStore(6, directory), RowStore(3, directory)
+            targets = RowStore(4, directory)
         calib, thorax, shoulder_equations = _segment_pass(
             stored, windows, quat_stores, lean, method, mode, lengths, start,
-            hinge_correction, segments, equations, bar)
+            hinge_correction, segments, equations, bar, fit_axes, targets)
         # the samples and orientations are done with: free their disk
         stored.store.close()
         for store in quat_stores.values():
             store.close()
         if mode == "estimate":
-            rhythms = _shoulder_paths(stored, shoulder_equations, equations, segments, start,
-                                      path, directory)
-            equations.close()
-            equations = None
+            fits = _shoulder_paths(stored, shoulder_equations, equations, segments,
+                                      targets, start, path, directory)
+            for store in (equations, targets):
+                store.close()
+            equations = targets = None
         written = 0
         info = None
         for window in windows:
@@ -511,8 +557,9 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
                 forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,
                 start_samples=start, heading_correction=values[:, 8],
                 shoulder_weight=values[:, 9], shoulder_rest=values[:, 10] > 0,
-                shoulder_rhythms=rhythms, long_gaps_s=long_gaps, rate_timing=stored.rate_timing,
-                increments=stored.increments)
+                shoulder_fits=fits, long_gaps_s=long_gaps,
+                rate_timing=stored.rate_timing, increments=stored.increments,
+                elbow_axes=calib.axes)
             if window.core.start > written:
                 yield _gap_result(slice(written, window.core.start), fs, info)
             elbow, wrist = kinematics.joint_positions(upper, fore, lengths[0], lengths[1],
@@ -529,7 +576,7 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
         if written < stored.samples:
             yield _gap_result(slice(written, stored.samples), fs, info)
     finally:
-        for store in (segments, equations, path):
+        for store in (segments, equations, path, targets):
             if store is not None:
                 store.close()
 

@@ -4,7 +4,9 @@ Methods
 -------
 ``armtrack`` (default)
     Offline VQF per sensor (9D, mid-step rates; 6D without magnetometer), rolls from the
-    start pose and elbow flexion, then the paper's eqs. 4-5 and the joint angles.  The hinge
+    start pose and elbow flexion, the segment frames from the elbow's flexion and pronation
+    axes fitted to the motion where the fit holds (:mod:`armtrack.tracking.elbow_axes`),
+    then the paper's eqs. 4-5 and the joint angles.  The hinge
     constraint on the forearm's heading (:func:`calibration.hinge_heading_correction`) is
     applied only without a magnetometer: on IMUs synthesised from a real elbow's markers it
     made 9D flexion worse (0.9 -> 2.2 deg RMS) but 6D flexion, whose relative heading drifts,
@@ -18,8 +20,10 @@ Methods
     (zero phase), strapdown integration from the static start (eq. 2), eqs. 4-5, rolls as
     the paper has them (sensor axes taken as the segment axes; relative roll from the start).
 
-Shoulder translation (see :mod:`armtrack.tracking.shoulder`): armtrack's smoother by default, the
-paper's λ estimator for ``zhou2008`` (needs a λ calibration), or held fixed.  Positions are in
+Shoulder translation (see :mod:`armtrack.tracking.shoulder`): armtrack's smoother by default
+(its prior following the shoulder rhythm where that explains the shoulder's acceleration,
+held still where the path explains none of it), the paper's λ estimator for ``zhou2008``
+(needs a λ calibration), or held fixed.  Positions are in
 world axes (ENU with a magnetometer) with the origin at the start position of the shoulder.
 """
 
@@ -37,6 +41,7 @@ from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io import bids
 from armtrack.tracking import (
     calibration,
+    elbow_axes,
     kinematics,
     orientation,
     shoulder,
@@ -70,6 +75,9 @@ class TrackInfo:
         rad, each sensor's roll about its segment axis.
     roll_source : str
         What set the upper-arm roll: ``flexion`` (the elbow's flexion axis) or ``assumed``.
+    elbow_axes : ElbowAxes or None
+        The elbow's axes fitted to the motion (``armtrack``); the segment frames follow
+        them where ``elbow_axes.plausible``, else the rolls alone.
     start_samples : int
         Samples of the static start window.
     heading_correction : ndarray (N,)
@@ -79,8 +87,9 @@ class TrackInfo:
         (NaN where it did not run).
     shoulder_rest : ndarray (N,) bool
         Samples the smoother held at zero velocity.
-    shoulder_rhythms : list of ShoulderRhythm
-        The shoulder rhythm fitted to each gap-free stretch (empty unless the smoother ran).
+    shoulder_fits : list of ShoulderFit
+        How each gap-free stretch's shoulder path was found (empty unless the smoother
+        ran).
     long_gaps_s : list of (float, float)
         Gaps too long to interpolate, start and end in s.
     rate_timing : str
@@ -98,16 +107,23 @@ class TrackInfo:
     heading_correction: np.ndarray
     shoulder_weight: np.ndarray
     shoulder_rest: np.ndarray
-    shoulder_rhythms: list = field(default_factory=list)
+    shoulder_fits: list = field(default_factory=list)
     long_gaps_s: list = field(default_factory=list)
     rate_timing: str = "interval"
     increments: str = "rate"
+    elbow_axes: elbow_axes.ElbowAxes | None = None
+
+    @property
+    def alignment(self) -> str:
+        """What set the segment frames: ``elbow axes`` (fitted) or ``rolls``."""
+        return "elbow axes" if self.elbow_axes is not None and self.elbow_axes.plausible \
+            else "rolls"
 
     @property
     def shoulder_rhythm_fit(self) -> float:
         """The largest fraction of the shoulder's acceleration a stretch's rhythm explains
         (NaN unless the smoother ran)."""
-        return max((r.fit for r in self.shoulder_rhythms), default=float("nan"))
+        return max((f.rhythm.fit for f in self.shoulder_fits), default=float("nan"))
 
     @property
     def max_heading_correction(self) -> float:
@@ -292,14 +308,30 @@ def orientations_of(method: str, arrays: dict, fs: float, rate_timing: str = "in
             for name, (acc, gyr, mag) in arrays.items()}
 
 
+def first_calibration(method: str, quats: dict, fs: float, start: int, source: str, *,
+                      fit_axes: bool = True, lean: calibration.FlexionLean | None = None
+                      ) -> calibration.ArmCalibration:
+    """The calibration from the first gap-free stretch's sensor quaternions (N, 4) each:
+    the rolls, and for ``armtrack`` (``fit_axes``) the elbow's fitted axes over its first
+    :data:`~armtrack.tracking.elbow_axes.FIT_DURATION` s."""
+    calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
+                                        functional=method != "zhou2008", source=source,
+                                        lean=lean)
+    if fit_axes and method == "armtrack" and calib.roll_source == "flexion":
+        rows = slice(0, int(round(elbow_axes.FIT_DURATION * fs)))
+        calib = calibration.align_to_elbow_axes(calib, quats["upper_arm"][rows],
+                                                quats["forearm"][rows], start, fs)
+    return calib
+
+
 def _track_segment(method, arrays, fs, start, calib, source, quats=None,
-                   rate_timing: str = "interval", reading=None, hinge_correction=False):
+                   rate_timing: str = "interval", reading=None, hinge_correction=False,
+                   fit_axes=True):
     """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
     if quats is None:
         quats = orientations_of(method, arrays, fs, rate_timing, start, reading)
     if calib is None:
-        calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
-                                            functional=method != "zhou2008", source=source)
+        calib = first_calibration(method, quats, fs, start, source, fit_axes=fit_axes)
     upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
     heading = np.zeros(len(upper))
     # the hinge axis must be known for its constraint to say anything about heading
@@ -321,7 +353,7 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
                    reading=None, origin=None):
     """The shoulder path (N, 3), m, once the segment orientations are known, the
     smoother's :class:`~armtrack.tracking.shoulder.ShoulderAcceleration` and its
-    :class:`~armtrack.tracking.shoulder.ShoulderRhythm` (None unless it ran)."""
+    :class:`~armtrack.tracking.shoulder.ShoulderFit` (None unless it ran)."""
     if mode == "fixed":
         return np.zeros((len(upper), 3)), None, None
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
@@ -331,7 +363,7 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
         return zhou2008.paper_shoulder(arm, lam.lam,
                                        (reading or zhou2008.PaperReading()).integral), None, None
     estimate = shoulder.estimate_shoulder(arm, source=source, motion=motion, origin=origin)
-    return estimate.path, estimate.parts, estimate.rhythm
+    return estimate.path, estimate.parts, estimate.summary
 
 
 def check_lengths(source: str, upper_arm_length: float, forearm_length: float) -> None:
@@ -347,7 +379,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
           lambda_calibration: LambdaCalibration | None = None,
           rate_timing: str | None = None,
           paper_reading: zhou2008.PaperReading | None = None,
-          increments: str | None = None, hinge_correction: bool | None = None) -> TrackResult:
+          increments: str | None = None, hinge_correction: bool | None = None,
+          fit_axes: bool = True) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -378,6 +411,10 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     hinge_correction : bool, optional
         ``armtrack`` only: remove a slowly varying heading error of the forearm by the hinge
         constraint; by default only where a sensor has no magnetometer (module docstring).
+    fit_axes : bool
+        ``armtrack`` only: set both segment frames by the elbow's flexion and pronation axes
+        fitted to the motion (:mod:`armtrack.tracking.elbow_axes`); False keeps the sensor x
+        axes as the bones, with the rolls only.
     paper_reading : zhou2008.PaperReading, optional
         How ``zhou2008`` reads the paper's gyroscope filter and double integrals (its
         module docstring); the chosen readings by default.  The paper itself gives wrist and
@@ -434,7 +471,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     shoulder_weight = np.full(n, np.nan)
     shoulder_rest = np.zeros(n, dtype=bool)
     calib = origin = None
-    rhythms = []
+    fits = []
     for seg in segments:
         part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
         first = calib is None
@@ -444,15 +481,16 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                                 paper_reading)
         motion = _sensor_motion(mode, part, quats, fs, shoulder_start)
         _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
-                                           source, quats, hinge_correction=hinge_correction)
+                                           source, quats, hinge_correction=hinge_correction,
+                                           fit_axes=fit_axes)
         upper[seg], fore[seg], heading[seg] = u, f, h
         if origin is None:  # the shoulder rhythm's reference: the static start
             origin = shoulder.rhythm_origin(u, shoulder_start)
-        shoulder_path[seg], parts, rhythm = _shoulder_path(
+        shoulder_path[seg], parts, fit = _shoulder_path(
             mode, part, quats, u, f, fs, shoulder_start, (upper_arm_length, forearm_length),
             lambda_calibration, source, motion, paper_reading, origin)
-        if rhythm is not None:
-            rhythms.append(rhythm)
+        if fit is not None:
+            fits.append(fit)
         if parts is not None:
             shoulder_weight[seg], shoulder_rest[seg] = parts.weight, parts.rest
     thorax = kinematics.thorax_frame(upper[:start])
@@ -471,9 +509,9 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,
                        start_samples=start, heading_correction=heading,
                        shoulder_weight=shoulder_weight, shoulder_rest=shoulder_rest,
-                       shoulder_rhythms=rhythms,
+                       shoulder_fits=fits,
                        long_gaps_s=[g for r in reports.values() for g in r.long_gaps],
-                       rate_timing=timing, increments=feed),
+                       rate_timing=timing, increments=feed, elbow_axes=calib.axes),
     )
 
 

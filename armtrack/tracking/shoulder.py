@@ -106,6 +106,9 @@ class ShoulderSettings:
         Fraction of the band's weighted acceleration the rhythm must explain to be used.
     rhythm_spread : float
         S.D. of the shoulder about the rhythm's prediction, m (replaces ``excursion``).
+    path_min_fit : float
+        Fraction of the band's weighted acceleration the smoother's path must explain; a
+        path that explains less is noise fitted, and the shoulder is held at its start.
     """
 
     acceleration_noise: float = 0.03
@@ -124,6 +127,7 @@ class ShoulderSettings:
     rhythm_band: tuple = (0.2, 3.0)
     rhythm_min_fit: float = 0.5
     rhythm_spread: float = 0.02
+    path_min_fit: float = 0.5
 
 
 def start_gravity(sensor_quat: np.ndarray, acc: np.ndarray, start: int) -> np.ndarray:
@@ -506,13 +510,26 @@ def prior_spread(settings: ShoulderSettings, rhythm: bool) -> float:
 # ------------------------------------------------------------------ the shoulder rhythm
 def band_pass(x: np.ndarray, fs: float, band: tuple) -> np.ndarray:
     """Zero-phase Gaussian band-pass (difference of two Gaussian smoothings) of (N, D)
-    rows; ``band`` (Hz) sets the Gaussians' S.D.s to ``1 / (2 pi f)``.  Its support is
-    finite (4 S.D.s of the low cut-off), so windows of a long recording reproduce it."""
-    from scipy.ndimage import gaussian_filter1d
+    rows; ``band`` (Hz) sets the Gaussians' S.D.s to ``1 / (2 pi f)``, each truncated at 4
+    S.D.s, the ends extended with the end values.  Its support is finite
+    (:func:`band_reach`), so windows of a long recording reproduce it.  One FFT convolution
+    with the difference kernel (``scipy.fft``: ``scipy.signal`` takes most of a second to
+    import)."""
+    from scipy import fft
 
     low, high = (fs / (2.0 * np.pi * f) for f in band)
-    return (gaussian_filter1d(x, high, axis=0, mode="nearest", truncate=4.0)
-            - gaussian_filter1d(x, low, axis=0, mode="nearest", truncate=4.0))
+    radius = int(4.0 * low + 0.5)
+    offsets = np.arange(-radius, radius + 1)
+    kernel = np.zeros(len(offsets))
+    for sigma, sign in ((high, 1.0), (low, -1.0)):
+        inside = np.abs(offsets) <= int(4.0 * sigma + 0.5)
+        gauss = np.where(inside, np.exp(-0.5 * (offsets / sigma) ** 2), 0.0)
+        kernel += sign * gauss / gauss.sum()
+    padded = np.concatenate([np.repeat(x[:1], radius, axis=0), x,
+                             np.repeat(x[-1:], radius, axis=0)])
+    size = fft.next_fast_len(len(padded) + len(kernel) - 1, real=True)
+    spectrum = fft.rfft(padded, size, axis=0) * fft.rfft(kernel, size)[:, None]
+    return fft.irfft(spectrum, size, axis=0)[2 * radius:2 * radius + len(x)]
 
 
 @dataclass
@@ -582,15 +599,15 @@ class RhythmSums:
 
 def rhythm_sums(acceleration: np.ndarray, weight: np.ndarray, upper_axis: np.ndarray,
                 fs: float, settings: ShoulderSettings | None = None,
-                rows: slice = slice(None)) -> RhythmSums:
+                rows: slice = slice(None), band: tuple | None = None) -> RhythmSums:
     """:class:`RhythmSums` of ``rows`` from the shoulder acceleration (N, 3), m/s^2, its
     weights (N,) and the upper arm's axis (N, 3), world frame, over a context around them
-    (the band-pass reaches ``4 fs / (2 pi rhythm_band[0])`` samples)."""
+    (:func:`band_reach`); ``band`` is :func:`band_target` of the first two if already
+    computed."""
     settings = settings or ShoulderSettings()
-    ok = np.all(np.isfinite(acceleration), axis=1) & np.isfinite(weight)
-    target = band_pass(np.where(ok[:, None], acceleration, 0.0), fs, settings.rhythm_band)
+    target, w = band or band_target(acceleration, weight, fs, settings)
     basis = band_pass(second_difference(upper_axis, fs), fs, settings.rhythm_band)
-    w = np.where(ok, weight, 0.0)[rows]
+    w = w[rows]
     a, b = basis[rows], target[rows]
     return RhythmSums((a * w[:, None]).T @ a, (a * w[:, None]).T @ b,
                       float(np.sum(w * np.sum(b * b, axis=1))))
@@ -609,6 +626,34 @@ def rhythm_prior(upper_segment: np.ndarray, origin: np.ndarray,
     return (segment_axis(upper_segment) - origin) @ rhythm.coupling
 
 
+def band_target(acceleration: np.ndarray, weight: np.ndarray, fs: float,
+                settings: ShoulderSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The band-passed shoulder acceleration (N, 3), m/s^2, and its weights (N,) (0 where
+    either is missing): what the rhythm and the path are measured against."""
+    ok = np.all(np.isfinite(acceleration), axis=1) & np.isfinite(weight)
+    target = band_pass(np.where(ok[:, None], acceleration, 0.0), fs, settings.rhythm_band)
+    return target, np.where(ok, weight, 0.0)
+
+
+def path_misfit(path: np.ndarray, target: np.ndarray, weight: np.ndarray, fs: float,
+                settings: ShoulderSettings, rows: slice = slice(None)) -> float:
+    """``sum w |band(D2 path) - target|^2`` over ``rows`` of the path (N, 3), m, given
+    around them (:func:`band_reach` rows each side); ``target`` (M, 3) and ``weight`` (M,)
+    are :func:`band_target`'s for those rows."""
+    model = band_pass(second_difference(path, fs), fs, settings.rhythm_band)[rows]
+    return float(np.sum(weight * np.sum((model - target) ** 2, axis=1)))
+
+
+def band_reach(fs: float, settings: ShoulderSettings) -> int:
+    """Rows each side that :func:`band_pass` (after a second difference) reads."""
+    return int(4.0 * fs / (2.0 * np.pi * settings.rhythm_band[0]) + 0.5) + 2
+
+
+def path_fit(misfit: float, energy: float) -> float:
+    """Fraction of the band's weighted acceleration (``energy``) a path explains."""
+    return 1.0 - misfit / energy if energy > 0.0 else 0.0
+
+
 @dataclass
 class ShoulderEstimate:
     """The smoother's shoulder path and what it was fitted to.
@@ -623,12 +668,53 @@ class ShoulderEstimate:
         The shoulder rhythm fitted to the recording (the prior's mean where ``used``).
     excursion_held : bool
         The path was re-solved with a tight excursion prior (implausible first solution).
+    fit : float
+        Fraction of the band-passed, weighted shoulder acceleration the smoother's path
+        explains.
+    held_still : bool
+        ``fit`` fell short of ``path_min_fit``: the path is 0 (the shoulder held at its
+        start), since the acceleration shows no movement the smoother can follow.
     """
 
     path: np.ndarray
     parts: ShoulderAcceleration
     rhythm: ShoulderRhythm
     excursion_held: bool = False
+    fit: float = float("nan")
+    held_still: bool = False
+
+    @property
+    def summary(self) -> ShoulderFit:
+        """What :class:`TrackInfo <armtrack.tracking.pipeline.TrackInfo>` keeps of it."""
+        return ShoulderFit(self.rhythm, self.fit, self.held_still, self.excursion_held)
+
+
+@dataclass
+class ShoulderFit:
+    """How one gap-free stretch's shoulder path was found.
+
+    Attributes
+    ----------
+    rhythm : ShoulderRhythm
+        The shoulder rhythm fitted to it.
+    fit : float
+        Fraction of the band-passed, weighted shoulder acceleration the path explains
+        (before a path that explains too little is held at 0).
+    held_still : bool
+        The path explained less than ``path_min_fit``: the shoulder is held at its start.
+    excursion_held : bool
+        The first path was implausible and was re-solved with the tight prior.
+    """
+
+    rhythm: ShoulderRhythm
+    fit: float
+    held_still: bool
+    excursion_held: bool
+
+    @property
+    def mode(self) -> str:
+        """``held still``, ``rhythm`` (the prior followed the rhythm) or ``smoother``."""
+        return "held still" if self.held_still else "rhythm" if self.rhythm.used else "smoother"
 
 
 def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
@@ -649,8 +735,9 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     """
     settings = settings or ShoulderSettings()
     parts = shoulder_acceleration(arm, levers, settings, motion)
+    target, weight = band_target(parts.acceleration, parts.weight, arm.fs, settings)
     rhythm = rhythm_sums(parts.acceleration, parts.weight, segment_axis(arm.upper_segment),
-                         arm.fs, settings).solve(settings)
+                         arm.fs, settings, band=(target, weight)).solve(settings)
     prior = None
     if rhythm.used:
         if origin is None:
@@ -659,12 +746,18 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start, settings,
                       prior_mean=prior)
     peak = float(np.nanmax(np.linalg.norm(path, axis=1), initial=0.0))
-    if peak > MAX_PLAUSIBLE_EXCURSION:
+    held = peak > MAX_PLAUSIBLE_EXCURSION
+    if held:
         warnings.warn(implausible_message(source, peak), ArmtrackWarning, stacklevel=2)
         path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start,
                           tight_settings(settings), prior_mean=prior)
-        return ShoulderEstimate(path, parts, rhythm, excursion_held=True)
-    return ShoulderEstimate(path, parts, rhythm)
+    energy = float(np.sum(weight * np.sum(target**2, axis=1)))
+    fit = path_fit(path_misfit(path, target, weight, arm.fs, settings), energy)
+    still = fit < settings.path_min_fit
+    if still:
+        path = np.zeros_like(path)
+    return ShoulderEstimate(path, parts, rhythm, excursion_held=held, fit=fit,
+                            held_still=still)
 
 
 def tight_settings(settings: ShoulderSettings) -> ShoulderSettings:

@@ -89,6 +89,7 @@ def test_windows_equal_whole_recording(recording, method):
 @pytest.mark.parametrize("task, seed, expect_fallback", [
     ("shrugging", 1, False),   # continuous shrugs: no rest ties the smoother down locally
     ("reaching", 2, True),     # an implausible path, re-solved with the tight prior
+    ("rotation", 1, False),    # elbow axes fitted over 240 s, more than two windows
 ])
 def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback):
     recording = _session(seed=seed, task=task)
@@ -99,7 +100,16 @@ def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback):
     windowed, parts = _windowed(recording)
     _assert_equal(windowed, whole)
     # continuous shrugs: the shoulder rhythm carries the path, windowed as whole
-    assert [r.used for r in whole.info.shoulder_rhythms] == [task == "shrugging"]
+    assert [f.mode for f in parts[-1].info.shoulder_fits] == [
+        f.mode for f in whole.info.shoulder_fits]
+    assert (whole.info.shoulder_fits[0].mode == "rhythm") == (task == "shrugging")
+    assert_allclose(parts[-1].info.shoulder_fits[0].fit, whole.info.shoulder_fits[0].fit,
+                    rtol=1e-9)
+    assert parts[-1].info.alignment == whole.info.alignment
+    assert (whole.info.alignment == "elbow axes") == (task == "rotation")
+    if whole.info.elbow_axes is not None:  # to the least-squares fit's stopping tolerance
+        assert_allclose(parts[-1].info.elbow_axes.pronation_axis,
+                        whole.info.elbow_axes.pronation_axis, rtol=0, atol=1e-7)
     assert_allclose(parts[-1].info.shoulder_rhythm_fit, whole.info.shoulder_rhythm_fit,
                     rtol=1e-9)
 

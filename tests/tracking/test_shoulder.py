@@ -218,5 +218,20 @@ def test_continuous_shrugs_beat_a_fixed_shoulder():
     truth = _shoulder_truth(session)
     ours = _track(session)
     fixed = _track(session, shoulder_mode="fixed")
-    assert ours.info.shoulder_rhythms[0].used
+    assert ours.info.shoulder_fits[0].mode == "rhythm"
     assert _per_axis_rms(ours.shoulder, truth) < 0.45 * _per_axis_rms(fixed.shoulder, truth)
+
+
+@pytest.mark.parametrize("task", ["reaching", "rectangle"])
+def test_a_path_that_explains_no_acceleration_is_held_still(task):
+    """Realistic reaching and tracing: the shoulder's acceleration left after the rotation
+    terms is mostly lever-arm error, and a path fitted to it explains little of it; the
+    shoulder is then held at its start, no worse than a fixed one."""
+    from armtrack.simulate import Realism, simulate_task
+
+    session = simulate_task(task, fs=FS, seed=0, optical=False, realism=Realism.realistic())
+    ours = _track(session)
+    fit = ours.info.shoulder_fits[0]
+    assert fit.held_still and fit.mode == "held still"
+    assert fit.fit < 0.5 * shoulder.ShoulderSettings().path_min_fit
+    npt.assert_array_equal(ours.shoulder, 0.0)

@@ -1,0 +1,246 @@
+"""The elbow's two axes in the sensors' frames, from the motion itself.
+
+The elbow is two hinges in series: flexion about an axis fixed in the upper arm, then
+pronation about the forearm's own long axis (the package's arm model,
+:mod:`armtrack.simulate.arm`).  With ``j1`` the flexion axis in the upper-arm sensor's
+frame and ``j2`` the pronation axis in the forearm sensor's frame, every relative
+orientation ``R = R_ua^T R_fa`` (upper-arm sensor from forearm sensor) keeps them
+perpendicular:
+
+``j1 . (R j2) = 0``
+
+(the two-degree-of-freedom joint constraint of Laidig et al. 2017, Seel et al. 2014 for
+the hinge part).  Flexion alone fixes ``j1`` and the part of ``j2`` across the flexion
+plane; pronation then fixes the rest of ``j2``.  A strap leaves a sensor's x axis up to 5
+degrees off its bone, so the assumed axes (sensor x along the bone, the flexion axis from
+the roll calibration) carry that error into flexion, forearm rotation and the positions;
+the fitted axes do not, where the motion shows them.
+
+The fit is a Gauss-Newton least-squares problem in four angles (two per axis, tangent to
+the assumed axes), with a Gaussian prior about the assumed axes (``prior_spread``): where
+the motion says nothing about a direction (no pronation, or no flexion), the assumed axis
+stays.  The constraint's samples are weighted as ``duration / correlation_time``
+independent ones, since orientation errors are correlated over fractions of a second.
+
+What stays unobservable: the upper arm's long axis within the flexion plane (a constant
+flexion offset; it is taken from the sensor's x axis, made perpendicular to ``j1``) and the
+zero of forearm rotation (the start pose's, as before).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from armtrack.core.rotations import quat_conjugate, quat_multiply, quat_rotate
+
+#: rad, S.D. of each axis about its assumed direction (a strap within ~5 deg of its bone)
+PRIOR_SPREAD = 0.05
+#: rad, S.D. of one sample of the constraint (orientation errors of about a degree)
+CONSTRAINT_NOISE = 0.02
+#: s, over which the constraint's errors are correlated
+CORRELATION_TIME = 0.5
+#: samples the fit uses at most (evenly spaced)
+MAX_SAMPLES = 3000
+#: s of the first gap-free stretch the axes are fitted on
+FIT_DURATION = 240.0
+#: rad, S.D. of the forearm's constant heading error fitted with the axes (a field gradient
+#: of 15 uT/m across the 0.3 m between the sensors turns a 20 uT horizontal field by ~10 deg)
+HEADING_SPREAD = 0.15
+#: the fit is used only within this many prior S.D.s of the assumed axes and heading ...
+PLAUSIBLE_SPREADS = 3.0
+#: ... and when its two halves agree within this (rad) on each axis: the axes belong to the
+#: mounting, so a fit that changes with the motion is fitting something else (skin sliding
+#: over the bone, a field that varies along the path)
+HALVES_AGREEMENT = np.deg2rad(3.0)
+#: ... and when it leaves at most this fraction of the constraint's RMS with the assumed
+#: axes (the heading fitted in both): a fit that explains little more than the assumed
+#: axes is fitting the orientation errors, not the mounting
+RESIDUAL_GAIN = 0.6
+
+
+@dataclass
+class ElbowAxes:
+    """The elbow's axes, each in its sensor's frame.
+
+    Attributes
+    ----------
+    flexion_axis : ndarray (3,)
+        Unit vector, upper-arm sensor frame: the flexion axis (lateral in the start pose).
+    pronation_axis : ndarray (3,)
+        Unit vector, forearm sensor frame: the forearm's long axis, pointing distally.
+    flexion_change, pronation_change : float
+        rad, how far each moved from its assumed direction.
+    residual : float
+        rad, RMS of ``j1 . (R j2)`` over the fitted samples.
+    samples : int
+        Samples fitted.
+    heading : float
+        rad, the forearm estimate's heading error relative to the upper arm's (constant;
+        turning the forearm by ``-heading`` about the vertical removes it).
+    prior_residual : float
+        rad, RMS of the constraint with the assumed axes (the heading fitted alone; NaN
+        until :func:`checked_elbow_axes` measures it).
+    halves_disagree : float
+        rad, the larger angle between the axes fitted on each half of the samples (NaN
+        until :func:`checked_elbow_axes` measures it).
+    plausible : bool
+        The fit stays within :data:`PLAUSIBLE_SPREADS` prior S.D.s and its halves agree
+        (:func:`checked_elbow_axes`); only then are the axes used.
+    """
+
+    flexion_axis: np.ndarray
+    pronation_axis: np.ndarray
+    flexion_change: float
+    pronation_change: float
+    residual: float
+    samples: int
+    heading: float = 0.0
+    prior_residual: float = float("nan")
+    halves_disagree: float = float("nan")
+    plausible: bool = False
+
+
+def _tangent_basis(axis: np.ndarray) -> np.ndarray:
+    """Two unit vectors (2, 3) perpendicular to ``axis`` and to each other."""
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    first = np.cross(axis, helper)
+    first /= np.linalg.norm(first)
+    return np.stack([first, np.cross(axis, first)])
+
+
+def _turned(axis: np.ndarray, basis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """``axis`` turned by the small angles (2,) along ``basis`` (exact on the sphere)."""
+    step = angles @ basis
+    size = np.linalg.norm(step)
+    if size == 0.0:
+        return axis.copy()
+    return np.cos(size) * axis + np.sin(size) * step / size
+
+
+def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
+                   flexion_prior: np.ndarray, pronation_prior: np.ndarray, fs: float, *,
+                   prior_spread: float = PRIOR_SPREAD,
+                   constraint_noise: float = CONSTRAINT_NOISE,
+                   correlation_time: float = CORRELATION_TIME,
+                   max_samples: int = MAX_SAMPLES,
+                   heading_spread: float | None = None) -> ElbowAxes:
+    """Fit the flexion and pronation axes to the elbow's two-degree-of-freedom constraint.
+
+    Parameters
+    ----------
+    upper_arm_sensor, forearm_sensor : ndarray (N, 4)
+        ``world_from_sensor`` quaternions on a shared heading (NaN rows are skipped).
+    flexion_prior : ndarray (3,)
+        Assumed flexion axis, upper-arm sensor frame (unit).
+    pronation_prior : ndarray (3,)
+        Assumed forearm long axis, forearm sensor frame (unit).
+    fs : float
+        Hz.
+    prior_spread, constraint_noise : float
+        rad, S.D. of the axes about their assumed directions and of one constraint sample.
+    correlation_time : float
+        s; the samples count as ``N / (fs correlation_time)`` independent ones.
+    max_samples : int
+        Evenly spaced samples fitted at most.
+
+    Returns
+    -------
+    ElbowAxes
+    """
+    flexion_prior = np.asarray(flexion_prior, dtype=float)
+    pronation_prior = np.asarray(pronation_prior, dtype=float)
+    ok = np.all(np.isfinite(upper_arm_sensor), axis=1) & np.all(np.isfinite(forearm_sensor),
+                                                                 axis=1)
+    rows = np.flatnonzero(ok)
+    rows = rows[::max(1, int(np.ceil(len(rows) / max_samples)))]
+    if len(rows) < 10:
+        return ElbowAxes(flexion_prior, pronation_prior, 0.0, 0.0, float("nan"), len(rows))
+    upper, fore = upper_arm_sensor[rows], forearm_sensor[rows]
+    independent = max(1.0, ok.sum() / (fs * correlation_time))
+    scale = np.sqrt(independent / len(rows)) / constraint_noise
+    basis_1, basis_2 = _tangent_basis(flexion_prior), _tangent_basis(pronation_prior)
+
+    spreads = np.array([prior_spread] * 4 + ([heading_spread] if heading_spread else []))
+
+    def constraint(x):
+        j1 = quat_rotate(upper, _turned(flexion_prior, basis_1, x[:2]))
+        j2 = quat_rotate(fore, _turned(pronation_prior, basis_2, x[2:4]))
+        if len(x) > 4:  # the forearm's heading error: turn it back about the vertical
+            c, s = np.cos(x[4]), np.sin(x[4])
+            j2 = np.column_stack([c * j2[:, 0] + s * j2[:, 1], -s * j2[:, 0] + c * j2[:, 1],
+                                  j2[:, 2]])
+        return np.einsum("ij,ij->i", j1, j2)
+
+    def residuals(x):
+        return np.concatenate([scale * constraint(x), x / spreads])
+
+    solution = least_squares(residuals, np.zeros(len(spreads)), method="lm")
+    x = solution.x
+    j1 = _turned(flexion_prior, basis_1, x[:2])
+    j2 = _turned(pronation_prior, basis_2, x[2:4])
+    return ElbowAxes(j1, j2, float(np.linalg.norm(x[:2])), float(np.linalg.norm(x[2:4])),
+                     float(np.sqrt(np.mean(constraint(x) ** 2))), len(rows),
+                     float(x[4]) if len(x) > 4 else 0.0)
+
+
+def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
+                       flexion_prior: np.ndarray, pronation_prior: np.ndarray, fs: float, *,
+                       prior_spread: float = PRIOR_SPREAD,
+                       heading_spread: float = HEADING_SPREAD) -> ElbowAxes:
+    """:func:`fit_elbow_axes` (with the heading) on all samples and on each half, and
+    whether the fit can be used (:attr:`ElbowAxes.plausible`); arguments as there."""
+    options = {"prior_spread": prior_spread, "heading_spread": heading_spread}
+    axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
+                          **options)
+    half = len(upper_arm_sensor) // 2
+    first, second = (fit_elbow_axes(upper_arm_sensor[rows], forearm_sensor[rows],
+                                    flexion_prior, pronation_prior, fs, **options)
+                     for rows in (slice(0, half), slice(half, None)))
+    disagree = max(_angle(first.flexion_axis, second.flexion_axis),
+                   _angle(first.pronation_axis, second.pronation_axis))
+    held = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
+                          prior_spread=1e-9, heading_spread=heading_spread)
+    limit = PLAUSIBLE_SPREADS * prior_spread
+    plausible = bool(np.isfinite(axes.residual) and axes.flexion_change <= limit
+                     and axes.pronation_change <= limit
+                     and abs(axes.heading) <= PLAUSIBLE_SPREADS * heading_spread
+                     and disagree <= HALVES_AGREEMENT
+                     and axes.residual <= RESIDUAL_GAIN * held.residual)
+    return replace(axes, prior_residual=held.residual, halves_disagree=disagree,
+                   plausible=plausible)
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+
+
+def segment_frames(axes: ElbowAxes, upper_arm_long_axis: np.ndarray,
+                   upper_arm_sensor_start: np.ndarray,
+                   forearm_sensor_start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both segments' frames in their sensors' frames, from the fitted axes.
+
+    Upper arm: z the flexion axis, x the given long axis made perpendicular to it.
+    Forearm: x the pronation axis; z the upper arm's z in the start pose (mean over the
+    given start quaternions (M, 4)) made perpendicular to x, so that forearm rotation is 0
+    in the start pose.
+
+    Returns
+    -------
+    upper_arm, forearm : ndarray (3, 3)
+        ``sensor_from_segment`` rotation matrices (columns: the segment's x, y, z axes in
+        the sensor frame).
+    """
+    z_ua = axes.flexion_axis
+    x_ua = upper_arm_long_axis - z_ua * (upper_arm_long_axis @ z_ua)
+    x_ua /= np.linalg.norm(x_ua)
+    upper = np.column_stack([x_ua, np.cross(z_ua, x_ua), z_ua])
+    x_fa = axes.pronation_axis
+    relative = quat_multiply(quat_conjugate(forearm_sensor_start), upper_arm_sensor_start)
+    z_fa = np.nanmean(quat_rotate(relative, z_ua), axis=0)  # forearm sensor frame
+    z_fa = z_fa - x_fa * (z_fa @ x_fa)
+    z_fa /= np.linalg.norm(z_fa)
+    fore = np.column_stack([x_fa, np.cross(z_fa, x_fa), z_fa])
+    return upper, fore
