@@ -525,10 +525,12 @@ def optical_scores(seeds: int) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def realism_matrix(seeds: int) -> pd.DataFrame:
-    """Each task under the ideal and the realistic profile, and reaching under each effect
-    alone: armtrack (default) and plain VQF + kinematics at 25 Hz, against the truth, with
-    the lengths a tape measure gives."""
+def realism_matrix(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
+    """Each task under the ideal and the realistic profile, and reaching (continuous
+    shrugging) under each effect alone: armtrack (default), plain VQF + kinematics and
+    zhou2008 (the paper's protocol: λ from a separate still-shoulder session of the same
+    subject and condition where the shoulder moves, held fixed elsewhere), at each rate,
+    against the truth, with the lengths a tape measure gives."""
     from armtrack.simulate import EFFECTS, Realism
 
     conditions = [("ideal", task) for task in REALISM_TASKS]
@@ -537,19 +539,30 @@ def realism_matrix(seeds: int) -> pd.DataFrame:
                    if effect != "continuous_shrugs"]
     conditions += [("continuous_shrugs", "shrugging")]
     rows = []
-    for condition, task in conditions:
-        realism = (Realism.profile(condition) if condition in ("ideal", "realistic")
-                   else Realism.only(condition))
-        for seed in range(seeds):
-            geometry = random_geometry(np.random.default_rng(1000 + seed))
-            session = _quiet(simulate_task, task, geometry, fs=25.0, seed=seed, optical=False,
-                             duration=DURATION.get(task), realism=realism)
-            lengths = session.info["measured_lengths_m"]
-            for method in ("armtrack", "vqf"):
-                result = _quiet(track, session.imu, lengths["upper_arm_length"],
-                                lengths["forearm_length"], method)
-                rows.append({"condition": condition, "task": task, "seed": seed,
-                             "method": method, **_scored(result, session.truth)})
+    for fs in rates:
+        for condition, task in conditions:
+            realism = (Realism.profile(condition) if condition in ("ideal", "realistic")
+                       else Realism.only(condition))
+            for seed in range(seeds):
+                geometry = random_geometry(np.random.default_rng(1000 + seed))
+                session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
+                                 optical=False, duration=DURATION.get(task), realism=realism)
+                lengths = session.info["measured_lengths_m"]
+                for method in ("armtrack", "vqf", "zhou2008"):
+                    options = {}
+                    if method == "zhou2008":
+                        options["shoulder_mode"] = paper_mode(task)
+                        if options["shoulder_mode"] == "lambda":
+                            cal = _quiet(simulate_task, "lambdacal", geometry, fs=fs,
+                                         seed=500 + seed, optical=False, realism=realism)
+                            c = cal.info["measured_lengths_m"]
+                            options["lambda_calibration"] = _subject_lambda(
+                                cal, (c["upper_arm_length"], c["forearm_length"]), fs=fs)[0]
+                    result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                    lengths["forearm_length"], method, **options)
+                    rows.append({"fs": fs, "condition": condition, "task": task,
+                                 "seed": seed, "method": method,
+                                 **_scored(result, session.truth)})
     return pd.DataFrame(rows)
 
 
@@ -567,7 +580,7 @@ ZHOU_PAPER = {("reaching", "wrist"): 0.7, ("reaching", "elbow"): 1.0,
               ("shrugging", "elbow"): 0.5, ("circle", "wrist"): 1.5, ("rectangle", "wrist"): 1.2}
 
 
-def _subject_lambda(session, lengths, reading=None):
+def _subject_lambda(session, lengths, reading=None, fs=25.0):
     """λ of a calibration session: vetted as a user's would be; where the vetting refuses it
     (armtrack's smoother sees the shoulder move), the bare regression, counted."""
     try:
@@ -577,7 +590,7 @@ def _subject_lambda(session, lengths, reading=None):
         from armtrack.tracking.lambda_calibration import LambdaCalibration
         reading = reading or zhou2008.PaperReading()
         return LambdaCalibration(lam=list(fit.lam), degree=3, residual_rms=list(fit.residual_rms),
-                                 source="", subject=None, sampling_frequency=25.0,
+                                 source="", subject=None, sampling_frequency=fs,
                                  repetitions=0, upper_arm_length=lengths[0],
                                  forearm_length=lengths[1], gyro_reading=reading.gyro,
                                  integral_reading=reading.integral), True
@@ -844,6 +857,101 @@ def _fmt(x, digits=2):
     return f"{x:.{digits}f}"
 
 
+#: the accuracy targets of the realistic profile (issue: accuracy on real arms)
+RATIO_METRICS = ("wrist", "elbow", "flexion", "rotation")
+SHOULDER_TARGET = 0.5  # cm
+MEAN_RATIO_TARGET = 0.75
+
+
+def ratio_table(matrix: pd.DataFrame) -> pd.DataFrame:
+    """Seed means per (fs, condition, task, method) and armtrack / VQF ratios."""
+    metrics = ["wrist", "elbow", "shoulder", "flexion", "rotation"]
+    mean = matrix.groupby(["fs", "condition", "task", "method"], sort=False)[metrics].mean()
+    ours = mean.xs("armtrack", level="method")
+    vqf = mean.xs("vqf", level="method")
+    return (ours[list(RATIO_METRICS)] / vqf[list(RATIO_METRICS)]).reset_index()
+
+
+def _ratio_figure(ratios: pd.DataFrame, path: Path) -> None:
+    """Heat map of the armtrack / VQF ratios, one panel per rate."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rates = sorted(ratios.fs.unique())
+    first = ratios[ratios.fs == rates[0]]
+    labels = [f"{c} / {t}" if c in ("ideal", "realistic") else c
+              for c, t in zip(first.condition, first.task, strict=True)]
+    fig, axes = plt.subplots(1, len(rates), figsize=(3.2 + 2.6 * len(rates), 0.3 * len(labels)
+                                                     + 1.5), sharey=True, squeeze=False)
+    for ax, fs in zip(axes[0], rates, strict=True):
+        values = ratios[ratios.fs == fs][list(RATIO_METRICS)].to_numpy()
+        image = ax.imshow(np.log2(values), cmap="RdBu_r", vmin=-2, vmax=2, aspect="auto")
+        for (i, j), v in np.ndenumerate(values):
+            ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=7)
+        ax.set_xticks(range(len(RATIO_METRICS)), RATIO_METRICS)
+        ax.set_title(f"{fs:.0f} Hz")
+    axes[0][0].set_yticks(range(len(labels)), labels, fontsize=8)
+    fig.colorbar(image, ax=axes[0].tolist(), label="log2(armtrack / VQF): blue better")
+    fig.suptitle("armtrack / plain VQF, RMS against the truth (5 seeds)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
+    metrics = ["wrist", "elbow", "flexion", "rotation", "shoulder"]
+    mean = matrix.groupby(["fs", "condition", "task", "method"], sort=False)[metrics].mean()
+    ratios = ratio_table(matrix)
+    figure = Path(args.out).parent / "figures" / "benchmark_ratios.png"
+    _ratio_figure(ratios, figure)
+    lines = ["", "## Realistic profile and robustness (issue: accuracy on real arms)", "",
+             f"{args.seeds} seeds per cell (random geometry and mounting per seed), noise 1, "
+             "lengths as participants.tsv would give them; RMS against the simulation truth "
+             "(cm, deg; positions after one rigid alignment). `ideal`: the simulator's "
+             "idealised profile; `realistic`: every effect of `armtrack.simulate.realism`; the "
+             "other rows: reaching (or continuous shrugging) with that effect alone. Each cell: "
+             "armtrack / plain VQF / zhou2008 (the paper's protocol: λ from a separate "
+             "still-shoulder session where the shoulder moves, held fixed elsewhere), and in "
+             "brackets armtrack / VQF (below 1: armtrack better).", "",
+             f"![armtrack / VQF ratios]({figure.parent.name}/{figure.name})", "",
+             "| fs (Hz) | condition | task | wrist | elbow | flexion | rotation | shoulder |",
+             "|---|---|---|---|---|---|---|---|"]
+    for (fs, condition, task), _ in mean.groupby(level=[0, 1, 2], sort=False):
+        values = {m: mean.loc[(fs, condition, task, m)] for m in ("armtrack", "vqf",
+                                                                  "zhou2008")}
+        cells = []
+        for metric in metrics:
+            text = " / ".join(_fmt(values[m][metric]) for m in values)
+            if metric != "shoulder":
+                text += f" ({_fmt(values['armtrack'][metric] / values['vqf'][metric])})"
+            cells.append(text)
+        lines.append(f"| {fs:.0f} | {condition} | {task} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for fs in sorted(ratios.fs.unique()):
+        realistic = ratios[(ratios.fs == fs) & (ratios.condition == "realistic")]
+        cells = realistic[list(RATIO_METRICS)].to_numpy()
+        worse = int(np.sum(cells > 1.0))
+        shoulder = {label: mean.loc[(fs, condition, task, "armtrack")]["shoulder"]
+                    for label, condition, task in (
+                        ("realistic continuous shrugs", "realistic", "shrugging"),
+                        ("continuous shrugs alone", "continuous_shrugs", "shrugging"),
+                        ("realistic reaching (protraction)", "realistic", "reaching"),
+                        ("protraction alone", "protraction", "reaching"))}
+        wrist, flexion = realistic.wrist.mean(), realistic.flexion.mean()
+        lines.append(
+            f"- {fs:.0f} Hz, realistic profile: armtrack/VQF above 1 in {worse} of {cells.size}"
+            f" cells (wrist, elbow, flexion, rotation; target 0: "
+            f"{'met' if worse == 0 else 'missed'}); mean ratio wrist {wrist:.2f}, flexion "
+            f"{flexion:.2f} (target <= {MEAN_RATIO_TARGET}: "
+            f"{'met' if max(wrist, flexion) <= MEAN_RATIO_TARGET else 'missed'}); shoulder "
+            + ", ".join(f"{k} {v:.2f} cm" for k, v in shoulder.items())
+            + f" (target <= {SHOULDER_TARGET}: "
+            f"{'met' if max(shoulder.values()) <= SHOULDER_TARGET else 'missed'}).")
+    return lines
+
+
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
@@ -962,37 +1070,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += ["", "Intact packets lost must be 0; foreign rows are corrupted frames that "
                   "passed the 8-bit Xbus checksum (about 1 in 256 corrupted frames)."]
     if matrix is not None:
-        metrics = ["wrist", "elbow", "shoulder", "flexion", "rotation"]
-        mean = matrix.groupby(["condition", "task", "method"], sort=False)[metrics].mean()
-        lines += ["", "## Realistic profile and robustness (issue: accuracy on real arms)", "",
-                  f"25 Hz, {args.seeds} seeds (random geometry per seed), noise 1, lengths as "
-                  "participants.tsv would give them; RMS against the simulation truth (cm, "
-                  "deg; positions after one rigid alignment). `ideal`: the simulator's "
-                  "idealised profile; `realistic`: every effect of `armtrack.simulate.realism`;"
-                  " the other rows: reaching (or continuous shrugging) with that effect alone. "
-                  "Ratio = armtrack / plain VQF (below 1: armtrack better).", "",
-                  "| condition | task | armtrack wrist | vqf wrist | ratio | armtrack flexion | "
-                  "vqf flexion | ratio | armtrack rotation | vqf rotation | ratio | armtrack "
-                  "shoulder |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        ratios = []
-        for (condition, task), _ in mean.groupby(level=[0, 1], sort=False):
-            ours, theirs = mean.loc[(condition, task, "armtrack")], mean.loc[(condition, task,
-                                                                              "vqf")]
-            cells = []
-            for metric in ("wrist", "flexion", "rotation"):
-                ratio = ours[metric] / theirs[metric]
-                ratios.append({"condition": condition, "task": task, "metric": metric,
-                               "ratio": ratio})
-                cells += [_fmt(ours[metric]), _fmt(theirs[metric]), _fmt(ratio)]
-            lines.append(f"| {condition} | {task} | " + " | ".join(cells)
-                         + f" | {_fmt(ours['shoulder'])} |")
-        ratio_table = pd.DataFrame(ratios)
-        realistic = ratio_table[ratio_table.condition == "realistic"]
-        worse = realistic[realistic.ratio > 1.0]
-        lines += ["", f"Realistic profile: armtrack/VQF ratio above 1 in {len(worse)} of "
-                  f"{len(realistic)} cells (target 0); mean ratio wrist "
-                  f"{realistic[realistic.metric == 'wrist'].ratio.mean():.2f}, flexion "
-                  f"{realistic[realistic.metric == 'flexion'].ratio.mean():.2f} (target <= 0.75)."]
+        lines += _realism_report(matrix, args)
     if human is not None:
         lines += ["", "## Real human motion: IMUs synthesised from optical markers", "",
                   "`armtrack simulate --from-markers` on the wheelchair-racing capture "
