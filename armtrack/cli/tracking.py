@@ -82,7 +82,8 @@ def _cmd_track(args) -> int:
                             lambda_calibration=lam, rate_timing=args.rate_timing,
                             increments=args.increments,
                             hinge_correction={"auto": None, "on": True,
-                                              "off": False}[args.hinge_correction])
+                                              "off": False}[args.hinge_correction],
+                            fit_axes=args.segment_frames == "elbow-axes")
     write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
@@ -140,7 +141,8 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float)
         chunks, upper, fore, args.method, shoulder_mode=args.shoulder,
         rate_timing=args.rate_timing, increments=args.increments,
         hinge_correction={"auto": None, "on": True, "off": False}[args.hinge_correction],
-        window=None if window == "auto" else window, progress=not args.quiet)
+        window=None if window == "auto" else window, progress=not args.quiet,
+        fit_axes=args.segment_frames == "elbow-axes")
     rows = _write_blocks(out, tracking.TRACK_COLUMNS,
                          (result.to_array() for result in results))
     if not args.quiet:
@@ -258,6 +260,10 @@ def add_commands(sub) -> None:
                     help="armtrack: correct the forearm's heading by the hinge constraint; "
                     "auto (default): only without a magnetometer (a real elbow is no exact "
                     "hinge, and with a magnetometer the headings need no help)")
+    tr.add_argument("--segment-frames", choices=("elbow-axes", "rolls"), default="elbow-axes",
+                    help="armtrack: set the segment frames from the elbow's flexion and "
+                    "pronation axes fitted to the motion where the fit holds (default), or "
+                    "keep each sensor's x axis as its bone (rolls only)")
     tr.add_argument("--window", type=float, metavar="S",
                     help="track in windows writing S s of rows each, in bounded memory, with "
                     "the same result (default: the whole recording up to 75 min, windows "

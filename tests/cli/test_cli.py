@@ -74,6 +74,27 @@ def test_track_output_contract(dataset, tmp_path, capsys):
     assert 0 < np.abs(lagged.elbow_flexion - table.elbow_flexion).max() < 20
 
 
+@pytest.mark.parametrize("frames", ["elbow-axes", "rolls"])
+def test_track_segment_frames_option(tmp_path, frames):
+    """``--segment-frames rolls`` keeps the sensor axes as the bones; the default fits the
+    elbow's axes where that holds (a rotation task, sensors strapped off their bones)."""
+    from armtrack.simulate import Realism, simulate_task
+    from armtrack.tracking.pipeline import track
+
+    session = simulate_task("rotation", fs=25.0, seed=3, optical=False,
+                            realism=Realism.only("strap_tilt"))
+    path = bids.motion_path(tmp_path, "01", "rotation", "imu")
+    bids.write_motion(path, session.imu)
+    out = tmp_path / "track.tsv"
+    assert main(["track", str(path), "--out", str(out), "--upper-arm-length", "0.3",
+                 "--forearm-length", "0.26", "--segment-frames", frames, "--quiet"]) == 0
+    table = pd.read_csv(out, sep="\t")
+    expected = track(bids.read_motion(path), 0.3, 0.26, fit_axes=frames == "elbow-axes")
+    assert expected.info.alignment == ("elbow axes" if frames == "elbow-axes" else "rolls")
+    npt.assert_allclose(table.forearm_rotation, np.rad2deg(expected.forearm_rotation),
+                        atol=1e-4)
+
+
 def test_orientation_output(dataset, tmp_path):
     out = tmp_path / "q.tsv"
     assert main(["orientation", str(_imu(dataset)), "--point", "forearm", "--out", str(out)]) == 0
