@@ -21,8 +21,10 @@ window, the shoulder smoother's rest and quiet tests, second differences):
 Equal to whole-recording tracking to rounding (``tests/tracking/test_long_recordings.py``:
 under 1e-9 m and 1e-9 deg on realistic reaching, continuous shrugs, gaps, 6-D).  The
 paper's pipeline (``zhou2008``: strapdown integration and zero-phase filters from the
-start, the λ estimator's windows) is tracked whole.  Temporary files take about 0.12 GB per
-hour of a two-sensor 100 Hz recording (under 0.48 GB at most on 4 h, the output included).
+start, the λ estimator's windows) is tracked whole.  Temporary files took about 0.12 GB per
+hour of a two-sensor 100 Hz recording (under 0.48 GB at most on 4 h, the output included),
+measured before the shoulder rhythm's band-passed targets were kept too: they add 32 bytes
+a sample (by count: 0.012 GB an hour at 100 Hz).
 """
 
 from __future__ import annotations
