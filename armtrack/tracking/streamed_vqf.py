@@ -31,10 +31,18 @@ from collections.abc import Callable
 
 import numpy as np
 import vqf
-from scipy.signal import lfilter
 
 from armtrack.core.rotations import quat_cumulative_product, quat_multiply, quat_rotate
 from armtrack.tracking.row_store import RowStore
+
+
+def lfilter(*args, **kwargs):
+    """``scipy.signal.lfilter``, imported on first use: ``scipy.signal`` takes most of a
+    second to import, and ``armtrack track`` imports this module even for a recording it
+    tracks whole."""
+    from scipy.signal import lfilter as scipy_lfilter
+
+    return scipy_lfilter(*args, **kwargs)
 
 #: samples per chunk of every pass (small chunks stay in cache: 8192 rows took half the
 #: time of 65536 on 1 h at 100 Hz)
