@@ -9,10 +9,19 @@ from .arm import ArmGeometry, SensorMount, arm_state
 from .optical import MARKERS, OpticalSettings
 from .realism import EFFECTS, Realism
 from .sensors import ChannelErrors, ImuErrorModel, earth_field
-from .session import Session, demo_subjects, make_demo, simulate_task, truth_path, write_session
+from .session import (
+    Session,
+    demo_subjects,
+    make_demo,
+    random_geometry,
+    simulate_task,
+    truth_path,
+    write_session,
+)
 from .tasks import TASKS, TRACING, TracingError, task_trajectory
 
 __all__ = ["ArmGeometry", "SensorMount", "arm_state", "MARKERS", "OpticalSettings",
            "ChannelErrors", "ImuErrorModel", "earth_field", "Session", "demo_subjects",
-           "make_demo", "simulate_task", "truth_path", "write_session", "TASKS", "TRACING",
+           "make_demo", "random_geometry",
+           "simulate_task", "truth_path", "write_session", "TASKS", "TRACING",
            "TracingError", "task_trajectory", "EFFECTS", "Realism"]

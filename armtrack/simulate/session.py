@@ -280,26 +280,33 @@ def write_session(root: str | Path, subject: str, session: Session, *,
     return written
 
 
+def random_geometry(rng: np.random.Generator, digits: int | None = None) -> ArmGeometry:
+    """A subject drawn at random: segment lengths (upper arm 0.27-0.33 m, forearm
+    0.24-0.29 m), sensors 2-3 cm from the distal joint and 4-5 cm (upper arm) or 2.5-3.5 cm
+    (forearm) off the bone at any roll, any facing, the shoulder 1.0-1.1 m high.  Lengths
+    (m) rounded to ``digits`` when given (a participants.tsv's precision)."""
+    def length(low, high):
+        value = float(rng.uniform(low, high))
+        return value if digits is None else round(value, digits)
+
+    return ArmGeometry(
+        upper_arm_length=length(0.27, 0.33), forearm_length=length(0.24, 0.29),
+        upper_arm_sensor=SensorMount(distance_from_joint=length(0.02, 0.03),
+                                     skin_radius=length(0.04, 0.05),
+                                     roll=float(rng.uniform(-np.pi, np.pi))),
+        forearm_sensor=SensorMount(distance_from_joint=length(0.02, 0.03),
+                                   skin_radius=length(0.025, 0.035),
+                                   roll=float(rng.uniform(-np.pi, np.pi))),
+        facing=float(rng.uniform(-np.pi, np.pi)), shoulder_height=length(1.0, 1.1))
+
+
 def demo_subjects(seed: int = 2008, count: int = 4) -> dict[str, tuple[ArmGeometry, int]]:
     """``count`` demo subjects (``01``, ``02``, ...) with different segment lengths, sensor
     mounts and seeds; the first four are the demo's whatever ``count`` is."""
     rng = np.random.default_rng(seed)
     subjects = {}
     for i in range(count):
-        geometry = ArmGeometry(
-            upper_arm_length=round(float(rng.uniform(0.27, 0.33)), 3),
-            forearm_length=round(float(rng.uniform(0.24, 0.29)), 3),
-            upper_arm_sensor=SensorMount(
-                distance_from_joint=round(float(rng.uniform(0.02, 0.03)), 3),
-                skin_radius=round(float(rng.uniform(0.04, 0.05)), 3),
-                roll=float(rng.uniform(-np.pi, np.pi))),
-            forearm_sensor=SensorMount(
-                distance_from_joint=round(float(rng.uniform(0.02, 0.03)), 3),
-                skin_radius=round(float(rng.uniform(0.025, 0.035)), 3),
-                roll=float(rng.uniform(-np.pi, np.pi))),
-            facing=float(rng.uniform(-np.pi, np.pi)),
-            shoulder_height=round(float(rng.uniform(1.0, 1.1)), 3),
-        )
+        geometry = random_geometry(rng, digits=3)
         subjects[f"{i + 1:02d}"] = (geometry, int(rng.integers(0, 2**31)))
     return subjects
 

@@ -209,9 +209,7 @@ def hinge_heading_correction(upper_arm_segment: np.ndarray, forearm_segment: np.
         num = smooth_slowly(a * b, sigma)
         den = smooth_slowly(b * b, sigma)
         heading = heading - num / (den + HINGE_PRIOR)
-    turn = np.zeros((len(heading), 4))
-    turn[:, 0], turn[:, 3] = np.cos(0.5 * heading), np.sin(0.5 * heading)
-    return quat_multiply(turn, forearm_segment), heading
+    return quat_multiply(heading_turn(heading), forearm_segment), heading
 
 
 @dataclass
@@ -303,7 +301,7 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
                                          x_axis, fs)
     if not axes.plausible:
         return replace(calibration, axes=axes)
-    turn = _heading_turn(-axes.heading)
+    turn = heading_turn(-axes.heading)
     upper, fore = elbow_axes.segment_frames(axes, x_axis, upper_arm_sensor[:max(1, start)],
                                             quat_multiply(turn, forearm_sensor[:max(1, start)]))
     return replace(calibration, upper_arm_alignment=from_rotation(Rotation.from_matrix(upper)),
@@ -311,9 +309,13 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
                    forearm_heading=-axes.heading)
 
 
-def _heading_turn(angle: float) -> np.ndarray:
-    """Quaternion (4,) of a turn by ``angle`` (rad) about the world vertical."""
-    return np.array([np.cos(0.5 * angle), 0.0, 0.0, np.sin(0.5 * angle)])
+def heading_turn(angle) -> np.ndarray:
+    """Quaternions (..., 4) of turns by ``angle`` (rad, scalar or (...,)) about the world
+    vertical."""
+    half = 0.5 * np.asarray(angle, dtype=float)
+    turn = np.zeros(half.shape + (4,))
+    turn[..., 0], turn[..., 3] = np.cos(half), np.sin(half)
+    return turn
 
 
 def segments(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
@@ -323,7 +325,7 @@ def segments(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     if calibration.upper_arm_alignment is not None:
         fore = quat_multiply(forearm_sensor, calibration.forearm_alignment)
         if calibration.forearm_heading:
-            fore = quat_multiply(_heading_turn(calibration.forearm_heading), fore)
+            fore = quat_multiply(heading_turn(calibration.forearm_heading), fore)
         return quat_multiply(upper_arm_sensor, calibration.upper_arm_alignment), fore
     return (segment_orientation(upper_arm_sensor, calibration.upper_arm_roll),
             segment_orientation(forearm_sensor, calibration.forearm_roll))

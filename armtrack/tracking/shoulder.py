@@ -42,7 +42,7 @@ import warnings
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
-from scipy.ndimage import minimum_filter1d
+from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
 from armtrack.core.errors import ArmtrackWarning
 from armtrack.core.rotations import quat_axis, quat_rotate
@@ -413,8 +413,6 @@ def moving_shoulder(acceleration: np.ndarray, weight: np.ndarray, still_weight: 
     ``settings.motion_trust`` of ``still_weight``, the inverse variance with the arm not
     rotating): with the arm turning, the lever arms' errors would fake the speed.
     """
-    from scipy.ndimage import maximum_filter1d, uniform_filter1d
-
     velocity = np.cumsum(np.nan_to_num(acceleration), axis=0) / fs
     size = max(3, int(round(settings.motion_window * fs)) | 1)
     about_mean = velocity - uniform_filter1d(velocity, size, axis=0, mode="nearest")

@@ -23,7 +23,8 @@ import pandas as pd
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.geometry import rigid_transform
 from armtrack.io import bids
-from armtrack.simulate import ArmGeometry, SensorMount, simulate_task
+from armtrack.reports.summary import recording_errors
+from armtrack.simulate import random_geometry, simulate_task
 from armtrack.tracking import orientation, zhou2008
 from armtrack.tracking.pipeline import calibrate_lambda, lambda_regression, track
 from armtrack.validation.broad import broad_errors
@@ -41,16 +42,6 @@ PAPER = {  # Zhou et al. 2008, RMS: wrist / elbow cm, flexion / rotation deg
     "circle": {"wrist": 1.5},
     "rectangle": {"wrist": 1.2},
 }
-
-
-def random_geometry(rng: np.random.Generator) -> ArmGeometry:
-    return ArmGeometry(
-        upper_arm_length=rng.uniform(0.27, 0.33), forearm_length=rng.uniform(0.24, 0.29),
-        upper_arm_sensor=SensorMount(rng.uniform(0.02, 0.03), rng.uniform(0.04, 0.05),
-                                     rng.uniform(-np.pi, np.pi)),
-        forearm_sensor=SensorMount(rng.uniform(0.02, 0.03), rng.uniform(0.025, 0.035),
-                                   rng.uniform(-np.pi, np.pi)),
-        facing=rng.uniform(-np.pi, np.pi), shoulder_height=rng.uniform(1.0, 1.1))
 
 
 #: (label, tracking method, shoulder mode, λ orientation pipeline); "paper": the paper's
@@ -435,15 +426,12 @@ def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) 
 
 
 def _scored(result, truth) -> dict:
-    """The accuracy table's metrics: per-axis RMS after one rigid alignment (cm), angles."""
-    refs = {j: truth[[f"{j}_{a}" for a in "xyz"]].to_numpy() for j in ("wrist", "elbow",
-                                                                       "shoulder")}
-    est = {j: getattr(result, j) for j in refs}
-    transform = rigid_transform(np.vstack(list(est.values())), np.vstack(list(refs.values())))
-    row = {j: 100 * aligned_position_errors(est[j], refs[j], transform)["rms"] for j in refs}
-    row["flexion"] = rms(np.rad2deg(result.elbow_flexion) - truth.elbow_flexion)
-    row["rotation"] = rms(np.rad2deg(result.forearm_rotation) - truth.forearm_rotation)
-    return row
+    """The accuracy table's metrics (:func:`armtrack.reports.summary.recording_errors`):
+    per-axis RMS after one rigid alignment (cm), angles (deg)."""
+    errors = recording_errors(result, truth)
+    return {"wrist": errors["wrist_rms_cm"], "elbow": errors["elbow_rms_cm"],
+            "shoulder": errors["shoulder_rms_cm"], "flexion": errors["elbow_flexion_rms_deg"],
+            "rotation": errors["forearm_rotation_rms_deg"]}
 
 
 def human_motion(seeds: int) -> pd.DataFrame | None:

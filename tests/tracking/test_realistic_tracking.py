@@ -7,40 +7,15 @@ import warnings
 import numpy as np
 import pytest
 
-from armtrack.core.geometry import rigid_transform
-from armtrack.simulate import ArmGeometry, Realism, SensorMount, simulate_task
+from armtrack.reports.summary import recording_errors
+from armtrack.simulate import Realism, random_geometry, simulate_task
 from armtrack.tracking.pipeline import track
-from armtrack.validation.metrics import aligned_position_errors, rms
 
 FS = 25.0
 
 
-def _geometry(seed: int) -> ArmGeometry:
-    """A subject as the benchmark draws one (its random_geometry, same ranges)."""
-    rng = np.random.default_rng(1000 + seed)
-    return ArmGeometry(
-        upper_arm_length=rng.uniform(0.27, 0.33), forearm_length=rng.uniform(0.24, 0.29),
-        upper_arm_sensor=SensorMount(rng.uniform(0.02, 0.03), rng.uniform(0.04, 0.05),
-                                     rng.uniform(-np.pi, np.pi)),
-        forearm_sensor=SensorMount(rng.uniform(0.02, 0.03), rng.uniform(0.025, 0.035),
-                                   rng.uniform(-np.pi, np.pi)),
-        facing=rng.uniform(-np.pi, np.pi), shoulder_height=rng.uniform(1.0, 1.1))
-
-
-def _scored(result, truth) -> dict:
-    """Per-axis position RMS (cm) after one rigid alignment on all joints, angle RMS (deg)."""
-    joints = ("wrist", "elbow", "shoulder")
-    refs = {j: truth[[f"{j}_{a}" for a in "xyz"]].to_numpy() for j in joints}
-    est = {j: getattr(result, j) for j in joints}
-    transform = rigid_transform(np.vstack(list(est.values())), np.vstack(list(refs.values())))
-    row = {j: 100 * aligned_position_errors(est[j], refs[j], transform)["rms"] for j in joints}
-    row["flexion"] = rms(np.rad2deg(result.elbow_flexion) - truth.elbow_flexion)
-    row["rotation"] = rms(np.rad2deg(result.forearm_rotation) - truth.forearm_rotation)
-    return row
-
-
 def _both(task, realism, seed):
-    geometry = _geometry(seed)
+    geometry = random_geometry(np.random.default_rng(1000 + seed))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         session = simulate_task(task, geometry, fs=FS, seed=seed, optical=False,
@@ -62,8 +37,9 @@ def _both(task, realism, seed):
 ])
 def test_default_is_no_worse_than_plain_vqf(task, realism, seed):
     session, results = _both(task, realism, seed)
-    ours, theirs = (_scored(results[m], session.truth) for m in ("armtrack", "vqf"))
-    for metric in ("wrist", "elbow", "flexion", "rotation"):
+    ours, theirs = (recording_errors(results[m], session.truth) for m in ("armtrack", "vqf"))
+    for metric in ("wrist_rms_cm", "elbow_rms_cm", "elbow_flexion_rms_deg",
+                   "forearm_rotation_rms_deg"):
         # 2 % and a hundredth for the rounding of equal results
         assert ours[metric] <= 1.02 * theirs[metric] + 0.01, metric
 
@@ -88,7 +64,7 @@ def test_realistic_rotation_gains_from_the_fitted_axes():
     """Realistic rotation task (the matrix's strongest cell): the fitted elbow axes bring
     flexion and wrist well under plain VQF's."""
     session, results = _both("rotation", Realism.realistic(), 3)
-    ours, theirs = (_scored(results[m], session.truth) for m in ("armtrack", "vqf"))
+    ours, theirs = (recording_errors(results[m], session.truth) for m in ("armtrack", "vqf"))
     assert results["armtrack"].info.alignment == "elbow axes"
-    assert ours["flexion"] < 0.6 * theirs["flexion"]
-    assert ours["wrist"] < 0.6 * theirs["wrist"]
+    assert ours["elbow_flexion_rms_deg"] < 0.6 * theirs["elbow_flexion_rms_deg"]
+    assert ours["wrist_rms_cm"] < 0.6 * theirs["wrist_rms_cm"]
