@@ -48,7 +48,7 @@ def _cmd_simulate(args) -> int:
         session = simulate_task(args.task, geometry, fs=args.fs, noise=args.noise,
                                 seed=args.seed, duration=args.duration,
                                 optical=not args.no_optical,
-                                realism=Realism.profile(args.profile or "ideal"))
+                                realism=Realism.profile(args.profile or "ideal"), side=args.arm)
     except ValueError as exc:  # impossible geometry or duration for the task
         raise ArmtrackError(None, f"cannot simulate {args.task}: {exc}") from None
     return _write_simulated(args, session, "armtrack simulation", "armtrack simulate")
@@ -69,6 +69,7 @@ def _write_simulated(args, session, name: str, generated_by: str) -> int:
     lengths = session.info["measured_lengths_m"]  # tape measures in the realistic profile
     table.loc[args.subject, ["upper_arm_length", "forearm_length"]] = [
         lengths["upper_arm_length"], lengths["forearm_length"]]
+    table.loc[args.subject, "arm"] = session.info.get("side", "right")
     bids.write_participants(args.out, table)
     if not (Path(args.out) / "dataset_description.json").exists():
         bids.write_dataset_description(args.out, name, generated_by)
@@ -94,8 +95,9 @@ def _simulate_from_markers(args) -> int:
         raise ArmtrackError(None, "--from-markers needs --out DATASET")
     table = read_markers(args.from_markers)
     try:
-        session = simulate_from_markers(table, up=args.up, labels=_label_map(args.labels),
-                                        fs=args.fs, noise=args.noise, seed=args.seed)
+        session = simulate_from_markers(table, side=args.arm, up=args.up,
+                                        labels=_label_map(args.labels), fs=args.fs,
+                                        noise=args.noise, seed=args.seed)
     except ValueError as exc:
         raise ArmtrackError(args.from_markers, str(exc)) from None
     return _write_simulated(args, session, "armtrack simulation from markers",
@@ -115,14 +117,19 @@ def build_parser() -> argparse.ArgumentParser:
                      "period-mean samples, ...); ideal: none of it (default: realistic for "
                      "--demo, ideal for one --task)")
     sim.add_argument("--task", help="task to simulate")
-    sim.add_argument("--from-markers", metavar="FILE", help="synthesise the two IMUs from a "
-                     "right arm's optical markers (C3D, TRC, CODA TSV; task 'markers'): "
+    sim.add_argument("--from-markers", metavar="FILE", help="synthesise the two IMUs from an "
+                     "arm's optical markers (C3D, TRC, CODA TSV; task 'markers'): "
                      "acromion, epicondyles and styloids give the segments and the truth")
+    sim.add_argument("--arm", choices=("right", "left"), default="right",
+                     help="the arm simulated (default right); a left arm is the mirror "
+                     "image of the right, or, with --from-markers, built from that arm's "
+                     "markers (default labels ...L)")
     sim.add_argument("--up", default="z", help="with --from-markers: the lab's vertical axis "
                      "(x, y, z, -x, ...; default z)")
     sim.add_argument("--labels", metavar="landmark=LABEL,...", help="with --from-markers: "
                      "marker labels of acromion, lateral_epicondyle, medial_epicondyle, "
-                     "radial_styloid, ulnar_styloid (default AcromionR, ...)")
+                     "radial_styloid, ulnar_styloid (default AcromionR, ... or AcromionL, ... with "
+                     "--arm left)")
     sim.add_argument("--subject", default="01", help="subject label (default 01)")
     sim.add_argument("--out", metavar="DATASET", help="BIDS-Motion dataset folder")
     sim.add_argument("--fs", type=_positive, default=25.0, help="IMU rate, Hz (default 25)")

@@ -10,6 +10,7 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
+from armtrack.io.track_table import track_sidecar_path, write_track_sidecar
 from armtrack.io.tsv import write_array, write_frame
 from armtrack.tracking import pipeline as tracking
 from armtrack.tracking.orientation import RATE_TIMINGS
@@ -26,11 +27,12 @@ INCREMENTS_HELP = ("what orientation estimation is fed: rate (the sampled rate o
                    "has DeltaQ channels (Xsens devices), else rate")
 
 
-def _check_output(out: Path) -> Path:
+def _check_output(out: Path, sidecar: bool = False) -> Path:
     out = Path(out)
-    if out.exists():
-        raise ArmtrackError(out, "exists already; not overwritten (remove it or choose another "
-                            "--out)")
+    for path in (out, track_sidecar_path(out)) if sidecar else (out,):
+        if path.exists():
+            raise ArmtrackError(path, "exists already; not overwritten (remove it or choose "
+                                "another --out)")
     if out.parent and not out.parent.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
     return out
@@ -63,7 +65,10 @@ def _cmd_track(args) -> int:
         return _cmd_track_dataset(args)
     if not args.imu:
         raise ArmtrackError(None, "track needs an IMU recording, or --all --data DATASET")
-    out = _check_output(args.out)
+    if Path(args.out).suffix == ".json":
+        raise ArmtrackError(args.out, "the track table's --out must not end in .json (its "
+                            "sidecar is written beside it as .json)")
+    out = _check_output(args.out, sidecar=True)
     upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
                                            args.forearm_length)
     window = _window_of(args)
@@ -83,12 +88,15 @@ def _cmd_track(args) -> int:
                             increments=args.increments,
                             hinge_correction={"auto": None, "on": True,
                                               "off": False}[args.hinge_correction],
-                            fit_axes=args.segment_frames == "elbow-axes")
+                            fit_axes=args.segment_frames == "elbow-axes", side=args.arm)
     write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
+    sidecar = write_track_sidecar(out, result.info.sidecar())
     if not args.quiet:
-        print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) "
-              f"with {args.method}: {out}")
+        print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) of a "
+              f"{result.info.side} arm with {args.method}: {out} ({sidecar.name})")
     return 0
+
+
 
 
 def _window_of(args) -> float | str | None:
@@ -142,11 +150,19 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float)
         rate_timing=args.rate_timing, increments=args.increments,
         hinge_correction={"auto": None, "on": True, "off": False}[args.hinge_correction],
         window=None if window == "auto" else window, progress=not args.quiet,
-        fit_axes=args.segment_frames == "elbow-axes")
-    rows = _write_blocks(out, tracking.TRACK_COLUMNS,
-                         (result.to_array() for result in results))
+        fit_axes=args.segment_frames == "elbow-axes", side=args.arm)
+    last = []
+
+    def blocks():
+        for result in results:
+            last[:] = [result.info]
+            yield result.to_array()
+
+    rows = _write_blocks(out, tracking.TRACK_COLUMNS, blocks())
+    sidecar = write_track_sidecar(out, last[0].sidecar())
     if not args.quiet:
-        print(f"tracked {rows} samples in windows with {args.method}: {out}")
+        print(f"tracked {rows} samples of a {last[0].side} arm in windows with "
+              f"{args.method}: {out} ({sidecar.name})")
     return 0
 
 
@@ -264,6 +280,9 @@ def add_commands(sub) -> None:
                     help="armtrack: set the segment frames from the elbow's flexion and "
                     "pronation axes fitted to the motion where the fit holds (default), or "
                     "keep each sensor's x axis as its bone (rolls only)")
+    tr.add_argument("--arm", choices=("right", "left"),
+                    help="the arm tracked (default: the recording's sidecar field TrackedArm "
+                    "or participants.tsv column arm, else right with a warning)")
     tr.add_argument("--window", type=float, metavar="S",
                     help="track in windows writing S s of rows each, in bounded memory, with "
                     "the same result (default: the whole recording up to 75 min, windows "

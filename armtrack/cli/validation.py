@@ -35,7 +35,8 @@ def _cmd_validate(args) -> int:
     result = validate(read_track_table(args.tracked), read_markers(args.reference),
                       direct=direct,
                       labels=_mapping(args.labels, "--labels"), test=args.test,
-                      shoulder_centre=args.shoulder_centre, max_lag=args.max_lag)
+                      shoulder_centre=args.shoulder_centre, max_lag=args.max_lag,
+                      side=args.arm)
     written = write_validation(result, args.out, figures=not args.no_figures)
     print(result.positions.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
     if len(result.angles):
@@ -103,6 +104,8 @@ def add_commands(sub) -> None:
                      default="acromion")
     val.add_argument("--test", help="name of the test in the tables (default: the task)")
     val.add_argument("--max-lag", type=float, default=3.0, help="clock search window, s")
+    val.add_argument("--arm", choices=("right", "left"), help="the arm the markers are on "
+                     "(default: what the track table's JSON sidecar says, else right)")
     val.add_argument("--no-figures", action="store_true")
     val.add_argument("--out", required=True, metavar="DIR")
     val.set_defaults(func=_cmd_validate)

@@ -60,6 +60,22 @@ class MarkerTable:
         return self.positions[label]
 
 
+
+def mirror_markers(table: MarkerTable, axis: int) -> MarkerTable:
+    """The mirror image of a marker recording: lab axis ``axis`` (0, 1 or 2) negated.
+
+    With a horizontal ``axis`` the mirror plane is vertical, and a right arm's markers become
+    those of a left arm moving as its mirror image (a person's sides are mirror images);
+    labels are kept, so a right arm's labels then name the left arm's landmarks.
+    """
+    if axis not in (0, 1, 2):
+        raise ValueError(f"axis must be 0, 1 or 2, got {axis!r}")
+    flip = np.ones(3)
+    flip[axis] = -1.0
+    return MarkerTable(table.sampling_frequency,
+                       {k: np.asarray(v, dtype=float) * flip for k, v in table.positions.items()},
+                       source=table.source, metadata=dict(table.metadata))
+
 def _unit_factor(unit: str, source) -> float:
     key = unit.strip().lower()
     if key not in _LENGTH_UNITS:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +29,8 @@ class TrackedArm:
         rad; None where the table has no such column.
     source : str or None
         The file it came from, for messages and the test name.
+    side : str or None
+        ``right`` or ``left`` as the table's JSON sidecar says, None without one.
     """
 
     time: np.ndarray
@@ -37,10 +40,12 @@ class TrackedArm:
     elbow_flexion: np.ndarray | None = None
     forearm_rotation: np.ndarray | None = None
     source: str | None = None
+    side: str | None = None
 
 
 def read_track_table(path: str | Path) -> TrackedArm:
-    """Read a TSV written by ``armtrack track`` (positions m, angles deg -> rad).
+    """Read a TSV written by ``armtrack track`` (positions m, angles deg -> rad), and the arm
+    its JSON sidecar names.
 
     Errors (ArmtrackError naming the file): missing, unparsable, lacking the time or
     position columns, a time column that does not increase.
@@ -68,4 +73,32 @@ def read_track_table(path: str | Path) -> TrackedArm:
                       **{j: table[[f"{j}_{a}" for a in "xyz"]].to_numpy(dtype=float)
                          for j in JOINTS},
                       elbow_flexion=angle("elbow_flexion"),
-                      forearm_rotation=angle("forearm_rotation"), source=str(path))
+                      forearm_rotation=angle("forearm_rotation"), source=str(path),
+                      side=_sidecar_side(path))
+
+
+def _sidecar_side(table: Path) -> str | None:
+    """The arm the table's JSON sidecar names (``TrackedArm``), None without one."""
+    sidecar = track_sidecar_path(table)
+    if not sidecar.exists():
+        return None
+    try:
+        side = json.loads(sidecar.read_text(encoding="utf-8")).get("TrackedArm")
+    except (json.JSONDecodeError, AttributeError):
+        raise ArmtrackError(sidecar, "not a JSON object") from None
+    if side not in (None, "right", "left"):
+        raise ArmtrackError(sidecar, f"TrackedArm {side!r} is neither left nor right")
+    return side
+
+
+def track_sidecar_path(table: str | Path) -> Path:
+    """The JSON beside a track table: ``OUT.json`` for ``OUT.tsv``."""
+    return Path(table).with_suffix(".json")
+
+
+def write_track_sidecar(table: str | Path, fields: dict) -> Path:
+    """Write ``fields`` (which arm the table describes and how it was tracked, e.g.
+    ``TrackInfo.sidecar()``) as the JSON beside the track table; returns its path."""
+    sidecar = track_sidecar_path(table)
+    sidecar.write_text(json.dumps(fields, indent=2) + "\n", encoding="utf-8")
+    return sidecar

@@ -148,6 +148,7 @@ def step_track(dataset, subject, task, method, out_dir) -> TrackStep:
                "upper-arm sensor roll (deg)": round(float(np.rad2deg(info.upper_arm_roll)), 2),
                "forearm sensor roll (deg)": round(float(np.rad2deg(info.forearm_roll)), 2),
                "upper-arm roll found from": info.roll_source,
+               "arm": info.side,
                "segment frames from": info.alignment,
                "largest heading correction (deg)":
                    round(float(np.rad2deg(info.max_heading_correction)), 2),

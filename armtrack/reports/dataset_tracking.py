@@ -13,6 +13,7 @@ from pathlib import Path
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
+from armtrack.io.track_table import track_sidecar_path, write_track_sidecar
 from armtrack.io.tsv import write_array
 from armtrack.reports.cluster import TaskOutcome, run_tasks
 from armtrack.reports.summary import subject_lambda, track_for_tables
@@ -64,9 +65,10 @@ def plan(dataset: str | Path, out: str | Path, method: str,
         pairs = tuple((str(f), str(out / f"sub-{subject}" / output_name(f, method)))
                       for f in files)
         for _, target in pairs:
-            if Path(target).exists():
-                raise ArmtrackError(target, "exists already; not overwritten (remove it or "
-                                    "choose another --out)")
+            for path in (Path(target), track_sidecar_path(target)):
+                if path.exists():
+                    raise ArmtrackError(path, "exists already; not overwritten (remove it or "
+                                        "choose another --out)")
         jobs.append(SubjectJob(str(dataset), subject, pairs, method))
     if not any(job.recordings for job in jobs):
         raise ArmtrackError(dataset, "no IMU recordings (*_tracksys-imu_motion.tsv) found")
@@ -87,6 +89,7 @@ def track_subject(job: SubjectJob) -> list[str]:
         result = track_for_tables(recording, lengths, job.method, lam, task)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
         write_array(Path(target), result.to_array(), tracking.TRACK_COLUMNS)
+        write_track_sidecar(target, result.info.sidecar())
         written.append(target)
     return written
 

@@ -9,9 +9,12 @@ The arm's segments come from anatomical markers (right or left arm):
   the elbow, so it moves with the scapula as the acromion does;
 - upper arm frame: x from shoulder to elbow, z towards the lateral epicondyle (made normal to
   x), y = z x x; forearm frame: x from elbow to wrist, y towards the radial styloid (thumb
-  side; normal to x), z = x x y.  These are the package's segment frames (in the start pose
-  with the forearm neutral, y anterior and z lateral).  A right arm only, for now: armtrack
-  tracks a right arm.
+  side; normal to x) on a right arm and away from it on a left arm, z = x x y.  These are
+  the package's segment frames: on a right arm y anterior and z lateral in the start pose
+  with the forearm neutral; on a left arm z lateral and y posterior
+  (:mod:`armtrack.core.mirror`).  Each side's frames are built from its own markers, not by
+  mirroring the other's, and a left arm's forearm rotation is given the right arm's sign
+  (the twist negated), so a pronation reads the same on both sides.
 
 The markers are low-passed (``MARKER_LOWPASS_HZ``, zero phase: marker noise would otherwise
 dominate the second derivative) and interpolated by quintic splines onto an internal 1 kHz
@@ -36,8 +39,10 @@ from scipy.interpolate import make_interp_spline
 from scipy.spatial.transform import Rotation
 
 from armtrack.core.errors import ArmtrackError
+from armtrack.core.mirror import BODY_MIRROR, WORLD_MIRROR
 from armtrack.core.rotations import from_rotation
 from armtrack.io import bids
+from armtrack.io.arm_side import SIDE_FIELD
 from armtrack.io.markers import MarkerTable
 
 from .arm import START_POSE, SensorMount
@@ -140,9 +145,6 @@ def arm_from_markers(table: MarkerTable, *, side: str = "right", up: str = "z",
     """
     from armtrack.core.signals import lowpass
 
-    if side != "right":
-        raise ArmtrackError(table.source or "markers", "only a right arm can be synthesised "
-                            "so far (armtrack tracks a right arm)")
     names = landmark_labels(side, labels)
     missing = [f"{k} ({v})" for k, v in names.items() if v not in table.positions]
     if missing:
@@ -174,20 +176,29 @@ def arm_from_markers(table: MarkerTable, *, side: str = "right", up: str = "z",
     z_ua = _unit_normal_to(at["lateral_epicondyle"] - at["medial_epicondyle"], x_ua)
     upper = np.stack([x_ua, np.cross(z_ua, x_ua), z_ua], axis=2)
     x_fa = _unit(wrist - elbow)
-    y_fa = _unit_normal_to(at["radial_styloid"] - at["ulnar_styloid"], x_fa)
+    thumb = 1.0 if side == "right" else -1.0  # a left forearm's y points away from it
+    y_fa = _unit_normal_to(thumb * (at["radial_styloid"] - at["ulnar_styloid"]), x_fa)
     fore = np.stack([x_fa, y_fa, np.cross(x_fa, y_fa)], axis=2)
-    _calibration_start(time, shoulder, elbow, wrist, upper, fore)
+    _calibration_start(time, shoulder, elbow, wrist, upper, fore, start_pose_of(side))
     return MarkerArm(time, shoulder, elbow, wrist, upper, fore)
 
 
-def _calibration_start(time, shoulder, elbow, wrist, upper, fore) -> None:
-    """Replace the still start (in place) by the start pose and the move into the first pose.
+def start_pose_of(side: str) -> np.ndarray:
+    """``world_from_segment`` (3, 3) of the start pose facing world y: the simulator's right
+    arm's, or its mirror image ``M R D`` for a left arm (:mod:`armtrack.core.mirror`)."""
+    if side == "right":
+        return START_POSE
+    return np.diag(WORLD_MIRROR) @ START_POSE @ np.diag(BODY_MIRROR)
 
-    The start pose faces the way the upper arm's lateral axis points in the first pose."""
+
+def _calibration_start(time, shoulder, elbow, wrist, upper, fore, pose) -> None:
+    """Replace the still start (in place) by the start pose ``pose`` (3, 3), turned about the
+    vertical to face the way the upper arm's lateral axis points in the first pose, and the
+    move into the first pose."""
     first = int(np.searchsorted(time, START_STILL))  # the recording's first pose from here
     lateral = upper[first, :, 2]
-    facing = np.arctan2(lateral[1], lateral[0])
-    start_pose = Rotation.from_euler("z", facing) * Rotation.from_matrix(START_POSE)
+    facing = np.arctan2(lateral[1], lateral[0]) - np.arctan2(pose[1, 2], pose[0, 2])
+    start_pose = Rotation.from_euler("z", facing) * Rotation.from_matrix(pose)
     u = np.clip((time[:first] - CALIBRATION_POSE) / TRANSITION, 0.0, 1.0)
     share = 10 * u**3 - 15 * u**4 + 6 * u**5  # minimum jerk: zero rate at both ends
     upper_length = np.linalg.norm(elbow[first] - shoulder[first])
@@ -302,6 +313,8 @@ def simulate_from_markers(table: MarkerTable, *, side: str = "right", up: str = 
         for k, axis in enumerate("xyz"):
             truth[f"{joint}_{axis}"] = values[:, k]
     flexion, rotation = _relative_angles(arm.upper_arm[pick], arm.forearm[pick])
+    if side == "left":  # the right arm's sign: the mirror image's twist
+        rotation = -rotation
     truth["elbow_flexion"] = np.rad2deg(flexion)
     truth["forearm_rotation"] = np.rad2deg(rotation - rotation[0])
     for column in ("shoulder_plane_of_elevation", "shoulder_elevation",
@@ -314,7 +327,7 @@ def simulate_from_markers(table: MarkerTable, *, side: str = "right", up: str = 
         metadata={"Manufacturer": "armtrack simulator", "ManufacturersModelName": "MT9B-like",
                   "TaskDescription": f"IMUs synthesised from the markers of {table.source}",
                   "TrackedPointsCount": 2, "SoftwareFilters": "n/a",
-                  bids.SAMPLE_TIMING_FIELD: "instant"})
+                  bids.SAMPLE_TIMING_FIELD: "instant", SIDE_FIELD: side})
     info = {"task": "markers", "source": str(table.source), "side": side, "up": up,
             "seed": seed, "noise": noise, "imu_sampling_frequency": fs,
             "measured_lengths_m": {"upper_arm_length": upper_length,

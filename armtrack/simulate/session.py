@@ -10,9 +10,10 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
+from armtrack.core import mirror
 from armtrack.core.errors import ArmtrackError
 from armtrack.core.rotations import from_rotation
-from armtrack.io import bids
+from armtrack.io import arm_side, bids
 
 from .arm import ArmGeometry, SensorMount, arm_state, isb_shoulder_angles
 from .increments import orientation_increments, velocity_increments
@@ -72,7 +73,7 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
                   error_models: dict[str, ImuErrorModel] | None = None,
                   tracing: TracingError | None = TRACING,
                   sample_timing: str = "instant", realism: Realism | None = None,
-                  increments: bool = False) -> Session:
+                  increments: bool = False, side: str = "right") -> Session:
     """Simulate one task for one subject.
 
     Parameters
@@ -111,11 +112,16 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         Also record the device's own increments per sample, as an Xsens MTi reports them
         (DeltaQ and DeltaV, :mod:`armtrack.simulate.increments`), with the same sensor errors
         as the row's rate and specific force.
+    side : {"right", "left"}
+        The arm.  A left arm is the mirror image of the right arm the same arguments give
+        (:func:`mirrored_session`): a person's two sides are mirror images, and every effect
+        of the realistic profile is drawn from a distribution the mirror leaves unchanged.
 
     Returns
     -------
     Session
     """
+    side = arm_side.check_side(side, "simulate")
     if sample_timing not in ("instant", "interval"):
         raise ValueError(f"unknown sample timing {sample_timing!r} (instant or interval)")
     geometry = geometry or ArmGeometry()
@@ -194,11 +200,13 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         sampling_frequency=float(fs), points=points, task=task, tracking_system="imu",
         metadata={"Manufacturer": "armtrack simulator", "ManufacturersModelName": "MT9B-like",
                   "TaskDescription": f"simulated {task}", "TrackedPointsCount": 2,
-                  "SoftwareFilters": "n/a", bids.SAMPLE_TIMING_FIELD: sample_timing})
+                  "SoftwareFilters": "n/a", bids.SAMPLE_TIMING_FIELD: sample_timing,
+                  arm_side.SIDE_FIELD: "right"})
 
     lengths = measured_lengths(true_geometry, realism, extra[1])
     info = {
-        "task": task, "seed": seed, "noise": noise, "imu_sampling_frequency": fs,
+        "task": task, "side": "right", "seed": seed, "noise": noise,
+        "imu_sampling_frequency": fs,
         "realism": realism.name, "sample_timing": sample_timing,
         "measured_lengths_m": {"upper_arm_length": lengths[0], "forearm_length": lengths[1]},
         "geometry": {**asdict(geometry)},
@@ -231,7 +239,40 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
             "lab_from_world_translation_m": np.asarray(settings.lab_translation).tolist(),
             "marker_noise_m": settings.marker_noise, "soft_tissue_m": settings.soft_tissue,
         }
-    return Session(imu=imu, optical=optical_recording, truth=truth_frame, info=info)
+    session = Session(imu=imu, optical=optical_recording, truth=truth_frame, info=info)
+    return mirrored_session(session) if side == "left" else session
+
+
+def mirrored_session(session: Session) -> Session:
+    """The session of the mirror-image arm (a right arm's as a left arm's, and back).
+
+    Everything is mirrored as :mod:`armtrack.core.mirror` defines it: the IMUs' signals, the
+    truth's joint centres (world) and sensor orientations, the optical markers in the lab
+    (its x negated; the lab is y up, so a vertical mirror plane).  The truth's angles stay:
+    they are defined on the right arm for either side (Wu et al. 2005).
+    """
+    side = "left" if session.info.get("side", "right") == "right" else "right"
+    imu = arm_side.mirror_recording(session.imu)
+    imu.metadata[arm_side.SIDE_FIELD] = side
+    truth = session.truth.copy()
+    for joint in ("wrist", "elbow", "shoulder"):
+        columns = [f"{joint}_{axis}" for axis in "xyz"]
+        truth[columns] = mirror.mirror_positions(truth[columns].to_numpy())
+    for sensor in SENSORS:
+        columns = [f"{sensor}_q{c}" for c in "wxyz"]
+        truth[columns] = mirror.mirror_orientations(truth[columns].to_numpy())
+    info = {**session.info, "side": side}
+    optical = None
+    if session.optical is not None:
+        optical = arm_side.mirror_recording(session.optical)
+        lab = np.diag(mirror.WORLD_MIRROR)  # the lab's x negated
+        rotation = np.asarray(info["optical"]["lab_from_world_rotation"])
+        translation = np.asarray(info["optical"]["lab_from_world_translation_m"])
+        info["optical"] = {**info["optical"],
+                           "lab_from_world_rotation": (lab @ rotation @ np.diag(
+                               mirror.WORLD_MIRROR)).tolist(),
+                           "lab_from_world_translation_m": (lab @ translation).tolist()}
+    return Session(imu=imu, optical=optical, truth=truth, info=info)
 
 
 #: instants averaged over each sample period for period-mean samples
@@ -311,10 +352,17 @@ def demo_subjects(seed: int = 2008, count: int = 4) -> dict[str, tuple[ArmGeomet
     return subjects
 
 
+def demo_side(subject: str) -> str:
+    """The demo subject's arm: even-numbered subjects (02, 04, ...) are left arms, as half
+    of the patients' affected arms are."""
+    return "left" if int(subject) % 2 == 0 else "right"
+
+
 def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
               overwrite: bool = False, progress: bool = False,
               profile: str = "realistic", n_subjects: int = 4) -> Path:
-    """Generate the demo dataset (4 subjects x all tasks, IMU + optical + truth).
+    """Generate the demo dataset (4 subjects x all tasks, IMU + optical + truth; subjects 02
+    and 04 are left arms, :func:`demo_side`).
 
     ``profile`` is ``realistic`` (every effect of :mod:`armtrack.simulate.realism`, the
     lengths in participants.tsv tape-measured; the default, as people and sensors are) or
@@ -333,7 +381,8 @@ def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
                 for s, (g, seed) in chosen.items()}
     participants = pd.DataFrame(
         {"upper_arm_length": [measured[s][0] for s in chosen],
-         "forearm_length": [measured[s][1] for s in chosen]},
+         "forearm_length": [measured[s][1] for s in chosen],
+         arm_side.SIDE_COLUMN: [demo_side(s) for s in chosen]},
         index=list(chosen))
     bids.write_participants(root, participants)
     derivative = root / "derivatives" / "simulation"
@@ -350,6 +399,6 @@ def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
     for subject, task in iterator:
         geometry, seed = chosen[subject]
         session = simulate_task(task, geometry, fs=fs, seed=seed + TASKS.index(task),
-                                realism=realism)
+                                realism=realism, side=demo_side(subject))
         write_session(root, subject, session, overwrite=overwrite)
     return root

@@ -29,15 +29,16 @@ a sample (by count: 0.012 GB an hour at 100 Hz).
 
 from __future__ import annotations
 
+import itertools
 import warnings
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from armtrack.core import signals
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.io import bids
+from armtrack.io import arm_side, bids
 from armtrack.tracking import (
     calibration,
     elbow_axes,
@@ -305,7 +306,8 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
                   increments: str | None = None, hinge_correction: bool | None = None,
                   window: float | None = None, margin: float | None = None,
                   progress: bool = False, directory=None,
-                  fit_axes: bool = True) -> Iterator[whole.TrackResult]:
+                  fit_axes: bool = True, side: str | None = None
+                  ) -> Iterator[whole.TrackResult]:
     """Track a long recording window by window, in bounded memory.
 
     Parameters
@@ -314,9 +316,9 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
         The recording's consecutive chunks (:func:`armtrack.io.bids.iter_motion`); the first
         holds the static start.
     upper_arm_length, forearm_length, method, shoulder_mode, rate_timing, increments, \
-hinge_correction, fit_axes
+hinge_correction, fit_axes, side
         As :func:`armtrack.tracking.pipeline.track` (methods :data:`METHODS`, shoulder
-        ``estimate`` or ``fixed``).
+        ``estimate`` or ``fixed``; the side named by the first chunk when not given).
     window : float, optional
         s of rows each window writes (default :data:`WINDOW_DURATION`, or
         :data:`HINGE_WINDOW_DURATION` with the heading correction).
@@ -334,6 +336,23 @@ hinge_correction, fit_axes
         Consecutive rows, one window (or one long gap) at a time; ``info`` describes those
         rows (the calibration is the whole recording's).
     """
+    chunks = iter(chunks)
+    first = next(chunks, None)
+    arm = "right" if first is None else arm_side.side_of(first, side)
+    chunks = itertools.chain([] if first is None else [first], chunks)
+    if arm == "left":  # tracked as its mirror image, a right arm (pipeline.track)
+        chunks = (arm_side.mirror_recording(chunk) for chunk in chunks)
+    for result in _track_right_arm(chunks, upper_arm_length, forearm_length, method,
+                                   shoulder_mode, rate_timing, increments, hinge_correction,
+                                   window, margin, progress, directory, fit_axes):
+        result = replace(result, info=replace(result.info, side=arm))
+        yield result.mirrored() if arm == "left" else result
+
+
+def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_mode,
+                     rate_timing, increments, hinge_correction, window, margin, progress,
+                     directory, fit_axes) -> Iterator[whole.TrackResult]:
+    """:func:`track_windows` of a right arm's chunks."""
     mode = shoulder_mode or whole.DEFAULT_SHOULDER.get(method, "estimate")
     _check_options("recording", method, mode)
     stored = store_recording(chunks, increments=increments, rate_timing=rate_timing,

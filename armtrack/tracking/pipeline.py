@@ -25,20 +25,23 @@ Shoulder translation (see :mod:`armtrack.tracking.shoulder`): armtrack's smoothe
 held still where the path explains none of it), the paper's λ estimator for ``zhou2008``
 (needs a λ calibration), or held fixed.  Positions are in
 world axes (ENU with a magnetometer) with the origin at the start position of the shoulder.
+
+Either arm: a left arm is tracked as its mirror image, a right arm, and the result mirrored
+back (:mod:`armtrack.core.mirror`, as Wu et al. 2005 recommend for left shoulders).
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from armtrack.core import signals
+from armtrack.core import mirror, signals
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.io import bids
+from armtrack.io import arm_side, bids
 from armtrack.tracking import (
     calibration,
     elbow_axes,
@@ -96,6 +99,10 @@ class TrackInfo:
         How the rates were read: ``interval`` or ``instant``.
     increments : str
         What the orientation filter was fed (:data:`INCREMENT_SOURCES`).
+    side : str
+        The arm tracked, ``right`` or ``left`` (:mod:`armtrack.io.arm_side`).  A left arm
+        is tracked as its mirror image (:mod:`armtrack.core.mirror`): the rolls, elbow axes
+        and shoulder fits describe that right arm.
     """
 
     method: str
@@ -112,6 +119,7 @@ class TrackInfo:
     rate_timing: str = "interval"
     increments: str = "rate"
     elbow_axes: elbow_axes.ElbowAxes | None = None
+    side: str = "right"
 
     @property
     def alignment(self) -> str:
@@ -124,6 +132,15 @@ class TrackInfo:
         """The largest fraction of the shoulder's acceleration a stretch's rhythm explains
         (NaN unless the smoother ran)."""
         return max((f.rhythm.fit for f in self.shoulder_fits), default=float("nan"))
+
+    def sidecar(self) -> dict:
+        """What a track table's JSON sidecar says of it: the arm and how it was tracked."""
+        return {"TrackedArm": self.side, "Method": self.method, "Shoulder": self.shoulder,
+                "SegmentFrames": self.alignment, "RateTiming": self.rate_timing,
+                "Increments": self.increments,
+                "AnglesNote": "forearm_rotation and the ISB shoulder angles mean the same "
+                              "movement on either side (a left arm's are those of its mirror "
+                              "image, as Wu et al. 2005 recommend)"}
 
     @property
     def max_heading_correction(self) -> float:
@@ -143,11 +160,14 @@ class TrackResult:
     wrist, elbow, shoulder : ndarray (N, 3)
         m, world axes, origin at the start shoulder.
     elbow_flexion, forearm_rotation : ndarray (N,)
-        rad.
+        rad; the forearm's rotation has the right arm's sign on either side (a left arm's
+        is its mirror image's), so a pronation has the same sign on both.
     shoulder_angles : ndarray (N, 3)
-        ISB plane of elevation, elevation, axial rotation, rad.
+        ISB plane of elevation, elevation, axial rotation, rad; for a left arm those of its
+        mirror image, as Wu et al. 2005 recommend, so they mean the same on both sides.
     upper_arm, forearm : ndarray (N, 4)
-        Segment orientations, ``world_from_segment`` quaternions.
+        Segment orientations, ``world_from_segment`` quaternions (a left arm's segment
+        frames: x distal, z lateral, y posterior in the start pose; :mod:`armtrack.core.mirror`).
     interpolated : ndarray (N,) bool
         Rows whose IMU samples were interpolated over a short gap.
     info : TrackInfo
@@ -165,6 +185,22 @@ class TrackResult:
     forearm: np.ndarray
     interpolated: np.ndarray
     info: TrackInfo
+
+    @property
+    def side(self) -> str:
+        """The arm tracked, ``right`` or ``left``."""
+        return self.info.side
+
+    def mirrored(self) -> TrackResult:
+        """The result of the mirror-image arm (:mod:`armtrack.core.mirror`): positions and
+        segment orientations mirrored, the heading correction's sense reversed, angles kept
+        (they are defined on the right arm for either side)."""
+        info = replace(self.info, heading_correction=-self.info.heading_correction)
+        return replace(self, wrist=mirror.mirror_positions(self.wrist),
+                       elbow=mirror.mirror_positions(self.elbow),
+                       shoulder=mirror.mirror_positions(self.shoulder),
+                       upper_arm=mirror.mirror_orientations(self.upper_arm),
+                       forearm=mirror.mirror_orientations(self.forearm), info=info)
 
     def to_array(self) -> np.ndarray:
         """The ``armtrack track`` table as (N, 16) floats, columns :data:`TRACK_COLUMNS`.
@@ -380,7 +416,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
           rate_timing: str | None = None,
           paper_reading: zhou2008.PaperReading | None = None,
           increments: str | None = None, hinge_correction: bool | None = None,
-          fit_axes: bool = True) -> TrackResult:
+          fit_axes: bool = True, side: str | None = None) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -420,11 +456,18 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         module docstring); the chosen readings by default.  The paper itself gives wrist and
         elbow in the shoulder-originated frame where the shoulder is held still (reaching,
         rotation, designed paths): ``shoulder_mode="fixed"`` reproduces that protocol.
+    side : {"right", "left"}, optional
+        The arm; by default the one the recording's sidecar or participants.tsv names, else
+        right with a warning (:func:`armtrack.io.arm_side.side_of`).  A left arm is tracked
+        as its mirror image (:mod:`armtrack.core.mirror`) and the result mirrored back.
 
     Returns
     -------
     TrackResult
     """
+    arm = arm_side.side_of(recording, side)
+    if arm == "left":
+        recording = arm_side.mirror_recording(recording)
     source = str(recording.path or "recording")
     if method not in METHODS:
         raise ArmtrackError(None, f"unknown method {method!r} (known: {', '.join(METHODS)})")
@@ -502,7 +545,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     interpolated = np.zeros(n, dtype=bool)
     for report in reports.values():
         interpolated |= report.filled
-    return TrackResult(
+    result = TrackResult(
         time=recording.time, wrist=wrist, elbow=elbow, shoulder=shoulder_path, **angles,
         upper_arm=upper, forearm=fore, interpolated=interpolated,
         info=TrackInfo(method=method, shoulder=mode, upper_arm_roll=float(calib.upper_arm_roll),
@@ -511,8 +554,10 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        shoulder_weight=shoulder_weight, shoulder_rest=shoulder_rest,
                        shoulder_fits=fits,
                        long_gaps_s=[g for r in reports.values() for g in r.long_gaps],
-                       rate_timing=timing, increments=feed, elbow_axes=calib.axes),
+                       rate_timing=timing, increments=feed, elbow_axes=calib.axes,
+                       side=arm),
     )
+    return result.mirrored() if arm == "left" else result
 
 
 def segment_lengths(motion_tsv: Path, upper_arm_length: float | None,

@@ -9,7 +9,8 @@ Offsets (documented approximations for adults; use a functional centre where pos
 
 - wrist centre: the marker itself (placed midway between the styloids);
 - elbow centre: ``EPICONDYLE_OFFSET`` (3 cm, about half the epicondylar width) medial of
-  the lateral epicondyle marker, along the elbow's flexion axis;
+  the lateral epicondyle marker, along the elbow's flexion axis (which points laterally:
+  ``upper arm x forearm`` on a right arm, its opposite on a left arm);
 - shoulder (humeral head) centre: ``ACROMION_OFFSET`` from the acromion marker in the trunk
   frame, 4 cm below and 1 cm medial; or :func:`functional_centre`, a least-squares sphere fit
   to humerus markers moving about a still shoulder (the idea of SCoRE with one segment's
@@ -64,7 +65,8 @@ def _fill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 def trunk_frame(table: MarkerTable, labels: dict | None = None,
                 start: int | None = None) -> np.ndarray:
-    """Trunk axes in the optical frame, (3, 3) columns lateral (right), anterior, up.
+    """Trunk axes in the optical frame, (3, 3) columns lateral (the arm's side), lateral x
+    up (anterior for a right arm, posterior for a left), up.
 
     Up from the chair markers (bottom to top).  Lateral, made horizontal: the upper-arm
     wand's direction in the start pose (first ``start`` frames, arm hanging, wand on the
@@ -139,7 +141,7 @@ def functional_centre(table: MarkerTable, labels: dict | None = None) -> np.ndar
 
 def joint_centres(table: MarkerTable, labels: dict | None = None, *,
                   direct: dict | None = None, shoulder: str = "acromion",
-                  start: int | None = None) -> JointCentres:
+                  start: int | None = None, side: str = "right") -> JointCentres:
     """Wrist, elbow and shoulder centres from markers.
 
     Parameters
@@ -154,9 +156,12 @@ def joint_centres(table: MarkerTable, labels: dict | None = None, *,
         Shoulder from the acromion with the documented offset, or the sphere fit.
     start : int, optional
         Frames of the static start pose (for the trunk's lateral axis).
+    side : {"right", "left"}
+        The arm the markers are on (the side the epicondyle marker is lateral to).
     """
     labels = {**DEFAULT_LABELS, **(labels or {})}
     source = table.source or "markers"
+    lateral = _lateral_sign(side)
     if direct:
         missing = {"wrist", "elbow", "shoulder"} - set(direct)
         if missing:
@@ -183,11 +188,19 @@ def joint_centres(table: MarkerTable, labels: dict | None = None, *,
     # the axis through the epicondyle is biased by the offset itself: refine the centre
     elbow = epicondyle
     for _ in range(4):
-        axis = flexion_axis(shoulder_path, elbow, wrist, fallback=fallback)
+        axis = lateral * flexion_axis(shoulder_path, elbow, wrist, fallback=lateral * fallback)
         elbow = epicondyle - EPICONDYLE_OFFSET * axis
     return JointCentres(wrist, elbow, shoulder_path,
                         method={"shoulder": shoulder, "epicondyle_offset_m": EPICONDYLE_OFFSET,
-                                "acromion_offset_m": ACROMION_OFFSET.tolist()})
+                                "acromion_offset_m": ACROMION_OFFSET.tolist(), "arm": side})
+
+
+def _lateral_sign(side: str) -> float:
+    """+1 for a right arm, -1 for a left: ``upper arm x forearm`` points laterally on a
+    right arm and medially on a left one."""
+    if side not in ("right", "left"):
+        raise ValueError(f"side must be right or left, got {side!r}")
+    return 1.0 if side == "right" else -1.0
 
 
 def _perpendicular(vector, axis):
@@ -195,12 +208,13 @@ def _perpendicular(vector, axis):
 
 
 def marker_angles(table: MarkerTable, centres: JointCentres, labels: dict | None = None,
-                  start: int | None = None) -> dict[str, np.ndarray]:
+                  start: int | None = None, side: str = "right") -> dict[str, np.ndarray]:
     """Elbow flexion and (if both wands are there) forearm rotation, rad (N,).
 
     Forearm rotation: the signed angle about the forearm axis from the upper-arm wand to the
     forearm wand (both made perpendicular to the forearm axis), minus its mean over the
-    first ``start`` frames (the neutral start pose).
+    first ``start`` frames (the neutral start pose); on a left arm its opposite, the right
+    arm's sign (a pronation reads the same on both sides, as the tracker gives it).
     """
     labels = {**DEFAULT_LABELS, **(labels or {})}
     upper = _unit(centres.elbow - centres.shoulder)
@@ -217,5 +231,5 @@ def marker_angles(table: MarkerTable, centres: JointCentres, labels: dict | None
             ok = np.isfinite(angle[:start])
             if ok.any():
                 angle = angle - circular_mean(angle[:start])
-        out["forearm_rotation"] = (angle + np.pi) % (2 * np.pi) - np.pi
+        out["forearm_rotation"] = _lateral_sign(side) * ((angle + np.pi) % (2 * np.pi) - np.pi)
     return out

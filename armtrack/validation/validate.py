@@ -134,7 +134,7 @@ def _speed(path: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
 def validate(tracked, reference: MarkerTable, *,
              direct: dict | None = None, labels: dict | None = None, test: str | None = None,
              shoulder_centre: str = "acromion", max_lag: float = 3.0,
-             periodic: bool = True) -> Validation:
+             periodic: bool = True, side: str | None = None) -> Validation:
     """Compare a tracked arm with an optical reference.
 
     Parameters
@@ -157,6 +157,10 @@ def validate(tracked, reference: MarkerTable, *,
         Clock-offset search window, s.
     periodic : bool
         Also analyse cycle by cycle.
+    side : {"right", "left"}, optional
+        The arm, for the joint centres' offsets and the forearm rotation's sign; by default
+        the tracked arm's (``tracked.side``: a track table's JSON sidecar says it), else
+        right.
     """
     from armtrack.io.bids import parse_entities
 
@@ -167,9 +171,11 @@ def validate(tracked, reference: MarkerTable, *,
     test = test or parse_entities(getattr(tracked, "source", None) or "").get("task") or \
         parse_entities(source).get("task") or "test"
     start_frames = int(START_SECONDS * table.sampling_frequency)
+    side = side or getattr(tracked, "side", None) or "right"
     centres = jc.joint_centres(table, labels, direct=direct, shoulder=shoulder_centre,
-                               start=start_frames)
-    marker_angles = {} if direct else jc.marker_angles(table, centres, labels, start_frames)
+                               start=start_frames, side=side)
+    marker_angles = {} if direct else jc.marker_angles(table, centres, labels, start_frames,
+                                                       side)
 
     name, imu_signal, optical_signal = _sync_signal(tracked, fs, marker_angles)
     if optical_signal is None:

@@ -437,9 +437,11 @@ def _scored(result, truth) -> dict:
 def human_motion(seeds: int) -> pd.DataFrame | None:
     """IMUs synthesised from the real wheelchair-racing markers (../shared/data/human-motion,
     right arm, y up): armtrack (with and without the hinge correction), plain VQF and zhou2008
-    with the shoulder fixed, 25 and 100 Hz, each seed a different sensor roll and noise."""
-    from armtrack.io.markers import read_markers
-    from armtrack.simulate.from_markers import simulate_from_markers
+    with the shoulder fixed, 25 and 100 Hz, each seed a different sensor roll and noise.
+    Then a left arm: the markers mirrored in a vertical plane, the left arm's segments built
+    from them (:mod:`armtrack.simulate.from_markers`), tracked as a left arm (9D methods)."""
+    from armtrack.io.markers import mirror_markers, read_markers
+    from armtrack.simulate.from_markers import landmark_labels, simulate_from_markers
 
     path = SHARED / "human-motion" / "kinematics_racing_full.c3d"
     if not path.exists():
@@ -448,6 +450,16 @@ def human_motion(seeds: int) -> pd.DataFrame | None:
     rows = []
     for fs in (25.0, 100.0):
         for seed in range(seeds):
+            session = simulate_from_markers(mirror_markers(table, 0), side="left", up="y",
+                                            labels=landmark_labels("right"), fs=fs, seed=seed)
+            lengths = session.info["measured_lengths_m"]
+            for label, method, options in (
+                    ("armtrack", "armtrack", {}), ("vqf", "vqf", {}),
+                    ("zhou2008", "zhou2008", {"shoulder_mode": "fixed"})):
+                result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                lengths["forearm_length"], method, **options)
+                rows.append({"arm": "left", "fs": fs, "seed": seed, "method": label,
+                             **_scored(result, session.truth)})
             session = simulate_from_markers(table, up="y", fs=fs, seed=seed)
             lengths = session.info["measured_lengths_m"]
             without_mag = bids.Recording(
@@ -466,9 +478,10 @@ def human_motion(seeds: int) -> pd.DataFrame | None:
                     ("vqf 6D", "vqf", {}, without_mag)):
                 result = _quiet(track, recording, lengths["upper_arm_length"],
                                 lengths["forearm_length"], method, **options)
-                rows.append({"fs": fs, "seed": seed, "method": label,
+                rows.append({"arm": "right", "fs": fs, "seed": seed, "method": label,
                              **_scored(result, session.truth)})
-    return pd.DataFrame(rows).groupby(["fs", "method"], sort=False)[
+    rows.sort(key=lambda r: r["arm"] == "left")  # right arm first, as before
+    return pd.DataFrame(rows).groupby(["arm", "fs", "method"], sort=False)[
         ["wrist", "elbow", "shoulder", "flexion", "rotation"]].mean().reset_index()
 
 
@@ -488,7 +501,8 @@ def optical_scores(seeds: int) -> pd.DataFrame:
             for seed in range(seeds):
                 geometry = random_geometry(np.random.default_rng(1000 + seed))
                 session = _quiet(simulate_task, task, geometry, fs=25.0, seed=seed,
-                                 realism=Realism.profile(profile))
+                                 realism=Realism.profile(profile),
+                                 side=MATRIX_SIDES[seed % 2])
                 lengths = session.info["measured_lengths_m"]
                 optical = from_recording(session.optical)
                 if seed not in lambdas[profile]:
@@ -534,7 +548,8 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
             for seed in range(seeds):
                 geometry = random_geometry(np.random.default_rng(1000 + seed))
                 session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
-                                 optical=False, duration=DURATION.get(task), realism=realism)
+                                 optical=False, duration=DURATION.get(task), realism=realism,
+                                 side=MATRIX_SIDES[seed % 2])
                 lengths = session.info["measured_lengths_m"]
                 for method in ("armtrack", "vqf", "zhou2008"):
                     options = {}
@@ -549,12 +564,15 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
                     result = _quiet(track, session.imu, lengths["upper_arm_length"],
                                     lengths["forearm_length"], method, **options)
                     rows.append({"fs": fs, "condition": condition, "task": task,
-                                 "seed": seed, "method": method,
+                                 "seed": seed, "arm": MATRIX_SIDES[seed % 2], "method": method,
                                  **_scored(result, session.truth)})
     return pd.DataFrame(rows)
 
 
 REALISM_TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
+#: the matrix's arms by seed: odd seeds are left arms (the mirror images of the right arms
+#: those seeds would give; half of the patients' affected arms are left arms)
+MATRIX_SIDES = ("right", "left")
 
 #: issue 13's targets on the idealised profile (the paper x 2, cm / deg); realistic: paper x 3
 ZHOU_TARGETS_IDEAL = {("reaching", "wrist"): 1.4, ("reaching", "elbow"): 2.0,
@@ -895,7 +913,9 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
     figure = Path(args.out).parent / "figures" / "benchmark_ratios.png"
     _ratio_figure(ratios, figure)
     lines = ["", "## Realistic profile and robustness (issue: accuracy on real arms)", "",
-             f"{args.seeds} seeds per cell (random geometry and mounting per seed), noise 1, "
+             f"{args.seeds} seeds per cell (random geometry and mounting per seed; odd seeds "
+             "are left arms, the mirror images of the right arms those seeds give, tracked as "
+             "left arms: they score as their right arms do, to rounding), noise 1, "
              "lengths as participants.tsv would give them; RMS against the simulation truth "
              "(cm, deg; positions after one rigid alignment). `ideal`: the simulator's "
              "idealised profile; `realistic`: every effect of `armtrack.simulate.realism`; the "
@@ -1069,12 +1089,16 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "recording follows); MT9B errors with +-16 g / +-2000 deg/s ranges; "
                   f"{args.seeds} seeds (sensor rolls and noise). Shoulder fixed in every "
                   "method (the trunk moves in this task: the shoulder travels 20 cm, which no "
-                  "arm-only tracker follows, hence the 5-cm positions). RMS (cm, deg).", "",
-                  "| fs (Hz) | method | wrist | elbow | shoulder | flexion | rotation |",
-                  "|---|---|---|---|---|---|---|"]
+                  "arm-only tracker follows, hence the 5-cm positions). The left arm is the "
+                  "markers mirrored in a vertical plane (the capture has the right arm's "
+                  "landmarks only), its segments built from its own markers and tracked as a "
+                  "left arm; its forearm rotation has the right arm's sign. RMS (cm, deg).", "",
+                  "| arm | fs (Hz) | method | wrist | elbow | shoulder | flexion | rotation |",
+                  "|---|---|---|---|---|---|---|---|"]
         for _, r in human.iterrows():
-            lines.append(f"| {r.fs:g} | {r.method} | {_fmt(r.wrist)} | {_fmt(r.elbow)} | "
-                         f"{_fmt(r.shoulder)} | {_fmt(r.flexion)} | {_fmt(r.rotation)} |")
+            lines.append(f"| {r.arm} | {r.fs:g} | {r.method} | {_fmt(r.wrist)} | "
+                         f"{_fmt(r.elbow)} | {_fmt(r.shoulder)} | {_fmt(r.flexion)} | "
+                         f"{_fmt(r.rotation)} |")
         lines += ["", "The hinge correction, which changes nothing measurable on the simulator "
                   "(a perfect hinge), makes a real elbow's flexion and rotation worse with a "
                   "magnetometer and better without one (6D, where the sensors' relative "
@@ -1092,8 +1116,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         mean = optical.groupby(["profile", "task", "method"], sort=False)[columns].mean()
         lines += ["", "## Scored as the paper scored: against the optical markers", "",
                   f"`validate` on the simulated optical reference (200 Hz markers with noise "
-                  f"and soft tissue, their own clock and lab frame): 25 Hz, {args.seeds} seeds, "
-                  "lengths from participants.tsv; per-axis RMS (cm) averaged over x, y, z and "
+                  f"and soft tissue, their own clock and lab frame): 25 Hz, {args.seeds} seeds "
+                  "(odd seeds left arms), lengths from participants.tsv; per-axis RMS (cm) averaged over x, y, z and "
                   "angle RMS (deg), as in the paper's Tables 2-5. Paper: reaching wrist 0.7, "
                   "elbow 1.0, flexion 2.41; shrugging shoulder 0.4, wrist 0.7, elbow 0.5; "
                   "rotation 4.83.", "",

@@ -95,6 +95,44 @@ def test_track_segment_frames_option(tmp_path, frames):
                         atol=1e-4)
 
 
+
+def test_left_arm_from_simulate_to_track(tmp_path, capsys):
+    """``simulate --arm left`` names the arm in participants.tsv and the sidecar; ``track``
+    reads it, says so in the table's JSON and on screen, and ``--arm`` overrides it; the
+    left table is the right arm's mirror image (x negated) with the same angles."""
+    data = tmp_path / "data"
+    for subject, side in (("01", "right"), ("02", "left")):
+        assert main(["simulate", "--task", "reaching", "--duration", "20", "--seed", "4",
+                     "--no-optical", "--subject", subject, "--arm", side, "--out",
+                     str(data)]) == 0
+    assert bids.read_participants(data).loc["02", "arm"] == "left"
+    tables = {}
+    for subject in ("01", "02"):
+        out = tmp_path / f"track{subject}.tsv"
+        assert main(["track", str(bids.motion_path(data, subject, "reaching", "imu")),
+                     "--out", str(out)]) == 0
+        tables[subject] = pd.read_csv(out, sep="\t")
+        sidecar = json.loads(out.with_suffix(".json").read_text())
+        assert sidecar["TrackedArm"] == ("left" if subject == "02" else "right")
+    assert "of a left arm" in capsys.readouterr().out
+    left, right = tables["02"], tables["01"]
+    npt.assert_allclose(left.wrist_x, -right.wrist_x, atol=1e-6)
+    npt.assert_allclose(left[["wrist_y", "wrist_z", "elbow_flexion", "forearm_rotation"]],
+                        right[["wrist_y", "wrist_z", "elbow_flexion", "forearm_rotation"]],
+                        atol=1e-4)
+    # --arm overrides what the dataset says
+    out = tmp_path / "told_right.tsv"
+    assert main(["track", str(bids.motion_path(data, "02", "reaching", "imu")), "--arm",
+                 "right", "--out", str(out), "--quiet"]) == 0
+    assert json.loads(out.with_suffix(".json").read_text())["TrackedArm"] == "right"
+    # the sidecar is an output too: never overwritten
+    (tmp_path / "again.json").write_text("{}")
+    assert main(["track", str(bids.motion_path(data, "01", "reaching", "imu")), "--out",
+                 str(tmp_path / "again.tsv")]) == 2
+    assert "again.json: exists already" in capsys.readouterr().err
+    assert (tmp_path / "again.json").read_text() == "{}"
+    assert not (tmp_path / "again.tsv").exists()
+
 def test_orientation_output(dataset, tmp_path):
     out = tmp_path / "q.tsv"
     assert main(["orientation", str(_imu(dataset)), "--point", "forearm", "--out", str(out)]) == 0

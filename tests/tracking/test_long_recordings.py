@@ -24,9 +24,9 @@ ANGLE_TOLERANCE = np.deg2rad(0.01)
 WINDOW = 100.0
 
 
-def _session(seed=5, duration=360.0, magnetometer=True, task="reaching"):
+def _session(seed=5, duration=360.0, magnetometer=True, task="reaching", side="right"):
     session = simulate_task(task, fs=FS, seed=seed, duration=duration, optical=False,
-                            realism=Realism.realistic())
+                            realism=Realism.realistic(), side=side)
     if not magnetometer:
         for point in session.imu.points.values():
             point.mag = None
@@ -112,6 +112,16 @@ def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback):
                         whole.info.elbow_axes.pronation_axis, rtol=0, atol=1e-7)
     assert_allclose(parts[-1].info.shoulder_rhythm_fit, whole.info.shoulder_rhythm_fit,
                     rtol=1e-9)
+
+
+def test_windows_equal_whole_recording_left_arm():
+    """A left arm (named by its sidecar) is tracked in windows as whole, and says so."""
+    recording = _session(seed=5, duration=240.0, side="left")
+    windowed, parts = _windowed(recording)
+    assert {p.info.side for p in parts} == {"left"}
+    whole = _whole(recording)
+    assert whole.info.side == "left"
+    _assert_equal(windowed, whole)
 
 
 def test_windows_equal_whole_recording_6d():

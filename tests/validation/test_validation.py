@@ -204,6 +204,43 @@ def test_validate_cli_direct_markers_and_bad_input(tracked, tmp_path, capsys):
     assert code == 2 and "no marker 'WRJ'" in err and "optical_motion.tsv" in err
 
 
+
+@pytest.mark.parametrize("task", ["reaching", "rotation"])
+def test_left_arm_validates_as_its_right_arm(task, tmp_path):
+    """A left arm (the right arm's mirror image, markers mirrored in the lab) validates with
+    the right arm's scores: the elbow centre is offset medially on its side and the forearm
+    rotation read with the right arm's sign.  Read as a right arm (the epicondyle offset
+    towards the wrong side, the rotation's sign flipped) it does not."""
+    from armtrack.io.markers import from_recording
+    from armtrack.io.track_table import write_track_sidecar
+    from armtrack.io.tsv import write_array
+    from armtrack.tracking.pipeline import TRACK_COLUMNS, track
+
+    scores = {}
+    for side in ("right", "left"):
+        session = simulate_task(task, GEOMETRY, seed=6, side=side)
+        result = track(session.imu, GEOMETRY.upper_arm_length, GEOMETRY.forearm_length)
+        optical = from_recording(session.optical)
+        scores[side] = validate(result, optical, test=task)
+        if side == "left":
+            wrong = validate(result, optical, test=task, side="right")
+            # through files: the track table's sidecar names the arm
+            table = tmp_path / "left_track.tsv"
+            write_array(table, result.to_array(), TRACK_COLUMNS)
+            write_track_sidecar(table, result.info.sidecar())
+            from_file = validate(read_track_table(table), optical, test=task)
+    for frame in ("positions", "angles"):
+        right, left = getattr(scores["right"], frame), getattr(scores["left"], frame)
+        npt.assert_allclose(left.RMS, right.RMS, rtol=1e-6, atol=1e-9, err_msg=frame)
+        npt.assert_allclose(getattr(from_file, frame).RMS, left.RMS, rtol=1e-3, atol=1e-6)
+    elbow = {name: v.positions.set_index("Location").RMS["Elbow"]
+             for name, v in (("left", scores["left"]), ("wrong", wrong))}
+    assert elbow["wrong"] > elbow["left"] + 0.01  # m: the 3-cm offset the wrong way
+    if task == "rotation":
+        rotation = {name: v.angles.set_index("Quantity").RMS["forearm rotation"]
+                    for name, v in (("left", scores["left"]), ("wrong", wrong))}
+        assert rotation["wrong"] > 5 * rotation["left"]
+
 def test_short_reference_warns_and_disjoint_fails(tracked):
     out, optical, session = tracked
     from armtrack.io.markers import from_recording
