@@ -27,6 +27,7 @@ import pandas as pd
 from armtrack.acquire.devices import DeviceThread
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
+from armtrack.io.arm_side import SIDE_FIELD
 from armtrack.io.tsv import format_table
 from armtrack.io.units import INTERNAL_UNITS
 
@@ -63,6 +64,8 @@ class Recorder:
     increments : bool
         Also record the devices' own increments (DeltaQ, DeltaV: Xsens devices configured
         with :data:`~armtrack.acquire.devices.RECORDING_OUTPUTS`), as MISC channels.
+    arm : {"right", "left"}, optional
+        The arm the sensors are on, for the sidecar's ``TrackedArm`` (not written if None).
     """
 
     root: Path
@@ -73,6 +76,7 @@ class Recorder:
     mag_unit: str = "uT"
     increments: bool = False
     stats: dict = field(default_factory=dict)
+    arm: str | None = None
 
     def __post_init__(self):
         self.root = Path(self.root)
@@ -138,6 +142,8 @@ class Recorder:
             "RawLogs": {p: str(path.relative_to(self.root)) for p, path in self.raw_paths.items()},
             "ClockOffsets": {p: float(v) for p, v in self._offsets.items()},
         }
+        if self.arm is not None:
+            meta[SIDE_FIELD] = self.arm
         tmp = self.json_path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(meta, indent=2) + "\n")
         tmp.replace(self.json_path)  # atomic: never a half-written sidecar

@@ -164,7 +164,8 @@ def decode_log(path: str | Path) -> DecodedLog:
 
 
 def import_xbus(logs: list[str | Path], out: str | Path, *, subject: str, task: str,
-                points: list[str] | None = None, progress: bool | None = False) -> Path:
+                points: list[str] | None = None, progress: bool | None = False,
+                arm: str | None = None) -> Path:
     """Write BIDS-Motion from raw Xbus logs, one per sensor (upper arm first), in bounded
     memory: a first pass measures each log, the second feeds the logs to the recorder a
     few seconds of device time at a time and writes the rows every log has passed.
@@ -181,6 +182,8 @@ def import_xbus(logs: list[str | Path], out: str | Path, *, subject: str, task: 
     progress : bool or None
         Show a progress bar (tqdm) over the recording's time; None: where stderr is a
         terminal.
+    arm : {"right", "left"}, optional
+        The arm, for the sidecar's ``TrackedArm``.
 
     Returns
     -------
@@ -213,7 +216,7 @@ def import_xbus(logs: list[str | Path], out: str | Path, *, subject: str, task: 
     # the devices' own increments are kept where every log carries them
     increments = all(log.increments for log in scanned)
     recorder = Recorder(Path(out), subject, task, round(rates[0], 6), list(points),
-                        mag_unit="a.u.", increments=increments)
+                        mag_unit="a.u.", increments=increments, arm=arm)
     handles = recorder.open()
     status = "complete"
     try:

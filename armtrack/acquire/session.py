@@ -6,7 +6,8 @@ from armtrack.core.errors import ArmtrackError
 
 
 def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
-            columns=None, units=None, baudrate=115200, progress=True) -> str:
+            columns=None, units=None, baudrate=115200, progress=True,
+            arm: str | None = None) -> str:
     """Open the ports, configure Xbus devices, record until done; returns the status.
 
     Parameters
@@ -21,6 +22,8 @@ def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
         Hz.
     subject, task : str
         BIDS entities of the recording.
+    arm : {"right", "left"}, optional
+        The arm the sensors are on, written to the sidecar (``TrackedArm``).
     out : Path
         Dataset root; an existing recording there is never overwritten.
     duration : float, optional
@@ -47,7 +50,7 @@ def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
 
     recorder = Recorder(out, subject, task, rate, points,
                         mag_unit="a.u." if protocol == "xbus" else "uT",
-                        increments=protocol == "xbus")
+                        increments=protocol == "xbus", arm=arm)
     opened = []
     try:
         for port_name in ports:

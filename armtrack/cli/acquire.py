@@ -30,7 +30,7 @@ def _cmd_acquire(args) -> int:
     status = acquire(args.port, points, protocol=args.protocol, rate=args.rate,
                      subject=args.subject, task=args.task, out=Path(args.out),
                      duration=args.duration, columns=args.columns, units=args.units,
-                     baudrate=args.baudrate, progress=not args.quiet)
+                     baudrate=args.baudrate, progress=not args.quiet, arm=args.arm)
     print(f"recording {status}")
     return 0 if status in ("complete", "interrupted") else 1
 
@@ -46,6 +46,8 @@ def add_commands(sub) -> None:
     acq.add_argument("--rate", type=float, default=25.0, help="Hz (default 25)")
     acq.add_argument("--subject")
     acq.add_argument("--task")
+    acq.add_argument("--arm", choices=("right", "left"), help="the arm the sensors are on "
+                     "(written to the sidecar as TrackedArm; else participants.tsv names it)")
     acq.add_argument("--out", metavar="DATASET")
     acq.add_argument("--duration", type=float, metavar="S", help="stop after S s")
     acq.add_argument("--columns", help="lines protocol: value names, e.g. t,ax,ay,az,gx,gy,gz")

@@ -333,6 +333,8 @@ def add_commands(sub) -> None:
         importer.add_argument("--task", default="imported")
         importer.add_argument("--points", help="tracked point names, comma separated "
                               "(default: upper_arm,forearm for two files)")
+        importer.add_argument("--arm", choices=("right", "left"), help="the arm the sensors "
+                              "were on (the sidecar's TrackedArm)")
         importer.set_defaults(func=command)
 
     summ = sub.add_parser("summary", help="track every IMU recording of a dataset and "
@@ -360,7 +362,7 @@ def _cmd_import_mtmanager(args) -> int:
 
     points = args.points.split(",") if args.points else None
     path = import_mtmanager(args.files, args.out, subject=args.subject, task=args.task,
-                            points=points)
+                            points=points, arm=args.arm)
     print(f"imported: {path}")
     return 0
 
@@ -372,7 +374,7 @@ def _cmd_import_xbus(args) -> int:
 
     points = args.points.split(",") if args.points else None
     path = import_xbus(args.files, args.out, subject=args.subject, task=args.task,
-                       points=points, progress=None)
+                       points=points, progress=None, arm=args.arm)
     meta = json.loads(bids.sidecar_paths(path)[1].read_text())
     print(f"imported {meta['RecordingDuration']:.2f} s at {meta['SamplingFrequency']:g} Hz, "
           f"missing rows {meta['MissingSamples']}: {path}")

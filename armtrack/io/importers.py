@@ -11,6 +11,7 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids, xbus
+from armtrack.io.arm_side import SIDE_FIELD
 
 
 def read_mtmanager(path: str | Path) -> tuple[pd.DataFrame, dict]:
@@ -96,7 +97,8 @@ def mtmanager_point(table: pd.DataFrame, name: str, path) -> bids.TrackedPoint:
 
 
 def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, task: str,
-                     points: list[str] | None = None, overwrite: bool = False) -> Path:
+                     points: list[str] | None = None, overwrite: bool = False,
+                     arm: str | None = None) -> Path:
     """Import one export per tracked point into a BIDS-Motion IMU recording.
 
     Parameters
@@ -132,7 +134,8 @@ def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, 
     recording = bids.Recording(
         sampling_frequency=rate, points=tracked, task=task, tracking_system="imu",
         metadata={"Manufacturer": "Xsens", "SoftwareVersions": "MT Manager export",
-                  "TrackedPointsCount": len(tracked)})
+                  "TrackedPointsCount": len(tracked),
+                  **({} if arm is None else {SIDE_FIELD: arm})})
     return bids.write_motion(bids.motion_path(out, subject, task, "imu"), recording,
                              overwrite=overwrite, units={"MAGN": "a.u."})
 

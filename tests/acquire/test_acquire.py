@@ -40,12 +40,13 @@ def test_two_virtual_mti_lose_no_good_packet(tmp_path, signals):
     for d in devices:
         d.start()
     try:
-        assert _record(tmp_path, devices) == 0
+        assert _record(tmp_path, devices, extra=("--arm", "left")) == 0
     finally:
         for d in devices:
             d.stop()
     path = bids.motion_path(tmp_path, "01", "reaching", "imu")
     rec = bids.read_motion(path)
+    assert rec.metadata["TrackedArm"] == "left"
     assert 3.0 * FS <= rec.n_samples <= 3.3 * FS
     placements = [compare_sent(d, rec.points[p].acc)
                   for d, p in zip(devices, ("upper_arm", "forearm"), strict=True)]

@@ -59,10 +59,11 @@ def test_import_xbus_writes_bids_from_the_captures(tmp_path, capsys):
     out = tmp_path / "ds"
     with pytest.warns(UserWarning, match="never overlap"):
         code = main(["import", "xbus", *map(str, logs), "--out", str(out), "--subject", "03",
-                     "--task", "capture"])
+                     "--task", "capture", "--arm", "left"])
     assert code == 0
     path = bids.motion_path(out, "03", "capture", "imu")
     recording = bids.read_motion(path)
+    assert recording.metadata["TrackedArm"] == "left"
     acc = recording.points["upper_arm"].acc
     golden = [_golden_vector(p, "Acceleration") for p in _golden_data_packets("capture1")]
     rows = acc[np.all(np.isfinite(acc), axis=1)]
