@@ -12,6 +12,8 @@ a false frame that would swallow the genuine ones after it.  A frame is taken on
 - its layout is the stream's: once frames have carried PacketCounter and SampleTimeFine, a
   frame without them is refused, and an item id outside the vocabulary is believed from
   its second sighting on (a corrupted id would otherwise drop an item unnoticed);
+- its redundant outputs agree (RateOfTurn with DeltaQ, Acceleration with DeltaV, the field
+  with the last one turned by DeltaQ: :mod:`armtrack.io.xbus_consistency`);
 - its PacketCounter and SampleTimeFine advance together from the last data frame taken:
   ``m`` sample periods later (the fine time counts 10 kHz ticks and wraps at 2^32) the
   counter is ``m`` packets later (it wraps at 2^16), plus one for each event packet in
@@ -29,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from armtrack.io import xbus
+from armtrack.io.xbus_consistency import ValueConsistency
 
 #: message id -> payload lengths a measuring device may send: data, errors (a code,
 #: sometimes with detail), wake-up, and the replies to configuration commands
@@ -95,13 +98,18 @@ class MeasuringCheck:
     ----------
     refused : dict
         Refused frames by reason (``vocabulary``, ``items``, ``layout``, ``values``,
-        ``continuity``).
+        ``consistency``, ``continuity``).
+    values : ValueConsistency
+        The checks between the device's redundant outputs
+        (:mod:`armtrack.io.xbus_consistency`).
     """
 
     bus_id: int = xbus.MASTER
     rate: float | None = None
     refused: dict = field(default_factory=lambda: {"vocabulary": 0, "items": 0, "layout": 0,
-                                                   "values": 0, "continuity": 0})
+                                                   "values": 0, "consistency": 0,
+                                                   "continuity": 0})
+    values: ValueConsistency = field(default_factory=ValueConsistency)
     _timed: bool = False
     _sightings: dict = field(default_factory=dict)
     _anchor: tuple | None = None
@@ -139,10 +147,16 @@ class MeasuringCheck:
         if not plausible(items):
             self.refused["values"] += 1
             return False, None
+        event = is_event(items)
+        if not event and not self.values.check(items, self._period):
+            self.refused["consistency"] += 1
+            return False, None
         if not self._continuous(items.get("PacketCounter"), items.get("SampleTimeFine"),
-                                is_event(items)):
+                                event):
             self.refused["continuity"] += 1
             return False, None
+        if not event:
+            self.values.taken()
         return True, items
 
     def _same_layout(self, items: xbus.MTData2) -> bool:

@@ -824,17 +824,26 @@ def corruption_replay(minutes: float = 10.0, fs: float = 100.0, seeds=(1, 2, 3))
                 lost = sum((e["index"] + device.counter_start) & 0xFFFF not in taken
                            for e in intact)
 
-                def genuine(s, device=device, sent=sent):
-                    return any(all(np.array_equal(v, getattr(device, n)[e["index"]]
-                                                  .astype(np.float32))
-                                   for v, n in ((s.acc, "acc"), (s.gyr, "gyr"), (s.mag, "mag")))
-                               for e in sent.get(s.counter, []))
+                models = session.info["error_models"][point]
+                # the sensor's own white noise per sample (the smallest error that matters)
+                noise = {n: models[n]["noise_density"] * np.sqrt(fs / 2)
+                         for n in ("acc", "gyr", "mag")}
 
-                foreign = sum(not genuine(s) for s in samples)
+                def error(s, device=device, sent=sent, noise=noise):
+                    """The sample's largest error in units of its sensor's noise (0: sent)."""
+                    return min((max(float(np.max(np.abs(np.asarray(getattr(s, n), float)
+                                                        - getattr(device, n)[e["index"]]
+                                                        .astype(np.float32)))) / noise[n]
+                                    for n in ("acc", "gyr", "mag"))
+                                for e in sent.get(s.counter, [])), default=np.inf)
+
+                errors = [error(s) for s in samples]
+                foreign = sum(e > 0 for e in errors)
                 rows.append({"layout": layout, "seed": seed, "device": point,
                              "frames": len(device.sent), "intact": len(intact),
                              "taken": len(samples), "intact lost": lost,
                              "corrupted rows taken": foreign,
+                             "beyond the noise": sum(e > 1 for e in errors),
                              "per device-hour": foreign * 60 / minutes})
     return pd.DataFrame(rows)
 
@@ -1184,28 +1193,38 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
     if replay is not None:
         summary = replay.groupby("layout", sort=False)[["frames", "intact", "taken",
                                                          "intact lost",
-                                                         "corrupted rows taken"]].sum()
+                                                         "corrupted rows taken",
+                                                         "beyond the noise"]].sum()
         hours = replay.groupby("layout", sort=False).size() * (
             replay.frames.iloc[0] / 100.0 / 3600)
         lines += ["", "## Corrupted bytes, offline replay", "",
                   "Two virtual MTi at 100 Hz, 10 minutes, 1 % of the bytes corrupted and 1 % of "
                   "the packets dropped, seeds 1-3, through the measuring stream; the layout a "
-                  "recording configures (counter, fine time, acc, gyr, mag) and the captured "
-                  "MTi-G-710's full layout.", "",
+                  "recording configures (counter, fine time, acc, DeltaV, gyr, DeltaQ, mag) "
+                  "and the captured MTi-G-710's full layout. A corrupted row is one whose "
+                  "acc, gyr or mag differ from what was sent; `beyond the noise`: by more than "
+                  "one S.D. of that sensor's white noise per sample.", "",
                   "| layout | frames | intact | taken | intact lost | corrupted rows taken | "
-                  "per device-hour |", "|---|---|---|---|---|---|---|"]
+                  "per device-hour | beyond the noise | per device-hour |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for layout, r in summary.iterrows():
             lines.append(f"| {layout} | {r.frames} | {r.intact} | {r.taken} | "
                          f"{r['intact lost']} | {r['corrupted rows taken']} | "
-                         f"{r['corrupted rows taken'] / hours[layout]:.0f} |")
+                         f"{r['corrupted rows taken'] / hours[layout]:.0f} | "
+                         f"{r['beyond the noise']} | "
+                         f"{r['beyond the noise'] / hours[layout]:.1f} |")
         lost = int(summary["intact lost"].sum())
         worst = max(summary.loc[layout, "corrupted rows taken"] / hours[layout]
                     for layout in summary.index)
         lines += ["", f"Targets: 0 intact packets lost ({'met' if lost == 0 else 'missed'}: "
                   f"{lost}); at most 1 corrupted row per device-hour "
                   f"({'met' if worst <= 1 else 'missed'}: {worst:.0f} at worst). The corrupted "
-                  "frames that pass the 8-bit checksum and every structural and continuity check "
-                  "mostly differ from what was sent in the low bytes of a float."]
+                  "frames that pass the 8-bit checksum and every structural, continuity and "
+                  "consistency check (RateOfTurn against DeltaQ, Acceleration against DeltaV, "
+                  "the field against the last one turned by DeltaQ: "
+                  "`armtrack.io.xbus_consistency`) mostly differ from what was sent in the low "
+                  "bytes of a float, below the sensor's noise, where no check of the values can "
+                  "see them."]
     if batch is not None:
         lines += ["", "## A study on Dask", "",
                   f"A simulated study of {batch['subjects']} subjects, one task per subject, "

@@ -1,0 +1,249 @@
+"""Value checks between a measuring Xsens device's redundant outputs.
+
+A frame whose bytes were corrupted in a way the 8-bit checksum misses (1 in 256 of the
+corrupted frames) keeps its item structure, its counter and its sample time when the
+corrupted bytes lie in the values: :mod:`armtrack.io.xbus_measuring` cannot see it.  A device
+that sends the increments beside the rates (the layout a recording configures,
+:data:`armtrack.acquire.devices.RECORDING_OUTPUTS`, and the captured MTi-G-710's) says
+most things twice, and the two must agree:
+
+- ``rate``: RateOfTurn against the rate that turns the sensor by DeltaQ over the period;
+- ``force``: Acceleration against DeltaV over the period;
+- ``field``: MagneticField against the previous frame's field turned by DeltaQ (the field is
+  fixed in the world, so in the sensor it turns against the sensor's own rotation); only
+  between consecutive packets.
+
+A device reports the increments as integrals over the period and may report the rate and
+the specific force as instants or as period means, so each relation is allowed, besides a
+floor, the smaller of the two quantities' changes since the last frame taken (a period mean
+and an instant differ by about half the change over a period; a corrupted value changes one
+of the two only).  The floor is learnt from the first :data:`LEARN_FRAMES` frames that carry
+both (:data:`FLOOR_FACTOR` x their median disagreement, at least :data:`PRECISION`: the
+rounding of the number format and the sensor's own noise set it), and raised if
+:data:`RELEARN_AFTER` frames in a row disagree (corruption that slips through the checksum
+does not come in runs: the device's outputs are then looser than learnt).
+
+What this cannot see: a corrupted value that stays within the floor (a change below the
+sensor's noise or the number format's rounding) and corruption of an output with no twin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from armtrack.core.rotations import quat_from_rotvec
+from armtrack.io import xbus
+
+#: frames a relation's floor is learnt from (taken unjudged meanwhile)
+LEARN_FRAMES = 50
+FLOOR_FACTOR = 5.0
+SLOPE_FACTOR = 5.0
+#: consecutive disagreements after which a relation's floor is raised
+RELEARN_AFTER = 3
+#: the least floor of each relation in the device's units: rad/s, m/s^2, field units
+PRECISION = {"rate": 1e-6, "force": 1e-5, "field": 1e-4}
+#: the most periods a field is carried over lost packets for the field check, and the
+#: margin on the error of the turn assumed over them (measured on the simulator's arm:
+#: within the floor and once that error up to 20 periods, beyond it at 30)
+FIELD_GAP = 10
+SPREAD_FACTOR = 2.0
+#: beyond FIELD_GAP and up to FAR_FIELD_GAP periods, only a field off by more than this
+#: fraction of its magnitude is refused (a corrupted high byte)
+FAR_FIELD_GAP, FAR_FIELD_ERROR = 50, 0.5
+#: 10 kHz ticks of SampleTimeFine
+FINE_TICKS_PER_S = 10_000
+RELATIONS = tuple(PRECISION)
+
+
+def rate_of_increment(delta_q: np.ndarray, period: float) -> np.ndarray:
+    """Rate (3,), rad/s, that turns the sensor by the unit quaternion ``delta_q`` (4,)
+    ``(w, x, y, z)`` over ``period`` s."""
+    w, v = float(delta_q[0]), np.asarray(delta_q[1:], dtype=float)
+    norm = float(np.linalg.norm(v))
+    if norm == 0.0:
+        return np.zeros(3)
+    angle = 2.0 * np.arctan2(norm, w)
+    return v * (angle / (norm * period))
+
+
+def turn_against(delta_q: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """A world-fixed vector (3,) as the sensor sees it after turning by ``delta_q`` (4,):
+    ``R(delta_q)^T vector``."""
+    w, v = float(delta_q[0]), -np.asarray(delta_q[1:], dtype=float)  # the inverse rotation
+    vector = np.asarray(vector, dtype=float)
+    t = 2.0 * np.cross(v, vector)
+    return vector + w * t + np.cross(v, t)
+
+
+@dataclass
+class _Relation:
+    learnt: list = field(default_factory=list)
+    floor: float | None = None
+    slope: float = 1.0
+    in_a_row: int = 0
+    raised: int = 0
+
+
+@dataclass
+class _Frame:
+    """What a data frame said, with the twins derived from its increments."""
+
+    fine: int | None
+    values: dict
+    twins: dict
+    vouched: bool = False  # its field agreed with a frame before it
+
+
+@dataclass
+class ValueConsistency:
+    """Judges the values of one device's data frames against each other (module docstring).
+
+    Attributes
+    ----------
+    refused : dict
+        Frames refused by each relation (``rate``, ``force``, ``field``).
+    relations : dict
+        Each relation's learnt floor and slope, and how often the floor was raised.
+    """
+
+    refused: dict = field(default_factory=lambda: dict.fromkeys(RELATIONS, 0))
+    relations: dict = field(default_factory=lambda: {r: _Relation() for r in RELATIONS})
+    #: the last two frames taken, latest last (a corrupted frame that slipped through must
+    #: not shut out the genuine ones after it)
+    _taken: list = field(default_factory=list)
+    _pending: _Frame | None = None
+
+    def check(self, items: xbus.MTData2, period_ticks: float | None) -> bool:
+        """Whether a data frame's values agree, ``period_ticks`` 10-kHz ticks between
+        packets (None while unknown: nothing is judged).  Call :meth:`taken` when the frame
+        is taken in the end."""
+        values = {name: items.get(name) for name in
+                  ("RateOfTurn", "Acceleration", "MagneticField", "DeltaQ", "DeltaV")}
+        values = {k: None if v is None else np.asarray(v, dtype=float) for k, v in values.items()}
+        fine = items.get("SampleTimeFine")
+        frame = _Frame(None if fine is None else int(fine), values, {})
+        self._pending = frame
+        if period_ticks is None or not period_ticks > 0:
+            return True
+        period = period_ticks / FINE_TICKS_PER_S
+        q = values["DeltaQ"]
+        if values["RateOfTurn"] is not None and q is not None:
+            frame.twins["rate"] = rate_of_increment(q, period)
+        if values["Acceleration"] is not None and values["DeltaV"] is not None:
+            frame.twins["force"] = values["DeltaV"] / period
+        last = self._taken[-1] if self._taken else None
+        verdicts = {}
+        for name, quantity in (("rate", "RateOfTurn"), ("force", "Acceleration")):
+            if name in frame.twins:
+                verdicts[name] = self._judge(name, values[quantity], frame.twins[name],
+                                             *self._previous(last, quantity, name))
+        if values["MagneticField"] is not None and q is not None:
+            verdicts["field"] = self._judge_field(frame, period_ticks)
+        for name, verdict in verdicts.items():
+            if not verdict:
+                self.refused[name] += 1
+        return all(verdicts.values())
+
+    def _judge_field(self, frame: _Frame, period_ticks: float) -> bool:
+        """The field against each recent frame it can be predicted from: taken if it agrees
+        with one; refused if not and one of them was itself vouched for (a frame that
+        agreed with its predecessor); taken, unvouched, when none was (the frame before may
+        be the corrupted one)."""
+        predictions = [(self._predicted_field(frame, earlier, period_ticks), earlier.vouched)
+                       for earlier in reversed(self._taken)]
+        predictions = [(p, vouched) for p, vouched in predictions if p is not None]
+        relation = self.relations["field"]
+        field_now = frame.values["MagneticField"]
+        if not predictions:
+            return True
+        if relation.floor is None:  # learning: judged against the latest
+            (twin, spread), _ = predictions[0]
+            frame.vouched = True
+            return self._judge("field", field_now, twin, spread=spread)
+        if any(self._judge("field", field_now, twin, spread=spread, count=False)
+               for (twin, spread), _ in predictions):
+            frame.vouched = True
+            return True
+        if not any(vouched for _, vouched in predictions):
+            return True
+        (twin, spread), _ = predictions[-1]
+        frame.vouched = self._judge("field", field_now, twin, spread=spread)
+        return frame.vouched
+
+    def taken(self) -> None:
+        """The frame last checked was taken: later frames are judged against it."""
+        self._taken = (self._taken + [self._pending])[-2:]
+
+    @staticmethod
+    def _previous(last: _Frame | None, quantity: str, name: str) -> tuple:
+        if last is None or last.values.get(quantity) is None or name not in last.twins:
+            return None, None
+        return last.values[quantity], last.twins[name]
+
+    @staticmethod
+    def _predicted_field(frame: _Frame, earlier: _Frame, period_ticks: float):
+        """The field this frame should read, turned from ``earlier``'s by the sensor's turn
+        since, and how far off that turn may be, or None when too far apart."""
+        field_then = earlier.values.get("MagneticField")
+        if field_then is None or frame.fine is None or earlier.fine is None:
+            return None
+        ticks = (frame.fine - earlier.fine) % (1 << 32)
+        periods = int(round(ticks / period_ticks))
+        off_grid = abs(ticks - periods * period_ticks) > 1.0 + 1e-3 * ticks
+        if not 1 <= periods <= FAR_FIELD_GAP or off_grid:
+            return None
+        spread = 0.0
+        if periods > 1:
+            # the lost packets' turn, from the rates either side: its error grows with the
+            # change of rate over the gap
+            now, before = frame.twins.get("rate"), earlier.twins.get("rate")
+            if now is None or before is None:
+                return None
+            gap = (periods - 1) * period_ticks / FINE_TICKS_PER_S
+            field_then = turn_against(quat_from_rotvec(0.5 * (now + before) * gap), field_then)
+            spread = SPREAD_FACTOR * float(np.linalg.norm(field_then)) * gap * float(
+                np.linalg.norm(now - before))
+            if periods > FIELD_GAP:  # too far to trust the turn: only a gross error shows
+                spread = max(spread, FAR_FIELD_ERROR * float(np.linalg.norm(field_then)))
+        return turn_against(frame.values["DeltaQ"], field_then), spread
+
+    def _judge(self, name: str, value, twin, previous=None, previous_twin=None, *,
+               spread: float = 0.0, count: bool = True) -> bool:
+        """Whether ``value`` agrees with ``twin``; ``count``: a disagreement counts towards
+        raising the floor (the last chance a frame has)."""
+        relation = self.relations[name]
+        disagreement = float(np.max(np.abs(value - twin)))
+        if not np.isfinite(disagreement):
+            return False
+        change = None
+        if previous is not None and previous_twin is not None:
+            change = min(float(np.max(np.abs(value - previous))),
+                         float(np.max(np.abs(twin - previous_twin))))
+        if relation.floor is None:
+            relation.learnt.append((disagreement, change or 0.0))
+            if len(relation.learnt) >= LEARN_FRAMES:
+                learnt = np.array(relation.learnt)
+                relation.floor = max(PRECISION[name],
+                                     FLOOR_FACTOR * float(np.median(learnt[:, 0])))
+                # how much of a change the two quantities may differ by (about half for
+                # an instant against a period mean; nothing for twins from one integral)
+                moving = learnt[:, 1] > relation.floor
+                relation.slope = (min(1.0, SLOPE_FACTOR * float(np.median(
+                    learnt[moving, 0] / learnt[moving, 1]))) if moving.sum() >= 5 else 1.0)
+                relation.learnt = []
+            return True
+        allowed = relation.floor + spread + (relation.slope * change if change else 0.0)
+        if disagreement <= allowed:
+            relation.in_a_row = 0
+            return True
+        if not count:
+            return False
+        relation.in_a_row += 1
+        if relation.in_a_row >= RELEARN_AFTER:
+            relation.floor = max(relation.floor, FLOOR_FACTOR * disagreement)
+            relation.slope = 1.0
+            relation.in_a_row, relation.raised = 0, relation.raised + 1
+            return True
+        return False

@@ -1,0 +1,95 @@
+"""Checks between a device's redundant outputs (armtrack.io.xbus_consistency): a value that
+slipped past the checksum is refused, an intact one never, whatever the device's timing."""
+
+import numpy as np
+import numpy.testing as npt
+import pytest
+from scipy.spatial.transform import Rotation
+
+from armtrack.acquire.devices import XbusStream
+from armtrack.acquire.virtual import VirtualMTi
+from armtrack.core.rotations import from_rotation, quat_from_rotvec
+from armtrack.io import xbus
+from armtrack.io.xbus_consistency import rate_of_increment, turn_against
+from tests.conftest import device_signals
+
+FS = 100.0
+
+
+def test_rate_of_increment_and_turn_against_scipy():
+    rotvec = np.array([0.02, -0.01, 0.03])
+    q = from_rotation(Rotation.from_rotvec(rotvec))
+    npt.assert_allclose(rate_of_increment(q, 0.01), rotvec / 0.01, rtol=1e-12)
+    npt.assert_array_equal(rate_of_increment(np.array([1.0, 0, 0, 0]), 0.01), np.zeros(3))
+    vector = np.array([20.0, -5.0, 40.0])
+    npt.assert_allclose(turn_against(q, vector), Rotation.from_rotvec(rotvec).inv().apply(vector),
+                        atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def signals():
+    return device_signals("intermittent", FS, seed=4, duration=70.0)
+
+
+def _frames(device, n):
+    return [device._encode(k) for k in range(n)]
+
+
+def _taken(frames):
+    stream = XbusStream(rate=FS)
+    samples = stream.feed(b"".join(frames), 0.0) + stream.flush(0.0)
+    return [s.counter for s in samples], stream
+
+
+def _with_value(device, index, name, change):
+    """Frame ``index`` with one value changed, well formed and with a valid checksum: what
+    corruption that the checksum misses leaves."""
+    values = []
+    for data_id, value in device.values(index):
+        if xbus.ITEMS.get(data_id & 0xFFF0) is not None and \
+                xbus.ITEMS[data_id & 0xFFF0].name == name:
+            value = np.asarray(value, dtype=float) + change
+        values.append((data_id, value))
+    return xbus.encode(xbus.MID["MTData2"], xbus.encode_mtdata2(values))
+
+
+@pytest.mark.parametrize("number_format", [0, 1, 2, 3])
+@pytest.mark.parametrize("name, change", [
+    ("RateOfTurn", np.array([0.0, 2e-3, 0.0])),       # rad/s, 0.1 deg/s
+    ("Acceleration", np.array([0.02, 0.0, 0.0])),     # m/s^2
+    ("DeltaQ", np.array([0.0, 0.0, 1e-4, 0.0])),      # a turn of 0.01 deg more
+    ("MagneticField", np.array([0.0, 0.0, 8.0])),     # field units (uT here)
+])
+def test_a_value_the_checksum_missed_is_refused(signals, number_format, name, change):
+    device = VirtualMTi(*signals["forearm"], FS, layout="minimal", number_format=number_format)
+    device._close()
+    frames = _frames(device, 3000)
+    corrupted = [1000, 1700, 2400]  # after the learning, moving and still
+    for k in corrupted:
+        frames[k] = _with_value(device, k, name, change)
+    taken, stream = _taken(frames)
+    assert sorted(set(range(3000)) - set(taken)) == corrupted
+    assert stream.check.refused["consistency"] == len(corrupted)
+
+
+def test_intact_frames_of_a_device_reporting_instants_are_kept(signals):
+    """A device whose rate and specific force are instants and whose increments are
+    integrals over the period (the two then differ by about half the change of a period):
+    every frame kept, a large corruption still refused."""
+    acc, gyr, mag = signals["forearm"]
+    device = VirtualMTi(acc, gyr, mag, FS, layout="minimal")
+    device._close()
+    # the increments of the period ending at each sample (trapezoid of the instants)
+    mean_rate = np.vstack([gyr[:1], 0.5 * (gyr[1:] + gyr[:-1])])
+    device._delta_q = quat_from_rotvec(mean_rate / FS)
+    mean_force = np.vstack([acc[:1], 0.5 * (acc[1:] + acc[:-1])])
+    device.acc_increments = mean_force / FS
+    frames = []
+    for k in range(3000):
+        values = [(data_id, device.acc_increments[k] if data_id & 0xFFF0 == 0x4010 else value)
+                  for data_id, value in device.values(k)]
+        frames.append(xbus.encode(xbus.MID["MTData2"], xbus.encode_mtdata2(values)))
+    frames[2000] = _with_value(device, 2000, "RateOfTurn", np.array([0.5, 0.0, 0.0]))
+    taken, stream = _taken(frames)
+    assert sorted(set(range(3000)) - set(taken)) == [2000]
+    assert all(r.raised == 0 for r in stream.check.values.relations.values())
