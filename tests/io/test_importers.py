@@ -18,8 +18,9 @@ def test_mtmanager_export_reads_and_imports(tmp_path, capsys):
     assert header["Update Rate"] == "100.0Hz" and "Acc_X" in table and "Mat[3][3]" in table
     assert len(table) == 2432 and table["UTC_Year"].isna().all()  # empty UTC columns
     assert main(["import", "mtmanager", str(path), "--out", str(tmp_path), "--points",
-                 "forearm", "--subject", "02", "--task", "demo"]) == 0
+                 "forearm", "--subject", "02", "--task", "demo", "--arm", "left"]) == 0
     rec = bids.read_motion(bids.motion_path(tmp_path, "02", "demo", "imu"))
+    assert rec.metadata["TrackedArm"] == "left"
     point = rec.points["forearm"]
     assert rec.sampling_frequency == 100.0
     npt.assert_allclose(point.acc[0], [0.102257, 4.888482, -8.5033], rtol=1e-05, atol=1e-08)

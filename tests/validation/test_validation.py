@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from armtrack.cli import main
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.io import markers
+from armtrack.io import bids, markers
 from armtrack.io.markers import read_markers
 from armtrack.io.track_table import read_track_table
 from armtrack.reports.validation_files import write_validation
@@ -229,6 +229,15 @@ def test_left_arm_validates_as_its_right_arm(task, tmp_path):
             write_array(table, result.to_array(), TRACK_COLUMNS)
             write_track_sidecar(table, result.info.sidecar())
             from_file = validate(read_track_table(table), optical, test=task)
+            # and as a user runs it: the CLI reads the arm from the table's sidecar
+            optical_file = tmp_path / "sub-01_task-x_tracksys-optical_motion.tsv"
+            bids.write_motion(optical_file, session.optical)
+            for arm, folder in ((None, "cli"), ("right", "cli_right")):
+                assert main(["validate", str(table), str(optical_file), "--no-figures",
+                             "--test", task, "--out", str(tmp_path / folder),
+                             *(["--arm", arm] if arm else [])]) == 0
+            cli = {f: pd.read_csv(tmp_path / f / "positions.tsv", sep="\t")
+                   for f in ("cli", "cli_right")}
     for frame in ("positions", "angles"):
         right, left = getattr(scores["right"], frame), getattr(scores["left"], frame)
         npt.assert_allclose(left.RMS, right.RMS, rtol=1e-6, atol=1e-9, err_msg=frame)
@@ -236,6 +245,9 @@ def test_left_arm_validates_as_its_right_arm(task, tmp_path):
     elbow = {name: v.positions.set_index("Location").RMS["Elbow"]
              for name, v in (("left", scores["left"]), ("wrong", wrong))}
     assert elbow["wrong"] > elbow["left"] + 0.01  # m: the 3-cm offset the wrong way
+    # the files hold 0.1 mm
+    npt.assert_allclose(cli["cli"].RMS, from_file.positions.RMS, rtol=0, atol=6e-5)
+    npt.assert_allclose(cli["cli_right"].RMS, wrong.positions.RMS, rtol=1e-3, atol=6e-5)
     if task == "rotation":
         rotation = {name: v.angles.set_index("Quantity").RMS["forearm rotation"]
                     for name, v in (("left", scores["left"]), ("wrong", wrong))}
