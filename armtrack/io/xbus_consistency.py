@@ -23,6 +23,9 @@ rounding of the number format and the sensor's own noise set it), and raised if
 :data:`RELEARN_AFTER` frames in a row disagree (corruption that slips through the checksum
 does not come in runs: the device's outputs are then looser than learnt).
 
+A device whose magnetometer updates slower than its packets (it repeats the last field, seen
+as an exact repeat of all three components) is not judged by the ``field`` relation.
+
 What this cannot see: a corrupted value that stays within the floor (a change below the
 sensor's noise or the number format's rounding) and corruption of an output with no twin.
 """
@@ -84,6 +87,7 @@ class _Relation:
     slope: float = 1.0
     in_a_row: int = 0
     raised: int = 0
+    off: bool = False  # found not to hold for this device
 
 
 @dataclass
@@ -151,11 +155,20 @@ class ValueConsistency:
         with one; refused if not and one of them was itself vouched for (a frame that
         agreed with its predecessor); taken, unvouched, when none was (the frame before may
         be the corrupted one)."""
+        relation = self.relations["field"]
+        field_now = frame.values["MagneticField"]
+        last = self._taken[-1] if self._taken else None
+        if (not relation.off and last is not None
+                and np.array_equal(field_now, last.values.get("MagneticField"))):
+            # the very same field twice: the device holds its field between slower updates
+            # (a magnetometer slower than the packet rate), or quantises it coarsely; a noisy
+            # field never repeats in all three components.  Not judged then.
+            relation.off = True
+        if relation.off:
+            return True
         predictions = [(self._predicted_field(frame, earlier, period_ticks), earlier.vouched)
                        for earlier in reversed(self._taken)]
         predictions = [(p, vouched) for p, vouched in predictions if p is not None]
-        relation = self.relations["field"]
-        field_now = frame.values["MagneticField"]
         if not predictions:
             return True
         if relation.floor is None:  # learning: judged against the latest

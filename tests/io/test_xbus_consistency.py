@@ -93,3 +93,19 @@ def test_intact_frames_of_a_device_reporting_instants_are_kept(signals):
     taken, stream = _taken(frames)
     assert sorted(set(range(3000)) - set(taken)) == [2000]
     assert all(r.raised == 0 for r in stream.check.values.relations.values())
+
+
+def test_a_field_held_between_slower_updates_keeps_every_frame(signals):
+    """A magnetometer at a quarter of the packet rate, its last field repeated meanwhile:
+    the field is not judged, every frame kept; the rate is still checked."""
+    acc, gyr, mag = signals["forearm"]
+    held = mag.copy()
+    for k in range(len(held)):
+        held[k] = mag[k - k % 4]
+    device = VirtualMTi(acc, gyr, held, FS, layout="minimal")
+    device._close()
+    frames = _frames(device, 3000)
+    frames[2500] = _with_value(device, 2500, "RateOfTurn", np.array([0.0, 0.0, 2e-3]))
+    taken, stream = _taken(frames)
+    assert sorted(set(range(3000)) - set(taken)) == [2500]
+    assert stream.check.values.relations["field"].off
