@@ -247,6 +247,10 @@ class ValueConsistency:
                     learnt[moving, 0] / learnt[moving, 1]))) if moving.sum() >= 5 else 1.0)
                 relation.learnt = []
             return True
+        if change is None and name != "field" and relation.slope > 0.05:
+            # the twins differ by part of the change since the last frame, and the last
+            # frame taken lacks one of them (items at different rates): nothing to go by
+            return True
         allowed = relation.floor + spread + (relation.slope * change if change else 0.0)
         if disagreement <= allowed:
             relation.in_a_row = 0

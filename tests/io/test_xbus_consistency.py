@@ -84,15 +84,17 @@ def test_intact_frames_of_a_device_reporting_instants_are_kept(signals):
     device._delta_q = quat_from_rotvec(mean_rate / FS)
     mean_force = np.vstack([acc[:1], 0.5 * (acc[1:] + acc[:-1])])
     device.acc_increments = mean_force / FS
-    frames = []
-    for k in range(3000):
-        values = [(data_id, device.acc_increments[k] if data_id & 0xFFF0 == 0x4010 else value)
-                  for data_id, value in device.values(k)]
-        frames.append(xbus.encode(xbus.MID["MTData2"], xbus.encode_mtdata2(values)))
-    frames[2000] = _with_value(device, 2000, "RateOfTurn", np.array([0.5, 0.0, 0.0]))
-    taken, stream = _taken(frames)
-    assert sorted(set(range(3000)) - set(taken)) == [2000]
-    assert all(r.raised == 0 for r in stream.check.values.relations.values())
+    for rate_every in (1, 3):  # RateOfTurn in every packet, or configured at a third
+        frames = []
+        for k in range(3000):
+            values = [(data_id, device.acc_increments[k] if data_id & 0xFFF0 == 0x4010
+                       else value) for data_id, value in device.values(k)
+                      if data_id & 0xFFF0 != 0x8020 or k % rate_every == 0]
+            frames.append(xbus.encode(xbus.MID["MTData2"], xbus.encode_mtdata2(values)))
+        frames[2001] = _with_value(device, 2001, "Acceleration", np.array([0.5, 0.0, 0.0]))
+        taken, stream = _taken(frames)
+        assert sorted(set(range(3000)) - set(taken)) == [2001], rate_every
+        assert all(r.raised == 0 for r in stream.check.values.relations.values())
 
 
 def test_a_field_held_between_slower_updates_keeps_every_frame(signals):
