@@ -6,6 +6,7 @@ import pandas as pd
 import papermill
 import pytest
 
+from armtrack.io import bids
 from armtrack.reports.batch import notebook_dir, run_batch
 from armtrack.simulate import make_demo
 
@@ -47,10 +48,14 @@ def test_acquire_notebook_with_virtual_devices(tmp_path):
     executed = tmp_path / "01.ipynb"
     papermill.execute_notebook(str(notebook_dir() / "01_acquire.ipynb"), str(executed),
                                parameters={"dataset": str(tmp_path / "rec"), "subject": "07",
-                                           "duration": 2.0, "out_dir": str(tmp_path)},
+                                           "duration": 2.0, "out_dir": str(tmp_path),
+                                           "arm": "left"},
                                progress_bar=False, kernel_name="python3", cwd=str(tmp_path))
     summary = json.loads((tmp_path / "sub-07_acquired.json").read_text())
     assert summary["status"] == "complete" and summary["samples"] >= 200
+    # the arm named in the notebook's parameters is in the recording's sidecar
+    recording = bids.read_motion(summary["file"])
+    assert recording.metadata["TrackedArm"] == "left"
 
 
 def test_batch_on_two_subjects(demo, tmp_path):
