@@ -21,7 +21,7 @@ import numpy as np
 from armtrack.acquire.devices import XbusStream
 from armtrack.acquire.recorder import Recorder
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.io.xbus_measuring import FINE_TICKS_PER_S
+from armtrack.io.xbus import FINE_TICKS_PER_S, FINE_WRAP
 
 
 @dataclass
@@ -68,7 +68,7 @@ def packet_rate(samples: list) -> float | None:
     fine = np.array([round(s.device_time * FINE_TICKS_PER_S) for s in timed], dtype=np.int64)
     counter = np.array([s.counter for s in timed], dtype=np.int64)
     steps = (np.diff(counter) % 65536)
-    ticks = np.diff(fine) % (1 << 32)
+    ticks = np.diff(fine) % FINE_WRAP
     ok = steps > 0
     return FINE_TICKS_PER_S / float(np.median(ticks[ok] / steps[ok]))
 

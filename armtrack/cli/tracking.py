@@ -97,8 +97,6 @@ def _cmd_track(args) -> int:
     return 0
 
 
-
-
 def _window_of(args) -> float | str | None:
     """s of rows per window (``auto``: the default for the recording), or None to track
     it whole."""

@@ -24,6 +24,7 @@ __all__ = [
     "quat_rotate",
     "quat_axis",
     "quat_from_rotvec",
+    "quat_to_rotvec",
     "quat_cumulative_product",
     "twist_angle",
     "wrap_angle",
@@ -132,6 +133,20 @@ def quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
     # sin(half)/angle, with its limit 1/2 near zero
     scale = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5)
     return np.concatenate([np.cos(half), rv * scale], axis=-1)
+
+
+def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3), rad (axis times angle, the angle in [0, pi]), of unit
+    quaternions (..., 4) ``(w, x, y, z)``; the inverse of :func:`quat_from_rotvec`."""
+    q = np.asarray(q, dtype=float)
+    q = np.where(q[..., :1] < 0, -q, q)  # the same rotation with w >= 0: angle <= pi
+    vector = q[..., 1:]
+    norm = np.linalg.norm(vector, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(norm, q[..., :1])
+    # angle / norm, with its limit 2 / w near zero
+    scale = np.where(norm > 1e-12, angle / np.where(norm > 1e-12, norm, 1.0),
+                     2.0 / np.maximum(q[..., :1], 1e-12))
+    return vector * scale
 
 
 def quat_cumulative_product(q: np.ndarray, block: int = 64) -> np.ndarray:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
@@ -51,7 +50,7 @@ def named_side(recording: bids.Recording) -> str | None:
         return check_side(recording.metadata[SIDE_FIELD], json_path)
     if recording.path is None or recording.subject is None:
         return None
-    root = Path(recording.path).resolve().parents[2]
+    root = bids.dataset_root(recording.path)
     participants = root / "participants.tsv"
     if not participants.exists():
         return None

@@ -187,6 +187,11 @@ def sidecar_paths(motion_tsv: str | Path) -> tuple[Path, Path]:
     return motion_tsv.with_name(base + "_channels.tsv"), motion_tsv.with_name(base + "_motion.json")
 
 
+def dataset_root(motion_tsv: str | Path) -> Path:
+    """The dataset folder of a recording: ``<root>/sub-<id>/motion/<file>``."""
+    return Path(motion_tsv).resolve().parents[2]
+
+
 def parse_entities(path: str | Path) -> dict[str, str]:
     """BIDS entities of a file name, e.g. ``{"sub": "01", "task": "reaching", ...}``."""
     return dict(re.findall(r"([a-zA-Z]+)-([a-zA-Z0-9]+)(?=_)", Path(path).name))

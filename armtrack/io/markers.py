@@ -60,7 +60,6 @@ class MarkerTable:
         return self.positions[label]
 
 
-
 def mirror_markers(table: MarkerTable, axis: int) -> MarkerTable:
     """The mirror image of a marker recording: lab axis ``axis`` (0, 1 or 2) negated.
 
@@ -75,6 +74,7 @@ def mirror_markers(table: MarkerTable, axis: int) -> MarkerTable:
     return MarkerTable(table.sampling_frequency,
                        {k: np.asarray(v, dtype=float) * flip for k, v in table.positions.items()},
                        source=table.source, metadata=dict(table.metadata))
+
 
 def _unit_factor(unit: str, source) -> float:
     key = unit.strip().lower()

@@ -20,6 +20,8 @@ import numpy as np
 
 PREAMBLE = 0xFA
 MASTER = 0xFF
+#: SampleTimeFine counts 10 kHz ticks in 32 bits
+FINE_TICKS_PER_S, FINE_WRAP = 10_000, 1 << 32
 
 MID = {
     "ReqDID": 0x00, "DeviceID": 0x01, "GoToMeasurement": 0x10, "GoToMeasurementAck": 0x11,

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from armtrack.core.rotations import quat_from_rotvec
+from armtrack.core.rotations import quat_conjugate, quat_from_rotvec, quat_rotate, quat_to_rotvec
 from armtrack.io import xbus
 
 #: frames a relation's floor is learnt from (taken unjudged meanwhile)
@@ -55,29 +55,12 @@ SPREAD_FACTOR = 2.0
 #: beyond FIELD_GAP and up to FAR_FIELD_GAP periods, only a field off by more than this
 #: fraction of its magnitude is refused (a corrupted high byte)
 FAR_FIELD_GAP, FAR_FIELD_ERROR = 50, 0.5
-#: 10 kHz ticks of SampleTimeFine
-FINE_TICKS_PER_S = 10_000
 RELATIONS = tuple(PRECISION)
 
 
-def rate_of_increment(delta_q: np.ndarray, period: float) -> np.ndarray:
-    """Rate (3,), rad/s, that turns the sensor by the unit quaternion ``delta_q`` (4,)
-    ``(w, x, y, z)`` over ``period`` s."""
-    w, v = float(delta_q[0]), np.asarray(delta_q[1:], dtype=float)
-    norm = float(np.linalg.norm(v))
-    if norm == 0.0:
-        return np.zeros(3)
-    angle = 2.0 * np.arctan2(norm, w)
-    return v * (angle / (norm * period))
-
-
-def turn_against(delta_q: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """A world-fixed vector (3,) as the sensor sees it after turning by ``delta_q`` (4,):
-    ``R(delta_q)^T vector``."""
-    w, v = float(delta_q[0]), -np.asarray(delta_q[1:], dtype=float)  # the inverse rotation
-    vector = np.asarray(vector, dtype=float)
-    t = 2.0 * np.cross(v, vector)
-    return vector + w * t + np.cross(v, t)
+def _turn_against(delta_q: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """A world-fixed vector (3,) as the sensor sees it after turning by ``delta_q`` (4,)."""
+    return quat_rotate(quat_conjugate(delta_q), vector)
 
 
 @dataclass
@@ -131,10 +114,10 @@ class ValueConsistency:
         self._pending = frame
         if period_ticks is None or not period_ticks > 0:
             return True
-        period = period_ticks / FINE_TICKS_PER_S
+        period = period_ticks / xbus.FINE_TICKS_PER_S
         q = values["DeltaQ"]
         if values["RateOfTurn"] is not None and q is not None:
-            frame.twins["rate"] = rate_of_increment(q, period)
+            frame.twins["rate"] = quat_to_rotvec(q) / period
         if values["Acceleration"] is not None and values["DeltaV"] is not None:
             frame.twins["force"] = values["DeltaV"] / period
         last = self._taken[-1] if self._taken else None
@@ -202,7 +185,7 @@ class ValueConsistency:
         field_then = earlier.values.get("MagneticField")
         if field_then is None or frame.fine is None or earlier.fine is None:
             return None
-        ticks = (frame.fine - earlier.fine) % (1 << 32)
+        ticks = (frame.fine - earlier.fine) % xbus.FINE_WRAP
         periods = int(round(ticks / period_ticks))
         off_grid = abs(ticks - periods * period_ticks) > 1.0 + 1e-3 * ticks
         if not 1 <= periods <= FAR_FIELD_GAP or off_grid:
@@ -214,13 +197,13 @@ class ValueConsistency:
             now, before = frame.twins.get("rate"), earlier.twins.get("rate")
             if now is None or before is None:
                 return None
-            gap = (periods - 1) * period_ticks / FINE_TICKS_PER_S
-            field_then = turn_against(quat_from_rotvec(0.5 * (now + before) * gap), field_then)
+            gap = (periods - 1) * period_ticks / xbus.FINE_TICKS_PER_S
+            field_then = _turn_against(quat_from_rotvec(0.5 * (now + before) * gap), field_then)
             spread = SPREAD_FACTOR * float(np.linalg.norm(field_then)) * gap * float(
                 np.linalg.norm(now - before))
             if periods > FIELD_GAP:  # too far to trust the turn: only a gross error shows
                 spread = max(spread, FAR_FIELD_ERROR * float(np.linalg.norm(field_then)))
-        return turn_against(frame.values["DeltaQ"], field_then), spread
+        return _turn_against(frame.values["DeltaQ"], field_then), spread
 
     def _judge(self, name: str, value, twin, previous=None, previous_twin=None, *,
                spread: float = 0.0, count: bool = True) -> bool:

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from armtrack.io import xbus
+from armtrack.io.xbus import FINE_TICKS_PER_S, FINE_WRAP
 from armtrack.io.xbus_consistency import ValueConsistency
 
 #: message id -> payload lengths a measuring device may send: data, errors (a code,
@@ -51,9 +52,7 @@ MEASUREMENT_MESSAGES = {
 LIMITS = {"Acceleration": 400.0, "FreeAcceleration": 400.0, "AccelerationHR": 400.0,
           "RateOfTurn": 70.0, "RateOfTurnHR": 70.0, "MagneticField": 1000.0, "DeltaV": 10.0,
           "DeltaQ": 1.01, "Quaternion": 1.01}
-#: 10 kHz ticks of SampleTimeFine
-FINE_TICKS_PER_S = 10_000
-_COUNTER_WRAP, _FINE_WRAP = 1 << 16, 1 << 32
+_COUNTER_WRAP, _FINE_WRAP = 1 << 16, FINE_WRAP
 REANCHOR_FRAMES = 3
 #: data packets taken while the packet rate is learnt (rate not given); judged after
 LEARNING_PACKETS = 8

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 import vqf
 
-from armtrack.core.rotations import quat_cumulative_product, quat_from_rotvec, to_rotation
+from armtrack.core.rotations import quat_cumulative_product, quat_from_rotvec, quat_to_rotvec
 
 METHODS = ("strapdown", "vqf", "vqf6d")
 
@@ -99,7 +99,7 @@ def rates_from_increments(delta_q: np.ndarray, fs: float) -> np.ndarray:
     device's orientation increments (Xsens DeltaQ, ``start_from_end`` of the period ending at
     each row, (N, 4) w, x, y, z) over its period of ``1 / fs`` s: one rate per row for a
     filter, timed as the mean over the period (``interval``)."""
-    return to_rotation(delta_q).as_rotvec() * fs
+    return quat_to_rotvec(delta_q) * fs
 
 
 def midpoint_rates(gyr: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:

@@ -566,7 +566,7 @@ def segment_lengths(motion_tsv: Path, upper_arm_length: float | None,
     if upper_arm_length is not None and forearm_length is not None:
         return upper_arm_length, forearm_length
     subject = bids.parse_entities(motion_tsv).get("sub")
-    root = Path(motion_tsv).resolve().parents[2]
+    root = bids.dataset_root(motion_tsv)
     participants_file = root / "participants.tsv"
     if subject is None or not participants_file.exists():
         raise ArmtrackError(motion_tsv, "segment lengths unknown: give --upper-arm-length and "

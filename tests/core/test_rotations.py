@@ -52,3 +52,21 @@ def test_rotvec_and_twist():
     npt.assert_allclose(r.twist_angle(r.from_rotation(twist), [1, 0, 0]), 0.7, rtol=1e-05, atol=1e-08)
     npt.assert_allclose(r.twist_angle(r.from_rotation(swing_twist), [1, 0, 0]), -1.1, rtol=1e-05, atol=1e-08)
     npt.assert_allclose(r.elementary_rotation(2, 0.3), Rotation.from_euler('z', 0.3).as_matrix(), rtol=1e-05, atol=1e-08)
+
+
+def test_rotation_vector_and_inverse_turn_against_scipy():
+    """The rate of a DeltaQ over its period and a world vector seen after the turn (what
+    armtrack.io.xbus_consistency and orientation.rates_from_increments use)."""
+    rotvec = np.array([0.02, -0.01, 0.03])
+    q = r.from_rotation(Rotation.from_rotvec(rotvec))
+    npt.assert_allclose(r.quat_to_rotvec(q) / 0.01, rotvec / 0.01, rtol=1e-12)
+    npt.assert_allclose(r.quat_to_rotvec(-q), rotvec, rtol=1e-12)  # the same rotation
+    npt.assert_array_equal(r.quat_to_rotvec(np.array([1.0, 0, 0, 0])) / 0.01, np.zeros(3))
+    vector = np.array([20.0, -5.0, 40.0])
+    npt.assert_allclose(r.quat_rotate(r.quat_conjugate(q), vector),
+                        Rotation.from_rotvec(rotvec).inv().apply(vector), atol=1e-12)
+    many = Rotation.random(200, random_state=4)
+    npt.assert_allclose(r.quat_to_rotvec(r.from_rotation(many)), many.as_rotvec(), atol=1e-12)
+    # inverse of quat_from_rotvec, and indifferent to a quaternion's scale (float32 DeltaQ)
+    npt.assert_allclose(r.quat_to_rotvec(r.quat_from_rotvec(many.as_rotvec()) * 1.0001),
+                        many.as_rotvec(), atol=1e-12)

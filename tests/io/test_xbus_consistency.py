@@ -2,28 +2,15 @@
 slipped past the checksum is refused, an intact one never, whatever the device's timing."""
 
 import numpy as np
-import numpy.testing as npt
 import pytest
-from scipy.spatial.transform import Rotation
 
 from armtrack.acquire.devices import XbusStream
 from armtrack.acquire.virtual import VirtualMTi
-from armtrack.core.rotations import from_rotation, quat_from_rotvec
+from armtrack.core.rotations import quat_from_rotvec
 from armtrack.io import xbus
-from armtrack.io.xbus_consistency import rate_of_increment, turn_against
 from tests.conftest import device_signals
 
 FS = 100.0
-
-
-def test_rate_of_increment_and_turn_against_scipy():
-    rotvec = np.array([0.02, -0.01, 0.03])
-    q = from_rotation(Rotation.from_rotvec(rotvec))
-    npt.assert_allclose(rate_of_increment(q, 0.01), rotvec / 0.01, rtol=1e-12)
-    npt.assert_array_equal(rate_of_increment(np.array([1.0, 0, 0, 0]), 0.01), np.zeros(3))
-    vector = np.array([20.0, -5.0, 40.0])
-    npt.assert_allclose(turn_against(q, vector), Rotation.from_rotvec(rotvec).inv().apply(vector),
-                        atol=1e-12)
 
 
 @pytest.fixture(scope="module")
