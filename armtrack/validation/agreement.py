@@ -56,20 +56,34 @@ def _groups(difference: np.ndarray, cycles: list[slice]) -> list[np.ndarray]:
     return out
 
 
+def group_sums(groups: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What the limits need of each group (cycle) of differences: its size, its sum and
+    its sum of squares about its own mean, (k,) each."""
+    sizes = np.array([len(g) for g in groups], dtype=float)
+    sums = np.array([g.sum() for g in groups])
+    squares = np.array([((g - g.mean()) ** 2).sum() for g in groups])
+    return sizes, sums, squares
+
+
+def limits_from_sums(sizes: np.ndarray, sums: np.ndarray, squares: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bias and 95 % limits of agreement from :func:`group_sums` (Bland & Altman 2007,
+    section 5), along the last axis: (..., k) in, ``(bias, low, high)`` of shape (...) out
+    (a bootstrap passes its resampled groups as rows)."""
+    k = sizes.shape[-1]
+    n = sizes.sum(axis=-1)
+    grand = sums.sum(axis=-1) / n
+    within = squares.sum(axis=-1) / np.maximum(n - k, 1)
+    between = (sizes * (sums / sizes - grand[..., None]) ** 2).sum(axis=-1) / max(k - 1, 1)
+    divisor = (n**2 - (sizes**2).sum(axis=-1)) / ((k - 1) * n) if k > 1 else 1.0
+    sd = np.sqrt(np.maximum((between - within) / divisor, 0.0) + within)
+    return grand, grand - 1.96 * sd, grand + 1.96 * sd
+
+
 def repeated_limits(groups: list[np.ndarray]) -> tuple[float, float, float]:
     """Bias and 95 % limits of agreement of differences observed in groups (cycles), the
     true value varying (Bland & Altman 2007, section 5): ``(bias, low, high)``."""
-    k = len(groups)
-    sizes = np.array([len(g) for g in groups], dtype=float)
-    n = sizes.sum()
-    means = np.array([g.mean() for g in groups])
-    grand = np.concatenate(groups).mean()
-    within = sum(((g - g.mean()) ** 2).sum() for g in groups) / max(n - k, 1)
-    between = (sizes * (means - grand) ** 2).sum() / max(k - 1, 1)
-    divisor = (n**2 - (sizes**2).sum()) / ((k - 1) * n) if k > 1 else 1.0
-    component = max((between - within) / divisor, 0.0)
-    sd = np.sqrt(component + within)
-    return float(grand), float(grand - 1.96 * sd), float(grand + 1.96 * sd)
+    return tuple(float(v) for v in limits_from_sums(*group_sums(groups)))
 
 
 def concordance(x: np.ndarray, y: np.ndarray) -> float:
@@ -165,10 +179,9 @@ def quantity_agreement(estimate: np.ndarray, reference: np.ndarray, cycles: list
     bias, low, high = repeated_limits(groups)
     se, n_eff = _standard_error(means)
     half = stats.t.ppf(0.975, n_eff - 1) * se
-    rng = np.random.default_rng(seed)
-    draws = np.array([repeated_limits([groups[i] for i in rng.integers(0, len(groups),
-                                                                        len(groups))])
-                      for _ in range(BOOTSTRAP)])
+    # every resample of the cycles at once (the draws of BOOTSTRAP calls in turn)
+    picks = np.random.default_rng(seed).integers(0, len(groups), (BOOTSTRAP, len(groups)))
+    draws = np.column_stack(limits_from_sums(*(part[picks] for part in group_sums(groups))))
     est_means = np.array([np.nanmean(estimate[c]) for c in cycles])
     ref_means = np.array([np.nanmean(reference[c]) for c in cycles])
     ok = np.isfinite(est_means) & np.isfinite(ref_means)
