@@ -33,6 +33,17 @@ def test_repeated_limits_match_a_one_way_anova():
                                             frame.d.mean() + 1.96 * sd], rtol=0, atol=1e-9)
 
 
+def test_bootstrap_resamples_at_once_equal_one_at_a_time():
+    # the fast path (every resample's limits from the groups' sums) against the limits of
+    # each resampled list of groups
+    groups = _unequal_groups(4)
+    picks = np.random.default_rng(2).integers(0, len(groups), (25, len(groups)))
+    fast = np.column_stack(ag.limits_from_sums(*(part[picks] for part in
+                                                 ag.group_sums(groups))))
+    one_by_one = [ag.repeated_limits([groups[i] for i in row]) for row in picks]
+    npt.assert_allclose(fast, one_by_one, rtol=0, atol=1e-12)
+
+
 def test_concordance_and_icc_against_independent_formulas():
     rng = np.random.default_rng(1)
     x = rng.normal(size=40)
