@@ -24,6 +24,7 @@ def _cmd_validate(args) -> int:
     from armtrack.io.markers import read_markers
     from armtrack.io.track_table import read_track_table
     from armtrack.reports.validation_files import write_validation
+    from armtrack.validation.joint_centres import marker_labels
     from armtrack.validation.validate import validate
 
     direct = _mapping(args.markers, "--markers")
@@ -32,9 +33,12 @@ def _cmd_validate(args) -> int:
         if unknown:
             raise ArmtrackError(None, f"--markers: unknown joint(s) {', '.join(sorted(unknown))}"
                                 " (use wrist, elbow, shoulder)")
-    result = validate(read_track_table(args.tracked), read_markers(args.reference),
-                      direct=direct,
-                      labels=_mapping(args.labels, "--labels"), test=args.test,
+    labels = _mapping(args.labels, "--labels")
+    # only the markers the joint centres need are kept of the reference (a long recording
+    # of a lab's whole marker set)
+    reference = read_markers(args.reference, marker_labels(labels, direct))
+    result = validate(read_track_table(args.tracked), reference, direct=direct,
+                      labels=labels, test=args.test,
                       shoulder_centre=args.shoulder_centre, max_lag=args.max_lag,
                       side=args.arm)
     written = write_validation(result, args.out, figures=not args.no_figures)

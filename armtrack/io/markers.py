@@ -6,7 +6,7 @@ occluded (or its C3D residual is negative), the system's own frame and clock.
 
 from __future__ import annotations
 
-import io
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,8 +83,15 @@ def _unit_factor(unit: str, source) -> float:
     return _LENGTH_UNITS[key]
 
 
-def read_c3d(path: str | Path) -> MarkerTable:
-    """Markers of a C3D file (``ezc3d``): POINT RATE, LABELS, UNITS; negative residual = NaN."""
+def _keeps(labels: Collection[str] | None, label: str) -> bool:
+    return labels is None or label in labels
+
+
+def read_c3d(path: str | Path, labels: Collection[str] | None = None) -> MarkerTable:
+    """Markers of a C3D file (``ezc3d``): POINT RATE, LABELS, UNITS; negative residual = NaN.
+
+    ``labels``: keep only these markers (ezc3d still reads the whole file).
+    """
     import ezc3d
 
     path = Path(path)
@@ -96,13 +103,14 @@ def read_c3d(path: str | Path) -> MarkerTable:
         raise ArmtrackError(path, f"cannot read C3D ({exc})") from None
     point = c3d["parameters"]["POINT"]
     rate = float(np.atleast_1d(point["RATE"]["value"])[0])
-    labels = list(point["LABELS"]["value"])
+    names = [label.strip() for label in point["LABELS"]["value"]]
     unit = point["UNITS"]["value"][0] if "UNITS" in point else "mm"
     factor = _unit_factor(unit, path)
-    data = np.array(c3d["data"]["points"][:3], dtype=float) * factor  # (3, M, N)
-    residuals = c3d["data"]["meta_points"]["residuals"][0]
+    kept = [i for i, label in enumerate(names) if _keeps(labels, label)]
+    data = np.array(c3d["data"]["points"][:3, kept], dtype=float) * factor  # (3, M, N)
+    residuals = c3d["data"]["meta_points"]["residuals"][0][kept]
     data[:, residuals < 0] = np.nan
-    positions = {label.strip(): data[:, i, :].T for i, label in enumerate(labels)}
+    positions = {names[i]: data[:, k, :].T for k, i in enumerate(kept)}
     return MarkerTable(rate, positions, str(path), {"units": unit})
 
 
@@ -123,31 +131,40 @@ def write_c3d(path: str | Path, table: MarkerTable, unit: str = "mm") -> Path:
     return Path(path)
 
 
-def read_coda_tsv(path: str | Path, unit: str | None = None) -> MarkerTable:
+def read_coda_tsv(path: str | Path, unit: str | None = None,
+                  labels: Collection[str] | None = None) -> MarkerTable:
     """A CODA-style export: a time column (s) then ``<marker>_x/_y/_z`` columns.
 
     Tab- or comma-separated with one header row; the unit comes from ``unit``, else from a
     ``(mm)``-style suffix in the header, else mm (CODA's default).  The rate is taken from
-    the time column.
+    the time column.  ``labels``: read only these markers' columns.
     """
     path = Path(path)
     if not path.exists():
         raise ArmtrackError(path, "file not found")
     sep = "," if path.suffix.lower() == ".csv" else "\t"
     try:
-        frame = pd.read_csv(path, sep=sep, na_values=["", "n/a", "NaN", "-"])
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        header = pd.read_csv(path, sep=sep, nrows=0)
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
         raise ArmtrackError(path, f"cannot parse ({exc})") from None
-    columns = [str(c).strip() for c in frame.columns]
+    columns = [str(c).strip() for c in header.columns]
     header_unit = None
     for i, c in enumerate(columns):
         if c.endswith(")") and "(" in c:
             header_unit = c[c.rindex("(") + 1:-1]
             columns[i] = c[:c.rindex("(")].strip()
-    frame.columns = columns
     time_column = next((c for c in columns if c.lower() in ("time", "time_s", "t")), None)
     if time_column is None:
         raise ArmtrackError(path, "no time column (time, time_s or t)")
+    # only the time and the kept markers' columns are parsed (a long export, many markers)
+    wanted = [i for i, c in enumerate(columns) if c == time_column or labels is None
+              or (c[-2:] in ("_x", "_y", "_z") and c[:-2] in labels)]
+    try:
+        frame = pd.read_csv(path, sep=sep, na_values=["", "n/a", "NaN", "-"], usecols=wanted)
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ArmtrackError(path, f"cannot parse ({exc})") from None
+    columns = [columns[i] for i in wanted]
+    frame.columns = columns
     t = frame[time_column].to_numpy(dtype=float)
     steps = np.diff(t)
     if len(steps) == 0 or not np.all(steps > 0):
@@ -171,12 +188,16 @@ def read_coda_tsv(path: str | Path, unit: str | None = None) -> MarkerTable:
     return MarkerTable(rate, positions, str(path), {"units": unit or header_unit or "mm"})
 
 
-def read_trc(path: str | Path) -> MarkerTable:
-    """An OpenSim TRC file (tab separated; header with DataRate and Units; 2 label rows)."""
+def read_trc(path: str | Path, labels: Collection[str] | None = None) -> MarkerTable:
+    """An OpenSim TRC file (tab separated; header with DataRate and Units; 2 label rows).
+
+    ``labels``: read only these markers' columns.
+    """
     path = Path(path)
     if not path.exists():
         raise ArmtrackError(path, "file not found")
-    lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    with open(path, encoding="utf-8", errors="replace") as handle:
+        lines = [line.rstrip("\r\n") for line, _ in zip(handle, range(6), strict=False)]
     if len(lines) < 6:
         raise ArmtrackError(path, "truncated TRC file (needs 5 header lines and data)")
     keys = lines[1].split("\t")
@@ -188,11 +209,15 @@ def read_trc(path: str | Path) -> MarkerTable:
         raise ArmtrackError(path, "TRC header lacks DataRate") from None
     factor = _unit_factor(header.get("Units", "mm"), path)
     names = [n.strip() for n in lines[3].split("\t")]
-    labels = [n for n in names[2:] if n]
-    width = 2 + 3 * len(labels)
-    body = "\n".join(ln for ln in lines[5:] if ln.strip())
-    table = pd.read_csv(io.StringIO(body), sep="\t", header=None, usecols=range(width),
-                        names=range(width), skipinitialspace=True, dtype=str)
+    found = [n for n in names[2:] if n]
+    width = 2 + 3 * len(found)
+    kept = [k for k, label in enumerate(found) if _keeps(labels, label)]
+    columns = [0, 1] + [2 + 3 * k + a for k in kept for a in range(3)]
+    # the data rows straight from the file, only the kept markers' columns parsed
+    table = pd.read_csv(path, sep="\t", header=None, skiprows=5, usecols=columns,
+                        names=range(width), skipinitialspace=True, dtype=str,
+                        skip_blank_lines=True, encoding="utf-8", encoding_errors="replace")
+    table = table[table.notna().any(axis=1)]  # whitespace-only lines
     numbers = table.apply(pd.to_numeric, errors="coerce")
     bad = numbers.isna() & table.notna() & (table.apply(lambda c: c.str.strip()) != "")
     if bad.to_numpy().any():
@@ -200,7 +225,7 @@ def read_trc(path: str | Path) -> MarkerTable:
         raise ArmtrackError(path, f"non-numeric value {table.iat[i, j].strip()!r} at data row "
                             f"{i + 1}")
     data = numbers.to_numpy(dtype=float)
-    positions = {label: data[:, 2 + 3 * k:5 + 3 * k] * factor for k, label in enumerate(labels)}
+    positions = {found[k]: data[:, 2 + 3 * n:5 + 3 * n] * factor for n, k in enumerate(kept)}
     return MarkerTable(rate, positions, str(path), {"units": header.get("Units", "mm")})
 
 
@@ -236,19 +261,46 @@ def from_recording(recording) -> MarkerTable:
     return MarkerTable(recording.sampling_frequency, positions, str(recording.path or ""))
 
 
-def read_markers(path: str | Path) -> MarkerTable:
-    """Any supported optical file, by name: ``.c3d``, ``.trc``, ``*_motion.tsv``, ``.tsv/.csv``."""
+#: frames of a BIDS-Motion optical recording read at a time
+READ_ROWS = 100_000
+
+
+def read_motion_markers(path: str | Path, labels: Collection[str] | None = None
+                        ) -> MarkerTable:
+    """The markers of a BIDS-Motion optical recording (``*_motion.tsv``), read
+    :data:`READ_ROWS` frames at a time and only ``labels`` kept (all without), so that
+    memory follows the markers kept, not the file."""
+    from armtrack.io.bids import iter_motion
+
+    parts, rate, source = {}, None, str(path)
+    for chunk in iter_motion(path, READ_ROWS):
+        table = from_recording(chunk)
+        rate, source = table.sampling_frequency, table.source
+        for label, values in table.positions.items():
+            if _keeps(labels, label):
+                parts.setdefault(label, []).append(values)
+    if rate is None:
+        raise ArmtrackError(path, "no samples (empty file)")
+    positions = {label: np.concatenate(values) if len(values) > 1 else values[0]
+                 for label, values in parts.items()}
+    return MarkerTable(rate, positions, source)
+
+
+def read_markers(path: str | Path, labels: Collection[str] | None = None) -> MarkerTable:
+    """Any supported optical file, by name: ``.c3d``, ``.trc``, ``*_motion.tsv``, ``.tsv/.csv``.
+
+    ``labels``: keep only these markers (a validation needs a handful of a lab's set); the
+    text formats then parse only their columns, the C3D is still read whole by ezc3d.
+    """
     path = Path(path)
     name = path.name.lower()
     if name.endswith(".c3d"):
-        return read_c3d(path)
+        return read_c3d(path, labels)
     if name.endswith(".trc"):
-        return read_trc(path)
+        return read_trc(path, labels)
     if name.endswith("_motion.tsv"):
-        from armtrack.io.bids import read_motion
-
-        return from_recording(read_motion(path))
+        return read_motion_markers(path, labels)
     if name.endswith((".tsv", ".csv", ".txt")):
-        return read_coda_tsv(path)
+        return read_coda_tsv(path, labels=labels)
     raise ArmtrackError(path, "unknown optical file type (expected .c3d, .trc, _motion.tsv, "
                         ".tsv or .csv)")

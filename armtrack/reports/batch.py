@@ -168,6 +168,7 @@ def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
     from armtrack.io.markers import read_markers
     from armtrack.reports.validation_files import write_validation
     from armtrack.validation import validate
+    from armtrack.validation.joint_centres import marker_labels
 
     out_dir = Path(out_dir)
     results = {}
@@ -177,8 +178,8 @@ def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
         if not optical:
             continue
         tracked = step_track(dataset, subject, task, method, out_dir)
-        check = quietly(validate.validate, tracked.result, read_markers(optical[0]),
-                        test=task)
+        check = quietly(validate.validate, tracked.result,
+                        read_markers(optical[0], marker_labels()), test=task)
         folder = out_dir / f"{task}_{method}"
         for name in ("positions.tsv", "angles.tsv", "sync.json", "cycles.tsv",
                      "bland_altman.tsv", "agreement.tsv", "cycle_differences.tsv"):

@@ -21,6 +21,7 @@ from armtrack.io import bids
 from armtrack.io.markers import read_markers
 from armtrack.reports.summary import subject_lambda, track_for_tables
 from armtrack.validation import designed_paths, validate
+from armtrack.validation.joint_centres import marker_labels
 
 #: Zhou et al. (2008), Tables 1-5: (table, test, location) -> (mean, S.D., RMS, r, p)
 PAPER = {
@@ -79,7 +80,8 @@ def subject_rows(root: Path, subject: str, lengths, method: str, lambdas: dict) 
         if result is None or not optical:
             continue
         try:
-            check = quietly(validate.validate, result, read_markers(optical[0]), test=task)
+            check = quietly(validate.validate, result, read_markers(optical[0], marker_labels()),
+                            test=task)
         except ArmtrackError as exc:
             rows += [{"table": t, "test": task, "location": loc, "note": exc.problem,
                       **{c: np.nan for c in COLUMNS}} for t, loc in items]

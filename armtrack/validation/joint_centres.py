@@ -38,6 +38,22 @@ ACROMION_OFFSET = np.array([-0.01, 0.0, -0.04])  # m, trunk frame (lateral, ante
 MIN_FLEXION_FOR_AXIS = np.deg2rad(15.0)
 
 
+#: the landmarks :func:`joint_centres` and :func:`marker_angles` read (T5 and trapezius are
+#: not used by either)
+MODEL_LANDMARKS = ("wrist", "epicondyle", "acromion", "C7", "forearm_wand", "upper_arm_wand",
+                   "chair_top", "chair_bottom")
+
+
+def marker_labels(labels: dict | None = None, direct: dict | None = None) -> set[str]:
+    """The marker labels a validation reads: ``direct``'s (joint centre to label), else the
+    joint-centre model's landmarks under ``labels`` (what a reader need keep of a lab's
+    marker set)."""
+    if direct:
+        return set(direct.values())
+    labels = {**DEFAULT_LABELS, **(labels or {})}
+    return {labels[landmark] for landmark in MODEL_LANDMARKS}
+
+
 @dataclass
 class JointCentres:
     """Joint centres (N, 3, m, optical frame) and how they were made."""

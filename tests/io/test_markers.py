@@ -74,3 +74,56 @@ def test_trc_with_a_non_numeric_cell_names_file_and_row(tmp_path):
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(ArmtrackError, match=r"trial\.trc: non-numeric value 'oops' at data row 3"):
         markers.read_markers(path)
+
+
+def _three_markers(rate=100.0, n=240):
+    table = _table(rate, n)
+    t = np.arange(n) / rate
+    table.positions["SHO"] = np.column_stack([np.cos(t), t, np.sin(t)]) * 0.2
+    # the kept marker occluded in frames where the others are seen: those frames stay
+    table.positions["WRIST"][30:40] = np.nan
+    return table
+
+
+def _written(kind, table, folder):
+    from armtrack.io import bids
+
+    if kind == "c3d":
+        return markers.write_c3d(folder / "trial.c3d", table)
+    if kind == "trc":
+        return markers.write_trc(folder / "trial.trc", table, unit="mm")
+    if kind == "coda":
+        frame = pd.DataFrame({"time": table.time})
+        for label, p in table.positions.items():
+            for k, a in enumerate("xyz"):
+                frame[f"{label}_{a}"] = p[:, k] * 1000
+        path = folder / "coda.tsv"
+        frame.to_csv(path, sep="\t", index=False, na_rep="")
+        return path
+    recording = bids.Recording(table.sampling_frequency, {
+        label: bids.TrackedPoint(label, pos=p) for label, p in table.positions.items()})
+    return bids.write_motion(folder / "sub-01_task-x_tracksys-optical_motion.tsv", recording)
+
+
+@pytest.mark.parametrize("kind", ["c3d", "trc", "coda", "motion"])
+def test_reading_some_labels_keeps_those_markers_as_read_whole(kind, tmp_path):
+    path = _written(kind, _three_markers(), tmp_path)
+    whole = markers.read_markers(path)
+    some = markers.read_markers(path, {"WRIST", "SHO", "ABSENT"})
+    assert sorted(some.labels) == ["SHO", "WRIST"] and len(whole.labels) == 3
+    assert some.sampling_frequency == whole.sampling_frequency
+    for label in some.labels:
+        npt.assert_array_equal(some.marker(label), whole.marker(label), err_msg=label)
+    assert np.isnan(some.marker("WRIST")[30:40]).all() and some.n_frames == 240
+
+
+def test_motion_markers_read_in_chunks_equal_one_read(tmp_path, monkeypatch):
+    from armtrack.io import bids
+
+    path = _written("motion", _three_markers(), tmp_path)
+    whole = markers.from_recording(bids.read_motion(path))
+    monkeypatch.setattr(markers, "READ_ROWS", 70)  # 240 frames: four chunks, the last short
+    chunked = markers.read_markers(path)
+    assert chunked.labels == whole.labels
+    for label in whole.labels:
+        npt.assert_array_equal(chunked.marker(label), whole.marker(label), err_msg=label)

@@ -292,3 +292,26 @@ def test_designed_path_against_template(shape, radius_error):
         assert result.table["RMS"] < 0.0008 and result.table["Correlation"] > 0.999
 
 
+
+
+@pytest.mark.parametrize("without", [None, "upper_arm_wand"])
+def test_a_reference_of_the_models_markers_alone_validates_as_the_whole(without):
+    """What the CLI keeps of a reference (``joint_centres.marker_labels``: a lab's set may
+    have dozens more) is all validation reads: the scores are those of the whole table,
+    also where the trunk's lateral axis falls back to C7 (no upper-arm wand)."""
+    from armtrack.tracking.pipeline import track
+
+    session = simulate_task("rotation", GEOMETRY, seed=3, duration=20.0)
+    result = track(session.imu, GEOMETRY.upper_arm_length, GEOMETRY.forearm_length)
+    whole = markers.from_recording(session.optical)
+    whole.positions.pop(without, None)
+    kept = joint_centres.marker_labels()
+    assert kept < set(whole.labels) | {"upper_arm_wand"}  # T5 and trapezius are not read
+    reduced = markers.MarkerTable(whole.sampling_frequency,
+                                  {k: v for k, v in whole.positions.items() if k in kept},
+                                  whole.source)
+    scores = validate(result, whole, test="rotation"), validate(result, reduced, test="rotation")
+    for frame in ("positions", "angles", "agreement"):
+        pd.testing.assert_frame_equal(getattr(scores[1], frame), getattr(scores[0], frame))
+    assert joint_centres.marker_labels(direct={"wrist": "W", "elbow": "E", "shoulder": "S"}) \
+        == {"W", "E", "S"}
