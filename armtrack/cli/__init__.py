@@ -8,6 +8,7 @@ import warnings
 from pathlib import Path
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.core.memory import prefer_small_pages
 
 EXIT_INPUT_ERROR = 2
 
@@ -153,31 +154,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _small_pages_for_arrays() -> None:
-    """Have numpy's large arrays use ordinary pages, unless ``NUMPY_MADVISE_HUGEPAGE`` says
-    otherwise.
-
-    numpy asks the kernel for transparent huge pages on large arrays.  Where the kernel
-    compacts memory to find one on demand (``defrag=madvise``, a common default), a fresh
-    array can stall: tracking 1 h at 100 Hz spent 1.5-2.4 s of system time in it on a
-    2-core virtual machine, 0.4-0.5 s without it, the same for every other command whose
-    arrays grow and shrink.  A command owns its process, so it may choose; the library
-    does not.
-    """
-    import os
-
-    if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
-        return
-    import numpy as np
-
-    # private (numpy 1.x: numpy.core, 2.x: numpy._core); nothing to do where it has gone
-    multiarray = getattr(getattr(np, "_core", None) or getattr(np, "core", None),
-                         "multiarray", None)
-    setter = getattr(multiarray, "_set_madvise_hugepage", None)
-    if setter is not None:
-        setter(False)
-
-
 def _format_warning(message, category, filename, lineno, line=None):
     return f"armtrack: warning: {message}\n"
 
@@ -186,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (0 ok, 2 bad input, 1 failure)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    _small_pages_for_arrays()
+    prefer_small_pages()
     warnings.formatwarning = _format_warning
     warnings.simplefilter("always", ArmtrackWarning)
     try:

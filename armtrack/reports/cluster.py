@@ -15,6 +15,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from armtrack.core.memory import prefer_small_pages
+
 LOOPBACK = "127.0.0.1"
 
 
@@ -99,6 +101,8 @@ def _run(function, arguments, labels, jobs, scheduler, bar) -> list[TaskOutcome]
                                host=LOOPBACK, dashboard_address=None)
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
+            if cluster is not None:  # our own workers (not those of a cluster we join)
+                client.run(prefer_small_pages)
             futures = [client.submit(_guarded, function, label, argument, pure=False,
                                      key=f"armtrack-{index}-{label}")
                        for index, (label, argument) in enumerate(zip(labels, arguments,

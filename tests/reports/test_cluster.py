@@ -35,6 +35,19 @@ def test_outcomes_in_input_order_and_a_failure_reported(jobs):
     assert outcomes[1].error == "ValueError: math domain error"
 
 
+def _huge_pages(_):
+    import numpy as np
+
+    return bool(np.core.multiarray._get_madvise_hugepage() if not hasattr(np, "_core")
+                else np._core.multiarray._get_madvise_hugepage())
+
+
+def test_the_local_clusters_workers_use_small_pages_as_the_command_does():
+    # armtrack.core.memory.prefer_small_pages, for the processes armtrack starts
+    outcomes = run_tasks(_huge_pages, [0, 1], ["a", "b"], jobs=2)
+    assert [o.value for o in outcomes] == [False, False]
+
+
 def test_local_cluster_batch_is_byte_identical_to_serial(dataset, tmp_path):
     assert main(["track", "--all", "--data", str(dataset), "--out", str(tmp_path / "serial"),
                  "--quiet"]) == 0
