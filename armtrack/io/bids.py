@@ -13,7 +13,8 @@ from __future__ import annotations
 import json
 import math
 import re
-from dataclasses import dataclass, field
+from collections.abc import Collection
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -421,8 +422,24 @@ def count_rows(motion_tsv: str | Path) -> int:
     return rows + (last != b"\n")
 
 
-def iter_motion(motion_tsv: str | Path, rows: int):
+def _only_points(layout: _MotionLayout, points: Collection[str]) -> tuple[_MotionLayout, list]:
+    """The layout of ``points``' channels alone, its columns renumbered in the order of the
+    file's columns it reads (returned too)."""
+    kept = [channel for channel in layout.channels if channel[0] in points]
+    used = sorted({i for channel in kept for i in channel[2]}
+                  | ({layout.latency[0]} if layout.latency else set()))
+    where = {column: k for k, column in enumerate(used)}
+    channels = [(point, kind, [where[i] for i in columns], factor)
+                for point, kind, columns, factor in kept]
+    latency = (where[layout.latency[0]], layout.latency[1]) if layout.latency else None
+    return replace(layout, channels=channels, latency=latency), used
+
+
+def iter_motion(motion_tsv: str | Path, rows: int, points: Collection[str] | None = None):
     """Read a recording ``rows`` samples at a time (bounded memory for long recordings).
+
+    ``points``: parse only these tracked points' columns (the others are left out of the
+    recordings yielded).
 
     Yields
     ------
@@ -438,9 +455,12 @@ def iter_motion(motion_tsv: str | Path, rows: int):
     """
     layout = _motion_layout(Path(motion_tsv))
     path = layout.path
+    used = None
+    if points is not None:
+        layout, used = _only_points(layout, set(points))
     reader = pd.read_csv(path, sep="\t", header=None, names=range(layout.n_columns),
-                         na_values=list(_NA_STRINGS), keep_default_na=False, dtype=float,
-                         skip_blank_lines=True, engine="c", chunksize=rows)
+                         usecols=used, na_values=list(_NA_STRINGS), keep_default_na=False,
+                         dtype=float, skip_blank_lines=True, engine="c", chunksize=rows)
     first = 0
     while True:
         try:

@@ -273,7 +273,7 @@ def read_motion_markers(path: str | Path, labels: Collection[str] | None = None
     from armtrack.io.bids import iter_motion
 
     parts, rate, source = {}, None, str(path)
-    for chunk in iter_motion(path, READ_ROWS):
+    for chunk in iter_motion(path, READ_ROWS, labels):
         table = from_recording(chunk)
         rate, source = table.sampling_frequency, table.source
         for label, values in table.positions.items():

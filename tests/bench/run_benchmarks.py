@@ -207,7 +207,7 @@ def _repeated_recording(source: Path, folder: Path, times: int) -> Path:
 MEASURED = """
 import resource, subprocess, sys, time
 t = time.perf_counter()
-subprocess.run(sys.argv[1:], check=True)
+subprocess.run(sys.argv[1:], check=True, stdout=subprocess.DEVNULL)
 peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
 print(time.perf_counter() - t, peak * (1 if sys.platform == "darwin" else 1024))
 """
@@ -270,6 +270,58 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
                 (windowed[positions] - whole[positions]).abs().max().max()),
             "two_hour_angle_diff_deg": float(
                 (windowed[angles] - whole[angles]).abs().max().max())}
+
+
+def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
+    """``armtrack validate`` on an hour of optical markers at 200 Hz: a 10-minute reaching
+    session (100 Hz IMUs, its track table and its markers cut to the same 10 minutes) laid
+    end to end ``sessions`` times; once with the simulator's marker set, once with
+    ``extra_markers`` more (a lab's whole-body set, which validation does not read).  Wall
+    time and peak memory of the whole command, and whether both give the same tables."""
+    import json
+
+    from armtrack.io.markers import from_recording
+    from armtrack.io.track_table import write_track_sidecar
+    from armtrack.io.tsv import write_array
+    from armtrack.tracking.pipeline import TRACK_COLUMNS
+
+    exe = Path(sys.executable).with_name("armtrack")
+    minutes = 10.0
+    session = _quiet(simulate_task, "reaching", fs=100.0, seed=1, duration=60 * minutes)
+    tracked = _quiet(track, session.imu, 0.3, 0.26)
+    rows = tracked.to_array()[:int(60 * minutes * 100)]
+    table = np.tile(rows, (sessions, 1))
+    table[:, 0] = rows[0, 0] + np.arange(len(table)) / 100.0
+    optical = from_recording(session.optical)
+    frames = int(60 * minutes * optical.sampling_frequency)
+    positions = {k: np.tile(v[:frames], (sessions, 1)) for k, v in optical.positions.items()}
+    result = {"sessions": sessions, "minutes": sessions * minutes,
+              "rate": optical.sampling_frequency, "markers": len(positions),
+              "extra_markers": extra_markers}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        track_file = tmp / "track.tsv"
+        write_array(track_file, table, TRACK_COLUMNS)
+        write_track_sidecar(track_file, tracked.info.sidecar())
+        anchor = positions["acromion"]
+        extra = {f"body_{k:02d}": anchor + 0.01 * (k + 1) for k in range(extra_markers)}
+        outputs = {}
+        for label, markers in (("set", positions), ("whole_body", {**positions, **extra})):
+            recording = bids.Recording(optical.sampling_frequency, {
+                name: bids.TrackedPoint(name, pos=p) for name, p in markers.items()})
+            path = bids.motion_path(tmp / label, "01", "reaching", "optical")
+            bids.write_motion(path, recording)
+            del recording
+            wall, peak = _measured([exe, "validate", track_file, path, "--out", tmp / f"v-{label}",
+                                    "--no-figures"])
+            result[f"{label}_s"], result[f"{label}_peak_mb"] = wall, peak / 1e6
+            result[f"{label}_file_mb"] = path.stat().st_size / 1e6
+            outputs[label] = {f.name: f.read_bytes() for f in (tmp / f"v-{label}").glob("*.tsv")}
+            path.unlink()
+        sync = json.loads((tmp / "v-set" / "sync.json").read_text())
+        result["lag_s"], result["correlation"] = sync["lag_s"], sync["correlation"]
+    result["identical"] = outputs["set"] == outputs["whole_body"]
+    return result
 
 
 BASELINE = """
@@ -972,7 +1024,7 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
-           human=None, long=None) -> str:
+           human=None, long=None, checked=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -1272,6 +1324,26 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"difference {long['two_hour_position_diff_mm']:.3f} mm in the positions "
                   f"and {long['two_hour_angle_diff_deg']:.4f} deg in the angles, as written "
                   "(1 um and 1e-4 deg); the tests find under 1e-9 of either before writing."]
+    if checked is not None:
+        c = checked
+        lines += ["", "## Validating a long optical recording", "",
+                  f"`armtrack validate --no-figures` of {c['minutes']:.0f} minutes of optical "
+                  f"markers at {c['rate']:.0f} Hz against a 100 Hz track table (a 10-minute "
+                  f"reaching session laid end to end {c['sessions']} times; lag "
+                  f"{c['lag_s']:+.3f} s, correlation {c['correlation']:.2f}); peak resident "
+                  "memory and wall time of the whole command. The reader keeps only the "
+                  "markers the joint centres use (`armtrack.validation.joint_centres."
+                  "marker_labels`), so a lab's whole-body set costs parsing time, not memory.",
+                  "", "| markers in the file | file (MB) | time (s) | peak memory (MB) |",
+                  "|---|---|---|---|",
+                  f"| the simulator's {c['markers']} | {c['set_file_mb']:.0f} | "
+                  f"{_fmt(c['set_s'], 1)} | {c['set_peak_mb']:.0f} |",
+                  f"| those and {c['extra_markers']} more | {c['whole_body_file_mb']:.0f} | "
+                  f"{_fmt(c['whole_body_s'], 1)} | {c['whole_body_peak_mb']:.0f} |", "",
+                  f"Tables identical with and without the extra markers: "
+                  f"{'yes' if c['identical'] else '**no**'}. No target in the issue; the "
+                  "memory grows with the length of the recording (the compared joint centres "
+                  "and angles are kept whole), not with the markers it has."]
     if speed_result:
         s = speed_result
         lines += ["", "## Speed", "",
@@ -1382,9 +1454,10 @@ def main() -> int:
     human = human_motion(args.seeds)
     batch = dask_batch(4 if args.quick else 20)
     long = None if args.no_speed else long_tracking(4 if args.quick else 24)
+    checked = None if args.no_speed else long_validation(2 if args.quick else 6)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
-                  human, long)
+                  human, long, checked)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

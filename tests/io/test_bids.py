@@ -147,3 +147,18 @@ def test_latency_channel_read_as_timestamps(tmp_path, session):
     np.savetxt(path, np.column_stack([values, times]), delimiter="\t", fmt="%.12g")
     back = bids.read_motion(path)
     np.testing.assert_allclose(back.timestamps, times / 1000)
+
+
+def test_iter_motion_of_some_points_reads_their_channels_as_read_whole(tmp_path):
+    rng = np.random.default_rng(5)
+    points = {name: bids.TrackedPoint(name, pos=rng.normal(size=(50, 3)))
+              for name in ("a", "b", "c")}
+    path = bids.write_motion(tmp_path / "sub-01_task-x_tracksys-optical_motion.tsv",
+                             bids.Recording(200.0, points))
+    whole = bids.read_motion(path)
+    parts = list(bids.iter_motion(path, 20, points={"c", "a"}))
+    assert [len(p.points["a"].pos) for p in parts] == [20, 20, 10]
+    assert all(sorted(p.points) == ["a", "c"] for p in parts)
+    for name in ("a", "c"):
+        npt.assert_array_equal(np.vstack([p.points[name].pos for p in parts]),
+                               whole.points[name].pos, err_msg=name)
