@@ -7,6 +7,7 @@ Not collected by pytest.  Every figure in the written report is measured by this
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import subprocess
 import sys
@@ -338,11 +339,16 @@ def speed(repeats: int = 5) -> dict:
     exe = Path(sys.executable).with_name("armtrack")
     with tempfile.TemporaryDirectory() as tmp:
         path = _long_recording(Path(tmp), 60, 100.0)
-        baseline, tracked, fixed = [], [], []
+        baseline, small, tracked, fixed = [], [], [], []
+        # the command chooses ordinary pages for its arrays (armtrack.core.memory); the
+        # baseline as a plain process, and given the same choice
+        pages = {**os.environ, "NUMPY_MADVISE_HUGEPAGE": "0"}
         for i in range(repeats):
-            t = time.perf_counter()
-            subprocess.run([sys.executable, "-c", BASELINE, str(path)], check=True)
-            baseline.append(time.perf_counter() - t)
+            for times, env in ((baseline, None), (small, pages)):
+                t = time.perf_counter()
+                subprocess.run([sys.executable, "-c", BASELINE, str(path)], check=True,
+                               env=env)
+                times.append(time.perf_counter() - t)
             for times, extra in ((tracked, []), (fixed, ["--shoulder", "fixed"])):
                 out = Path(tmp) / f"track{i}{len(extra)}.tsv"
                 t = time.perf_counter()
@@ -350,12 +356,13 @@ def speed(repeats: int = 5) -> dict:
                                 *extra], check=True)
                 times.append(time.perf_counter() - t)
         samples = bids.read_motion(path).n_samples
-    b, k, f = (float(np.median(x)) for x in (baseline, tracked, fixed))
-    # runs are interleaved (baseline, track, fixed); each run's own ratio shows the spread
+    b, p, k, f = (float(np.median(x)) for x in (baseline, small, tracked, fixed))
+    # runs are interleaved (baselines, track, fixed); each run's own ratio shows the spread
     ratios = np.asarray(tracked) / np.asarray(baseline)
     return {"samples": samples, "baseline_s": b, "track_s": k, "ratio": k / b,
             "repeats": repeats, "ratio_range": (float(ratios.min()), float(ratios.max())),
-            "fixed_s": f, "fixed_ratio": f / b, "samples_per_s": 2 * samples / k}
+            "fixed_s": f, "fixed_ratio": f / b, "samples_per_s": 2 * samples / k,
+            "small_pages_baseline_s": p, "small_pages_ratio": k / p}
 
 
 def _without_creation_time(path: Path) -> bytes:
@@ -1357,7 +1364,13 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"machine's speed varies); {s['samples_per_s'] / 1e6:.2f} M sensor-samples/s "
                   f"end to end. With `--shoulder fixed` (no shoulder smoother, which also "
                   f"imports scipy.linalg): **{_fmt(s['fixed_s'])} s**, ratio "
-                  f"**{_fmt(s['fixed_ratio'])}**."]
+                  f"**{_fmt(s['fixed_ratio'])}**. The command asks for ordinary pages for its "
+                  "arrays (`armtrack.core.memory.prefer_small_pages`: where the kernel compacts "
+                  "memory for transparent huge pages on demand, fresh arrays stall); the "
+                  "baseline given the same (`NUMPY_MADVISE_HUGEPAGE=0`): "
+                  f"**{_fmt(s['small_pages_baseline_s'])} s**, ratio "
+                  f"**{_fmt(s['small_pages_ratio'])}** (target <= 1.5: "
+                  f"{'met' if s['small_pages_ratio'] <= 1.5 else '**missed**'})."]
     return "\n".join(lines) + "\n"
 
 
