@@ -273,12 +273,11 @@ def read_motion_markers(path: str | Path, labels: Collection[str] | None = None
     from armtrack.io.bids import iter_motion
 
     parts, rate, source = {}, None, str(path)
-    for chunk in iter_motion(path, READ_ROWS, labels):
+    for chunk in iter_motion(path, READ_ROWS, labels):  # only the kept points parsed
         table = from_recording(chunk)
         rate, source = table.sampling_frequency, table.source
         for label, values in table.positions.items():
-            if _keeps(labels, label):
-                parts.setdefault(label, []).append(values)
+            parts.setdefault(label, []).append(values)
     if rate is None:
         raise ArmtrackError(path, "no samples (empty file)")
     positions = {label: np.concatenate(values) if len(values) > 1 else values[0]

@@ -175,13 +175,14 @@ def quantity_agreement(estimate: np.ndarray, reference: np.ndarray, cycles: list
     out.update({"r": r, "n_effective": n_eff, "p_r_effective": p_r})
     if len(groups) < 2:
         return out | {k: np.nan for k in AGREEMENT_COLUMNS[4:17]}
-    means = np.array([g.mean() for g in groups])
-    bias, low, high = repeated_limits(groups)
+    sums = group_sums(groups)
+    means = sums[1] / sums[0]
+    bias, low, high = (float(v) for v in limits_from_sums(*sums))
     se, n_eff = _standard_error(means)
     half = stats.t.ppf(0.975, n_eff - 1) * se
     # every resample of the cycles at once (the draws of BOOTSTRAP calls in turn)
     picks = np.random.default_rng(seed).integers(0, len(groups), (BOOTSTRAP, len(groups)))
-    draws = np.column_stack(limits_from_sums(*(part[picks] for part in group_sums(groups))))
+    draws = np.column_stack(limits_from_sums(*(part[picks] for part in sums)))
     est_means = np.array([np.nanmean(estimate[c]) for c in cycles])
     ref_means = np.array([np.nanmean(reference[c]) for c in cycles])
     ok = np.isfinite(est_means) & np.isfinite(ref_means)

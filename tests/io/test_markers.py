@@ -44,6 +44,17 @@ def test_c3d_round_trip_with_ezc3d_in_mm(tmp_path):
     npt.assert_allclose(np.nan_to_num(again.marker('ELB')), np.nan_to_num(back.marker('ELB')), rtol=1e-05, atol=1e-06)
 
 
+def _coda_file(table, folder):
+    """A CODA-style export of ``table`` (time, then <marker>_x/_y/_z in mm)."""
+    frame = pd.DataFrame({"time": table.time})
+    for label, p in table.positions.items():
+        for k, a in enumerate("xyz"):
+            frame[f"{label}_{a}"] = p[:, k] * 1000
+    path = folder / "coda.tsv"
+    frame.to_csv(path, sep="\t", index=False, na_rep="")
+    return path
+
+
 def test_trc_and_coda_tsv_readers(tmp_path):
     table = _table(rate=100.0)
     table.positions["WRIST"][5] = np.nan
@@ -51,13 +62,7 @@ def test_trc_and_coda_tsv_readers(tmp_path):
     back = markers.read_markers(trc)
     assert back.sampling_frequency == 100.0
     npt.assert_allclose(np.nan_to_num(back.marker('WRIST')), np.nan_to_num(table.positions['WRIST']), rtol=1e-05, atol=1e-06)
-    frame = pd.DataFrame({"time": table.time})
-    for label, p in table.positions.items():
-        for k, a in enumerate("xyz"):
-            frame[f"{label}_{a}"] = p[:, k] * 1000
-    path = tmp_path / "coda.tsv"
-    frame.to_csv(path, sep="\t", index=False, na_rep="")
-    coda = markers.read_markers(path)
+    coda = markers.read_markers(_coda_file(table, tmp_path))
     npt.assert_allclose(coda.sampling_frequency, 100.0, rtol=1e-05, atol=1e-08)
     npt.assert_allclose(coda.marker('ELB'), table.positions['ELB'], rtol=1e-05, atol=1e-08)
     with pytest.raises(ArmtrackError, match="no marker 'HAND'"):
@@ -93,13 +98,7 @@ def _written(kind, table, folder):
     if kind == "trc":
         return markers.write_trc(folder / "trial.trc", table, unit="mm")
     if kind == "coda":
-        frame = pd.DataFrame({"time": table.time})
-        for label, p in table.positions.items():
-            for k, a in enumerate("xyz"):
-                frame[f"{label}_{a}"] = p[:, k] * 1000
-        path = folder / "coda.tsv"
-        frame.to_csv(path, sep="\t", index=False, na_rep="")
-        return path
+        return _coda_file(table, folder)
     recording = bids.Recording(table.sampling_frequency, {
         label: bids.TrackedPoint(label, pos=p) for label, p in table.positions.items()})
     return bids.write_motion(folder / "sub-01_task-x_tracksys-optical_motion.tsv", recording)
