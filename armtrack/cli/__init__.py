@@ -158,21 +158,39 @@ def _format_warning(message, category, filename, lineno, line=None):
     return f"armtrack: warning: {message}\n"
 
 
+def _early_orientation_worker(argv: list[str]):
+    """For ``armtrack track`` of one recording with VQF, the second process that estimates
+    one sensor's orientation (:mod:`armtrack.tracking.orientation_worker`), started before
+    the command imports the rest of the package, so that it is ready when the arrays are."""
+    if argv[:1] != ["track"] or {"--all", "--data", "-h", "--help", "zhou2008"} & set(argv):
+        return None
+    from armtrack.tracking.orientation_worker import OrientationWorker
+
+    return OrientationWorker.if_worthwhile()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (0 ok, 2 bad input, 1 failure)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    prefer_small_pages()
-    warnings.formatwarning = _format_warning
-    warnings.simplefilter("always", ArmtrackWarning)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    worker = _early_orientation_worker(argv)
     try:
-        return int(args.func(args) or 0)
-    except ArmtrackError as exc:
-        print(f"armtrack: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT_ERROR
-    except KeyboardInterrupt:
-        print("armtrack: interrupted", file=sys.stderr)
-        return 130
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        args.orientation_worker = worker
+        prefer_small_pages()
+        warnings.formatwarning = _format_warning
+        warnings.simplefilter("always", ArmtrackWarning)
+        try:
+            return int(args.func(args) or 0)
+        except ArmtrackError as exc:
+            print(f"armtrack: error: {exc}", file=sys.stderr)
+            return EXIT_INPUT_ERROR
+        except KeyboardInterrupt:
+            print("armtrack: interrupted", file=sys.stderr)
+            return 130
+    finally:
+        if worker is not None:
+            worker.close()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -88,7 +88,8 @@ def _cmd_track(args) -> int:
                             increments=args.increments,
                             hinge_correction={"auto": None, "on": True,
                                               "off": False}[args.hinge_correction],
-                            fit_axes=args.segment_frames == "elbow-axes", side=args.arm)
+                            fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
+                            orientation_worker=getattr(args, "orientation_worker", None))
     write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
     sidecar = write_track_sidecar(out, result.info.sidecar())
     if not args.quiet:

@@ -125,6 +125,21 @@ def quat_axis(q: np.ndarray, axis: int) -> np.ndarray:
     return np.stack(cols, axis=-1)
 
 
+def quat_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4): column ``k`` is
+    :func:`quat_axis` ``(q, k)``, to the bit, written once instead of stacked."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(q.shape[:-1] + (3, 3))
+    out[..., 0, 0], out[..., 1, 0], out[..., 2, 0] = (
+        1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
+    out[..., 0, 1], out[..., 1, 1], out[..., 2, 1] = (
+        2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x))
+    out[..., 0, 2], out[..., 1, 2], out[..., 2, 2] = (
+        2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
+    return out
+
+
 def quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
     """Unit quaternions (..., 4) from rotation vectors (..., 3) in rad (axis times angle)."""
     rv = np.asarray(rotvec, dtype=float)

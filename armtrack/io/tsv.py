@@ -8,6 +8,8 @@ passes over the whole table.  NaN is written as ``n/a`` (the BIDS missing value)
 
 from __future__ import annotations
 
+from collections import deque
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -16,6 +18,7 @@ _MAX_DIGITS = 18  # int64 holds 18 decimal digits safely
 _PAD = 0
 _PARALLEL_CELLS = 2_000_000
 _CHUNK_ROWS = 32_768
+_AHEAD = 4  # chunks formatted ahead of the writer
 _LUT_WORDS = np.frombuffer("".join(f"{i:04d}" for i in range(10000)).encode(), dtype=np.uint32)
 
 
@@ -47,23 +50,36 @@ def format_table(values: np.ndarray, decimals, *, parallel: bool = True) -> byte
     bytes
         ASCII text.
     """
+    return b"".join(iter_table(values, decimals, parallel=parallel))
+
+
+def iter_table(values: np.ndarray, decimals, *, parallel: bool = True) -> Iterator[bytes]:
+    """The text of :func:`format_table`, a block of rows at a time (in order), so that a
+    caller can write each block while the next ones are formatted; arguments as there."""
     values = np.asarray(values, dtype=float)
     if values.ndim != 2:
         raise ValueError("format_table needs a 2-D array")
     n_rows, n_cols = values.shape
     if n_rows == 0 or n_cols == 0:
-        return b""
+        return
     if np.isinf(values).any():
         raise ValueError("cannot write infinite values")
     decimals = np.broadcast_to(np.asarray(decimals, dtype=int), (n_cols,))
-    if n_rows > _CHUNK_ROWS:  # row chunks stay in cache; two threads (numpy frees the GIL)
-        parts = [slice(i, i + _CHUNK_ROWS) for i in range(0, n_rows, _CHUNK_ROWS)]
-        if parallel and n_rows * n_cols > _PARALLEL_CELLS:
-            with ThreadPoolExecutor(max_workers=2) as pool:
-                return b"".join(pool.map(lambda part: _format_rows(values[part], decimals),
-                                         parts))
-        return b"".join(_format_rows(values[part], decimals) for part in parts)
-    return _format_rows(values, decimals)
+    parts = [slice(i, i + _CHUNK_ROWS) for i in range(0, n_rows, _CHUNK_ROWS)]
+    if not (parallel and len(parts) > 1 and n_rows * n_cols > _PARALLEL_CELLS):
+        for part in parts:  # row chunks stay in cache
+            yield _format_rows(values[part], decimals)
+        return
+    # two threads format (numpy frees the GIL) while the caller writes: a few chunks ahead
+    # at most, so the text is never all in memory
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        pending = deque()
+        for part in parts:
+            pending.append(pool.submit(_format_rows, values[part], decimals))
+            if len(pending) > _AHEAD:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
 
 
 def _format_rows(values: np.ndarray, decimals: np.ndarray) -> bytes:
@@ -144,7 +160,8 @@ def write_table(path, values: np.ndarray, decimals, header: list[str] | None = N
     with open(path, "wb") as handle:
         if header is not None:
             handle.write(("\t".join(header) + "\n").encode())
-        handle.write(format_table(values, decimals))
+        for text in iter_table(values, decimals):
+            handle.write(text)
 
 
 class ArrayWriter:
@@ -161,7 +178,8 @@ class ArrayWriter:
         self._handle.write(("\t".join(columns) + "\n").encode())
 
     def write(self, values: np.ndarray) -> None:
-        self._handle.write(format_table(values, self._decimals))
+        for text in iter_table(values, self._decimals):
+            self._handle.write(text)
 
     def close(self) -> None:
         self._handle.close()

@@ -15,6 +15,7 @@ from armtrack.core.rotations import (
     quat_axis,
     quat_conjugate,
     quat_from_rotvec,
+    quat_matrix,
     quat_multiply,
     quat_rotate,
     twist_angle,
@@ -130,7 +131,7 @@ def isb_shoulder_angles(upper_arm_segment: np.ndarray, thorax: np.ndarray) -> np
     if not ok.any():
         return out
     q = upper_arm_segment[ok]
-    segment = np.stack([quat_axis(q, 0), quat_axis(q, 1), quat_axis(q, 2)], axis=-1)
+    segment = quat_matrix(q)
     # thorax^T @ segment @ M for every sample as one (N, 9) x (9, 9) product:
     # kron(T, M)[3k + l, 3i + j] = T[k, i] M[l, j]
     relative = (segment.reshape(-1, 9) @ np.kron(thorax, SEGMENT_FROM_ISB_HUMERUS)).reshape(

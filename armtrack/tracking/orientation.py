@@ -164,8 +164,9 @@ def _vqf_quat(gyr, acc, mag, fs, midpoint):
     return vqf_orientation(gyr, acc, mag, fs, offline=True, midpoint=midpoint)["quat"]
 
 
-def vqf_orientations(sensors: list[tuple], fs: float, *, midpoint: bool = True) -> list:
-    """Offline VQF quaternions (N, 4) for several sensors, one after the other.
+def vqf_orientations(sensors: list[tuple], fs: float, *, midpoint: bool = True,
+                     worker=None) -> list:
+    """Offline VQF quaternions (N, 4) for several sensors.
 
     Parameters
     ----------
@@ -175,15 +176,19 @@ def vqf_orientations(sensors: list[tuple], fs: float, *, midpoint: bool = True) 
         Hz.
     midpoint : bool
         Feed mid-step rates.
-
-    Notes
-    -----
-    In turn, not in parallel: VQF's core holds the GIL, so threads do not overlap, and a
-    spawned process (the only start method on every platform) costs about as long to import
-    numpy and vqf as the second sensor takes.  Measured on 1 h at 100 Hz, 2 cores: forked
-    children saved nothing over this (2.3-2.7 s either way).
+    worker : OrientationWorker, optional
+        A second process (:mod:`armtrack.tracking.orientation_worker`) that estimates the
+        last sensor while this one estimates the others: the same quaternions, in about
+        the time of one sensor on two cores.  Without it, or if it fails, one after the
+        other here (VQF's core holds the GIL, so threads would not overlap).
     """
-    return [_vqf_quat(gyr, acc, mag, fs, midpoint) for gyr, acc, mag in sensors]
+    sent = worker is not None and len(sensors) > 1 and worker.send(*sensors[-1], fs, midpoint)
+    here = sensors[:-1] if sent else sensors
+    quats = [_vqf_quat(gyr, acc, mag, fs, midpoint) for gyr, acc, mag in here]
+    if sent:
+        last = worker.receive()
+        quats.append(_vqf_quat(*sensors[-1], fs, midpoint) if last is None else last)
+    return quats
 
 
 RATE_TIMINGS = ("instant", "interval")

@@ -328,16 +328,17 @@ def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None,
 
 
 def orientations_of(method: str, arrays: dict, fs: float, rate_timing: str = "interval",
-                    start: int = 1, reading: zhou2008.PaperReading | None = None
-                    ) -> dict[str, np.ndarray]:
+                    start: int = 1, reading: zhou2008.PaperReading | None = None,
+                    worker=None) -> dict[str, np.ndarray]:
     """Each sensor's ``world_from_sensor`` quaternions (N, 4) as ``method`` estimates them,
     from ``{name: (acc, gyr, mag)}`` gap-free arrays; ``start`` samples of static start
-    (the paper's strapdown integration starts there)."""
+    (the paper's strapdown integration starts there); ``worker``: an
+    :class:`~armtrack.tracking.orientation_worker.OrientationWorker` for VQF."""
     if method != "zhou2008":
         # instantaneous rates are fed at mid-step (armtrack); plain VQF takes them as they are
         quats = orientation.vqf_orientations([(g, a, m) for a, g, m in arrays.values()], fs,
                                              midpoint=method == "armtrack"
-                                             and rate_timing == "instant")
+                                             and rate_timing == "instant", worker=worker)
         return dict(zip(arrays, quats, strict=True))
     gyro_reading = (reading or zhou2008.PaperReading()).gyro
     return {name: zhou2008.paper_orientation(acc, gyr, mag, fs, start, gyro_reading)
@@ -416,7 +417,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
           rate_timing: str | None = None,
           paper_reading: zhou2008.PaperReading | None = None,
           increments: str | None = None, hinge_correction: bool | None = None,
-          fit_axes: bool = True, side: str | None = None) -> TrackResult:
+          fit_axes: bool = True, side: str | None = None,
+          orientation_worker=None) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -460,6 +462,9 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         The arm; by default the one the recording's sidecar or participants.tsv names, else
         right with a warning (:func:`armtrack.io.arm_side.side_of`).  A left arm is tracked
         as its mirror image (:mod:`armtrack.core.mirror`) and the result mirrored back.
+    orientation_worker : OrientationWorker, optional
+        A second process for VQF (:mod:`armtrack.tracking.orientation_worker`): the same
+        result, sooner on two cores.  The caller starts and closes it.
 
     Returns
     -------
@@ -521,7 +526,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         # later stretches have no static start: nothing pins their shoulder
         shoulder_start = start if first else 0
         quats = orientations_of(method, part, fs, timing, start if first else 1,
-                                paper_reading)
+                                paper_reading, orientation_worker)
         motion = _sensor_motion(mode, part, quats, fs, shoulder_start)
         _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
                                            source, quats, hinge_correction=hinge_correction,

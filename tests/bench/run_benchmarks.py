@@ -1355,7 +1355,9 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         s = speed_result
         lines += ["", "## Speed", "",
                   f"`armtrack track` on a 1-hour, 100 Hz two-sensor recording ({s['samples']} "
-                  f"samples per sensor), whole command (start-up, read, track, write), median "
+                  f"samples per sensor), whole command (start-up, read, track, write; the "
+                  f"forearm's VQF in a second process started with the command, "
+                  f"`armtrack.tracking.orientation_worker`), median "
                   f"of {s['repeats']}: **{_fmt(s['track_s'])} s**; baseline, a Python process "
                   f"that reads the same file with `armtrack.io.bids.read_motion` and runs "
                   f"`vqf.offlineVQF` on both sensors: **{_fmt(s['baseline_s'])} s**. Ratio "

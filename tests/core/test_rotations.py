@@ -70,3 +70,11 @@ def test_rotation_vector_and_inverse_turn_against_scipy():
     # inverse of quat_from_rotvec, and indifferent to a quaternion's scale (float32 DeltaQ)
     npt.assert_allclose(r.quat_to_rotvec(r.quat_from_rotvec(many.as_rotvec()) * 1.0001),
                         many.as_rotvec(), atol=1e-12)
+
+
+@settings(max_examples=50, deadline=None)
+@given(quats)
+def test_matrix_matches_scipy_and_the_axes(q):
+    npt.assert_allclose(r.quat_matrix(q), r.to_rotation(q).as_matrix(), atol=1e-12)
+    npt.assert_array_equal(r.quat_matrix(q),
+                           np.stack([r.quat_axis(q, k) for k in range(3)], axis=-1))

@@ -38,3 +38,21 @@ def test_refuses_infinite_and_too_large_values():
         tsv.format_table(np.array([[np.inf]]), 3)
     with pytest.raises(ValueError, match="too large"):
         tsv.format_table(np.array([[1e15]]), 6)
+
+
+@pytest.mark.parametrize("ahead", [1, 4])
+def test_written_file_is_the_formatted_table(tmp_path, monkeypatch, ahead):
+    # the threads format a few chunks ahead of the writer; the file must be the same text
+    monkeypatch.setattr(tsv, "_PARALLEL_CELLS", 0)
+    monkeypatch.setattr(tsv, "_AHEAD", ahead)
+    rng = np.random.default_rng(5)
+    values = rng.standard_normal((7 * tsv._CHUNK_ROWS + 3, 3))
+    path = tmp_path / "table.tsv"
+    tsv.write_table(path, values, [6, 4, 9], header=["a", "b", "c"])
+    expected = b"a\tb\tc\n" + tsv.format_table(values, [6, 4, 9], parallel=False)
+    assert path.read_bytes() == expected
+    with tsv.ArrayWriter(tmp_path / "blocks.tsv", ["time", "elbow_flexion", "q0"]) as writer:
+        writer.write(values[:100])
+        writer.write(values[100:])
+    assert (tmp_path / "blocks.tsv").read_bytes() == path.read_bytes().replace(
+        b"a\tb\tc", b"time\telbow_flexion\tq0")
