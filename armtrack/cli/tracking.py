@@ -149,7 +149,8 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float)
         rate_timing=args.rate_timing, increments=args.increments,
         hinge_correction={"auto": None, "on": True, "off": False}[args.hinge_correction],
         window=None if window == "auto" else window, progress=not args.quiet,
-        fit_axes=args.segment_frames == "elbow-axes", side=args.arm)
+        fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
+        orientation_worker=getattr(args, "orientation_worker", None))
     last = []
 
     def blocks():

@@ -43,14 +43,13 @@ from armtrack.tracking import (
     calibration,
     elbow_axes,
     kinematics,
-    orientation,
     shoulder,
     shoulder_blocks,
 )
 from armtrack.tracking import pipeline as whole
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.row_store import RowStore
-from armtrack.tracking.streamed_vqf import Workspace, streamed_offline_vqf
+from armtrack.tracking.streamed_vqf import Workspace, stored_offline_vqf
 
 #: s of rows each window writes (small windows stay in cache: on 4 h at 100 Hz, 300 s
 #: windows took 13 s, 1200 s windows 16 s), and with the heading correction's margins
@@ -160,8 +159,9 @@ def _split(columns: np.ndarray) -> tuple:
 
 def store_recording(chunks: Iterable[bids.Recording], points=whole.SENSORS, *,
                     increments: str | None = None, rate_timing: str | None = None,
-                    directory=None) -> StoredRecording:
-    """Check a recording given as consecutive chunks and keep it in a temporary file.
+                    directory=None, shared: bool = False) -> StoredRecording:
+    """Check a recording given as consecutive chunks and keep it in a temporary file
+    (``shared``: a named one another process can read, :meth:`RowStore.shared`).
 
     Runs the checks of :class:`~armtrack.tracking.imu_checks.ImuChecks` and gives the gap
     warnings whole-recording tracking gives.  The first chunk must hold the static start.
@@ -186,7 +186,8 @@ def store_recording(chunks: Iterable[bids.Recording], points=whole.SENSORS, *,
                 for name, part in zip(points, parts, strict=True):
                     columns[name] = slice(offset, offset + part.shape[1])
                     offset += part.shape[1]
-                store = RowStore(offset, directory)
+                store = (RowStore.shared(offset, directory) if shared
+                         else RowStore(offset, directory))
             for name, part in zip(points, parts, strict=True):
                 masks[name].append(~np.all(np.isfinite(part), axis=1))
             store.write(first, np.hstack(parts))
@@ -232,31 +233,48 @@ def _progress(total: int, show: bool, what: str):
 
 
 def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoint: bool,
-                         directory=None, progress=None, *, magnetometer: bool = True
-                         ) -> dict[str, RowStore]:
+                         directory=None, progress=None, *, magnetometer: bool = True,
+                         worker=None) -> dict[str, RowStore]:
     """Pass 1: each sensor's offline VQF orientation over each stretch
-    (:func:`~armtrack.tracking.streamed_vqf.streamed_offline_vqf`), ``world_from_sensor``
+    (:func:`~armtrack.tracking.streamed_vqf.stored_offline_vqf`), ``world_from_sensor``
     quaternions in one :class:`RowStore` (4 columns) per sensor.  ``midpoint``: feed
     mid-step rates (instantaneous rates, as :func:`armtrack.tracking.orientation.
-    vqf_orientation` does); ``magnetometer`` False: 6-D even where there is one."""
+    vqf_orientation` does); ``magnetometer`` False: 6-D even where there is one.
+    ``worker``: an :class:`~armtrack.tracking.orientation_worker.OrientationWorker` that
+    filters the last sensor meanwhile, if the recording is in a shared store
+    (:func:`store_recording` with ``shared``)."""
+    names = list(stored.columns)
     stores = {}
+    remote = None
     workspace = Workspace(directory)
+    done = None if progress is None else progress.update
     try:
-        for name, cols in stored.columns.items():
+        if worker is not None and len(names) > 1 and stored.store.path is not None:
+            stored.store.flush()
+            out = RowStore.shared(4, directory)
+            stores[names[-1]] = out  # closed with the others if anything goes wrong
+            if worker.send_stored(stored.store, stored.columns[names[-1]], stretches,
+                                  stored.fs, out, midpoint=midpoint, magnetometer=magnetometer,
+                                  directory=directory):
+                remote = names[-1]
+            else:
+                stores.pop(names[-1]).close()
+        for name in names:
+            if name == remote:
+                continue
             stores[name] = RowStore(4, directory)
-            for stretch in stretches:
-                def read(rows, cols=cols, stretch=stretch):
-                    before = max(stretch.start, rows.start - 1)
-                    acc, gyr, mag = _split(stored.store.read(slice(before, rows.stop))[:, cols])
-                    if midpoint:  # instantaneous rates fed at mid-step, as track() does
-                        gyr = orientation.midpoint_rates(gyr)
-                    skip = rows.start - before
-                    return (gyr[skip:], acc[skip:],
-                            None if mag is None or not magnetometer else mag[skip:])
-                streamed_offline_vqf(read, stretch, stored.fs, stores[name].write,
-                                     workspace=workspace)
-                if progress is not None:
-                    progress.update()
+            stored_offline_vqf(stored.store, stored.columns[name], stretches, stored.fs,
+                               stores[name], midpoint=midpoint, magnetometer=magnetometer,
+                               workspace=workspace, done=done)
+        if remote is not None:
+            if not worker.receive_stored():  # the worker failed: filter that sensor here
+                stores.pop(remote).close()
+                stores[remote] = RowStore(4, directory)
+                stored_offline_vqf(stored.store, stored.columns[remote], stretches,
+                                   stored.fs, stores[remote], midpoint=midpoint,
+                                   magnetometer=magnetometer, workspace=workspace)
+            if progress is not None:
+                progress.update(len(stretches))
     except BaseException:
         for store in stores.values():
             store.close()
@@ -306,7 +324,7 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
                   increments: str | None = None, hinge_correction: bool | None = None,
                   window: float | None = None, margin: float | None = None,
                   progress: bool = False, directory=None,
-                  fit_axes: bool = True, side: str | None = None
+                  fit_axes: bool = True, side: str | None = None, orientation_worker=None
                   ) -> Iterator[whole.TrackResult]:
     """Track a long recording window by window, in bounded memory.
 
@@ -329,6 +347,9 @@ hinge_correction, fit_axes, side
         Show a progress bar (tqdm) over the windows of both passes.
     directory : str or Path, optional
         Folder for the temporary files (the system's temporary folder by default).
+    orientation_worker : OrientationWorker, optional
+        A second process that filters one sensor while this one filters the other
+        (:mod:`armtrack.tracking.orientation_worker`): the same rows, sooner on two cores.
 
     Yields
     ------
@@ -344,19 +365,20 @@ hinge_correction, fit_axes, side
         chunks = (arm_side.mirror_recording(chunk) for chunk in chunks)
     for result in _track_right_arm(chunks, upper_arm_length, forearm_length, method,
                                    shoulder_mode, rate_timing, increments, hinge_correction,
-                                   window, margin, progress, directory, fit_axes):
+                                   window, margin, progress, directory, fit_axes,
+                                   orientation_worker):
         result = replace(result, info=replace(result.info, side=arm))
         yield result.mirrored() if arm == "left" else result
 
 
 def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_mode,
                      rate_timing, increments, hinge_correction, window, margin, progress,
-                     directory, fit_axes) -> Iterator[whole.TrackResult]:
+                     directory, fit_axes, worker=None) -> Iterator[whole.TrackResult]:
     """:func:`track_windows` of a right arm's chunks."""
     mode = shoulder_mode or whole.DEFAULT_SHOULDER.get(method, "estimate")
     _check_options("recording", method, mode)
     stored = store_recording(chunks, increments=increments, rate_timing=rate_timing,
-                             directory=directory)
+                             directory=directory, shared=worker is not None)
     source, fs = stored.source, stored.fs
     quats = None
     try:
@@ -378,7 +400,8 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
         with _progress(len(windows) + len(names) * len(stretches), progress,
                        "tracking") as bar:
             midpoint = method == "armtrack" and stored.rate_timing == "instant"
-            quats = stretch_orientations(stored, stretches, midpoint, directory, bar)
+            quats = stretch_orientations(stored, stretches, midpoint, directory, bar,
+                                         worker=worker)
             lean = flexion_lean(quats, stretches[0])
             yield from _track_pass(stored, windows, quats, lean, method, mode,
                                    (upper_arm_length, forearm_length), start,

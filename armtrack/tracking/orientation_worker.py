@@ -100,6 +100,40 @@ class OrientationWorker:
             return None
         return np.frombuffer(data, dtype=float).reshape(self._rows, 4).copy()
 
+    def send_stored(self, store, columns: slice, stretches: list[slice], fs: float, out, *,
+                    midpoint: bool, magnetometer: bool = True, directory=None) -> bool:
+        """Hand over a sensor of a long recording kept in a shared
+        :class:`~armtrack.tracking.row_store.RowStore` (its ``columns``, filtered over each
+        gap-free stretch by :func:`~armtrack.tracking.streamed_vqf.stored_offline_vqf`, the
+        quaternions written to the shared store ``out``); False if the worker cannot take
+        it."""
+        if not self.alive or store.path is None or out.path is None:
+            return False
+        head = {"kind": "stored", "store": str(store.path), "width": store.columns,
+                "columns": [int(columns.start), int(columns.stop)],
+                "stretches": [[int(s.start), int(s.stop)] for s in stretches], "fs": float(fs),
+                "out": str(out.path), "midpoint": bool(midpoint),
+                "magnetometer": bool(magnetometer),
+                "directory": None if directory is None else str(directory)}
+        try:
+            self._process.stdin.write((json.dumps(head) + "\n").encode())
+            self._process.stdin.flush()
+        except OSError:
+            self.close()
+            return False
+        return True
+
+    def receive_stored(self) -> bool:
+        """Whether the worker filtered the sensor last sent with :meth:`send_stored`."""
+        try:
+            answer = json.loads(self._process.stdout.readline() or b"{}")
+        except (OSError, ValueError):
+            answer = {}
+        if not answer.get("ok"):
+            self.close()
+            return False
+        return True
+
     def close(self) -> None:
         """End the worker (it exits when its input closes)."""
         process, self._process = self._process, None
@@ -132,6 +166,9 @@ def serve() -> None:
         if not line:
             return
         head = json.loads(line)
+        if head.get("kind") == "stored":
+            _answer(sink, _filter_stored, head)
+            continue
         rows = head["rows"]
         arrays = []
         for _ in range(3 if head["mag"] else 2):
@@ -150,3 +187,34 @@ def serve() -> None:
         sink.write(b'{"ok": true}\n')
         sink.write(memoryview(np.ascontiguousarray(quat, dtype=float)).cast("B"))
         sink.flush()
+
+
+def _answer(sink, work, head) -> None:
+    """Run ``work(head)`` and say on ``sink`` whether it went well."""
+    try:
+        work(head)
+    except Exception as exc:  # the caller does the work itself and sees the error there
+        sink.write((json.dumps({"ok": False, "error": str(exc)}) + "\n").encode())
+    else:
+        sink.write(b'{"ok": true}\n')
+    sink.flush()
+
+
+def _filter_stored(head: dict) -> None:
+    """A ``stored`` request: one sensor of a shared row store, filtered stretch by stretch."""
+    from armtrack.tracking.row_store import RowStore
+    from armtrack.tracking.streamed_vqf import Workspace, stored_offline_vqf
+
+    store = RowStore.attach(head["store"], head["width"])
+    out = RowStore.attach(head["out"], 4)
+    workspace = Workspace(head["directory"])
+    try:
+        stored_offline_vqf(store, slice(*head["columns"]),
+                           [slice(a, b) for a, b in head["stretches"]], head["fs"], out,
+                           midpoint=head["midpoint"], magnetometer=head["magnetometer"],
+                           workspace=workspace)
+        out.flush()
+    finally:
+        workspace.close()
+        out.close()
+        store.close()

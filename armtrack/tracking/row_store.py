@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -16,11 +18,36 @@ class RowStore:
         Values per row.
     directory : str or Path, optional
         Where the temporary file goes (the system's temporary folder by default).
+
+    A store made by :meth:`shared` lives in a named file that another process can open
+    with :meth:`attach` (:mod:`armtrack.tracking.orientation_worker`); the store that made
+    it removes it when closed.
     """
 
     def __init__(self, columns: int, directory=None):
         self.columns = columns
+        self.path: Path | None = None
+        self._owner = False
         self._file = tempfile.TemporaryFile(dir=directory)
+
+    @classmethod
+    def shared(cls, columns: int, directory=None) -> RowStore:
+        """A store in a named temporary file (:attr:`path`), removed when it is closed."""
+        handle, name = tempfile.mkstemp(dir=directory, prefix="armtrack-", suffix=".rows")
+        os.close(handle)
+        return cls._at(Path(name), columns, owner=True)
+
+    @classmethod
+    def attach(cls, path, columns: int) -> RowStore:
+        """The store another process made with :meth:`shared` (left in place when closed)."""
+        return cls._at(Path(path), columns, owner=False)
+
+    @classmethod
+    def _at(cls, path: Path, columns: int, owner: bool) -> RowStore:
+        store = cls.__new__(cls)
+        store.columns, store.path, store._owner = columns, path, owner
+        store._file = open(path, "r+b")  # closed by close()
+        return store
 
     def write(self, first: int, values: np.ndarray) -> None:
         """Put ``values`` (M, columns) at rows ``first`` to ``first + M``."""
@@ -38,5 +65,11 @@ class RowStore:
             raise ValueError(f"rows {rows.start}-{rows.stop} were never written")
         return data
 
+    def flush(self) -> None:
+        """Hand what was written to the operating system (for another process to read)."""
+        self._file.flush()
+
     def close(self) -> None:
         self._file.close()
+        if self._owner and self.path is not None:
+            self.path.unlink(missing_ok=True)

@@ -279,6 +279,52 @@ def streamed_offline_vqf(read: Callable[[slice], tuple], rows: slice, fs: float,
             workspace.close()
 
 
+def stored_offline_vqf(store: RowStore, columns: slice, stretches: list[slice], fs: float,
+                       out: RowStore, *, midpoint: bool, magnetometer: bool = True,
+                       workspace: Workspace | None = None, done: Callable[[], None] | None = None
+                       ) -> None:
+    """:func:`streamed_offline_vqf` of one sensor kept in a :class:`RowStore`, over each
+    gap-free stretch.
+
+    Parameters
+    ----------
+    store : RowStore
+        The recording: the sensor's acc (m/s^2), gyr (rad/s) and, with 9 columns, mag (uT)
+        are ``columns`` of it, in that order.
+    columns : slice
+        The sensor's 6 or 9 columns.
+    stretches : list of slice
+        Gap-free rows; each is filtered on its own.
+    fs : float
+        Hz.
+    out : RowStore
+        Receives the ``world_from_sensor`` quaternions (4 columns) at the same rows.
+    midpoint : bool
+        Feed mid-step rates (:func:`armtrack.tracking.orientation.midpoint_rates`).
+    magnetometer : bool
+        False: 6-D even where the sensor has a magnetometer.
+    workspace : Workspace, optional
+        Temporary files to reuse.
+    done : callable, optional
+        Called after each stretch (progress).
+    """
+    from armtrack.tracking.orientation import midpoint_rates
+
+    for stretch in stretches:
+        def read(rows, stretch=stretch):
+            before = max(stretch.start, rows.start - 1)
+            values = store.read(slice(before, rows.stop))[:, columns]
+            acc, gyr = values[:, 0:3], values[:, 3:6]
+            mag = values[:, 6:9] if values.shape[1] == 9 and magnetometer else None
+            if midpoint:  # instantaneous rates fed at mid-step, as track() does
+                gyr = midpoint_rates(gyr)
+            skip = rows.start - before
+            return gyr[skip:], acc[skip:], None if mag is None else mag[skip:]
+        streamed_offline_vqf(read, stretch, fs, out.write, workspace=workspace)
+        if done is not None:
+            done()
+
+
 class Workspace:
     """The temporary files of :func:`streamed_offline_vqf`: the backward pass's bias
     information (10 columns), the orientation (quat3D, later quat6D), the low-passed force

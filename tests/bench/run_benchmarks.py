@@ -203,22 +203,51 @@ def _repeated_recording(source: Path, folder: Path, times: int) -> Path:
     return path
 
 
-#: runs a command and reports its wall time (s) and the peak resident memory of the
-#: processes it started
+#: runs a command and reports its wall time (s), the peak resident memory of the largest
+#: process it started, and (where /proc lists children) the peak of the resident memory of
+#: the command and its child processes together, sampled every 0.2 s (the command's VQF
+#: worker runs beside it)
 MEASURED = """
-import resource, subprocess, sys, time
+import os, resource, subprocess, sys, threading, time
+
+def tree_rss(pid):
+    total, todo = 0, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open(f"/proc/{p}/status") as f:
+                total += next(int(l.split()[1]) for l in f if l.startswith("VmRSS:")) * 1024
+            with open(f"/proc/{p}/task/{p}/children") as f:
+                todo += [int(c) for c in f.read().split()]
+        except (OSError, StopIteration, ValueError):
+            pass
+    return total
+
 t = time.perf_counter()
-subprocess.run(sys.argv[1:], check=True, stdout=subprocess.DEVNULL)
+proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL)
+together = [0]
+def sample():
+    while proc.poll() is None:
+        together[0] = max(together[0], tree_rss(proc.pid))
+        time.sleep(0.2)
+watcher = threading.Thread(target=sample, daemon=True)
+if os.path.exists(f"/proc/{os.getpid()}/task/{os.getpid()}/children"):
+    watcher.start()
+if proc.wait():
+    sys.exit(proc.returncode)
+wall = time.perf_counter() - t
 peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-print(time.perf_counter() - t, peak * (1 if sys.platform == "darwin" else 1024))
+print(wall, peak * (1 if sys.platform == "darwin" else 1024), together[0] or "nan")
 """
 
 
-def _measured(command: list) -> tuple[float, float]:
-    """Wall time (s) and peak resident memory (bytes) of a command."""
+def _measured(command: list, together: bool = False) -> tuple:
+    """Wall time (s) and peak resident memory (bytes) of a command; with ``together``
+    also the peak of the command and its child processes summed (NaN where not known)."""
     out = subprocess.run([sys.executable, "-c", MEASURED, *map(str, command)], check=True,
                          capture_output=True, text=True).stdout.split()
-    return float(out[0]), float(out[1])
+    measured = (float(out[0]), float(out[1]))
+    return (*measured, float(out[2])) if together else measured
 
 
 def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
@@ -231,7 +260,7 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
         hour, hour_windows = [], []
         for i in range(repeats):  # interleaved: the machine's speed drifts
             hour.append(_measured([exe, "track", one, "--out", tmp / f"one{i}.tsv",
-                                   "--quiet"]))
+                                   "--quiet"], together=True))
             hour_windows.append(_measured([exe, "track", one, "--out",
                                            tmp / f"windows{i}.tsv", "--window", "300",
                                            "--quiet"]))
@@ -254,15 +283,18 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
         for path in list((tmp / "two").rglob("*_motion.tsv")):
             path.unlink()
         day = _repeated_recording(one, tmp / "day", hours)
-        day_s, day_peak = _measured([exe, "track", day, "--out", tmp / "day.tsv", "--quiet"])
+        day_s, day_peak, day_together = _measured(
+            [exe, "track", day, "--out", tmp / "day.tsv", "--quiet"], together=True)
         # the 1-hour time again right after the day run: this machine's speed drifts over
         # minutes, and the ratio compares the two
         for i in range(repeats):
             hour.append(_measured([exe, "track", one, "--out", tmp / f"after{i}.tsv",
-                                   "--quiet"]))
+                                   "--quiet"], together=True))
         hour_s = float(np.median([h[0] for h in hour]))
         day_rows = sum(1 for _ in open(tmp / "day.tsv", "rb")) - 1
     return {"hours": hours, "hour_s": hour_s, "hour_peak_mb": hour_peak / 1e6,
+            "hour_together_mb": max(h[2] for h in hour) / 1e6,
+            "day_together_mb": day_together / 1e6,
             "hour_windows_s": windows_hour_s, "hour_windows_peak_mb": windows_hour_peak / 1e6,
             "day_s": day_s, "day_peak_mb": day_peak / 1e6, "day_rows": day_rows,
             "day_ratio": day_s / (hours * hour_s),
@@ -1306,24 +1338,30 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "milliseconds, as `track --all` on this study, gains nothing from it."]
     if long is not None:
         day_target = long["day_ratio"] <= 1.2
-        memory_target = long["day_peak_mb"] <= 1000
+        together = long["day_together_mb"]
+        day_memory = together if np.isfinite(together) else long["day_peak_mb"]
+        memory_target = day_memory <= 1000
         lines += ["", "## Day-long recordings in bounded memory", "",
                   f"`armtrack track` (default options) on 1 h and on {long['hours']} h at "
                   "100 Hz, two 9-D sensors (1-minute reaching sessions laid end to end); peak "
-                  "resident memory of the process, wall time of the whole command (the 1-hour "
+                  "resident memory of the largest process, and of the command and its "
+                  "orientation worker together (`armtrack.tracking.orientation_worker`, "
+                  "sampled every 0.2 s); wall time of the whole command (the 1-hour "
                   "time the median of 3 runs before the day run and 3 after it). Beyond 75 "
                   "minutes a recording is tracked in "
                   "windows (`armtrack.tracking.long_recordings`); up to that, whole, as "
                   "before, unless `--window` asks for windows.", "",
-                  "| recording | rows | time (s) | peak memory (MB) | target |",
-                  "|---|---|---|---|---|",
+                  "| recording | rows | time (s) | peak memory (MB) | with its worker (MB) "
+                  "| target |",
+                  "|---|---|---|---|---|---|",
                   f"| 1 h (default: whole, as before) | {long['day_rows'] // long['hours']}"
-                  f" | {_fmt(long['hour_s'])} | {long['hour_peak_mb']:.0f} | unchanged |",
+                  f" | {_fmt(long['hour_s'])} | {long['hour_peak_mb']:.0f} | "
+                  f"{long['hour_together_mb']:.0f} | unchanged |",
                   f"| 1 h in windows (`--window 300`) | {long['day_rows'] // long['hours']} | "
-                  f"{_fmt(long['hour_windows_s'])} | {long['hour_windows_peak_mb']:.0f} | "
+                  f"{_fmt(long['hour_windows_s'])} | {long['hour_windows_peak_mb']:.0f} | | "
                   f"{_fmt(long['hour_windows_s'] / long['hour_s'])} x the time |",
                   f"| {long['hours']} h | {long['day_rows']} | {_fmt(long['day_s'], 1)} | "
-                  f"{long['day_peak_mb']:.0f} | <= 1000 MB "
+                  f"{long['day_peak_mb']:.0f} | {together:.0f} | <= 1000 MB "
                   f"({'met' if memory_target else '**missed**'}); <= 1.2 x {long['hours']} x "
                   f"the 1-hour time: {_fmt(long['day_ratio'])} "
                   f"({'met' if day_target else '**missed**'}) |", "",

@@ -221,3 +221,38 @@ def test_cli_orientation_in_chunks(tmp_path, recording, method):
     # the same rotation (a quaternion and its negative alike), to the 1e-9 written
     same_sign = np.sign(np.sum(chunks[:, 1:] * whole[:, 1:], axis=1))[:, None]
     assert_allclose(chunks[:, 1:] * same_sign, whole[:, 1:], atol=1e-8)
+
+
+@pytest.mark.parametrize("gaps", [False, True])
+def test_windows_with_an_orientation_worker_are_the_same_rows(recording, gaps):
+    from armtrack.tracking.orientation_worker import OrientationWorker
+
+    if gaps:  # several stretches: the worker filters each on its own, as here
+        recording = copy.deepcopy(recording)
+        recording.points["forearm"].gyr[5000:5030] = np.nan
+    alone, _ = _windowed(recording)
+    with OrientationWorker() as worker:
+        shared, _ = _windowed(recording, orientation_worker=worker)
+        assert worker.alive
+    for field, values in alone.items():
+        assert_array_equal(shared[field], values, err_msg=field)
+
+
+def test_windows_go_on_without_a_worker_that_fails(recording, tmp_path):
+    from armtrack.tracking.orientation_worker import OrientationWorker
+
+    alone, _ = _windowed(recording)
+    with OrientationWorker() as worker:
+        send = worker.send_stored
+
+        def send_then_die(*args, **kwargs):  # the worker dies with the work in hand
+            sent = send(*args, **kwargs)
+            worker._process.kill()
+            return sent
+
+        worker.send_stored = send_then_die
+        shared, _ = _windowed(recording, orientation_worker=worker, directory=tmp_path)
+        assert not worker.alive
+    for field, values in alone.items():
+        assert_array_equal(shared[field], values, err_msg=field)
+    assert not list(tmp_path.iterdir())  # the shared files are removed

@@ -86,3 +86,20 @@ def test_the_command_line_starts_a_worker_only_to_track_one_recording(monkeypatc
 def test_no_worker_on_one_core(monkeypatch):
     monkeypatch.setattr("armtrack.tracking.orientation_worker.usable_cores", lambda: 1)
     assert _early_orientation_worker(["track", "rec.tsv", "--out", "o.tsv"]) is None
+
+
+def test_a_shared_row_store_is_read_by_another_handle_and_removed_by_its_maker(tmp_path):
+    from armtrack.tracking.row_store import RowStore
+
+    values = np.arange(12.0).reshape(4, 3)
+    made = RowStore.shared(3, tmp_path)
+    made.write(0, values)
+    made.flush()
+    other = RowStore.attach(made.path, 3)
+    np.testing.assert_array_equal(other.read(slice(1, 3)), values[1:3])
+    other.write(4, values[:1])
+    other.close()
+    assert made.path.exists()  # attached stores leave the file to its maker
+    np.testing.assert_array_equal(made.read(slice(4, 5)), values[:1])
+    made.close()
+    assert not list(tmp_path.iterdir())
