@@ -24,9 +24,9 @@ effect                  what it does (source of the magnitude)
                         drift of about 0.2 deg/s over the first minutes (MEMS data
                         sheets: in-run bias instability and turn-on drift)
 ``acc_calibration``     accelerometer scale errors of 0.5 % and misalignment of 0.5 deg
-``field_gradient``      an indoor magnetic field gradient of about 15 uT/m and residual
-                        hard iron of 1.5 uT (indoor surveys near furniture and steel;
-                        de Vries et al. 2009)
+``field_gradient``      an indoor magnetic field gradient of about 15 uT/m, the room's
+                        (one field for both sensors), and residual hard iron of 1.5 uT
+                        (indoor surveys near furniture and steel; de Vries et al. 2009)
 ``period_means``        rows are the mean over the sample period ending at their time, as
                         a sensor's decimation filter reports them
 ``protraction``         the shoulder protracts by 2-3 cm and rises by about 2 cm with each

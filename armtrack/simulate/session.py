@@ -30,6 +30,7 @@ from .realism import (
     adjust_geometry,
     adjust_trajectory,
     measured_lengths,
+    random_gradient,
 )
 from .sensors import ImuErrorModel, earth_field, ideal_imu, measured_imu
 from .skin import SkinSensor
@@ -145,6 +146,10 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
     time = np.arange(n) / fs
     state = arm_state(geometry, trajectory, time)
     field_world = earth_field(field_strength, inclination_deg)
+    # the room's field: one gradient for both sensors (from a stream of its own, so that
+    # the other draws stay as they were)
+    gradient = (random_gradient(np.random.default_rng([seed, 2008, 1]))
+                if realism.field_gradient else None)
 
     error_models = dict(error_models or {})
     points, truth = {}, {"time": time}
@@ -155,7 +160,7 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         acceleration = getattr(state, f"{name}_sensor_acceleration")
         if realism.soft_tissue or realism.field_gradient:
             sensor = SkinSensor(geometry, trajectory, name, field_world, realism,
-                                extra[2 + index])
+                                extra[2 + index], gradient)
             ideal = sensor.period_means(time, fs) if sample_timing == "interval" \
                 else sensor.ideal(time)
             rotation = sensor.rotation(time)

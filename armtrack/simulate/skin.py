@@ -37,11 +37,16 @@ class SkinSensor:
     realism : Realism
         ``soft_tissue`` (skin lag and wobble) and ``field_gradient`` are applied.
     rng : numpy.random.Generator
-        Draws the wobble frequency and the gradient.
+        Draws the wobble frequency.
+    gradient : ndarray (3, 3), optional
+        The room's field gradient, uT/m (:func:`~armtrack.simulate.realism.random_gradient`):
+        one field for every sensor of a session, as in a real room; drawn from ``rng`` for
+        this sensor alone when not given.
     """
 
     def __init__(self, geometry: ArmGeometry, trajectory: Trajectory, name: str,
-                 field_world: np.ndarray, realism: Realism, rng: np.random.Generator):
+                 field_world: np.ndarray, realism: Realism, rng: np.random.Generator,
+                 gradient: np.ndarray | None = None):
         self.geometry, self.trajectory, self.name = geometry, trajectory, name
         self.follow = SKIN_AXIAL_FOLLOW[name] if realism.soft_tissue else 1.0
         self.grid = np.arange(-0.2, trajectory.t1 + 0.2, 1.0 / GRID_RATE)
@@ -54,7 +59,8 @@ class SkinSensor:
             accel = accel + wobble(accel, GRID_RATE, rng.uniform(*WOBBLE_HZ))
         field = np.asarray(field_world, dtype=float)
         if realism.field_gradient:
-            field = field + position @ random_gradient(rng).T
+            gradient = random_gradient(rng) if gradient is None else np.asarray(gradient)
+            field = field + position @ gradient.T
         self._values = np.hstack(ideal_imu(rotation, omega, accel, field))  # (M, 9)
         self._cumulative = np.vstack([np.zeros((1, 9)), np.cumsum(self._values, axis=0)])
 

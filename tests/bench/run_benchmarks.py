@@ -618,12 +618,15 @@ def optical_scores(seeds: int) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def realism_matrix(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
+def realism_matrix(seeds: int, rates=(25.0, 100.0),
+                   realistic_seeds: int | None = None) -> pd.DataFrame:
     """Each task under the ideal and the realistic profile, and reaching (continuous
     shrugging) under each effect alone: armtrack (default), plain VQF + kinematics and
     zhou2008 (the paper's protocol: λ from a separate still-shoulder session of the same
     subject and condition where the shoulder moves, held fixed elsewhere), at each rate,
-    against the truth, with the lengths a tape measure gives."""
+    against the truth, with the lengths a tape measure gives.  ``realistic_seeds``: seeds
+    of the realistic rows, the targets' (``seeds`` by default; the first ``seeds`` of them
+    are the other rows' seeds)."""
     from armtrack.simulate import EFFECTS, Realism
 
     conditions = [("ideal", task) for task in REALISM_TASKS]
@@ -636,7 +639,8 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
         for condition, task in conditions:
             realism = (Realism.profile(condition) if condition in ("ideal", "realistic")
                        else Realism.only(condition))
-            for seed in range(seeds):
+            count = realistic_seeds if condition == "realistic" and realistic_seeds else seeds
+            for seed in range(count):
                 geometry = random_geometry(np.random.default_rng(1000 + seed))
                 session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
                                  optical=False, duration=DURATION.get(task), realism=realism,
@@ -1000,7 +1004,7 @@ def _ratio_figure(ratios: pd.DataFrame, path: Path) -> None:
         ax.set_title(f"{fs:.0f} Hz")
     axes[0][0].set_yticks(range(len(labels)), labels, fontsize=8)
     fig.colorbar(image, ax=axes[0].tolist(), label="log2(armtrack / VQF): blue better")
-    fig.suptitle("armtrack / plain VQF, RMS against the truth (5 seeds)")
+    fig.suptitle("armtrack / plain VQF, RMS against the truth")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -1013,7 +1017,9 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
     figure = Path(args.out).parent / "figures" / "benchmark_ratios.png"
     _ratio_figure(ratios, figure)
     lines = ["", "## Realistic profile and robustness (issue: accuracy on real arms)", "",
-             f"{args.seeds} seeds per cell (random geometry and mounting per seed; odd seeds "
+             f"{args.seeds} seeds per cell, {2 * args.seeds} in the realistic rows (the "
+             "targets'; a ratio near 1 moves by 0.1-0.2 between sets of 5 seeds) "
+             "(random geometry and mounting per seed; odd seeds "
              "are left arms, the mirror images of the right arms those seeds give, tracked as "
              "left arms: they score as their right arms do, to rounding), noise 1, "
              "lengths as participants.tsv would give them; RMS against the simulation truth "
@@ -1048,6 +1054,9 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
                         ("realistic reaching (protraction)", "realistic", "reaching"),
                         ("protraction alone", "protraction", "reaching"))}
         wrist, flexion = realistic.wrist.mean(), realistic.flexion.mean()
+        first = ratio_table(matrix[(matrix.seed < args.seeds)])
+        first = first[(first.fs == fs) & (first.condition == "realistic")]
+        first_worse = int(np.sum(first[list(RATIO_METRICS)].to_numpy() > 1.0))
         lines.append(
             f"- {fs:.0f} Hz, realistic profile: armtrack/VQF above 1 in {worse} of {cells.size}"
             f" cells (wrist, elbow, flexion, rotation; target 0: "
@@ -1056,7 +1065,9 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
             f"{'met' if max(wrist, flexion) <= MEAN_RATIO_TARGET else 'missed'}); shoulder "
             + ", ".join(f"{k} {v:.2f} cm" for k, v in shoulder.items())
             + f" (target <= {SHOULDER_TARGET}: "
-            f"{'met' if max(shoulder.values()) <= SHOULDER_TARGET else 'missed'}).")
+            f"{'met' if max(shoulder.values()) <= SHOULDER_TARGET else 'missed'}). "
+            f"Seeds 0-{args.seeds - 1} alone: above 1 in {first_worse} cells, mean ratio "
+            f"wrist {first.wrist.mean():.2f}, flexion {first.flexion.mean():.2f}.")
     return lines
 
 
@@ -1495,7 +1506,10 @@ def main() -> int:
     speed_result = None if args.no_speed else speed()
     load = None if args.no_recorder else recorder_load(2.0 if args.quick else 10.0)
     timing = rate_timing_table(args.seeds)
-    matrix = realism_matrix(args.seeds)
+    # the targets' rows with twice the seeds: a ratio near 1 moves by 0.1-0.2 between sets
+    # of 5 seeds (realistic rotation, forearm rotation, 25 Hz: 1.12 on seeds 0-4, 0.86 on
+    # 5-20)
+    matrix = realism_matrix(args.seeds, realistic_seeds=2 * args.seeds)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
     t = time.perf_counter()

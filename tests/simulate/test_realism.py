@@ -103,6 +103,26 @@ def test_the_field_varies_over_the_arm_with_a_gradient():
     assert 0.2 < np.ptp(strength) < 20.0  # uT over tens of centimetres of reach
 
 
+def test_both_sensors_are_in_one_field(monkeypatch):
+    # a room has one field: the gradient is the room's, not each sensor's own
+    from armtrack.simulate import skin
+
+    seen = []
+    original = skin.SkinSensor.__init__
+
+    def recording(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        seen.append(np.asarray(args[-1] if len(args) > 6 else kwargs["gradient"]))
+
+    monkeypatch.setattr(skin.SkinSensor, "__init__", recording)
+    _session("reaching", Realism.only("field_gradient"), noise=0.0)
+    assert len(seen) == 2
+    npt.assert_array_equal(seen[0], seen[1])
+    npt.assert_allclose(np.linalg.norm(seen[0]), 15.0)  # uT/m, Frobenius
+    npt.assert_allclose(seen[0], seen[0].T)
+    npt.assert_allclose(np.trace(seen[0]), 0.0, atol=1e-12)
+
+
 def test_geometry_is_left_untouched():
     before = ArmGeometry()
     _session("reaching", Realism.realistic())
