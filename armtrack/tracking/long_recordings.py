@@ -267,7 +267,10 @@ def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoi
                                stores[name], midpoint=midpoint, magnetometer=magnetometer,
                                workspace=workspace, done=done)
         if remote is not None:
-            if not worker.receive_stored():  # the worker failed: filter that sensor here
+            done_there = worker.receive_stored()
+            stored.store.unshare()  # the worker is done with both files
+            stores[remote].unshare()
+            if not done_there:  # the worker failed: filter that sensor here
                 stores.pop(remote).close()
                 stores[remote] = RowStore(4, directory)
                 stored_offline_vqf(stored.store, stored.columns[remote], stretches,

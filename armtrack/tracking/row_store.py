@@ -65,6 +65,16 @@ class RowStore:
             raise ValueError(f"rows {rows.start}-{rows.stop} were never written")
         return data
 
+    def unshare(self) -> None:
+        """No other process needs the file any more: where the system allows, remove its
+        name now (the store stays readable here; a run killed later leaves nothing behind).
+        On Windows a file open elsewhere keeps its name until it is closed."""
+        if not (self._owner and self.path is not None) or os.name == "nt":
+            return
+        self._file.flush()
+        self.path.unlink(missing_ok=True)
+        self.path, self._owner = None, False
+
     def flush(self) -> None:
         """Hand what was written to the operating system (for another process to read)."""
         self._file.flush()

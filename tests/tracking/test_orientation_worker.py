@@ -103,3 +103,20 @@ def test_a_shared_row_store_is_read_by_another_handle_and_removed_by_its_maker(t
     np.testing.assert_array_equal(made.read(slice(4, 5)), values[:1])
     made.close()
     assert not list(tmp_path.iterdir())
+
+
+def test_an_unshared_store_keeps_its_rows_and_loses_its_name(tmp_path):
+    import os
+
+    from armtrack.tracking.row_store import RowStore
+
+    values = np.arange(6.0).reshape(2, 3)
+    store = RowStore.shared(3, tmp_path)
+    store.write(0, values)
+    path = store.path
+    store.unshare()
+    np.testing.assert_array_equal(store.read(slice(0, 2)), values)
+    if os.name != "nt":  # Windows keeps the name of a file open elsewhere until it closes
+        assert not path.exists()
+    store.close()
+    assert not list(tmp_path.iterdir())
