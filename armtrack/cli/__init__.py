@@ -169,14 +169,39 @@ def _early_orientation_worker(argv: list[str]):
     return OrientationWorker.if_worthwhile()
 
 
+def _early_cluster(argv: list[str]):
+    """For ``track --all`` and ``report --all`` with ``--jobs N`` (N > 1), the local Dask
+    cluster, started before the command imports the rest of the package and plans the batch
+    (:class:`armtrack.reports.cluster.ClusterStart`)."""
+    if argv[:1] not in (["track"], ["report"]) or "--all" not in argv \
+            or {"--scheduler", "-h", "--help"} & set(argv):
+        return None
+    jobs = None
+    for index, item in enumerate(argv):
+        if item == "--jobs" and index + 1 < len(argv):
+            jobs = argv[index + 1]
+        elif item.startswith("--jobs="):
+            jobs = item.split("=", 1)[1]
+    try:
+        jobs = int(jobs)
+    except (TypeError, ValueError):
+        return None  # none asked for, or the parser will say what is wrong
+    if jobs < 2:
+        return None
+    from armtrack.reports.cluster import ClusterStart
+
+    return ClusterStart(jobs)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (0 ok, 2 bad input, 1 failure)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     worker = _early_orientation_worker(argv)
+    cluster = _early_cluster(argv)
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
-        args.orientation_worker = worker
+        args.orientation_worker, args.cluster = worker, cluster
         prefer_small_pages()
         warnings.formatwarning = _format_warning
         warnings.simplefilter("always", ArmtrackWarning)
@@ -191,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if worker is not None:
             worker.close()
+        if cluster is not None:  # closed already where the batch used it
+            cluster.close()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -50,7 +50,8 @@ def _cmd_track_dataset(args) -> int:
                             "subject's λ from its lambdacal recording; --lambda, --shoulder "
                             "and the length options apply to one recording")
     outcomes = track_dataset(args.data, args.out, method=args.method, subjects=args.subject,
-                             jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet)
+                             jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet,
+                             cluster=getattr(args, "cluster", None))
     failed = [o for o in outcomes if not o.ok]
     for outcome in failed:
         print(f"sub-{outcome.label} failed: {outcome.error}")

@@ -69,7 +69,7 @@ def _cmd_report(args) -> int:
         raise ArmtrackError(None, "report needs --subject ID (repeatable) or --all")
     outcomes = run_batch(args.data, args.out, subjects=None if args.all else args.subject,
                          method=args.method, jobs=args.jobs, progress=not args.quiet,
-                         scheduler=args.scheduler)
+                         scheduler=args.scheduler, cluster=getattr(args, "cluster", None))
     failed = [o for o in outcomes if not o["ok"]]
     for outcome in failed:
         print(f"sub-{outcome['subject']} failed: {outcome['error']}")

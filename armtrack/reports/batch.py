@@ -367,11 +367,13 @@ def _subject_task(arguments: tuple) -> dict:
 
 def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | None = None,
               method: str = tracking.DEFAULT_METHOD, jobs: int = 1, progress: bool = True,
-              notebooks=BATCH_NOTEBOOKS, scheduler: str | None = None) -> list[dict]:
+              notebooks=BATCH_NOTEBOOKS, scheduler: str | None = None,
+              cluster=None) -> list[dict]:
     """Execute the notebooks for each subject; write HTML, ``index.html`` and summary TSV.
 
     One task per subject: in this process (``jobs`` 1), on a local Dask cluster of ``jobs``
-    worker processes, or on the Dask scheduler at ``scheduler`` (whose workers must see
+    worker processes (``cluster``: one started beforehand, :class:`armtrack.reports.cluster.
+    ClusterStart`), or on the Dask scheduler at ``scheduler`` (whose workers must see
     ``dataset`` and ``out`` at the same paths).  Returns one outcome per subject (``ok``,
     ``error``) in the subjects' order; a failing subject does not stop the others.
     """
@@ -386,7 +388,7 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     outcomes = []
     arguments = [(s, str(dataset), str(out), method, notebooks, str(source)) for s in chosen]
     done = run_tasks(_subject_task, arguments, chosen, jobs=jobs, scheduler=scheduler,
-                     progress="subject" if progress else None)
+                     progress="subject" if progress else None, cluster=cluster)
     for subject, task in zip(chosen, done, strict=True):
         outcomes.append(task.value if task.ok else {"subject": subject, "ok": False,
                                                     "notebooks": [], "error": task.error})

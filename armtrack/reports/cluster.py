@@ -20,6 +20,54 @@ from armtrack.core.memory import prefer_small_pages
 LOOPBACK = "127.0.0.1"
 
 
+def _local_cluster(jobs: int):
+    """The LocalCluster of ``jobs`` single-threaded worker processes on the loopback.
+
+    Its workers keep glibc's own memory trimming: Dask sets ``MALLOC_TRIM_THRESHOLD_`` for
+    the processes it spawns, which also turns off glibc's adaptive thresholds, so that a
+    numpy-heavy task maps fresh pages for every large temporary (a 20-subject ``track
+    --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s without).
+    """
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        return LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                            host=LOOPBACK, dashboard_address=None)
+
+
+class ClusterStart:
+    """A LocalCluster starting in a background thread: its worker processes start while the
+    caller imports the rest of the package and plans the batch (about a second of each on
+    the development machine).  Give it to :func:`run_tasks` (``cluster``), which then uses
+    and closes it; :meth:`close` ends it if it was never used.
+
+    Parameters
+    ----------
+    jobs : int
+        Worker processes.
+    """
+
+    def __init__(self, jobs: int):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.jobs = jobs
+        self._pool = ThreadPoolExecutor(max_workers=1)
+        self._started = self._pool.submit(_local_cluster, jobs)
+        self._pool.shutdown(wait=False)
+
+    def cluster(self):
+        """The LocalCluster (waits for it; raises what starting it raised)."""
+        return self._started.result()
+
+    def close(self) -> None:
+        try:
+            cluster = self._started.result()
+        except Exception:  # it never started: nothing to close
+            return
+        cluster.close()
+
+
 @dataclass
 class TaskOutcome:
     """What one task gave.
@@ -52,7 +100,8 @@ def _guarded(function: Callable, label: str, argument) -> TaskOutcome:
 
 def run_tasks(function: Callable, arguments: Sequence, labels: Sequence[str], *,
               jobs: int = 1, scheduler: str | None = None,
-              progress: str | None = None) -> list[TaskOutcome]:
+              progress: str | None = None,
+              cluster: ClusterStart | None = None) -> list[TaskOutcome]:
     """``function(argument)`` for every argument; outcomes in the order of ``arguments``.
 
     Parameters
@@ -70,6 +119,8 @@ def run_tasks(function: Callable, arguments: Sequence, labels: Sequence[str], *,
     progress : str, optional
         Show a progress bar (tqdm) counting the completed tasks in these units
         (e.g. ``"subject"``).
+    cluster : ClusterStart, optional
+        The LocalCluster for ``jobs`` > 1, started beforehand (used and closed here).
     """
     if len(arguments) != len(labels):
         raise ValueError("one label per task")
@@ -79,13 +130,14 @@ def run_tasks(function: Callable, arguments: Sequence, labels: Sequence[str], *,
 
         bar = tqdm(total=len(arguments), desc=f"{progress}s", unit=progress)
     try:
-        return _run(function, arguments, labels, jobs, scheduler, bar)
+        return _run(function, arguments, labels, jobs, scheduler, bar, cluster)
     finally:
         if bar is not None:
             bar.close()
 
 
-def _run(function, arguments, labels, jobs, scheduler, bar) -> list[TaskOutcome]:
+def _run(function, arguments, labels, jobs, scheduler, bar, started=None
+         ) -> list[TaskOutcome]:
     if scheduler is None and jobs <= 1:
         outcomes = []
         for label, argument in zip(labels, arguments, strict=True):
@@ -93,12 +145,12 @@ def _run(function, arguments, labels, jobs, scheduler, bar) -> list[TaskOutcome]
             if bar is not None:
                 bar.update(1)
         return outcomes
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                               host=LOOPBACK, dashboard_address=None)
+        cluster = (started.cluster() if started is not None and started.jobs == jobs
+                   else _local_cluster(jobs))
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
             if cluster is not None:  # our own workers (not those of a cluster we join)

@@ -96,10 +96,12 @@ def track_subject(job: SubjectJob) -> list[str]:
 
 def track_dataset(dataset: str | Path, out: str | Path, *, method: str = tracking.DEFAULT_METHOD,
                   subjects: list[str] | None = None, jobs: int = 1,
-                  scheduler: str | None = None, progress: bool = True) -> list[TaskOutcome]:
-    """Track a dataset, one task per subject (see :func:`run_tasks` for ``jobs`` and
-    ``scheduler``); outcomes in the subjects' order, each with the files written or its
-    error."""
+                  scheduler: str | None = None, progress: bool = True,
+                  cluster=None) -> list[TaskOutcome]:
+    """Track a dataset, one task per subject (see :func:`run_tasks` for ``jobs``,
+    ``scheduler`` and ``cluster``); outcomes in the subjects' order, each with the files
+    written or its error."""
     planned = plan(dataset, out, method, subjects)
     return run_tasks(track_subject, planned, [job.subject for job in planned], jobs=jobs,
-                     scheduler=scheduler, progress="subject" if progress else None)
+                     scheduler=scheduler, progress="subject" if progress else None,
+                     cluster=cluster)

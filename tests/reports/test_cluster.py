@@ -9,8 +9,8 @@ import time
 
 import pytest
 
-from armtrack.cli import main
-from armtrack.reports.cluster import LOOPBACK, run_tasks
+from armtrack.cli import _early_cluster, main
+from armtrack.reports.cluster import LOOPBACK, ClusterStart, run_tasks
 
 
 @pytest.fixture(scope="module")
@@ -46,6 +46,61 @@ def test_the_local_clusters_workers_use_small_pages_as_the_command_does():
     # armtrack.core.memory.prefer_small_pages, for the processes armtrack starts
     outcomes = run_tasks(_huge_pages, [0, 1], ["a", "b"], jobs=2)
     assert [o.value for o in outcomes] == [False, False]
+
+
+def _trim_threshold(_):
+    import os
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
+
+
+def test_a_cluster_started_beforehand_runs_the_batch_and_closes(monkeypatch):
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    started = ClusterStart(2)
+    outcomes = run_tasks(math.sqrt, [4.0, 9.0], ["a", "b"], jobs=2, cluster=started)
+    assert [o.value for o in outcomes] == [2.0, 3.0]
+    assert started.cluster().status.name == "closed"  # run_tasks closed it
+    started.close()  # and closing again is harmless
+    # the workers keep glibc's adaptive memory thresholds (Dask would set a trim threshold)
+    assert [o.value for o in run_tasks(_trim_threshold, [0, 1], ["a", "b"], jobs=2)] == [
+        None, None]
+
+
+@pytest.mark.parametrize("argv, jobs", [
+    (["track", "--all", "--data", "d", "--out", "o", "--jobs", "2"], 2),
+    (["report", "--all", "--data", "d", "--out", "o", "--jobs=3"], 3),
+    (["track", "--all", "--data", "d", "--out", "o"], None),
+    (["track", "--all", "--data", "d", "--out", "o", "--jobs", "1"], None),
+    (["track", "--all", "--data", "d", "--out", "o", "--jobs", "x"], None),
+    (["track", "--all", "--jobs", "2", "--scheduler", "tcp://127.0.0.1:1"], None),
+    (["track", "rec.tsv", "--out", "o.tsv", "--jobs", "2"], None),
+    (["validate", "--all", "--jobs", "2"], None),
+])
+def test_the_command_line_starts_a_cluster_early_only_for_a_local_batch(monkeypatch, argv,
+                                                                        jobs):
+    monkeypatch.setattr("armtrack.reports.cluster.ClusterStart", _FakeStart)
+    started = _early_cluster(argv)
+    assert (started.jobs if started else None) == jobs
+
+
+class _FakeStart:
+    made = []
+
+    def __init__(self, jobs):
+        self.jobs, self.closed = jobs, False
+        _FakeStart.made.append(self)
+
+    def close(self):
+        self.closed = True
+
+
+def test_a_refused_batch_closes_the_cluster_it_started(dataset, tmp_path, monkeypatch):
+    monkeypatch.setattr("armtrack.reports.cluster.ClusterStart", _FakeStart)
+    out = tmp_path / "out"
+    assert main(["track", "--all", "--data", str(dataset), "--out", str(out), "--quiet"]) == 0
+    assert main(["track", "--all", "--data", str(dataset), "--out", str(out), "--jobs", "2",
+                 "--quiet"]) == 2  # the outputs exist: refused before any work
+    assert _FakeStart.made[-1].closed
 
 
 def test_local_cluster_batch_is_byte_identical_to_serial(dataset, tmp_path):
