@@ -11,8 +11,9 @@ Windows, and it runs exactly the function the calling process would
 bit.  Anything that goes wrong with it (it could not start, it died, it sent something
 else) makes the caller compute the sensor itself.
 
-Measured on 1 h at 100 Hz on 2 cores: the two offline VQFs took 0.43-0.45 s through the
-worker (arrays sent 0.06 s) against 0.70-0.77 s in turn.
+Measured on 1 h at 100 Hz on 2 cores (3 runs each): the two offline VQFs took 0.41-0.49 s through
+the worker (arrays sent in 0.06 s) against 0.68-0.77 s in turn; on 4 h in windows, 4.8 s
+against 7.9 s.
 """
 
 from __future__ import annotations
