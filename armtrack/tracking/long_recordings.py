@@ -247,35 +247,32 @@ def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoi
     stores = {}
     remote = None
     workspace = Workspace(directory)
-    done = None if progress is None else progress.update
+
+    def filter_here(name, done=None):
+        stored_offline_vqf(stored.store, stored.columns[name], stretches, stored.fs,
+                           stores[name], midpoint=midpoint, magnetometer=magnetometer,
+                           workspace=workspace, done=done)
+
     try:
         if worker is not None and len(names) > 1 and stored.store.path is not None:
             stored.store.flush()
-            out = RowStore.shared(4, directory)
-            stores[names[-1]] = out  # closed with the others if anything goes wrong
+            stores[names[-1]] = RowStore.shared(4, directory)  # closed with the others
             if worker.send_stored(stored.store, stored.columns[names[-1]], stretches,
-                                  stored.fs, out, midpoint=midpoint, magnetometer=magnetometer,
-                                  directory=directory):
+                                  stored.fs, stores[names[-1]], midpoint=midpoint,
+                                  magnetometer=magnetometer, directory=directory):
                 remote = names[-1]
             else:
                 stores.pop(names[-1]).close()
         for name in names:
-            if name == remote:
-                continue
-            stores[name] = RowStore(4, directory)
-            stored_offline_vqf(stored.store, stored.columns[name], stretches, stored.fs,
-                               stores[name], midpoint=midpoint, magnetometer=magnetometer,
-                               workspace=workspace, done=done)
+            if name != remote:
+                stores[name] = RowStore(4, directory)
+                filter_here(name, None if progress is None else progress.update)
         if remote is not None:
             done_there = worker.receive_stored()
             stored.store.unshare()  # the worker is done with both files
             stores[remote].unshare()
-            if not done_there:  # the worker failed: filter that sensor here
-                stores.pop(remote).close()
-                stores[remote] = RowStore(4, directory)
-                stored_offline_vqf(stored.store, stored.columns[remote], stretches,
-                                   stored.fs, stores[remote], midpoint=midpoint,
-                                   magnetometer=magnetometer, workspace=workspace)
+            if not done_there:  # the worker failed: every row filtered again here
+                filter_here(remote)
             if progress is not None:
                 progress.update(len(stretches))
     except BaseException:

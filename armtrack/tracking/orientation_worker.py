@@ -75,29 +75,16 @@ class OrientationWorker:
             return False  # not what the protocol carries: the caller's own VQF says why
         head = {"rows": len(gyr), "mag": mag is not None, "fs": float(fs),
                 "midpoint": bool(midpoint)}
-        try:
-            self._process.stdin.write((json.dumps(head) + "\n").encode())
-            for array in arrays:
-                self._process.stdin.write(memoryview(array).cast("B"))
-            self._process.stdin.flush()
-        except OSError:
-            self.close()
+        if not self._request(head, arrays):
             return False
         self._rows = len(gyr)
         return True
 
     def receive(self) -> np.ndarray | None:
         """The quaternions (N, 4) of the arrays last sent, or None if the worker failed."""
-        try:
-            answer = json.loads(self._process.stdout.readline() or b"{}")
-            if not answer.get("ok"):
-                raise OSError(answer.get("error", "no answer"))
-            size = self._rows * 4 * 8
-            data = self._process.stdout.read(size)
-            if len(data) != size:
-                raise OSError("short answer")
-        except (OSError, ValueError):
-            self.close()
+        size = self._rows * 4 * 8
+        data = self._answer(size)
+        if data is None:
             return None
         return np.frombuffer(data, dtype=float).reshape(self._rows, 4).copy()
 
@@ -116,24 +103,39 @@ class OrientationWorker:
                 "out": str(out.path), "midpoint": bool(midpoint),
                 "magnetometer": bool(magnetometer),
                 "directory": None if directory is None else str(directory)}
+        return self._request(head)
+
+    def receive_stored(self) -> bool:
+        """Whether the worker filtered the sensor last sent with :meth:`send_stored`."""
+        return self._answer(0) is not None
+
+    def _request(self, head: dict, arrays=()) -> bool:
+        """Write a request (a JSON line, then the arrays' bytes); False if the worker is
+        gone (it is then closed)."""
         try:
             self._process.stdin.write((json.dumps(head) + "\n").encode())
+            for array in arrays:
+                self._process.stdin.write(memoryview(array).cast("B"))
             self._process.stdin.flush()
         except OSError:
             self.close()
             return False
         return True
 
-    def receive_stored(self) -> bool:
-        """Whether the worker filtered the sensor last sent with :meth:`send_stored`."""
+    def _answer(self, size: int) -> bytes | None:
+        """The ``size`` bytes that follow the worker's ``ok`` line, or None if it failed
+        (it is then closed)."""
         try:
             answer = json.loads(self._process.stdout.readline() or b"{}")
+            if not answer.get("ok"):
+                raise OSError(answer.get("error", "no answer"))
+            data = self._process.stdout.read(size) if size else b""
+            if len(data) != size:
+                raise OSError("short answer")
         except (OSError, ValueError):
-            answer = {}
-        if not answer.get("ok"):
             self.close()
-            return False
-        return True
+            return None
+        return data
 
     def close(self) -> None:
         """End the worker (it exits when its input closes)."""
@@ -159,8 +161,6 @@ class OrientationWorker:
 def serve() -> None:
     """The worker's loop: read a request from standard input, answer on standard output,
     until the input closes."""
-    from armtrack.tracking.orientation import vqf_orientations
-
     source, sink = sys.stdin.buffer, sys.stdout.buffer
     while True:
         line = source.readline()
@@ -168,7 +168,7 @@ def serve() -> None:
             return
         head = json.loads(line)
         if head.get("kind") == "stored":
-            _answer(sink, _filter_stored, head)
+            _respond(sink, _filter_stored, head)
             continue
         rows = head["rows"]
         arrays = []
@@ -179,25 +179,28 @@ def serve() -> None:
             arrays.append(np.frombuffer(data, dtype=float).reshape(rows, 3))
         if not head["mag"]:
             arrays.append(None)
-        try:
-            (quat,) = vqf_orientations([tuple(arrays)], head["fs"], midpoint=head["midpoint"])
-        except Exception as exc:  # the caller computes it itself and sees the error there
-            sink.write((json.dumps({"ok": False, "error": str(exc)}) + "\n").encode())
-            sink.flush()
-            continue
-        sink.write(b'{"ok": true}\n')
-        sink.write(memoryview(np.ascontiguousarray(quat, dtype=float)).cast("B"))
-        sink.flush()
+        _respond(sink, _filter_arrays, head, arrays)
 
 
-def _answer(sink, work, head) -> None:
-    """Run ``work(head)`` and say on ``sink`` whether it went well."""
+def _filter_arrays(head: dict, arrays: list) -> memoryview:
+    """An in-memory request: the quaternions' bytes."""
+    from armtrack.tracking.orientation import vqf_orientations
+
+    (quat,) = vqf_orientations([tuple(arrays)], head["fs"], midpoint=head["midpoint"])
+    return memoryview(np.ascontiguousarray(quat, dtype=float)).cast("B")
+
+
+def _respond(sink, work, *arguments) -> None:
+    """Run ``work(*arguments)`` and say on ``sink`` whether it went well, then the bytes it
+    returned (if any)."""
     try:
-        work(head)
+        payload = work(*arguments)
     except Exception as exc:  # the caller does the work itself and sees the error there
         sink.write((json.dumps({"ok": False, "error": str(exc)}) + "\n").encode())
     else:
         sink.write(b'{"ok": true}\n')
+        if payload:
+            sink.write(payload)
     sink.flush()
 
 

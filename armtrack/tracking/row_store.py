@@ -18,36 +18,34 @@ class RowStore:
         Values per row.
     directory : str or Path, optional
         Where the temporary file goes (the system's temporary folder by default).
+    path : str or Path, optional
+        An existing named file to use instead (:meth:`shared`, :meth:`attach`).
+    owner : bool
+        With ``path``: remove the file when the store is closed.
 
     A store made by :meth:`shared` lives in a named file that another process can open
     with :meth:`attach` (:mod:`armtrack.tracking.orientation_worker`); the store that made
     it removes it when closed.
     """
 
-    def __init__(self, columns: int, directory=None):
+    def __init__(self, columns: int, directory=None, *, path=None, owner: bool = False):
         self.columns = columns
-        self.path: Path | None = None
-        self._owner = False
-        self._file = tempfile.TemporaryFile(dir=directory)
+        self.path: Path | None = None if path is None else Path(path)
+        self._owner = owner  # removes the named file when closed
+        self._file = (tempfile.TemporaryFile(dir=directory) if path is None
+                      else open(path, "r+b"))  # closed by close()
 
     @classmethod
     def shared(cls, columns: int, directory=None) -> RowStore:
         """A store in a named temporary file (:attr:`path`), removed when it is closed."""
         handle, name = tempfile.mkstemp(dir=directory, prefix="armtrack-", suffix=".rows")
         os.close(handle)
-        return cls._at(Path(name), columns, owner=True)
+        return cls(columns, path=name, owner=True)
 
     @classmethod
     def attach(cls, path, columns: int) -> RowStore:
         """The store another process made with :meth:`shared` (left in place when closed)."""
-        return cls._at(Path(path), columns, owner=False)
-
-    @classmethod
-    def _at(cls, path: Path, columns: int, owner: bool) -> RowStore:
-        store = cls.__new__(cls)
-        store.columns, store.path, store._owner = columns, path, owner
-        store._file = open(path, "r+b")  # closed by close()
-        return store
+        return cls(columns, path=path)
 
     def write(self, first: int, values: np.ndarray) -> None:
         """Put ``values`` (M, columns) at rows ``first`` to ``first + M``."""

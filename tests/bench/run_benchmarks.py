@@ -1350,7 +1350,9 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
     if long is not None:
         day_target = long["day_ratio"] <= 1.2
         together = long["day_together_mb"]
-        day_memory = together if np.isfinite(together) else long["day_peak_mb"]
+        # sampled every 0.2 s, it can miss a peak: never less than the largest process's
+        day_memory = max(together, long["day_peak_mb"]) if np.isfinite(together) \
+            else long["day_peak_mb"]
         memory_target = day_memory <= 1000
         lines += ["", "## Day-long recordings in bounded memory", "",
                   f"`armtrack track` (default options) on 1 h and on {long['hours']} h at "
