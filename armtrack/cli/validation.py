@@ -35,9 +35,10 @@ def _cmd_validate(args) -> int:
                                 " (use wrist, elbow, shoulder)")
     labels = _mapping(args.labels, "--labels")
     # only the markers the joint centres need are kept of the reference (a long recording
-    # of a lab's whole marker set)
-    reference = read_markers(args.reference, marker_labels(labels, direct))
-    result = validate(read_track_table(args.tracked), reference, direct=direct,
+    # of a lab's whole marker set), and handed over, not held here: validate lets them go
+    # once it has the joint centres
+    result = validate(read_track_table(args.tracked),
+                      read_markers(args.reference, marker_labels(labels, direct)), direct=direct,
                       labels=labels, test=args.test,
                       shoulder_centre=args.shoulder_centre, max_lag=args.max_lag,
                       side=args.arm)

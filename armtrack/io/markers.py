@@ -269,20 +269,35 @@ def read_motion_markers(path: str | Path, labels: Collection[str] | None = None
                         ) -> MarkerTable:
     """The markers of a BIDS-Motion optical recording (``*_motion.tsv``), read
     :data:`READ_ROWS` frames at a time and only ``labels`` kept (all without), so that
-    memory follows the markers kept, not the file."""
-    from armtrack.io.bids import iter_motion
+    memory follows the markers kept, not the file.
 
-    parts, rate, source = {}, None, str(path)
+    The rows are counted first (:func:`armtrack.io.bids.count_rows`, no parsing) and each
+    marker's array made once at its full length: the parts are not held beside their
+    concatenation, and the heap is not left fragmented by them (an hour at 200 Hz: 290 MB
+    resident for 140 MB of positions when the parts were joined).
+    """
+    from armtrack.io.bids import count_rows, iter_motion
+
+    expected = count_rows(path)
+    positions: dict[str, np.ndarray] = {}
+    rate, source, filled = None, str(path), 0
     for chunk in iter_motion(path, READ_ROWS, labels):  # only the kept points parsed
         table = from_recording(chunk)
         rate, source = table.sampling_frequency, table.source
+        rows = table.n_frames
         for label, values in table.positions.items():
-            parts.setdefault(label, []).append(values)
+            target = positions.get(label)
+            if target is None:
+                target = positions[label] = np.empty((max(expected, rows), 3))
+            elif filled + rows > len(target):  # more rows than counted: grow (not expected)
+                target = positions[label] = np.concatenate([target[:filled], values])
+                continue
+            target[filled:filled + rows] = values
+        filled += rows
     if rate is None:
         raise ArmtrackError(path, "no samples (empty file)")
-    positions = {label: np.concatenate(values) if len(values) > 1 else values[0]
-                 for label, values in parts.items()}
-    return MarkerTable(rate, positions, source)
+    return MarkerTable(rate, {label: values[:filled] for label, values in positions.items()},
+                       source)
 
 
 def read_markers(path: str | Path, labels: Collection[str] | None = None) -> MarkerTable:

@@ -53,14 +53,18 @@ def read_track_table(path: str | Path) -> TrackedArm:
     path = Path(path)
     if not path.exists():
         raise ArmtrackError(path, "file not found")
-    try:
-        table = pd.read_csv(path, sep="\t")
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise ArmtrackError(path, f"cannot parse ({exc})") from None
     needed = ["time"] + [f"{j}_{a}" for j in JOINTS for a in "xyz"]
-    missing = [c for c in needed if c not in table.columns]
-    if missing:
-        raise ArmtrackError(path, f"not an armtrack track table: lacks {', '.join(missing)}")
+    try:
+        header = list(pd.read_csv(path, sep="\t", nrows=0).columns)
+        missing = [c for c in needed if c not in header]
+        if missing:
+            raise ArmtrackError(path, "not an armtrack track table: lacks "
+                                f"{', '.join(missing)}")
+        # only what validation compares is parsed (an hour at 100 Hz has 17 columns)
+        table = pd.read_csv(path, sep="\t", usecols=needed + [
+            c for c in ("elbow_flexion", "forearm_rotation") if c in header])
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise ArmtrackError(path, f"cannot parse ({exc})") from None
     time = table["time"].to_numpy(dtype=float)
     steps = np.diff(time)
     if len(steps) < 2 or not np.all(steps > 0):

@@ -128,10 +128,83 @@ def regular_cycles(cycles: list[slice], tolerance: float = 0.25) -> bool:
 
 def cycle_agreement(estimate: np.ndarray, reference: np.ndarray,
                     cycles: list[slice]) -> pd.DataFrame:
-    """:func:`agreement` per cycle (one row per cycle, with its start and stop index)."""
-    rows = []
-    for k, cycle in enumerate(cycles):
-        row = agreement(estimate[cycle], reference[cycle])
-        row.update({"cycle": k + 1, "start": cycle.start, "stop": cycle.stop})
-        rows.append(row)
-    return pd.DataFrame(rows)
+    """:func:`agreement` per cycle (one row per cycle, with its start and stop index).
+
+    The cycles with the same number of valid pairs are computed together, each statistic
+    once over all of them (an hour of reaching has a thousand cycles): the same numbers as
+    :func:`agreement` of each cycle alone, to rounding.  Wilcoxon's test is computed as
+    ``scipy.stats.wilcoxon`` computes it for each cycle alone: batched where that call
+    would choose the same method for every cycle of the batch (the normal approximation
+    above 50 pairs; the exact distribution at 50 or fewer without zero or tied
+    differences), cycle by cycle otherwise.
+    """
+    est, ref = (np.asarray(x, dtype=float) for x in (estimate, reference))
+    if est.ndim == 1:
+        est, ref = est[:, None], ref[:, None]
+    ok = np.all(np.isfinite(est), axis=1) & np.all(np.isfinite(ref), axis=1)
+    rows = [np.flatnonzero(ok[cycle]) + (cycle.start or 0) for cycle in cycles]
+    table = np.full((len(cycles), len(STAT_COLUMNS)), np.nan)
+    counts = np.array([len(r) for r in rows], dtype=int)
+    for n in np.unique(counts[counts >= 2]):
+        members = np.flatnonzero(counts == n)
+        index = np.stack([rows[k] for k in members])  # (G, n)
+        table[members] = _batch_agreement(est[index], ref[index])
+    frame = pd.DataFrame(table, columns=STAT_COLUMNS)
+    frame["n"] = counts
+    frame["cycle"] = np.arange(1, len(cycles) + 1)
+    frame["start"] = [c.start for c in cycles]
+    frame["stop"] = [c.stop for c in cycles]
+    return frame
+
+
+def _batch_agreement(est: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """:data:`STAT_COLUMNS` averaged over the axes (G, 5), for G series of n >= 2 pairs,
+    ``est`` and ``ref`` (G, n, D) without NaN."""
+    import warnings
+
+    from scipy import stats
+
+    diff = est - ref
+    per_axis = np.full(diff.shape[:1] + (len(STAT_COLUMNS),) + diff.shape[2:], np.nan)
+    per_axis[:, 0] = diff.mean(axis=1)
+    per_axis[:, 1] = diff.std(axis=1, ddof=1)
+    per_axis[:, 2] = np.sqrt(np.mean(diff**2, axis=1))
+    varies = (np.std(est, axis=1) > 0) & (np.std(ref, axis=1) > 0)
+    if varies.any():
+        with warnings.catch_warnings():  # constant series: masked out below
+            warnings.simplefilter("ignore")
+            r = stats.pearsonr(est, ref, axis=1).statistic
+        per_axis[:, 3] = np.where(varies, r, np.nan)
+    differs = np.any(diff != 0, axis=1)
+    per_axis[:, 4] = _wilcoxon_p(est, ref, differs)
+    with warnings.catch_warnings():  # an axis of NaN only: NaN, as pandas' mean gives
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(per_axis, axis=2)
+
+
+def _wilcoxon_p(est: np.ndarray, ref: np.ndarray, differs: np.ndarray) -> np.ndarray:
+    """Wilcoxon signed-rank p (G, D) of each series (G, n, D), NaN where ``differs`` is
+    False; each as ``scipy.stats.wilcoxon(e, r)`` of that series alone gives it."""
+    from scipy import stats
+
+    n = est.shape[1]
+    p = np.full(differs.shape, np.nan)
+    series = np.argwhere(differs)
+    if not len(series):
+        return p
+    e = est[series[:, 0], :, series[:, 1]]  # (S, n)
+    r = ref[series[:, 0], :, series[:, 1]]
+    if n > 50:  # scipy's "auto": the normal approximation, whatever the data
+        p[differs] = stats.wilcoxon(e, r, axis=1).pvalue
+        return p
+    size = np.abs(e - r)
+    # "auto" at 50 or fewer: exact without zero or tied differences, else other methods
+    plain = np.all(size > 0, axis=1) & np.all(np.diff(np.sort(size, axis=1), axis=1) > 0,
+                                              axis=1)
+    values = np.empty(len(series))
+    if plain.any():
+        values[plain] = stats.wilcoxon(e[plain], r[plain], axis=1, method="exact").pvalue
+    for k in np.flatnonzero(~plain):
+        values[k] = stats.wilcoxon(e[k], r[k]).pvalue
+    p[differs] = values
+    return p

@@ -97,24 +97,10 @@ def estimate_lag(imu_signal: np.ndarray, imu_fs: float, optical_signal: np.ndarr
     # the IMU signal on the optical grid, over its own span
     grid = np.arange(0, t_imu[-1], 1.0 / optical_fs)
     a = np.interp(grid, t_imu[ok], imu_signal[ok])
-    b = np.asarray(optical_signal, dtype=float)
     a = a - a.mean()
     steps = int(round(max_lag * optical_fs))
     lags = np.arange(-steps, steps + 1)
-    scores = np.full(len(lags), -np.inf)
-    for i, lag in enumerate(lags):  # +-max_lag at the optical rate: a few hundred dot products
-        lo, hi = max(0, -lag), min(len(a), len(b) - lag)
-        if hi - lo < 0.5 * len(a):
-            continue
-        seg_b = b[lo + lag:hi + lag]
-        valid = np.isfinite(seg_b)
-        if valid.sum() < 0.7 * len(a):  # long occlusions or no overlap: not comparable
-            continue
-        seg_a = a[lo:hi][valid] - a[lo:hi][valid].mean()
-        seg_b = seg_b[valid] - seg_b[valid].mean()
-        denominator = np.linalg.norm(seg_a) * np.linalg.norm(seg_b)
-        if denominator > 0:
-            scores[i] = float(seg_a @ seg_b) / denominator
+    scores = lag_correlations(a, np.asarray(optical_signal, dtype=float), lags)
     if not np.isfinite(scores).any():
         raise ArmtrackError(source, "no overlap between the IMU and optical recordings")
     best = int(np.argmax(scores))
@@ -130,6 +116,49 @@ def estimate_lag(imu_signal: np.ndarray, imu_fs: float, optical_signal: np.ndarr
                       "check the synchronisation", ArmtrackWarning, stacklevel=2)
     return Lag(float((lags[best] + shift) / optical_fs), float(scores[best]),
                lags / optical_fs, scores)
+
+
+def lag_correlations(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> np.ndarray:
+    """Normalised cross-correlation of ``a`` (N,) with ``b`` (M,) shifted by each lag.
+
+    For lag ``L`` (samples), ``a[i]`` pairs with ``b[i + L]`` over their overlap, pairs where
+    ``b`` is NaN left out, both sides' means over the kept pairs removed; ``-inf`` where
+    the overlap is under half of ``a`` or the kept pairs under 70 % of it (long occlusions,
+    no overlap).  ``a`` is finite.  Every lag's sums (pairs, sums and squares of each side,
+    products) are cross-correlations, computed at once by FFT
+    (``scipy.signal.fftconvolve``): the same scores as a loop over the lags to rounding,
+    in a fraction of a second on an hour at 200 Hz.
+    """
+    from scipy.signal import fftconvolve
+
+    kept = np.isfinite(b)
+    b = np.where(kept, b, 0.0)
+    kept = kept.astype(float)
+    ones = np.ones(len(a))
+
+    lags = np.asarray(lags)
+    # lags beyond the ends overlap nowhere (-inf below): their index only clipped
+    index = np.clip(lags + len(a) - 1, 0, len(a) + len(b) - 2)
+
+    def paired(x, y):  # sum over i of x[i] y[i + L], for every lag L
+        return fftconvolve(y, x[::-1], mode="full")[index]
+
+    pairs = paired(ones, kept)
+    sum_a, sum_aa = paired(a, kept), paired(a * a, kept)
+    sum_b, sum_bb = paired(ones, b), paired(ones, b * b)
+    sum_ab = paired(a, b)
+    overlap = np.minimum(len(a), len(b) - lags) - np.maximum(0, -lags)
+    count = np.round(pairs)
+    scores = np.full(len(lags), -np.inf)
+    usable = (overlap >= 0.5 * len(a)) & (count >= 0.7 * len(a)) & (count > 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        covariance = sum_ab - sum_a * sum_b / count
+        spread = np.sqrt(np.maximum(sum_aa - sum_a**2 / count, 0.0)
+                         * np.maximum(sum_bb - sum_b**2 / count, 0.0))
+        score = covariance / spread
+    usable &= spread > 0
+    scores[usable] = score[usable]
+    return scores
 
 
 def on_imu_clock(positions: np.ndarray, optical_fs: float, lag: float, imu_fs: float,

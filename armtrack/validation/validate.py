@@ -164,42 +164,48 @@ def validate(tracked, reference: MarkerTable, *,
     """
     from armtrack.io.bids import parse_entities
 
-    table = reference
     steps = np.diff(tracked.time)
     fs = float(1.0 / np.median(steps))
-    source = table.source or "optical reference"
+    source = reference.source or "optical reference"
     test = test or parse_entities(getattr(tracked, "source", None) or "").get("task") or \
         parse_entities(source).get("task") or "test"
-    start_frames = int(START_SECONDS * table.sampling_frequency)
+    optical_fs, optical_frames = reference.sampling_frequency, reference.n_frames
+    start_frames = int(START_SECONDS * optical_fs)
     side = side or getattr(tracked, "side", None) or "right"
-    centres = jc.joint_centres(table, labels, direct=direct, shoulder=shoulder_centre,
+    centres = jc.joint_centres(reference, labels, direct=direct, shoulder=shoulder_centre,
                                start=start_frames, side=side)
-    marker_angles = {} if direct else jc.marker_angles(table, centres, labels, start_frames,
-                                                       side)
+    marker_angles = {} if direct else jc.marker_angles(reference, centres, labels,
+                                                       start_frames, side)
+    # the markers are done with: a caller that handed them over (the CLI) gets their
+    # memory back before the comparison needs its own (a long recording's largest part)
+    del reference
+    method = centres.method
 
     name, imu_signal, optical_signal = _sync_signal(tracked, fs, marker_angles)
     if optical_signal is None:
-        optical_signal = _speed(centres.wrist, table.sampling_frequency, fs / 2.5)
-    lag = sync.estimate_lag(imu_signal, fs, optical_signal, table.sampling_frequency,
+        optical_signal = _speed(centres.wrist, optical_fs, fs / 2.5)
+    lag = sync.estimate_lag(imu_signal, fs, optical_signal, optical_fs,
                             max_lag=max_lag, source=source)
+    del optical_signal, imu_signal
     n = len(tracked.time)
-    if table.n_frames / table.sampling_frequency < (n / fs) + lag.seconds - 1e-9:
+    if optical_frames / optical_fs < (n / fs) + lag.seconds - 1e-9:
         warnings.warn(f"{source}: the reference ends before the IMU recording "
-                      f"({table.n_frames / table.sampling_frequency:.2f} s of optical data, "
+                      f"({optical_frames / optical_fs:.2f} s of optical data, "
                       f"IMU needs {(n / fs) + lag.seconds:.2f} s); only the overlap is "
                       "compared", ArmtrackWarning, stacklevel=2)
-    reference_joints = {j: sync.on_imu_clock(getattr(centres, j), table.sampling_frequency,
+    reference_joints = {j: sync.on_imu_clock(getattr(centres, j), optical_fs,
                                              lag.seconds, fs, n) for j in JOINTS}
+    del centres
+    reference_angles = {}
+    for key in list(marker_angles):
+        resampled = sync.on_imu_clock(marker_angles.pop(key)[:, None], optical_fs,
+                                      lag.seconds, fs, n)[:, 0]
+        reference_angles[key] = np.rad2deg(resampled)
     tracked_joints = {j: np.asarray(getattr(tracked, j), dtype=float) for j in JOINTS}
     valid = np.all([np.all(np.isfinite(reference_joints[j]), axis=1) for j in JOINTS], axis=0)
     if valid.sum() < 10:
         raise ArmtrackError(source, "no overlap between the recordings after synchronisation")
     rotation, translation, reference_joints = sync.align(tracked_joints, reference_joints, valid)
-    reference_angles = {}
-    for key, values in marker_angles.items():
-        resampled = sync.on_imu_clock(values[:, None], table.sampling_frequency, lag.seconds,
-                                      fs, n)[:, 0]
-        reference_angles[key] = np.rad2deg(resampled)
     tracked_angles = {k: np.rad2deg(getattr(tracked, k)) for k in ANGLES
                       if getattr(tracked, k, None) is not None}
 
@@ -245,7 +251,7 @@ def validate(tracked, reference: MarkerTable, *,
               "translation_imu_from_reference_m": translation.tolist(),
               "samples_compared": int(valid.sum()), "cycles": len(cycles),
               "cycle_signal": driver,
-              "joint_centres": centres.method, "reference": source},
+              "joint_centres": method, "reference": source},
         lag=lag,
         agreement=agreement_table(test, {**tracked_joints, **tracked_angles},
                                   {**reference_joints, **reference_angles}, cycles, fs),

@@ -309,8 +309,9 @@ def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
     """``armtrack validate`` on an hour of optical markers at 200 Hz: a 10-minute reaching
     session (100 Hz IMUs, its track table and its markers cut to the same 10 minutes) laid
     end to end ``sessions`` times; once with the simulator's marker set, once with
-    ``extra_markers`` more (a lab's whole-body set, which validation does not read).  Wall
-    time and peak memory of the whole command, and whether both give the same tables."""
+    ``extra_markers`` more (a lab's whole-body set, which validation does not read), and
+    once twice as long (how memory grows with the length).  Wall time and peak memory of
+    the whole command, and whether the first two give the same tables."""
     import json
 
     from armtrack.io.markers import from_recording
@@ -323,34 +324,37 @@ def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
     session = _quiet(simulate_task, "reaching", fs=100.0, seed=1, duration=60 * minutes)
     tracked = _quiet(track, session.imu, 0.3, 0.26)
     rows = tracked.to_array()[:int(60 * minutes * 100)]
-    table = np.tile(rows, (sessions, 1))
-    table[:, 0] = rows[0, 0] + np.arange(len(table)) / 100.0
     optical = from_recording(session.optical)
     frames = int(60 * minutes * optical.sampling_frequency)
-    positions = {k: np.tile(v[:frames], (sessions, 1)) for k, v in optical.positions.items()}
     result = {"sessions": sessions, "minutes": sessions * minutes,
-              "rate": optical.sampling_frequency, "markers": len(positions),
+              "rate": optical.sampling_frequency, "markers": len(optical.positions),
               "extra_markers": extra_markers}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        track_file = tmp / "track.tsv"
-        write_array(track_file, table, TRACK_COLUMNS)
-        write_track_sidecar(track_file, tracked.info.sidecar())
-        anchor = positions["acromion"]
-        extra = {f"body_{k:02d}": anchor + 0.01 * (k + 1) for k in range(extra_markers)}
         outputs = {}
-        for label, markers in (("set", positions), ("whole_body", {**positions, **extra})):
+        for label, times, extra in (("set", sessions, 0), ("whole_body", sessions, extra_markers),
+                                    ("twice", 2 * sessions, 0)):
+            table = np.tile(rows, (times, 1))
+            table[:, 0] = rows[0, 0] + np.arange(len(table)) / 100.0
+            track_file = tmp / f"track-{label}.tsv"
+            write_array(track_file, table, TRACK_COLUMNS)
+            write_track_sidecar(track_file, tracked.info.sidecar())
+            del table
+            markers = {k: np.tile(v[:frames], (times, 1)) for k, v in optical.positions.items()}
+            anchor = markers["acromion"]
+            markers.update({f"body_{k:02d}": anchor + 0.01 * (k + 1) for k in range(extra)})
             recording = bids.Recording(optical.sampling_frequency, {
                 name: bids.TrackedPoint(name, pos=p) for name, p in markers.items()})
             path = bids.motion_path(tmp / label, "01", "reaching", "optical")
             bids.write_motion(path, recording)
-            del recording
+            del recording, markers, anchor
             wall, peak = _measured([exe, "validate", track_file, path, "--out", tmp / f"v-{label}",
                                     "--no-figures"])
             result[f"{label}_s"], result[f"{label}_peak_mb"] = wall, peak / 1e6
             result[f"{label}_file_mb"] = path.stat().st_size / 1e6
             outputs[label] = {f.name: f.read_bytes() for f in (tmp / f"v-{label}").glob("*.tsv")}
             path.unlink()
+            track_file.unlink()
         sync = json.loads((tmp / "v-set" / "sync.json").read_text())
         result["lag_s"], result["correlation"] = sync["lag_s"], sync["correlation"]
     result["identical"] = outputs["set"] == outputs["whole_body"]
@@ -1397,11 +1401,23 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"| the simulator's {c['markers']} | {c['set_file_mb']:.0f} | "
                   f"{_fmt(c['set_s'], 1)} | {c['set_peak_mb']:.0f} |",
                   f"| those and {c['extra_markers']} more | {c['whole_body_file_mb']:.0f} | "
-                  f"{_fmt(c['whole_body_s'], 1)} | {c['whole_body_peak_mb']:.0f} |", "",
+                  f"{_fmt(c['whole_body_s'], 1)} | {c['whole_body_peak_mb']:.0f} |",
+                  f"| the simulator's {c['markers']}, twice as long ({2 * c['minutes']:.0f} "
+                  f"minutes) | {c['twice_file_mb']:.0f} | {_fmt(c['twice_s'], 1)} | "
+                  f"{c['twice_peak_mb']:.0f} |", "",
                   f"Tables identical with and without the extra markers: "
                   f"{'yes' if c['identical'] else '**no**'}. No target in the issue; the "
-                  "memory grows with the length of the recording (the compared joint centres "
-                  "and angles are kept whole), not with the markers it has."]
+                  "memory grows with the length of the recording, "
+                  f"{c['twice_peak_mb'] - c['set_peak_mb']:.0f} MB per further "
+                  f"{c['minutes']:.0f} minutes here (the joint centres at the optical rate and "
+                  "the compared series at the IMU rate are kept whole: the statistics, the "
+                  "cycles and the agreement for repeated measures are computed over all of "
+                  "them), not with the markers the file has. The lag search is one FFT "
+                  "cross-correlation per sum (`armtrack.validation.sync.lag_correlations`) and "
+                  "the cycles' statistics are computed together for the cycles of one length "
+                  "(`armtrack.validation.stats.cycle_agreement`), both equal to the loops they "
+                  "replace to rounding (tests/validation); before them the same hour took "
+                  "24-27 s and 590-633 MB."]
     if speed_result:
         s = speed_result
         lines += ["", "## Speed", "",

@@ -111,6 +111,83 @@ def test_rigid_transform_and_lag_recovered():
         sync.estimate_lag(shape(t_imu), fs_imu, shape(t_opt - 1.2), fs_opt, max_lag=1.0)
 
 
+def _lag_scores_by_loop(a, b, lags):
+    """The normalised cross-correlation lag by lag, as the definition reads (the reference
+    the FFT path is checked against)."""
+    scores = np.full(len(lags), -np.inf)
+    for i, lag in enumerate(lags):
+        lo, hi = max(0, -lag), min(len(a), len(b) - lag)
+        if hi - lo < 0.5 * len(a):
+            continue
+        seg_b = b[lo + lag:hi + lag]
+        valid = np.isfinite(seg_b)
+        if valid.sum() < 0.7 * len(a):
+            continue
+        seg_a = a[lo:hi][valid] - a[lo:hi][valid].mean()
+        seg_b = seg_b[valid] - seg_b[valid].mean()
+        denominator = np.linalg.norm(seg_a) * np.linalg.norm(seg_b)
+        if denominator > 0:
+            scores[i] = float(seg_a @ seg_b) / denominator
+    return scores
+
+
+@pytest.mark.parametrize("imu, optical, steps", [
+    (500, 520, 100),     # the usual: the optical recording a little longer
+    (2000, 1500, 1200),  # optical much shorter than the IMU: no lag overlaps enough
+    (300, 200, 400),     # lags beyond both ends
+    (4000, 4100, 300),
+])
+def test_lag_correlations_equal_the_loop_over_lags(imu, optical, steps):
+    rng = np.random.default_rng(imu)
+    t = np.arange(max(imu, optical) + 50)
+    x = np.sin(t / 37.0) + 0.3 * np.sin(t / 5.3) + 0.1 * rng.normal(size=len(t)) + 0.8
+    a = x[:imu] - x[:imu].mean()
+    b = x[17:17 + optical].copy()
+    b[rng.random(optical) < 0.1] = np.nan  # scattered occlusions and a long one
+    b[optical // 3:optical // 3 + optical // 10] = np.nan
+    lags = np.arange(-steps, steps + 1)
+    expected = _lag_scores_by_loop(a, b, lags)
+    scores = sync.lag_correlations(a, b, lags)
+    npt.assert_array_equal(np.isfinite(scores), np.isfinite(expected))
+    npt.assert_allclose(scores[np.isfinite(expected)], expected[np.isfinite(expected)],
+                        rtol=0, atol=1e-12)
+    npt.assert_array_equal(scores[~np.isfinite(expected)], -np.inf)
+
+
+def _cycles_one_by_one(estimate, reference, cycles):
+    rows = []
+    for k, cycle in enumerate(cycles):
+        row = stats.agreement(estimate[cycle], reference[cycle])
+        row.update({"cycle": k + 1, "start": cycle.start, "stop": cycle.stop})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+@pytest.mark.parametrize("axes, lengths", [
+    (3, (30, 40, 60, 80)),   # positions; cycles either side of scipy's exact/normal switch
+    (1, (10, 12, 50, 51)),   # angles; short cycles (25 Hz)
+])
+def test_cycle_agreement_equals_agreement_of_each_cycle(axes, lengths):
+    rng = np.random.default_rng(axes)
+    n = 8000
+    reference = rng.normal(size=(n, axes))
+    estimate = reference + 0.1 * rng.normal(size=(n, axes)) + 0.02
+    estimate[rng.random(n) < 0.05, 0] = np.nan  # occlusions: cycles of every valid length
+    estimate[100:160] = reference[100:160]       # a cycle with no difference
+    estimate[300:380, 0] = 1.0                   # a constant estimate: no correlation
+    estimate[500:520] = np.round(estimate[500:520], 1)  # tied and zero differences
+    reference[500:520] = np.round(reference[500:520], 1)
+    cuts = np.cumsum(rng.choice(lengths, size=n // 20))
+    cuts = cuts[cuts < n]
+    cycles = [slice(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    expected = _cycles_one_by_one(estimate, reference, cycles)
+    found = stats.cycle_agreement(estimate, reference, cycles)
+    assert list(found.columns) == list(expected.columns)
+    for column in expected.columns:
+        npt.assert_allclose(found[column].to_numpy(float), expected[column].to_numpy(float),
+                            rtol=0, atol=1e-12, err_msg=column)
+
+
 def test_resampling_keeps_gaps_out():
     fs_in, fs_out = 200.0, 25.0
     t = np.arange(0, 10, 1 / fs_in)
