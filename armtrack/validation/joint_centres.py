@@ -79,6 +79,16 @@ def _fill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return values[index]
 
 
+#: frames computed at a time by the per-frame steps: their temporaries stay a few MB
+#: however long the recording (an hour at 200 Hz is 720000 frames)
+BLOCK_FRAMES = 1 << 16
+
+
+def _blocks(n: int):
+    """Slices covering ``range(n)`` :data:`BLOCK_FRAMES` at a time."""
+    return (slice(i, min(i + BLOCK_FRAMES, n)) for i in range(0, n, BLOCK_FRAMES))
+
+
 def trunk_frame(table: MarkerTable, labels: dict | None = None,
                 start: int | None = None) -> np.ndarray:
     """Trunk axes in the optical frame, (3, 3) columns lateral (the arm's side), lateral x
@@ -95,8 +105,9 @@ def trunk_frame(table: MarkerTable, labels: dict | None = None,
     up /= np.linalg.norm(up)
     lateral = np.full(3, np.nan)
     if start and labels["upper_arm_wand"] in table.positions:
-        arm_mid = 0.5 * (table.marker(labels["acromion"]) + table.marker(labels["epicondyle"]))
-        wand = (table.marker(labels["upper_arm_wand"]) - arm_mid)[:start]
+        arm_mid = 0.5 * (table.marker(labels["acromion"])[:start]
+                         + table.marker(labels["epicondyle"])[:start])
+        wand = table.marker(labels["upper_arm_wand"])[:start] - arm_mid
         wand = wand[np.all(np.isfinite(wand), axis=1)]
         if len(wand):
             lateral = wand.mean(axis=0)
@@ -111,16 +122,18 @@ def trunk_frame(table: MarkerTable, labels: dict | None = None,
 def flexion_axis(shoulder, elbow, wrist, fallback: np.ndarray | None = None) -> np.ndarray:
     """The elbow's flexion (lateral) axis (N, 3): ``upper arm x forearm``, held where the
     elbow is too straight to define it (``fallback`` where never defined)."""
-    upper = _unit(elbow - shoulder)
-    fore = _unit(wrist - elbow)
-    cross = np.cross(upper, fore)
-    valid = np.linalg.norm(cross, axis=1) > np.sin(MIN_FLEXION_FOR_AXIS)
-    valid &= np.all(np.isfinite(cross), axis=1)
+    axis = np.empty(np.shape(elbow))
+    valid = np.empty(len(axis), dtype=bool)
+    for rows in _blocks(len(axis)):
+        cross = np.cross(_unit(elbow[rows] - shoulder[rows]), _unit(wrist[rows] - elbow[rows]))
+        valid[rows] = np.linalg.norm(cross, axis=1) > np.sin(MIN_FLEXION_FOR_AXIS)
+        valid[rows] &= np.all(np.isfinite(cross), axis=1)
+        axis[rows] = _unit(cross)
     if not valid.any():
         if fallback is None:
             raise ValueError("elbow never flexes enough to define its axis")
-        return np.tile(fallback, (len(upper), 1))
-    return _fill(_unit(cross), valid)
+        return np.tile(fallback, (len(axis), 1))
+    return _fill(axis, valid)
 
 
 def sphere_fit(points: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -196,16 +209,25 @@ def joint_centres(table: MarkerTable, labels: dict | None = None, *,
         raise ArmtrackError(None, f"unknown shoulder centre method {shoulder!r}")
     fallback = trunk[:, 0]
     if labels["upper_arm_wand"] in table.positions:  # a wand on the lateral upper arm
-        mid = 0.5 * (shoulder_path + epicondyle)
-        wand = _perpendicular(table.marker(labels["upper_arm_wand"]) - mid,
-                              _unit(epicondyle - shoulder_path))
-        fallback = np.nanmean(wand, axis=0)
+        upper_arm_wand = table.marker(labels["upper_arm_wand"])
+        total, count = np.zeros(3), np.zeros(3)
+        for rows in _blocks(table.n_frames):  # the nanmean of the wand's direction
+            mid = 0.5 * (shoulder_path[rows] + epicondyle[rows])
+            wand = _perpendicular(upper_arm_wand[rows] - mid,
+                                  _unit(epicondyle[rows] - shoulder_path[rows]))
+            seen = np.isfinite(wand)
+            total += np.where(seen, wand, 0.0).sum(axis=0)
+            count += seen.sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            fallback = total / count
         fallback /= np.linalg.norm(fallback)
     # the axis through the epicondyle is biased by the offset itself: refine the centre
     elbow = epicondyle
     for _ in range(4):
-        axis = lateral * flexion_axis(shoulder_path, elbow, wrist, fallback=lateral * fallback)
-        elbow = epicondyle - EPICONDYLE_OFFSET * axis
+        axis = flexion_axis(shoulder_path, elbow, wrist, fallback=lateral * fallback)
+        axis *= lateral * EPICONDYLE_OFFSET
+        np.subtract(epicondyle, axis, out=axis)
+        elbow = axis
     return JointCentres(wrist, elbow, shoulder_path,
                         method={"shoulder": shoulder, "epicondyle_offset_m": EPICONDYLE_OFFSET,
                                 "acromion_offset_m": ACROMION_OFFSET.tolist(), "arm": side})
@@ -233,16 +255,26 @@ def marker_angles(table: MarkerTable, centres: JointCentres, labels: dict | None
     arm's sign (a pronation reads the same on both sides, as the tracker gives it).
     """
     labels = {**DEFAULT_LABELS, **(labels or {})}
-    upper = _unit(centres.elbow - centres.shoulder)
-    fore = _unit(centres.wrist - centres.elbow)
-    out = {"elbow_flexion": np.arccos(np.clip(np.sum(upper * fore, axis=1), -1, 1))}
-    if labels["forearm_wand"] in table.positions and labels["upper_arm_wand"] in table.positions:
-        mid_fore = 0.5 * (centres.elbow + centres.wrist)
-        mid_upper = 0.5 * (centres.shoulder + centres.elbow)
-        w_fore = _perpendicular(table.marker(labels["forearm_wand"]) - mid_fore, fore)
-        w_upper = _perpendicular(table.marker(labels["upper_arm_wand"]) - mid_upper, fore)
-        angle = np.arctan2(np.sum(np.cross(w_upper, w_fore) * fore, axis=1),
-                           np.sum(w_upper * w_fore, axis=1))
+    n = len(centres.wrist)
+    flexion = np.empty(n)
+    wands = labels["forearm_wand"] in table.positions and \
+        labels["upper_arm_wand"] in table.positions
+    angle = np.empty(n) if wands else None
+    for rows in _blocks(n):
+        shoulder, elbow, wrist = (centres.shoulder[rows], centres.elbow[rows],
+                                  centres.wrist[rows])
+        upper = _unit(elbow - shoulder)
+        fore = _unit(wrist - elbow)
+        flexion[rows] = np.arccos(np.clip(np.sum(upper * fore, axis=1), -1, 1))
+        if wands:
+            w_fore = _perpendicular(table.marker(labels["forearm_wand"])[rows]
+                                    - 0.5 * (elbow + wrist), fore)
+            w_upper = _perpendicular(table.marker(labels["upper_arm_wand"])[rows]
+                                     - 0.5 * (shoulder + elbow), fore)
+            angle[rows] = np.arctan2(np.sum(np.cross(w_upper, w_fore) * fore, axis=1),
+                                     np.sum(w_upper * w_fore, axis=1))
+    out = {"elbow_flexion": flexion}
+    if wands:
         if start:
             ok = np.isfinite(angle[:start])
             if ok.any():
