@@ -38,7 +38,8 @@ def _cmd_validate(args) -> int:
     # of a lab's whole marker set), and handed over, not held here: validate lets them go
     # once it has the joint centres
     result = validate(read_track_table(args.tracked),
-                      read_markers(args.reference, marker_labels(labels, direct)), direct=direct,
+                      read_markers(args.reference, marker_labels(labels, direct),
+                                   progress=None if not args.quiet else False), direct=direct,
                       labels=labels, test=args.test,
                       shoulder_centre=args.shoulder_centre, max_lag=args.max_lag,
                       side=args.arm)
@@ -112,6 +113,8 @@ def add_commands(sub) -> None:
     val.add_argument("--arm", choices=("right", "left"), help="the arm the markers are on "
                      "(default: what the track table's JSON sidecar says, else right)")
     val.add_argument("--no-figures", action="store_true")
+    val.add_argument("--quiet", action="store_true", help="no progress bar while a long "
+                     "optical recording is read")
     val.add_argument("--out", required=True, metavar="DIR")
     val.set_defaults(func=_cmd_validate)
 

@@ -265,8 +265,8 @@ def from_recording(recording) -> MarkerTable:
 READ_ROWS = 100_000
 
 
-def read_motion_markers(path: str | Path, labels: Collection[str] | None = None
-                        ) -> MarkerTable:
+def read_motion_markers(path: str | Path, labels: Collection[str] | None = None, *,
+                        progress: bool | None = False) -> MarkerTable:
     """The markers of a BIDS-Motion optical recording (``*_motion.tsv``), read
     :data:`READ_ROWS` frames at a time and only ``labels`` kept (all without), so that
     memory follows the markers kept, not the file.
@@ -274,13 +274,22 @@ def read_motion_markers(path: str | Path, labels: Collection[str] | None = None
     The rows are counted first (:func:`armtrack.io.bids.count_rows`, no parsing) and each
     marker's array made once at its full length: the parts are not held beside their
     concatenation, and the heap is not left fragmented by them (an hour at 200 Hz: 290 MB
-    resident for 140 MB of positions when the parts were joined).
+    resident for 140 MB of positions when the parts were joined).  ``progress``: a
+    progress bar (tqdm) over the frames of a file longer than :data:`READ_ROWS` frames;
+    None: where stderr is a terminal.
     """
+    import sys
+
+    from tqdm import tqdm
+
     from armtrack.io.bids import count_rows, iter_motion
 
     expected = count_rows(path)
+    show = (sys.stderr.isatty() if progress is None else progress) and expected > READ_ROWS
     positions: dict[str, np.ndarray] = {}
     rate, source, filled = None, str(path), 0
+    bar = tqdm(total=expected, desc="reading markers", unit="frame", disable=not show,
+               mininterval=0.5)
     for chunk in iter_motion(path, READ_ROWS, labels):  # only the kept points parsed
         table = from_recording(chunk)
         rate, source = table.sampling_frequency, table.source
@@ -294,17 +303,22 @@ def read_motion_markers(path: str | Path, labels: Collection[str] | None = None
                 continue
             target[filled:filled + rows] = values
         filled += rows
+        bar.update(rows)
+    bar.close()
     if rate is None:
         raise ArmtrackError(path, "no samples (empty file)")
     return MarkerTable(rate, {label: values[:filled] for label, values in positions.items()},
                        source)
 
 
-def read_markers(path: str | Path, labels: Collection[str] | None = None) -> MarkerTable:
+def read_markers(path: str | Path, labels: Collection[str] | None = None, *,
+                 progress: bool | None = False) -> MarkerTable:
     """Any supported optical file, by name: ``.c3d``, ``.trc``, ``*_motion.tsv``, ``.tsv/.csv``.
 
     ``labels``: keep only these markers (a validation needs a handful of a lab's set); the
     text formats then parse only their columns, the C3D is still read whole by ezc3d.
+    ``progress``: a progress bar while a long BIDS-Motion file is read (read a block of
+    frames at a time; the other formats are read at once), None: where stderr is a terminal.
     """
     path = Path(path)
     name = path.name.lower()
@@ -313,7 +327,7 @@ def read_markers(path: str | Path, labels: Collection[str] | None = None) -> Mar
     if name.endswith(".trc"):
         return read_trc(path, labels)
     if name.endswith("_motion.tsv"):
-        return read_motion_markers(path, labels)
+        return read_motion_markers(path, labels, progress=progress)
     if name.endswith((".tsv", ".csv", ".txt")):
         return read_coda_tsv(path, labels=labels)
     raise ArmtrackError(path, "unknown optical file type (expected .c3d, .trc, _motion.tsv, "

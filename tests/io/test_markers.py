@@ -116,13 +116,17 @@ def test_reading_some_labels_keeps_those_markers_as_read_whole(kind, tmp_path):
     assert np.isnan(some.marker("WRIST")[30:40]).all() and some.n_frames == 240
 
 
-def test_motion_markers_read_in_chunks_equal_one_read(tmp_path, monkeypatch):
+@pytest.mark.parametrize("counted", ["exactly", "too few"])
+def test_motion_markers_read_in_chunks_equal_one_read(counted, tmp_path, monkeypatch, capsys):
     from armtrack.io import bids
 
     path = _written("motion", _three_markers(), tmp_path)
     whole = markers.from_recording(bids.read_motion(path))
     monkeypatch.setattr(markers, "READ_ROWS", 70)  # 240 frames: four chunks, the last short
-    chunked = markers.read_markers(path)
+    if counted == "too few":  # the arrays made at the counted length grow when it is short
+        monkeypatch.setattr(bids, "count_rows", lambda _: 100)
+    chunked = markers.read_markers(path, progress=True)
     assert chunked.labels == whole.labels
     for label in whole.labels:
         npt.assert_array_equal(chunked.marker(label), whole.marker(label), err_msg=label)
+    assert "reading markers" in capsys.readouterr().err  # the progress bar of a long file
