@@ -33,22 +33,91 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def traces(time, tracked: dict, reference: dict, joints=("wrist", "elbow"), title=""):
-    """Positions of both systems per axis (the paper's Fig. 7 layout); a Figure."""
+#: s; a recording longer than this is drawn sample by sample only over its first
+#: :data:`EXCERPT` s (an hour of samples is a solid band), :func:`error_over_time` shows all
+LONG_RECORDING = 120.0
+EXCERPT = 60.0
+#: most points a scatter plot draws (evenly spaced; its statistics use every sample)
+MOST_POINTS = 20_000
+
+
+def _excerpt(time, span: float | None) -> tuple[slice, str]:
+    """The rows a trace draws and a note saying which part that is: all of a recording up
+    to :data:`LONG_RECORDING` s, else its first ``span`` s (:data:`EXCERPT` by default)."""
+    time = np.asarray(time, dtype=float)
+    duration = float(time[-1] - time[0]) if len(time) else 0.0
+    if span is None:
+        span = EXCERPT if duration > LONG_RECORDING else None
+    if span is None or span >= duration:
+        return slice(None), ""
+    stop = int(np.searchsorted(time, time[0] + span, side="right"))
+    return slice(0, stop), f"first {span:g} s of {duration:.0f} s"
+
+
+def traces(time, tracked: dict, reference: dict, joints=("wrist", "elbow"), title="",
+           span: float | None = None):
+    """Positions of both systems per axis (the paper's Fig. 7 layout); a Figure.
+
+    ``span`` (s): draw the first ``span`` s only; by default all of a recording up to
+    :data:`LONG_RECORDING` s and the first :data:`EXCERPT` s of a longer one (the title
+    says so).
+    """
+    rows, note = _excerpt(time, span)
+    time = np.asarray(time)[rows]
     fig, axes = plt.subplots(len(joints), 3, figsize=(12, 3.0 * len(joints)), sharex=True,
                              squeeze=False)
     for row, joint in enumerate(joints):
         for k, axis_name in enumerate(_AXES):
             ax = axes[row, k]
-            ax.plot(time, 100 * reference[joint][:, k], "k-", lw=1.2, label="optical")
-            ax.plot(time, 100 * tracked[joint][:, k], "o", ms=2.5, mfc="none", color="C3",
+            ax.plot(time, 100 * reference[joint][rows, k], "k-", lw=1.2, label="optical")
+            ax.plot(time, 100 * tracked[joint][rows, k], "o", ms=2.5, mfc="none", color="C3",
                     label="IMUs")
             ax.set_ylabel(f"{joint} {axis_name} (cm)")
             if row == len(joints) - 1:
                 ax.set_xlabel("time (s)")
     axes[0, 0].legend(loc="best", fontsize=8)
-    if title:
-        fig.suptitle(title)
+    if title or note:
+        fig.suptitle(", ".join(part for part in (title, note) if part))
+    return _done(fig)
+
+
+def error_over_time(time, tracked: dict, reference: dict, windows: int = 100):
+    """RMS error of each joint (cm, 3-D distance) and angle (deg) over consecutive windows
+    of the recording (about ``windows`` of them, at least 1 s each): drift and bad
+    stretches over a long session at a glance; a Figure."""
+    time = np.asarray(time, dtype=float)
+    # the time the samples cover: the last sample's period included
+    duration = float(time[-1] - time[0] + np.median(np.diff(time))) if len(time) > 1 else 1.0
+    width = max(1.0, duration / windows)
+    count = max(1, int(np.ceil(duration / width - 1e-9)))
+    index = np.minimum(((time - time[0]) / width + 1e-9).astype(int), count - 1)
+    centres = time[0] + (np.arange(count) + 0.5) * width
+    angles = [k for k in ("elbow_flexion", "forearm_rotation")
+              if k in tracked and k in reference]
+    fig, axes = plt.subplots(2 if angles else 1, 1, figsize=(10, 5.0 if angles else 2.8),
+                             sharex=True, squeeze=False)
+
+    def windowed(squared):
+        ok = np.isfinite(squared)
+        sums = np.bincount(index[ok], squared[ok], minlength=count)
+        counts = np.bincount(index[ok], minlength=count)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.sqrt(sums / counts)
+
+    for joint in (j for j in ("wrist", "elbow", "shoulder") if j in tracked and j in reference):
+        error = np.sum((100 * (tracked[joint] - reference[joint])) ** 2, axis=1)
+        axes[0, 0].plot(centres, windowed(error), "-", lw=1.2, label=joint)
+    axes[0, 0].set_ylabel("position error, RMS (cm)")
+    axes[0, 0].legend(fontsize=8, ncol=3)
+    for key in angles:
+        axes[1, 0].plot(centres, windowed((tracked[key] - reference[key]) ** 2), "-", lw=1.2,
+                        label=key.replace("_", " "))
+    if angles:
+        axes[1, 0].set_ylabel("angle error, RMS (deg)")
+        axes[1, 0].legend(fontsize=8, ncol=2)
+    for ax in axes[:, 0]:
+        ax.set_ylim(bottom=0)
+    axes[-1, 0].set_xlabel(f"time (s), windows of {width:.3g} s")
     return _done(fig)
 
 
@@ -95,7 +164,9 @@ def bland_altman(tracked: dict, reference: dict, joint: str = "wrist", agreement
         repeated = agreement[agreement.location == joint].set_index("quantity")
     for k, ax in enumerate(axes):
         est, ref = stats._pairs(est_cm[:, k], ref_cm[:, k])
-        ax.scatter(0.5 * (est[:, 0] + ref[:, 0]), est[:, 0] - ref[:, 0], s=4, alpha=0.4)
+        shown = slice(None, None, max(1, -(-len(est) // MOST_POINTS)))  # a long recording
+        ax.scatter(0.5 * (est[shown, 0] + ref[shown, 0]), est[shown, 0] - ref[shown, 0], s=4,
+                   alpha=0.4)
         row = limits.iloc[k]
         bias, lower, upper, kind = row.bias, row.lower, row.upper, "pooled"
         if repeated is not None and _AXES[k] in repeated.index and np.isfinite(
@@ -103,7 +174,9 @@ def bland_altman(tracked: dict, reference: dict, joint: str = "wrist", agreement
             r = repeated.loc[_AXES[k]]
             bias, lower, upper = 100 * r.bias, 100 * r.loa_low, 100 * r.loa_high
             kind = "repeated measures"
-        ax.set_title(f"95 % limits, {kind}", fontsize=9)
+        step = shown.step
+        ax.set_title(f"95 % limits, {kind}" + (f"; every {step}th of {len(est)} samples drawn"
+                                                if step > 1 else ""), fontsize=9)
         for value, style, label in ((bias, "-", f"bias {bias:.2f}"),
                                     (lower, "--", f"lower {lower:.2f}"),
                                     (upper, "--", f"upper {upper:.2f}")):
@@ -115,19 +188,24 @@ def bland_altman(tracked: dict, reference: dict, joint: str = "wrist", agreement
     return _done(fig)
 
 
-def angle_traces(time, tracked: dict, reference: dict):
-    """Elbow flexion and forearm rotation of both systems (deg); a Figure or None."""
+def angle_traces(time, tracked: dict, reference: dict, span: float | None = None):
+    """Elbow flexion and forearm rotation of both systems (deg); a Figure or None.
+    ``span`` as for :func:`traces`."""
     keys = [k for k in ("elbow_flexion", "forearm_rotation") if k in tracked and k in reference]
     if not keys:
         return None
+    rows, note = _excerpt(time, span)
+    time = np.asarray(time)[rows]
     fig, axes = plt.subplots(len(keys), 1, figsize=(10, 2.8 * len(keys)), sharex=True,
                              squeeze=False)
     for ax, key in zip(axes[:, 0], keys, strict=True):
-        ax.plot(time, reference[key], "k-", lw=1.2, label="optical")
-        ax.plot(time, tracked[key], "o", ms=2.5, mfc="none", color="C3", label="IMUs")
+        ax.plot(time, reference[key][rows], "k-", lw=1.2, label="optical")
+        ax.plot(time, tracked[key][rows], "o", ms=2.5, mfc="none", color="C3", label="IMUs")
         ax.set_ylabel(f"{key.replace('_', ' ')} (deg)")
     axes[-1, 0].set_xlabel("time (s)")
     axes[0, 0].legend(fontsize=8)
+    if note:
+        fig.suptitle(note)
     return _done(fig)
 
 
@@ -146,6 +224,9 @@ def validation_figures(result, out_dir: Path) -> dict:
     fig = angle_traces(result.time, result.tracked, result.reference)
     if fig is not None:
         written["angle_traces"] = _save(fig, out / "angle_traces.png")
+    written["error_over_time"] = _save(error_over_time(result.time, result.tracked,
+                                                       result.reference),
+                                       out / "error_over_time.png")
     return written
 
 

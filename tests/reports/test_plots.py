@@ -18,3 +18,39 @@ def test_lambda_regression_draws_the_fitted_slope():
     # a perfect fit leaves no residual
     for ax in fig.axes[3:]:
         npt.assert_allclose(ax.lines[0].get_ydata(), 0.0, atol=1e-12)
+
+
+def _arm(duration: float, fs: float = 10.0):
+    """A tracked arm and its reference: errors of 1 cm along x on every joint in the first
+    half, 2 cm in the second; flexion off by 1 deg, then 3 deg."""
+    time = np.arange(int(duration * fs)) / fs
+    late = (time >= duration / 2)[:, None]
+    reference = {j: np.column_stack([np.sin(time), np.cos(time), time]) for j in
+                 ("wrist", "elbow", "shoulder")}
+    tracked = {j: p + np.where(late, [0.02, 0, 0], [0.01, 0, 0]) for j, p in reference.items()}
+    reference["elbow_flexion"] = 40 + 30 * np.sin(time)
+    tracked["elbow_flexion"] = reference["elbow_flexion"] + np.where(late[:, 0], 3.0, 1.0)
+    return time, tracked, reference
+
+
+def test_traces_draw_a_long_recording_s_first_minute_and_a_short_one_whole():
+    time, tracked, reference = _arm(3600.0)
+    figure = plots.traces(time, tracked, reference, title="reaching")
+    drawn = figure.axes[0].lines[0].get_xdata()
+    assert drawn[-1] <= plots.EXCERPT and len(drawn) == int(plots.EXCERPT * 10) + 1
+    assert "first 60 s of 3600 s" in figure._suptitle.get_text()
+    angles = plots.angle_traces(time, tracked, reference)
+    assert angles.axes[0].lines[0].get_xdata()[-1] <= plots.EXCERPT
+    time, tracked, reference = _arm(100.0)
+    drawn = plots.traces(time, tracked, reference).axes[0].lines[0].get_xdata()
+    npt.assert_array_equal(drawn, time)
+
+
+def test_error_over_time_is_the_rms_of_each_window():
+    time, tracked, reference = _arm(200.0)
+    figure = plots.error_over_time(time, tracked, reference, windows=20)  # 10-s windows
+    positions, angles = figure.axes
+    wrist = positions.lines[0]
+    npt.assert_allclose(wrist.get_xdata(), 5.0 + 10.0 * np.arange(20))
+    npt.assert_allclose(wrist.get_ydata(), np.repeat([1.0, 2.0], 10), atol=1e-9)  # cm
+    npt.assert_allclose(angles.lines[0].get_ydata(), np.repeat([1.0, 3.0], 10), atol=1e-9)
