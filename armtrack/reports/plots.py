@@ -81,7 +81,7 @@ def traces(time, tracked: dict, reference: dict, joints=("wrist", "elbow"), titl
     return _done(fig)
 
 
-def error_over_time(time, tracked: dict, reference: dict, windows: int = 100):
+def error_over_time(time, tracked: dict, reference: dict, windows: int = 100, title: str = ""):
     """RMS error of each joint (cm, 3-D distance) and angle (deg) over consecutive windows
     of the recording (about ``windows`` of them, at least 1 s each): drift and bad
     stretches over a long session at a glance; a Figure."""
@@ -118,6 +118,8 @@ def error_over_time(time, tracked: dict, reference: dict, windows: int = 100):
     for ax in axes[:, 0]:
         ax.set_ylim(bottom=0)
     axes[-1, 0].set_xlabel(f"time (s), windows of {width:.3g} s")
+    if title:
+        fig.suptitle(title)
     return _done(fig)
 
 

@@ -57,9 +57,10 @@ WINDOW_DURATION = 300.0
 HINGE_WINDOW_DURATION = 600.0
 #: s of context each side of a window with the heading correction (three passes of a
 #: Gaussian window reaching 4 S.D. = 16 s: 20 s left 0.016 deg), and without it (the
-#: shoulder rhythm's band-pass reaches 3.2 s, the rest tests 1.6 s)
+#: shoulder rhythm's band-pass reaches 3.2 s into an acceleration whose slow error was
+#: removed with a window reaching 6 s (shoulder.slow_part): 9.2 s; the rest tests 1.6 s)
 HINGE_MARGIN_DURATION = 60.0
-MARGIN_DURATION = 4.0
+MARGIN_DURATION = 10.0
 #: recordings longer than this (s) are tracked in windows by ``armtrack track`` (1 h whole
 #: takes 0.6 GB; in windows 0.24 GB, 0-8 % slower: reports/benchmarks.md)
 WHOLE_RECORDING_DURATION = 75 * 60.0

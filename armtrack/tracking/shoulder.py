@@ -18,6 +18,10 @@ armtrack (default)
     a banded system solved in O(N): the second difference matches the measured
     acceleration, the velocity is zero while the arm is still (both sensors at rest), and a
     bounded-excursion prior (``sigma_p``) keeps double-integration drift from accumulating.
+    The acceleration is fitted without its slow part (:func:`slow_part`, a Gaussian mean
+    over ~1.5 s): gravity leaking through an orientation error that drifts over seconds,
+    which otherwise bends the path away where nothing holds it (a recording that ends
+    mid-movement).
     The start window is pinned at 0.  Equivalent to an RTS smoother of a constant-
     acceleration model with zero-velocity updates and a mean-reverting position.
 
@@ -109,6 +113,13 @@ class ShoulderSettings:
     path_min_fit : float
         Fraction of the band's weighted acceleration the smoother's path must explain; a
         path that explains less is noise fitted, and the shoulder is held at its start.
+    slow_error_window : float
+        s, S.D. of the Gaussian window whose mean of the shoulder acceleration is taken as
+        its slowly changing error and removed before anything is fitted to it
+        (:func:`slow_part`): gravity leaking through an orientation error that drifts over
+        seconds.  Left in, it bends the path away wherever nothing holds it (a recording
+        that ends mid-movement: centimetres in its last seconds).  1.5 s passes movement
+        faster than about 0.25 Hz whole (a shrug's or a reach's acceleration).
     """
 
     acceleration_noise: float = 0.03
@@ -128,6 +139,7 @@ class ShoulderSettings:
     rhythm_min_fit: float = 0.5
     rhythm_spread: float = 0.02
     path_min_fit: float = 0.5
+    slow_error_window: float = 1.5
 
 
 def start_gravity(sensor_quat: np.ndarray, acc: np.ndarray, start: int) -> np.ndarray:
@@ -395,6 +407,9 @@ def shoulder_acceleration(arm: ArmSignals, levers: LeverArms | None = None,
     quiet = _all_within(local < settings.quiet_energy, half)
     moving = moving_shoulder(combined, weight, 1.0 / floor_ua + 1.0 / floor_fa, arm.fs,
                              settings)
+    # the rest tests above read the acceleration as measured; the fits read it without its
+    # slowly changing error
+    combined = combined - slow_part(combined, arm.fs, settings.slow_error_window)
     return ShoulderAcceleration(acceleration=combined, weight=weight,
                                 rest=(rest | quiet) & ~moving, still=rest, quiet=quiet,
                                 moving=moving, upper=est_ua, forearm=est_fa,
@@ -506,28 +521,60 @@ def prior_spread(settings: ShoulderSettings, rhythm: bool) -> float:
 
 
 # ------------------------------------------------------------------ the shoulder rhythm
-def band_pass(x: np.ndarray, fs: float, band: tuple) -> np.ndarray:
-    """Zero-phase Gaussian band-pass (difference of two Gaussian smoothings) of (N, D)
-    rows; ``band`` (Hz) sets the Gaussians' S.D.s to ``1 / (2 pi f)``, each truncated at 4
-    S.D.s, the ends extended with the end values.  Its support is finite
-    (:func:`band_reach`), so windows of a long recording reproduce it.  One FFT convolution
-    with the difference kernel (``scipy.fft``: ``scipy.signal`` takes most of a second to
-    import)."""
+def _gaussian(sigma: float, radius: int) -> np.ndarray:
+    """A unit-sum Gaussian kernel (2 radius + 1,) of S.D. ``sigma`` samples, truncated at 4
+    S.D.s (zero beyond them within ``radius``)."""
+    offsets = np.arange(-radius, radius + 1)
+    inside = np.abs(offsets) <= int(4.0 * sigma + 0.5)
+    gauss = np.where(inside, np.exp(-0.5 * (offsets / sigma) ** 2), 0.0)
+    return gauss / gauss.sum()
+
+
+def _convolve(x: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """``x`` (N, D) convolved with a symmetric kernel (2 R + 1,), the ends extended with the
+    end values; one FFT convolution (``scipy.fft``: ``scipy.signal`` takes most of a second
+    to import)."""
     from scipy import fft
 
-    low, high = (fs / (2.0 * np.pi * f) for f in band)
-    radius = int(4.0 * low + 0.5)
-    offsets = np.arange(-radius, radius + 1)
-    kernel = np.zeros(len(offsets))
-    for sigma, sign in ((high, 1.0), (low, -1.0)):
-        inside = np.abs(offsets) <= int(4.0 * sigma + 0.5)
-        gauss = np.where(inside, np.exp(-0.5 * (offsets / sigma) ** 2), 0.0)
-        kernel += sign * gauss / gauss.sum()
+    radius = len(kernel) // 2
     padded = np.concatenate([np.repeat(x[:1], radius, axis=0), x,
                              np.repeat(x[-1:], radius, axis=0)])
     size = fft.next_fast_len(len(padded) + len(kernel) - 1, real=True)
     spectrum = fft.rfft(padded, size, axis=0) * fft.rfft(kernel, size)[:, None]
     return fft.irfft(spectrum, size, axis=0)[2 * radius:2 * radius + len(x)]
+
+
+def band_pass(x: np.ndarray, fs: float, band: tuple) -> np.ndarray:
+    """Zero-phase Gaussian band-pass (difference of two Gaussian smoothings) of (N, D)
+    rows; ``band`` (Hz) sets the Gaussians' S.D.s to ``1 / (2 pi f)``, each truncated at 4
+    S.D.s, the ends extended with the end values.  Its support is finite
+    (:func:`band_reach`), so windows of a long recording reproduce it."""
+    low, high = (fs / (2.0 * np.pi * f) for f in band)
+    radius = int(4.0 * low + 0.5)
+    return _convolve(x, _gaussian(high, radius) - _gaussian(low, radius))
+
+
+def slow_part(x: np.ndarray, fs: float, window: float) -> np.ndarray:
+    """The Gaussian-weighted mean (S.D. ``window`` s, truncated at 4 S.D.s, the ends
+    extended with the end values) of (N, D) rows about each row; rows with NaN are left
+    out of the means (and are NaN in the result).  Its support is finite
+    (:func:`slow_reach`), so windows of a long recording reproduce it."""
+    sigma = window * fs
+    kernel = _gaussian(sigma, int(4.0 * sigma + 0.5))
+    ok = np.all(np.isfinite(x), axis=1)
+    if ok.all():  # the weights of every mean sum to 1
+        return _convolve(x, kernel)
+    sums = _convolve(np.where(ok[:, None], x, 0.0), kernel)
+    counts = _convolve(ok[:, None].astype(float), kernel)[:, 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        means = sums / counts[:, None]
+    means[~ok] = np.nan
+    return means
+
+
+def slow_reach(fs: float, settings: ShoulderSettings) -> int:
+    """Rows each side that :func:`slow_part` reads."""
+    return int(4.0 * settings.slow_error_window * fs + 0.5)
 
 
 @dataclass

@@ -12,7 +12,7 @@ from armtrack.cli import main
 from armtrack.io import bids
 from armtrack.simulate.realism import Realism
 from armtrack.simulate.session import simulate_task
-from armtrack.tracking import long_recordings, pipeline
+from armtrack.tracking import long_recordings, pipeline, shoulder
 from armtrack.tracking.imu_checks import ImuChecks
 
 FS = 25.0
@@ -91,7 +91,9 @@ def test_windows_equal_whole_recording(recording, method):
     ("reaching", 2, True),     # an implausible path, re-solved with the tight prior
     ("rotation", 1, False),    # elbow axes fitted over 240 s, more than two windows
 ])
-def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback):
+def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback, monkeypatch):
+    if expect_fallback:  # any path beyond 5 mm is implausible: the re-solve runs both ways
+        monkeypatch.setattr(shoulder, "MAX_PLAUSIBLE_EXCURSION", 0.005)
     recording = _session(seed=seed, task=task)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

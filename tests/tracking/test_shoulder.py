@@ -235,3 +235,43 @@ def test_a_path_that_explains_no_acceleration_is_held_still(task):
     assert fit.held_still and fit.mode == "held still"
     assert fit.fit < 0.5 * shoulder.ShoulderSettings().path_min_fit
     npt.assert_array_equal(ours.shoulder, 0.0)
+
+
+def test_slow_part_is_a_drifting_error_not_the_movement():
+    """The shoulder acceleration's slow part (removed before the fits) follows an error
+    that drifts over tens of seconds and leaves a shrug's 0.5 Hz acceleration whole; rows
+    with NaN are left out of the means."""
+    fs = 25.0
+    t = np.arange(int(60 * fs)) / fs
+    movement = 0.3 * np.sin(2 * np.pi * 0.5 * t)
+    error = 0.1 + 0.002 * t  # m/s^2: gravity through a slowly drifting tilt error
+    x = np.column_stack([movement + error, -movement, np.zeros_like(t)])
+    x[700:710] = np.nan
+    slow = shoulder.slow_part(x, fs, shoulder.ShoulderSettings().slow_error_window)
+    assert np.isnan(slow[700:710]).all()
+    assert np.isfinite(np.delete(slow, range(700, 710), axis=0)).all()
+    # away from the ends and from the gap (the means reach 4 S.D. = 6 s)
+    inner = np.r_[int(10 * fs):int(20 * fs), int(36 * fs):int(50 * fs)]
+    npt.assert_allclose(slow[inner, 0], error[inner], rtol=0, atol=2e-4)
+    npt.assert_allclose((x - slow)[inner, 1], -movement[inner], rtol=0, atol=2e-4)
+
+
+def test_a_session_ending_mid_shrug_keeps_its_shoulder_at_the_end():
+    """Realistic continuous shrugs that stop mid-movement (seed 4: the worst of the
+    benchmark's ten): with the acceleration's slow error left in, the path bent away in the
+    last seconds, where nothing holds it (last 2 s: 5.3 cm RMS, up to 13 cm); without it
+    3.3 cm."""
+    from armtrack.simulate import Realism, random_geometry, simulate_task
+
+    session = simulate_task("shrugging", random_geometry(np.random.default_rng(1004)),
+                            fs=FS, seed=4, optical=False, realism=Realism.realistic())
+    lengths = session.info["measured_lengths_m"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ArmtrackWarning)
+        ours = track(session.imu, lengths["upper_arm_length"], lengths["forearm_length"])
+    truth = _shoulder_truth(session)
+    error = 100 * np.linalg.norm((ours.shoulder - ours.shoulder[0]) - (truth - truth[0]),
+                                 axis=1)
+    last = error[-int(2 * FS):]
+    assert np.sqrt(np.mean(last**2)) < 4.0
+    assert last.max() < 9.0
