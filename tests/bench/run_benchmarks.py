@@ -283,8 +283,17 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
         for path in list((tmp / "two").rglob("*_motion.tsv")):
             path.unlink()
         day = _repeated_recording(one, tmp / "day", hours)
-        day_s, day_peak, day_together = _measured(
-            [exe, "track", day, "--out", tmp / "day.tsv", "--quiet"], together=True)
+        # twice, the median (here: the mean) of the two: a single run of this virtual
+        # machine varies by 15 % (70-80 s for the same code)
+        days = []
+        for i in range(2):
+            if i:  # the table and its sidecar of the run before
+                (tmp / "day.tsv").unlink()
+                (tmp / "day.json").unlink()
+            days.append(_measured([exe, "track", day, "--out", tmp / "day.tsv", "--quiet"],
+                                  together=True))
+        day_s = float(np.median([d[0] for d in days]))
+        day_peak, day_together = max(d[1] for d in days), max(d[2] for d in days)
         # the 1-hour time again right after the day run: this machine's speed drifts over
         # minutes, and the ratio compares the two
         for i in range(repeats):
@@ -296,7 +305,8 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
             "hour_together_mb": max(h[2] for h in hour) / 1e6,
             "day_together_mb": day_together / 1e6,
             "hour_windows_s": windows_hour_s, "hour_windows_peak_mb": windows_hour_peak / 1e6,
-            "day_s": day_s, "day_peak_mb": day_peak / 1e6, "day_rows": day_rows,
+            "day_s": day_s, "day_runs_s": [d[0] for d in days],
+            "day_peak_mb": day_peak / 1e6, "day_rows": day_rows,
             "day_ratio": day_s / (hours * hour_s),
             "two_hour_windows_s": windows_s, "two_hour_windows_peak_mb": windows_peak / 1e6,
             "two_hour_position_diff_mm": 1000 * float(
@@ -1364,7 +1374,9 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "resident memory of the largest process, and of the command and its "
                   "orientation worker together (`armtrack.tracking.orientation_worker`, "
                   "sampled every 0.2 s); wall time of the whole command (the 1-hour "
-                  "time the median of 3 runs before the day run and 3 after it). Beyond 75 "
+                  "time the median of 3 runs before the day runs and 3 after them; the day "
+                  "the mean of two runs, "
+                  f"{' and '.join(_fmt(x, 1) for x in long['day_runs_s'])} s). Beyond 75 "
                   "minutes a recording is tracked in "
                   "windows (`armtrack.tracking.long_recordings`); up to that, whole, as "
                   "before, unless `--window` asks for windows.", "",
