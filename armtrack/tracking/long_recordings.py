@@ -52,8 +52,10 @@ from armtrack.tracking.row_store import RowStore
 from armtrack.tracking.streamed_vqf import Workspace, stored_offline_vqf
 
 #: s of rows each window writes (small windows stay in cache: on 4 h at 100 Hz, 300 s
-#: windows took 13 s, 1200 s windows 16 s), and with the heading correction's margins
-WINDOW_DURATION = 300.0
+#: windows took 13 s, 1200 s windows 16 s; with 10-s margins 600 s windows cost the CPU
+#: time 300 s windows with 4-s margins did, 300 s ones 7 % more), and with the heading
+#: correction's margins
+WINDOW_DURATION = 600.0
 HINGE_WINDOW_DURATION = 600.0
 #: s of context each side of a window with the heading correction (three passes of a
 #: Gaussian window reaching 4 S.D. = 16 s: 20 s left 0.016 deg), and without it (the
