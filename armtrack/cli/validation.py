@@ -39,7 +39,7 @@ def _cmd_validate(args) -> int:
     # once it has the joint centres
     result = validate(read_track_table(args.tracked),
                       read_markers(args.reference, marker_labels(labels, direct),
-                                   progress=None if not args.quiet else False), direct=direct,
+                                   progress=False if args.quiet else None), direct=direct,
                       labels=labels, test=args.test,
                       shoulder_centre=args.shoulder_centre, max_lag=args.max_lag,
                       side=args.arm)

@@ -557,8 +557,9 @@ def band_pass(x: np.ndarray, fs: float, band: tuple) -> np.ndarray:
 def slow_part(x: np.ndarray, fs: float, window: float) -> np.ndarray:
     """The Gaussian-weighted mean (S.D. ``window`` s, truncated at 4 S.D.s, the ends
     extended with the end values) of (N, D) rows about each row; rows with NaN are left
-    out of the means (and are NaN in the result).  Its support is finite
-    (:func:`slow_reach`), so windows of a long recording reproduce it."""
+    out of the means (and are NaN in the result).  Its support is finite (4 S.D.s each
+    side: long_recordings.MARGIN_DURATION covers it), so windows of a long recording
+    reproduce it."""
     sigma = window * fs
     kernel = _gaussian(sigma, int(4.0 * sigma + 0.5))
     ok = np.all(np.isfinite(x), axis=1)
@@ -570,11 +571,6 @@ def slow_part(x: np.ndarray, fs: float, window: float) -> np.ndarray:
         means = sums / counts[:, None]
     means[~ok] = np.nan
     return means
-
-
-def slow_reach(fs: float, settings: ShoulderSettings) -> int:
-    """Rows each side that :func:`slow_part` reads."""
-    return int(4.0 * settings.slow_error_window * fs + 0.5)
 
 
 @dataclass

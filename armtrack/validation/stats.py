@@ -29,25 +29,14 @@ def axis_agreement(estimate: np.ndarray, reference: np.ndarray) -> pd.DataFrame:
 
     Columns :data:`STAT_COLUMNS`; ``n`` the number of pairs.
     """
-    from scipy import stats
-
     est, ref = _pairs(estimate, reference)
-    rows = []
-    for d in range(est.shape[1]):
-        e, r = est[:, d], ref[:, d]
-        diff = e - r
-        n = len(diff)
-        row = {"n": n, "Mean": np.nan, "S.D.": np.nan, "RMS": np.nan, "Correlation": np.nan,
-               "p-Value": np.nan}
-        if n >= 2:
-            row.update({"Mean": diff.mean(), "S.D.": diff.std(ddof=1),
-                        "RMS": float(np.sqrt(np.mean(diff**2)))})
-            if np.std(e) > 0 and np.std(r) > 0:
-                row["Correlation"] = float(stats.pearsonr(e, r).statistic)
-            if np.any(diff != 0):
-                row["p-Value"] = float(stats.wilcoxon(e, r).pvalue)
-        rows.append(row)
-    return pd.DataFrame(rows)
+    n = len(est)
+    values = np.full((len(STAT_COLUMNS), est.shape[1]), np.nan)
+    if n >= 2:
+        values = _axis_statistics(est[None], ref[None])[0]
+    table = pd.DataFrame(values.T, columns=STAT_COLUMNS)
+    table.insert(0, "n", n)
+    return table
 
 
 def agreement(estimate: np.ndarray, reference: np.ndarray) -> dict[str, float]:
@@ -162,38 +151,47 @@ def _batch_agreement(est: np.ndarray, ref: np.ndarray) -> np.ndarray:
     ``est`` and ``ref`` (G, n, D) without NaN."""
     import warnings
 
+    with warnings.catch_warnings():  # an axis of NaN only: NaN, as pandas' mean gives
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(_axis_statistics(est, ref), axis=2)
+
+
+def _axis_statistics(est: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """:data:`STAT_COLUMNS` per series and axis (G, 5, D) of G series of n >= 2 pairs,
+    ``est`` and ``ref`` (G, n, D) without NaN: mean, S.D. (ddof 1) and RMS of the
+    differences, Pearson r where neither side is constant, Wilcoxon p where they differ."""
+    import warnings
+
     from scipy import stats
 
+    # each series' samples contiguous and last (G, D, n): numpy sums them pairwise, as it
+    # sums a series alone
+    est, ref = (np.ascontiguousarray(np.moveaxis(x, 1, -1)) for x in (est, ref))
     diff = est - ref
-    per_axis = np.full(diff.shape[:1] + (len(STAT_COLUMNS),) + diff.shape[2:], np.nan)
-    per_axis[:, 0] = diff.mean(axis=1)
-    per_axis[:, 1] = diff.std(axis=1, ddof=1)
-    per_axis[:, 2] = np.sqrt(np.mean(diff**2, axis=1))
-    varies = (np.std(est, axis=1) > 0) & (np.std(ref, axis=1) > 0)
+    per_axis = np.full((diff.shape[0], len(STAT_COLUMNS), diff.shape[1]), np.nan)
+    per_axis[:, 0] = diff.mean(axis=-1)
+    per_axis[:, 1] = diff.std(axis=-1, ddof=1)
+    per_axis[:, 2] = np.sqrt(np.mean(diff**2, axis=-1))
+    varies = (np.std(est, axis=-1) > 0) & (np.std(ref, axis=-1) > 0)
     if varies.any():
         with warnings.catch_warnings():  # constant series: masked out below
             warnings.simplefilter("ignore")
-            r = stats.pearsonr(est, ref, axis=1).statistic
+            r = stats.pearsonr(est, ref, axis=-1).statistic
         per_axis[:, 3] = np.where(varies, r, np.nan)
-    differs = np.any(diff != 0, axis=1)
-    per_axis[:, 4] = _wilcoxon_p(est, ref, differs)
-    with warnings.catch_warnings():  # an axis of NaN only: NaN, as pandas' mean gives
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.nanmean(per_axis, axis=2)
+    per_axis[:, 4] = _wilcoxon_p(est, ref, np.any(diff != 0, axis=-1))
+    return per_axis
 
 
 def _wilcoxon_p(est: np.ndarray, ref: np.ndarray, differs: np.ndarray) -> np.ndarray:
-    """Wilcoxon signed-rank p (G, D) of each series (G, n, D), NaN where ``differs`` is
+    """Wilcoxon signed-rank p (G, D) of each series (G, D, n), NaN where ``differs`` is
     False; each as ``scipy.stats.wilcoxon(e, r)`` of that series alone gives it."""
     from scipy import stats
 
-    n = est.shape[1]
+    n = est.shape[-1]
     p = np.full(differs.shape, np.nan)
-    series = np.argwhere(differs)
-    if not len(series):
+    if not differs.any():
         return p
-    e = est[series[:, 0], :, series[:, 1]]  # (S, n)
-    r = ref[series[:, 0], :, series[:, 1]]
+    e, r = est[differs], ref[differs]  # (S, n)
     if n > 50:  # scipy's "auto": the normal approximation, whatever the data
         p[differs] = stats.wilcoxon(e, r, axis=1).pvalue
         return p
@@ -201,7 +199,7 @@ def _wilcoxon_p(est: np.ndarray, ref: np.ndarray, differs: np.ndarray) -> np.nda
     # "auto" at 50 or fewer: exact without zero or tied differences, else other methods
     plain = np.all(size > 0, axis=1) & np.all(np.diff(np.sort(size, axis=1), axis=1) > 0,
                                               axis=1)
-    values = np.empty(len(series))
+    values = np.empty(len(e))
     if plain.any():
         values[plain] = stats.wilcoxon(e[plain], r[plain], axis=1, method="exact").pvalue
     for k in np.flatnonzero(~plain):
