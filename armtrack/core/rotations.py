@@ -214,6 +214,39 @@ def twist_angle(q: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return wrap_angle(angle)
 
 
+def hanging_frames(q: np.ndarray) -> np.ndarray:
+    """Frames ``q`` (..., 4) turned by the shortest rotation that takes their x axis to the
+    downward vertical (world -z): all then share that axis and differ by a turn about it
+    alone, their twist.  Where x points straight up the shortest rotation is undefined:
+    those rows are NaN."""
+    q = np.asarray(q, dtype=float)
+    x = quat_axis(q, 0)
+    # the shortest rotation from x to -z: (1 + x . (-z), x cross (-z)), normalised
+    swing = np.stack([1.0 - x[..., 2], -x[..., 1], x[..., 0], np.zeros(x.shape[:-1])], axis=-1)
+    norm = np.linalg.norm(swing, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        swing = np.where(norm > 1e-9, swing / norm, np.nan)
+    return quat_multiply(swing, q)
+
+
+def axial_twist(q: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Turn (rad, (...,) in [-pi, pi)) of frames ``q`` (..., 4) about their own x axis since
+    a ``reference`` frame (4,), once the swing of that axis is taken out: the angle of
+    ``hanging(reference)^-1 hanging(q)`` about x (:func:`hanging_frames`).  For a segment
+    whose x is its long axis and whose reference hangs, this is the axial rotation of a
+    swing-then-twist description of its pose; NaN where x points straight up."""
+    relative = quat_multiply(quat_conjugate(hanging_frames(reference)), hanging_frames(q))
+    return wrap_angle(2.0 * np.arctan2(relative[..., 1], relative[..., 0]))
+
+
+def x_turn(angle) -> np.ndarray:
+    """Quaternions (..., 4) of turns by ``angle`` (rad, scalar or (...,)) about x."""
+    half = 0.5 * np.asarray(angle, dtype=float)
+    turn = np.zeros(half.shape + (4,))
+    turn[..., 0], turn[..., 1] = np.cos(half), np.sin(half)
+    return turn
+
+
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
     """Wrap angles (rad) into ``[-pi, pi)``."""
     return (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi

@@ -150,6 +150,7 @@ def step_track(dataset, subject, task, method, out_dir) -> TrackStep:
                "upper-arm roll found from": info.roll_source,
                "arm": info.side,
                "segment frames from": info.alignment,
+               "upper-arm skin's missed twist (rad per rad)": round(info.upper_arm_skin_twist, 3),
                "largest heading correction (deg)":
                    round(float(np.rad2deg(info.max_heading_correction)), 2),
                "file": target.name}

@@ -27,12 +27,14 @@ from scipy.spatial.transform import Rotation
 from armtrack.core.errors import ArmtrackWarning
 from armtrack.core.geometry import circular_mean
 from armtrack.core.rotations import (
+    axial_twist,
     from_rotation,
     quat_axis,
     quat_conjugate,
     quat_multiply,
     quat_rotate,
     twist_angle,
+    x_turn,
 )
 from armtrack.tracking import elbow_axes
 from armtrack.tracking.kinematics import (
@@ -230,6 +232,13 @@ class ArmCalibration:
     forearm_heading : float
         rad, turn of the forearm's orientation about the vertical (world z) that removes
         the constant heading error the axes' fit found (0 without one).
+    upper_arm_skin_twist : float
+        rad per rad, the twist the upper-arm sensor's skin misses per radian of its own
+        axial twist (:attr:`~armtrack.tracking.elbow_axes.ElbowAxes.skin_twist`); the upper
+        arm is turned about its long axis by that much more (0: not at all).
+    twist_reference : ndarray (4,), optional
+        The upper-arm sensor's ``world_from_sensor`` at the start, from which its axial
+        twist is measured (:func:`~armtrack.core.rotations.axial_twist`).
     """
 
     upper_arm_roll: float
@@ -239,6 +248,8 @@ class ArmCalibration:
     forearm_alignment: np.ndarray | None = None
     axes: elbow_axes.ElbowAxes | None = None
     forearm_heading: float = 0.0
+    upper_arm_skin_twist: float = 0.0
+    twist_reference: np.ndarray | None = None
 
 
 def calibrate_rolls(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, start: int,
@@ -297,8 +308,13 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
     x_axis = np.array([1.0, 0.0, 0.0])
     flexion_prior = quat_rotate(roll_quaternion(-calibration.upper_arm_roll),
                                 np.array([0.0, 0.0, 1.0]))
+    reference = upper_arm_sensor[:max(1, start)].mean(axis=0)
+    reference /= np.linalg.norm(reference)
     axes = elbow_axes.checked_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior,
-                                         x_axis, fs)
+                                         x_axis, fs,
+                                         upper_arm_twist=axial_twist(upper_arm_sensor, reference))
+    calibration = replace(calibration, upper_arm_skin_twist=axes.skin_twist,
+                          twist_reference=reference if axes.skin_twist else None)
     if not axes.plausible:
         return replace(calibration, axes=axes)
     turn = heading_turn(-axes.heading)
@@ -321,11 +337,21 @@ def heading_turn(angle) -> np.ndarray:
 def segments(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
              calibration: ArmCalibration) -> tuple[np.ndarray, np.ndarray]:
     """Segment quaternions (N, 4) of both segments from sensor quaternions and the
-    calibration (the fitted alignments where there are, else the rolls)."""
+    calibration (the fitted alignments where there are, else the rolls; the upper arm
+    turned about its long axis by the twist its skin missed, where that was found)."""
     if calibration.upper_arm_alignment is not None:
         fore = quat_multiply(forearm_sensor, calibration.forearm_alignment)
         if calibration.forearm_heading:
             fore = quat_multiply(heading_turn(calibration.forearm_heading), fore)
-        return quat_multiply(upper_arm_sensor, calibration.upper_arm_alignment), fore
-    return (segment_orientation(upper_arm_sensor, calibration.upper_arm_roll),
-            segment_orientation(forearm_sensor, calibration.forearm_roll))
+        upper = quat_multiply(upper_arm_sensor, calibration.upper_arm_alignment)
+    else:
+        upper = segment_orientation(upper_arm_sensor, calibration.upper_arm_roll)
+        fore = segment_orientation(forearm_sensor, calibration.forearm_roll)
+    if calibration.upper_arm_skin_twist:
+        twist = axial_twist(upper_arm_sensor, calibration.twist_reference)
+        # x straight up (no twist defined there): the twist of the row before
+        missing = ~np.isfinite(twist)
+        if missing.any():
+            twist[missing] = 0.0
+        upper = quat_multiply(upper, x_turn(calibration.upper_arm_skin_twist * twist))
+    return upper, fore

@@ -22,6 +22,15 @@ the motion says nothing about a direction (no pronation, or no flexion), the ass
 stays.  The constraint's samples are weighted as ``duration / correlation_time``
 independent ones, since orientation errors are correlated over fractions of a second.
 
+The upper arm's skin lags the humerus's axial rotation (a sensor strapped over the biceps
+turns with about 70 % of it: Cutti et al. 2005, the simulator's ``soft_tissue``), so the
+flexion axis seen from the upper-arm sensor turns about the arm's long axis by a fraction
+of the sensor's own axial twist.  The fit carries that fraction (``skin_twist``: the
+twist the sensor misses per radian of its own) as a further parameter, used only where the
+motion determines it (its standard error within :data:`SKIN_TWIST_MAX_SD`: humeral
+rotation with the elbow bent, as in drawing a circle); elsewhere the fit is the one
+without it, to the bit.
+
 What stays unobservable: the upper arm's long axis within the flexion plane (a constant
 flexion offset; it is taken from the sensor's x axis, made perpendicular to ``j1``) and the
 zero of forearm rotation (the start pose's, as before).
@@ -59,6 +68,12 @@ HALVES_AGREEMENT = np.deg2rad(3.0)
 #: axes (the heading fitted in both): a fit that explains little more than the assumed
 #: axes is fitting the orientation errors, not the mounting
 RESIDUAL_GAIN = 0.6
+#: S.D. of the skin's missed twist per radian of the sensor's own (a skin that follows 70 %
+#: of the bone misses 0.43 rad per radian the sensor turns; 0.5 lets it be found from 0)
+SKIN_TWIST_SPREAD = 0.5
+#: the missed twist is used only when the fit determines it to this standard error (where
+#: the humerus hardly rotates with the elbow bent, it is 0.2-0.5 and the fit is not used)
+SKIN_TWIST_MAX_SD = 0.05
 
 
 @dataclass
@@ -89,6 +104,12 @@ class ElbowAxes:
     plausible : bool
         The fit stays within :data:`PLAUSIBLE_SPREADS` prior S.D.s and its halves agree
         (:func:`checked_elbow_axes`); only then are the axes used.
+    skin_twist : float
+        rad per rad: the twist about the upper arm's long axis the upper-arm sensor misses
+        per radian of its own axial twist (the skin's lag behind the humerus); 0 where it
+        was not fitted or not determined.
+    skin_twist_sd : float
+        Its standard error (NaN where it was not fitted).
     """
 
     flexion_axis: np.ndarray
@@ -101,6 +122,8 @@ class ElbowAxes:
     prior_residual: float = float("nan")
     halves_disagree: float = float("nan")
     plausible: bool = False
+    skin_twist: float = 0.0
+    skin_twist_sd: float = float("nan")
 
 
 def _tangent_basis(axis: np.ndarray) -> np.ndarray:
@@ -126,7 +149,9 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
                    constraint_noise: float = CONSTRAINT_NOISE,
                    correlation_time: float = CORRELATION_TIME,
                    max_samples: int = MAX_SAMPLES,
-                   heading_spread: float | None = None) -> ElbowAxes:
+                   heading_spread: float | None = None,
+                   upper_arm_twist: np.ndarray | None = None,
+                   skin_twist_spread: float = SKIN_TWIST_SPREAD) -> ElbowAxes:
     """Fit the flexion and pronation axes to the elbow's two-degree-of-freedom constraint.
 
     Parameters
@@ -145,6 +170,12 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
         s; the samples count as ``N / (fs correlation_time)`` independent ones.
     max_samples : int
         Evenly spaced samples fitted at most.
+    heading_spread : float, optional
+        rad, S.D. of the forearm's constant heading error; not fitted when not given.
+    upper_arm_twist : ndarray (N,), optional
+        rad, the upper-arm sensor's axial twist since the start
+        (:func:`~armtrack.core.rotations.axial_twist` of its x axis); when given, the
+        fraction of it the skin misses is fitted too (prior S.D. ``skin_twist_spread``).
 
     Returns
     -------
@@ -162,14 +193,27 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     independent = max(1.0, ok.sum() / (fs * correlation_time))
     scale = np.sqrt(independent / len(rows)) / constraint_noise
     basis_1, basis_2 = _tangent_basis(flexion_prior), _tangent_basis(pronation_prior)
+    twist = None if upper_arm_twist is None else np.asarray(upper_arm_twist, dtype=float)[rows]
+    if twist is not None:
+        twist = np.where(np.isfinite(twist), twist, 0.0)  # x straight up: no twist known
+        long_axis = np.array([1.0, 0.0, 0.0])
 
-    spreads = np.array([prior_spread] * 4 + ([heading_spread] if heading_spread else []))
+    spreads = np.array([prior_spread] * 4 + ([heading_spread] if heading_spread else [])
+                       + ([skin_twist_spread] if twist is not None else []))
+    heading_at = 4 if heading_spread else None
 
     def constraint(x):
-        j1 = quat_rotate(upper, _turned(flexion_prior, basis_1, x[:2]))
+        flexion_axis = _turned(flexion_prior, basis_1, x[:2])
+        if twist is not None:  # the axis seen from a sensor that missed part of the twist
+            angle = x[-1] * twist
+            c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+            j1 = quat_rotate(upper, c * flexion_axis + s * np.cross(long_axis, flexion_axis)
+                             + (1.0 - c) * (long_axis @ flexion_axis) * long_axis)
+        else:
+            j1 = quat_rotate(upper, flexion_axis)
         j2 = quat_rotate(fore, _turned(pronation_prior, basis_2, x[2:4]))
-        if len(x) > 4:  # the forearm's heading error: turn it back about the vertical
-            c, s = np.cos(x[4]), np.sin(x[4])
+        if heading_at:  # the forearm's heading error: turn it back about the vertical
+            c, s = np.cos(x[heading_at]), np.sin(x[heading_at])
             j2 = np.column_stack([c * j2[:, 0] + s * j2[:, 1], -s * j2[:, 0] + c * j2[:, 1],
                                   j2[:, 2]])
         return np.einsum("ij,ij->i", j1, j2)
@@ -181,36 +225,70 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     x = solution.x
     j1 = _turned(flexion_prior, basis_1, x[:2])
     j2 = _turned(pronation_prior, basis_2, x[2:4])
-    return ElbowAxes(j1, j2, float(np.linalg.norm(x[:2])), float(np.linalg.norm(x[2:4])),
+    axes = ElbowAxes(j1, j2, float(np.linalg.norm(x[:2])), float(np.linalg.norm(x[2:4])),
                      float(np.sqrt(np.mean(constraint(x) ** 2))), len(rows),
-                     float(x[4]) if len(x) > 4 else 0.0)
+                     float(x[heading_at]) if heading_at else 0.0)
+    if twist is None:
+        return axes
+    return replace(axes, skin_twist=float(x[-1]),
+                   skin_twist_sd=_standard_error(solution.jac, len(x) - 1))
+
+
+def _standard_error(jacobian: np.ndarray, index: int) -> float:
+    """The standard error of parameter ``index`` of a least-squares fit whose residuals are
+    already in units of their S.D. (its Gauss-Newton covariance ``(J^T J)^-1``)."""
+    try:
+        covariance = np.linalg.inv(jacobian.T @ jacobian)
+    except np.linalg.LinAlgError:
+        return float("inf")
+    return float(np.sqrt(max(covariance[index, index], 0.0)))
 
 
 def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
                        flexion_prior: np.ndarray, pronation_prior: np.ndarray, fs: float, *,
                        prior_spread: float = PRIOR_SPREAD,
-                       heading_spread: float = HEADING_SPREAD) -> ElbowAxes:
+                       heading_spread: float = HEADING_SPREAD,
+                       upper_arm_twist: np.ndarray | None = None) -> ElbowAxes:
     """:func:`fit_elbow_axes` (with the heading) on all samples and on each half, and
-    whether the fit can be used (:attr:`ElbowAxes.plausible`); arguments as there."""
+    whether the fit can be used (:attr:`ElbowAxes.plausible`); arguments as there.
+
+    With ``upper_arm_twist`` the skin's missed twist is fitted too, and kept where it is
+    determined (:data:`SKIN_TWIST_MAX_SD`); ``skin_twist`` is then the one fitted with the
+    axes that are used (the fitted ones where plausible, else the assumed ones)."""
     options = {"prior_spread": prior_spread, "heading_spread": heading_spread}
     axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
-                          **options)
+                          **options, upper_arm_twist=upper_arm_twist)
+    if upper_arm_twist is not None and not axes.skin_twist_sd <= SKIN_TWIST_MAX_SD:
+        # the motion does not show the skin's lag: the fit without it
+        upper_arm_twist = None
+        axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior,
+                              fs, **options)
     half = len(upper_arm_sensor) // 2
+
+    def twist(rows):
+        return None if upper_arm_twist is None else upper_arm_twist[rows]
+
     first, second = (fit_elbow_axes(upper_arm_sensor[rows], forearm_sensor[rows],
-                                    flexion_prior, pronation_prior, fs, **options)
+                                    flexion_prior, pronation_prior, fs, **options,
+                                    upper_arm_twist=twist(rows))
                      for rows in (slice(0, half), slice(half, None)))
     disagree = max(_angle(first.flexion_axis, second.flexion_axis),
                    _angle(first.pronation_axis, second.pronation_axis))
     held = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
-                          prior_spread=1e-9, heading_spread=heading_spread)
+                          prior_spread=1e-9, heading_spread=heading_spread,
+                          upper_arm_twist=upper_arm_twist)
     limit = PLAUSIBLE_SPREADS * prior_spread
     plausible = bool(np.isfinite(axes.residual) and axes.flexion_change <= limit
                      and axes.pronation_change <= limit
                      and abs(axes.heading) <= PLAUSIBLE_SPREADS * heading_spread
                      and disagree <= HALVES_AGREEMENT
                      and axes.residual <= RESIDUAL_GAIN * held.residual)
+    skin_twist = axes if plausible else held
+    if not skin_twist.skin_twist_sd <= SKIN_TWIST_MAX_SD:
+        skin_twist = replace(skin_twist, skin_twist=0.0)
     return replace(axes, prior_residual=held.residual, halves_disagree=disagree,
-                   plausible=plausible)
+                   plausible=plausible, skin_twist=skin_twist.skin_twist,
+                   skin_twist_sd=skin_twist.skin_twist_sd)
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:

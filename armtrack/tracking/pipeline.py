@@ -128,6 +128,13 @@ class TrackInfo:
             else "rolls"
 
     @property
+    def upper_arm_skin_twist(self) -> float:
+        """rad per rad: the twist the upper-arm sensor's skin was found to miss per radian
+        of its own axial twist, by which the upper arm was turned further (0: not found;
+        :mod:`armtrack.tracking.elbow_axes`)."""
+        return 0.0 if self.elbow_axes is None else float(self.elbow_axes.skin_twist)
+
+    @property
     def shoulder_rhythm_fit(self) -> float:
         """The largest fraction of the shoulder's acceleration a stretch's rhythm explains
         (NaN unless the smoother ran)."""
@@ -136,7 +143,9 @@ class TrackInfo:
     def sidecar(self) -> dict:
         """What a track table's JSON sidecar says of it: the arm and how it was tracked."""
         return {"TrackedArm": self.side, "Method": self.method, "Shoulder": self.shoulder,
-                "SegmentFrames": self.alignment, "RateTiming": self.rate_timing,
+                "SegmentFrames": self.alignment,
+                "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
+                "RateTiming": self.rate_timing,
                 "Increments": self.increments,
                 "AnglesNote": "forearm_rotation and the ISB shoulder angles mean the same "
                               "movement on either side (a left arm's are those of its mirror "

@@ -78,3 +78,28 @@ def test_matrix_matches_scipy_and_the_axes(q):
     npt.assert_allclose(r.quat_matrix(q), r.to_rotation(q).as_matrix(), atol=1e-12)
     npt.assert_array_equal(r.quat_matrix(q),
                            np.stack([r.quat_axis(q, k) for k in range(3)], axis=-1))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-3.0, 3.0), st.floats(0.0, 2.5), st.floats(-np.pi, np.pi), st.floats(-2.0, 2.0))
+def test_axial_twist_is_the_twist_of_a_swing_then_twist_pose(twist, elevation, plane, facing):
+    """A segment posed as the simulator's arm is (scipy's rotations, not ours): facing
+    about the vertical, hanging, swung about a horizontal axis, turned about its own x;
+    its twist since the hanging start is the turn about x, whatever the swing."""
+    hanging = Rotation.from_euler("z", facing) * Rotation.from_euler("y", np.pi / 2)
+    swing = Rotation.from_rotvec(elevation * np.array([np.cos(plane), np.sin(plane), 0.0]))
+    pose = swing * hanging * Rotation.from_euler("x", twist)
+    measured = r.axial_twist(r.from_rotation(pose), r.from_rotation(hanging))
+    npt.assert_allclose(r.wrap_angle(measured - twist), 0.0, atol=1e-9)
+
+
+def test_axial_twist_is_undefined_pointing_straight_up():
+    up = r.from_rotation(Rotation.from_euler("y", -np.pi / 2))  # x along +z
+    hanging = r.from_rotation(Rotation.from_euler("y", np.pi / 2))
+    assert np.isnan(r.axial_twist(up, hanging))
+    npt.assert_allclose(r.quat_axis(r.hanging_frames(hanging), 0), [0.0, 0.0, -1.0], atol=1e-12)
+
+
+def test_x_turn_turns_about_x():
+    npt.assert_allclose(r.quat_to_rotvec(r.x_turn(np.array([0.3, -1.2]))),
+                        [[0.3, 0.0, 0.0], [-1.2, 0.0, 0.0]], atol=1e-12)

@@ -7,6 +7,7 @@ import numpy.testing as npt
 import pytest
 from scipy.spatial.transform import Rotation
 
+from armtrack.core import rotations
 from armtrack.core.rotations import from_rotation, quat_multiply
 from armtrack.simulate import ArmGeometry, Realism, SensorMount, simulate_task
 from armtrack.tracking import elbow_axes
@@ -51,6 +52,59 @@ def _synthetic_arm(seconds=60.0, tilt_deg=(4.0, -3.0), heading_error_deg=0.0,
                       .inv().apply(X_AXIS))
     prior = Rotation.from_euler("x", 0.9).inv().apply(Z_AXIS)
     return upper, fore, flexion_axis, pronation_axis, prior
+
+
+def _skin_lagging_arm(axial_deg=60.0, follow=0.7, seconds=60.0):
+    """Sensor quaternions of an arm posed as swing-then-twist (scipy's rotations): the
+    humerus swung from hanging and turned about its own axis by up to ``axial_deg``, the
+    elbow bent 40-110 deg; the upper-arm sensor's skin turns with ``follow`` of the
+    humerus's axial rotation."""
+    t = np.arange(0.0, seconds, 1.0 / FS)
+    axial = np.deg2rad(axial_deg) * np.sin(2.0 * np.pi * t / 5.3)
+    elevation = 0.5 + 0.4 * np.sin(2.0 * np.pi * t / 7.1)
+    plane = 0.8 * np.sin(2.0 * np.pi * t / 11.0)
+    flexion = np.deg2rad(75.0 + 35.0 * np.sin(2.0 * np.pi * t / 3.7))
+    pronation = np.deg2rad(40.0) * np.sin(2.0 * np.pi * t / 2.9)
+    swing = Rotation.from_rotvec(elevation[:, None] * np.column_stack(
+        [np.cos(plane), np.sin(plane), np.zeros_like(t)]))
+    humerus = swing * Rotation.from_euler("y", np.pi / 2) * Rotation.from_euler("x", axial[:, None])
+    skin = humerus * Rotation.from_euler("x", -(1.0 - follow) * axial[:, None])
+    upper_mount = Rotation.from_euler("xyz", [0.9, np.deg2rad(3.0), 0.0])
+    fore_mount = Rotation.from_euler("xyz", [-1.7, 0.0, np.deg2rad(-2.0)])
+    fore = humerus * Rotation.from_euler("z", flexion[:, None]) * Rotation.from_euler("x", pronation[:, None])
+    prior = Rotation.from_euler("x", 0.9).inv().apply(Z_AXIS)
+    return from_rotation(skin * upper_mount), from_rotation(fore * fore_mount), prior
+
+
+def _twist(upper):
+    reference = upper[0] / np.linalg.norm(upper[0])
+    return rotations.axial_twist(upper, reference)
+
+
+def test_the_skin_lag_of_the_upper_arm_is_found():
+    """A skin that follows 70 % of the humerus's axial rotation misses 0.3/0.7 = 0.43 rad
+    per radian the sensor turns; the fit finds it where the humerus rotates with the elbow
+    bent."""
+    upper, fore, prior = _skin_lagging_arm()
+    axes = elbow_axes.checked_elbow_axes(upper, fore, prior, X_AXIS, FS,
+                                         upper_arm_twist=_twist(upper))
+    assert axes.skin_twist_sd <= elbow_axes.SKIN_TWIST_MAX_SD
+    npt.assert_allclose(axes.skin_twist, 0.3 / 0.7, atol=0.01)
+    exact = elbow_axes.checked_elbow_axes(*_skin_lagging_arm(follow=1.0), X_AXIS, FS,
+                                          upper_arm_twist=_twist(_skin_lagging_arm(follow=1.0)[0]))
+    npt.assert_allclose(exact.skin_twist, 0.0, atol=0.01)
+
+
+def test_without_humeral_rotation_the_skin_lag_is_not_fitted():
+    """No axial rotation: the lag is undetermined, and the fit is the one without it."""
+    upper, fore, prior = _skin_lagging_arm(axial_deg=0.0)
+    with_twist = elbow_axes.checked_elbow_axes(upper, fore, prior, X_AXIS, FS,
+                                               upper_arm_twist=_twist(upper))
+    without = elbow_axes.checked_elbow_axes(upper, fore, prior, X_AXIS, FS)
+    assert with_twist.skin_twist == 0.0
+    npt.assert_array_equal(with_twist.flexion_axis, without.flexion_axis)
+    npt.assert_array_equal(with_twist.pronation_axis, without.pronation_axis)
+    assert with_twist.plausible == without.plausible
 
 
 @pytest.mark.parametrize("heading_error_deg", [0.0, 6.0])
@@ -111,3 +165,26 @@ def test_strapped_off_the_bone_forearm_rotation_improves():
     assert fitted.info.alignment == "elbow axes"
     assert assumed.info.alignment == "rolls"
     assert rms(fitted) < 0.5 * rms(assumed)
+
+
+def test_forearm_rotation_drawing_a_circle_on_soft_tissue_improves():
+    """Simulated soft tissue (the upper-arm skin follows 70 % of humeral rotation) while
+    drawing a circle, where the humerus rotates with the elbow bent: the skin's lag is
+    found and forearm rotation is closer to the truth than plain VQF's (the benchmark's
+    circle and rectangle rows)."""
+    geometry = ArmGeometry(upper_arm_sensor=SensorMount(0.025, 0.045, roll=0.9),
+                           forearm_sensor=SensorMount(0.025, 0.03, roll=-1.7), facing=0.6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_task("circle", geometry, fs=FS, seed=0, optical=False,
+                                realism=Realism.only("soft_tissue"))
+        ours = track(session.imu, geometry.upper_arm_length, geometry.forearm_length)
+        plain = track(session.imu, geometry.upper_arm_length, geometry.forearm_length,
+                      "vqf")
+    truth = session.truth.forearm_rotation.to_numpy()
+
+    def rms(result):
+        return float(np.sqrt(np.mean((np.rad2deg(result.forearm_rotation) - truth) ** 2)))
+
+    npt.assert_allclose(ours.info.elbow_axes.skin_twist, 0.3 / 0.7, atol=0.05)
+    assert rms(ours) < 0.85 * rms(plain)  # 8.8 against 11.2 deg

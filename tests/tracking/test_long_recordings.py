@@ -90,6 +90,7 @@ def test_windows_equal_whole_recording(recording, method):
     ("shrugging", 1, False),   # continuous shrugs: no rest ties the smoother down locally
     ("reaching", 2, True),     # an implausible path, re-solved with the tight prior
     ("rotation", 1, False),    # elbow axes fitted over 240 s, more than two windows
+    ("circle", 0, False),      # the upper-arm skin's lag found, the upper arm turned by it
 ])
 def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback, monkeypatch):
     if expect_fallback:  # any path beyond 5 mm is implausible: the re-solve runs both ways
@@ -109,7 +110,10 @@ def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback, m
                     rtol=1e-9)
     assert parts[-1].info.alignment == whole.info.alignment
     assert (whole.info.alignment == "elbow axes") == (task == "rotation")
+    skin_twist = 0.0 if whole.info.elbow_axes is None else whole.info.elbow_axes.skin_twist
+    assert (skin_twist != 0.0) == (task == "circle")
     if whole.info.elbow_axes is not None:  # to the least-squares fit's stopping tolerance
+        assert_allclose(parts[-1].info.elbow_axes.skin_twist, skin_twist, rtol=1e-7)
         assert_allclose(parts[-1].info.elbow_axes.pronation_axis,
                         whole.info.elbow_axes.pronation_axis, rtol=0, atol=1e-7)
     assert_allclose(parts[-1].info.shoulder_rhythm_fit, whole.info.shoulder_rhythm_fit,
