@@ -239,11 +239,12 @@ def axial_twist(q: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return wrap_angle(2.0 * np.arctan2(relative[..., 1], relative[..., 0]))
 
 
-def x_turn(angle) -> np.ndarray:
-    """Quaternions (..., 4) of turns by ``angle`` (rad, scalar or (...,)) about x."""
+def axis_turn(angle, axis: int) -> np.ndarray:
+    """Quaternions (..., 4) of turns by ``angle`` (rad, scalar or (...,)) about the frame's
+    own axis ``axis`` (0 x, 1 y, 2 z)."""
     half = 0.5 * np.asarray(angle, dtype=float)
     turn = np.zeros(half.shape + (4,))
-    turn[..., 0], turn[..., 1] = np.cos(half), np.sin(half)
+    turn[..., 0], turn[..., 1 + axis] = np.cos(half), np.sin(half)
     return turn
 
 

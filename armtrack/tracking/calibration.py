@@ -28,13 +28,13 @@ from armtrack.core.errors import ArmtrackWarning
 from armtrack.core.geometry import circular_mean
 from armtrack.core.rotations import (
     axial_twist,
+    axis_turn,
     from_rotation,
     quat_axis,
     quat_conjugate,
     quat_multiply,
     quat_rotate,
     twist_angle,
-    x_turn,
 )
 from armtrack.tracking import elbow_axes
 from armtrack.tracking.kinematics import (
@@ -328,10 +328,7 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
 def heading_turn(angle) -> np.ndarray:
     """Quaternions (..., 4) of turns by ``angle`` (rad, scalar or (...,)) about the world
     vertical."""
-    half = 0.5 * np.asarray(angle, dtype=float)
-    turn = np.zeros(half.shape + (4,))
-    turn[..., 0], turn[..., 3] = np.cos(half), np.sin(half)
-    return turn
+    return axis_turn(angle, 2)
 
 
 def segments(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
@@ -349,9 +346,10 @@ def segments(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
         fore = segment_orientation(forearm_sensor, calibration.forearm_roll)
     if calibration.upper_arm_skin_twist:
         twist = axial_twist(upper_arm_sensor, calibration.twist_reference)
-        # x straight up (no twist defined there): the twist of the row before
-        missing = ~np.isfinite(twist)
-        if missing.any():
-            twist[missing] = 0.0
-        upper = quat_multiply(upper, x_turn(calibration.upper_arm_skin_twist * twist))
+        # x straight up (no twist defined there): the twist of the row before (0 at first)
+        known = np.isfinite(twist)
+        if not known.all():
+            before = np.maximum.accumulate(np.where(known, np.arange(len(twist)), 0))
+            twist = np.where(known[before], twist[before], 0.0)
+        upper = quat_multiply(upper, axis_turn(calibration.upper_arm_skin_twist * twist, 0))
     return upper, fore

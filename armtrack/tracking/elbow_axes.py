@@ -28,8 +28,11 @@ flexion axis seen from the upper-arm sensor turns about the arm's long axis by a
 of the sensor's own axial twist.  The fit carries that fraction (``skin_twist``: the
 twist the sensor misses per radian of its own) as a further parameter, used only where the
 motion determines it (its standard error within :data:`SKIN_TWIST_MAX_SD`: humeral
-rotation with the elbow bent, as in drawing a circle); elsewhere the fit is the one
-without it, to the bit.
+rotation with the elbow bent, as in drawing a circle) and it is a lag of at least
+:data:`SKIN_TWIST_MIN`.  It is fitted with the axes (free about their assumed
+directions: held, a wrong axis passes for a lag), but which axes are used is decided
+without it (decided with it, the axes were taken on circles at 100 Hz and made flexion
+worse than VQF's).
 
 What stays unobservable: the upper arm's long axis within the flexion plane (a constant
 flexion offset; it is taken from the sensor's x axis, made perpendicular to ``j1``) and the
@@ -74,6 +77,11 @@ SKIN_TWIST_SPREAD = 0.5
 #: the missed twist is used only when the fit determines it to this standard error (where
 #: the humerus hardly rotates with the elbow bent, it is 0.2-0.5 and the fit is not used)
 SKIN_TWIST_MAX_SD = 0.05
+#: ... and only a lag of at least this (a skin that follows at most 91 % of the bone): a
+#: real elbow is not an exact pair of hinges, and the constraint's misfit can pass for a
+#: small lag (IMUs synthesised from the racing markers, which have no skin lag of their
+#: own: -0.04 +- 0.006)
+SKIN_TWIST_MIN = 0.1
 
 
 @dataclass
@@ -252,43 +260,39 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     """:func:`fit_elbow_axes` (with the heading) on all samples and on each half, and
     whether the fit can be used (:attr:`ElbowAxes.plausible`); arguments as there.
 
-    With ``upper_arm_twist`` the skin's missed twist is fitted too, and kept where it is
-    determined (:data:`SKIN_TWIST_MAX_SD`); ``skin_twist`` is then the one fitted with the
-    axes that are used (the fitted ones where plausible, else the assumed ones)."""
+    With ``upper_arm_twist`` the skin's missed twist is then fitted with the axes and the
+    heading (the fit on all samples again, with one more parameter), and kept where the
+    motion determines it (standard error within :data:`SKIN_TWIST_MAX_SD`) and shows a lag
+    of at least :data:`SKIN_TWIST_MIN` (skin does not turn further than its bone).  Which
+    axes are used does not depend on it."""
     options = {"prior_spread": prior_spread, "heading_spread": heading_spread}
     axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
-                          **options, upper_arm_twist=upper_arm_twist)
-    if upper_arm_twist is not None and not axes.skin_twist_sd <= SKIN_TWIST_MAX_SD:
-        # the motion does not show the skin's lag: the fit without it
-        upper_arm_twist = None
-        axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior,
-                              fs, **options)
+                          **options)
     half = len(upper_arm_sensor) // 2
-
-    def twist(rows):
-        return None if upper_arm_twist is None else upper_arm_twist[rows]
-
     first, second = (fit_elbow_axes(upper_arm_sensor[rows], forearm_sensor[rows],
-                                    flexion_prior, pronation_prior, fs, **options,
-                                    upper_arm_twist=twist(rows))
+                                    flexion_prior, pronation_prior, fs, **options)
                      for rows in (slice(0, half), slice(half, None)))
     disagree = max(_angle(first.flexion_axis, second.flexion_axis),
                    _angle(first.pronation_axis, second.pronation_axis))
     held = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
-                          prior_spread=1e-9, heading_spread=heading_spread,
-                          upper_arm_twist=upper_arm_twist)
+                          prior_spread=1e-9, heading_spread=heading_spread)
     limit = PLAUSIBLE_SPREADS * prior_spread
     plausible = bool(np.isfinite(axes.residual) and axes.flexion_change <= limit
                      and axes.pronation_change <= limit
                      and abs(axes.heading) <= PLAUSIBLE_SPREADS * heading_spread
                      and disagree <= HALVES_AGREEMENT
                      and axes.residual <= RESIDUAL_GAIN * held.residual)
-    skin_twist = axes if plausible else held
-    if not skin_twist.skin_twist_sd <= SKIN_TWIST_MAX_SD:
-        skin_twist = replace(skin_twist, skin_twist=0.0)
-    return replace(axes, prior_residual=held.residual, halves_disagree=disagree,
-                   plausible=plausible, skin_twist=skin_twist.skin_twist,
-                   skin_twist_sd=skin_twist.skin_twist_sd)
+    axes = replace(axes, prior_residual=held.residual, halves_disagree=disagree,
+                   plausible=plausible)
+    if upper_arm_twist is None:
+        return axes
+    # with the axes free about their assumed directions: held, a wrong axis would pass for
+    # a lag, and its standard error would not show it
+    lag = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
+                         **options, upper_arm_twist=upper_arm_twist)
+    shown = lag.skin_twist_sd <= SKIN_TWIST_MAX_SD and lag.skin_twist >= SKIN_TWIST_MIN
+    return replace(axes, skin_twist=lag.skin_twist if shown else 0.0,
+                   skin_twist_sd=lag.skin_twist_sd)
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:

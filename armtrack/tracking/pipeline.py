@@ -6,6 +6,8 @@ Methods
     Offline VQF per sensor (9D, mid-step rates; 6D without magnetometer), rolls from the
     start pose and elbow flexion, the segment frames from the elbow's flexion and pronation
     axes fitted to the motion where the fit holds (:mod:`armtrack.tracking.elbow_axes`),
+    the upper arm turned about its long axis by the twist its sensor's skin misses where the
+    motion shows that lag (humeral rotation with the elbow bent),
     then the paper's eqs. 4-5 and the joint angles.  The hinge
     constraint on the forearm's heading (:func:`calibration.hinge_heading_correction`) is
     applied only without a magnetometer: on IMUs synthesised from a real elbow's markers it

@@ -2,6 +2,7 @@
 
 import numpy as np
 import numpy.testing as npt
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -100,6 +101,9 @@ def test_axial_twist_is_undefined_pointing_straight_up():
     npt.assert_allclose(r.quat_axis(r.hanging_frames(hanging), 0), [0.0, 0.0, -1.0], atol=1e-12)
 
 
-def test_x_turn_turns_about_x():
-    npt.assert_allclose(r.quat_to_rotvec(r.x_turn(np.array([0.3, -1.2]))),
-                        [[0.3, 0.0, 0.0], [-1.2, 0.0, 0.0]], atol=1e-12)
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_axis_turn_turns_about_its_axis(axis):
+    expected = np.zeros((2, 3))
+    expected[:, axis] = [0.3, -1.2]
+    npt.assert_allclose(r.quat_to_rotvec(r.axis_turn(np.array([0.3, -1.2]), axis)), expected,
+                        atol=1e-12)

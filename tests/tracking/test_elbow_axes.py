@@ -81,18 +81,22 @@ def _twist(upper):
     return rotations.axial_twist(upper, reference)
 
 
-def test_the_skin_lag_of_the_upper_arm_is_found():
+@pytest.mark.parametrize("follow, used", [
+    (0.7, 0.3 / 0.7),   # the simulator's skin: 0.43 rad missed per radian turned
+    (0.5, 1.0),
+    (0.95, 0.0),        # found (0.05) but below SKIN_TWIST_MIN: not used
+    (1.0, 0.0),
+    (1.2, 0.0),         # a sensor that turns further than its bone is not a skin's lag
+])
+def test_the_skin_lag_of_the_upper_arm_is_found(follow, used):
     """A skin that follows 70 % of the humerus's axial rotation misses 0.3/0.7 = 0.43 rad
     per radian the sensor turns; the fit finds it where the humerus rotates with the elbow
-    bent."""
-    upper, fore, prior = _skin_lagging_arm()
+    bent, and uses it where it is a lag of at least SKIN_TWIST_MIN."""
+    upper, fore, prior = _skin_lagging_arm(follow=follow)
     axes = elbow_axes.checked_elbow_axes(upper, fore, prior, X_AXIS, FS,
                                          upper_arm_twist=_twist(upper))
     assert axes.skin_twist_sd <= elbow_axes.SKIN_TWIST_MAX_SD
-    npt.assert_allclose(axes.skin_twist, 0.3 / 0.7, atol=0.01)
-    exact = elbow_axes.checked_elbow_axes(*_skin_lagging_arm(follow=1.0), X_AXIS, FS,
-                                          upper_arm_twist=_twist(_skin_lagging_arm(follow=1.0)[0]))
-    npt.assert_allclose(exact.skin_twist, 0.0, atol=0.01)
+    npt.assert_allclose(axes.skin_twist, used, atol=0.01)
 
 
 def test_without_humeral_rotation_the_skin_lag_is_not_fitted():
@@ -188,3 +192,19 @@ def test_forearm_rotation_drawing_a_circle_on_soft_tissue_improves():
 
     npt.assert_allclose(ours.info.elbow_axes.skin_twist, 0.3 / 0.7, atol=0.05)
     assert rms(ours) < 0.85 * rms(plain)  # 8.8 against 11.2 deg
+
+
+def test_the_skin_twist_holds_where_the_arm_points_straight_up():
+    """The twist is undefined with the arm straight up: the row before's is kept."""
+    from armtrack.tracking import calibration
+
+    hanging = from_rotation(Rotation.from_euler("y", np.pi / 2))
+    up = from_rotation(Rotation.from_euler("y", -np.pi / 2))
+    turned = from_rotation(Rotation.from_euler("y", np.pi / 2) * Rotation.from_euler("x", 0.4))
+    sensor = np.stack([hanging, turned, up, turned])
+    calib = calibration.ArmCalibration(0.0, 0.0, "flexion", upper_arm_skin_twist=0.5,
+                                       twist_reference=hanging)
+    upper, _ = calibration.segments(sensor, sensor, calib)
+    plain, _ = calibration.segments(sensor, sensor, calibration.ArmCalibration(0.0, 0.0, "flexion"))
+    extra = rotations.quat_multiply(rotations.quat_conjugate(plain), upper)
+    npt.assert_allclose(rotations.quat_to_rotvec(extra)[:, 0], [0.0, 0.2, 0.2, 0.2], atol=1e-12)
