@@ -987,6 +987,12 @@ SHOULDER_TARGET = 0.5  # cm
 MEAN_RATIO_TARGET = 0.75
 
 
+#: a ratio counts as worse than VQF above this: where the default gives VQF's result,
+#: computed another way (the upper arm turned about its own axis by the skin's lag, which
+#: leaves its axis where it was), the two differ by rounding (ratios 1 +- 1e-15)
+TIE = 1.0 + 1e-9
+
+
 def ratio_table(matrix: pd.DataFrame) -> pd.DataFrame:
     """Seed means per (fs, condition, task, method) and armtrack / VQF ratios."""
     metrics = ["wrist", "elbow", "shoulder", "flexion", "rotation"]
@@ -1060,7 +1066,7 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
     for fs in sorted(ratios.fs.unique()):
         realistic = ratios[(ratios.fs == fs) & (ratios.condition == "realistic")]
         cells = realistic[list(RATIO_METRICS)].to_numpy()
-        worse = int(np.sum(cells > 1.0))
+        worse = int(np.sum(cells > TIE))
         shoulder = {label: mean.loc[(fs, condition, task, "armtrack")]["shoulder"]
                     for label, condition, task in (
                         ("realistic continuous shrugs", "realistic", "shrugging"),
@@ -1070,7 +1076,7 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
         wrist, flexion = realistic.wrist.mean(), realistic.flexion.mean()
         first = ratio_table(matrix[(matrix.seed < args.seeds)])
         first = first[(first.fs == fs) & (first.condition == "realistic")]
-        first_worse = int(np.sum(first[list(RATIO_METRICS)].to_numpy() > 1.0))
+        first_worse = int(np.sum(first[list(RATIO_METRICS)].to_numpy() > TIE))
         lines.append(
             f"- {fs:.0f} Hz, realistic profile: armtrack/VQF above 1 in {worse} of {cells.size}"
             f" cells (wrist, elbow, flexion, rotation; target 0: "
