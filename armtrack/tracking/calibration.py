@@ -312,7 +312,8 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
     reference /= np.linalg.norm(reference)
     axes = elbow_axes.checked_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior,
                                          x_axis, fs,
-                                         upper_arm_twist=axial_twist(upper_arm_sensor, reference))
+                                         upper_arm_twist=upper_arm_twist(upper_arm_sensor,
+                                                                         reference))
     calibration = replace(calibration, upper_arm_skin_twist=axes.skin_twist,
                           twist_reference=reference if axes.skin_twist else None)
     if not axes.plausible:
@@ -345,11 +346,19 @@ def segments(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
         upper = segment_orientation(upper_arm_sensor, calibration.upper_arm_roll)
         fore = segment_orientation(forearm_sensor, calibration.forearm_roll)
     if calibration.upper_arm_skin_twist:
-        twist = axial_twist(upper_arm_sensor, calibration.twist_reference)
-        # x straight up (no twist defined there): the twist of the row before (0 at first)
-        known = np.isfinite(twist)
-        if not known.all():
-            before = np.maximum.accumulate(np.where(known, np.arange(len(twist)), 0))
-            twist = np.where(known[before], twist[before], 0.0)
+        twist = upper_arm_twist(upper_arm_sensor, calibration.twist_reference)
         upper = quat_multiply(upper, axis_turn(calibration.upper_arm_skin_twist * twist, 0))
     return upper, fore
+
+
+def upper_arm_twist(upper_arm_sensor: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """rad (N,): the upper-arm sensor's axial twist (``world_from_sensor`` (N, 4)) since
+    ``reference`` (4,) (:func:`~armtrack.core.rotations.axial_twist`), what the skin's lag
+    is fitted to and turned by; where x points straight up (no twist defined there), the
+    twist of the row before (0 at first)."""
+    twist = axial_twist(upper_arm_sensor, reference)
+    known = np.isfinite(twist)
+    if not known.all():
+        before = np.maximum.accumulate(np.where(known, np.arange(len(twist)), 0))
+        twist = np.where(known[before], twist[before], 0.0)
+    return twist

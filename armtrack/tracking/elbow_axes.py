@@ -46,7 +46,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from armtrack.core.rotations import quat_conjugate, quat_multiply, quat_rotate
+from armtrack.core.rotations import axis_turn, quat_conjugate, quat_multiply, quat_rotate
 
 #: rad, S.D. of each axis about its assumed direction (a strap within ~5 deg of its bone)
 PRIOR_SPREAD = 0.05
@@ -204,7 +204,6 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     twist = None if upper_arm_twist is None else np.asarray(upper_arm_twist, dtype=float)[rows]
     if twist is not None:
         twist = np.where(np.isfinite(twist), twist, 0.0)  # x straight up: no twist known
-        long_axis = np.array([1.0, 0.0, 0.0])
 
     spreads = np.array([prior_spread] * 4 + ([heading_spread] if heading_spread else [])
                        + ([skin_twist_spread] if twist is not None else []))
@@ -212,13 +211,10 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
 
     def constraint(x):
         flexion_axis = _turned(flexion_prior, basis_1, x[:2])
-        if twist is not None:  # the axis seen from a sensor that missed part of the twist
-            angle = x[-1] * twist
-            c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
-            j1 = quat_rotate(upper, c * flexion_axis + s * np.cross(long_axis, flexion_axis)
-                             + (1.0 - c) * (long_axis @ flexion_axis) * long_axis)
-        else:
-            j1 = quat_rotate(upper, flexion_axis)
+        # a sensor that missed part of the twist: turned about its x by the rest, as
+        # calibration.segments turns it
+        sensor = upper if twist is None else quat_multiply(upper, axis_turn(x[-1] * twist, 0))
+        j1 = quat_rotate(sensor, flexion_axis)
         j2 = quat_rotate(fore, _turned(pronation_prior, basis_2, x[2:4]))
         if heading_at:  # the forearm's heading error: turn it back about the vertical
             c, s = np.cos(x[heading_at]), np.sin(x[heading_at])

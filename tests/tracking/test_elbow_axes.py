@@ -148,27 +148,32 @@ def test_without_motion_the_assumed_axes_stay():
     npt.assert_array_equal(axes.pronation_axis, X_AXIS)
 
 
-def test_strapped_off_the_bone_forearm_rotation_improves():
-    """Simulated sensors tilted off their bones (about 4 deg): fitted axes make forearm
-    rotation much closer to the truth than the sensor axes do (the benchmark's
-    strap-tilt rows)."""
+def _forearm_rotation_errors(task, seed, effect, *ways):
+    """A simulated session of sensors tilted off their bones (about 4 deg) with one
+    realistic ``effect``, tracked each of the ``ways`` (keyword arguments of ``track``):
+    each result and its forearm rotation's RMS against the truth (deg)."""
     geometry = ArmGeometry(upper_arm_sensor=SensorMount(0.025, 0.045, roll=0.9),
                            forearm_sensor=SensorMount(0.025, 0.03, roll=-1.7), facing=0.6)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        session = simulate_task("rotation", geometry, fs=FS, seed=3, optical=False,
-                                realism=Realism.only("strap_tilt"))
-        fitted = track(session.imu, geometry.upper_arm_length, geometry.forearm_length)
-        assumed = track(session.imu, geometry.upper_arm_length, geometry.forearm_length,
-                        fit_axes=False)
+        session = simulate_task(task, geometry, fs=FS, seed=seed, optical=False,
+                                realism=Realism.only(effect))
+        results = [track(session.imu, geometry.upper_arm_length, geometry.forearm_length,
+                         **options) for options in ways]
     truth = session.truth.forearm_rotation.to_numpy()
+    return [(result, float(np.sqrt(np.mean((np.rad2deg(result.forearm_rotation) - truth)**2))))
+            for result in results]
 
-    def rms(result):
-        return float(np.sqrt(np.mean((np.rad2deg(result.forearm_rotation) - truth) ** 2)))
 
+def test_strapped_off_the_bone_forearm_rotation_improves():
+    """Simulated sensors tilted off their bones (about 4 deg): fitted axes make forearm
+    rotation much closer to the truth than the sensor axes do (the benchmark's
+    strap-tilt rows)."""
+    (fitted, fitted_rms), (assumed, assumed_rms) = _forearm_rotation_errors(
+        "rotation", 3, "strap_tilt", {}, {"fit_axes": False})
     assert fitted.info.alignment == "elbow axes"
     assert assumed.info.alignment == "rolls"
-    assert rms(fitted) < 0.5 * rms(assumed)
+    assert fitted_rms < 0.5 * assumed_rms
 
 
 def test_forearm_rotation_drawing_a_circle_on_soft_tissue_improves():
@@ -176,22 +181,10 @@ def test_forearm_rotation_drawing_a_circle_on_soft_tissue_improves():
     drawing a circle, where the humerus rotates with the elbow bent: the skin's lag is
     found and forearm rotation is closer to the truth than plain VQF's (the benchmark's
     circle and rectangle rows)."""
-    geometry = ArmGeometry(upper_arm_sensor=SensorMount(0.025, 0.045, roll=0.9),
-                           forearm_sensor=SensorMount(0.025, 0.03, roll=-1.7), facing=0.6)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        session = simulate_task("circle", geometry, fs=FS, seed=0, optical=False,
-                                realism=Realism.only("soft_tissue"))
-        ours = track(session.imu, geometry.upper_arm_length, geometry.forearm_length)
-        plain = track(session.imu, geometry.upper_arm_length, geometry.forearm_length,
-                      "vqf")
-    truth = session.truth.forearm_rotation.to_numpy()
-
-    def rms(result):
-        return float(np.sqrt(np.mean((np.rad2deg(result.forearm_rotation) - truth) ** 2)))
-
+    (ours, ours_rms), (_, plain_rms) = _forearm_rotation_errors(
+        "circle", 0, "soft_tissue", {}, {"method": "vqf"})
     npt.assert_allclose(ours.info.elbow_axes.skin_twist, 0.3 / 0.7, atol=0.05)
-    assert rms(ours) < 0.85 * rms(plain)  # 8.8 against 11.2 deg
+    assert ours_rms < 0.85 * plain_rms  # 8.8 against 11.2 deg
 
 
 def test_the_skin_twist_holds_where_the_arm_points_straight_up():
