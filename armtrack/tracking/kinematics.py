@@ -9,6 +9,8 @@ whole arrays (N samples) at once.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from armtrack.core.rotations import (
@@ -140,3 +142,43 @@ def isb_shoulder_angles(upper_arm_segment: np.ndarray, thorax: np.ndarray) -> np
     # scipy keeps the middle angle in [0, pi]; ISB's is -elevation: Ry(a+pi)Rx(b)Ry(c+pi)
     out[ok] = np.column_stack([wrap_angle(alpha - np.pi), beta, wrap_angle(gamma - np.pi)])
     return out
+
+
+@dataclass
+class JointAngles:
+    """The arm's joint angles over N samples, rad; NaN where the orientations are missing.
+
+    Attributes
+    ----------
+    elbow_flexion : ndarray (N,)
+        :func:`elbow_flexion`.
+    forearm_rotation : ndarray (N,)
+        :func:`forearm_rotation`.
+    shoulder : ndarray (N, 3)
+        :func:`isb_shoulder_angles`: plane of elevation, elevation, axial rotation.
+    """
+
+    elbow_flexion: np.ndarray
+    forearm_rotation: np.ndarray
+    shoulder: np.ndarray
+
+    @classmethod
+    def of(cls, upper_arm_segment: np.ndarray, forearm_segment: np.ndarray,
+           thorax: np.ndarray) -> JointAngles:
+        """The angles of ``world_from_segment`` quaternions (N, 4) of both segments, the
+        shoulder's against the ISB ``thorax`` frame (3, 3) in world axes
+        (:func:`thorax_frame`)."""
+        return cls(elbow_flexion(upper_arm_segment, forearm_segment),
+                   forearm_rotation(upper_arm_segment, forearm_segment),
+                   isb_shoulder_angles(upper_arm_segment, thorax))
+
+    @classmethod
+    def missing(cls, n: int) -> JointAngles:
+        """N samples of NaN, to be filled stretch by stretch (:meth:`put`)."""
+        return cls(np.full(n, np.nan), np.full(n, np.nan), np.full((n, 3), np.nan))
+
+    def put(self, rows: slice, part: JointAngles) -> None:
+        """Set ``rows`` to ``part``'s angles (as many samples as ``rows`` holds)."""
+        self.elbow_flexion[rows] = part.elbow_flexion
+        self.forearm_rotation[rows] = part.forearm_rotation
+        self.shoulder[rows] = part.shoulder

@@ -611,12 +611,11 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
                 yield _gap_result(slice(written, window.core.start), fs, info)
             elbow, wrist = kinematics.joint_positions(upper, fore, lengths[0], lengths[1],
                                                       shoulder_path)
+            angles = kinematics.JointAngles.of(upper, fore, thorax)
             yield whole.TrackResult(
                 time=np.arange(window.core.start, window.core.stop) / fs, wrist=wrist,
-                elbow=elbow, shoulder=shoulder_path,
-                elbow_flexion=kinematics.elbow_flexion(upper, fore),
-                forearm_rotation=kinematics.forearm_rotation(upper, fore),
-                shoulder_angles=kinematics.isb_shoulder_angles(upper, thorax),
+                elbow=elbow, shoulder=shoulder_path, elbow_flexion=angles.elbow_flexion,
+                forearm_rotation=angles.forearm_rotation, shoulder_angles=angles.shoulder,
                 upper_arm=upper, forearm=fore, interpolated=interpolated[window.core],
                 info=info)
             written = window.core.stop

@@ -35,6 +35,7 @@ back (:mod:`armtrack.core.mirror`, as Wu et al. 2005 recommend for left shoulder
 from __future__ import annotations
 
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -529,40 +530,51 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     shoulder_path = np.full((n, 3), np.nan)
     shoulder_weight = np.full(n, np.nan)
     shoulder_rest = np.zeros(n, dtype=bool)
-    calib = origin = None
+    calib = origin = thorax = None
     fits = []
-    for seg in segments:
-        part = {k: tuple(None if a is None else a[seg] for a in v) for k, v in arrays.items()}
-        first = calib is None
-        # later stretches have no static start: nothing pins their shoulder
-        shoulder_start = start if first else 0
-        quats = orientations_of(method, part, fs, timing, start if first else 1,
-                                paper_reading, orientation_worker)
-        motion = _sensor_motion(mode, part, quats, fs, shoulder_start)
-        _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1, calib,
-                                           source, quats, hinge_correction=hinge_correction,
-                                           fit_axes=fit_axes)
-        upper[seg], fore[seg], heading[seg] = u, f, h
-        if origin is None:  # the shoulder rhythm's reference: the static start
-            origin = shoulder.rhythm_origin(u, shoulder_start)
-        shoulder_path[seg], parts, fit = _shoulder_path(
-            mode, part, quats, u, f, fs, shoulder_start, (upper_arm_length, forearm_length),
-            lambda_calibration, source, motion, paper_reading, origin)
-        if fit is not None:
-            fits.append(fit)
-        if parts is not None:
-            shoulder_weight[seg], shoulder_rest[seg] = parts.weight, parts.rest
-    thorax = kinematics.thorax_frame(upper[:start])
-    angles = {"elbow_flexion": kinematics.elbow_flexion(upper, fore),
-              "forearm_rotation": kinematics.forearm_rotation(upper, fore),
-              "shoulder_angles": kinematics.isb_shoulder_angles(upper, thorax)}
+    angles = kinematics.JointAngles.missing(n)
+    # a second thread overlaps independent stages (numpy frees the GIL in its loops): the
+    # shoulder smoother's sensor inputs with the segment frames, the joint angles with the
+    # shoulder path; the same arithmetic as one after the other
+    with ThreadPoolExecutor(max_workers=1) as beside:
+        for seg in segments:
+            part = {k: tuple(None if a is None else a[seg] for a in v)
+                    for k, v in arrays.items()}
+            first = calib is None
+            # later stretches have no static start: nothing pins their shoulder
+            shoulder_start = start if first else 0
+            quats = orientations_of(method, part, fs, timing, start if first else 1,
+                                    paper_reading, orientation_worker)
+            motion = beside.submit(_sensor_motion, mode, part, quats, fs, shoulder_start)
+            _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1,
+                                               calib, source, quats,
+                                               hinge_correction=hinge_correction,
+                                               fit_axes=fit_axes)
+            motion = motion.result()
+            upper[seg], fore[seg], heading[seg] = u, f, h
+            if first:  # the first stretch holds the static start (gap_free_stretches)
+                thorax = kinematics.thorax_frame(upper[:start])
+                # the shoulder rhythm's reference: the static start
+                origin = shoulder.rhythm_origin(u, shoulder_start)
+            segment_angles = beside.submit(kinematics.JointAngles.of, u, f, thorax)
+            shoulder_path[seg], parts, fit = _shoulder_path(
+                mode, part, quats, u, f, fs, shoulder_start,
+                (upper_arm_length, forearm_length), lambda_calibration, source, motion,
+                paper_reading, origin)
+            angles.put(seg, segment_angles.result())
+            if fit is not None:
+                fits.append(fit)
+            if parts is not None:
+                shoulder_weight[seg], shoulder_rest[seg] = parts.weight, parts.rest
     elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length,
                                               shoulder_path)
     interpolated = np.zeros(n, dtype=bool)
     for report in reports.values():
         interpolated |= report.filled
     result = TrackResult(
-        time=recording.time, wrist=wrist, elbow=elbow, shoulder=shoulder_path, **angles,
+        time=recording.time, wrist=wrist, elbow=elbow, shoulder=shoulder_path,
+        elbow_flexion=angles.elbow_flexion, forearm_rotation=angles.forearm_rotation,
+        shoulder_angles=angles.shoulder,
         upper_arm=upper, forearm=fore, interpolated=interpolated,
         info=TrackInfo(method=method, shoulder=mode, upper_arm_roll=float(calib.upper_arm_roll),
                        forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,

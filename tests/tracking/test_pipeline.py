@@ -152,6 +152,40 @@ def test_short_and_long_gaps_in_tracking(sessions):
     assert np.isnan(result.wrist[300:340]).all() and np.isfinite(result.wrist[345:]).all()
 
 
+def test_angles_of_stretches_equal_the_whole_arrays(sessions):
+    """The joint angles, computed stretch by stretch beside the shoulder smoother, are the
+    kinematics of the whole segment arrays (NaN across the long gap)."""
+    import copy
+
+    rec = copy.deepcopy(sessions("reaching").imu)
+    rec.points["upper_arm"].acc[300:340] = np.nan
+    with pytest.warns(ArmtrackWarning, match="split the recording"):
+        result = track(rec, L_UA, L_FA)
+    upper, fore = result.upper_arm, result.forearm
+    thorax = kinematics.thorax_frame(upper[:result.info.start_samples])
+    npt.assert_array_equal(result.elbow_flexion, kinematics.elbow_flexion(upper, fore))
+    npt.assert_array_equal(result.forearm_rotation, kinematics.forearm_rotation(upper, fore))
+    npt.assert_allclose(result.shoulder_angles, kinematics.isb_shoulder_angles(upper, thorax),
+                        rtol=0, atol=1e-12)
+    assert np.isnan(result.elbow_flexion[300:340]).all()
+    assert np.isfinite(result.shoulder_angles[345:]).all()
+
+
+def test_joint_angles_put_by_rows(sessions):
+    result = track(sessions("reaching").imu, L_UA, L_FA)
+    thorax = kinematics.thorax_frame(result.upper_arm[:result.info.start_samples])
+    whole = kinematics.JointAngles.of(result.upper_arm, result.forearm, thorax)
+    n = len(result.time)
+    pieced = kinematics.JointAngles.missing(n)
+    for rows in (slice(0, n // 3), slice(n // 2, n)):
+        pieced.put(rows, kinematics.JointAngles.of(result.upper_arm[rows],
+                                                   result.forearm[rows], thorax))
+    npt.assert_array_equal(pieced.elbow_flexion[:n // 3], whole.elbow_flexion[:n // 3])
+    npt.assert_allclose(pieced.shoulder[n // 2:], whole.shoulder[n // 2:], rtol=0, atol=1e-12)
+    assert np.isnan(pieced.forearm_rotation[n // 3:n // 2]).all()
+    assert np.isnan(pieced.shoulder[n // 3:n // 2]).all()
+
+
 def _drop_forearm(imu):
     del imu.points["forearm"]
 
