@@ -154,6 +154,10 @@ class ValueConsistency:
         predictions = [(p, vouched) for p, vouched in predictions if p is not None]
         if not predictions:
             return True
+        # a frame across many lost packets predicts only gross errors: agreeing with it
+        # says nothing where a nearer frame predicts the field closely
+        near = [(p, vouched) for p, vouched in predictions if not p[2]]
+        predictions = [(p[:2], vouched) for p, vouched in (near or predictions)]
         if relation.floor is None:  # learning: judged against the latest
             (twin, spread), _ = predictions[0]
             frame.vouched = True
@@ -181,7 +185,9 @@ class ValueConsistency:
     @staticmethod
     def _predicted_field(frame: _Frame, earlier: _Frame, period_ticks: float):
         """The field this frame should read, turned from ``earlier``'s by the sensor's turn
-        since, and how far off that turn may be, or None when too far apart."""
+        since, how far off that turn may be, and whether ``earlier`` lies beyond
+        :data:`FIELD_GAP` periods (a prediction of gross errors only); None when too far
+        apart."""
         field_then = earlier.values.get("MagneticField")
         if field_then is None or frame.fine is None or earlier.fine is None:
             return None
@@ -190,6 +196,7 @@ class ValueConsistency:
         off_grid = abs(ticks - periods * period_ticks) > 1.0 + 1e-3 * ticks
         if not 1 <= periods <= FAR_FIELD_GAP or off_grid:
             return None
+        far = periods > FIELD_GAP
         spread = 0.0
         if periods > 1:
             # the lost packets' turn, from the rates either side: its error grows with the
@@ -201,9 +208,9 @@ class ValueConsistency:
             field_then = _turn_against(quat_from_rotvec(0.5 * (now + before) * gap), field_then)
             spread = SPREAD_FACTOR * float(np.linalg.norm(field_then)) * gap * float(
                 np.linalg.norm(now - before))
-            if periods > FIELD_GAP:  # too far to trust the turn: only a gross error shows
+            if far:  # too far to trust the turn: only a gross error shows
                 spread = max(spread, FAR_FIELD_ERROR * float(np.linalg.norm(field_then)))
-        return _turn_against(frame.values["DeltaQ"], field_then), spread
+        return _turn_against(frame.values["DeltaQ"], field_then), spread, far
 
     def _judge(self, name: str, value, twin, previous=None, previous_twin=None, *,
                spread: float = 0.0, count: bool = True) -> bool:

@@ -98,3 +98,21 @@ def test_a_field_held_between_slower_updates_keeps_every_frame(signals):
     taken, stream = _taken(frames)
     assert sorted(set(range(3000)) - set(taken)) == [2500]
     assert stream.check.values.relations["field"].off
+
+
+def test_a_field_far_off_after_lost_packets_is_refused(signals):
+    """A field a frame's nearest taken predecessor (3 periods back) predicts closely is
+    refused when off by a corrupted exponent, although the taken frame before that one, 12
+    periods back, predicts only gross errors and would let it pass (seen in the corrupted
+    replay: a component read as 3e-22 uT)."""
+    acc, gyr, mag = signals["forearm"]
+    device = VirtualMTi(acc, gyr, mag, FS, layout="minimal")
+    device._close()
+    frames = _frames(device, 3000)
+    corrupted = 1012
+    lost = [*range(1001, 1009), 1010, 1011]
+    frames[corrupted] = _with_value(device, corrupted, "MagneticField",
+                                    np.array([0.0, -mag[corrupted, 1], 0.0]))
+    taken, stream = _taken([f for k, f in enumerate(frames) if k not in lost])
+    assert sorted(set(range(3000)) - set(taken)) == sorted([*lost, corrupted])
+    assert stream.check.values.refused["field"] == 1
