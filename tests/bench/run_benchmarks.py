@@ -679,6 +679,36 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0),
 
 
 REALISM_TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
+
+
+#: the tasks of the left-one-out table (reaching with protraction, continuous shrugs, and a
+#: task whose elbow axes the default refuses)
+ABLATION_TASKS = ("reaching", "shrugging", "circle")
+
+
+def ablation(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """The realistic profile, and it with one effect left out at a time: armtrack and plain
+    VQF + kinematics on :data:`ABLATION_TASKS`, against the truth, seeds and subjects as in
+    :func:`realism_matrix` (its realistic rows on the same seeds are the first row)."""
+    from armtrack.simulate import EFFECTS, Realism
+
+    rows = []
+    for task in ABLATION_TASKS:
+        for left_out in (None, *EFFECTS):
+            realism = Realism(**{effect: effect != left_out for effect in EFFECTS})
+            for seed in range(seeds):
+                geometry = random_geometry(np.random.default_rng(1000 + seed))
+                session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
+                                 optical=False, duration=DURATION.get(task), realism=realism,
+                                 side=MATRIX_SIDES[seed % 2])
+                lengths = session.info["measured_lengths_m"]
+                for method in ("armtrack", "vqf"):
+                    result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                    lengths["forearm_length"], method)
+                    rows.append({"task": task, "left_out": left_out or "(none)",
+                                 "seed": seed, "method": method,
+                                 **_scored(result, session.truth)})
+    return pd.DataFrame(rows)
 #: the matrix's arms by seed: odd seeds are left arms (the mirror images of the right arms
 #: those seeds would give; half of the patients' affected arms are left arms)
 MATRIX_SIDES = ("right", "left")
@@ -1091,10 +1121,31 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
     return lines
 
 
+def _ablation_report(table: pd.DataFrame, args) -> list[str]:
+    metrics = ("wrist", "flexion", "rotation", "shoulder")
+    mean = table.groupby(["left_out", "task", "method"], sort=False)[list(metrics)].mean()
+    lines = ["", "## What each realistic effect costs: the realistic profile, one effect left out",
+             "", f"25 Hz, seeds 0-{args.seeds - 1} (the robustness matrix's subjects and "
+             "arms), against the truth (cm, deg; positions after one rigid alignment). Each "
+             "cell: armtrack / plain VQF. The first row is the whole realistic profile; each "
+             "other row leaves one effect of `armtrack.simulate.realism` out (the cells that "
+             "fall most below the first row's are that effect's cost).", "",
+             "| left out | " + " | ".join(f"{task} {metric}" for task in ABLATION_TASKS
+                                        for metric in metrics) + " |",
+             "|---|" + "---|" * (len(ABLATION_TASKS) * len(metrics))]
+    for left_out in table.left_out.unique():
+        cells = []
+        for task in ABLATION_TASKS:
+            ours, vqf = (mean.loc[(left_out, task, m)] for m in ("armtrack", "vqf"))
+            cells += [f"{_fmt(ours[m])} / {_fmt(vqf[m])}" for m in metrics]
+        lines.append(f"| {left_out} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
-           human=None, long=None, checked=None) -> str:
+           human=None, long=None, checked=None, ablated=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -1210,6 +1261,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "passed the 8-bit Xbus checksum (about 1 in 256 corrupted frames)."]
     if matrix is not None:
         lines += _realism_report(matrix, args)
+    if ablated is not None:
+        lines += _ablation_report(ablated, args)
     if human is not None:
         lines += ["", "## Real human motion: IMUs synthesised from optical markers", "",
                   "`armtrack simulate --from-markers` on the wheelchair-racing capture "
@@ -1546,6 +1599,7 @@ def main() -> int:
     # of 5 seeds (realistic rotation, forearm rotation, 25 Hz: 1.12 on seeds 0-4, 0.86 on
     # 5-20)
     matrix = realism_matrix(args.seeds, realistic_seeds=2 * args.seeds)
+    ablated = ablation(args.seeds)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
     t = time.perf_counter()
@@ -1560,7 +1614,7 @@ def main() -> int:
     checked = None if args.no_speed else long_validation(2 if args.quick else 6)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
-                  human, long, checked)
+                  human, long, checked, ablated)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
