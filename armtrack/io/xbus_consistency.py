@@ -156,8 +156,10 @@ class ValueConsistency:
             return True
         # a frame across many lost packets predicts only gross errors: agreeing with it
         # says nothing where a nearer frame predicts the field closely
-        near = [(p, vouched) for p, vouched in predictions if not p[2]]
-        predictions = [(p[:2], vouched) for p, vouched in (near or predictions)]
+        by_distance = {False: [], True: []}
+        for (twin, spread, far), vouched in predictions:
+            by_distance[far].append(((twin, spread), vouched))
+        predictions = by_distance[False] or by_distance[True]
         if relation.floor is None:  # learning: judged against the latest
             (twin, spread), _ = predictions[0]
             frame.vouched = True

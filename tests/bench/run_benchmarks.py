@@ -655,10 +655,7 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0),
                        else Realism.only(condition))
             count = realistic_seeds if condition == "realistic" and realistic_seeds else seeds
             for seed in range(count):
-                geometry = random_geometry(np.random.default_rng(1000 + seed))
-                session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
-                                 optical=False, duration=DURATION.get(task), realism=realism,
-                                 side=MATRIX_SIDES[seed % 2])
+                geometry, session = _matrix_session(task, fs, seed, realism)
                 lengths = session.info["measured_lengths_m"]
                 for method in ("armtrack", "vqf", "zhou2008"):
                     options = {}
@@ -681,6 +678,21 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0),
 REALISM_TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
 
 
+#: the matrix's arms by seed: odd seeds are left arms (the mirror images of the right arms
+#: those seeds would give; half of the patients' affected arms are left arms)
+MATRIX_SIDES = ("right", "left")
+
+
+def _matrix_session(task: str, fs: float, seed: int, realism):
+    """The robustness matrix's session of ``seed``: its subject (geometry and mounting
+    drawn with seed 1000 + ``seed``) and arm (:data:`MATRIX_SIDES`), no optical markers;
+    returns ``(geometry, session)``."""
+    geometry = random_geometry(np.random.default_rng(1000 + seed))
+    return geometry, _quiet(simulate_task, task, geometry, fs=fs, seed=seed, optical=False,
+                            duration=DURATION.get(task), realism=realism,
+                            side=MATRIX_SIDES[seed % 2])
+
+
 #: the tasks of the left-one-out table (reaching with protraction, continuous shrugs, and a
 #: task whose elbow axes the default refuses)
 ABLATION_TASKS = ("reaching", "shrugging", "circle")
@@ -697,10 +709,7 @@ def ablation(seeds: int, fs: float = 25.0) -> pd.DataFrame:
         for left_out in (None, *EFFECTS):
             realism = Realism(**{effect: effect != left_out for effect in EFFECTS})
             for seed in range(seeds):
-                geometry = random_geometry(np.random.default_rng(1000 + seed))
-                session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
-                                 optical=False, duration=DURATION.get(task), realism=realism,
-                                 side=MATRIX_SIDES[seed % 2])
+                _, session = _matrix_session(task, fs, seed, realism)
                 lengths = session.info["measured_lengths_m"]
                 for method in ("armtrack", "vqf"):
                     result = _quiet(track, session.imu, lengths["upper_arm_length"],
@@ -709,9 +718,7 @@ def ablation(seeds: int, fs: float = 25.0) -> pd.DataFrame:
                                  "seed": seed, "method": method,
                                  **_scored(result, session.truth)})
     return pd.DataFrame(rows)
-#: the matrix's arms by seed: odd seeds are left arms (the mirror images of the right arms
-#: those seeds would give; half of the patients' affected arms are left arms)
-MATRIX_SIDES = ("right", "left")
+
 
 #: issue 13's targets on the idealised profile (the paper x 2, cm / deg); realistic: paper x 3
 ZHOU_TARGETS_IDEAL = {("reaching", "wrist"): 1.4, ("reaching", "elbow"): 2.0,
