@@ -45,10 +45,11 @@ def _cmd_track_dataset(args) -> int:
         raise ArmtrackError(args.imu, "give either one IMU recording or --all --data DATASET")
     if not args.data:
         raise ArmtrackError(None, "--all needs --data DATASET")
-    if args.lambda_file or args.shoulder or args.upper_arm_length or args.forearm_length:
+    if (args.lambda_file or args.shoulder or args.upper_arm_length or args.forearm_length
+            or args.axes_file):
         raise ArmtrackError(None, "--all takes lengths from participants.tsv and each "
-                            "subject's λ from its lambdacal recording; --lambda, --shoulder "
-                            "and the length options apply to one recording")
+                            "subject's λ from its lambdacal recording; --lambda, --axes, "
+                            "--shoulder and the length options apply to one recording")
     outcomes = track_dataset(args.data, args.out, method=args.method, subjects=args.subject,
                              jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet,
                              cluster=getattr(args, "cluster", None))
@@ -72,9 +73,10 @@ def _cmd_track(args) -> int:
     out = _check_output(args.out, sidecar=True)
     upper, fore = tracking.segment_lengths(Path(args.imu), args.upper_arm_length,
                                            args.forearm_length)
+    axes = _axes_calibration(args)
     window = _window_of(args)
     if window:
-        return _track_in_windows(args, out, upper, fore, window)
+        return _track_in_windows(args, out, upper, fore, window, axes)
     recording = bids.read_motion(args.imu)
     lam = None
     if args.lambda_file:
@@ -90,7 +92,8 @@ def _cmd_track(args) -> int:
                             hinge_correction={"auto": None, "on": True,
                                               "off": False}[args.hinge_correction],
                             fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
-                            orientation_worker=getattr(args, "orientation_worker", None))
+                            orientation_worker=getattr(args, "orientation_worker", None),
+                            axes_calibration=axes)
     write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
     sidecar = write_track_sidecar(out, result.info.sidecar())
     if not args.quiet:
@@ -140,7 +143,17 @@ def _write_blocks(out: Path, columns: list[str], blocks) -> int:
     return rows
 
 
-def _track_in_windows(args, out: Path, upper: float, fore: float, window: float) -> int:
+def _axes_calibration(args):
+    """The ``--axes`` file's calibration (None without one)."""
+    if not args.axes_file:
+        return None
+    from armtrack.tracking.axes_calibration import AxesCalibration
+
+    return AxesCalibration.load(args.axes_file)
+
+
+def _track_in_windows(args, out: Path, upper: float, fore: float, window: float,
+                      axes=None) -> int:
     """``armtrack track`` of a long recording: windows written as they are done."""
     from armtrack.tracking import long_recordings
 
@@ -151,7 +164,7 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float)
         hinge_correction={"auto": None, "on": True, "off": False}[args.hinge_correction],
         window=None if window == "auto" else window, progress=not args.quiet,
         fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
-        orientation_worker=getattr(args, "orientation_worker", None))
+        orientation_worker=getattr(args, "orientation_worker", None), axes_calibration=axes)
     last = []
 
     def blocks():
@@ -182,6 +195,22 @@ def _cmd_calibrate_lambda(args) -> int:
 
 
 ORIENTATION_COLUMNS = ["time", "qw", "qx", "qy", "qz"]
+
+
+def _cmd_calibrate_axes(args) -> int:
+    out = Path(args.out)
+    if out.exists():
+        raise ArmtrackError(out, "exists already; not overwritten")
+    recording = bids.read_motion(args.imu)
+    calibration = tracking.calibrate_axes(recording, side=args.arm,
+                                          rate_timing=args.rate_timing,
+                                          increments=args.increments)
+    calibration.save(out)
+    flexion_sd, pronation_sd = calibration.axis_sd_deg
+    print(f"elbow axes of a {calibration.side} arm from {calibration.samples} samples: "
+          f"pronation axis to {pronation_sd:.1f} deg, flexion axis to {flexion_sd:.1f} deg "
+          f"(the recordings tracked with it refine it where they show it): {out}")
+    return 0
 
 
 def _only_imu(path, recording: bids.Recording) -> str:
@@ -284,6 +313,9 @@ def add_commands(sub) -> None:
     tr.add_argument("--arm", choices=("right", "left"),
                     help="the arm tracked (default: the recording's sidecar field TrackedArm "
                     "or participants.tsv column arm, else right with a warning)")
+    tr.add_argument("--axes", dest="axes_file", metavar="AXES.json",
+                    help="armtrack: the elbow's axes from a calibration recording of the same "
+                    "subject and arm, sensors not moved since (armtrack calibrate-axes)")
     tr.add_argument("--window", type=float, metavar="S",
                     help="track in windows writing S s of rows each, in bounded memory, with "
                     "the same result (default: the whole recording up to 75 min, windows "
@@ -301,6 +333,18 @@ def add_commands(sub) -> None:
     cal.add_argument("--degree", type=int, default=3, help="polynomial degree (default 3)")
     cal.add_argument("--out", required=True, metavar="LAMBDA.json")
     cal.set_defaults(func=_cmd_calibrate_lambda)
+
+    axes = sub.add_parser("calibrate-axes", help="fit the elbow's flexion and pronation axes "
+                          "on a calibration recording (elbow flexed, forearm rotated a few "
+                          "times), for the recordings made after it with the same straps")
+    axes.add_argument("imu", metavar="CAL_IMU_TSV")
+    axes.add_argument("--arm", choices=("right", "left"),
+                      help="as for track (default: the sidecar or participants.tsv)")
+    axes.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
+    axes.add_argument("--increments", choices=tracking.INCREMENT_SOURCES,
+                      help=INCREMENTS_HELP)
+    axes.add_argument("--out", required=True, metavar="AXES.json")
+    axes.set_defaults(func=_cmd_calibrate_axes)
 
     ori = sub.add_parser("orientation", help="orientation of one IMU (time qw qx qy qz)")
     ori.add_argument("imu", metavar="IMU_MOTION_TSV")

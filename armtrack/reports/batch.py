@@ -71,11 +71,16 @@ def _lambda(out_dir: Path, subject: str):
     return LambdaCalibration.load(path) if path.exists() else None
 
 
-def _track(dataset, subject, task, method, out_dir):
+def _track(dataset, subject, task, method, out_dir, axes_file=None):
     recording = bids.read_motion(_imu(dataset, subject, task))
     lam = _lambda(out_dir, subject) if method == "zhou2008" else None
+    axes = None
+    if axes_file:
+        from armtrack.tracking.axes_calibration import AxesCalibration
+
+        axes = AxesCalibration.load(axes_file)
     return recording, track_for_tables(recording, subject_lengths(dataset, subject), method,
-                                       lam, task)
+                                       lam, task, axes_calibration=axes)
 
 
 def step_calibrate_lambda(dataset, subject, out_dir, method: str = "zhou2008"):
@@ -132,13 +137,14 @@ class TrackStep:
                             index=pd.Index(self.result.time, name="time (s)"))
 
 
-def step_track(dataset, subject, task, method, out_dir) -> TrackStep:
-    """Track one session; writes the track TSV and a JSON summary beside it."""
+def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> TrackStep:
+    """Track one session; writes the track TSV and a JSON summary beside it.
+    ``axes_file``: an ``armtrack calibrate-axes`` file of the subject's straps (optional)."""
     from armtrack.io.tsv import write_array
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    recording, result = _track(dataset, subject, task, method, out_dir)
+    recording, result = _track(dataset, subject, task, method, out_dir, axes_file)
     target = out_dir / f"sub-{subject}_task-{task}_{method}_track.tsv"
     target.unlink(missing_ok=True)
     write_array(target, result.to_array(), tracking.TRACK_COLUMNS)

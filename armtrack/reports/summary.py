@@ -57,12 +57,14 @@ def subject_lambda(root: Path, subject: str, lengths, cache: dict):
 
 
 def track_for_tables(recording: bids.Recording, lengths: tuple[float, float], method: str,
-                     lambda_calibration=None, task: str | None = None) -> tracking.TrackResult:
+                     lambda_calibration=None, task: str | None = None, *,
+                     axes_calibration=None) -> tracking.TrackResult:
     """Track as the batch tables do: warnings silenced, and ``zhou2008`` as the paper ran it:
     the λ estimator in the tests where the shoulder moves (shrugging; any task when ``task``
     is not known), the shoulder-originated frame elsewhere, and a fixed shoulder where the
-    subject has no λ calibration."""
-    options = {}
+    subject has no λ calibration.  ``axes_calibration``: the subject's
+    :class:`~armtrack.tracking.axes_calibration.AxesCalibration`, for ``armtrack``."""
+    options = {} if axes_calibration is None else {"axes_calibration": axes_calibration}
     if method == "zhou2008":
         uses_lambda = (lambda_calibration is not None
                        and (task is None or task in zhou2008.SHOULDER_ESTIMATOR_TASKS))

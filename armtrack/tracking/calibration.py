@@ -287,7 +287,8 @@ def calibrate_rolls(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, st
 
 
 def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarray,
-                        forearm_sensor: np.ndarray, start: int, fs: float) -> ArmCalibration:
+                        forearm_sensor: np.ndarray, start: int, fs: float,
+                        prior: elbow_axes.ElbowAxes | None = None) -> ArmCalibration:
     """The calibration with both segment frames set by the elbow's fitted axes, where the
     fit is plausible (:func:`~armtrack.tracking.elbow_axes.checked_elbow_axes`; the rolls
     alone otherwise, with the rejected fit kept in ``axes``).
@@ -304,16 +305,23 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
         Samples in the static start window.
     fs : float
         Hz.
+    prior : ElbowAxes, optional
+        An axes calibration of the same mounting (:mod:`armtrack.tracking.axes_calibration`):
+        the axes are then :func:`~armtrack.tracking.elbow_axes.calibrated_elbow_axes`, always
+        used.
     """
     x_axis = np.array([1.0, 0.0, 0.0])
     flexion_prior = quat_rotate(roll_quaternion(-calibration.upper_arm_roll),
                                 np.array([0.0, 0.0, 1.0]))
     reference = upper_arm_sensor[:max(1, start)].mean(axis=0)
     reference /= np.linalg.norm(reference)
-    axes = elbow_axes.checked_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior,
-                                         x_axis, fs,
-                                         upper_arm_twist=upper_arm_twist(upper_arm_sensor,
-                                                                         reference))
+    twist = upper_arm_twist(upper_arm_sensor, reference)
+    if prior is not None:
+        axes = elbow_axes.calibrated_elbow_axes(upper_arm_sensor, forearm_sensor, prior, fs,
+                                                upper_arm_twist=twist)
+    else:
+        axes = elbow_axes.checked_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior,
+                                             x_axis, fs, upper_arm_twist=twist)
     calibration = replace(calibration, upper_arm_skin_twist=axes.skin_twist,
                           twist_reference=reference if axes.skin_twist else None)
     if not axes.plausible:

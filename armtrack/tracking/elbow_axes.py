@@ -34,6 +34,13 @@ directions: held, a wrong axis passes for a lag), but which axes are used is dec
 without it (decided with it, the axes were taken on circles at 100 Hz and made flexion
 worse than VQF's).
 
+Where the forearm hardly rotates (reaching, drawing) the fit leaves the pronation axis at
+its prior within the flexion plane, which is where a strap's tilt shifts flexion
+by a constant.  An axes calibration (:mod:`armtrack.tracking.axes_calibration`: a recording
+with the forearm rotated, of the same straps) then gives the prior, with its covariance:
+:func:`calibrated_elbow_axes` (realistic profile, 25 Hz, 10 seeds: flexion 1.8 deg against
+3.0 deg on reaching; ``reports/benchmarks.md``).
+
 What stays unobservable: the upper arm's long axis within the flexion plane (a constant
 flexion offset; it is taken from the sensor's x axis, made perpendicular to ``j1``) and the
 zero of forearm rotation (the start pose's, as before).
@@ -52,6 +59,8 @@ from armtrack.core.rotations import axis_turn, quat_conjugate, quat_multiply, qu
 PRIOR_SPREAD = 0.05
 #: rad, S.D. of one sample of the constraint (orientation errors of about a degree)
 CONSTRAINT_NOISE = 0.02
+#: rad, least S.D. of an axis given by a calibration (keeps its prior well conditioned)
+PRIOR_FLOOR = np.deg2rad(0.1)
 #: s, over which the constraint's errors are correlated
 CORRELATION_TIME = 0.5
 #: samples the fit uses at most (evenly spaced)
@@ -109,6 +118,9 @@ class ElbowAxes:
     halves_disagree : float
         rad, the larger angle between the axes fitted on each half of the samples (NaN
         until :func:`checked_elbow_axes` measures it).
+    halves_apart : float
+        The same in standard deviations of the halves' fits (:func:`halves_apart`; NaN
+        until :func:`checked_elbow_axes` measures it).
     plausible : bool
         The fit stays within :data:`PLAUSIBLE_SPREADS` prior S.D.s and its halves agree
         (:func:`checked_elbow_axes`); only then are the axes used.
@@ -118,6 +130,17 @@ class ElbowAxes:
         was not fitted or not determined.
     skin_twist_sd : float
         Its standard error (NaN where it was not fitted).
+    flexion_axis_sd, pronation_axis_sd : float
+        rad, the fit's standard error of each axis in its least determined direction (the
+        Gauss-Newton covariance, prior included: at most ``prior_spread`` where the motion
+        says nothing); NaN where nothing was fitted.
+    flexion_axis_covariance, pronation_axis_covariance : ndarray (3, 3) or None
+        rad^2, each axis's covariance in its sensor's frame (rank 2); None where nothing
+        was fitted.
+    origin : str
+        ``fitted`` (this recording alone), ``calibration`` (an axes calibration's axes, only
+        the heading fitted) or ``calibration and recording`` (this recording's fit, the
+        calibration its prior): :func:`calibrated_elbow_axes`.
     """
 
     flexion_axis: np.ndarray
@@ -129,9 +152,15 @@ class ElbowAxes:
     heading: float = 0.0
     prior_residual: float = float("nan")
     halves_disagree: float = float("nan")
+    halves_apart: float = float("nan")
     plausible: bool = False
     skin_twist: float = 0.0
     skin_twist_sd: float = float("nan")
+    flexion_axis_sd: float = float("nan")
+    pronation_axis_sd: float = float("nan")
+    flexion_axis_covariance: np.ndarray | None = None
+    pronation_axis_covariance: np.ndarray | None = None
+    origin: str = "fitted"
 
 
 def _tangent_basis(axis: np.ndarray) -> np.ndarray:
@@ -159,7 +188,8 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
                    max_samples: int = MAX_SAMPLES,
                    heading_spread: float | None = None,
                    upper_arm_twist: np.ndarray | None = None,
-                   skin_twist_spread: float = SKIN_TWIST_SPREAD) -> ElbowAxes:
+                   skin_twist_spread: float = SKIN_TWIST_SPREAD,
+                   prior_covariances: tuple | None = None) -> ElbowAxes:
     """Fit the flexion and pronation axes to the elbow's two-degree-of-freedom constraint.
 
     Parameters
@@ -184,6 +214,10 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
         rad, the upper-arm sensor's axial twist since the start
         (:func:`~armtrack.core.rotations.axial_twist` of its x axis); when given, the
         fraction of it the skin misses is fitted too (prior S.D. ``skin_twist_spread``).
+    prior_covariances : (ndarray (3, 3), ndarray (3, 3)), optional
+        rad^2, the flexion and the pronation prior's covariances in their sensors' frames
+        (an axes calibration's, :func:`calibrated_elbow_axes`), in place of the isotropic
+        ``prior_spread``.
 
     Returns
     -------
@@ -222,30 +256,65 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
                                   j2[:, 2]])
         return np.einsum("ij,ij->i", j1, j2)
 
+    # the axes' prior: isotropic about the assumed axes, or (an axes calibration of the
+    # same mounting) the calibration's own covariance, in this fit's tangent bases
+    whitening = None
+    if prior_covariances is not None:
+        whitening = np.diag(1.0 / spreads)
+        for block, basis, cov in ((slice(0, 2), basis_1, prior_covariances[0]),
+                                  (slice(2, 4), basis_2, prior_covariances[1])):
+            tangent = basis @ np.asarray(cov, dtype=float) @ basis.T + PRIOR_FLOOR**2 * np.eye(2)
+            whitening[block, block] = np.linalg.inv(np.linalg.cholesky(tangent))
+
     def residuals(x):
-        return np.concatenate([scale * constraint(x), x / spreads])
+        prior = x / spreads if whitening is None else whitening @ x
+        return np.concatenate([scale * constraint(x), prior])
 
     solution = least_squares(residuals, np.zeros(len(spreads)), method="lm")
     x = solution.x
     j1 = _turned(flexion_prior, basis_1, x[:2])
     j2 = _turned(pronation_prior, basis_2, x[2:4])
+    covariance = _covariance(solution.jac)
     axes = ElbowAxes(j1, j2, float(np.linalg.norm(x[:2])), float(np.linalg.norm(x[2:4])),
                      float(np.sqrt(np.mean(constraint(x) ** 2))), len(rows),
-                     float(x[heading_at]) if heading_at else 0.0)
+                     float(x[heading_at]) if heading_at else 0.0,
+                     flexion_axis_sd=_largest_sd(covariance, slice(0, 2)),
+                     pronation_axis_sd=_largest_sd(covariance, slice(2, 4)),
+                     flexion_axis_covariance=_axis_covariance(covariance, slice(0, 2), basis_1),
+                     pronation_axis_covariance=_axis_covariance(covariance, slice(2, 4),
+                                                                basis_2))
     if twist is None:
         return axes
+    index = len(x) - 1
     return replace(axes, skin_twist=float(x[-1]),
-                   skin_twist_sd=_standard_error(solution.jac, len(x) - 1))
+                   skin_twist_sd=float(np.sqrt(max(covariance[index, index], 0.0)))
+                   if covariance is not None else float("inf"))
 
 
-def _standard_error(jacobian: np.ndarray, index: int) -> float:
-    """The standard error of parameter ``index`` of a least-squares fit whose residuals are
-    already in units of their S.D. (its Gauss-Newton covariance ``(J^T J)^-1``)."""
+def _covariance(jacobian: np.ndarray) -> np.ndarray | None:
+    """The Gauss-Newton covariance ``(J^T J)^-1`` of a least-squares fit whose residuals
+    are already in units of their S.D. (None where it is singular)."""
     try:
-        covariance = np.linalg.inv(jacobian.T @ jacobian)
+        return np.linalg.inv(jacobian.T @ jacobian)
     except np.linalg.LinAlgError:
+        return None
+
+
+def _axis_covariance(covariance: np.ndarray | None, block: slice,
+                     basis: np.ndarray) -> np.ndarray | None:
+    """rad^2, (3, 3): an axis's covariance in its sensor's frame, from that of its two
+    tangent angles (rank 2: nothing along the axis itself)."""
+    if covariance is None:
+        return None
+    return basis.T @ covariance[block, block] @ basis
+
+
+def _largest_sd(covariance: np.ndarray | None, block: slice) -> float:
+    """rad, the standard error of a pair of tangent angles in their least determined
+    direction (the larger eigenvalue of their covariance block)."""
+    if covariance is None:
         return float("inf")
-    return float(np.sqrt(max(covariance[index, index], 0.0)))
+    return float(np.sqrt(max(np.linalg.eigvalsh(covariance[block, block])[-1], 0.0)))
 
 
 def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
@@ -272,6 +341,7 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
                    _angle(first.pronation_axis, second.pronation_axis))
     held = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
                           prior_spread=1e-9, heading_spread=heading_spread)
+    apart = halves_apart(first, second)
     limit = PLAUSIBLE_SPREADS * prior_spread
     plausible = bool(np.isfinite(axes.residual) and axes.flexion_change <= limit
                      and axes.pronation_change <= limit
@@ -279,7 +349,7 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
                      and disagree <= HALVES_AGREEMENT
                      and axes.residual <= RESIDUAL_GAIN * held.residual)
     axes = replace(axes, prior_residual=held.residual, halves_disagree=disagree,
-                   plausible=plausible)
+                   halves_apart=apart, plausible=plausible)
     if upper_arm_twist is None:
         return axes
     # with the axes free about their assumed directions: held, a wrong axis would pass for
@@ -289,6 +359,125 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     shown = lag.skin_twist_sd <= SKIN_TWIST_MAX_SD and lag.skin_twist >= SKIN_TWIST_MIN
     return replace(axes, skin_twist=lag.skin_twist if shown else 0.0,
                    skin_twist_sd=lag.skin_twist_sd)
+
+
+def fit_holds(axes: ElbowAxes, *, prior_spread: float = PRIOR_SPREAD,
+              heading_spread: float = HEADING_SPREAD) -> bool:
+    """Whether a fit of :func:`checked_elbow_axes` may serve as an axes calibration: its
+    checks, but with the halves compared in their standard deviations
+    (:attr:`ElbowAxes.halves_apart`) instead of degrees, and without the residual's gain,
+    since a calibration hands on its covariance too: a forearm rotation test shows the
+    forearm's axis, and the flexion axis in one direction only (there its halves may differ
+    by 4 deg, both uncertain by 3), and where the straps sit on the bones the fit explains
+    no more than the sensor axes do, and confirms them.
+    """
+    limit = PLAUSIBLE_SPREADS * prior_spread
+    return bool(np.isfinite(axes.residual) and axes.flexion_change <= limit
+                and axes.pronation_change <= limit
+                and abs(axes.heading) <= PLAUSIBLE_SPREADS * heading_spread
+                and axes.halves_apart <= PLAUSIBLE_SPREADS)
+
+
+def calibrated_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
+                          prior: ElbowAxes, fs: float, *,
+                          heading_spread: float = HEADING_SPREAD,
+                          upper_arm_twist: np.ndarray | None = None) -> ElbowAxes:
+    """The elbow's axes of a recording made with the mounting of an axes calibration.
+
+    A calibration recording (the forearm rotated, the elbow flexed: ``armtrack
+    calibrate-axes``) shows the forearm's long axis, which a recording with little pronation
+    cannot (reaching, drawing: the fit leaves it at its prior in one direction).  Here the
+    recording's own fit takes the calibration's axes as its prior, with the calibration's
+    covariance (so the recording refines only the directions it shows, the flexion axis
+    mostly); it is used where it is plausible against that prior: within
+    :data:`PLAUSIBLE_SPREADS` standard deviations (Mahalanobis, each axis), heading within
+    as many of its spread, both halves agreeing within :data:`HALVES_AGREEMENT`.  Otherwise
+    the calibration's axes are held and only the forearm's heading error (the recording's
+    own) is fitted: on a humerus rotating with the elbow bent (circles), the skin's lag
+    passes for other axes.  Where the skin's lag is shown (as :func:`checked_elbow_axes`
+    finds it), the heading is the one fitted with it: without it, the lag passes for a
+    heading error too (circles: 2-5 deg against under 1), which turns the forearm off the
+    upper arm and shifts flexion by 1-2 deg.
+
+    Parameters
+    ----------
+    upper_arm_sensor, forearm_sensor : ndarray (N, 4)
+        ``world_from_sensor`` quaternions on a shared heading.
+    prior : ElbowAxes
+        The calibration's axes and their covariances (sensor frames).
+    fs : float
+        Hz.
+    heading_spread : float
+        rad, S.D. of the forearm's constant heading error.
+    upper_arm_twist : ndarray (N,), optional
+        rad, the upper-arm sensor's axial twist since the start: the skin's missed twist is
+        then fitted as :func:`checked_elbow_axes` does.
+
+    Returns
+    -------
+    ElbowAxes
+        ``plausible`` True (the axes are used), ``origin`` saying which.
+    """
+    covariances = (prior.flexion_axis_covariance, prior.pronation_axis_covariance)
+    options = {"heading_spread": heading_spread, "prior_covariances": covariances}
+    j1, j2 = prior.flexion_axis, prior.pronation_axis
+    axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, j1, j2, fs, **options)
+    half = len(upper_arm_sensor) // 2
+    first, second = (fit_elbow_axes(upper_arm_sensor[rows], forearm_sensor[rows], j1, j2, fs,
+                                    **options)
+                     for rows in (slice(0, half), slice(half, None)))
+    disagree = max(_angle(first.flexion_axis, second.flexion_axis),
+                   _angle(first.pronation_axis, second.pronation_axis))
+    held = fit_elbow_axes(upper_arm_sensor, forearm_sensor, j1, j2, fs, prior_spread=1e-9,
+                          heading_spread=heading_spread)
+    within = all(_mahalanobis(fitted, assumed, covariance) <= PLAUSIBLE_SPREADS
+                 for fitted, assumed, covariance in ((axes.flexion_axis, j1, covariances[0]),
+                                                     (axes.pronation_axis, j2,
+                                                      covariances[1])))
+    refined = bool(np.isfinite(axes.residual) and within and disagree <= HALVES_AGREEMENT
+                   and abs(axes.heading) <= PLAUSIBLE_SPREADS * heading_spread)
+    chosen = replace(axes, origin="calibration and recording") if refined else replace(
+        held, origin="calibration", flexion_axis_covariance=covariances[0],
+        pronation_axis_covariance=covariances[1])
+    chosen = replace(chosen, prior_residual=held.residual, halves_disagree=disagree,
+                     plausible=True)
+    if upper_arm_twist is None:
+        return chosen
+    # the lag with the axes as used: refined, about the calibration; held, at it
+    lag = fit_elbow_axes(upper_arm_sensor, forearm_sensor, j1, j2, fs,
+                         **(options if refined else {"heading_spread": heading_spread,
+                                                     "prior_spread": 1e-9}),
+                         upper_arm_twist=upper_arm_twist)
+    shown = lag.skin_twist_sd <= SKIN_TWIST_MAX_SD and lag.skin_twist >= SKIN_TWIST_MIN
+    if not shown:
+        return replace(chosen, skin_twist=0.0, skin_twist_sd=lag.skin_twist_sd)
+    # where the skin lags, the fit without the lag takes it for a heading error (circles:
+    # 2-5 deg, against under 1 with it), which turns the forearm off the upper arm
+    return replace(chosen, heading=lag.heading, skin_twist=lag.skin_twist,
+                   skin_twist_sd=lag.skin_twist_sd)
+
+
+def halves_apart(first: ElbowAxes, second: ElbowAxes) -> float:
+    """How many standard deviations apart two fits' axes are (the larger of the two axes;
+    their covariances summed): halves that disagree only where neither is determined are
+    not apart."""
+    distances = []
+    for axis in ("flexion_axis", "pronation_axis"):
+        a, b = getattr(first, axis), getattr(second, axis)
+        ca, cb = (getattr(f, f"{axis}_covariance") for f in (first, second))
+        if ca is None or cb is None:
+            return float("inf")
+        distances.append(_mahalanobis(b, a, ca + cb))
+    return max(distances)
+
+
+def _mahalanobis(fitted: np.ndarray, assumed: np.ndarray, covariance: np.ndarray) -> float:
+    """How many standard deviations (of the rank-2 ``covariance``, rad^2) the unit axis
+    ``fitted`` lies from ``assumed``."""
+    basis = _tangent_basis(assumed)
+    step = basis @ (fitted - assumed)
+    spread = basis @ covariance @ basis.T + PRIOR_FLOOR**2 * np.eye(2)
+    return float(np.sqrt(step @ np.linalg.solve(spread, step)))
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -10,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from armtrack.core.errors import ArmtrackError
+from armtrack.io import json_files
 
 LAMBDA_FORMAT = "armtrack-lambda/2"
 #: formats whose λ came from another reading of the paper (double integrals from the start)
@@ -61,22 +61,11 @@ class LambdaCalibration:
     format: str = LAMBDA_FORMAT
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        if path.exists():
-            raise ArmtrackError(path, "exists already; not overwritten")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(asdict(self), indent=2) + "\n")
-        return path
+        return json_files.save_new(path, asdict(self))
 
     @classmethod
     def load(cls, path: str | Path) -> LambdaCalibration:
-        path = Path(path)
-        if not path.exists():
-            raise ArmtrackError(path, "λ calibration file not found")
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise ArmtrackError(path, f"invalid JSON ({exc.msg})") from None
+        data = json_files.load(path, "λ calibration")
         if isinstance(data, dict) and data.get("format") in OLD_FORMATS:
             raise ArmtrackError(path, f"λ calibration of an older armtrack ({data['format']}, "
                                 "double integrals from the start); run calibrate-lambda again")

@@ -327,8 +327,8 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
                   increments: str | None = None, hinge_correction: bool | None = None,
                   window: float | None = None, margin: float | None = None,
                   progress: bool = False, directory=None,
-                  fit_axes: bool = True, side: str | None = None, orientation_worker=None
-                  ) -> Iterator[whole.TrackResult]:
+                  fit_axes: bool = True, side: str | None = None, orientation_worker=None,
+                  axes_calibration=None) -> Iterator[whole.TrackResult]:
     """Track a long recording window by window, in bounded memory.
 
     Parameters
@@ -337,7 +337,7 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
         The recording's consecutive chunks (:func:`armtrack.io.bids.iter_motion`); the first
         holds the static start.
     upper_arm_length, forearm_length, method, shoulder_mode, rate_timing, increments, \
-hinge_correction, fit_axes, side
+hinge_correction, fit_axes, side, axes_calibration
         As :func:`armtrack.tracking.pipeline.track` (methods :data:`METHODS`, shoulder
         ``estimate`` or ``fixed``; the side named by the first chunk when not given).
     window : float, optional
@@ -364,19 +364,23 @@ hinge_correction, fit_axes, side
     first = next(chunks, None)
     arm = "right" if first is None else arm_side.side_of(first, side)
     chunks = itertools.chain([] if first is None else [first], chunks)
+    axes_prior = whole.axes_prior_of(axes_calibration, method, fit_axes,
+                                     None if first is None else first.subject, arm,
+                                     str(getattr(first, "path", None) or "recording"))
     if arm == "left":  # tracked as its mirror image, a right arm (pipeline.track)
         chunks = (arm_side.mirror_recording(chunk) for chunk in chunks)
     for result in _track_right_arm(chunks, upper_arm_length, forearm_length, method,
                                    shoulder_mode, rate_timing, increments, hinge_correction,
                                    window, margin, progress, directory, fit_axes,
-                                   orientation_worker):
+                                   orientation_worker, axes_prior):
         result = replace(result, info=replace(result.info, side=arm))
         yield result.mirrored() if arm == "left" else result
 
 
 def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_mode,
                      rate_timing, increments, hinge_correction, window, margin, progress,
-                     directory, fit_axes, worker=None) -> Iterator[whole.TrackResult]:
+                     directory, fit_axes, worker=None, axes_prior=None
+                     ) -> Iterator[whole.TrackResult]:
     """:func:`track_windows` of a right arm's chunks."""
     mode = shoulder_mode or whole.DEFAULT_SHOULDER.get(method, "estimate")
     _check_options("recording", method, mode)
@@ -408,7 +412,7 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
             lean = flexion_lean(quats, stretches[0])
             yield from _track_pass(stored, windows, quats, lean, method, mode,
                                    (upper_arm_length, forearm_length), start,
-                                   hinge_correction, bar, directory, fit_axes)
+                                   hinge_correction, bar, directory, fit_axes, axes_prior)
     finally:
         stored.store.close()
         for store in (quats or {}).values():
@@ -421,7 +425,8 @@ def _stretch_end(windows, stretch: int) -> int:
 
 
 def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, start,
-                  hinge_correction, segments, equations, bar, fit_axes=True, targets=None):
+                  hinge_correction, segments, equations, bar, fit_axes=True, targets=None,
+                  axes_prior=None):
     """Pass 2: per window, the segment orientations (heading-corrected) and the shoulder
     smoother's inputs and normal equations for the window's rows; returns the calibration,
     the thorax frame and the equations' blocks per stretch."""
@@ -442,10 +447,10 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
                                     _stretch_end(windows, windows[0].stretch)))
             calib = whole.first_calibration(
                 method, {name: store.read(span) for name, store in quat_stores.items()}, fs,
-                start, source, fit_axes=fit_axes, lean=lean)
+                start, source, fit_axes=fit_axes, lean=lean, axes_prior=axes_prior)
         upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
         heading = np.zeros(len(upper))
-        if hinge_correction and method == "armtrack" and calib.roll_source == "flexion":
+        if hinge_correction and method == "armtrack" and whole.hinge_axis_known(calib):
             fore, heading = calibration.hinge_heading_correction(upper, fore, fs)
         if thorax is None:
             thorax = kinematics.thorax_frame(upper[:start])
@@ -564,7 +569,7 @@ def _hold_if_unexplained(blocks, energy, path, targets, fs, settings) -> float:
 
 
 def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start,
-                hinge_correction, bar, directory=None, fit_axes=True):
+                hinge_correction, bar, directory=None, fit_axes=True, axes_prior=None):
     """Passes 2-4 (module docstring): yields each window's rows, and NaN rows for long
     gaps."""
     fs = stored.fs
@@ -581,7 +586,7 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
             targets = RowStore(4, directory)
         calib, thorax, shoulder_equations = _segment_pass(
             stored, windows, quat_stores, lean, method, mode, lengths, start,
-            hinge_correction, segments, equations, bar, fit_axes, targets)
+            hinge_correction, segments, equations, bar, fit_axes, targets, axes_prior)
         # the samples and orientations are done with: free their disk
         stored.store.close()
         for store in quat_stores.values():

@@ -53,10 +53,14 @@ from armtrack.tracking import (
     shoulder,
     zhou2008,
 )
+from armtrack.tracking.axes_calibration import AxesCalibration
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.lambda_calibration import LambdaCalibration
 
 METHODS = ("armtrack", "vqf", "zhou2008")
+#: what set the segment frames (TrackInfo.alignment), by the elbow axes' origin
+ALIGNMENTS = {"fitted": "elbow axes", "calibration": "elbow axes of the calibration",
+              "calibration and recording": "elbow axes, calibration refined"}
 DEFAULT_METHOD = "armtrack"
 SENSORS = ("upper_arm", "forearm")
 POSITION_COLUMNS = [f"{j}_{a}" for j in ("wrist", "elbow", "shoulder") for a in "xyz"]
@@ -126,9 +130,12 @@ class TrackInfo:
 
     @property
     def alignment(self) -> str:
-        """What set the segment frames: ``elbow axes`` (fitted) or ``rolls``."""
-        return "elbow axes" if self.elbow_axes is not None and self.elbow_axes.plausible \
-            else "rolls"
+        """What set the segment frames: ``elbow axes`` (fitted to this recording), ``elbow
+        axes of the calibration`` (an axes calibration's, held), ``elbow axes, calibration
+        refined`` (fitted here with the calibration's as prior) or ``rolls``."""
+        if self.elbow_axes is None or not self.elbow_axes.plausible:
+            return "rolls"
+        return ALIGNMENTS[self.elbow_axes.origin]
 
     @property
     def upper_arm_skin_twist(self) -> float:
@@ -358,33 +365,58 @@ def orientations_of(method: str, arrays: dict, fs: float, rate_timing: str = "in
 
 
 def first_calibration(method: str, quats: dict, fs: float, start: int, source: str, *,
-                      fit_axes: bool = True, lean: calibration.FlexionLean | None = None
+                      fit_axes: bool = True, lean: calibration.FlexionLean | None = None,
+                      axes_prior: elbow_axes.ElbowAxes | None = None
                       ) -> calibration.ArmCalibration:
     """The calibration from the first gap-free stretch's sensor quaternions (N, 4) each:
     the rolls, and for ``armtrack`` (``fit_axes``) the elbow's fitted axes over its first
-    :data:`~armtrack.tracking.elbow_axes.FIT_DURATION` s."""
+    :data:`~armtrack.tracking.elbow_axes.FIT_DURATION` s (from ``axes_prior``, an axes
+    calibration's, where given: then even where the elbow hardly flexes)."""
     calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
                                         functional=method != "zhou2008", source=source,
                                         lean=lean)
-    if fit_axes and method == "armtrack" and calib.roll_source == "flexion":
+    if fit_axes and method == "armtrack" and (calib.roll_source == "flexion"
+                                              or axes_prior is not None):
         rows = slice(0, int(round(elbow_axes.FIT_DURATION * fs)))
         calib = calibration.align_to_elbow_axes(calib, quats["upper_arm"][rows],
-                                                quats["forearm"][rows], start, fs)
+                                                quats["forearm"][rows], start, fs,
+                                                prior=axes_prior)
     return calib
+
+
+def axes_prior_of(axes_calibration: AxesCalibration | None, method: str, fit_axes: bool,
+                  subject: str | None, side: str, source: str) -> elbow_axes.ElbowAxes | None:
+    """The prior of the elbow's axes an axes calibration gives a recording (None without
+    one), refusing (ArmtrackError naming ``source``) one that does not apply."""
+    if axes_calibration is None:
+        return None
+    if method != "armtrack" or not fit_axes:
+        raise ArmtrackError(source, "an axes calibration sets the segment frames of the "
+                            "armtrack method (not with --method "
+                            f"{method}{'' if fit_axes else ' or --segment-frames rolls'})")
+    axes_calibration.check_applies(subject, side, source)
+    return axes_calibration.prior()
+
+
+def hinge_axis_known(calib: calibration.ArmCalibration) -> bool:
+    """Whether the flexion axis is known, so that the hinge constraint says something of
+    the forearm's heading: found by flexion (the rolls) or set by the elbow's axes."""
+    return calib.roll_source == "flexion" or calib.upper_arm_alignment is not None
 
 
 def _track_segment(method, arrays, fs, start, calib, source, quats=None,
                    rate_timing: str = "interval", reading=None, hinge_correction=False,
-                   fit_axes=True):
+                   fit_axes=True, axes_prior=None):
     """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
     if quats is None:
         quats = orientations_of(method, arrays, fs, rate_timing, start, reading)
     if calib is None:
-        calib = first_calibration(method, quats, fs, start, source, fit_axes=fit_axes)
+        calib = first_calibration(method, quats, fs, start, source, fit_axes=fit_axes,
+                                  axes_prior=axes_prior)
     upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
     heading = np.zeros(len(upper))
     # the hinge axis must be known for its constraint to say anything about heading
-    if hinge_correction and method == "armtrack" and calib.roll_source == "flexion":
+    if hinge_correction and method == "armtrack" and hinge_axis_known(calib):
         fore, heading = calibration.hinge_heading_correction(upper, fore, fs)
     return quats, upper, fore, heading, calib
 
@@ -430,7 +462,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
           paper_reading: zhou2008.PaperReading | None = None,
           increments: str | None = None, hinge_correction: bool | None = None,
           fit_axes: bool = True, side: str | None = None,
-          orientation_worker=None) -> TrackResult:
+          orientation_worker=None,
+          axes_calibration: AxesCalibration | None = None) -> TrackResult:
     """Track the arm through a two-IMU recording.
 
     Parameters
@@ -477,6 +510,10 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     orientation_worker : OrientationWorker, optional
         A second process for VQF (:mod:`armtrack.tracking.orientation_worker`): the same
         result, sooner on two cores.  The caller starts and closes it.
+    axes_calibration : AxesCalibration, optional
+        ``armtrack`` only: the elbow's axes from a calibration recording of the same subject,
+        arm and mounting (:func:`calibrate_axes`), the prior of this recording's own fit
+        (:func:`~armtrack.tracking.elbow_axes.calibrated_elbow_axes`).
 
     Returns
     -------
@@ -488,6 +525,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     source = str(recording.path or "recording")
     if method not in METHODS:
         raise ArmtrackError(None, f"unknown method {method!r} (known: {', '.join(METHODS)})")
+    axes_prior = axes_prior_of(axes_calibration, method, fit_axes, recording.subject, arm,
+                               source)
     check_lengths(source, upper_arm_length, forearm_length)
     fs = recording.sampling_frequency
     mode = shoulder_mode or DEFAULT_SHOULDER[method]
@@ -549,7 +588,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
             _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1,
                                                calib, source, quats,
                                                hinge_correction=hinge_correction,
-                                               fit_axes=fit_axes)
+                                               fit_axes=fit_axes, axes_prior=axes_prior)
             motion = motion.result()
             upper[seg], fore[seg], heading[seg] = u, f, h
             if first:  # the first stretch holds the static start (gap_free_stretches)
@@ -586,6 +625,68 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        side=arm),
     )
     return result.mirrored() if arm == "left" else result
+
+
+def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
+                   rate_timing: str | None = None,
+                   increments: str | None = None) -> AxesCalibration:
+    """The elbow's axes of a calibration recording (the forearm rotated, the elbow
+    flexed), for the recordings made after it with the same mounting
+    (:mod:`armtrack.tracking.axes_calibration`).
+
+    The axes are fitted as :func:`track` fits them (``armtrack``, the first gap-free
+    stretch's first :data:`~armtrack.tracking.elbow_axes.FIT_DURATION` s).  Refused
+    (ArmtrackError naming the recording) where the elbow never flexes, where the fit fails
+    its checks, or where the forearm's long axis stays undetermined (standard error above
+    :data:`~armtrack.tracking.axes_calibration.PRONATION_AXIS_SD_MAX`: the forearm hardly
+    rotates).
+
+    Parameters
+    ----------
+    recording : bids.Recording
+        ``upper_arm`` and ``forearm`` sensors, starting with the static pose.
+    side, rate_timing, increments : str, optional
+        As :func:`track` takes them.
+    """
+    from armtrack.tracking.axes_calibration import PRONATION_AXIS_SD_MAX
+
+    arm = arm_side.side_of(recording, side)
+    if arm == "left":
+        recording = arm_side.mirror_recording(recording)
+    source = str(recording.path or "recording")
+    fs = recording.sampling_frequency
+    feed = increments_of(recording, increments)
+    timing = rate_timing_of(recording, rate_timing, feed)
+    arrays, reports = {}, {}
+    for name, point in check_imu(recording).items():
+        acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source, feed)
+        arrays[name] = (acc, gyr, mag)
+    start = int(round(calibration.START_DURATION * fs))
+    first = gap_free_stretches(list(reports.values()), recording.n_samples, fs, source,
+                               start=start)[0]
+    part = {k: tuple(None if a is None else a[first] for a in v) for k, v in arrays.items()}
+    quats = orientations_of("armtrack", part, fs, timing, start)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ArmtrackWarning)  # said below, in its own words
+        calib = first_calibration("armtrack", quats, fs, start, source)
+    axes = calib.axes
+    if axes is None:
+        raise ArmtrackError(source, "the elbow never flexes by "
+                            f"{np.rad2deg(calibration.MIN_FLEXION_FOR_ROLL):.0f} deg: no axes "
+                            "calibration (flex the elbow and rotate the forearm)")
+    if not elbow_axes.fit_holds(axes):
+        raise ArmtrackError(source, "the elbow's axes fitted here fail their checks "
+                            f"(moved {np.rad2deg(axes.flexion_change):.1f} and "
+                            f"{np.rad2deg(axes.pronation_change):.1f} deg, halves "
+                            f"{axes.halves_apart:.1f} S.D. apart, heading "
+                            f"{np.rad2deg(axes.heading):.1f} deg): no axes calibration")
+    if not axes.pronation_axis_sd <= PRONATION_AXIS_SD_MAX:
+        raise ArmtrackError(source, "the forearm hardly rotates here: its long axis is known "
+                            f"to {np.rad2deg(axes.pronation_axis_sd):.1f} deg only (at most "
+                            f"{np.rad2deg(PRONATION_AXIS_SD_MAX):.1f}); no axes calibration "
+                            "(rotate the forearm a few times, elbow flexed)")
+    return AxesCalibration.of(axes, side=arm, subject=recording.subject, source=source,
+                              sampling_frequency=fs)
 
 
 def segment_lengths(motion_tsv: Path, upper_arm_length: float | None,

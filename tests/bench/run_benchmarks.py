@@ -593,14 +593,18 @@ def human_motion(seeds: int) -> pd.DataFrame | None:
 def optical_scores(seeds: int) -> pd.DataFrame:
     """The paper's scoring: the optical tests (reaching, shrugging, rotation) validated
     against the simulated optical markers (sync, rigid alignment, joint centres from the
-    markers), ideal and realistic profiles, armtrack, plain VQF and zhou2008 (the paper's
-    protocol, λ from a separate still-shoulder session), 25 Hz."""
+    markers), ideal and realistic profiles, armtrack, armtrack with an axes calibration
+    (on the subject's rotation recording, the same straps; the default where it is
+    refused), plain VQF and zhou2008 (the paper's protocol, λ from a separate still-shoulder
+    session), 25 Hz."""
     from armtrack.io.markers import from_recording
     from armtrack.simulate import Realism
+    from armtrack.tracking.pipeline import calibrate_axes
     from armtrack.validation.validate import validate
 
     rows = []
     lambdas = {"ideal": {}, "realistic": {}}
+    axes = {"ideal": {}, "realistic": {}}
     for profile in ("ideal", "realistic"):
         for task in ("reaching", "shrugging", "rotation"):
             for seed in range(seeds):
@@ -616,14 +620,25 @@ def optical_scores(seeds: int) -> pd.DataFrame:
                     c = cal.info["measured_lengths_m"]
                     lambdas[profile][seed] = _subject_lambda(
                         cal, (c["upper_arm_length"], c["forearm_length"]))[0]
-                for method in ("armtrack", "vqf", "zhou2008"):
+                    rotation = _quiet(simulate_task, AXES_TASK, geometry, fs=25.0, seed=seed,
+                                      optical=False, realism=Realism.profile(profile),
+                                      side=MATRIX_SIDES[seed % 2])
+                    try:
+                        axes[profile][seed] = _quiet(calibrate_axes, rotation.imu)
+                    except ArmtrackError:
+                        axes[profile][seed] = None
+                for method in ("armtrack", AXES_METHOD, "vqf", "zhou2008"):
                     options = ({"shoulder_mode": paper_mode(task),
                                 "lambda_calibration": lambdas[profile][seed]}
                                if method == "zhou2008" else {})
+                    if method == AXES_METHOD:
+                        options = {"axes_calibration": axes[profile][seed]}
                     result = _quiet(track, session.imu, lengths["upper_arm_length"],
-                                    lengths["forearm_length"], method, **options)
+                                    lengths["forearm_length"],
+                                    "armtrack" if method == AXES_METHOD else method, **options)
                     check = _quiet(validate, result, optical, test=task)
-                    row = {"profile": profile, "task": task, "seed": seed, "method": method}
+                    row = {"profile": profile, "task": task, "seed": seed, "method": method,
+                           "refused": method == AXES_METHOD and axes[profile][seed] is None}
                     for _, r in check.positions.iterrows():
                         row[r.Location.lower()] = 100 * r.RMS
                     for _, r in check.angles.iterrows():
@@ -717,6 +732,46 @@ def ablation(seeds: int, fs: float = 25.0) -> pd.DataFrame:
                     rows.append({"task": task, "left_out": left_out or "(none)",
                                  "seed": seed, "method": method,
                                  **_scored(result, session.truth)})
+    return pd.DataFrame(rows)
+
+
+#: the task whose recording calibrates the elbow's axes for the others of its subject
+AXES_TASK = "rotation"
+AXES_METHOD = "armtrack, axes calibration"
+
+
+def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
+    """The robustness matrix's subjects (seeds 0 to ``seeds`` - 1, straps as in every task
+    of a seed) with the protocol of an axes calibration: ``armtrack calibrate-axes`` on the
+    subject's forearm rotation test, then each task tracked with it (``armtrack, axes
+    calibration``; where the calibration is refused, the default, as a user would go on),
+    beside the default and plain VQF, both profiles, against the truth."""
+    from armtrack.simulate import Realism
+    from armtrack.tracking.pipeline import calibrate_axes
+
+    rows = []
+    for fs in rates:
+        for profile in ("ideal", "realistic"):
+            realism = Realism.profile(profile)
+            for seed in range(seeds):
+                _, cal = _matrix_session(AXES_TASK, fs, seed, realism)
+                try:
+                    axes = _quiet(calibrate_axes, cal.imu)
+                except ArmtrackError:
+                    axes = None
+                for task in REALISM_TASKS:
+                    _, session = _matrix_session(task, fs, seed, realism)
+                    lengths = session.info["measured_lengths_m"]
+                    for label, method, given in (("armtrack", "armtrack", None),
+                                                 (AXES_METHOD, "armtrack", axes),
+                                                 ("vqf", "vqf", None)):
+                        result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                        lengths["forearm_length"], method,
+                                        axes_calibration=given)
+                        rows.append({"fs": fs, "profile": profile, "task": task, "seed": seed,
+                                     "method": label, "calibrated": axes is not None,
+                                     "alignment": result.info.alignment,
+                                     **_scored(result, session.truth)})
     return pd.DataFrame(rows)
 
 
@@ -1149,10 +1204,57 @@ def _ablation_report(table: pd.DataFrame, args) -> list[str]:
     return lines
 
 
+def _axes_report(table: pd.DataFrame, args) -> list[str]:
+    metrics = ["wrist", "elbow", "flexion", "rotation", "shoulder"]
+    methods = ("armtrack", AXES_METHOD, "vqf")
+    mean = table.groupby(["fs", "profile", "task", "method"], sort=False)[metrics].mean()
+    seeds = table.seed.nunique()
+    lines = ["", "## Elbow axes from a calibration recording (the straps left on)", "",
+             f"The robustness matrix's subjects (seeds 0-{seeds - 1}, odd seeds left arms), "
+             "whose tasks share their straps as in one visit: `armtrack calibrate-axes` on the "
+             f"subject's {AXES_TASK} recording (the forearm rotation test: the forearm turns, "
+             "which shows its long axis), then every task tracked with `--axes` "
+             "(`armtrack.tracking.elbow_axes.calibrated_elbow_axes`: the recording's own fit "
+             "with the calibration as its prior where it holds, else the calibration's axes). "
+             "Where a calibration is refused, the task is tracked without it, as a user would "
+             "go on. Noise 1, tape-measured lengths, against the truth (cm, deg; positions "
+             "after one rigid alignment). Each cell: armtrack / armtrack with the axes "
+             "calibration / plain VQF, and in brackets the calibrated / VQF.", "",
+             "| fs (Hz) | profile | task | wrist | elbow | flexion | rotation | shoulder |",
+             "|---|---|---|---|---|---|---|---|"]
+    for (fs, profile, task), _ in mean.groupby(level=[0, 1, 2], sort=False):
+        values = {m: mean.loc[(fs, profile, task, m)] for m in methods}
+        cells = []
+        for metric in metrics:
+            text = " / ".join(_fmt(values[m][metric]) for m in methods)
+            text += f" ({_fmt(values[methods[1]][metric] / values['vqf'][metric])})"
+            cells.append(text)
+        lines.append(f"| {fs:.0f} | {profile} | {task} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for (fs, profile), part in table.groupby(["fs", "profile"], sort=False):
+        means = part.groupby(["task", "method"])[metrics].mean()
+        ratio = {label: (means.xs(label, level=1) / means.xs("vqf", level=1))
+                 for label in methods[:2]}
+        worse = int(np.sum(ratio[methods[1]][list(RATIO_METRICS)].to_numpy() > TIE))
+        refused = part[~part.calibrated].seed.nunique()
+        used = part[part.method == methods[1]].alignment.value_counts()
+        lines.append(
+            f"- {fs:.0f} Hz, {profile}: calibrations refused for {refused} of {seeds} "
+            f"subjects; with the calibration, mean ratio to VQF wrist "
+            f"{ratio[methods[1]].wrist.mean():.2f}, flexion "
+            f"{ratio[methods[1]].flexion.mean():.2f}, rotation "
+            f"{ratio[methods[1]].rotation.mean():.2f} (without: "
+            f"{ratio['armtrack'].wrist.mean():.2f}, {ratio['armtrack'].flexion.mean():.2f}, "
+            f"{ratio['armtrack'].rotation.mean():.2f}); above 1 in {worse} of "
+            f"{ratio[methods[1]][list(RATIO_METRICS)].size} cells; segment frames: "
+            + ", ".join(f"{k} {v}" for k, v in used.items()) + ".")
+    return lines
+
+
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
-           human=None, long=None, checked=None, ablated=None) -> str:
+           human=None, long=None, checked=None, ablated=None, axes=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -1270,6 +1372,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _realism_report(matrix, args)
     if ablated is not None:
         lines += _ablation_report(ablated, args)
+    if axes is not None:
+        lines += _axes_report(axes, args)
     if human is not None:
         lines += ["", "## Real human motion: IMUs synthesised from optical markers", "",
                   "`armtrack simulate --from-markers` on the wheelchair-racing capture "
@@ -1311,7 +1415,13 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "(odd seeds left arms), lengths from participants.tsv; per-axis RMS (cm) averaged over x, y, z and "
                   "angle RMS (deg), as in the paper's Tables 2-5. Paper: reaching wrist 0.7, "
                   "elbow 1.0, flexion 2.41; shrugging shoulder 0.4, wrist 0.7, elbow 0.5; "
-                  "rotation 4.83.", "",
+                  f"rotation 4.83. `{AXES_METHOD}`: the elbow's axes from the subject's "
+                  f"{AXES_TASK} recording, the same straps (`armtrack calibrate-axes`, then "
+                  "`track --axes`; the section \"Elbow axes from a calibration recording\"), "
+                  "refused for "
+                  + ", ".join(f"{optical[(optical.profile == p) & optical.refused].seed.nunique()}"
+                              f" of {args.seeds} subjects ({p})" for p in ("ideal", "realistic"))
+                  + " (there the default).", "",
                   "| profile | task | method | wrist | elbow | shoulder | flexion | rotation |",
                   "|---|---|---|---|---|---|---|---|"]
         for (profile, task, method), r in mean.iterrows():
@@ -1607,6 +1717,9 @@ def main() -> int:
     # 5-20)
     matrix = realism_matrix(args.seeds, realistic_seeds=2 * args.seeds)
     ablated = ablation(args.seeds)
+    t = time.perf_counter()
+    axes = axes_calibration_table(2 * args.seeds, rates)
+    print(f"axes calibration: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
     t = time.perf_counter()
@@ -1621,7 +1734,7 @@ def main() -> int:
     checked = None if args.no_speed else long_validation(2 if args.quick else 6)
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
-                  human, long, checked, ablated)
+                  human, long, checked, ablated, axes)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

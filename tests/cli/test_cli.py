@@ -209,6 +209,51 @@ def test_summary_on_a_dataset(dataset, capsys):
     assert "reaching" in out and "wrist_rms_cm" in out
 
 
+def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
+    # a visit: the forearm rotation test, then reaching, the straps untouched (one seed:
+    # the simulator's mounting); realistic, so the straps sit off the bones
+    root = tmp_path / "visit"
+    for task in ("rotation", "reaching"):
+        assert main(["simulate", "--task", task, "--subject", "01", "--out", str(root),
+                     "--seed", "8", "--no-optical", "--profile", "realistic",
+                     "--quiet"]) == 0
+    rotation = bids.motion_path(root, "01", "rotation", "imu")
+    reaching = bids.motion_path(root, "01", "reaching", "imu")
+    axes = tmp_path / "axes.json"
+    assert main(["calibrate-axes", str(rotation), "--out", str(axes)]) == 0
+    assert "pronation axis to" in capsys.readouterr().out
+    saved = json.loads(axes.read_text())
+    assert saved["subject"] == "01" and saved["side"] == "right"
+    tables = {}
+    for label, extra in (("whole", ["--window", "0"]), ("windows", ["--window", "10"])):
+        out = tmp_path / f"{label}.tsv"
+        assert main(["track", str(reaching), "--axes", str(axes), "--out", str(out),
+                     "--quiet", *extra]) == 0
+        tables[label] = pd.read_csv(out, sep="\t")
+        sidecar = json.loads(out.with_suffix(".json").read_text())
+        assert sidecar["SegmentFrames"].startswith("elbow axes")
+        assert "calibration" in sidecar["SegmentFrames"]
+    # tracked in windows, the same rows as whole (positions to 1 um, angles to 1e-4 deg)
+    npt.assert_allclose(tables["windows"].to_numpy(), tables["whole"].to_numpy(), atol=2e-4)
+    # refused, one line, exit 2, nothing written: a recording without forearm rotation as
+    # a calibration, an existing output, the axes with another method, a file not ours
+    for argv, expected in (
+            (["calibrate-axes", str(reaching), "--out", str(tmp_path / "a2.json")],
+             "hardly rotates"),
+            (["calibrate-axes", str(rotation), "--out", str(axes)], "exists already"),
+            (["track", str(reaching), "--axes", str(axes), "--method", "vqf", "--out",
+              str(tmp_path / "v.tsv")], "armtrack method"),
+            (["track", str(reaching), "--axes", str(reaching), "--out",
+              str(tmp_path / "x.tsv")], "invalid JSON"),
+            (["track", str(reaching), "--axes", str(axes), "--arm", "left", "--out",
+              str(tmp_path / "l.tsv")], "right arm, the recording of a left arm")):
+        code, err = _error_of(argv, capsys)
+        assert code == 2 and expected in err and err.count("\n") == 0, err
+    assert not any((tmp_path / name).exists() for name in ("a2.json", "v.tsv", "x.tsv",
+                                                           "l.tsv"))
+    assert json.loads(axes.read_text()) == saved
+
+
 def test_calibrate_lambda_and_track_with_it(dataset, tmp_path, capsys):
     assert main(["simulate", "--task", "lambdacal", "--subject", "01", "--out", str(dataset),
                  "--seed", "4", "--upper-arm-length", "0.31", "--forearm-length", "0.27",

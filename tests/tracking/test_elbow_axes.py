@@ -23,13 +23,13 @@ def _angle_deg(a, b):
 
 
 def _synthetic_arm(seconds=60.0, tilt_deg=(4.0, -3.0), heading_error_deg=0.0,
-                   sliding=False, seed=0):
+                   sliding=False, seed=0, pronation_deg=50.0):
     """Sensor quaternions of an exact two-hinge elbow whose sensors are tilted off their
     bones: flexion about the upper arm's z, pronation about the forearm's x."""
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, seconds, 1.0 / FS)
     flexion = np.deg2rad(60.0) * (1.0 - np.cos(2.0 * np.pi * t / 4.0))
-    pronation = np.deg2rad(50.0) * np.sin(2.0 * np.pi * t / 3.1)
+    pronation = np.deg2rad(pronation_deg) * np.sin(2.0 * np.pi * t / 3.1)
     upper_segment = Rotation.from_euler("ZYX", np.column_stack([
         0.6 + 0.3 * np.sin(t / 5.0), 0.4 * np.sin(t / 7.0), 0.2 * np.cos(t / 3.0)]))
     fore_segment = upper_segment * Rotation.from_euler("z", flexion[:, None]) * Rotation.from_euler(
