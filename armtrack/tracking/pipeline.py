@@ -53,7 +53,7 @@ from armtrack.tracking import (
     shoulder,
     zhou2008,
 )
-from armtrack.tracking.axes_calibration import AxesCalibration
+from armtrack.tracking.axes_calibration import PRONATION_AXIS_SD_MAX, AxesCalibration
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.lambda_calibration import LambdaCalibration
 
@@ -308,6 +308,20 @@ def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str, increments: 
     return split_columns(sensor_columns(point, fs, increments), fs, f"{source} {point.name}")
 
 
+def _sensor_table(points: dict, fs: float, source: str, increments: str):
+    """Every sensor's :func:`sensor_arrays`: ``({name: (acc, gyr, mag)}, {name: report})``."""
+    arrays, reports = {}, {}
+    for name, point in points.items():
+        acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source, increments)
+        arrays[name] = (acc, gyr, mag)
+    return arrays, reports
+
+
+def _rows_of(arrays: dict, rows: slice) -> dict:
+    """The ``{name: (acc, gyr, mag)}`` arrays' ``rows`` (a missing magnetometer stays None)."""
+    return {k: tuple(None if a is None else a[rows] for a in v) for k, v in arrays.items()}
+
+
 def gap_free_stretches(reports: list, n: int, fs: float, source: str, *,
                        start: int | None = None, warn: bool = True) -> list[slice]:
     """The stretches (row slices) between the long gaps of any sensor's
@@ -555,10 +569,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     points = check_imu(recording)
     if hinge_correction is None:
         hinge_correction = any(point.mag is None for point in points.values())
-    arrays, reports = {}, {}
-    for name, point in points.items():
-        acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source, feed)
-        arrays[name] = (acc, gyr, mag)
+    arrays, reports = _sensor_table(points, fs, source, feed)
     n = recording.n_samples
     start = int(round(calibration.START_DURATION * fs))
     segments = gap_free_stretches(list(reports.values()), n, fs, source, start=start)
@@ -577,8 +588,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     # shoulder path; the same arithmetic as one after the other
     with ThreadPoolExecutor(max_workers=1) as beside:
         for seg in segments:
-            part = {k: tuple(None if a is None else a[seg] for a in v)
-                    for k, v in arrays.items()}
+            part = _rows_of(arrays, seg)
             first = calib is None
             # later stretches have no static start: nothing pins their shoulder
             shoulder_start = start if first else 0
@@ -648,8 +658,6 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
     side, rate_timing, increments : str, optional
         As :func:`track` takes them.
     """
-    from armtrack.tracking.axes_calibration import PRONATION_AXIS_SD_MAX
-
     arm = arm_side.side_of(recording, side)
     if arm == "left":
         recording = arm_side.mirror_recording(recording)
@@ -657,14 +665,11 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
     fs = recording.sampling_frequency
     feed = increments_of(recording, increments)
     timing = rate_timing_of(recording, rate_timing, feed)
-    arrays, reports = {}, {}
-    for name, point in check_imu(recording).items():
-        acc, gyr, mag, reports[name] = sensor_arrays(point, fs, source, feed)
-        arrays[name] = (acc, gyr, mag)
+    arrays, reports = _sensor_table(check_imu(recording), fs, source, feed)
     start = int(round(calibration.START_DURATION * fs))
     first = gap_free_stretches(list(reports.values()), recording.n_samples, fs, source,
                                start=start)[0]
-    part = {k: tuple(None if a is None else a[first] for a in v) for k, v in arrays.items()}
+    part = _rows_of(arrays, first)
     quats = orientations_of("armtrack", part, fs, timing, start)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ArmtrackWarning)  # said below, in its own words

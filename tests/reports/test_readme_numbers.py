@@ -10,8 +10,8 @@ ROWS = {"reaching wrist (cm)": ("reaching", "wrist"),
         "reaching elbow flexion (deg)": ("reaching", "flexion"),
         "shrugging shoulder (cm)": ("shrugging", "shoulder"),
         "forearm rotation (deg)": ("rotation", "rotation")}
-COLUMNS = [("ideal", "armtrack"), ("ideal", "vqf"), ("ideal", "zhou2008"),
-           ("realistic", "armtrack"), ("realistic", "vqf"), ("realistic", "zhou2008")]
+COLUMNS = [(profile, method) for profile in ("ideal", "realistic")
+           for method in ("armtrack", "armtrack, axes calibration", "vqf", "zhou2008")]
 
 
 def _table(lines, start):
