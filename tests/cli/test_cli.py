@@ -235,6 +235,13 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
         assert "calibration" in sidecar["SegmentFrames"]
     # tracked in windows, the same rows as whole (positions to 1 um, angles to 1e-4 deg)
     npt.assert_allclose(tables["windows"].to_numpy(), tables["whole"].to_numpy(), atol=2e-4)
+    # the tracking notebook's step (its axes_file parameter): the same rows as the command
+    from armtrack.reports.batch import step_track
+
+    step = step_track(root, "01", "reaching", "armtrack", tmp_path / "notebook", str(axes))
+    assert "calibration" in step.summary.loc["segment frames from", "value"]
+    npt.assert_allclose(pd.read_csv(step.file, sep="\t").to_numpy(),
+                        tables["whole"].to_numpy(), atol=2e-6)
     # refused, one line, exit 2, nothing written: a recording without forearm rotation as
     # a calibration, an existing output, the axes with another method, a file not ours
     for argv, expected in (
