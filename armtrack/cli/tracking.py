@@ -52,7 +52,7 @@ def _cmd_track_dataset(args) -> int:
                             "--shoulder and the length options apply to one recording")
     outcomes = track_dataset(args.data, args.out, method=args.method, subjects=args.subject,
                              jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet,
-                             cluster=getattr(args, "cluster", None))
+                             cluster=getattr(args, "cluster", None), axes_task=args.axes_from)
     failed = [o for o in outcomes if not o.ok]
     for outcome in failed:
         print(f"sub-{outcome.label} failed: {outcome.error}")
@@ -67,6 +67,8 @@ def _cmd_track(args) -> int:
         return _cmd_track_dataset(args)
     if not args.imu:
         raise ArmtrackError(None, "track needs an IMU recording, or --all --data DATASET")
+    if args.axes_from:
+        raise ArmtrackError(None, "--axes-from applies to --all (one recording takes --axes)")
     if Path(args.out).suffix == ".json":
         raise ArmtrackError(args.out, "the track table's --out must not end in .json (its "
                             "sidecar is written beside it as .json)")
@@ -316,6 +318,10 @@ def add_commands(sub) -> None:
     tr.add_argument("--axes", dest="axes_file", metavar="AXES.json",
                     help="armtrack: the elbow's axes from a calibration recording of the same "
                     "subject and arm, sensors not moved since (armtrack calibrate-axes)")
+    tr.add_argument("--axes-from", metavar="TASK",
+                    help="with --all: calibrate each subject's elbow axes on its recording of "
+                    "TASK (e.g. rotation: the forearm turns) and track all its recordings with "
+                    "them; for datasets recorded as one visit per subject, straps untouched")
     tr.add_argument("--window", type=float, metavar="S",
                     help="track in windows writing S s of rows each, in bounded memory, with "
                     "the same result (default: the whole recording up to 75 min, windows "

@@ -4,6 +4,11 @@ serially or on Dask (:mod:`armtrack.reports.cluster`).
 Each subject's recordings are written to ``OUT/sub-XX/<recording>_desc-<method>_track.tsv``
 (the columns of ``armtrack track``).  ``zhou2008`` fits the subject's λ on its ``lambdacal``
 recording and runs as the paper did (:func:`armtrack.reports.summary.track_for_tables`).
+With ``axes_task`` (a dataset recorded as one visit per subject, the straps untouched) each
+subject's elbow axes are calibrated on its recording of that task
+(:func:`armtrack.tracking.pipeline.calibrate_axes`, written as ``sub-XX_axes.json``) and
+every recording of the subject is tracked with them; a subject whose calibration is refused
+fails with the reason, and the others complete.
 """
 
 from __future__ import annotations
@@ -11,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from armtrack.core.errors import ArmtrackError
+from armtrack.core.errors import ArmtrackError, quietly
 from armtrack.io import bids
 from armtrack.io.track_table import track_sidecar_path, write_track_sidecar
 from armtrack.io.tsv import write_array
@@ -34,12 +39,18 @@ class SubjectJob:
         ``(IMU motion TSV, output TSV)`` pairs.
     method : str
         Tracking method.
+    axes_task : str or None
+        The task whose recording calibrates the subject's elbow axes (None: none).
+    axes_file : str or None
+        Where that calibration is written.
     """
 
     dataset: str
     subject: str
     recordings: tuple
     method: str
+    axes_task: str | None = None
+    axes_file: str | None = None
 
 
 def output_name(recording: Path, method: str) -> str:
@@ -49,11 +60,15 @@ def output_name(recording: Path, method: str) -> str:
 
 
 def plan(dataset: str | Path, out: str | Path, method: str,
-         subjects: list[str] | None = None) -> list[SubjectJob]:
+         subjects: list[str] | None = None, axes_task: str | None = None) -> list[SubjectJob]:
     """The jobs of a batch, refusing it (ArmtrackError) before any work when an output
-    exists already or a subject is unknown."""
+    exists already, a subject is unknown, or ``axes_task`` is asked of another method than
+    ``armtrack``."""
     # absolute: the workers may run elsewhere (a cluster on a shared filesystem)
     dataset, out = Path(dataset).resolve(), Path(out).resolve()
+    if axes_task and method != "armtrack":
+        raise ArmtrackError(None, "an axes calibration (--axes-from) sets the segment frames "
+                            f"of the armtrack method, not of {method}")
     participants = bids.read_participants(dataset)
     chosen = list(participants.index) if not subjects else list(subjects)
     unknown = [s for s in chosen if s not in participants.index]
@@ -64,29 +79,34 @@ def plan(dataset: str | Path, out: str | Path, method: str,
         files = bids.find_recordings(dataset, subject=subject, tracking_system="imu")
         pairs = tuple((str(f), str(out / f"sub-{subject}" / output_name(f, method)))
                       for f in files)
-        for _, target in pairs:
-            for path in (Path(target), track_sidecar_path(target)):
-                if path.exists():
-                    raise ArmtrackError(path, "exists already; not overwritten (remove it or "
-                                        "choose another --out)")
-        jobs.append(SubjectJob(str(dataset), subject, pairs, method))
+        axes_file = (str(out / f"sub-{subject}" / f"sub-{subject}_axes.json") if axes_task
+                     else None)
+        outputs = [p for _, t in pairs for p in (Path(t), track_sidecar_path(t))]
+        for path in outputs + ([Path(axes_file)] if axes_file else []):
+            if path.exists():
+                raise ArmtrackError(path, "exists already; not overwritten (remove it or "
+                                    "choose another --out)")
+        jobs.append(SubjectJob(str(dataset), subject, pairs, method, axes_task, axes_file))
     if not any(job.recordings for job in jobs):
         raise ArmtrackError(dataset, "no IMU recordings (*_tracksys-imu_motion.tsv) found")
     return jobs
 
 
 def track_subject(job: SubjectJob) -> list[str]:
-    """Track and write one subject's recordings; returns the files written."""
+    """Track and write one subject's recordings; returns the track files written (and
+    writes the subject's axes calibration first, with ``axes_task``)."""
     from armtrack.reports.batch import subject_lengths
 
     lengths = subject_lengths(job.dataset, job.subject)
     lam = (subject_lambda(Path(job.dataset), job.subject, lengths, {})
            if job.method == "zhou2008" else None)
+    axes = _subject_axes(job)
     written = []
     for source, target in job.recordings:
         recording = bids.read_motion(source)
         task = bids.parse_entities(source).get("task")
-        result = track_for_tables(recording, lengths, job.method, lam, task)
+        result = track_for_tables(recording, lengths, job.method, lam, task,
+                                  axes_calibration=axes)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
         write_array(Path(target), result.to_array(), tracking.TRACK_COLUMNS)
         write_track_sidecar(target, result.info.sidecar())
@@ -94,14 +114,29 @@ def track_subject(job: SubjectJob) -> list[str]:
     return written
 
 
+def _subject_axes(job: SubjectJob):
+    """The subject's axes calibration on its ``axes_task`` recording, written to its
+    ``axes_file`` (None without ``axes_task``); ArmtrackError where the subject has no such
+    recording or the calibration is refused."""
+    if not job.axes_task:
+        return None
+    path = bids.motion_path(job.dataset, job.subject, job.axes_task, "imu")
+    if not path.exists():
+        raise ArmtrackError(path, f"no {job.axes_task} recording to calibrate the elbow's axes "
+                            "on (--axes-from)")
+    calibration = quietly(tracking.calibrate_axes, bids.read_motion(path))
+    calibration.save(job.axes_file)
+    return calibration
+
+
 def track_dataset(dataset: str | Path, out: str | Path, *, method: str = tracking.DEFAULT_METHOD,
                   subjects: list[str] | None = None, jobs: int = 1,
                   scheduler: str | None = None, progress: bool = True,
-                  cluster=None) -> list[TaskOutcome]:
+                  cluster=None, axes_task: str | None = None) -> list[TaskOutcome]:
     """Track a dataset, one task per subject (see :func:`run_tasks` for ``jobs``,
-    ``scheduler`` and ``cluster``); outcomes in the subjects' order, each with the files
-    written or its error."""
-    planned = plan(dataset, out, method, subjects)
+    ``scheduler`` and ``cluster``; ``axes_task``: the module docstring); outcomes in the
+    subjects' order, each with the files written or its error."""
+    planned = plan(dataset, out, method, subjects, axes_task)
     return run_tasks(track_subject, planned, [job.subject for job in planned], jobs=jobs,
                      scheduler=scheduler, progress="subject" if progress else None,
                      cluster=cluster)

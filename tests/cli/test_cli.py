@@ -242,6 +242,19 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
     assert "calibration" in step.summary.loc["segment frames from", "value"]
     npt.assert_allclose(pd.read_csv(step.file, sep="\t").to_numpy(),
                         tables["whole"].to_numpy(), atol=2e-6)
+    # a batch of the visit, each subject calibrated on its own rotation recording: the
+    # rows of --axes, and the subject's calibration beside them
+    batch = tmp_path / "batch"
+    assert main(["track", "--all", "--data", str(root), "--out", str(batch), "--axes-from",
+                 "rotation", "--quiet"]) == 0
+    assert json.loads((batch / "sub-01" / "sub-01_axes.json").read_text())["pronation_axis"] \
+        == saved["pronation_axis"]
+    batched = next((batch / "sub-01").glob("*task-reaching*_track.tsv"))
+    npt.assert_array_equal(pd.read_csv(batched, sep="\t").to_numpy(),
+                           tables["whole"].to_numpy())
+    code = main(["track", "--all", "--data", str(root), "--out", str(tmp_path / "b2"),
+                 "--axes-from", "circle", "--quiet"])
+    assert code == 1 and "sub-01 failed: ArmtrackError" in capsys.readouterr().out
     # refused, one line, exit 2, nothing written: a recording without forearm rotation as
     # a calibration, an existing output, the axes with another method, a file not ours
     for argv, expected in (
@@ -253,11 +266,15 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
             (["track", str(reaching), "--axes", str(reaching), "--out",
               str(tmp_path / "x.tsv")], "invalid JSON"),
             (["track", str(reaching), "--axes", str(axes), "--arm", "left", "--out",
-              str(tmp_path / "l.tsv")], "right arm, the recording of a left arm")):
+              str(tmp_path / "l.tsv")], "right arm, the recording of a left arm"),
+            (["track", "--all", "--data", str(root), "--out", str(tmp_path / "v"),
+              "--axes-from", "rotation", "--method", "vqf"], "not of vqf"),
+            (["track", str(reaching), "--axes-from", "rotation", "--out",
+              str(tmp_path / "x.tsv")], "applies to --all")):
         code, err = _error_of(argv, capsys)
         assert code == 2 and expected in err and err.count("\n") == 0, err
     assert not any((tmp_path / name).exists() for name in ("a2.json", "v.tsv", "x.tsv",
-                                                           "l.tsv"))
+                                                           "l.tsv", "v"))
     assert json.loads(axes.read_text()) == saved
 
 
