@@ -333,32 +333,53 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     options = {"prior_spread": prior_spread, "heading_spread": heading_spread}
     axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
                           **options)
-    half = len(upper_arm_sensor) // 2
-    first, second = (fit_elbow_axes(upper_arm_sensor[rows], forearm_sensor[rows],
-                                    flexion_prior, pronation_prior, fs, **options)
-                     for rows in (slice(0, half), slice(half, None)))
-    disagree = max(_angle(first.flexion_axis, second.flexion_axis),
-                   _angle(first.pronation_axis, second.pronation_axis))
+    disagree, apart = _halves(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior,
+                              fs, options)
     held = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
                           prior_spread=1e-9, heading_spread=heading_spread)
-    apart = halves_apart(first, second)
-    limit = PLAUSIBLE_SPREADS * prior_spread
-    plausible = bool(np.isfinite(axes.residual) and axes.flexion_change <= limit
-                     and axes.pronation_change <= limit
-                     and abs(axes.heading) <= PLAUSIBLE_SPREADS * heading_spread
-                     and disagree <= HALVES_AGREEMENT
-                     and axes.residual <= RESIDUAL_GAIN * held.residual)
     axes = replace(axes, prior_residual=held.residual, halves_disagree=disagree,
-                   halves_apart=apart, plausible=plausible)
+                   halves_apart=apart)
+    plausible = (_near_prior(axes, prior_spread, heading_spread)
+                 and disagree <= HALVES_AGREEMENT
+                 and axes.residual <= RESIDUAL_GAIN * held.residual)
+    axes = replace(axes, plausible=plausible)
     if upper_arm_twist is None:
         return axes
     # with the axes free about their assumed directions: held, a wrong axis would pass for
     # a lag, and its standard error would not show it
     lag = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
                          **options, upper_arm_twist=upper_arm_twist)
-    shown = lag.skin_twist_sd <= SKIN_TWIST_MAX_SD and lag.skin_twist >= SKIN_TWIST_MIN
-    return replace(axes, skin_twist=lag.skin_twist if shown else 0.0,
+    return replace(axes, skin_twist=lag.skin_twist if _lag_shown(lag) else 0.0,
                    skin_twist_sd=lag.skin_twist_sd)
+
+
+def _halves(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
+            options: dict) -> tuple[float, float]:
+    """The axes fitted on each half of the samples (``options`` of :func:`fit_elbow_axes`):
+    the larger angle between them (rad) and how many standard deviations apart they are
+    (:func:`halves_apart`)."""
+    half = len(upper_arm_sensor) // 2
+    first, second = (fit_elbow_axes(upper_arm_sensor[rows], forearm_sensor[rows],
+                                    flexion_prior, pronation_prior, fs, **options)
+                     for rows in (slice(0, half), slice(half, None)))
+    disagree = max(_angle(first.flexion_axis, second.flexion_axis),
+                   _angle(first.pronation_axis, second.pronation_axis))
+    return disagree, halves_apart(first, second)
+
+
+def _near_prior(axes: ElbowAxes, prior_spread: float, heading_spread: float) -> bool:
+    """A finite fit whose axes and heading stay within :data:`PLAUSIBLE_SPREADS` of their
+    priors' spreads."""
+    limit = PLAUSIBLE_SPREADS * prior_spread
+    return bool(np.isfinite(axes.residual) and axes.flexion_change <= limit
+                and axes.pronation_change <= limit
+                and abs(axes.heading) <= PLAUSIBLE_SPREADS * heading_spread)
+
+
+def _lag_shown(lag: ElbowAxes) -> bool:
+    """Whether a fit with the skin's lag determines it (standard error within
+    :data:`SKIN_TWIST_MAX_SD`) and finds one (at least :data:`SKIN_TWIST_MIN`)."""
+    return bool(lag.skin_twist_sd <= SKIN_TWIST_MAX_SD and lag.skin_twist >= SKIN_TWIST_MIN)
 
 
 def fit_holds(axes: ElbowAxes, *, prior_spread: float = PRIOR_SPREAD,
@@ -371,11 +392,8 @@ def fit_holds(axes: ElbowAxes, *, prior_spread: float = PRIOR_SPREAD,
     by 4 deg, both uncertain by 3), and where the straps sit on the bones the fit explains
     no more than the sensor axes do, and confirms them.
     """
-    limit = PLAUSIBLE_SPREADS * prior_spread
-    return bool(np.isfinite(axes.residual) and axes.flexion_change <= limit
-                and axes.pronation_change <= limit
-                and abs(axes.heading) <= PLAUSIBLE_SPREADS * heading_spread
-                and axes.halves_apart <= PLAUSIBLE_SPREADS)
+    return _near_prior(axes, prior_spread, heading_spread) and bool(
+        axes.halves_apart <= PLAUSIBLE_SPREADS)
 
 
 def calibrated_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
@@ -422,12 +440,7 @@ def calibrated_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarr
     options = {"heading_spread": heading_spread, "prior_covariances": covariances}
     j1, j2 = prior.flexion_axis, prior.pronation_axis
     axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, j1, j2, fs, **options)
-    half = len(upper_arm_sensor) // 2
-    first, second = (fit_elbow_axes(upper_arm_sensor[rows], forearm_sensor[rows], j1, j2, fs,
-                                    **options)
-                     for rows in (slice(0, half), slice(half, None)))
-    disagree = max(_angle(first.flexion_axis, second.flexion_axis),
-                   _angle(first.pronation_axis, second.pronation_axis))
+    disagree, apart = _halves(upper_arm_sensor, forearm_sensor, j1, j2, fs, options)
     held = fit_elbow_axes(upper_arm_sensor, forearm_sensor, j1, j2, fs, prior_spread=1e-9,
                           heading_spread=heading_spread)
     within = all(_mahalanobis(fitted, assumed, covariance) <= PLAUSIBLE_SPREADS
@@ -440,7 +453,7 @@ def calibrated_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarr
         held, origin="calibration", flexion_axis_covariance=covariances[0],
         pronation_axis_covariance=covariances[1])
     chosen = replace(chosen, prior_residual=held.residual, halves_disagree=disagree,
-                     plausible=True)
+                     halves_apart=apart, plausible=True)
     if upper_arm_twist is None:
         return chosen
     # the lag with the axes as used: refined, about the calibration; held, at it
@@ -448,8 +461,7 @@ def calibrated_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarr
                          **(options if refined else {"heading_spread": heading_spread,
                                                      "prior_spread": 1e-9}),
                          upper_arm_twist=upper_arm_twist)
-    shown = lag.skin_twist_sd <= SKIN_TWIST_MAX_SD and lag.skin_twist >= SKIN_TWIST_MIN
-    if not shown:
+    if not _lag_shown(lag):
         return replace(chosen, skin_twist=0.0, skin_twist_sd=lag.skin_twist_sd)
     # where the skin lags, the fit without the lag takes it for a heading error (circles:
     # 2-5 deg, against under 1 with it), which turns the forearm off the upper arm
