@@ -27,7 +27,7 @@ from armtrack.io import bids
 from armtrack.reports.summary import recording_errors
 from armtrack.simulate import random_geometry, simulate_task
 from armtrack.tracking import orientation, zhou2008
-from armtrack.tracking.pipeline import calibrate_lambda, lambda_regression, track
+from armtrack.tracking.pipeline import calibrate_axes, calibrate_lambda, lambda_regression, track
 from armtrack.validation.broad import broad_errors
 from armtrack.validation.metrics import aligned_position_errors, rms
 
@@ -599,7 +599,6 @@ def optical_scores(seeds: int) -> pd.DataFrame:
     session), 25 Hz."""
     from armtrack.io.markers import from_recording
     from armtrack.simulate import Realism
-    from armtrack.tracking.pipeline import calibrate_axes
     from armtrack.validation.validate import validate
 
     rows = []
@@ -623,10 +622,7 @@ def optical_scores(seeds: int) -> pd.DataFrame:
                     rotation = _quiet(simulate_task, AXES_TASK, geometry, fs=25.0, seed=seed,
                                       optical=False, realism=Realism.profile(profile),
                                       side=MATRIX_SIDES[seed % 2])
-                    try:
-                        axes[profile][seed] = _quiet(calibrate_axes, rotation.imu)
-                    except ArmtrackError:
-                        axes[profile][seed] = None
+                    axes[profile][seed] = _axes_or_none(rotation)
                 for method in ("armtrack", AXES_METHOD, "vqf", "zhou2008"):
                     options = ({"shoulder_mode": paper_mode(task),
                                 "lambda_calibration": lambdas[profile][seed]}
@@ -740,6 +736,15 @@ AXES_TASK = "rotation"
 AXES_METHOD = "armtrack, axes calibration"
 
 
+def _axes_or_none(session):
+    """The axes calibration of a simulated session, or None where it is refused (the user
+    then tracks without one)."""
+    try:
+        return _quiet(calibrate_axes, session.imu)
+    except ArmtrackError:
+        return None
+
+
 def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
     """The robustness matrix's subjects (seeds 0 to ``seeds`` - 1, straps as in every task
     of a seed) with the protocol of an axes calibration: ``armtrack calibrate-axes`` on the
@@ -747,7 +752,6 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
     calibration``; where the calibration is refused, the default, as a user would go on),
     beside the default and plain VQF, both profiles, against the truth."""
     from armtrack.simulate import Realism
-    from armtrack.tracking.pipeline import calibrate_axes
 
     rows = []
     for fs in rates:
@@ -755,10 +759,7 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
             realism = Realism.profile(profile)
             for seed in range(seeds):
                 _, cal = _matrix_session(AXES_TASK, fs, seed, realism)
-                try:
-                    axes = _quiet(calibrate_axes, cal.imu)
-                except ArmtrackError:
-                    axes = None
+                axes = _axes_or_none(cal)
                 for task in REALISM_TASKS:
                     _, session = _matrix_session(task, fs, seed, realism)
                     lengths = session.info["measured_lengths_m"]
