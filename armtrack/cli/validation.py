@@ -71,7 +71,8 @@ def _cmd_report(args) -> int:
         raise ArmtrackError(None, "report needs --subject ID (repeatable) or --all")
     outcomes = run_batch(args.data, args.out, subjects=None if args.all else args.subject,
                          method=args.method, jobs=args.jobs, progress=not args.quiet,
-                         scheduler=args.scheduler, cluster=getattr(args, "cluster", None))
+                         scheduler=args.scheduler, cluster=getattr(args, "cluster", None),
+                         axes_task=args.axes_from)
     failed = [o for o in outcomes if not o["ok"]]
     for outcome in failed:
         print(f"sub-{outcome['subject']} failed: {outcome['error']}")
@@ -94,6 +95,10 @@ def add_commands(sub) -> None:
                      help="run on an existing Dask cluster (tcp://host:port); its workers must "
                      "see --data and --out at the same paths")
     rep.add_argument("--method", default="armtrack", choices=("armtrack", "vqf", "zhou2008"))
+    rep.add_argument("--axes-from", metavar="TASK",
+                     help="calibrate each subject's elbow axes on its recording of TASK (e.g. "
+                     "rotation) and track its sessions with them: a dataset recorded as one "
+                     "visit per subject, the straps untouched (armtrack only)")
     rep.add_argument("--quiet", action="store_true")
     rep.set_defaults(func=_cmd_report)
 

@@ -98,6 +98,67 @@ def step_calibrate_lambda(dataset, subject, out_dir, method: str = "zhou2008"):
     return calibration
 
 
+def subject_axes_calibration(dataset, subject: str, task: str):
+    """The subject's elbow axes calibrated on its IMU recording of ``task``
+    (:func:`armtrack.tracking.pipeline.calibrate_axes`, warnings silenced); ArmtrackError
+    where the subject has no such recording or the calibration is refused (a recording where
+    the forearm hardly rotates)."""
+    path = bids.motion_path(dataset, subject, task, "imu")
+    if not path.exists():
+        raise ArmtrackError(path, f"no {task} recording to calibrate the elbow's axes on "
+                            "(--axes-from)")
+    return quietly(tracking.calibrate_axes, bids.read_motion(path))
+
+
+def axes_file_of(out_dir, subject: str) -> Path:
+    """Where the batch keeps the subject's axes calibration: ``sub-XX_axes.json``."""
+    return Path(out_dir) / f"sub-{subject}_axes.json"
+
+
+@dataclass
+class AxesStep:
+    """The elbow's axes from a calibration recording, as the tracking notebook shows them.
+
+    Attributes
+    ----------
+    calibration : AxesCalibration
+        The axes (sensor frames) and their covariances.
+    summary : DataFrame
+        One row per item: the task, samples, the axes (sensor frames), their standard errors
+        (deg), the constraint's RMS (deg) and the halves' disagreement (deg).
+    file : Path
+        The calibration written (``sub-XX_axes.json``), the ``axes_file`` of the subject's
+        other notebooks.
+    """
+
+    calibration: object
+    summary: pd.DataFrame
+    file: Path
+
+
+def step_calibrate_axes(dataset, subject: str, task: str, out_dir) -> AxesStep:
+    """Calibrate the subject's elbow axes on its ``task`` recording (a visit whose straps
+    stayed on: the forearm rotation test, say); writes ``sub-XX_axes.json`` into
+    ``out_dir``."""
+    calibration = subject_axes_calibration(dataset, subject, task)
+    target = axes_file_of(out_dir, subject)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.unlink(missing_ok=True)  # the batch's own output, regenerated
+    calibration.save(target)
+    flexion_sd, pronation_sd = calibration.axis_sd_deg
+    summary = {"calibrated on": f"task {task} ({calibration.samples} samples)",
+               "arm": calibration.side,
+               "flexion axis (upper-arm sensor frame)": np.round(calibration.flexion_axis, 4),
+               "pronation axis (forearm sensor frame)": np.round(calibration.pronation_axis, 4),
+               "flexion axis known to (deg)": round(flexion_sd, 2),
+               "pronation axis known to (deg)": round(pronation_sd, 2),
+               "elbow constraint's RMS (deg)": round(calibration.residual_deg, 2),
+               "halves disagree by (deg)": round(calibration.halves_disagree_deg, 2),
+               "file": target.name}
+    table = pd.DataFrame({"value": pd.Series(summary, dtype=object)})
+    return AxesStep(calibration, table, target)
+
+
 @dataclass
 class TrackStep:
     """One tracked session as the tracking notebook shows it.
@@ -170,8 +231,9 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
     return TrackStep(recording, result, table, target)
 
 
-def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
-    """Track and validate each optical task; writes ``<task>/positions.tsv`` etc."""
+def step_validate(dataset, subject, tasks, method, out_dir, axes_file=None) -> dict:
+    """Track and validate each optical task; writes ``<task>/positions.tsv`` etc.
+    ``axes_file``: as :func:`step_track`'s."""
     from armtrack.io.markers import read_markers
     from armtrack.reports.validation_files import write_validation
     from armtrack.validation import validate
@@ -184,7 +246,7 @@ def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
                                        tracking_system="optical")
         if not optical:
             continue
-        tracked = step_track(dataset, subject, task, method, out_dir)
+        tracked = step_track(dataset, subject, task, method, out_dir, axes_file)
         check = quietly(validate.validate, tracked.result,
                         read_markers(optical[0], marker_labels()), test=task)
         folder = out_dir / f"{task}_{method}"
@@ -196,14 +258,15 @@ def step_validate(dataset, subject, tasks, method, out_dir) -> dict:
     return results
 
 
-def step_designed_paths(dataset, subject, method, out_dir) -> dict:
-    """Table 1 analysis of the circle and rectangle sessions; writes ``designed_paths.json``."""
+def step_designed_paths(dataset, subject, method, out_dir, axes_file=None) -> dict:
+    """Table 1 analysis of the circle and rectangle sessions; writes ``designed_paths.json``.
+    ``axes_file``: as :func:`step_track`'s."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     results, table = {}, {}
     for task in DESIGNED_TASKS:
         try:
-            _, result = _track(dataset, subject, task, method, out_dir)
+            _, result = _track(dataset, subject, task, method, out_dir, axes_file)
         except ArmtrackError:
             continue
         fs = 1.0 / np.median(np.diff(result.time))
@@ -220,8 +283,23 @@ def step_designed_paths(dataset, subject, method, out_dir) -> dict:
 
 # ------------------------------------------------------------------------------- batch
 
+def notebook_parameters(name: str, dataset, subject: str, method: str, folder: Path,
+                        axes_task: str | None = None) -> dict:
+    """The papermill parameters of notebook ``name`` for one subject whose outputs go to
+    ``folder``: with ``axes_task`` the tracking notebook calibrates the elbow's axes on that
+    task's recording first (``axes_from``) and the notebooks after it track with the file it
+    writes (``axes_file``)."""
+    parameters = {"dataset": str(Path(dataset).resolve()), "subject": subject,
+                  "method": method, "out_dir": str(folder.resolve())}
+    if axes_task and name == "03_track":
+        parameters["axes_from"] = axes_task
+    elif axes_task and name in ("04_validate_optical", "05_designed_paths"):
+        parameters["axes_file"] = str(axes_file_of(folder.resolve(), subject))
+    return parameters
+
+
 def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
-                 source: str) -> dict:
+                 source: str, axes_task: str | None = None) -> dict:
     """Execute and render one subject's notebooks from ``source`` (in a worker process)."""
     import papermill
     from nbconvert import HTMLExporter
@@ -239,8 +317,8 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
             executed = folder / f"{name}.ipynb"
             papermill.execute_notebook(
                 str(Path(source) / f"{name}.ipynb"), str(executed),
-                parameters={"dataset": str(Path(dataset).resolve()), "subject": subject,
-                            "method": method, "out_dir": str(folder.resolve())},
+                parameters=notebook_parameters(name, dataset, subject, method, folder,
+                                               axes_task),
                 progress_bar=False, kernel_name="python3", cwd=str(folder),
                 config=kernel_config,
                 # the notebook is done: stop its kernel at once (a graceful stop interrupts it
@@ -323,14 +401,20 @@ _STUDY_SENTENCE = (
 
 
 def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame,
-                study: pd.DataFrame | None = None) -> Path:
-    """``index.html``: a link per subject and notebook, failures, and the study summary."""
+                study: pd.DataFrame | None = None, axes_task: str | None = None) -> Path:
+    """``index.html``: a link per subject and notebook, failures, and the study summary
+    (``axes_task``: the task that calibrated each subject's elbow axes, if one did)."""
     from armtrack.reports.paper_tables import html as tables_html
 
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>armtrack report"
              f"</title>{_STYLE}</head><body><h1>armtrack study report</h1>",
              f"<p>Method: <b>{html.escape(method)}</b>. Each subject's notebooks were executed "
-             "with papermill and rendered without their code.</p>", "<h2>Subjects</h2><ul>"]
+             "with papermill and rendered without their code.</p>"]
+    if axes_task:
+        parts.append(f"<p>Elbow axes: calibrated on each subject's "
+                     f"<b>{html.escape(axes_task)}</b> recording (one visit, the straps "
+                     "untouched) and refined by each session where it shows them.</p>")
+    parts.append("<h2>Subjects</h2><ul>")
     for outcome in sorted(outcomes, key=lambda o: o["subject"]):
         links = ", ".join(f"<a href='subjects/sub-{outcome['subject']}/{n}.html'>{n}</a>"
                           for n in outcome["notebooks"])
@@ -375,7 +459,7 @@ def _subject_task(arguments: tuple) -> dict:
 def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | None = None,
               method: str = tracking.DEFAULT_METHOD, jobs: int = 1, progress: bool = True,
               notebooks=BATCH_NOTEBOOKS, scheduler: str | None = None,
-              cluster=None) -> list[dict]:
+              cluster=None, axes_task: str | None = None) -> list[dict]:
     """Execute the notebooks for each subject; write HTML, ``index.html`` and summary TSV.
 
     One task per subject: in this process (``jobs`` 1), on a local Dask cluster of ``jobs``
@@ -383,8 +467,17 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     ClusterStart`), or on the Dask scheduler at ``scheduler`` (whose workers must see
     ``dataset`` and ``out`` at the same paths).  Returns one outcome per subject (``ok``,
     ``error``) in the subjects' order; a failing subject does not stop the others.
+
+    ``axes_task`` (a dataset recorded as one visit per subject, the straps untouched): each
+    subject's elbow axes are calibrated on its recording of that task (the tracking
+    notebook's first step, ``sub-XX_axes.json``) and its sessions tracked with them
+    (``armtrack`` only); a subject without that recording, or whose calibration is refused,
+    fails with the reason.
     """
     dataset, out = Path(dataset), Path(out)
+    if axes_task and method != "armtrack":
+        raise ArmtrackError(None, "an axes calibration (--axes-from) sets the segment frames "
+                            f"of the armtrack method, not of {method}")
     participants = bids.read_participants(dataset)
     chosen = list(participants.index) if not subjects else list(subjects)
     unknown = [s for s in chosen if s not in participants.index]
@@ -393,7 +486,8 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     source = notebook_dir()
     out.mkdir(parents=True, exist_ok=True)
     outcomes = []
-    arguments = [(s, str(dataset), str(out), method, notebooks, str(source)) for s in chosen]
+    arguments = [(s, str(dataset), str(out), method, notebooks, str(source), axes_task)
+                 for s in chosen]
     done = run_tasks(_subject_task, arguments, chosen, jobs=jobs, scheduler=scheduler,
                      progress="subject" if progress else None, cluster=cluster)
     for subject, task in zip(chosen, done, strict=True):
@@ -412,5 +506,5 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     study = study_agreement(differences) if len(differences) else pd.DataFrame()
     if len(study):
         study.to_csv(out / "summary_agreement.tsv", sep="\t", index=False, float_format="%.6g")
-    write_index(out, outcomes, method, rows, study)
+    write_index(out, outcomes, method, rows, study, axes_task)
     return outcomes

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from armtrack.core.errors import ArmtrackError, quietly
+from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
 from armtrack.io.track_table import track_sidecar_path, write_track_sidecar
 from armtrack.io.tsv import write_array
@@ -120,11 +120,9 @@ def _subject_axes(job: SubjectJob):
     recording or the calibration is refused."""
     if not job.axes_task:
         return None
-    path = bids.motion_path(job.dataset, job.subject, job.axes_task, "imu")
-    if not path.exists():
-        raise ArmtrackError(path, f"no {job.axes_task} recording to calibrate the elbow's axes "
-                            "on (--axes-from)")
-    calibration = quietly(tracking.calibrate_axes, bids.read_motion(path))
+    from armtrack.reports.batch import subject_axes_calibration
+
+    calibration = subject_axes_calibration(job.dataset, job.subject, job.axes_task)
     calibration.save(job.axes_file)
     return calibration
 

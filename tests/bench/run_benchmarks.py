@@ -421,7 +421,8 @@ def _without_creation_time(path: Path) -> bytes:
     return path.read_bytes()
 
 
-def _timed_batches(exe: Path, tmp: Path, command: list[str], workers: int) -> dict:
+def _timed_batches(exe: Path, tmp: Path, command: list[str], workers: int,
+                   subjects: list[str]) -> dict:
     walls, trees = {}, []
     for label, extra in (("serial", []), ("cluster", ["--jobs", str(workers)])):
         out = tmp / f"{command[0]}-{label}"
@@ -434,7 +435,27 @@ def _timed_batches(exe: Path, tmp: Path, command: list[str], workers: int) -> di
         trees.append({p.relative_to(out): _without_creation_time(p)
                       for p in sorted(out.rglob("*")) if p.suffix in (".tsv", ".json", ".md")})
     return {"serial_s": walls["serial"], "cluster_s": walls["cluster"],
-            "files": len(trees[0]), "identical": trees[0] == trees[1]}
+            "files": len(trees[0]), "identical": trees[0] == trees[1],
+            "halves_s": _halves_at_once(exe, tmp, command, subjects, workers)}
+
+
+def _halves_at_once(exe: Path, tmp: Path, command: list[str], subjects: list[str],
+                    parts: int) -> float:
+    """Wall time of the batch split into ``parts`` serial commands (``--subject``), one per
+    core, run at once: what a perfect scheduler could reach on this machine, whatever the
+    cluster costs (the cores share their caches and memory bandwidth)."""
+    groups = [subjects[k::parts] for k in range(parts)]
+    # report takes the subjects instead of --all; track takes them with it
+    command = [a for a in command if a != "--all"] if command[0] == "report" else command
+    t = time.perf_counter()
+    running = [subprocess.Popen([str(exe), *command, "--out", str(tmp / f"{command[0]}-part{k}"),
+                                 "--quiet", *[a for s in group for a in ("--subject", s)]],
+                                stdout=subprocess.DEVNULL)
+               for k, group in enumerate(groups)]
+    for process in running:
+        if process.wait():
+            raise RuntimeError(f"{command[0]} on a part of the study failed")
+    return time.perf_counter() - t
 
 
 def dask_batch(subjects: int = 20, workers: int = 2) -> dict:
@@ -449,12 +470,13 @@ def dask_batch(subjects: int = 20, workers: int = 2) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         study = make_demo(tmp / "study", n_subjects=subjects)
+        labels = list(bids.read_participants(study).index)
         result["report"] = _timed_batches(exe, tmp, ["report", "--all", "--data", str(study)],
-                                          workers)
+                                          workers, labels)
         fast = make_demo(tmp / "study100", n_subjects=subjects, fs=100.0,
                          tasks=("reaching", "shrugging", "rotation", "circle", "rectangle"))
         result["track"] = _timed_batches(exe, tmp, ["track", "--all", "--data", str(fast)],
-                                         workers)
+                                         workers, labels)
     return result
 
 
@@ -1526,7 +1548,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "<= 0.6 x serial, outputs byte-identical (the TSV, JSON and Markdown files "
                   "a batch computes; a λ file's creation time left out).", "",
                   "| batch | files | serial (s) | LocalCluster (s) | ratio | target | "
-                  "identical |", "|---|---|---|---|---|---|---|"]
+                  "identical | halves at once (s) | their ratio |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for name, label in (("report", "`report --all` (all tasks, 25 Hz: the notebooks)"),
                             ("track", "`track --all` (5 tasks, 100 Hz)")):
             r = batch[name]
@@ -1534,8 +1557,14 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
             lines.append(f"| {label} | {r['files']} | {_fmt(r['serial_s'], 1)} | "
                          f"{_fmt(r['cluster_s'], 1)} | {_fmt(ratio)} | "
                          f"{'met' if ratio <= 0.6 else '**missed**'} | "
-                         f"{'yes' if r['identical'] else '**no**'} |")
-        lines += ["", "Starting the cluster (two worker processes importing numpy, scipy, "
+                         f"{'yes' if r['identical'] else '**no**'} | "
+                         f"{_fmt(r['halves_s'], 1)} | {_fmt(r['halves_s'] / r['serial_s'])} |")
+        lines += ["", f"`halves at once`: the study split into {batch['workers']} serial "
+                  "commands of alternate subjects (`--subject`), started together, no "
+                  "cluster: the same split without Dask, to tell the cluster's own costs "
+                  "from the machine's (two busy processes on its two cores each run slower "
+                  "than one alone, by an amount that varies from run to run on this virtual "
+                  "machine).", "", "Starting the cluster (two worker processes importing numpy, scipy, "
                   "pandas and vqf) costs seconds: a batch whose tasks take tens of "
                   "milliseconds, as `track --all` on this study, gains nothing from it."]
     if long is not None:

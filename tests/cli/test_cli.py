@@ -270,11 +270,13 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
             (["track", "--all", "--data", str(root), "--out", str(tmp_path / "v"),
               "--axes-from", "rotation", "--method", "vqf"], "not of vqf"),
             (["track", str(reaching), "--axes-from", "rotation", "--out",
-              str(tmp_path / "x.tsv")], "applies to --all")):
+              str(tmp_path / "x.tsv")], "applies to --all"),
+            (["report", "--all", "--data", str(root), "--out", str(tmp_path / "r"),
+              "--axes-from", "rotation", "--method", "zhou2008"], "not of zhou2008")):
         code, err = _error_of(argv, capsys)
         assert code == 2 and expected in err and err.count("\n") == 0, err
     assert not any((tmp_path / name).exists() for name in ("a2.json", "v.tsv", "x.tsv",
-                                                           "l.tsv", "v"))
+                                                           "l.tsv", "v", "r"))
     assert json.loads(axes.read_text()) == saved
 
 

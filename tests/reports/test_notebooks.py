@@ -108,3 +108,42 @@ def test_installed_notebooks_are_found_and_missing_ones_named(tmp_path, monkeypa
     (installed / "03_track.ipynb").unlink()
     with pytest.raises(ArmtrackError, match="report notebooks not found"):
         report.notebook_dir()
+
+
+def test_batch_calibrates_each_subjects_axes_first(tmp_path):
+    """``report --axes-from rotation``: the tracking notebook calibrates the elbow's axes on the
+    subject's rotation recording (one visit, the straps untouched: one seed, the simulator's
+    mounting) and the validation notebook tracks with the file it wrote, as ``track --axes``
+    would; a subject without that recording fails with the reason."""
+    import numpy.testing as npt
+
+    from armtrack.cli import main
+    from armtrack.reports.batch import step_track
+
+    root = tmp_path / "visit"
+    for task in ("rotation", "reaching"):
+        assert main(["simulate", "--task", task, "--subject", "01", "--out", str(root),
+                     "--seed", "8", "--profile", "realistic", "--quiet"]) == 0
+    own = tmp_path / "axes.json"
+    assert main(["calibrate-axes", str(bids.motion_path(root, "01", "rotation", "imu")),
+                 "--out", str(own)]) == 0
+    out = tmp_path / "reports"
+    (outcome,) = run_batch(root, out, subjects=["01"], progress=False, axes_task="rotation",
+                           notebooks=("03_track", "04_validate_optical"))
+    assert outcome["ok"], outcome
+    folder = out / "subjects" / "sub-01"
+    written = json.loads((folder / "sub-01_axes.json").read_text())
+    npt.assert_allclose(written["pronation_axis"], json.loads(own.read_text())["pronation_axis"],
+                        atol=1e-12)
+    summary = json.loads((folder / "sub-01_task-reaching_armtrack_track.json").read_text())
+    assert "calibration" in summary["segment frames from"]
+    expected = step_track(root, "01", "reaching", "armtrack", tmp_path / "alone", str(own))
+    npt.assert_allclose(pd.read_csv(folder / "sub-01_task-reaching_armtrack_track.tsv",
+                                    sep="\t").to_numpy(),
+                        pd.read_csv(expected.file, sep="\t").to_numpy(), atol=2e-6)
+    assert (folder / "reaching_armtrack" / "positions.tsv").exists()
+    assert "pronation axis known to (deg)" in (folder / "03_track.html").read_text()
+    assert "calibrated on each subject" in (out / "index.html").read_text()
+    (failed,) = run_batch(root, tmp_path / "r2", subjects=["01"], progress=False,
+                          axes_task="circle", notebooks=("03_track",))
+    assert not failed["ok"] and "no circle recording" in failed["error"]
