@@ -15,13 +15,19 @@ most things twice, and the two must agree:
 
 A device reports the increments as integrals over the period and may report the rate and
 the specific force as instants or as period means, so each relation is allowed, besides a
-floor, the smaller of the two quantities' changes since the last frame taken (a period mean
-and an instant differ by about half the change over a period; a corrupted value changes one
-of the two only).  The floor is learnt from the first :data:`LEARN_FRAMES` frames that carry
-both (:data:`FLOOR_FACTOR` x their median disagreement, at least :data:`PRECISION`: the
-rounding of the number format and the sensor's own noise set it), and raised if
-:data:`RELEARN_AFTER` frames in a row disagree (corruption that slips through the checksum
-does not come in runs: the device's outputs are then looser than learnt).
+floor and the rounding of two Float32 numbers (:data:`ROUNDING` of their magnitude), a share
+(the slope) of the smaller of the two quantities' changes since the last frame taken (a
+period mean and an instant differ by about half the change over a period; a corrupted value
+changes one of the two only).  The floor is learnt from the first :data:`LEARN_FRAMES` frames
+that carry both (:data:`FLOOR_FACTOR` x their median disagreement, at least
+:data:`PRECISION`: the rounding of the number format and the sensor's own noise set it).  The
+slope is the whole change until :data:`SLOPE_FRAMES` frames that agreed have moved (a change
+above the floor: a recording's still start shows nothing of it), then :data:`SLOPE_FACTOR` x
+their median ratio of disagreement to change, at most 1: about half for an instant against a
+period mean, next to nothing for twins from one integral, whose low bytes a corruption then
+cannot change unseen.  Both are raised again if :data:`RELEARN_AFTER` frames in a row
+disagree (corruption that slips through the checksum does not come in runs: the device's
+outputs are then looser than learnt).
 
 A device whose magnetometer updates slower than its packets (it repeats the last field, seen
 as an exact repeat of all three components) is not judged by the ``field`` relation.
@@ -43,6 +49,12 @@ from armtrack.io import xbus
 LEARN_FRAMES = 50
 FLOOR_FACTOR = 5.0
 SLOPE_FACTOR = 5.0
+#: frames with a change above the floor a relation's slope is learnt from; until then the
+#: twins may differ by the whole change (a start at rest shows nothing of it)
+SLOPE_FRAMES = 50
+#: the rounding of two Float32 twins, relative to their magnitude (a few units in the last
+#: place: at large values it exceeds the floor learnt at rest)
+ROUNDING = 8 * 2.0**-24
 #: consecutive disagreements after which a relation's floor is raised
 RELEARN_AFTER = 3
 #: the least floor of each relation in the device's units: rad/s, m/s^2, field units
@@ -68,9 +80,26 @@ class _Relation:
     learnt: list = field(default_factory=list)
     floor: float | None = None
     slope: float = 1.0
+    #: (disagreement, change) of frames taken while the slope is unsettled and the sensor
+    #: moves (a change above the floor)
+    moving: list = field(default_factory=list)
+    slope_settled: bool = False
     in_a_row: int = 0
     raised: int = 0
     off: bool = False  # found not to hold for this device
+
+    def learn_slope(self, disagreement: float, change: float | None) -> None:
+        """Count a frame that agreed towards the slope; settle it after
+        :data:`SLOPE_FRAMES` moving ones: :data:`SLOPE_FACTOR` x their median ratio of
+        disagreement to change, at most 1 (about half for an instant against a period
+        mean; the rounding for twins from one integral)."""
+        if self.slope_settled or not change or change <= self.floor:
+            return
+        self.moving.append((disagreement, change))
+        if len(self.moving) >= SLOPE_FRAMES:
+            pairs = np.array(self.moving)
+            self.slope = min(1.0, SLOPE_FACTOR * float(np.median(pairs[:, 0] / pairs[:, 1])))
+            self.moving, self.slope_settled = [], True
 
 
 @dataclass
@@ -136,8 +165,9 @@ class ValueConsistency:
     def _judge_field(self, frame: _Frame, period_ticks: float) -> bool:
         """The field against each recent frame it can be predicted from: taken if it agrees
         with one; refused if not and one of them was itself vouched for (a frame that
-        agreed with its predecessor); taken, unvouched, when none was (the frame before may
-        be the corrupted one)."""
+        agreed with a close predecessor, within :data:`FIELD_GAP` periods); taken,
+        unvouched, when none was (the frame before may be the corrupted one), unless a frame
+        across the gap before them finds it grossly off."""
         relation = self.relations["field"]
         field_now = frame.values["MagneticField"]
         last = self._taken[-1] if self._taken else None
@@ -159,20 +189,28 @@ class ValueConsistency:
         by_distance = {False: [], True: []}
         for (twin, spread, far), vouched in predictions:
             by_distance[far].append(((twin, spread), vouched))
+        near = bool(by_distance[False])
         predictions = by_distance[False] or by_distance[True]
         if relation.floor is None:  # learning: judged against the latest
             (twin, spread), _ = predictions[0]
             frame.vouched = True
             return self._judge("field", field_now, twin, spread=spread)
+        # only a close prediction vouches for a field: one across many lost packets lets a
+        # corrupted field pass, and the genuine frames after it would be refused by it
         if any(self._judge("field", field_now, twin, spread=spread, count=False)
                for (twin, spread), _ in predictions):
-            frame.vouched = True
+            frame.vouched = near
             return True
         if not any(vouched for _, vouched in predictions):
-            return True
+            # the close frames may be the corrupted ones: a frame across the gap before
+            # them still refuses a field grossly off
+            far = by_distance[True] if near else []
+            return not far or any(self._judge("field", field_now, twin, spread=spread,
+                                              count=False) for (twin, spread), _ in far)
         (twin, spread), _ = predictions[-1]
-        frame.vouched = self._judge("field", field_now, twin, spread=spread)
-        return frame.vouched
+        agrees = self._judge("field", field_now, twin, spread=spread)
+        frame.vouched = agrees and near
+        return agrees
 
     def taken(self) -> None:
         """The frame last checked was taken: later frames are judged against it."""
@@ -232,27 +270,31 @@ class ValueConsistency:
                 learnt = np.array(relation.learnt)
                 relation.floor = max(PRECISION[name],
                                      FLOOR_FACTOR * float(np.median(learnt[:, 0])))
-                # how much of a change the two quantities may differ by (about half for
-                # an instant against a period mean; nothing for twins from one integral)
-                moving = learnt[:, 1] > relation.floor
-                relation.slope = (min(1.0, SLOPE_FACTOR * float(np.median(
-                    learnt[moving, 0] / learnt[moving, 1]))) if moving.sum() >= 5 else 1.0)
+                # how much of a change the two quantities may differ by, from the frames
+                # that move (these first ones, and later ones until there are enough)
+                for pair in learnt:
+                    relation.learn_slope(*pair)
                 relation.learnt = []
             return True
         if change is None and name != "field" and relation.slope > 0.05:
             # the twins differ by part of the change since the last frame, and the last
             # frame taken lacks one of them (items at different rates): nothing to go by
             return True
-        allowed = relation.floor + spread + (relation.slope * change if change else 0.0)
+        rounding = ROUNDING * max(float(np.max(np.abs(value))), float(np.max(np.abs(twin))))
+        allowed = (relation.floor + spread + rounding
+                   + (relation.slope * change if change else 0.0))
         if disagreement <= allowed:
             relation.in_a_row = 0
+            if count:
+                relation.learn_slope(disagreement, change)
             return True
         if not count:
             return False
         relation.in_a_row += 1
         if relation.in_a_row >= RELEARN_AFTER:
             relation.floor = max(relation.floor, FLOOR_FACTOR * disagreement)
-            relation.slope = 1.0
+            # looser than learnt: the slope learnt again, from the whole change meanwhile
+            relation.slope, relation.moving, relation.slope_settled = 1.0, [], False
             relation.in_a_row, relation.raised = 0, relation.raised + 1
             return True
         return False

@@ -1017,15 +1017,30 @@ def increments_table(seeds: int) -> tuple[pd.DataFrame, dict | None]:
     return table, capture
 
 
-def corruption_replay(minutes: float = 10.0, fs: float = 100.0, seeds=(1, 2, 3)) -> pd.DataFrame:
+#: the replayed sessions: movement with pauses from the first second, and reaching after the
+#: still start every recording begins with (the consistency checks learn their floors at
+#: the start, and a still start shows them nothing of how the twins differ in movement)
+REPLAY_TASKS = ("intermittent", "reaching")
+
+
+def corruption_replay(minutes: float = 10.0, fs: float = 100.0, seeds=(1, 2, 3),
+                      tasks=REPLAY_TASKS) -> pd.DataFrame:
     """Offline replays of two virtual MTi through the measuring stream: 1 % of the bytes
     corrupted and 1 % of the packets dropped, in the layout a recording configures and in
     the captured MTi-G-710's full layout; intact packets lost and corrupted rows taken."""
+    rows = []
+    for task in tasks:
+        session = simulate_task(task, fs=fs, seed=3, optical=False,
+                                duration=minutes * 60 + 30)
+        rows += [{"session": task, **row}
+                 for row in _replayed(session, minutes, fs, seeds)]
+    return pd.DataFrame(rows)
+
+
+def _replayed(session, minutes: float, fs: float, seeds) -> list[dict]:
     from armtrack.acquire.devices import XbusStream
     from armtrack.acquire.virtual import Faults, VirtualMTi
 
-    session = simulate_task("intermittent", fs=fs, seed=3, optical=False,
-                            duration=minutes * 60 + 30)
     rows = []
     for layout in ("minimal", "mti-g-710"):
         for seed in seeds:
@@ -1069,7 +1084,7 @@ def corruption_replay(minutes: float = 10.0, fs: float = 100.0, seeds=(1, 2, 3))
                              "corrupted rows taken": foreign,
                              "beyond the noise": sum(e > 1 for e in errors),
                              "per device-hour": foreign * 60 / minutes})
-    return pd.DataFrame(rows)
+    return rows
 
 
 def real_captures() -> pd.DataFrame | None:
@@ -1506,11 +1521,12 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += ["", "Frames without a sampled quantity are the GNSS receiver's event packets "
                   "(PVT and satellite records): taken, but no sample."]
     if replay is not None:
-        summary = replay.groupby("layout", sort=False)[["frames", "intact", "taken",
-                                                         "intact lost",
-                                                         "corrupted rows taken",
-                                                         "beyond the noise"]].sum()
-        hours = replay.groupby("layout", sort=False).size() * (
+        keys = ["session", "layout"]
+        summary = replay.groupby(keys, sort=False)[["frames", "intact", "taken",
+                                                     "intact lost",
+                                                     "corrupted rows taken",
+                                                     "beyond the noise"]].sum()
+        hours = replay.groupby(keys, sort=False).size() * (
             replay.frames.iloc[0] / 100.0 / 3600)
         lines += ["", "## Corrupted bytes, offline replay", "",
                   "Two virtual MTi at 100 Hz, 10 minutes, 1 % of the bytes corrupted and 1 % of "
@@ -1518,19 +1534,21 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "recording configures (counter, fine time, acc, DeltaV, gyr, DeltaQ, mag) "
                   "and the captured MTi-G-710's full layout. A corrupted row is one whose "
                   "acc, gyr or mag differ from what was sent; `beyond the noise`: by more than "
-                  "one S.D. of that sensor's white noise per sample.", "",
-                  "| layout | frames | intact | taken | intact lost | corrupted rows taken | "
-                  "per device-hour | beyond the noise | per device-hour |",
-                  "|---|---|---|---|---|---|---|---|---|"]
-        for layout, r in summary.iterrows():
-            lines.append(f"| {layout} | {r.frames} | {r.intact} | {r.taken} | "
+                  "one S.D. of that sensor's white noise per sample. Sessions: "
+                  "`intermittent`, movement with pauses from the first second; `reaching`, "
+                  "after the 2-s still start every recording begins with.", "",
+                  "| session | layout | frames | intact | taken | intact lost | corrupted rows "
+                  "taken | per device-hour | beyond the noise | per device-hour |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for (task, layout), r in summary.iterrows():
+            lines.append(f"| {task} | {layout} | {r.frames} | {r.intact} | {r.taken} | "
                          f"{r['intact lost']} | {r['corrupted rows taken']} | "
-                         f"{r['corrupted rows taken'] / hours[layout]:.0f} | "
+                         f"{r['corrupted rows taken'] / hours[(task, layout)]:.0f} | "
                          f"{r['beyond the noise']} | "
-                         f"{r['beyond the noise'] / hours[layout]:.1f} |")
+                         f"{r['beyond the noise'] / hours[(task, layout)]:.1f} |")
         lost = int(summary["intact lost"].sum())
-        worst = max(summary.loc[layout, "corrupted rows taken"] / hours[layout]
-                    for layout in summary.index)
+        worst = max(summary.loc[key, "corrupted rows taken"] / hours[key]
+                    for key in summary.index)
         lines += ["", f"Targets: 0 intact packets lost ({'met' if lost == 0 else 'missed'}: "
                   f"{lost}); at most 1 corrupted row per device-hour "
                   f"({'met' if worst <= 1 else 'missed'}: {worst:.0f} at worst). The corrupted "

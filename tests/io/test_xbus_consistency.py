@@ -59,6 +59,31 @@ def test_a_value_the_checksum_missed_is_refused(signals, number_format, name, ch
     assert stream.check.refused["consistency"] == len(corrupted)
 
 
+@pytest.mark.parametrize("name, change", [
+    ("RateOfTurn", np.array([0.0, 2e-5, 0.0])),      # rad/s, 1e-3 deg/s
+    ("Acceleration", np.array([2e-4, 0.0, 0.0])),    # m/s^2, about 200 units in the last place
+])
+def test_a_change_below_the_noise_is_refused_once_the_sensor_has_moved(signals, name, change):
+    """Twins from one integral (the virtual device's rate and DeltaQ, force and DeltaV; the
+    captured MTi-G-710's rate and DeltaQ agree to 1.3e-9 rad/s): once the sensor has moved,
+    the slope learnt is next to nothing, so a corrupted low byte mid-movement, a change far
+    below the sensor's noise and the change between frames, is refused (the whole change
+    allowed, it passed)."""
+    acc, gyr, mag = signals["forearm"]
+    device = VirtualMTi(acc, gyr, mag, FS, layout="minimal")
+    device._close()
+    frames = _frames(device, 3000)
+    moving = 1500 + int(np.argmax(np.linalg.norm(gyr[1500:2500], axis=1)))
+    step = np.abs(np.diff((gyr if name == "RateOfTurn" else acc)[moving - 1:moving + 1],
+                          axis=0))
+    assert step.max() > 20 * np.abs(change).max()  # a change the old allowance let pass
+    frames[moving] = _with_value(device, moving, name, change)
+    taken, stream = _taken(frames)
+    assert sorted(set(range(3000)) - set(taken)) == [moving]
+    relation = stream.check.values.relations["rate" if name == "RateOfTurn" else "force"]
+    assert relation.slope_settled and relation.slope < 0.01
+
+
 def test_intact_frames_of_a_device_reporting_instants_are_kept(signals):
     """A device whose rate and specific force are instants and whose increments are
     integrals over the period (the two then differ by about half the change of a period):
@@ -82,6 +107,8 @@ def test_intact_frames_of_a_device_reporting_instants_are_kept(signals):
         taken, stream = _taken(frames)
         assert sorted(set(range(3000)) - set(taken)) == [2001], rate_every
         assert all(r.raised == 0 for r in stream.check.values.relations.values())
+        # the slope learnt from the moving frames: the whole change, as before it was
+        assert stream.check.values.relations["force"].slope == 1.0
 
 
 def test_a_field_held_between_slower_updates_keeps_every_frame(signals):
@@ -116,3 +143,28 @@ def test_a_field_far_off_after_lost_packets_is_refused(signals):
     taken, stream = _taken([f for k, f in enumerate(frames) if k not in lost])
     assert sorted(set(range(3000)) - set(taken)) == sorted([*lost, corrupted])
     assert stream.check.values.refused["field"] == 1
+
+
+def test_a_field_that_passed_after_lost_packets_refuses_none_after_it(signals):
+    """A corrupted field right after more than FIELD_GAP lost packets agrees with the only
+    prediction there is, a gross one (the turn over the gap is uncertain), and is taken; it
+    must not vouch for itself: the genuine frames after it, which disagree with it, are
+    kept (seen in a replay of reaching: 5 intact packets refused so in a device-hour), and
+    one grossly off is still refused by the frame before the gap."""
+    from armtrack.io.xbus_consistency import FIELD_GAP
+
+    acc, gyr, mag = signals["forearm"]
+    device = VirtualMTi(acc, gyr, mag, FS, layout="minimal")
+    device._close()
+    frames = _frames(device, 3000)
+    lost = list(range(2000, 2001 + FIELD_GAP + 4))
+    after = lost[-1] + 1
+    frames[after] = _with_value(device, after, "MagneticField", np.array([6.0, 0.0, 0.0]))
+    # the frame after it grossly off: the frame before the gap still refuses it
+    frames[after + 1] = _with_value(device, after + 1, "MagneticField",
+                                    np.array([0.0, 40.0, 0.0]))
+    kept = [f for k, f in enumerate(frames) if k not in lost]
+    taken, stream = _taken(kept)
+    # the first corrupted field taken, the gross one refused, every genuine one kept
+    assert sorted(set(range(3000)) - set(taken)) == [*lost, after + 1]
+    assert stream.check.values.relations["field"].raised == 0
