@@ -98,6 +98,14 @@ def step_calibrate_lambda(dataset, subject, out_dir, method: str = "zhou2008"):
     return calibration
 
 
+def check_axes_task(axes_task: str | None, method: str) -> None:
+    """Refuse (ArmtrackError) a batch's axes calibration (``--axes-from``) for a method other
+    than ``armtrack``, before any work."""
+    if axes_task and method != "armtrack":
+        raise ArmtrackError(None, "an axes calibration (--axes-from) sets the segment frames "
+                            f"of the armtrack method, not of {method}")
+
+
 def subject_axes_calibration(dataset, subject: str, task: str):
     """The subject's elbow axes calibrated on its IMU recording of ``task``
     (:func:`armtrack.tracking.pipeline.calibrate_axes`, warnings silenced); ArmtrackError
@@ -475,9 +483,7 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     fails with the reason.
     """
     dataset, out = Path(dataset), Path(out)
-    if axes_task and method != "armtrack":
-        raise ArmtrackError(None, "an axes calibration (--axes-from) sets the segment frames "
-                            f"of the armtrack method, not of {method}")
+    check_axes_task(axes_task, method)
     participants = bids.read_participants(dataset)
     chosen = list(participants.index) if not subjects else list(subjects)
     unknown = [s for s in chosen if s not in participants.index]

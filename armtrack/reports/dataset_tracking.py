@@ -65,10 +65,10 @@ def plan(dataset: str | Path, out: str | Path, method: str,
     exists already, a subject is unknown, or ``axes_task`` is asked of another method than
     ``armtrack``."""
     # absolute: the workers may run elsewhere (a cluster on a shared filesystem)
+    from armtrack.reports.batch import axes_file_of, check_axes_task
+
     dataset, out = Path(dataset).resolve(), Path(out).resolve()
-    if axes_task and method != "armtrack":
-        raise ArmtrackError(None, "an axes calibration (--axes-from) sets the segment frames "
-                            f"of the armtrack method, not of {method}")
+    check_axes_task(axes_task, method)
     participants = bids.read_participants(dataset)
     chosen = list(participants.index) if not subjects else list(subjects)
     unknown = [s for s in chosen if s not in participants.index]
@@ -79,8 +79,7 @@ def plan(dataset: str | Path, out: str | Path, method: str,
         files = bids.find_recordings(dataset, subject=subject, tracking_system="imu")
         pairs = tuple((str(f), str(out / f"sub-{subject}" / output_name(f, method)))
                       for f in files)
-        axes_file = (str(out / f"sub-{subject}" / f"sub-{subject}_axes.json") if axes_task
-                     else None)
+        axes_file = str(axes_file_of(out / f"sub-{subject}", subject)) if axes_task else None
         outputs = [p for _, t in pairs for p in (Path(t), track_sidecar_path(t))]
         for path in outputs + ([Path(axes_file)] if axes_file else []):
             if path.exists():
