@@ -7,6 +7,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from armtrack.core.blas_threads import single_threaded_blas
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.memory import prefer_small_pages
 
@@ -196,6 +197,7 @@ def _early_cluster(argv: list[str]):
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (0 ok, 2 bad input, 1 failure)."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    single_threaded_blas()  # before anything imports numpy
     worker = _early_orientation_worker(argv)
     cluster = _early_cluster(argv)
     try:
