@@ -32,8 +32,20 @@ def _local_cluster(jobs: int):
     from distributed import LocalCluster
 
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        # no dashboard; the scheduler's own HTTP server (health, metrics) on a free port of
+        # the loopback, not on 8787, which another cluster or a JupyterLab may hold (Dask
+        # then warns that the port is in use)
         return LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                            host=LOOPBACK, dashboard_address=None)
+                            host=LOOPBACK, dashboard_address=None,
+                            scheduler_kwargs={"dashboard_address": f"{LOOPBACK}:0"})
+
+
+def _stop_heartbeat(dask_worker) -> None:
+    """Stop a worker's heartbeat to the scheduler (run on our own workers once the batch is
+    done, just before the cluster closes): a heartbeat in flight while the scheduler closes
+    makes the worker log ``ERROR - Failed to communicate with scheduler during heartbeat``
+    with a traceback (dask/distributed#7105), which reads as a failure of the batch."""
+    dask_worker.periodic_callbacks["heartbeat"].stop()
 
 
 class ClusterStart:
@@ -171,6 +183,8 @@ def _run(function, arguments, labels, jobs, scheduler, bar, started=None
                 outcomes[index] = outcome
                 if bar is not None:
                     bar.update(1)
+            if cluster is not None:  # ours closes next (a cluster we joined lives on)
+                client.run(_stop_heartbeat)
             return outcomes
     finally:
         if cluster is not None:

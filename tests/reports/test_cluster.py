@@ -3,6 +3,7 @@ processes and a scheduler and worker started as separate processes, all on 127.0
 
 import json
 import math
+import socket
 import subprocess
 import sys
 import time
@@ -10,7 +11,13 @@ import time
 import pytest
 
 from armtrack.cli import _early_cluster, main
-from armtrack.reports.cluster import LOOPBACK, ClusterStart, run_tasks
+from armtrack.reports.cluster import (
+    LOOPBACK,
+    ClusterStart,
+    _local_cluster,
+    _stop_heartbeat,
+    run_tasks,
+)
 
 
 @pytest.fixture(scope="module")
@@ -46,6 +53,39 @@ def test_the_local_clusters_workers_use_small_pages_as_the_command_does():
     # armtrack.core.memory.prefer_small_pages, for the processes armtrack starts
     outcomes = run_tasks(_huge_pages, [0, 1], ["a", "b"], jobs=2)
     assert [o.value for o in outcomes] == [False, False]
+
+
+def test_the_port_dask_would_take_for_its_dashboard_may_be_busy(recwarn):
+    # something else (a JupyterLab's Dask, another cluster) listens on 127.0.0.1:8787
+    busy = socket.socket()
+    try:
+        try:
+            busy.bind((LOOPBACK, 8787))
+            busy.listen()
+        except OSError:
+            pass  # held already by something else: busy all the same
+        outcomes = run_tasks(math.sqrt, [4.0, 9.0], ["a", "b"], jobs=2)
+    finally:
+        busy.close()
+    assert [o.value for o in outcomes] == [2.0, 3.0]
+    assert not [str(w.message) for w in recwarn if "already in use" in str(w.message)]
+
+
+def _heartbeat_running(dask_worker):
+    return dask_worker.periodic_callbacks["heartbeat"].is_running()
+
+
+def test_the_workers_heartbeat_stops_before_the_cluster_closes():
+    from distributed import Client
+
+    cluster = _local_cluster(2)
+    try:
+        with Client(cluster) as client:
+            assert list(client.run(_heartbeat_running).values()) == [True, True]
+            client.run(_stop_heartbeat)
+            assert list(client.run(_heartbeat_running).values()) == [False, False]
+    finally:
+        cluster.close()
 
 
 def _trim_threshold(_):
