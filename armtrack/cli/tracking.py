@@ -413,7 +413,7 @@ def _cmd_import_mtmanager(args) -> int:
 
     points = args.points.split(",") if args.points else None
     path = import_mtmanager(args.files, args.out, subject=args.subject, task=args.task,
-                            points=points, arm=args.arm)
+                            points=points, arm=args.arm, progress=None)
     print(f"imported: {path}")
     return 0
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Collection
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from armtrack.core.errors import ArmtrackError
-from armtrack.io.tsv import column_decimals, format_table
+from armtrack.io.tsv import column_decimals, format_table, iter_table
 from armtrack.io.units import INTERNAL_UNITS, unit_factor
 
 #: ``_motion.json`` field saying how an IMU recording's rates relate to their rows:
@@ -496,10 +496,20 @@ def write_motion(motion_tsv: str | Path, recording: Recording, *, overwrite: boo
         The ``_motion.tsv`` written.
     """
     motion_tsv = Path(motion_tsv)
-    channels_path, json_path = sidecar_paths(motion_tsv)
-    for target in (motion_tsv, channels_path, json_path):
-        if target.exists() and not overwrite:
-            raise ArmtrackError(target, "exists already; not overwritten")
+    check_targets(motion_tsv, overwrite)
+    units = {**INTERNAL_UNITS, **(units or {})}
+    channels, columns = motion_channels(recording, units)
+    motion_tsv.parent.mkdir(parents=True, exist_ok=True)
+    table = np.column_stack(columns)
+    motion_tsv.write_bytes(format_table(table, column_decimals(table, _SIGNIFICANT_DIGITS)))
+    _write_sidecars(motion_tsv, recording, channels, recording.duration)
+    return motion_tsv
+
+
+def motion_channels(recording: Recording, units: dict[str, str] | None = None
+                    ) -> tuple[pd.DataFrame, list[np.ndarray]]:
+    """The ``_channels.tsv`` table of a recording and its columns (each (N,), in the written
+    ``units`` per channel type, internal units otherwise), in the order written."""
     units = {**INTERNAL_UNITS, **(units or {})}
     rows, columns = [], []
     n = recording.n_samples
@@ -521,20 +531,88 @@ def write_motion(motion_tsv: str | Path, recording: Recording, *, overwrite: boo
                 columns.append(data[:, i] / factor)
     if not columns:
         raise ValueError("recording has no channels to write")
+    return pd.DataFrame(rows), columns
+
+
+def motion_decimals(peaks: np.ndarray) -> np.ndarray:
+    """Decimals written per column of a ``_motion.tsv`` whose columns' largest magnitudes
+    are ``peaks`` (C,) (as :func:`write_motion` chooses them from the whole table)."""
+    return column_decimals(np.asarray(peaks, dtype=float)[None, :], _SIGNIFICANT_DIGITS)
+
+
+def write_motion_blocks(motion_tsv: str | Path, blocks: Iterable[Recording],
+                        decimals: Sequence[int], *, overwrite: bool = False,
+                        units: dict[str, str] | None = None) -> Path:
+    """Write a recording as BIDS-Motion a block of rows at a time, in bounded memory: the
+    files :func:`write_motion` writes of the blocks laid end to end, given the decimals it
+    would choose (:func:`motion_decimals` of the columns' largest magnitudes, measured in a
+    first pass).
+
+    Parameters
+    ----------
+    motion_tsv : str or Path
+        Target ``*_motion.tsv``; parent folders are created.
+    blocks : iterable of Recording
+        Consecutive rows, each block with the same points and channels; the first gives the
+        task, rate and metadata.
+    decimals : sequence of int
+        Per column, in the order :func:`motion_channels` gives them.
+    overwrite, units
+        As :func:`write_motion`.
+
+    Returns
+    -------
+    Path
+        The ``_motion.tsv`` written.  The rows go to a ``.partial`` file renamed at the end,
+        so that an interrupted import leaves no recording that looks complete.
+    """
+    motion_tsv = Path(motion_tsv)
+    check_targets(motion_tsv, overwrite)
+    units = {**INTERNAL_UNITS, **(units or {})}
+    partial = motion_tsv.with_name(motion_tsv.name + ".partial")
     motion_tsv.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(channels_path, sep="\t", index=False)
-    table = np.column_stack(columns)
-    motion_tsv.write_bytes(format_table(table, column_decimals(table, _SIGNIFICANT_DIGITS)))
+    first, channels, rows = None, None, 0
+    try:
+        with open(partial, "wb") as handle:
+            for block in blocks:
+                names, columns = motion_channels(block, units)
+                if first is None:
+                    first, channels = block, names
+                elif not names.equals(channels):
+                    raise ValueError("blocks with different channels")
+                for text in iter_table(np.column_stack(columns), decimals):
+                    handle.write(text)
+                rows += block.n_samples
+        if first is None:
+            raise ValueError("no rows to write")
+        partial.replace(motion_tsv)
+    finally:
+        partial.unlink(missing_ok=True)
+    _write_sidecars(motion_tsv, first, channels, rows / first.sampling_frequency)
+    return motion_tsv
+
+
+def check_targets(motion_tsv: Path, overwrite: bool = False) -> None:
+    """Refuse (ArmtrackError) to replace a recording's files unless ``overwrite``."""
+    for target in (motion_tsv, *sidecar_paths(motion_tsv)):
+        if target.exists() and not overwrite:
+            raise ArmtrackError(target, "exists already; not overwritten")
+
+
+def _write_sidecars(motion_tsv: Path, recording: Recording, channels: pd.DataFrame,
+                    duration: float) -> None:
+    """The ``_channels.tsv`` and ``_motion.json`` of a recording ``duration`` s long."""
+    channels_path, json_path = sidecar_paths(motion_tsv)
+    channels.to_csv(channels_path, sep="\t", index=False)
     metadata = {
         "TaskName": recording.task,
         "TrackingSystemName": recording.tracking_system,
         "SamplingFrequency": recording.sampling_frequency,
-        "RecordingDuration": recording.duration,
+        "RecordingDuration": duration,
         "MissingValues": "n/a",
         **recording.metadata,
     }
     json_path.write_text(json.dumps(metadata, indent=2) + "\n", encoding="utf-8")
-    return motion_tsv
 
 
 def read_participants(root: str | Path) -> pd.DataFrame:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import io
 import re
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +12,46 @@ import pandas as pd
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids, xbus
 from armtrack.io.arm_side import SIDE_FIELD
+
+#: rows of an MT Manager export parsed at a time (an import holds a few such blocks, however
+#: long the export)
+READ_ROWS = 65_536
+
+
+def _export_header(path: Path) -> tuple[dict, int]:
+    """The ``//`` header of an MT Manager export as key/value, and how many lines it has;
+    ArmtrackError where the file is missing or holds no table after it."""
+    if not path.exists():
+        raise ArmtrackError(path, "file not found")
+    header, lines = {}, 0
+    with open(path, encoding="utf-8", errors="replace") as handle:
+        for line in handle:
+            if not line.startswith("//"):
+                if line.strip():
+                    return header, lines
+                break
+            key, _, value = line[2:].partition(":")
+            header[key.strip()] = value.strip()
+            lines += 1
+    raise ArmtrackError(path, "no data table after the // header")
+
+
+def _parsed(path: Path, lines: int, **options):
+    """``pandas.read_csv`` of the table after the header's ``lines`` (``options`` such as
+    ``chunksize``, ``nrows``)."""
+    try:
+        return pd.read_csv(path, sep="\t", skiprows=lines, na_values=[""],
+                           keep_default_na=True, encoding="utf-8",
+                           encoding_errors="replace", **options)
+    except pd.errors.ParserError as exc:
+        raise ArmtrackError(path, f"cannot parse the table ({exc})") from None
+
+
+def _exported_columns(table: pd.DataFrame) -> pd.DataFrame:
+    """The table with its column names stripped and pandas' unnamed (trailing tab) columns
+    dropped."""
+    table.columns = [str(c).strip() for c in table.columns]
+    return table.loc[:, ~table.columns.str.startswith("Unnamed")]
 
 
 def read_mtmanager(path: str | Path) -> tuple[pd.DataFrame, dict]:
@@ -25,28 +65,39 @@ def read_mtmanager(path: str | Path) -> tuple[pd.DataFrame, dict]:
         ``//`` lines as key/value (e.g. ``"Update Rate": "100.0Hz"``).
     """
     path = Path(path)
-    if not path.exists():
-        raise ArmtrackError(path, "file not found")
-    text = path.read_text(encoding="utf-8", errors="replace")
-    lines = text.splitlines()
-    header, body_start = {}, 0
-    for i, line in enumerate(lines):
-        if line.startswith("//"):
-            key, _, value = line[2:].partition(":")
-            header[key.strip()] = value.strip()
-            body_start = i + 1
-        else:
-            break
-    if body_start >= len(lines):
-        raise ArmtrackError(path, "no data table after the // header")
-    try:
-        table = pd.read_csv(io.StringIO("\n".join(lines[body_start:])), sep="\t",
-                            na_values=[""], keep_default_na=True)
-    except pd.errors.ParserError as exc:
-        raise ArmtrackError(path, f"cannot parse the table ({exc})") from None
-    table.columns = [str(c).strip() for c in table.columns]
-    table = table.loc[:, ~table.columns.str.startswith("Unnamed")]
-    return table, header
+    header, lines = _export_header(path)
+    return _exported_columns(_parsed(path, lines)), header
+
+
+def iter_mtmanager(path: str | Path, rows: int | None = None,
+                   most: int | None = None) -> Iterator[pd.DataFrame]:
+    """The table of :func:`read_mtmanager`, ``rows`` rows at a time (:data:`READ_ROWS` by
+    default; its first ``most`` rows only, where given)."""
+    path = Path(path)
+    _, lines = _export_header(path)
+    reader = _parsed(path, lines, chunksize=rows or READ_ROWS, nrows=most)
+    with reader:
+        while True:
+            try:
+                block = next(reader)
+            except StopIteration:
+                return
+            except pd.errors.ParserError as exc:
+                raise ArmtrackError(path, f"cannot parse the table ({exc})") from None
+            yield _exported_columns(block)
+
+
+def export_rows(path: str | Path) -> int:
+    """Rows of an export's table, counted without parsing it (non-blank lines after the
+    header and the column names)."""
+    path = Path(path)
+    _, lines = _export_header(path)
+    count, last = 0, b"\n"
+    with open(path, "rb") as handle:
+        while block := handle.read(1 << 24):
+            count += block.count(b"\n") - block.count(b"\n\n")
+            last = block[-1:]
+    return max(0, count + (last != b"\n") - lines - 1)
 
 
 def mtmanager_rate(header: dict, table: pd.DataFrame, path) -> float:
@@ -98,8 +149,12 @@ def mtmanager_point(table: pd.DataFrame, name: str, path) -> bids.TrackedPoint:
 
 def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, task: str,
                      points: list[str] | None = None, overwrite: bool = False,
-                     arm: str | None = None) -> Path:
-    """Import one export per tracked point into a BIDS-Motion IMU recording.
+                     arm: str | None = None, progress: bool | None = False) -> Path:
+    """Import one export per tracked point into a BIDS-Motion IMU recording, in bounded
+    memory: the exports are read :data:`READ_ROWS` rows at a time, once to choose each
+    column's decimals (:func:`armtrack.io.bids.motion_decimals`) and once to write the rows
+    (:func:`armtrack.io.bids.write_motion_blocks`: the same files as a whole-file import).
+    Sensors that stopped at different samples are cut to the shortest.
 
     Parameters
     ----------
@@ -109,35 +164,74 @@ def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, 
         Dataset root.
     points : list of str, optional
         Tracked point names; ``upper_arm, forearm`` for two files, the file stem for one.
+    overwrite : bool
+        Replace an existing recording (refused otherwise).
+    arm : {"right", "left"}, optional
+        The arm, for the sidecar's ``TrackedArm``.
+    progress : bool or None
+        Show a progress bar (tqdm) over the rows; None: where stderr is a terminal.
     """
+    from tqdm import tqdm
+
     files = [Path(f) for f in files]
     if points is None:
         points = ["upper_arm", "forearm"] if len(files) == 2 else [f.stem for f in files]
     if len(points) != len(files):
         raise ArmtrackError(None, f"{len(files)} files but {len(points)} tracked point names")
-    tracked, rate, length = {}, None, None
-    for path, name in zip(files, points, strict=True):
-        table, header = read_mtmanager(path)
-        file_rate = mtmanager_rate(header, table, path)
+    target = bids.motion_path(out, subject, task, "imu")
+    bids.check_targets(target, overwrite)
+    rate = None
+    for path in files:
+        header, _ = _export_header(path)
+        first = next(iter_mtmanager(path, rows=1000), None)
+        if first is None:
+            raise ArmtrackError(path, "no rows in the table")
+        file_rate = mtmanager_rate(header, first, path)
         if rate is not None and not np.isclose(rate, file_rate):
             raise ArmtrackError(path, f"rate {file_rate:g} Hz differs from {rate:g} Hz")
         rate = file_rate
-        point = mtmanager_point(table, name, path)
-        n = len(table)
-        length = n if length is None else min(length, n)
-        tracked[name] = point
-    for point in tracked.values():  # sensors that stopped at different samples
-        for kind in ("acc", "gyr", "mag", "quat"):
-            value = getattr(point, kind)
-            if value is not None:
-                setattr(point, kind, value[:length])
-    recording = bids.Recording(
-        sampling_frequency=rate, points=tracked, task=task, tracking_system="imu",
-        metadata={"Manufacturer": "Xsens", "SoftwareVersions": "MT Manager export",
-                  "TrackedPointsCount": len(tracked),
-                  **({} if arm is None else {SIDE_FIELD: arm})})
-    return bids.write_motion(bids.motion_path(out, subject, task, "imu"), recording,
-                             overwrite=overwrite, units={"MAGN": "a.u."})
+    length = min(export_rows(path) for path in files)
+    metadata = {"Manufacturer": "Xsens", "SoftwareVersions": "MT Manager export",
+                "TrackedPointsCount": len(files), **({} if arm is None else {SIDE_FIELD: arm})}
+    units = {"MAGN": "a.u."}
+
+    def blocks():
+        readers = [iter_mtmanager(path, most=length) for path in files]
+        for tables in zip(*readers, strict=False):
+            rows = min(len(table) for table in tables)
+            tracked = {name: _cut(mtmanager_point(table, name, path), rows)
+                       for table, name, path in zip(tables, points, files, strict=True)}
+            yield bids.Recording(sampling_frequency=rate, points=tracked, task=task,
+                                 tracking_system="imu", metadata=metadata)
+
+    peaks = None
+    with tqdm(total=2 * length, desc="importing", unit="row", unit_scale=True,
+              mininterval=0.5, disable=None if progress is None else not progress) as bar:
+        for block in blocks():  # the columns' largest magnitudes choose their decimals
+            _, columns = bids.motion_channels(block, units)
+            with np.errstate(invalid="ignore"):
+                peak = np.nanmax(np.abs(np.column_stack(columns)), axis=0, initial=0.0)
+            peaks = peak if peaks is None else np.fmax(peaks, peak)
+            bar.update(block.n_samples)
+
+        def counted():
+            for block in blocks():
+                yield block
+                bar.update(block.n_samples)
+
+        if peaks is None:
+            raise ArmtrackError(files[0], "no rows in the table")
+        return bids.write_motion_blocks(target, counted(), bids.motion_decimals(peaks),
+                                        overwrite=overwrite, units=units)
+
+
+def _cut(point: bids.TrackedPoint, rows: int) -> bids.TrackedPoint:
+    """``point`` with its signals cut to their first ``rows`` rows."""
+    for kind in ("acc", "gyr", "mag", "quat"):
+        value = getattr(point, kind)
+        if value is not None:
+            setattr(point, kind, value[:rows])
+    return point
 
 
 def decode_xbus_file(path: str | Path) -> tuple[pd.DataFrame, xbus.XbusParser]:

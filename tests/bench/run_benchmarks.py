@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -369,6 +370,53 @@ def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
         result["lag_s"], result["correlation"] = sync["lag_s"], sync["correlation"]
     result["identical"] = outputs["set"] == outputs["whole_body"]
     return result
+
+
+def _mtmanager_export(path: Path, session, point: str, hours: float) -> None:
+    """An MT Manager ASCII export (``//`` header, PacketCounter, SampleTimeFine, Acc, Gyr,
+    Mag, Quat) of one simulated sensor, its minute laid end to end for ``hours``."""
+    from armtrack.io.tsv import format_table
+
+    sensor = session.imu.points[point]
+    times = int(round(hours * 60))
+    quat = np.tile(session.truth[[f"{point}_q{c}" for c in "wxyz"]].to_numpy(), (times, 1))
+    body = np.column_stack([np.tile(x, (times, 1)) for x in (sensor.acc, sensor.gyr,
+                                                              sensor.mag / 50.0)] + [quat])
+    rows = len(body)
+    counters = np.column_stack([np.arange(rows) % 65536, 100 * np.arange(rows)])
+    names = (["PacketCounter", "SampleTimeFine"] + [f"{k}_{a}" for k in ("Acc", "Gyr", "Mag")
+                                                     for a in "XYZ"]
+             + [f"Quat_q{k}" for k in range(4)])
+    with open(path, "wb") as handle:
+        handle.write(b"// Start Time: Unknown\n// Update Rate: 100.0Hz\n"
+                     + "\t".join(names).encode() + b"\n")
+        for start in range(0, rows, 1_000_000):
+            part = slice(start, start + 1_000_000)
+            handle.write(format_table(np.column_stack([counters[part], body[part]]),
+                                      [0, 0] + [6] * 9 + [9] * 4))
+
+
+def long_import(hours=(1, 4)) -> list[dict]:
+    """``armtrack import mtmanager`` of two 100 Hz exports ``hours`` long (a 1-minute
+    reaching session laid end to end): wall time and peak resident memory."""
+    exe = Path(sys.executable).with_name("armtrack")
+    session = _quiet(simulate_task, "reaching", fs=100.0, seed=1, optical=False,
+                     duration=60.0)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for length in hours:
+            files = [tmp / f"{point}-{length}h.txt" for point in ("upper_arm", "forearm")]
+            for path, point in zip(files, ("upper_arm", "forearm"), strict=True):
+                _mtmanager_export(path, session, point, length)
+            wall, peak = _measured([exe, "import", "mtmanager", *files, "--out",
+                                    tmp / f"out{length}", "--subject", "01", "--task", "day"])
+            rows.append({"hours": length, "file_mb": sum(p.stat().st_size for p in files) / 1e6,
+                         "time_s": wall, "peak_mb": peak / 1e6})
+            for path in files:
+                path.unlink()
+            shutil.rmtree(tmp / f"out{length}")
+    return rows
 
 
 BASELINE = """
@@ -1292,7 +1340,8 @@ def _axes_report(table: pd.DataFrame, args) -> list[str]:
 def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
-           human=None, long=None, checked=None, ablated=None, axes=None) -> str:
+           human=None, long=None, checked=None, ablated=None, axes=None,
+           imported=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -1622,6 +1671,23 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"difference {long['two_hour_position_diff_mm']:.3f} mm in the positions "
                   f"and {long['two_hour_angle_diff_deg']:.4f} deg in the angles, as written "
                   "(1 um and 1e-4 deg); the tests find under 1e-9 of either before writing."]
+    if imported:
+        lines += ["", "## Importing long MT Manager exports", "",
+                  "`armtrack import mtmanager` of two 100 Hz exports (PacketCounter, "
+                  "SampleTimeFine, Acc, Gyr, Mag, Quat; a 1-minute reaching session laid end "
+                  "to end): wall time and peak resident memory of the whole command. The "
+                  "exports are read "
+                  "`armtrack.io.importers.READ_ROWS` rows at a time, twice (once for each "
+                  "column's decimals, once to write the rows: the same files as a whole-file "
+                  "import, tests/io/test_importers.py).", "",
+                  "| exports | files (MB) | time (s) | peak memory (MB) |", "|---|---|---|---|"]
+        lines += [f"| {row['hours']:g} h | {row['file_mb']:.0f} | {_fmt(row['time_s'], 1)} | "
+                  f"{row['peak_mb']:.0f} |" for row in imported]
+        first, last = imported[0], imported[-1]
+        growth = (last["peak_mb"] - first["peak_mb"]) / (last["hours"] - first["hours"])
+        lines += ["", f"Memory grows by {growth:.0f} MB per further hour of export here. Before "
+                  "(the exports read whole): 348 MB on 15 minutes, 762 MB on 1 hour "
+                  "(2026-12-15, the same exports)."]
     if checked is not None:
         c = checked
         lines += ["", "## Validating a long optical recording", "",
@@ -1780,9 +1846,10 @@ def main() -> int:
     batch = dask_batch(4 if args.quick else 20)
     long = None if args.no_speed else long_tracking(4 if args.quick else 24)
     checked = None if args.no_speed else long_validation(2 if args.quick else 6)
+    imported = None if args.no_speed else long_import((0.25, 1) if args.quick else (1, 4))
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
-                  human, long, checked, ablated, axes)
+                  human, long, checked, ablated, axes, imported)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

@@ -3,8 +3,10 @@
 import numpy as np
 import numpy.testing as npt
 import pandas as pd
+import pytest
 
 from armtrack.cli import main
+from armtrack.core.errors import ArmtrackError
 from armtrack.core.rotations import to_rotation
 from armtrack.io import bids
 from armtrack.io.importers import read_mtmanager
@@ -59,3 +61,86 @@ def test_vqf_on_the_mtmanager_export_agrees_with_the_device():
     ours_up = to_rotation(q0).inv().apply([0, 0, 1])
     assert np.degrees(np.arccos(np.clip(ours_up @ device_up / np.linalg.norm(device_up), -1,
                                         1))) < 2.0
+
+
+def _write_export(path, rows: int, seed: int, *, late_peak: float = 1.0) -> None:
+    """An MT Manager-like export: ``//`` header, PacketCounter, empty UTC columns, Acc, Gyr,
+    Mag, Quat, a trailing tab; the gyro's largest values only in rows 900-904."""
+    rng = np.random.default_rng(seed)
+    acc = rng.normal([0, 0, 9.81], 0.3, (rows, 3))
+    gyr = rng.normal(0, 0.2, (rows, 3))
+    gyr[900:905] *= late_peak
+    mag = rng.normal([0.3, 0.0, -0.8], 0.01, (rows, 3))
+    quat = rng.normal(0, 1, (rows, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    names = (["PacketCounter", "UTC_Year"] + [f"Acc_{a}" for a in "XYZ"]
+             + [f"Gyr_{a}" for a in "XYZ"] + [f"Mag_{a}" for a in "XYZ"]
+             + [f"Quat_q{k}" for k in range(4)])
+    lines = ["// Start Time: Unknown", "// Update Rate: 100.0Hz", "\t".join(names) + "\t"]
+    for i in range(rows):
+        values = [f"{v:.6f}" for v in (*acc[i], *gyr[i], *mag[i], *quat[i])]
+        lines.append("\t".join([f"{i:05d}", "", *values]) + "\t")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _tree(root):
+    return {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture
+def two_exports(tmp_path):
+    files = [tmp_path / "upper.txt", tmp_path / "fore.txt"]
+    _write_export(files[0], 1000, 1, late_peak=30.0)  # a magnitude only the last block has
+    _write_export(files[1], 937, 2)  # stopped earlier: the recording is cut to it
+    return files
+
+
+def test_an_export_imported_in_blocks_equals_the_whole_file_import(two_exports, tmp_path,
+                                                                     monkeypatch):
+    from armtrack.io import importers
+
+    whole = tmp_path / "whole"  # independent: the tables read whole, written in one go
+    tables = [importers.read_mtmanager(path)[0] for path in two_exports]
+    points = {name: importers._cut(importers.mtmanager_point(table, name, path), 937)
+              for table, name, path in zip(tables, ["upper_arm", "forearm"], two_exports,
+                                           strict=True)}
+    bids.write_motion(bids.motion_path(whole, "01", "walk", "imu"), bids.Recording(
+        sampling_frequency=100.0, points=points, task="walk", tracking_system="imu",
+        metadata={"Manufacturer": "Xsens", "SoftwareVersions": "MT Manager export",
+                  "TrackedPointsCount": 2}), units={"MAGN": "a.u."})
+    for read_rows in (10**6, 97):  # one block; many, ending mid-block
+        monkeypatch.setattr(importers, "READ_ROWS", read_rows)
+        out = tmp_path / f"blocks{read_rows}"
+        importers.import_mtmanager(two_exports, out, subject="01", task="walk")
+        assert _tree(out) == _tree(whole)
+    rec = bids.read_motion(bids.motion_path(out, "01", "walk", "imu"))
+    assert rec.n_samples == 937 and rec.duration == pytest.approx(9.37)
+    table = tables[0]
+    npt.assert_allclose(rec.points["upper_arm"].gyr[895:910],
+                        table[["Gyr_X", "Gyr_Y", "Gyr_Z"]].to_numpy()[895:910], rtol=0,
+                        atol=1e-9)
+
+
+def test_an_import_that_fails_leaves_no_recording(two_exports, tmp_path, monkeypatch):
+    from armtrack.io import importers
+
+    original, calls = importers.mtmanager_point, []
+
+    def fails_while_writing(table, name, path):
+        calls.append(name)
+        if len(calls) > 12:  # the first pass took 2 x 5 blocks of 200 rows: now writing
+            raise ArmtrackError(path, "broken row")
+        return original(table, name, path)
+
+    monkeypatch.setattr(importers, "READ_ROWS", 200)
+    monkeypatch.setattr(importers, "mtmanager_point", fails_while_writing)
+    with pytest.raises(ArmtrackError, match="broken row"):
+        importers.import_mtmanager(two_exports, tmp_path / "out", subject="01", task="walk")
+    assert not [p for p in (tmp_path / "out").rglob("*") if p.is_file()]
+
+
+def test_the_exports_row_count_matches_the_parsed_table(two_exports):
+    from armtrack.io.importers import export_rows, read_mtmanager
+
+    for path in two_exports:
+        assert export_rows(path) == len(read_mtmanager(path)[0])
