@@ -44,7 +44,12 @@ def _parsed(path: Path, lines: int, **options):
                            keep_default_na=True, encoding="utf-8",
                            encoding_errors="replace", **options)
     except pd.errors.ParserError as exc:
-        raise ArmtrackError(path, f"cannot parse the table ({exc})") from None
+        raise ArmtrackError(path, f"cannot parse the table ({_one_line(exc)})") from None
+
+
+def _one_line(exc: Exception) -> str:
+    """An exception's message on one line (pandas' parser errors end in a newline)."""
+    return " ".join(str(exc).split())
 
 
 def _exported_columns(table: pd.DataFrame) -> pd.DataFrame:
@@ -83,7 +88,7 @@ def iter_mtmanager(path: str | Path, rows: int | None = None,
             except StopIteration:
                 return
             except pd.errors.ParserError as exc:
-                raise ArmtrackError(path, f"cannot parse the table ({exc})") from None
+                raise ArmtrackError(path, f"cannot parse the table ({_one_line(exc)})") from None
             yield _exported_columns(block)
 
 

@@ -144,3 +144,23 @@ def test_the_exports_row_count_matches_the_parsed_table(two_exports):
 
     for path in two_exports:
         assert export_rows(path) == len(read_mtmanager(path)[0])
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"", "no data table after the // header"),
+    (b"// Update Rate: 100.0Hz\n", "no data table after the // header"),
+    (b"// Update Rate: 100.0Hz\nAcc_X\tAcc_Y\tAcc_Z\n", "no rows in the table"),
+    (b"// Update Rate: 100.0Hz\nAcc_X\tAcc_Y\tAcc_Z\n1\t2\t3\n7\t8\t9\t10\t11\n",
+     "cannot parse the table"),
+    (b"\x00\x01garbage\xff\n\x10\x20", "no Update Rate in the header"),
+])
+def test_a_bad_export_is_refused_in_one_line_and_nothing_is_written(tmp_path, capsys,
+                                                                    content, message):
+    path = tmp_path / "export.txt"
+    path.write_bytes(content)
+    out = tmp_path / "out"
+    assert main(["import", "mtmanager", str(path), "--out", str(out), "--subject", "01",
+                 "--task", "t"]) == 2
+    error = capsys.readouterr().err
+    assert message in error and error.count("\n") == 1 and str(path) in error
+    assert not out.exists()
