@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from armtrack.core.blas_threads import THREAD_VARIABLES
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.geometry import rigid_transform
 from armtrack.io import bids
@@ -434,9 +435,11 @@ def speed(repeats: int = 5) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = _long_recording(Path(tmp), 60, 100.0)
         baseline, small, tracked, fixed = [], [], [], []
-        # the command chooses ordinary pages for its arrays (armtrack.core.memory); the
-        # baseline as a plain process, and given the same choice
-        pages = {**os.environ, "NUMPY_MADVISE_HUGEPAGE": "0"}
+        # the command chooses ordinary pages for its arrays (armtrack.core.memory) and BLAS
+        # in the calling thread (armtrack.core.blas_threads); the baseline as a plain
+        # process, and given the same choices
+        pages = {**os.environ, "NUMPY_MADVISE_HUGEPAGE": "0",
+                 **{name: os.environ.get(name, "1") for name in THREAD_VARIABLES}}
         for i in range(repeats):
             for times, env in ((baseline, None), (small, pages)):
                 t = time.perf_counter()
@@ -1737,8 +1740,10 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"imports scipy.linalg): **{_fmt(s['fixed_s'])} s**, ratio "
                   f"**{_fmt(s['fixed_ratio'])}**. The command asks for ordinary pages for its "
                   "arrays (`armtrack.core.memory.prefer_small_pages`: where the kernel compacts "
-                  "memory for transparent huge pages on demand, fresh arrays stall); the "
-                  "baseline given the same (`NUMPY_MADVISE_HUGEPAGE=0`): "
+                  "memory for transparent huge pages on demand, fresh arrays stall) and has "
+                  "BLAS compute in the calling thread (`armtrack.core.blas_threads`); the "
+                  "baseline given the same (`NUMPY_MADVISE_HUGEPAGE=0`, "
+                  "`OPENBLAS_NUM_THREADS=1`): "
                   f"**{_fmt(s['small_pages_baseline_s'])} s**, ratio "
                   f"**{_fmt(s['small_pages_ratio'])}** (target <= 1.5: "
                   f"{'met' if s['small_pages_ratio'] <= 1.5 else '**missed**'})."]
