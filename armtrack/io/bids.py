@@ -497,7 +497,6 @@ def write_motion(motion_tsv: str | Path, recording: Recording, *, overwrite: boo
     """
     motion_tsv = Path(motion_tsv)
     check_targets(motion_tsv, overwrite)
-    units = {**INTERNAL_UNITS, **(units or {})}
     channels, columns = motion_channels(recording, units)
     motion_tsv.parent.mkdir(parents=True, exist_ok=True)
     table = np.column_stack(columns)
@@ -568,7 +567,6 @@ def write_motion_blocks(motion_tsv: str | Path, blocks: Iterable[Recording],
     """
     motion_tsv = Path(motion_tsv)
     check_targets(motion_tsv, overwrite)
-    units = {**INTERNAL_UNITS, **(units or {})}
     partial = motion_tsv.with_name(motion_tsv.name + ".partial")
     motion_tsv.parent.mkdir(parents=True, exist_ok=True)
     first, channels, rows = None, None, 0

@@ -26,13 +26,12 @@ def _export_header(path: Path) -> tuple[dict, int]:
     header, lines = {}, 0
     with open(path, encoding="utf-8", errors="replace") as handle:
         for line in handle:
-            if not line.startswith("//"):
-                if line.strip():
-                    return header, lines
-                break
-            key, _, value = line[2:].partition(":")
-            header[key.strip()] = value.strip()
-            lines += 1
+            if line.startswith("//"):
+                key, _, value = line[2:].partition(":")
+                header[key.strip()] = value.strip()
+            elif line.strip():  # the column names
+                return header, lines
+            lines += 1  # a header or blank line, skipped before the table
     raise ArmtrackError(path, "no data table after the // header")
 
 

@@ -139,11 +139,17 @@ def test_an_import_that_fails_leaves_no_recording(two_exports, tmp_path, monkeyp
     assert not [p for p in (tmp_path / "out").rglob("*") if p.is_file()]
 
 
-def test_the_exports_row_count_matches_the_parsed_table(two_exports):
+def test_the_exports_row_count_matches_the_parsed_table(two_exports, tmp_path):
     from armtrack.io.importers import export_rows, read_mtmanager
 
-    for path in two_exports:
-        assert export_rows(path) == len(read_mtmanager(path)[0])
+    # a blank line after the header, Windows line ends
+    spaced = tmp_path / "spaced.txt"
+    lines = two_exports[1].read_text().splitlines()
+    spaced.write_bytes("\r\n".join(lines[:2] + [""] + lines[2:]).encode() + b"\r\n")
+    for path in (*two_exports, spaced):
+        table, header = read_mtmanager(path)
+        assert export_rows(path) == len(table) == (1000 if path == two_exports[0] else 937)
+        assert header["Update Rate"] == "100.0Hz" and "Acc_X" in table
 
 
 @pytest.mark.parametrize("content, message", [
