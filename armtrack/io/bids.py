@@ -410,14 +410,15 @@ def motion_duration(motion_tsv: str | Path, *, exact: bool = False) -> float:
 
 
 def count_rows(motion_tsv: str | Path) -> int:
-    """Rows (samples) of a ``_motion.tsv``, counted without parsing it (non-blank lines)."""
+    """Rows (samples) of a ``_motion.tsv``, counted without parsing it (non-blank lines,
+    with Unix or Windows line ends)."""
     path = Path(motion_tsv)
     if not path.exists():
         raise ArmtrackError(path, "file not found")
     rows, last = 0, b"\n"
     with open(path, "rb") as handle:
         while block := handle.read(1 << 24):
-            rows += block.count(b"\n") - block.count(b"\n\n")
+            rows += block.count(b"\n") - block.count(b"\n\n") - block.count(b"\n\r\n")
             last = block[-1:]
     return rows + (last != b"\n")
 

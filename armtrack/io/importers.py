@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,20 +19,33 @@ from armtrack.io.arm_side import SIDE_FIELD
 READ_ROWS = 65_536
 
 
-def _export_header(path: Path) -> tuple[dict, int]:
-    """The ``//`` header of an MT Manager export as key/value, and how many lines it has;
-    ArmtrackError where the file is missing or holds no table after it."""
+@dataclass
+class _ExportHeader:
+    """The ``//`` header of an MT Manager export."""
+
+    #: ``//`` lines as key/value (e.g. ``"Update Rate": "100.0Hz"``)
+    fields: dict
+    #: lines before the column names: the ``//`` lines and any blank ones
+    skipped_lines: int
+    #: the ``//`` lines among them
+    comment_lines: int
+
+
+def _export_header(path: Path) -> _ExportHeader:
+    """The header of an MT Manager export; ArmtrackError where the file is missing or holds
+    no table after it."""
     if not path.exists():
         raise ArmtrackError(path, "file not found")
-    header, lines = {}, 0
+    fields, skipped, comments = {}, 0, 0
     with open(path, encoding="utf-8", errors="replace") as handle:
         for line in handle:
             if line.startswith("//"):
                 key, _, value = line[2:].partition(":")
-                header[key.strip()] = value.strip()
+                fields[key.strip()] = value.strip()
+                comments += 1
             elif line.strip():  # the column names
-                return header, lines
-            lines += 1  # a header or blank line, skipped before the table
+                return _ExportHeader(fields, skipped, comments)
+            skipped += 1  # a header or blank line, skipped before the table
     raise ArmtrackError(path, "no data table after the // header")
 
 
@@ -69,8 +83,8 @@ def read_mtmanager(path: str | Path) -> tuple[pd.DataFrame, dict]:
         ``//`` lines as key/value (e.g. ``"Update Rate": "100.0Hz"``).
     """
     path = Path(path)
-    header, lines = _export_header(path)
-    return _exported_columns(_parsed(path, lines)), header
+    header = _export_header(path)
+    return _exported_columns(_parsed(path, header.skipped_lines)), header.fields
 
 
 def iter_mtmanager(path: str | Path, rows: int | None = None,
@@ -78,8 +92,8 @@ def iter_mtmanager(path: str | Path, rows: int | None = None,
     """The table of :func:`read_mtmanager`, ``rows`` rows at a time (:data:`READ_ROWS` by
     default; its first ``most`` rows only, where given)."""
     path = Path(path)
-    _, lines = _export_header(path)
-    reader = _parsed(path, lines, chunksize=rows or READ_ROWS, nrows=most)
+    reader = _parsed(path, _export_header(path).skipped_lines, chunksize=rows or READ_ROWS,
+                     nrows=most)
     with reader:
         while True:
             try:
@@ -92,16 +106,11 @@ def iter_mtmanager(path: str | Path, rows: int | None = None,
 
 
 def export_rows(path: str | Path) -> int:
-    """Rows of an export's table, counted without parsing it (non-blank lines after the
-    header and the column names)."""
+    """Rows of an export's table, counted without parsing it (its non-blank lines, less the
+    ``//`` lines and the column names)."""
     path = Path(path)
-    _, lines = _export_header(path)
-    count, last = 0, b"\n"
-    with open(path, "rb") as handle:
-        while block := handle.read(1 << 24):
-            count += block.count(b"\n") - block.count(b"\n\n")
-            last = block[-1:]
-    return max(0, count + (last != b"\n") - lines - 1)
+    header = _export_header(path)
+    return max(0, bids.count_rows(path) - header.comment_lines - 1)
 
 
 def mtmanager_rate(header: dict, table: pd.DataFrame, path) -> float:
@@ -186,11 +195,10 @@ def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, 
     bids.check_targets(target, overwrite)
     rate = None
     for path in files:
-        header, _ = _export_header(path)
         first = next(iter_mtmanager(path, rows=1000), None)
         if first is None:
             raise ArmtrackError(path, "no rows in the table")
-        file_rate = mtmanager_rate(header, first, path)
+        file_rate = mtmanager_rate(_export_header(path).fields, first, path)
         if rate is not None and not np.isclose(rate, file_rate):
             raise ArmtrackError(path, f"rate {file_rate:g} Hz differs from {rate:g} Hz")
         rate = file_rate

@@ -142,11 +142,13 @@ def test_an_import_that_fails_leaves_no_recording(two_exports, tmp_path, monkeyp
 def test_the_exports_row_count_matches_the_parsed_table(two_exports, tmp_path):
     from armtrack.io.importers import export_rows, read_mtmanager
 
-    # a blank line after the header, Windows line ends
-    spaced = tmp_path / "spaced.txt"
+    # a blank line after the header, with Unix and with Windows line ends
     lines = two_exports[1].read_text().splitlines()
-    spaced.write_bytes("\r\n".join(lines[:2] + [""] + lines[2:]).encode() + b"\r\n")
-    for path in (*two_exports, spaced):
+    spaced = []
+    for name, end in (("unix.txt", "\n"), ("windows.txt", "\r\n")):
+        spaced.append(tmp_path / name)
+        spaced[-1].write_bytes(end.join(lines[:2] + [""] + lines[2:]).encode() + end.encode())
+    for path in (*two_exports, *spaced):
         table, header = read_mtmanager(path)
         assert export_rows(path) == len(table) == (1000 if path == two_exports[0] else 937)
         assert header["Update Rate"] == "100.0Hz" and "Acc_X" in table
