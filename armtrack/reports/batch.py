@@ -336,7 +336,8 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
             body, _ = exporter.from_filename(str(executed))
             (folder / f"{name}.html").write_text(body, encoding="utf-8")
             done.append(name)
-        return {"subject": subject, "ok": True, "notebooks": done, "error": None}
+        return {"subject": subject, "ok": True, "notebooks": done, "error": None,
+                "comparison": comparison_rows(dataset, subject, method)}
     except Exception as exc:  # report it in the index; the other subjects go on
         message = str(exc).strip().splitlines()
         return {"subject": subject, "ok": False, "notebooks": done,
@@ -445,17 +446,16 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
     return path
 
 
-def _comparison_rows(dataset: Path, outcomes: list[dict], method: str) -> pd.DataFrame:
-    """Tables 1-5 of the other method (the paper's pipeline beside armtrack, or armtrack
-    beside it) for the subjects that were reported, computed in this process."""
+def comparison_rows(dataset, subject: str, method: str) -> pd.DataFrame:
+    """Tables 1-5 rows of the other method for one subject (the paper's pipeline beside
+    armtrack, or armtrack beside it), for the study summary: computed in the subject's task,
+    so that a cluster spreads them with the notebooks; empty where the subject has no session
+    the tables need."""
     from armtrack.reports.paper_tables import reproduce
 
     other = "zhou2008" if method != "zhou2008" else "armtrack"
-    reported = [o["subject"] for o in outcomes if o["ok"]]
-    if not reported:
-        return pd.DataFrame()
     try:
-        return quietly(reproduce, dataset, methods=(other,), subjects=reported)
+        return quietly(reproduce, dataset, methods=(other,), subjects=[subject])
     except ArmtrackError:  # e.g. no session the tables need
         return pd.DataFrame()
 
@@ -470,7 +470,9 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
               cluster=None, axes_task: str | None = None) -> list[dict]:
     """Execute the notebooks for each subject; write HTML, ``index.html`` and summary TSV.
 
-    One task per subject: in this process (``jobs`` 1), on a local Dask cluster of ``jobs``
+    One task per subject (its notebooks, then the other method's rows of Tables 1-5 for the
+    study summary: :func:`comparison_rows`): in this process (``jobs`` 1), on a local Dask
+    cluster of ``jobs``
     worker processes (``cluster``: one started beforehand, :class:`armtrack.reports.cluster.
     ClusterStart`), or on the Dask scheduler at ``scheduler`` (whose workers must see
     ``dataset`` and ``out`` at the same paths).  Returns one outcome per subject (``ok``,
@@ -500,7 +502,10 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
         outcomes.append(task.value if task.ok else {"subject": subject, "ok": False,
                                                     "notebooks": [], "error": task.error})
     rows = collect_rows(out, [o["subject"] for o in outcomes], method)
-    rows = pd.concat([rows, _comparison_rows(dataset, outcomes, method)], ignore_index=True)
+    # the other method's rows, which each subject's task computed beside its notebooks
+    frames = [rows, *(o.pop("comparison") for o in outcomes if o["ok"])]
+    frames = [frame for frame in frames if len(frame)]
+    rows = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
     if len(rows):
         rows.to_csv(out / "summary_tables.tsv", sep="\t", index=False, float_format="%.6g")
         from armtrack.reports.paper_tables import markdown

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy.testing as npt
 import pandas as pd
 import papermill
 import pytest
@@ -75,6 +76,18 @@ def test_batch_on_two_subjects(demo, tmp_path):
     assert "<img" in html and "RMS" in html
     assert "step_validate(" not in html  # inputs hidden
     assert (out / "subjects" / "sub-01" / "04_validate_optical.ipynb").exists()
+    # the paper's pipeline beside ours, computed in each subject's task on the cluster: the
+    # rows the whole study's tables give in one process
+    from armtrack.core.errors import quietly
+    from armtrack.reports.paper_tables import COLUMNS, reproduce
+
+    summary = pd.read_csv(out / "summary_tables.tsv", sep="\t", dtype={"subject": str})
+    theirs = summary[summary.method == "zhou2008"].reset_index(drop=True)
+    whole = quietly(reproduce, demo, methods=("zhou2008",), subjects=["01", "02"])
+    assert list(theirs.subject) == list(whole.subject)
+    assert list(theirs.test) == list(whole.test)
+    npt.assert_allclose(theirs[COLUMNS].to_numpy(float), whole[COLUMNS].to_numpy(float),
+                        rtol=1e-5)
 
 
 def test_failing_subject_does_not_stop_the_others(demo, tmp_path):
@@ -115,8 +128,6 @@ def test_batch_calibrates_each_subjects_axes_first(tmp_path):
     subject's rotation recording (one visit, the straps untouched: one seed, the simulator's
     mounting) and the validation notebook tracks with the file it wrote, as ``track --axes``
     would; a subject without that recording fails with the reason."""
-    import numpy.testing as npt
-
     from armtrack.cli import main
     from armtrack.reports.batch import step_track
 
