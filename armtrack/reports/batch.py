@@ -308,7 +308,9 @@ def notebook_parameters(name: str, dataset, subject: str, method: str, folder: P
 
 def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
                  source: str, axes_task: str | None = None) -> dict:
-    """Execute and render one subject's notebooks from ``source`` (in a worker process)."""
+    """Execute and render one subject's notebooks from ``source``, then compute its rows of
+    the other method (:func:`comparison_rows`, under ``"comparison"``) (in a worker
+    process)."""
     import papermill
     from nbconvert import HTMLExporter
     from traitlets.config import Config
@@ -472,11 +474,11 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
 
     One task per subject (its notebooks, then the other method's rows of Tables 1-5 for the
     study summary: :func:`comparison_rows`): in this process (``jobs`` 1), on a local Dask
-    cluster of ``jobs``
-    worker processes (``cluster``: one started beforehand, :class:`armtrack.reports.cluster.
-    ClusterStart`), or on the Dask scheduler at ``scheduler`` (whose workers must see
-    ``dataset`` and ``out`` at the same paths).  Returns one outcome per subject (``ok``,
-    ``error``) in the subjects' order; a failing subject does not stop the others.
+    cluster of ``jobs`` worker processes (``cluster``: one started beforehand,
+    :class:`armtrack.reports.cluster.ClusterStart`), or on the Dask scheduler at
+    ``scheduler`` (whose workers must see ``dataset`` and ``out`` at the same paths).
+    Returns one outcome per subject (``ok``, ``error``) in the subjects' order; a failing
+    subject does not stop the others.
 
     ``axes_task`` (a dataset recorded as one visit per subject, the straps untouched): each
     subject's elbow axes are calibrated on its recording of that task (the tracking
