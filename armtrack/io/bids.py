@@ -409,18 +409,33 @@ def motion_duration(motion_tsv: str | Path, *, exact: bool = False) -> float:
     return rows / layout.sampling_frequency
 
 
+#: bytes :func:`count_rows` reads at a time
+_COUNT_BLOCK = 1 << 24
+#: a line end followed by an empty line (Unix or Windows line ends)
+_BEFORE_BLANK_LINE = re.compile(rb"\n(?=\r?\n)")
+
+
 def count_rows(motion_tsv: str | Path) -> int:
-    """Rows (samples) of a ``_motion.tsv``, counted without parsing it (non-blank lines,
-    with Unix or Windows line ends)."""
+    """Rows (samples) of a ``_motion.tsv``, counted without parsing it: its non-blank lines,
+    with Unix or Windows line ends, as pandas parses them (blank lines skipped)."""
     path = Path(motion_tsv)
     if not path.exists():
         raise ArmtrackError(path, "file not found")
-    rows, last = 0, b"\n"
+    # lines ends, less those that close a blank line; before the file, a virtual line end
+    # (a blank first line is one)
+    rows, tail = 0, b"\n"
     with open(path, "rb") as handle:
-        while block := handle.read(1 << 24):
-            rows += block.count(b"\n") - block.count(b"\n\n") - block.count(b"\n\r\n")
-            last = block[-1:]
-    return rows + (last != b"\n")
+        while block := handle.read(_COUNT_BLOCK):
+            rows += block.count(b"\n")
+            if b"\n\n" in block or b"\n\r\n" in block:  # blank lines are rare: no regex
+                rows -= len(_BEFORE_BLANK_LINE.findall(block))
+            # a blank line across the blocks' boundary
+            start = block[:2]
+            if (tail.endswith(b"\n") and (start[:1] == b"\n" or start == b"\r\n")) or \
+                    (tail.endswith(b"\n\r") and start[:1] == b"\n"):
+                rows -= 1
+            tail = block[-2:] if len(block) >= 2 else (tail + block)[-2:]
+    return rows + (not tail.endswith(b"\n"))
 
 
 def _only_points(layout: _MotionLayout, points: Collection[str]) -> tuple[_MotionLayout, list]:

@@ -162,3 +162,22 @@ def test_iter_motion_of_some_points_reads_their_channels_as_read_whole(tmp_path)
     for name in ("a", "c"):
         npt.assert_array_equal(np.vstack([p.points[name].pos for p in parts]),
                                whole.points[name].pos, err_msg=name)
+
+
+@pytest.mark.parametrize("content", [
+    b"1\t2\n3\t4\n",
+    b"1\t2\n3\t4",  # no line end after the last row
+    b"1\t2\n\n\n3\t4\n",  # consecutive blank lines
+    b"1\t2\r\n\r\n\r\n3\t4\r\n",  # the same with Windows line ends
+    b"\n1\t2\n3\t4\n\n",  # a blank line first and last
+    b"\r\n\r\n1\t2\r\n",
+])
+@pytest.mark.parametrize("block", [1, 2, 3, 5, 1 << 24])  # blank lines across the blocks read
+def test_count_rows_counts_what_pandas_parses(tmp_path, monkeypatch, content, block):
+    import io
+
+    path = tmp_path / "rows.tsv"
+    path.write_bytes(content)
+    monkeypatch.setattr(bids, "_COUNT_BLOCK", block)
+    parsed = pd.read_csv(io.BytesIO(content), sep="\t", header=None, skip_blank_lines=True)
+    assert bids.count_rows(path) == len(parsed)
