@@ -7,6 +7,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from armtrack.core import garbage
 from armtrack.core.blas_threads import single_threaded_blas
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.memory import prefer_small_pages
@@ -194,14 +195,21 @@ def _early_cluster(argv: list[str]):
     return ClusterStart(jobs)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit status (0 ok, 2 bad input, 1 failure)."""
+def main(argv: list[str] | None = None, *, own_process: bool = False) -> int:
+    """Entry point; returns the exit status (0 ok, 2 bad input, 1 failure).
+
+    ``own_process``: the process is the command's alone (the ``armtrack`` program,
+    :func:`run`), so the package's imports are kept out of the garbage collector's passes
+    (:mod:`armtrack.core.garbage`).
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     single_threaded_blas()  # before anything imports numpy
     worker = _early_orientation_worker(argv)
     cluster = _early_cluster(argv)
     try:
-        parser = build_parser()
+        parser = build_parser()  # imports the package
+        if own_process:
+            garbage.exempt_imports()
         args = parser.parse_args(argv)
         args.orientation_worker, args.cluster = worker, cluster
         prefer_small_pages()
@@ -222,5 +230,12 @@ def main(argv: list[str] | None = None) -> int:
             cluster.close()
 
 
+def run() -> None:
+    """The ``armtrack`` program: :func:`main` in a process of its own, exiting with its
+    status."""
+    garbage.pause_while_importing()
+    sys.exit(main(own_process=True))
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

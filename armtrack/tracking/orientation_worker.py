@@ -161,11 +161,16 @@ class OrientationWorker:
 def serve() -> None:
     """The worker's loop: read a request from standard input, answer on standard output,
     until the input closes."""
+    from armtrack.core import garbage
     from armtrack.core.memory import prefer_small_pages
 
-    prefer_small_pages()  # a process armtrack owns, as the command that started it
+    # a process armtrack owns, as the command that started it
+    garbage.pause_while_importing()
+    prefer_small_pages()
     # imported while the caller imports and reads, not once its arrays have arrived
     import armtrack.tracking.orientation  # noqa: F401
+
+    garbage.exempt_imports()
 
     source, sink = sys.stdin.buffer, sys.stdout.buffer
     while True:

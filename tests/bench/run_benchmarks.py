@@ -423,7 +423,7 @@ def long_import(hours=(1, 4)) -> list[dict]:
 BASELINE = """
 import sys, numpy as np, vqf
 from armtrack.io import bids
-rec = bids.read_motion(sys.argv[1])
+{imported}rec = bids.read_motion(sys.argv[1])
 for p in rec.points.values():
     vqf.offlineVQF(np.ascontiguousarray(p.gyr), np.ascontiguousarray(p.acc),
                    np.ascontiguousarray(p.mag), 1.0 / rec.sampling_frequency)
@@ -440,10 +440,14 @@ def speed(repeats: int = 5) -> dict:
         # process, and given the same choices
         pages = {**os.environ, "NUMPY_MADVISE_HUGEPAGE": "0",
                  **{name: os.environ.get(name, "1") for name in THREAD_VARIABLES}}
+        # and its imports kept out of the garbage collector's passes (armtrack.core.garbage)
+        frozen = ("import gc; gc.disable()\n"
+                  + BASELINE.format(imported="gc.freeze(); gc.enable()\n"))
         for i in range(repeats):
-            for times, env in ((baseline, None), (small, pages)):
+            for times, env, program in ((baseline, None, BASELINE.format(imported="")),
+                                        (small, pages, frozen)):
                 t = time.perf_counter()
-                subprocess.run([sys.executable, "-c", BASELINE, str(path)], check=True,
+                subprocess.run([sys.executable, "-c", program, str(path)], check=True,
                                env=env)
                 times.append(time.perf_counter() - t)
             for times, extra in ((tracked, []), (fixed, ["--shoulder", "fixed"])):
@@ -1740,10 +1744,12 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"imports scipy.linalg): **{_fmt(s['fixed_s'])} s**, ratio "
                   f"**{_fmt(s['fixed_ratio'])}**. The command asks for ordinary pages for its "
                   "arrays (`armtrack.core.memory.prefer_small_pages`: where the kernel compacts "
-                  "memory for transparent huge pages on demand, fresh arrays stall) and has "
-                  "BLAS compute in the calling thread (`armtrack.core.blas_threads`); the "
-                  "baseline given the same (`NUMPY_MADVISE_HUGEPAGE=0`, "
-                  "`OPENBLAS_NUM_THREADS=1`): "
+                  "memory for transparent huge pages on demand, fresh arrays stall), has "
+                  "BLAS compute in the calling thread (`armtrack.core.blas_threads`) and keeps "
+                  "its imports out of the garbage collector's passes "
+                  "(`armtrack.core.garbage`); the baseline given the same "
+                  "(`NUMPY_MADVISE_HUGEPAGE=0`, `OPENBLAS_NUM_THREADS=1`, `gc.freeze()` after "
+                  "its imports): "
                   f"**{_fmt(s['small_pages_baseline_s'])} s**, ratio "
                   f"**{_fmt(s['small_pages_ratio'])}** (target <= 1.5: "
                   f"{'met' if s['small_pages_ratio'] <= 1.5 else '**missed**'})."]
