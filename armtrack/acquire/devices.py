@@ -141,7 +141,8 @@ class XbusStream:
     def __init__(self, bus_id: int = xbus.MASTER, rate: float | None = None):
         self.bus_id = bus_id
         self.check = MeasuringCheck(bus_id, rate)
-        self.parser = xbus.XbusParser(validate=self._accept)
+        self.parser = xbus.XbusParser(validate=self._accept,
+                                      unjudged=lambda: self.check.unjudged)
         self._host_time = 0.0
         self._samples: list[Sample] = []
 

@@ -183,14 +183,23 @@ class XbusParser:
     at the end of the stream).  ``validate`` may refuse frames that pass the checksum but
     cannot be genuine; they count as checksum errors.  Counters: ``frames``,
     ``checksum_errors``, ``skipped_bytes``.
+
+    ``unjudged`` (optional callable() -> bool) says when ``validate`` has nothing to judge
+    a frame by yet (a measuring stream's first frames: no counter and sample time taken to
+    compare with).  A false frame that starts in garbage and passes the checksum would then
+    be believed and swallow the genuine frame it runs into, so a frame is first confirmed
+    by what follows it (:meth:`_overlapped`): it is refused if it is not followed by a
+    frame start, and a frame that starts inside it passes the checksum and is.
     """
 
     max_length: int = 4096
     validate: object = None  # optional callable(Message) -> bool, a check beyond the checksum
+    unjudged: object = None  # optional callable() -> bool: frames must be confirmed first
     frames: int = 0
     checksum_errors: int = 0
     skipped_bytes: int = 0
     _buffer: bytearray = field(default_factory=bytearray)
+    _final: bool = False  # no more bytes will come (flush): what ends the buffer ends the data
 
     def feed(self, data: bytes) -> list[Message]:
         """Add bytes; return the messages completed by them."""
@@ -226,6 +235,15 @@ class XbusParser:
                 self.skipped_bytes += 1
                 del buf[:1]  # resynchronise on a later preamble (maybe inside this frame)
                 continue
+            if self.unjudged is not None and self.unjudged():
+                overlapped = self._overlapped(buf, total)
+                if overlapped is None:
+                    break  # decided by bytes still to come
+                if overlapped:
+                    self.checksum_errors += 1
+                    self.skipped_bytes += 1
+                    del buf[:1]  # on to the frame inside it
+                    continue
             message = Message(frame[2], frame[header:header + length], frame[1], frame)
             if self.validate is not None and not self.validate(message):
                 # passed the 8-bit checksum by chance (1 in 256 corrupted frames): look for
@@ -239,14 +257,63 @@ class XbusParser:
             del buf[:total]
         return out
 
+    def _overlapped(self, buf: bytearray, total: int) -> bool | None:
+        """Whether the checksum-valid frame of ``total`` bytes that starts ``buf`` gives way
+        to a frame starting inside it: it is not followed by a frame start (nor by the end of
+        the data), and a frame that starts inside it passes the checksum and is followed by
+        one (or ends the data).  None: the bytes that decide it have not all arrived."""
+        if len(buf) == total:
+            return False if self._final else None
+        if buf[total] == PREAMBLE:
+            return False
+        start = buf.find(PREAMBLE, 1, total)
+        while start > 0:
+            inner = self._frame_at(buf, start)
+            if inner is None:
+                return None
+            if inner:
+                end = start + inner
+                if end == len(buf):
+                    if not self._final:
+                        return None
+                    return True
+                if buf[end] == PREAMBLE:
+                    return True
+            start = buf.find(PREAMBLE, start + 1, total)
+        return False
+
+    def _frame_at(self, buf: bytearray, start: int) -> int | None:
+        """The length of the checksum-valid frame at ``buf[start]`` (0 if there is none
+        there); None if its bytes have not all arrived (and may still)."""
+        if len(buf) < start + 6 and not self._final:
+            return None
+        head = buf[start:start + 6]
+        if len(head) < 4 or not valid_bus_id(head[1]):
+            return 0
+        length, header = head[3], 4
+        if length == 0xFF:
+            if len(head) < 6:
+                return 0
+            length, header = (head[4] << 8) | head[5], 6
+        total = header + length + 1
+        if length > self.max_length:
+            return 0
+        if len(buf) < start + total:
+            return 0 if self._final else None
+        return 0 if sum(buf[start + 1:start + total]) & 0xFF else total
+
     def flush(self) -> list[Message]:
-        """At the end of a stream: frames hidden behind a false preamble whose announced
-        length was never completed."""
-        out = []
-        while self._buffer:
-            del self._buffer[:1]
-            self.skipped_bytes += 1
-            out += self.feed(b"")
+        """At the end of a stream: frames held back until what followed them was known, or
+        hidden behind a false preamble whose announced length was never completed."""
+        self._final = True
+        try:
+            out = self.feed(b"")
+            while self._buffer:
+                del self._buffer[:1]
+                self.skipped_bytes += 1
+                out += self.feed(b"")
+        finally:
+            self._final = False
         return out
 
     @property

@@ -119,6 +119,7 @@ class MeasuringCheck:
     _learning: list = field(default_factory=list)
     _previous: tuple | None = None
     _untrusted: set = field(default_factory=set)
+    _checked: bool = False  # an MTData2 frame has been checked
 
     def __post_init__(self):
         self._reset()
@@ -137,6 +138,7 @@ class MeasuringCheck:
         if message.mid != xbus.MID["MTData2"]:
             return True, None
         items = xbus.decode_mtdata2(message.payload)
+        self._checked = True
         if not items.intact:
             self.refused["items"] += 1
             return False, None
@@ -157,6 +159,15 @@ class MeasuringCheck:
         if not event:
             self.values.taken()
         return True, items
+
+    @property
+    def unjudged(self) -> bool:
+        """No data frame to judge the next one against: the stream's start (before one
+        that carries PacketCounter and SampleTimeFine is taken, while the rate is learnt)
+        or a restart after nothing agreed.  The parser then confirms a frame by what
+        follows it (:class:`armtrack.io.xbus.XbusParser`, ``unjudged``); a device that
+        sends no counter and sample time is not judged by them, and its frames not held."""
+        return self._anchor is None and (self._timed or not self._checked)
 
     def _same_layout(self, items: xbus.MTData2) -> bool:
         timed = "PacketCounter" in items and "SampleTimeFine" in items

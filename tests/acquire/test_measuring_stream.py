@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from armtrack.acquire.devices import DeviceThread, XbusStream, genuine
@@ -65,10 +65,15 @@ def test_false_frame_passing_the_checksum_swallows_nothing(bus_id, mid, length):
         assert reader.errors >= 1
 
 
+def _fed(stream: XbusStream, data: bytes) -> list:
+    """Samples of ``data`` as a whole stream (a first frame waits for what follows it)."""
+    return stream.feed(data, 0.0) + stream.flush(0.0)
+
+
 def test_the_stream_takes_only_the_expected_bus():
     frame = data_frame(1, bus_id=3)  # a device behind an Xbus Master
-    assert [s.counter for s in XbusStream(bus_id=3, rate=FS).feed(frame, 0.0)] == [1]
-    assert XbusStream(rate=FS).feed(frame, 0.0) == []
+    assert [s.counter for s in _fed(XbusStream(bus_id=3, rate=FS), frame)] == [1]
+    assert _fed(XbusStream(rate=FS), frame) == []
 
 
 frame_values = st.tuples(st.integers(0, 65535),
@@ -81,9 +86,22 @@ garbage = st.one_of(
               st.binary(max_size=8)))                        # false frame starts
 
 
+#: garbage found by the fuzz test below: a false frame at the very start, before the stream
+#: has a frame to judge by, whose checksum passes and which runs into the first genuine
+#: frame (counter, fine time and acceleration; and one with iTOW and FP12.20 Euler angles)
+_FIRST_FRAME_SWALLOWED = [
+    b"\xfa\xff6\x1b\x10 \x02\x00\x00\x10`\x04\x00\x00@\xff@ \x0cB",
+    b"\xfa\xff6\x1b\x10 \x02\x00\x00\x100\x04\x00\x00\x00\xb5 =\x0c\xff",
+]
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.lists(frame_values, min_size=1, max_size=8), st.lists(garbage, min_size=9, max_size=9),
        st.lists(st.integers(1, 80), min_size=1, max_size=10))
+@example([(45, [0.0, 0.0, 0.0])], [_FIRST_FRAME_SWALLOWED[0]] + [b""] * 8, [1])
+@example([(45, [0.0, 0.0, 0.0])], [_FIRST_FRAME_SWALLOWED[1]] + [b""] * 8, [1])
+@example([(45, [0.0, 0.0, 0.0]), (46, [1.0, 2.0, 3.0])],
+         [_FIRST_FRAME_SWALLOWED[0]] + [b""] * 8, [80])
 def test_fuzz_measuring_stream_never_loses_or_alters_a_frame(values, junk, chunks):
     # a measuring device's counter only advances (packets may be missing)
     values = sorted({n: acc for n, acc in values}.items())
@@ -96,7 +114,8 @@ def test_fuzz_measuring_stream_never_loses_or_alters_a_frame(values, junk, chunk
         i += chunks[k % len(chunks)]
         k += 1
     out += reader.flush(0.0)
-    got = [(s.counter, tuple(np.float32(s.acc))) for s in out]
+    # (a false frame without acceleration may add a sample without it)
+    got = [(s.counter, tuple(np.float32(s.acc))) for s in out if s.acc is not None]
     expected = [(n, tuple(np.float32(acc))) for n, acc in values]
     it = iter(got)  # every frame, unaltered and in order (garbage may add a rare extra)
     assert all(any(g == e for g in it) for e in expected)
