@@ -191,5 +191,24 @@ def write(root: str | Path, out: str | Path, methods=("armtrack", "zhou2008"),
     rows = reproduce(root, methods, subjects)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(markdown(rows) + "\n")
-    rows.to_csv(out.with_suffix(".tsv"), sep="\t", index=False, float_format="%.6g")
+    _without_rounding_residue(rows).to_csv(out.with_suffix(".tsv"), sep="\t", index=False,
+                                           float_format="%.6g")
     return out
+
+
+#: decimals kept of the statistics in the tables' units (m, deg) in the TSV: a zero-mean
+#: residual's mean is written as 0, not as a rounding residue of 1e-17 that changes with
+#: the order of a sum (which the machine's vector width and the arrays' alignment set)
+TSV_DECIMALS = 12
+
+
+def _without_rounding_residue(rows: pd.DataFrame) -> pd.DataFrame:
+    """The rows with Mean, S.D. and RMS rounded to :data:`TSV_DECIMALS` (p-values and
+    correlations as they are: a p-value of 1e-30 is no residue)."""
+    rows = rows.copy()
+    for column in ("Mean", "S.D.", "RMS"):
+        if column in rows:
+            values = pd.to_numeric(rows[column], errors="coerce")
+            rows[column] = rows[column].where(values.isna(),
+                                              values.round(TSV_DECIMALS) + 0.0)  # no -0
+    return rows

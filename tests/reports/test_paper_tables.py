@@ -1,6 +1,6 @@
 """The paper's Tables 1-5 reproduced on a dataset (armtrack.reports.paper_tables)."""
 
-
+import numpy as np
 
 from armtrack.cli import main
 
@@ -33,3 +33,21 @@ def test_zhou2008_rows_are_centimetres_not_metres(tmp_path):
     assert table.loc[("reaching", "elbow"), "RMS"] < 0.020
     assert table.loc[("shrugging", "shoulder"), "RMS"] < 0.008
     assert table.loc[("shrugging", "wrist"), "RMS"] < 0.014
+
+
+def test_the_tsv_writes_a_zero_mean_as_zero_and_keeps_small_p_values():
+    import pandas as pd
+
+    from armtrack.reports.paper_tables import _without_rounding_residue
+
+    rows = pd.DataFrame({"Mean": [-7.18304e-18, 0.00399831, float("nan")],
+                         "S.D.": [0.00469437, 1e-13, 2.0], "RMS": [0.00468784, 0.5, 2.0],
+                         "p-Value": [0.69, 8.3e-75, 1e-300], "Correlation": [0.99, 1e-20, 0.5],
+                         "note": ["", "", "paper"]})
+    written = _without_rounding_residue(rows)
+    np.testing.assert_array_equal(written["Mean"], [0.0, 0.00399831, np.nan])
+    assert not np.signbit(written["Mean"][0])  # 0, not -0
+    np.testing.assert_array_equal(written["S.D."], [0.00469437, 0.0, 2.0])
+    # p-values and correlations are no residues
+    np.testing.assert_array_equal(written["p-Value"], rows["p-Value"])
+    np.testing.assert_array_equal(written["Correlation"], rows["Correlation"])
