@@ -215,17 +215,14 @@ class XbusParser:
             if start:
                 self.skipped_bytes += start
                 del buf[:start]
-            if len(buf) < 4:
+            announced = self._announced(buf, 0)
+            if announced is None:
                 break
-            length, header = buf[3], 4
-            if length == 0xFF:
-                if len(buf) < 6:
-                    break
-                length, header = (buf[4] << 8) | buf[5], 6
-            if length > self.max_length or not valid_bus_id(buf[1]):  # a stray 0xFA
+            if not announced:  # a stray 0xFA
                 self.skipped_bytes += 1
                 del buf[:1]
                 continue
+            header, length = announced
             total = header + length + 1
             if len(buf) < total:
                 break
@@ -282,22 +279,31 @@ class XbusParser:
             start = buf.find(PREAMBLE, start + 1, total)
         return False
 
+    def _announced(self, buf: bytearray, start: int) -> tuple[int, int] | bool | None:
+        """What the frame header at ``buf[start]`` (a preamble) announces: (header bytes,
+        payload length); False if no frame can start there (a bus id no device has, a
+        length beyond :attr:`max_length`); None if the header has not all arrived."""
+        if len(buf) < start + 4:
+            return None
+        length, header = buf[start + 3], 4
+        if length == 0xFF:
+            if len(buf) < start + 6:
+                return None
+            length, header = (buf[start + 4] << 8) | buf[start + 5], 6
+        if length > self.max_length or not valid_bus_id(buf[start + 1]):
+            return False
+        return header, length
+
     def _frame_at(self, buf: bytearray, start: int) -> int | None:
         """The length of the checksum-valid frame at ``buf[start]`` (0 if there is none
         there); None if its bytes have not all arrived (and may still)."""
-        if len(buf) < start + 6 and not self._final:
-            return None
-        head = buf[start:start + 6]
-        if len(head) < 4 or not valid_bus_id(head[1]):
+        announced = self._announced(buf, start)
+        if announced is None:
+            return 0 if self._final else None
+        if not announced:
             return 0
-        length, header = head[3], 4
-        if length == 0xFF:
-            if len(head) < 6:
-                return 0
-            length, header = (head[4] << 8) | head[5], 6
+        header, length = announced
         total = header + length + 1
-        if length > self.max_length:
-            return 0
         if len(buf) < start + total:
             return 0 if self._final else None
         return 0 if sum(buf[start + 1:start + total]) & 0xFF else total

@@ -206,9 +206,6 @@ def _without_rounding_residue(rows: pd.DataFrame) -> pd.DataFrame:
     """The rows with Mean, S.D. and RMS rounded to :data:`TSV_DECIMALS` (p-values and
     correlations as they are: a p-value of 1e-30 is no residue)."""
     rows = rows.copy()
-    for column in ("Mean", "S.D.", "RMS"):
-        if column in rows:
-            values = pd.to_numeric(rows[column], errors="coerce")
-            rows[column] = rows[column].where(values.isna(),
-                                              values.round(TSV_DECIMALS) + 0.0)  # no -0
+    columns = ["Mean", "S.D.", "RMS"]
+    rows[columns] = rows[columns].astype(float).round(TSV_DECIMALS) + 0.0  # + 0: no -0
     return rows
