@@ -12,7 +12,9 @@ window, the shoulder smoother's rest and quiet tests, second differences):
 2. per window: the rolls (the upper-arm roll from the flexion lean summed over the first
    stretch, as whole-recording tracking finds it), the heading correction, the shoulder
    smoother's inputs (the start window's gravity, biases and noise floors held throughout)
-   and its normal equations for the window's rows;
+   and its normal equations for the window's rows, at the smoother's own rate
+   (:mod:`armtrack.tracking.smoother_rate`: every second row at 100 Hz; windows start on
+   those rows);
 3. the shoulder path per stretch, solved block by block (:mod:`armtrack.tracking.
    shoulder_blocks`, the same solution as the whole banded solve), re-solved with the tight
    prior when implausible, as whole-recording tracking does;
@@ -30,6 +32,7 @@ a sample (by count: 0.012 GB an hour at 100 Hz).
 from __future__ import annotations
 
 import itertools
+import math
 import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
@@ -45,6 +48,7 @@ from armtrack.tracking import (
     kinematics,
     shoulder,
     shoulder_blocks,
+    smoother_rate,
 )
 from armtrack.tracking import pipeline as whole
 from armtrack.tracking.imu_checks import ImuChecks
@@ -398,7 +402,9 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
         if hinge_correction is None:
             hinge_correction = not all(has_mag)
         # contexts start on the heading correction's block grid (calibration.smooth_slowly)
-        step = max(1, int(calibration.HINGE_SMOOTHING * fs // 8))
+        # and on the shoulder smoother's rows (smoother_rate)
+        step = math.lcm(max(1, int(calibration.HINGE_SMOOTHING * fs // 8)),
+                        smoother_rate.smoother_step(fs))
         if margin is None:
             margin = HINGE_MARGIN_DURATION if hinge_correction else MARGIN_DURATION
         if window is None:
@@ -436,6 +442,8 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
     blocks: dict[int, list[shoulder_blocks.PathBlock]] = {}
     rhythms: dict[int, shoulder.RhythmSums] = {}
     origin = None
+    # the smoother's rows: every step-th row of a stretch (contexts start on them)
+    step = smoother_rate.smoother_step(fs)
     for window in windows:
         ctx = window.context
         arrays = stored.arrays(ctx)
@@ -462,35 +470,53 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
             (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
             # the start window's gravity, biases and noise floors hold for its whole stretch
             carried = reference if window.stretch == 0 and not at_start else None
-            motion = shoulder.sensor_motion(quats["upper_arm"], quats["forearm"], acc_u, acc_f,
-                                            gyr_u, gyr_f, fs, shoulder_start, settings,
-                                            reference=carried)
-            arm = shoulder.ArmSignals(quats["upper_arm"], quats["forearm"], upper, fore,
-                                      acc_u, acc_f, gyr_u, gyr_f, fs, lengths[0], lengths[1],
-                                      shoulder_start)
+            motion = shoulder.smoother_motion(quats["upper_arm"], quats["forearm"], acc_u,
+                                              acc_f, gyr_u, gyr_f, fs, shoulder_start,
+                                              settings, reference=carried)
+            arm = shoulder.at_smoother_rate(shoulder.ArmSignals(
+                quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f, gyr_u, gyr_f,
+                fs, lengths[0], lengths[1], shoulder_start))
             parts = shoulder.shoulder_acceleration(arm, settings=settings, motion=motion)
             if at_start:
                 reference = parts.reference
             if origin is None:
                 origin = shoulder.rhythm_origin(upper, shoulder_start)
-            weight, rest = parts.weight, parts.rest
-            target, target_weight = shoulder.band_target(parts.acceleration, parts.weight, fs,
-                                                         settings)
+            weight = smoother_rate.at_recording_rate(parts.weight, step, len(upper))
+            rest = smoother_rate.at_recording_rate(parts.rest, step, len(upper))
+            small_ctx, small_core = smoother_slice(ctx, step), smoother_slice(window.core, step)
+            own = slice(small_core.start - small_ctx.start, small_core.stop - small_ctx.start)
+            target, target_weight = shoulder.band_target(parts.acceleration, parts.weight,
+                                                         arm.fs, settings)
             rhythms[window.stretch] = rhythms.get(
                 window.stretch, shoulder.RhythmSums.zero()) + shoulder.rhythm_sums(
-                parts.acceleration, parts.weight, kinematics.segment_axis(upper), fs,
-                settings, core, band=(target, target_weight))
-            targets.write(window.core.start, np.column_stack([target[core],
-                                                              target_weight[core]]))
+                parts.acceleration, parts.weight, kinematics.segment_axis(arm.upper_segment),
+                arm.fs, settings, own, band=(target, target_weight))
+            targets.write(small_core.start, np.column_stack([target[own],
+                                                             target_weight[own]]))
             rows, block = shoulder_blocks.block_equations(parts.acceleration, parts.weight,
-                                                          parts.rest, fs, settings, ctx,
-                                                          window.core)
-            equations.write(window.core.start, rows)
+                                                          parts.rest, arm.fs, settings,
+                                                          small_ctx, small_core)
+            equations.write(small_core.start, rows)
             blocks.setdefault(window.stretch, []).append(block)
         segments.write(window.core.start, np.column_stack([
             upper[core], fore[core], heading[core], weight[core], rest[core]]))
         bar.update()
-    return calib, thorax, ShoulderEquations(blocks, rhythms, origin)
+    stretches = {w.stretch: stretch_rows(windows, w.stretch) for w in windows}
+    return calib, thorax, ShoulderEquations(blocks, rhythms, origin, stretches)
+
+
+def smoother_slice(rows: slice, step: int) -> slice:
+    """The smoother's rows (:mod:`~armtrack.tracking.smoother_rate`) of recording
+    ``rows`` starting on one of them: stretch row ``S + j step`` is smoother row
+    ``(S + j step) // step``, so each stretch's smoother rows run on from its first."""
+    first = rows.start // step
+    return slice(first, first + smoother_rate.smoother_rows(rows.stop - rows.start, step))
+
+
+def stretch_rows(windows, stretch: int) -> slice:
+    """The rows of a stretch's windows."""
+    return slice(min(w.core.start for w in windows if w.stretch == stretch),
+                 _stretch_end(windows, stretch))
 
 
 @dataclass
@@ -500,16 +526,20 @@ class ShoulderEquations:
     Attributes
     ----------
     blocks : dict of int to list of PathBlock
-        The normal equations' blocks (their rows in the equations store).
+        The normal equations' blocks (their rows in the equations store: the smoother's
+        rows, :func:`smoother_slice`).
     rhythms : dict of int to RhythmSums
         The shoulder rhythm's fit.
     origin : ndarray (3,) or None
         The upper arm's axis in the static start, world frame.
+    stretches : dict of int to slice
+        Each stretch's recording rows.
     """
 
     blocks: dict
     rhythms: dict
     origin: np.ndarray | None
+    stretches: dict
 
 
 def _shoulder_paths(stored, equations_of: ShoulderEquations, equations, segments, targets,
@@ -520,15 +550,21 @@ def _shoulder_paths(stored, equations_of: ShoulderEquations, equations, segments
     tight prior, as whole-recording tracking does."""
     settings = shoulder.ShoulderSettings()
     blocks = equations_of.blocks
+    step = smoother_rate.smoother_step(stored.fs)
     fits = []
     for index in sorted(blocks):
-        pinned = start if index == 0 else 0
+        pinned = smoother_rate.start_rows(start, step) if index == 0 else 0
         rhythm = equations_of.rhythms[index].solve(settings)
         prior = None
         if rhythm.used:
-            def prior(rows, rhythm=rhythm):
-                return shoulder.rhythm_prior(segments.read(rows)[:, 0:4],
-                                             equations_of.origin, rhythm)
+            first = equations_of.stretches[index].start
+
+            def prior(rows, rhythm=rhythm, first=first):
+                # smoother rows back to the stretch's recording rows they were taken at
+                begin = first + (rows.start - first // step) * step
+                upper = segments.read(slice(begin, begin + (rows.stop - rows.start - 1) * step
+                                            + 1))[::step, 0:4]
+                return shoulder.rhythm_prior(upper, equations_of.origin, rhythm)
         shoulder_blocks.solve_blocks(blocks[index], equations, pinned, settings, path,
                                      directory, prior)
         peak = 0.0
@@ -543,9 +579,21 @@ def _shoulder_paths(stored, equations_of: ShoulderEquations, equations, segments
                                          shoulder.tight_settings(settings), path, directory,
                                          prior)
         fit = _hold_if_unexplained(blocks[index], equations_of.rhythms[index].energy, path,
-                                   targets, stored.fs, settings)
+                                   targets, stored.fs / step, settings)
         fits.append(shoulder.ShoulderFit(rhythm, fit, fit < settings.path_min_fit, held))
     return fits
+
+
+def _path_rows(path: RowStore, rows: slice, stretch: slice, fs: float) -> np.ndarray:
+    """The shoulder path (K, 3), m, at recording ``rows`` of a window (starting on a
+    smoother row) of ``stretch``, from the path's smoother rows."""
+    step = smoother_rate.smoother_step(fs)
+    if step == 1:
+        return path.read(rows)
+    small = smoother_slice(rows, step)
+    last = smoother_slice(stretch, step).stop
+    values = path.read(slice(small.start, min(small.stop + 1, last)))
+    return smoother_rate.at_recording_rows(values, step, np.arange(rows.stop - rows.start))
 
 
 def _hold_if_unexplained(blocks, energy, path, targets, fs, settings) -> float:
@@ -602,8 +650,8 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
         for window in windows:
             values = segments.read(window.core)
             upper, fore = values[:, 0:4], values[:, 4:8]
-            shoulder_path = (path.read(window.core) if path is not None
-                             else np.zeros((len(upper), 3)))
+            shoulder_path = (_path_rows(path, window.core, shoulder_equations.stretches[
+                window.stretch], fs) if path is not None else np.zeros((len(upper), 3)))
             info = whole.TrackInfo(
                 method=method, shoulder=mode, upper_arm_roll=float(calib.upper_arm_roll),
                 forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,

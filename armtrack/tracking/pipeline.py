@@ -440,14 +440,14 @@ def _sensor_motion(mode, arrays, quats, fs, start):
     if mode != "estimate":
         return None
     (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
-    return shoulder.sensor_motion(quats["upper_arm"], quats["forearm"], acc_u, acc_f,
-                                  gyr_u, gyr_f, fs, start)
+    return shoulder.smoother_motion(quats["upper_arm"], quats["forearm"], acc_u, acc_f,
+                                    gyr_u, gyr_f, fs, start)
 
 
 def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, source, motion,
                    reading=None, origin=None):
     """The shoulder path (N, 3), m, once the segment orientations are known, the
-    smoother's :class:`~armtrack.tracking.shoulder.ShoulderAcceleration` and its
+    smoother's :class:`~armtrack.tracking.shoulder.ShoulderEstimate` and its
     :class:`~armtrack.tracking.shoulder.ShoulderFit` (None unless it ran)."""
     if mode == "fixed":
         return np.zeros((len(upper), 3)), None, None
@@ -458,7 +458,7 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
         return zhou2008.paper_shoulder(arm, lam.lam,
                                        (reading or zhou2008.PaperReading()).integral), None, None
     estimate = shoulder.estimate_shoulder(arm, source=source, motion=motion, origin=origin)
-    return estimate.path, estimate.parts, estimate.summary
+    return estimate.path, estimate, estimate.summary
 
 
 def check_lengths(source: str, upper_arm_length: float, forearm_length: float) -> None:
@@ -606,15 +606,15 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                 # the shoulder rhythm's reference: the static start
                 origin = shoulder.rhythm_origin(u, shoulder_start)
             segment_angles = beside.submit(kinematics.JointAngles.of, u, f, thorax)
-            shoulder_path[seg], parts, fit = _shoulder_path(
+            shoulder_path[seg], estimate, fit = _shoulder_path(
                 mode, part, quats, u, f, fs, shoulder_start,
                 (upper_arm_length, forearm_length), lambda_calibration, source, motion,
                 paper_reading, origin)
             angles.put(seg, segment_angles.result())
             if fit is not None:
                 fits.append(fit)
-            if parts is not None:
-                shoulder_weight[seg], shoulder_rest[seg] = parts.weight, parts.rest
+            if estimate is not None:
+                shoulder_weight[seg], shoulder_rest[seg] = estimate.weight, estimate.rest
     elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length,
                                               shoulder_path)
     interpolated = np.zeros(n, dtype=bool)

@@ -50,6 +50,7 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
 from armtrack.core.errors import ArmtrackWarning
 from armtrack.core.rotations import quat_axis, quat_rotate
+from armtrack.tracking import smoother_rate
 from armtrack.tracking.kinematics import segment_axis
 
 GRAVITY = 9.81
@@ -316,6 +317,37 @@ def sensor_motion(upper_sensor: np.ndarray, fore_sensor: np.ndarray, upper_acc: 
     # movement would pull the path (the velocity there is small but not zero)
     still = _all_within(still, max(1, int(round(settings.rest_window * fs))))
     return SensorMotion(free_ua, free_fa, rotation_ua, rotation_fa, still, reference)
+
+
+def smoother_motion(upper_sensor: np.ndarray, fore_sensor: np.ndarray, upper_acc: np.ndarray,
+                    fore_acc: np.ndarray, upper_gyr: np.ndarray, fore_gyr: np.ndarray,
+                    fs: float, start: int, settings: ShoulderSettings | None = None,
+                    reference: StartReference | None = None) -> SensorMotion:
+    """:func:`sensor_motion` at the smoother's rate (:mod:`armtrack.tracking.smoother_rate`)
+    of recording-rate inputs (arguments as there): what :func:`estimate_shoulder` takes as
+    ``motion``."""
+    step = smoother_rate.smoother_step(fs)
+    states, means = smoother_rate.kept_rows, smoother_rate.centred_means
+    return sensor_motion(states(upper_sensor, step), states(fore_sensor, step),
+                         means(upper_acc, step), means(fore_acc, step),
+                         means(upper_gyr, step), means(fore_gyr, step), fs / step,
+                         smoother_rate.start_rows(start, step), settings, reference)
+
+
+def at_smoother_rate(arm: ArmSignals) -> ArmSignals:
+    """``arm`` at the smoother's rate (:mod:`armtrack.tracking.smoother_rate`): every
+    ``step``-th row's orientations, the rates and specific forces centred means over the
+    step; ``arm`` itself where the step is 1."""
+    step = smoother_rate.smoother_step(arm.fs)
+    if step == 1:
+        return arm
+    states, means = smoother_rate.kept_rows, smoother_rate.centred_means
+    return ArmSignals(states(arm.upper_sensor, step), states(arm.fore_sensor, step),
+                      states(arm.upper_segment, step), states(arm.fore_segment, step),
+                      means(arm.upper_acc, step), means(arm.fore_acc, step),
+                      means(arm.upper_gyr, step), means(arm.fore_gyr, step), arm.fs / step,
+                      arm.upper_arm_length, arm.forearm_length,
+                      smoother_rate.start_rows(arm.start, step))
 
 
 @dataclass
@@ -715,6 +747,9 @@ class ShoulderEstimate:
     held_still : bool
         ``fit`` fell short of ``path_min_fit``: the path is 0 (the shoulder held at its
         start), since the acceleration shows no movement the smoother can follow.
+    step : int
+        Recording rows per row of ``parts``: the smoother's rate is the recording's
+        divided by it (:mod:`armtrack.tracking.smoother_rate`); ``path`` has every row.
     """
 
     path: np.ndarray
@@ -723,6 +758,19 @@ class ShoulderEstimate:
     excursion_held: bool = False
     fit: float = float("nan")
     held_still: bool = False
+    step: int = 1
+
+    @property
+    def weight(self) -> np.ndarray:
+        """The smoother's weights at every recording row (N,), 1/(m/s^2)^2 (those of the
+        nearest smoother rows, interpolated)."""
+        return smoother_rate.at_recording_rate(self.parts.weight, self.step, len(self.path))
+
+    @property
+    def rest(self) -> np.ndarray:
+        """Zero-velocity rows at every recording row (N,) bool (the nearest smoother
+        row's)."""
+        return smoother_rate.at_recording_rate(self.parts.rest, self.step, len(self.path))
 
     @property
     def summary(self) -> ShoulderFit:
@@ -765,9 +813,12 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     """armtrack's shoulder displacement from its start position (see
     :class:`ShoulderEstimate`; the path is in m, world frame, (N, 3)).
 
-    ``motion``, if given, is :func:`sensor_motion` of ``arm`` computed beforehand with the
-    same ``settings``.  ``origin`` (3,) is the upper arm's axis in the static start
-    (:func:`rhythm_origin`; taken from ``arm`` when not given, which needs its start).
+    The smoother works at most at about 50 Hz (:mod:`armtrack.tracking.smoother_rate`):
+    a faster ``arm`` is taken at :func:`at_smoother_rate` and the path interpolated back to
+    its every row.  ``motion``, if given, is :func:`smoother_motion` of ``arm``'s sensors
+    computed beforehand with the same ``settings``.  ``origin`` (3,) is the upper arm's axis
+    in the static start (:func:`rhythm_origin`; taken from ``arm`` when not given, which
+    needs its start).
 
     A path leaving ``MAX_PLAUSIBLE_EXCURSION`` (the humeral head does not travel that far
     from its rest position) means the accelerations carry an error the model does not
@@ -775,14 +826,17 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     solved again with a tight excursion prior and a warning is given.
     """
     settings = settings or ShoulderSettings()
+    rows = len(arm.upper_acc)
+    step = smoother_rate.smoother_step(arm.fs)
+    if origin is None:
+        origin = rhythm_origin(arm.upper_segment, arm.start)
+    arm = at_smoother_rate(arm)
     parts = shoulder_acceleration(arm, levers, settings, motion)
     target, weight = band_target(parts.acceleration, parts.weight, arm.fs, settings)
     rhythm = rhythm_sums(parts.acceleration, parts.weight, segment_axis(arm.upper_segment),
                          arm.fs, settings, band=(target, weight)).solve(settings)
     prior = None
     if rhythm.used:
-        if origin is None:
-            origin = rhythm_origin(arm.upper_segment, arm.start)
         prior = rhythm_prior(arm.upper_segment, origin, rhythm)
     path = solve_path(parts.acceleration, parts.weight, parts.rest, arm.fs, arm.start, settings,
                       prior_mean=prior)
@@ -797,8 +851,8 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     still = fit < settings.path_min_fit
     if still:
         path = np.zeros_like(path)
-    return ShoulderEstimate(path, parts, rhythm, excursion_held=held, fit=fit,
-                            held_still=still)
+    return ShoulderEstimate(smoother_rate.at_recording_rate(path, step, rows), parts, rhythm,
+                            excursion_held=held, fit=fit, held_still=still, step=step)
 
 
 def tight_settings(settings: ShoulderSettings) -> ShoulderSettings:

@@ -24,8 +24,9 @@ ANGLE_TOLERANCE = np.deg2rad(0.01)
 WINDOW = 100.0
 
 
-def _session(seed=5, duration=360.0, magnetometer=True, task="reaching", side="right"):
-    session = simulate_task(task, fs=FS, seed=seed, duration=duration, optical=False,
+def _session(seed=5, duration=360.0, magnetometer=True, task="reaching", side="right",
+             fs=FS):
+    session = simulate_task(task, fs=fs, seed=seed, duration=duration, optical=False,
                             realism=Realism.realistic(), side=side)
     if not magnetometer:
         for point in session.imu.points.values():
@@ -146,6 +147,24 @@ def test_gaps_short_and_long(recording):
     windowed, _ = _windowed(gappy)
     whole = _whole(gappy)
     assert whole.interpolated[998:1002].all() and np.isnan(whole.wrist[5000:5030]).all()
+    _assert_equal(windowed, whole)
+
+
+@pytest.mark.parametrize("task, seed, mode", [("shrugging", 1, "rhythm"),
+                                              ("reaching", 5, "held still")])
+def test_windows_equal_whole_recording_at_100_hz(task, seed, mode):
+    """At 100 Hz the shoulder smoother takes every second row
+    (:mod:`armtrack.tracking.smoother_rate`): in windows as whole, also in a stretch after a
+    long gap that starts on an odd row (its smoother rows start there)."""
+    recording = _session(seed=seed, task=task, duration=240.0, fs=100.0)
+    recording.points["forearm"].gyr[9001:9131] = np.nan  # 1.3 s: the next stretch at 9131
+    windowed, parts = _windowed(recording, rows=4000)
+    whole = _whole(recording)
+    assert len(parts) >= 4, "the recording must need several windows"
+    assert len(whole.info.shoulder_fits) == 2, "the long gap splits the recording"
+    assert whole.info.shoulder_fits[0].mode == mode
+    assert [f.mode for f in parts[-1].info.shoulder_fits] == [
+        f.mode for f in whole.info.shoulder_fits]
     _assert_equal(windowed, whole)
 
 

@@ -222,6 +222,27 @@ def test_continuous_shrugs_beat_a_fixed_shoulder():
     assert _per_axis_rms(ours.shoulder, truth) < 0.45 * _per_axis_rms(fixed.shoulder, truth)
 
 
+def test_continuous_shrugs_at_100_hz_as_at_25_hz():
+    """Shrugs without pauses (that effect alone): at 100 Hz the second differences of the
+    levers' orientation jitter made the smoother's weights fall and its path shrink (0.26 cm
+    on this seed against 0.08 at 25 Hz); at its own rate of 50 Hz
+    (:mod:`armtrack.tracking.smoother_rate`) it follows the shoulder as at 25 Hz."""
+    from armtrack.simulate import Realism, random_geometry, simulate_task
+
+    geometry = random_geometry(np.random.default_rng(1002))
+    errors = {}
+    for fs in (25.0, 100.0):
+        session = simulate_task("shrugging", geometry, fs=fs, seed=2, optical=False,
+                                realism=Realism.only("continuous_shrugs"))
+        lengths = session.info["measured_lengths_m"]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ArmtrackWarning)
+            result = track(session.imu, lengths["upper_arm_length"], lengths["forearm_length"])
+        errors[fs] = _per_axis_rms(result.shoulder, _shoulder_truth(session))
+    assert errors[25.0] < 0.0012
+    assert errors[100.0] < 0.0014, errors
+
+
 @pytest.mark.parametrize("task", ["reaching", "rectangle"])
 def test_a_path_that_explains_no_acceleration_is_held_still(task):
     """Realistic reaching and tracing: the shoulder's acceleration left after the rotation

@@ -1,0 +1,96 @@
+"""The rate the shoulder smoother works at: at most about 50 Hz, whatever the recording's.
+
+The smoother fits the second difference of the shoulder's path to its acceleration, which
+it gets from each sensor's acceleration less the second difference of the sensor's lever
+about the shoulder (:func:`armtrack.tracking.shoulder.shoulder_acceleration`).  That second
+difference multiplies the orientation's sample-to-sample jitter by ``fs^2``: its noise grows
+as ``fs^1.5`` and lies almost all above the shoulder's band (below 3 Hz).  The smoother's
+weights are its inverse variance, so at 100 Hz they fall far below what the band's noise
+warrants and the excursion prior pulls the path in.  Measured on continuous shrugs with no
+other effect (the benchmark's subjects): 0.22-0.29 cm of shoulder error at 100 Hz (seeds
+0-2) against 0.07-0.12 cm at 25 Hz (seeds 0-4) and 0.07-0.10 cm at 50 Hz (seeds 0-2);
+without sensor noise every rate alike; at 100 Hz with this module 0.07-0.11 cm (seeds 0-4).
+So a recording faster than twice :data:`SMOOTHER_RATE` is taken every
+``step`` rows: orientations as sampled at those rows, rates and specific forces as their
+centred means over the step (the motion between the kept rows, not its sample noise), and
+the path interpolated back to every row (linearly: between rows 1/50 s apart that errs by
+at most ``a / (8 * 50^2)``, 0.05 mm where the shoulder accelerates at 1 m/s^2).  At 25 Hz
+(the benchmark's targets) nothing changes: the step is 1.
+
+Functions broadcast over (N, D) time series; ``step`` is recording rows per smoother row.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: the smoother's rate at most, Hz (above twice it, every ``step``-th row is kept)
+SMOOTHER_RATE = 50.0
+
+
+def smoother_step(fs: float) -> int:
+    """Recording rows per smoother row at ``fs`` Hz: 1 below ``2 SMOOTHER_RATE``, else
+    ``floor(fs / SMOOTHER_RATE)`` (100 Hz: 2, 200 Hz: 4)."""
+    return max(1, int(fs // SMOOTHER_RATE))
+
+
+def smoother_rows(n: int, step: int) -> int:
+    """Smoother rows of ``n`` recording rows: rows 0, ``step``, 2 ``step``, ... kept."""
+    return -(-n // step)
+
+
+def centred_means(values: np.ndarray, step: int) -> np.ndarray:
+    """Means (M, D) of (N, D) rows about every ``step``-th row, M = ``smoother_rows``.
+
+    Each mean is centred on its row: ``step`` rows for an odd step, ``step + 1`` rows with
+    the outer two at half weight for an even one (so a rate means the same instant as the
+    orientation taken at that row); rows beyond the ends count as the end rows.
+    """
+    values = np.asarray(values, dtype=float)
+    if step == 1:
+        return values
+    half = step // 2
+    weights = np.ones(2 * half + 1)
+    if step % 2 == 0:
+        weights[0] = weights[-1] = 0.5
+    weights /= weights.sum()
+    kept = np.arange(0, len(values), step)
+    means = np.zeros((len(kept), values.shape[1]))
+    for offset, weight in zip(range(-half, half + 1), weights, strict=True):
+        means += weight * values[np.clip(kept + offset, 0, len(values) - 1)]
+    return means
+
+
+def kept_rows(values: np.ndarray, step: int) -> np.ndarray:
+    """Every ``step``-th row (M, D) of (N, D): states such as orientations, as sampled."""
+    return np.asarray(values)[::step]
+
+
+def start_rows(start: int, step: int) -> int:
+    """Smoother rows of a static start of ``start`` recording rows (those kept in it)."""
+    return smoother_rows(start, step)
+
+
+def at_recording_rows(values: np.ndarray, step: int, rows: np.ndarray) -> np.ndarray:
+    """Smoother rows (M, D) (row ``j`` at recording row ``j step``) at recording ``rows``
+    (K,), linearly interpolated, held beyond the last; (K, D).  Boolean columns: the
+    nearest kept row's."""
+    values = np.asarray(values)
+    position = np.asarray(rows, dtype=float) / step
+    if values.dtype == bool:
+        nearest = np.clip(np.rint(position).astype(int), 0, len(values) - 1)
+        return values[nearest]
+    squeeze = values.ndim == 1
+    table = values[:, None] if squeeze else values
+    below = np.clip(np.floor(position).astype(int), 0, len(table) - 1)
+    above = np.minimum(below + 1, len(table) - 1)
+    share = np.clip(position - below, 0.0, 1.0)[:, None]
+    out = table[below] * (1.0 - share) + table[above] * share
+    return out[:, 0] if squeeze else out
+
+
+def at_recording_rate(values: np.ndarray, step: int, n: int) -> np.ndarray:
+    """:func:`at_recording_rows` at every row of an ``n``-row recording."""
+    if step == 1:
+        return np.asarray(values)
+    return at_recording_rows(values, step, np.arange(n))
