@@ -501,7 +501,7 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
         segments.write(window.core.start, np.column_stack([
             upper[core], fore[core], heading[core], weight[core], rest[core]]))
         bar.update()
-    stretches = {w.stretch: stretch_rows(windows, w.stretch) for w in windows}
+    stretches = {index: stretch_rows(windows, index) for index in {w.stretch for w in windows}}
     return calib, thorax, ShoulderEquations(blocks, rhythms, origin, stretches)
 
 
