@@ -1,4 +1,4 @@
-"""The rate the shoulder smoother works at: at most about 50 Hz, whatever the recording's.
+"""The rate the shoulder smoother works at: about 50 Hz (37.5-75 Hz), whatever the recording's.
 
 The smoother fits the second difference of the shoulder's path to its acceleration, which
 it gets from each sensor's acceleration less the second difference of the sensor's lever
@@ -10,12 +10,13 @@ warrants and the excursion prior pulls the path in.  Measured on continuous shru
 other effect (the benchmark's subjects): 0.22-0.29 cm of shoulder error at 100 Hz (seeds
 0-2) against 0.07-0.12 cm at 25 Hz (seeds 0-4) and 0.07-0.10 cm at 50 Hz (seeds 0-2);
 without sensor noise every rate alike; at 100 Hz with this module 0.07-0.11 cm (seeds 0-4).
-So a recording faster than twice :data:`SMOOTHER_RATE` is taken every
-``step`` rows: orientations as sampled at those rows, rates and specific forces as their
-centred means over the step (the motion between the kept rows, not its sample noise), and
-the path interpolated back to every row (linearly: between rows 1/50 s apart that errs by
-at most ``a / (8 * 50^2)``, 0.05 mm where the shoulder accelerates at 1 m/s^2).  At 25 Hz
-(the benchmark's targets) nothing changes: the step is 1.
+
+So a recording from 1.5 x :data:`SMOOTHER_RATE` (75 Hz) up is taken every ``step`` rows:
+orientations as sampled at those rows, rates and specific forces as their centred means
+over the step (the motion between the kept rows, not its sample noise), and the path
+interpolated back to every row (linearly: between rows at most 1/37.5 s apart that errs by
+at most ``a / (8 * 37.5^2)``, 0.09 mm where the shoulder accelerates at 1 m/s^2).  Below
+75 Hz (the benchmark's targets are at 25 Hz) nothing changes: the step is 1.
 
 Functions broadcast over (N, D) time series; ``step`` is recording rows per smoother row.
 """
@@ -24,14 +25,18 @@ from __future__ import annotations
 
 import numpy as np
 
-#: the smoother's rate at most, Hz (above twice it, every ``step``-th row is kept)
+#: the smoother's rate, Hz, to within a factor of 1.5 (from 75 Hz up every ``step``-th row is
+#: kept)
 SMOOTHER_RATE = 50.0
 
 
 def smoother_step(fs: float) -> int:
-    """Recording rows per smoother row at ``fs`` Hz: 1 below ``2 SMOOTHER_RATE``, else
-    ``floor(fs / SMOOTHER_RATE)`` (100 Hz: 2, 200 Hz: 4)."""
-    return max(1, int(fs // SMOOTHER_RATE))
+    """Recording rows per smoother row at ``fs`` Hz: ``fs / SMOOTHER_RATE`` rounded, at
+    least 1 (below 75 Hz: 1; 100 Hz: 2, 120 Hz: 2, 200 Hz: 4), so that the smoother runs
+    at 37.5-75 Hz however fast the recording (measured on continuous shrugs alone, seeds
+    0-4: 0.09-0.11 cm at 40, 60, 75, 99, 120, 150 and 200 Hz; 0.21 cm at 99 Hz taken
+    whole)."""
+    return max(1, int(np.floor(fs / SMOOTHER_RATE + 0.5)))
 
 
 def smoother_rows(n: int, step: int) -> int:

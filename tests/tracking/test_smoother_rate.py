@@ -7,12 +7,12 @@ from numpy.testing import assert_allclose, assert_array_equal
 from armtrack.tracking import smoother_rate
 
 
-@pytest.mark.parametrize("fs, step", [(25.0, 1), (60.0, 1), (99.9, 1), (100.0, 2),
-                                      (120.0, 2), (200.0, 4), (1000.0, 20)])
-def test_step_keeps_the_smoother_at_50_hz_at_most_and_above_half_of_it(fs, step):
+@pytest.mark.parametrize("fs, step", [(25.0, 1), (60.0, 1), (74.9, 1), (75.0, 2), (99.0, 2),
+                                      (100.0, 2), (120.0, 2), (200.0, 4), (1000.0, 20)])
+def test_step_keeps_the_smoother_within_1_5_x_of_50_hz(fs, step):
     assert smoother_rate.smoother_step(fs) == step
-    assert fs / step <= 2 * smoother_rate.SMOOTHER_RATE
-    assert fs / step >= smoother_rate.SMOOTHER_RATE or step == 1
+    assert fs / step < 1.5 * smoother_rate.SMOOTHER_RATE
+    assert fs / step >= smoother_rate.SMOOTHER_RATE / 1.5 or step == 1
 
 
 @pytest.mark.parametrize("step", [2, 3, 4])
