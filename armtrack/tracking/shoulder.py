@@ -813,8 +813,8 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     """armtrack's shoulder displacement from its start position (see
     :class:`ShoulderEstimate`; the path is in m, world frame, (N, 3)).
 
-    The smoother works at most at about 50 Hz (:mod:`armtrack.tracking.smoother_rate`):
-    a faster ``arm`` is taken at :func:`at_smoother_rate` and the path interpolated back to
+    The smoother works at about 50 Hz (:mod:`armtrack.tracking.smoother_rate`): an ``arm``
+    of 75 Hz or more is taken at :func:`at_smoother_rate` and the path interpolated back to
     its every row.  ``motion``, if given, is :func:`smoother_motion` of ``arm``'s sensors
     computed beforehand with the same ``settings``.  ``origin`` (3,) is the upper arm's axis
     in the static start (:func:`rhythm_origin`; taken from ``arm`` when not given, which
