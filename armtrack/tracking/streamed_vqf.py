@@ -121,16 +121,21 @@ class _HeadingFilter:
         edges = np.flatnonzero(np.diff(disturbed.astype(np.int8))) + 1
         bounds = np.concatenate([[0], edges, [len(disturbed)]])
         for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            # the rejection time as VQF keeps it: one sample period added (subtracted) at
+            # a time, each sum rounded in turn (a running sum, not a product: at 125 and
+            # 150 Hz the product put the end of a rejection one sample off)
             if disturbed[a]:
-                rejected = 0
-                if self.reject_time <= self.max_rejection:
-                    rejected = min(b - a, int(np.floor((self.max_rejection - self.reject_time)
-                                                       / self.ts + 1e-9)) + 1)
+                times = np.cumsum(np.concatenate([[self.reject_time],
+                                                  np.full(b - a, self.ts)]))
+                rejected = int(np.searchsorted(times[:-1] > self.max_rejection, True))
                 gains[a:a + rejected] = 0.0
                 gains[a + rejected:b] = self.gain / self.factor
-                self.reject_time += rejected * self.ts
+                self.reject_time = float(times[rejected])
             else:
-                self.reject_time = max(self.reject_time - (b - a) * self.factor * self.ts, 0.0)
+                times = np.cumsum(np.concatenate([[self.reject_time],
+                                                  np.full(b - a, -self.factor * self.ts)]))
+                # once at 0 it stays there (VQF clamps it each sample)
+                self.reject_time = float(times[-1]) if times[-1] > 0.0 else 0.0
         return gains
 
     def __call__(self, delta: np.ndarray, disturbed: np.ndarray) -> np.ndarray:

@@ -150,14 +150,17 @@ def test_gaps_short_and_long(recording):
     _assert_equal(windowed, whole)
 
 
-@pytest.mark.parametrize("task, seed, mode", [("shrugging", 1, "rhythm"),
-                                              ("reaching", 5, "held still")])
-def test_windows_equal_whole_recording_at_100_hz(task, seed, mode):
-    """At 100 Hz the shoulder smoother takes every second row
+@pytest.mark.parametrize("task, seed, mode, fs", [("shrugging", 1, "rhythm", 100.0),
+                                                  ("reaching", 5, "held still", 100.0),
+                                                  ("shrugging", 1, "rhythm", 150.0)])
+def test_windows_equal_whole_recording_above_75_hz(task, seed, mode, fs):
+    """At 100 Hz the shoulder smoother takes every second row, at 150 Hz every third
     (:mod:`armtrack.tracking.smoother_rate`): in windows as whole, also in a stretch after a
-    long gap that starts on an odd row (its smoother rows start there)."""
-    recording = _session(seed=seed, task=task, duration=240.0, fs=100.0)
-    recording.points["forearm"].gyr[9001:9131] = np.nan  # 1.3 s: the next stretch at 9131
+    long gap that starts off that grid (its smoother rows start there).  At 150 Hz the
+    realistic field's rejection runs in the chunked VQF too."""
+    recording = _session(seed=seed, task=task, duration=240.0, fs=fs)
+    # 130 rows, a long gap at either rate: the next stretch starts at row 9131
+    recording.points["forearm"].gyr[9001:9131] = np.nan
     windowed, parts = _windowed(recording, rows=4000)
     whole = _whole(recording)
     assert len(parts) >= 4, "the recording must need several windows"

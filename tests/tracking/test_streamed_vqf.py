@@ -92,3 +92,25 @@ def test_runs_over_a_stretch_of_rows(sensor):
     streamed_offline_vqf(lambda r: (gyr[r], acc[r], mag[r]), rows, FS, write, chunk_rows=1000)
     assert np.isnan(out[:rows.start]).all() and np.isnan(out[rows.stop:]).all()
     assert_array_less(_angle_deg(out[rows], reference), 1e-4)
+
+
+@pytest.mark.parametrize("fs", [125.0, 150.0])
+def test_equals_vqf_offline_where_sample_periods_do_not_add_up(fs):
+    """VQF counts a magnetic rejection's time one sample period at a time; at 125 and 150 Hz
+    that running sum and the product of periods end a rejection a sample apart (0.017 deg
+    once, before the chunked filter kept the running sum too).  The realistic room's
+    field gradient engages the rejection."""
+    session = simulate_task("shrugging", fs=fs, seed=1, duration=120.0, optical=False,
+                            realism=Realism.realistic())
+    acc, gyr, mag, _ = pipeline.sensor_arrays(session.imu.points["forearm"], fs, "sim")
+    gyr, acc, mag = (np.ascontiguousarray(x) for x in (gyr, acc, mag))
+    reference = vqf.offlineVQF(gyr, acc, mag, 1.0 / fs)
+    assert reference["magDistDetected"].any(), "the rejection must engage"
+    out = np.full((len(gyr), 4), np.nan)
+
+    def write(first, quats):
+        out[first:first + len(quats)] = quats
+
+    streamed_offline_vqf(lambda r: (gyr[r], acc[r], mag[r]), slice(0, len(gyr)), fs, write,
+                         chunk_rows=4096)
+    assert_array_less(_angle_deg(out, reference["quat9D"]), 1e-4)
