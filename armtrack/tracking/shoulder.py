@@ -768,8 +768,8 @@ class ShoulderEstimate:
 
     @property
     def rest(self) -> np.ndarray:
-        """Zero-velocity rows at every recording row (N,) bool (the nearest smoother
-        row's)."""
+        """Zero-velocity rows at every recording row (N,) bool (those of the smoother
+        row at or before each)."""
         return smoother_rate.at_recording_rate(self.parts.rest, self.step, len(self.path))
 
     @property

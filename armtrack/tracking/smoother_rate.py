@@ -79,12 +79,11 @@ def start_rows(start: int, step: int) -> int:
 def at_recording_rows(values: np.ndarray, step: int, rows: np.ndarray) -> np.ndarray:
     """Smoother rows (M, D) (row ``j`` at recording row ``j step``) at recording ``rows``
     (K,), linearly interpolated, held beyond the last; (K, D).  Boolean columns: the
-    nearest kept row's."""
+    value of the kept row at or before each row."""
     values = np.asarray(values)
     position = np.asarray(rows, dtype=float) / step
     if values.dtype == bool:
-        nearest = np.clip(np.rint(position).astype(int), 0, len(values) - 1)
-        return values[nearest]
+        return values[np.clip(np.floor(position).astype(int), 0, len(values) - 1)]
     squeeze = values.ndim == 1
     table = values[:, None] if squeeze else values
     below = np.clip(np.floor(position).astype(int), 0, len(table) - 1)

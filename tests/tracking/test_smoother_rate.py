@@ -42,8 +42,8 @@ def test_back_at_every_row_exact_at_kept_rows_linear_between_held_after():
     small = np.array([[0.0], [2.0], [6.0]])
     out = smoother_rate.at_recording_rate(small, 2, 6)
     assert_allclose(out[:, 0], [0.0, 1.0, 2.0, 4.0, 6.0, 6.0])
-    flags = smoother_rate.at_recording_rate(np.array([True, False, False]), 2, 6)
-    assert_array_equal(flags, [True, True, False, False, False, False])
+    flags = smoother_rate.at_recording_rate(np.array([True, False, True]), 2, 6)
+    assert_array_equal(flags, [True, True, False, False, True, True])  # the row at or before
     one_d = smoother_rate.at_recording_rate(np.array([1.0, 3.0]), 4, 6)
     assert_allclose(one_d, [1.0, 1.5, 2.0, 2.5, 3.0, 3.0])
 
