@@ -59,10 +59,14 @@ def centred_means(values: np.ndarray, step: int) -> np.ndarray:
     if step % 2 == 0:
         weights[0] = weights[-1] = 0.5
     weights /= weights.sum()
-    kept = np.arange(0, len(values), step)
-    means = np.zeros((len(kept), values.shape[1]))
-    for offset, weight in zip(range(-half, half + 1), weights, strict=True):
-        means += weight * values[np.clip(kept + offset, 0, len(values) - 1)]
+    rows = smoother_rows(len(values), step)
+    # the end rows repeated beyond the ends, then one strided view per offset (a gather
+    # of every kept row's neighbours by index took 30 ms on an hour at 100 Hz)
+    padded = np.concatenate([np.repeat(values[:1], half, axis=0), values,
+                             np.repeat(values[-1:], half, axis=0)])
+    means = np.zeros((rows, values.shape[1]))
+    for offset, weight in enumerate(weights):
+        means += weight * padded[offset:offset + (rows - 1) * step + 1:step]
     return means
 
 
