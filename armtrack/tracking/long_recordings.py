@@ -416,7 +416,7 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
             quats = stretch_orientations(stored, stretches, midpoint, directory, bar,
                                          worker=worker)
             lean = flexion_lean(quats, stretches[0])
-            yield from _track_pass(stored, windows, quats, lean, method, mode,
+            yield from _track_pass(stored, stretches, windows, quats, lean, method, mode,
                                    (upper_arm_length, forearm_length), start,
                                    hinge_correction, bar, directory, fit_axes, axes_prior)
     finally:
@@ -501,8 +501,7 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
         segments.write(window.core.start, np.column_stack([
             upper[core], fore[core], heading[core], weight[core], rest[core]]))
         bar.update()
-    stretches = {index: stretch_rows(windows, index) for index in {w.stretch for w in windows}}
-    return calib, thorax, ShoulderEquations(blocks, rhythms, origin, stretches)
+    return calib, thorax, ShoulderEquations(blocks, rhythms, origin)
 
 
 def smoother_slice(rows: slice, step: int) -> slice:
@@ -511,12 +510,6 @@ def smoother_slice(rows: slice, step: int) -> slice:
     ``(S + j step) // step``, so each stretch's smoother rows run on from its first."""
     first = rows.start // step
     return slice(first, first + smoother_rate.smoother_rows(rows.stop - rows.start, step))
-
-
-def stretch_rows(windows, stretch: int) -> slice:
-    """The rows of a stretch's windows."""
-    return slice(min(w.core.start for w in windows if w.stretch == stretch),
-                 _stretch_end(windows, stretch))
 
 
 @dataclass
@@ -532,18 +525,15 @@ class ShoulderEquations:
         The shoulder rhythm's fit.
     origin : ndarray (3,) or None
         The upper arm's axis in the static start, world frame.
-    stretches : dict of int to slice
-        Each stretch's recording rows.
     """
 
     blocks: dict
     rhythms: dict
     origin: np.ndarray | None
-    stretches: dict
 
 
-def _shoulder_paths(stored, equations_of: ShoulderEquations, equations, segments, targets,
-                    start, path, directory):
+def _shoulder_paths(stored, stretches, equations_of: ShoulderEquations, equations, segments,
+                    targets, start, path, directory):
     """Pass 3: each stretch's shoulder path, solved block by block (with the prior about
     the stretch's shoulder rhythm where it is used); a path leaving
     :data:`~armtrack.tracking.shoulder.MAX_PLAUSIBLE_EXCURSION` is solved again with the
@@ -557,7 +547,7 @@ def _shoulder_paths(stored, equations_of: ShoulderEquations, equations, segments
         rhythm = equations_of.rhythms[index].solve(settings)
         prior = None
         if rhythm.used:
-            first = equations_of.stretches[index].start
+            first = stretches[index].start
 
             def prior(rows, rhythm=rhythm, first=first):
                 # smoother rows back to the stretch's recording rows they were taken at
@@ -616,7 +606,7 @@ def _hold_if_unexplained(blocks, energy, path, targets, fs, settings) -> float:
     return fit
 
 
-def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start,
+def _track_pass(stored, stretches, windows, quat_stores, lean, method, mode, lengths, start,
                 hinge_correction, bar, directory=None, fit_axes=True, axes_prior=None):
     """Passes 2-4 (module docstring): yields each window's rows, and NaN rows for long
     gaps."""
@@ -640,8 +630,8 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
         for store in quat_stores.values():
             store.close()
         if mode == "estimate":
-            fits = _shoulder_paths(stored, shoulder_equations, equations, segments,
-                                      targets, start, path, directory)
+            fits = _shoulder_paths(stored, stretches, shoulder_equations, equations,
+                                   segments, targets, start, path, directory)
             for store in (equations, targets):
                 store.close()
             equations = targets = None
@@ -650,8 +640,8 @@ def _track_pass(stored, windows, quat_stores, lean, method, mode, lengths, start
         for window in windows:
             values = segments.read(window.core)
             upper, fore = values[:, 0:4], values[:, 4:8]
-            shoulder_path = (_path_rows(path, window.core, shoulder_equations.stretches[
-                window.stretch], fs) if path is not None else np.zeros((len(upper), 3)))
+            shoulder_path = (_path_rows(path, window.core, stretches[window.stretch], fs)
+                             if path is not None else np.zeros((len(upper), 3)))
             info = whole.TrackInfo(
                 method=method, shoulder=mode, upper_arm_roll=float(calib.upper_arm_roll),
                 forearm_roll=float(calib.forearm_roll), roll_source=calib.roll_source,
