@@ -224,9 +224,9 @@ def test_continuous_shrugs_beat_a_fixed_shoulder():
 
 def test_continuous_shrugs_at_100_hz_as_at_25_hz():
     """Shrugs without pauses (that effect alone): at 100 Hz the second differences of the
-    levers' orientation jitter made the smoother's weights fall and its path shrink (0.26 cm
-    on this seed against 0.08 at 25 Hz); at its own rate of 50 Hz
-    (:mod:`armtrack.tracking.smoother_rate`) it follows the shoulder as at 25 Hz."""
+    levers' orientation jitter made the smoother's weights fall and its path shrink (0.30 cm
+    on this session against 0.09 at 25 Hz); at its own rate of 50 Hz
+    (:mod:`armtrack.tracking.smoother_rate`) it follows the shoulder as at 25 Hz (0.11)."""
     from armtrack.simulate import Realism, random_geometry, simulate_task
 
     geometry = random_geometry(np.random.default_rng(1002))
