@@ -10,7 +10,7 @@ from pathlib import Path
 from armtrack.core import garbage
 from armtrack.core.blas_threads import single_threaded_blas
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.core.memory import prefer_small_pages
+from armtrack.core.memory import own_process_memory
 
 EXIT_INPUT_ERROR = 2
 
@@ -212,7 +212,7 @@ def main(argv: list[str] | None = None, *, own_process: bool = False) -> int:
             garbage.exempt_imports()
         args = parser.parse_args(argv)
         args.orientation_worker, args.cluster = worker, cluster
-        prefer_small_pages()
+        own_process_memory()
         warnings.formatwarning = _format_warning
         warnings.simplefilter("always", ArmtrackWarning)
         try:

@@ -11,7 +11,7 @@ import pandas as pd
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
 from armtrack.io.track_table import track_sidecar_path, write_track_sidecar
-from armtrack.io.tsv import write_array, write_frame
+from armtrack.io.tsv import write_array, write_frame, write_side_by_side
 from armtrack.tracking import pipeline as tracking
 from armtrack.tracking.orientation import RATE_TIMINGS
 
@@ -96,7 +96,7 @@ def _cmd_track(args) -> int:
                             fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
                             orientation_worker=getattr(args, "orientation_worker", None),
                             axes_calibration=axes)
-    write_array(out, result.to_array(), tracking.TRACK_COLUMNS)
+    write_side_by_side(out, result.columns_in_order(), tracking.TRACK_COLUMNS)
     sidecar = write_track_sidecar(out, result.info.sidecar())
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) of a "

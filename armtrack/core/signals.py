@@ -175,16 +175,50 @@ def fill_gaps(x: np.ndarray, fs: float, max_gap: float = 0.2, *,
         Copy of ``x`` with short gaps interpolated (long gaps left NaN).
     report : GapReport
     """
-    x = np.array(x, dtype=float, copy=True)
-    report = gap_report(~np.all(np.isfinite(x), axis=1), fs, max_gap)
-    if report.filled.any():
-        good = np.flatnonzero(np.all(np.isfinite(x), axis=1))
-        rows = np.flatnonzero(report.filled)
-        for d in range(x.shape[1]):
-            x[rows, d] = np.interp(rows, good, x[good, d])
-        if warn:
-            warn_interpolated(report.filled, source)
-    return x, report
+    (filled,), report = fill_gaps_of([np.array(x, dtype=float, copy=True)], fs, max_gap,
+                                     source=source, warn=warn)
+    return filled, report
+
+
+def fill_gaps_of(parts: list[np.ndarray], fs: float, max_gap: float = 0.2, *,
+                 source: str = "signal", warn: bool = True
+                 ) -> tuple[list[np.ndarray], GapReport]:
+    """:func:`fill_gaps` of arrays side by side, without putting them side by side.
+
+    Parameters
+    ----------
+    parts : list of ndarray, shape (N, D_k) each
+        Signals of the same rows; a row counts as missing when any of them has a NaN there.
+    fs, max_gap, source, warn
+        As :func:`fill_gaps`.
+
+    Returns
+    -------
+    filled : list of ndarray, shape (N, D_k) each
+        Each part with short gaps interpolated from the rows where every part is finite (as
+        :func:`fill_gaps` of the parts side by side, to the bit), float64 in C order: a
+        copy where it had a gap, else the part itself where it is in that order already.
+    report : GapReport
+    """
+    finite = np.ones(len(parts[0]), dtype=bool)
+    for part in parts:  # column by column: a row-wise all() is slow on C-ordered (N, 3)
+        for d in range(part.shape[1]):
+            finite &= np.isfinite(part[:, d])
+    parts = [np.ascontiguousarray(part, dtype=float) for part in parts]
+    report = gap_report(~finite, fs, max_gap)
+    if not report.filled.any():
+        return parts, report
+    good = np.flatnonzero(finite)
+    rows = np.flatnonzero(report.filled)
+    filled = []
+    for part in parts:
+        part = part.copy()
+        for d in range(part.shape[1]):
+            part[rows, d] = np.interp(rows, good, part[good, d])
+        filled.append(part)
+    if warn:
+        warn_interpolated(report.filled, source)
+    return filled, report
 
 
 def warn_interpolated(filled: np.ndarray, source: str) -> None:

@@ -59,27 +59,55 @@ def iter_table(values: np.ndarray, decimals, *, parallel: bool = True) -> Iterat
     values = np.asarray(values, dtype=float)
     if values.ndim != 2:
         raise ValueError("format_table needs a 2-D array")
-    n_rows, n_cols = values.shape
+    return iter_side_by_side([values], decimals, parallel=parallel)
+
+
+def iter_side_by_side(blocks, decimals, *, parallel: bool = True) -> Iterator[bytes]:
+    """:func:`iter_table` of blocks of columns side by side, put side by side a chunk of
+    rows at a time: the same text, without the whole table in memory.
+
+    Parameters
+    ----------
+    blocks : sequence of ndarray, shape (N,) or (N, K) each
+        Columns, in order.
+    decimals, parallel
+        As :func:`format_table` (``decimals`` per column of all the blocks).
+    """
+    blocks = [np.asarray(block, dtype=float) for block in blocks]
+    blocks = [block[:, None] if block.ndim == 1 else block for block in blocks]
+    if any(block.ndim != 2 or len(block) != len(blocks[0]) for block in blocks):
+        raise ValueError("the blocks must be (N,) or (N, K) arrays of the same N rows")
+    n_rows, n_cols = len(blocks[0]), sum(block.shape[1] for block in blocks)
+    if any(np.isinf(block).any() for block in blocks):
+        raise ValueError("cannot write infinite values")
+    return _iter_rows(blocks, n_rows, n_cols,
+                      np.broadcast_to(np.asarray(decimals, dtype=int), (n_cols,)), parallel)
+
+
+def _iter_rows(blocks: list, n_rows: int, n_cols: int, decimals: np.ndarray,
+               parallel: bool) -> Iterator[bytes]:
     if n_rows == 0 or n_cols == 0:
         return
-    if np.isinf(values).any():
-        raise ValueError("cannot write infinite values")
-    decimals = np.broadcast_to(np.asarray(decimals, dtype=int), (n_cols,))
     parts = [slice(i, i + _CHUNK_ROWS) for i in range(0, n_rows, _CHUNK_ROWS)]
     if not (parallel and len(parts) > 1 and n_rows * n_cols > _PARALLEL_CELLS):
         for part in parts:  # row chunks stay in cache
-            yield _format_rows(values[part], decimals)
+            yield _format_rows(_side_by_side(blocks, part), decimals)
         return
     # two threads format (numpy frees the GIL) while the caller writes: a few chunks ahead
     # at most, so the text is never all in memory
     with ThreadPoolExecutor(max_workers=2) as pool:
         pending = deque()
         for part in parts:
-            pending.append(pool.submit(_format_rows, values[part], decimals))
+            pending.append(pool.submit(_format_rows, _side_by_side(blocks, part), decimals))
             if len(pending) > _AHEAD:
                 yield pending.popleft().result()
         while pending:
             yield pending.popleft().result()
+
+
+def _side_by_side(blocks: list, rows: slice) -> np.ndarray:
+    """The ``rows`` of the blocks, side by side."""
+    return blocks[0][rows] if len(blocks) == 1 else np.hstack([b[rows] for b in blocks])
 
 
 def _format_rows(values: np.ndarray, decimals: np.ndarray) -> bytes:
@@ -157,10 +185,21 @@ def _format_column(column: np.ndarray, decimals: int) -> np.ndarray:
 
 def write_table(path, values: np.ndarray, decimals, header: list[str] | None = None) -> None:
     """Write a numeric table (optionally with a header line) as TSV to ``path``."""
+    _write_text(path, iter_table(values, decimals), header)
+
+
+def write_side_by_side(path, blocks, columns: list[str]) -> None:
+    """:func:`write_array` of blocks of columns ((N,) or (N, K) floats each, the C columns
+    named ``columns`` in all), without putting them side by side in memory
+    (:func:`iter_side_by_side`)."""
+    _write_text(path, iter_side_by_side(blocks, named_decimals(columns)), columns)
+
+
+def _write_text(path, texts: Iterator[bytes], header: list[str] | None) -> None:
     with open(path, "wb") as handle:
         if header is not None:
             handle.write(("\t".join(header) + "\n").encode())
-        for text in iter_table(values, decimals):
+        for text in texts:
             handle.write(text)
 
 

@@ -209,14 +209,14 @@ class TrackStep:
 def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> TrackStep:
     """Track one session; writes the track TSV and a JSON summary beside it.
     ``axes_file``: an ``armtrack calibrate-axes`` file of the subject's straps (optional)."""
-    from armtrack.io.tsv import write_array
+    from armtrack.io.tsv import write_side_by_side
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     recording, result = _track(dataset, subject, task, method, out_dir, axes_file)
     target = out_dir / f"sub-{subject}_task-{task}_{method}_track.tsv"
     target.unlink(missing_ok=True)
-    write_array(target, result.to_array(), tracking.TRACK_COLUMNS)
+    write_side_by_side(target, result.columns_in_order(), tracking.TRACK_COLUMNS)
     info = result.info
     summary = {"samples": len(result.time), "duration (s)": recording.duration,
                "method": method, "shoulder": info.shoulder,

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from armtrack.core.memory import prefer_small_pages
+from armtrack.core.memory import own_process_memory
 
 LOOPBACK = "127.0.0.1"
 
@@ -166,7 +166,7 @@ def _run(function, arguments, labels, jobs, scheduler, bar, started=None
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
             if cluster is not None:  # our own workers (not those of a cluster we join)
-                client.run(prefer_small_pages)
+                client.run(own_process_memory)
             futures = [client.submit(_guarded, function, label, argument, pure=False,
                                      key=f"armtrack-{index}-{label}")
                        for index, (label, argument) in enumerate(zip(labels, arguments,

@@ -19,7 +19,7 @@ from pathlib import Path
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
 from armtrack.io.track_table import track_sidecar_path, write_track_sidecar
-from armtrack.io.tsv import write_array
+from armtrack.io.tsv import write_side_by_side
 from armtrack.reports.cluster import TaskOutcome, run_tasks
 from armtrack.reports.summary import subject_lambda, track_for_tables
 from armtrack.tracking import pipeline as tracking
@@ -107,7 +107,7 @@ def track_subject(job: SubjectJob) -> list[str]:
         result = track_for_tables(recording, lengths, job.method, lam, task,
                                   axes_calibration=axes)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
-        write_array(Path(target), result.to_array(), tracking.TRACK_COLUMNS)
+        write_side_by_side(Path(target), result.columns_in_order(), tracking.TRACK_COLUMNS)
         write_track_sidecar(target, result.info.sidecar())
         written.append(target)
     return written

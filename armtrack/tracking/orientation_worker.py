@@ -162,11 +162,11 @@ def serve() -> None:
     """The worker's loop: read a request from standard input, answer on standard output,
     until the input closes."""
     from armtrack.core import garbage
-    from armtrack.core.memory import prefer_small_pages
+    from armtrack.core.memory import own_process_memory
 
     # a process armtrack owns, as the command that started it
     garbage.pause_while_importing()
-    prefer_small_pages()
+    own_process_memory()
     # imported while the caller imports and reads, not once its arrays have arrived
     import armtrack.tracking.orientation  # noqa: F401
 

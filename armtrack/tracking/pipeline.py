@@ -226,10 +226,14 @@ class TrackResult:
 
         Positions in m, angles in deg, ``interpolated`` 0/1.
         """
-        return np.column_stack([
-            self.time, self.wrist, self.elbow, self.shoulder,
-            np.rad2deg(self.elbow_flexion), np.rad2deg(self.forearm_rotation),
-            np.rad2deg(self.shoulder_angles), self.interpolated.astype(float)])
+        return np.column_stack(self.columns_in_order())
+
+    def columns_in_order(self) -> list[np.ndarray]:
+        """The columns of :meth:`to_array`, not side by side: (N,) or (N, 3) arrays, in
+        order (for :func:`armtrack.io.tsv.write_side_by_side`)."""
+        return [self.time, self.wrist, self.elbow, self.shoulder,
+                np.rad2deg(self.elbow_flexion), np.rad2deg(self.forearm_rotation),
+                np.rad2deg(self.shoulder_angles), self.interpolated.astype(float)]
 
     def to_frame(self) -> pd.DataFrame:
         """The ``armtrack track`` table as a DataFrame (see :meth:`to_array`)."""
@@ -276,10 +280,10 @@ def increments_of(recording: bids.Recording, increments: str | None = None) -> s
     return increments
 
 
-def sensor_columns(point: bids.TrackedPoint, fs: float, increments: str = "rate"
-                   ) -> np.ndarray:
-    """A sensor's specific force, rate (and field) side by side, (N, 6) or (N, 9), SI units,
-    gaps still NaN.
+def sensor_parts(point: bids.TrackedPoint, fs: float, increments: str = "rate"
+                 ) -> list[np.ndarray]:
+    """A sensor's specific force, rate (and field), ``[acc, gyr(, mag)]`` (N, 3) each, SI
+    units, gaps still NaN: the recording's own arrays where nothing replaces them.
 
     ``increments`` (:data:`INCREMENT_SOURCES`) replaces the sampled rate by the rate of each
     DeltaQ over its period (and, for ``delta-qv``, the specific force by DeltaV x fs)."""
@@ -290,7 +294,13 @@ def sensor_columns(point: bids.TrackedPoint, fs: float, increments: str = "rate"
         gyr[finite] = orientation.rates_from_increments(point.delta_q[finite], fs)
         if increments == "delta-qv":
             acc = np.asarray(point.delta_v) * fs
-    return np.hstack([acc, gyr] + ([point.mag] if point.mag is not None else []))
+    return [acc, gyr] + ([point.mag] if point.mag is not None else [])
+
+
+def sensor_columns(point: bids.TrackedPoint, fs: float, increments: str = "rate"
+                   ) -> np.ndarray:
+    """:func:`sensor_parts` side by side, (N, 6) or (N, 9)."""
+    return np.hstack(sensor_parts(point, fs, increments))
 
 
 def split_columns(columns: np.ndarray, fs: float, source: str, *, warn: bool = True):
@@ -303,9 +313,23 @@ def split_columns(columns: np.ndarray, fs: float, source: str, *, warn: bool = T
 
 
 def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str, increments: str = "rate"):
-    """Gap-filled (acc, gyr, mag) of a sensor, (N, 3) each in SI units, and its gap report
-    (short NaN runs interpolated, long ones left NaN); see :func:`sensor_columns`."""
-    return split_columns(sensor_columns(point, fs, increments), fs, f"{source} {point.name}")
+    """Gap-filled (acc, gyr, mag) of a sensor, (N, 3) each in SI units (mag None without a
+    magnetometer), and its gap report (short NaN runs interpolated, long ones left NaN);
+    see :func:`sensor_parts`.
+
+    In C order, as offline VQF takes them.  Where a sensor has no gap they are copied once,
+    or not at all where the recording's own are in C order (then made read-only): side by
+    side, filled and made contiguous, they were copied three times (0.08 s and 0.16 GB of
+    fresh memory on 1 h of two sensors at 100 Hz)."""
+    parts, report = signals.fill_gaps_of(sensor_parts(point, fs, increments), fs,
+                                         MAX_INTERPOLATED_GAP, source=f"{source} {point.name}")
+    views = []
+    for part in parts:
+        view = part.view()
+        view.flags.writeable = False
+        views.append(view)
+    acc, gyr, *mag = views
+    return acc, gyr, (mag[0] if mag else None), report
 
 
 def _sensor_table(points: dict, fs: float, source: str, increments: str):

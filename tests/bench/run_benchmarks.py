@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from armtrack.core import memory
 from armtrack.core.blas_threads import THREAD_VARIABLES
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.geometry import rigid_transform
@@ -435,10 +436,12 @@ def speed(repeats: int = 5) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = _long_recording(Path(tmp), 60, 100.0)
         baseline, small, tracked, fixed = [], [], [], []
-        # the command chooses ordinary pages for its arrays (armtrack.core.memory) and BLAS
-        # in the calling thread (armtrack.core.blas_threads); the baseline as a plain
-        # process, and given the same choices
+        # the command chooses ordinary pages for its arrays and has freed ones reused
+        # (armtrack.core.memory), and BLAS in the calling thread (armtrack.core.blas_threads);
+        # the baseline as a plain process, and given the same choices
         pages = {**os.environ, "NUMPY_MADVISE_HUGEPAGE": "0",
+                 "MALLOC_MMAP_THRESHOLD_": str(memory.HEAP_BLOCK_LIMIT),
+                 "MALLOC_TRIM_THRESHOLD_": str(memory.KEPT_FREE_MEMORY),
                  **{name: os.environ.get(name, "1") for name in THREAD_VARIABLES}}
         # and its imports kept out of the garbage collector's passes (armtrack.core.garbage)
         frozen = ("import gc; gc.disable()\n"
@@ -1744,11 +1747,13 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"imports scipy.linalg): **{_fmt(s['fixed_s'])} s**, ratio "
                   f"**{_fmt(s['fixed_ratio'])}**. The command asks for ordinary pages for its "
                   "arrays (`armtrack.core.memory.prefer_small_pages`: where the kernel compacts "
-                  "memory for transparent huge pages on demand, fresh arrays stall), has "
+                  "memory for transparent huge pages on demand, fresh arrays stall) and has "
+                  "glibc reuse freed ones (`armtrack.core.memory.reuse_freed_memory`), has "
                   "BLAS compute in the calling thread (`armtrack.core.blas_threads`) and keeps "
                   "its imports out of the garbage collector's passes "
                   "(`armtrack.core.garbage`); the baseline given the same "
-                  "(`NUMPY_MADVISE_HUGEPAGE=0`, `OPENBLAS_NUM_THREADS=1`, `gc.freeze()` after "
+                  "(`NUMPY_MADVISE_HUGEPAGE=0`, `MALLOC_MMAP_THRESHOLD_` and "
+                  "`MALLOC_TRIM_THRESHOLD_`, `OPENBLAS_NUM_THREADS=1`, `gc.freeze()` after "
                   "its imports): "
                   f"**{_fmt(s['small_pages_baseline_s'])} s**, ratio "
                   f"**{_fmt(s['small_pages_ratio'])}** (target <= 1.5: "

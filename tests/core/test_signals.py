@@ -42,3 +42,23 @@ def test_resample_keeps_timing():
     t_out = np.arange(len(y)) / fs_out
     npt.assert_array_less(np.abs(y[10:-10, 0] - np.sin(2 * np.pi * 0.7 * t_out[10:-10])), 0.01)
 
+
+
+@pytest.mark.parametrize("gaps", [[], [(10, 13)], [(10, 13), (100, 120)], [(0, 2)]])
+def test_gaps_of_parts_are_filled_as_the_parts_side_by_side(gaps):
+    # armtrack.tracking.pipeline.sensor_arrays fills a sensor's triads without stacking them
+    fs = 25.0
+    rng = np.random.default_rng(4)
+    parts = [np.asfortranarray(rng.standard_normal((400, 3))), rng.standard_normal((400, 3)),
+             rng.standard_normal((400, 2))]
+    for (a, b), part in zip(gaps, parts[1:] + parts[:1], strict=False):
+        part[a:b, 1] = np.nan  # a NaN in any part makes the whole row missing
+    whole, whole_report = signals.fill_gaps(np.hstack(parts), fs, warn=False)
+    filled, report = signals.fill_gaps_of(parts, fs, warn=False)
+    npt.assert_array_equal(np.hstack(filled), whole)
+    npt.assert_array_equal(report.filled, whole_report.filled)
+    assert report.long_gaps == whole_report.long_gaps
+    assert all(part.flags.c_contiguous for part in filled)
+    # a C-ordered part without a gap to fill is handed back as it is, a copy otherwise
+    untouched = not whole_report.filled.any()
+    assert [f is p for f, p in zip(filled, parts, strict=True)] == [False, untouched, untouched]

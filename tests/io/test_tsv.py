@@ -56,3 +56,35 @@ def test_written_file_is_the_formatted_table(tmp_path, monkeypatch, ahead):
         writer.write(values[100:])
     assert (tmp_path / "blocks.tsv").read_bytes() == path.read_bytes().replace(
         b"a\tb\tc", b"time\telbow_flexion\tq0")
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_columns_side_by_side_are_written_as_the_stacked_table(tmp_path, monkeypatch,
+                                                               parallel):
+    # what armtrack track writes: (N,) and (N, 3) blocks, never stacked whole
+    monkeypatch.setattr(tsv, "_PARALLEL_CELLS", 0)
+    rng = np.random.default_rng(8)
+    rows = 2 * tsv._CHUNK_ROWS + 5
+    blocks = [np.arange(rows) / 100.0, rng.standard_normal((rows, 3)),
+              rng.standard_normal(rows) * 90.0, (rng.random(rows) < 0.1).astype(float)]
+    blocks[1][7, 2] = np.nan
+    columns = ["time", "wrist_x", "wrist_y", "wrist_z", "elbow_flexion", "interpolated"]
+    stacked = tmp_path / "stacked.tsv"
+    tsv.write_array(stacked, np.column_stack(blocks), columns)
+    apart = tmp_path / "apart.tsv"
+    tsv.write_side_by_side(apart, blocks, columns)
+    assert apart.read_bytes() == stacked.read_bytes()
+    text = b"".join(tsv.iter_side_by_side(blocks, tsv.named_decimals(columns),
+                                          parallel=parallel))
+    assert b"time\twrist_x\twrist_y\twrist_z\telbow_flexion\tinterpolated\n" + text \
+        == stacked.read_bytes()
+
+
+@pytest.mark.parametrize("blocks, message", [
+    ([np.zeros(3), np.zeros((4, 2))], "same N rows"),
+    ([np.zeros((3, 2, 1))], "same N rows"),
+    ([np.zeros(3), np.full((3, 2), np.inf)], "infinite"),
+])
+def test_side_by_side_refuses_blocks_that_do_not_make_a_table(blocks, message):
+    with pytest.raises(ValueError, match=message):
+        tsv.iter_side_by_side(blocks, 3)

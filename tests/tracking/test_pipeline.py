@@ -326,3 +326,34 @@ def test_period_mean_samples_are_read_best_as_intervals(task):
     assert session.imu.metadata["SampleTiming"] == "interval"
     # a half-sample lag of the rates at 25 Hz costs degrees of flexion
     assert errors["interval"] < 0.6 * errors["instant"], errors
+
+
+@pytest.mark.parametrize("gap", [False, True])
+def test_tracking_uses_the_recordings_arrays_and_leaves_them_as_they_were(sessions, gap):
+    # sensor_arrays hands the recording's own C-ordered triads on (read-only) where it has
+    # nothing to fill; the tracker must never write into them
+    import copy
+
+    from armtrack.tracking.pipeline import sensor_arrays
+
+    rec = copy.deepcopy(sessions("reaching", seed=3).imu)  # the fixture's session is shared
+    for point in rec.points.values():
+        for kind in ("acc", "gyr", "mag"):
+            setattr(point, kind, np.ascontiguousarray(getattr(point, kind)))
+    if gap:
+        rec.points["forearm"].gyr[400:403] = np.nan
+    before = {(name, kind): getattr(point, kind).copy()
+              for name, point in rec.points.items() for kind in ("acc", "gyr", "mag")}
+    acc, gyr, mag, _ = sensor_arrays(rec.points["upper_arm"], rec.sampling_frequency, "sim")
+    assert np.shares_memory(gyr, rec.points["upper_arm"].gyr)
+    assert not (acc.flags.writeable or gyr.flags.writeable or mag.flags.writeable)
+    with pytest.raises(ValueError, match="read-only"):
+        gyr[0, 0] = 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ArmtrackWarning)
+        _, gyr, _, _ = sensor_arrays(rec.points["forearm"], rec.sampling_frequency, "sim")
+        assert np.shares_memory(gyr, rec.points["forearm"].gyr) == (not gap)
+        track(rec, L_UA, L_FA)
+    for (name, kind), values in before.items():
+        npt.assert_array_equal(getattr(rec.points[name], kind), values,
+                               err_msg=f"{name} {kind}")
