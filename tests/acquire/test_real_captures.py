@@ -137,15 +137,18 @@ def test_intact_frames_are_never_refused_with_packets_missing(fs):
 
 
 def test_import_xbus_streams_long_logs(tmp_path, monkeypatch):
-    """Two 3-minute logs: every frame kept, values as the devices sent them, and the rows
-    waiting for the other device stay within a few rounds (bounded memory)."""
+    """Two 40-s logs read in 2-s rounds (20 rounds, as 3 minutes are in the import's 10-s
+    ones: the decoding's per-frame checks make longer logs slow to test): every frame kept,
+    values as the devices sent them, and the rows waiting for the other device stay within
+    a few rounds (bounded memory)."""
     from armtrack.acquire import replay
     from armtrack.acquire.recorder import Recorder
 
     fs = 100.0
+    monkeypatch.setattr(replay, "ROUND_SECONDS", 2.0)
     logs, sent = [], {}
+    signals = device_signals("reaching", fs, seed=7, duration=40.0)
     for k, point in enumerate(("upper_arm", "forearm")):
-        signals = device_signals("reaching", fs, seed=7, duration=180.0)
         device = VirtualMTi(*signals[point], fs, seed=k, time_offset=0.0)
         device._close()
         path = tmp_path / f"{point}.bin"

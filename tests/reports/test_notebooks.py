@@ -98,9 +98,12 @@ def test_failing_subject_does_not_stop_the_others(demo, tmp_path):
     for f in (broken / "sub-02" / "motion").glob("*task-lambdacal*"):
         f.unlink()
     out = tmp_path / "reports"
+    # the notebook that needs the λ calibration recording only (the whole set runs above)
     outcomes = {o["subject"]: o for o in run_batch(broken, out, subjects=["01", "02"],
-                                                    progress=False)}
+                                                    progress=False,
+                                                    notebooks=("02_calibrate_lambda",))}
     assert outcomes["01"]["ok"] and not outcomes["02"]["ok"]
+    assert (out / "subjects" / "sub-01" / "02_calibrate_lambda.html").exists()
     index = (out / "index.html").read_text()
     assert "failed" in index and "lambdacal" in index
 
