@@ -6,12 +6,12 @@ DEMO := data/demo
 
 .PHONY: reports test bench demo lint clean
 
+# the package's bytecode compiled too, as pip compiles the installed ones (an editable
+# install has none; where PYTHONDONTWRITEBYTECODE is set, every run would compile it)
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
-	# bytecode for the package, as pip writes it for the installed ones (an editable install
-	# has none; where PYTHONDONTWRITEBYTECODE is set, every run would compile it again)
 	$(PY) -m compileall -q armtrack
 	touch $@
 

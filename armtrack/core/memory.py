@@ -12,8 +12,10 @@ _M_MMAP_THRESHOLD = -3
 #: the largest block glibc takes from its heap rather than from mmap on 64-bit systems
 #: (HEAP_MAX_SIZE / 2: larger values are refused)
 HEAP_BLOCK_LIMIT = 32 * 1024 * 1024
-#: free memory at the top of the heap kept for the next arrays rather than given back
-KEPT_FREE_MEMORY = 1024 * 1024 * 1024
+#: free memory at the top of the heap kept for the next arrays rather than given back:
+#: several of an hour's temporaries at 100 Hz, 8.6-11.5 MB each (tracking 1 h with its
+#: worker peaked at 0.58 GB with 32 or 64 MB kept, 0.69 GB with 1 GB)
+KEPT_FREE_MEMORY = 64 * 1024 * 1024
 
 
 def own_process_memory() -> None:
@@ -53,9 +55,9 @@ def reuse_freed_memory() -> bool:
     An hour's arrays at 100 Hz (8.6 MB per (N, 3)) are above glibc's starting threshold,
     so each one came from ``mmap`` and went back with ``munmap``: every new array then cost
     a page fault per 4 KiB, about 3 us each on a 2-core virtual machine.  Tracking 1 h
-    faulted 12,000 fewer pages (0.04 s) with this.  Nothing on other C libraries and
-    systems, or where ``MALLOC_MMAP_THRESHOLD_`` or ``MALLOC_TRIM_THRESHOLD_`` says
-    otherwise.
+    faulted 12,000 fewer pages (0.04 s) with this.  Up to :data:`KEPT_FREE_MEMORY` of free
+    memory is kept.  Nothing on other C libraries and systems, or where
+    ``MALLOC_MMAP_THRESHOLD_`` or ``MALLOC_TRIM_THRESHOLD_`` says otherwise.
     """
     if not sys.platform.startswith("linux") or {"MALLOC_MMAP_THRESHOLD_",
                                                 "MALLOC_TRIM_THRESHOLD_"} & set(os.environ):

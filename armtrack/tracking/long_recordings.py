@@ -475,7 +475,7 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
                                               settings, reference=carried)
             arm = shoulder.at_smoother_rate(shoulder.ArmSignals(
                 quats["upper_arm"], quats["forearm"], upper, fore, acc_u, acc_f, gyr_u, gyr_f,
-                fs, lengths[0], lengths[1], shoulder_start))
+                fs, lengths[0], lengths[1], shoulder_start), motion)
             parts = shoulder.shoulder_acceleration(arm, settings=settings, motion=motion)
             if at_start:
                 reference = parts.reference

@@ -598,12 +598,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     start = int(round(calibration.START_DURATION * fs))
     segments = gap_free_stretches(list(reports.values()), n, fs, source, start=start)
 
-    upper = np.full((n, 4), np.nan)
-    fore = np.full((n, 4), np.nan)
-    heading = np.full(n, np.nan)
-    shoulder_path = np.full((n, 3), np.nan)
-    shoulder_weight = np.full(n, np.nan)
-    shoulder_rest = np.zeros(n, dtype=bool)
+    # each stretch's arrays, put at their rows once all are tracked (_stitched)
+    upper, fore, heading, shoulder_path, shoulder_weight, shoulder_rest = ([] for _ in range(6))
     calib = origin = thorax = None
     fits = []
     angles = kinematics.JointAngles.missing(n)
@@ -624,21 +620,29 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                                                hinge_correction=hinge_correction,
                                                fit_axes=fit_axes, axes_prior=axes_prior)
             motion = motion.result()
-            upper[seg], fore[seg], heading[seg] = u, f, h
+            upper.append((seg, u))
+            fore.append((seg, f))
+            heading.append((seg, h))
             if first:  # the first stretch holds the static start (gap_free_stretches)
-                thorax = kinematics.thorax_frame(upper[:start])
+                thorax = kinematics.thorax_frame(u[:start])
                 # the shoulder rhythm's reference: the static start
                 origin = shoulder.rhythm_origin(u, shoulder_start)
             segment_angles = beside.submit(kinematics.JointAngles.of, u, f, thorax)
-            shoulder_path[seg], estimate, fit = _shoulder_path(
+            path, estimate, fit = _shoulder_path(
                 mode, part, quats, u, f, fs, shoulder_start,
                 (upper_arm_length, forearm_length), lambda_calibration, source, motion,
                 paper_reading, origin)
+            shoulder_path.append((seg, path))
             angles.put(seg, segment_angles.result())
             if fit is not None:
                 fits.append(fit)
             if estimate is not None:
-                shoulder_weight[seg], shoulder_rest[seg] = estimate.weight, estimate.rest
+                shoulder_weight.append((seg, estimate.weight))
+                shoulder_rest.append((seg, estimate.rest))
+    upper, fore = _stitched(upper, n, (4,)), _stitched(fore, n, (4,))
+    heading, shoulder_path = _stitched(heading, n), _stitched(shoulder_path, n, (3,))
+    shoulder_weight = _stitched(shoulder_weight, n)
+    shoulder_rest = _stitched(shoulder_rest, n, fill=False, dtype=bool)
     elbow, wrist = kinematics.joint_positions(upper, fore, upper_arm_length, forearm_length,
                                               shoulder_path)
     interpolated = np.zeros(n, dtype=bool)
@@ -659,6 +663,19 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        side=arm),
     )
     return result.mirrored() if arm == "left" else result
+
+
+def _stitched(parts: list[tuple[slice, np.ndarray]], n: int, shape: tuple = (), *,
+              fill=np.nan, dtype=float) -> np.ndarray:
+    """An (n, *shape) array of the gap-free stretches' arrays ``(rows, values)`` at their
+    rows, ``fill`` elsewhere; a stretch's own array where it covers all n rows (not
+    copied: a fresh (n, 4) array is 11.5 MB of new pages an hour at 100 Hz)."""
+    if len(parts) == 1 and parts[0][0] == slice(0, n):
+        return parts[0][1]
+    out = np.full((n, *shape), fill, dtype=dtype)
+    for rows, values in parts:
+        out[rows] = values
+    return out
 
 
 def calibrate_axes(recording: bids.Recording, *, side: str | None = None,

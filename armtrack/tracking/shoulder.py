@@ -273,6 +273,9 @@ class SensorMotion:
         around each sample.
     reference : StartReference
         The gravity and gyroscope biases removed.
+    forces : SmootherForces or None
+        The specific forces and rates it was computed from, where :func:`smoother_motion`
+        took them to the smoother's rate (:func:`at_smoother_rate` takes them from here).
     """
 
     upper_free_acc: np.ndarray
@@ -281,6 +284,27 @@ class SensorMotion:
     fore_rotation: np.ndarray
     still: np.ndarray
     reference: StartReference
+    forces: SmootherForces | None = None
+
+
+@dataclass
+class SmootherForces:
+    """Both sensors' specific forces (m/s^2) and rates (rad/s), (M, 3) each in the sensor
+    frames, at the smoother's rate: centred means over its step
+    (:func:`armtrack.tracking.smoother_rate.centred_means`)."""
+
+    upper_acc: np.ndarray
+    fore_acc: np.ndarray
+    upper_gyr: np.ndarray
+    fore_gyr: np.ndarray
+
+    @classmethod
+    def of(cls, upper_acc: np.ndarray, fore_acc: np.ndarray, upper_gyr: np.ndarray,
+           fore_gyr: np.ndarray, step: int) -> SmootherForces:
+        """From the recording-rate (N, 3) arrays and the smoother's ``step``."""
+        means = smoother_rate.centred_means
+        return cls(means(upper_acc, step), means(fore_acc, step), means(upper_gyr, step),
+                   means(fore_gyr, step))
 
 
 def _row_norm(x: np.ndarray) -> np.ndarray:
@@ -327,26 +351,31 @@ def smoother_motion(upper_sensor: np.ndarray, fore_sensor: np.ndarray, upper_acc
     of recording-rate inputs (arguments as there): what :func:`estimate_shoulder` takes as
     ``motion``."""
     step = smoother_rate.smoother_step(fs)
-    states, means = smoother_rate.kept_rows, smoother_rate.centred_means
-    return sensor_motion(states(upper_sensor, step), states(fore_sensor, step),
-                         means(upper_acc, step), means(fore_acc, step),
-                         means(upper_gyr, step), means(fore_gyr, step), fs / step,
-                         smoother_rate.start_rows(start, step), settings, reference)
+    states = smoother_rate.kept_rows
+    forces = SmootherForces.of(upper_acc, fore_acc, upper_gyr, fore_gyr, step)
+    motion = sensor_motion(states(upper_sensor, step), states(fore_sensor, step),
+                           forces.upper_acc, forces.fore_acc, forces.upper_gyr,
+                           forces.fore_gyr, fs / step, smoother_rate.start_rows(start, step),
+                           settings, reference)
+    motion.forces = forces if step > 1 else None
+    return motion
 
 
-def at_smoother_rate(arm: ArmSignals) -> ArmSignals:
+def at_smoother_rate(arm: ArmSignals, motion: SensorMotion | None = None) -> ArmSignals:
     """``arm`` at the smoother's rate (:mod:`armtrack.tracking.smoother_rate`): every
     ``step``-th row's orientations, the rates and specific forces centred means over the
-    step; ``arm`` itself where the step is 1."""
+    step (those of ``motion``, :func:`smoother_motion` of ``arm``'s sensors, where it has
+    them); ``arm`` itself where the step is 1."""
     step = smoother_rate.smoother_step(arm.fs)
     if step == 1:
         return arm
-    states, means = smoother_rate.kept_rows, smoother_rate.centred_means
+    forces = motion.forces if motion is not None and motion.forces is not None else (
+        SmootherForces.of(arm.upper_acc, arm.fore_acc, arm.upper_gyr, arm.fore_gyr, step))
+    states = smoother_rate.kept_rows
     return ArmSignals(states(arm.upper_sensor, step), states(arm.fore_sensor, step),
                       states(arm.upper_segment, step), states(arm.fore_segment, step),
-                      means(arm.upper_acc, step), means(arm.fore_acc, step),
-                      means(arm.upper_gyr, step), means(arm.fore_gyr, step), arm.fs / step,
-                      arm.upper_arm_length, arm.forearm_length,
+                      forces.upper_acc, forces.fore_acc, forces.upper_gyr, forces.fore_gyr,
+                      arm.fs / step, arm.upper_arm_length, arm.forearm_length,
                       smoother_rate.start_rows(arm.start, step))
 
 
@@ -830,7 +859,7 @@ def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
     step = smoother_rate.smoother_step(arm.fs)
     if origin is None:
         origin = rhythm_origin(arm.upper_segment, arm.start)
-    arm = at_smoother_rate(arm)
+    arm = at_smoother_rate(arm, motion)
     parts = shoulder_acceleration(arm, levers, settings, motion)
     target, weight = band_target(parts.acceleration, parts.weight, arm.fs, settings)
     rhythm = rhythm_sums(parts.acceleration, parts.weight, segment_axis(arm.upper_segment),
