@@ -8,7 +8,7 @@ import numpy.testing as npt
 import pytest
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
-from armtrack.tracking import lambda_calibration, shoulder
+from armtrack.tracking import lambda_calibration, shoulder, smoother_rate
 from armtrack.tracking.pipeline import calibrate_lambda, track
 from tests.conftest import GEOMETRY
 from tests.tracking.streaming_shoulder import StreamingShoulder
@@ -296,3 +296,27 @@ def test_a_session_ending_mid_shrug_keeps_its_shoulder_at_the_end():
     last = error[-int(2 * FS):]
     assert np.sqrt(np.mean(last**2)) < 4.0
     assert last.max() < 9.0
+
+
+@pytest.mark.parametrize("fs", [25.0, 100.0, 150.0])
+def test_the_smoother_rate_forces_of_the_motion_are_those_taken_again(fs):
+    """``smoother_motion`` takes the forces and rates to the smoother's rate once;
+    ``at_smoother_rate`` of the same sensors reuses them: the same arrays as taking them
+    again from the recording-rate ones."""
+    rng = np.random.default_rng(int(fs))
+    rows = int(4 * fs)
+    quats = rng.standard_normal((4, rows, 4))
+    quats /= np.linalg.norm(quats, axis=2, keepdims=True)
+    acc, gyr = rng.standard_normal((2, rows, 3)), rng.standard_normal((2, rows, 3))
+    arm = shoulder.ArmSignals(quats[0], quats[1], quats[2], quats[3], acc[0], acc[1], gyr[0],
+                              gyr[1], fs, L_UA, L_FA, int(fs))
+    motion = shoulder.smoother_motion(quats[0], quats[1], acc[0], acc[1], gyr[0], gyr[1], fs,
+                                      int(fs))
+    assert (motion.forces is None) == (fs < 75.0)  # a step of 1: nothing taken
+    reused, again = shoulder.at_smoother_rate(arm, motion), shoulder.at_smoother_rate(arm)
+    for name in ("upper_acc", "fore_acc", "upper_gyr", "fore_gyr", "upper_sensor",
+                 "fore_segment"):
+        npt.assert_array_equal(getattr(reused, name), getattr(again, name), err_msg=name)
+    assert reused.fs == again.fs == fs / smoother_rate.smoother_step(fs)
+    if motion.forces is not None:  # taken once, not again
+        assert reused.fore_gyr is motion.forces.fore_gyr
