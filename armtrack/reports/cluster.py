@@ -23,8 +23,9 @@ LOOPBACK = "127.0.0.1"
 def _local_cluster(jobs: int):
     """The LocalCluster of ``jobs`` single-threaded worker processes on the loopback.
 
-    Its workers keep glibc's own memory trimming: Dask sets ``MALLOC_TRIM_THRESHOLD_`` for
-    the processes it spawns, which also turns off glibc's adaptive thresholds, so that a
+    Its workers get armtrack's memory choices (:func:`armtrack.core.memory.own_process_memory`,
+    run on them once they are up), not the ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB Dask sets for
+    the processes it spawns: that also turns off glibc's adaptive thresholds, so that a
     numpy-heavy task maps fresh pages for every large temporary (a 20-subject ``track
     --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s without).
     """
