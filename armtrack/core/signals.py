@@ -175,9 +175,9 @@ def fill_gaps(x: np.ndarray, fs: float, max_gap: float = 0.2, *,
         Copy of ``x`` with short gaps interpolated (long gaps left NaN).
     report : GapReport
     """
-    (filled,), report = fill_gaps_of([np.array(x, dtype=float, copy=True)], fs, max_gap,
-                                     source=source, warn=warn)
-    return filled, report
+    (filled,), report = fill_gaps_of([x], fs, max_gap, source=source, warn=warn)
+    # fill_gaps_of copies only what it fills
+    return (filled.copy() if np.may_share_memory(filled, x) else filled), report
 
 
 def fill_gaps_of(parts: list[np.ndarray], fs: float, max_gap: float = 0.2, *,

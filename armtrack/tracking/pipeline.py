@@ -303,15 +303,6 @@ def sensor_columns(point: bids.TrackedPoint, fs: float, increments: str = "rate"
     return np.hstack(sensor_parts(point, fs, increments))
 
 
-def split_columns(columns: np.ndarray, fs: float, source: str, *, warn: bool = True):
-    """Gap-filled (acc, gyr, mag) of :func:`sensor_columns`, (N, 3) each (mag None for 6
-    columns), and the gap report (short NaN runs interpolated, long ones left NaN)."""
-    filled, report = signals.fill_gaps(columns, fs, MAX_INTERPOLATED_GAP, source=source,
-                                       warn=warn)
-    mag = filled[:, 6:9] if columns.shape[1] == 9 else None
-    return filled[:, 0:3], filled[:, 3:6], mag, report
-
-
 def sensor_arrays(point: bids.TrackedPoint, fs: float, source: str, increments: str = "rate"):
     """Gap-filled (acc, gyr, mag) of a sensor, (N, 3) each in SI units (mag None without a
     magnetometer), and its gap report (short NaN runs interpolated, long ones left NaN);
