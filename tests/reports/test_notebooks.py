@@ -1,4 +1,5 @@
-"""Every notebook executed by papermill on a small demo subject; the batch on two subjects."""
+"""The report batch on two demo subjects (every notebook, executed by papermill), the acquisition
+notebook, and the batch's failure and calibration paths."""
 
 import json
 
@@ -19,29 +20,22 @@ def demo(tmp_path_factory):
     return make_demo(tmp_path_factory.mktemp("demo"), subjects=["01", "02"])
 
 
-@pytest.mark.parametrize("name", ["02_calibrate_lambda", "03_track", "04_validate_optical",
-                                  "05_designed_paths"])
-def test_notebook_executes(demo, tmp_path, name):
-    out = tmp_path / "out"
-    executed = tmp_path / f"{name}.ipynb"
-    params = {"dataset": str(demo), "subject": "01", "method": "armtrack",
-              "out_dir": str(out)}
-    papermill.execute_notebook(str(notebook_dir() / f"{name}.ipynb"), str(executed),
-                               parameters=params, progress_bar=False, kernel_name="python3",
-                               cwd=str(tmp_path))
+# what each batch notebook writes into its subject's folder
+WRITTEN_BY = {"02_calibrate_lambda": "sub-01_lambda.json",
+              "03_track": "sub-01_task-reaching_armtrack_track.tsv",
+              "04_validate_optical": "positions.tsv",
+              "05_designed_paths": "designed_paths_armtrack.json"}
+
+
+def check_executed(executed):
+    """An executed notebook: papermill filled its ``parameters`` cell and no cell failed."""
     book = json.loads(executed.read_text())
     tags = [c.get("metadata", {}).get("tags", []) for c in book["cells"]]
-    assert ["parameters"] in tags  # the parameters cell papermill fills in
-    assert any("injected-parameters" in t for t in tags)
+    assert ["parameters"] in tags, executed  # the parameters cell papermill fills in
+    assert any("injected-parameters" in t for t in tags), executed
     errors = [o for c in book["cells"] for o in c.get("outputs", []) if o.get("output_type")
               == "error"]
-    assert not errors
-    written = {p.name for p in out.rglob("*")}
-    expected = {"02_calibrate_lambda": "sub-01_lambda.json",
-                "03_track": "sub-01_task-reaching_armtrack_track.tsv",
-                "04_validate_optical": "positions.tsv",
-                "05_designed_paths": "designed_paths_armtrack.json"}[name]
-    assert expected in written
+    assert not errors, (executed, errors)
 
 
 @pytest.mark.slow  # real-time streaming over pseudo-terminals
@@ -52,6 +46,7 @@ def test_acquire_notebook_with_virtual_devices(tmp_path):
                                            "duration": 2.0, "out_dir": str(tmp_path),
                                            "arm": "left"},
                                progress_bar=False, kernel_name="python3", cwd=str(tmp_path))
+    check_executed(executed)
     summary = json.loads((tmp_path / "sub-07_acquired.json").read_text())
     assert summary["status"] == "complete" and summary["samples"] >= 200
     # the arm named in the notebook's parameters is in the recording's sidecar
@@ -63,6 +58,13 @@ def test_batch_on_two_subjects(demo, tmp_path):
     out = tmp_path / "reports"
     outcomes = run_batch(demo, out, subjects=["01", "02"], jobs=2, progress=False)
     assert all(o["ok"] for o in outcomes), outcomes
+    # every notebook executed by papermill for each subject, each writing what it should
+    folder = out / "subjects" / "sub-01"
+    written = {p.name for p in folder.rglob("*")}
+    for name, expected in WRITTEN_BY.items():
+        for subject in ("01", "02"):
+            check_executed(out / "subjects" / f"sub-{subject}" / f"{name}.ipynb")
+        assert expected in written, name
     index = (out / "index.html").read_text()
     assert "sub-01" in index and "sub-02" in index and "Table 2" in index
     assert "<table" in index and ">paper<" in index
@@ -146,6 +148,8 @@ def test_batch_calibrates_each_subjects_axes_first(tmp_path):
                            notebooks=("03_track", "04_validate_optical"))
     assert outcome["ok"], outcome
     folder = out / "subjects" / "sub-01"
+    for name in ("03_track", "04_validate_optical"):
+        check_executed(folder / f"{name}.ipynb")
     written = json.loads((folder / "sub-01_axes.json").read_text())
     npt.assert_allclose(written["pronation_axis"], json.loads(own.read_text())["pronation_axis"],
                         atol=1e-12)
@@ -158,6 +162,10 @@ def test_batch_calibrates_each_subjects_axes_first(tmp_path):
     assert (folder / "reaching_armtrack" / "positions.tsv").exists()
     assert "pronation axis known to (deg)" in (folder / "03_track.html").read_text()
     assert "calibrated on each subject" in (out / "index.html").read_text()
-    (failed,) = run_batch(root, tmp_path / "r2", subjects=["01"], progress=False,
-                          axes_task="circle", notebooks=("03_track",))
-    assert not failed["ok"] and "no circle recording" in failed["error"]
+    # a subject without the calibration task's recording: the step names it (and the batch
+    # reports a failing step with its reason, as the failing-subject test shows)
+    from armtrack.core.errors import ArmtrackError
+    from armtrack.reports.batch import step_calibrate_axes
+
+    with pytest.raises(ArmtrackError, match="no circle recording"):
+        step_calibrate_axes(root, "01", "circle", tmp_path / "r2")
