@@ -89,7 +89,8 @@ def _log_samples(path: Path, raw_copy=None):
 
 @dataclass
 class LogSummary:
-    """What a first pass over a raw log finds (nothing of it kept in memory).
+    """What a first look at a raw log finds: its head and its tail decoded, nothing of it
+    kept in memory (the import decodes the whole log once, as it writes it).
 
     Attributes
     ----------
@@ -98,50 +99,72 @@ class LogSummary:
         Packet rate, Hz (on the first :data:`RATE_SAMPLES` timed samples).
     first_time, last_time : float
         Device time of the first and last data frames, s.
-    frames : int
-        Data frames accepted.
+    head_frames : int
+        Data frames accepted in the head (up to :data:`RATE_SAMPLES`; the whole log's when
+        shorter).
     truncated_bytes : int
         Bytes at the end that never completed a frame.
-    checksum_errors : int
-        Frames refused (checksum or measuring vocabulary).
     increments : bool
-        The device sent DeltaQ.
+        The device sent DeltaQ in the head (a device's outputs are set before it measures).
     """
 
     path: Path
     rate: float
     first_time: float
     last_time: float
-    frames: int
+    head_frames: int
     truncated_bytes: int
-    checksum_errors: int
     increments: bool
 
 
+#: bytes at the end of a log decoded for its last sample time and a frame left incomplete
+#: (about 600 frames of the recording layout)
+TAIL_BYTES = 1 << 16
+
+
+def _timed(samples: list) -> list:
+    return [s.device_time for s in samples if s.device_time is not None]
+
+
+def _tail(path: Path, start: int) -> tuple[list, int]:
+    """The samples decoded from byte ``start`` to the end of the log (a stream of its own:
+    it finds the frames' boundaries again), and the bytes the end left incomplete."""
+    stream = XbusStream()
+    with open(path, "rb") as handle:
+        handle.seek(start)
+        samples = stream.feed(handle.read(), 0.0)
+    truncated = stream.parser.pending
+    return samples + stream.flush(0.0), truncated
+
+
 def scan_log(path: str | Path) -> LogSummary:
-    """First pass over a raw Xbus log; ArmtrackError when it holds no Xbus data frame or
-    no timing to place the samples."""
+    """A first look at a raw Xbus log, its head and tail only (:class:`LogSummary`);
+    ArmtrackError when it holds no Xbus data frame or no timing to place the samples."""
     path = Path(path)
     if not path.exists():
         raise ArmtrackError(path, "file not found")
-    head, frames, first, last, increments = [], 0, None, None, False
-    for samples, stream, pending in _log_samples(path):
-        truncated, refused = pending, stream.parser.checksum_errors  # the last read's count
-        frames += len(samples)
-        if len(head) < RATE_SAMPLES:
-            head += samples[:RATE_SAMPLES - len(head)]
-        for sample in samples:
-            if sample.device_time is not None:
-                first = sample.device_time if first is None else first
-                last = sample.device_time
-            increments = increments or sample.delta_q is not None
     size = path.stat().st_size
-    if not frames:
+    head, times, consumed = [], [], 0
+    truncated, whole = 0, True
+    for samples, _, pending in _log_samples(path):
+        head += samples[:RATE_SAMPLES - len(head)]
+        times += _timed(samples)
+        truncated = pending
+        consumed = min(size, consumed + READ_BYTES)
+        if len(head) >= RATE_SAMPLES and consumed < size:
+            whole = False
+            break
+    if not head:
         raise ArmtrackError(path, f"not an Xbus log: no MTData2 frame in {size} bytes")
     rate = packet_rate(head)
     if rate is None:
         raise ArmtrackError(path, "no PacketCounter and SampleTimeFine to place the samples")
-    return LogSummary(path, rate, first, last, frames, truncated, refused, increments)
+    if not whole:
+        tail, truncated = _tail(path, max(consumed, size - TAIL_BYTES))
+        # a tail of no timed frame (damage at the end): its last time from the rest
+        times += _timed(tail) or _timed(_tail(path, consumed)[0])
+    return LogSummary(path, rate, times[0], times[-1], len(head), truncated,
+                      any(s.delta_q is not None for s in head))
 
 
 def decode_log(path: str | Path) -> DecodedLog:
@@ -167,8 +190,9 @@ def import_xbus(logs: list[str | Path], out: str | Path, *, subject: str, task: 
                 points: list[str] | None = None, progress: bool | None = False,
                 arm: str | None = None) -> Path:
     """Write BIDS-Motion from raw Xbus logs, one per sensor (upper arm first), in bounded
-    memory: a first pass measures each log, the second feeds the logs to the recorder a
-    few seconds of device time at a time and writes the rows every log has passed.
+    memory: a first look at each log's head and tail measures it (:func:`scan_log`), then
+    one pass feeds the logs to the recorder a few seconds of device time at a time and
+    writes the rows every log has passed.
 
     Parameters
     ----------
@@ -232,8 +256,8 @@ def import_xbus(logs: list[str | Path], out: str | Path, *, subject: str, task: 
                     feed.add_until(until)
                 recorder.commit()
                 bar.update(min(ROUND_SECONDS, bar.total - bar.n))
-        for point, log in zip(points, scanned, strict=True):
-            recorder.stats[point].checksum_errors = log.checksum_errors
+        for point, feed in zip(points, feeds, strict=True):
+            recorder.stats[point].checksum_errors = feed.checksum_errors
         if any(log.truncated_bytes for log in scanned):
             status = "complete (truncated log)"
     finally:
@@ -249,6 +273,8 @@ class _Feed:
         # host time = device time on the shared base: the recorder's offsets vanish
         self.offset = 0.0 if shared_clock else log.first_time
         self._reads = _log_samples(log.path, raw_copy)
+        #: frames refused so far (checksum or measuring vocabulary)
+        self.checksum_errors = 0
         self._waiting: list = []
         self._next = 0
         self.done = False
@@ -266,7 +292,8 @@ class _Feed:
                 sample.host_time = (time if time is not None else 0.0) - self.offset
                 self.recorder.add(self.point, sample)
             try:
-                self._waiting, self._next = next(self._reads)[0], 0
+                self._waiting, stream, _ = next(self._reads)
+                self._next, self.checksum_errors = 0, stream.parser.checksum_errors
             except StopIteration:
                 self.done = True
                 return

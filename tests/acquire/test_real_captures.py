@@ -1,6 +1,8 @@
 """Real MTi-G-710 bytes (../shared/data/xbus) through the live decoding path and through
 ``armtrack import xbus``; the virtual device against the captures' layout."""
 
+import json
+
 import numpy as np
 import numpy.testing as npt
 import pytest
@@ -170,3 +172,50 @@ def test_import_xbus_streams_long_logs(tmp_path, monkeypatch):
     for point, acc in sent.items():
         npt.assert_allclose(recording.points[point].acc, acc, atol=1e-5)
     assert max(waiting) <= 3 * replay.ROUND_SECONDS * fs
+
+
+@pytest.mark.parametrize("cut", [0, 17])  # whole, or ending inside a frame
+def test_first_look_at_a_long_log_reads_its_head_and_tail(tmp_path, monkeypatch, cut):
+    """A log longer than its head (here: a 30-frame head, 2-KiB reads and tail): the first
+    look finds what decoding the whole log finds (rate, first and last times, the bytes
+    left incomplete) from the head and the tail, and the import's one pass keeps every
+    frame and counts the refused ones."""
+    from armtrack.acquire import replay
+
+    signals = device_signals("reaching", 100.0, seed=5, duration=20.0)
+    device = VirtualMTi(*signals["forearm"], 100.0)
+    device._close()
+    raw = device.stream_bytes()
+    raw = raw[:len(raw) - cut] if cut else raw
+    corrupted = bytearray(raw)
+    corrupted[raw.index(b"\xfa\xff", len(raw) // 2) + 10] ^= 0xFF  # a frame refused, mid-log
+    path = tmp_path / "log.bin"
+    path.write_bytes(bytes(corrupted))
+    whole = replay.decode_log(path)
+    monkeypatch.setattr(replay, "RATE_SAMPLES", 30)
+    monkeypatch.setattr(replay, "READ_BYTES", 2048)
+    monkeypatch.setattr(replay, "TAIL_BYTES", 2048)
+    decoded = []  # the samples every XbusStream of the first look returned
+    feed = XbusStream.feed
+
+    def counting(self, data, host_time):
+        out = feed(self, data, host_time)
+        decoded.extend(out)
+        return out
+
+    monkeypatch.setattr(XbusStream, "feed", counting)
+    summary = replay.scan_log(path)
+    monkeypatch.setattr(XbusStream, "feed", feed)
+    assert len(decoded) < len(whole.samples) / 4  # the middle is left to the import
+    timed = [s.device_time for s in whole.samples if s.device_time is not None]
+    npt.assert_allclose([summary.first_time, summary.last_time], [timed[0], timed[-1]])
+    npt.assert_allclose(summary.rate, whole.rate)
+    assert summary.truncated_bytes == whole.truncated_bytes
+    assert (summary.truncated_bytes > 0) == (cut > 0) and summary.increments
+    assert whole.checksum_errors >= 1
+    motion = replay.import_xbus([path], tmp_path / "out", subject="01", task="long",
+                                points=["forearm"])
+    recording = bids.read_motion(motion)
+    assert np.isfinite(recording.points["forearm"].acc).all(axis=1).sum() == len(whole.samples)
+    sidecar = json.loads(bids.sidecar_paths(motion)[1].read_text())
+    assert sidecar["ChecksumErrors"]["forearm"] == whole.checksum_errors
