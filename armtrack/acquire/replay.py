@@ -51,10 +51,13 @@ class DecodedLog:
     checksum_errors: int
 
 
-#: timed samples the packet rate is measured on
-RATE_SAMPLES = 10_000
+#: timed samples the packet rate is measured on (a device's SampleTimeFine steps by the
+#: same ticks every period: a median of a thousand steps is that step)
+RATE_SAMPLES = 1_000
 #: bytes read from a log at a time
 READ_BYTES = 1 << 20
+#: bytes read at a time for a log's head: the first look stops soon after RATE_SAMPLES
+HEAD_BYTES = 1 << 16
 #: s of device time fed from each log before the rows all logs have passed are written
 ROUND_SECONDS = 10.0
 
@@ -73,13 +76,14 @@ def packet_rate(samples: list) -> float | None:
     return FINE_TICKS_PER_S / float(np.median(ticks[ok] / steps[ok]))
 
 
-def _log_samples(path: Path, raw_copy=None):
-    """The log's samples, a read at a time: yields ``(samples, stream, pending)`` per read
-    (``pending``: bytes read that no frame has completed yet), the samples the end of the
-    log completes last.  ``raw_copy``, a binary file, receives the bytes as they are read."""
+def _log_samples(path: Path, raw_copy=None, read_bytes: int | None = None):
+    """The log's samples, a read of ``read_bytes`` (:data:`READ_BYTES`) at a time: yields
+    ``(samples, stream, pending)`` per read (``pending``: bytes read that no frame has
+    completed yet), the samples the end of the log completes last.  ``raw_copy``, a binary
+    file, receives the bytes as they are read."""
     stream = XbusStream()
     with open(path, "rb") as handle:
-        while block := handle.read(READ_BYTES):
+        while block := handle.read(read_bytes or READ_BYTES):
             if raw_copy is not None:
                 raw_copy.write(block)
             yield stream.feed(block, 0.0), stream, stream.parser.pending
@@ -146,11 +150,11 @@ def scan_log(path: str | Path) -> LogSummary:
     size = path.stat().st_size
     head, times, consumed = [], [], 0
     truncated, whole = 0, True
-    for samples, _, pending in _log_samples(path):
+    for samples, _, pending in _log_samples(path, read_bytes=HEAD_BYTES):
         head += samples[:RATE_SAMPLES - len(head)]
         times += _timed(samples)
         truncated = pending
-        consumed = min(size, consumed + READ_BYTES)
+        consumed = min(size, consumed + HEAD_BYTES)
         if len(head) >= RATE_SAMPLES and consumed < size:
             whole = False
             break

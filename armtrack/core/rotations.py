@@ -8,6 +8,7 @@ is scalar last; convert only through :func:`to_rotation` and :func:`from_rotatio
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -22,9 +23,12 @@ __all__ = [
     "quat_multiply",
     "quat_conjugate",
     "quat_rotate",
+    "quat_rotate_one",
     "quat_axis",
     "quat_from_rotvec",
     "quat_to_rotvec",
+    "quat_from_rotvec_one",
+    "quat_to_rotvec_one",
     "quat_cumulative_product",
     "twist_angle",
     "wrap_angle",
@@ -105,6 +109,38 @@ def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     out[..., 1] = vy + w * ty + z * tx - x * tz
     out[..., 2] = vz + w * tz + x * ty - y * tx
     return out
+
+
+def quat_rotate_one(q, v) -> tuple[float, float, float]:
+    """:func:`quat_rotate` of one vector (3,) by one unit quaternion (4,), to the bit, in
+    Python floats: a per-sample loop (a streaming check) pays numpy's call overhead on
+    every small array otherwise."""
+    w, x, y, z = (float(c) for c in q)
+    vx, vy, vz = (float(c) for c in v)
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + y * tz - z * ty, vy + w * ty + z * tx - x * tz,
+            vz + w * tz + x * ty - y * tx)
+
+
+def quat_to_rotvec_one(q) -> tuple[float, float, float]:
+    """:func:`quat_to_rotvec` of one unit quaternion (4,), in Python floats (``math``'s
+    functions: equal to the array version within a few units in the last place)."""
+    w, x, y, z = (float(c) for c in q)
+    if w < 0:
+        w, x, y, z = -w, -x, -y, -z
+    norm = math.sqrt(x * x + y * y + z * z)
+    scale = 2.0 * math.atan2(norm, w) / norm if norm > 1e-12 else 2.0 / max(w, 1e-12)
+    return x * scale, y * scale, z * scale
+
+
+def quat_from_rotvec_one(rotvec) -> tuple[float, float, float, float]:
+    """:func:`quat_from_rotvec` of one rotation vector (3,) rad, in Python floats (equal
+    to the array version within a few units in the last place)."""
+    x, y, z = (float(c) for c in rotvec)
+    angle = math.sqrt(x * x + y * y + z * z)
+    half = 0.5 * angle
+    scale = math.sin(half) / angle if angle > 1e-12 else 0.5
+    return math.cos(half), x * scale, y * scale, z * scale
 
 
 def quat_axis(q: np.ndarray, axis: int) -> np.ndarray:

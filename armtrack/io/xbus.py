@@ -13,6 +13,7 @@ are skipped by their size.
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import dataclass, field
 
@@ -328,11 +329,18 @@ class XbusParser:
         return len(self._buffer)
 
 
+@functools.lru_cache(maxsize=64)
+def _float_struct(size: int, fmt: int) -> struct.Struct:
+    """Big-endian Float32 (``fmt`` 0) or Float64 (3) numbers filling ``size`` bytes."""
+    return struct.Struct(f">{size // 4}f" if fmt == 0 else f">{size // 8}d")
+
+
 def _values(data: bytes, fmt: int) -> np.ndarray:
     """Big-endian numbers of one number format (0 Float32, 1 FP12.20, 2 FP16.32, 3 Float64)."""
     if fmt in (0, 3):
-        with np.errstate(invalid="ignore"):  # corrupted bytes may spell a signalling NaN
-            return np.frombuffer(data, dtype=">f4" if fmt == 0 else ">f8").astype(float)
+        # struct reads a signalling NaN (corrupted bytes may spell one) as NaN, without the
+        # warning numpy's cast gives, and is faster on an item's few numbers
+        return np.array(_float_struct(len(data), fmt).unpack(data))
     if fmt == 1:  # FP12.20: signed 32-bit, 20 fractional bits
         return np.frombuffer(data, dtype=">i4") / 2.0**20
     # FP16.32: 4 bytes of fraction, then a signed 2-byte integer part

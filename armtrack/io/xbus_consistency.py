@@ -38,11 +38,12 @@ sensor's noise or the number format's rounding) and corruption of an output with
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from armtrack.core.rotations import quat_conjugate, quat_from_rotvec, quat_rotate, quat_to_rotvec
+from armtrack.core.rotations import quat_from_rotvec_one, quat_rotate_one, quat_to_rotvec_one
 from armtrack.io import xbus
 
 #: frames a relation's floor is learnt from (taken unjudged meanwhile)
@@ -70,9 +71,10 @@ FAR_FIELD_GAP, FAR_FIELD_ERROR = 50, 0.5
 RELATIONS = tuple(PRECISION)
 
 
-def _turn_against(delta_q: np.ndarray, vector: np.ndarray) -> np.ndarray:
+def _turn_against(delta_q, vector) -> np.ndarray:
     """A world-fixed vector (3,) as the sensor sees it after turning by ``delta_q`` (4,)."""
-    return quat_rotate(quat_conjugate(delta_q), vector)
+    w, x, y, z = delta_q
+    return np.array(quat_rotate_one((w, -x, -y, -z), vector))
 
 
 @dataclass
@@ -146,7 +148,7 @@ class ValueConsistency:
         period = period_ticks / xbus.FINE_TICKS_PER_S
         q = values["DeltaQ"]
         if values["RateOfTurn"] is not None and q is not None:
-            frame.twins["rate"] = quat_to_rotvec(q) / period
+            frame.twins["rate"] = np.array(quat_to_rotvec_one(q)) / period
         if values["Acceleration"] is not None and values["DeltaV"] is not None:
             frame.twins["force"] = values["DeltaV"] / period
         last = self._taken[-1] if self._taken else None
@@ -245,11 +247,11 @@ class ValueConsistency:
             if now is None or before is None:
                 return None
             gap = (periods - 1) * period_ticks / xbus.FINE_TICKS_PER_S
-            field_then = _turn_against(quat_from_rotvec(0.5 * (now + before) * gap), field_then)
-            spread = SPREAD_FACTOR * float(np.linalg.norm(field_then)) * gap * float(
-                np.linalg.norm(now - before))
+            field_then = _turn_against(quat_from_rotvec_one(0.5 * (now + before) * gap),
+                                       field_then)
+            spread = SPREAD_FACTOR * math.hypot(*field_then) * gap * math.hypot(*(now - before))
             if far:  # too far to trust the turn: only a gross error shows
-                spread = max(spread, FAR_FIELD_ERROR * float(np.linalg.norm(field_then)))
+                spread = max(spread, FAR_FIELD_ERROR * math.hypot(*field_then))
         return _turn_against(frame.values["DeltaQ"], field_then), spread, far
 
     def _judge(self, name: str, value, twin, previous=None, previous_twin=None, *,
@@ -257,13 +259,15 @@ class ValueConsistency:
         """Whether ``value`` agrees with ``twin``; ``count``: a disagreement counts towards
         raising the floor (the last chance a frame has)."""
         relation = self.relations[name]
-        disagreement = float(np.max(np.abs(value - twin)))
-        if not np.isfinite(disagreement):
+        # ndarray methods, not np.max: the same reductions without numpy's dispatch, which
+        # costs more than the arithmetic on three numbers
+        disagreement = float(np.abs(value - twin).max())
+        if not math.isfinite(disagreement):
             return False
         change = None
         if previous is not None and previous_twin is not None:
-            change = min(float(np.max(np.abs(value - previous))),
-                         float(np.max(np.abs(twin - previous_twin))))
+            change = min(float(np.abs(value - previous).max()),
+                         float(np.abs(twin - previous_twin).max()))
         if relation.floor is None:
             relation.learnt.append((disagreement, change or 0.0))
             if len(relation.learnt) >= LEARN_FRAMES:
@@ -280,7 +284,7 @@ class ValueConsistency:
             # the twins differ by part of the change since the last frame, and the last
             # frame taken lacks one of them (items at different rates): nothing to go by
             return True
-        rounding = ROUNDING * max(float(np.max(np.abs(value))), float(np.max(np.abs(twin))))
+        rounding = ROUNDING * max(float(np.abs(value).max()), float(np.abs(twin).max()))
         allowed = (relation.floor + spread + rounding
                    + (relation.slope * change if change else 0.0))
         if disagreement <= allowed:

@@ -26,6 +26,7 @@ a false frame that would swallow the genuine ones after it.  A frame is taken on
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,9 +76,10 @@ def plausible(items: xbus.MTData2) -> bool:
         value = items.get(name)
         if value is None:
             continue
-        if not np.all(np.isfinite(value)) or np.any(np.abs(value) > limit):
+        # ndarray methods: np.all/np.any/norm's dispatch costs more than three numbers
+        if not np.isfinite(value).all() or (np.abs(value) > limit).any():
             return False
-        if name in ("DeltaQ", "Quaternion") and abs(float(np.linalg.norm(value)) - 1) > 0.01:
+        if name in ("DeltaQ", "Quaternion") and abs(math.sqrt(value @ value) - 1) > 0.01:
             return False
     return True
 

@@ -176,7 +176,7 @@ def test_import_xbus_streams_long_logs(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("cut", [0, 17])  # whole, or ending inside a frame
 def test_first_look_at_a_long_log_reads_its_head_and_tail(tmp_path, monkeypatch, cut):
-    """A log longer than its head (here: a 30-frame head, 2-KiB reads and tail): the first
+    """A log longer than its head (here: a 30-frame head read 2 KiB at a time, a 2-KiB tail): the first
     look finds what decoding the whole log finds (rate, first and last times, the bytes
     left incomplete) from the head and the tail, and the import's one pass keeps every
     frame and counts the refused ones."""
@@ -193,7 +193,7 @@ def test_first_look_at_a_long_log_reads_its_head_and_tail(tmp_path, monkeypatch,
     path.write_bytes(bytes(corrupted))
     whole = replay.decode_log(path)
     monkeypatch.setattr(replay, "RATE_SAMPLES", 30)
-    monkeypatch.setattr(replay, "READ_BYTES", 2048)
+    monkeypatch.setattr(replay, "HEAD_BYTES", 2048)
     monkeypatch.setattr(replay, "TAIL_BYTES", 2048)
     decoded = []  # the samples every XbusStream of the first look returned
     feed = XbusStream.feed

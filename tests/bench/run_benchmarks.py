@@ -421,6 +421,39 @@ def long_import(hours=(1, 4)) -> list[dict]:
     return rows
 
 
+def xbus_import(minutes=(10, 30), fs: float = 100.0) -> list[dict]:
+    """``armtrack import xbus`` of two raw logs ``minutes`` long at ``fs`` Hz (virtual MTi
+    in the captured MTi-G-710's layout, a reaching session's signals): wall time and peak
+    resident memory of the whole command."""
+    from armtrack.acquire.virtual import VirtualMTi
+
+    exe = Path(sys.executable).with_name("armtrack")
+    longest = max(minutes)
+    session = _quiet(simulate_task, "reaching", fs=fs, seed=2, optical=False,
+                     duration=longest * 60 + 1)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for length in minutes:
+            logs = []
+            for k, point in enumerate(("upper_arm", "forearm")):
+                p = session.imu.points[point]
+                device = VirtualMTi(p.acc, p.gyr, p.mag, fs, seed=k, layout="mti-g-710")
+                device._close()
+                path = tmp / f"{point}-{length}.bin"
+                path.write_bytes(device.stream_bytes(int(length * 60 * fs)))
+                logs.append(path)
+            wall, peak = _measured([exe, "import", "xbus", *logs, "--out", tmp / f"out{length}",
+                                    "--subject", "01", "--task", "day"])
+            rows.append({"minutes": length, "file_mb": sum(q.stat().st_size for q in logs) / 1e6,
+                         "frames": 2 * int(length * 60 * fs), "time_s": wall,
+                         "peak_mb": peak / 1e6})
+            for path in logs:
+                path.unlink()
+            shutil.rmtree(tmp / f"out{length}")
+    return rows
+
+
 BASELINE = """
 import sys, numpy as np, vqf
 from armtrack.io import bids
@@ -1351,7 +1384,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
-           imported=None) -> str:
+           imported=None, raw_imported=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -1698,6 +1731,23 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += ["", f"Memory grows by {growth:.0f} MB per further hour of export here. Before "
                   "(the exports read whole): 348 MB on 15 minutes, 762 MB on 1 hour "
                   "(2026-12-15, the same exports)."]
+    if raw_imported:
+        lines += ["", "## Importing raw Xbus logs", "",
+                  "`armtrack import xbus` of two raw logs of virtual MTi at 100 Hz in the "
+                  "captured MTi-G-710's layout (a reaching session's signals): wall time and "
+                  "peak resident memory of the whole command. Every frame goes through the "
+                  "measuring stream's checks, as in live acquisition "
+                  "(`armtrack.acquire.devices.XbusStream`); a first look decodes only each "
+                  "log's head and tail (`armtrack.acquire.replay.scan_log`).", "",
+                  "| logs | files (MB) | frames | time (s) | per frame (ms) | peak memory (MB) |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| 2 x {row['minutes']:g} min | {row['file_mb']:.0f} | {row['frames']} | "
+                  f"{_fmt(row['time_s'], 1)} | {1e3 * row['time_s'] / row['frames']:.3f} | "
+                  f"{row['peak_mb']:.0f} |" for row in raw_imported]
+        lines += ["", "Before (2026-12-18, in-process, 2 x 4-minute logs of this layout): "
+                  "36.1 s, 0.75 ms a frame, each log decoded twice with the checks' small "
+                  "numpy arrays; then 26.7 s decoding each once, 13.0 s with the per-frame "
+                  "checks on Python floats."]
     if checked is not None:
         c = checked
         lines += ["", "## Validating a long optical recording", "",
@@ -1863,9 +1913,10 @@ def main() -> int:
     long = None if args.no_speed else long_tracking(4 if args.quick else 24)
     checked = None if args.no_speed else long_validation(2 if args.quick else 6)
     imported = None if args.no_speed else long_import((0.25, 1) if args.quick else (1, 4))
+    raw_imported = None if args.no_speed else xbus_import((2, 4) if args.quick else (10, 30))
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
-                  human, long, checked, ablated, axes, imported)
+                  human, long, checked, ablated, axes, imported, raw_imported)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

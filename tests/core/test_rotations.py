@@ -107,3 +107,34 @@ def test_axis_turn_turns_about_its_axis(axis):
     expected[:, axis] = [0.3, -1.2]
     npt.assert_allclose(r.quat_to_rotvec(r.axis_turn(np.array([0.3, -1.2]), axis)), expected,
                         atol=1e-12)
+
+
+def _unit_quaternions(n, seed=0):
+    q = np.random.default_rng(seed).normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+# the per-sample fast paths against the broadcasting versions: rotation to the bit (the same
+# arithmetic), the rotation vector within rounding (math's functions instead of numpy's),
+# down to angles near zero and pi
+SMALL_AND_LARGE = [1e-14, 1e-9, 1e-4, 0.3, 2.0, np.pi - 1e-9]
+
+
+def test_rotate_one_is_quat_rotate_to_the_bit():
+    q = _unit_quaternions(200)
+    v = np.random.default_rng(1).normal(size=(200, 3))
+    one = np.array([r.quat_rotate_one(a, b) for a, b in zip(q, v, strict=True)])
+    npt.assert_array_equal(one, r.quat_rotate(q, v))
+
+
+@pytest.mark.parametrize("angle", SMALL_AND_LARGE)
+def test_rotation_vector_one_equals_the_array_version(angle):
+    axes = np.random.default_rng(2).normal(size=(50, 3))
+    rotvec = angle * axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    q = r.quat_from_rotvec(rotvec)
+    npt.assert_allclose([r.quat_from_rotvec_one(vector) for vector in rotvec], q, rtol=0, atol=1e-15)
+    back = np.array([r.quat_to_rotvec_one(a) for a in q])
+    npt.assert_allclose(back, r.quat_to_rotvec(q), rtol=1e-14, atol=1e-15)
+    npt.assert_allclose(back, rotvec, rtol=1e-7, atol=1e-12)  # and the inverse
+    # the other sign of the same rotation gives the same vector
+    npt.assert_allclose([r.quat_to_rotvec_one(-a) for a in q], back, rtol=1e-14, atol=1e-15)
