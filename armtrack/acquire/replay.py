@@ -24,33 +24,6 @@ from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io.xbus import FINE_TICKS_PER_S, FINE_WRAP
 
 
-@dataclass
-class DecodedLog:
-    """One raw log through the measuring stream.
-
-    Attributes
-    ----------
-    path : Path
-    raw : bytes
-        The log as it is.
-    samples : list of Sample
-        Every accepted data frame, in order.
-    rate : float
-        Packet rate, Hz (from SampleTimeFine and the counter).
-    truncated_bytes : int
-        Bytes at the end that never completed a frame.
-    checksum_errors : int
-        Frames refused (checksum or measuring vocabulary).
-    """
-
-    path: Path
-    raw: bytes
-    samples: list
-    rate: float
-    truncated_bytes: int
-    checksum_errors: int
-
-
 #: timed samples the packet rate is measured on (a device's SampleTimeFine steps by the
 #: same ticks every period: a median of a thousand steps is that step)
 RATE_SAMPLES = 1_000
@@ -169,25 +142,6 @@ def scan_log(path: str | Path) -> LogSummary:
         times += _timed(tail) or _timed(_tail(path, consumed)[0])
     return LogSummary(path, rate, times[0], times[-1], len(head), truncated,
                       any(s.delta_q is not None for s in head))
-
-
-def decode_log(path: str | Path) -> DecodedLog:
-    """Decode one raw Xbus log into memory; ArmtrackError when it holds no Xbus data frame.
-    (:func:`import_xbus` streams instead: see :func:`scan_log`.)"""
-    path = Path(path)
-    if not path.exists():
-        raise ArmtrackError(path, "file not found")
-    raw = path.read_bytes()
-    stream = XbusStream()
-    samples = stream.feed(raw, 0.0)
-    truncated = stream.parser.pending
-    samples += stream.flush(0.0)
-    if not samples:
-        raise ArmtrackError(path, f"not an Xbus log: no MTData2 frame in {len(raw)} bytes")
-    rate = packet_rate(samples[:RATE_SAMPLES])
-    if rate is None:
-        raise ArmtrackError(path, "no PacketCounter and SampleTimeFine to place the samples")
-    return DecodedLog(path, raw, samples, rate, truncated, stream.parser.checksum_errors)
 
 
 def import_xbus(logs: list[str | Path], out: str | Path, *, subject: str, task: str,

@@ -191,7 +191,12 @@ def test_first_look_at_a_long_log_reads_its_head_and_tail(tmp_path, monkeypatch,
     corrupted[raw.index(b"\xfa\xff", len(raw) // 2) + 10] ^= 0xFF  # a frame refused, mid-log
     path = tmp_path / "log.bin"
     path.write_bytes(bytes(corrupted))
-    whole = replay.decode_log(path)
+    # the reference: the whole log through one stream
+    stream = XbusStream()
+    samples = stream.feed(path.read_bytes(), 0.0)
+    whole_truncated = stream.parser.pending
+    samples += stream.flush(0.0)
+    whole_refused = stream.parser.checksum_errors
     monkeypatch.setattr(replay, "RATE_SAMPLES", 30)
     monkeypatch.setattr(replay, "HEAD_BYTES", 2048)
     monkeypatch.setattr(replay, "TAIL_BYTES", 2048)
@@ -206,16 +211,16 @@ def test_first_look_at_a_long_log_reads_its_head_and_tail(tmp_path, monkeypatch,
     monkeypatch.setattr(XbusStream, "feed", counting)
     summary = replay.scan_log(path)
     monkeypatch.setattr(XbusStream, "feed", feed)
-    assert len(decoded) < len(whole.samples) / 4  # the middle is left to the import
-    timed = [s.device_time for s in whole.samples if s.device_time is not None]
+    assert len(decoded) < len(samples) / 4  # the middle is left to the import
+    timed = [s.device_time for s in samples if s.device_time is not None]
     npt.assert_allclose([summary.first_time, summary.last_time], [timed[0], timed[-1]])
-    npt.assert_allclose(summary.rate, whole.rate)
-    assert summary.truncated_bytes == whole.truncated_bytes
+    npt.assert_allclose(summary.rate, replay.packet_rate(samples))
+    assert summary.truncated_bytes == whole_truncated
     assert (summary.truncated_bytes > 0) == (cut > 0) and summary.increments
-    assert whole.checksum_errors >= 1
+    assert whole_refused >= 1
     motion = replay.import_xbus([path], tmp_path / "out", subject="01", task="long",
                                 points=["forearm"])
     recording = bids.read_motion(motion)
-    assert np.isfinite(recording.points["forearm"].acc).all(axis=1).sum() == len(whole.samples)
+    assert np.isfinite(recording.points["forearm"].acc).all(axis=1).sum() == len(samples)
     sidecar = json.loads(bids.sidecar_paths(motion)[1].read_text())
-    assert sidecar["ChecksumErrors"]["forearm"] == whole.checksum_errors
+    assert sidecar["ChecksumErrors"]["forearm"] == whole_refused
