@@ -23,7 +23,6 @@ from armtrack.acquire.recorder import Recorder
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io.xbus import FINE_TICKS_PER_S, FINE_WRAP
 
-
 #: timed samples the packet rate is measured on (a device's SampleTimeFine steps by the
 #: same ticks every period: a median of a thousand steps is that step)
 RATE_SAMPLES = 1_000
