@@ -1,6 +1,7 @@
 """Real MTi-G-710 bytes (../shared/data/xbus) through the live decoding path and through
 ``armtrack import xbus``; the virtual device against the captures' layout."""
 
+import contextlib
 import json
 
 import numpy as np
@@ -218,8 +219,12 @@ def test_first_look_at_a_long_log_reads_its_head_and_tail(tmp_path, monkeypatch,
     assert summary.truncated_bytes == whole_truncated
     assert (summary.truncated_bytes > 0) == (cut > 0) and summary.increments
     assert whole_refused >= 1
-    motion = replay.import_xbus([path], tmp_path / "out", subject="01", task="long",
-                                points=["forearm"])
+    # the warning of a log ending inside a frame, found by the tail
+    warned = pytest.warns(UserWarning, match="ends inside a frame") if cut else \
+        contextlib.nullcontext()
+    with warned:
+        motion = replay.import_xbus([path], tmp_path / "out", subject="01", task="long",
+                                    points=["forearm"])
     recording = bids.read_motion(motion)
     assert np.isfinite(recording.points["forearm"].acc).all(axis=1).sum() == len(samples)
     sidecar = json.loads(bids.sidecar_paths(motion)[1].read_text())
