@@ -75,9 +75,6 @@ class LogSummary:
         Packet rate, Hz (on the first :data:`RATE_SAMPLES` timed samples).
     first_time, last_time : float
         Device time of the first and last data frames, s.
-    head_frames : int
-        Data frames accepted in the head (up to :data:`RATE_SAMPLES`; the whole log's when
-        shorter).
     truncated_bytes : int
         Bytes at the end that never completed a frame.
     increments : bool
@@ -88,7 +85,6 @@ class LogSummary:
     rate: float
     first_time: float
     last_time: float
-    head_frames: int
     truncated_bytes: int
     increments: bool
 
@@ -139,7 +135,7 @@ def scan_log(path: str | Path) -> LogSummary:
         tail, truncated = _tail(path, max(consumed, size - TAIL_BYTES))
         # a tail of no timed frame (damage at the end): its last time from the rest
         times += _timed(tail) or _timed(_tail(path, consumed)[0])
-    return LogSummary(path, rate, times[0], times[-1], len(head), truncated,
+    return LogSummary(path, rate, times[0], times[-1], truncated,
                       any(s.delta_q is not None for s in head))
 
 

@@ -181,17 +181,17 @@ class ValueConsistency:
             relation.off = True
         if relation.off:
             return True
-        if relation.floor is not None and last is not None:
-            # the usual case first: the latest frame is close and its prediction agrees.  The
-            # full judgement below tries that prediction first too (and stops there), so
-            # this is the same verdict without predicting from the frames before it.
-            latest = self._predicted_field(frame, last, period_ticks)
-            if latest is not None and not latest[2] and self._judge(
-                    "field", field_now, latest[0], spread=latest[1], count=False):
-                frame.vouched = True
-                return True
-        predictions = [(self._predicted_field(frame, earlier, period_ticks), earlier.vouched)
-                       for earlier in reversed(self._taken)]
+        # the latest frame first, as every judgement below tries it first
+        latest = None if last is None else self._predicted_field(frame, last, period_ticks)
+        if (relation.floor is not None and latest is not None and not latest[2]
+                and self._judge("field", field_now, latest[0], spread=latest[1], count=False)):
+            # the usual case: the latest frame is close and agrees, the verdict the full
+            # judgement gives (it stops there), without predicting from the frames before
+            frame.vouched = True
+            return True
+        predictions = [(latest, last.vouched)] if last is not None else []
+        predictions += [(self._predicted_field(frame, earlier, period_ticks), earlier.vouched)
+                        for earlier in reversed(self._taken[:-1])]
         predictions = [(p, vouched) for p, vouched in predictions if p is not None]
         if not predictions:
             return True
