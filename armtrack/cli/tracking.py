@@ -15,6 +15,8 @@ from armtrack.io.tsv import write_array, write_frame, write_side_by_side
 from armtrack.tracking import pipeline as tracking
 from armtrack.tracking.orientation import RATE_TIMINGS
 
+#: a tri-state option's words and what the library takes for each
+AUTO_ON_OFF = {"auto": None, "on": True, "off": False}
 RATE_TIMING_HELP = ("instant: a row's rates are the rate at its time (an idealised "
                     "simulator); interval: the mean over the sample period ending there (real "
                     "sensors' decimation filters). Default: the recording's SampleTiming "
@@ -91,8 +93,8 @@ def _cmd_track(args) -> int:
     result = tracking.track(recording, upper, fore, method=args.method, shoulder_mode=mode,
                             lambda_calibration=lam, rate_timing=args.rate_timing,
                             increments=args.increments,
-                            hinge_correction={"auto": None, "on": True,
-                                              "off": False}[args.hinge_correction],
+                            hinge_correction=AUTO_ON_OFF[args.hinge_correction],
+                            relative_heading=AUTO_ON_OFF[args.relative_heading],
                             fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
                             orientation_worker=getattr(args, "orientation_worker", None),
                             axes_calibration=axes)
@@ -163,7 +165,8 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float,
     results = long_recordings.track_windows(
         chunks, upper, fore, args.method, shoulder_mode=args.shoulder,
         rate_timing=args.rate_timing, increments=args.increments,
-        hinge_correction={"auto": None, "on": True, "off": False}[args.hinge_correction],
+        hinge_correction=AUTO_ON_OFF[args.hinge_correction],
+        relative_heading=AUTO_ON_OFF[args.relative_heading],
         window=None if window == "auto" else window, progress=not args.quiet,
         fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
         orientation_worker=getattr(args, "orientation_worker", None), axes_calibration=axes)
@@ -304,10 +307,15 @@ def add_commands(sub) -> None:
                     "zhou2008 default, needs --lambda), fixed (vqf default)")
     tr.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
     tr.add_argument("--increments", choices=tracking.INCREMENT_SOURCES, help=INCREMENTS_HELP)
-    tr.add_argument("--hinge-correction", choices=("auto", "on", "off"), default="auto",
-                    help="armtrack: correct the forearm's heading by the hinge constraint; "
-                    "auto (default): only without a magnetometer (a real elbow is no exact "
-                    "hinge, and with a magnetometer the headings need no help)")
+    tr.add_argument("--relative-heading", choices=tuple(AUTO_ON_OFF), default="auto",
+                    help="armtrack: bring the forearm's heading onto the upper arm's by the "
+                    "elbow's constraint, window by window; auto (default): only without a "
+                    "magnetometer, where each sensor keeps a heading of its own")
+    tr.add_argument("--hinge-correction", choices=tuple(AUTO_ON_OFF), default="auto",
+                    help="armtrack: correct the forearm's heading by the hinge constraint's "
+                    "smooth correction; auto (default): only without a magnetometer, where "
+                    "the relative heading was not found (a real elbow is no exact hinge, "
+                    "and with a magnetometer the headings need no help)")
     tr.add_argument("--segment-frames", choices=("elbow-axes", "rolls"), default="elbow-axes",
                     help="armtrack: set the segment frames from the elbow's flexion and "
                     "pronation axes fitted to the motion where the fit holds (default), or "

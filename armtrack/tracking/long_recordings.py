@@ -52,6 +52,11 @@ from armtrack.tracking import (
 )
 from armtrack.tracking import pipeline as whole
 from armtrack.tracking.imu_checks import ImuChecks
+from armtrack.tracking.relative_heading import (
+    RelativeHeading,
+    estimate_relative_heading,
+    turned_forearm,
+)
 from armtrack.tracking.row_store import RowStore
 from armtrack.tracking.streamed_vqf import Workspace, stored_offline_vqf
 
@@ -332,7 +337,8 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
                   window: float | None = None, margin: float | None = None,
                   progress: bool = False, directory=None,
                   fit_axes: bool = True, side: str | None = None, orientation_worker=None,
-                  axes_calibration=None) -> Iterator[whole.TrackResult]:
+                  axes_calibration=None, relative_heading: bool | None = None
+                  ) -> Iterator[whole.TrackResult]:
     """Track a long recording window by window, in bounded memory.
 
     Parameters
@@ -341,7 +347,7 @@ def track_windows(chunks: Iterable[bids.Recording], upper_arm_length: float,
         The recording's consecutive chunks (:func:`armtrack.io.bids.iter_motion`); the first
         holds the static start.
     upper_arm_length, forearm_length, method, shoulder_mode, rate_timing, increments, \
-hinge_correction, fit_axes, side, axes_calibration
+hinge_correction, fit_axes, side, axes_calibration, relative_heading
         As :func:`armtrack.tracking.pipeline.track` (methods :data:`METHODS`, shoulder
         ``estimate`` or ``fixed``; the side named by the first chunk when not given).
     window : float, optional
@@ -376,14 +382,14 @@ hinge_correction, fit_axes, side, axes_calibration
     for result in _track_right_arm(chunks, upper_arm_length, forearm_length, method,
                                    shoulder_mode, rate_timing, increments, hinge_correction,
                                    window, margin, progress, directory, fit_axes,
-                                   orientation_worker, axes_prior):
+                                   orientation_worker, axes_prior, relative_heading):
         result = replace(result, info=replace(result.info, side=arm))
         yield result.mirrored() if arm == "left" else result
 
 
 def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_mode,
                      rate_timing, increments, hinge_correction, window, margin, progress,
-                     directory, fit_axes, worker=None, axes_prior=None
+                     directory, fit_axes, worker=None, axes_prior=None, relative_heading=None
                      ) -> Iterator[whole.TrackResult]:
     """:func:`track_windows` of a right arm's chunks."""
     mode = shoulder_mode or whole.DEFAULT_SHOULDER.get(method, "estimate")
@@ -399,30 +405,58 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
                                              fs, source, start=start)
         names = list(stored.columns)
         has_mag = [stored.columns[n].stop - stored.columns[n].start == 9 for n in names]
-        if hinge_correction is None:
-            hinge_correction = not all(has_mag)
+        six_d = not all(has_mag)
+        if relative_heading is None:
+            relative_heading = six_d
+        relative_heading = relative_heading and method == "armtrack"
+        # the hinge correction may run on any stretch whose relative heading is not found
+        hinge_margins = six_d if hinge_correction is None else hinge_correction
         # contexts start on the heading correction's block grid (calibration.smooth_slowly)
         # and on the shoulder smoother's rows (smoother_rate)
         step = math.lcm(max(1, int(calibration.HINGE_SMOOTHING * fs // 8)),
                         smoother_rate.smoother_step(fs))
         if margin is None:
-            margin = HINGE_MARGIN_DURATION if hinge_correction else MARGIN_DURATION
+            margin = HINGE_MARGIN_DURATION if hinge_margins else MARGIN_DURATION
         if window is None:
-            window = HINGE_WINDOW_DURATION if hinge_correction else WINDOW_DURATION
+            window = HINGE_WINDOW_DURATION if hinge_margins else WINDOW_DURATION
         windows = plan_windows(stretches, _rows(window, fs, step), _rows(margin, fs, step))
         with _progress(len(windows) + len(names) * len(stretches), progress,
                        "tracking") as bar:
             midpoint = method == "armtrack" and stored.rate_timing == "instant"
             quats = stretch_orientations(stored, stretches, midpoint, directory, bar,
                                          worker=worker)
+            headings = {k: turn_stored_forearm(quats, stretch, fs, start if k == 0 else 1)
+                        for k, stretch in enumerate(stretches)} if relative_heading else {}
+            hinge = {k for k in range(len(stretches))
+                     if whole.hinge_for(hinge_correction, six_d,
+                                        k in headings and headings[k].anchored)}
             lean = flexion_lean(quats, stretches[0])
             yield from _track_pass(stored, stretches, windows, quats, lean, method, mode,
                                    (upper_arm_length, forearm_length), start,
-                                   hinge_correction, bar, directory, fit_axes, axes_prior)
+                                   hinge, bar, directory, fit_axes, axes_prior, headings)
     finally:
         stored.store.close()
         for store in (quats or {}).values():
             store.close()
+
+
+def turn_stored_forearm(quats: dict[str, RowStore], stretch: slice, fs: float, start: int,
+                        rows: int = 65_536) -> RelativeHeading:
+    """The forearm's relative heading over a stretch (:mod:`armtrack.tracking.
+    relative_heading`, read from the orientation stores), and, where it was found, the
+    forearm's stored orientation turned by it, in chunks."""
+    def read(part: slice):
+        at = slice(stretch.start + part.start, stretch.start + part.stop)
+        return quats["upper_arm"].read(at), quats["forearm"].read(at)
+
+    found = estimate_relative_heading(read, stretch.stop - stretch.start, fs, start)
+    if found.anchored:
+        for begin in range(0, stretch.stop - stretch.start, rows):
+            part = slice(begin, min(begin + rows, stretch.stop - stretch.start))
+            at = slice(stretch.start + part.start, stretch.start + part.stop)
+            quats["forearm"].write(at.start, turned_forearm(quats["forearm"].read(at),
+                                                            found.angle(part)))
+    return found
 
 
 def _stretch_end(windows, stretch: int) -> int:
@@ -431,11 +465,14 @@ def _stretch_end(windows, stretch: int) -> int:
 
 
 def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, start,
-                  hinge_correction, segments, equations, bar, fit_axes=True, targets=None,
-                  axes_prior=None):
-    """Pass 2: per window, the segment orientations (heading-corrected) and the shoulder
-    smoother's inputs and normal equations for the window's rows; returns the calibration,
-    the thorax frame and the equations' blocks per stretch."""
+                  hinge, segments, equations, bar, fit_axes=True, targets=None,
+                  axes_prior=None, turns=None):
+    """Pass 2: per window, the segment orientations (heading-corrected: ``hinge`` the
+    stretches the hinge correction runs on, ``turns`` the forearm's relative heading already
+    applied to the stored orientations, by stretch) and the shoulder smoother's inputs and
+    normal equations for the window's rows; returns the calibration, the thorax frame and
+    the equations' blocks per stretch."""
+    turns = turns or {}
     fs, source = stored.fs, stored.source
     settings = shoulder.ShoulderSettings()
     calib = thorax = reference = None
@@ -458,8 +495,13 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
                 start, source, fit_axes=fit_axes, lean=lean, axes_prior=axes_prior)
         upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
         heading = np.zeros(len(upper))
-        if hinge_correction and method == "armtrack" and whole.hinge_axis_known(calib):
+        if (window.stretch in hinge and method == "armtrack"
+                and whole.hinge_axis_known(calib)):
             fore, heading = calibration.hinge_heading_correction(upper, fore, fs)
+        if window.stretch in turns:  # already turned in the store: said in the heading
+            stretch, found = turns[window.stretch]
+            heading = heading + found.angle(slice(ctx.start - stretch.start,
+                                                  ctx.stop - stretch.start))
         if thorax is None:
             thorax = kinematics.thorax_frame(upper[:start])
         core = slice(window.core.start - ctx.start, window.core.stop - ctx.start)
@@ -607,7 +649,7 @@ def _hold_if_unexplained(blocks, energy, path, targets, fs, settings) -> float:
 
 
 def _track_pass(stored, stretches, windows, quat_stores, lean, method, mode, lengths, start,
-                hinge_correction, bar, directory=None, fit_axes=True, axes_prior=None):
+                hinge, bar, directory=None, fit_axes=True, axes_prior=None, headings=None):
     """Passes 2-4 (module docstring): yields each window's rows, and NaN rows for long
     gaps."""
     fs = stored.fs
@@ -622,9 +664,11 @@ def _track_pass(stored, stretches, windows, quat_stores, lean, method, mode, len
         if mode == "estimate":
             equations, path = RowStore(6, directory), RowStore(3, directory)
             targets = RowStore(4, directory)
+        headings = headings or {}
         calib, thorax, shoulder_equations = _segment_pass(
             stored, windows, quat_stores, lean, method, mode, lengths, start,
-            hinge_correction, segments, equations, bar, fit_axes, targets, axes_prior)
+            hinge, segments, equations, bar, fit_axes, targets, axes_prior,
+            {k: (stretches[k], found) for k, found in headings.items() if found.anchored})
         # the samples and orientations are done with: free their disk
         stored.store.close()
         for store in quat_stores.values():
@@ -649,7 +693,8 @@ def _track_pass(stored, stretches, windows, quat_stores, lean, method, mode, len
                 shoulder_weight=values[:, 9], shoulder_rest=values[:, 10] > 0,
                 shoulder_fits=fits, long_gaps_s=long_gaps,
                 rate_timing=stored.rate_timing, increments=stored.increments,
-                elbow_axes=calib.axes)
+                elbow_axes=calib.axes,
+                relative_headings=[headings[k] for k in sorted(headings)])
             if window.core.start > written:
                 yield _gap_result(slice(written, window.core.start), fs, info)
             elbow, wrist = kinematics.joint_positions(upper, fore, lengths[0], lengths[1],

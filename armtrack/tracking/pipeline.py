@@ -8,12 +8,15 @@ Methods
     axes fitted to the motion where the fit holds (:mod:`armtrack.tracking.elbow_axes`),
     the upper arm turned about its long axis by the twist its sensor's skin misses where the
     motion shows that lag (humeral rotation with the elbow bent),
-    then the paper's eqs. 4-5 and the joint angles.  The hinge
-    constraint on the forearm's heading (:func:`calibration.hinge_heading_correction`) is
-    applied only without a magnetometer: on IMUs synthesised from a real elbow's markers it
-    made 9D flexion worse (0.9 -> 2.2 deg RMS) but 6D flexion, whose relative heading drifts,
-    better (39 -> 15 deg); on the simulator it changed nothing measurable
-    (reports/benchmarks.md).
+    then the paper's eqs. 4-5 and the joint angles.  Without a magnetometer (6D) the two
+    sensors' headings differ and drift: the forearm's is brought onto the upper arm's by
+    the elbow's two-degree-of-freedom constraint, window by window
+    (:mod:`armtrack.tracking.relative_heading`), and where the motion does not show it
+    (the forearm near the vertical throughout, or two headings fitting equally) the hinge
+    constraint's smooth correction is applied as before
+    (:func:`calibration.hinge_heading_correction`).  With a magnetometer neither: on IMUs
+    synthesised from a real elbow's markers the hinge correction made 9D flexion worse
+    (0.9 -> 2.2 deg RMS) (reports/benchmarks.md).
 ``vqf``
     Plain VQF + kinematics: offline VQF fed the raw rates, the same roll calibration, no
     hinge correction.  The baseline we must beat.
@@ -56,6 +59,7 @@ from armtrack.tracking import (
 from armtrack.tracking.axes_calibration import PRONATION_AXIS_SD_MAX, AxesCalibration
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.lambda_calibration import LambdaCalibration
+from armtrack.tracking.relative_heading import forearm_heading, turned_forearm
 
 METHODS = ("armtrack", "vqf", "zhou2008")
 #: what set the segment frames (TrackInfo.alignment), by the elbow axes' origin
@@ -110,6 +114,10 @@ class TrackInfo:
         The arm tracked, ``right`` or ``left`` (:mod:`armtrack.io.arm_side`).  A left arm
         is tracked as its mirror image (:mod:`armtrack.core.mirror`): the rolls, elbow axes
         and shoulder fits describe that right arm.
+    relative_headings : list of RelativeHeading
+        The forearm's heading relative to the upper arm found for each gap-free stretch
+        (:mod:`armtrack.tracking.relative_heading`; empty where it was not looked for, with
+        a magnetometer); its turn is part of ``heading_correction``.
     """
 
     method: str
@@ -127,6 +135,7 @@ class TrackInfo:
     increments: str = "rate"
     elbow_axes: elbow_axes.ElbowAxes | None = None
     side: str = "right"
+    relative_headings: list = field(default_factory=list)
 
     @property
     def alignment(self) -> str:
@@ -155,6 +164,8 @@ class TrackInfo:
         return {"TrackedArm": self.side, "Method": self.method, "Shoulder": self.shoulder,
                 "SegmentFrames": self.alignment,
                 "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
+                **({"RelativeHeading": self.relative_headings[0].summary()}
+                   if self.relative_headings else {}),
                 "RateTiming": self.rate_timing,
                 "Increments": self.increments,
                 "AnglesNote": "forearm_rotation and the ISB shoulder angles mean the same "
@@ -427,6 +438,15 @@ def axes_prior_of(axes_calibration: AxesCalibration | None, method: str, fit_axe
     return axes_calibration.prior()
 
 
+def hinge_for(hinge_correction: bool | None, six_d: bool, heading_found: bool) -> bool:
+    """Whether a stretch gets the hinge constraint's heading correction: as asked, else
+    where a sensor has no magnetometer and the forearm's relative heading was not found
+    (:mod:`armtrack.tracking.relative_heading`, which follows the drift itself)."""
+    if hinge_correction is not None:
+        return hinge_correction
+    return six_d and not heading_found
+
+
 def hinge_axis_known(calib: calibration.ArmCalibration) -> bool:
     """Whether the flexion axis is known, so that the hinge constraint says something of
     the forearm's heading: found by flexion (the rolls) or set by the elbow's axes."""
@@ -490,6 +510,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
           rate_timing: str | None = None,
           paper_reading: zhou2008.PaperReading | None = None,
           increments: str | None = None, hinge_correction: bool | None = None,
+          relative_heading: bool | None = None,
           fit_axes: bool = True, side: str | None = None,
           orientation_worker=None,
           axes_calibration: AxesCalibration | None = None) -> TrackResult:
@@ -522,7 +543,12 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
         when every sensor has DeltaQ, else ``rate``.
     hinge_correction : bool, optional
         ``armtrack`` only: remove a slowly varying heading error of the forearm by the hinge
-        constraint; by default only where a sensor has no magnetometer (module docstring).
+        constraint; by default only where a sensor has no magnetometer and the forearm's
+        relative heading was not found (module docstring).
+    relative_heading : bool, optional
+        ``armtrack`` only: bring the forearm's heading onto the upper arm's by the elbow's
+        constraint, window by window (:mod:`armtrack.tracking.relative_heading`); by
+        default only where a sensor has no magnetometer.
     fit_axes : bool
         ``armtrack`` only: set both segment frames by the elbow's flexion and pronation axes
         fitted to the motion (:mod:`armtrack.tracking.elbow_axes`); False keeps the sensor x
@@ -582,8 +608,10 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     feed = increments_of(recording, increments)
     timing = rate_timing_of(recording, rate_timing, feed)
     points = check_imu(recording)
-    if hinge_correction is None:
-        hinge_correction = any(point.mag is None for point in points.values())
+    six_d = any(point.mag is None for point in points.values())
+    if relative_heading is None:
+        relative_heading = six_d
+    relative_heading = relative_heading and method == "armtrack"
     arrays, reports = _sensor_table(points, fs, source, feed)
     n = recording.n_samples
     start = int(round(calibration.START_DURATION * fs))
@@ -592,7 +620,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     # each stretch's arrays, put at their rows once all are tracked (_stitched)
     upper, fore, heading, shoulder_path, shoulder_weight, shoulder_rest = ([] for _ in range(6))
     calib = origin = thorax = None
-    fits = []
+    fits, headings = [], []
     angles = kinematics.JointAngles.missing(n)
     # a second thread overlaps independent stages (numpy frees the GIL in its loops): the
     # shoulder smoother's sensor inputs with the segment frames, the joint angles with the
@@ -605,11 +633,21 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
             shoulder_start = start if first else 0
             quats = orientations_of(method, part, fs, timing, start if first else 1,
                                     paper_reading, orientation_worker)
+            turn = None
+            if relative_heading:
+                found = forearm_heading(quats["upper_arm"], quats["forearm"], fs,
+                                        start if first else 1)
+                headings.append(found)
+                if found.anchored:
+                    turn = found.angle()
+                    quats = {**quats, "forearm": turned_forearm(quats["forearm"], turn)}
             motion = beside.submit(_sensor_motion, mode, part, quats, fs, shoulder_start)
-            _, u, f, h, calib = _track_segment(method, part, fs, start if first else 1,
-                                               calib, source, quats,
-                                               hinge_correction=hinge_correction,
-                                               fit_axes=fit_axes, axes_prior=axes_prior)
+            _, u, f, h, calib = _track_segment(
+                method, part, fs, start if first else 1, calib, source, quats,
+                hinge_correction=hinge_for(hinge_correction, six_d, turn is not None),
+                fit_axes=fit_axes, axes_prior=axes_prior)
+            if turn is not None:
+                h = h + turn
             motion = motion.result()
             upper.append((seg, u))
             fore.append((seg, f))
@@ -651,7 +689,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        shoulder_fits=fits,
                        long_gaps_s=[g for r in reports.values() for g in r.long_gaps],
                        rate_timing=timing, increments=feed, elbow_axes=calib.axes,
-                       side=arm),
+                       side=arm, relative_headings=headings),
     )
     return result.mirrored() if arm == "left" else result
 

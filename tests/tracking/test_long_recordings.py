@@ -132,9 +132,17 @@ def test_windows_equal_whole_recording_left_arm():
 
 
 def test_windows_equal_whole_recording_6d():
+    """Without magnetometers: the forearm's relative heading, found on the stored
+    orientations and turned there, as whole-recording tracking finds it."""
     recording = _session(seed=5, duration=300.0, magnetometer=False)
-    windowed, _ = _windowed(recording, rows=777)
-    _assert_equal(windowed, _whole(recording))
+    windowed, parts = _windowed(recording, rows=777)
+    whole = _whole(recording)
+    _assert_equal(windowed, whole)
+    found = whole.info.relative_headings[0]
+    assert found.anchored and len(found.headings) > 20  # windows every 10 s
+    assert_allclose(parts[-1].info.relative_headings[0].headings, found.headings, atol=1e-9)
+    heading = np.concatenate([p.info.heading_correction for p in parts])
+    assert_allclose(heading, whole.info.heading_correction, atol=1e-9)
 
 
 def test_gaps_short_and_long(recording):

@@ -1,0 +1,187 @@
+"""The forearm's heading relative to the upper arm without a magnetometer (6D).
+
+The arms here are exact two-hinge elbows built with scipy's rotations (not the package's
+simulator), whose forearm orientation is given a known heading error; then the simulator's
+6D recordings through the whole pipeline, and IMUs synthesised from the real racing markers.
+"""
+
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+from scipy.spatial.transform import Rotation
+
+from armtrack.io import bids
+from armtrack.reports.summary import recording_errors
+from armtrack.simulate import random_geometry
+from armtrack.simulate.realism import Realism
+from armtrack.simulate.session import simulate_task
+from armtrack.tracking import pipeline, relative_heading
+from tests.conftest import shared
+
+FS = 25.0
+START = int(2 * FS)
+
+
+def _wxyz(rotation: Rotation) -> np.ndarray:
+    return np.roll(rotation.as_quat(), 1, axis=-1)
+
+
+def _two_hinge_arm(duration=60.0, flexion_peak=110.0, elevation_peak=60.0, seed=0):
+    """``world_from_sensor`` (N, 4) of both sensors of an exact two-hinge elbow: the upper
+    arm swings forward and out from hanging, the elbow flexes about the upper arm's z axis
+    and the forearm pronates about its own x axis; each sensor rolled on its bone."""
+    t = np.arange(int(duration * FS)) / FS
+    moving = np.clip((t - 2.0) / 2.0, 0.0, 1.0)  # still for 2 s, then in within 2 s
+    rng = np.random.default_rng(seed)
+    phase = rng.uniform(0, 2 * np.pi, 4)
+    elevation = np.deg2rad(elevation_peak) * moving * 0.5 * (1 - np.cos(0.7 * t + phase[0]))
+    plane = np.deg2rad(40.0) * moving * np.sin(0.3 * t + phase[1])
+    flexion = np.deg2rad(flexion_peak) * moving * 0.5 * (1 - np.cos(1.1 * t + phase[2]))
+    pronation = np.deg2rad(50.0) * moving * np.sin(0.9 * t + phase[3])
+    # the segment hanging: x (distal) down, y (anterior) forward, z (lateral) = x cross y
+    hanging = Rotation.from_matrix(np.column_stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0],
+                                                    [0.0, -1.0, 0.0]]))
+    # elevation forward (about the world's lateral axis), then the plane about the vertical
+    upper = (_about("z", plane) * _about("y", -elevation) * hanging)
+    fore = upper * _about("z", flexion) * _about("x", pronation)
+    rolls = rng.uniform(-np.pi, np.pi, 2)
+    return (_wxyz(upper * _about("x", rolls[0])), _wxyz(fore * _about("x", rolls[1])), t)
+
+
+def _about(axis: str, angle) -> Rotation:
+    """Turns about one axis by each of ``angle`` (rad)."""
+    return Rotation.from_euler(axis, np.asarray(angle)[..., None])
+
+
+def _with_heading_error(fore: np.ndarray, error: np.ndarray) -> np.ndarray:
+    """The forearm's orientation in a world turned by ``error`` (rad, (N,) or scalar)."""
+    turn = _about("z", np.broadcast_to(error, fore.shape[:1]))
+    return _wxyz(turn * Rotation.from_quat(np.roll(fore, -1, axis=1)))
+
+
+def _wrapped_deg(angle):
+    return np.rad2deg((np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi)
+
+
+@pytest.mark.parametrize("error_deg", [-170.0, -60.0, 0.0, 35.0, 120.0])
+def test_a_constant_heading_error_is_found(error_deg):
+    upper, fore, _ = _two_hinge_arm()
+    found = relative_heading.forearm_heading(
+        upper, _with_heading_error(fore, np.deg2rad(error_deg)), FS, START)
+    assert found.anchored
+    # the turn that brings the forearm back is minus the error
+    assert_allclose(_wrapped_deg(found.angle() + np.deg2rad(error_deg)), 0.0, atol=0.3)
+
+
+def test_a_drifting_heading_error_is_followed():
+    """0.3 deg/s of drift over 2 minutes (36 deg): the windows follow it."""
+    upper, fore, t = _two_hinge_arm(duration=120.0, seed=1)
+    error = np.deg2rad(25.0 + 0.3 * t)
+    found = relative_heading.forearm_heading(upper, _with_heading_error(fore, error), FS,
+                                             START)
+    inside = slice(int(12 * FS), int(108 * FS))  # between the first and last centres
+    assert_allclose(_wrapped_deg(found.angle()[inside] + error[inside]), 0.0, atol=1.0)
+    assert np.ptp(found.headings) > np.deg2rad(25.0)
+
+
+def test_the_mirror_heading_is_refused_by_the_elbows_range(monkeypatch):
+    """Turned by 180 deg (the roll found again, so turned too) the forearm keeps the
+    constraint exactly; only the elbow's range tells them apart: that heading folds the
+    elevated arm's elbow past 150 deg."""
+    upper, fore, _ = _two_hinge_arm(seed=2)
+    axis = Rotation.from_quat(np.roll(fore, -1, axis=1)).apply([1.0, 0.0, 0.0])
+    grid = relative_heading.HEADING_GRID
+    best, clarity = relative_heading._clarity(
+        relative_heading.constraint_costs(upper, axis, grid))
+    assert grid[best] == 0.0 and clarity > 100.0
+    monkeypatch.setattr(relative_heading, "FLEXION_LIMIT", np.pi)  # no range
+    costs = relative_heading.constraint_costs(upper, axis, grid)
+    assert costs[np.argmin(np.abs(np.abs(grid) - np.pi))] < 1e-9
+    assert relative_heading._clarity(costs)[1] < relative_heading.CLARITY
+
+
+def test_a_forearm_near_the_vertical_shows_nothing():
+    """The arm hangs and the elbow bends 15 deg at most: no window shows the heading, so
+    nothing is estimated."""
+    upper, fore, _ = _two_hinge_arm(flexion_peak=15.0, elevation_peak=5.0)
+    found = relative_heading.forearm_heading(upper, _with_heading_error(fore, 1.0), FS,
+                                             START)
+    assert not found.anchored
+    assert_array_equal(found.angle(), 0.0)
+    assert found.summary() == {"estimated": False}
+
+
+def test_reading_by_rows_equals_the_arrays():
+    upper, fore, _ = _two_hinge_arm(duration=50.0, seed=3)
+    fore = _with_heading_error(fore, 0.7)
+    reads = []
+
+    def read(rows):
+        reads.append(rows.stop - rows.start)
+        return upper[rows], fore[rows]
+
+    by_rows = relative_heading.estimate_relative_heading(read, len(upper), FS, START)
+    whole = relative_heading.forearm_heading(upper, fore, FS, START)
+    assert_array_equal(by_rows.headings, whole.headings)
+    assert max(reads) <= relative_heading.WINDOW_DURATION * FS  # a window at a time
+
+
+def _six_d(session):
+    imu = session.imu
+    return bids.Recording(imu.sampling_frequency,
+                          {k: replace(p, mag=None) for k, p in imu.points.items()}, imu.task,
+                          metadata=imu.metadata)
+
+
+def _flexion_rms(recording, session, **options):
+    lengths = session.info["measured_lengths_m"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = pipeline.track(recording, lengths["upper_arm_length"],
+                                lengths["forearm_length"], **options)
+    return recording_errors(result, session.truth)["elbow_flexion_rms_deg"], result
+
+
+def test_6d_reaching_tracks_as_9d():
+    """Seed 0 (the robustness matrix's subject 1000): its sensors' 6D headings start 80 deg
+    apart; before, 6D flexion was 34 deg off (the hinge correction alone), with the
+    magnetometers 0.3 (reports/benchmarks.md, "Without a magnetometer")."""
+    geometry = random_geometry(np.random.default_rng(1000))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_task("reaching", geometry, fs=FS, seed=0, optical=False,
+                                realism=Realism.ideal())
+    recording = _six_d(session)
+    flexion, result = _flexion_rms(recording, session)
+    assert flexion < 0.5
+    found = result.info.relative_headings[0]
+    assert found.anchored and abs(_wrapped_deg(found.headings[0]) + 81.0) < 3.0
+    assert result.info.sidecar()["RelativeHeading"]["estimated"] is True
+    assert_allclose(result.info.heading_correction[START:], found.angle()[START:])
+    without, _ = _flexion_rms(recording, session, relative_heading=False)
+    assert without > 10.0
+    # with its magnetometers nothing is looked for, and the sidecar says nothing of it
+    _, nine_d = _flexion_rms(session.imu, session)
+    assert nine_d.info.relative_headings == []
+    assert "RelativeHeading" not in nine_d.info.sidecar()
+
+
+def test_6d_imus_from_real_racing_markers():
+    """IMUs synthesised from a real elbow's markers (wheelchair racing), without their
+    magnetometers: flexion within 3 deg and forearm rotation within 6 deg of the markers
+    (before: 29 and 71 deg; with the magnetometers 0.9 and 1.7)."""
+    from armtrack.io.markers import read_markers
+    from armtrack.simulate.from_markers import simulate_from_markers
+
+    table = read_markers(shared("human-motion", "kinematics_racing_full.c3d"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_from_markers(table, up="y", fs=FS, seed=0)
+    flexion, result = _flexion_rms(_six_d(session), session)
+    errors = recording_errors(result, session.truth)
+    assert flexion < 3.0
+    assert errors["forearm_rotation_rms_deg"] < 6.0
+    assert result.info.relative_headings[0].anchored
