@@ -278,7 +278,10 @@ def start_window(time, rates: dict, accelerations: dict, start_samples: int):
 
 
 def heading_correction(time, correction):
-    """The hinge constraint's heading correction of the forearm (deg) over time."""
+    """The forearm's heading correction (deg) over time: the turn onto the upper arm's
+    heading found by the elbow's constraint without magnetometers
+    (:mod:`armtrack.tracking.relative_heading`), or the hinge constraint's smooth
+    correction."""
     fig, ax = plt.subplots(figsize=(10, 2.8))
     ax.plot(time, np.rad2deg(correction), lw=1)
     ax.axhline(0.0, color="k", lw=0.5)

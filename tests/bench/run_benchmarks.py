@@ -680,19 +680,18 @@ def human_motion(seeds: int) -> pd.DataFrame | None:
                              **_scored(result, session.truth)})
             session = simulate_from_markers(table, up="y", fs=fs, seed=seed)
             lengths = session.info["measured_lengths_m"]
-            without_mag = bids.Recording(
-                session.imu.sampling_frequency,
-                {n: replace(p, mag=None) for n, p in session.imu.points.items()},
-                session.imu.task, metadata=session.imu.metadata)
+            without_mag = _without_magnetometers(session.imu)
             for label, method, options, recording in (
                     ("armtrack", "armtrack", {}, session.imu),
                     ("armtrack, hinge correction", "armtrack", {"hinge_correction": True},
                      session.imu),
                     ("vqf", "vqf", {}, session.imu),
                     ("zhou2008", "zhou2008", {"shoulder_mode": "fixed"}, session.imu),
-                    ("armtrack 6D (hinge correction)", "armtrack", {}, without_mag),
-                    ("armtrack 6D, no hinge correction", "armtrack",
-                     {"hinge_correction": False}, without_mag),
+                    ("armtrack 6D (relative heading)", "armtrack", {}, without_mag),
+                    ("armtrack 6D, hinge correction only", "armtrack",
+                     {"relative_heading": False}, without_mag),
+                    ("armtrack 6D, no heading correction", "armtrack",
+                     {"relative_heading": False, "hinge_correction": False}, without_mag),
                     ("vqf 6D", "vqf", {}, without_mag)):
                 result = _quiet(track, recording, lengths["upper_arm_length"],
                                 lengths["forearm_length"], method, **options)
@@ -885,6 +884,47 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
                         rows.append({"fs": fs, "profile": profile, "task": task, "seed": seed,
                                      "method": label, "calibrated": axes is not None,
                                      "alignment": result.info.alignment,
+                                     **_scored(result, session.truth)})
+    return pd.DataFrame(rows)
+
+
+#: the methods of the table without magnetometers: (label, method, 6D, track options)
+SIX_D_METHODS = (("armtrack 9D", "armtrack", False, {}),
+                 ("armtrack 6D", "armtrack", True, {}),
+                 ("hinge correction only", "armtrack", True, {"relative_heading": False}),
+                 ("vqf 6D", "vqf", True, {}))
+
+
+def _without_magnetometers(recording):
+    return bids.Recording(recording.sampling_frequency,
+                          {n: replace(p, mag=None) for n, p in recording.points.items()},
+                          recording.task, metadata=recording.metadata)
+
+
+def six_d_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
+    """The robustness matrix's sessions (both profiles, every task) tracked without their
+    magnetometers: armtrack's default (the forearm's relative heading from the elbow's
+    constraint, :mod:`armtrack.tracking.relative_heading`), the hinge correction alone (the
+    default before it) and plain VQF 6D, beside armtrack with the magnetometers; against the
+    truth, the lengths a tape measure gives."""
+    from armtrack.simulate import Realism
+
+    rows = []
+    for fs in rates:
+        for profile in ("ideal", "realistic"):
+            for task in REALISM_TASKS:
+                for seed in range(seeds):
+                    _, session = _matrix_session(task, fs, seed, Realism.profile(profile))
+                    lengths = session.info["measured_lengths_m"]
+                    six_d = _without_magnetometers(session.imu)
+                    for label, method, without, options in SIX_D_METHODS:
+                        result = _quiet(track, six_d if without else session.imu,
+                                        lengths["upper_arm_length"],
+                                        lengths["forearm_length"], method, **options)
+                        found = result.info.relative_headings
+                        rows.append({"fs": fs, "profile": profile, "task": task,
+                                     "seed": seed, "method": label,
+                                     "found": bool(found and found[0].anchored),
                                      **_scored(result, session.truth)})
     return pd.DataFrame(rows)
 
@@ -1333,6 +1373,38 @@ def _ablation_report(table: pd.DataFrame, args) -> list[str]:
     return lines
 
 
+def _six_d_report(table: pd.DataFrame, args) -> list[str]:
+    """The section of :func:`six_d_table`."""
+    lines = ["", "## Without a magnetometer: the forearm's heading from the elbow", "",
+             f"The robustness matrix's sessions (seeds 0-{args.seeds - 1}, odd seeds left "
+             "arms) tracked without their magnetometers (6D): each sensor's orientation "
+             "filter keeps a heading of its own, which differ from the start and drift. "
+             "`armtrack 6D` (the default) turns the forearm onto the upper arm's heading by "
+             "the elbow's two-degree-of-freedom constraint, window by window "
+             "(`armtrack.tracking.relative_heading`); `hinge correction only` is the default "
+             "before it; `armtrack 9D` is the same sessions with their magnetometers. Lengths "
+             "as participants.tsv gives them, against the truth (cm, deg; positions after "
+             "one rigid alignment). Each cell: armtrack 9D / armtrack 6D / hinge correction "
+             "only / VQF 6D. `found`: sessions whose relative heading was estimated (the "
+             "rest keep the hinge correction: the forearm hardly leaves the vertical in "
+             "shrugging, and in the forearm rotation test, upper arm hanging, two headings "
+             "fit the constraint equally).", "",
+             "| fs (Hz) | profile | task | found | wrist | elbow | flexion | rotation |",
+             "|---|---|---|---|---|---|---|---|"]
+    labels = [label for label, *_ in SIX_D_METHODS]
+    means = table.groupby(["fs", "profile", "task", "method"], sort=False)[
+        ["wrist", "elbow", "flexion", "rotation"]].mean()
+    found = table[table.method == "armtrack 6D"].groupby(
+        ["fs", "profile", "task"], sort=False)["found"].agg(["sum", "count"])
+    for (fs, profile, task), counts in found.iterrows():
+        cells = [" / ".join(_fmt(means.loc[(fs, profile, task, label), metric])
+                            for label in labels)
+                 for metric in ("wrist", "elbow", "flexion", "rotation")]
+        lines.append(f"| {fs:g} | {profile} | {task} | {counts['sum']} of {counts['count']} | "
+                     + " | ".join(cells) + " |")
+    return lines
+
+
 def _axes_report(table: pd.DataFrame, args) -> list[str]:
     metrics = ["wrist", "elbow", "flexion", "rotation", "shoulder"]
     methods = ("armtrack", AXES_METHOD, "vqf")
@@ -1384,7 +1456,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
-           imported=None, raw_imported=None) -> str:
+           imported=None, raw_imported=None, six_d=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -1504,6 +1576,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _ablation_report(ablated, args)
     if axes is not None:
         lines += _axes_report(axes, args)
+    if six_d is not None:
+        lines += _six_d_report(six_d, args)
     if human is not None:
         lines += ["", "## Real human motion: IMUs synthesised from optical markers", "",
                   "`armtrack simulate --from-markers` on the wheelchair-racing capture "
@@ -1526,8 +1600,12 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                          f"{_fmt(r.rotation)} |")
         lines += ["", "The hinge correction, which changes nothing measurable on the simulator "
                   "(a perfect hinge), makes a real elbow's flexion and rotation worse with a "
-                  "magnetometer and better without one (6D, where the sensors' relative "
-                  "heading drifts): it runs by default only without a magnetometer."]
+                  "magnetometer: it runs only without one, and there only where the forearm's "
+                  "relative heading is not found. Without a magnetometer (6D) the two "
+                  "sensors' headings differ from the start: `armtrack 6D` brings the "
+                  "forearm's onto the upper arm's by the elbow's constraint, window by window "
+                  "(`armtrack.tracking.relative_heading`, the section \"Without a "
+                  "magnetometer\" below); `hinge correction only` is the default before it."]
     if calibration is not None:
         c = calibration
         lines += ["", "## Validation statistics: false positives on autocorrelated errors", "",
@@ -1909,6 +1987,9 @@ def main() -> int:
     replay = corruption_replay(2.0 if args.quick else 10.0)
     increments = increments_table(args.seeds)
     human = human_motion(args.seeds)
+    t = time.perf_counter()
+    six_d = six_d_table(args.seeds, rates)
+    print(f"6D: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     batch = dask_batch(4 if args.quick else 20)
     long = None if args.no_speed else long_tracking(4 if args.quick else 24)
     checked = None if args.no_speed else long_validation(2 if args.quick else 6)
@@ -1916,7 +1997,7 @@ def main() -> int:
     raw_imported = None if args.no_speed else xbus_import((2, 4) if args.quick else (10, 30))
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
-                  human, long, checked, ablated, axes, imported, raw_imported)
+                  human, long, checked, ablated, axes, imported, raw_imported, six_d)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
