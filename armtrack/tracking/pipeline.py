@@ -95,7 +95,9 @@ class TrackInfo:
     start_samples : int
         Samples of the static start window.
     heading_correction : ndarray (N,)
-        rad, the hinge constraint's heading correction of the forearm (0 where not applied).
+        rad, the turn of the forearm about the world vertical: its relative heading found by
+        the elbow's constraint (``relative_headings``) and the hinge constraint's correction
+        (0 where neither was applied).
     shoulder_weight : ndarray (N,)
         1/(m/s^2)^2, the shoulder smoother's weight of the measured shoulder acceleration
         (NaN where it did not run).

@@ -311,3 +311,35 @@ def test_calibrate_lambda_and_track_with_it(dataset, tmp_path, capsys):
     code, err = _error_of(["track", str(_imu(dataset)), "--lambda", str(tmp_path / "nope.json"),
                            "--out", str(tmp_path / "p4.tsv")], capsys)
     assert code == 2 and "not found" in err
+
+
+def test_track_relative_heading_option(tmp_path):
+    """Without magnetometers the forearm's relative heading is found by default and said in
+    the sidecar; ``--relative-heading off`` keeps the hinge correction alone (34 deg of
+    flexion error on this subject: its sensors' 6D headings start 80 deg apart); ``on``
+    looks for it with magnetometers too."""
+    from armtrack.io.track_table import track_sidecar_path
+    from armtrack.simulate import Realism, random_geometry, simulate_task
+
+    session = simulate_task("reaching", random_geometry(np.random.default_rng(1000)),
+                            fs=25.0, seed=0, optical=False, realism=Realism.ideal())
+    nine_d = bids.motion_path(tmp_path, "01", "reaching", "imu")
+    bids.write_motion(nine_d, session.imu)
+    for point in session.imu.points.values():
+        point.mag = None
+    six_d = bids.motion_path(tmp_path, "02", "reaching", "imu")
+    bids.write_motion(six_d, session.imu)
+    truth = session.truth.elbow_flexion.to_numpy()
+    said, error = {}, {}
+    for name, path, option in (("6D", six_d, "auto"), ("6D off", six_d, "off"),
+                               ("9D on", nine_d, "on"), ("9D", nine_d, "auto")):
+        out = tmp_path / f"{name.replace(' ', '_')}.tsv"
+        assert main(["track", str(path), "--out", str(out), "--upper-arm-length", "0.3",
+                     "--forearm-length", "0.26", "--relative-heading", option,
+                     "--quiet"]) == 0
+        said[name] = json.loads(track_sidecar_path(out).read_text()).get("RelativeHeading")
+        flexion = pd.read_csv(out, sep="\t").elbow_flexion.to_numpy()
+        error[name] = float(np.sqrt(np.mean((flexion - truth) ** 2)))
+    assert said["6D"]["estimated"] is True and said["9D on"]["estimated"] is True
+    assert said["6D off"] is None and said["9D"] is None
+    assert error["6D"] < 1.0 < 10.0 < error["6D off"]
