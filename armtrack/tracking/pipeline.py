@@ -59,7 +59,11 @@ from armtrack.tracking import (
 from armtrack.tracking.axes_calibration import PRONATION_AXIS_SD_MAX, AxesCalibration
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.lambda_calibration import LambdaCalibration
-from armtrack.tracking.relative_heading import forearm_heading, turned_forearm
+from armtrack.tracking.relative_heading import (
+    RelativeHeading,
+    forearm_heading,
+    turned_forearm,
+)
 
 METHODS = ("armtrack", "vqf", "zhou2008")
 #: what set the segment frames (TrackInfo.alignment), by the elbow axes' origin
@@ -440,6 +444,17 @@ def axes_prior_of(axes_calibration: AxesCalibration | None, method: str, fit_axe
     return axes_calibration.prior()
 
 
+def with_relative_heading(quats: dict[str, np.ndarray], fs: float, start: int
+                          ) -> tuple[dict[str, np.ndarray], RelativeHeading]:
+    """A stretch's sensor quaternions (N, 4) with the forearm turned onto the upper arm's
+    heading where the elbow's constraint shows it (:mod:`armtrack.tracking.
+    relative_heading`; ``start`` rows of static start), and what was found."""
+    found = forearm_heading(quats["upper_arm"], quats["forearm"], fs, start)
+    if found.anchored:
+        quats = {**quats, "forearm": turned_forearm(quats["forearm"], found.angle())}
+    return quats, found
+
+
 def hinge_for(hinge_correction: bool | None, six_d: bool, heading_found: bool) -> bool:
     """Whether a stretch gets the hinge constraint's heading correction: as asked, else
     where a sensor has no magnetometer and the forearm's relative heading was not found
@@ -637,12 +652,9 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                                     paper_reading, orientation_worker)
             turn = None
             if relative_heading:
-                found = forearm_heading(quats["upper_arm"], quats["forearm"], fs,
-                                        start if first else 1)
+                quats, found = with_relative_heading(quats, fs, start if first else 1)
                 headings.append(found)
-                if found.anchored:
-                    turn = found.angle()
-                    quats = {**quats, "forearm": turned_forearm(quats["forearm"], turn)}
+                turn = found.angle() if found.anchored else None
             motion = beside.submit(_sensor_motion, mode, part, quats, fs, shoulder_start)
             _, u, f, h, calib = _track_segment(
                 method, part, fs, start if first else 1, calib, source, quats,
@@ -717,7 +729,8 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
     (:mod:`armtrack.tracking.axes_calibration`).
 
     The axes are fitted as :func:`track` fits them (``armtrack``, the first gap-free
-    stretch's first :data:`~armtrack.tracking.elbow_axes.FIT_DURATION` s).  Refused
+    stretch's first :data:`~armtrack.tracking.elbow_axes.FIT_DURATION` s; without a
+    magnetometer, on the forearm turned onto the upper arm's heading).  Refused
     (ArmtrackError naming the recording) where the elbow never flexes, where the fit fails
     its checks, or where the forearm's long axis stays undetermined (standard error above
     :data:`~armtrack.tracking.axes_calibration.PRONATION_AXIS_SD_MAX`: the forearm hardly
@@ -737,12 +750,15 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
     fs = recording.sampling_frequency
     feed = increments_of(recording, increments)
     timing = rate_timing_of(recording, rate_timing, feed)
-    arrays, reports = _sensor_table(check_imu(recording), fs, source, feed)
+    points = check_imu(recording)
+    arrays, reports = _sensor_table(points, fs, source, feed)
     start = int(round(calibration.START_DURATION * fs))
     first = gap_free_stretches(list(reports.values()), recording.n_samples, fs, source,
                                start=start)[0]
     part = _rows_of(arrays, first)
     quats = orientations_of("armtrack", part, fs, timing, start)
+    if any(point.mag is None for point in points.values()):  # as track() turns it
+        quats, _ = with_relative_heading(quats, fs, start)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ArmtrackWarning)  # said below, in its own words
         calib = first_calibration("armtrack", quats, fs, start, source)
