@@ -24,8 +24,8 @@ each gap-free stretch (the error drifts over tens of seconds):
   (:data:`SKIN_TWISTS`: where the humerus rotates with the elbow bent, the skin's lag
   otherwise passes for a heading error, as :mod:`~armtrack.tracking.elbow_axes` models
   it); samples whose flexion would pass the human elbow's range (:data:`FLEXION_LIMIT`) are
-  penalised: the heading and its mirror image across the upper arm fit the constraint
-  about as well, but the mirror image folds the elbow past 150 deg;
+  penalised: the heading turned by 180 deg (the roll found again, so turned too) keeps the
+  constraint exactly, but folds an elevated arm's elbow past 150 deg;
 - the window whose best heading stands clearest (its other valleys cost at least
   :data:`CLARITY` times as much) anchors the path, and the other windows follow their
   neighbour within :data:`FOLLOW_RANGE`; between window centres the heading is
@@ -39,9 +39,9 @@ Measured (``reports/benchmarks.md``, "Without a magnetometer"): IMUs synthesised
 real wheelchair-racing markers, 6D, flexion 29 -> 1.8 deg and forearm rotation 71 -> 3.5
 deg (with magnetometers 0.9 and 1.7).  qmt's ``headingCorrection`` (Laidig's own
 implementation, 2-DOF ``euler`` constraint; its ``gyro`` and ``combined`` constraints fail
-in qmt 0.2.4) was tried in its place: on the racing IMUs it gave flexion 11-35 deg and
-forearm rotation 76-101 deg, whatever the window alignment, on the simulator's realistic
-reaching 38 deg.
+in qmt 0.2.4) was tried in its place: on the racing IMUs it gave flexion 11-37 deg and
+forearm rotation 76-101 deg, whatever the window alignment and length, on the simulator's
+realistic reaching 38 deg.
 """
 
 from __future__ import annotations
@@ -65,12 +65,13 @@ WINDOW_SAMPLES = 500
 MIN_HORIZONTAL = 0.5
 #: s of such samples a window needs
 MIN_SHOWN = 2.0
-#: rad, the headings tried (5 deg apart), and how far a window may move from its neighbour
+#: rad, the headings tried (5 deg apart)
 HEADING_GRID = np.deg2rad(np.arange(-180.0, 180.0, 5.0))
+#: rad, how far a window may move from its neighbour's heading, in steps of FOLLOW_STEP
 FOLLOW_RANGE = np.deg2rad(30.0)
+FOLLOW_STEP = np.deg2rad(2.0)
 #: rad, how far the anchor's heading is refined from its grid heading (past the grid's step)
 ANCHOR_RANGE = np.deg2rad(6.0)
-FOLLOW_STEP = np.deg2rad(2.0)
 #: rad per rad, the upper-arm skin's missed twists tried (the simulator's skin misses 0.43,
 #: Cutti et al. 2005's 70 % followed)
 SKIN_TWISTS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
@@ -132,7 +133,8 @@ class RelativeHeading:
         """What a track sidecar says of it: whether it was estimated, and its range (deg)."""
         if not self.anchored:
             return {"estimated": False}
-        return {"estimated": True, "clarity": round(float(self.clarity), 2),
+        clarity = round(float(self.clarity), 2) if np.isfinite(self.clarity) else None
+        return {"estimated": True, "clarity": clarity,  # None: the anchor had one valley
                 "first_deg": round(float(np.rad2deg(self.headings[0])), 2),
                 "range_deg": round(float(np.rad2deg(np.ptp(self.headings))), 2)}
 
