@@ -28,8 +28,9 @@ each gap-free stretch (the error drifts over tens of seconds):
   constraint exactly, but folds an elevated arm's elbow past 150 deg;
 - the window whose best heading stands clearest (its other valleys cost at least
   :data:`CLARITY` times as much) anchors the path, and the other windows follow their
-  neighbour within :data:`FOLLOW_RANGE`; between window centres the heading is
-  interpolated, beyond them held;
+  neighbour within :data:`FOLLOW_RANGE`; each window's heading belongs to the mean time of
+  its samples that show it, between those the heading is interpolated, beyond them held
+  (the ends of a recording, and through pauses);
 - where no window stands clear, nothing is estimated (the forearm hardly leaves the
   vertical, as in shrugging; or the upper arm hangs still while the forearm turns, as in
   the forearm rotation test, where two headings fit equally) and the caller keeps what it
@@ -96,7 +97,8 @@ class RelativeHeading:
     Attributes
     ----------
     centres : ndarray (W,)
-        Rows (from the stretch's first) at the centres of the windows that gave a heading.
+        Rows (from the stretch's first) the headings belong to: the mean row of the samples
+        of each window that showed it.
     headings : ndarray (W,)
         rad, the turn about the world vertical that brings the forearm sensor's
         ``world_from_sensor`` onto the upper arm's heading, at each centre (unwrapped).
@@ -122,7 +124,7 @@ class RelativeHeading:
 
     def angle(self, rows: slice | None = None) -> np.ndarray:
         """rad, (M,): the turn at each of ``rows`` (all rows by default): interpolated
-        between window centres, held beyond them; 0 where nothing was estimated."""
+        between :attr:`centres`, held beyond them; 0 where nothing was estimated."""
         rows = rows or slice(0, self.rows)
         index = np.arange(rows.start, rows.stop)
         if not self.anchored:
@@ -188,7 +190,7 @@ def constraint_costs(upper_arm_sensor: np.ndarray, forearm_axis: np.ndarray,
 class _Window:
     """The samples of one window that show the heading."""
 
-    centre: float
+    centre: float  # the samples' mean row
     upper: np.ndarray  # (M, 4) the upper-arm sensor
     twist: np.ndarray  # (M,) its axial twist since the start
     forearm_axis: np.ndarray  # (M, 3)
@@ -240,8 +242,10 @@ def _window(read: Reader, rows: slice, reference: np.ndarray, fs: float) -> _Win
     if shown.sum() * thin / fs < MIN_SHOWN:  # samples thinned: counted back in seconds
         return None
     upper = upper[ok][shown]
-    return _Window(0.5 * (rows.start + rows.stop - 1), upper,
-                   calibration.upper_arm_twist(upper, reference), axis[shown])
+    # the heading is the shown samples': it belongs to their mean time, not the window's
+    # middle (a window half in a pause, with the heading drifting)
+    at = rows.start + thin * float(np.mean(np.flatnonzero(ok)[shown]))
+    return _Window(at, upper, calibration.upper_arm_twist(upper, reference), axis[shown])
 
 
 def _clarity(costs: np.ndarray) -> tuple[int, float]:
@@ -307,22 +311,21 @@ def estimate_relative_heading(read: Reader, n: int, fs: float, start: int
             anchor, clarity, grid_heading = k, clear, HEADING_GRID[best]
     if anchor is None or clarity < CLARITY:
         return RelativeHeading(np.empty(0), np.empty(0), clarity, 0.0, n)
-    found = {anchor: windows[anchor].refined(grid_heading, ANCHOR_RANGE)}
+    # (heading, skin twist, centre row) by window
+    found = {anchor: (*windows[anchor].refined(grid_heading, ANCHOR_RANGE),
+                      windows[anchor].centre)}
     for order in (range(anchor + 1, len(plan)), range(anchor - 1, -1, -1)):
         last = found[anchor]
         for k in order:
             window = windows.pop(k) if k in windows else _window(read, plan[k], reference, fs)
             if window is None:
                 continue
-            found[k] = last = window.refined(last[0], FOLLOW_RANGE, _neighbours(last[1]))
+            found[k] = last = (*window.refined(last[0], FOLLOW_RANGE, _neighbours(last[1])),
+                               window.centre)
     order = sorted(found)
-    return RelativeHeading(np.array([_centre(plan[k]) for k in order]),
+    return RelativeHeading(np.array([found[k][2] for k in order]),
                            np.unwrap([found[k][0] for k in order]), clarity,
                            found[anchor][1], n)
-
-
-def _centre(rows: slice) -> float:
-    return 0.5 * (rows.start + rows.stop - 1)
 
 
 def forearm_heading(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, fs: float,

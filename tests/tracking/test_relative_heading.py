@@ -29,12 +29,16 @@ def _wxyz(rotation: Rotation) -> np.ndarray:
     return np.roll(rotation.as_quat(), 1, axis=-1)
 
 
-def _two_hinge_arm(duration=60.0, flexion_peak=110.0, elevation_peak=60.0, seed=0):
+def _two_hinge_arm(duration=60.0, flexion_peak=110.0, elevation_peak=60.0, seed=0,
+                   pause=None):
     """``world_from_sensor`` (N, 4) of both sensors of an exact two-hinge elbow: the upper
     arm swings forward and out from hanging, the elbow flexes about the upper arm's z axis
-    and the forearm pronates about its own x axis; each sensor rolled on its bone."""
+    and the forearm pronates about its own x axis; each sensor rolled on its bone.
+    ``pause``: (from, to) s with the arm hanging still."""
     t = np.arange(int(duration * FS)) / FS
     moving = np.clip((t - 2.0) / 2.0, 0.0, 1.0)  # still for 2 s, then in within 2 s
+    if pause is not None:  # out of the motion and back within 2 s each way
+        moving *= np.clip(np.maximum(pause[0] - t, t - pause[1]) / 2.0, 0.0, 1.0)
     rng = np.random.default_rng(seed)
     phase = rng.uniform(0, 2 * np.pi, 4)
     elevation = np.deg2rad(elevation_peak) * moving * 0.5 * (1 - np.cos(0.7 * t + phase[0]))
@@ -85,6 +89,23 @@ def test_a_drifting_heading_error_is_followed():
     inside = slice(int(12 * FS), int(108 * FS))  # between the first and last centres
     assert_allclose(_wrapped_deg(found.angle()[inside] + error[inside]), 0.0, atol=1.0)
     assert np.ptp(found.headings) > np.deg2rad(25.0)
+
+
+def test_a_long_pause_and_the_ends_hold_the_heading():
+    """40 s with the arm hanging still in the middle of 2 minutes of drift: no window inside
+    the pause shows the heading, the estimate bridges it and takes up the drift after it;
+    before the first and after the last window centre the heading is held."""
+    upper, fore, t = _two_hinge_arm(duration=120.0, seed=4, pause=(40.0, 80.0))
+    error = np.deg2rad(-50.0 + 0.2 * t)
+    found = relative_heading.forearm_heading(upper, _with_heading_error(fore, error), FS,
+                                             START)
+    centres = found.centres / FS
+    assert not np.any((centres > 52.0) & (centres < 68.0))  # windows wholly in the pause
+    moving = (t > 12.0) & ((t < 38.0) | (t > 82.0)) & (t < 108.0)
+    assert_allclose(_wrapped_deg(found.angle()[moving] + error[moving]), 0.0, atol=1.0)
+    angle = found.angle()
+    assert_array_equal(angle[:START], found.headings[0])
+    assert_array_equal(angle[-5:], found.headings[-1])
 
 
 def test_the_mirror_heading_is_refused_by_the_elbows_range(monkeypatch):
