@@ -406,9 +406,7 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
         names = list(stored.columns)
         has_mag = [stored.columns[n].stop - stored.columns[n].start == 9 for n in names]
         six_d = not all(has_mag)
-        if relative_heading is None:
-            relative_heading = six_d
-        relative_heading = relative_heading and method == "armtrack"
+        relative_heading = whole.relative_heading_for(relative_heading, six_d, method)
         # the hinge correction may run on any stretch whose relative heading is not found
         hinge_margins = six_d if hinge_correction is None else hinge_correction
         # contexts start on the heading correction's block grid (calibration.smooth_slowly)

@@ -444,15 +444,24 @@ def axes_prior_of(axes_calibration: AxesCalibration | None, method: str, fit_axe
     return axes_calibration.prior()
 
 
+def relative_heading_for(relative_heading: bool | None, six_d: bool, method: str) -> bool:
+    """Whether the forearm's relative heading is looked for: as asked (``armtrack`` only),
+    else where a sensor has no magnetometer (:mod:`armtrack.tracking.relative_heading`)."""
+    return bool(six_d if relative_heading is None else relative_heading) and (
+        method == "armtrack")
+
+
 def with_relative_heading(quats: dict[str, np.ndarray], fs: float, start: int
-                          ) -> tuple[dict[str, np.ndarray], RelativeHeading]:
+                          ) -> tuple[dict[str, np.ndarray], RelativeHeading, np.ndarray | None]:
     """A stretch's sensor quaternions (N, 4) with the forearm turned onto the upper arm's
     heading where the elbow's constraint shows it (:mod:`armtrack.tracking.
-    relative_heading`; ``start`` rows of static start), and what was found."""
+    relative_heading`; ``start`` rows of static start), what was found, and the turn (rad,
+    (N,); None where nothing was)."""
     found = forearm_heading(quats["upper_arm"], quats["forearm"], fs, start)
-    if found.anchored:
-        quats = {**quats, "forearm": turned_forearm(quats["forearm"], found.angle())}
-    return quats, found
+    if not found.anchored:
+        return quats, found, None
+    turn = found.angle()
+    return {**quats, "forearm": turned_forearm(quats["forearm"], turn)}, found, turn
 
 
 def hinge_for(hinge_correction: bool | None, six_d: bool, heading_found: bool) -> bool:
@@ -626,9 +635,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     timing = rate_timing_of(recording, rate_timing, feed)
     points = check_imu(recording)
     six_d = any(point.mag is None for point in points.values())
-    if relative_heading is None:
-        relative_heading = six_d
-    relative_heading = relative_heading and method == "armtrack"
+    relative_heading = relative_heading_for(relative_heading, six_d, method)
     arrays, reports = _sensor_table(points, fs, source, feed)
     n = recording.n_samples
     start = int(round(calibration.START_DURATION * fs))
@@ -652,9 +659,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                                     paper_reading, orientation_worker)
             turn = None
             if relative_heading:
-                quats, found = with_relative_heading(quats, fs, start if first else 1)
+                quats, found, turn = with_relative_heading(quats, fs, start if first else 1)
                 headings.append(found)
-                turn = found.angle() if found.anchored else None
             motion = beside.submit(_sensor_motion, mode, part, quats, fs, shoulder_start)
             _, u, f, h, calib = _track_segment(
                 method, part, fs, start if first else 1, calib, source, quats,
@@ -757,8 +763,9 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
                                start=start)[0]
     part = _rows_of(arrays, first)
     quats = orientations_of("armtrack", part, fs, timing, start)
-    if any(point.mag is None for point in points.values()):  # as track() turns it
-        quats, _ = with_relative_heading(quats, fs, start)
+    six_d = any(point.mag is None for point in points.values())
+    if relative_heading_for(None, six_d, "armtrack"):  # as track() turns it
+        quats, _, _ = with_relative_heading(quats, fs, start)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ArmtrackWarning)  # said below, in its own words
         calib = first_calibration("armtrack", quats, fs, start, source)

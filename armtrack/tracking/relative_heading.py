@@ -147,13 +147,6 @@ def turned_forearm(forearm_sensor: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return quat_multiply(calibration.heading_turn(angle), forearm_sensor)
 
 
-def _turned_axes(axis: np.ndarray, headings: np.ndarray) -> np.ndarray:
-    """(G, M, 3): the vectors ``axis`` (M, 3) turned about the vertical by each heading."""
-    c, s = np.cos(headings)[:, None], np.sin(headings)[:, None]
-    return np.stack([c * axis[:, 0] - s * axis[:, 1], s * axis[:, 0] + c * axis[:, 1],
-                     np.broadcast_to(axis[:, 2], c.shape[:1] + axis.shape[:1])], axis=-1)
-
-
 def constraint_costs(upper_arm_sensor: np.ndarray, forearm_axis: np.ndarray,
                      headings: np.ndarray) -> np.ndarray:
     """The elbow constraint's RMS (G,) for each heading of the forearm.
@@ -174,8 +167,9 @@ def constraint_costs(upper_arm_sensor: np.ndarray, forearm_axis: np.ndarray,
         with flexion past :data:`FLEXION_LIMIT` added (rad); inf where fewer than 5 samples
         flex enough to find the roll.
     """
-    in_upper = quat_rotate(quat_conjugate(upper_arm_sensor)[None],
-                           _turned_axes(forearm_axis, headings))
+    # (G, M, 3): the forearm axis turned by each heading, in the upper-arm sensor's frame
+    turned = quat_rotate(calibration.heading_turn(headings)[:, None], forearm_axis[None])
+    in_upper = quat_rotate(quat_conjugate(upper_arm_sensor)[None], turned)
     flexed = in_upper[..., 0] < np.cos(calibration.MIN_FLEXION_FOR_ROLL)
     lean = np.einsum("gm,gmk->gk", flexed.astype(float), in_upper[..., 1:])
     roll = np.arctan2(-lean[:, 1], lean[:, 0])

@@ -1605,7 +1605,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "sensors' headings differ from the start: `armtrack 6D` brings the "
                   "forearm's onto the upper arm's by the elbow's constraint, window by window "
                   "(`armtrack.tracking.relative_heading`, the section \"Without a "
-                  "magnetometer\" below); `hinge correction only` is the default before it."]
+                  "magnetometer\" above); `hinge correction only` is the default before it."]
     if calibration is not None:
         c = calibration
         lines += ["", "## Validation statistics: false positives on autocorrelated errors", "",
