@@ -189,8 +189,11 @@ def sidecar_paths(motion_tsv: str | Path) -> tuple[Path, Path]:
 
 
 def dataset_root(motion_tsv: str | Path) -> Path:
-    """The dataset folder of a recording: ``<root>/sub-<id>/motion/<file>``."""
-    return Path(motion_tsv).resolve().parents[2]
+    """The dataset folder of a recording: ``<root>/sub-<id>/motion/<file>`` (for a file
+    fewer than two folders deep, the topmost folder it has: a recording outside a dataset,
+    whose ``participants.tsv`` is then looked for there and not found)."""
+    parents = Path(motion_tsv).resolve().parents
+    return parents[min(2, len(parents) - 1)]
 
 
 def parse_entities(path: str | Path) -> dict[str, str]:

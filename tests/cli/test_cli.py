@@ -4,6 +4,7 @@ import json
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import numpy.testing as npt
@@ -163,6 +164,10 @@ def test_errors_are_one_line_with_exit_2(dataset, tmp_path, capsys):
     out = tmp_path / "x.tsv"
     code, err = _error_of(["track", str(tmp_path / "none_motion.tsv"), "--out", str(out)], capsys)
     assert code == 2 and "none_motion.tsv" in err and err.count("\n") == 0
+    # a file named at the filesystem's top, with no dataset folders above it
+    top = Path(tmp_path.anchor) / "armtrack-none_motion.tsv"
+    code, err = _error_of(["track", str(top), "--out", str(out)], capsys)
+    assert code == 2 and "armtrack-none_motion.tsv" in err and err.count("\n") == 0
     # an existing output is never overwritten
     out.write_text("precious")
     code, err = _error_of(["track", str(imu), "--out", str(out)], capsys)
