@@ -23,7 +23,6 @@ def _mapping(text: str | None, option: str) -> dict | None:
 def _cmd_validate(args) -> int:
     from armtrack.io.markers import read_markers
     from armtrack.io.track_table import read_track_table
-    from armtrack.reports.validation_files import write_validation
     from armtrack.validation.joint_centres import marker_labels
     from armtrack.validation.validate import validate
 
@@ -34,6 +33,16 @@ def _cmd_validate(args) -> int:
             raise ArmtrackError(None, f"--markers: unknown joint(s) {', '.join(sorted(unknown))}"
                                 " (use wrist, elbow, shoulder)")
     labels = _mapping(args.labels, "--labels")
+    window = _validation_window(args)
+    if window:
+        from armtrack.validation.long_validation import validate_in_windows
+
+        result = validate_in_windows(args.tracked, args.reference, direct=direct,
+                                     labels=labels, test=args.test,
+                                     shoulder_centre=args.shoulder_centre,
+                                     max_lag=args.max_lag, side=args.arm, window=window,
+                                     progress=not args.quiet)
+        return _report_validation(result, args)
     # only the markers the joint centres need are kept of the reference (a long recording
     # of a lab's whole marker set), and handed over, not held here: validate lets them go
     # once it has the joint centres
@@ -43,6 +52,32 @@ def _cmd_validate(args) -> int:
                       labels=labels, test=args.test,
                       shoulder_centre=args.shoulder_centre, max_lag=args.max_lag,
                       side=args.arm)
+    return _report_validation(result, args)
+
+
+def _validation_window(args) -> float | None:
+    """s of frames per window, or None to validate the whole recordings at once: by
+    default, windows for a BIDS-Motion reference longer than
+    ``long_validation.WHOLE_RECORDING_DURATION``."""
+    from armtrack.validation import long_validation
+
+    if args.window is not None:
+        if args.window < 0 or 0 < args.window < 10:
+            raise ArmtrackError(None, f"--window {args.window:g}: give 0 (whole) or at least "
+                                "10 s")
+        return args.window or None
+    reference = Path(args.reference)
+    if reference.name.lower().endswith("_motion.tsv") and reference.exists():
+        from armtrack.io.bids import motion_duration
+
+        if motion_duration(reference) > long_validation.WHOLE_RECORDING_DURATION:
+            return long_validation.WINDOW_DURATION
+    return None
+
+
+def _report_validation(result, args) -> int:
+    from armtrack.reports.validation_files import write_validation
+
     written = write_validation(result, args.out, figures=not args.no_figures)
     print(result.positions.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
     if len(result.angles):
@@ -117,6 +152,10 @@ def add_commands(sub) -> None:
     val.add_argument("--max-lag", type=float, default=3.0, help="clock search window, s")
     val.add_argument("--arm", choices=("right", "left"), help="the arm the markers are on "
                      "(default: what the track table's JSON sidecar says, else right)")
+    val.add_argument("--window", type=float, metavar="S",
+                     help="validate in windows of S s of frames, in bounded memory, with the "
+                     "same tables (default: the whole recordings up to 75 min of optical "
+                     "frames, windows of 300 s beyond; 0: whole)")
     val.add_argument("--no-figures", action="store_true")
     val.add_argument("--quiet", action="store_true", help="no progress bar while a long "
                      "optical recording is read")

@@ -51,29 +51,60 @@ def read_track_table(path: str | Path) -> TrackedArm:
     position columns, a time column that does not increase.
     """
     path = Path(path)
+    columns = _track_columns(path)
+    try:
+        # only what validation compares is parsed (an hour at 100 Hz has 17 columns)
+        table = pd.read_csv(path, sep="\t", usecols=columns)
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise ArmtrackError(path, f"cannot parse ({exc})") from None
+    arm = _tracked_arm(table, path)
+    steps = np.diff(arm.time)
+    if len(steps) < 2 or not np.all(steps > 0):
+        raise ArmtrackError(path, "time column is not strictly increasing")
+    return arm
+
+
+def iter_track_table(path: str | Path, rows: int):
+    """:func:`read_track_table` ``rows`` rows at a time (a long recording in bounded
+    memory): TrackedArm parts in order, the same errors (the time checked across the
+    parts too)."""
+    path = Path(path)
+    columns = _track_columns(path)
+    last, total = -np.inf, 0
+    try:
+        for table in pd.read_csv(path, sep="\t", usecols=columns, chunksize=rows):
+            arm = _tracked_arm(table, path)
+            if not np.all(np.diff(np.concatenate([[last], arm.time])) > 0):
+                raise ArmtrackError(path, "time column is not strictly increasing")
+            last, total = arm.time[-1], total + len(arm.time)
+            yield arm
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise ArmtrackError(path, f"cannot parse ({exc})") from None
+    if total < 3:
+        raise ArmtrackError(path, "time column is not strictly increasing")
+
+
+def _track_columns(path: Path) -> list[str]:
+    """The columns validation reads of a track table; ArmtrackError when it is missing or
+    lacks the time or a position column."""
     if not path.exists():
         raise ArmtrackError(path, "file not found")
     needed = ["time"] + [f"{j}_{a}" for j in JOINTS for a in "xyz"]
     try:
         header = list(pd.read_csv(path, sep="\t", nrows=0).columns)
-        missing = [c for c in needed if c not in header]
-        if missing:
-            raise ArmtrackError(path, "not an armtrack track table: lacks "
-                                f"{', '.join(missing)}")
-        # only what validation compares is parsed (an hour at 100 Hz has 17 columns)
-        table = pd.read_csv(path, sep="\t", usecols=needed + [
-            c for c in ("elbow_flexion", "forearm_rotation") if c in header])
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
         raise ArmtrackError(path, f"cannot parse ({exc})") from None
-    time = table["time"].to_numpy(dtype=float)
-    steps = np.diff(time)
-    if len(steps) < 2 or not np.all(steps > 0):
-        raise ArmtrackError(path, "time column is not strictly increasing")
+    missing = [c for c in needed if c not in header]
+    if missing:
+        raise ArmtrackError(path, f"not an armtrack track table: lacks {', '.join(missing)}")
+    return needed + [c for c in ("elbow_flexion", "forearm_rotation") if c in header]
 
+
+def _tracked_arm(table: pd.DataFrame, path: Path) -> TrackedArm:
     def angle(name):
         return np.deg2rad(table[name].to_numpy(dtype=float)) if name in table else None
 
-    return TrackedArm(time=time,
+    return TrackedArm(time=table["time"].to_numpy(dtype=float),
                       **{j: table[[f"{j}_{a}" for a in "xyz"]].to_numpy(dtype=float)
                          for j in JOINTS},
                       elbow_flexion=angle("elbow_flexion"),

@@ -41,6 +41,7 @@ import numpy as np
 
 from armtrack.core import signals
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.core.row_store import RowStore
 from armtrack.io import arm_side, bids
 from armtrack.tracking import (
     calibration,
@@ -57,7 +58,6 @@ from armtrack.tracking.relative_heading import (
     estimate_relative_heading,
     turned_forearm,
 )
-from armtrack.tracking.row_store import RowStore
 from armtrack.tracking.streamed_vqf import Workspace, stored_offline_vqf
 
 #: s of rows each window writes (small windows stay in cache: on 4 h at 100 Hz, 300 s

@@ -91,7 +91,7 @@ class OrientationWorker:
     def send_stored(self, store, columns: slice, stretches: list[slice], fs: float, out, *,
                     midpoint: bool, magnetometer: bool = True, directory=None) -> bool:
         """Hand over a sensor of a long recording kept in a shared
-        :class:`~armtrack.tracking.row_store.RowStore` (its ``columns``, filtered over each
+        :class:`~armtrack.core.row_store.RowStore` (its ``columns``, filtered over each
         gap-free stretch by :func:`~armtrack.tracking.streamed_vqf.stored_offline_vqf`, the
         quaternions written to the shared store ``out``); False if the worker cannot take
         it."""
@@ -217,7 +217,7 @@ def _respond(sink, work, *arguments) -> None:
 
 def _filter_stored(head: dict) -> None:
     """A ``stored`` request: one sensor of a shared row store, filtered stretch by stretch."""
-    from armtrack.tracking.row_store import RowStore
+    from armtrack.core.row_store import RowStore
     from armtrack.tracking.streamed_vqf import Workspace, stored_offline_vqf
 
     store = RowStore.attach(head["store"], head["width"])

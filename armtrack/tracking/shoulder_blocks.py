@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solveh_banded
 
+from armtrack.core.row_store import RowStore
 from armtrack.tracking import shoulder
-from armtrack.tracking.row_store import RowStore
 
 _PIN = 1e10  # as solve_path pins the static start
 

@@ -33,7 +33,7 @@ import numpy as np
 import vqf
 
 from armtrack.core.rotations import quat_cumulative_product, quat_multiply, quat_rotate
-from armtrack.tracking.row_store import RowStore
+from armtrack.core.row_store import RowStore
 
 
 def lfilter(*args, **kwargs):

@@ -200,11 +200,16 @@ def quantity_agreement(estimate: np.ndarray, reference: np.ndarray, cycles: list
     return out
 
 
+def analysis_units(n: int, cycles: list[slice], fs: float) -> list[slice]:
+    """The cycles, or :data:`WINDOW`-s windows of the ``n`` samples where there are none."""
+    return cycles if cycles else windows(n, fs)
+
+
 def _scalar_series(tracked: dict, reference: dict, cycles: list[slice], fs: float):
     """``(location, quantity, estimate (N,), reference (N,))`` for every joint axis and
     angle both dicts hold, and the cycles to use (:data:`WINDOW`-s windows without)."""
     n = len(next(iter(tracked.values())))
-    units = cycles if cycles else windows(n, fs)
+    units = analysis_units(n, cycles, fs)
     series = []
     for key in tracked:
         if key not in reference:
@@ -217,6 +222,13 @@ def _scalar_series(tracked: dict, reference: dict, cycles: list[slice], fs: floa
     return series, units
 
 
+def agreement_row(test: str, location: str, quantity: str, estimate: np.ndarray,
+                  reference: np.ndarray, units: list[slice]) -> dict:
+    """One row of ``agreement.tsv``: a joint axis (m) or an angle (deg), (N,) each."""
+    return {"test": test, "location": location, "quantity": quantity,
+            **quantity_agreement(estimate, reference, units)}
+
+
 def agreement_table(test: str, tracked: dict, reference: dict, cycles: list[slice],
                     fs: float) -> pd.DataFrame:
     """``agreement.tsv``: one row per joint axis (positions, m) and per angle (deg).
@@ -225,8 +237,8 @@ def agreement_table(test: str, tracked: dict, reference: dict, cycles: list[slic
     the statistics use :data:`WINDOW`-s windows.
     """
     series, units = _scalar_series(tracked, reference, cycles, fs)
-    rows = [{"test": test, "location": location, "quantity": quantity,
-             **quantity_agreement(e, r, units)} for location, quantity, e, r in series]
+    rows = [agreement_row(test, location, quantity, e, r, units)
+            for location, quantity, e, r in series]
     return pd.DataFrame(rows, columns=AGREEMENT_COLUMNS)
 
 
@@ -250,14 +262,24 @@ def study_bias(values: pd.DataFrame) -> dict:
 def cycle_differences(test: str, tracked: dict, reference: dict, cycles: list[slice],
                       fs: float) -> pd.DataFrame:
     """The mean difference of every cycle (or window) per joint axis and angle: columns
-    test, location, quantity, cycle, difference (m or deg); what a study-level analysis
-    pools over subjects."""
+    :data:`CYCLE_DIFFERENCE_COLUMNS` (m or deg); what a study-level analysis pools over
+    subjects."""
     series, units = _scalar_series(tracked, reference, cycles, fs)
-    rows = [{"test": test, "location": location, "quantity": quantity, "cycle": k + 1,
+    rows = [row for location, quantity, e, r in series
+            for row in cycle_difference_rows(test, location, quantity, e, r, units)]
+    return pd.DataFrame(rows, columns=CYCLE_DIFFERENCE_COLUMNS)
+
+
+#: columns of ``cycle_differences.tsv``
+CYCLE_DIFFERENCE_COLUMNS = ["test", "location", "quantity", "cycle", "difference"]
+
+
+def cycle_difference_rows(test: str, location: str, quantity: str, estimate: np.ndarray,
+                          reference: np.ndarray, units: list[slice]) -> list[dict]:
+    """The rows of ``cycle_differences.tsv`` of one joint axis or angle, (N,) each."""
+    return [{"test": test, "location": location, "quantity": quantity, "cycle": k + 1,
              "difference": float(group.mean())}
-            for location, quantity, e, r in series
-            for k, group in enumerate(_groups(e - r, units))]
-    return pd.DataFrame(rows, columns=["test", "location", "quantity", "cycle", "difference"])
+            for k, group in enumerate(_groups(estimate - reference, units))]
 
 
 #: columns of the study-level agreement table

@@ -70,10 +70,15 @@ def _unit(v):
         return v / norm
 
 
-def _fill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Hold the last valid row forwards (the first valid one backwards)."""
+def _fill(values: np.ndarray, valid: np.ndarray, carry: np.ndarray | None = None
+          ) -> np.ndarray:
+    """Hold the last valid row forwards; before the first valid one, ``carry`` (the last
+    valid row of the frames before these), else the first valid row backwards."""
     index = np.where(valid, np.arange(len(valid)), -1)
     np.maximum.accumulate(index, out=index)
+    if carry is not None:
+        values = np.vstack([values, carry[None]])  # index -1: the carried row
+        return values[index]
     first = int(np.argmax(valid)) if valid.any() else 0
     index[index < 0] = first
     return values[index]
@@ -89,6 +94,84 @@ def _blocks(n: int):
     return (slice(i, min(i + BLOCK_FRAMES, n)) for i in range(0, n, BLOCK_FRAMES))
 
 
+class MarkerBlock(dict):
+    """Marker label to positions (M, 3, m, optical frame) of consecutive frames, with the
+    file they came from (for the error when a landmark's marker is missing)."""
+
+    def __init__(self, positions: dict, source=None):
+        super().__init__(positions)
+        self.source = source or "markers"
+
+    def need(self, label: str) -> np.ndarray:
+        """Positions of ``label``; ArmtrackError naming the file when it is absent."""
+        if label not in self:
+            raise ArmtrackError(self.source, f"no marker {label!r} "
+                                f"(has: {', '.join(self) or 'none'})")
+        return self[label]
+
+
+class _NanMean:
+    """The NaN-ignoring mean of (M, 3) rows, accumulated over blocks of them (what
+    ``np.nanmean(rows, axis=0)`` gives of their concatenation, to rounding)."""
+
+    def __init__(self):
+        self.total, self.count = np.zeros(3), np.zeros(3)
+
+    def add(self, rows: np.ndarray) -> None:
+        seen = np.isfinite(rows)
+        self.total += np.where(seen, rows, 0.0).sum(axis=0)
+        self.count += seen.sum(axis=0)
+
+    def mean(self) -> np.ndarray:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return self.total / self.count
+
+
+class SphereSums:
+    """The normal equations of :func:`sphere_fit`, accumulated over blocks of the marker
+    paths (a recording too long to hold): ``|p|^2 = 2 c.p + (r_k^2 - |c|^2)`` per marker
+    ``k``, shared centre ``c``."""
+
+    def __init__(self, markers: int):
+        self.markers = markers
+        self.normal = np.zeros((3 + markers, 3 + markers))
+        self.right = np.zeros(3 + markers)
+        self.rows = 0
+        self.origin = None  # the first position: sums about it stay well conditioned
+
+    def add(self, paths: list[np.ndarray]) -> None:
+        """Blocks (M_k, 3) of each marker's path, in the order of the markers."""
+        for k, path in enumerate(paths):
+            p = path[np.all(np.isfinite(path), axis=1)]
+            if self.origin is None and len(p):
+                self.origin = p[0].copy()
+            if len(p):
+                p = p - self.origin
+            design = np.zeros((len(p), 3 + self.markers))
+            design[:, :3] = 2 * p
+            design[:, 3 + k] = 1.0
+            self.normal += design.T @ design
+            self.right += design.T @ np.sum(p**2, axis=1)
+            self.rows += len(p)
+
+    def solve(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centre (3,) and radii (markers,)."""
+        if self.rows < 4 + self.markers:
+            raise ValueError("too few marker positions for a sphere fit")
+        solution = np.linalg.solve(self.normal, self.right)
+        centre = solution[:3]
+        return centre + self.origin, np.sqrt(solution[3:] + centre @ centre)
+
+
+def sphere_fit(points: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Common centre (3,) and radii of marker paths (each (N_k, 3), m) on spheres about one
+    point: linear least squares, ``|p|^2 = 2 c.p + (r^2 - |c|^2)`` per marker, shared
+    ``c`` (:class:`SphereSums`)."""
+    sums = SphereSums(len(points))
+    sums.add(points)
+    return sums.solve()
+
+
 def trunk_frame(table: MarkerTable, labels: dict | None = None,
                 start: int | None = None) -> np.ndarray:
     """Trunk axes in the optical frame, (3, 3) columns lateral (the arm's side), lateral x
@@ -100,28 +183,62 @@ def trunk_frame(table: MarkerTable, labels: dict | None = None,
     as still.
     """
     labels = {**DEFAULT_LABELS, **(labels or {})}
-    up = np.nanmean(table.marker(labels["chair_top"]) - table.marker(labels["chair_bottom"]),
-                    axis=0)
-    up /= np.linalg.norm(up)
-    lateral = np.full(3, np.nan)
-    if start and labels["upper_arm_wand"] in table.positions:
-        arm_mid = 0.5 * (table.marker(labels["acromion"])[:start]
-                         + table.marker(labels["epicondyle"])[:start])
-        wand = table.marker(labels["upper_arm_wand"])[:start] - arm_mid
-        wand = wand[np.all(np.isfinite(wand), axis=1)]
-        if len(wand):
-            lateral = wand.mean(axis=0)
-    if not np.all(np.isfinite(lateral)):
-        lateral = np.nanmean(table.marker(labels["acromion"]) - table.marker(labels["C7"]),
-                             axis=0)
-    lateral -= (lateral @ up) * up
-    lateral /= np.linalg.norm(lateral)
-    return np.column_stack([lateral, np.cross(up, lateral), up])
+    sums = _TrunkSums(labels, start, labels["upper_arm_wand"] in table.positions)
+    sums.add(_table_block(table, labels))
+    return sums.frame()
 
 
-def flexion_axis(shoulder, elbow, wrist, fallback: np.ndarray | None = None) -> np.ndarray:
+class _TrunkSums:
+    """What :func:`trunk_frame` takes of the markers, accumulated block by block; the start
+    pose from the first block (which must hold it)."""
+
+    def __init__(self, labels: dict, start: int | None, wand: bool):
+        self.labels, self.start, self.wand = labels, start, wand
+        self.up, self.c7 = _NanMean(), _NanMean()
+        self.lateral = None
+        self.missing, self.source = None, None
+
+    def add(self, block: MarkerBlock) -> None:
+        labels = self.labels
+        self.source = block.source
+        self.up.add(block.need(labels["chair_top"]) - block.need(labels["chair_bottom"]))
+        if labels["C7"] in block and labels["acromion"] in block:
+            self.c7.add(block[labels["acromion"]] - block[labels["C7"]])
+        else:
+            self.missing = labels["C7"] if labels["C7"] not in block else labels["acromion"]
+        if self.lateral is None and self.start and self.wand:
+            start = self.start
+            arm_mid = 0.5 * (block.need(labels["acromion"])[:start]
+                             + block.need(labels["epicondyle"])[:start])
+            wand = block[labels["upper_arm_wand"]][:start] - arm_mid
+            wand = wand[np.all(np.isfinite(wand), axis=1)]
+            self.lateral = wand.mean(axis=0) if len(wand) else np.full(3, np.nan)
+
+    def frame(self) -> np.ndarray:
+        up = self.up.mean()
+        up /= np.linalg.norm(up)
+        lateral = np.full(3, np.nan) if self.lateral is None else self.lateral.copy()
+        if not np.all(np.isfinite(lateral)):
+            if self.missing:  # C7 towards the acromion was needed
+                MarkerBlock({}, self.source).need(self.missing)
+            lateral = self.c7.mean()
+        lateral -= (lateral @ up) * up
+        lateral /= np.linalg.norm(lateral)
+        return np.column_stack([lateral, np.cross(up, lateral), up])
+
+
+def flexion_axis(shoulder, elbow, wrist, fallback: np.ndarray | None = None, *,
+                 carry: np.ndarray | None = None) -> np.ndarray:
     """The elbow's flexion (lateral) axis (N, 3): ``upper arm x forearm``, held where the
-    elbow is too straight to define it (``fallback`` where never defined)."""
+    elbow is too straight to define it (``fallback`` where never defined).
+
+    ``carry``: the last defined axis (3,) of the frames before these (a recording computed
+    in windows), held until these define one."""
+    return _flexion_axis(shoulder, elbow, wrist, fallback, carry)[0]
+
+
+def _flexion_axis(shoulder, elbow, wrist, fallback, carry):
+    """:func:`flexion_axis` and the last axis it defined (None where none was)."""
     axis = np.empty(np.shape(elbow))
     valid = np.empty(len(axis), dtype=bool)
     for rows in _blocks(len(axis)):
@@ -130,42 +247,143 @@ def flexion_axis(shoulder, elbow, wrist, fallback: np.ndarray | None = None) -> 
         valid[rows] &= np.all(np.isfinite(cross), axis=1)
         axis[rows] = _unit(cross)
     if not valid.any():
+        if carry is not None:
+            return np.tile(carry, (len(axis), 1)), carry
         if fallback is None:
             raise ValueError("elbow never flexes enough to define its axis")
-        return np.tile(fallback, (len(axis), 1))
-    return _fill(axis, valid)
-
-
-def sphere_fit(points: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Common centre (3,) and radii of marker paths on spheres about one point.
-
-    Linear least squares: ``|p|^2 = 2 c.p + (r^2 - |c|^2)`` per marker, shared ``c``.
-    """
-    rows, rhs = [], []
-    for k, path in enumerate(points):
-        p = path[np.all(np.isfinite(path), axis=1)]
-        block = np.zeros((len(p), 3 + len(points)))
-        block[:, :3] = 2 * p
-        block[:, 3 + k] = 1.0
-        rows.append(block)
-        rhs.append(np.sum(p**2, axis=1))
-    a, b = np.vstack(rows), np.concatenate(rhs)
-    if len(b) < 4 + len(points):
-        raise ValueError("too few marker positions for a sphere fit")
-    solution = np.linalg.lstsq(a, b, rcond=None)[0]
-    centre = solution[:3]
-    radii = np.sqrt(solution[3:] + centre @ centre)
-    return centre, radii
+        return np.tile(fallback, (len(axis), 1)), None
+    last = axis[len(valid) - 1 - int(np.argmax(valid[::-1]))].copy()
+    return _fill(axis, valid, carry), last
 
 
 def functional_centre(table: MarkerTable, labels: dict | None = None) -> np.ndarray:
     """Shoulder centre (3,) from the humerus markers of a trial with the shoulder still."""
     labels = {**DEFAULT_LABELS, **(labels or {})}
-    paths = [table.marker(labels["epicondyle"])]
-    if labels["upper_arm_wand"] in table.positions:
-        paths.append(table.marker(labels["upper_arm_wand"]))
-    centre, _ = sphere_fit(paths)
-    return centre
+    humerus = _humerus_labels(labels, table.positions)
+    sums = SphereSums(len(humerus))
+    sums.add([table.marker(label) for label in humerus])
+    return sums.solve()[0]
+
+
+def _humerus_labels(labels: dict, present) -> list[str]:
+    """The humerus markers a functional centre is fitted to."""
+    return [labels["epicondyle"]] + ([labels["upper_arm_wand"]]
+                                     if labels["upper_arm_wand"] in present else [])
+
+
+@dataclass
+class CentreModel:
+    """What the joint-centre model takes from the whole recording, before any frame's
+    centres can be computed.
+
+    Attributes
+    ----------
+    labels : dict
+        Landmark name to marker label (:data:`DEFAULT_LABELS` and the renames).
+    side : {"right", "left"}
+    shoulder : {"acromion", "functional"}
+    trunk : ndarray (3, 3)
+        :func:`trunk_frame`, columns in the optical frame.
+    fallback : ndarray (3,)
+        The flexion axis (optical frame) where the elbow never flexes enough to define one:
+        the upper-arm wand's mean direction perpendicular to the upper arm, else the trunk's
+        lateral axis (signed for the arm's side).
+    centre : ndarray (3,) or None
+        The functional shoulder centre, m (``shoulder="functional"``).
+    """
+
+    labels: dict
+    side: str
+    shoulder: str
+    trunk: np.ndarray
+    fallback: np.ndarray
+    centre: np.ndarray | None = None
+
+    def method(self) -> dict:
+        """How the centres were made (``sync.json``'s ``joint_centres``)."""
+        return {"shoulder": self.shoulder, "epicondyle_offset_m": EPICONDYLE_OFFSET,
+                "acromion_offset_m": ACROMION_OFFSET.tolist(), "arm": self.side}
+
+
+def fit_centre_model(blocks, labels: dict | None = None, *, shoulder: str = "acromion",
+                     start: int | None = None, side: str = "right") -> CentreModel:
+    """The :class:`CentreModel` of a recording given as blocks of frames.
+
+    Parameters
+    ----------
+    blocks : callable
+        Called with no argument, gives an iterable of :class:`MarkerBlock`, consecutive
+        blocks of frames; called twice (the wand's direction
+        needs the trunk's frame).  The first block holds the ``start`` frames.
+    labels, shoulder, start, side
+        As :func:`joint_centres`.
+    """
+    labels = {**DEFAULT_LABELS, **(labels or {})}
+    lateral = _lateral_sign(side)
+    if shoulder not in ("acromion", "functional"):
+        raise ArmtrackError(None, f"unknown shoulder centre method {shoulder!r}")
+    trunk_sums = sphere = None
+    for block in blocks():
+        if trunk_sums is None:
+            wand = labels["upper_arm_wand"] in block
+            trunk_sums = _TrunkSums(labels, start, wand)
+            humerus = _humerus_labels(labels, block)
+            sphere = SphereSums(len(humerus)) if shoulder == "functional" else None
+        trunk_sums.add(block)
+        if sphere is not None:
+            sphere.add([block.need(label) for label in humerus])
+    trunk = trunk_sums.frame()
+    model = CentreModel(labels, side, shoulder, trunk, lateral * trunk[:, 0],
+                        sphere.solve()[0] if sphere is not None else None)
+    if trunk_sums.wand:  # a wand on the lateral upper arm
+        direction = _NanMean()
+        for block in blocks():  # the nanmean of the wand's direction
+            shoulder_path = _shoulder_path(block, model)
+            epicondyle = block.need(labels["epicondyle"])
+            for rows in _blocks(len(epicondyle)):
+                mid = 0.5 * (shoulder_path[rows] + epicondyle[rows])
+                direction.add(_perpendicular(block[labels["upper_arm_wand"]][rows] - mid,
+                                             _unit(epicondyle[rows] - shoulder_path[rows])))
+        fallback = direction.mean()
+        model.fallback = lateral * fallback / np.linalg.norm(fallback)
+    return model
+
+
+def _shoulder_path(block: MarkerBlock, model: CentreModel) -> np.ndarray:
+    """The shoulder centre (M, 3) of a block of frames."""
+    if model.centre is not None:
+        return np.tile(model.centre, (len(block.need(model.labels["epicondyle"])), 1))
+    return block.need(model.labels["acromion"]) + model.trunk @ ACROMION_OFFSET
+
+
+#: refinements of the elbow centre (the flexion axis through the epicondyle marker is
+#: biased by the offset itself)
+ELBOW_REFINEMENTS = 4
+
+
+def centres_of(block: MarkerBlock, model: CentreModel, carry: list | None = None
+               ) -> tuple[JointCentres, list]:
+    """Wrist, elbow and shoulder centres (M, 3, m, optical frame) of a block of frames.
+
+    ``carry``: what the frames before this block handed on (the last defined flexion axis
+    of each refinement of the elbow centre), None for a recording's first block; returned
+    for the next block, with None where this block and those before it never defined an
+    axis (the elbow never flexed: the model's fallback was used).
+    """
+    labels = model.labels
+    carry = list(carry) if carry is not None else [None] * ELBOW_REFINEMENTS
+    wrist = block.need(labels["wrist"])
+    epicondyle = block.need(labels["epicondyle"])
+    shoulder_path = _shoulder_path(block, model)
+    elbow = epicondyle
+    offset = _lateral_sign(model.side) * EPICONDYLE_OFFSET
+    for k in range(ELBOW_REFINEMENTS):
+        axis, last = _flexion_axis(shoulder_path, elbow, wrist, model.fallback, carry[k])
+        carry[k] = last
+        axis *= offset
+        np.subtract(epicondyle, axis, out=axis)
+        elbow = axis
+    return JointCentres(wrist, elbow, shoulder_path, method=model.method()), carry
 
 
 def joint_centres(table: MarkerTable, labels: dict | None = None, *,
@@ -188,49 +406,29 @@ def joint_centres(table: MarkerTable, labels: dict | None = None, *,
     side : {"right", "left"}
         The arm the markers are on (the side the epicondyle marker is lateral to).
     """
-    labels = {**DEFAULT_LABELS, **(labels or {})}
     source = table.source or "markers"
-    lateral = _lateral_sign(side)
     if direct:
-        missing = {"wrist", "elbow", "shoulder"} - set(direct)
-        if missing:
-            raise ArmtrackError(source, f"--markers lacks {', '.join(sorted(missing))}")
+        check_direct(direct, source)
         return JointCentres(*(table.marker(direct[j]) for j in ("wrist", "elbow", "shoulder")),
                             method={"direct": dict(direct)})
-    trunk = trunk_frame(table, labels, start)
-    wrist = table.marker(labels["wrist"])
-    epicondyle = table.marker(labels["epicondyle"])
-    if shoulder == "functional":
-        centre = functional_centre(table, labels)
-        shoulder_path = np.tile(centre, (table.n_frames, 1))
-    elif shoulder == "acromion":
-        shoulder_path = table.marker(labels["acromion"]) + trunk @ ACROMION_OFFSET
-    else:
-        raise ArmtrackError(None, f"unknown shoulder centre method {shoulder!r}")
-    fallback = trunk[:, 0]
-    if labels["upper_arm_wand"] in table.positions:  # a wand on the lateral upper arm
-        upper_arm_wand = table.marker(labels["upper_arm_wand"])
-        total, count = np.zeros(3), np.zeros(3)
-        for rows in _blocks(table.n_frames):  # the nanmean of the wand's direction
-            mid = 0.5 * (shoulder_path[rows] + epicondyle[rows])
-            wand = _perpendicular(upper_arm_wand[rows] - mid,
-                                  _unit(epicondyle[rows] - shoulder_path[rows]))
-            seen = np.isfinite(wand)
-            total += np.where(seen, wand, 0.0).sum(axis=0)
-            count += seen.sum(axis=0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            fallback = total / count
-        fallback /= np.linalg.norm(fallback)
-    # the axis through the epicondyle is biased by the offset itself: refine the centre
-    elbow = epicondyle
-    for _ in range(4):
-        axis = flexion_axis(shoulder_path, elbow, wrist, fallback=lateral * fallback)
-        axis *= lateral * EPICONDYLE_OFFSET
-        np.subtract(epicondyle, axis, out=axis)
-        elbow = axis
-    return JointCentres(wrist, elbow, shoulder_path,
-                        method={"shoulder": shoulder, "epicondyle_offset_m": EPICONDYLE_OFFSET,
-                                "acromion_offset_m": ACROMION_OFFSET.tolist(), "arm": side})
+    labels = {**DEFAULT_LABELS, **(labels or {})}
+    block = _table_block(table, labels)
+    model = fit_centre_model(lambda: [block], labels, shoulder=shoulder, start=start,
+                             side=side)
+    return centres_of(block, model)[0]
+
+
+def check_direct(direct: dict, source) -> None:
+    """A ``--markers`` map must name all three joints."""
+    missing = {"wrist", "elbow", "shoulder"} - set(direct)
+    if missing:
+        raise ArmtrackError(source, f"--markers lacks {', '.join(sorted(missing))}")
+
+
+def _table_block(table: MarkerTable, labels: dict) -> MarkerBlock:
+    """The model's markers of a whole table as one block."""
+    return MarkerBlock({labels[k]: table.positions[labels[k]] for k in MODEL_LANDMARKS
+                        if labels[k] in table.positions}, table.source)
 
 
 def _lateral_sign(side: str) -> float:
@@ -255,10 +453,17 @@ def marker_angles(table: MarkerTable, centres: JointCentres, labels: dict | None
     arm's sign (a pronation reads the same on both sides, as the tracker gives it).
     """
     labels = {**DEFAULT_LABELS, **(labels or {})}
+    raw = raw_marker_angles(_table_block(table, labels), centres, labels)
+    return finish_marker_angles(raw, rotation_offset(raw, start), side)
+
+
+def raw_marker_angles(block: MarkerBlock, centres: JointCentres, labels: dict
+                      ) -> dict[str, np.ndarray]:
+    """Elbow flexion and the wands' uncorrected angle (``wand_angle``, rad, right-arm
+    sense, not yet referred to the start pose), (M,) each, of a block of frames."""
     n = len(centres.wrist)
     flexion = np.empty(n)
-    wands = labels["forearm_wand"] in table.positions and \
-        labels["upper_arm_wand"] in table.positions
+    wands = labels["forearm_wand"] in block and labels["upper_arm_wand"] in block
     angle = np.empty(n) if wands else None
     for rows in _blocks(n):
         shoulder, elbow, wrist = (centres.shoulder[rows], centres.elbow[rows],
@@ -267,17 +472,30 @@ def marker_angles(table: MarkerTable, centres: JointCentres, labels: dict | None
         fore = _unit(wrist - elbow)
         flexion[rows] = np.arccos(np.clip(np.sum(upper * fore, axis=1), -1, 1))
         if wands:
-            w_fore = _perpendicular(table.marker(labels["forearm_wand"])[rows]
+            w_fore = _perpendicular(block[labels["forearm_wand"]][rows]
                                     - 0.5 * (elbow + wrist), fore)
-            w_upper = _perpendicular(table.marker(labels["upper_arm_wand"])[rows]
+            w_upper = _perpendicular(block[labels["upper_arm_wand"]][rows]
                                      - 0.5 * (shoulder + elbow), fore)
             angle[rows] = np.arctan2(np.sum(np.cross(w_upper, w_fore) * fore, axis=1),
                                      np.sum(w_upper * w_fore, axis=1))
-    out = {"elbow_flexion": flexion}
-    if wands:
-        if start:
-            ok = np.isfinite(angle[:start])
-            if ok.any():
-                angle = angle - circular_mean(angle[:start])
+    return {"elbow_flexion": flexion} | ({"wand_angle": angle} if wands else {})
+
+
+def rotation_offset(raw: dict, start: int | None) -> float:
+    """The wands' mean angle (rad) over the first ``start`` frames of a recording's first
+    block (:func:`raw_marker_angles`): the neutral start pose; 0 without it."""
+    angle = raw.get("wand_angle")
+    if angle is None or not start or not np.isfinite(angle[:start]).any():
+        return 0.0
+    return circular_mean(angle[:start])
+
+
+def finish_marker_angles(raw: dict, offset: float, side: str) -> dict[str, np.ndarray]:
+    """:func:`raw_marker_angles` as :func:`marker_angles` gives them: the forearm
+    rotation referred to the start pose (``offset``, :func:`rotation_offset`) and signed
+    for the arm's side."""
+    out = {"elbow_flexion": raw["elbow_flexion"]}
+    if "wand_angle" in raw:
+        angle = raw["wand_angle"] - offset
         out["forearm_rotation"] = _lateral_sign(side) * ((angle + np.pi) % (2 * np.pi) - np.pi)
     return out

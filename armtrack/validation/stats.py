@@ -81,11 +81,17 @@ def segment_cycles(signal: np.ndarray, fs: float, *, min_period: float = 0.8,
 
 def principal_signal(path: np.ndarray, component: int = 0) -> np.ndarray:
     """Projection of a (N, 3) path on its principal direction number ``component`` (N,)
-    (0: the direction of largest variance)."""
+    (0: the direction of largest variance), the direction signed by :func:`signed_direction`."""
     ok = np.all(np.isfinite(path), axis=1)
     centred = path - np.nanmean(path, axis=0)
     _, _, vt = np.linalg.svd(centred[ok], full_matrices=False)
-    return centred @ vt[component]
+    return centred @ signed_direction(vt[component])
+
+
+def signed_direction(direction: np.ndarray) -> np.ndarray:
+    """A principal direction (3,) with its largest component positive: an SVD or an
+    eigen-decomposition may give either sign, and the cycles are cut at the signal's troughs."""
+    return direction if direction[np.argmax(np.abs(direction))] >= 0 else -direction
 
 
 def active_span(path: np.ndarray, start: int) -> slice | None:

@@ -125,28 +125,14 @@ def lag_correlations(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> np.ndarr
     ``b`` is NaN left out, both sides' means over the kept pairs removed; ``-inf`` where
     the overlap is under half of ``a`` or the kept pairs under 70 % of it (long occlusions,
     no overlap).  ``a`` is finite.  Every lag's sums (pairs, sums and squares of each side,
-    products) are cross-correlations, computed at once by FFT
-    (``scipy.signal.fftconvolve``): the same scores as a loop over the lags to rounding,
-    in a fraction of a second on an hour at 200 Hz.
+    products) are cross-correlations, computed by FFT (``scipy.signal.fftconvolve``)
+    :data:`LAG_BLOCK` samples of ``a`` at a time (the temporaries stay small however long
+    the recording): the same scores as a loop over the lags to rounding, in a fraction of
+    a second on an hour at 200 Hz.
     """
-    from scipy.signal import fftconvolve
-
-    kept = np.isfinite(b)
-    b = np.where(kept, b, 0.0)
-    kept = kept.astype(float)
-    ones = np.ones(len(a))
-
     lags = np.asarray(lags)
-    # lags beyond the ends overlap nowhere (-inf below): their index only clipped
-    index = np.clip(lags + len(a) - 1, 0, len(a) + len(b) - 2)
-
-    def paired(x, y):  # sum over i of x[i] y[i + L], for every lag L
-        return fftconvolve(y, x[::-1], mode="full")[index]
-
-    pairs = paired(ones, kept)
-    sum_a, sum_aa = paired(a, kept), paired(a * a, kept)
-    sum_b, sum_bb = paired(ones, b), paired(ones, b * b)
-    sum_ab = paired(a, b)
+    pairs, sum_a, sum_aa, sum_b, sum_bb, sum_ab = _lag_sums(np.asarray(a, dtype=float),
+                                                            np.asarray(b, dtype=float), lags)
     overlap = np.minimum(len(a), len(b) - lags) - np.maximum(0, -lags)
     count = np.round(pairs)
     scores = np.full(len(lags), -np.inf)
@@ -159,6 +145,39 @@ def lag_correlations(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> np.ndarr
     usable &= spread > 0
     scores[usable] = score[usable]
     return scores
+
+
+#: samples of the first signal whose products with the second are summed by one FFT
+LAG_BLOCK = 1 << 18
+
+
+def _lag_sums(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> tuple:
+    """For each lag L (K,): the pairs of ``a[i]`` with a finite ``b[i + L]``, and the sums
+    over them of a, a^2, b, b^2 and ab; :data:`LAG_BLOCK` samples of ``a`` at a time (each
+    block's products with the part of ``b`` it meets: one FFT per sum)."""
+    from scipy.signal import fftconvolve
+
+    low, high = int(lags.min()), int(lags.max())
+    totals = np.zeros((6, len(lags)))
+    for first in range(0, len(a), LAG_BLOCK):
+        block = a[first:first + LAG_BLOCK]
+        # the part of b these samples meet at any lag
+        begin, end = max(0, first + low), min(len(b), first + len(block) + high)
+        if end <= begin:
+            continue
+        part = b[begin:end]
+        kept = np.isfinite(part)
+        part = np.where(kept, part, 0.0)
+        kept = kept.astype(float)
+        ones = np.ones(len(block))
+        index = lags + first - begin + len(block) - 1
+        inside = (index >= 0) & (index < len(part) + len(block) - 1)
+        for k, (x, y) in enumerate(((ones, kept), (block, kept), (block * block, kept),
+                                    (ones, part), (ones, part * part), (block, part))):
+            # sum over i of x[i] y[i + L]
+            full = fftconvolve(y, x[::-1], mode="full")
+            totals[k, inside] += full[index[inside]]
+    return tuple(totals)
 
 
 def on_imu_clock(positions: np.ndarray, optical_fs: float, lag: float, imu_fs: float,
@@ -206,3 +225,128 @@ def align(estimate: dict[str, np.ndarray], reference: dict[str, np.ndarray],
     rotation, translation = rigid_transform(ref, est)
     moved = {n: reference[n] @ rotation.T + translation for n in reference}
     return rotation, translation, moved
+
+
+def _nearest_valid(valid: np.ndarray, index: int, step: int) -> int | None:
+    """The first index from ``index`` on (``step`` 1) or back (-1) where ``valid`` holds,
+    looked for a growing stretch at a time (a gap is short next to a recording)."""
+    size = 1024
+    while True:
+        if step > 0:
+            if index >= len(valid):
+                return None
+            part = valid[index:index + size]
+            if part.any():
+                return index + int(np.argmax(part))
+            index += size
+        else:
+            if index < 0:
+                return None
+            part = valid[max(0, index - size + 1):index + 1]
+            if part.any():
+                return index - int(np.argmax(part[::-1]))
+            index -= size
+        size *= 2
+
+
+def on_imu_clock_in_windows(read, valid: np.ndarray, optical_fs: float, lag: float,
+                            imu_fs: float, n_imu: int, rows: int):
+    """:func:`on_imu_clock` of a recording too long to hold, ``rows`` IMU samples at a time.
+
+    Parameters
+    ----------
+    read : callable
+        ``read(slice)`` gives those optical frames' values (M, D).
+    valid : ndarray (n_frames,) bool
+        Frames whose D values are all finite.
+    optical_fs, lag, imu_fs, n_imu
+        As :func:`on_imu_clock`.
+    rows : int
+        IMU samples per window.
+
+    Yields
+    ------
+    slice, ndarray (m, D)
+        IMU rows and their values: the rows :func:`on_imu_clock` gives of the whole, to
+        rounding.  Each window reads the frames its filter reaches; a gap is filled from the
+        valid frames on either side of it, wherever they are, and the ends are extended
+        along the line through the first and last (filled) frames, as
+        :func:`resample_with_gaps` does on the whole.
+    """
+    from scipy import signal
+
+    shift = int(round(lag * optical_fs))
+    first_frame = max(shift, 0)
+    offset = 0 if shift >= 0 else int(round(-shift * imu_fs / optical_fs))
+    frames = len(valid) - first_frame  # the part resampled
+    part_valid = valid[first_frame:]
+    ratio = Fraction(imu_fs / optical_fs).limit_denominator(1000)
+    up, down = ratio.numerator, ratio.denominator
+    count = max(0, min(n_imu - offset, -(-frames * up // down))) if frames > 0 else 0
+    if count == 0 or not part_valid.any():  # nothing overlaps: NaN throughout
+        width = read(slice(0, 1)).shape[1]
+        for rows_out in _row_blocks(n_imu, rows):
+            yield rows_out, np.full((rows_out.stop - rows_out.start, width), np.nan)
+        return
+    first_valid = int(np.argmax(part_valid))
+    last_valid = frames - 1 - int(np.argmax(part_valid[::-1]))
+    first_value = read(slice(first_frame + first_valid, first_frame + first_valid + 1))[0]
+    last_value = read(slice(first_frame + last_valid, first_frame + last_valid + 1))[0]
+    slope = (last_value - first_value) / max(frames - 1, 1)
+    reach = 10 * max(up, down) // up + 2 * down + 2  # input frames the filter reaches
+    extension = (reach // down + 1) * down
+    for rows_out in _row_blocks(n_imu, rows):
+        lo, hi = max(rows_out.start, offset), min(rows_out.stop, offset + count)
+        block = np.full((rows_out.stop - rows_out.start, len(first_value)), np.nan)
+        if hi > lo:
+            k0, k1 = lo - offset, hi - offset  # outputs of the resampled part
+            start = max(0, (k0 * down) // up - reach) // down * down
+            stop = min(frames, -(-(k1 * down) // up) + reach)
+            x = np.array(read(slice(first_frame + start, first_frame + stop)), dtype=float)
+            _fill_gaps(x, part_valid, start, read, first_frame)
+            before = first_value + slope * np.arange(-extension, 0)[:, None] \
+                if start == 0 else x[:0]
+            after = last_value + slope * np.arange(1, extension + 1)[:, None] \
+                if stop == frames else x[:0]
+            y = signal.resample_poly(np.vstack([before, x, after]), up, down, axis=0,
+                                     padtype="line")
+            base = (start - len(before)) * up // down
+            values = y[k0 - base:k1 - base]
+            bad = np.flatnonzero(~part_valid[start:stop]) + start
+            if len(bad):  # tainted where a missing frame is within one output period
+                times_in = bad / optical_fs
+                times_out = np.arange(k0, k1) / imu_fs
+                nearest = np.searchsorted(times_in, times_out)
+                near = np.minimum(
+                    np.abs(times_out - times_in[np.clip(nearest - 1, 0, len(bad) - 1)]),
+                    np.abs(times_in[np.clip(nearest, 0, len(bad) - 1)] - times_out))
+                values[near <= 1.0 / imu_fs] = np.nan
+            block[lo - rows_out.start:hi - rows_out.start] = values
+        yield rows_out, block
+
+
+def _row_blocks(n: int, rows: int):
+    return (slice(k, min(k + rows, n)) for k in range(0, n, rows))
+
+
+def _fill_gaps(x: np.ndarray, valid: np.ndarray, start: int, read, first_frame: int) -> None:
+    """Fill the missing frames of ``x`` (frames ``start`` on of the part) in place by
+    linear interpolation between the valid frames around each gap, as
+    :func:`resample_with_gaps` fills them on the whole (held beyond the first and last)."""
+    stop = start + len(x)
+    bad = ~valid[start:stop]
+    if not bad.any():
+        return
+    t = np.arange(start, stop)
+    known_t, known = [t[~bad]], [x[~bad]]
+    for index, step in ((start - 1, -1), (stop, 1)):  # the gaps' far ends
+        if (step < 0 and bad[0]) or (step > 0 and bad[-1]):
+            found = _nearest_valid(valid, index, step)
+            if found is not None:
+                known_t.append(np.array([found]))
+                known.append(read(slice(first_frame + found, first_frame + found + 1)))
+    order = np.argsort(np.concatenate(known_t), kind="stable")
+    known_t = np.concatenate(known_t)[order]
+    known = np.vstack(known)[order]
+    for d in range(x.shape[1]):
+        x[bad, d] = np.interp(t[bad], known_t, known[:, d])

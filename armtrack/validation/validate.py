@@ -38,7 +38,9 @@ class Validation:
     time : ndarray (N,)
         IMU time, s.
     tracked, reference : dict of str to ndarray
-        Joint positions (N, 3) m in the IMU frame, and angles (N,) deg.
+        Joint positions (N, 3) m in the IMU frame, and angles (N,) deg.  Of a recording
+        validated in windows (:mod:`armtrack.validation.long_validation`), every
+        ``sync["figure_step"]``-th sample (``time`` too): what the figures draw.
     positions, angles : DataFrame
         Tables laid out like the paper's (Test, Location/Quantity, Mean, S.D., RMS,
         Correlation, p-Value); positions in m, angles in deg.
@@ -96,18 +98,27 @@ def _cycles(wrist: np.ndarray, angles: dict, fs: float, start: int) -> tuple[str
     from the start, as in reaching); the forearm rotation and elbow flexion angles
     (rotation tests, where the wrist barely moves).  Each must span a real range
     (:data:`CYCLE_POSITION_RANGE`, :data:`CYCLE_ANGLE_RANGE`) and cut regular cycles;
-    the one with the most cycles wins, the first listed on ties.
+    the one with the most cycles wins, the first listed on ties (:func:`choose_cycles`).
     """
-    positions = {"wrist": stats.principal_signal(wrist)}
-    span = stats.active_span(wrist, start)
-    if span is not None:
-        for component in (0, 1):
-            signal = np.full(len(wrist), np.nan)
-            signal[span] = stats.principal_signal(wrist[span], component)
-            positions[f"wrist, working part, direction {component + 1}"] = signal
-    candidates = [(name, signal, CYCLE_POSITION_RANGE) for name, signal in positions.items()]
-    candidates += [(key, angles[key], CYCLE_ANGLE_RANGE) for key in CYCLE_ANGLES
-                   if key in angles]
+    def candidates():
+        yield "wrist", stats.principal_signal(wrist), CYCLE_POSITION_RANGE
+        span = stats.active_span(wrist, start)
+        if span is not None:
+            for component in (0, 1):
+                signal = np.full(len(wrist), np.nan)
+                signal[span] = stats.principal_signal(wrist[span], component)
+                yield (f"wrist, working part, direction {component + 1}", signal,
+                       CYCLE_POSITION_RANGE)
+        for key in CYCLE_ANGLES:
+            if key in angles:
+                yield key, angles[key], CYCLE_ANGLE_RANGE
+
+    return choose_cycles(candidates(), fs)
+
+
+def choose_cycles(candidates, fs: float) -> tuple[str | None, list]:
+    """The candidate cutting the most regular cycles (the first on ties): ``candidates``
+    gives ``(name, signal (N,), range needed)`` in order of preference, one at a time."""
     best_name, best = None, []
     for name, signal, needed in candidates:
         if np.isfinite(signal).sum() < 3 or np.nanmax(signal) - np.nanmin(signal) < needed:

@@ -345,8 +345,12 @@ def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         outputs = {}
-        for label, times, extra in (("set", sessions, 0), ("whole_body", sessions, extra_markers),
-                                    ("twice", 2 * sessions, 0)):
+        runs = (("set", sessions, 0, []), ("whole_body", sessions, extra_markers, []),
+                ("twice", 2 * sessions, 0, []),
+                ("windows", sessions, 0, ["--window", "300"]),
+                ("twice_windows", 2 * sessions, 0, ["--window", "300"]),
+                ("four_windows", 4 * sessions, 0, ["--window", "300"]))
+        for label, times, extra, options in runs:
             table = np.tile(rows, (times, 1))
             table[:, 0] = rows[0, 0] + np.arange(len(table)) / 100.0
             track_file = tmp / f"track-{label}.tsv"
@@ -362,7 +366,7 @@ def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
             bids.write_motion(path, recording)
             del recording, markers, anchor
             wall, peak = _measured([exe, "validate", track_file, path, "--out", tmp / f"v-{label}",
-                                    "--no-figures"])
+                                    "--no-figures", *options])
             result[f"{label}_s"], result[f"{label}_peak_mb"] = wall, peak / 1e6
             result[f"{label}_file_mb"] = path.stat().st_size / 1e6
             outputs[label] = {f.name: f.read_bytes() for f in (tmp / f"v-{label}").glob("*.tsv")}
@@ -371,7 +375,29 @@ def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
         sync = json.loads((tmp / "v-set" / "sync.json").read_text())
         result["lag_s"], result["correlation"] = sync["lag_s"], sync["correlation"]
     result["identical"] = outputs["set"] == outputs["whole_body"]
+    result["windows_difference"] = max(_table_difference(outputs[whole], outputs[windowed])
+                                       for whole, windowed in (("set", "windows"),
+                                                               ("twice", "twice_windows")))
     return result
+
+
+def _table_difference(first: dict, second: dict) -> float:
+    """The largest difference between the numbers of two sets of TSV files (name to
+    bytes); inf where their names, columns or rows differ."""
+    import io
+
+    if set(first) != set(second):
+        return float("inf")
+    worst = 0.0
+    for name in first:
+        a, b = (pd.read_csv(io.BytesIO(x[name]), sep="\t") for x in (first, second))
+        if list(a.columns) != list(b.columns) or len(a) != len(b):
+            return float("inf")
+        numbers = a.select_dtypes("number").columns
+        if len(numbers):
+            worst = max(worst, float(np.nanmax(np.abs(a[numbers].to_numpy(float)
+                                                      - b[numbers].to_numpy(float)))))
+    return worst
 
 
 def _mtmanager_export(path: Path, session, point: str, hours: float) -> None:

@@ -89,7 +89,7 @@ def test_no_worker_on_one_core(monkeypatch):
 
 
 def test_a_shared_row_store_is_read_by_another_handle_and_removed_by_its_maker(tmp_path):
-    from armtrack.tracking.row_store import RowStore
+    from armtrack.core.row_store import RowStore
 
     values = np.arange(12.0).reshape(4, 3)
     made = RowStore.shared(3, tmp_path)
@@ -108,7 +108,7 @@ def test_a_shared_row_store_is_read_by_another_handle_and_removed_by_its_maker(t
 def test_an_unshared_store_keeps_its_rows_and_loses_its_name(tmp_path):
     import os
 
-    from armtrack.tracking.row_store import RowStore
+    from armtrack.core.row_store import RowStore
 
     values = np.arange(6.0).reshape(2, 3)
     store = RowStore.shared(3, tmp_path)

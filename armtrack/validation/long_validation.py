@@ -1,0 +1,537 @@
+"""Validation of long recordings in bounded memory: the same tables as
+:func:`armtrack.validation.validate.validate`, with neither recording held whole.
+
+The track table and the optical markers are read a block at a time into temporary files
+(:class:`armtrack.core.row_store.RowStore`, one per series) and every step works on
+windows of them or on a single series at a time:
+
+- the joint-centre model (trunk frame, the upper-arm wand's direction, the functional
+  centre) from sums over the blocks, then the centres and angles block by block, each
+  block handed the last defined flexion axis of the one before
+  (:func:`armtrack.validation.joint_centres.centres_of`);
+- the lag from the two recordings' whole elbow flexion (one series each), or their wrist
+  speeds computed in windows;
+- the reference on the IMU clock in windows
+  (:func:`armtrack.validation.sync.on_imu_clock_in_windows`);
+- the rigid transform from sums (:class:`armtrack.core.geometry.RigidSums`);
+- the principal directions that cut the cycles from sums; the statistics one axis or
+  angle at a time (Wilcoxon's ranks need one compared series whole).
+
+What stays in memory grows with the recording only by a few series of one value per
+sample (the compared pair, the lag's signals, the rows' validity); the figures get
+every ``sync["figure_step"]``-th sample.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armtrack.core.errors import ArmtrackError, ArmtrackWarning
+from armtrack.core.geometry import RigidSums
+from armtrack.core.row_store import RowStore
+from armtrack.io.track_table import JOINTS
+from armtrack.validation import agreement as agr
+from armtrack.validation import joint_centres as jc
+from armtrack.validation import stats, sync
+from armtrack.validation import validate as whole
+
+#: s of optical frames per window (and of IMU samples per window at their rate)
+WINDOW_DURATION = 300.0
+#: recordings longer than this (s of optical frames) are validated in windows by the CLI
+WHOLE_RECORDING_DURATION = 75 * 60.0
+#: samples the figures are drawn from, at most
+FIGURE_SAMPLES = 200_000
+#: s either side of a window the wrist speed's filter is given
+SPEED_MARGIN = 10.0
+AXES = "xyz"
+
+
+@dataclass
+class SeriesStore:
+    """Named series of one value per sample in temporary files, written in order by blocks
+    and read by row range or whole."""
+
+    directory: str | None = None
+    stores: dict = field(default_factory=dict)
+    lengths: dict = field(default_factory=dict)
+
+    def append(self, name: str, values: np.ndarray) -> None:
+        store = self.stores.get(name)
+        if store is None:
+            store = self.stores[name] = RowStore(1, self.directory)
+            self.lengths[name] = 0
+        store.write(self.lengths[name], np.asarray(values, dtype=float).reshape(-1, 1))
+        self.lengths[name] += len(values)
+
+    def put(self, name: str, first: int, values: np.ndarray) -> None:
+        """Overwrite rows from ``first`` (written before)."""
+        self.stores[name].write(first, np.asarray(values, dtype=float).reshape(-1, 1))
+
+    def read(self, name: str, rows: slice | None = None) -> np.ndarray:
+        rows = rows or slice(0, self.lengths[name])
+        return self.stores[name].read(rows)[:, 0]
+
+    def read_columns(self, names: list[str], rows: slice | None = None) -> np.ndarray:
+        return np.column_stack([self.read(n, rows) for n in names])
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.stores
+
+    def close(self) -> None:
+        for store in self.stores.values():
+            store.close()
+        self.stores.clear()
+
+
+def _columns(joint: str, prefix: str = "") -> list[str]:
+    return [f"{prefix}{joint}_{a}" for a in AXES]
+
+
+def _blocks(n: int, rows: int):
+    return (slice(k, min(k + rows, n)) for k in range(0, n, rows))
+
+
+def validate_in_windows(tracked_path, reference_path, *, direct: dict | None = None,
+                        labels: dict | None = None, test: str | None = None,
+                        shoulder_centre: str = "acromion", max_lag: float = 3.0,
+                        periodic: bool = True, side: str | None = None,
+                        window: float = WINDOW_DURATION, progress: bool = False,
+                        directory=None) -> whole.Validation:
+    """:func:`armtrack.validation.validate.validate` of a track table and an optical file
+    too long to hold, read ``window`` s at a time.
+
+    Parameters
+    ----------
+    tracked_path : str or Path
+        An ``armtrack track`` TSV (:func:`armtrack.io.track_table.iter_track_table`).
+    reference_path : str or Path
+        The optical markers: a BIDS-Motion ``*_motion.tsv`` is read a block at a time; the
+        other formats are read whole by their readers, then treated alike.
+    direct, labels, test, shoulder_centre, max_lag, periodic, side
+        As :func:`~armtrack.validation.validate.validate`.
+    window : float
+        s of frames per window (at least 10).
+    progress : bool
+        A progress bar (tqdm) over the reading of the optical file.
+    directory : str or Path, optional
+        Where the temporary files go (the system's temporary folder by default).
+
+    Returns
+    -------
+    Validation
+        The tables :func:`~armtrack.validation.validate.validate` gives of the whole, to
+        rounding; ``time``, ``tracked`` and ``reference`` every ``sync["figure_step"]``-th
+        sample (for the figures).
+    """
+    from armtrack.io.bids import parse_entities
+
+    if window < 10:
+        raise ArmtrackError(None, f"window {window:g} s: give at least 10 s")
+    store = SeriesStore(directory)
+    try:
+        tracked = _store_tracked(Path(tracked_path), store, window)
+        reference = _store_markers(Path(reference_path), store, direct, labels, progress,
+                                   window)
+        source = reference.source
+        test = test or parse_entities(str(tracked_path)).get("task") or \
+            parse_entities(source).get("task") or "test"
+        side = side or tracked.side or "right"
+        optical = _optical_centres(store, reference, direct, labels, shoulder_centre, side,
+                                   window)
+        return _compare(store, tracked, optical, test, source, max_lag, periodic, window)
+    finally:
+        store.close()
+
+
+@dataclass
+class _Tracked:
+    n: int
+    fs: float
+    side: str | None
+    angles: list
+
+
+def _store_tracked(path: Path, store: SeriesStore, window: float) -> _Tracked:
+    """The track table's time, positions and angles into ``store`` (``time``,
+    ``wrist_x``..., ``elbow_flexion``, ``forearm_rotation``; rad)."""
+    from armtrack.io.track_table import iter_track_table
+
+    side, angles = None, []
+    for arm in iter_track_table(path, 65_536):
+        store.append("time", arm.time)
+        for joint in JOINTS:
+            for k, name in enumerate(_columns(joint)):
+                store.append(name, getattr(arm, joint)[:, k])
+        angles = [a for a in whole.ANGLES if getattr(arm, a) is not None]
+        for name in angles:
+            store.append(name, getattr(arm, name))
+        side = arm.side
+    time = store.read("time")
+    fs = float(1.0 / np.median(np.diff(time)))
+    return _Tracked(len(time), fs, side, angles)
+
+
+@dataclass
+class _Markers:
+    n: int
+    fs: float
+    source: str
+    labels: list
+
+
+def _store_markers(path: Path, store: SeriesStore, direct, labels, progress: bool,
+                   window: float) -> _Markers:
+    """The markers validation reads into ``store`` (``marker:LABEL_x``...)."""
+    import sys
+
+    from tqdm import tqdm
+
+    from armtrack.io.bids import count_rows, iter_motion
+    from armtrack.io.markers import from_recording, read_markers
+
+    wanted = jc.marker_labels(labels, direct)
+    if path.name.lower().endswith("_motion.tsv"):
+        expected = count_rows(path)
+        chunks = (from_recording(c) for c in iter_motion(path, 65_536, wanted))
+    else:
+        table = read_markers(path, wanted)
+        expected = table.n_frames
+        chunks = iter([table])
+    show = progress and sys.stderr.isatty() and expected > 65_536
+    n, fs, source, kept = 0, None, str(path), []
+    with tqdm(total=expected, desc="reading markers", unit="frame", disable=not show,
+              mininterval=0.5) as bar:
+        for table in chunks:
+            fs, source, kept = table.sampling_frequency, table.source or str(path), table.labels
+            for label, values in table.positions.items():
+                for k, name in enumerate(_columns(label, "marker:")):
+                    store.append(name, values[:, k])
+            n += table.n_frames
+            bar.update(table.n_frames)
+    if fs is None or n == 0:
+        raise ArmtrackError(path, "no samples (empty file)")
+    return _Markers(n, fs, source, [label for label in kept if label in wanted or not wanted])
+
+
+def _marker_block(store: SeriesStore, markers: _Markers, rows: slice) -> jc.MarkerBlock:
+    return jc.MarkerBlock({label: store.read_columns(_columns(label, "marker:"), rows)
+                           for label in markers.labels}, markers.source)
+
+
+@dataclass
+class _Optical:
+    n: int
+    fs: float
+    angles: list
+    method: dict
+    valid: dict  # joint -> (n,) bool, all three coordinates finite
+
+
+def _optical_centres(store: SeriesStore, markers: _Markers, direct, labels, shoulder_centre,
+                     side, window: float) -> _Optical:
+    """Joint centres (``optical:wrist_x``...) and angles (``optical:elbow_flexion``...) at
+    the optical rate into ``store``, a window at a time."""
+    rows = max(int(window * markers.fs), int(whole.START_SECONDS * markers.fs) + 1)
+    start = int(whole.START_SECONDS * markers.fs)
+    valid = {j: np.zeros(markers.n, dtype=bool) for j in JOINTS}
+    angles: list = []
+    if direct:
+        jc.check_direct(direct, markers.source)
+        for part in _blocks(markers.n, rows):
+            block = _marker_block(store, markers, part)
+            for joint in JOINTS:
+                _put_joint(store, valid, joint, part, block.need(direct[joint]))
+        return _Optical(markers.n, markers.fs, [], {"direct": dict(direct)}, valid)
+    labels = {**jc.DEFAULT_LABELS, **(labels or {})}
+    model = jc.fit_centre_model(
+        lambda: (_marker_block(store, markers, part) for part in _blocks(markers.n, rows)),
+        labels, shoulder=shoulder_centre, start=start, side=side)
+    carry, offset, first = None, 0.0, 0
+    size = rows
+    while first < markers.n:
+        part = slice(first, min(first + size, markers.n))
+        block = _marker_block(store, markers, part)
+        centres, handed = jc.centres_of(block, model, carry)
+        if first == 0 and part.stop < markers.n and any(a is None for a in handed):
+            size *= 2  # no axis defined yet: the first window grows until it defines one
+            continue
+        raw = jc.raw_marker_angles(block, centres, labels)
+        if first == 0:
+            offset = jc.rotation_offset(raw, start)
+        finished = jc.finish_marker_angles(raw, offset, side)
+        for joint in JOINTS:
+            _put_joint(store, valid, joint, part, getattr(centres, joint))
+        for name, values in finished.items():
+            store.append(f"optical:{name}", values)
+        angles = list(finished)
+        carry, first, size = handed, part.stop, rows
+    return _Optical(markers.n, markers.fs, angles, model.method(), valid)
+
+
+def _put_joint(store, valid, joint, part, values) -> None:
+    for k, name in enumerate(_columns(joint, "optical:")):
+        store.append(name, values[:, k])
+    valid[joint][part] = np.all(np.isfinite(values), axis=1)
+
+
+def _speed_in_windows(read, n: int, fs: float, cutoff: float, rows: int) -> np.ndarray:
+    """The low-passed speed (N,) of a path read ``rows`` samples at a time (each window
+    filtered with :data:`SPEED_MARGIN` s either side; gaps filled within them)."""
+    margin = int(SPEED_MARGIN * fs)
+    speed = np.empty(n)
+    for part in _blocks(n, rows):
+        lo, hi = max(0, part.start - margin), min(n, part.stop + margin)
+        path = read(slice(lo, hi))
+        if not np.all(np.isfinite(path), axis=1).any():
+            speed[part] = np.nan
+            continue
+        speed[part] = whole._speed(path, fs, cutoff)[part.start - lo:part.stop - lo]
+    return speed
+
+
+def _lag(store: SeriesStore, tracked: _Tracked, optical: _Optical, source: str,
+         max_lag: float, rows: int):
+    """The clock offset from one series of each recording (see ``validate._sync_signal``)."""
+    if "elbow_flexion" in tracked.angles and "elbow_flexion" in optical.angles:
+        imu = store.read("elbow_flexion")
+        if np.nanmax(imu) - np.nanmin(imu) > np.deg2rad(10):
+            lag = sync.estimate_lag(imu, tracked.fs, store.read("optical:elbow_flexion"),
+                                    optical.fs, max_lag=max_lag, source=source)
+            return "elbow_flexion", lag
+    cutoff = tracked.fs / 2.5
+    imu = _speed_in_windows(lambda r: store.read_columns(_columns("wrist"), r), tracked.n,
+                            tracked.fs, cutoff, rows)
+    marker = _speed_in_windows(lambda r: store.read_columns(_columns("wrist", "optical:"), r),
+                               optical.n, optical.fs, cutoff, int(rows * optical.fs
+                                                                  / tracked.fs))
+    return "wrist_speed", sync.estimate_lag(imu, tracked.fs, marker, optical.fs,
+                                            max_lag=max_lag, source=source)
+
+
+def _compare(store: SeriesStore, tracked: _Tracked, optical: _Optical, test: str,
+             source: str, max_lag: float, periodic: bool, window: float) -> whole.Validation:
+    fs, n = tracked.fs, tracked.n
+    rows = max(int(window * fs), 1)
+    name, lag = _lag(store, tracked, optical, source, max_lag, rows)
+    if optical.n / optical.fs < (n / fs) + lag.seconds - 1e-9:
+        warnings.warn(f"{source}: the reference ends before the IMU recording "
+                      f"({optical.n / optical.fs:.2f} s of optical data, "
+                      f"IMU needs {(n / fs) + lag.seconds:.2f} s); only the overlap is "
+                      "compared", ArmtrackWarning, stacklevel=3)
+    # the reference on the IMU clock (``reference:...``)
+    for joint in JOINTS:
+        names = _columns(joint, "optical:")
+        for _, values in sync.on_imu_clock_in_windows(
+                lambda r, names=names: store.read_columns(names, r), optical.valid[joint],
+                optical.fs, lag.seconds, fs, n, rows):
+            for k, column in enumerate(_columns(joint, "reference:")):
+                store.append(column, values[:, k])
+    angle_names = [a for a in whole.ANGLES if a in optical.angles]
+    for angle in angle_names:
+        valid = np.isfinite(store.read(f"optical:{angle}"))
+        for _, values in sync.on_imu_clock_in_windows(
+                lambda r, angle=angle: store.read(f"optical:{angle}", r)[:, None], valid,
+                optical.fs, lag.seconds, fs, n, rows):
+            store.append(f"reference:{angle}", np.rad2deg(values[:, 0]))
+    # the rows compared: every reference joint there; the transform from their sums
+    valid = np.ones(n, dtype=bool)
+    for part in _blocks(n, rows):
+        for joint in JOINTS:
+            ref = store.read_columns(_columns(joint, "reference:"), part)
+            valid[part] &= np.all(np.isfinite(ref), axis=1)
+    if valid.sum() < 10:
+        raise ArmtrackError(source, "no overlap between the recordings after synchronisation")
+    sums = RigidSums()
+    for part in _blocks(n, rows):
+        for joint in JOINTS:
+            keep = valid[part]
+            sums.add(store.read_columns(_columns(joint, "reference:"), part)[keep],
+                     store.read_columns(_columns(joint), part)[keep])
+    rotation, translation = sums.transform()
+    for part in _blocks(n, rows):
+        for joint in JOINTS:
+            names = _columns(joint, "reference:")
+            moved = store.read_columns(names, part) @ rotation.T + translation
+            for k, column in enumerate(names):
+                store.put(column, part.start, moved[:, k])
+    for angle in angle_names:  # the tracker's angles in deg, as the reference's
+        for part in _blocks(n, rows):
+            store.put(angle, part.start, np.rad2deg(store.read(angle, part)))
+
+    driver, cycles = (None, [])
+    if periodic:
+        driver, cycles = whole.choose_cycles(
+            _cycle_candidates(store, valid, angle_names, n, rows, int(whole.START_SECONDS * fs)),
+            fs)
+    tables = _statistics(store, test, angle_names, cycles, fs, n)
+    step = max(1, -(-n // FIGURE_SAMPLES))
+    shown = slice(0, n, step)
+    tracked_shown = {j: store.read_columns(_columns(j))[shown] for j in JOINTS}
+    tracked_shown.update({a: store.read(a)[shown] for a in angle_names})
+    reference_shown = {j: store.read_columns(_columns(j, "reference:"))[shown] for j in JOINTS}
+    reference_shown.update({a: store.read(f"reference:{a}")[shown] for a in angle_names})
+    return whole.Validation(
+        test=test, time=store.read("time")[shown], tracked=tracked_shown,
+        reference=reference_shown, **tables,
+        sync={"lag_s": lag.seconds, "correlation": lag.correlation, "signal": name,
+              "rotation_imu_from_reference": rotation.tolist(),
+              "translation_imu_from_reference_m": translation.tolist(),
+              "samples_compared": int(valid.sum()), "cycles": len(cycles),
+              "cycle_signal": driver, "joint_centres": optical.method, "reference": source,
+              "windows_s": window, "figure_step": step},
+        lag=lag)
+
+
+def _principal_direction(store: SeriesStore, rows_of, n: int, rows: int, component: int):
+    """The mean (3,) and principal direction number ``component`` (3,) of the reference
+    wrist over the rows ``rows_of(part)`` (bool) selects, from sums (as
+    :func:`armtrack.validation.stats.principal_signal`: the nanmean of each coordinate, the
+    direction from the rows with all three)."""
+    total, count = np.zeros(3), np.zeros(3)
+    names = _columns("wrist", "reference:")
+    for part in _blocks(n, rows):
+        path = store.read_columns(names, part)[rows_of(part)]
+        seen = np.isfinite(path)
+        total += np.where(seen, path, 0.0).sum(axis=0)
+        count += seen.sum(axis=0)
+    mean = total / count
+    scatter = np.zeros((3, 3))
+    for part in _blocks(n, rows):
+        path = store.read_columns(names, part)[rows_of(part)] - mean
+        path = path[np.all(np.isfinite(path), axis=1)]
+        scatter += path.T @ path
+    _, vectors = np.linalg.eigh(scatter)  # ascending: the largest variance last
+    return mean, stats.signed_direction(vectors[:, 2 - component])
+
+
+def _projection(store: SeriesStore, valid: np.ndarray, mean, direction, n: int, rows: int,
+                span: slice | None = None) -> np.ndarray:
+    signal = np.full(n, np.nan)
+    names = _columns("wrist", "reference:")
+    for part in _blocks(n, rows):
+        path = np.where(valid[part, None], store.read_columns(names, part), np.nan)
+        signal[part] = (path - mean) @ direction
+    if span is not None:
+        signal[:span.start] = np.nan
+        signal[span.stop:] = np.nan
+    return signal
+
+
+def _cycle_candidates(store: SeriesStore, valid: np.ndarray, angle_names: list, n: int,
+                      rows: int, start: int):
+    """``validate._cycles``'s candidates, one series at a time."""
+    def everywhere(part):
+        return valid[part]
+
+    mean, direction = _principal_direction(store, everywhere, n, rows, 0)
+    yield "wrist", _projection(store, valid, mean, direction, n, rows), \
+        whole.CYCLE_POSITION_RANGE
+    span = _active_span(store, valid, n, rows, start)
+    if span is not None:
+        for component in (0, 1):
+            def inside(part, span=span):
+                index = np.arange(part.start, part.stop)
+                return valid[part] & (index >= span.start) & (index < span.stop)
+            mean, direction = _principal_direction(store, inside, n, rows, component)
+            yield (f"wrist, working part, direction {component + 1}",
+                   _projection(store, valid, mean, direction, n, rows, span),
+                   whole.CYCLE_POSITION_RANGE)
+    for key in whole.CYCLE_ANGLES:
+        if key in angle_names:
+            yield key, store.read(f"reference:{key}"), whole.CYCLE_ANGLE_RANGE
+
+
+def _active_span(store: SeriesStore, valid: np.ndarray, n: int, rows: int, start: int):
+    """:func:`armtrack.validation.stats.active_span` of the (valid) reference wrist."""
+    names = _columns("wrist", "reference:")
+    head = np.where(valid[:max(1, start), None],
+                    store.read_columns(names, slice(0, min(n, max(1, start)))), np.nan)
+    head = head[np.all(np.isfinite(head), axis=1)]
+    if not len(head):
+        return None
+    centre = head.mean(axis=0)
+    distance = np.empty(n)
+    for part in _blocks(n, rows):
+        path = np.where(valid[part, None], store.read_columns(names, part), np.nan)
+        distance[part] = np.linalg.norm(path - centre, axis=1)
+    if not np.isfinite(distance).any() or np.nanmax(distance) == 0:
+        return None
+    far = np.flatnonzero(distance > 0.5 * np.nanmax(distance))
+    return slice(int(far[0]), int(far[-1]) + 1) if len(far) >= 3 else None
+
+
+def _statistics(store: SeriesStore, test: str, angle_names: list, cycles: list, fs: float,
+                n: int) -> dict:
+    """The tables of :class:`~armtrack.validation.validate.Validation`, one compared series
+    in memory at a time."""
+    position_rows, angle_rows, cycle_rows, ba_rows = [], [], [], []
+    agreement_rows, difference_rows = [], []
+    units = agr.analysis_units(n, cycles, fs)
+    for joint in JOINTS:
+        names, reference_names = _columns(joint), _columns(joint, "reference:")
+        ok = np.ones(n, dtype=bool)
+        for part in _blocks(n, 1 << 18):
+            ok[part] &= np.all(np.isfinite(store.read_columns(names, part)), axis=1)
+            ok[part] &= np.all(np.isfinite(store.read_columns(reference_names, part)), axis=1)
+        per_axis, per_cycle = [], []
+        for axis, name, reference_name in zip(AXES, names, reference_names, strict=True):
+            estimate, reference = store.read(name), store.read(reference_name)
+            per_axis.append(stats.axis_agreement(estimate[ok], reference[ok]))
+            difference = estimate[ok] - reference[ok]
+            bias, sd = difference.mean(), difference.std(ddof=1)
+            ba_rows.append({"quantity": joint, "axis": axis, "bias": bias,
+                            "lower": bias - 1.96 * sd, "upper": bias + 1.96 * sd, "unit": "m"})
+            if cycles:
+                masked = [np.where(ok, x, np.nan) for x in (estimate, reference)]
+                per_cycle.append(stats.cycle_agreement(*masked, cycles))
+            agreement_rows.append(agr.agreement_row(test, joint, axis, estimate, reference,
+                                                    units))
+            difference_rows += agr.cycle_difference_rows(test, joint, axis, estimate,
+                                                         reference, units)
+        table = pd.concat(per_axis, ignore_index=True)
+        position_rows.append({"Test": test, "Location": joint.capitalize(),
+                              **{c: float(table[c].mean()) for c in stats.STAT_COLUMNS}})
+        if cycles:
+            per = _mean_over_axes(per_cycle)
+            per.insert(0, "quantity", joint)
+            cycle_rows.append(per)
+    for key in angle_names:
+        estimate, reference = store.read(key), store.read(f"reference:{key}")
+        row = stats.agreement(estimate, reference)
+        angle_rows.append({"Test": test, "Quantity": key.replace("_", " "),
+                           **{c: row[c] for c in stats.STAT_COLUMNS}})
+        ba = stats.bland_altman(estimate, reference)
+        ba_rows.append({"quantity": key, "axis": "-", "bias": ba.bias[0],
+                        "lower": ba.lower[0], "upper": ba.upper[0], "unit": "deg"})
+        if cycles:
+            per = stats.cycle_agreement(estimate, reference, cycles)
+            per.insert(0, "quantity", key)
+            cycle_rows.append(per)
+        agreement_rows.append(agr.agreement_row(test, key, "angle", estimate, reference, units))
+        difference_rows += agr.cycle_difference_rows(test, key, "angle", estimate, reference,
+                                                     units)
+    return {
+        "positions": pd.DataFrame(position_rows),
+        "angles": pd.DataFrame(angle_rows, columns=["Test", "Quantity", *stats.STAT_COLUMNS]),
+        "cycles": pd.concat(cycle_rows, ignore_index=True) if cycle_rows else pd.DataFrame(),
+        "bland_altman": pd.DataFrame(ba_rows),
+        "agreement": pd.DataFrame(agreement_rows, columns=agr.AGREEMENT_COLUMNS),
+        "cycle_differences": pd.DataFrame(difference_rows,
+                                          columns=agr.CYCLE_DIFFERENCE_COLUMNS),
+    }
+
+
+def _mean_over_axes(per_axis: list[pd.DataFrame]) -> pd.DataFrame:
+    """The cycles' statistics of a joint from its axes' (as ``stats.cycle_agreement`` of
+    the (N, 3) series gives them: NaN-ignoring means over the axes)."""
+    out = per_axis[0].copy()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for column in stats.STAT_COLUMNS:
+            out[column] = np.nanmean(np.column_stack([p[column] for p in per_axis]), axis=1)
+    return out

@@ -1,0 +1,175 @@
+"""Validation in windows (``armtrack.validation.long_validation``) against validation of the
+whole recordings: the same tables, on recordings long enough for several windows."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import numpy.testing as npt
+import pandas as pd
+import pytest
+
+from armtrack.cli import main
+from armtrack.core.errors import ArmtrackError
+from armtrack.core.geometry import RigidSums, rigid_transform
+from armtrack.io import bids
+from armtrack.io.markers import read_markers
+from armtrack.io.track_table import iter_track_table, read_track_table, write_track_sidecar
+from armtrack.io.tsv import write_array
+from armtrack.simulate.session import simulate_task
+from armtrack.tracking.pipeline import TRACK_COLUMNS, track
+from armtrack.validation import sync
+from armtrack.validation.long_validation import validate_in_windows
+from armtrack.validation.validate import validate
+
+pytestmark = pytest.mark.filterwarnings("ignore:Mean of empty slice")
+
+TABLES = ("positions", "angles", "cycles", "bland_altman", "agreement", "cycle_differences")
+
+
+def _recordings(folder, task, seed, side="right", gaps=False):
+    """A minute of ``task`` at 100 Hz: its track table and its 200-Hz optical file, with
+    occlusions across window boundaries (one longer than a window) where ``gaps``."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_task(task, fs=100.0, seed=seed, duration=60.0, side=side)
+        result = track(session.imu, 0.3, 0.26)
+    table = folder / f"sub-01_task-{task}_track.tsv"
+    write_array(table, result.to_array(), TRACK_COLUMNS)
+    write_track_sidecar(table, result.info.sidecar())
+    if gaps:
+        rng = np.random.default_rng(seed)
+        points = session.optical.points
+        for name in ("wrist_centre", "lateral_epicondyle", "forearm_wand"):
+            pos = points[name].pos
+            pos[rng.random(len(pos)) < 0.01] = np.nan
+            pos[1990:2030] = np.nan  # across the first window's end (10 s at 200 Hz)
+        points["wrist_centre"].pos[5000:7500] = np.nan  # longer than a window
+    optical = bids.motion_path(folder / "optical", "01", task, "optical")
+    bids.write_motion(optical, session.optical)
+    return table, optical
+
+
+def _assert_same_tables(whole, windowed):
+    for name in TABLES:
+        expected, found = getattr(whole, name), getattr(windowed, name)
+        assert list(found.columns) == list(expected.columns), name
+        assert len(found) == len(expected), name
+        numbers = expected.select_dtypes("number").columns
+        npt.assert_array_equal(found.drop(columns=numbers).to_numpy(),
+                               expected.drop(columns=numbers).to_numpy(), err_msg=name)
+        # equal to rounding: 1e-9 of a metre or a degree
+        npt.assert_allclose(found[numbers].to_numpy(float), expected[numbers].to_numpy(float),
+                            rtol=1e-7, atol=1e-9, err_msg=name)
+    for key in ("signal", "cycles", "cycle_signal", "samples_compared", "joint_centres"):
+        assert windowed.sync[key] == whole.sync[key], key
+    npt.assert_allclose(windowed.sync["lag_s"], whole.sync["lag_s"], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("task, seed, side, options", [
+    ("reaching", 0, "right", {}),                          # cycles on the working part
+    ("rotation", 1, "left", {}),                           # the wands' angle, a left arm
+    ("shrugging", 2, "right", {}),                         # the lag from the wrist's speed
+    ("reaching", 3, "right", {"shoulder_centre": "functional"}),
+    ("reaching", 4, "right", {"direct": {"wrist": "wrist_centre",
+                                         "elbow": "lateral_epicondyle",
+                                         "shoulder": "acromion"}}),
+])
+def test_windows_give_the_whole_recordings_tables(task, seed, side, options, tmp_path):
+    table, optical = _recordings(tmp_path, task, seed, side, gaps=True)
+    whole = validate(read_track_table(table), read_markers(optical), **options)
+    windowed = validate_in_windows(table, optical, window=10.0, **options)
+    assert windowed.sync["windows_s"] == 10.0
+    _assert_same_tables(whole, windowed)
+    if task == "shrugging":
+        assert whole.sync["signal"] == "wrist_speed"
+
+
+def test_cli_validates_in_windows_with_the_same_files(tmp_path, capsys):
+    table, optical = _recordings(tmp_path, "reaching", 5)
+    outputs = {}
+    for window in ("0", "10"):
+        out = tmp_path / f"v{window}"
+        assert main(["validate", str(table), str(optical), "--window", window, "--quiet",
+                     "--out", str(out)]) == 0
+        outputs[window] = {f.name: f for f in out.iterdir()}
+    assert set(outputs["10"]) == set(outputs["0"])
+    assert {"traces.png", "agreement.tsv", "cycles.tsv"} <= set(outputs["10"])
+    for name in ("positions.tsv", "angles.tsv", "bland_altman.tsv", "agreement.tsv"):
+        whole = pd.read_csv(outputs["0"][name], sep="\t")
+        windowed = pd.read_csv(outputs["10"][name], sep="\t")
+        numbers = whole.select_dtypes("number").columns
+        # as written: 0.1 mm and 0.001 deg are the files' last digits
+        npt.assert_allclose(windowed[numbers].to_numpy(float), whole[numbers].to_numpy(float),
+                            rtol=1e-6, atol=1e-4, err_msg=name)
+    capsys.readouterr()
+    assert main(["validate", str(table), str(optical), "--window", "5",
+                 "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err
+    assert "--window 5" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize("optical_fs, imu_fs, lag", [
+    (200.0, 100.0, 0.35), (120.0, 100.0, -0.4), (200.0, 25.0, 1.01), (60.0, 100.0, 0.2),
+])
+def test_resampling_in_windows_equals_the_whole(optical_fs, imu_fs, lag):
+    rng = np.random.default_rng(int(optical_fs))
+    frames = 20_000
+    x = np.cumsum(rng.normal(size=(frames, 3)), axis=0) * 0.01
+    x[rng.random(frames) < 0.01] = np.nan
+    x[:30] = x[-50:] = x[5000:5600] = x[9990:10020] = np.nan  # ends, long gaps
+    n = int(frames / optical_fs * imu_fs) + 37
+    expected = sync.on_imu_clock(x, optical_fs, lag, imu_fs, n)
+    valid = np.all(np.isfinite(x), axis=1)
+    found = np.full((n, 3), -1.0)
+    for rows, values in sync.on_imu_clock_in_windows(lambda r: x[r], valid, optical_fs, lag,
+                                                     imu_fs, n, 777):
+        found[rows] = values
+    npt.assert_array_equal(np.isnan(found), np.isnan(expected))
+    npt.assert_allclose(found, expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("block", [64, 1000])
+def test_lag_correlations_in_blocks(block, monkeypatch):
+    rng = np.random.default_rng(block)
+    t = np.arange(5000)
+    x = np.sin(t / 37.0) + 0.1 * rng.normal(size=len(t))
+    a, b = x[:3000] - x[:3000].mean(), x[40:4000].copy()
+    b[rng.random(len(b)) < 0.1] = np.nan
+    lags = np.arange(-300, 301)
+    expected = sync.lag_correlations(a, b, lags)  # one block
+    monkeypatch.setattr(sync, "LAG_BLOCK", block)
+    found = sync.lag_correlations(a, b, lags)
+    npt.assert_array_equal(np.isfinite(found), np.isfinite(expected))
+    npt.assert_allclose(found[np.isfinite(found)], expected[np.isfinite(expected)], rtol=0,
+                        atol=1e-12)
+
+
+def test_rigid_transform_from_sums_equals_the_whole():
+    rng = np.random.default_rng(0)
+    source = rng.normal(size=(1000, 3)) + 5.0
+    angle = 1.1
+    rotation = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0],
+                         [0, 0, 1]])
+    target = source @ rotation.T + [1.0, 2.0, 3.0] + 0.01 * rng.normal(size=source.shape)
+    target[5] = np.nan
+    sums = RigidSums()
+    for first in range(0, 1000, 77):
+        sums.add(source[first:first + 77], target[first:first + 77])
+    for found, expected in zip(sums.transform(), rigid_transform(source, target), strict=True):
+        npt.assert_allclose(found, expected, rtol=0, atol=1e-12)
+
+
+def test_track_table_read_in_parts(tmp_path):
+    table, _ = _recordings(tmp_path, "reaching", 0)
+    whole = read_track_table(table)
+    parts = list(iter_track_table(table, 1000))
+    assert len(parts) == 6
+    npt.assert_array_equal(np.concatenate([p.wrist for p in parts]), whole.wrist)
+    text = table.read_text().splitlines()
+    text[3000] = text[10]  # time goes back in the third part
+    table.write_text("\n".join(text) + "\n")
+    with pytest.raises(ArmtrackError, match="not strictly increasing"):
+        list(iter_track_table(table, 1000))
