@@ -1869,21 +1869,40 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"| those and {c['extra_markers']} more | {c['whole_body_file_mb']:.0f} | "
                   f"{_fmt(c['whole_body_s'], 1)} | {c['whole_body_peak_mb']:.0f} |",
                   f"| the simulator's {c['markers']}, twice as long ({2 * c['minutes']:.0f} "
-                  f"minutes) | {c['twice_file_mb']:.0f} | {_fmt(c['twice_s'], 1)} | "
-                  f"{c['twice_peak_mb']:.0f} |", "",
+                  f"minutes; by default in windows, beyond 75 minutes) | "
+                  f"{c['twice_file_mb']:.0f} | {_fmt(c['twice_s'], 1)} | "
+                  f"{c['twice_peak_mb']:.0f} |",
+                  f"| the simulator's {c['markers']}, in windows (`--window 300`) | "
+                  f"{c['windows_file_mb']:.0f} | {_fmt(c['windows_s'], 1)} | "
+                  f"{c['windows_peak_mb']:.0f} |",
+                  f"| the simulator's {c['markers']}, {2 * c['minutes']:.0f} minutes in "
+                  f"windows | {c['twice_windows_file_mb']:.0f} | "
+                  f"{_fmt(c['twice_windows_s'], 1)} | {c['twice_windows_peak_mb']:.0f} |",
+                  f"| the simulator's {c['markers']}, {4 * c['minutes']:.0f} minutes in "
+                  f"windows | {c['four_windows_file_mb']:.0f} | "
+                  f"{_fmt(c['four_windows_s'], 1)} | {c['four_windows_peak_mb']:.0f} |", "",
                   f"Tables identical with and without the extra markers: "
-                  f"{'yes' if c['identical'] else '**no**'}. No target in the issue; the "
-                  "memory grows with the length of the recording, "
-                  f"{c['twice_peak_mb'] - c['set_peak_mb']:.0f} MB per further "
-                  f"{c['minutes']:.0f} minutes here (the joint centres at the optical rate and "
-                  "the compared series at the IMU rate are kept whole: the statistics, the "
-                  "cycles and the agreement for repeated measures are computed over all of "
-                  "them), not with the markers the file has. The lag search is one FFT "
-                  "cross-correlation per sum (`armtrack.validation.sync.lag_correlations`) and "
-                  "the cycles' statistics are computed together for the cycles of one length "
-                  "(`armtrack.validation.stats.cycle_agreement`), both equal to the loops they "
-                  "replace to rounding (tests/validation); before them the same hour took "
-                  "24-27 s and 590-633 MB."]
+                  f"{'yes' if c['identical'] else '**no**'}. In windows against whole: largest "
+                  f"difference {c['windows_difference']:.1e} in any number of the tables as "
+                  "written (m, deg, statistics); the tests find under 1e-9 m or deg before "
+                  "writing, on recordings with occlusions across the windows' ends "
+                  "(tests/validation/test_long_validation.py). Whole, the memory grows with "
+                  "the recording (the markers, the joint centres at the optical rate and the "
+                  "compared series are kept whole). In windows "
+                  "(`armtrack.validation.long_validation`) the track table and the markers "
+                  "go to temporary files a block at a time, the joint-centre model, the "
+                  "transform and the cycles' directions come from sums, the reference is "
+                  "resampled window by window: what grows is the statistics, which hold one "
+                  "compared series whole at a time (Wilcoxon's ranks need it, and the "
+                  "correlations and cycle statistics are computed over it), "
+                  f"{(c['four_windows_peak_mb'] - c['windows_peak_mb']) / 3:.0f} MB per "
+                  f"further {c['minutes']:.0f} minutes here at 100 Hz. No target in the "
+                  "issue. The lag search is one FFT cross-correlation per sum, a block at a "
+                  "time (`armtrack.validation.sync.lag_correlations`), and the cycles' "
+                  "statistics are computed together for the cycles of one length "
+                  "(`armtrack.validation.stats.cycle_agreement`), both equal to the loops "
+                  "they replace to rounding (tests/validation); before them the same hour "
+                  "took 24-27 s and 590-633 MB."]
     if speed_result:
         s = speed_result
         lines += ["", "## Speed", "",
