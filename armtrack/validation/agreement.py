@@ -27,6 +27,8 @@ cycles, a fixed window):
 
 from __future__ import annotations
 
+from dataclasses import dataclass, fields
+
 import numpy as np
 import pandas as pd
 
@@ -149,9 +151,14 @@ def _standard_error(means: np.ndarray) -> tuple[float, float]:
 def cycle_tests(difference: np.ndarray, cycles: list[slice]) -> tuple[float, float]:
     """Two-sided p of a zero bias from the cycle means of ``difference`` (N,): the t-test
     (primary) and the Wilcoxon signed-rank test; NaN with fewer than 2 cycles."""
+    means = np.array([g.mean() for g in _groups(np.asarray(difference, dtype=float), cycles)])
+    return _mean_tests(means)
+
+
+def _mean_tests(means: np.ndarray) -> tuple[float, float]:
+    """:func:`cycle_tests` of the cycle means (k,)."""
     from scipy import stats
 
-    means = np.array([g.mean() for g in _groups(np.asarray(difference, dtype=float), cycles)])
     if len(means) < 2:
         return np.nan, np.nan
     p_w = float(stats.wilcoxon(means).pvalue) if np.any(means != 0) else 1.0
@@ -162,29 +169,93 @@ def cycle_tests(difference: np.ndarray, cycles: list[slice]) -> tuple[float, flo
     return float(2 * stats.t.sf(abs(t_value), n_eff - 1)), p_w
 
 
+@dataclass
+class UnitSummary:
+    """What the agreement of one quantity takes of each unit (cycle or window).
+
+    Attributes
+    ----------
+    sizes, sums, squares, means : ndarray (k,)
+        Of each unit with a finite difference (k of them): their count, sum, sum of squares
+        about their mean, and their mean (``difference[unit]`` without NaN).
+    estimate_means, reference_means : ndarray (K,)
+        Of every unit: the NaN-ignoring mean of each side (NaN where it has none).
+    """
+
+    sizes: np.ndarray
+    sums: np.ndarray
+    squares: np.ndarray
+    means: np.ndarray
+    estimate_means: np.ndarray
+    reference_means: np.ndarray
+
+    @classmethod
+    def join(cls, parts: list[UnitSummary]) -> UnitSummary:
+        """The summary of consecutive units summarised in parts."""
+        return cls(*(np.concatenate([getattr(p, f.name) for p in parts]) if parts else
+                     np.zeros(0) for f in fields(cls)))
+
+
+#: resampled cycles drawn at a time by the bootstrap (its memory, however many cycles)
+BOOTSTRAP_BLOCK = 1 << 18
+
+
+def _bootstrap_limits(sums: tuple, seed: int) -> np.ndarray:
+    """Bias and limits (BOOTSTRAP, 3) of :data:`BOOTSTRAP` resamples of the cycles (their
+    :func:`group_sums`): the resamples drawn as one ``(BOOTSTRAP, k)`` draw, in blocks of
+    rows (the same numbers: a generator fills rows in turn)."""
+    k = len(sums[0])
+    rng = np.random.default_rng(seed)
+    step = max(1, BOOTSTRAP_BLOCK // k)
+    draws = []
+    for first in range(0, BOOTSTRAP, step):
+        picks = rng.integers(0, k, (min(step, BOOTSTRAP - first), k))
+        draws.append(np.column_stack(limits_from_sums(*(part[picks] for part in sums))))
+    return np.vstack(draws)
+
+
+def unit_summaries(estimate: np.ndarray, reference: np.ndarray, units: list[slice]
+                   ) -> UnitSummary:
+    """:class:`UnitSummary` of a quantity (N,) each side over ``units``."""
+    import warnings
+
+    groups = _groups(np.asarray(estimate, dtype=float) - np.asarray(reference, dtype=float),
+                     units)
+    sizes, sums, squares = group_sums(groups)
+    with warnings.catch_warnings():  # a unit with no sample of one side: NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        est_means = np.array([np.nanmean(estimate[c]) for c in units])
+        ref_means = np.array([np.nanmean(reference[c]) for c in units])
+    return UnitSummary(sizes, sums, squares, np.array([g.mean() for g in groups]),
+                       est_means, ref_means)
+
+
 def quantity_agreement(estimate: np.ndarray, reference: np.ndarray, cycles: list[slice],
                        *, seed: int = 0) -> dict:
     """The agreement of one scalar quantity (N,) over its cycles (see the module docstring)."""
+    estimate, reference = np.asarray(estimate, dtype=float), np.asarray(reference, dtype=float)
+    return agreement_from(unit_summaries(estimate, reference, cycles),
+                          effective_correlation(estimate, reference), seed=seed)
+
+
+def agreement_from(summary: UnitSummary, correlation: tuple[float, float, float], *,
+                   seed: int = 0) -> dict:
+    """:func:`quantity_agreement` from the units' summary and
+    :func:`effective_correlation`'s ``(r, n_effective, p)``."""
     from scipy import stats
 
-    estimate, reference = np.asarray(estimate, dtype=float), np.asarray(reference, dtype=float)
-    difference = estimate - reference
-    groups = _groups(difference, cycles)
-    out = {"n_cycles": len(groups)}
-    r, n_eff, p_r = effective_correlation(estimate, reference)
+    out = {"n_cycles": len(summary.sizes)}
+    r, n_eff, p_r = correlation
     out.update({"r": r, "n_effective": n_eff, "p_r_effective": p_r})
-    if len(groups) < 2:
+    if len(summary.sizes) < 2:
         return out | {k: np.nan for k in AGREEMENT_COLUMNS[4:17]}
-    sums = group_sums(groups)
+    sums = (summary.sizes, summary.sums, summary.squares)
     means = sums[1] / sums[0]
     bias, low, high = (float(v) for v in limits_from_sums(*sums))
     se, n_eff = _standard_error(means)
     half = stats.t.ppf(0.975, n_eff - 1) * se
-    # every resample of the cycles at once (the draws of BOOTSTRAP calls in turn)
-    picks = np.random.default_rng(seed).integers(0, len(groups), (BOOTSTRAP, len(groups)))
-    draws = np.column_stack(limits_from_sums(*(part[picks] for part in sums)))
-    est_means = np.array([np.nanmean(estimate[c]) for c in cycles])
-    ref_means = np.array([np.nanmean(reference[c]) for c in cycles])
+    draws = _bootstrap_limits(sums, seed)
+    est_means, ref_means = summary.estimate_means, summary.reference_means
     ok = np.isfinite(est_means) & np.isfinite(ref_means)
     out.update({
         "bias": bias, "bias_ci_low": bias - half, "bias_ci_high": bias + half,
@@ -196,7 +267,7 @@ def quantity_agreement(estimate: np.ndarray, reference: np.ndarray, cycles: list
         "ccc": concordance(est_means[ok], ref_means[ok]),
         "icc": icc_a1(est_means[ok], ref_means[ok]),
     })
-    out["p_t_cycles"], out["p_wilcoxon_cycles"] = cycle_tests(difference, cycles)
+    out["p_t_cycles"], out["p_wilcoxon_cycles"] = _mean_tests(summary.means)
     return out
 
 
@@ -277,9 +348,14 @@ CYCLE_DIFFERENCE_COLUMNS = ["test", "location", "quantity", "cycle", "difference
 def cycle_difference_rows(test: str, location: str, quantity: str, estimate: np.ndarray,
                           reference: np.ndarray, units: list[slice]) -> list[dict]:
     """The rows of ``cycle_differences.tsv`` of one joint axis or angle, (N,) each."""
+    return difference_rows(test, location, quantity,
+                           np.array([g.mean() for g in _groups(estimate - reference, units)]))
+
+
+def difference_rows(test: str, location: str, quantity: str, means: np.ndarray) -> list[dict]:
+    """The rows of ``cycle_differences.tsv`` from the units' mean differences (k,)."""
     return [{"test": test, "location": location, "quantity": quantity, "cycle": k + 1,
-             "difference": float(group.mean())}
-            for k, group in enumerate(_groups(estimate - reference, units))]
+             "difference": float(mean)} for k, mean in enumerate(means)]
 
 
 #: columns of the study-level agreement table

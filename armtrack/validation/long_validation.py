@@ -38,6 +38,7 @@ from armtrack.io.track_table import JOINTS
 from armtrack.validation import agreement as agr
 from armtrack.validation import joint_centres as jc
 from armtrack.validation import stats, sync
+from armtrack.validation import streamed_stats as streamed
 from armtrack.validation import validate as whole
 
 #: s of optical frames per window (and of IMU samples per window at their rate)
@@ -46,6 +47,9 @@ WINDOW_DURATION = 300.0
 WHOLE_RECORDING_DURATION = 75 * 60.0
 #: samples the figures are drawn from, at most
 FIGURE_SAMPLES = 200_000
+#: rows of cycles (or windows) whose statistics are computed together: the cycles of one
+#: length in a batch go through scipy's tests at once (per-call costs dominate otherwise)
+UNIT_BATCH_ROWS = 1 << 20
 #: s either side of a window the wrist speed's filter is given
 SPEED_MARGIN = 10.0
 AXES = "xyz"
@@ -296,12 +300,19 @@ def _speed_in_windows(read, n: int, fs: float, cutoff: float, rows: int) -> np.n
 
 def _lag(store: SeriesStore, tracked: _Tracked, optical: _Optical, source: str,
          max_lag: float, rows: int):
-    """The clock offset from one series of each recording (see ``validate._sync_signal``)."""
+    """The clock offset from one series of each recording (see ``validate._sync_signal``),
+    read a block at a time (:func:`armtrack.validation.sync.estimate_lag_in_blocks`)."""
     if "elbow_flexion" in tracked.angles and "elbow_flexion" in optical.angles:
-        imu = store.read("elbow_flexion")
-        if np.nanmax(imu) - np.nanmin(imu) > np.deg2rad(10):
-            lag = sync.estimate_lag(imu, tracked.fs, store.read("optical:elbow_flexion"),
-                                    optical.fs, max_lag=max_lag, source=source)
+        low, high = np.inf, -np.inf
+        for part in _blocks(tracked.n, rows):
+            flexion = store.read("elbow_flexion", part)
+            if np.isfinite(flexion).any():
+                low, high = min(low, np.nanmin(flexion)), max(high, np.nanmax(flexion))
+        if high - low > np.deg2rad(10):
+            lag = sync.estimate_lag_in_blocks(
+                lambda r: store.read("elbow_flexion", r), tracked.n, tracked.fs,
+                lambda r: store.read("optical:elbow_flexion", r), optical.n, optical.fs,
+                max_lag=max_lag, source=source)
             return "elbow_flexion", lag
     cutoff = tracked.fs / 2.5
     imu = _speed_in_windows(lambda r: store.read_columns(_columns("wrist"), r), tracked.n,
@@ -333,7 +344,9 @@ def _compare(store: SeriesStore, tracked: _Tracked, optical: _Optical, test: str
                 store.append(column, values[:, k])
     angle_names = [a for a in whole.ANGLES if a in optical.angles]
     for angle in angle_names:
-        valid = np.isfinite(store.read(f"optical:{angle}"))
+        valid = np.zeros(optical.n, dtype=bool)
+        for part in _blocks(optical.n, rows):
+            valid[part] = np.isfinite(store.read(f"optical:{angle}", part))
         for _, values in sync.on_imu_clock_in_windows(
                 lambda r, angle=angle: store.read(f"optical:{angle}", r)[:, None], valid,
                 optical.fs, lag.seconds, fs, n, rows):
@@ -368,15 +381,16 @@ def _compare(store: SeriesStore, tracked: _Tracked, optical: _Optical, test: str
         driver, cycles = whole.choose_cycles(
             _cycle_candidates(store, valid, angle_names, n, rows, int(whole.START_SECONDS * fs)),
             fs)
-    tables = _statistics(store, test, angle_names, cycles, fs, n)
+    tables = _statistics(store, test, angle_names, cycles, fs, n, rows)
     step = max(1, -(-n // FIGURE_SAMPLES))
-    shown = slice(0, n, step)
-    tracked_shown = {j: store.read_columns(_columns(j))[shown] for j in JOINTS}
-    tracked_shown.update({a: store.read(a)[shown] for a in angle_names})
-    reference_shown = {j: store.read_columns(_columns(j, "reference:"))[shown] for j in JOINTS}
-    reference_shown.update({a: store.read(f"reference:{a}")[shown] for a in angle_names})
+    tracked_shown = {j: _every(store, _columns(j), step, n, rows) for j in JOINTS}
+    tracked_shown.update({a: _every(store, [a], step, n, rows)[:, 0] for a in angle_names})
+    reference_shown = {j: _every(store, _columns(j, "reference:"), step, n, rows)
+                       for j in JOINTS}
+    reference_shown.update({a: _every(store, [f"reference:{a}"], step, n, rows)[:, 0]
+                            for a in angle_names})
     return whole.Validation(
-        test=test, time=store.read("time")[shown], tracked=tracked_shown,
+        test=test, time=_every(store, ["time"], step, n, rows)[:, 0], tracked=tracked_shown,
         reference=reference_shown, **tables,
         sync={"lag_s": lag.seconds, "correlation": lag.correlation, "signal": name,
               "rotation_imu_from_reference": rotation.tolist(),
@@ -385,6 +399,12 @@ def _compare(store: SeriesStore, tracked: _Tracked, optical: _Optical, test: str
               "cycle_signal": driver, "joint_centres": optical.method, "reference": source,
               "windows_s": window, "figure_step": step},
         lag=lag)
+
+
+def _every(store: SeriesStore, names: list[str], step: int, n: int, rows: int) -> np.ndarray:
+    """Every ``step``-th row (M, len(names)) of the series, read a block at a time."""
+    rows = max(step, rows // step * step)  # blocks start on a shown row
+    return np.vstack([store.read_columns(names, part)[::step] for part in _blocks(n, rows)])
 
 
 def _principal_direction(store: SeriesStore, rows_of, n: int, rows: int, component: int):
@@ -465,56 +485,142 @@ def _active_span(store: SeriesStore, valid: np.ndarray, n: int, rows: int, start
     return slice(int(far[0]), int(far[-1]) + 1) if len(far) >= 3 else None
 
 
+def _unit_batches(units: list[slice], rows: int) -> list[tuple[slice, list[slice]]]:
+    """Consecutive units (cycles or windows) in batches spanning about ``rows`` rows: each
+    batch's rows and its units counted from their start."""
+    batches, first = [], 0
+    while first < len(units):
+        last = first + 1
+        while last < len(units) and units[last].stop - units[first].start <= rows:
+            last += 1
+        span = slice(units[first].start, units[last - 1].stop)
+        batches.append((span, [slice(u.start - span.start, u.stop - span.start)
+                               for u in units[first:last]]))
+        first = last
+    return batches
+
+
+@dataclass
+class _SeriesStatistics:
+    row: dict  # stats.STAT_COLUMNS of the pairs compared (the joint's rows)
+    bias: float
+    sd: float
+    cycles: pd.DataFrame | None
+    agreement: dict
+    unit_means: np.ndarray
+
+
+def _series_statistics(store: SeriesStore, name: str, reference_name: str,
+                       compared: np.ndarray | None, cycles: list, units: list, n: int,
+                       rows: int) -> _SeriesStatistics:
+    """The statistics of one compared series, read a block at a time: over the rows
+    ``compared`` keeps (a joint's rows with all three coordinates on both sides; every
+    finite pair where None) the paper's row, Bland-Altman and the cycles'; over every
+    finite pair the agreement for repeated measures.  Only the compared differences are
+    held whole (Wilcoxon's test)."""
+    kept, every = streamed.PairSums(), streamed.PairSums()
+    difference, filled = np.empty(n), 0  # the compared differences, in order
+    for part in _blocks(n, rows):
+        estimate, reference = store.read(name, part), store.read(reference_name, part)
+        every.add(estimate, reference)
+        if compared is not None:
+            estimate = np.where(compared[part], estimate, np.nan)
+            reference = np.where(compared[part], reference, np.nan)
+            kept.add(estimate, reference)
+        pair = np.isfinite(estimate) & np.isfinite(reference)
+        found = (estimate - reference)[pair]
+        difference[filled:filled + len(found)] = found
+        filled += len(found)
+    kept = kept if compared is not None else every
+    difference = difference[:filled]
+    if kept.n <= 50:  # small: as the whole-series statistics compute it
+        row = stats.agreement(*_pairs_of(store, name, reference_name, compared))
+        row = {c: row[c] for c in stats.STAT_COLUMNS}
+    else:
+        mean, sd, rms = kept.mean_sd_rms()
+        row = {"Mean": mean, "S.D.": sd, "RMS": rms, "Correlation": kept.pearson(),
+               "p-Value": streamed.wilcoxon_p(difference) if np.any(difference != 0)
+               else np.nan}
+    bias, sd = (float(difference.mean()), float(difference.std(ddof=1))) if len(difference) \
+        else (np.nan, np.nan)
+    del difference
+    per_cycle = [] if cycles else None
+    summaries = []
+    for span, shifted in _unit_batches(units, UNIT_BATCH_ROWS):
+        estimate, reference = store.read(name, span), store.read(reference_name, span)
+        summaries.append(agr.unit_summaries(estimate, reference, shifted))
+        if cycles:
+            if compared is not None:
+                estimate = np.where(compared[span], estimate, np.nan)
+                reference = np.where(compared[span], reference, np.nan)
+            frame = stats.cycle_agreement(estimate, reference, shifted)
+            frame["start"] += span.start
+            frame["stop"] += span.start
+            per_cycle.append(frame)
+    summary = agr.UnitSummary.join(summaries)
+    table = None
+    if cycles:
+        table = pd.concat(per_cycle, ignore_index=True)
+        table["cycle"] = np.arange(1, len(table) + 1)
+    return _SeriesStatistics(row, bias, sd, table,
+                             agr.agreement_from(summary, every.effective_correlation()),
+                             summary.means)
+
+
+def _pairs_of(store, name, reference_name, compared):
+    estimate, reference = store.read(name), store.read(reference_name)
+    if compared is not None:
+        estimate = np.where(compared, estimate, np.nan)
+        reference = np.where(compared, reference, np.nan)
+    return estimate, reference
+
+
 def _statistics(store: SeriesStore, test: str, angle_names: list, cycles: list, fs: float,
-                n: int) -> dict:
+                n: int, rows: int) -> dict:
     """The tables of :class:`~armtrack.validation.validate.Validation`, one compared series
-    in memory at a time."""
+    at a time (:func:`_series_statistics`)."""
     position_rows, angle_rows, cycle_rows, ba_rows = [], [], [], []
     agreement_rows, difference_rows = [], []
     units = agr.analysis_units(n, cycles, fs)
     for joint in JOINTS:
         names, reference_names = _columns(joint), _columns(joint, "reference:")
-        ok = np.ones(n, dtype=bool)
-        for part in _blocks(n, 1 << 18):
-            ok[part] &= np.all(np.isfinite(store.read_columns(names, part)), axis=1)
-            ok[part] &= np.all(np.isfinite(store.read_columns(reference_names, part)), axis=1)
-        per_axis, per_cycle = [], []
+        compared = np.ones(n, dtype=bool)
+        for part in _blocks(n, rows):
+            compared[part] &= np.all(np.isfinite(store.read_columns(names, part)), axis=1)
+            compared[part] &= np.all(np.isfinite(store.read_columns(reference_names, part)),
+                                     axis=1)
+        per_axis = []
         for axis, name, reference_name in zip(AXES, names, reference_names, strict=True):
-            estimate, reference = store.read(name), store.read(reference_name)
-            per_axis.append(stats.axis_agreement(estimate[ok], reference[ok]))
-            difference = estimate[ok] - reference[ok]
-            bias, sd = difference.mean(), difference.std(ddof=1)
-            ba_rows.append({"quantity": joint, "axis": axis, "bias": bias,
-                            "lower": bias - 1.96 * sd, "upper": bias + 1.96 * sd, "unit": "m"})
-            if cycles:
-                masked = [np.where(ok, x, np.nan) for x in (estimate, reference)]
-                per_cycle.append(stats.cycle_agreement(*masked, cycles))
-            agreement_rows.append(agr.agreement_row(test, joint, axis, estimate, reference,
-                                                    units))
-            difference_rows += agr.cycle_difference_rows(test, joint, axis, estimate,
-                                                         reference, units)
-        table = pd.concat(per_axis, ignore_index=True)
+            series = _series_statistics(store, name, reference_name, compared, cycles, units,
+                                        n, rows)
+            per_axis.append(series)
+            ba_rows.append({"quantity": joint, "axis": axis, "bias": series.bias,
+                            "lower": series.bias - 1.96 * series.sd,
+                            "upper": series.bias + 1.96 * series.sd, "unit": "m"})
+            agreement_rows.append({"test": test, "location": joint, "quantity": axis,
+                                   **series.agreement})
+            difference_rows += agr.difference_rows(test, joint, axis, series.unit_means)
+        table = pd.DataFrame([series.row for series in per_axis])
         position_rows.append({"Test": test, "Location": joint.capitalize(),
                               **{c: float(table[c].mean()) for c in stats.STAT_COLUMNS}})
         if cycles:
-            per = _mean_over_axes(per_cycle)
+            per = _mean_over_axes([series.cycles for series in per_axis])
             per.insert(0, "quantity", joint)
             cycle_rows.append(per)
     for key in angle_names:
-        estimate, reference = store.read(key), store.read(f"reference:{key}")
-        row = stats.agreement(estimate, reference)
-        angle_rows.append({"Test": test, "Quantity": key.replace("_", " "),
-                           **{c: row[c] for c in stats.STAT_COLUMNS}})
-        ba = stats.bland_altman(estimate, reference)
-        ba_rows.append({"quantity": key, "axis": "-", "bias": ba.bias[0],
-                        "lower": ba.lower[0], "upper": ba.upper[0], "unit": "deg"})
+        series = _series_statistics(store, key, f"reference:{key}", None, cycles, units, n,
+                                    rows)
+        angle_rows.append({"Test": test, "Quantity": key.replace("_", " "), **series.row})
+        ba_rows.append({"quantity": key, "axis": "-", "bias": series.bias,
+                        "lower": series.bias - 1.96 * series.sd,
+                        "upper": series.bias + 1.96 * series.sd, "unit": "deg"})
         if cycles:
-            per = stats.cycle_agreement(estimate, reference, cycles)
+            per = series.cycles
             per.insert(0, "quantity", key)
             cycle_rows.append(per)
-        agreement_rows.append(agr.agreement_row(test, key, "angle", estimate, reference, units))
-        difference_rows += agr.cycle_difference_rows(test, key, "angle", estimate, reference,
-                                                     units)
+        agreement_rows.append({"test": test, "location": key, "quantity": "angle",
+                               **series.agreement})
+        difference_rows += agr.difference_rows(test, key, "angle", series.unit_means)
     return {
         "positions": pd.DataFrame(position_rows),
         "angles": pd.DataFrame(angle_rows, columns=["Test", "Quantity", *stats.STAT_COLUMNS]),

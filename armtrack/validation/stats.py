@@ -66,15 +66,18 @@ def segment_cycles(signal: np.ndarray, fs: float, *, min_period: float = 0.8,
     """
     from scipy.signal import find_peaks
 
-    x = np.asarray(signal, dtype=float)
+    x = np.array(signal, dtype=float)  # a copy, negated in place below
     ok = np.isfinite(x)
     if ok.sum() < 3:
         return []
-    x = np.interp(np.arange(len(x)), np.flatnonzero(ok), x[ok])
+    if not ok.all():  # gaps filled linearly (held beyond the ends)
+        x[~ok] = np.interp(np.flatnonzero(~ok), np.flatnonzero(ok), x[ok])
+    del ok
     span = np.ptp(x)
     if span == 0:
         return []
-    troughs, _ = find_peaks(-x, prominence=prominence * span,
+    np.negative(x, out=x)  # the troughs as peaks
+    troughs, _ = find_peaks(x, prominence=prominence * span,
                             distance=max(1, int(min_period * fs)))
     return [slice(int(a), int(b)) for a, b in zip(troughs[:-1], troughs[1:], strict=True)]
 

@@ -90,17 +90,52 @@ def estimate_lag(imu_signal: np.ndarray, imu_fs: float, optical_signal: np.ndarr
     ArmtrackError
         When the best lag lies at the edge of the window (the true one may be outside).
     """
-    t_imu = np.arange(len(imu_signal)) / imu_fs
-    ok = np.isfinite(imu_signal)
-    if ok.sum() < 10 or np.isfinite(optical_signal).sum() < 10:
+    imu_signal = np.asarray(imu_signal, dtype=float)
+    optical_signal = np.asarray(optical_signal, dtype=float)
+    return estimate_lag_in_blocks(lambda rows: imu_signal[rows], len(imu_signal), imu_fs,
+                                  lambda rows: optical_signal[rows], len(optical_signal),
+                                  optical_fs, max_lag, source)
+
+
+def estimate_lag_in_blocks(read_imu, n_imu: int, imu_fs: float, read_optical, n_optical: int,
+                           optical_fs: float, max_lag: float = 3.0,
+                           source: str = "reference") -> Lag:
+    """:func:`estimate_lag` of signals too long to hold: ``read_imu(slice)`` and
+    ``read_optical(slice)`` give those samples of each (1-D), read :data:`LAG_BLOCK` at a
+    time; only the IMU signal's finite mask (N,) is held."""
+    ok = np.zeros(n_imu, dtype=bool)
+    for rows in _row_blocks(n_imu, LAG_BLOCK):
+        ok[rows] = np.isfinite(read_imu(rows))
+    optical_finite = sum(int(np.isfinite(read_optical(rows)).sum())
+                         for rows in _row_blocks(n_optical, LAG_BLOCK))
+    if ok.sum() < 10 or optical_finite < 10:
         raise ArmtrackError(source, "too few valid samples to synchronise")
-    # the IMU signal on the optical grid, over its own span
-    grid = np.arange(0, t_imu[-1], 1.0 / optical_fs)
-    a = np.interp(grid, t_imu[ok], imu_signal[ok])
-    a = a - a.mean()
+    # the IMU signal on the optical grid (np.arange(0, t_last, 1 / optical_fs)), its mean
+    # removed: a block of it at a time
+    step = 1.0 / optical_fs
+    grid_length = int(np.ceil(((n_imu - 1) / imu_fs) / step))
+
+    def on_grid(first: int, stop: int) -> np.ndarray:
+        times = np.arange(first, stop) * step
+        low = max(0, int(np.floor(times[0] * imu_fs)) - 1)
+        high = min(n_imu - 1, int(np.ceil(times[-1] * imu_fs)) + 1)
+        before = _nearest_valid(ok, low, -1)
+        after = _nearest_valid(ok, high, 1)
+        low = before if before is not None else low
+        high = after if after is not None else high
+        index = np.flatnonzero(ok[low:high + 1]) + low
+        if not len(index):  # no finite sample here: the nearest ones, wherever they lie
+            index = np.array([i for i in (before, after) if i is not None])
+        return np.interp(times, index / imu_fs, read_imu(slice(index[0], index[-1] + 1))[
+            index - index[0]])
+
+    mean = sum(float(on_grid(first, min(first + LAG_BLOCK, grid_length)).sum())
+               for first in range(0, grid_length, LAG_BLOCK)) / grid_length
     steps = int(round(max_lag * optical_fs))
     lags = np.arange(-steps, steps + 1)
-    scores = lag_correlations(a, np.asarray(optical_signal, dtype=float), lags)
+    scores = _lag_scores(lambda first, stop: on_grid(first, stop) - mean, grid_length,
+                         lambda begin, end: np.asarray(read_optical(slice(begin, end)),
+                                                       dtype=float), n_optical, lags)
     if not np.isfinite(scores).any():
         raise ArmtrackError(source, "no overlap between the IMU and optical recordings")
     best = int(np.argmax(scores))
@@ -113,7 +148,7 @@ def estimate_lag(imu_signal: np.ndarray, imu_fs: float, optical_signal: np.ndarr
     shift = 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) if (y0 - 2 * y1 + y2) != 0 else 0.0
     if scores[best] < 0.8:
         warnings.warn(f"{source}: weak correlation between the systems ({scores[best]:.2f}); "
-                      "check the synchronisation", ArmtrackWarning, stacklevel=2)
+                      "check the synchronisation", ArmtrackWarning, stacklevel=3)
     return Lag(float((lags[best] + shift) / optical_fs), float(scores[best]),
                lags / optical_fs, scores)
 
@@ -130,13 +165,20 @@ def lag_correlations(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> np.ndarr
     the recording): the same scores as a loop over the lags to rounding, in a fraction of
     a second on an hour at 200 Hz.
     """
-    lags = np.asarray(lags)
-    pairs, sum_a, sum_aa, sum_b, sum_bb, sum_ab = _lag_sums(np.asarray(a, dtype=float),
-                                                            np.asarray(b, dtype=float), lags)
-    overlap = np.minimum(len(a), len(b) - lags) - np.maximum(0, -lags)
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return _lag_scores(lambda first, stop: a[first:stop], len(a),
+                       lambda begin, end: b[begin:end], len(b), np.asarray(lags))
+
+
+def _lag_scores(a_block, len_a: int, b_part, len_b: int, lags: np.ndarray) -> np.ndarray:
+    """:func:`lag_correlations` of ``a`` and ``b`` given by ``a_block(first, stop)`` and
+    ``b_part(begin, end)``."""
+    pairs, sum_a, sum_aa, sum_b, sum_bb, sum_ab = _lag_sums(a_block, len_a, b_part, len_b,
+                                                            lags)
+    overlap = np.minimum(len_a, len_b - lags) - np.maximum(0, -lags)
     count = np.round(pairs)
     scores = np.full(len(lags), -np.inf)
-    usable = (overlap >= 0.5 * len(a)) & (count >= 0.7 * len(a)) & (count > 0)
+    usable = (overlap >= 0.5 * len_a) & (count >= 0.7 * len_a) & (count > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
         covariance = sum_ab - sum_a * sum_b / count
         spread = np.sqrt(np.maximum(sum_aa - sum_a**2 / count, 0.0)
@@ -151,7 +193,7 @@ def lag_correlations(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> np.ndarr
 LAG_BLOCK = 1 << 18
 
 
-def _lag_sums(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> tuple:
+def _lag_sums(a_block, len_a: int, b_part, len_b: int, lags: np.ndarray) -> tuple:
     """For each lag L (K,): the pairs of ``a[i]`` with a finite ``b[i + L]``, and the sums
     over them of a, a^2, b, b^2 and ab; :data:`LAG_BLOCK` samples of ``a`` at a time (each
     block's products with the part of ``b`` it meets: one FFT per sum)."""
@@ -159,13 +201,13 @@ def _lag_sums(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> tuple:
 
     low, high = int(lags.min()), int(lags.max())
     totals = np.zeros((6, len(lags)))
-    for first in range(0, len(a), LAG_BLOCK):
-        block = a[first:first + LAG_BLOCK]
+    for first in range(0, len_a, LAG_BLOCK):
+        block = a_block(first, min(first + LAG_BLOCK, len_a))
         # the part of b these samples meet at any lag
-        begin, end = max(0, first + low), min(len(b), first + len(block) + high)
+        begin, end = max(0, first + low), min(len_b, first + len(block) + high)
         if end <= begin:
             continue
-        part = b[begin:end]
+        part = b_part(begin, end)
         kept = np.isfinite(part)
         part = np.where(kept, part, 0.0)
         kept = kept.astype(float)

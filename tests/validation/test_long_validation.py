@@ -173,3 +173,59 @@ def test_track_table_read_in_parts(tmp_path):
     table.write_text("\n".join(text) + "\n")
     with pytest.raises(ArmtrackError, match="not strictly increasing"):
         list(iter_track_table(table, 1000))
+
+
+@pytest.mark.parametrize("kind", ["distinct", "ties", "zeros and ties", "small steps"])
+def test_wilcoxon_from_sorted_halves_equals_scipy(kind, monkeypatch):
+    from scipy import stats
+
+    from armtrack.validation import streamed_stats
+
+    monkeypatch.setattr(streamed_stats, "LOOKUP_BLOCK", 97)  # several lookups per half
+    rng = np.random.default_rng(len(kind))
+    difference = rng.normal(0.03, 1.0, size=3001)
+    if kind == "ties":
+        difference = np.round(difference, 1)
+    elif kind == "zeros and ties":
+        difference = np.round(difference)
+        difference[:200] = 0.0
+    elif kind == "small steps":
+        difference = np.round(difference * 3) / 3
+    npt.assert_allclose(streamed_stats.wilcoxon_p(difference.copy()),
+                        stats.wilcoxon(difference).pvalue, rtol=1e-12, atol=1e-300)
+
+
+def test_pair_sums_equal_the_whole_series_statistics():
+    from scipy import stats
+
+    from armtrack.validation import agreement, streamed_stats
+
+    rng = np.random.default_rng(3)
+    estimate = 1.0 + np.cumsum(rng.normal(size=5000)) * 0.01
+    reference = estimate + 0.002 + 0.001 * rng.normal(size=5000)
+    reference[::7] = np.nan
+    sums = streamed_stats.PairSums()
+    for first in range(0, 5000, 333):
+        sums.add(estimate[first:first + 333], reference[first:first + 333])
+    ok = np.isfinite(reference)
+    difference = (estimate - reference)[ok]
+    npt.assert_allclose(sums.mean_sd_rms(), (difference.mean(), difference.std(ddof=1),
+                                             np.sqrt(np.mean(difference**2))), rtol=1e-10)
+    npt.assert_allclose(sums.pearson(), stats.pearsonr(estimate[ok], reference[ok]).statistic,
+                        rtol=1e-12)
+    npt.assert_allclose(sums.effective_correlation(),
+                        agreement.effective_correlation(estimate, reference), rtol=1e-9)
+    constant = streamed_stats.PairSums()
+    constant.add(np.ones(100), np.linspace(0, 1, 100))
+    assert np.isnan(constant.pearson())  # as the whole series give it: a side constant
+
+
+def test_bootstrap_in_blocks_draws_the_same_resamples(monkeypatch):
+    from armtrack.validation import agreement
+
+    rng = np.random.default_rng(1)
+    sums = (rng.integers(50, 80, 3000).astype(float), rng.normal(size=3000), rng.random(3000))
+    picks = np.random.default_rng(0).integers(0, 3000, (agreement.BOOTSTRAP, 3000))
+    whole = np.column_stack(agreement.limits_from_sums(*(part[picks] for part in sums)))
+    monkeypatch.setattr(agreement, "BOOTSTRAP_BLOCK", 7000)  # 2 resamples a block
+    npt.assert_array_equal(agreement._bootstrap_limits(sums, 0), whole)
