@@ -9,17 +9,20 @@ windows of them or on a single series at a time:
   centre) from sums over the blocks, then the centres and angles block by block, each
   block handed the last defined flexion axis of the one before
   (:func:`armtrack.validation.joint_centres.centres_of`);
-- the lag from the two recordings' whole elbow flexion (one series each), or their wrist
-  speeds computed in windows;
+- the lag from the two recordings' elbow flexion read a block at a time
+  (:func:`armtrack.validation.sync.estimate_lag_in_blocks`), or their wrist speeds
+  computed in windows;
 - the reference on the IMU clock in windows
   (:func:`armtrack.validation.sync.on_imu_clock_in_windows`);
 - the rigid transform from sums (:class:`armtrack.core.geometry.RigidSums`);
-- the principal directions that cut the cycles from sums; the statistics one axis or
-  angle at a time (Wilcoxon's ranks need one compared series whole).
+- the principal directions that cut the cycles from sums;
+- the statistics one axis or angle at a time: means, spreads and correlations from sums,
+  Wilcoxon's test from the compared differences (:mod:`armtrack.validation.streamed_stats`),
+  the cycles' statistics in batches of cycles.
 
 What stays in memory grows with the recording only by a few series of one value per
-sample (the compared pair, the lag's signals, the rows' validity); the figures get
-every ``sync["figure_step"]``-th sample.
+sample (one compared series' differences, the signal that cuts the cycles, the rows'
+validity); the figures get every ``sync["figure_step"]``-th sample.
 """
 
 from __future__ import annotations
@@ -138,9 +141,8 @@ def validate_in_windows(tracked_path, reference_path, *, direct: dict | None = N
         raise ArmtrackError(None, f"window {window:g} s: give at least 10 s")
     store = SeriesStore(directory)
     try:
-        tracked = _store_tracked(Path(tracked_path), store, window)
-        reference = _store_markers(Path(reference_path), store, direct, labels, progress,
-                                   window)
+        tracked = _store_tracked(Path(tracked_path), store)
+        reference = _store_markers(Path(reference_path), store, direct, labels, progress)
         source = reference.source
         test = test or parse_entities(str(tracked_path)).get("task") or \
             parse_entities(source).get("task") or "test"
@@ -160,7 +162,7 @@ class _Tracked:
     angles: list
 
 
-def _store_tracked(path: Path, store: SeriesStore, window: float) -> _Tracked:
+def _store_tracked(path: Path, store: SeriesStore) -> _Tracked:
     """The track table's time, positions and angles into ``store`` (``time``,
     ``wrist_x``..., ``elbow_flexion``, ``forearm_rotation``; rad)."""
     from armtrack.io.track_table import iter_track_table
@@ -188,8 +190,8 @@ class _Markers:
     labels: list
 
 
-def _store_markers(path: Path, store: SeriesStore, direct, labels, progress: bool,
-                   window: float) -> _Markers:
+def _store_markers(path: Path, store: SeriesStore, direct, labels, progress: bool
+                   ) -> _Markers:
     """The markers validation reads into ``store`` (``marker:LABEL_x``...)."""
     import sys
 
