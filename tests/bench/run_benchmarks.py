@@ -318,13 +318,16 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
                 (windowed[angles] - whole[angles]).abs().max().max())}
 
 
-def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
+def long_validation(sessions: int = 6, extra_markers: int = 40, day_sessions: int = 144
+                    ) -> dict:
     """``armtrack validate`` on an hour of optical markers at 200 Hz: a 10-minute reaching
     session (100 Hz IMUs, its track table and its markers cut to the same 10 minutes) laid
     end to end ``sessions`` times; once with the simulator's marker set, once with
     ``extra_markers`` more (a lab's whole-body set, which validation does not read), and
-    once twice as long (how memory grows with the length).  Wall time and peak memory of
-    the whole command, and whether the first two give the same tables."""
+    once twice as long (how memory grows with the length); in windows on 1, 2 and 4 times
+    that and on ``day_sessions`` sessions (24 h by default; 0: not), whose files are
+    written a block at a time.  Wall time and peak memory of the whole command, and
+    whether the first two give the same tables."""
     import json
 
     from armtrack.io.markers import from_recording
@@ -372,6 +375,8 @@ def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
             outputs[label] = {f.name: f.read_bytes() for f in (tmp / f"v-{label}").glob("*.tsv")}
             path.unlink()
             track_file.unlink()
+        if day_sessions:
+            _day_validation(tmp, rows, tracked, optical, frames, day_sessions, result, exe)
         sync = json.loads((tmp / "v-set" / "sync.json").read_text())
         result["lag_s"], result["correlation"] = sync["lag_s"], sync["correlation"]
     result["identical"] = outputs["set"] == outputs["whole_body"]
@@ -379,6 +384,35 @@ def long_validation(sessions: int = 6, extra_markers: int = 40) -> dict:
                                        for whole, windowed in (("set", "windows"),
                                                                ("twice", "twice_windows")))
     return result
+
+
+def _day_validation(tmp: Path, rows: np.ndarray, tracked, optical, frames: int,
+                    sessions: int, result: dict, exe: Path) -> None:
+    """``armtrack validate`` (the default: windows) of ``sessions`` sessions laid end to
+    end, the track table and the markers written a session at a time."""
+    from armtrack.io.track_table import write_track_sidecar
+    from armtrack.io.tsv import ArrayWriter
+    from armtrack.tracking.pipeline import TRACK_COLUMNS
+
+    track_file = tmp / "track-day.tsv"
+    with ArrayWriter(track_file, TRACK_COLUMNS) as writer:
+        for k in range(sessions):
+            block = rows.copy()
+            block[:, 0] = rows[0, 0] + (k * len(rows) + np.arange(len(rows))) / 100.0
+            writer.write(block)
+    write_track_sidecar(track_file, tracked.info.sidecar())
+    one = bids.Recording(optical.sampling_frequency, {
+        name: bids.TrackedPoint(name, pos=p[:frames]) for name, p in optical.positions.items()})
+    peaks = np.concatenate([np.nanmax(np.abs(p[:frames]), axis=0)
+                            for p in optical.positions.values()])
+    path = bids.motion_path(tmp / "day", "01", "reaching", "optical")
+    bids.write_motion_blocks(path, (one for _ in range(sessions)), bids.motion_decimals(peaks))
+    wall, peak = _measured([exe, "validate", track_file, path, "--out", tmp / "v-day",
+                            "--no-figures", "--quiet"])
+    result.update({"day_sessions": sessions, "day_s": wall, "day_peak_mb": peak / 1e6,
+                   "day_file_mb": path.stat().st_size / 1e6})
+    path.unlink()
+    track_file.unlink()
 
 
 def _table_difference(first: dict, second: dict) -> float:
@@ -1854,6 +1888,10 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "checks on Python floats."]
     if checked is not None:
         c = checked
+        # how peak memory grows in windows, over the longest run
+        longest = (c["day_sessions"] / c["sessions"] if "day_s" in c else 4.0,
+                   c["day_peak_mb"] if "day_s" in c else c["four_windows_peak_mb"])
+        growth = (longest[1] - c["windows_peak_mb"]) / (longest[0] - 1)
         lines += ["", "## Validating a long optical recording", "",
                   f"`armtrack validate --no-figures` of {c['minutes']:.0f} minutes of optical "
                   f"markers at {c['rate']:.0f} Hz against a 100 Hz track table (a 10-minute "
@@ -1880,7 +1918,11 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"{_fmt(c['twice_windows_s'], 1)} | {c['twice_windows_peak_mb']:.0f} |",
                   f"| the simulator's {c['markers']}, {4 * c['minutes']:.0f} minutes in "
                   f"windows | {c['four_windows_file_mb']:.0f} | "
-                  f"{_fmt(c['four_windows_s'], 1)} | {c['four_windows_peak_mb']:.0f} |", "",
+                  f"{_fmt(c['four_windows_s'], 1)} | {c['four_windows_peak_mb']:.0f} |",
+                  *([f"| the simulator's {c['markers']}, "
+                     f"{c['day_sessions'] * c['minutes'] / c['sessions'] / 60:.0f} hours (by "
+                     f"default in windows) | {c['day_file_mb']:.0f} | {_fmt(c['day_s'], 0)} | "
+                     f"{c['day_peak_mb']:.0f} |"] if 'day_s' in c else []), "",
                   f"Tables identical with and without the extra markers: "
                   f"{'yes' if c['identical'] else '**no**'}. In windows against whole: largest "
                   f"difference {c['windows_difference']:.1e} in any number of the tables as "
@@ -1898,8 +1940,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "sample: one compared series' differences (Wilcoxon's ranks, counted from "
                   "its sorted positive and negative halves), the signal that cuts the cycles, "
                   "the rows' validity. Memory grows by "
-                  f"{(c['four_windows_peak_mb'] - c['windows_peak_mb']) / 3:.0f} MB per "
-                  f"further {c['minutes']:.0f} minutes here at 100 Hz. No target in the "
+                  f"{growth:.0f} MB per further {c['minutes']:.0f} minutes here at 100 Hz "
+                  f"(from {c['minutes']:.0f} minutes to the longest run). No target in the "
                   "issue. The lag search is one FFT cross-correlation per sum, a block at a "
                   "time (`armtrack.validation.sync.lag_correlations`), and the cycles' "
                   "statistics are computed together for the cycles of one length "
@@ -2040,7 +2082,8 @@ def main() -> int:
     print(f"6D: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     batch = dask_batch(4 if args.quick else 20)
     long = None if args.no_speed else long_tracking(4 if args.quick else 24)
-    checked = None if args.no_speed else long_validation(2 if args.quick else 6)
+    checked = None if args.no_speed else long_validation(
+        2 if args.quick else 6, day_sessions=0 if args.quick else 144)
     imported = None if args.no_speed else long_import((0.25, 1) if args.quick else (1, 4))
     raw_imported = None if args.no_speed else xbus_import((2, 4) if args.quick else (10, 30))
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
