@@ -296,7 +296,7 @@ def _speed_in_windows(read, n: int, fs: float, cutoff: float, rows: int) -> np.n
         if not np.all(np.isfinite(path), axis=1).any():
             speed[part] = np.nan
             continue
-        speed[part] = whole._speed(path, fs, cutoff)[part.start - lo:part.stop - lo]
+        speed[part] = whole.path_speed(path, fs, cutoff)[part.start - lo:part.stop - lo]
     return speed
 
 

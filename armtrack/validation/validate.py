@@ -80,7 +80,7 @@ def _sync_signal(tracked, fs: float, angles: dict):
     if imu is not None and "elbow_flexion" in angles:
         if np.nanmax(imu) - np.nanmin(imu) > np.deg2rad(10):
             return "elbow_flexion", imu, angles["elbow_flexion"]
-    return "wrist_speed", _speed(tracked.wrist, fs, fs / 2.5), None
+    return "wrist_speed", path_speed(tracked.wrist, fs, fs / 2.5), None
 
 
 #: reference angles that can drive the cycles, and the range (deg) they must span
@@ -129,8 +129,9 @@ def choose_cycles(candidates, fs: float) -> tuple[str | None, list]:
     return best_name, best
 
 
-def _speed(path: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
-    """Speed (N,) of a (N, 3) path, low-passed at ``cutoff`` Hz (gaps filled first)."""
+def path_speed(path: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
+    """Speed (N,) m/s of a path (N, 3) m sampled at ``fs`` Hz: the path's gaps filled
+    linearly, low-passed at ``cutoff`` Hz, differentiated; NaN where the path had a gap."""
     from armtrack.core.signals import lowpass
 
     ok = np.all(np.isfinite(path), axis=1)
@@ -194,7 +195,7 @@ def validate(tracked, reference: MarkerTable, *,
 
     name, imu_signal, optical_signal = _sync_signal(tracked, fs, marker_angles)
     if optical_signal is None:
-        optical_signal = _speed(centres.wrist, optical_fs, fs / 2.5)
+        optical_signal = path_speed(centres.wrist, optical_fs, fs / 2.5)
     lag = sync.estimate_lag(imu_signal, fs, optical_signal, optical_fs,
                             max_lag=max_lag, source=source)
     del optical_signal, imu_signal
