@@ -73,6 +73,8 @@ def iter_track_table(path: str | Path, rows: int):
     last, total = -np.inf, 0
     try:
         for table in pd.read_csv(path, sep="\t", usecols=columns, chunksize=rows):
+            if not len(table):
+                continue
             arm = _tracked_arm(table, path)
             if not np.all(np.diff(np.concatenate([[last], arm.time])) > 0):
                 raise ArmtrackError(path, "time column is not strictly increasing")

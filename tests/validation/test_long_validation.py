@@ -173,6 +173,10 @@ def test_track_table_read_in_parts(tmp_path):
     table.write_text("\n".join(text) + "\n")
     with pytest.raises(ArmtrackError, match="not strictly increasing"):
         list(iter_track_table(table, 1000))
+    truncated = tmp_path / "truncated_track.tsv"
+    truncated.write_text(table.read_text()[:100])  # the header and part of a row
+    with pytest.raises(ArmtrackError, match="truncated_track.tsv.*not strictly increasing"):
+        list(iter_track_table(truncated, 1000))
 
 
 @pytest.mark.parametrize("kind", ["distinct", "ties", "zeros and ties", "small steps"])
