@@ -9,6 +9,11 @@ from pathlib import Path
 import numpy as np
 
 
+def row_blocks(n: int, rows: int):
+    """Slices covering ``range(n)`` ``rows`` at a time, in order (the last shorter)."""
+    return (slice(k, min(k + rows, n)) for k in range(0, n, rows))
+
+
 class RowStore:
     """Rows of float64 columns in a temporary file, written and read by row range.
 

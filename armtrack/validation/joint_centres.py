@@ -25,7 +25,9 @@ import numpy as np
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.core.geometry import circular_mean
+from armtrack.core.row_store import row_blocks
 from armtrack.io.markers import MarkerTable
+from armtrack.validation.streamed_stats import NanMean
 
 DEFAULT_LABELS = {
     "wrist": "wrist_centre", "epicondyle": "lateral_epicondyle", "acromion": "acromion",
@@ -91,7 +93,7 @@ BLOCK_FRAMES = 1 << 16
 
 def _blocks(n: int):
     """Slices covering ``range(n)`` :data:`BLOCK_FRAMES` at a time."""
-    return (slice(i, min(i + BLOCK_FRAMES, n)) for i in range(0, n, BLOCK_FRAMES))
+    return row_blocks(n, BLOCK_FRAMES)
 
 
 class MarkerBlock(dict):
@@ -108,23 +110,6 @@ class MarkerBlock(dict):
             raise ArmtrackError(self.source, f"no marker {label!r} "
                                 f"(has: {', '.join(self) or 'none'})")
         return self[label]
-
-
-class _NanMean:
-    """The NaN-ignoring mean of (M, 3) rows, accumulated over blocks of them (what
-    ``np.nanmean(rows, axis=0)`` gives of their concatenation, to rounding)."""
-
-    def __init__(self):
-        self.total, self.count = np.zeros(3), np.zeros(3)
-
-    def add(self, rows: np.ndarray) -> None:
-        seen = np.isfinite(rows)
-        self.total += np.where(seen, rows, 0.0).sum(axis=0)
-        self.count += seen.sum(axis=0)
-
-    def mean(self) -> np.ndarray:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return self.total / self.count
 
 
 class SphereSums:
@@ -194,7 +179,7 @@ class _TrunkSums:
 
     def __init__(self, labels: dict, start: int | None, wand: bool):
         self.labels, self.start, self.wand = labels, start, wand
-        self.up, self.c7 = _NanMean(), _NanMean()
+        self.up, self.c7 = NanMean(), NanMean()
         self.lateral = None
         self.missing, self.source = None, None
 
@@ -336,7 +321,7 @@ def fit_centre_model(blocks, labels: dict | None = None, *, shoulder: str = "acr
     model = CentreModel(labels, side, shoulder, trunk, lateral * trunk[:, 0],
                         sphere.solve()[0] if sphere is not None else None)
     if trunk_sums.wand:  # a wand on the lateral upper arm
-        direction = _NanMean()
+        direction = NanMean()
         for block in blocks():  # the nanmean of the wand's direction
             shoulder_path = _shoulder_path(block, model)
             epicondyle = block.need(labels["epicondyle"])

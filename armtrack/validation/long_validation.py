@@ -36,7 +36,7 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.geometry import RigidSums
-from armtrack.core.row_store import RowStore
+from armtrack.core.row_store import RowStore, row_blocks
 from armtrack.io.track_table import JOINTS
 from armtrack.validation import agreement as agr
 from armtrack.validation import joint_centres as jc
@@ -86,9 +86,6 @@ class SeriesStore:
     def read_columns(self, names: list[str], rows: slice | None = None) -> np.ndarray:
         return np.column_stack([self.read(n, rows) for n in names])
 
-    def __contains__(self, name: str) -> bool:
-        return name in self.stores
-
     def close(self) -> None:
         for store in self.stores.values():
             store.close()
@@ -97,10 +94,6 @@ class SeriesStore:
 
 def _columns(joint: str, prefix: str = "") -> list[str]:
     return [f"{prefix}{joint}_{a}" for a in AXES]
-
-
-def _blocks(n: int, rows: int):
-    return (slice(k, min(k + rows, n)) for k in range(0, n, rows))
 
 
 def validate_in_windows(tracked_path, reference_path, *, direct: dict | None = None,
@@ -221,7 +214,7 @@ def _store_markers(path: Path, store: SeriesStore, direct, labels, progress: boo
             bar.update(table.n_frames)
     if fs is None or n == 0:
         raise ArmtrackError(path, "no samples (empty file)")
-    return _Markers(n, fs, source, [label for label in kept if label in wanted or not wanted])
+    return _Markers(n, fs, source, kept)  # the readers kept only the wanted markers
 
 
 def _marker_block(store: SeriesStore, markers: _Markers, rows: slice) -> jc.MarkerBlock:
@@ -248,14 +241,14 @@ def _optical_centres(store: SeriesStore, markers: _Markers, direct, labels, shou
     angles: list = []
     if direct:
         jc.check_direct(direct, markers.source)
-        for part in _blocks(markers.n, rows):
+        for part in row_blocks(markers.n, rows):
             block = _marker_block(store, markers, part)
             for joint in JOINTS:
                 _put_joint(store, valid, joint, part, block.need(direct[joint]))
         return _Optical(markers.n, markers.fs, [], {"direct": dict(direct)}, valid)
     labels = {**jc.DEFAULT_LABELS, **(labels or {})}
     model = jc.fit_centre_model(
-        lambda: (_marker_block(store, markers, part) for part in _blocks(markers.n, rows)),
+        lambda: (_marker_block(store, markers, part) for part in row_blocks(markers.n, rows)),
         labels, shoulder=shoulder_centre, start=start, side=side)
     carry, offset, first = None, 0.0, 0
     size = rows
@@ -290,7 +283,7 @@ def _speed_in_windows(read, n: int, fs: float, cutoff: float, rows: int) -> np.n
     filtered with :data:`SPEED_MARGIN` s either side; gaps filled within them)."""
     margin = int(SPEED_MARGIN * fs)
     speed = np.empty(n)
-    for part in _blocks(n, rows):
+    for part in row_blocks(n, rows):
         lo, hi = max(0, part.start - margin), min(n, part.stop + margin)
         path = read(slice(lo, hi))
         if not np.all(np.isfinite(path), axis=1).any():
@@ -306,7 +299,7 @@ def _lag(store: SeriesStore, tracked: _Tracked, optical: _Optical, source: str,
     read a block at a time (:func:`armtrack.validation.sync.estimate_lag_in_blocks`)."""
     if "elbow_flexion" in tracked.angles and "elbow_flexion" in optical.angles:
         low, high = np.inf, -np.inf
-        for part in _blocks(tracked.n, rows):
+        for part in row_blocks(tracked.n, rows):
             flexion = store.read("elbow_flexion", part)
             if np.isfinite(flexion).any():
                 low, high = min(low, np.nanmin(flexion)), max(high, np.nanmax(flexion))
@@ -347,7 +340,7 @@ def _compare(store: SeriesStore, tracked: _Tracked, optical: _Optical, test: str
     angle_names = [a for a in whole.ANGLES if a in optical.angles]
     for angle in angle_names:
         valid = np.zeros(optical.n, dtype=bool)
-        for part in _blocks(optical.n, rows):
+        for part in row_blocks(optical.n, rows):
             valid[part] = np.isfinite(store.read(f"optical:{angle}", part))
         for _, values in sync.on_imu_clock_in_windows(
                 lambda r, angle=angle: store.read(f"optical:{angle}", r)[:, None], valid,
@@ -355,27 +348,27 @@ def _compare(store: SeriesStore, tracked: _Tracked, optical: _Optical, test: str
             store.append(f"reference:{angle}", np.rad2deg(values[:, 0]))
     # the rows compared: every reference joint there; the transform from their sums
     valid = np.ones(n, dtype=bool)
-    for part in _blocks(n, rows):
+    for part in row_blocks(n, rows):
         for joint in JOINTS:
             ref = store.read_columns(_columns(joint, "reference:"), part)
             valid[part] &= np.all(np.isfinite(ref), axis=1)
     if valid.sum() < 10:
         raise ArmtrackError(source, "no overlap between the recordings after synchronisation")
     sums = RigidSums()
-    for part in _blocks(n, rows):
+    for part in row_blocks(n, rows):
         for joint in JOINTS:
             keep = valid[part]
             sums.add(store.read_columns(_columns(joint, "reference:"), part)[keep],
                      store.read_columns(_columns(joint), part)[keep])
     rotation, translation = sums.transform()
-    for part in _blocks(n, rows):
+    for part in row_blocks(n, rows):
         for joint in JOINTS:
             names = _columns(joint, "reference:")
             moved = store.read_columns(names, part) @ rotation.T + translation
             for k, column in enumerate(names):
                 store.put(column, part.start, moved[:, k])
     for angle in angle_names:  # the tracker's angles in deg, as the reference's
-        for part in _blocks(n, rows):
+        for part in row_blocks(n, rows):
             store.put(angle, part.start, np.rad2deg(store.read(angle, part)))
 
     driver, cycles = (None, [])
@@ -406,7 +399,7 @@ def _compare(store: SeriesStore, tracked: _Tracked, optical: _Optical, test: str
 def _every(store: SeriesStore, names: list[str], step: int, n: int, rows: int) -> np.ndarray:
     """Every ``step``-th row (M, len(names)) of the series, read a block at a time."""
     rows = max(step, rows // step * step)  # blocks start on a shown row
-    return np.vstack([store.read_columns(names, part)[::step] for part in _blocks(n, rows)])
+    return np.vstack([store.read_columns(names, part)[::step] for part in row_blocks(n, rows)])
 
 
 def _principal_direction(store: SeriesStore, rows_of, n: int, rows: int, component: int):
@@ -414,16 +407,13 @@ def _principal_direction(store: SeriesStore, rows_of, n: int, rows: int, compone
     wrist over the rows ``rows_of(part)`` (bool) selects, from sums (as
     :func:`armtrack.validation.stats.principal_signal`: the nanmean of each coordinate, the
     direction from the rows with all three)."""
-    total, count = np.zeros(3), np.zeros(3)
+    average = streamed.NanMean()
     names = _columns("wrist", "reference:")
-    for part in _blocks(n, rows):
-        path = store.read_columns(names, part)[rows_of(part)]
-        seen = np.isfinite(path)
-        total += np.where(seen, path, 0.0).sum(axis=0)
-        count += seen.sum(axis=0)
-    mean = total / count
+    for part in row_blocks(n, rows):
+        average.add(store.read_columns(names, part)[rows_of(part)])
+    mean = average.mean()
     scatter = np.zeros((3, 3))
-    for part in _blocks(n, rows):
+    for part in row_blocks(n, rows):
         path = store.read_columns(names, part)[rows_of(part)] - mean
         path = path[np.all(np.isfinite(path), axis=1)]
         scatter += path.T @ path
@@ -435,7 +425,7 @@ def _projection(store: SeriesStore, valid: np.ndarray, mean, direction, n: int, 
                 span: slice | None = None) -> np.ndarray:
     signal = np.full(n, np.nan)
     names = _columns("wrist", "reference:")
-    for part in _blocks(n, rows):
+    for part in row_blocks(n, rows):
         path = np.where(valid[part, None], store.read_columns(names, part), np.nan)
         signal[part] = (path - mean) @ direction
     if span is not None:
@@ -478,7 +468,7 @@ def _active_span(store: SeriesStore, valid: np.ndarray, n: int, rows: int, start
         return None
     centre = head.mean(axis=0)
     distance = np.empty(n)
-    for part in _blocks(n, rows):
+    for part in row_blocks(n, rows):
         path = np.where(valid[part, None], store.read_columns(names, part), np.nan)
         distance[part] = np.linalg.norm(path - centre, axis=1)
     if not np.isfinite(distance).any() or np.nanmax(distance) == 0:
@@ -522,7 +512,7 @@ def _series_statistics(store: SeriesStore, name: str, reference_name: str,
     held whole (Wilcoxon's test)."""
     kept, every = streamed.PairSums(), streamed.PairSums()
     difference, filled = np.empty(n), 0  # the compared differences, in order
-    for part in _blocks(n, rows):
+    for part in row_blocks(n, rows):
         estimate, reference = store.read(name, part), store.read(reference_name, part)
         every.add(estimate, reference)
         if compared is not None:
@@ -587,7 +577,7 @@ def _statistics(store: SeriesStore, test: str, angle_names: list, cycles: list, 
     for joint in JOINTS:
         names, reference_names = _columns(joint), _columns(joint, "reference:")
         compared = np.ones(n, dtype=bool)
-        for part in _blocks(n, rows):
+        for part in row_blocks(n, rows):
             compared[part] &= np.all(np.isfinite(store.read_columns(names, part)), axis=1)
             compared[part] &= np.all(np.isfinite(store.read_columns(reference_names, part)),
                                      axis=1)

@@ -14,6 +14,23 @@ import numpy as np
 LOOKUP_BLOCK = 1 << 18
 
 
+class NanMean:
+    """The NaN-ignoring mean of (M, C) rows, accumulated over blocks of them (what
+    ``np.nanmean(rows, axis=0)`` gives of their concatenation, to rounding)."""
+
+    def __init__(self, columns: int = 3):
+        self.total, self.count = np.zeros(columns), np.zeros(columns)
+
+    def add(self, rows: np.ndarray) -> None:
+        seen = np.isfinite(rows)
+        self.total += np.where(seen, rows, 0.0).sum(axis=0)
+        self.count += seen.sum(axis=0)
+
+    def mean(self) -> np.ndarray:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return self.total / self.count
+
+
 class PairSums:
     """Sums over the pairs of an estimate and its reference (scalar series, NaN pairs left
     out), about the first pair (which keeps their cancellation small)."""

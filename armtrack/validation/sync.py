@@ -20,6 +20,7 @@ import numpy as np
 
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.geometry import rigid_transform
+from armtrack.core.row_store import row_blocks
 
 
 def resample_with_gaps(x: np.ndarray, fs_in: float, fs_out: float) -> np.ndarray:
@@ -40,15 +41,20 @@ def resample_with_gaps(x: np.ndarray, fs_in: float, fs_out: float) -> np.ndarray
     ratio = Fraction(fs_out / fs_in).limit_denominator(1000)
     out = signal.resample_poly(filled, ratio.numerator, ratio.denominator, axis=0,
                                padtype="line")
-    # a sample is tainted when any input within one output period of it was missing
-    times_in = np.flatnonzero(bad) / fs_in
-    times_out = np.arange(len(out)) / fs_out
-    if len(times_in):
-        nearest = np.searchsorted(times_in, times_out)
-        before = np.abs(times_out - times_in[np.clip(nearest - 1, 0, len(times_in) - 1)])
-        after = np.abs(times_in[np.clip(nearest, 0, len(times_in) - 1)] - times_out)
-        out[np.minimum(before, after) <= 1.0 / fs_out] = np.nan
+    out[_near_missing(np.flatnonzero(bad) / fs_in, np.arange(len(out)) / fs_out,
+                      1.0 / fs_out)] = np.nan
     return out
+
+
+def _near_missing(missing_s: np.ndarray, times_s: np.ndarray, period: float) -> np.ndarray:
+    """Which output times (M,) s lie within ``period`` s of a missing input's time (sorted,
+    (K,) s): those resampled samples are tainted and left out."""
+    if not len(missing_s):
+        return np.zeros(len(times_s), dtype=bool)
+    nearest = np.searchsorted(missing_s, times_s)
+    before = np.abs(times_s - missing_s[np.clip(nearest - 1, 0, len(missing_s) - 1)])
+    after = np.abs(missing_s[np.clip(nearest, 0, len(missing_s) - 1)] - times_s)
+    return np.minimum(before, after) <= period
 
 
 @dataclass
@@ -104,10 +110,10 @@ def estimate_lag_in_blocks(read_imu, n_imu: int, imu_fs: float, read_optical, n_
     ``read_optical(slice)`` give those samples of each (1-D), read :data:`LAG_BLOCK` at a
     time; only the IMU signal's finite mask (N,) is held."""
     ok = np.zeros(n_imu, dtype=bool)
-    for rows in _row_blocks(n_imu, LAG_BLOCK):
+    for rows in row_blocks(n_imu, LAG_BLOCK):
         ok[rows] = np.isfinite(read_imu(rows))
     optical_finite = sum(int(np.isfinite(read_optical(rows)).sum())
-                         for rows in _row_blocks(n_optical, LAG_BLOCK))
+                         for rows in row_blocks(n_optical, LAG_BLOCK))
     if ok.sum() < 10 or optical_finite < 10:
         raise ArmtrackError(source, "too few valid samples to synchronise")
     # the IMU signal on the optical grid (np.arange(0, t_last, 1 / optical_fs)), its mean
@@ -129,8 +135,8 @@ def estimate_lag_in_blocks(read_imu, n_imu: int, imu_fs: float, read_optical, n_
         return np.interp(times, index / imu_fs, read_imu(slice(index[0], index[-1] + 1))[
             index - index[0]])
 
-    mean = sum(float(on_grid(first, min(first + LAG_BLOCK, grid_length)).sum())
-               for first in range(0, grid_length, LAG_BLOCK)) / grid_length
+    mean = sum(float(on_grid(rows.start, rows.stop).sum())
+               for rows in row_blocks(grid_length, LAG_BLOCK)) / grid_length
     steps = int(round(max_lag * optical_fs))
     lags = np.arange(-steps, steps + 1)
     scores = _lag_scores(lambda first, stop: on_grid(first, stop) - mean, grid_length,
@@ -327,7 +333,7 @@ def on_imu_clock_in_windows(read, valid: np.ndarray, optical_fs: float, lag: flo
     count = max(0, min(n_imu - offset, -(-frames * up // down))) if frames > 0 else 0
     if count == 0 or not part_valid.any():  # nothing overlaps: NaN throughout
         width = read(slice(0, 1)).shape[1]
-        for rows_out in _row_blocks(n_imu, rows):
+        for rows_out in row_blocks(n_imu, rows):
             yield rows_out, np.full((rows_out.stop - rows_out.start, width), np.nan)
         return
     first_valid = int(np.argmax(part_valid))
@@ -337,7 +343,7 @@ def on_imu_clock_in_windows(read, valid: np.ndarray, optical_fs: float, lag: flo
     slope = (last_value - first_value) / max(frames - 1, 1)
     reach = 10 * max(up, down) // up + 2 * down + 2  # input frames the filter reaches
     extension = (reach // down + 1) * down
-    for rows_out in _row_blocks(n_imu, rows):
+    for rows_out in row_blocks(n_imu, rows):
         lo, hi = max(rows_out.start, offset), min(rows_out.stop, offset + count)
         block = np.full((rows_out.stop - rows_out.start, len(first_value)), np.nan)
         if hi > lo:
@@ -355,20 +361,10 @@ def on_imu_clock_in_windows(read, valid: np.ndarray, optical_fs: float, lag: flo
             base = (start - len(before)) * up // down
             values = y[k0 - base:k1 - base]
             bad = np.flatnonzero(~part_valid[start:stop]) + start
-            if len(bad):  # tainted where a missing frame is within one output period
-                times_in = bad / optical_fs
-                times_out = np.arange(k0, k1) / imu_fs
-                nearest = np.searchsorted(times_in, times_out)
-                near = np.minimum(
-                    np.abs(times_out - times_in[np.clip(nearest - 1, 0, len(bad) - 1)]),
-                    np.abs(times_in[np.clip(nearest, 0, len(bad) - 1)] - times_out))
-                values[near <= 1.0 / imu_fs] = np.nan
+            values[_near_missing(bad / optical_fs, np.arange(k0, k1) / imu_fs,
+                                 1.0 / imu_fs)] = np.nan
             block[lo - rows_out.start:hi - rows_out.start] = values
         yield rows_out, block
-
-
-def _row_blocks(n: int, rows: int):
-    return (slice(k, min(k + rows, n)) for k in range(0, n, rows))
 
 
 def _fill_gaps(x: np.ndarray, valid: np.ndarray, start: int, read, first_frame: int) -> None:
