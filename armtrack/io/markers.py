@@ -6,7 +6,8 @@ occluded (or its C3D residual is negative), the system's own frame and clock.
 
 from __future__ import annotations
 
-from collections.abc import Collection
+import warnings
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -88,46 +89,132 @@ def _keeps(labels: Collection[str] | None, label: str) -> bool:
 
 
 def read_c3d(path: str | Path, labels: Collection[str] | None = None) -> MarkerTable:
-    """Markers of a C3D file (``ezc3d``): POINT RATE, LABELS, UNITS; negative residual = NaN.
+    """Markers of a C3D file: POINT RATE, LABELS, UNITS; a negative residual word = NaN.
 
-    ``labels``: keep only these markers (ezc3d still reads the whole file).
+    The blocks of :func:`iter_c3d` joined: only ``labels`` kept (all without), and the frame
+    count of files beyond 65535 frames read from their parameters (TRIAL:ACTUAL_END_FIELD,
+    POINT:LONG_FRAMES), not from the end of the file (whose padding is not a frame).
     """
-    import ezc3d
+    parts = list(iter_c3d(path, READ_ROWS, labels))
+    if not parts:
+        raise ArmtrackError(path, "no frames")
+    positions = {label: np.concatenate([part.positions[label] for part in parts])
+                 for label in parts[0].labels}
+    return MarkerTable(parts[0].sampling_frequency, positions, str(path),
+                       dict(parts[0].metadata))
+
+
+def c3d_frame_count(path: str | Path) -> tuple[int, float]:
+    """Frames and point rate (Hz) of a C3D file, from its header and parameters only."""
+    with _c3d_reader(Path(path)) as (reader, _):
+        return int(reader.frame_count), float(reader.point_rate)
+
+
+class _c3d_reader:
+    """``with _c3d_reader(path) as (reader, handle)``: the ``c3d`` package's reader of the
+    header and parameters (not the data), with a one-line error naming a file it cannot
+    read."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __enter__(self):
+        import c3d
+
+        if not self.path.exists():
+            raise ArmtrackError(self.path, "file not found")
+        self.handle = open(self.path, "rb")
+        try:
+            with warnings.catch_warnings():  # "no analog data found": a markers-only file
+                warnings.simplefilter("ignore")
+                reader = c3d.Reader(self.handle)
+        except Exception as exc:  # the package raises ValueError/AssertionError/struct.error
+            self.handle.close()
+            raise ArmtrackError(self.path, f"cannot read C3D ({exc})") from None
+        return reader, self.handle
+
+    def __exit__(self, *exc_info):
+        self.handle.close()
+
+
+def iter_c3d(path: str | Path, rows: int = 65_536,
+             labels: Collection[str] | None = None) -> Iterator[MarkerTable]:
+    """The markers of a C3D file, ``rows`` frames at a time, as :func:`read_c3d` reads them
+    (m, NaN where the residual word is negative), only ``labels`` kept (all without).
+
+    The header and parameters come from the ``c3d`` package (processor type, scale, frame
+    count of files beyond 65535 frames); the data section is read a block of frames at a
+    time with numpy, so that memory follows the block, not the file (ezc3d holds every
+    frame and channel of a file as float64, and counts the frames of a long file from its
+    size, its last block's padding with them).
+
+    Yields
+    ------
+    MarkerTable
+        Consecutive blocks of frames (the last one shorter), positions (rows, 3), m.
+    """
+    from c3d.c3d import DEC_to_IEEE_BYTES
 
     path = Path(path)
-    if not path.exists():
-        raise ArmtrackError(path, "file not found")
-    try:
-        c3d = ezc3d.c3d(str(path))
-    except Exception as exc:  # ezc3d raises plain RuntimeError/IOError on bad files
-        raise ArmtrackError(path, f"cannot read C3D ({exc})") from None
-    point = c3d["parameters"]["POINT"]
-    rate = float(np.atleast_1d(point["RATE"]["value"])[0])
-    names = [label.strip() for label in point["LABELS"]["value"]]
-    unit = point["UNITS"]["value"][0] if "UNITS" in point else "mm"
-    factor = _unit_factor(unit, path)
-    kept = [i for i, label in enumerate(names) if _keeps(labels, label)]
-    data = np.array(c3d["data"]["points"][:3, kept], dtype=float) * factor  # (3, M, N)
-    residuals = c3d["data"]["meta_points"]["residuals"][0][kept]
-    data[:, residuals < 0] = np.nan
-    positions = {names[i]: data[:, k, :].T for k, i in enumerate(kept)}
-    return MarkerTable(rate, positions, str(path), {"units": unit})
+    with _c3d_reader(path) as (reader, handle):
+        names = [str(label).strip() for label in reader.point_labels]
+        rate = float(reader.point_rate)
+        units = reader.get("POINT:UNITS")
+        unit = (units.string_value.strip() if units is not None else "") or "mm"
+        factor = _unit_factor(unit, path)
+        points, frames = int(reader.point_used), int(reader.frame_count)
+        is_float = reader.point_scale < 0
+        word = 4 if is_float else 2
+        point_bytes = 4 * points * word
+        frame_bytes = point_bytes + int(reader.analog_used) * int(reader.analog_per_frame) * word
+        order = ">" if reader.proc_type == "MIPS" else "<"
+        kept = [i for i, label in enumerate(names[:points]) if _keeps(labels, label)]
+        handle.seek((reader.header.data_block - 1) * 512)
+        done = 0
+        while done < frames:
+            count = min(rows, frames - done)
+            raw = handle.read(count * frame_bytes)
+            if len(raw) < count * frame_bytes:
+                raise ArmtrackError(path, f"truncated C3D: {done + len(raw) // frame_bytes} "
+                                    f"of {frames} frames")
+            block = np.frombuffer(raw, dtype=np.uint8).reshape(count, frame_bytes)
+            words = np.ascontiguousarray(block[:, :point_bytes])
+            if not is_float:
+                values = words.view(f"{order}i2").reshape(count, points, 4).astype(float)
+                values[..., :3] *= reader.point_scale
+            elif reader.proc_type == "DEC":
+                values = DEC_to_IEEE_BYTES(words.tobytes()).reshape(count, points, 4)
+            else:
+                values = words.view(f"{order}f4").reshape(count, points, 4)
+            xyz = values[:, kept, :3].astype(float) * factor
+            # the residual word: negative for a marker the system did not see
+            xyz[values[:, kept, 3] < 0] = np.nan
+            yield MarkerTable(rate, {names[i]: xyz[:, k] for k, i in enumerate(kept)},
+                              str(path), {"units": unit})
+            done += count
 
 
 def write_c3d(path: str | Path, table: MarkerTable, unit: str = "mm") -> Path:
-    """Write markers to a C3D file (NaN frames marked missing)."""
-    import ezc3d
+    """Write markers to a C3D file (Intel floats; NaN frames marked unseen: residual -1),
+    with the frame count in TRIAL:ACTUAL_END_FIELD beyond 65535 frames (the ``c3d``
+    package's writer; ezc3d 1.7 writes 65535 there)."""
+    import c3d
 
-    c3d = ezc3d.c3d()
-    c3d["parameters"]["POINT"]["RATE"]["value"] = [table.sampling_frequency]
-    c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(table.labels)
-    c3d.add_parameter("POINT", "UNITS", unit)
     factor = _unit_factor(unit, path)
-    points = np.ones((4, len(table.labels), table.n_frames))
-    for i, label in enumerate(table.labels):
-        points[:3, i, :] = table.positions[label].T / factor
-    c3d["data"]["points"] = points
-    c3d.write(str(path))
+    writer = c3d.Writer(point_rate=float(table.sampling_frequency), point_scale=-1.0,
+                        point_units=unit)
+    writer.set_point_labels(table.labels)
+    values = np.zeros((table.n_frames, len(table.labels), 5), dtype=np.float32)
+    for k, label in enumerate(table.labels):
+        values[:, k, :3] = table.positions[label] / factor
+    unseen = np.isnan(values[..., :3]).any(axis=2)
+    values[unseen] = 0.0
+    values[unseen, 3] = -1.0
+    none = np.zeros((0, 0), dtype=np.float32)
+    writer.add_frames([(frame, none) for frame in values])
+    with open(path, "wb") as handle, warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "no analog data found": a markers-only file
+        writer.write(handle)
     return Path(path)
 
 
@@ -316,7 +403,8 @@ def read_markers(path: str | Path, labels: Collection[str] | None = None, *,
     """Any supported optical file, by name: ``.c3d``, ``.trc``, ``*_motion.tsv``, ``.tsv/.csv``.
 
     ``labels``: keep only these markers (a validation needs a handful of a lab's set); the
-    text formats then parse only their columns, the C3D is still read whole by ezc3d.
+    text formats then parse only their columns, and a C3D keeps only their values of each
+    block of frames it reads.
     ``progress``: a progress bar while a long BIDS-Motion file is read (read a block of
     frames at a time; the other formats are read at once), None: where stderr is a terminal.
     """
@@ -332,3 +420,54 @@ def read_markers(path: str | Path, labels: Collection[str] | None = None, *,
         return read_coda_tsv(path, labels=labels)
     raise ArmtrackError(path, "unknown optical file type (expected .c3d, .trc, _motion.tsv, "
                         ".tsv or .csv)")
+
+
+def iter_markers(path: str | Path, rows: int = 65_536,
+                 labels: Collection[str] | None = None) -> Iterator[MarkerTable]:
+    """Any supported optical file (as :func:`read_markers`) in blocks of at most ``rows``
+    frames, only ``labels`` kept: a C3D (:func:`iter_c3d`) and a BIDS-Motion file
+    (:func:`armtrack.io.bids.iter_motion`) are read a block at a time; a TRC or CODA TSV is
+    read whole (its kept columns only) and given as one block."""
+    path = Path(path)
+    name = path.name.lower()
+    if name.endswith(".c3d"):
+        yield from iter_c3d(path, rows, labels)
+    elif name.endswith("_motion.tsv"):
+        from armtrack.io.bids import iter_motion
+
+        for chunk in iter_motion(path, rows, labels):
+            yield from_recording(chunk)
+    else:
+        yield read_markers(path, labels)
+
+
+def marker_frame_count(path: str | Path) -> int | None:
+    """Frames of an optical file known without reading its data (a C3D's parameters, a
+    BIDS-Motion file's rows counted), None for the other formats."""
+    path = Path(path)
+    name = path.name.lower()
+    if name.endswith(".c3d"):
+        return c3d_frame_count(path)[0]
+    if name.endswith("_motion.tsv"):
+        from armtrack.io.bids import count_rows
+
+        return count_rows(path)
+    return None
+
+
+def marker_duration(path: str | Path) -> float | None:
+    """s of frames of an optical file known without reading its data (a C3D's parameters,
+    a BIDS-Motion file's size, :func:`armtrack.io.bids.motion_duration`), None for the
+    other formats or a file that is not there."""
+    path = Path(path)
+    name = path.name.lower()
+    if not path.exists():
+        return None
+    if name.endswith(".c3d"):
+        frames, rate = c3d_frame_count(path)
+        return frames / rate if rate > 0 else None
+    if name.endswith("_motion.tsv"):
+        from armtrack.io.bids import motion_duration
+
+        return motion_duration(path)
+    return None

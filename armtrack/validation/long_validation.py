@@ -48,6 +48,8 @@ from armtrack.validation import validate as whole
 WINDOW_DURATION = 300.0
 #: recordings longer than this (s of optical frames) are validated in windows by the CLI
 WHOLE_RECORDING_DURATION = 75 * 60.0
+#: rows of the track table and frames of the optical file read at a time
+READ_ROWS = 65_536
 #: samples the figures are drawn from, at most
 FIGURE_SAMPLES = 200_000
 #: rows of cycles (or windows) whose statistics are computed together: the cycles of one
@@ -110,8 +112,9 @@ def validate_in_windows(tracked_path, reference_path, *, direct: dict | None = N
     tracked_path : str or Path
         An ``armtrack track`` TSV (:func:`armtrack.io.track_table.iter_track_table`).
     reference_path : str or Path
-        The optical markers: a BIDS-Motion ``*_motion.tsv`` is read a block at a time; the
-        other formats are read whole by their readers, then treated alike.
+        The optical markers: a BIDS-Motion ``*_motion.tsv`` or a C3D is read a block at a
+        time; a TRC or CODA TSV is read whole (its markers of the model only), then treated
+        alike.
     direct, labels, test, shoulder_centre, max_lag, periodic, side
         As :func:`~armtrack.validation.validate.validate`.
     window : float
@@ -161,7 +164,7 @@ def _store_tracked(path: Path, store: SeriesStore) -> _Tracked:
     from armtrack.io.track_table import iter_track_table
 
     side, angles = None, []
-    for arm in iter_track_table(path, 65_536):
+    for arm in iter_track_table(path, READ_ROWS):
         store.append("time", arm.time)
         for joint in JOINTS:
             for k, name in enumerate(_columns(joint)):
@@ -190,18 +193,12 @@ def _store_markers(path: Path, store: SeriesStore, direct, labels, progress: boo
 
     from tqdm import tqdm
 
-    from armtrack.io.bids import count_rows, iter_motion
-    from armtrack.io.markers import from_recording, read_markers
+    from armtrack.io.markers import iter_markers, marker_frame_count
 
     wanted = jc.marker_labels(labels, direct)
-    if path.name.lower().endswith("_motion.tsv"):
-        expected = count_rows(path)
-        chunks = (from_recording(c) for c in iter_motion(path, 65_536, wanted))
-    else:
-        table = read_markers(path, wanted)
-        expected = table.n_frames
-        chunks = iter([table])
-    show = progress and sys.stderr.isatty() and expected > 65_536
+    expected = marker_frame_count(path) or 0
+    chunks = iter_markers(path, READ_ROWS, wanted)
+    show = progress and sys.stderr.isatty() and expected > READ_ROWS
     n, fs, source, kept = 0, None, str(path), []
     with tqdm(total=expected, desc="reading markers", unit="frame", disable=not show,
               mininterval=0.5) as bar:

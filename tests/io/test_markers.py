@@ -1,5 +1,7 @@
-"""Optical marker readers and writers (armtrack.io.markers): C3D through ezc3d, TRC, CODA TSV."""
+"""Optical marker readers and writers (armtrack.io.markers): C3D (checked against ezc3d, an
+independent reader), TRC, CODA TSV."""
 
+import warnings
 
 import ezc3d
 import numpy as np
@@ -9,6 +11,7 @@ import pytest
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import markers
+from tests.conftest import shared
 
 
 def _table(rate=120.0, n=240):
@@ -130,3 +133,85 @@ def test_motion_markers_read_in_chunks_equal_one_read(counted, tmp_path, monkeyp
     for label in whole.labels:
         npt.assert_array_equal(chunked.marker(label), whole.marker(label), err_msg=label)
     assert "reading markers" in capsys.readouterr().err  # the progress bar of a long file
+
+
+def _ezc3d_positions(path):
+    """Positions (m) by label as ezc3d, an independent reader, gives them: residual < 0 =
+    NaN."""
+    c3d = ezc3d.c3d(str(path))
+    point = c3d["parameters"]["POINT"]
+    factor = {"m": 1.0, "mm": 1e-3}[point["UNITS"]["value"][0].strip()]
+    data = np.array(c3d["data"]["points"][:3], dtype=float) * factor
+    data[:, c3d["data"]["meta_points"]["residuals"][0] < 0] = np.nan
+    labels = [label.strip() for label in point["LABELS"]["value"]]
+    return {label: data[:, k].T for k, label in enumerate(labels)}
+
+
+@pytest.mark.parametrize("rows", [64, 700, 100_000])
+def test_real_c3d_in_blocks_as_ezc3d_reads_it(rows):
+    """A real C3D (46 markers, metres, occlusions), a block of ``rows`` frames at a time."""
+    path = shared("human-motion", "kinematics_racing_full.c3d")
+    expected = _ezc3d_positions(path)
+    blocks = list(markers.iter_c3d(path, rows))
+    assert [b.n_frames for b in blocks][:-1] == [rows] * (len(blocks) - 1)
+    assert blocks[0].labels == list(expected)
+    for label, positions in expected.items():
+        found = np.concatenate([b.positions[label] for b in blocks])
+        npt.assert_array_equal(found, positions, err_msg=label)
+    assert sum(np.isnan(p).any(axis=1).sum() for p in expected.values()) > 100
+
+
+def test_c3d_of_more_than_65535_frames_keeps_every_frame(tmp_path):
+    """The header's frame words stop at 65535: the count comes from the parameters (written
+    as TRIAL:ACTUAL_END_FIELD), and the end of the file's padding is not read as frames."""
+    n = 70_000
+    t = np.arange(n) / 200.0
+    table = markers.MarkerTable(200.0, {"M": np.column_stack([t, np.sin(t), -t]) * 0.1})
+    table.positions["M"][66_000:66_100] = np.nan
+    path = markers.write_c3d(tmp_path / "long.c3d", table)
+    assert markers.c3d_frame_count(path) == (n, 200.0)
+    npt.assert_allclose(markers.marker_duration(path), n / 200.0, rtol=1e-12)
+    back = markers.read_c3d(path, labels={"M"})
+    assert back.n_frames == n
+    npt.assert_allclose(back.marker("M"), table.positions["M"], rtol=1e-6, atol=1e-7)
+    assert np.isnan(back.marker("M")[66_000:66_100]).all()
+
+
+def test_c3d_of_scaled_integers_as_ezc3d_reads_it(tmp_path):
+    """Integer C3D data (POINT:SCALE > 0: 16-bit words times the scale), written by the
+    ``c3d`` package's writer, some frames unseen."""
+    import c3d
+
+    rng = np.random.default_rng(3)
+    positions = np.round(rng.normal(scale=300.0, size=(300, 2, 3)), 1)
+    writer = c3d.Writer(point_rate=100.0, point_scale=0.1)
+    writer.set_point_labels(["A", "B"])
+    frames = []
+    for k, frame in enumerate(positions):
+        values = np.zeros((2, 5), np.float32)
+        values[:, :3] = frame
+        values[1, 3] = -1.0 if k % 25 == 0 else 0.0
+        frames.append((values, np.zeros((0, 0))))
+    writer.add_frames(frames)
+    path = tmp_path / "integers.c3d"
+    with open(path, "wb") as handle, warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "no analog data found"
+        writer.write(handle)
+    expected = _ezc3d_positions(path)
+    back = markers.read_c3d(path)
+    for label in ("A", "B"):
+        npt.assert_array_equal(back.marker(label), expected[label], err_msg=label)
+    assert np.isnan(back.marker("B")).any(axis=1).sum() == 12
+
+
+def test_truncated_or_foreign_c3d_is_one_line_naming_the_file(tmp_path):
+    path = markers.write_c3d(tmp_path / "trial.c3d", _table())
+    data = path.read_bytes()
+    cut = tmp_path / "cut.c3d"
+    cut.write_bytes(data[:len(data) - 2048])
+    with pytest.raises(ArmtrackError, match=r"cut\.c3d: truncated C3D: \d+ of 240 frames"):
+        markers.read_c3d(cut)
+    foreign = tmp_path / "notes.c3d"
+    foreign.write_text("not a c3d file\n" * 100)
+    with pytest.raises(ArmtrackError, match=r"notes\.c3d: cannot read C3D"):
+        markers.read_markers(foreign)

@@ -86,6 +86,31 @@ def test_windows_give_the_whole_recordings_tables(task, seed, side, options, tmp
         assert whole.sync["signal"] == "wrist_speed"
 
 
+def test_windows_read_a_c3d_reference_a_block_at_a_time(tmp_path, monkeypatch):
+    """A C3D reference (the optical file most systems export) read in blocks of 1000
+    frames, not whole, gives the tables of the whole C3D."""
+    import armtrack.io.markers as markers
+    from armtrack.validation import long_validation
+
+    table, optical = _recordings(tmp_path, "reaching", 6, gaps=True)
+    c3d = markers.write_c3d(tmp_path / "reaching.c3d", read_markers(optical))
+    reference = read_markers(c3d)
+    whole = validate(read_track_table(table), reference)
+    monkeypatch.setattr(long_validation, "READ_ROWS", 1000)
+    blocks = []
+    original = markers.iter_c3d
+
+    def counted(*args, **kwargs):
+        for block in original(*args, **kwargs):
+            blocks.append(block.n_frames)
+            yield block
+
+    monkeypatch.setattr(markers, "iter_c3d", counted)
+    windowed = validate_in_windows(table, c3d, window=10.0)
+    assert max(blocks) == 1000 and sum(blocks) == reference.n_frames > 10_000
+    _assert_same_tables(whole, windowed)
+
+
 def test_cli_validates_in_windows_with_the_same_files(tmp_path, capsys):
     table, optical = _recordings(tmp_path, "reaching", 5)
     outputs = {}
