@@ -386,6 +386,49 @@ def long_validation(sessions: int = 6, extra_markers: int = 40, day_sessions: in
     return result
 
 
+def c3d_validation(sessions: int = 6) -> dict:
+    """``armtrack validate`` of the same hour of markers as :func:`long_validation`, as a
+    C3D file (Intel floats, mm): whole (``--window 0``) and in windows (``--window 300``),
+    wall time, peak memory and whether their tables agree; beside them the peak memory of
+    a process that only reads the file with ezc3d (the reader validation used before it
+    read a C3D a block at a time)."""
+    from armtrack.io.markers import MarkerTable, from_recording, write_c3d
+    from armtrack.io.track_table import write_track_sidecar
+    from armtrack.io.tsv import write_array
+    from armtrack.tracking.pipeline import TRACK_COLUMNS
+
+    exe = Path(sys.executable).with_name("armtrack")
+    minutes = 10.0
+    session = _quiet(simulate_task, "reaching", fs=100.0, seed=1, duration=60 * minutes)
+    tracked = _quiet(track, session.imu, 0.3, 0.26)
+    rows = tracked.to_array()[:int(60 * minutes * 100)]
+    optical = from_recording(session.optical)
+    frames = int(60 * minutes * optical.sampling_frequency)
+    result = {"minutes": sessions * minutes, "rate": optical.sampling_frequency,
+              "markers": len(optical.positions)}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        table = np.tile(rows, (sessions, 1))
+        table[:, 0] = rows[0, 0] + np.arange(len(table)) / 100.0
+        track_file = tmp / "sub-01_task-reaching_track.tsv"
+        write_array(track_file, table, TRACK_COLUMNS)
+        write_track_sidecar(track_file, tracked.info.sidecar())
+        del table
+        path = write_c3d(tmp / "reaching.c3d", MarkerTable(optical.sampling_frequency, {
+            k: np.tile(v[:frames], (sessions, 1)) for k, v in optical.positions.items()}))
+        result["file_mb"] = path.stat().st_size / 1e6
+        outputs = {}
+        for label, window in (("whole", "0"), ("windows", "300")):
+            wall, peak = _measured([exe, "validate", track_file, path, "--out", tmp / label,
+                                    "--no-figures", "--quiet", "--window", window])
+            result[f"{label}_s"], result[f"{label}_peak_mb"] = wall, peak / 1e6
+            outputs[label] = {f.name: f.read_bytes() for f in (tmp / label).glob("*.tsv")}
+        _, peak = _measured([sys.executable, "-c", f"import ezc3d; ezc3d.c3d({str(path)!r})"])
+        result["ezc3d_peak_mb"] = peak / 1e6
+    result["windows_difference"] = _table_difference(outputs["whole"], outputs["windows"])
+    return result
+
+
 def _day_validation(tmp: Path, rows: np.ndarray, tracked, optical, frames: int,
                     sessions: int, result: dict, exe: Path) -> None:
     """``armtrack validate`` (the default: windows) of ``sessions`` sessions laid end to
@@ -1922,7 +1965,19 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   *([f"| the simulator's {c['markers']}, "
                      f"{c['day_sessions'] * c['minutes'] / c['sessions'] / 60:.0f} hours (by "
                      f"default in windows) | {c['day_file_mb']:.0f} | {_fmt(c['day_s'], 0)} | "
-                     f"{c['day_peak_mb']:.0f} |"] if 'day_s' in c else []), "",
+                     f"{c['day_peak_mb']:.0f} |"] if 'day_s' in c else []),
+                  *([f"| the simulator's {c['markers']} as a C3D, whole (`--window 0`) | "
+                     f"{c['c3d']['file_mb']:.0f} | {_fmt(c['c3d']['whole_s'], 1)} | "
+                     f"{c['c3d']['whole_peak_mb']:.0f} |",
+                     f"| the simulator's {c['markers']} as a C3D, in windows (`--window 300`) | "
+                     f"{c['c3d']['file_mb']:.0f} | {_fmt(c['c3d']['windows_s'], 1)} | "
+                     f"{c['c3d']['windows_peak_mb']:.0f} |"] if 'c3d' in c else []), "",
+                  *([f"The C3D (Intel floats, mm) is read a block of frames at a time "
+                     "(`armtrack.io.markers.iter_c3d`: the `c3d` package for the header and "
+                     "parameters, numpy for the data); a process that only reads it with ezc3d "
+                     f"peaks at {c['c3d']['ezc3d_peak_mb']:.0f} MB. C3D in windows against "
+                     f"whole: largest difference {c['c3d']['windows_difference']:.1e}.", ""]
+                    if 'c3d' in c else []),
                   f"Tables identical with and without the extra markers: "
                   f"{'yes' if c['identical'] else '**no**'}. In windows against whole: largest "
                   f"difference {c['windows_difference']:.1e} in any number of the tables as "
@@ -2084,6 +2139,8 @@ def main() -> int:
     long = None if args.no_speed else long_tracking(4 if args.quick else 24)
     checked = None if args.no_speed else long_validation(
         2 if args.quick else 6, day_sessions=0 if args.quick else 144)
+    if checked is not None:
+        checked["c3d"] = c3d_validation(2 if args.quick else 6)
     imported = None if args.no_speed else long_import((0.25, 1) if args.quick else (1, 4))
     raw_imported = None if args.no_speed else xbus_import((2, 4) if args.quick else (10, 30))
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
