@@ -95,13 +95,7 @@ def read_c3d(path: str | Path, labels: Collection[str] | None = None) -> MarkerT
     count of files beyond 65535 frames read from their parameters (TRIAL:ACTUAL_END_FIELD,
     POINT:LONG_FRAMES), not from the end of the file (whose padding is not a frame).
     """
-    parts = list(iter_c3d(path, READ_ROWS, labels))
-    if not parts:
-        raise ArmtrackError(path, "no frames")
-    positions = {label: np.concatenate([part.positions[label] for part in parts])
-                 for label in parts[0].labels}
-    return MarkerTable(parts[0].sampling_frequency, positions, str(path),
-                       dict(parts[0].metadata))
+    return _joined(iter_c3d(path, READ_ROWS, labels), path)
 
 
 def c3d_frame_count(path: str | Path) -> tuple[int, float]:
@@ -218,15 +212,39 @@ def write_c3d(path: str | Path, table: MarkerTable, unit: str = "mm") -> Path:
     return Path(path)
 
 
+def _joined(blocks: Iterator[MarkerTable], path) -> MarkerTable:
+    """The consecutive blocks of one file as one table (ArmtrackError when there is none)."""
+    parts = list(blocks)
+    if not parts:
+        raise ArmtrackError(path, "no frames")
+    positions = {label: np.concatenate([part.positions[label] for part in parts])
+                 for label in parts[0].labels}
+    return MarkerTable(parts[0].sampling_frequency, positions, str(path),
+                       dict(parts[0].metadata))
+
+
 def read_coda_tsv(path: str | Path, unit: str | None = None,
                   labels: Collection[str] | None = None) -> MarkerTable:
     """A CODA-style export: a time column (s) then ``<marker>_x/_y/_z`` columns.
 
     Tab- or comma-separated with one header row; the unit comes from ``unit``, else from a
     ``(mm)``-style suffix in the header, else mm (CODA's default).  The rate is taken from
-    the time column.  ``labels``: read only these markers' columns.
+    the time column (the median step).  ``labels``: read only these markers' columns.  The
+    blocks of :func:`iter_coda_tsv` joined.
     """
-    path = Path(path)
+    return _joined(iter_coda_tsv(path, READ_ROWS, unit, labels), path)
+
+
+@dataclass
+class _CodaLayout:
+    sep: str
+    columns: list  # the kept columns' names, the unit suffix taken off
+    wanted: list  # their positions in the file
+    time_column: str
+    unit: str | None  # of the header, if it names one
+
+
+def _coda_layout(path: Path, labels) -> _CodaLayout:
     if not path.exists():
         raise ArmtrackError(path, "file not found")
     sep = "," if path.suffix.lower() == ".csv" else "\t"
@@ -246,39 +264,99 @@ def read_coda_tsv(path: str | Path, unit: str | None = None,
     # only the time and the kept markers' columns are parsed (a long export, many markers)
     wanted = [i for i, c in enumerate(columns) if c == time_column or labels is None
               or (c[-2:] in ("_x", "_y", "_z") and c[:-2] in labels)]
+    return _CodaLayout(sep, [columns[i] for i in wanted], wanted, time_column, header_unit)
+
+
+def _coda_chunks(path: Path, layout: _CodaLayout, rows: int, columns: list[int]):
+    """The file's data rows, ``rows`` at a time, only ``columns`` (file positions) parsed."""
     try:
-        frame = pd.read_csv(path, sep=sep, na_values=["", "n/a", "NaN", "-"], usecols=wanted)
+        yield from pd.read_csv(path, sep=layout.sep, na_values=["", "n/a", "NaN", "-"],
+                               usecols=columns, chunksize=rows)
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         raise ArmtrackError(path, f"cannot parse ({exc})") from None
-    columns = [columns[i] for i in wanted]
-    frame.columns = columns
-    t = frame[time_column].to_numpy(dtype=float)
-    steps = np.diff(t)
-    if len(steps) == 0 or not np.all(steps > 0):
+
+
+def _median_step(path: Path, layout: _CodaLayout, rows: int) -> float:
+    """The median step of the time column, from the counts of its distinct steps (exactly
+    ``np.median`` of all steps, in memory that follows the distinct steps, a handful for a
+    system's clock); ArmtrackError unless the time increases strictly."""
+    from collections import Counter
+
+    counts: Counter = Counter()
+    last = None
+    time_position = layout.wanted[layout.columns.index(layout.time_column)]
+    for chunk in _coda_chunks(path, layout, rows, [time_position]):
+        t = chunk.iloc[:, 0].to_numpy(dtype=float)
+        steps = np.diff(t if last is None else np.concatenate([[last], t]))
+        if not np.all(steps > 0):
+            raise ArmtrackError(path, "time column is not strictly increasing")
+        values, found = np.unique(steps, return_counts=True)
+        counts.update(dict(zip(values.tolist(), found.tolist(), strict=True)))
+        last = t[-1] if len(t) else last
+    total = sum(counts.values())
+    if total == 0:
         raise ArmtrackError(path, "time column is not strictly increasing")
-    rate = float(1.0 / np.median(steps))
-    factor = _unit_factor(unit or (header_unit if header_unit not in (None, "s") else "mm"),
-                          path)
-    positions = {}
-    for c in columns:
-        if c.endswith("_x"):
-            label = c[:-2]
-            needed = [f"{label}_{a}" for a in "xyz"]
-            if not all(n in frame.columns for n in needed):
-                raise ArmtrackError(path, f"marker {label!r} lacks a _y or _z column")
+    # the middle order statistics of the sorted steps (the mean of two for an even count)
+    ordered = sorted(counts.items())
+    wanted = [(total - 1) // 2, total // 2]
+    middle, seen = [], 0
+    for value, count in ordered:
+        while len(middle) < 2 and wanted[len(middle)] < seen + count:
+            middle.append(value)
+        seen += count
+    return float((middle[0] + middle[1]) / 2.0)
+
+
+def iter_coda_tsv(path: str | Path, rows: int = 65_536, unit: str | None = None,
+                  labels: Collection[str] | None = None) -> Iterator[MarkerTable]:
+    """A CODA-style export (:func:`read_coda_tsv`) ``rows`` frames at a time: the time column
+    read first for the rate, then the kept markers' columns a block of rows at a time.
+
+    Yields
+    ------
+    MarkerTable
+        Consecutive blocks of frames, positions (rows, 3), m.
+    """
+    path = Path(path)
+    layout = _coda_layout(path, labels)
+    rate = float(1.0 / _median_step(path, layout, rows))
+    name = unit or (layout.unit if layout.unit not in (None, "s") else "mm")
+    factor = _unit_factor(name, path)
+    markers = [c[:-2] for c in layout.columns if c.endswith("_x")]
+    for label in markers:
+        if not all(f"{label}_{a}" in layout.columns for a in "yz"):
+            raise ArmtrackError(path, f"marker {label!r} lacks a _y or _z column")
+    if not markers:
+        raise ArmtrackError(path, "no <marker>_x/_y/_z columns")
+    for frame in _coda_chunks(path, layout, rows, layout.wanted):
+        frame.columns = layout.columns
+        positions = {}
+        for label in markers:
             try:
-                positions[label] = frame[needed].to_numpy(dtype=float) * factor
+                positions[label] = frame[[f"{label}_{a}" for a in "xyz"]].to_numpy(
+                    dtype=float) * factor
             except ValueError:
                 raise ArmtrackError(path, f"non-numeric values for marker {label!r}") from None
-    if not positions:
-        raise ArmtrackError(path, "no <marker>_x/_y/_z columns")
-    return MarkerTable(rate, positions, str(path), {"units": unit or header_unit or "mm"})
+        yield MarkerTable(rate, positions, str(path), {"units": unit or layout.unit or "mm"})
 
 
 def read_trc(path: str | Path, labels: Collection[str] | None = None) -> MarkerTable:
     """An OpenSim TRC file (tab separated; header with DataRate and Units; 2 label rows).
 
-    ``labels``: read only these markers' columns.
+    ``labels``: read only these markers' columns.  The blocks of :func:`iter_trc` joined.
+    """
+    return _joined(iter_trc(path, READ_ROWS, labels), path)
+
+
+def iter_trc(path: str | Path, rows: int = 65_536,
+             labels: Collection[str] | None = None) -> Iterator[MarkerTable]:
+    """An OpenSim TRC file (:func:`read_trc`) ``rows`` data lines at a time, only the kept
+    markers' columns parsed; a non-numeric cell is an ArmtrackError naming its data row.
+
+    Yields
+    ------
+    MarkerTable
+        Consecutive blocks of frames, positions (rows, 3), m.
     """
     path = Path(path)
     if not path.exists():
@@ -301,19 +379,24 @@ def read_trc(path: str | Path, labels: Collection[str] | None = None) -> MarkerT
     kept = [k for k, label in enumerate(found) if _keeps(labels, label)]
     columns = [0, 1] + [2 + 3 * k + a for k in kept for a in range(3)]
     # the data rows straight from the file, only the kept markers' columns parsed
-    table = pd.read_csv(path, sep="\t", header=None, skiprows=5, usecols=columns,
-                        names=range(width), skipinitialspace=True, dtype=str,
-                        skip_blank_lines=True, encoding="utf-8", encoding_errors="replace")
-    table = table[table.notna().any(axis=1)]  # whitespace-only lines
-    numbers = table.apply(pd.to_numeric, errors="coerce")
-    bad = numbers.isna() & table.notna() & (table.apply(lambda c: c.str.strip()) != "")
-    if bad.to_numpy().any():
-        i, j = np.argwhere(bad.to_numpy())[0]
-        raise ArmtrackError(path, f"non-numeric value {table.iat[i, j].strip()!r} at data row "
-                            f"{i + 1}")
-    data = numbers.to_numpy(dtype=float)
-    positions = {found[k]: data[:, 2 + 3 * n:5 + 3 * n] * factor for n, k in enumerate(kept)}
-    return MarkerTable(rate, positions, str(path), {"units": header.get("Units", "mm")})
+    chunks = pd.read_csv(path, sep="\t", header=None, skiprows=5, usecols=columns,
+                         names=range(width), skipinitialspace=True, dtype=str,
+                         skip_blank_lines=True, encoding="utf-8", encoding_errors="replace",
+                         chunksize=rows)
+    done = 0
+    for table in chunks:
+        table = table[table.notna().any(axis=1)]  # whitespace-only lines
+        numbers = table.apply(pd.to_numeric, errors="coerce")
+        bad = numbers.isna() & table.notna() & (table.apply(lambda c: c.str.strip()) != "")
+        if bad.to_numpy().any():
+            i, j = np.argwhere(bad.to_numpy())[0]
+            raise ArmtrackError(path, f"non-numeric value {table.iat[i, j].strip()!r} at data "
+                                f"row {done + i + 1}")
+        data = numbers.to_numpy(dtype=float)
+        done += len(data)
+        yield MarkerTable(rate, {found[k]: data[:, 2 + 3 * n:5 + 3 * n] * factor
+                                 for n, k in enumerate(kept)},
+                          str(path), {"units": header.get("Units", "mm")})
 
 
 def write_trc(path: str | Path, table: MarkerTable, unit: str = "mm") -> Path:
@@ -424,10 +507,9 @@ def read_markers(path: str | Path, labels: Collection[str] | None = None, *,
 
 def iter_markers(path: str | Path, rows: int = 65_536,
                  labels: Collection[str] | None = None) -> Iterator[MarkerTable]:
-    """Any supported optical file (as :func:`read_markers`) in blocks of at most ``rows``
-    frames, only ``labels`` kept: a C3D (:func:`iter_c3d`) and a BIDS-Motion file
-    (:func:`armtrack.io.bids.iter_motion`) are read a block at a time; a TRC or CODA TSV is
-    read whole (its kept columns only) and given as one block."""
+    """Any supported optical file (as :func:`read_markers`) in consecutive blocks of at most
+    ``rows`` frames, only ``labels`` kept: :func:`iter_c3d`, :func:`iter_trc`,
+    :func:`iter_coda_tsv`, or :func:`armtrack.io.bids.iter_motion` for BIDS-Motion."""
     path = Path(path)
     name = path.name.lower()
     if name.endswith(".c3d"):
@@ -437,8 +519,12 @@ def iter_markers(path: str | Path, rows: int = 65_536,
 
         for chunk in iter_motion(path, rows, labels):
             yield from_recording(chunk)
+    elif name.endswith(".trc"):
+        yield from iter_trc(path, rows, labels)
+    elif name.endswith((".tsv", ".csv", ".txt")):
+        yield from iter_coda_tsv(path, rows, labels=labels)
     else:
-        yield read_markers(path, labels)
+        yield read_markers(path, labels)  # its error: an unknown type
 
 
 def marker_frame_count(path: str | Path) -> int | None:

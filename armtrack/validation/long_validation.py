@@ -112,9 +112,8 @@ def validate_in_windows(tracked_path, reference_path, *, direct: dict | None = N
     tracked_path : str or Path
         An ``armtrack track`` TSV (:func:`armtrack.io.track_table.iter_track_table`).
     reference_path : str or Path
-        The optical markers: a BIDS-Motion ``*_motion.tsv`` or a C3D is read a block at a
-        time; a TRC or CODA TSV is read whole (its markers of the model only), then treated
-        alike.
+        The optical markers (any format :func:`armtrack.io.markers.iter_markers` reads),
+        read a block of frames at a time, only the markers of the joint-centre model.
     direct, labels, test, shoulder_centre, max_lag, periodic, side
         As :func:`~armtrack.validation.validate.validate`.
     window : float

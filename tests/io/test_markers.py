@@ -215,3 +215,44 @@ def test_truncated_or_foreign_c3d_is_one_line_naming_the_file(tmp_path):
     foreign.write_text("not a c3d file\n" * 100)
     with pytest.raises(ArmtrackError, match=r"notes\.c3d: cannot read C3D"):
         markers.read_markers(foreign)
+
+
+@pytest.mark.parametrize("kind", ["c3d", "trc", "coda", "motion"])
+def test_markers_in_blocks_join_to_the_file_read_at_once(kind, tmp_path):
+    """Blocks of 37 frames (240 frames: six full blocks and a short one) give the frames
+    one block of the whole file gives, occlusions across the blocks' ends included."""
+    path = _written(kind, _three_markers(), tmp_path)
+    whole = next(markers.iter_markers(path, 100_000))
+    blocks = list(markers.iter_markers(path, 37, {"WRIST", "SHO"}))
+    assert [b.n_frames for b in blocks] == [37] * 6 + [18]
+    assert {b.sampling_frequency for b in blocks} == {whole.sampling_frequency}
+    for label in ("WRIST", "SHO"):
+        joined = np.concatenate([b.marker(label) for b in blocks])
+        npt.assert_array_equal(joined, whole.marker(label), err_msg=label)
+
+
+@pytest.mark.parametrize("frames", [240, 241])
+def test_coda_rate_is_the_median_step_of_the_whole_time_column(frames, tmp_path):
+    """The median of the steps from their counts, read in blocks, equals numpy's median of
+    every step (odd and even counts; a clock whose steps jitter in the last digits)."""
+    rng = np.random.default_rng(frames)
+    table = _table(rate=100.0, n=frames)
+    path = _coda_file(table, tmp_path)
+    frame = pd.read_csv(path, sep="\t")
+    frame["time"] = np.round(frame["time"] + rng.integers(-2, 3, frames) * 1e-6, 6)
+    frame.to_csv(path, sep="\t", index=False)
+    expected = 1.0 / np.median(np.diff(pd.read_csv(path, sep="\t")["time"].to_numpy()))
+    rates = {b.sampling_frequency for b in markers.iter_coda_tsv(path, 50)}
+    assert rates == {expected}
+
+
+def test_trc_error_names_the_data_row_in_a_later_block(tmp_path):
+    path = markers.write_trc(tmp_path / "trial.trc", _table(rate=100.0), unit="mm")
+    lines = path.read_text().splitlines()
+    cells = lines[5 + 99].split("\t")  # data row 100
+    cells[2] = "oops"
+    lines[5 + 99] = "\t".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ArmtrackError, match=r"trial\.trc: non-numeric value 'oops' at data "
+                       r"row 100"):
+        list(markers.iter_trc(path, 37))

@@ -86,27 +86,29 @@ def test_windows_give_the_whole_recordings_tables(task, seed, side, options, tmp
         assert whole.sync["signal"] == "wrist_speed"
 
 
-def test_windows_read_a_c3d_reference_a_block_at_a_time(tmp_path, monkeypatch):
-    """A C3D reference (the optical file most systems export) read in blocks of 1000
-    frames, not whole, gives the tables of the whole C3D."""
+@pytest.mark.parametrize("kind", ["c3d", "trc"])
+def test_windows_read_other_optical_files_a_block_at_a_time(kind, tmp_path, monkeypatch):
+    """A C3D or TRC reference (what most systems export) read in blocks of 1000 frames, not
+    whole, gives the tables of the whole file."""
     import armtrack.io.markers as markers
     from armtrack.validation import long_validation
 
     table, optical = _recordings(tmp_path, "reaching", 6, gaps=True)
-    c3d = markers.write_c3d(tmp_path / "reaching.c3d", read_markers(optical))
-    reference = read_markers(c3d)
+    write = markers.write_c3d if kind == "c3d" else markers.write_trc
+    path = write(tmp_path / f"reaching.{kind}", read_markers(optical))
+    reference = read_markers(path)
     whole = validate(read_track_table(table), reference)
     monkeypatch.setattr(long_validation, "READ_ROWS", 1000)
     blocks = []
-    original = markers.iter_c3d
+    original = markers.iter_markers
 
     def counted(*args, **kwargs):
         for block in original(*args, **kwargs):
             blocks.append(block.n_frames)
             yield block
 
-    monkeypatch.setattr(markers, "iter_c3d", counted)
-    windowed = validate_in_windows(table, c3d, window=10.0)
+    monkeypatch.setattr(markers, "iter_markers", counted)
+    windowed = validate_in_windows(table, path, window=10.0)
     assert max(blocks) == 1000 and sum(blocks) == reference.n_frames > 10_000
     _assert_same_tables(whole, windowed)
 
