@@ -57,7 +57,7 @@ def _cmd_validate(args) -> int:
 
 def _validation_window(args) -> float | None:
     """s of frames per window, or None to validate the whole recordings at once: by
-    default, windows for a BIDS-Motion or C3D reference longer than
+    default, windows for a reference longer than
     ``long_validation.WHOLE_RECORDING_DURATION``."""
     from armtrack.validation import long_validation
 
@@ -153,8 +153,8 @@ def add_commands(sub) -> None:
                      "(default: what the track table's JSON sidecar says, else right)")
     val.add_argument("--window", type=float, metavar="S",
                      help="validate in windows of S s of frames, in bounded memory, with the "
-                     "same tables (default: windows of 300 s for a BIDS-Motion or C3D "
-                     "reference beyond 75 min of frames, else whole; 0: whole)")
+                     "same tables (default: windows of 300 s for a reference beyond 75 min "
+                     "of frames, else whole; 0: whole)")
     val.add_argument("--no-figures", action="store_true")
     val.add_argument("--quiet", action="store_true", help="no progress bar while a long "
                      "optical recording is read")

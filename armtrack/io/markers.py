@@ -542,9 +542,10 @@ def marker_frame_count(path: str | Path) -> int | None:
 
 
 def marker_duration(path: str | Path) -> float | None:
-    """s of frames of an optical file known without reading its data (a C3D's parameters,
-    a BIDS-Motion file's size, :func:`armtrack.io.bids.motion_duration`), None for the
-    other formats or a file that is not there."""
+    """s of frames of an optical file known without reading its data: a C3D's parameters,
+    a TRC's header, a BIDS-Motion file's size (:func:`armtrack.io.bids.motion_duration`) or
+    a CODA export's (from its first rows, to about 10 %); None for a file that is not there
+    or does not tell."""
     path = Path(path)
     name = path.name.lower()
     if not path.exists():
@@ -556,4 +557,46 @@ def marker_duration(path: str | Path) -> float | None:
         from armtrack.io.bids import motion_duration
 
         return motion_duration(path)
+    if name.endswith(".trc"):
+        return _trc_duration(path)
+    if name.endswith((".tsv", ".csv", ".txt")):
+        return _coda_duration(path)
     return None
+
+
+def _trc_duration(path: Path) -> float | None:
+    """NumFrames / DataRate of a TRC header (None where the header lacks them)."""
+    with open(path, encoding="utf-8", errors="replace") as handle:
+        lines = [line.rstrip("\r\n") for line, _ in zip(handle, range(3), strict=False)]
+    if len(lines) < 3:
+        return None
+    header = dict(zip([k.strip() for k in lines[1].split("\t")],
+                      [v.strip() for v in lines[2].split("\t")], strict=False))
+    try:
+        return float(header["NumFrames"]) / float(header.get("DataRate") or
+                                                   header["CameraRate"])
+    except (KeyError, ValueError, ZeroDivisionError):
+        return None
+
+
+def _coda_duration(path: Path) -> float | None:
+    """A CODA-style export's duration estimated from its first 64 KiB, their rows' time
+    steps and length, and the file's size (to about 10 %: the rows grow longer as the time
+    column's digits do), in no time; None where they do not tell."""
+    import io
+
+    with open(path, "rb") as handle:
+        head = handle.read(1 << 16)
+    complete = head[:head.rfind(b"\n") + 1] if len(head) == 1 << 16 else head
+    try:
+        layout = _coda_layout(path, labels=())
+        time = pd.read_csv(io.BytesIO(complete), sep=layout.sep, usecols=[layout.wanted[0]])
+    except (ArmtrackError, pd.errors.ParserError, pd.errors.EmptyDataError, ValueError):
+        return None
+    steps = np.diff(time.iloc[:, 0].to_numpy(dtype=float))
+    if len(steps) == 0 or not np.median(steps) > 0:
+        return None
+    rows = len(steps) + 1
+    size = path.stat().st_size
+    rows = rows if size <= len(complete) else size * rows / len(complete)
+    return float(rows * np.median(steps))

@@ -256,3 +256,18 @@ def test_trc_error_names_the_data_row_in_a_later_block(tmp_path):
     with pytest.raises(ArmtrackError, match=r"trial\.trc: non-numeric value 'oops' at data "
                        r"row 100"):
         list(markers.iter_trc(path, 37))
+
+
+def test_durations_known_without_reading_the_frames(tmp_path):
+    """What the CLI decides windows by: a TRC header's NumFrames / DataRate exactly, a CODA
+    export's estimated from its first rows and its size, a C3D's parameters exactly."""
+    n = 50_000
+    t = np.arange(n) / 200.0
+    table = markers.MarkerTable(200.0, {"A": np.column_stack([t, -t, 2 * t]) * 0.01,
+                                        "B": np.column_stack([np.sin(t)] * 3)})
+    trc = markers.write_trc(tmp_path / "trial.trc", table)
+    npt.assert_allclose(markers.marker_duration(trc), 250.0, rtol=1e-12)
+    npt.assert_allclose(markers.marker_duration(_coda_file(table, tmp_path)), 250.0, rtol=0.1)
+    c3d = markers.write_c3d(tmp_path / "trial.c3d", table)
+    npt.assert_allclose(markers.marker_duration(c3d), 250.0, rtol=1e-12)
+    assert markers.marker_duration(tmp_path / "absent.trc") is None

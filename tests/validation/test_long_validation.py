@@ -113,6 +113,23 @@ def test_windows_read_other_optical_files_a_block_at_a_time(kind, tmp_path, monk
     _assert_same_tables(whole, windowed)
 
 
+def test_cli_windows_a_long_trc_by_default(tmp_path, monkeypatch):
+    """Beyond WHOLE_RECORDING_DURATION of frames (its header says so) a TRC reference is
+    validated in windows without being asked."""
+    import json
+
+    from armtrack.io.markers import write_trc
+    from armtrack.validation import long_validation
+
+    table, optical = _recordings(tmp_path, "reaching", 7)
+    trc = write_trc(tmp_path / "reaching.trc", read_markers(optical))
+    monkeypatch.setattr(long_validation, "WHOLE_RECORDING_DURATION", 30.0)
+    assert main(["validate", str(table), str(trc), "--quiet", "--no-figures",
+                 "--out", str(tmp_path / "v")]) == 0
+    sync = json.loads((tmp_path / "v" / "sync.json").read_text())
+    assert sync["windows_s"] == long_validation.WINDOW_DURATION
+
+
 def test_cli_validates_in_windows_with_the_same_files(tmp_path, capsys):
     table, optical = _recordings(tmp_path, "reaching", 5)
     outputs = {}
