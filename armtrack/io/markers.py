@@ -277,34 +277,19 @@ def _coda_chunks(path: Path, layout: _CodaLayout, rows: int, columns: list[int])
 
 
 def _median_step(path: Path, layout: _CodaLayout, rows: int) -> float:
-    """The median step of the time column, from the counts of its distinct steps (exactly
-    ``np.median`` of all steps, in memory that follows the distinct steps, a handful for a
-    system's clock); ArmtrackError unless the time increases strictly."""
-    from collections import Counter
+    """The median step of the time column read a block at a time
+    (:class:`armtrack.core.steps.StepCounts`: exactly ``np.median`` of all steps);
+    ArmtrackError unless the time increases strictly."""
+    from armtrack.core.steps import StepCounts
 
-    counts: Counter = Counter()
-    last = None
+    steps = StepCounts()
     time_position = layout.wanted[layout.columns.index(layout.time_column)]
     for chunk in _coda_chunks(path, layout, rows, [time_position]):
-        t = chunk.iloc[:, 0].to_numpy(dtype=float)
-        steps = np.diff(t if last is None else np.concatenate([[last], t]))
-        if not np.all(steps > 0):
+        if not np.all(steps.add(chunk.iloc[:, 0].to_numpy(dtype=float)) > 0):
             raise ArmtrackError(path, "time column is not strictly increasing")
-        values, found = np.unique(steps, return_counts=True)
-        counts.update(dict(zip(values.tolist(), found.tolist(), strict=True)))
-        last = t[-1] if len(t) else last
-    total = sum(counts.values())
-    if total == 0:
+    if steps.total == 0:
         raise ArmtrackError(path, "time column is not strictly increasing")
-    # the middle order statistics of the sorted steps (the mean of two for an even count)
-    ordered = sorted(counts.items())
-    wanted = [(total - 1) // 2, total // 2]
-    middle, seen = [], 0
-    for value, count in ordered:
-        while len(middle) < 2 and wanted[len(middle)] < seen + count:
-            middle.append(value)
-        seen += count
-    return float((middle[0] + middle[1]) / 2.0)
+    return steps.median()
 
 
 def iter_coda_tsv(path: str | Path, rows: int = 65_536, unit: str | None = None,

@@ -37,6 +37,7 @@ import pandas as pd
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.geometry import RigidSums
 from armtrack.core.row_store import RowStore, row_blocks
+from armtrack.core.steps import StepCounts
 from armtrack.io.track_table import JOINTS
 from armtrack.validation import agreement as agr
 from armtrack.validation import joint_centres as jc
@@ -162,9 +163,11 @@ def _store_tracked(path: Path, store: SeriesStore) -> _Tracked:
     ``wrist_x``..., ``elbow_flexion``, ``forearm_rotation``; rad)."""
     from armtrack.io.track_table import iter_track_table
 
-    side, angles = None, []
+    side, angles, steps, n = None, [], StepCounts(), 0
     for arm in iter_track_table(path, READ_ROWS):
         store.append("time", arm.time)
+        steps.add(arm.time)  # the rate without reading the time column back whole
+        n += len(arm.time)
         for joint in JOINTS:
             for k, name in enumerate(_columns(joint)):
                 store.append(name, getattr(arm, joint)[:, k])
@@ -172,9 +175,7 @@ def _store_tracked(path: Path, store: SeriesStore) -> _Tracked:
         for name in angles:
             store.append(name, getattr(arm, name))
         side = arm.side
-    time = store.read("time")
-    fs = float(1.0 / np.median(np.diff(time)))
-    return _Tracked(len(time), fs, side, angles)
+    return _Tracked(n, float(1.0 / steps.median()), side, angles)
 
 
 @dataclass
