@@ -58,8 +58,13 @@ SLOPE_FRAMES = 50
 ROUNDING = 8 * 2.0**-24
 #: consecutive disagreements after which a relation's floor is raised
 RELEARN_AFTER = 3
-#: the least floor of each relation in the device's units: rad/s, m/s^2, field units
-PRECISION = {"rate": 1e-6, "force": 1e-5, "field": 1e-4}
+#: the least floor of each relation in the device's units: rad/s, m/s^2, field units.
+#: ``rate``: a real MTi-G-710's RateOfTurn and the rate of its DeltaQ (Float32) agree within
+#: 1.3e-9 rad/s (median 4.3e-10, ../shared/data/xbus capture 1: twins from one integral),
+#: so the floor learnt there, 5 x that median, is the check's; coarser number formats
+#: (FP12.20's DeltaQ: about 2e-4 rad/s at 100 Hz) and rates reported as instants show
+#: their own disagreement in the frames the floor is learnt from
+PRECISION = {"rate": 1e-9, "force": 1e-5, "field": 1e-4}
 #: the most periods a field is carried over lost packets for the field check, and the
 #: margin on the error of the turn assumed over them (measured on the simulator's arm:
 #: within the floor and once that error up to 20 periods, beyond it at 30)

@@ -168,3 +168,49 @@ def test_a_field_that_passed_after_lost_packets_refuses_none_after_it(signals):
     # the first corrupted field taken, the gross one refused, every genuine one kept
     assert sorted(set(range(3000)) - set(taken)) == [*lost, after + 1]
     assert stream.check.values.relations["field"].raised == 0
+
+
+@pytest.mark.parametrize("number_format, change", [(0, 1e-7), (2, 5e-7), (3, 1e-7)])
+def test_a_rate_off_by_less_than_a_microradian_per_second_is_refused(signals, number_format,
+                                                                     change):
+    """RateOfTurn and DeltaQ are twins from one integral: a rate ``change`` rad/s off (1e-7:
+    0.000006 deg/s, a corrupted low byte) is refused where the number format resolves the
+    twins that finely (FP16.32's DeltaQ: to about 5e-8 rad/s at 100 Hz; FP12.20's to 2e-4,
+    so not there)."""
+    device = VirtualMTi(*signals["forearm"], FS, layout="minimal", number_format=number_format)
+    device._close()
+    frames = _frames(device, 3000)
+    corrupted = [1000, 1700, 2400]
+    for k in corrupted:
+        frames[k] = _with_value(device, k, "RateOfTurn", np.array([0.0, 0.0, change]))
+    taken, _ = _taken(frames)
+    assert sorted(set(range(3000)) - set(taken)) == corrupted
+
+
+def test_a_real_mtis_rate_twins_refuse_a_tiny_corruption():
+    """The captured MTi-G-710's RateOfTurn and DeltaQ agree within 1.3e-9 rad/s: a rate 2e-8
+    rad/s off in a frame whose checksum is valid is refused, and every other frame kept."""
+    from tests.conftest import shared
+
+    raw = shared("xbus", "capture1", "output.bin").read_bytes()
+    messages = [m for m in xbus.XbusParser().feed(raw) if m.mid == xbus.MID["MTData2"]]
+    frames, target = [], 80  # after the 50 frames the floor is learnt from
+    for k, message in enumerate(messages):
+        items = xbus.decode_mtdata2(message.payload)
+        if k == target:
+            values = [(items.ids[name], np.asarray(value, dtype=float) + [0.0, 2e-8, 0.0]
+                       if name == "RateOfTurn" else value)
+                      for name, value in items.values.items()]
+            frames.append(xbus.encode(xbus.MID["MTData2"], xbus.encode_mtdata2(values),
+                                      message.bus_id))
+        else:
+            frames.append(xbus.encode(xbus.MID["MTData2"], message.payload, message.bus_id))
+    stream = XbusStream()
+    samples = stream.feed(b"".join(frames), 0.0) + stream.flush(0.0)
+    # the frames that carry a sample (the rest are the GNSS receiver's event packets)
+    decoded = [xbus.decode_mtdata2(m.payload) for m in messages]
+    counters = [d.get("PacketCounter") for d in decoded if d.get("Acceleration") is not None]
+    assert decoded[target].get("Acceleration") is not None
+    taken = {s.counter for s in samples}
+    assert [c for c in counters if c not in taken] == [decoded[target].get("PacketCounter")]
+    assert stream.check.refused["consistency"] == 1
