@@ -1828,9 +1828,16 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "frames that pass the 8-bit checksum and every structural, continuity and "
                   "consistency check (RateOfTurn against DeltaQ, Acceleration against DeltaV, "
                   "the field against the last one turned by DeltaQ: "
-                  "`armtrack.io.xbus_consistency`) mostly differ from what was sent in the low "
-                  "bytes of a float, below the sensor's noise, where no check of the values can "
-                  "see them."]
+                  "`armtrack.io.xbus_consistency`) mostly differ from what was sent in the "
+                  "magnetic field or the acceleration, by less than what the checks must "
+                  "allow: the field is predicted from the frame before it, so two samples' "
+                  "noise (the floor learnt here: about 3 field units, on a field of 50 with "
+                  "0.35 of noise per sample); a real MTi's Acceleration and DeltaV differ by "
+                  "2e-4 m/s^2 (capture 1), so no check of the values sees an acceleration "
+                  "corrupted below that. RateOfTurn and DeltaQ are twins to 1.3e-9 rad/s on "
+                  "the real device, and the rate check holds them to that "
+                  "(`PRECISION['rate']` 1e-9 rad/s since 2026-12-23; at 1e-6 the same replays "
+                  "took 15, 36, 12 and 24 corrupted rows per device-hour)."]
     if batch is not None:
         lines += ["", "## A study on Dask", "",
                   f"A simulated study of {batch['subjects']} subjects, one task per subject, "
