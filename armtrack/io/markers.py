@@ -512,62 +512,79 @@ def iter_markers(path: str | Path, rows: int = 65_536,
         yield read_markers(path, labels)  # its error: an unknown type
 
 
-def marker_frame_count(path: str | Path) -> int | None:
-    """Frames of an optical file known without reading its data (a C3D's parameters, a
-    BIDS-Motion file's rows counted), None for the other formats."""
-    path = Path(path)
-    name = path.name.lower()
-    if name.endswith(".c3d"):
-        return c3d_frame_count(path)[0]
-    if name.endswith("_motion.tsv"):
-        from armtrack.io.bids import count_rows
-
-        return count_rows(path)
-    return None
-
-
-def marker_duration(path: str | Path) -> float | None:
-    """s of frames of an optical file known without reading its data: a C3D's parameters,
-    a TRC's header, a BIDS-Motion file's size (:func:`armtrack.io.bids.motion_duration`) or
-    a CODA export's (from its first rows, to about 10 %); None for a file that is not there
-    or does not tell."""
-    path = Path(path)
+def _extent(path: Path) -> tuple[int, float] | None:
+    """Frames (exact, or estimated for a CODA export) and rate of an optical file, known
+    without reading its data; None where the format or the file does not tell."""
     name = path.name.lower()
     if not path.exists():
         return None
     if name.endswith(".c3d"):
-        frames, rate = c3d_frame_count(path)
-        return frames / rate if rate > 0 else None
+        return c3d_frame_count(path)
     if name.endswith("_motion.tsv"):
-        from armtrack.io.bids import motion_duration
+        import json
 
-        return motion_duration(path)
+        from armtrack.io.bids import count_rows, sidecar_paths
+
+        try:
+            rate = float(json.loads(sidecar_paths(path)[1].read_text())["SamplingFrequency"])
+        except (OSError, ValueError, KeyError, TypeError):
+            rate = float("nan")  # the reader names what is wrong
+        return count_rows(path), rate
     if name.endswith(".trc"):
-        return _trc_duration(path)
+        return _trc_extent(path)
     if name.endswith((".tsv", ".csv", ".txt")):
-        return _coda_duration(path)
+        return _coda_extent(path)
     return None
 
 
-def _trc_duration(path: Path) -> float | None:
-    """NumFrames / DataRate of a TRC header (None where the header lacks them)."""
+def marker_frame_count(path: str | Path) -> int | None:
+    """Frames of an optical file known without reading its data: a C3D's parameters, a
+    BIDS-Motion file's rows counted, a TRC's header, a CODA export's estimated from its
+    first rows (to about 10 %); None where the file does not tell."""
+    extent = _extent(Path(path))
+    return None if extent is None else extent[0]
+
+
+def marker_duration(path: str | Path) -> float | None:
+    """s of frames of an optical file known without reading its data (as
+    :func:`marker_frame_count`; a BIDS-Motion file's from its size,
+    :func:`armtrack.io.bids.motion_duration`), None for a file that is not there or does
+    not tell."""
+    path = Path(path)
+    if path.name.lower().endswith("_motion.tsv") and path.exists():
+        from armtrack.io.bids import motion_duration
+
+        return motion_duration(path)
+    extent = _extent(path)
+    return None if extent is None or not extent[1] > 0 else extent[0] / extent[1]
+
+
+def _trc_header(path: Path) -> dict:
+    """The keys and values of a TRC file's second and third lines (``DataRate``,
+    ``NumFrames``, ``Units``...); empty where the file is shorter."""
     with open(path, encoding="utf-8", errors="replace") as handle:
         lines = [line.rstrip("\r\n") for line, _ in zip(handle, range(3), strict=False)]
     if len(lines) < 3:
-        return None
-    header = dict(zip([k.strip() for k in lines[1].split("\t")],
-                      [v.strip() for v in lines[2].split("\t")], strict=False))
+        return {}
+    return dict(zip([k.strip() for k in lines[1].split("\t")],
+                    [v.strip() for v in lines[2].split("\t")], strict=False))
+
+
+def _trc_extent(path: Path) -> tuple[int, float] | None:
+    """NumFrames and DataRate of a TRC header (None where the header lacks them)."""
+    header = _trc_header(path)
     try:
-        return float(header["NumFrames"]) / float(header.get("DataRate") or
-                                                   header["CameraRate"])
-    except (KeyError, ValueError, ZeroDivisionError):
+        frames = int(header["NumFrames"])
+        rate = float(header.get("DataRate") or header["CameraRate"])
+    except (KeyError, ValueError):
         return None
+    return (frames, rate) if rate > 0 else None
 
 
-def _coda_duration(path: Path) -> float | None:
-    """A CODA-style export's duration estimated from its first 64 KiB, their rows' time
-    steps and length, and the file's size (to about 10 %: the rows grow longer as the time
-    column's digits do), in no time; None where they do not tell."""
+def _coda_extent(path: Path) -> tuple[int, float] | None:
+    """A CODA-style export's rows and rate estimated from its first 64 KiB, their rows'
+    time steps and length, and the file's size (the rows to about 10 %: they grow longer
+    as the time column's digits do), in no time; None where they do not tell."""
     import io
 
     with open(path, "rb") as handle:
@@ -584,4 +601,4 @@ def _coda_duration(path: Path) -> float | None:
     rows = len(steps) + 1
     size = path.stat().st_size
     rows = rows if size <= len(complete) else size * rows / len(complete)
-    return float(rows * np.median(steps))
+    return int(round(rows)), float(1.0 / np.median(steps))

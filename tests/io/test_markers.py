@@ -271,3 +271,8 @@ def test_durations_known_without_reading_the_frames(tmp_path):
     c3d = markers.write_c3d(tmp_path / "trial.c3d", table)
     npt.assert_allclose(markers.marker_duration(c3d), 250.0, rtol=1e-12)
     assert markers.marker_duration(tmp_path / "absent.trc") is None
+    # the frames, for a progress bar: exact but for the CODA export's estimate
+    motion = _written("motion", table, tmp_path)
+    assert [markers.marker_frame_count(p) for p in (trc, c3d, motion)] == [n] * 3
+    npt.assert_allclose(markers.marker_frame_count(tmp_path / "coda.tsv"), n, rtol=0.1)
+    npt.assert_allclose(markers._extent(motion)[1], 200.0, rtol=1e-12)
