@@ -6,7 +6,9 @@ real MTi-G-710 (the captures in ``shared/data/xbus``: PacketCounter, SampleTimeF
 UTCTime, StatusWord, EulerAngles, Acceleration, DeltaV, RateOfTurn, DeltaQ, MagneticField,
 and GNSS items: LatLon, AltitudeEllipsoid, VelocityXYZ every packet, a 94-byte PVT record at
 4 Hz) in any of the four number formats; ``layout="minimal"`` sends only what a recording
-asks for.  ``VirtualLineIMU`` prints CSV lines.  Both
+asks for.  Its increments relate to its rates as the captured device's do: DeltaQ is the
+rate of turn's integral to the rounding, DeltaV the acceleration's to a little noise
+(:data:`DELTA_V_SPREAD`).  ``VirtualLineIMU`` prints CSV lines.  Both
 sit on the master side of an ``os.openpty()`` pair; pyserial opens ``.port`` (the slave)
 exactly as it opens hardware.  A fault mode corrupts bytes, drops packets, stalls and
 disconnects.  Everything sent is kept in ``sent`` for comparison.
@@ -154,6 +156,13 @@ class _VirtualDevice(threading.Thread):
             index += 1
 
 
+#: S.D. per axis (m/s^2) of the difference between an MTi's Acceleration and its DeltaV over
+#: the period: measured on the captured MTi-G-710 (../shared/data/xbus capture 1, at rest;
+#: its rate of turn and DeltaQ, in contrast, agree to the rounding), where the output filter
+#: and the increments' integral see different parts of the sensor's noise
+DELTA_V_SPREAD = np.array([1.3e-4, 3.0e-5, 1.8e-4])
+
+
 class VirtualMTi(_VirtualDevice):
     """A simulated Xsens MTi on a pty (see the module docstring).
 
@@ -195,6 +204,12 @@ class VirtualMTi(_VirtualDevice):
 
         self._delta_q = quat_from_rotvec(self.gyr / fs)
         self._orientation = quat_cumulative_product(self._delta_q)
+        # DeltaV as a real MTi's: the specific force's integral, off its Acceleration by a
+        # little noise (DELTA_V_SPREAD); a generator of its own, so that the faults drawn
+        # from the device's seed do not depend on it
+        spread = np.random.default_rng([kwargs.get("seed", 0), 0x4010]).standard_normal(
+            np.shape(self.acc)) * DELTA_V_SPREAD
+        self.acc_increments = (self.acc + spread) / fs
         os.set_blocking(self.master, False)
 
     #: item ids of each layout before number format: the captured MTi-G-710's, and what
@@ -226,7 +241,7 @@ class VirtualMTi(_VirtualDevice):
                              "flags": 0x37},
             0xE020: lambda: 0x00000005,
             0x2030: lambda: np.rad2deg(to_rotation(self._orientation[index]).as_euler("xyz")),
-            0x4020: lambda: self.acc[index], 0x4010: lambda: self.acc[index] / self.fs,
+            0x4020: lambda: self.acc[index], 0x4010: lambda: self.acc_increments[index],
             0x8020: lambda: self.gyr[index], 0x8030: lambda: self._delta_q[index],
             0xC020: lambda: self.mag[index], 0x5040: lambda: [57.679447, 11.882570],
             0x5020: lambda: [81.78], 0xD010: lambda: [0.0, 0.0, 0.0],

@@ -78,8 +78,10 @@ def test_two_virtual_mti_lose_no_good_packet(tmp_path, signals):
     kept = ~np.isnan(rec.points["upper_arm"].acc[:, 0])
     assert dq is not None and np.isfinite(dq[kept]).all()
     npt.assert_allclose(np.linalg.norm(dq[kept], axis=1), 1.0, atol=1e-6)
+    # DeltaV over the period is the acceleration, but for the little noise a real MTi's
+    # increments differ by (virtual.DELTA_V_SPREAD: at most 1.8e-4 m/s^2 S.D.)
     npt.assert_allclose(rec.points["upper_arm"].delta_v[kept] * FS,
-                        rec.points["upper_arm"].acc[kept], atol=1e-4)
+                        rec.points["upper_arm"].acc[kept], atol=1.5e-3)
 
 
 def test_existing_recording_is_never_overwritten(tmp_path):

@@ -1833,11 +1833,15 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "allow: the field is predicted from the frame before it, so two samples' "
                   "noise (the floor learnt here: about 3 field units, on a field of 50 with "
                   "0.35 of noise per sample); a real MTi's Acceleration and DeltaV differ by "
-                  "2e-4 m/s^2 (capture 1), so no check of the values sees an acceleration "
-                  "corrupted below that. RateOfTurn and DeltaQ are twins to 1.3e-9 rad/s on "
+                  "2e-4 m/s^2 (capture 1; the virtual device sends that noise, "
+                  "`armtrack.acquire.virtual.DELTA_V_SPREAD`), so no check of the values sees "
+                  "an acceleration corrupted below about 1e-3. RateOfTurn and DeltaQ are twins "
+                  "to 1.3e-9 rad/s on "
                   "the real device, and the rate check holds them to that "
-                  "(`PRECISION['rate']` 1e-9 rad/s since 2026-12-23; at 1e-6 the same replays "
-                  "took 15, 36, 12 and 24 corrupted rows per device-hour)."]
+                  "(`PRECISION['rate']` 1e-9 rad/s). On 2026-12-23, with the rate floor at "
+                  "1e-6 and a virtual DeltaV exactly the acceleration's integral (as before "
+                  "that day), the same replays took 15, 36, 12 and 24 corrupted rows per "
+                  "device-hour; with the new floor and that exact DeltaV, 6, 31, 8 and 21."]
     if batch is not None:
         lines += ["", "## A study on Dask", "",
                   f"A simulated study of {batch['subjects']} subjects, one task per subject, "

@@ -61,14 +61,16 @@ def test_a_value_the_checksum_missed_is_refused(signals, number_format, name, ch
 
 @pytest.mark.parametrize("name, change", [
     ("RateOfTurn", np.array([0.0, 2e-5, 0.0])),      # rad/s, 1e-3 deg/s
-    ("Acceleration", np.array([2e-4, 0.0, 0.0])),    # m/s^2, about 200 units in the last place
+    # m/s^2: below the accelerometer's noise (7.7e-3 per sample on the captured MTi), above
+    # the noise its DeltaV differs from it by (virtual.DELTA_V_SPREAD)
+    ("Acceleration", np.array([5e-3, 0.0, 0.0])),
 ])
 def test_a_change_below_the_noise_is_refused_once_the_sensor_has_moved(signals, name, change):
-    """Twins from one integral (the virtual device's rate and DeltaQ, force and DeltaV; the
-    captured MTi-G-710's rate and DeltaQ agree to 1.3e-9 rad/s): once the sensor has moved,
-    the slope learnt is next to nothing, so a corrupted low byte mid-movement, a change far
-    below the sensor's noise and the change between frames, is refused (the whole change
-    allowed, it passed)."""
+    """Twins from one integral (the virtual device's rate and DeltaQ, as the captured
+    MTi-G-710's, which agree to 1.3e-9 rad/s; its force and DeltaV, to the noise a real
+    MTi's differ by): once the sensor has moved, the slope learnt is next to nothing, so a
+    corrupted value mid-movement, below the sensor's noise and far below the change between
+    frames, is refused (the whole change allowed, it passed)."""
     acc, gyr, mag = signals["forearm"]
     device = VirtualMTi(acc, gyr, mag, FS, layout="minimal")
     device._close()
