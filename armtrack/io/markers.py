@@ -100,12 +100,12 @@ def read_c3d(path: str | Path, labels: Collection[str] | None = None) -> MarkerT
 
 def c3d_frame_count(path: str | Path) -> tuple[int, float]:
     """Frames and point rate (Hz) of a C3D file, from its header and parameters only."""
-    with _c3d_reader(Path(path)) as (reader, _):
+    with _C3DReader(Path(path)) as (reader, _):
         return int(reader.frame_count), float(reader.point_rate)
 
 
-class _c3d_reader:
-    """``with _c3d_reader(path) as (reader, handle)``: the ``c3d`` package's reader of the
+class _C3DReader:
+    """``with _C3DReader(path) as (reader, handle)``: the ``c3d`` package's reader of the
     header and parameters (not the data), with a one-line error naming a file it cannot
     read."""
 
@@ -150,7 +150,7 @@ def iter_c3d(path: str | Path, rows: int = 65_536,
     from c3d.c3d import DEC_to_IEEE_BYTES
 
     path = Path(path)
-    with _c3d_reader(path) as (reader, handle):
+    with _C3DReader(path) as (reader, handle):
         names = [str(label).strip() for label in reader.point_labels]
         rate = float(reader.point_rate)
         units = reader.get("POINT:UNITS")
