@@ -95,7 +95,7 @@ def read_c3d(path: str | Path, labels: Collection[str] | None = None) -> MarkerT
     count of files beyond 65535 frames read from their parameters (TRIAL:ACTUAL_END_FIELD,
     POINT:LONG_FRAMES), not from the end of the file (whose padding is not a frame).
     """
-    return _joined(iter_c3d(path, READ_ROWS, labels), path)
+    return _joined(iter_c3d(path, READ_ROWS, labels), path, c3d_frame_count(path)[0])
 
 
 def c3d_frame_count(path: str | Path) -> tuple[int, float]:
@@ -212,15 +212,37 @@ def write_c3d(path: str | Path, table: MarkerTable, unit: str = "mm") -> Path:
     return Path(path)
 
 
-def _joined(blocks: Iterator[MarkerTable], path) -> MarkerTable:
-    """The consecutive blocks of one file as one table (ArmtrackError when there is none)."""
-    parts = list(blocks)
-    if not parts:
-        raise ArmtrackError(path, "no frames")
-    positions = {label: np.concatenate([part.positions[label] for part in parts])
-                 for label in parts[0].labels}
-    return MarkerTable(parts[0].sampling_frequency, positions, str(path),
-                       dict(parts[0].metadata))
+def _joined(blocks: Iterator[MarkerTable], path, expected: int = 0,
+            bar=None) -> MarkerTable:
+    """The consecutive blocks of one file as one table, each marker's array made at the
+    ``expected`` frames (a count or an estimate; grown by doubling beyond it) and filled
+    block by block: the blocks are not held beside their concatenation, and the heap is not
+    left fragmented by them (an hour of BIDS-Motion markers at 200 Hz: 290 MB resident for
+    140 MB of positions when the parts were joined).  ``bar``: a tqdm bar to advance by each
+    block's frames.  ArmtrackError when there is no frame."""
+    positions: dict[str, np.ndarray] = {}
+    first, filled = None, 0
+    for table in blocks:
+        if first is None:
+            first = table
+        rows = table.n_frames
+        for label, values in table.positions.items():
+            target = positions.get(label)
+            if target is None:
+                target = positions[label] = np.empty((max(expected, rows), 3))
+            elif filled + rows > len(target):  # more frames than expected: grow
+                grown = np.empty((max(2 * len(target), filled + rows), 3))
+                grown[:filled] = target[:filled]
+                target = positions[label] = grown
+            target[filled:filled + rows] = values
+        filled += rows
+        if bar is not None:
+            bar.update(rows)
+    if first is None:
+        raise ArmtrackError(path, "no samples (empty file)")
+    return MarkerTable(first.sampling_frequency,
+                       {label: values[:filled] for label, values in positions.items()},
+                       first.source or str(path), dict(first.metadata))
 
 
 def read_coda_tsv(path: str | Path, unit: str | None = None,
@@ -350,9 +372,7 @@ def iter_trc(path: str | Path, rows: int = 65_536,
         lines = [line.rstrip("\r\n") for line, _ in zip(handle, range(6), strict=False)]
     if len(lines) < 6:
         raise ArmtrackError(path, "truncated TRC file (needs 5 header lines and data)")
-    keys = lines[1].split("\t")
-    values = lines[2].split("\t")
-    header = dict(zip([k.strip() for k in keys], [v.strip() for v in values], strict=False))
+    header = _trc_header_of(lines)
     try:
         rate = float(header.get("DataRate") or header["CameraRate"])
     except (KeyError, ValueError):
@@ -427,9 +447,7 @@ def read_motion_markers(path: str | Path, labels: Collection[str] | None = None,
     memory follows the markers kept, not the file.
 
     The rows are counted first (:func:`armtrack.io.bids.count_rows`, no parsing) and each
-    marker's array made once at its full length: the parts are not held beside their
-    concatenation, and the heap is not left fragmented by them (an hour at 200 Hz: 290 MB
-    resident for 140 MB of positions when the parts were joined).  ``progress``: a
+    marker's array made once at its full length (:func:`_joined`).  ``progress``: a
     progress bar (tqdm) over the frames of a file longer than :data:`READ_ROWS` frames;
     None: where stderr is a terminal.
     """
@@ -441,29 +459,11 @@ def read_motion_markers(path: str | Path, labels: Collection[str] | None = None,
 
     expected = count_rows(path)
     show = (sys.stderr.isatty() if progress is None else progress) and expected > READ_ROWS
-    positions: dict[str, np.ndarray] = {}
-    rate, source, filled = None, str(path), 0
-    bar = tqdm(total=expected, desc="reading markers", unit="frame", disable=not show,
-               mininterval=0.5)
-    for chunk in iter_motion(path, READ_ROWS, labels):  # only the kept points parsed
-        table = from_recording(chunk)
-        rate, source = table.sampling_frequency, table.source
-        rows = table.n_frames
-        for label, values in table.positions.items():
-            target = positions.get(label)
-            if target is None:
-                target = positions[label] = np.empty((max(expected, rows), 3))
-            elif filled + rows > len(target):  # more rows than counted: grow (not expected)
-                target = positions[label] = np.concatenate([target[:filled], values])
-                continue
-            target[filled:filled + rows] = values
-        filled += rows
-        bar.update(rows)
-    bar.close()
-    if rate is None:
-        raise ArmtrackError(path, "no samples (empty file)")
-    return MarkerTable(rate, {label: values[:filled] for label, values in positions.items()},
-                       source)
+    with tqdm(total=expected, desc="reading markers", unit="frame", disable=not show,
+              mininterval=0.5) as bar:
+        # only the kept points parsed
+        return _joined((from_recording(chunk) for chunk in iter_motion(path, READ_ROWS, labels)),
+                       path, expected, bar)
 
 
 def read_markers(path: str | Path, labels: Collection[str] | None = None, *,
@@ -513,26 +513,16 @@ def iter_markers(path: str | Path, rows: int = 65_536,
 
 
 def _extent(path: Path) -> tuple[int, float] | None:
-    """Frames (exact, or estimated for a CODA export) and rate of an optical file, known
-    without reading its data; None where the format or the file does not tell."""
+    """Frames (exact, or estimated for a CODA export) and rate of a C3D, TRC or CODA file,
+    known without reading its data; None where the format or the file does not tell."""
     name = path.name.lower()
     if not path.exists():
         return None
     if name.endswith(".c3d"):
         return c3d_frame_count(path)
-    if name.endswith("_motion.tsv"):
-        import json
-
-        from armtrack.io.bids import count_rows, sidecar_paths
-
-        try:
-            rate = float(json.loads(sidecar_paths(path)[1].read_text())["SamplingFrequency"])
-        except (OSError, ValueError, KeyError, TypeError):
-            rate = float("nan")  # the reader names what is wrong
-        return count_rows(path), rate
     if name.endswith(".trc"):
         return _trc_extent(path)
-    if name.endswith((".tsv", ".csv", ".txt")):
+    if name.endswith((".tsv", ".csv", ".txt")) and not name.endswith("_motion.tsv"):
         return _coda_extent(path)
     return None
 
@@ -541,7 +531,12 @@ def marker_frame_count(path: str | Path) -> int | None:
     """Frames of an optical file known without reading its data: a C3D's parameters, a
     BIDS-Motion file's rows counted, a TRC's header, a CODA export's estimated from its
     first rows (to about 10 %); None where the file does not tell."""
-    extent = _extent(Path(path))
+    path = Path(path)
+    if path.name.lower().endswith("_motion.tsv") and path.exists():
+        from armtrack.io.bids import count_rows
+
+        return count_rows(path)
+    extent = _extent(path)
     return None if extent is None else extent[0]
 
 
@@ -559,15 +554,20 @@ def marker_duration(path: str | Path) -> float | None:
     return None if extent is None or not extent[1] > 0 else extent[0] / extent[1]
 
 
-def _trc_header(path: Path) -> dict:
+def _trc_header_of(lines: list[str]) -> dict:
     """The keys and values of a TRC file's second and third lines (``DataRate``,
-    ``NumFrames``, ``Units``...); empty where the file is shorter."""
-    with open(path, encoding="utf-8", errors="replace") as handle:
-        lines = [line.rstrip("\r\n") for line, _ in zip(handle, range(3), strict=False)]
+    ``NumFrames``, ``Units``...); empty where there are fewer lines."""
     if len(lines) < 3:
         return {}
     return dict(zip([k.strip() for k in lines[1].split("\t")],
                     [v.strip() for v in lines[2].split("\t")], strict=False))
+
+
+def _trc_header(path: Path) -> dict:
+    """:func:`_trc_header_of` the first lines of a TRC file."""
+    with open(path, encoding="utf-8", errors="replace") as handle:
+        return _trc_header_of([line.rstrip("\r\n")
+                               for line, _ in zip(handle, range(3), strict=False)])
 
 
 def _trc_extent(path: Path) -> tuple[int, float] | None:

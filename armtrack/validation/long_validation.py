@@ -196,9 +196,12 @@ def _store_markers(path: Path, store: SeriesStore, direct, labels, progress: boo
     from armtrack.io.markers import iter_markers, marker_frame_count
 
     wanted = jc.marker_labels(labels, direct)
-    expected = marker_frame_count(path) or 0
+    # the frames counted only for a bar that can show (a BIDS-Motion file is read through
+    # once more to count them)
+    terminal = progress and sys.stderr.isatty()
+    expected = (marker_frame_count(path) or 0) if terminal else 0
     chunks = iter_markers(path, READ_ROWS, wanted)
-    show = progress and sys.stderr.isatty() and expected > READ_ROWS
+    show = terminal and expected > READ_ROWS
     n, fs, source, kept = 0, None, str(path), []
     with tqdm(total=expected, desc="reading markers", unit="frame", disable=not show,
               mininterval=0.5) as bar:

@@ -275,4 +275,4 @@ def test_durations_known_without_reading_the_frames(tmp_path):
     motion = _written("motion", table, tmp_path)
     assert [markers.marker_frame_count(p) for p in (trc, c3d, motion)] == [n] * 3
     npt.assert_allclose(markers.marker_frame_count(tmp_path / "coda.tsv"), n, rtol=0.1)
-    npt.assert_allclose(markers._extent(motion)[1], 200.0, rtol=1e-12)
+    npt.assert_allclose(markers.marker_duration(motion), 250.0, rtol=0.05)
