@@ -7,6 +7,7 @@ Not collected by pytest.  Every figure in the written report is measured by this
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import platform
 import shutil
@@ -318,6 +319,40 @@ def long_tracking(hours: int = 24, repeats: int = 3) -> dict:
                 (windowed[angles] - whole[angles]).abs().max().max())}
 
 
+#: minutes of the reaching session the validation benchmarks lay end to end
+VALIDATION_MINUTES = 10.0
+
+
+@functools.lru_cache(maxsize=1)
+def _validation_session() -> tuple:
+    """The :data:`VALIDATION_MINUTES` reaching session (100 Hz IMUs, 200 Hz markers) that
+    :func:`long_validation` and :func:`c3d_validation` lay end to end, simulated and
+    tracked once: ``(tracked, rows, optical, frames)``, the track result, its rows of those
+    minutes, the markers (MarkerTable) and their frames of those minutes."""
+    from armtrack.io.markers import from_recording
+
+    minutes = VALIDATION_MINUTES
+    session = _quiet(simulate_task, "reaching", fs=100.0, seed=1, duration=60 * minutes)
+    tracked = _quiet(track, session.imu, 0.3, 0.26)
+    optical = from_recording(session.optical)
+    return (tracked, tracked.to_array()[:int(60 * minutes * 100)], optical,
+            int(60 * minutes * optical.sampling_frequency))
+
+
+def _tiled_track_file(path: Path, rows: np.ndarray, times: int, tracked) -> Path:
+    """A track table (and its sidecar) of ``rows`` laid end to end ``times`` times, its time
+    column running on at 100 Hz."""
+    from armtrack.io.track_table import write_track_sidecar
+    from armtrack.io.tsv import write_array
+    from armtrack.tracking.pipeline import TRACK_COLUMNS
+
+    table = np.tile(rows, (times, 1))
+    table[:, 0] = rows[0, 0] + np.arange(len(table)) / 100.0
+    write_array(path, table, TRACK_COLUMNS)
+    write_track_sidecar(path, tracked.info.sidecar())
+    return path
+
+
 def long_validation(sessions: int = 6, extra_markers: int = 40, day_sessions: int = 144
                     ) -> dict:
     """``armtrack validate`` on an hour of optical markers at 200 Hz: a 10-minute reaching
@@ -330,18 +365,9 @@ def long_validation(sessions: int = 6, extra_markers: int = 40, day_sessions: in
     whether the first two give the same tables."""
     import json
 
-    from armtrack.io.markers import from_recording
-    from armtrack.io.track_table import write_track_sidecar
-    from armtrack.io.tsv import write_array
-    from armtrack.tracking.pipeline import TRACK_COLUMNS
-
     exe = Path(sys.executable).with_name("armtrack")
-    minutes = 10.0
-    session = _quiet(simulate_task, "reaching", fs=100.0, seed=1, duration=60 * minutes)
-    tracked = _quiet(track, session.imu, 0.3, 0.26)
-    rows = tracked.to_array()[:int(60 * minutes * 100)]
-    optical = from_recording(session.optical)
-    frames = int(60 * minutes * optical.sampling_frequency)
+    tracked, rows, optical, frames = _validation_session()
+    minutes = VALIDATION_MINUTES
     result = {"sessions": sessions, "minutes": sessions * minutes,
               "rate": optical.sampling_frequency, "markers": len(optical.positions),
               "extra_markers": extra_markers}
@@ -354,12 +380,7 @@ def long_validation(sessions: int = 6, extra_markers: int = 40, day_sessions: in
                 ("twice_windows", 2 * sessions, 0, ["--window", "300"]),
                 ("four_windows", 4 * sessions, 0, ["--window", "300"]))
         for label, times, extra, options in runs:
-            table = np.tile(rows, (times, 1))
-            table[:, 0] = rows[0, 0] + np.arange(len(table)) / 100.0
-            track_file = tmp / f"track-{label}.tsv"
-            write_array(track_file, table, TRACK_COLUMNS)
-            write_track_sidecar(track_file, tracked.info.sidecar())
-            del table
+            track_file = _tiled_track_file(tmp / f"track-{label}.tsv", rows, times, tracked)
             markers = {k: np.tile(v[:frames], (times, 1)) for k, v in optical.positions.items()}
             anchor = markers["acromion"]
             markers.update({f"body_{k:02d}": anchor + 0.01 * (k + 1) for k in range(extra)})
@@ -392,28 +413,16 @@ def c3d_validation(sessions: int = 6) -> dict:
     wall time, peak memory and whether their tables agree; beside them the peak memory of
     a process that only reads the file with ezc3d (the reader validation used before it
     read a C3D a block at a time)."""
-    from armtrack.io.markers import MarkerTable, from_recording, write_c3d
-    from armtrack.io.track_table import write_track_sidecar
-    from armtrack.io.tsv import write_array
-    from armtrack.tracking.pipeline import TRACK_COLUMNS
+    from armtrack.io.markers import MarkerTable, write_c3d
 
     exe = Path(sys.executable).with_name("armtrack")
-    minutes = 10.0
-    session = _quiet(simulate_task, "reaching", fs=100.0, seed=1, duration=60 * minutes)
-    tracked = _quiet(track, session.imu, 0.3, 0.26)
-    rows = tracked.to_array()[:int(60 * minutes * 100)]
-    optical = from_recording(session.optical)
-    frames = int(60 * minutes * optical.sampling_frequency)
-    result = {"minutes": sessions * minutes, "rate": optical.sampling_frequency,
+    tracked, rows, optical, frames = _validation_session()
+    result = {"minutes": sessions * VALIDATION_MINUTES, "rate": optical.sampling_frequency,
               "markers": len(optical.positions)}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        table = np.tile(rows, (sessions, 1))
-        table[:, 0] = rows[0, 0] + np.arange(len(table)) / 100.0
-        track_file = tmp / "sub-01_task-reaching_track.tsv"
-        write_array(track_file, table, TRACK_COLUMNS)
-        write_track_sidecar(track_file, tracked.info.sidecar())
-        del table
+        track_file = _tiled_track_file(tmp / "sub-01_task-reaching_track.tsv", rows,
+                                       sessions, tracked)
         path = write_c3d(tmp / "reaching.c3d", MarkerTable(optical.sampling_frequency, {
             k: np.tile(v[:frames], (sessions, 1)) for k, v in optical.positions.items()}))
         result["file_mb"] = path.stat().st_size / 1e6
