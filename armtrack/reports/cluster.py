@@ -15,30 +15,70 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from armtrack.core import garbage
 from armtrack.core.memory import own_process_memory
 
 LOOPBACK = "127.0.0.1"
+
+#: Dask's watching of a LocalCluster's workers, slowed or off for ours: the statistical
+#: profiler (a stack sample of every thread each 10 ms, for the dashboard's profile page),
+#: the system monitor (CPU, memory and disk every 0.5 s), the event-loop tick check (every
+#: 20 ms) and the memory monitor (every 0.1 s; its limits still hold, checked each second).
+#: On 2 cores they took CPU from the tasks: a 20-subject ``track --all`` on 2 workers spent
+#: a median 12.0 s on its tasks with them, 9.8 s without (5 runs each, interleaved,
+#: 2026-12-24), where the same tasks split between two plain processes took 10.3 s.
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 def _local_cluster(jobs: int):
     """The LocalCluster of ``jobs`` single-threaded worker processes on the loopback.
 
     Its workers get armtrack's memory choices (:func:`armtrack.core.memory.own_process_memory`,
-    run on them once they are up), not the ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB Dask sets for
-    the processes it spawns: that also turns off glibc's adaptive thresholds, so that a
-    numpy-heavy task maps fresh pages for every large temporary (a 20-subject ``track
-    --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s without).
+    run on them once they are up, :func:`_own_worker`), not the ``MALLOC_TRIM_THRESHOLD_`` of
+    64 KiB Dask sets for the processes it spawns: that also turns off glibc's adaptive
+    thresholds, so that a numpy-heavy task maps fresh pages for every large temporary (a
+    20-subject ``track --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s without).
+
+    Nothing watches these workers (:data:`QUIET_WORKERS`): they serve one batch, with no
+    dashboard to show what the watching finds.
     """
     import dask
     from distributed import LocalCluster
 
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                          **QUIET_WORKERS}):
         # no dashboard; the scheduler's own HTTP server (health, metrics) on a free port of
         # the loopback, not on 8787, which another cluster or a JupyterLab may hold (Dask
         # then warns that the port is in use)
         return LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                             host=LOOPBACK, dashboard_address=None,
                             scheduler_kwargs={"dashboard_address": f"{LOOPBACK}:0"})
+
+
+def _own_worker(task_module: str | None) -> None:
+    """Make a worker of our own LocalCluster a process armtrack owns, as its command line is
+    (run on each worker once the cluster is up): armtrack's memory choices, and the module
+    of the batch's tasks imported with the garbage collector paused and then kept out of its
+    passes (:mod:`armtrack.core.garbage`).  The import is the one the first task would make;
+    frozen, a worker's imports are no longer walked when it ends either, which made closing
+    the cluster take 0.7-0.85 s instead of 0.13-0.15 s (2 workers that had imported
+    :mod:`armtrack.reports.dataset_tracking`, 3 runs each, 2026-12-24)."""
+    import importlib
+
+    garbage.pause_while_importing()
+    try:
+        if task_module:
+            importlib.import_module(task_module)
+    except Exception:  # each task then meets the same error, and reports it as its own
+        pass
+    finally:
+        garbage.exempt_imports()
+    own_process_memory()
 
 
 def _stop_heartbeat(dask_worker) -> None:
@@ -167,7 +207,7 @@ def _run(function, arguments, labels, jobs, scheduler, bar, started=None
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
             if cluster is not None:  # our own workers (not those of a cluster we join)
-                client.run(own_process_memory)
+                client.run(_own_worker, getattr(function, "__module__", None))
             futures = [client.submit(_guarded, function, label, argument, pure=False,
                                      key=f"armtrack-{index}-{label}")
                        for index, (label, argument) in enumerate(zip(labels, arguments,

@@ -55,6 +55,41 @@ def test_the_local_clusters_workers_use_small_pages_as_the_command_does():
     assert [o.value for o in outcomes] == [False, False]
 
 
+def _how_the_worker_runs(_):
+    import gc
+
+    import dask
+
+    return {"profiled": dask.config.get("distributed.worker.profile.enabled"),
+            "frozen": gc.get_freeze_count(), "collecting": gc.isenabled()}
+
+
+def test_the_local_clusters_workers_are_unwatched_and_own_their_imports():
+    # armtrack.reports.cluster.QUIET_WORKERS and _own_worker: no profiler, the imports
+    # frozen before the first task (none are, in a worker Dask starts), the collector on
+    # again for the tasks
+    outcomes = run_tasks(_how_the_worker_runs, [0, 1], ["a", "b"], jobs=2)
+    for outcome in outcomes:
+        assert outcome.ok, outcome.error
+        assert outcome.value["profiled"] is False
+        assert outcome.value["frozen"] > 10_000 and outcome.value["collecting"]
+
+
+@pytest.mark.parametrize("module", ["armtrack.validation.stats", "no_such_module_here"])
+def test_a_worker_imports_its_tasks_module_with_the_collector_paused(module):
+    # in a process of its own: freezing is for whole processes (armtrack.core.garbage)
+    program = ("import gc, sys\n"
+               "from armtrack.reports.cluster import _own_worker\n"
+               "before = gc.get_freeze_count()\n"
+               f"_own_worker({module!r})\n"
+               f"print(gc.get_freeze_count() > before, {module!r} in sys.modules, "
+               "gc.isenabled())\n")
+    result = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True,
+                            check=True)
+    # an unknown module is left for the tasks to report as their own error
+    assert result.stdout.split() == ["True", str(module.startswith("armtrack")), "True"]
+
+
 def test_the_port_dask_would_take_for_its_dashboard_may_be_busy(recwarn):
     # something else (a JupyterLab's Dask, another cluster) listens on 127.0.0.1:8787
     busy = socket.socket()
