@@ -92,8 +92,9 @@ def _stop_heartbeat(dask_worker) -> None:
 class ClusterStart:
     """A LocalCluster starting in a background thread: its worker processes start while the
     caller imports the rest of the package and plans the batch (about a second of each on
-    the development machine).  Give it to :func:`run_tasks` (``cluster``), which then uses
-    and closes it; :meth:`close` ends it if it was never used.
+    the development machine); Dask itself is imported before it returns.  Give it to
+    :func:`run_tasks` (``cluster``), which then uses and closes it; :meth:`close` ends it if
+    it was never used.
 
     Parameters
     ----------
@@ -105,6 +106,12 @@ class ClusterStart:
         from concurrent.futures import ThreadPoolExecutor
 
         self.jobs = jobs
+        # Dask imported here, before the caller goes on to import the package: imported in
+        # the thread, it shared the interpreter with those imports and the worker processes
+        # were spawned half a second later (a 20-subject track --all on 2 workers: first
+        # track written after a median 4.1 s, against 3.7 s so; 5 runs each, interleaved)
+        import distributed  # noqa: F401
+
         self._pool = ThreadPoolExecutor(max_workers=1)
         self._started = self._pool.submit(_local_cluster, jobs)
         self._pool.shutdown(wait=False)

@@ -625,25 +625,39 @@ def _without_creation_time(path: Path) -> bytes:
 
 
 def _timed_batches(exe: Path, tmp: Path, command: list[str], workers: int,
-                   subjects: list[str]) -> dict:
-    walls, trees = {}, []
-    for label, extra in (("serial", []), ("cluster", ["--jobs", str(workers)])):
-        out = tmp / f"{command[0]}-{label}"
-        t = time.perf_counter()
-        subprocess.run([str(exe), *command, "--out", str(out), "--quiet", *extra],
-                       check=True, stdout=subprocess.DEVNULL)
-        walls[label] = time.perf_counter() - t
-        # what the batch computes (an executed notebook's own files carry run times, and a λ
-        # file its creation time)
-        trees.append({p.relative_to(out): _without_creation_time(p)
-                      for p in sorted(out.rglob("*")) if p.suffix in (".tsv", ".json", ".md")})
-    return {"serial_s": walls["serial"], "cluster_s": walls["cluster"],
+                   subjects: list[str], repeats: int = 1) -> dict:
+    """Serial and cluster runs of a batch, interleaved ``repeats`` times (this virtual
+    machine's speed drifts by a quarter within minutes): median wall times, each pair's
+    ratio, and whether the first pair's outputs match."""
+    walls = {"serial": [], "cluster": []}
+    trees = []
+    for run in range(repeats):
+        for label, extra in (("serial", []), ("cluster", ["--jobs", str(workers)])):
+            out = tmp / f"{command[0]}-{label}-{run}"
+            t = time.perf_counter()
+            subprocess.run([str(exe), *command, "--out", str(out), "--quiet", *extra],
+                           check=True, stdout=subprocess.DEVNULL)
+            walls[label].append(time.perf_counter() - t)
+            if run == 0:
+                # what the batch computes (an executed notebook's own files carry run
+                # times, and a λ file its creation time)
+                trees.append({p.relative_to(out): _without_creation_time(p)
+                              for p in sorted(out.rglob("*"))
+                              if p.suffix in (".tsv", ".json", ".md")})
+            shutil.rmtree(out)
+    halves = [_halves_at_once(exe, tmp, command, subjects, workers, run)
+              for run in range(repeats)]
+    ratios = np.asarray(walls["cluster"]) / np.asarray(walls["serial"])
+    return {"serial_s": float(np.median(walls["serial"])),
+            "cluster_s": float(np.median(walls["cluster"])),
+            "ratio": float(np.median(ratios)),
+            "ratio_range": (float(ratios.min()), float(ratios.max())), "repeats": repeats,
             "files": len(trees[0]), "identical": trees[0] == trees[1],
-            "halves_s": _halves_at_once(exe, tmp, command, subjects, workers)}
+            "halves_s": float(np.median(halves))}
 
 
 def _halves_at_once(exe: Path, tmp: Path, command: list[str], subjects: list[str],
-                    parts: int) -> float:
+                    parts: int, run: int = 0) -> float:
     """Wall time of the batch split into ``parts`` serial commands (``--subject``), one per
     core, run at once: what a perfect scheduler could reach on this machine, whatever the
     cluster costs (the cores share their caches and memory bandwidth)."""
@@ -651,7 +665,8 @@ def _halves_at_once(exe: Path, tmp: Path, command: list[str], subjects: list[str
     # report takes the subjects instead of --all; track takes them with it
     command = [a for a in command if a != "--all"] if command[0] == "report" else command
     t = time.perf_counter()
-    running = [subprocess.Popen([str(exe), *command, "--out", str(tmp / f"{command[0]}-part{k}"),
+    running = [subprocess.Popen([str(exe), *command,
+                                 "--out", str(tmp / f"{command[0]}-part{k}-{run}"),
                                  "--quiet", *[a for s in group for a in ("--subject", s)]],
                                 stdout=subprocess.DEVNULL)
                for k, group in enumerate(groups)]
@@ -678,9 +693,48 @@ def dask_batch(subjects: int = 20, workers: int = 2) -> dict:
                                           workers, labels)
         fast = make_demo(tmp / "study100", n_subjects=subjects, fs=100.0,
                          tasks=("reaching", "shrugging", "rotation", "circle", "rectangle"))
+        # tasks of seconds: the pairs' ratios spread by 0.2 on this machine, so 5 of them
         result["track"] = _timed_batches(exe, tmp, ["track", "--all", "--data", str(fast)],
-                                         workers, labels)
+                                         workers, labels, repeats=5)
     return result
+
+
+def dask_section(batch: dict) -> list[str]:
+    """The lines of ``## A study on Dask`` for a :func:`dask_batch` result."""
+    lines = ["## A study on Dask", "",
+             f"A simulated study of {batch['subjects']} subjects, one task per subject, "
+             "whole commands, serial and on a LocalCluster of "
+             f"{batch['workers']} worker processes (`--jobs {batch['workers']}`); target "
+             "<= 0.6 x serial, outputs byte-identical (the TSV, JSON and Markdown files "
+             "a batch computes; a λ file's creation time left out).", "",
+             "| batch | files | serial (s) | LocalCluster (s) | ratio | target | "
+             "identical | halves at once (s) | their ratio |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, label in (("report", "`report --all` (all tasks, 25 Hz: the notebooks)"),
+                        ("track", "`track --all` (5 tasks, 100 Hz)")):
+        r = batch[name]
+        ratio = r["ratio"]
+        spread = (f" ({_fmt(r['ratio_range'][0])}-{_fmt(r['ratio_range'][1])})"
+                  if r["repeats"] > 1 else "")
+        label += f", {r['repeats']} runs" if r["repeats"] > 1 else ""
+        lines.append(f"| {label} | {r['files']} | {_fmt(r['serial_s'], 1)} | "
+                     f"{_fmt(r['cluster_s'], 1)} | {_fmt(ratio)}{spread} | "
+                     f"{'met' if ratio <= 0.6 else '**missed**'} | "
+                     f"{'yes' if r['identical'] else '**no**'} | "
+                     f"{_fmt(r['halves_s'], 1)} | {_fmt(r['halves_s'] / r['serial_s'])} |")
+    lines += ["", f"`halves at once`: the study split into {batch['workers']} serial "
+              "commands of alternate subjects (`--subject`), started together, no "
+              "cluster: the same split without Dask, to tell the cluster's own costs "
+              "from the machine's (two busy processes on its two cores each run slower "
+              "than one alone, by an amount that varies from run to run on this virtual "
+              "machine). With several runs: serial and cluster runs interleaved, the "
+              "median of each and of the runs' ratios (their range in brackets), and "
+              "the median of as many halves at once.", "",
+              "Starting the cluster costs seconds on this machine: two worker processes "
+              "importing Dask, numpy, scipy, pandas and vqf while the command imports "
+              "them too, on two cores. A batch of tasks of a second, as `track --all` on "
+              "this study, does not earn it back."]
+    return lines
 
 
 def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) -> dict:
@@ -1852,32 +1906,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   "that day), the same replays took 15, 36, 12 and 24 corrupted rows per "
                   "device-hour; with the new floor and that exact DeltaV, 6, 31, 8 and 21."]
     if batch is not None:
-        lines += ["", "## A study on Dask", "",
-                  f"A simulated study of {batch['subjects']} subjects, one task per subject, "
-                  "whole commands, serial and on a LocalCluster of "
-                  f"{batch['workers']} worker processes (`--jobs {batch['workers']}`); target "
-                  "<= 0.6 x serial, outputs byte-identical (the TSV, JSON and Markdown files "
-                  "a batch computes; a λ file's creation time left out).", "",
-                  "| batch | files | serial (s) | LocalCluster (s) | ratio | target | "
-                  "identical | halves at once (s) | their ratio |",
-                  "|---|---|---|---|---|---|---|---|---|"]
-        for name, label in (("report", "`report --all` (all tasks, 25 Hz: the notebooks)"),
-                            ("track", "`track --all` (5 tasks, 100 Hz)")):
-            r = batch[name]
-            ratio = r["cluster_s"] / r["serial_s"]
-            lines.append(f"| {label} | {r['files']} | {_fmt(r['serial_s'], 1)} | "
-                         f"{_fmt(r['cluster_s'], 1)} | {_fmt(ratio)} | "
-                         f"{'met' if ratio <= 0.6 else '**missed**'} | "
-                         f"{'yes' if r['identical'] else '**no**'} | "
-                         f"{_fmt(r['halves_s'], 1)} | {_fmt(r['halves_s'] / r['serial_s'])} |")
-        lines += ["", f"`halves at once`: the study split into {batch['workers']} serial "
-                  "commands of alternate subjects (`--subject`), started together, no "
-                  "cluster: the same split without Dask, to tell the cluster's own costs "
-                  "from the machine's (two busy processes on its two cores each run slower "
-                  "than one alone, by an amount that varies from run to run on this virtual "
-                  "machine).", "", "Starting the cluster (two worker processes importing numpy, scipy, "
-                  "pandas and vqf) costs seconds: a batch whose tasks take tens of "
-                  "milliseconds, as `track --all` on this study, gains nothing from it."]
+        lines += ["", *dask_section(batch)]
     if long is not None:
         day_target = long["day_ratio"] <= 1.2
         together = long["day_together_mb"]
