@@ -31,7 +31,7 @@ bench: $(VENV)/.installed
 	$(PY) tests/bench/run_benchmarks.py --out reports/benchmarks.md
 
 lint: $(VENV)/.installed
-	$(VENV)/bin/ruff check armtrack tests
+	$(VENV)/bin/ruff check armtrack tests notebooks
 	$(VENV)/bin/lint-imports --no-cache
 
 clean:
