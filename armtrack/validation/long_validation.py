@@ -568,56 +568,46 @@ def _pairs_of(store, name, reference_name, compared):
 
 
 def _statistics(store: SeriesStore, test: str, angle_names: list, cycles: list, fs: float,
-                n: int, rows: int) -> dict:
+                n: int, rows_per_block: int) -> dict:
     """The tables of :class:`~armtrack.validation.validate.Validation`, one compared series
     at a time (:func:`_series_statistics`)."""
-    position_rows, angle_rows, cycle_rows, ba_rows = [], [], [], []
+    rows = whole.TableRows(test)
     agreement_rows, difference_rows = [], []
     units = agr.analysis_units(n, cycles, fs)
     for joint in JOINTS:
         names, reference_names = _columns(joint), _columns(joint, "reference:")
         compared = np.ones(n, dtype=bool)
-        for part in row_blocks(n, rows):
+        for part in row_blocks(n, rows_per_block):
             compared[part] &= np.all(np.isfinite(store.read_columns(names, part)), axis=1)
             compared[part] &= np.all(np.isfinite(store.read_columns(reference_names, part)),
                                      axis=1)
         per_axis = []
         for axis, name, reference_name in zip(AXES, names, reference_names, strict=True):
             series = _series_statistics(store, name, reference_name, compared, cycles, units,
-                                        n, rows)
+                                        n, rows_per_block)
             per_axis.append(series)
-            ba_rows.append({"quantity": joint, "axis": axis, "bias": series.bias,
-                            "lower": series.bias - 1.96 * series.sd,
-                            "upper": series.bias + 1.96 * series.sd, "unit": "m"})
+            rows.limits(joint, axis, series.bias, series.bias - 1.96 * series.sd,
+                        series.bias + 1.96 * series.sd, "m")
             agreement_rows.append({"test": test, "location": joint, "quantity": axis,
                                    **series.agreement})
             difference_rows += agr.difference_rows(test, joint, axis, series.unit_means)
-        table = pd.DataFrame([series.row for series in per_axis])
-        position_rows.append({"Test": test, "Location": joint.capitalize(),
-                              **{c: float(table[c].mean()) for c in stats.STAT_COLUMNS}})
+        rows.position(joint, pd.DataFrame([series.row for series in per_axis])[stats.STAT_COLUMNS]
+                      .mean())
         if cycles:
-            per = _mean_over_axes([series.cycles for series in per_axis])
-            per.insert(0, "quantity", joint)
-            cycle_rows.append(per)
+            rows.per_cycle(joint, _mean_over_axes([series.cycles for series in per_axis]))
     for key in angle_names:
         series = _series_statistics(store, key, f"reference:{key}", None, cycles, units, n,
-                                    rows)
-        angle_rows.append({"Test": test, "Quantity": key.replace("_", " "), **series.row})
-        ba_rows.append({"quantity": key, "axis": "-", "bias": series.bias,
-                        "lower": series.bias - 1.96 * series.sd,
-                        "upper": series.bias + 1.96 * series.sd, "unit": "deg"})
+                                    rows_per_block)
+        rows.angle(key, series.row)
+        rows.limits(key, "-", series.bias, series.bias - 1.96 * series.sd,
+                    series.bias + 1.96 * series.sd, "deg")
         if cycles:
-            per = series.cycles
-            per.insert(0, "quantity", key)
-            cycle_rows.append(per)
+            rows.per_cycle(key, series.cycles)
         agreement_rows.append({"test": test, "location": key, "quantity": "angle",
                                **series.agreement})
         difference_rows += agr.difference_rows(test, key, "angle", series.unit_means)
     return {
-        "positions": pd.DataFrame(position_rows),
-        "angles": pd.DataFrame(angle_rows, columns=["Test", "Quantity", *stats.STAT_COLUMNS]),
-        "cycles": pd.concat(cycle_rows, ignore_index=True) if cycle_rows else pd.DataFrame(),
-        "bland_altman": pd.DataFrame(ba_rows),
+        **rows.tables(),
         "agreement": pd.DataFrame(agreement_rows, columns=agr.AGREEMENT_COLUMNS),
         "cycle_differences": pd.DataFrame(difference_rows,
                                           columns=agr.CYCLE_DIFFERENCE_COLUMNS),

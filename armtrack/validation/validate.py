@@ -74,6 +74,58 @@ class Validation:
     cycle_differences: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
+@dataclass
+class TableRows:
+    """The rows of a :class:`Validation`'s tables, gathered as the compared series are done
+    (whole, :func:`validate`, or a block at a time,
+    :mod:`armtrack.validation.long_validation`): one layout for both.
+
+    Attributes
+    ----------
+    test : str
+        The ``Test`` column.
+    """
+
+    test: str
+    positions: list = field(default_factory=list)
+    angles: list = field(default_factory=list)
+    cycles: list = field(default_factory=list)
+    bland_altman: list = field(default_factory=list)
+
+    def position(self, joint: str, statistics) -> None:
+        """A joint's row of :data:`armtrack.validation.stats.STAT_COLUMNS` (m), averaged
+        over its axes."""
+        self.positions.append({"Test": self.test, "Location": joint.capitalize(),
+                               **{c: float(statistics[c]) for c in stats.STAT_COLUMNS}})
+
+    def angle(self, key: str, statistics) -> None:
+        """An angle's row of :data:`armtrack.validation.stats.STAT_COLUMNS` (deg)."""
+        self.angles.append({"Test": self.test, "Quantity": key.replace("_", " "),
+                            **{c: statistics[c] for c in stats.STAT_COLUMNS}})
+
+    def limits(self, quantity: str, axis: str, bias: float, lower: float, upper: float,
+               unit: str) -> None:
+        """A Bland-Altman row: bias and 95 % limits of agreement, in ``unit``."""
+        self.bland_altman.append({"quantity": quantity, "axis": axis, "bias": bias,
+                                  "lower": lower, "upper": upper, "unit": unit})
+
+    def per_cycle(self, quantity: str, table: pd.DataFrame) -> None:
+        """A quantity's statistics per movement cycle (rows of
+        :func:`armtrack.validation.stats.cycle_agreement`)."""
+        table.insert(0, "quantity", quantity)
+        self.cycles.append(table)
+
+    def tables(self) -> dict:
+        """``positions``, ``angles``, ``cycles`` and ``bland_altman`` as
+        :class:`Validation` holds them."""
+        return {"positions": pd.DataFrame(self.positions),
+                "angles": pd.DataFrame(self.angles,
+                                       columns=["Test", "Quantity", *stats.STAT_COLUMNS]),
+                "cycles": (pd.concat(self.cycles, ignore_index=True) if self.cycles
+                           else pd.DataFrame()),
+                "bland_altman": pd.DataFrame(self.bland_altman)}
+
+
 def _sync_signal(tracked, fs: float, angles: dict):
     """A frame-invariant signal for the lag: elbow flexion, else wrist speed."""
     imu = getattr(tracked, "elbow_flexion", None)
@@ -221,43 +273,32 @@ def validate(tracked, reference: MarkerTable, *,
     tracked_angles = {k: np.rad2deg(getattr(tracked, k)) for k in ANGLES
                       if getattr(tracked, k, None) is not None}
 
-    position_rows, angle_rows, cycle_rows, ba_rows = [], [], [], []
+    rows = TableRows(test)
     cycles, driver = [], None
     if periodic:
         driver, cycles = _cycles(np.where(valid[:, None], reference_joints["wrist"], np.nan),
                                  reference_angles, fs, int(START_SECONDS * fs))
     for joint in JOINTS:
-        row = stats.agreement(tracked_joints[joint], reference_joints[joint])
-        position_rows.append({"Test": test, "Location": joint.capitalize(),
-                              **{c: row[c] for c in stats.STAT_COLUMNS}})
+        rows.position(joint, stats.agreement(tracked_joints[joint], reference_joints[joint]))
         ba = stats.bland_altman(tracked_joints[joint], reference_joints[joint])
         for axis, r in zip("xyz", ba.itertuples(), strict=True):
-            ba_rows.append({"quantity": joint, "axis": axis, "bias": r.bias, "lower": r.lower,
-                            "upper": r.upper, "unit": "m"})
+            rows.limits(joint, axis, r.bias, r.lower, r.upper, "m")
         if cycles:
-            per = stats.cycle_agreement(tracked_joints[joint], reference_joints[joint], cycles)
-            per.insert(0, "quantity", joint)
-            cycle_rows.append(per)
+            rows.per_cycle(joint, stats.cycle_agreement(tracked_joints[joint],
+                                                        reference_joints[joint], cycles))
     for key in ANGLES:
         if key in tracked_angles and key in reference_angles:
-            row = stats.agreement(tracked_angles[key], reference_angles[key])
-            angle_rows.append({"Test": test, "Quantity": key.replace("_", " "),
-                               **{c: row[c] for c in stats.STAT_COLUMNS}})
+            rows.angle(key, stats.agreement(tracked_angles[key], reference_angles[key]))
             ba = stats.bland_altman(tracked_angles[key], reference_angles[key])
-            ba_rows.append({"quantity": key, "axis": "-", "bias": ba.bias[0],
-                            "lower": ba.lower[0], "upper": ba.upper[0], "unit": "deg"})
+            rows.limits(key, "-", ba.bias[0], ba.lower[0], ba.upper[0], "deg")
             if cycles:
-                per = stats.cycle_agreement(tracked_angles[key], reference_angles[key], cycles)
-                per.insert(0, "quantity", key)
-                cycle_rows.append(per)
+                rows.per_cycle(key, stats.cycle_agreement(tracked_angles[key],
+                                                          reference_angles[key], cycles))
     return Validation(
         test=test, time=np.asarray(tracked.time, dtype=float),
         tracked={**tracked_joints, **tracked_angles},
         reference={**reference_joints, **reference_angles},
-        positions=pd.DataFrame(position_rows),
-        angles=pd.DataFrame(angle_rows, columns=["Test", "Quantity", *stats.STAT_COLUMNS]),
-        cycles=pd.concat(cycle_rows, ignore_index=True) if cycle_rows else pd.DataFrame(),
-        bland_altman=pd.DataFrame(ba_rows),
+        **rows.tables(),
         sync={"lag_s": lag.seconds, "correlation": lag.correlation, "signal": name,
               "rotation_imu_from_reference": rotation.tolist(),
               "translation_imu_from_reference_m": translation.tolist(),
