@@ -25,8 +25,9 @@ LOOPBACK = "127.0.0.1"
 #: the system monitor (CPU, memory and disk every 0.5 s), the event-loop tick check (every
 #: 20 ms) and the memory monitor (every 0.1 s; its limits still hold, checked each second).
 #: On 2 cores they took CPU from the tasks: a 20-subject ``track --all`` on 2 workers spent
-#: a median 12.0 s on its tasks with them, 9.8 s without (5 runs each, interleaved,
-#: 2026-12-24), where the same tasks split between two plain processes took 10.3 s.
+#: a median 12.0 s from its first track written to its last with them, 9.8 s without (5
+#: runs each, interleaved, 2026-12-24); the same study split between two plain commands run
+#: at once took about 10.3 s on its tracks (12.0 s in all, less its imports).
 QUIET_WORKERS = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.system-monitor.interval": "5s",
