@@ -331,8 +331,12 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
                                                axes_task),
                 progress_bar=False, kernel_name="python3", cwd=str(folder),
                 config=kernel_config,
-                # the notebook is done: stop its kernel at once (a graceful stop interrupts it
-                # first, and the kernel logs an ERROR about the KeyboardInterrupt)
+                # the notebook is done: stop its kernel at once.  jupyter_client (8.10)
+                # interrupts a kernel before any stop; a graceful stop then waits, and the
+                # kernel logs an ERROR about the KeyboardInterrupt, while an immediate one
+                # kills it first, nearly always (once in the 2026-12-24 Dask study's three
+                # batches of 20 subjects: "[IPKernelApp] ERROR | KeyboardInterrupt caught
+                # in kernel" on the command's error output, its results complete)
                 shutdown_kernel="immediate")
             exporter = HTMLExporter(exclude_input=True)
             body, _ = exporter.from_filename(str(executed))
