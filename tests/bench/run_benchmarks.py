@@ -693,7 +693,7 @@ def dask_batch(subjects: int = 20, workers: int = 2) -> dict:
                                           workers, labels)
         fast = make_demo(tmp / "study100", n_subjects=subjects, fs=100.0,
                          tasks=("reaching", "shrugging", "rotation", "circle", "rectangle"))
-        # tasks of seconds: the pairs' ratios spread by 0.2 on this machine, so 5 of them
+        # tasks of a second: single pairs' ratios spread by 0.3 on this machine, so 5 pairs
         result["track"] = _timed_batches(exe, tmp, ["track", "--all", "--data", str(fast)],
                                          workers, labels, repeats=5)
     return result
