@@ -252,9 +252,11 @@ def read_coda_tsv(path: str | Path, unit: str | None = None,
     Tab- or comma-separated with one header row; the unit comes from ``unit``, else from a
     ``(mm)``-style suffix in the header, else mm (CODA's default).  The rate is taken from
     the time column (the median step).  ``labels``: read only these markers' columns.  The
-    blocks of :func:`iter_coda_tsv` joined.
+    blocks of :func:`iter_coda_tsv` joined, into arrays made at the estimated frames
+    (:func:`marker_frame_count`).
     """
-    return _joined(iter_coda_tsv(path, READ_ROWS, unit, labels), path)
+    return _joined(iter_coda_tsv(path, READ_ROWS, unit, labels), path,
+                   marker_frame_count(path) or 0)
 
 
 @dataclass
@@ -350,9 +352,10 @@ def iter_coda_tsv(path: str | Path, rows: int = 65_536, unit: str | None = None,
 def read_trc(path: str | Path, labels: Collection[str] | None = None) -> MarkerTable:
     """An OpenSim TRC file (tab separated; header with DataRate and Units; 2 label rows).
 
-    ``labels``: read only these markers' columns.  The blocks of :func:`iter_trc` joined.
+    ``labels``: read only these markers' columns.  The blocks of :func:`iter_trc` joined,
+    into arrays made at the header's NumFrames (:func:`marker_frame_count`).
     """
-    return _joined(iter_trc(path, READ_ROWS, labels), path)
+    return _joined(iter_trc(path, READ_ROWS, labels), path, marker_frame_count(path) or 0)
 
 
 def iter_trc(path: str | Path, rows: int = 65_536,

@@ -276,3 +276,21 @@ def test_durations_known_without_reading_the_frames(tmp_path):
     assert [markers.marker_frame_count(p) for p in (trc, c3d, motion)] == [n] * 3
     npt.assert_allclose(markers.marker_frame_count(tmp_path / "coda.tsv"), n, rtol=0.1)
     npt.assert_allclose(markers.marker_duration(motion), 250.0, rtol=0.05)
+
+
+@pytest.mark.parametrize("stated", [1, 239, 241, 100_000])
+def test_a_trc_reads_its_frames_whatever_its_header_states(stated, tmp_path, monkeypatch):
+    # read_trc makes its arrays at the header's NumFrames and grows them past it
+    monkeypatch.setattr(markers, "READ_ROWS", 50)  # several blocks
+    table = _table(rate=100.0, n=240)
+    path = markers.write_trc(tmp_path / "trial.trc", table, unit="mm")
+    lines = path.read_text().splitlines()
+    keys, values = lines[1].split("\t"), lines[2].split("\t")
+    values[keys.index("NumFrames")] = str(stated)
+    lines[2] = "\t".join(values)
+    path.write_text("\n".join(lines) + "\n")
+    assert markers.marker_frame_count(path) == stated
+    read = markers.read_trc(path)
+    assert read.n_frames == 240
+    for label in ("WRIST", "ELB"):
+        npt.assert_allclose(read.marker(label), table.marker(label), atol=1e-6, err_msg=label)
