@@ -248,10 +248,10 @@ def _check_row_lengths(path: Path, n_columns: int) -> None:
     first, last = _first_and_last_lines(path)
     if first is None:
         raise ArmtrackError(path, "no samples (empty file)")
-    for label, line in (("row 1", first), ("truncated file: last", last)):
+    for label, line in (("row 1", first), ("truncated file: last row", last)):
         found = line.count("\t") + 1
         if found != n_columns:
-            raise ArmtrackError(path, f"{label} row has {found} values, the channels table "
+            raise ArmtrackError(path, f"{label} has {found} values, the channels table "
                                 f"lists {n_columns} channels")
 
 

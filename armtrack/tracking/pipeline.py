@@ -792,6 +792,8 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
 def segment_lengths(motion_tsv: Path, upper_arm_length: float | None,
                     forearm_length: float | None) -> tuple[float, float]:
     """Lengths given on the command line, else from the dataset's ``participants.tsv``."""
+    if not Path(motion_tsv).exists():  # a mistyped path is not a question of lengths
+        raise ArmtrackError(motion_tsv, "file not found")
     if upper_arm_length is not None and forearm_length is not None:
         return upper_arm_length, forearm_length
     subject = bids.parse_entities(motion_tsv).get("sub")

@@ -183,6 +183,10 @@ def test_errors_are_one_line_with_exit_2(dataset, tmp_path, capsys):
     # no lengths anywhere
     code, err = _error_of(["track", str(single), "--out", str(tmp_path / "y.tsv")], capsys)
     assert code == 2 and ("segment lengths unknown" in err or "no row for sub-09" in err)
+    # a mistyped path is named as missing, not as a recording without lengths
+    missing = tmp_path / "sub-09_task-reachng_tracksys-imu_motion.tsv"
+    code, err = _error_of(["track", str(missing), "--out", str(tmp_path / "z.tsv")], capsys)
+    assert code == 2 and f"{missing}: file not found" in err
     code, err = _error_of(["simulate", "--task", "juggling", "--out", str(tmp_path)], capsys)
     assert code == 2 and "unknown task 'juggling'" in err
     # the orientation of one point of a single-IMU file needs no --point
