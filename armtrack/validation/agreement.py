@@ -32,6 +32,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pandas as pd
 
+from armtrack.validation.stats import limits_of_agreement
+
 #: columns of ``agreement.tsv``
 AGREEMENT_COLUMNS = ["test", "location", "quantity", "n_cycles", "bias", "bias_ci_low",
                      "bias_ci_high", "loa_low", "loa_high", "loa_low_ci_low", "loa_low_ci_high",
@@ -79,7 +81,7 @@ def limits_from_sums(sizes: np.ndarray, sums: np.ndarray, squares: np.ndarray
     between = (sizes * (sums / sizes - grand[..., None]) ** 2).sum(axis=-1) / max(k - 1, 1)
     divisor = (n**2 - (sizes**2).sum(axis=-1)) / ((k - 1) * n) if k > 1 else 1.0
     sd = np.sqrt(np.maximum((between - within) / divisor, 0.0) + within)
-    return grand, grand - 1.96 * sd, grand + 1.96 * sd
+    return (grand, *limits_of_agreement(grand, sd))
 
 
 def repeated_limits(groups: list[np.ndarray]) -> tuple[float, float, float]:

@@ -586,8 +586,8 @@ def _statistics(store: SeriesStore, test: str, angle_names: list, cycles: list, 
             series = _series_statistics(store, name, reference_name, compared, cycles, units,
                                         n, rows_per_block)
             per_axis.append(series)
-            rows.limits(joint, axis, series.bias, series.bias - 1.96 * series.sd,
-                        series.bias + 1.96 * series.sd, "m")
+            rows.limits(joint, axis, series.bias,
+                        *stats.limits_of_agreement(series.bias, series.sd), "m")
             agreement_rows.append({"test": test, "location": joint, "quantity": axis,
                                    **series.agreement})
             difference_rows += agr.difference_rows(test, joint, axis, series.unit_means)
@@ -599,8 +599,8 @@ def _statistics(store: SeriesStore, test: str, angle_names: list, cycles: list, 
         series = _series_statistics(store, key, f"reference:{key}", None, cycles, units, n,
                                     rows_per_block)
         rows.angle(key, series.row)
-        rows.limits(key, "-", series.bias, series.bias - 1.96 * series.sd,
-                    series.bias + 1.96 * series.sd, "deg")
+        rows.limits(key, "-", series.bias, *stats.limits_of_agreement(series.bias, series.sd),
+                    "deg")
         if cycles:
             rows.per_cycle(key, series.cycles)
         agreement_rows.append({"test": test, "location": key, "quantity": "angle",

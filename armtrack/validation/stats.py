@@ -13,6 +13,15 @@ import numpy as np
 import pandas as pd
 
 STAT_COLUMNS = ["Mean", "S.D.", "RMS", "Correlation", "p-Value"]
+#: S.D.s either side of the bias within which 95 % of normally distributed differences
+#: fall: the limits of agreement (Bland & Altman 1986, who round it so)
+LIMITS_SPREAD = 1.96
+
+
+def limits_of_agreement(bias, sd):
+    """The 95 % limits of agreement ``(lower, upper)`` about ``bias`` for differences of
+    standard deviation ``sd`` (scalars or arrays of one shape, the differences' units)."""
+    return bias - LIMITS_SPREAD * sd, bias + LIMITS_SPREAD * sd
 
 
 def _pairs(estimate, reference):
@@ -48,13 +57,13 @@ def agreement(estimate: np.ndarray, reference: np.ndarray) -> dict[str, float]:
 
 
 def bland_altman(estimate: np.ndarray, reference: np.ndarray) -> pd.DataFrame:
-    """Bias and 95 % limits of agreement (bias +- 1.96 S.D.) per axis."""
+    """Bias and 95 % limits of agreement (:func:`limits_of_agreement`) per axis."""
     est, ref = _pairs(estimate, reference)
     diff = est - ref
     bias = diff.mean(axis=0)
     sd = diff.std(axis=0, ddof=1)
-    return pd.DataFrame({"bias": bias, "lower": bias - 1.96 * sd, "upper": bias + 1.96 * sd,
-                         "sd": sd})
+    lower, upper = limits_of_agreement(bias, sd)
+    return pd.DataFrame({"bias": bias, "lower": lower, "upper": upper, "sd": sd})
 
 
 def segment_cycles(signal: np.ndarray, fs: float, *, min_period: float = 0.8,
