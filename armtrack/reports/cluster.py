@@ -1,8 +1,9 @@
 """Run one task per subject or recording, serially, on a local Dask cluster, or on an existing
 one (``dask.distributed``), collecting each task's result or error.
 
-``jobs`` > 1 starts a :class:`distributed.LocalCluster` of that many single-threaded worker
-processes on the loopback interface (no dashboard); ``scheduler`` connects to a running
+``jobs`` > 1 starts a local Dask cluster of that many single-threaded workers on the loopback
+interface (no dashboard): one in this process, the others processes of their own
+(:func:`_local_cluster`); ``scheduler`` connects to a running
 scheduler instead (``dask scheduler`` / ``dask worker``, or ``dask-jobqueue`` on SLURM/PBS,
 see ``environment.md``).  A task that raises is reported with its error, and the others
 complete.  Results come back in the order of the inputs, whatever the order of completion, so
@@ -11,6 +12,7 @@ that what a batch writes does not depend on how it ran.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -20,7 +22,7 @@ from armtrack.core.memory import own_process_memory
 
 LOOPBACK = "127.0.0.1"
 
-#: Dask's watching of a LocalCluster's workers, slowed or off for ours: the statistical
+#: Dask's watching of a local cluster's workers, slowed or off for ours: the statistical
 #: profiler (a stack sample of every thread each 10 ms, for the dashboard's profile page),
 #: the system monitor (CPU, memory and disk every 0.5 s), the event-loop tick check (every
 #: 20 ms) and the memory monitor (every 0.1 s; its limits still hold, checked each second).
@@ -37,40 +39,67 @@ QUIET_WORKERS = {
 
 
 def _local_cluster(jobs: int):
-    """The LocalCluster of ``jobs`` single-threaded worker processes on the loopback.
+    """A local Dask cluster of ``jobs`` single-threaded workers on the loopback: one in this
+    process, ``jobs - 1`` in worker processes (a :class:`distributed.SpecCluster`, the class
+    :class:`distributed.LocalCluster` builds, with LocalCluster's settings otherwise).
 
-    Its workers get armtrack's memory choices (:func:`armtrack.core.memory.own_process_memory`,
-    run on them once they are up, :func:`_own_worker`), not the ``MALLOC_TRIM_THRESHOLD_`` of
-    64 KiB Dask sets for the processes it spawns: that also turns off glibc's adaptive
-    thresholds, so that a numpy-heavy task maps fresh pages for every large temporary (a
-    20-subject ``track --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s without).
+    The command that starts the cluster would otherwise only wait for it, and a worker of
+    its own is one process fewer to start and to import the tracking stack in: a
+    20-subject ``track --all`` (tasks of about a second) on 2 workers took 8.3-9.7 s so,
+    10.6-11.7 s with two worker processes, 13.4-19.0 s serially (3 runs each, interleaved,
+    2026-12-24), with the same outputs.  The worker in this process runs its tasks in a
+    thread of it, as ``jobs=1`` does in its main thread: a task that crashes the
+    interpreter takes the batch with it, as it would serially.
+
+    The worker processes get armtrack's memory choices
+    (:func:`armtrack.core.memory.own_process_memory`, run on them once they are up,
+    :func:`_own_worker`), not the ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB Dask sets for the
+    processes it spawns: that also turns off glibc's adaptive thresholds, so that a
+    numpy-heavy task maps fresh pages for every large temporary (a 20-subject ``track
+    --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s without).
 
     Nothing watches these workers (:data:`QUIET_WORKERS`): they serve one batch, with no
     dashboard to show what the watching finds.
     """
-    import dask
-    from distributed import LocalCluster
+    import logging
 
+    import dask
+    from distributed import Nanny, Scheduler, SpecCluster, Worker
+    from distributed.worker_memory import parse_memory_limit
+
+    options = {"host": LOOPBACK, "nthreads": 1, "dashboard": False, "silence_logs": logging.WARN,
+               # each worker's share of the machine's memory, as LocalCluster gives it
+               "memory_limit": parse_memory_limit("auto", 1, jobs,
+                                                  logger=logging.getLogger(__name__))}
+    workers = {index: {"cls": Worker if index == 0 else Nanny, "options": options}
+               for index in range(jobs)}
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
                           **QUIET_WORKERS}):
         # no dashboard; the scheduler's own HTTP server (health, metrics) on a free port of
         # the loopback, not on 8787, which another cluster or a JupyterLab may hold (Dask
         # then warns that the port is in use)
-        return LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                            host=LOOPBACK, dashboard_address=None,
-                            scheduler_kwargs={"dashboard_address": f"{LOOPBACK}:0"})
+        scheduler = {"cls": Scheduler, "options": {"host": LOOPBACK, "dashboard": False,
+                                                   "dashboard_address": f"{LOOPBACK}:0"}}
+        return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.WARN)
 
 
-def _own_worker(task_module: str | None) -> None:
-    """Make a worker of our own LocalCluster a process armtrack owns, as its command line is
-    (run on each worker once the cluster is up): armtrack's memory choices, and the module
-    of the batch's tasks imported with the garbage collector paused and then kept out of its
-    passes (:mod:`armtrack.core.garbage`).  The import is the one the first task would make;
-    frozen, a worker's imports are no longer walked when it ends either, which made closing
-    the cluster take 0.7-0.85 s instead of 0.13-0.15 s (2 workers that had imported
-    :mod:`armtrack.reports.dataset_tracking`, 3 runs each, 2026-12-24)."""
+def _own_worker(task_module: str | None, client_process: int | None = None) -> None:
+    """Make a worker process of our own local cluster a process armtrack owns, as its command
+    line is (run on each worker once the cluster is up): armtrack's memory choices, and the
+    module of the batch's tasks imported with the garbage collector paused and then kept out
+    of its passes (:mod:`armtrack.core.garbage`).  The import is the one the first task
+    would make; frozen, a worker's imports are no longer walked when it ends either, which
+    made closing the cluster take 0.7-0.85 s instead of 0.13-0.15 s (2 workers that had
+    imported :mod:`armtrack.reports.dataset_tracking`, 3 runs each, 2026-12-24).
+
+    The worker in ``client_process`` (the process id of the one that started the cluster)
+    is left as it is: that process is the caller's (a command line that made these choices
+    for itself, or a notebook's kernel, whose settings are not ours to change)."""
     import importlib
+    import os
 
+    if client_process is not None and os.getpid() == client_process:
+        return
     garbage.pause_while_importing()
     try:
         if task_module:
@@ -91,7 +120,7 @@ def _stop_heartbeat(dask_worker) -> None:
 
 
 class ClusterStart:
-    """A LocalCluster starting in a background thread: its worker processes start while the
+    """A local cluster starting in a background thread: its worker processes start while the
     caller imports the rest of the package and plans the batch (about a second of each on
     the development machine); Dask itself is imported before it returns.  Give it to
     :func:`run_tasks` (``cluster``), which then uses and closes it; :meth:`close` ends it if
@@ -100,7 +129,7 @@ class ClusterStart:
     Parameters
     ----------
     jobs : int
-        Worker processes.
+        Workers (one of them in this process, :func:`_local_cluster`).
     """
 
     def __init__(self, jobs: int):
@@ -118,7 +147,7 @@ class ClusterStart:
         self._pool.shutdown(wait=False)
 
     def cluster(self):
-        """The LocalCluster (waits for it; raises what starting it raised)."""
+        """The local cluster (waits for it; raises what starting it raised)."""
         return self._started.result()
 
     def close(self) -> None:
@@ -174,14 +203,15 @@ def run_tasks(function: Callable, arguments: Sequence, labels: Sequence[str], *,
     labels : sequence of str
         A name per task, for the outcomes and their errors.
     jobs : int
-        1 runs in this process; more starts a LocalCluster with that many worker processes.
+        1 runs in this process; more starts a local cluster of that many workers, one of
+        them in this process (:func:`_local_cluster`).
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://host:port``); overrides ``jobs``.
     progress : str, optional
         Show a progress bar (tqdm) counting the completed tasks in these units
         (e.g. ``"subject"``).
     cluster : ClusterStart, optional
-        The LocalCluster for ``jobs`` > 1, started beforehand (used and closed here).
+        The local cluster for ``jobs`` > 1, started beforehand (used and closed here).
     """
     if len(arguments) != len(labels):
         raise ValueError("one label per task")
@@ -215,7 +245,7 @@ def _run(function, arguments, labels, jobs, scheduler, bar, started=None
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
             if cluster is not None:  # our own workers (not those of a cluster we join)
-                client.run(_own_worker, getattr(function, "__module__", None))
+                client.run(_own_worker, getattr(function, "__module__", None), os.getpid())
             futures = [client.submit(_guarded, function, label, argument, pure=False,
                                      key=f"armtrack-{index}-{label}")
                        for index, (label, argument) in enumerate(zip(labels, arguments,

@@ -626,11 +626,12 @@ def _without_creation_time(path: Path) -> bytes:
 
 def _timed_batches(exe: Path, tmp: Path, command: list[str], workers: int,
                    subjects: list[str], repeats: int = 1) -> dict:
-    """Serial and cluster runs of a batch, interleaved ``repeats`` times (this virtual
-    machine's speed drifts by a quarter within minutes): median wall times, each pair's
-    ratio, and whether the first pair's outputs match."""
+    """Serial, cluster and halves-at-once runs of a batch, interleaved ``repeats`` times
+    (this virtual machine's speed drifts by a quarter within minutes): median wall times,
+    each serial and cluster pair's ratio, and whether the first pair's outputs match."""
     walls = {"serial": [], "cluster": []}
     trees = []
+    halves = []
     for run in range(repeats):
         for label, extra in (("serial", []), ("cluster", ["--jobs", str(workers)])):
             out = tmp / f"{command[0]}-{label}-{run}"
@@ -645,8 +646,7 @@ def _timed_batches(exe: Path, tmp: Path, command: list[str], workers: int,
                               for p in sorted(out.rglob("*"))
                               if p.suffix in (".tsv", ".json", ".md")})
             shutil.rmtree(out)
-    halves = [_halves_at_once(exe, tmp, command, subjects, workers, run)
-              for run in range(repeats)]
+        halves.append(_halves_at_once(exe, tmp, command, subjects, workers, run))
     ratios = np.asarray(walls["cluster"]) / np.asarray(walls["serial"])
     return {"serial_s": float(np.median(walls["serial"])),
             "cluster_s": float(np.median(walls["cluster"])),
@@ -703,11 +703,12 @@ def dask_section(batch: dict) -> list[str]:
     """The lines of ``## A study on Dask`` for a :func:`dask_batch` result."""
     lines = ["## A study on Dask", "",
              f"A simulated study of {batch['subjects']} subjects, one task per subject, "
-             "whole commands, serial and on a LocalCluster of "
-             f"{batch['workers']} worker processes (`--jobs {batch['workers']}`); target "
+             "whole commands, serial and on a local Dask cluster of "
+             f"{batch['workers']} workers (`--jobs {batch['workers']}`: one in the "
+             f"command's own process, {batch['workers'] - 1} in worker processes); target "
              "<= 0.6 x serial, outputs byte-identical (the TSV, JSON and Markdown files "
              "a batch computes; a λ file's creation time left out).", "",
-             "| batch | files | serial (s) | LocalCluster (s) | ratio | target | "
+             "| batch | files | serial (s) | local cluster (s) | ratio | target | "
              "identical | halves at once (s) | their ratio |",
              "|---|---|---|---|---|---|---|---|---|"]
     for name, label in (("report", "`report --all` (all tasks, 25 Hz: the notebooks)"),
@@ -729,11 +730,11 @@ def dask_section(batch: dict) -> list[str]:
               "than one alone, by an amount that varies from run to run on this virtual "
               "machine). With several runs: serial and cluster runs interleaved, the "
               "median of each and of the runs' ratios (their range in brackets), and "
-              "the median of as many halves at once.", "",
-              "Starting the cluster costs seconds on this machine: two worker processes "
-              "importing Dask, numpy, scipy, pandas and vqf while the command imports "
-              "them too, on two cores. A batch of tasks of a second, as `track --all` on "
-              "this study, does not earn it back."]
+              "the median of as many halves at once, each run after its pair.", "",
+              "What the cluster costs beyond the tasks: the command imports Dask, and "
+              "each worker process Dask, numpy, scipy, pandas and vqf (about 1.7 s of "
+              "CPU each on this machine) before its first task; the worker in the "
+              "command's process has the command's imports."]
     return lines
 
 

@@ -1,5 +1,6 @@
-"""Batches on Dask (armtrack.reports.cluster, dataset_tracking): a LocalCluster of worker
-processes and a scheduler and worker started as separate processes, all on 127.0.0.1."""
+"""Batches on Dask (armtrack.reports.cluster, dataset_tracking): a local cluster (a worker in
+this process, the others worker processes) and a scheduler and worker started as separate
+processes, all on 127.0.0.1."""
 
 import json
 import math
@@ -42,37 +43,72 @@ def test_outcomes_in_input_order_and_a_failure_reported(jobs):
     assert outcomes[1].error == "ValueError: math domain error"
 
 
-def _huge_pages(_):
-    import numpy as np
-
-    return bool(np.core.multiarray._get_madvise_hugepage() if not hasattr(np, "_core")
-                else np._core.multiarray._get_madvise_hugepage())
-
-
-def test_the_local_clusters_workers_use_small_pages_as_the_command_does():
-    # armtrack.core.memory.prefer_small_pages, for the processes armtrack starts
-    outcomes = run_tasks(_huge_pages, [0, 1], ["a", "b"], jobs=2)
-    assert [o.value for o in outcomes] == [False, False]
-
-
 def _how_the_worker_runs(_):
     import gc
+    import os
+    import time
 
-    import dask
+    import numpy as np
+    from distributed import get_worker
 
-    return {"profiled": dask.config.get("distributed.worker.profile.enabled"),
+    time.sleep(0.2)  # long enough for both workers to be given tasks
+    huge = (np.core.multiarray._get_madvise_hugepage() if not hasattr(np, "_core")
+            else np._core.multiarray._get_madvise_hugepage())
+    return {"process": os.getpid(), "huge_pages": bool(huge),
+            "profiled": any("profile" in name for name in get_worker().periodic_callbacks),
             "frozen": gc.get_freeze_count(), "collecting": gc.isenabled()}
 
 
-def test_the_local_clusters_workers_are_unwatched_and_own_their_imports():
-    # armtrack.reports.cluster.QUIET_WORKERS and _own_worker: no profiler, the imports
-    # frozen before the first task (none are, in a worker Dask starts), the collector on
-    # again for the tasks
-    outcomes = run_tasks(_how_the_worker_runs, [0, 1], ["a", "b"], jobs=2)
-    for outcome in outcomes:
-        assert outcome.ok, outcome.error
-        assert outcome.value["profiled"] is False
-        assert outcome.value["frozen"] > 10_000 and outcome.value["collecting"]
+def _by_process(jobs: int, tasks: int = 6) -> dict:
+    """What :func:`_how_the_worker_runs` finds, by the worker process the tasks ran in."""
+    outcomes = run_tasks(_how_the_worker_runs, list(range(tasks)),
+                         [str(k) for k in range(tasks)], jobs=jobs)
+    assert all(o.ok for o in outcomes), [o.error for o in outcomes]
+    return {o.value["process"]: o.value for o in outcomes}
+
+
+def test_one_worker_of_a_local_cluster_is_this_process_and_the_others_their_own():
+    import os
+
+    from distributed import Client
+
+    cluster = _local_cluster(3)
+    try:
+        with Client(cluster) as client:
+            processes = list(client.run(os.getpid).values())
+    finally:
+        cluster.close()
+    assert len(processes) == 3 and processes.count(os.getpid()) == 1
+    assert len(set(processes)) == 3
+    # and tasks run in both kinds
+    assert os.getpid() in _by_process(2) and len(_by_process(2)) == 2
+
+
+def test_the_local_clusters_worker_processes_are_armtracks_and_this_one_is_left_alone():
+    # armtrack.core.memory.prefer_small_pages and armtrack.core.garbage for the processes
+    # armtrack starts (_own_worker); the caller's own process (here pytest's, elsewhere a
+    # command line that chose for itself, or a notebook's kernel) keeps its settings
+    import gc
+    import os
+
+    from armtrack.reports.cluster import _own_worker
+
+    frozen_here = gc.get_freeze_count()
+    ran = _by_process(2)
+    here = ran.pop(os.getpid())
+    assert here["frozen"] == frozen_here and here["collecting"]
+    [elsewhere] = ran.values()
+    assert elsewhere["huge_pages"] is False
+    # the imports frozen before the first task (none are, in a worker Dask starts), the
+    # collector on again for the tasks
+    assert elsewhere["frozen"] > 10_000 and elsewhere["collecting"]
+    _own_worker("armtrack.validation.stats", os.getpid())  # the caller's process: a no-op
+    assert gc.get_freeze_count() == frozen_here and gc.isenabled()
+
+
+def test_no_worker_of_a_local_cluster_is_profiled():
+    # armtrack.reports.cluster.QUIET_WORKERS, in the worker processes and in this one
+    assert [v["profiled"] for v in _by_process(2).values()] == [False, False]
 
 
 @pytest.mark.parametrize("module", ["armtrack.validation.stats", "no_such_module_here"])
