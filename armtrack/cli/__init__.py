@@ -171,6 +171,13 @@ def _early_orientation_worker(argv: list[str]):
     return OrientationWorker.if_worthwhile()
 
 
+#: the modules of the batch commands' tasks (``track --all``, ``report --all``), which the
+#: worker processes of an early cluster import as they start; named here, so that the
+#: command line need not import them first
+BATCH_TASK_MODULES = {"track": "armtrack.reports.dataset_tracking",
+                      "report": "armtrack.reports.batch"}
+
+
 def _early_cluster(argv: list[str]):
     """For ``track --all`` and ``report --all`` with ``--jobs N`` (N > 1), the local Dask
     cluster, started before the command imports the rest of the package and plans the batch
@@ -192,7 +199,7 @@ def _early_cluster(argv: list[str]):
         return None
     from armtrack.reports.cluster import ClusterStart
 
-    return ClusterStart(jobs)
+    return ClusterStart(jobs, BATCH_TASK_MODULES[argv[0]])
 
 
 def main(argv: list[str] | None = None, *, own_process: bool = False) -> int:

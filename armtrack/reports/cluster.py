@@ -38,25 +38,36 @@ QUIET_WORKERS = {
 }
 
 
-def _local_cluster(jobs: int):
+#: the environment variable that names, to the worker processes of our own local cluster,
+#: the module of the batch's tasks (:func:`dask_setup`)
+TASK_MODULE_VARIABLE = "ARMTRACK_TASK_MODULE"
+
+
+def _local_cluster(jobs: int, task_module: str | None = None):
     """A local Dask cluster of ``jobs`` single-threaded workers on the loopback: one in this
     process, ``jobs - 1`` in worker processes (a :class:`distributed.SpecCluster`, the class
     :class:`distributed.LocalCluster` builds, with LocalCluster's settings otherwise).
 
     The command that starts the cluster would otherwise only wait for it, and a worker of
     its own is one process fewer to start and to import the tracking stack in: a
-    20-subject ``track --all`` (tasks of about a second) on 2 workers took 8.3-9.7 s so,
-    10.6-11.7 s with two worker processes, 13.4-19.0 s serially (3 runs each, interleaved,
-    2026-12-24), with the same outputs.  The worker in this process runs its tasks in a
-    thread of it, as ``jobs=1`` does in its main thread: a task that crashes the
-    interpreter takes the batch with it, as it would serially.
+    20-subject ``track --all`` (tasks of about 0.6 s) on 2 workers took a median 8.30 s so
+    (0.63 x serial), 9.22 s on two worker processes (0.65 x), 13.28 s serially (6 runs
+    each, interleaved, 2026-12-24), with the same outputs.  The worker in this process runs
+    its tasks in a thread of it, as ``jobs=1`` does in its main thread: a task that crashes
+    the interpreter takes the batch with it, as it would serially.
 
     The worker processes get armtrack's memory choices
-    (:func:`armtrack.core.memory.own_process_memory`, run on them once they are up,
-    :func:`_own_worker`), not the ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB Dask sets for the
-    processes it spawns: that also turns off glibc's adaptive thresholds, so that a
-    numpy-heavy task maps fresh pages for every large temporary (a 20-subject ``track
-    --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s without).
+    (:func:`armtrack.core.memory.own_process_memory`, :func:`_own_worker`), not the
+    ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB Dask sets for the processes it spawns: that also
+    turns off glibc's adaptive thresholds, so that a numpy-heavy task maps fresh pages for
+    every large temporary (a 20-subject ``track --all`` on 2 workers: 4.3-4.7 s of tasks
+    with it, 3.9-4.3 s without).
+
+    A worker process makes itself armtrack's before it joins the cluster (:func:`dask_setup`,
+    run by Dask as a preload, so also a worker process Dask restarts): it imports
+    ``task_module``, the module of the batch's tasks, while the command that started the
+    cluster imports and plans.  (Asked for by the command once the cluster was up, the
+    import held the first tasks back by 0.7 s.)
 
     Nothing watches these workers (:data:`QUIET_WORKERS`): they serve one batch, with no
     dashboard to show what the watching finds.
@@ -71,8 +82,10 @@ def _local_cluster(jobs: int):
                # each worker's share of the machine's memory, as LocalCluster gives it
                "memory_limit": parse_memory_limit("auto", 1, jobs,
                                                   logger=logging.getLogger(__name__))}
-    workers = {index: {"cls": Worker if index == 0 else Nanny, "options": options}
-               for index in range(jobs)}
+    processes = {**options, "preload": [__name__],
+                 "env": {TASK_MODULE_VARIABLE: task_module or ""}}
+    workers = {0: {"cls": Worker, "options": options}}
+    workers.update({index: {"cls": Nanny, "options": processes} for index in range(1, jobs)})
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
                           **QUIET_WORKERS}):
         # no dashboard; the scheduler's own HTTP server (health, metrics) on a free port of
@@ -83,23 +96,26 @@ def _local_cluster(jobs: int):
         return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.WARN)
 
 
-def _own_worker(task_module: str | None, client_process: int | None = None) -> None:
+def dask_setup(worker) -> None:
+    """Make a worker process of our own local cluster armtrack's as it starts (Dask calls
+    this in each worker process that preloads this module, :func:`_local_cluster`):
+    :func:`_own_worker` with the module its environment names (:data:`TASK_MODULE_VARIABLE`)."""
+    _own_worker(os.environ.get(TASK_MODULE_VARIABLE) or None)
+
+
+def _own_worker(task_module: str | None) -> None:
     """Make a worker process of our own local cluster a process armtrack owns, as its command
-    line is (run on each worker once the cluster is up): armtrack's memory choices, and the
-    module of the batch's tasks imported with the garbage collector paused and then kept out
-    of its passes (:mod:`armtrack.core.garbage`).  The import is the one the first task
-    would make; frozen, a worker's imports are no longer walked when it ends either, which
-    made closing the cluster take 0.7-0.85 s instead of 0.13-0.15 s (2 workers that had
-    imported :mod:`armtrack.reports.dataset_tracking`, 3 runs each, 2026-12-24).
-
-    The worker in ``client_process`` (the process id of the one that started the cluster)
-    is left as it is: that process is the caller's (a command line that made these choices
-    for itself, or a notebook's kernel, whose settings are not ours to change)."""
+    line is (:func:`dask_setup`): armtrack's memory choices, and the module of the batch's
+    tasks imported with the garbage collector paused and then kept out of its passes
+    (:mod:`armtrack.core.garbage`).  The import is the one the first task would make;
+    frozen, a worker's imports are no longer walked when it ends either, which made closing
+    the cluster take 0.7-0.85 s instead of 0.13-0.15 s (2 workers that had imported
+    :mod:`armtrack.reports.dataset_tracking`, 3 runs each, 2026-12-24).  The worker in the
+    process that started the cluster is not touched: that process is the caller's (a
+    command line that made these choices for itself, or a notebook's kernel, whose settings
+    are not ours to change)."""
     import importlib
-    import os
 
-    if client_process is not None and os.getpid() == client_process:
-        return
     garbage.pause_while_importing()
     try:
         if task_module:
@@ -130,9 +146,11 @@ class ClusterStart:
     ----------
     jobs : int
         Workers (one of them in this process, :func:`_local_cluster`).
+    task_module : str, optional
+        The module of the batch's tasks, which the worker processes import as they start.
     """
 
-    def __init__(self, jobs: int):
+    def __init__(self, jobs: int, task_module: str | None = None):
         from concurrent.futures import ThreadPoolExecutor
 
         self.jobs = jobs
@@ -143,7 +161,7 @@ class ClusterStart:
         import distributed  # noqa: F401
 
         self._pool = ThreadPoolExecutor(max_workers=1)
-        self._started = self._pool.submit(_local_cluster, jobs)
+        self._started = self._pool.submit(_local_cluster, jobs, task_module)
         self._pool.shutdown(wait=False)
 
     def cluster(self):
@@ -241,11 +259,9 @@ def _run(function, arguments, labels, jobs, scheduler, bar, started=None
     cluster = None
     if scheduler is None:
         cluster = (started.cluster() if started is not None and started.jobs == jobs
-                   else _local_cluster(jobs))
+                   else _local_cluster(jobs, getattr(function, "__module__", None)))
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
-            if cluster is not None:  # our own workers (not those of a cluster we join)
-                client.run(_own_worker, getattr(function, "__module__", None), os.getpid())
             futures = [client.submit(_guarded, function, label, argument, pure=False,
                                      key=f"armtrack-{index}-{label}")
                        for index, (label, argument) in enumerate(zip(labels, arguments,

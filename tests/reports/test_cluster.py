@@ -91,8 +91,6 @@ def test_the_local_clusters_worker_processes_are_armtracks_and_this_one_is_left_
     import gc
     import os
 
-    from armtrack.reports.cluster import _own_worker
-
     frozen_here = gc.get_freeze_count()
     ran = _by_process(2)
     here = ran.pop(os.getpid())
@@ -102,8 +100,38 @@ def test_the_local_clusters_worker_processes_are_armtracks_and_this_one_is_left_
     # the imports frozen before the first task (none are, in a worker Dask starts), the
     # collector on again for the tasks
     assert elsewhere["frozen"] > 10_000 and elsewhere["collecting"]
-    _own_worker("armtrack.validation.stats", os.getpid())  # the caller's process: a no-op
-    assert gc.get_freeze_count() == frozen_here and gc.isenabled()
+
+
+def _imported(module, dask_worker):
+    import os
+    import sys
+
+    return os.getpid(), module in sys.modules
+
+
+def test_a_worker_process_has_the_tasks_module_before_it_joins():
+    # dask_setup, run by Dask as the worker processes start (a restarted one too)
+    import os
+
+    from distributed import Client
+
+    cluster = _local_cluster(2, "armtrack.validation.long_validation")
+    try:
+        with Client(cluster) as client:
+            found = dict(client.run(_imported, "armtrack.validation.long_validation").values())
+    finally:
+        cluster.close()
+    found.pop(os.getpid())
+    assert list(found.values()) == [True]
+
+
+def test_the_command_line_names_the_modules_of_its_batches_tasks():
+    # what an early cluster's workers import as they start (armtrack.cli.BATCH_TASK_MODULES)
+    from armtrack.cli import BATCH_TASK_MODULES
+    from armtrack.reports import batch, dataset_tracking
+
+    assert BATCH_TASK_MODULES == {"track": dataset_tracking.track_subject.__module__,
+                                  "report": batch._subject_task.__module__}
 
 
 def test_no_worker_of_a_local_cluster_is_profiled():
@@ -114,10 +142,11 @@ def test_no_worker_of_a_local_cluster_is_profiled():
 @pytest.mark.parametrize("module", ["armtrack.validation.stats", "no_such_module_here"])
 def test_a_worker_imports_its_tasks_module_with_the_collector_paused(module):
     # in a process of its own: freezing is for whole processes (armtrack.core.garbage)
-    program = ("import gc, sys\n"
-               "from armtrack.reports.cluster import _own_worker\n"
+    program = ("import gc, os, sys\n"
+               "from armtrack.reports.cluster import TASK_MODULE_VARIABLE, dask_setup\n"
+               f"os.environ[TASK_MODULE_VARIABLE] = {module!r}\n"
                "before = gc.get_freeze_count()\n"
-               f"_own_worker({module!r})\n"
+               "dask_setup(None)\n"
                f"print(gc.get_freeze_count() > before, {module!r} in sys.modules, "
                "gc.isenabled())\n")
     result = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True,
@@ -192,13 +221,17 @@ def test_the_command_line_starts_a_cluster_early_only_for_a_local_batch(monkeypa
     monkeypatch.setattr("armtrack.reports.cluster.ClusterStart", _FakeStart)
     started = _early_cluster(argv)
     assert (started.jobs if started else None) == jobs
+    if started:
+        from armtrack.cli import BATCH_TASK_MODULES
+
+        assert started.task_module == BATCH_TASK_MODULES[argv[0]]
 
 
 class _FakeStart:
     made = []
 
-    def __init__(self, jobs):
-        self.jobs, self.closed = jobs, False
+    def __init__(self, jobs, task_module=None):
+        self.jobs, self.task_module, self.closed = jobs, task_module, False
         _FakeStart.made.append(self)
 
     def close(self):
