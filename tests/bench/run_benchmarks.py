@@ -705,7 +705,9 @@ def dask_section(batch: dict) -> list[str]:
              f"A simulated study of {batch['subjects']} subjects, one task per subject, "
              "whole commands, serial and on a local Dask cluster of "
              f"{batch['workers']} workers (`--jobs {batch['workers']}`: one in the "
-             f"command's own process, {batch['workers'] - 1} in worker processes); target "
+             f"command's own process, {batch['workers'] - 1} in "
+             f"{'a worker process' if batch['workers'] == 2 else 'worker processes'}); "
+             "target "
              "<= 0.6 x serial, outputs byte-identical (the TSV, JSON and Markdown files "
              "a batch computes; a λ file's creation time left out).", "",
              "| batch | files | serial (s) | local cluster (s) | ratio | target | "
