@@ -125,6 +125,43 @@ def test_a_worker_process_has_the_tasks_module_before_it_joins():
     assert list(found.values()) == [True]
 
 
+def _process_and_freeze(dask_worker):
+    import gc
+    import os
+    import sys
+
+    return (os.getpid(), "armtrack.validation.long_validation" in sys.modules,
+            gc.get_freeze_count())
+
+
+def test_a_worker_process_dask_restarts_is_set_up_again():
+    import os
+
+    import psutil
+    from distributed import Client
+
+    cluster = _local_cluster(2, "armtrack.validation.long_validation")
+    try:
+        with Client(cluster) as client:
+            [before] = [v for v in client.run(_process_and_freeze).values()
+                        if v[0] != os.getpid()]
+            psutil.Process(before[0]).kill()  # the Nanny starts a new worker process
+            after = before
+            deadline = time.monotonic() + 60
+            while after[0] == before[0] and time.monotonic() < deadline:
+                time.sleep(0.5)
+                try:
+                    found = [v for v in client.run(_process_and_freeze).values()
+                             if v[0] != os.getpid()]
+                except Exception:  # the worker is gone and its successor not yet up
+                    continue
+                after = found[0] if found else after
+    finally:
+        cluster.close()
+    assert after[0] != before[0]
+    assert after[1] and after[2] > 10_000
+
+
 def test_the_command_line_names_the_modules_of_its_batches_tasks():
     # what an early cluster's workers import as they start (armtrack.cli.BATCH_TASK_MODULES)
     from armtrack.cli import BATCH_TASK_MODULES
