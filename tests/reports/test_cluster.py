@@ -56,7 +56,8 @@ def _how_the_worker_runs(_):
             else np._core.multiarray._get_madvise_hugepage())
     return {"process": os.getpid(), "huge_pages": bool(huge),
             "profiled": any("profile" in name for name in get_worker().periodic_callbacks),
-            "frozen": gc.get_freeze_count(), "collecting": gc.isenabled()}
+            "frozen": gc.get_freeze_count(), "collecting": gc.isenabled(),
+            "trim_threshold": os.environ.get("MALLOC_TRIM_THRESHOLD_")}
 
 
 def _by_process(jobs: int, tasks: int = 6) -> dict:
@@ -84,13 +85,15 @@ def test_one_worker_of_a_local_cluster_is_this_process_and_the_others_their_own(
     assert os.getpid() in _by_process(2) and len(_by_process(2)) == 2
 
 
-def test_the_local_clusters_worker_processes_are_armtracks_and_this_one_is_left_alone():
+def test_the_local_clusters_worker_processes_are_armtracks_and_this_one_is_left_alone(
+        monkeypatch):
     # armtrack.core.memory.prefer_small_pages and armtrack.core.garbage for the processes
     # armtrack starts (_own_worker); the caller's own process (here pytest's, elsewhere a
     # command line that chose for itself, or a notebook's kernel) keeps its settings
     import gc
     import os
 
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     frozen_here = gc.get_freeze_count()
     ran = _by_process(2)
     here = ran.pop(os.getpid())
@@ -100,6 +103,9 @@ def test_the_local_clusters_worker_processes_are_armtracks_and_this_one_is_left_
     # the imports frozen before the first task (none are, in a worker Dask starts), the
     # collector on again for the tasks
     assert elsewhere["frozen"] > 10_000 and elsewhere["collecting"]
+    # the worker process keeps glibc's adaptive memory thresholds (Dask would set a trim
+    # threshold for the processes it spawns)
+    assert elsewhere["trim_threshold"] is None
 
 
 def _imported(module, dask_worker):
@@ -225,12 +231,6 @@ def test_the_workers_heartbeat_stops_before_the_cluster_closes():
         cluster.close()
 
 
-def _trim_threshold(_):
-    import os
-
-    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
-
-
 def test_a_cluster_started_beforehand_runs_the_batch_and_closes(monkeypatch):
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     started = ClusterStart(2)
@@ -238,9 +238,6 @@ def test_a_cluster_started_beforehand_runs_the_batch_and_closes(monkeypatch):
     assert [o.value for o in outcomes] == [2.0, 3.0]
     assert started.cluster().status.name == "closed"  # run_tasks closed it
     started.close()  # and closing again is harmless
-    # the workers keep glibc's adaptive memory thresholds (Dask would set a trim threshold)
-    assert [o.value for o in run_tasks(_trim_threshold, [0, 1], ["a", "b"], jobs=2)] == [
-        None, None]
 
 
 @pytest.mark.parametrize("argv, jobs", [
