@@ -16,6 +16,7 @@ disconnects.  Everything sent is kept in ``sent`` for comparison.
 
 from __future__ import annotations
 
+import datetime
 import os
 import select
 import threading
@@ -163,6 +164,22 @@ class _VirtualDevice(threading.Thread):
 DELTA_V_SPREAD = np.array([1.3e-4, 3.0e-5, 1.8e-4])
 
 
+#: the UTC of fine time 0 on the virtual devices
+UTC_EPOCH = datetime.datetime(2026, 12, 13, 10, 0, 0)
+
+
+def _utc_time(ticks: int) -> dict:
+    """UTCTime as a real MTi-G-710 stamps a sample: its fine time (10 kHz ticks, unwrapped)
+    plus the device's offset to UTC, exactly (../shared/data/xbus captures 1 and 5); flags
+    0x37, date and time valid, as the captures'."""
+    stamp = UTC_EPOCH + datetime.timedelta(seconds=ticks // xbus.FINE_TICKS_PER_S,
+                                           microseconds=ticks % xbus.FINE_TICKS_PER_S
+                                           * (1_000_000 // xbus.FINE_TICKS_PER_S))
+    return {"ns": stamp.microsecond * 1000, "year": stamp.year, "month": stamp.month,
+            "day": stamp.day, "hour": stamp.hour, "minute": stamp.minute,
+            "second": stamp.second, "flags": 0x37}
+
+
 class VirtualMTi(_VirtualDevice):
     """A simulated Xsens MTi on a pty (see the module docstring).
 
@@ -232,13 +249,11 @@ class VirtualMTi(_VirtualDevice):
         from armtrack.core.rotations import to_rotation
 
         seconds = self.time_offset + index / self.fs
+        ticks = int(round(seconds * xbus.FINE_TICKS_PER_S))
         available = {
             0x1020: lambda: (self.counter_start + index) & 0xFFFF,
-            0x1060: lambda: int(round(seconds * 1e4)) & 0xFFFFFFFF,
-            0x1010: lambda: {"ns": int(round((seconds % 1) * 1e9)) % 1_000_000_000,
-                             "year": 2026, "month": 12, "day": 13, "hour": 10,
-                             "minute": int(seconds // 60) % 60, "second": int(seconds) % 60,
-                             "flags": 0x37},
+            0x1060: lambda: ticks & 0xFFFFFFFF,
+            0x1010: lambda: _utc_time(ticks),
             0xE020: lambda: 0x00000005,
             0x2030: lambda: np.rad2deg(to_rotation(self._orientation[index]).as_euler("xyz")),
             0x4020: lambda: self.acc[index], 0x4010: lambda: self.acc_increments[index],

@@ -12,6 +12,13 @@ most things twice, and the two must agree:
 - ``field``: MagneticField against the previous frame's field turned by DeltaQ (the field is
   fixed in the world, so in the sensor it turns against the sensor's own rotation); only
   between consecutive packets.
+- ``clock``: UTCTime against SampleTimeFine.  A device that stamps its samples with UTC
+  gives a sample's UTC as its fine time plus the device's offset to UTC: the two advance by
+  exactly the same time, across any number of lost packets (to the nanosecond over all 100
+  frames of both real captures in ../shared/data/xbus).  Judged between frames whose
+  UTCTime flags (the validity of date and time) are the same; a clock set anew (its offset
+  stepped) shows as :data:`RELEARN_AFTER` frames in a row that agree with each other, and is
+  believed from the last of them on.
 
 A device reports the increments as integrals over the period and may report the rate and
 the specific force as instants or as period means, so each relation is allowed, besides a
@@ -38,6 +45,7 @@ sensor's noise or the number format's rounding) and corruption of an output with
 
 from __future__ import annotations
 
+import datetime
 import math
 from dataclasses import dataclass, field
 
@@ -64,7 +72,9 @@ RELEARN_AFTER = 3
 #: so the floor learnt there, 5 x that median, is the check's; coarser number formats
 #: (FP12.20's DeltaQ: about 2e-4 rad/s at 100 Hz) and rates reported as instants show
 #: their own disagreement in the frames the floor is learnt from
-PRECISION = {"rate": 1e-9, "force": 1e-5, "field": 1e-4}
+#: ``clock``, s: a tenth of a microsecond (the captures' UTC and fine time agree exactly; a
+#: corrupted nanosecond byte of UTCTime changes it by 1 ns to 0.25 s)
+PRECISION = {"rate": 1e-9, "force": 1e-5, "field": 1e-4, "clock": 1e-7}
 #: the most periods a field is carried over lost packets for the field check, and the
 #: margin on the error of the turn assumed over them (measured on the simulator's arm:
 #: within the floor and once that error up to 20 periods, beyond it at 30)
@@ -74,6 +84,25 @@ SPREAD_FACTOR = 2.0
 #: fraction of its magnitude is refused (a corrupted high byte)
 FAR_FIELD_GAP, FAR_FIELD_ERROR = 50, 0.5
 RELATIONS = tuple(PRECISION)
+_NS_PER_TICK = 1_000_000_000 // xbus.FINE_TICKS_PER_S
+_NS_PER_DAY = 86_400 * 1_000_000_000
+
+
+def utc_nanoseconds(utc: dict | None) -> int | None:
+    """A decoded UTCTime as nanoseconds since 0001-01-01 (an integer: exact), None when
+    its date does not exist."""
+    try:
+        day = datetime.date(utc["year"], utc["month"], utc["day"]).toordinal()
+    except (ValueError, TypeError, KeyError):
+        return None
+    seconds = (utc["hour"] * 60 + utc["minute"]) * 60 + utc["second"]
+    return day * _NS_PER_DAY + seconds * 1_000_000_000 + utc["ns"]
+
+
+def _clock_disagreement(frame: _Frame, earlier: _Frame) -> float:
+    """How much more UTC than fine time passed from ``earlier`` to ``frame``, s."""
+    ticks = (frame.fine - earlier.fine) % xbus.FINE_WRAP
+    return ((frame.utc[0] - earlier.utc[0]) - ticks * _NS_PER_TICK) * 1e-9
 
 
 def _turn_against(delta_q, vector) -> np.ndarray:
@@ -94,6 +123,8 @@ class _Relation:
     in_a_row: int = 0
     raised: int = 0
     off: bool = False  # found not to hold for this device
+    #: ``clock``: frames refused in a row that agree with each other (a clock set anew)
+    chain: list = field(default_factory=list)
 
     def learn_slope(self, disagreement: float, change: float | None) -> None:
         """Count a frame that agreed towards the slope; settle it after
@@ -117,6 +148,8 @@ class _Frame:
     values: dict
     twins: dict
     vouched: bool = False  # its field agreed with a frame before it
+    #: UTCTime: (nanoseconds, or None for a date that does not exist; flags), if sent
+    utc: tuple | None = None
 
 
 @dataclass
@@ -126,7 +159,7 @@ class ValueConsistency:
     Attributes
     ----------
     refused : dict
-        Frames refused by each relation (``rate``, ``force``, ``field``).
+        Frames refused by each relation (``rate``, ``force``, ``field``, ``clock``).
     relations : dict
         Each relation's learnt floor and slope, and how often the floor was raised.
     """
@@ -146,7 +179,9 @@ class ValueConsistency:
                   ("RateOfTurn", "Acceleration", "MagneticField", "DeltaQ", "DeltaV")}
         values = {k: None if v is None else np.asarray(v, dtype=float) for k, v in values.items()}
         fine = items.get("SampleTimeFine")
-        frame = _Frame(None if fine is None else int(fine), values, {})
+        utc = items.get("UTCTime")
+        frame = _Frame(None if fine is None else int(fine), values, {},
+                       utc=None if utc is None else (utc_nanoseconds(utc), utc.get("flags")))
         self._pending = frame
         if period_ticks is None or not period_ticks > 0:
             return True
@@ -164,6 +199,8 @@ class ValueConsistency:
                                              *self._previous(last, quantity, name))
         if values["MagneticField"] is not None and q is not None:
             verdicts["field"] = self._judge_field(frame, period_ticks)
+        if frame.utc is not None and frame.fine is not None:
+            verdicts["clock"] = self._judge_clock(frame)
         for name, verdict in verdicts.items():
             if not verdict:
                 self.refused[name] += 1
@@ -227,6 +264,38 @@ class ValueConsistency:
         agrees = self._judge("field", field_now, twin, spread=spread)
         frame.vouched = agrees and near
         return agrees
+
+    def _judge_clock(self, frame: _Frame) -> bool:
+        """UTCTime against the fine time, from each of the last two frames taken with the same
+        UTCTime flags: taken if it agrees with one (module docstring)."""
+        relation = self.relations["clock"]
+        if frame.utc[0] is None:  # a date that does not exist
+            return relation.floor is None
+        references = [earlier for earlier in reversed(self._taken)
+                      if earlier.utc is not None and earlier.utc[0] is not None
+                      and earlier.fine is not None and earlier.utc[1] == frame.utc[1]]
+        if not references:
+            return True
+        disagreements = [abs(_clock_disagreement(frame, earlier)) for earlier in references]
+        if relation.floor is None:
+            relation.learnt.append(disagreements[0])
+            if len(relation.learnt) >= LEARN_FRAMES:
+                relation.floor = max(PRECISION["clock"],
+                                     FLOOR_FACTOR * float(np.median(relation.learnt)))
+                relation.learnt = []
+            return True
+        if min(disagreements) <= relation.floor:
+            relation.chain = []
+            return True
+        # refused, unless the frames refused just before it agree with it: the device's
+        # clock was set anew (a corrupted UTCTime does not come in runs)
+        if relation.chain and abs(_clock_disagreement(frame, relation.chain[-1])) > relation.floor:
+            relation.chain = []
+        relation.chain.append(frame)
+        if len(relation.chain) >= RELEARN_AFTER:
+            relation.chain, relation.raised = [], relation.raised + 1
+            return True
+        return False
 
     def taken(self) -> None:
         """The frame last checked was taken: later frames are judged against it."""

@@ -1387,6 +1387,70 @@ def _replayed(session, minutes: float, fs: float, seeds) -> list[dict]:
     return rows
 
 
+def corruption_section(replay: pd.DataFrame) -> list[str]:
+    """The lines of ``## Corrupted bytes, offline replay`` for a :func:`corruption_replay`
+    result."""
+    keys = ["session", "layout"]
+    summary = replay.groupby(keys, sort=False)[["frames", "intact", "taken", "intact lost",
+                                                 "corrupted rows taken",
+                                                 "beyond the noise"]].sum()
+    hours = replay.groupby(keys, sort=False).size() * (replay.frames.iloc[0] / 100.0 / 3600)
+    lines = ["## Corrupted bytes, offline replay", "",
+             "Two virtual MTi at 100 Hz, 10 minutes, 1 % of the bytes corrupted and 1 % of "
+             "the packets dropped, seeds 1-3, through the measuring stream; the layout a "
+             "recording configures (counter, fine time, acc, DeltaV, gyr, DeltaQ, mag) "
+             "and the captured MTi-G-710's full layout. A corrupted row is one whose "
+             "acc, gyr or mag differ from what was sent; `beyond the noise`: by more than "
+             "one S.D. of that sensor's white noise per sample. Sessions: "
+             "`intermittent`, movement with pauses from the first second; `reaching`, "
+             "after the 2-s still start every recording begins with. (This section: "
+             "`python -c \"import sys; sys.path.insert(0, 'tests/bench'); import "
+             "run_benchmarks as rb; print(chr(10).join(rb.corruption_section("
+             "rb.corruption_replay(10.0))))\"`.)", "",
+             "| session | layout | frames | intact | taken | intact lost | corrupted rows "
+             "taken | per device-hour | beyond the noise | per device-hour |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for (task, layout), r in summary.iterrows():
+        lines.append(f"| {task} | {layout} | {r.frames} | {r.intact} | {r.taken} | "
+                     f"{r['intact lost']} | {r['corrupted rows taken']} | "
+                     f"{r['corrupted rows taken'] / hours[(task, layout)]:.0f} | "
+                     f"{r['beyond the noise']} | "
+                     f"{r['beyond the noise'] / hours[(task, layout)]:.1f} |")
+    lost = int(summary["intact lost"].sum())
+    worst = max(summary.loc[key, "corrupted rows taken"] / hours[key] for key in summary.index)
+    within = {layout: max((summary.loc[key, "corrupted rows taken"]
+                           - summary.loc[key, "beyond the noise"]) / hours[key]
+                          for key in summary.index if key[1] == layout)
+              for layout in ("minimal", "mti-g-710")}
+    lines += ["", f"Targets: 0 intact packets lost ({'met' if lost == 0 else 'missed'}: "
+              f"{lost}); at most 1 corrupted row per device-hour "
+              f"({'met' if worst <= 1 else 'missed'}: {worst:.0f} at worst).", "",
+              "What passes: frames whose checksum the corruption left valid (two or more "
+              "bytes altered, 1 in 256 of those) and whose altered bytes all lie where no "
+              "check of the values can see them. Most of them differ from what was sent by "
+              "less than the sensor's noise (the rows not beyond it: "
+              f"{within['minimal']:.0f} per device-hour at most in the layout a recording "
+              f"configures, {within['mti-g-710']:.0f} in the full one): the last bytes "
+              "of a value, which change it by less than the noise or than two twins may "
+              "differ by (a real MTi's Acceleration and DeltaV differ by 2e-4 m/s^2, "
+              "capture 1, and the virtual device sends that noise, "
+              "`armtrack.acquire.virtual.DELTA_V_SPREAD`; the field is predicted from a "
+              "frame before it, so within two samples' noise, about 3 field units on a "
+              "field of 50 with 0.35 of noise per sample), or the checksum byte itself. "
+              "Such a frame looks like an intact one to any check of its values, so with "
+              "1 % of the bytes corrupted and an 8-bit checksum the target cannot be met by "
+              "checking values; only fewer corrupted bytes or a stronger checksum would. "
+              "The full layout adds items with no twin to be checked by, where the second "
+              "altered byte then hides (StatusWord, EulerAngles, the GNSS position and "
+              "velocity, which a real device's filter and receiver change by jumps). "
+              "Checks between redundant outputs (`armtrack.io.xbus_consistency`): "
+              "RateOfTurn against DeltaQ (twins to 1.3e-9 rad/s on the real device, "
+              "`PRECISION['rate']` 1e-9 rad/s), Acceleration against DeltaV, the field "
+              "against the last one turned by DeltaQ, and UTCTime against SampleTimeFine "
+              "(`clock`: exact on both real captures)."]
+    return lines
+
+
 def real_captures() -> pd.DataFrame | None:
     """The real MTi-G-710 captures through the measuring stream."""
     from armtrack.acquire.devices import XbusStream
@@ -1860,54 +1924,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += ["", "Frames without a sampled quantity are the GNSS receiver's event packets "
                   "(PVT and satellite records): taken, but no sample."]
     if replay is not None:
-        keys = ["session", "layout"]
-        summary = replay.groupby(keys, sort=False)[["frames", "intact", "taken",
-                                                     "intact lost",
-                                                     "corrupted rows taken",
-                                                     "beyond the noise"]].sum()
-        hours = replay.groupby(keys, sort=False).size() * (
-            replay.frames.iloc[0] / 100.0 / 3600)
-        lines += ["", "## Corrupted bytes, offline replay", "",
-                  "Two virtual MTi at 100 Hz, 10 minutes, 1 % of the bytes corrupted and 1 % of "
-                  "the packets dropped, seeds 1-3, through the measuring stream; the layout a "
-                  "recording configures (counter, fine time, acc, DeltaV, gyr, DeltaQ, mag) "
-                  "and the captured MTi-G-710's full layout. A corrupted row is one whose "
-                  "acc, gyr or mag differ from what was sent; `beyond the noise`: by more than "
-                  "one S.D. of that sensor's white noise per sample. Sessions: "
-                  "`intermittent`, movement with pauses from the first second; `reaching`, "
-                  "after the 2-s still start every recording begins with.", "",
-                  "| session | layout | frames | intact | taken | intact lost | corrupted rows "
-                  "taken | per device-hour | beyond the noise | per device-hour |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
-        for (task, layout), r in summary.iterrows():
-            lines.append(f"| {task} | {layout} | {r.frames} | {r.intact} | {r.taken} | "
-                         f"{r['intact lost']} | {r['corrupted rows taken']} | "
-                         f"{r['corrupted rows taken'] / hours[(task, layout)]:.0f} | "
-                         f"{r['beyond the noise']} | "
-                         f"{r['beyond the noise'] / hours[(task, layout)]:.1f} |")
-        lost = int(summary["intact lost"].sum())
-        worst = max(summary.loc[key, "corrupted rows taken"] / hours[key]
-                    for key in summary.index)
-        lines += ["", f"Targets: 0 intact packets lost ({'met' if lost == 0 else 'missed'}: "
-                  f"{lost}); at most 1 corrupted row per device-hour "
-                  f"({'met' if worst <= 1 else 'missed'}: {worst:.0f} at worst). The corrupted "
-                  "frames that pass the 8-bit checksum and every structural, continuity and "
-                  "consistency check (RateOfTurn against DeltaQ, Acceleration against DeltaV, "
-                  "the field against the last one turned by DeltaQ: "
-                  "`armtrack.io.xbus_consistency`) mostly differ from what was sent in the "
-                  "magnetic field or the acceleration, by less than what the checks must "
-                  "allow: the field is predicted from the frame before it, so two samples' "
-                  "noise (the floor learnt here: about 3 field units, on a field of 50 with "
-                  "0.35 of noise per sample); a real MTi's Acceleration and DeltaV differ by "
-                  "2e-4 m/s^2 (capture 1; the virtual device sends that noise, "
-                  "`armtrack.acquire.virtual.DELTA_V_SPREAD`), so no check of the values sees "
-                  "an acceleration corrupted below about 1e-3. RateOfTurn and DeltaQ are twins "
-                  "to 1.3e-9 rad/s on "
-                  "the real device, and the rate check holds them to that "
-                  "(`PRECISION['rate']` 1e-9 rad/s). On 2026-12-23, with the rate floor at "
-                  "1e-6 and a virtual DeltaV exactly the acceleration's integral (as before "
-                  "that day), the same replays took 15, 36, 12 and 24 corrupted rows per "
-                  "device-hour; with the new floor and that exact DeltaV, 6, 31, 8 and 21."]
+        lines += ["", *corruption_section(replay)]
     if batch is not None:
         lines += ["", *dask_section(batch)]
     if long is not None:

@@ -216,3 +216,91 @@ def test_a_real_mtis_rate_twins_refuse_a_tiny_corruption():
     taken = {s.counter for s in samples}
     assert [c for c in counters if c not in taken] == [decoded[target].get("PacketCounter")]
     assert stream.check.refused["consistency"] == 1
+
+
+def _with_utc(device, index, shift_ns=0, **fields):
+    """Frame ``index`` with its UTCTime moved by ``shift_ns`` or its fields replaced, well
+    formed and with a valid checksum."""
+    values = []
+    for data_id, value in device.values(index):
+        if data_id & 0xFFF0 == 0x1010:
+            value = dict(value, **fields)
+            value["ns"] += shift_ns
+        values.append((data_id, value))
+    return xbus.encode(xbus.MID["MTData2"], xbus.encode_mtdata2(values))
+
+
+@pytest.mark.parametrize("change", [
+    {"shift_ns": 256},           # the nanoseconds' second byte: a quarter microsecond
+    {"shift_ns": 16_777_216},    # their first byte
+    {"hour": 11},
+    {"month": 13},               # a date that does not exist
+])
+def test_a_utc_time_the_checksum_missed_is_refused(signals, change):
+    """UTCTime and SampleTimeFine advance together exactly (the captured MTi-G-710's): a
+    UTCTime corrupted in a frame whose checksum is valid is refused, also after lost packets,
+    and every intact frame is kept."""
+    device = VirtualMTi(*signals["forearm"], FS, layout="mti-g-710")
+    device._close()
+    frames = _frames(device, 1500)
+    corrupted = [300, 800, 1200]
+    for k in corrupted:
+        frames[k] = _with_utc(device, k, **change)
+    lost = set(range(795, 800)) | set(range(1190, 1200))
+    kept = [f for k, f in enumerate(frames) if k not in lost]
+    taken, stream = _taken(kept)
+    assert sorted(set(range(1500)) - lost - set(taken)) == corrupted
+    assert stream.check.values.refused["clock"] == len(corrupted)
+
+
+def test_a_clock_set_anew_loses_at_most_two_frames(signals):
+    """A device whose offset to UTC steps (its clock set anew) and stays: the frames after the
+    step agree with each other, and the clock is believed again from the third on."""
+    device = VirtualMTi(*signals["forearm"], FS, layout="mti-g-710")
+    device._close()
+    frames = _frames(device, 1000)
+    step = 600
+    for k in range(step, 1000):
+        frames[k] = _with_utc(device, k, shift_ns=3_000_000)
+    taken, stream = _taken(frames)
+    assert set(range(1000)) - set(taken) == {step, step + 1}
+    assert stream.check.values.relations["clock"].raised == 1
+
+
+def test_utc_flags_that_change_are_not_judged_across(signals):
+    """Date and time becoming valid (the UTCTime flags change, and the time jumps with them)
+    refuses nothing."""
+    device = VirtualMTi(*signals["forearm"], FS, layout="mti-g-710")
+    device._close()
+    frames = _frames(device, 1000)
+    for k in range(0, 500):  # the virtual device's first 5 s lie in minute 0
+        frames[k] = _with_utc(device, k, minute=17, flags=0x30)
+    taken, _ = _taken(frames)
+    assert sorted(taken) == list(range(1000))
+
+
+def test_a_real_mtis_utc_time_refuses_a_corrupted_nanosecond():
+    """Capture 5 (no increments: only its clock can say a frame is corrupted): a UTCTime a
+    microsecond off in a frame whose checksum is valid is refused, and every other frame
+    kept."""
+    from tests.conftest import shared
+
+    raw = shared("xbus", "capture5", "output.bin").read_bytes()
+    messages = [m for m in xbus.XbusParser().feed(raw) if m.mid == xbus.MID["MTData2"]]
+    decoded = [xbus.decode_mtdata2(m.payload) for m in messages]
+    target = next(k for k in range(80, len(decoded))
+                  if decoded[k].get("MagneticField") is not None)
+    frames = []
+    for k, (message, items) in enumerate(zip(messages, decoded, strict=True)):
+        payload = message.payload
+        if k == target:
+            payload = xbus.encode_mtdata2(
+                [(items.ids[name], dict(value, ns=value["ns"] + 1000)
+                  if name == "UTCTime" else value) for name, value in items.values.items()])
+        frames.append(xbus.encode(xbus.MID["MTData2"], payload, message.bus_id))
+    stream = XbusStream()
+    samples = stream.feed(b"".join(frames), 0.0) + stream.flush(0.0)
+    counters = [d.get("PacketCounter") for d in decoded if d.get("MagneticField") is not None]
+    taken = {s.counter for s in samples}
+    assert [c for c in counters if c not in taken] == [decoded[target].get("PacketCounter")]
+    assert stream.check.values.refused["clock"] == 1
