@@ -109,7 +109,11 @@ def _simulate_from_markers(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``armtrack`` (subcommands)."""
+    from armtrack import __version__
+
     parser = argparse.ArgumentParser(prog="armtrack", description=__doc__)
+    # the version a result was produced with, for a methods section or a reviewer
+    parser.add_argument("--version", action="version", version=f"armtrack {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     sim = sub.add_parser("simulate", help="simulate recordings (or the demo dataset)")

@@ -667,6 +667,13 @@ def write_participants(root: str | Path, table: pd.DataFrame) -> Path:
     return path
 
 
+def generated_by_entry(name: str = "armtrack") -> dict:
+    """A BIDS ``GeneratedBy`` entry: ``name`` and the armtrack version that wrote the file."""
+    from armtrack import __version__
+
+    return {"Name": name, "Version": __version__}
+
+
 def write_dataset_description(root: str | Path, name: str, generated_by: str) -> Path:
     """Write ``dataset_description.json`` (BIDS 1.9, raw dataset)."""
     root = Path(root)
@@ -676,7 +683,7 @@ def write_dataset_description(root: str | Path, name: str, generated_by: str) ->
         "Name": name,
         "BIDSVersion": "1.9.0",
         "DatasetType": "raw",
-        "GeneratedBy": [{"Name": generated_by}],
+        "GeneratedBy": [generated_by_entry(generated_by)],
     }
     path.write_text(json.dumps(description, indent=2) + "\n")
     return path

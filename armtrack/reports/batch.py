@@ -419,12 +419,14 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
                 study: pd.DataFrame | None = None, axes_task: str | None = None) -> Path:
     """``index.html``: a link per subject and notebook, failures, and the study summary
     (``axes_task``: the task that calibrated each subject's elbow axes, if one did)."""
+    from armtrack import __version__
     from armtrack.reports.paper_tables import html as tables_html
 
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>armtrack report"
              f"</title>{_STYLE}</head><body><h1>armtrack study report</h1>",
-             f"<p>Method: <b>{html.escape(method)}</b>. Each subject's notebooks were executed "
-             "with papermill and rendered without their code.</p>"]
+             f"<p>Method: <b>{html.escape(method)}</b>, armtrack {html.escape(__version__)}. "
+             "Each subject's notebooks were executed with papermill and rendered without "
+             "their code.</p>"]
     if axes_task:
         parts.append(f"<p>Elbow axes: calibrated on each subject's "
                      f"<b>{html.escape(axes_task)}</b> recording (one visit, the straps "

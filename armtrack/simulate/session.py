@@ -394,7 +394,8 @@ def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
     bids.write_dataset_description(derivative, "armtrack demo ground truth", "armtrack simulate")
     (derivative / "dataset_description.json").write_text(json.dumps(
         {"Name": "armtrack demo ground truth", "BIDSVersion": "1.9.0",
-         "DatasetType": "derivative", "GeneratedBy": [{"Name": "armtrack simulate"}]},
+         "DatasetType": "derivative",
+         "GeneratedBy": [bids.generated_by_entry("armtrack simulate")]},
         indent=2) + "\n")
     jobs = [(s, t) for s in chosen for t in tasks]
     iterator = jobs

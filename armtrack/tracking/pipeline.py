@@ -167,7 +167,10 @@ class TrackInfo:
 
     def sidecar(self) -> dict:
         """What a track table's JSON sidecar says of it: the arm and how it was tracked."""
-        return {"TrackedArm": self.side, "Method": self.method, "Shoulder": self.shoulder,
+        from armtrack import __version__
+
+        return {"GeneratedBy": [{"Name": "armtrack", "Version": __version__}],
+                "TrackedArm": self.side, "Method": self.method, "Shoulder": self.shoulder,
                 "SegmentFrames": self.alignment,
                 "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
                 **({"RelativeHeading": self.relative_headings[0].summary()}

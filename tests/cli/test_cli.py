@@ -115,6 +115,10 @@ def test_left_arm_from_simulate_to_track(tmp_path, capsys):
         tables[subject] = pd.read_csv(out, sep="\t")
         sidecar = json.loads(out.with_suffix(".json").read_text())
         assert sidecar["TrackedArm"] == ("left" if subject == "02" else "right")
+        # what produced it, as the installed package names itself
+        assert sidecar["GeneratedBy"] == [{"Name": "armtrack", "Version": _installed_version()}]
+    description = json.loads((data / "dataset_description.json").read_text())
+    assert description["GeneratedBy"][0]["Version"] == _installed_version()
     assert "of a left arm" in capsys.readouterr().out
     left, right = tables["02"], tables["01"]
     npt.assert_allclose(left.wrist_x, -right.wrist_x, atol=1e-6)
@@ -352,3 +356,18 @@ def test_track_relative_heading_option(tmp_path):
     assert said["6D"]["estimated"] is True and said["9D on"]["estimated"] is True
     assert said["6D off"] is None and said["9D"] is None
     assert error["6D"] < 1.0 < 10.0 < error["6D off"]
+
+
+def _installed_version() -> str:
+    from importlib.metadata import version
+
+    return version("armtrack")
+
+
+def test_version_is_the_installed_packages():
+    """``armtrack --version`` says the version the installed package's metadata gives (the
+    one pyproject.toml takes from ``armtrack.__version__``), and exits 0."""
+    exe = shutil.which("armtrack", path=str(Path(sys.executable).parent))
+    done = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0
+    assert done.stdout.strip() == f"armtrack {_installed_version()}"

@@ -69,6 +69,8 @@ def test_batch_on_two_subjects(demo, tmp_path):
     assert "sub-01" in index and "sub-02" in index and "Table 2" in index
     assert "<table" in index and ">paper<" in index
     assert "zhou2008 (n=2)" in index and "armtrack (n=2)" in index  # the paper's beside ours
+    from importlib.metadata import version
+    assert f"armtrack {version('armtrack')}." in index  # what produced the report
     # the statistics to report come first, the paper-style tables after them
     assert index.index("agreement for repeated measures") < index.index("Tables 1-5")
     study = pd.read_csv(out / "summary_agreement.tsv", sep="\t")
