@@ -15,10 +15,13 @@ most things twice, and the two must agree:
 - ``clock``: UTCTime against SampleTimeFine.  A device that stamps its samples with UTC
   gives a sample's UTC as its fine time plus the device's offset to UTC: the two advance by
   exactly the same time, across any number of lost packets (to the nanosecond over all 100
-  frames of both real captures in ../shared/data/xbus).  Judged between frames whose
-  UTCTime flags (the validity of date and time) are the same; a clock set anew (its offset
-  stepped) shows as :data:`RELEARN_AFTER` frames in a row that agree with each other, and is
-  believed from the last of them on.
+  frames of both real captures in ../shared/data/xbus); allowed :data:`PRECISION` and the
+  drift learnt from the first frames (FLOOR_FACTOR x their median, s per s: 0 there, tens
+  of ppm for a UTC that the device's crystal does not keep).  Judged only where the flags say
+  the UTC is valid (:data:`UTC_VALID`: before a GNSS receiver has resolved it, a device's
+  UTC may stand still or jump) and between frames whose flags are the same; a clock set
+  anew (its offset stepped) shows as :data:`RELEARN_AFTER` frames in a row that agree with
+  each other, and is believed from the last of them on.
 
 A device reports the increments as integrals over the period and may report the rate and
 the specific force as instants or as period means, so each relation is allowed, besides a
@@ -84,6 +87,9 @@ SPREAD_FACTOR = 2.0
 #: fraction of its magnitude is refused (a corrupted high byte)
 FAR_FIELD_GAP, FAR_FIELD_ERROR = 50, 0.5
 RELATIONS = tuple(PRECISION)
+#: the UTCTime flag of a valid UTC (the u-blox NAV-TIMEUTC validity bits an MTi-G passes on:
+#: 0x01 time of week, 0x02 week number, 0x04 UTC; the captures send 0x37)
+UTC_VALID = 0x04
 _NS_PER_TICK = 1_000_000_000 // xbus.FINE_TICKS_PER_S
 _NS_PER_DAY = 86_400 * 1_000_000_000
 
@@ -97,6 +103,11 @@ def utc_nanoseconds(utc: dict | None) -> int | None:
         return None
     seconds = (utc["hour"] * 60 + utc["minute"]) * 60 + utc["second"]
     return day * _NS_PER_DAY + seconds * 1_000_000_000 + utc["ns"]
+
+
+def _elapsed(frame: _Frame, earlier: _Frame) -> float:
+    """Fine time from ``earlier`` to ``frame``, s."""
+    return ((frame.fine - earlier.fine) % xbus.FINE_WRAP) / xbus.FINE_TICKS_PER_S
 
 
 def _clock_disagreement(frame: _Frame, earlier: _Frame) -> float:
@@ -148,7 +159,7 @@ class _Frame:
     values: dict
     twins: dict
     vouched: bool = False  # its field agreed with a frame before it
-    #: UTCTime: (nanoseconds, or None for a date that does not exist; flags), if sent
+    #: a valid UTCTime: (nanoseconds, or None for a date that does not exist; flags)
     utc: tuple | None = None
 
 
@@ -180,8 +191,9 @@ class ValueConsistency:
         values = {k: None if v is None else np.asarray(v, dtype=float) for k, v in values.items()}
         fine = items.get("SampleTimeFine")
         utc = items.get("UTCTime")
+        valid = utc is not None and int(utc.get("flags", 0)) & UTC_VALID
         frame = _Frame(None if fine is None else int(fine), values, {},
-                       utc=None if utc is None else (utc_nanoseconds(utc), utc.get("flags")))
+                       utc=(utc_nanoseconds(utc), utc["flags"]) if valid else None)
         self._pending = frame
         if period_ticks is None or not period_ticks > 0:
             return True
@@ -276,26 +288,36 @@ class ValueConsistency:
                       and earlier.fine is not None and earlier.utc[1] == frame.utc[1]]
         if not references:
             return True
-        disagreements = [abs(_clock_disagreement(frame, earlier)) for earlier in references]
         if relation.floor is None:
-            relation.learnt.append(disagreements[0])
+            # how fast the UTC runs against the fine time: 0 on the captures (their UTC is
+            # the fine time plus an offset); a UTC kept by a GNSS receiver would drift from
+            # the device's crystal by tens of ppm
+            relation.learnt.append(abs(_clock_disagreement(frame, references[0]))
+                                   / _elapsed(frame, references[0]))
             if len(relation.learnt) >= LEARN_FRAMES:
-                relation.floor = max(PRECISION["clock"],
-                                     FLOOR_FACTOR * float(np.median(relation.learnt)))
+                relation.floor = PRECISION["clock"]
+                relation.slope = FLOOR_FACTOR * float(np.median(relation.learnt))
                 relation.learnt = []
             return True
-        if min(disagreements) <= relation.floor:
+        if any(self._clock_agrees(frame, earlier) for earlier in references):
             relation.chain = []
             return True
         # refused, unless the frames refused just before it agree with it: the device's
         # clock was set anew (a corrupted UTCTime does not come in runs)
-        if relation.chain and abs(_clock_disagreement(frame, relation.chain[-1])) > relation.floor:
+        if relation.chain and not self._clock_agrees(frame, relation.chain[-1]):
             relation.chain = []
         relation.chain.append(frame)
-        if len(relation.chain) >= RELEARN_AFTER:
+        if len(relation.chain) >= RELEARN_AFTER:  # ``raised`` counts the clock's re-sets
             relation.chain, relation.raised = [], relation.raised + 1
             return True
         return False
+
+    def _clock_agrees(self, frame: _Frame, earlier: _Frame) -> bool:
+        """UTC and fine time advanced together from ``earlier``: within the floor and the
+        drift learnt (the relation's slope, s per s) over the time between them."""
+        relation = self.relations["clock"]
+        return (abs(_clock_disagreement(frame, earlier))
+                <= relation.floor + relation.slope * _elapsed(frame, earlier))
 
     def taken(self) -> None:
         """The frame last checked was taken: later frames are judged against it."""

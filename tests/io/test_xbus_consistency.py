@@ -253,6 +253,19 @@ def test_a_utc_time_the_checksum_missed_is_refused(signals, change):
     assert stream.check.values.refused["clock"] == len(corrupted)
 
 
+def test_a_utc_drifting_from_the_fine_time_keeps_every_frame(signals):
+    """A UTC that runs 50 ppm fast against the device's fine time (kept by a GNSS receiver,
+    not by the device's crystal): the drift is learnt, and every intact frame is kept, also
+    across lost packets."""
+    device = VirtualMTi(*signals["forearm"], FS, layout="mti-g-710")
+    device._close()
+    frames = [_with_utc(device, k, shift_ns=int(50e-6 * k / FS * 1e9)) for k in range(1500)]
+    lost = set(range(700, 760)) | set(range(1100, 1103))
+    taken, stream = _taken([f for k, f in enumerate(frames) if k not in lost])
+    assert sorted(taken) == sorted(set(range(1500)) - lost)
+    assert stream.check.values.refused["clock"] == 0
+
+
 def test_a_clock_set_anew_loses_at_most_two_frames(signals):
     """A device whose offset to UTC steps (its clock set anew) and stays: the frames after the
     step agree with each other, and the clock is believed again from the third on."""
@@ -267,16 +280,18 @@ def test_a_clock_set_anew_loses_at_most_two_frames(signals):
     assert stream.check.values.relations["clock"].raised == 1
 
 
-def test_utc_flags_that_change_are_not_judged_across(signals):
-    """Date and time becoming valid (the UTCTime flags change, and the time jumps with them)
-    refuses nothing."""
+@pytest.mark.parametrize("flags", [0x33, 0x30])  # UTC not yet valid; nothing valid
+def test_a_utc_not_yet_valid_is_not_judged(signals, flags):
+    """Before the UTC is valid a device's UTCTime may stand still, and it jumps when the UTC
+    becomes valid (the flags change with it): neither refuses a frame."""
     device = VirtualMTi(*signals["forearm"], FS, layout="mti-g-710")
     device._close()
     frames = _frames(device, 1000)
-    for k in range(0, 500):  # the virtual device's first 5 s lie in minute 0
-        frames[k] = _with_utc(device, k, minute=17, flags=0x30)
-    taken, _ = _taken(frames)
+    for k in range(0, 500):
+        frames[k] = _with_utc(device, k, ns=0, second=0, minute=17, flags=flags)
+    taken, stream = _taken(frames)
     assert sorted(taken) == list(range(1000))
+    assert stream.check.values.refused["clock"] == 0
 
 
 def test_a_real_mtis_utc_time_refuses_a_corrupted_nanosecond():
