@@ -136,11 +136,17 @@ def introduction(rows: pd.DataFrame) -> str:
             "difference.")
 
 
+_KEYS = ["table", "test", "location", "method"]
+_NUMBER_OF = {title: number for number, title in TITLES.items()}
+
+
 def tables(rows: pd.DataFrame) -> dict[str, pd.DataFrame]:
-    """Tables 1-5, title to a table of formatted cells: ours per method (mean over
-    subjects, ``n`` of them) beside the paper's row (``source`` = ``paper``)."""
-    mean = rows.groupby(["table", "test", "location", "method"])[COLUMNS].mean().reset_index()
-    count = rows.groupby(["table", "test", "location", "method"]).size()
+    """Tables 1-5, title to a table of formatted cells: ours per method (mean over the
+    subjects it could be computed for, ``n`` of them; ``n of m`` where it failed for some,
+    :func:`failures` says why) beside the paper's row (``source`` = ``paper``)."""
+    mean = rows.groupby(_KEYS)[COLUMNS].mean().reset_index()
+    scored = rows.groupby(_KEYS)["RMS"].count()  # the subjects with a result
+    attempted = rows.groupby(_KEYS).size()
     out = {}
     for number, title in TITLES.items():
         part = mean[mean.table == number]
@@ -154,21 +160,40 @@ def tables(rows: pd.DataFrame) -> dict[str, pd.DataFrame]:
                 lines.append([test, location, "paper",
                               *(_cell(v, d) for v, d in zip(paper, digits, strict=True))])
             for _, r in group.iterrows():
-                n = count[(number, test, location, r.method)]
-                lines.append([test, location, f"{r.method} (n={n})",
+                key = (number, test, location, r.method)
+                n, m = scored[key], attempted[key]
+                lines.append([test, location,
+                              f"{r.method} (n={n})" if n == m else f"{r.method} (n={n} of {m})",
                               *(_cell(r[c], d) for c, d in zip(COLUMNS, digits, strict=True))])
         out[title] = pd.DataFrame(lines, columns=["test", "location", "source", *COLUMNS])
     return out
 
 
+def failures(rows: pd.DataFrame) -> dict[int, list[str]]:
+    """Table number to why a subject's row could not be computed (``method, sub-XX, test
+    location: reason``), for the rows with no result and a ``note``."""
+    if "note" not in rows:
+        return {}
+    failed = rows[rows["RMS"].isna() & rows["note"].notna() & (rows["note"] != "")]
+    out: dict[int, list[str]] = {}
+    for r in failed.itertuples(index=False):
+        out.setdefault(int(r.table), []).append(
+            f"{r.method}, sub-{r.subject}, {r.test} {r.location}: {r.note}")
+    return out
+
+
 def markdown(rows: pd.DataFrame) -> str:
-    """Tables 1-5 as Markdown (see :func:`tables`)."""
+    """Tables 1-5 as Markdown (see :func:`tables`), each followed by its :func:`failures`."""
     lines = ["# The paper's Tables 1-5, reproduced", "", introduction(rows), ""]
+    failed = failures(rows)
     for title, table in tables(rows).items():
+        number = _NUMBER_OF[title]
         lines += [f"## {title}", "", "| " + " | ".join(table.columns) + " |",
                   "|" + "---|" * len(table.columns)]
         lines += ["| " + " | ".join(row) + " |" for row in table.itertuples(index=False)]
         lines.append("")
+        if failed.get(number):
+            lines += ["Not computed:", "", *(f"- {why}" for why in failed[number]), ""]
     return "\n".join(lines)
 
 
@@ -176,11 +201,16 @@ def html(rows: pd.DataFrame) -> str:
     """Tables 1-5 as HTML fragments (``DataFrame.to_html``), the paper's rows of class
     ``paper``."""
     parts = [f"<p>{escape(introduction(rows))}</p>"]
+    failed = failures(rows)
     for title, table in tables(rows).items():
+        number = _NUMBER_OF[title]
         styled = table.style.hide(axis="index").set_table_attributes("class='tables'")
         styled = styled.apply(lambda r: ["font-style: italic; color: #555" if r.source == "paper"
                                          else "" for _ in r], axis=1)
         parts += [f"<h3>{escape(title)}</h3>", styled.to_html()]
+        if failed.get(number):
+            parts.append("<p>Not computed:</p><ul>" + "".join(
+                f"<li class='fail'>{escape(why)}</li>" for why in failed[number]) + "</ul>")
     return "\n".join(parts)
 
 

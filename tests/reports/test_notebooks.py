@@ -71,6 +71,7 @@ def test_batch_on_two_subjects(demo, tmp_path):
     assert "zhou2008 (n=2)" in index and "armtrack (n=2)" in index  # the paper's beside ours
     from importlib.metadata import version
     assert f"armtrack {version('armtrack')}." in index  # what produced the report
+    assert "limits of agreement, low" in index and "loa_low" not in index  # for a reader
     # the statistics to report come first, the paper-style tables after them
     assert index.index("agreement for repeated measures") < index.index("Tables 1-5")
     study = pd.read_csv(out / "summary_agreement.tsv", sep="\t")

@@ -51,3 +51,31 @@ def test_the_tsv_writes_a_zero_mean_as_zero_and_keeps_small_p_values():
     # p-values and correlations are no residues
     np.testing.assert_array_equal(written["p-Value"], rows["p-Value"])
     np.testing.assert_array_equal(written["Correlation"], rows["Correlation"])
+
+
+def test_a_subject_whose_row_failed_is_not_counted_and_says_why():
+    """The mean is over the subjects with a result, the label says how many of how many, and
+    the reason of each failure follows the table (Markdown and HTML)."""
+    import pandas as pd
+
+    from armtrack.reports import paper_tables
+
+    ok = {"Mean": 0.001, "S.D.": 0.004, "RMS": 0.005, "Correlation": 0.99, "p-Value": 0.5}
+    failed = dict.fromkeys(ok, np.nan)
+    rows = pd.DataFrame([
+        {"table": 1, "test": "circle", "location": "wrist", "method": "zhou2008",
+         "subject": "01", **failed, "note": "only 0 complete cycle(s) of the circle; need 2"},
+        {"table": 1, "test": "circle", "location": "wrist", "method": "zhou2008",
+         "subject": "02", **ok, "note": None},
+        {"table": 1, "test": "circle", "location": "wrist", "method": "armtrack",
+         "subject": "01", **ok, "note": None},
+        {"table": 1, "test": "circle", "location": "wrist", "method": "armtrack",
+         "subject": "02", **{**ok, "RMS": 0.007}, "note": None}])
+    table = paper_tables.tables(rows)["Table 1: wrist position (m), designed paths"]
+    cells = table.set_index("source")
+    assert cells.loc["zhou2008 (n=1 of 2)", "RMS"] == "0.0050"
+    assert cells.loc["armtrack (n=2)", "RMS"] == "0.0060"
+    why = "zhou2008, sub-01, circle wrist: only 0 complete cycle(s) of the circle; need 2"
+    assert paper_tables.failures(rows) == {1: [why]}
+    assert f"- {why}" in paper_tables.markdown(rows)
+    assert why in paper_tables.html(rows)
