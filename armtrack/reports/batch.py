@@ -408,11 +408,6 @@ def collect_cycle_differences(out: Path, subjects: list[str], method: str) -> pd
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
-#: the study summary's columns as the report shows them
-_STUDY_HEADINGS = {"bias_ci_low": "bias, 95 % CI low", "bias_ci_high": "bias, 95 % CI high",
-                   "loa_low": "limits of agreement, low", "loa_high": "limits of agreement, high",
-                   "p_wilcoxon_subjects": "Wilcoxon p (subject means)"}
-
 _STUDY_SENTENCE = (
     "Agreement over the subjects, from every subject's movement cycles: the bias with its "
     "95 % CI from a mixed model with the subject as a random effect (a CI that contains 0: "
@@ -446,9 +441,9 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
         parts.append(f"<li>sub-{html.escape(outcome['subject'])}: {links}{status}</li>")
     parts.append("</ul>")
     if study is not None and len(study):
-        # the TSV's column names are for programs; the page's for a reader
-        shown = study.rename(columns=_STUDY_HEADINGS)
-        styled = shown.style.hide(axis="index").format(precision=4)
+        from armtrack.reports.reader_tables import for_reader
+
+        styled = for_reader(study)  # the TSV's column names are for programs
         parts += ["<h2>Study summary: agreement for repeated measures</h2>",
                   f"<p>{html.escape(_STUDY_SENTENCE)}</p>", styled.to_html()]
     parts.append("<h2>Study summary: the paper's Tables 1-5, for comparison</h2>")

@@ -1,0 +1,20 @@
+"""Tables as a report's reader sees them (armtrack.reports.reader_tables)."""
+
+import pandas as pd
+
+from armtrack.reports.reader_tables import HEADINGS, for_reader
+
+
+def test_agreement_columns_read_as_words_without_row_numbers():
+    table = pd.DataFrame({"test": ["reaching"], "loa_low": [-0.0123456], "loa_high": [0.01],
+                          "p_wilcoxon_subjects": [0.125]}, index=[7])
+    html = for_reader(table).to_html()
+    assert "limits of agreement, low" in html and "Wilcoxon p (subject means)" in html
+    assert "loa_low" not in html and ">7<" not in html  # no program names, no row number
+    assert "-0.0123" in html and "-0.01234" not in html  # four decimals
+
+
+def test_every_heading_renames_a_column_the_agreement_tables_have():
+    from armtrack.validation.agreement import AGREEMENT_COLUMNS, STUDY_COLUMNS
+
+    assert set(HEADINGS) <= set(AGREEMENT_COLUMNS) | set(STUDY_COLUMNS)
