@@ -103,7 +103,8 @@ def _cmd_report(args) -> int:
 
     if not args.all and not args.subject:
         raise ArmtrackError(None, "report needs --subject ID (repeatable) or --all")
-    outcomes = run_batch(args.data, args.out, subjects=None if args.all else args.subject,
+    # --subject with --all: only those subjects, as track --all takes it
+    outcomes = run_batch(args.data, args.out, subjects=args.subject or None,
                          method=args.method, jobs=args.jobs, progress=not args.quiet,
                          scheduler=args.scheduler, cluster=getattr(args, "cluster", None),
                          axes_task=args.axes_from)
@@ -120,7 +121,8 @@ def add_commands(sub) -> None:
     rep = sub.add_parser("report", help="execute the notebooks per subject (papermill) and "
                          "write HTML reports with a study summary")
     rep.add_argument("--subject", action="append", help="subject label (repeatable)")
-    rep.add_argument("--all", action="store_true", help="every subject in participants.tsv")
+    rep.add_argument("--all", action="store_true", help="every subject in participants.tsv "
+                     "(with --subject: only those)")
     rep.add_argument("--data", required=True, metavar="DATASET")
     rep.add_argument("--out", default="reports", metavar="DIR")
     rep.add_argument("--jobs", type=int, default=1,

@@ -371,3 +371,24 @@ def test_version_is_the_installed_packages():
     done = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0
     assert done.stdout.strip() == f"armtrack {_installed_version()}"
+
+
+@pytest.mark.parametrize("argv, subjects", [
+    (["--all"], None),
+    (["--subject", "02"], ["02"]),
+    (["--all", "--subject", "02", "--subject", "03"], ["02", "03"]),  # as track --all takes it
+])
+def test_report_reports_the_subjects_asked_for(monkeypatch, tmp_path, argv, subjects):
+    """``report --all --subject S`` reports S only (it reported every subject)."""
+    from armtrack.reports import batch
+
+    asked = {}
+
+    def run_batch(dataset, out, *, subjects=None, **options):
+        asked["subjects"] = subjects
+        return []
+
+    monkeypatch.setattr(batch, "run_batch", run_batch)
+    assert main(["report", *argv, "--data", str(tmp_path), "--out", str(tmp_path / "r"),
+                 "--quiet"]) == 0
+    assert asked["subjects"] == subjects
