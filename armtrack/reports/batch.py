@@ -243,7 +243,7 @@ def step_validate(dataset, subject, tasks, method, out_dir, axes_file=None) -> d
     """Track and validate each optical task; writes ``<task>/positions.tsv`` etc.
     ``axes_file``: as :func:`step_track`'s."""
     from armtrack.io.markers import read_markers
-    from armtrack.reports.validation_files import write_validation
+    from armtrack.reports.validation_files import validation_outputs, write_validation
     from armtrack.validation import validate
     from armtrack.validation.joint_centres import marker_labels
 
@@ -258,8 +258,7 @@ def step_validate(dataset, subject, tasks, method, out_dir, axes_file=None) -> d
         check = quietly(validate.validate, tracked.result,
                         read_markers(optical[0], marker_labels()), test=task)
         folder = out_dir / f"{task}_{method}"
-        for name in ("positions.tsv", "angles.tsv", "sync.json", "cycles.tsv",
-                     "bland_altman.tsv", "agreement.tsv", "cycle_differences.tsv"):
+        for name in validation_outputs():  # the batch's own outputs, regenerated
             (folder / name).unlink(missing_ok=True)
         write_validation(check, folder)
         results[task] = check

@@ -8,15 +8,26 @@ from pathlib import Path
 from armtrack.core.errors import ArmtrackError
 from armtrack.validation.validate import Validation
 
+#: the tables a validation writes, and its figures (:func:`armtrack.reports.plots.
+#: validation_figures`, ``.png``)
+TABLES = ("positions.tsv", "angles.tsv", "cycles.tsv", "bland_altman.tsv", "agreement.tsv",
+          "cycle_differences.tsv")
+FIGURES = ("traces", "error_histograms", "bland_altman", "angle_traces", "error_over_time")
+
+
+def validation_outputs() -> tuple[str, ...]:
+    """The names of every file :func:`write_validation` may write."""
+    return (*TABLES, "sync.json", *(f"{figure}.png" for figure in FIGURES))
+
 
 def write_validation(result: Validation, out_dir: str | Path, *, figures: bool = True) -> dict:
     """Write ``positions.tsv``, ``angles.tsv``, ``cycles.tsv``, ``bland_altman.tsv``,
-    ``sync.json`` and the figures into ``out_dir`` (never overwriting)."""
+    ``agreement.tsv``, ``cycle_differences.tsv``, ``sync.json`` and the figures
+    (:data:`FIGURES`) into ``out_dir``; nothing is written if any of them exists already."""
     out = Path(out_dir)
-    targets = [out / n for n in ("positions.tsv", "angles.tsv", "sync.json")]
-    for target in targets:
-        if target.exists():
-            raise ArmtrackError(target, "exists already; not overwritten")
+    for name in validation_outputs():
+        if (out / name).exists():
+            raise ArmtrackError(out / name, "exists already; not overwritten")
     out.mkdir(parents=True, exist_ok=True)
     written = {}
     result.positions.to_csv(out / "positions.tsv", sep="\t", index=False, float_format="%.4f")
@@ -29,6 +40,7 @@ def write_validation(result: Validation, out_dir: str | Path, *, figures: bool =
         written["cycles"] = out / "cycles.tsv"
     result.bland_altman.to_csv(out / "bland_altman.tsv", sep="\t", index=False,
                                float_format="%.5f")
+    written["bland_altman_table"] = out / "bland_altman.tsv"
     if len(result.agreement):
         result.agreement.to_csv(out / "agreement.tsv", sep="\t", index=False,
                                 float_format="%.6g")

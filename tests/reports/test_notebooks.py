@@ -172,3 +172,18 @@ def test_batch_calibrates_each_subjects_axes_first(tmp_path):
 
     with pytest.raises(ArmtrackError, match="no circle recording"):
         step_calibrate_axes(root, "01", "circle", tmp_path / "r2")
+
+
+def test_the_validation_step_runs_again_into_its_own_outputs(demo, tmp_path):
+    """A report made again into the same folder (``make reports`` twice): the validation
+    step replaces its own tables and figures, and still refuses nothing else."""
+    from armtrack.reports.batch import step_validate
+    from armtrack.reports.validation_files import validation_outputs
+
+    first = step_validate(demo, "01", ["reaching"], "armtrack", tmp_path)
+    folder = tmp_path / "reaching_armtrack"
+    written = {p.name for p in folder.iterdir()}
+    assert {"traces.png", "positions.tsv"} <= written <= set(validation_outputs())
+    again = step_validate(demo, "01", ["reaching"], "armtrack", tmp_path)
+    assert {p.name for p in folder.iterdir()} == written
+    npt.assert_allclose(again["reaching"].positions.RMS, first["reaching"].positions.RMS)

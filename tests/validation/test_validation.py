@@ -263,6 +263,17 @@ def test_validate_recovers_lag_and_agrees(tracked, tmp_path):
         result.sync["lag_s"])
     with pytest.raises(ArmtrackError, match="not overwritten"):
         write_validation(result, tmp_path / "v")
+    # every file the validation writes counts, not only the first three; nothing is written
+    from armtrack.reports.validation_files import validation_outputs
+
+    assert {p.name for p in files.values()} == set(validation_outputs())
+    for name in ("bland_altman.tsv", "error_over_time.png"):
+        lone = tmp_path / f"only_{name}"
+        lone.mkdir()
+        (lone / name).write_text("kept")
+        with pytest.raises(ArmtrackError, match=f"{name}: exists already"):
+            write_validation(result, lone)
+        assert [p.name for p in lone.iterdir()] == [name] and (lone / name).read_text() == "kept"
 
 
 def test_validate_cli_direct_markers_and_bad_input(tracked, tmp_path, capsys):
