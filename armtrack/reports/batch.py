@@ -337,7 +337,9 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
                 # batches of 20 subjects: "[IPKernelApp] ERROR | KeyboardInterrupt caught
                 # in kernel" on the command's error output, its results complete)
                 shutdown_kernel="immediate")
-            exporter = HTMLExporter(exclude_input=True)
+            # a report for readers: no code, and no Out[n] prompts beside the results
+            exporter = HTMLExporter(exclude_input=True, exclude_input_prompt=True,
+                                    exclude_output_prompt=True)
             body, _ = exporter.from_filename(str(executed))
             (folder / f"{name}.html").write_text(body, encoding="utf-8")
             done.append(name)

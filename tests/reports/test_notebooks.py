@@ -2,6 +2,7 @@
 notebook, and the batch's failure and calibration paths."""
 
 import json
+import re
 
 import numpy.testing as npt
 import pandas as pd
@@ -67,6 +68,9 @@ def test_batch_on_two_subjects(demo, tmp_path):
         assert expected in written, name
     index = (out / "index.html").read_text()
     assert "sub-01" in index and "sub-02" in index and "Table 2" in index
+    # the subjects' pages are for readers: neither code nor In/Out prompts
+    page = (folder / "03_track.html").read_text()
+    assert not re.search(r"(Out|In)\s*\[\d+\]:", page) and "step_track(" not in page
     assert "<table" in index and ">paper<" in index
     assert "zhou2008 (n=2)" in index and "armtrack (n=2)" in index  # the paper's beside ours
     from importlib.metadata import version
