@@ -105,15 +105,15 @@ def utc_nanoseconds(utc: dict | None) -> int | None:
     return day * _NS_PER_DAY + seconds * 1_000_000_000 + utc["ns"]
 
 
-def _elapsed(frame: _Frame, earlier: _Frame) -> float:
-    """Fine time from ``earlier`` to ``frame``, s."""
-    return ((frame.fine - earlier.fine) % xbus.FINE_WRAP) / xbus.FINE_TICKS_PER_S
+def _ticks(frame: _Frame, earlier: _Frame) -> int:
+    """Fine-time ticks from ``earlier`` to ``frame`` (the fine time wraps at 2^32)."""
+    return (frame.fine - earlier.fine) % xbus.FINE_WRAP
 
 
 def _clock_disagreement(frame: _Frame, earlier: _Frame) -> float:
-    """How much more UTC than fine time passed from ``earlier`` to ``frame``, s."""
-    ticks = (frame.fine - earlier.fine) % xbus.FINE_WRAP
-    return ((frame.utc[0] - earlier.utc[0]) - ticks * _NS_PER_TICK) * 1e-9
+    """How much more UTC than fine time passed from ``earlier`` to ``frame``, s (in
+    integers until the end: exact)."""
+    return ((frame.utc[0] - earlier.utc[0]) - _ticks(frame, earlier) * _NS_PER_TICK) * 1e-9
 
 
 def _turn_against(delta_q, vector) -> np.ndarray:
@@ -289,11 +289,14 @@ class ValueConsistency:
         if not references:
             return True
         if relation.floor is None:
+            ticks = _ticks(frame, references[0])
+            if ticks == 0:  # the fine time of the frame before: no drift to learn from it
+                return True  # (the counter's continuity judges such a frame)
             # how fast the UTC runs against the fine time: 0 on the captures (their UTC is
             # the fine time plus an offset); a UTC kept by a GNSS receiver would drift from
             # the device's crystal by tens of ppm
             relation.learnt.append(abs(_clock_disagreement(frame, references[0]))
-                                   / _elapsed(frame, references[0]))
+                                   / (ticks / xbus.FINE_TICKS_PER_S))
             if len(relation.learnt) >= LEARN_FRAMES:
                 relation.floor = PRECISION["clock"]
                 relation.slope = FLOOR_FACTOR * float(np.median(relation.learnt))
@@ -316,8 +319,8 @@ class ValueConsistency:
         """UTC and fine time advanced together from ``earlier``: within the floor and the
         drift learnt (the relation's slope, s per s) over the time between them."""
         relation = self.relations["clock"]
-        return (abs(_clock_disagreement(frame, earlier))
-                <= relation.floor + relation.slope * _elapsed(frame, earlier))
+        return (abs(_clock_disagreement(frame, earlier)) <= relation.floor
+                + relation.slope * _ticks(frame, earlier) / xbus.FINE_TICKS_PER_S)
 
     def taken(self) -> None:
         """The frame last checked was taken: later frames are judged against it."""

@@ -266,6 +266,19 @@ def test_a_utc_drifting_from_the_fine_time_keeps_every_frame(signals):
     assert stream.check.values.refused["clock"] == 0
 
 
+def test_a_frame_sent_twice_while_the_clock_learns_is_left_to_the_counter(signals):
+    """A frame repeated (same fine time, same UTC) among the first frames the clock's drift is
+    learnt from: no time passed between the two, nothing to learn from them (it divided by
+    that time and raised); the clock leaves the repeat to the counter, and every frame is
+    kept."""
+    device = VirtualMTi(*signals["forearm"], FS, layout="mti-g-710")
+    device._close()
+    frames = _frames(device, 300)
+    taken, stream = _taken(frames[:11] + [frames[10]] + frames[11:])
+    assert set(taken) == set(range(300))
+    assert stream.check.values.refused["clock"] == 0
+
+
 def test_a_clock_set_anew_loses_at_most_two_frames(signals):
     """A device whose offset to UTC steps (its clock set anew) and stays: the frames after the
     step agree with each other, and the clock is believed again from the third on."""
