@@ -674,15 +674,17 @@ def generated_by_entry(name: str = "armtrack") -> dict:
     return {"Name": name, "Version": __version__}
 
 
-def write_dataset_description(root: str | Path, name: str, generated_by: str) -> Path:
-    """Write ``dataset_description.json`` (BIDS 1.9, raw dataset)."""
+def write_dataset_description(root: str | Path, name: str, generated_by: str,
+                              dataset_type: str = "raw") -> Path:
+    """Write ``dataset_description.json`` (BIDS 1.9; ``dataset_type`` ``raw`` or
+    ``derivative``)."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     path = root / "dataset_description.json"
     description = {
         "Name": name,
         "BIDSVersion": "1.9.0",
-        "DatasetType": "raw",
+        "DatasetType": dataset_type,
         "GeneratedBy": [generated_by_entry(generated_by)],
     }
     path.write_text(json.dumps(description, indent=2) + "\n")

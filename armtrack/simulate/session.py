@@ -391,12 +391,8 @@ def make_demo(root: str | Path, *, fs: float = 25.0, tasks=TASKS, subjects=None,
         index=list(chosen))
     bids.write_participants(root, participants)
     derivative = root / "derivatives" / "simulation"
-    bids.write_dataset_description(derivative, "armtrack demo ground truth", "armtrack simulate")
-    (derivative / "dataset_description.json").write_text(json.dumps(
-        {"Name": "armtrack demo ground truth", "BIDSVersion": "1.9.0",
-         "DatasetType": "derivative",
-         "GeneratedBy": [bids.generated_by_entry("armtrack simulate")]},
-        indent=2) + "\n")
+    bids.write_dataset_description(derivative, "armtrack demo ground truth", "armtrack simulate",
+                                   dataset_type="derivative")
     jobs = [(s, t) for s in chosen for t in tasks]
     iterator = jobs
     if progress:

@@ -167,9 +167,7 @@ class TrackInfo:
 
     def sidecar(self) -> dict:
         """What a track table's JSON sidecar says of it: the arm and how it was tracked."""
-        from armtrack import __version__
-
-        return {"GeneratedBy": [{"Name": "armtrack", "Version": __version__}],
+        return {"GeneratedBy": [bids.generated_by_entry()],
                 "TrackedArm": self.side, "Method": self.method, "Shoulder": self.shoulder,
                 "SegmentFrames": self.alignment,
                 "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
