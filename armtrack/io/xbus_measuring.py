@@ -17,7 +17,8 @@ a false frame that would swallow the genuine ones after it.  A frame is taken on
 - its PacketCounter and SampleTimeFine advance together from the last data frame taken:
   ``m`` sample periods later (the fine time counts 10 kHz ticks and wraps at 2^32) the
   counter is ``m`` packets later (it wraps at 2^16), plus one for each event packet in
-  between.  Event packets (a GNSS receiver's PVT and satellite records, which a real
+  between (the last data frame sent again, with its counter and sample time, is refused:
+  it is one sample).  Event packets (a GNSS receiver's PVT and satellite records, which a real
   MTi-G-710 interleaves with its own counter value and the fix's time stamp, off the
   sample grid) carry no sampled quantity; they must come within a few packets and a second
   of the last data frame.  After three refused data frames that agree with each other the
@@ -251,6 +252,11 @@ class MeasuringCheck:
             if 1 <= packets <= EVENT_PACKETS + self._events and abs(ticks) <= FINE_TICKS_PER_S:
                 self._events += 1
                 return True
+            return False
+        if here == (self._learning[-1] if self._period is None and self._learning
+                    else self._anchor):
+            # the last data frame again (a driver or a log replay sending a buffer twice):
+            # one sample, and it must not count towards re-anchoring
             return False
         if self._period is None:
             # the rate is learnt from the first data packets: taken for now, judged once the

@@ -229,3 +229,22 @@ def test_first_look_at_a_long_log_reads_its_head_and_tail(tmp_path, monkeypatch,
     assert np.isfinite(recording.points["forearm"].acc).all(axis=1).sum() == len(samples)
     sidecar = json.loads(bids.sidecar_paths(motion)[1].read_text())
     assert sidecar["ChecksumErrors"]["forearm"] == whole_refused
+
+
+@pytest.mark.parametrize("layout", ["minimal", "mti-g-710"])
+@pytest.mark.parametrize("repeated", [3, 30, 120])
+def test_a_frame_sent_twice_is_taken_once(layout, repeated):
+    """A packet that arrives twice (the same counter and sample time: a driver or a log
+    replay that sends a buffer again) is one sample, not two rows at the same time."""
+    signals = device_signals("reaching", 100.0, seed=1, duration=10.0)
+    device = VirtualMTi(*signals["forearm"], 100.0, layout=layout)
+    device._close()
+    frames = [m for m in xbus.XbusParser().feed(device.stream_bytes())
+              if m.mid == xbus.MID["MTData2"]]
+    sent = frames[:repeated + 1] + frames[repeated:200]
+    stream = XbusStream()
+    samples = stream.feed(b"".join(m.raw for m in sent), 0.0) + stream.flush(0.0)
+    counters = [s.counter for s in samples]
+    npt.assert_array_equal(counters, [xbus.decode_mtdata2(m.payload).get("PacketCounter")
+                                      for m in frames[:200]])
+    assert stream.check.refused["continuity"] == 1
