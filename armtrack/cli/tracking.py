@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from armtrack.core.errors import ArmtrackError
-from armtrack.io import bids
+from armtrack.io import bids, json_files
 from armtrack.io.track_table import track_sidecar_path, write_track_sidecar
 from armtrack.io.tsv import write_array, write_frame, write_side_by_side
 from armtrack.tracking import pipeline as tracking
@@ -61,6 +61,10 @@ def _cmd_track_dataset(args) -> int:
     files = sum(len(o.value) for o in outcomes if o.ok)
     print(f"{len(outcomes) - len(failed)} of {len(outcomes)} subjects tracked "
           f"({files} recordings): {args.out}")
+    if not args.quiet:
+        _forearm_axis_note(args.method, [json_files.load(track_sidecar_path(f), "sidecar")
+                                         .get("ForearmAxis") for o in outcomes if o.ok
+                                         for f in o.value])
     return 1 if failed else 0
 
 
@@ -103,7 +107,18 @@ def _cmd_track(args) -> int:
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) of a "
               f"{result.info.side} arm with {args.method}: {out} ({sidecar.name})")
+        _forearm_axis_note(args.method, [result.info.forearm_axis])
     return 0
+
+
+def _forearm_axis_note(method: str, forearm_axes: list[str]) -> None:
+    """Say where the forearm's long axis was assumed (``armtrack`` only: the other methods
+    always assume it), and what would find it."""
+    assumed = sum(axis == tracking.FOREARM_AXIS_ASSUMED for axis in forearm_axes)
+    if method != "armtrack" or not assumed:
+        return
+    where = "" if len(forearm_axes) == 1 else f" ({assumed} of {len(forearm_axes)} recordings)"
+    print(f"note{where}: {tracking.FOREARM_AXIS_HINT}")
 
 
 def _window_of(args) -> float | str | None:
@@ -182,6 +197,7 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float,
     if not args.quiet:
         print(f"tracked {rows} samples of a {last[0].side} arm in windows with "
               f"{args.method}: {out} ({sidecar.name})")
+        _forearm_axis_note(args.method, [last[0].forearm_axis])
     return 0
 
 

@@ -225,6 +225,7 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
                "upper-arm roll found from": info.roll_source,
                "arm": info.side,
                "segment frames from": info.alignment,
+               "forearm's long axis from": info.forearm_axis,
                "upper-arm skin's missed twist (rad per rad)": round(info.upper_arm_skin_twist, 3),
                "largest heading correction (deg)":
                    round(float(np.rad2deg(info.max_heading_correction)), 2),

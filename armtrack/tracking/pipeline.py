@@ -70,6 +70,15 @@ METHODS = ("armtrack", "vqf", "zhou2008")
 ALIGNMENTS = {"fitted": "elbow axes", "calibration": "elbow axes of the calibration",
               "calibration and recording": "elbow axes, calibration refined"}
 DEFAULT_METHOD = "armtrack"
+#: :attr:`TrackInfo.forearm_axis` where nothing showed it
+FOREARM_AXIS_ASSUMED = "sensor x axis"
+#: what a user is told where the forearm's long axis was assumed (``armtrack track``)
+FOREARM_AXIS_HINT = ("the forearm's long axis was taken as its sensor's x axis (the motion "
+                     "did not show it: the forearm hardly rotates, or the fit of the elbow's "
+                     "axes failed its checks), so a strap's tilt offsets elbow flexion by a "
+                     "constant of a few degrees; an axes calibration of the same straps "
+                     "removes the forearm's share (armtrack calibrate-axes on a forearm "
+                     "rotation test, then --axes; --axes-from rotation with --all)")
 SENSORS = ("upper_arm", "forearm")
 POSITION_COLUMNS = [f"{j}_{a}" for j in ("wrist", "elbow", "shoulder") for a in "xyz"]
 ANGLE_COLUMNS = ["elbow_flexion", "forearm_rotation"]
@@ -153,6 +162,23 @@ class TrackInfo:
         return ALIGNMENTS[self.elbow_axes.origin]
 
     @property
+    def forearm_axis(self) -> str:
+        """Where the forearm's long axis in its sensor's frame came from: ``axes
+        calibration`` (:func:`calibrate_axes`, given as ``axes_calibration``), ``this
+        recording`` (its forearm rotated enough to show it: the fit's standard error within
+        :data:`~armtrack.tracking.axes_calibration.PRONATION_AXIS_SD_MAX`) or ``sensor x
+        axis`` (assumed).  Assumed, a strap's tilt within the flexion plane offsets elbow
+        flexion by a constant (a few degrees; the robustness matrix's flexion errors are
+        almost all such offsets, ``reports/benchmarks.md``)."""
+        axes = self.elbow_axes
+        if axes is None or not axes.plausible:
+            return FOREARM_AXIS_ASSUMED
+        if axes.origin != "fitted":
+            return "axes calibration"
+        return ("this recording" if axes.pronation_axis_sd <= PRONATION_AXIS_SD_MAX
+                else FOREARM_AXIS_ASSUMED)
+
+    @property
     def upper_arm_skin_twist(self) -> float:
         """rad per rad: the twist the upper-arm sensor's skin was found to miss per radian
         of its own axial twist, by which the upper arm was turned further (0: not found;
@@ -169,7 +195,7 @@ class TrackInfo:
         """What a track table's JSON sidecar says of it: the arm and how it was tracked."""
         return {"GeneratedBy": [bids.generated_by_entry()],
                 "TrackedArm": self.side, "Method": self.method, "Shoulder": self.shoulder,
-                "SegmentFrames": self.alignment,
+                "SegmentFrames": self.alignment, "ForearmAxis": self.forearm_axis,
                 "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
                 **({"RelativeHeading": self.relative_headings[0].summary()}
                    if self.relative_headings else {}),

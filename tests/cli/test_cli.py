@@ -222,6 +222,22 @@ def test_summary_on_a_dataset(dataset, capsys):
     assert "reaching" in out and "wrist_rms_cm" in out
 
 
+@pytest.mark.parametrize("task, forearm_axis", [("rotation", "this recording"),
+                                                 ("reaching", "sensor x axis")])
+def test_track_says_where_the_forearm_axis_was_assumed(tmp_path, capsys, task, forearm_axis):
+    # realistic straps sit off the bones: only a forearm that rotates shows its long axis
+    root = tmp_path / "visit"
+    assert main(["simulate", "--task", task, "--subject", "01", "--out", str(root),
+                 "--seed", "2", "--no-optical", "--profile", "realistic", "--quiet"]) == 0
+    capsys.readouterr()
+    out = tmp_path / "track.tsv"
+    assert main(["track", str(bids.motion_path(root, "01", task, "imu")), "--out",
+                 str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert json.loads(out.with_suffix(".json").read_text())["ForearmAxis"] == forearm_axis
+    assert ("calibrate-axes" in printed) == (forearm_axis == "sensor x axis")
+
+
 def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
     # a visit: the forearm rotation test, then reaching, the straps untouched (one seed:
     # the simulator's mounting); realistic, so the straps sit off the bones
@@ -246,6 +262,7 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
         sidecar = json.loads(out.with_suffix(".json").read_text())
         assert sidecar["SegmentFrames"].startswith("elbow axes")
         assert "calibration" in sidecar["SegmentFrames"]
+        assert sidecar["ForearmAxis"] == "axes calibration"
     # tracked in windows, the same rows as whole (positions to 1 um, angles to 1e-4 deg)
     npt.assert_allclose(tables["windows"].to_numpy(), tables["whole"].to_numpy(), atol=2e-4)
     # the tracking notebook's step (its axes_file parameter): the same rows as the command
