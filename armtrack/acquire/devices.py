@@ -123,11 +123,19 @@ def genuine(message: xbus.Message, bus_id: int = xbus.MASTER) -> bool:
     return MeasuringCheck(bus_id).check(message)[0]
 
 
+def _fine(sample: Sample) -> int | None:
+    """A sample's SampleTimeFine (None without one)."""
+    return None if sample.device_time is None else round(sample.device_time * FINE_TICKS_PER_S)
+
+
 class XbusStream:
     """Bytes to samples for a measuring Xbus device.
 
     Frames are judged by :class:`~armtrack.io.xbus_measuring.MeasuringCheck`; a refused
-    frame counts as a checksum error and the parser looks for genuine frames inside it.
+    frame counts as a checksum error and the parser looks for genuine frames inside it.  A
+    doubtful frame's sample (:meth:`~armtrack.io.xbus_consistency.ValueConsistency.
+    doubtful_fine`), and those after it, wait for the frame that decides it: one packet
+    later, or the end of the stream (:meth:`flush`), where it is kept.
 
     Parameters
     ----------
@@ -157,10 +165,15 @@ class XbusStream:
         if self.check.learning:
             return []  # held back until the packet rate is known and they can be judged
         untrusted = self.check.take_learnt()
-        out = [s for s in self._samples if (s.counter, None if s.device_time is None else
-                                            round(s.device_time * FINE_TICKS_PER_S))
-               not in untrusted] if untrusted else self._samples
-        self._samples = []
+        refuted = self.check.values.take_refuted()
+        out = [s for s in self._samples
+               if (s.counter, _fine(s)) not in untrusted and _fine(s) not in refuted] \
+            if untrusted or refuted else self._samples
+        # a doubtful sample (and those after it, in order) waits for the frame after it
+        doubtful = self.check.values.doubtful_fine
+        at = next((k for k, s in enumerate(out) if _fine(s) == doubtful), len(out)) \
+            if doubtful is not None else len(out)
+        out, self._samples = out[:at], out[at:]
         return out
 
     def feed(self, data: bytes, host_time: float) -> list[Sample]:
@@ -175,6 +188,7 @@ class XbusStream:
         self._host_time = host_time
         self.parser.flush()
         self.check.finish_learning()
+        self.check.values.release_doubt()  # no frame comes to decide
         return self._take()
 
     @property

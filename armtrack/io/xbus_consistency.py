@@ -10,8 +10,13 @@ most things twice, and the two must agree:
 - ``rate``: RateOfTurn against the rate that turns the sensor by DeltaQ over the period;
 - ``force``: Acceleration against DeltaV over the period;
 - ``field``: MagneticField against the previous frame's field turned by DeltaQ (the field is
-  fixed in the world, so in the sensor it turns against the sensor's own rotation); only
-  between consecutive packets.
+  fixed in the world, so in the sensor it turns against the sensor's own rotation), across
+  lost packets with the turn over the gap from the rates either side.  Where no close frame
+  vouches for a field (after a long gap, or when the frame before it had no close frame to
+  agree with either), the frame is taken as doubtful and the frame after it decides: a
+  field it disagrees with, while it agrees with the frame before the doubtful one, was the
+  corrupted one, and its sample (held back by the stream until then,
+  :class:`armtrack.acquire.devices.XbusStream`) is dropped.
 - ``clock``: UTCTime against SampleTimeFine.  A device that stamps its samples with UTC
   gives a sample's UTC as its fine time plus the device's offset to UTC: the two advance by
   exactly the same time, across any number of lost packets (to the nanosecond over all 100
@@ -159,6 +164,9 @@ class _Frame:
     values: dict
     twins: dict
     vouched: bool = False  # its field agreed with a frame before it
+    #: taken although no close frame's field agreed with it: the frame after it decides
+    #: (:meth:`ValueConsistency.doubtful_fine`)
+    doubtful: bool = False
     #: a valid UTCTime: (nanoseconds, or None for a date that does not exist; flags)
     utc: tuple | None = None
 
@@ -181,6 +189,13 @@ class ValueConsistency:
     #: not shut out the genuine ones after it)
     _taken: list = field(default_factory=list)
     _pending: _Frame | None = None
+    #: the frames the pending one is judged against: ``_taken``, less a doubtful last frame
+    #: the pending one refutes
+    _against: list = field(default_factory=list)
+    #: whether the pending frame refutes a doubtful last frame (None: there is none)
+    _refutes: bool | None = None
+    #: fine times of taken frames refuted since :meth:`take_refuted` was last called
+    _refuted: set = field(default_factory=set)
 
     def check(self, items: xbus.MTData2, period_ticks: float | None) -> bool:
         """Whether a data frame's values agree, ``period_ticks`` 10-kHz ticks between
@@ -194,7 +209,7 @@ class ValueConsistency:
         valid = utc is not None and int(utc.get("flags", 0)) & UTC_VALID
         frame = _Frame(None if fine is None else int(fine), values, {},
                        utc=(utc_nanoseconds(utc), utc["flags"]) if valid else None)
-        self._pending = frame
+        self._pending, self._against, self._refutes = frame, self._taken, None
         if period_ticks is None or not period_ticks > 0:
             return True
         period = period_ticks / xbus.FINE_TICKS_PER_S
@@ -203,7 +218,11 @@ class ValueConsistency:
             frame.twins["rate"] = np.array(quat_to_rotvec_one(q)) / period
         if values["Acceleration"] is not None and values["DeltaV"] is not None:
             frame.twins["force"] = values["DeltaV"] / period
-        last = self._taken[-1] if self._taken else None
+        if self._taken and self._taken[-1].doubtful:
+            self._refutes = self._refuted_by(frame, period_ticks)
+            if self._refutes:  # judged as if the corrupted frame had never come
+                self._against = self._taken[:-1]
+        last = self._against[-1] if self._against else None
         verdicts = {}
         for name, quantity in (("rate", "RateOfTurn"), ("force", "Acceleration")):
             if name in frame.twins:
@@ -226,7 +245,7 @@ class ValueConsistency:
         across the gap before them finds it grossly off."""
         relation = self.relations["field"]
         field_now = frame.values["MagneticField"]
-        last = self._taken[-1] if self._taken else None
+        last = self._against[-1] if self._against else None
         if (not relation.off and last is not None
                 and np.array_equal(field_now, last.values.get("MagneticField"))):
             # the very same field twice: the device holds its field between slower updates
@@ -245,7 +264,7 @@ class ValueConsistency:
             return True
         predictions = [(latest, last.vouched)] if last is not None else []
         predictions += [(self._predicted_field(frame, earlier, period_ticks), earlier.vouched)
-                        for earlier in reversed(self._taken[:-1])]
+                        for earlier in reversed(self._against[:-1])]
         predictions = [(p, vouched) for p, vouched in predictions if p is not None]
         if not predictions:
             return True
@@ -264,14 +283,17 @@ class ValueConsistency:
         # corrupted field pass, and the genuine frames after it would be refused by it
         if any(self._judge("field", field_now, twin, spread=spread, count=False)
                for (twin, spread), _ in predictions):
-            frame.vouched = near
+            # agreeing with a frame across many lost packets only: the frame after decides
+            frame.vouched, frame.doubtful = near, not near
             return True
         if not any(vouched for _, vouched in predictions):
             # the close frames may be the corrupted ones: a frame across the gap before
-            # them still refuses a field grossly off
+            # them still refuses a field grossly off; taken, the frame after it decides
             far = by_distance[True] if near else []
-            return not far or any(self._judge("field", field_now, twin, spread=spread,
-                                              count=False) for (twin, spread), _ in far)
+            frame.doubtful = not far or any(self._judge("field", field_now, twin,
+                                                        spread=spread, count=False)
+                                            for (twin, spread), _ in far)
+            return frame.doubtful
         (twin, spread), _ = predictions[-1]
         agrees = self._judge("field", field_now, twin, spread=spread)
         frame.vouched = agrees and near
@@ -283,7 +305,7 @@ class ValueConsistency:
         relation = self.relations["clock"]
         if frame.utc[0] is None:  # a date that does not exist
             return relation.floor is None
-        references = [earlier for earlier in reversed(self._taken)
+        references = [earlier for earlier in reversed(self._against)
                       if earlier.utc is not None and earlier.utc[0] is not None
                       and earlier.fine is not None and earlier.utc[1] == frame.utc[1]]
         if not references:
@@ -323,8 +345,60 @@ class ValueConsistency:
                 + relation.slope * _ticks(frame, earlier) / xbus.FINE_TICKS_PER_S)
 
     def taken(self) -> None:
-        """The frame last checked was taken: later frames are judged against it."""
-        self._taken = (self._taken + [self._pending])[-2:]
+        """The frame last checked was taken: later frames are judged against it (and a
+        doubtful frame before it is settled: refuted or kept)."""
+        if self._refutes is not None:
+            doubtful = self._taken[-1]
+            doubtful.doubtful = False
+            if self._refutes:
+                self._refuted.add(doubtful.fine)
+                self.refused["field"] += 1
+        self._taken, self._refutes = (self._against + [self._pending])[-2:], None
+
+    @property
+    def doubtful_fine(self) -> int | None:
+        """The SampleTimeFine of the last frame taken while the frame after it has yet to
+        decide whether it was corrupted (no close frame vouched for its field: it agreed
+        only with a frame across many lost packets, or it disagreed with close frames none
+        of which had been vouched for, so that either it or they were corrupted); None when
+        there is none.  A stream holds its sample back until then (:meth:`take_refuted`)."""
+        last = self._taken[-1] if self._taken else None
+        return last.fine if last is not None and last.doubtful else None
+
+    def release_doubt(self) -> None:
+        """At the end of a stream: no frame comes to decide, so a doubtful frame is kept."""
+        if self._taken:
+            self._taken[-1].doubtful = False
+
+    def take_refuted(self) -> set:
+        """SampleTimeFine of the frames taken and then refuted by the frame after them,
+        once: the caller drops their samples."""
+        out, self._refuted = self._refuted, set()
+        return out
+
+    def _refuted_by(self, frame: _Frame, period_ticks: float) -> bool:
+        """Whether ``frame`` shows the doubtful last frame taken to be the corrupted one:
+        its field disagrees with the doubtful frame's, from close by, and agrees with the
+        one before it (the turn between them from the rates either side, with its margin,
+        even across more than FIELD_GAP periods: two frames that agree across the doubtful
+        one outvote it).  Where it agrees with neither, nothing is decided and the doubtful
+        frame is kept."""
+        relation = self.relations["field"]
+        field_now = frame.values["MagneticField"]
+        if relation.off or relation.floor is None or field_now is None \
+                or frame.values["DeltaQ"] is None:
+            return False
+        doubtful, *before = reversed(self._taken)
+        from_doubtful = self._predicted_field(frame, doubtful, period_ticks)
+        if from_doubtful is None or from_doubtful[2] or self._judge(
+                "field", field_now, from_doubtful[0], spread=from_doubtful[1], count=False):
+            return False  # too far from it to tell, or it agrees: the doubtful one stays
+        for earlier in before:
+            prediction = self._predicted_field(frame, earlier, period_ticks, gross=False)
+            if prediction is not None and self._judge("field", field_now, prediction[0],
+                                                      spread=prediction[1], count=False):
+                return True
+        return False
 
     @staticmethod
     def _previous(last: _Frame | None, quantity: str, name: str) -> tuple:
@@ -333,11 +407,13 @@ class ValueConsistency:
         return last.values[quantity], last.twins[name]
 
     @staticmethod
-    def _predicted_field(frame: _Frame, earlier: _Frame, period_ticks: float):
+    def _predicted_field(frame: _Frame, earlier: _Frame, period_ticks: float, *,
+                         gross: bool = True):
         """The field this frame should read, turned from ``earlier``'s by the sensor's turn
         since, how far off that turn may be, and whether ``earlier`` lies beyond
-        :data:`FIELD_GAP` periods (a prediction of gross errors only); None when too far
-        apart."""
+        :data:`FIELD_GAP` periods (a prediction of gross errors only, unless ``gross`` is
+        False: then with the margin of the turn computed as for a close frame); None when
+        too far apart."""
         field_then = earlier.values.get("MagneticField")
         if field_then is None or frame.fine is None or earlier.fine is None:
             return None
@@ -358,7 +434,7 @@ class ValueConsistency:
             field_then = _turn_against(quat_from_rotvec_one(0.5 * (now + before) * gap),
                                        field_then)
             spread = SPREAD_FACTOR * math.hypot(*field_then) * gap * math.hypot(*(now - before))
-            if far:  # too far to trust the turn: only a gross error shows
+            if far and gross:  # too far to trust the turn: only a gross error shows
                 spread = max(spread, FAR_FIELD_ERROR * math.hypot(*field_then))
         return _turn_against(frame.values["DeltaQ"], field_then), spread, far
 

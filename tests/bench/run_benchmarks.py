@@ -1446,7 +1446,9 @@ def corruption_section(replay: pd.DataFrame) -> list[str]:
               "Checks between redundant outputs (`armtrack.io.xbus_consistency`): "
               "RateOfTurn against DeltaQ (twins to 1.3e-9 rad/s on the real device, "
               "`PRECISION['rate']` 1e-9 rad/s), Acceleration against DeltaV, the field "
-              "against the last one turned by DeltaQ, and UTCTime against SampleTimeFine "
+              "against the last one turned by DeltaQ (a field no close frame vouches for "
+              "decided by the frame after it, and dropped where that one agrees with the "
+              "frame before it instead), and UTCTime against SampleTimeFine "
               "(`clock`: exact on both real captures)."]
     return lines
 

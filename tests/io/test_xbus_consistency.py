@@ -149,10 +149,12 @@ def test_a_field_far_off_after_lost_packets_is_refused(signals):
 
 def test_a_field_that_passed_after_lost_packets_refuses_none_after_it(signals):
     """A corrupted field right after more than FIELD_GAP lost packets agrees with the only
-    prediction there is, a gross one (the turn over the gap is uncertain), and is taken; it
-    must not vouch for itself: the genuine frames after it, which disagree with it, are
-    kept (seen in a replay of reaching: 5 intact packets refused so in a device-hour), and
-    one grossly off is still refused by the frame before the gap."""
+    prediction there is, a gross one (the turn over the gap is uncertain); it must not vouch
+    for itself: the genuine frames after it, which disagree with it, are kept (seen in a
+    replay of reaching: 5 intact packets refused so in a device-hour), one grossly off is
+    still refused by the frame before the gap, and the first genuine frame after them,
+    which disagrees with the corrupted one and agrees with the frame before the gap, shows
+    it to be the corrupted one: its sample, held until then, is dropped."""
     from armtrack.io.xbus_consistency import FIELD_GAP
 
     acc, gyr, mag = signals["forearm"]
@@ -167,9 +169,64 @@ def test_a_field_that_passed_after_lost_packets_refuses_none_after_it(signals):
                                     np.array([0.0, 40.0, 0.0]))
     kept = [f for k, f in enumerate(frames) if k not in lost]
     taken, stream = _taken(kept)
-    # the first corrupted field taken, the gross one refused, every genuine one kept
-    assert sorted(set(range(3000)) - set(taken)) == [*lost, after + 1]
+    # both corrupted fields refused (the first by the frames either side of it), every
+    # genuine one kept
+    assert sorted(set(range(3000)) - set(taken)) == [*lost, after, after + 1]
     assert stream.check.values.relations["field"].raised == 0
+
+
+def test_a_field_the_frames_either_side_disagree_with_is_refused(signals):
+    """After more than FIELD_GAP lost packets no close frame vouches for the next ones: a
+    corrupted field two packets later disagrees with the one frame before it, which may
+    itself be the corrupted one, and is taken with its sample held back; the frame after
+    it agrees with that earlier frame and not with it, so its sample is dropped.  Every
+    genuine frame is kept, in order."""
+    from armtrack.io.xbus_consistency import FIELD_GAP
+
+    acc, gyr, mag = signals["forearm"]
+    device = VirtualMTi(acc, gyr, mag, FS, layout="minimal")
+    device._close()
+    frames = _frames(device, 3000)
+    lost = [*range(2000, 2002 + FIELD_GAP), 2003 + FIELD_GAP]
+    corrupted = 2004 + FIELD_GAP
+    frames[corrupted] = _with_value(device, corrupted, "MagneticField",
+                                    np.array([0.0, 8.0, 0.0]))
+    taken, stream = _taken([f for k, f in enumerate(frames) if k not in lost])
+    assert taken == sorted(set(range(3000)) - {*lost, corrupted})
+    assert stream.check.values.refused["field"] == 1
+
+
+@pytest.mark.parametrize("layout", ["minimal", "mti-g-710"])
+def test_no_intact_frame_is_refuted_across_bursts_of_lost_packets(signals, layout):
+    """Bursts of 5 to 40 lost packets while the arm moves: frames after them are doubtful
+    (nothing close vouches for them) and each is settled by the frame after it; every
+    intact frame is kept, in order."""
+    acc, gyr, mag = signals["forearm"]
+    device = VirtualMTi(acc, gyr, mag, FS, layout=layout)
+    device._close()
+    frames = _frames(device, 6000)
+    rng = np.random.default_rng(7)
+    lost = set()
+    for start in rng.choice(np.arange(600, 5900), 60, replace=False):
+        lost.update(range(start, start + int(rng.integers(5, 41))))
+    taken, stream = _taken([f for k, f in enumerate(frames) if k not in lost])
+    assert taken == sorted(set(range(6000)) - lost)
+    assert stream.check.values.refused["field"] == 0
+
+
+def test_a_doubtful_frame_waits_for_the_next_and_is_kept_at_the_end(signals):
+    """The first frame after a long gap agrees only with a gross prediction: its sample
+    waits for the frame after it, and where the stream ends there it is kept."""
+    from armtrack.io.xbus_consistency import FIELD_GAP
+
+    acc, gyr, mag = signals["forearm"]
+    device = VirtualMTi(acc, gyr, mag, FS, layout="minimal")
+    device._close()
+    frames = _frames(device, 2003 + FIELD_GAP)
+    stream = XbusStream(rate=FS)
+    fed = stream.feed(b"".join(frames[:2000] + frames[-1:]), 0.0)
+    assert fed[-1].counter == 1999  # the last frame, after the gap, held back
+    assert [s.counter for s in stream.flush(0.0)] == [2002 + FIELD_GAP]
 
 
 @pytest.mark.parametrize("number_format, change", [(0, 1e-7), (2, 5e-7), (3, 1e-7)])
