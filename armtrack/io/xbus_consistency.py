@@ -378,9 +378,10 @@ class ValueConsistency:
 
     def _refuted_by(self, frame: _Frame, period_ticks: float) -> bool:
         """Whether ``frame`` shows the doubtful last frame taken to be the corrupted one:
-        its field disagrees with the doubtful frame's, from close by, and agrees with the
-        one before it (the turn between them from the rates either side, with its margin,
-        even across more than FIELD_GAP periods: two frames that agree across the doubtful
+        its field disagrees with the doubtful frame's and agrees with the one before it,
+        each predicted with the turn from the rates either side and its margin, even across
+        more than FIELD_GAP periods (the two predictions share most of their gap, so a turn
+        mispredicted over it misleads both alike: two frames that agree across the doubtful
         one outvote it).  Where it agrees with neither, nothing is decided and the doubtful
         frame is kept."""
         relation = self.relations["field"]
@@ -389,8 +390,8 @@ class ValueConsistency:
                 or frame.values["DeltaQ"] is None:
             return False
         doubtful, *before = reversed(self._taken)
-        from_doubtful = self._predicted_field(frame, doubtful, period_ticks)
-        if from_doubtful is None or from_doubtful[2] or self._judge(
+        from_doubtful = self._predicted_field(frame, doubtful, period_ticks, gross=False)
+        if from_doubtful is None or self._judge(
                 "field", field_now, from_doubtful[0], spread=from_doubtful[1], count=False):
             return False  # too far from it to tell, or it agrees: the doubtful one stays
         for earlier in before:

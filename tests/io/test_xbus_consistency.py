@@ -175,20 +175,22 @@ def test_a_field_that_passed_after_lost_packets_refuses_none_after_it(signals):
     assert stream.check.values.relations["field"].raised == 0
 
 
-def test_a_field_the_frames_either_side_disagree_with_is_refused(signals):
+@pytest.mark.parametrize("lost_after", [0, 13])
+def test_a_field_the_frames_either_side_disagree_with_is_refused(signals, lost_after):
     """After more than FIELD_GAP lost packets no close frame vouches for the next ones: a
     corrupted field two packets later disagrees with the one frame before it, which may
     itself be the corrupted one, and is taken with its sample held back; the frame after
-    it agrees with that earlier frame and not with it, so its sample is dropped.  Every
-    genuine frame is kept, in order."""
+    it (the next packet, or one after more lost packets) agrees with that earlier frame
+    and not with it, so its sample is dropped.  Every genuine frame is kept, in order."""
     from armtrack.io.xbus_consistency import FIELD_GAP
 
     acc, gyr, mag = signals["forearm"]
     device = VirtualMTi(acc, gyr, mag, FS, layout="minimal")
     device._close()
     frames = _frames(device, 3000)
-    lost = [*range(2000, 2002 + FIELD_GAP), 2003 + FIELD_GAP]
     corrupted = 2004 + FIELD_GAP
+    lost = [*range(2000, 2002 + FIELD_GAP), 2003 + FIELD_GAP,
+            *range(corrupted + 1, corrupted + 1 + lost_after)]
     frames[corrupted] = _with_value(device, corrupted, "MagneticField",
                                     np.array([0.0, 8.0, 0.0]))
     taken, stream = _taken([f for k, f in enumerate(frames) if k not in lost])
