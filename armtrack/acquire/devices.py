@@ -123,8 +123,9 @@ def genuine(message: xbus.Message, bus_id: int = xbus.MASTER) -> bool:
     return MeasuringCheck(bus_id).check(message)[0]
 
 
-def _fine(sample: Sample) -> int | None:
-    """A sample's SampleTimeFine (None without one)."""
+def fine_time(sample: Sample) -> int | None:
+    """A sample's SampleTimeFine, 10-kHz ticks as the device sent them (None without
+    one)."""
     return None if sample.device_time is None else round(sample.device_time * FINE_TICKS_PER_S)
 
 
@@ -167,11 +168,11 @@ class XbusStream:
         untrusted = self.check.take_learnt()
         refuted = self.check.values.take_refuted()
         out = [s for s in self._samples
-               if (s.counter, _fine(s)) not in untrusted and _fine(s) not in refuted] \
+               if (s.counter, fine_time(s)) not in untrusted and fine_time(s) not in refuted] \
             if untrusted or refuted else self._samples
         # a doubtful sample (and those after it, in order) waits for the frame after it
         doubtful = self.check.values.doubtful_fine
-        at = next((k for k, s in enumerate(out) if _fine(s) == doubtful), len(out)) \
+        at = next((k for k, s in enumerate(out) if fine_time(s) == doubtful), len(out)) \
             if doubtful is not None else len(out)
         out, self._samples = out[:at], out[at:]
         return out

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armtrack.acquire.devices import XbusStream
+from armtrack.acquire.devices import XbusStream, fine_time
 from armtrack.acquire.recorder import Recorder
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io.xbus import FINE_TICKS_PER_S, FINE_WRAP
@@ -40,7 +40,7 @@ def packet_rate(samples: list) -> float | None:
     timed = [s for s in samples if s.device_time is not None and s.counter is not None]
     if len(timed) < 2:
         return None
-    fine = np.array([round(s.device_time * FINE_TICKS_PER_S) for s in timed], dtype=np.int64)
+    fine = np.array([fine_time(s) for s in timed], dtype=np.int64)
     counter = np.array([s.counter for s in timed], dtype=np.int64)
     steps = (np.diff(counter) % 65536)
     ticks = np.diff(fine) % FINE_WRAP

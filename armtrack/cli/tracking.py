@@ -62,9 +62,9 @@ def _cmd_track_dataset(args) -> int:
     print(f"{len(outcomes) - len(failed)} of {len(outcomes)} subjects tracked "
           f"({files} recordings): {args.out}")
     if not args.quiet:
-        _forearm_axis_note(args.method, [json_files.load(track_sidecar_path(f), "sidecar")
+        _forearm_axis_note(args.method, (json_files.load(track_sidecar_path(f), "sidecar")
                                          .get("ForearmAxis") for o in outcomes if o.ok
-                                         for f in o.value])
+                                         for f in o.value))
     return 1 if failed else 0
 
 
@@ -111,11 +111,16 @@ def _cmd_track(args) -> int:
     return 0
 
 
-def _forearm_axis_note(method: str, forearm_axes: list[str]) -> None:
+def _forearm_axis_note(method: str, forearm_axes) -> None:
     """Say where the forearm's long axis was assumed (``armtrack`` only: the other methods
-    always assume it), and what would find it."""
+    always assume it), and what would find it; ``forearm_axes`` (an iterable of
+    :attr:`~armtrack.tracking.pipeline.TrackInfo.forearm_axis`) is read only for
+    ``armtrack``, so a batch's sidecars are not read back for the other methods."""
+    if method != "armtrack":
+        return
+    forearm_axes = list(forearm_axes)
     assumed = sum(axis == tracking.FOREARM_AXIS_ASSUMED for axis in forearm_axes)
-    if method != "armtrack" or not assumed:
+    if not assumed:
         return
     where = "" if len(forearm_axes) == 1 else f" ({assumed} of {len(forearm_axes)} recordings)"
     print(f"note{where}: {tracking.FOREARM_AXIS_HINT}")
