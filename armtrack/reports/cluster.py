@@ -12,7 +12,7 @@ that what a batch writes does not depend on how it ran.
 
 from __future__ import annotations
 
-import os
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -38,15 +38,13 @@ QUIET_WORKERS = {
 }
 
 
-#: the environment variable that names, to the worker processes of our own local cluster,
-#: the module of the batch's tasks (:func:`dask_setup`)
-TASK_MODULE_VARIABLE = "ARMTRACK_TASK_MODULE"
-
-
-def _local_cluster(jobs: int, task_module: str | None = None):
+def _local_cluster(jobs: int, task_module: str | None = None, processes=None, *,
+                   wait: bool = True):
     """A local Dask cluster of ``jobs`` single-threaded workers on the loopback: one in this
-    process, ``jobs - 1`` in worker processes (a :class:`distributed.SpecCluster`, the class
-    :class:`distributed.LocalCluster` builds, with LocalCluster's settings otherwise).
+    process, ``jobs - 1`` in worker processes of our own
+    (:class:`armtrack.reports.worker_process.WorkerProcess`), around a scheduler in this
+    process (a :class:`distributed.SpecCluster`, the class :class:`distributed.LocalCluster`
+    builds, with LocalCluster's settings otherwise).
 
     The command that starts the cluster would otherwise only wait for it, and a worker of
     its own is one process fewer to start and to import the tracking stack in: a
@@ -56,18 +54,20 @@ def _local_cluster(jobs: int, task_module: str | None = None):
     its tasks in a thread of it, as ``jobs=1`` does in its main thread: a task that crashes
     the interpreter takes the batch with it, as it would serially.
 
-    The worker processes get armtrack's memory choices
-    (:func:`armtrack.core.memory.own_process_memory`, :func:`_own_worker`), not the
-    ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB Dask sets for the processes it spawns: that also
-    turns off glibc's adaptive thresholds, so that a numpy-heavy task maps fresh pages for
-    every large temporary (a 20-subject ``track --all`` on 2 workers: 4.3-4.7 s of tasks
-    with it, 3.9-4.3 s without).
+    The worker processes are ours, not a Nanny's: started before Dask is imported here
+    (``processes``, :class:`ClusterStart`), they import Dask and ``task_module``, the
+    module of the batch's tasks, while this process does, then join the scheduler whose
+    address they are sent.  A Nanny could spawn them only once this process had imported
+    Dask, so the worker here waited for them: a 20-subject ``track --all`` on 2 workers
+    started its first tasks 0.4-0.6 s after it could have (2026-12-24).  They get
+    armtrack's memory choices (:func:`own_worker`), not the ``MALLOC_TRIM_THRESHOLD_`` of
+    64 KiB Dask sets for the processes a Nanny spawns: that also turns off glibc's adaptive
+    thresholds, so that a numpy-heavy task maps fresh pages for every large temporary (a
+    20-subject ``track --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s
+    without).
 
-    A worker process makes itself armtrack's before it joins the cluster (:func:`dask_setup`,
-    run by Dask as a preload, so also a worker process Dask restarts): it imports
-    ``task_module``, the module of the batch's tasks, while the command that started the
-    cluster imports and plans.  (Asked for by the command once the cluster was up, the
-    import held the first tasks back by 0.7 s.)
+    ``wait``: return once every worker has joined (or its process has ended), else as soon
+    as the worker in this process can take tasks (the others take theirs as they join).
 
     Nothing watches these workers (:data:`QUIET_WORKERS`): they serve one batch, with no
     dashboard to show what the watching finds.
@@ -75,45 +75,62 @@ def _local_cluster(jobs: int, task_module: str | None = None):
     import logging
 
     import dask
-    from distributed import Nanny, Scheduler, SpecCluster, Worker
+    from distributed import Scheduler, SpecCluster, Worker
     from distributed.worker_memory import parse_memory_limit
 
-    options = {"host": LOOPBACK, "nthreads": 1, "dashboard": False, "silence_logs": logging.WARN,
-               # each worker's share of the machine's memory, as LocalCluster gives it
+    from armtrack.reports.worker_process import WorkerProcess
+
+    if processes is None:
+        processes = [WorkerProcess(task_module, jobs) for _ in range(jobs - 1)]
+
+    class OwnCluster(SpecCluster):
+        """The cluster, which ends its worker processes as it closes: first, as a
+        SpecCluster closes the workers it spawned before its scheduler (a worker the
+        scheduler closed itself sent on a stream the scheduler had closed, and the
+        scheduler logged the error with a traceback once the cluster's logging was
+        restored)."""
+
+        def close(self, timeout=None):
+            for process in processes:
+                process.close()
+            return super().close(timeout)
+
+    options = {"host": LOOPBACK, "nthreads": 1, "dashboard": False,
+               # the worker's share of the machine's memory, as LocalCluster gives it
                "memory_limit": parse_memory_limit("auto", 1, jobs,
                                                   logger=logging.getLogger(__name__))}
-    processes = {**options, "preload": [__name__],
-                 "env": {TASK_MODULE_VARIABLE: task_module or ""}}
-    workers = {0: {"cls": Worker, "options": options}}
-    workers.update({index: {"cls": Nanny, "options": processes} for index in range(1, jobs)})
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-                          **QUIET_WORKERS}):
+    with dask.config.set(QUIET_WORKERS):
         # no dashboard; the scheduler's own HTTP server (health, metrics) on a free port of
         # the loopback, not on 8787, which another cluster or a JupyterLab may hold (Dask
         # then warns that the port is in use)
         scheduler = {"cls": Scheduler, "options": {"host": LOOPBACK, "dashboard": False,
                                                    "dashboard_address": f"{LOOPBACK}:0"}}
-        return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.WARN)
+        try:
+            cluster = OwnCluster(workers={0: {"cls": Worker, "options": options}},
+                                 scheduler=scheduler, silence_logs=logging.WARN)
+        except BaseException:
+            for process in processes:
+                process.close()
+            raise
+    joining = [process for process in processes if process.join(cluster.scheduler_address)]
+    if wait:
+        while (len(cluster.scheduler.workers) < 1 + len(joining)
+               and any(process.alive for process in joining)):
+            time.sleep(0.02)
+    return cluster
 
 
-def dask_setup(worker) -> None:
-    """Make a worker process of our own local cluster armtrack's as it starts (Dask calls
-    this in each worker process that preloads this module, :func:`_local_cluster`):
-    :func:`_own_worker` with the module its environment names (:data:`TASK_MODULE_VARIABLE`)."""
-    _own_worker(os.environ.get(TASK_MODULE_VARIABLE) or None)
-
-
-def _own_worker(task_module: str | None) -> None:
+def own_worker(task_module: str | None) -> None:
     """Make a worker process of our own local cluster a process armtrack owns, as its command
-    line is (:func:`dask_setup`): armtrack's memory choices, and the module of the batch's
-    tasks imported with the garbage collector paused and then kept out of its passes
-    (:mod:`armtrack.core.garbage`).  The import is the one the first task would make;
-    frozen, a worker's imports are no longer walked when it ends either, which made closing
-    the cluster take 0.7-0.85 s instead of 0.13-0.15 s (2 workers that had imported
-    :mod:`armtrack.reports.dataset_tracking`, 3 runs each, 2026-12-24).  The worker in the
-    process that started the cluster is not touched: that process is the caller's (a
-    command line that made these choices for itself, or a notebook's kernel, whose settings
-    are not ours to change)."""
+    line is (:mod:`armtrack.reports.worker_process`): armtrack's memory choices, and the
+    module of the batch's tasks imported with the garbage collector paused and then kept out
+    of its passes (:mod:`armtrack.core.garbage`).  The import is the one the first task
+    would make; frozen, a worker's imports are no longer walked when it ends either, which
+    made closing the cluster take 0.7-0.85 s instead of 0.13-0.15 s (2 workers that had
+    imported :mod:`armtrack.reports.dataset_tracking`, 3 runs each, 2026-12-24).  The
+    worker in the process that started the cluster is not touched: that process is the
+    caller's (a command line that made these choices for itself, or a notebook's kernel,
+    whose settings are not ours to change)."""
     import importlib
 
     garbage.pause_while_importing()
@@ -136,11 +153,12 @@ def _stop_heartbeat(dask_worker) -> None:
 
 
 class ClusterStart:
-    """A local cluster starting in a background thread: its worker processes start while the
-    caller imports the rest of the package and plans the batch (about a second of each on
-    the development machine); Dask itself is imported before it returns.  Give it to
-    :func:`run_tasks` (``cluster``), which then uses and closes it; :meth:`close` ends it if
-    it was never used.
+    """A local cluster starting as the command line starts: its worker processes first
+    (:class:`armtrack.reports.worker_process.WorkerProcess`, before Dask is imported here),
+    then Dask, then the scheduler and this process's worker in a background thread, while
+    the caller imports the rest of the package and plans the batch (about a second of each
+    on the development machine).  Give it to :func:`run_tasks` (``cluster``), which then
+    uses and closes it; :meth:`close` ends it if it was never used.
 
     Parameters
     ----------
@@ -153,15 +171,20 @@ class ClusterStart:
     def __init__(self, jobs: int, task_module: str | None = None):
         from concurrent.futures import ThreadPoolExecutor
 
+        from armtrack.reports.worker_process import WorkerProcess
+
         self.jobs = jobs
+        processes = [WorkerProcess(task_module, jobs) for _ in range(jobs - 1)]
         # Dask imported here, before the caller goes on to import the package: imported in
-        # the thread, it shared the interpreter with those imports and the worker processes
-        # were spawned half a second later (a 20-subject track --all on 2 workers: first
-        # track written after a median 4.1 s, against 3.7 s so; 5 runs each, interleaved)
+        # the thread, it shared the interpreter with those imports and the cluster started
+        # half a second later (a 20-subject track --all on 2 workers: first track written
+        # after a median 4.1 s, against 3.7 s so; 5 runs each, interleaved)
         import distributed  # noqa: F401
 
         self._pool = ThreadPoolExecutor(max_workers=1)
-        self._started = self._pool.submit(_local_cluster, jobs, task_module)
+        # the worker here takes tasks at once; the worker processes join as they are ready
+        self._started = self._pool.submit(_local_cluster, jobs, task_module, processes,
+                                          wait=False)
         self._pool.shutdown(wait=False)
 
     def cluster(self):

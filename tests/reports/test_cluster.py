@@ -68,6 +68,15 @@ def _by_process(jobs: int, tasks: int = 6) -> dict:
     return {o.value["process"]: o.value for o in outcomes}
 
 
+def _listening(pid):
+    """The addresses a process listens on (TCP)."""
+    import psutil
+
+    process = psutil.Process(pid)
+    connections = getattr(process, "net_connections", process.connections)(kind="tcp")
+    return {c.laddr.ip for c in connections if c.status == psutil.CONN_LISTEN}
+
+
 def test_one_worker_of_a_local_cluster_is_this_process_and_the_others_their_own():
     import os
 
@@ -77,8 +86,13 @@ def test_one_worker_of_a_local_cluster_is_this_process_and_the_others_their_own(
     try:
         with Client(cluster) as client:
             processes = list(client.run(os.getpid).values())
+            workers = client.scheduler_info()["workers"]
+            listening = {pid: _listening(pid) for pid in processes}
     finally:
         cluster.close()
+    # all of them on the loopback, with every socket they listen on (their HTTP servers)
+    assert all(w.startswith(f"tcp://{LOOPBACK}:") for w in workers)
+    assert all(addresses and addresses <= {LOOPBACK} for addresses in listening.values())
     assert len(processes) == 3 and processes.count(os.getpid()) == 1
     assert len(set(processes)) == 3
     # and tasks run in both kinds
@@ -88,7 +102,7 @@ def test_one_worker_of_a_local_cluster_is_this_process_and_the_others_their_own(
 def test_the_local_clusters_worker_processes_are_armtracks_and_this_one_is_left_alone(
         monkeypatch):
     # armtrack.core.memory.prefer_small_pages and armtrack.core.garbage for the processes
-    # armtrack starts (_own_worker); the caller's own process (here pytest's, elsewhere a
+    # armtrack starts (own_worker); the caller's own process (here pytest's, elsewhere a
     # command line that chose for itself, or a notebook's kernel) keeps its settings
     import gc
     import os
@@ -116,7 +130,7 @@ def _imported(module, dask_worker):
 
 
 def test_a_worker_process_has_the_tasks_module_before_it_joins():
-    # dask_setup, run by Dask as the worker processes start (a restarted one too)
+    # own_worker, run by our worker processes before they join the scheduler
     import os
 
     from distributed import Client
@@ -131,41 +145,54 @@ def test_a_worker_process_has_the_tasks_module_before_it_joins():
     assert list(found.values()) == [True]
 
 
-def _process_and_freeze(dask_worker):
-    import gc
+def _process_of(dask_worker):
     import os
-    import sys
 
-    return (os.getpid(), "armtrack.validation.long_validation" in sys.modules,
-            gc.get_freeze_count())
+    return os.getpid()
 
 
-def test_a_worker_process_dask_restarts_is_set_up_again():
+def _slowly(x):
+    import time
+
+    time.sleep(0.3)
+    return x
+
+
+def test_a_worker_process_that_dies_leaves_its_tasks_to_the_others():
+    # nothing restarts one of our worker processes (armtrack.reports.worker_process): the
+    # scheduler gives its tasks to the workers left, the one in this process among them
     import os
 
     import psutil
     from distributed import Client
 
-    cluster = _local_cluster(2, "armtrack.validation.long_validation")
+    cluster = _local_cluster(2)
     try:
         with Client(cluster) as client:
-            [before] = [v for v in client.run(_process_and_freeze).values()
-                        if v[0] != os.getpid()]
-            psutil.Process(before[0]).kill()  # the Nanny starts a new worker process
-            after = before
-            deadline = time.monotonic() + 60
-            while after[0] == before[0] and time.monotonic() < deadline:
-                time.sleep(0.5)
-                try:
-                    found = [v for v in client.run(_process_and_freeze).values()
-                             if v[0] != os.getpid()]
-                except Exception:  # the worker is gone and its successor not yet up
-                    continue
-                after = found[0] if found else after
+            [other] = [pid for pid in client.run(_process_of).values() if pid != os.getpid()]
+            futures = client.map(_slowly, range(8), pure=False)
+            time.sleep(0.5)
+            psutil.Process(other).kill()
+            assert client.gather(futures) == list(range(8))
     finally:
         cluster.close()
-    assert after[0] != before[0]
-    assert after[1] and after[2] > 10_000
+
+
+@pytest.mark.parametrize("address", [None, "tcp://127.0.0.1:9"])
+def test_a_worker_process_ends_with_its_input(address):
+    # the command that started it closed its input, or is gone: before it sent a
+    # scheduler's address, or while the worker waits for a scheduler that never answers
+    from armtrack.reports.worker_process import WorkerProcess
+
+    process = WorkerProcess("armtrack.core.garbage")
+    if address:
+        assert process.join(address)
+    started = time.monotonic()
+    process._process.stdin.close()
+    assert process._process.wait(timeout=30) == 0
+    assert time.monotonic() - started < 10
+    process.close()
+    assert not process.alive and not process.join("tcp://127.0.0.1:9")
 
 
 def test_the_command_line_names_the_modules_of_its_batches_tasks():
@@ -185,11 +212,10 @@ def test_no_worker_of_a_local_cluster_is_profiled():
 @pytest.mark.parametrize("module", ["armtrack.validation.stats", "no_such_module_here"])
 def test_a_worker_imports_its_tasks_module_with_the_collector_paused(module):
     # in a process of its own: freezing is for whole processes (armtrack.core.garbage)
-    program = ("import gc, os, sys\n"
-               "from armtrack.reports.cluster import TASK_MODULE_VARIABLE, dask_setup\n"
-               f"os.environ[TASK_MODULE_VARIABLE] = {module!r}\n"
+    program = ("import gc, sys\n"
+               "from armtrack.reports.cluster import own_worker\n"
                "before = gc.get_freeze_count()\n"
-               "dask_setup(None)\n"
+               f"own_worker({module!r})\n"
                f"print(gc.get_freeze_count() > before, {module!r} in sys.modules, "
                "gc.isenabled())\n")
     result = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True,
