@@ -93,15 +93,21 @@ class WorkerProcess:
 
 
 def serve() -> None:
-    """The worker process's program (:class:`WorkerProcess`): the task module imported as
-    armtrack's processes import (:func:`armtrack.reports.cluster.own_worker`), Dask, then a
-    worker for the scheduler whose address comes on standard input, until it is closed or
-    the input ends."""
+    """The worker process's program (:class:`WorkerProcess`): Dask and the task module
+    imported as armtrack's processes import (:func:`armtrack.reports.cluster.own_worker`),
+    then a worker for the scheduler whose address comes on standard input, until it is
+    closed or the input ends."""
     task_module, workers = sys.argv[1] or None, int(sys.argv[2])
+    from armtrack.core import garbage
+
+    garbage.pause_while_importing()
+    import asyncio
+
+    import distributed  # noqa: F401  (kept out of the collector's passes with the rest)
+
     from armtrack.reports.cluster import own_worker
 
     own_worker(task_module)
-    import asyncio
 
     line = sys.stdin.readline()
     if not line.strip():  # the command ended before its cluster started

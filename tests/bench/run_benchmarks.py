@@ -733,10 +733,11 @@ def dask_section(batch: dict) -> list[str]:
               "machine). With several runs: serial and cluster runs interleaved, the "
               "median of each and of the runs' ratios (their range in brackets), and "
               "the median of as many halves at once, each run after its pair.", "",
-              "What the cluster costs beyond the tasks: the command imports Dask, and "
-              "each worker process Dask, numpy, scipy, pandas and vqf (about 1.7 s of "
-              "CPU each on this machine) before its first task; the worker in the "
-              "command's process has the command's imports."]
+              "What the cluster costs beyond the tasks: the command imports Dask (about "
+              "0.7 s on this machine) before the worker in its process takes tasks; each "
+              "worker process, started as the command starts "
+              "(`armtrack.reports.worker_process`), imports Dask, numpy, scipy, pandas "
+              "and vqf meanwhile (about 1.5 s) and joins the scheduler when it is up."]
     return lines
 
 
