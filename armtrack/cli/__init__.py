@@ -245,7 +245,12 @@ def run() -> None:
     """The ``armtrack`` program: :func:`main` in a process of its own, exiting with its
     status."""
     garbage.pause_while_importing()
-    sys.exit(main(own_process=True))
+    try:
+        status = main(own_process=True)
+    except KeyboardInterrupt:  # before the command began (its imports) or as it ended
+        print("armtrack: interrupted", file=sys.stderr)
+        status = 130
+    sys.exit(status)
 
 
 if __name__ == "__main__":  # pragma: no cover

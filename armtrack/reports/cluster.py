@@ -29,7 +29,10 @@ LOOPBACK = "127.0.0.1"
 #: On 2 cores they took CPU from the tasks: a 20-subject ``track --all`` on 2 workers spent
 #: a median 12.0 s from its first track written to its last with them, 9.8 s without (5
 #: runs each, interleaved, 2026-12-24); the same study split between two plain commands run
-#: at once took about 10.3 s on its tracks (12.0 s in all, less its imports).
+#: at once took about 10.3 s on its tracks (12.0 s in all, less its imports).  The
+#: scheduler's ``worker-saturation`` stays at its default (1.1: a worker holds a second task
+#: beside the one it runs): at 1.0, for an even end of the batch, the same study was slower
+#: in 7 of 8 interleaved pairs, by a median 1.0 s (2026-12-24).
 QUIET_WORKERS = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.system-monitor.interval": "5s",
@@ -304,6 +307,12 @@ def _run(function, arguments, labels, jobs, scheduler, bar, started=None
             if cluster is not None:  # ours closes next (a cluster we joined lives on)
                 client.run(_stop_heartbeat)
             return outcomes
+    except KeyboardInterrupt:
+        # the batch is abandoned: Dask's warnings about the tasks it cancels are not news
+        import logging
+
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+        raise
     finally:
         if cluster is not None:
             cluster.close()

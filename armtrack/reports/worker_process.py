@@ -19,6 +19,7 @@ behind.  Nothing restarts it if it dies: the scheduler gives its tasks to the ot
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -98,6 +99,9 @@ def serve() -> None:
     then a worker for the scheduler whose address comes on standard input, until it is
     closed or the input ends."""
     task_module, workers = sys.argv[1] or None, int(sys.argv[2])
+    # Ctrl-C reaches every process of the terminal's group: the command answers it and
+    # ends this one (its input closed), which would otherwise print a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     from armtrack.core import garbage
 
     garbage.pause_while_importing()

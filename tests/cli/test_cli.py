@@ -409,3 +409,20 @@ def test_report_reports_the_subjects_asked_for(monkeypatch, tmp_path, argv, subj
     assert main(["report", *argv, "--data", str(tmp_path), "--out", str(tmp_path / "r"),
                  "--quiet"]) == 0
     assert asked["subjects"] == subjects
+
+
+def test_ctrl_c_before_the_command_begins_is_one_line(monkeypatch, capsys):
+    # while the command line imports the package (or closes its cluster), outside the
+    # command's own handling: the same line and status, no traceback
+    import armtrack.cli as cli
+
+    def interrupted(**_):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "main", interrupted)
+    # the collector left as it is in this process (run pauses it for the program's imports)
+    monkeypatch.setattr(cli.garbage, "pause_while_importing", lambda: None)
+    with pytest.raises(SystemExit) as stopped:
+        cli.run()
+    assert stopped.value.code == 130
+    assert capsys.readouterr().err == "armtrack: interrupted\n"

@@ -372,3 +372,57 @@ def test_batch_through_a_separate_scheduler_and_worker(dataset, tmp_path):
             except subprocess.TimeoutExpired:
                 process.kill()
         log.close()
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT is a POSIX signal")
+def test_a_worker_process_leaves_ctrl_c_to_its_command():
+    # Ctrl-C reaches the whole process group: the worker goes on until its command ends it
+    import signal
+
+    from armtrack.reports.worker_process import WorkerProcess
+
+    process = WorkerProcess()
+    time.sleep(1.0)  # past its start, into its imports or its wait for an address
+    process._process.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    assert process.alive
+    process.close()
+    assert not process.alive
+
+
+def _for_a_while(x):
+    import time
+
+    time.sleep(2.0)
+    return x
+
+
+def test_an_interrupted_batch_closes_its_cluster_quietly(monkeypatch):
+    # Ctrl-C while both workers run tasks: Dask would warn of each task it cancels
+    import logging
+
+    import distributed
+
+    class Shown(logging.Handler):
+        records = []
+
+        def emit(self, record):
+            self.records.append(record)
+
+    def interrupted(futures):
+        time.sleep(3.0)  # the worker process up and both workers busy
+        raise KeyboardInterrupt
+
+    dask_logger = logging.getLogger("distributed")
+    before, shown = dask_logger.level, Shown(logging.WARNING)
+    monkeypatch.setattr(distributed, "as_completed", interrupted)
+    dask_logger.addHandler(shown)
+    started = ClusterStart(2)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_tasks(_for_a_while, list(range(4)), list("abcd"), jobs=2, cluster=started)
+        assert started.cluster().status.name == "closed"
+    finally:
+        dask_logger.removeHandler(shown)
+        dask_logger.setLevel(before)
+    assert [r.getMessage() for r in shown.records] == []
