@@ -652,6 +652,7 @@ def _timed_batches(exe: Path, tmp: Path, command: list[str], workers: int,
             "cluster_s": float(np.median(walls["cluster"])),
             "ratio": float(np.median(ratios)),
             "ratio_range": (float(ratios.min()), float(ratios.max())), "repeats": repeats,
+            "ratios": [float(r) for r in ratios],
             "files": len(trees[0]), "identical": trees[0] == trees[1],
             "halves_s": float(np.median(halves))}
 
