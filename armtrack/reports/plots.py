@@ -212,23 +212,24 @@ def angle_traces(time, tracked: dict, reference: dict, span: float | None = None
 
 
 def validation_figures(result, out_dir: Path) -> dict:
-    """The standard figures of a validation, written as PNG into ``out_dir``."""
-    out = Path(out_dir)
-    written = {
-        "traces": _save(traces(result.time, result.tracked, result.reference,
-                               title=result.test), out / "traces.png"),
-        "error_histograms": _save(error_histograms(result.tracked, result.reference),
-                                  out / "error_histograms.png"),
-        "bland_altman": _save(bland_altman(result.tracked, result.reference,
-                                           agreement=result.agreement),
-                              out / "bland_altman.png"),
+    """The standard figures of a validation, written as PNG into ``out_dir``, each named as
+    :data:`armtrack.reports.validation_files.FIGURES` names it (``angle_traces`` only where
+    the validation has angles)."""
+    from armtrack.reports.validation_files import FIGURES
+
+    time, tracked, reference = result.time, result.tracked, result.reference
+    makers = {
+        "traces": lambda: traces(time, tracked, reference, title=result.test),
+        "error_histograms": lambda: error_histograms(tracked, reference),
+        "bland_altman": lambda: bland_altman(tracked, reference, agreement=result.agreement),
+        "angle_traces": lambda: angle_traces(time, tracked, reference),
+        "error_over_time": lambda: error_over_time(time, tracked, reference),
     }
-    fig = angle_traces(result.time, result.tracked, result.reference)
-    if fig is not None:
-        written["angle_traces"] = _save(fig, out / "angle_traces.png")
-    written["error_over_time"] = _save(error_over_time(result.time, result.tracked,
-                                                       result.reference),
-                                       out / "error_over_time.png")
+    written = {}
+    for name in FIGURES:
+        fig = makers[name]()
+        if fig is not None:
+            written[name] = _save(fig, Path(out_dir) / f"{name}.png")
     return written
 
 

@@ -8,8 +8,8 @@ from pathlib import Path
 from armtrack.core.errors import ArmtrackError
 from armtrack.validation.validate import Validation
 
-#: the tables a validation writes, and its figures (:func:`armtrack.reports.plots.
-#: validation_figures`, ``.png``)
+#: the tables a validation writes, and its figures (``.png``, made by
+#: :func:`armtrack.reports.plots.validation_figures` under these names, in this order)
 TABLES = ("positions.tsv", "angles.tsv", "cycles.tsv", "bland_altman.tsv", "agreement.tsv",
           "cycle_differences.tsv")
 FIGURES = ("traces", "error_histograms", "bland_altman", "angle_traces", "error_over_time")
