@@ -41,6 +41,11 @@ QUIET_WORKERS = {
 }
 
 
+#: seconds :func:`_local_cluster` waits for its worker processes to join, at most (they take
+#: about 1.5 s); the batch runs on the workers that have
+JOIN_TIMEOUT = 60.0
+
+
 def _local_cluster(jobs: int, task_module: str | None = None, processes=None, *,
                    wait: bool = True):
     """A local Dask cluster of ``jobs`` single-threaded workers on the loopback: one in this
@@ -69,8 +74,9 @@ def _local_cluster(jobs: int, task_module: str | None = None, processes=None, *,
     20-subject ``track --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s
     without).
 
-    ``wait``: return once every worker has joined (or its process has ended), else as soon
-    as the worker in this process can take tasks (the others take theirs as they join).
+    ``wait``: return once every worker has joined (or its process has ended, or
+    :data:`JOIN_TIMEOUT` has passed), else as soon as the worker in this process can take
+    tasks (the others take theirs as they join).
 
     Nothing watches these workers (:data:`QUIET_WORKERS`): they serve one batch, with no
     dashboard to show what the watching finds.
@@ -87,11 +93,10 @@ def _local_cluster(jobs: int, task_module: str | None = None, processes=None, *,
         processes = [WorkerProcess(task_module, jobs) for _ in range(jobs - 1)]
 
     class OwnCluster(SpecCluster):
-        """The cluster, which ends its worker processes as it closes: first, as a
-        SpecCluster closes the workers it spawned before its scheduler (a worker the
-        scheduler closed itself sent on a stream the scheduler had closed, and the
-        scheduler logged the error with a traceback once the cluster's logging was
-        restored)."""
+        """The cluster, which ends its worker processes first as it closes, as a
+        SpecCluster closes its own workers before its scheduler (closed by the scheduler,
+        a worker could still be sending on a stream the scheduler had closed, which the
+        scheduler logged with a traceback)."""
 
         def close(self, timeout=None):
             for process in processes:
@@ -116,10 +121,10 @@ def _local_cluster(jobs: int, task_module: str | None = None, processes=None, *,
                 process.close()
             raise
     joining = [process for process in processes if process.join(cluster.scheduler_address)]
-    if wait:
-        while (len(cluster.scheduler.workers) < 1 + len(joining)
-               and any(process.alive for process in joining)):
-            time.sleep(0.02)
+    deadline = time.monotonic() + JOIN_TIMEOUT
+    while (wait and len(cluster.scheduler.workers) < 1 + len(joining)
+           and any(process.alive for process in joining) and time.monotonic() < deadline):
+        time.sleep(0.02)
     return cluster
 
 
