@@ -103,6 +103,9 @@ def serve() -> None:
     # ends this one (its input closed), which would otherwise print a traceback
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     from armtrack.core import garbage
+    from armtrack.core.blas_threads import single_threaded_blas
+
+    single_threaded_blas()  # as Dask's Nanny sets it for the processes it spawns
 
     garbage.pause_while_importing()
     import asyncio

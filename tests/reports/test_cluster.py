@@ -57,7 +57,8 @@ def _how_the_worker_runs(_):
     return {"process": os.getpid(), "huge_pages": bool(huge),
             "profiled": any("profile" in name for name in get_worker().periodic_callbacks),
             "frozen": gc.get_freeze_count(), "collecting": gc.isenabled(),
-            "trim_threshold": os.environ.get("MALLOC_TRIM_THRESHOLD_")}
+            "trim_threshold": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS")}
 
 
 def _by_process(jobs: int, tasks: int = 6) -> dict:
@@ -107,7 +108,11 @@ def test_the_local_clusters_worker_processes_are_armtracks_and_this_one_is_left_
     import gc
     import os
 
+    from armtrack.core.blas_threads import THREAD_VARIABLES
+
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    for name in THREAD_VARIABLES:  # as in a notebook's kernel, which sets none of them
+        monkeypatch.delenv(name, raising=False)
     frozen_here = gc.get_freeze_count()
     ran = _by_process(2)
     here = ran.pop(os.getpid())
@@ -120,6 +125,8 @@ def test_the_local_clusters_worker_processes_are_armtracks_and_this_one_is_left_
     # the worker process keeps glibc's adaptive memory thresholds (Dask would set a trim
     # threshold for the processes it spawns)
     assert elsewhere["trim_threshold"] is None
+    # BLAS computes in the worker's own thread, as in the processes Dask's Nanny spawns
+    assert elsewhere["blas_threads"] == "1" and here["blas_threads"] is None
 
 
 def _imported(module, dask_worker):
