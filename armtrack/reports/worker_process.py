@@ -18,6 +18,7 @@ behind.  Nothing restarts it if it dies: the scheduler gives its tasks to the ot
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -26,7 +27,8 @@ import threading
 from pathlib import Path
 
 #: the worker's program: the package this process imports, whatever the working directory;
-#: the task module and the cluster's size follow as arguments
+#: the task module, the cluster's size and this process's module search path (JSON) follow
+#: as arguments
 _PROGRAM = ("import sys; sys.path.insert(0, {root!r}); "
             "from armtrack.reports.worker_process import serve; serve()")
 
@@ -52,7 +54,7 @@ class WorkerProcess:
         try:
             self._process = subprocess.Popen(
                 [sys.executable, "-c", _PROGRAM.format(root=root), task_module or "",
-                 str(workers)], stdin=subprocess.PIPE)
+                 str(workers), json.dumps(sys.path)], stdin=subprocess.PIPE)
         except OSError:
             self._process = None
 
@@ -99,6 +101,10 @@ def serve() -> None:
     then a worker for the scheduler whose address comes on standard input, until it is
     closed or the input ends."""
     task_module, workers = sys.argv[1] or None, int(sys.argv[2])
+    # the command's module search path, as multiprocessing gives the processes it spawns:
+    # a task's function is found where the command found it (a notebook's own folder, say)
+    parent_path = json.loads(sys.argv[3])
+    sys.path[:] = parent_path + [entry for entry in sys.path if entry not in parent_path]
     # Ctrl-C reaches every process of the terminal's group: the command answers it and
     # ends this one (its input closed), which would otherwise print a traceback
     signal.signal(signal.SIGINT, signal.SIG_IGN)

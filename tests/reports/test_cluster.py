@@ -185,6 +185,26 @@ def test_a_worker_process_that_dies_leaves_its_tasks_to_the_others():
         cluster.close()
 
 
+def test_a_worker_process_finds_tasks_where_its_command_found_them(tmp_path, monkeypatch):
+    # a task's function in a module of a folder the caller put on its path (a notebook's)
+    import importlib
+    import os
+
+    from distributed import Client
+
+    (tmp_path / "own_tasks_here.py").write_text(
+        "import os, time\n\ndef where(_):\n    time.sleep(0.2)\n    return os.getpid()\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    where = importlib.import_module("own_tasks_here").where
+    cluster = _local_cluster(2)
+    try:
+        with Client(cluster) as client:
+            ran = client.gather(client.map(where, range(6), pure=False))
+    finally:
+        cluster.close()
+    assert os.getpid() in ran and len(set(ran)) == 2
+
+
 @pytest.mark.parametrize("address", [None, "tcp://127.0.0.1:9"])
 def test_a_worker_process_ends_with_its_input(address):
     # the command that started it closed its input, or is gone: before it sent a
