@@ -67,7 +67,7 @@ def _local_cluster(jobs: int, task_module: str | None = None, processes=None, *,
     module of the batch's tasks, while this process does, then join the scheduler whose
     address they are sent.  A Nanny could spawn them only once this process had imported
     Dask, so the worker here waited for them: a 20-subject ``track --all`` on 2 workers
-    started its first tasks 0.4-0.6 s after it could have (2026-12-24).  They get
+    started its first tasks 0.4-0.7 s after it could have (3 runs, 2026-12-24).  They get
     armtrack's memory choices (:func:`own_worker`), not the ``MALLOC_TRIM_THRESHOLD_`` of
     64 KiB Dask sets for the processes a Nanny spawns: that also turns off glibc's adaptive
     thresholds, so that a numpy-heavy task maps fresh pages for every large temporary (a
