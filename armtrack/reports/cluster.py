@@ -152,6 +152,18 @@ def own_worker(task_module: str | None) -> None:
     own_process_memory()
 
 
+def _leave_running_tasks(cluster) -> None:
+    """Close the workers of our own ``cluster`` that live in this process without waiting
+    for the tasks they run (an interrupted batch): their threads end with the process.
+    Closed as usual, a worker waits up to 30 s for its running task (a subject's notebooks
+    on the demo: ``report --all --jobs 2`` took 29 s to end after Ctrl-C)."""
+    for worker in list(cluster.workers.values()):
+        try:
+            cluster.sync(worker.close, executor_wait=False, timeout=5, reason="interrupted")
+        except Exception:  # closing anyway, next
+            pass
+
+
 def _stop_heartbeat(dask_worker) -> None:
     """Stop a worker's heartbeat to the scheduler (run on our own workers once the batch is
     done, just before the cluster closes): a heartbeat in flight while the scheduler closes
@@ -317,6 +329,8 @@ def _run(function, arguments, labels, jobs, scheduler, bar, started=None
         import logging
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
+        if cluster is not None:
+            _leave_running_tasks(cluster)
         raise
     finally:
         if cluster is not None:

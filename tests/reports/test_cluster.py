@@ -417,15 +417,21 @@ def test_a_worker_process_leaves_ctrl_c_to_its_command():
     assert not process.alive
 
 
+#: set by a task of :func:`_for_a_while` that ran to its end in this process
+_RAN_TO_ITS_END = []
+
+
 def _for_a_while(x):
     import time
 
-    time.sleep(2.0)
+    time.sleep(6.0)
+    _RAN_TO_ITS_END.append(x)
     return x
 
 
-def test_an_interrupted_batch_closes_its_cluster_quietly(monkeypatch):
-    # Ctrl-C while both workers run tasks: Dask would warn of each task it cancels
+def test_an_interrupted_batch_closes_its_cluster_quietly_at_once(monkeypatch):
+    # Ctrl-C while both workers run tasks: Dask would warn of each task it cancels, and
+    # wait for the one running in this process
     import logging
 
     import distributed
@@ -449,6 +455,7 @@ def test_an_interrupted_batch_closes_its_cluster_quietly(monkeypatch):
         with pytest.raises(KeyboardInterrupt):
             run_tasks(_for_a_while, list(range(4)), list("abcd"), jobs=2, cluster=started)
         assert started.cluster().status.name == "closed"
+        assert _RAN_TO_ITS_END == []  # left to end with the process
     finally:
         dask_logger.removeHandler(shown)
         dask_logger.setLevel(before)
