@@ -17,9 +17,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from armtrack.core import garbage
-from armtrack.core.memory import own_process_memory
-
 LOOPBACK = "127.0.0.1"
 
 #: Dask's watching of a local cluster's workers, slowed or off for ours: the statistical
@@ -68,11 +65,11 @@ def _local_cluster(jobs: int, task_module: str | None = None, processes=None, *,
     address they are sent.  A Nanny could spawn them only once this process had imported
     Dask, so the worker here waited for them: a 20-subject ``track --all`` on 2 workers
     started its first tasks 0.4-0.7 s after it could have (3 runs, 2026-12-24).  They get
-    armtrack's memory choices (:func:`own_worker`), not the ``MALLOC_TRIM_THRESHOLD_`` of
-    64 KiB Dask sets for the processes a Nanny spawns: that also turns off glibc's adaptive
-    thresholds, so that a numpy-heavy task maps fresh pages for every large temporary (a
-    20-subject ``track --all`` on 2 workers: 4.3-4.7 s of tasks with it, 3.9-4.3 s
-    without).
+    armtrack's memory choices (:func:`armtrack.reports.worker_process.own_worker`), not the
+    ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB Dask sets for the processes a Nanny spawns: that
+    also turns off glibc's adaptive thresholds, so that a numpy-heavy task maps fresh pages
+    for every large temporary (a 20-subject ``track --all`` on 2 workers: 4.3-4.7 s of
+    tasks with it, 3.9-4.3 s without).
 
     ``wait``: return once every worker has joined (or its process has ended, or
     :data:`JOIN_TIMEOUT` has passed), else as soon as the worker in this process can take
@@ -126,30 +123,6 @@ def _local_cluster(jobs: int, task_module: str | None = None, processes=None, *,
            and any(process.alive for process in joining) and time.monotonic() < deadline):
         time.sleep(0.02)
     return cluster
-
-
-def own_worker(task_module: str | None) -> None:
-    """Make a worker process of our own local cluster a process armtrack owns, as its command
-    line is (:mod:`armtrack.reports.worker_process`): armtrack's memory choices, and the
-    module of the batch's tasks imported with the garbage collector paused and then kept out
-    of its passes (:mod:`armtrack.core.garbage`).  The import is the one the first task
-    would make; frozen, a worker's imports are no longer walked when it ends either, which
-    made closing the cluster take 0.7-0.85 s instead of 0.13-0.15 s (2 workers that had
-    imported :mod:`armtrack.reports.dataset_tracking`, 3 runs each, 2026-12-24).  The
-    worker in the process that started the cluster is not touched: that process is the
-    caller's (a command line that made these choices for itself, or a notebook's kernel,
-    whose settings are not ours to change)."""
-    import importlib
-
-    garbage.pause_while_importing()
-    try:
-        if task_module:
-            importlib.import_module(task_module)
-    except Exception:  # each task then meets the same error, and reports it as its own
-        pass
-    finally:
-        garbage.exempt_imports()
-    own_process_memory()
 
 
 def _leave_running_tasks(cluster) -> None:

@@ -26,6 +26,10 @@ import sys
 import threading
 from pathlib import Path
 
+from armtrack.core import garbage
+from armtrack.core.blas_threads import single_threaded_blas
+from armtrack.core.memory import own_process_memory
+
 #: the worker's program: the package this process imports, whatever the working directory;
 #: the task module, the cluster's size and this process's module search path (JSON) follow
 #: as arguments
@@ -97,9 +101,9 @@ class WorkerProcess:
 
 def serve() -> None:
     """The worker process's program (:class:`WorkerProcess`): Dask and the task module
-    imported as armtrack's processes import (:func:`armtrack.reports.cluster.own_worker`),
-    then a worker for the scheduler whose address comes on standard input, until it is
-    closed or the input ends."""
+    imported as armtrack's processes import (:func:`own_worker`), then a worker for the
+    scheduler whose address comes on standard input, until it is closed or the input
+    ends."""
     task_module, workers = sys.argv[1] or None, int(sys.argv[2])
     # the command's module search path, as multiprocessing gives the processes it spawns:
     # a task's function is found where the command found it (a notebook's own folder, say)
@@ -108,17 +112,12 @@ def serve() -> None:
     # Ctrl-C reaches every process of the terminal's group: the command answers it and
     # ends this one (its input closed), which would otherwise print a traceback
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from armtrack.core import garbage
-    from armtrack.core.blas_threads import single_threaded_blas
-
     single_threaded_blas()  # as Dask's Nanny sets it for the processes it spawns
 
     garbage.pause_while_importing()
     import asyncio
 
     import distributed  # noqa: F401  (kept out of the collector's passes with the rest)
-
-    from armtrack.reports.cluster import own_worker
 
     own_worker(task_module)
 
@@ -127,6 +126,30 @@ def serve() -> None:
         return
     threading.Thread(target=_end_with_input, daemon=True).start()
     asyncio.run(_work(line.strip(), workers))
+
+
+def own_worker(task_module: str | None) -> None:
+    """Make a worker process of our own local cluster a process armtrack owns, as its command
+    line is (:func:`serve`): armtrack's memory choices, and the module of the batch's tasks
+    imported with the garbage collector paused and then kept out of its passes
+    (:mod:`armtrack.core.garbage`).  The import is the one the first task
+    would make; frozen, a worker's imports are no longer walked when it ends either, which
+    made closing the cluster take 0.7-0.85 s instead of 0.13-0.15 s (2 workers that had
+    imported :mod:`armtrack.reports.dataset_tracking`, 3 runs each, 2026-12-24).  The
+    worker in the process that started the cluster is not touched: that process is the
+    caller's (a command line that made these choices for itself, or a notebook's kernel,
+    whose settings are not ours to change)."""
+    import importlib
+
+    garbage.pause_while_importing()
+    try:
+        if task_module:
+            importlib.import_module(task_module)
+    except Exception:  # each task then meets the same error, and reports it as its own
+        pass
+    finally:
+        garbage.exempt_imports()
+    own_process_memory()
 
 
 def _end_with_input() -> None:

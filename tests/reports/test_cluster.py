@@ -240,7 +240,7 @@ def test_no_worker_of_a_local_cluster_is_profiled():
 def test_a_worker_imports_its_tasks_module_with_the_collector_paused(module):
     # in a process of its own: freezing is for whole processes (armtrack.core.garbage)
     program = ("import gc, sys\n"
-               "from armtrack.reports.cluster import own_worker\n"
+               "from armtrack.reports.worker_process import own_worker\n"
                "before = gc.get_freeze_count()\n"
                f"own_worker({module!r})\n"
                f"print(gc.get_freeze_count() > before, {module!r} in sys.modules, "
