@@ -228,14 +228,20 @@ def _cmd_calibrate_axes(args) -> int:
     if out.exists():
         raise ArmtrackError(out, "exists already; not overwritten")
     recording = bids.read_motion(args.imu)
+    humeral = None if args.humeral_rotation is None else bids.read_motion(args.humeral_rotation)
     calibration = tracking.calibrate_axes(recording, side=args.arm,
                                           rate_timing=args.rate_timing,
-                                          increments=args.increments)
+                                          increments=args.increments,
+                                          humeral_rotation=humeral)
     calibration.save(out)
     flexion_sd, pronation_sd = calibration.axis_sd_deg
+    upper = ("; the upper arm's long axis to "
+             f"{calibration.upper_arm_axis_sd_deg:.1f} deg from the humeral rotation"
+             if calibration.upper_arm_axis is not None else "")
     print(f"elbow axes of a {calibration.side} arm from {calibration.samples} samples: "
-          f"pronation axis to {pronation_sd:.1f} deg, flexion axis to {flexion_sd:.1f} deg "
-          f"(the recordings tracked with it refine it where they show it): {out}")
+          f"pronation axis to {pronation_sd:.1f} deg, flexion axis to {flexion_sd:.1f} deg"
+          f"{upper} (the recordings tracked with it refine the elbow's axes where they show "
+          f"them): {out}")
     return 0
 
 
@@ -378,6 +384,11 @@ def add_commands(sub) -> None:
     axes.add_argument("--rate-timing", choices=RATE_TIMINGS, help=RATE_TIMING_HELP)
     axes.add_argument("--increments", choices=tracking.INCREMENT_SOURCES,
                       help=INCREMENTS_HELP)
+    axes.add_argument("--humeral-rotation", metavar="HUM_IMU_TSV",
+                      help="the shoulder's internal/external rotation test with the same "
+                      "straps (upper arm at the side, elbow at 90 deg, forearm swung in and "
+                      "out): also find the upper arm's long axis, the other half of a "
+                      "strap's flexion offset")
     axes.add_argument("--out", required=True, metavar="AXES.json")
     axes.set_defaults(func=_cmd_calibrate_axes)
 

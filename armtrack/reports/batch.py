@@ -106,16 +106,24 @@ def check_axes_task(axes_task: str | None, method: str) -> None:
                             f"of the armtrack method, not of {method}")
 
 
+#: the BIDS task label of the shoulder's internal/external rotation test, whose recording
+#: (where a subject has one) adds the upper arm's long axis to an axes calibration
+HUMERAL_ROTATION_TASK = "humeralrotation"
+
+
 def subject_axes_calibration(dataset, subject: str, task: str):
     """The subject's elbow axes calibrated on its IMU recording of ``task``
-    (:func:`armtrack.tracking.pipeline.calibrate_axes`, warnings silenced); ArmtrackError
-    where the subject has no such recording or the calibration is refused (a recording where
-    the forearm hardly rotates)."""
+    (:func:`armtrack.tracking.pipeline.calibrate_axes`, warnings silenced), with the upper
+    arm's long axis from its :data:`HUMERAL_ROTATION_TASK` recording where it has one;
+    ArmtrackError where the subject has no ``task`` recording or a calibration is refused
+    (a recording where the forearm, or the humerus, hardly rotates)."""
     path = bids.motion_path(dataset, subject, task, "imu")
     if not path.exists():
         raise ArmtrackError(path, f"no {task} recording to calibrate the elbow's axes on "
                             "(--axes-from)")
-    return quietly(tracking.calibrate_axes, bids.read_motion(path))
+    humeral = bids.motion_path(dataset, subject, HUMERAL_ROTATION_TASK, "imu")
+    return quietly(tracking.calibrate_axes, bids.read_motion(path),
+                   humeral_rotation=bids.read_motion(humeral) if humeral.exists() else None)
 
 
 def axes_file_of(out_dir, subject: str) -> Path:
@@ -161,8 +169,17 @@ def step_calibrate_axes(dataset, subject: str, task: str, out_dir) -> AxesStep:
                "flexion axis known to (deg)": round(flexion_sd, 2),
                "pronation axis known to (deg)": round(pronation_sd, 2),
                "elbow constraint's RMS (deg)": round(calibration.residual_deg, 2),
-               "halves disagree by (deg)": round(calibration.halves_disagree_deg, 2),
-               "file": target.name}
+               "halves disagree by (deg)": round(calibration.halves_disagree_deg, 2)}
+    if calibration.upper_arm_axis is not None:
+        summary.update({
+            "upper arm's long axis (upper-arm sensor frame)": np.round(
+                calibration.upper_arm_axis, 4),
+            "upper arm's long axis known to (deg)": round(calibration.upper_arm_axis_sd_deg, 2),
+            "upper arm's axis from": Path(calibration.upper_arm_axis_source).name})
+    else:
+        summary["upper arm's long axis"] = (f"sensor x axis (no {HUMERAL_ROTATION_TASK} "
+                                            "recording)")
+    summary["file"] = target.name
     table = pd.DataFrame({"value": pd.Series(summary, dtype=object)})
     return AxesStep(calibration, table, target)
 

@@ -21,10 +21,11 @@ CIRCLE_RADIUS = 0.10  # m
 RECTANGLE_SIZE = (0.20, 0.14)  # m, lateral x anterior
 TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle", "lambdacal")
 #: tasks the simulator knows besides the demo's: a long session of intermittent movement
-EXTRA_TASKS = ("intermittent",)
+#: and the shoulder's internal/external rotation test (a calibration of the upper arm's axis)
+EXTRA_TASKS = ("intermittent", "humeralrotation")
 DEFAULT_DURATION = {"reaching": 20.0, "shrugging": 20.0, "rotation": 20.0,
                     "circle": 120.0, "rectangle": 120.0, "lambdacal": 50.0,
-                    "intermittent": 600.0}
+                    "intermittent": 600.0, "humeralrotation": 20.0}
 
 _deg = np.deg2rad
 
@@ -120,20 +121,37 @@ def shrugging(geometry: ArmGeometry, rng: np.random.Generator,
                     shoulder_y=keyframes(t, keys_t, forward))
 
 
-def rotation(geometry: ArmGeometry, rng: np.random.Generator,
-             duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """Forearm pronation/supination of about +-70 deg with the elbow at 90 deg."""
+def _swung_with_elbow_at_90(rng: np.random.Generator, duration: float, channel: str,
+                            frequencies: tuple, amplitudes_deg: tuple
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """The upper arm raised 10 deg in a plane 80 deg anterior, the elbow at 90 deg, and one
+    pose ``channel`` swung as a sine between ramps from and back to the start pose (its
+    frequency, Hz, and amplitude, deg, drawn from the given ranges)."""
     t = _grid(duration)
     up, down = START_STILL + 1.5, duration - END_STILL - 1.5
     keys_t = [0.0, START_STILL, up, down, duration - END_STILL]
     flexion = keyframes(t, keys_t, [0.0, 0.0, _deg(90), _deg(90), 0.0])
     elevation = keyframes(t, keys_t, [0.0, 0.0, _deg(10), _deg(10), 0.0])
-    frequency = rng.uniform(0.35, 0.45)
-    amplitude = _deg(rng.uniform(65, 75))
-    pronation = amplitude * np.sin(2 * np.pi * frequency * (t - up)) * smooth_window(
+    frequency = rng.uniform(*frequencies)
+    amplitude = _deg(rng.uniform(*amplitudes_deg))
+    swing = amplitude * np.sin(2 * np.pi * frequency * (t - up)) * smooth_window(
         t, up, down, 1.0)
     return t, _pose(t, plane=np.full_like(t, _deg(80)), elevation=elevation, flexion=flexion,
-                    pronation=pronation)
+                    **{channel: swing})
+
+
+def rotation(geometry: ArmGeometry, rng: np.random.Generator,
+             duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """Forearm pronation/supination of about +-70 deg with the elbow at 90 deg."""
+    return _swung_with_elbow_at_90(rng, duration, "pronation", (0.35, 0.45), (65, 75))
+
+
+def humeral_rotation(geometry: ArmGeometry, rng: np.random.Generator,
+                     duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """The shoulder's internal/external rotation test: the upper arm at the side, the elbow
+    at 90 deg, the forearm swung in and out by turning the humerus about its own axis
+    (about +-35 deg, as in a range-of-motion test of a patient's shoulder)."""
+    return _swung_with_elbow_at_90(rng, duration, "axial", (0.3, 0.4), (30, 40))
 
 
 def lambdacal(geometry: ArmGeometry, rng: np.random.Generator,
@@ -340,7 +358,7 @@ def intermittent(geometry: ArmGeometry, rng: np.random.Generator,
 
 _TASK_FUNCTIONS = {"reaching": reaching, "shrugging": shrugging, "rotation": rotation,
                    "circle": circle, "rectangle": rectangle, "lambdacal": lambdacal,
-                   "intermittent": intermittent}
+                   "intermittent": intermittent, "humeralrotation": humeral_rotation}
 
 
 def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,

@@ -11,11 +11,16 @@ so is common practice (Müller et al. 2017 fit the same two axes; Seel et al. 20
 hinge's).  The axes are in the sensors' own frames, so the calibration holds whatever the
 recordings' poses, rates or headings, but not after a strap is moved or for another subject
 or arm.
+
+The upper arm's long axis within the flexion plane, the other half of a strap's flexion
+offset, shows in neither; a second calibration recording, the shoulder's internal/external
+rotation test, shows it (:mod:`armtrack.tracking.upper_arm_axis`), and the calibration then
+carries it too.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -24,6 +29,7 @@ import numpy as np
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import json_files
 from armtrack.tracking.elbow_axes import ElbowAxes
+from armtrack.tracking.upper_arm_axis import UpperArmAxis
 
 AXES_FORMAT = "armtrack-elbow-axes/1"
 #: rad: a calibration is refused unless the forearm's long axis is known to this (standard
@@ -61,6 +67,14 @@ class AxesCalibration:
         Largest angle between the axes fitted on each half, deg.
     created : str
         ISO date and time.
+    upper_arm_axis : list of float (3,) or None
+        Unit vector, upper-arm sensor frame (mirrored for a left arm, as the flexion axis):
+        the humerus's long axis, from a humeral rotation recording; None without one (the
+        sensor's x axis is then taken).
+    upper_arm_axis_sd_deg : float or None
+        deg, its standard error.
+    upper_arm_axis_source : str or None
+        The humeral rotation recording.
     """
 
     flexion_axis: list
@@ -77,6 +91,9 @@ class AxesCalibration:
     created: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(
         timespec="seconds"))
     format: str = AXES_FORMAT
+    upper_arm_axis: list | None = None
+    upper_arm_axis_sd_deg: float | None = None
+    upper_arm_axis_source: str | None = None
 
     @classmethod
     def of(cls, axes: ElbowAxes, *, side: str, subject: str | None, source: str,
@@ -98,7 +115,15 @@ class AxesCalibration:
                          0.0, 0.0, float(np.deg2rad(self.residual_deg)), self.samples,
                          flexion_axis_covariance=np.asarray(self.flexion_axis_covariance),
                          pronation_axis_covariance=np.asarray(self.pronation_axis_covariance),
-                         origin="calibration")
+                         origin="calibration",
+                         upper_arm_axis=None if self.upper_arm_axis is None
+                         else np.asarray(self.upper_arm_axis, dtype=float))
+
+    def with_upper_arm_axis(self, found: UpperArmAxis, source: str) -> AxesCalibration:
+        """This calibration with the upper arm's long axis found in ``source``."""
+        return replace(self, upper_arm_axis=np.asarray(found.axis, dtype=float).tolist(),
+                       upper_arm_axis_sd_deg=float(np.rad2deg(found.sd)),
+                       upper_arm_axis_source=source)
 
     @property
     def axis_sd_deg(self) -> tuple[float, float]:
@@ -145,5 +170,10 @@ def check_axes(calibration: AxesCalibration) -> None:
         if covariance.shape != (3, 3) or not np.all(np.isfinite(covariance)) or \
                 not np.allclose(covariance, covariance.T):
             raise ValueError(f"{name}_covariance is not a symmetric 3 x 3 array")
+    if calibration.upper_arm_axis is not None:
+        axis = np.asarray(calibration.upper_arm_axis, dtype=float)
+        if axis.shape != (3,) or not np.all(np.isfinite(axis)) or \
+                not np.isclose(np.linalg.norm(axis), 1.0, atol=1e-6):
+            raise ValueError("upper_arm_axis is not a unit 3-vector")
     if calibration.side not in ("right", "left"):
         raise ValueError(f"side {calibration.side!r} is not right or left")

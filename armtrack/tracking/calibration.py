@@ -308,7 +308,8 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
     prior : ElbowAxes, optional
         An axes calibration of the same mounting (:mod:`armtrack.tracking.axes_calibration`):
         the axes are then :func:`~armtrack.tracking.elbow_axes.calibrated_elbow_axes`, always
-        used.
+        used, and the upper arm's long axis the calibration's where it found one
+        (:mod:`armtrack.tracking.upper_arm_axis`), else the sensor's x axis.
     """
     x_axis = np.array([1.0, 0.0, 0.0])
     flexion_prior = quat_rotate(roll_quaternion(-calibration.upper_arm_roll),
@@ -327,7 +328,8 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
     if not axes.plausible:
         return replace(calibration, axes=axes)
     turn = heading_turn(-axes.heading)
-    upper, fore = elbow_axes.segment_frames(axes, x_axis, upper_arm_sensor[:max(1, start)],
+    long_axis = x_axis if axes.upper_arm_axis is None else axes.upper_arm_axis
+    upper, fore = elbow_axes.segment_frames(axes, long_axis, upper_arm_sensor[:max(1, start)],
                                             quat_multiply(turn, forearm_sensor[:max(1, start)]))
     return replace(calibration, upper_arm_alignment=from_rotation(Rotation.from_matrix(upper)),
                    forearm_alignment=from_rotation(Rotation.from_matrix(fore)), axes=axes,

@@ -41,9 +41,11 @@ with the forearm rotated, of the same straps) then gives the prior, with its cov
 :func:`calibrated_elbow_axes` (realistic profile, 25 Hz, 10 seeds: flexion 1.8 deg against
 3.0 deg on reaching; ``reports/benchmarks.md``).
 
-What stays unobservable: the upper arm's long axis within the flexion plane (a constant
-flexion offset; it is taken from the sensor's x axis, made perpendicular to ``j1``) and the
-zero of forearm rotation (the start pose's, as before).
+What the elbow's motion leaves unobservable: the upper arm's long axis within the flexion
+plane (a constant flexion offset; it is taken from the sensor's x axis, made perpendicular
+to ``j1``, unless an axes calibration found it in the shoulder's internal/external rotation
+test: :mod:`armtrack.tracking.upper_arm_axis`) and the zero of forearm rotation (the start
+pose's, as before).
 """
 
 from __future__ import annotations
@@ -141,6 +143,10 @@ class ElbowAxes:
         ``fitted`` (this recording alone), ``calibration`` (an axes calibration's axes, only
         the heading fitted) or ``calibration and recording`` (this recording's fit, the
         calibration its prior): :func:`calibrated_elbow_axes`.
+    upper_arm_axis : ndarray (3,) or None
+        Unit vector, upper-arm sensor frame: the humerus's long axis, where an axes
+        calibration found it (:mod:`armtrack.tracking.upper_arm_axis`); None: the sensor's x
+        axis is taken (:func:`segment_frames`).
     """
 
     flexion_axis: np.ndarray
@@ -161,6 +167,7 @@ class ElbowAxes:
     flexion_axis_covariance: np.ndarray | None = None
     pronation_axis_covariance: np.ndarray | None = None
     origin: str = "fitted"
+    upper_arm_axis: np.ndarray | None = None
 
 
 def _tangent_basis(axis: np.ndarray) -> np.ndarray:
@@ -453,7 +460,7 @@ def calibrated_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarr
         held, origin="calibration", flexion_axis_covariance=covariances[0],
         pronation_axis_covariance=covariances[1])
     chosen = replace(chosen, prior_residual=held.residual, halves_disagree=disagree,
-                     halves_apart=apart, plausible=True)
+                     halves_apart=apart, plausible=True, upper_arm_axis=prior.upper_arm_axis)
     if upper_arm_twist is None:
         return chosen
     # the lag with the axes as used: refined, about the calibration; held, at it

@@ -64,6 +64,7 @@ from armtrack.tracking.relative_heading import (
     forearm_heading,
     turned_forearm,
 )
+from armtrack.tracking.upper_arm_axis import UpperArmAxis, humeral_rotation_axis
 
 METHODS = ("armtrack", "vqf", "zhou2008")
 #: what set the segment frames (TrackInfo.alignment), by the elbow axes' origin
@@ -72,13 +73,16 @@ ALIGNMENTS = {"fitted": "elbow axes", "calibration": "elbow axes of the calibrat
 DEFAULT_METHOD = "armtrack"
 #: :attr:`TrackInfo.forearm_axis` where nothing showed it
 FOREARM_AXIS_ASSUMED = "sensor x axis"
+#: :attr:`TrackInfo.upper_arm_axis` without a humeral rotation recording's
+UPPER_ARM_AXIS_ASSUMED = "sensor x axis"
 #: what a user is told where the forearm's long axis was assumed (``armtrack track``)
 FOREARM_AXIS_HINT = ("the forearm's long axis was taken as its sensor's x axis (the motion "
                      "did not show it: the forearm hardly rotates, or the fit of the elbow's "
                      "axes failed its checks), so a strap's tilt offsets elbow flexion by a "
                      "constant of a few degrees; an axes calibration of the same straps "
                      "removes the forearm's share (armtrack calibrate-axes on a forearm "
-                     "rotation test, then --axes; --axes-from rotation with --all)")
+                     "rotation test, then --axes; --axes-from rotation with --all), and "
+                     "with --humeral-rotation the upper arm's too")
 SENSORS = ("upper_arm", "forearm")
 POSITION_COLUMNS = [f"{j}_{a}" for j in ("wrist", "elbow", "shoulder") for a in "xyz"]
 ANGLE_COLUMNS = ["elbow_flexion", "forearm_rotation"]
@@ -179,6 +183,17 @@ class TrackInfo:
                 else FOREARM_AXIS_ASSUMED)
 
     @property
+    def upper_arm_axis(self) -> str:
+        """Where the upper arm's long axis in its sensor's frame came from: ``axes
+        calibration`` (a humeral rotation recording's, :func:`calibrate_axes`) or ``sensor x
+        axis`` (assumed: a strap's tilt within the flexion plane then offsets elbow flexion
+        by a constant, the upper arm's half of it)."""
+        axes = self.elbow_axes
+        if axes is None or not axes.plausible or axes.upper_arm_axis is None:
+            return UPPER_ARM_AXIS_ASSUMED
+        return "axes calibration"
+
+    @property
     def upper_arm_skin_twist(self) -> float:
         """rad per rad: the twist the upper-arm sensor's skin was found to miss per radian
         of its own axial twist, by which the upper arm was turned further (0: not found;
@@ -196,6 +211,7 @@ class TrackInfo:
         return {"GeneratedBy": [bids.generated_by_entry()],
                 "TrackedArm": self.side, "Method": self.method, "Shoulder": self.shoulder,
                 "SegmentFrames": self.alignment, "ForearmAxis": self.forearm_axis,
+                "UpperArmAxis": self.upper_arm_axis,
                 "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
                 **({"RelativeHeading": self.relative_headings[0].summary()}
                    if self.relative_headings else {}),
@@ -627,9 +643,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     -------
     TrackResult
     """
-    arm = arm_side.side_of(recording, side)
-    if arm == "left":
-        recording = arm_side.mirror_recording(recording)
+    arm, recording = _as_tracked(recording, side)
     source = str(recording.path or "recording")
     if method not in METHODS:
         raise ArmtrackError(None, f"unknown method {method!r} (known: {', '.join(METHODS)})")
@@ -756,7 +770,8 @@ def _stitched(parts: list[tuple[slice, np.ndarray]], n: int, shape: tuple = (), 
 
 def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
                    rate_timing: str | None = None,
-                   increments: str | None = None) -> AxesCalibration:
+                   increments: str | None = None,
+                   humeral_rotation: bids.Recording | None = None) -> AxesCalibration:
     """The elbow's axes of a calibration recording (the forearm rotated, the elbow
     flexed), for the recordings made after it with the same mounting
     (:mod:`armtrack.tracking.axes_calibration`).
@@ -775,10 +790,12 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
         ``upper_arm`` and ``forearm`` sensors, starting with the static pose.
     side, rate_timing, increments : str, optional
         As :func:`track` takes them.
+    humeral_rotation : bids.Recording, optional
+        The shoulder's internal/external rotation test with the same straps (upper arm at
+        the side, elbow at 90 deg, the forearm swung in and out): the calibration then
+        carries the upper arm's long axis too (:func:`upper_arm_axis_of`).
     """
-    arm = arm_side.side_of(recording, side)
-    if arm == "left":
-        recording = arm_side.mirror_recording(recording)
+    arm, recording = _as_tracked(recording, side)
     source = str(recording.path or "recording")
     fs = recording.sampling_frequency
     feed = increments_of(recording, increments)
@@ -812,8 +829,48 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
                             f"to {np.rad2deg(axes.pronation_axis_sd):.1f} deg only (at most "
                             f"{np.rad2deg(PRONATION_AXIS_SD_MAX):.1f}); no axes calibration "
                             "(rotate the forearm a few times, elbow flexed)")
-    return AxesCalibration.of(axes, side=arm, subject=recording.subject, source=source,
-                              sampling_frequency=fs)
+    calibrated = AxesCalibration.of(axes, side=arm, subject=recording.subject, source=source,
+                                    sampling_frequency=fs)
+    if humeral_rotation is None:
+        return calibrated
+    if recording.subject and humeral_rotation.subject and \
+            humeral_rotation.subject != recording.subject:
+        raise ArmtrackError(humeral_rotation.path or "humeral rotation recording",
+                            f"is of sub-{humeral_rotation.subject}, the axes calibration of "
+                            f"sub-{recording.subject}")
+    found = upper_arm_axis_of(humeral_rotation, side=arm, increments=increments)
+    return calibrated.with_upper_arm_axis(found, str(humeral_rotation.path or "recording"))
+
+
+def _as_tracked(recording: bids.Recording, side: str | None
+                ) -> tuple[str, bids.Recording]:
+    """The arm (:func:`~armtrack.io.arm_side.side_of`) and the recording as it is tracked:
+    a left arm's mirrored into a right arm's."""
+    arm = arm_side.side_of(recording, side)
+    return arm, (arm_side.mirror_recording(recording) if arm == "left" else recording)
+
+
+def upper_arm_axis_of(recording: bids.Recording, *, side: str | None = None,
+                      increments: str | None = None) -> UpperArmAxis:
+    """The upper arm's long axis (upper-arm sensor frame, a left arm's mirrored as tracked)
+    in a humeral rotation recording (:mod:`armtrack.tracking.upper_arm_axis`); refused
+    (ArmtrackError naming the recording) where the humerus does not turn about one axis
+    near the sensor's x axis, or the recording is of the other arm."""
+    named = arm_side.named_side(recording)
+    if side is not None and named not in (None, side):
+        raise ArmtrackError(recording.path or "recording",
+                            f"is of a {named} arm, the axes calibration of a {side} arm")
+    _, recording = _as_tracked(recording, side)
+    source = str(recording.path or "recording")
+    fs = recording.sampling_frequency
+    feed = increments_of(recording, increments)
+    point = check_imu(recording)["upper_arm"]
+    _, gyr, _, _ = sensor_arrays(point, fs, source, feed)
+    found = humeral_rotation_axis(gyr, fs, int(round(calibration.START_DURATION * fs)))
+    reason = found.refusal()
+    if reason:
+        raise ArmtrackError(source, f"{reason}; no upper-arm axis")
+    return found
 
 
 def segment_lengths(motion_tsv: Path, upper_arm_length: float | None,

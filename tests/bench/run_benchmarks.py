@@ -887,6 +887,7 @@ def optical_scores(seeds: int) -> pd.DataFrame:
     rows = []
     lambdas = {"ideal": {}, "realistic": {}}
     axes = {"ideal": {}, "realistic": {}}
+    upper = {"ideal": {}, "realistic": {}}
     for profile in ("ideal", "realistic"):
         for task in ("reaching", "shrugging", "rotation"):
             for seed in range(seeds):
@@ -906,18 +907,29 @@ def optical_scores(seeds: int) -> pd.DataFrame:
                                       optical=False, realism=Realism.profile(profile),
                                       side=MATRIX_SIDES[seed % 2])
                     axes[profile][seed] = _axes_or_none(rotation)
-                for method in ("armtrack", AXES_METHOD, "vqf", "zhou2008"):
+                    humeral = _quiet(simulate_task, HUMERAL_TASK, geometry, fs=25.0, seed=seed,
+                                     optical=False, realism=Realism.profile(profile),
+                                     side=MATRIX_SIDES[seed % 2])
+                    upper[profile][seed] = _axes_with_upper_arm(rotation, humeral,
+                                                                axes[profile][seed])
+                for method in ("armtrack", AXES_METHOD, AXES_UPPER_METHOD, "vqf", "zhou2008"):
                     options = ({"shoulder_mode": paper_mode(task),
                                 "lambda_calibration": lambdas[profile][seed]}
                                if method == "zhou2008" else {})
                     if method == AXES_METHOD:
                         options = {"axes_calibration": axes[profile][seed]}
+                    if method == AXES_UPPER_METHOD:
+                        options = {"axes_calibration": upper[profile][seed]}
+                    calibrated = method in (AXES_METHOD, AXES_UPPER_METHOD)
                     result = _quiet(track, session.imu, lengths["upper_arm_length"],
                                     lengths["forearm_length"],
-                                    "armtrack" if method == AXES_METHOD else method, **options)
+                                    "armtrack" if calibrated else method, **options)
                     check = _quiet(validate, result, optical, test=task)
                     row = {"profile": profile, "task": task, "seed": seed, "method": method,
-                           "refused": method == AXES_METHOD and axes[profile][seed] is None}
+                           "refused": calibrated and axes[profile][seed] is None,
+                           "upper_refused": method == AXES_UPPER_METHOD and (
+                               upper[profile][seed] is None
+                               or upper[profile][seed].upper_arm_axis is None)}
                     for _, r in check.positions.iterrows():
                         row[r.Location.lower()] = 100 * r.RMS
                     for _, r in check.angles.iterrows():
@@ -1017,6 +1029,9 @@ def ablation(seeds: int, fs: float = 25.0) -> pd.DataFrame:
 #: the task whose recording calibrates the elbow's axes for the others of its subject
 AXES_TASK = "rotation"
 AXES_METHOD = "armtrack, axes calibration"
+#: the shoulder's internal/external rotation test, which adds the upper arm's long axis
+HUMERAL_TASK = "humeralrotation"
+AXES_UPPER_METHOD = "armtrack, axes + upper-arm calibration"
 
 
 def _axes_or_none(session):
@@ -1026,6 +1041,32 @@ def _axes_or_none(session):
         return _quiet(calibrate_axes, session.imu)
     except ArmtrackError:
         return None
+
+def _upper_arm_axis_errors(session, calibration) -> tuple[float, float]:
+    """deg: how far the calibration's upper-arm axis, and the sensor's x axis, lie from the
+    humerus's long axis in the sensor's frame (a right arm's session; NaN for a left arm or
+    without the axis)."""
+    from armtrack.simulate import SensorMount
+
+    if session.info["side"] != "right" or calibration is None or \
+            calibration.upper_arm_axis is None:
+        return float("nan"), float("nan")
+    mount = SensorMount(**session.info["geometry"]["upper_arm_sensor"])
+    bone = mount.segment_from_sensor().T @ np.array([1.0, 0.0, 0.0])
+    return tuple(float(np.rad2deg(np.arccos(np.clip(np.asarray(axis) @ bone, -1.0, 1.0))))
+                 for axis in (calibration.upper_arm_axis, [1.0, 0.0, 0.0]))
+
+
+def _axes_with_upper_arm(session, humeral, elbow_only):
+    """The axes calibration of ``session`` with the upper arm's axis from ``humeral`` (a
+    humeral rotation session of the same straps); where that part is refused, the
+    elbow's alone (``elbow_only``), as a user would go on; None where both are."""
+    if elbow_only is None:
+        return None
+    try:
+        return _quiet(calibrate_axes, session.imu, humeral_rotation=humeral.imu)
+    except ArmtrackError:
+        return elbow_only
 
 
 def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
@@ -1043,17 +1084,24 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
             for seed in range(seeds):
                 _, cal = _matrix_session(AXES_TASK, fs, seed, realism)
                 axes = _axes_or_none(cal)
+                upper = _axes_with_upper_arm(cal, _matrix_session(HUMERAL_TASK, fs, seed,
+                                                                  realism)[1], axes)
+                found, sensor_x = _upper_arm_axis_errors(cal, upper)
                 for task in REALISM_TASKS:
                     _, session = _matrix_session(task, fs, seed, realism)
                     lengths = session.info["measured_lengths_m"]
                     for label, method, given in (("armtrack", "armtrack", None),
                                                  (AXES_METHOD, "armtrack", axes),
+                                                 (AXES_UPPER_METHOD, "armtrack", upper),
                                                  ("vqf", "vqf", None)):
                         result = _quiet(track, session.imu, lengths["upper_arm_length"],
                                         lengths["forearm_length"], method,
                                         axes_calibration=given)
                         rows.append({"fs": fs, "profile": profile, "task": task, "seed": seed,
                                      "method": label, "calibrated": axes is not None,
+                                     "upper_arm_calibrated": upper is not None
+                                     and upper.upper_arm_axis is not None,
+                                     "upper_axis_error": found, "sensor_x_error": sensor_x,
                                      "alignment": result.info.alignment,
                                      **_scored(result, session.truth)})
     return pd.DataFrame(rows)
@@ -1644,7 +1692,7 @@ def _six_d_report(table: pd.DataFrame, args) -> list[str]:
 
 def _axes_report(table: pd.DataFrame, args) -> list[str]:
     metrics = ["wrist", "elbow", "flexion", "rotation", "shoulder"]
-    methods = ("armtrack", AXES_METHOD, "vqf")
+    methods = ("armtrack", AXES_METHOD, AXES_UPPER_METHOD, "vqf")
     mean = table.groupby(["fs", "profile", "task", "method"], sort=False)[metrics].mean()
     seeds = table.seed.nunique()
     lines = ["", "## Elbow axes from a calibration recording (the straps left on)", "",
@@ -1655,9 +1703,15 @@ def _axes_report(table: pd.DataFrame, args) -> list[str]:
              "(`armtrack.tracking.elbow_axes.calibrated_elbow_axes`: the recording's own fit "
              "with the calibration as its prior where it holds, else the calibration's axes). "
              "Where a calibration is refused, the task is tracked without it, as a user would "
-             "go on. Noise 1, tape-measured lengths, against the truth (cm, deg; positions "
-             "after one rigid alignment). Each cell: armtrack / armtrack with the axes "
-             "calibration / plain VQF, and in brackets the calibrated / VQF.", "",
+             f"go on. `{AXES_UPPER_METHOD}`: the calibration also given the subject's "
+             f"{HUMERAL_TASK} recording (the shoulder's internal/external rotation test, "
+             "upper arm at the side, elbow at 90 deg: the humerus turns about its own axis, "
+             "which shows the upper arm's long axis, `calibrate-axes --humeral-rotation`, "
+             "`armtrack.tracking.upper_arm_axis`); where that part is refused, the elbow's "
+             "calibration alone. Noise 1, tape-measured lengths, against the truth (cm, deg; "
+             "positions after one rigid alignment). Each cell: armtrack / with the axes "
+             "calibration / with the axes and upper-arm calibration / plain VQF, and in "
+             "brackets the two calibrated / VQF.", "",
              "| fs (Hz) | profile | task | wrist | elbow | flexion | rotation | shoulder |",
              "|---|---|---|---|---|---|---|---|"]
     for (fs, profile, task), _ in mean.groupby(level=[0, 1, 2], sort=False):
@@ -1665,27 +1719,68 @@ def _axes_report(table: pd.DataFrame, args) -> list[str]:
         cells = []
         for metric in metrics:
             text = " / ".join(_fmt(values[m][metric]) for m in methods)
-            text += f" ({_fmt(values[methods[1]][metric] / values['vqf'][metric])})"
+            text += " (" + ", ".join(_fmt(values[m][metric] / values["vqf"][metric])
+                                     for m in methods[1:3]) + ")"
             cells.append(text)
         lines.append(f"| {fs:.0f} | {profile} | {task} | " + " | ".join(cells) + " |")
     lines.append("")
     for (fs, profile), part in table.groupby(["fs", "profile"], sort=False):
         means = part.groupby(["task", "method"])[metrics].mean()
         ratio = {label: (means.xs(label, level=1) / means.xs("vqf", level=1))
-                 for label in methods[:2]}
-        worse = int(np.sum(ratio[methods[1]][list(RATIO_METRICS)].to_numpy() > TIE))
+                 for label in methods[:3]}
+        worse = {label: int(np.sum(ratio[label][list(RATIO_METRICS)].to_numpy() > TIE))
+                 for label in methods[1:3]}
         refused = part[~part.calibrated].seed.nunique()
+        upper_refused = part[~part.upper_arm_calibrated].seed.nunique()
         used = part[part.method == methods[1]].alignment.value_counts()
+        means_of = {label: f"wrist {r.wrist.mean():.2f}, flexion {r.flexion.mean():.2f}, "
+                           f"rotation {r.rotation.mean():.2f}" for label, r in ratio.items()}
+        per_subject = part.drop_duplicates("seed")
+        axis_error = np.sqrt(np.nanmean(per_subject.upper_axis_error ** 2))
+        x_error = np.sqrt(np.nanmean(per_subject.sensor_x_error ** 2))
         lines.append(
             f"- {fs:.0f} Hz, {profile}: calibrations refused for {refused} of {seeds} "
-            f"subjects; with the calibration, mean ratio to VQF wrist "
-            f"{ratio[methods[1]].wrist.mean():.2f}, flexion "
-            f"{ratio[methods[1]].flexion.mean():.2f}, rotation "
-            f"{ratio[methods[1]].rotation.mean():.2f} (without: "
-            f"{ratio['armtrack'].wrist.mean():.2f}, {ratio['armtrack'].flexion.mean():.2f}, "
-            f"{ratio['armtrack'].rotation.mean():.2f}); above 1 in {worse} of "
-            f"{ratio[methods[1]][list(RATIO_METRICS)].size} cells; segment frames: "
-            + ", ".join(f"{k} {v}" for k, v in used.items()) + ".")
+            f"subjects, their upper-arm part for {upper_refused}; the upper arm's axis found "
+            f"within {axis_error:.2f} deg RMS of the bone's (the sensor's x axis "
+            f"{x_error:.2f} deg; the {per_subject.upper_axis_error.notna().sum()} right arms); "
+            "mean ratio to VQF with the "
+            f"axes calibration {means_of[methods[1]]}, with the axes and upper-arm "
+            f"calibration {means_of[methods[2]]} (without: {means_of['armtrack']}); above 1 "
+            f"in {worse[methods[1]]} and {worse[methods[2]]} of "
+            f"{ratio[methods[1]][list(RATIO_METRICS)].size} cells; segment frames with the "
+            "axes calibration: " + ", ".join(f"{k} {v}" for k, v in used.items()) + ".")
+    return lines
+
+
+def _optical_report(optical: pd.DataFrame, args) -> list[str]:
+    """The section of the methods scored through ``validate`` against the optical markers."""
+    lines = []
+    columns = ["wrist", "elbow", "shoulder", "elbow_flexion", "forearm_rotation"]
+    mean = optical.groupby(["profile", "task", "method"], sort=False)[columns].mean()
+    lines += ["", "## Scored as the paper scored: against the optical markers", "",
+              f"`validate` on the simulated optical reference (200 Hz markers with noise "
+              f"and soft tissue, their own clock and lab frame): 25 Hz, {args.seeds} seeds "
+              "(odd seeds left arms), lengths from participants.tsv; per-axis RMS (cm) averaged over x, y, z and "
+              "angle RMS (deg), as in the paper's Tables 2-5. Paper: reaching wrist 0.7, "
+              "elbow 1.0, flexion 2.41; shrugging shoulder 0.4, wrist 0.7, elbow 0.5; "
+              f"rotation 4.83. `{AXES_METHOD}`: the elbow's axes from the subject's "
+              f"{AXES_TASK} recording, the same straps (`armtrack calibrate-axes`, then "
+              "`track --axes`; the section \"Elbow axes from a calibration recording\"), "
+              "refused for "
+              + ", ".join(f"{optical[(optical.profile == p) & optical.refused].seed.nunique()}"
+                          f" of {args.seeds} subjects ({p})" for p in ("ideal", "realistic"))
+              + f" (there the default); `{AXES_UPPER_METHOD}`: with the upper arm's long "
+              f"axis from the subject's {HUMERAL_TASK} recording too (`calibrate-axes "
+              "--humeral-rotation`), its upper-arm part refused for "
+              + ", ".join(f"{optical[(optical.profile == p) & optical.upper_refused].seed.nunique()}"
+                          f" of {args.seeds} subjects ({p})" for p in ("ideal", "realistic"))
+              + ".", "",
+              "| profile | task | method | wrist | elbow | shoulder | flexion | rotation |",
+              "|---|---|---|---|---|---|---|---|"]
+    for (profile, task, method), r in mean.iterrows():
+        lines.append(f"| {profile} | {task} | {method} | {_fmt(r.wrist)} | "
+                     f"{_fmt(r.elbow)} | {_fmt(r.shoulder)} | {_fmt(r.elbow_flexion)} | "
+                     f"{_fmt(r.forearm_rotation)} |")
     return lines
 
 
@@ -1852,27 +1947,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
                   f"**{100 * c['cycle']:.1f} %**; the paper's per-sample Wilcoxon in "
                   f"**{100 * c['sample']:.1f} %**."]
     if optical is not None:
-        columns = ["wrist", "elbow", "shoulder", "elbow_flexion", "forearm_rotation"]
-        mean = optical.groupby(["profile", "task", "method"], sort=False)[columns].mean()
-        lines += ["", "## Scored as the paper scored: against the optical markers", "",
-                  f"`validate` on the simulated optical reference (200 Hz markers with noise "
-                  f"and soft tissue, their own clock and lab frame): 25 Hz, {args.seeds} seeds "
-                  "(odd seeds left arms), lengths from participants.tsv; per-axis RMS (cm) averaged over x, y, z and "
-                  "angle RMS (deg), as in the paper's Tables 2-5. Paper: reaching wrist 0.7, "
-                  "elbow 1.0, flexion 2.41; shrugging shoulder 0.4, wrist 0.7, elbow 0.5; "
-                  f"rotation 4.83. `{AXES_METHOD}`: the elbow's axes from the subject's "
-                  f"{AXES_TASK} recording, the same straps (`armtrack calibrate-axes`, then "
-                  "`track --axes`; the section \"Elbow axes from a calibration recording\"), "
-                  "refused for "
-                  + ", ".join(f"{optical[(optical.profile == p) & optical.refused].seed.nunique()}"
-                              f" of {args.seeds} subjects ({p})" for p in ("ideal", "realistic"))
-                  + " (there the default).", "",
-                  "| profile | task | method | wrist | elbow | shoulder | flexion | rotation |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for (profile, task, method), r in mean.iterrows():
-            lines.append(f"| {profile} | {task} | {method} | {_fmt(r.wrist)} | "
-                         f"{_fmt(r.elbow)} | {_fmt(r.shoulder)} | {_fmt(r.elbow_flexion)} | "
-                         f"{_fmt(r.forearm_rotation)} |")
+        lines += _optical_report(optical, args)
     if timing is not None:
         lines += ["", "## Rate timing: instants or period means", "",
                   f"Simulated 25 Hz sessions ({args.seeds} seeds, noise 1) whose IMU rows are the "

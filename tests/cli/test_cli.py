@@ -310,6 +310,40 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
     assert json.loads(axes.read_text()) == saved
 
 
+def test_calibrate_axes_with_the_humeral_rotation_test(tmp_path, capsys):
+    # a visit with both calibration tests, the straps untouched: the upper arm's long axis
+    # joins the elbow's, from the command line and in a batch
+    root = tmp_path / "visit"
+    for task in ("rotation", "humeralrotation", "reaching"):
+        assert main(["simulate", "--task", task, "--subject", "01", "--out", str(root),
+                     "--seed", "8", "--no-optical", "--profile", "realistic",
+                     "--quiet"]) == 0
+    rotation, humeral, reaching = (bids.motion_path(root, "01", task, "imu") for task in
+                                   ("rotation", "humeralrotation", "reaching"))
+    axes = tmp_path / "axes.json"
+    capsys.readouterr()
+    assert main(["calibrate-axes", str(rotation), "--humeral-rotation", str(humeral),
+                 "--out", str(axes)]) == 0
+    assert "the upper arm's long axis to" in capsys.readouterr().out
+    saved = json.loads(axes.read_text())
+    assert saved["upper_arm_axis_source"] == str(humeral)
+    out = tmp_path / "track.tsv"
+    assert main(["track", str(reaching), "--axes", str(axes), "--out", str(out),
+                 "--quiet"]) == 0
+    assert json.loads(out.with_suffix(".json").read_text())["UpperArmAxis"] == \
+        "axes calibration"
+    batch = tmp_path / "batch"
+    assert main(["track", "--all", "--data", str(root), "--out", str(batch), "--axes-from",
+                 "rotation", "--quiet"]) == 0
+    batched = json.loads((batch / "sub-01" / "sub-01_axes.json").read_text())
+    npt.assert_allclose(batched["upper_arm_axis"], saved["upper_arm_axis"])
+    # a recording without humeral rotation: one line, exit 2, nothing written
+    code, err = _error_of(["calibrate-axes", str(rotation), "--humeral-rotation",
+                           str(reaching), "--out", str(tmp_path / "a2.json")], capsys)
+    assert code == 2 and "no upper-arm axis" in err and err.count("\n") == 0, err
+    assert str(reaching) in err and not (tmp_path / "a2.json").exists()
+
+
 def test_calibrate_lambda_and_track_with_it(dataset, tmp_path, capsys):
     assert main(["simulate", "--task", "lambdacal", "--subject", "01", "--out", str(dataset),
                  "--seed", "4", "--upper-arm-length", "0.31", "--forearm-length", "0.27",

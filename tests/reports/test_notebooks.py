@@ -138,17 +138,20 @@ def test_installed_notebooks_are_found_and_missing_ones_named(tmp_path, monkeypa
 def test_batch_calibrates_each_subjects_axes_first(tmp_path):
     """``report --axes-from rotation``: the tracking notebook calibrates the elbow's axes on the
     subject's rotation recording (one visit, the straps untouched: one seed, the simulator's
-    mounting) and the validation notebook tracks with the file it wrote, as ``track --axes``
-    would; a subject without that recording fails with the reason."""
+    mounting), and the upper arm's on its humeral rotation recording, and the validation
+    notebook tracks with the file it wrote, as ``track --axes`` would; a subject without
+    that recording fails with the reason."""
     from armtrack.cli import main
     from armtrack.reports.batch import step_track
 
     root = tmp_path / "visit"
-    for task in ("rotation", "reaching"):
+    for task in ("rotation", "humeralrotation", "reaching"):
         assert main(["simulate", "--task", task, "--subject", "01", "--out", str(root),
                      "--seed", "8", "--profile", "realistic", "--quiet"]) == 0
     own = tmp_path / "axes.json"
     assert main(["calibrate-axes", str(bids.motion_path(root, "01", "rotation", "imu")),
+                 "--humeral-rotation",
+                 str(bids.motion_path(root, "01", "humeralrotation", "imu")),
                  "--out", str(own)]) == 0
     out = tmp_path / "reports"
     (outcome,) = run_batch(root, out, subjects=["01"], progress=False, axes_task="rotation",
@@ -167,7 +170,10 @@ def test_batch_calibrates_each_subjects_axes_first(tmp_path):
                                     sep="\t").to_numpy(),
                         pd.read_csv(expected.file, sep="\t").to_numpy(), atol=2e-6)
     assert (folder / "reaching_armtrack" / "positions.tsv").exists()
-    assert "pronation axis known to (deg)" in (folder / "03_track.html").read_text()
+    page = (folder / "03_track.html").read_text()
+    assert "pronation axis known to (deg)" in page
+    assert "upper arm&#x27;s long axis known to (deg)" in page or \
+        "upper arm's long axis known to (deg)" in page
     assert "calibrated on each subject" in (out / "index.html").read_text()
     # a subject without the calibration task's recording: the step names it (and the batch
     # reports a failing step with its reason, as the failing-subject test shows)

@@ -13,7 +13,8 @@ GEOMETRY = ArmGeometry(
     upper_arm_length=0.31, forearm_length=0.27,
     upper_arm_sensor=SensorMount(0.025, 0.045, roll=0.7),
     forearm_sensor=SensorMount(0.02, 0.03, roll=-2.1), facing=0.4)
-TASKS = ["reaching", "shrugging", "rotation", "circle", "rectangle", "lambdacal"]
+TASKS = ["reaching", "shrugging", "rotation", "circle", "rectangle", "lambdacal",
+         "humeralrotation"]
 
 
 @pytest.fixture(scope="module", params=TASKS)
@@ -106,6 +107,13 @@ def test_task_ranges():
     rotation = simulate_task("rotation", GEOMETRY, noise=0, seed=1, optical=False).truth
     assert 60 <= rotation.forearm_rotation.max() <= 76
     assert 60 <= -rotation.forearm_rotation.min() <= 76
+    # the shoulder's internal/external rotation test: the humerus turns +-30-40 deg about
+    # its own axis, the elbow at 90 deg, the shoulder still
+    humeral = simulate_task("humeralrotation", GEOMETRY, noise=0, seed=1, optical=False).truth
+    axial = humeral.shoulder_axial_rotation
+    assert 60 <= axial.max() - axial.min() <= 80
+    assert 89 <= humeral.elbow_flexion.max() <= 91
+    assert humeral[["shoulder_x", "shoulder_y", "shoulder_z"]].abs().to_numpy().max() == 0
 
 
 @pytest.mark.parametrize("task,size", [("circle", 0.10), ("rectangle", None)])

@@ -69,16 +69,21 @@ def _quiet(function, *args, **kwargs):
         return function(*args, **kwargs)
 
 
+def tracked_flexion_error(session, axes) -> tuple[float, object]:
+    """deg, RMS flexion error of a simulated session tracked with the axes calibration
+    ``axes`` (None: without one), and the track's info."""
+    lengths = session.info["measured_lengths_m"]
+    result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                    lengths["forearm_length"], axes_calibration=axes)
+    return recording_errors(result, session.truth)["elbow_flexion_rms_deg"], result.info
+
+
 @pytest.mark.parametrize("seed", [8, 7])  # a right arm and a left one, straps 2-6 deg off
 def test_axes_from_the_forearm_rotation_test_correct_flexion_in_reaching(seed):
     calibration = _quiet(calibrate_axes, _subject_session("rotation", seed).imu)
     reaching = _subject_session("reaching", seed)
-    lengths = reaching.info["measured_lengths_m"]
-    errors = {}
-    for label, axes in (("default", None), ("calibrated", calibration)):
-        result = _quiet(track, reaching.imu, lengths["upper_arm_length"],
-                        lengths["forearm_length"], axes_calibration=axes)
-        errors[label] = recording_errors(result, reaching.truth)["elbow_flexion_rms_deg"]
+    errors = {label: tracked_flexion_error(reaching, axes)[0]
+              for label, axes in (("default", None), ("calibrated", calibration))}
     # measured: 2.7 -> 0.7 deg (seed 8), 5.4 -> 1.1 deg (seed 7)
     assert errors["calibrated"] < 0.4 * errors["default"]
     assert errors["calibrated"] < 1.5
