@@ -353,9 +353,11 @@ def add_commands(sub) -> None:
     tr.add_argument("--axes", dest="axes_file", metavar="AXES.json",
                     help="armtrack: the elbow's axes from a calibration recording of the same "
                     "subject and arm, sensors not moved since (armtrack calibrate-axes)")
-    tr.add_argument("--axes-from", metavar="TASK",
+    tr.add_argument("--axes-from", metavar="TASK[,HUMERAL_TASK]",
                     help="with --all: calibrate each subject's elbow axes on its recording of "
-                    "TASK (e.g. rotation: the forearm turns) and track all its recordings with "
+                    "TASK (e.g. rotation: the forearm turns), and the upper arm's long axis on "
+                    "its HUMERAL_TASK recording where given (e.g. humeralrotation; "
+                    "calibrate-axes --humeral-rotation), and track all its recordings with "
                     "them; for datasets recorded as one visit per subject, straps untouched")
     tr.add_argument("--window", type=float, metavar="S",
                     help="track in windows writing S s of rows each, in bounded memory, with "

@@ -131,10 +131,12 @@ def add_commands(sub) -> None:
                      help="run on an existing Dask cluster (tcp://host:port); its workers must "
                      "see --data and --out at the same paths")
     rep.add_argument("--method", default="armtrack", choices=("armtrack", "vqf", "zhou2008"))
-    rep.add_argument("--axes-from", metavar="TASK",
+    rep.add_argument("--axes-from", metavar="TASK[,HUMERAL_TASK]",
                      help="calibrate each subject's elbow axes on its recording of TASK (e.g. "
-                     "rotation) and track its sessions with them: a dataset recorded as one "
-                     "visit per subject, the straps untouched (armtrack only)")
+                     "rotation), and the upper arm's axis on its HUMERAL_TASK recording where "
+                     "given (e.g. humeralrotation), and track its sessions with them: a "
+                     "dataset recorded as one visit per subject, the straps untouched "
+                     "(armtrack only)")
     rep.add_argument("--quiet", action="store_true")
     rep.set_defaults(func=_cmd_report)
 

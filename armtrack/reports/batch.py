@@ -106,24 +106,34 @@ def check_axes_task(axes_task: str | None, method: str) -> None:
                             f"of the armtrack method, not of {method}")
 
 
-#: the BIDS task label of the shoulder's internal/external rotation test, whose recording
-#: (where a subject has one) adds the upper arm's long axis to an axes calibration
-HUMERAL_ROTATION_TASK = "humeralrotation"
+def axes_tasks(axes_task: str) -> tuple[str, str | None]:
+    """The tasks of an ``--axes-from`` value ``TASK[,HUMERAL_TASK]``: the recording the
+    elbow's axes are calibrated on, and the humeral rotation recording that adds the upper
+    arm's long axis (None: none)."""
+    elbow_task, _, humeral_task = axes_task.partition(",")
+    return elbow_task.strip(), (humeral_task.strip() or None)
 
 
 def subject_axes_calibration(dataset, subject: str, task: str):
     """The subject's elbow axes calibrated on its IMU recording of ``task``
-    (:func:`armtrack.tracking.pipeline.calibrate_axes`, warnings silenced), with the upper
-    arm's long axis from its :data:`HUMERAL_ROTATION_TASK` recording where it has one;
-    ArmtrackError where the subject has no ``task`` recording or a calibration is refused
-    (a recording where the forearm, or the humerus, hardly rotates)."""
+    (:func:`armtrack.tracking.pipeline.calibrate_axes`, warnings silenced); ``task`` may
+    name a humeral rotation recording too, ``rotation,humeralrotation`` (:func:`axes_tasks`),
+    which adds the upper arm's long axis.  ArmtrackError where the subject has no such
+    recording or a calibration is refused (a recording where the forearm, or the humerus,
+    hardly rotates)."""
+    elbow_task, humeral_task = axes_tasks(task)
+    elbow = _calibration_recording(dataset, subject, elbow_task, "the elbow's axes")
+    humeral = (_calibration_recording(dataset, subject, humeral_task, "the upper arm's axis")
+               if humeral_task else None)
+    return quietly(tracking.calibrate_axes, elbow, humeral_rotation=humeral)
+
+
+def _calibration_recording(dataset, subject: str, task: str, what: str) -> bids.Recording:
+    """The subject's IMU recording of ``task``; ArmtrackError naming the path without one."""
     path = bids.motion_path(dataset, subject, task, "imu")
     if not path.exists():
-        raise ArmtrackError(path, f"no {task} recording to calibrate the elbow's axes on "
-                            "(--axes-from)")
-    humeral = bids.motion_path(dataset, subject, HUMERAL_ROTATION_TASK, "imu")
-    return quietly(tracking.calibrate_axes, bids.read_motion(path),
-                   humeral_rotation=bids.read_motion(humeral) if humeral.exists() else None)
+        raise ArmtrackError(path, f"no {task} recording to calibrate {what} on (--axes-from)")
+    return bids.read_motion(path)
 
 
 def axes_file_of(out_dir, subject: str) -> Path:
@@ -162,7 +172,8 @@ def step_calibrate_axes(dataset, subject: str, task: str, out_dir) -> AxesStep:
     target.unlink(missing_ok=True)  # the batch's own output, regenerated
     calibration.save(target)
     flexion_sd, pronation_sd = calibration.axis_sd_deg
-    summary = {"calibrated on": f"task {task} ({calibration.samples} samples)",
+    elbow_task, humeral_task = axes_tasks(task)
+    summary = {"calibrated on": f"task {elbow_task} ({calibration.samples} samples)",
                "arm": calibration.side,
                "flexion axis (upper-arm sensor frame)": np.round(calibration.flexion_axis, 4),
                "pronation axis (forearm sensor frame)": np.round(calibration.pronation_axis, 4),
@@ -175,10 +186,9 @@ def step_calibrate_axes(dataset, subject: str, task: str, out_dir) -> AxesStep:
             "upper arm's long axis (upper-arm sensor frame)": np.round(
                 calibration.upper_arm_axis, 4),
             "upper arm's long axis known to (deg)": round(calibration.upper_arm_axis_sd_deg, 2),
-            "upper arm's axis from": Path(calibration.upper_arm_axis_source).name})
+            "upper arm's axis from": f"task {humeral_task}"})
     else:
-        summary["upper arm's long axis"] = (f"sensor x axis (no {HUMERAL_ROTATION_TASK} "
-                                            "recording)")
+        summary["upper arm's long axis"] = "sensor x axis (no humeral rotation recording)"
     summary["file"] = target.name
     table = pd.DataFrame({"value": pd.Series(summary, dtype=object)})
     return AxesStep(calibration, table, target)
@@ -448,9 +458,12 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
              "Each subject's notebooks were executed with papermill and rendered without "
              "their code.</p>"]
     if axes_task:
+        elbow_task, humeral_task = axes_tasks(axes_task)
+        upper = (f"; the upper arm's long axis on its <b>{html.escape(humeral_task)}</b> "
+                 "recording" if humeral_task else "")
         parts.append(f"<p>Elbow axes: calibrated on each subject's "
-                     f"<b>{html.escape(axes_task)}</b> recording (one visit, the straps "
-                     "untouched) and refined by each session where it shows them.</p>")
+                     f"<b>{html.escape(elbow_task)}</b> recording (one visit, the straps "
+                     f"untouched) and refined by each session where it shows them{upper}.</p>")
     parts.append("<h2>Subjects</h2><ul>")
     for outcome in sorted(outcomes, key=lambda o: o["subject"]):
         links = ", ".join(f"<a href='subjects/sub-{outcome['subject']}/{n}.html'>{n}</a>"

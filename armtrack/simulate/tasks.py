@@ -147,11 +147,25 @@ def rotation(geometry: ArmGeometry, rng: np.random.Generator,
 
 
 def humeral_rotation(geometry: ArmGeometry, rng: np.random.Generator,
-                     duration: float) -> tuple[np.ndarray, np.ndarray]:
+                     duration: float, abduction_coupling: float = 0.0
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """The shoulder's internal/external rotation test: the upper arm at the side, the elbow
     at 90 deg, the forearm swung in and out by turning the humerus about its own axis
-    (about +-35 deg, as in a range-of-motion test of a patient's shoulder)."""
-    return _swung_with_elbow_at_90(rng, duration, "axial", (0.3, 0.4), (30, 40))
+    (about +-35 deg, as in a range-of-motion test of a patient's shoulder).
+
+    ``abduction_coupling``: the upper arm also abducts, in phase, by this fraction of the
+    axial rotation (a subject whose elbow leaves the trunk as the forearm swings out)."""
+    t, pose = _swung_with_elbow_at_90(rng, duration, "axial", (0.3, 0.4), (30, 40))
+    if abduction_coupling:
+        elevation, plane, axial = (POSE_CHANNELS.index(c) for c in ("elevation", "plane",
+                                                                    "axial"))
+        lateral = pose[:, elevation] * np.cos(pose[:, plane]) + abduction_coupling * pose[
+            :, axial]
+        anterior = pose[:, elevation] * np.sin(pose[:, plane])
+        pose[:, elevation] = np.hypot(lateral, anterior)
+        pose[:, plane] = np.where(pose[:, elevation] > 1e-9, np.arctan2(anterior, lateral),
+                                  pose[:, plane])
+    return t, pose
 
 
 def lambdacal(geometry: ArmGeometry, rng: np.random.Generator,
@@ -364,7 +378,8 @@ _TASK_FUNCTIONS = {"reaching": reaching, "shrugging": shrugging, "rotation": rot
 def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
                     duration: float | None = None,
                     tracing: TracingError | None = TRACING,
-                    continuous_shrugs: bool = False) -> Trajectory:
+                    continuous_shrugs: bool = False,
+                    abduction_coupling: float = 0.0) -> Trajectory:
     """Pose trajectory (8 channels, :data:`~armtrack.simulate.arm.POSE_CHANNELS`) of a task.
 
     Parameters
@@ -380,6 +395,9 @@ def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
         How the subject strays from a printed path (circle, rectangle); None: exactly on it.
     continuous_shrugs : bool
         Shrugging without pauses.
+    abduction_coupling : float
+        ``humeralrotation``: the abduction that goes with each radian of the humerus's
+        axial rotation, rad per rad (:func:`humeral_rotation`).
     """
     if task not in _TASK_FUNCTIONS:
         raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS + EXTRA_TASKS)})")
@@ -390,6 +408,8 @@ def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
         t, pose = _TASK_FUNCTIONS[task](geometry, rng, duration, tracing)
     elif task == "shrugging":
         t, pose = shrugging(geometry, rng, duration, continuous=continuous_shrugs)
+    elif task == "humeralrotation":
+        t, pose = humeral_rotation(geometry, rng, duration, abduction_coupling)
     else:
         t, pose = _TASK_FUNCTIONS[task](geometry, rng, duration)
     return Trajectory(t, pose)

@@ -1107,6 +1107,87 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: abduction in phase with the humerus's axial rotation, rad per rad (how far a subject strays
+#: from a pure axial rotation in the humeral rotation test)
+COUPLINGS = (0.0, 0.01, 0.02, 0.05)
+
+
+def humeral_coupling_table(seeds: int, couplings=COUPLINGS) -> pd.DataFrame:
+    """The humeral rotation test done with the upper arm abducting in phase with its axial
+    rotation: how far the upper arm's axis found lies from the bone's within the flexion
+    plane (what shifts flexion), and reaching's flexion tracked with the calibration, against
+    the elbow's calibration alone.  Realistic profile, 25 Hz, the matrix's subjects (seeds 0 to
+    ``seeds`` - 1), right arms (the truth's axes are then in the sensors' own frames)."""
+    from armtrack.simulate import SensorMount
+
+    rows = []
+    for seed in range(seeds):
+        rotation, reaching = (_right_arm_session(task, seed) for task in (AXES_TASK,
+                                                                          "reaching"))
+        elbow_only = _axes_or_none(rotation)
+        lengths = reaching.info["measured_lengths_m"]
+        mount = SensorMount(**rotation.info["geometry"]["upper_arm_sensor"])
+        bone, flexion_axis = (mount.segment_from_sensor().T @ np.eye(3)[i] for i in (0, 2))
+        for coupling in couplings:
+            humeral = _right_arm_session(HUMERAL_TASK, seed, abduction_coupling=coupling)
+            calibration = _axes_with_upper_arm(rotation, humeral, elbow_only)
+            found = calibration is not None and calibration.upper_arm_axis is not None
+            row = {"seed": seed, "coupling": coupling, "refused": not found,
+                   "in_plane_error": np.nan,
+                   "sensor_x_in_plane": _in_plane_angle(np.eye(3)[0], bone, flexion_axis)}
+            if found:
+                row["in_plane_error"] = _in_plane_angle(
+                    np.asarray(calibration.upper_arm_axis), bone, flexion_axis)
+            for label, given in (("with", calibration), ("without", elbow_only)):
+                result = _quiet(track, reaching.imu, lengths["upper_arm_length"],
+                                lengths["forearm_length"], axes_calibration=given)
+                row[f"flexion_{label}"] = _scored(result, reaching.truth)["flexion"]
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _right_arm_session(task: str, seed: int, **options):
+    """The matrix's subject ``seed`` as a right arm, realistic, 25 Hz, no optical markers."""
+    from armtrack.simulate import Realism
+
+    geometry = random_geometry(np.random.default_rng(1000 + seed))
+    return _quiet(simulate_task, task, geometry, fs=25.0, seed=seed, optical=False,
+                  duration=DURATION.get(task), realism=Realism.realistic(), side="right",
+                  **options)
+
+
+def _in_plane_angle(axis: np.ndarray, bone: np.ndarray, flexion_axis: np.ndarray) -> float:
+    """deg, signed angle from ``bone`` to ``axis`` about ``flexion_axis``, both made
+    perpendicular to it (the part of an axis error that offsets flexion)."""
+    a, b = (v - flexion_axis * (v @ flexion_axis) for v in (axis, bone))
+    return float(np.rad2deg(np.arctan2(np.cross(b, a) @ flexion_axis, a @ b)))
+
+
+def _coupling_report(table: pd.DataFrame) -> list[str]:
+    seeds = table.seed.nunique()
+    lines = ["", "## The humeral rotation test with a coupled abduction", "",
+             f"The subject's upper arm abducts in phase with its axial rotation by the given "
+             f"fraction (rad per rad: 0.02 is 0.7 deg of abduction with each 35 deg of "
+             f"rotation) in the {HUMERAL_TASK} recording the upper arm's axis is found on "
+             "(`abduction_coupling` of `armtrack.simulate.tasks.humeral_rotation`). Realistic "
+             f"profile, 25 Hz, seeds 0-{seeds - 1} (the matrix's subjects, right arms). "
+             "`in-plane error`: RMS of the angle between the axis found and the bone's "
+             "within the flexion plane (what offsets flexion; the sensor's x axis: "
+             "the strap's own tilt); reaching flexion (RMS, deg, mean over the subjects) "
+             "tracked with the calibration, and with the elbow's calibration alone.", "",
+             "| coupling | upper-arm part refused | in-plane error (deg) | reaching flexion, "
+             "with (deg) | without (deg) |", "|---|---|---|---|---|",
+             f"| (the sensor's x axis) | | "
+             f"{_fmt(np.sqrt(np.mean(table.drop_duplicates('seed').sensor_x_in_plane ** 2)))}"
+             " | | |"]
+    for coupling, part in table.groupby("coupling"):
+        error = np.sqrt(np.nanmean(part.in_plane_error ** 2))
+        lines.append(f"| {coupling:g} | {int(part.refused.sum())} of {len(part)} | "
+                     f"{_fmt(error)} | {_fmt(part.flexion_with.mean())} | "
+                     f"{_fmt(part.flexion_without.mean())} |")
+    return lines
+
+
 #: the methods of the table without magnetometers: (label, method, 6D, track options)
 SIX_D_METHODS = (("armtrack 9D", "armtrack", False, {}),
                  ("armtrack 6D", "armtrack", True, {}),
@@ -1788,7 +1869,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
-           imported=None, raw_imported=None, six_d=None) -> str:
+           imported=None, raw_imported=None, six_d=None, coupling=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -1908,6 +1989,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _ablation_report(ablated, args)
     if axes is not None:
         lines += _axes_report(axes, args)
+    if coupling is not None:
+        lines += _coupling_report(coupling)
     if six_d is not None:
         lines += _six_d_report(six_d, args)
     if human is not None:
@@ -2270,6 +2353,7 @@ def main() -> int:
     ablated = ablation(args.seeds)
     t = time.perf_counter()
     axes = axes_calibration_table(2 * args.seeds, rates)
+    coupling = humeral_coupling_table(2 * args.seeds)
     print(f"axes calibration: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
@@ -2293,7 +2377,8 @@ def main() -> int:
     raw_imported = None if args.no_speed else xbus_import((2, 4) if args.quick else (10, 30))
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
-                  human, long, checked, ablated, axes, imported, raw_imported, six_d)
+                  human, long, checked, ablated, axes, imported, raw_imported, six_d,
+                  coupling)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

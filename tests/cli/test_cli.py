@@ -332,11 +332,21 @@ def test_calibrate_axes_with_the_humeral_rotation_test(tmp_path, capsys):
                  "--quiet"]) == 0
     assert json.loads(out.with_suffix(".json").read_text())["UpperArmAxis"] == \
         "axes calibration"
-    batch = tmp_path / "batch"
-    assert main(["track", "--all", "--data", str(root), "--out", str(batch), "--axes-from",
-                 "rotation", "--quiet"]) == 0
-    batched = json.loads((batch / "sub-01" / "sub-01_axes.json").read_text())
-    npt.assert_allclose(batched["upper_arm_axis"], saved["upper_arm_axis"])
+    # a batch: with the humeral rotation task named, its recording gives the upper arm's
+    # axis; not named, it is only tracked (a range-of-motion test the elbow may have left
+    # the trunk in would tilt the axis)
+    for axes_from, upper in (("rotation,humeralrotation", saved["upper_arm_axis"]),
+                             ("rotation", None)):
+        batch = tmp_path / f"batch-{axes_from}"
+        assert main(["track", "--all", "--data", str(root), "--out", str(batch),
+                     "--axes-from", axes_from, "--quiet"]) == 0
+        batched = json.loads((batch / "sub-01" / "sub-01_axes.json").read_text())
+        assert (batched["upper_arm_axis"] is None) == (upper is None)
+        if upper is not None:
+            npt.assert_allclose(batched["upper_arm_axis"], upper)
+    code = main(["track", "--all", "--data", str(root), "--out", str(tmp_path / "b3"),
+                 "--axes-from", "rotation,shrugging", "--quiet"])
+    assert code == 1 and "no shrugging recording" in capsys.readouterr().out
     # a recording without humeral rotation: one line, exit 2, nothing written
     code, err = _error_of(["calibrate-axes", str(rotation), "--humeral-rotation",
                            str(reaching), "--out", str(tmp_path / "a2.json")], capsys)

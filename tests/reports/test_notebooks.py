@@ -154,7 +154,8 @@ def test_batch_calibrates_each_subjects_axes_first(tmp_path):
                  str(bids.motion_path(root, "01", "humeralrotation", "imu")),
                  "--out", str(own)]) == 0
     out = tmp_path / "reports"
-    (outcome,) = run_batch(root, out, subjects=["01"], progress=False, axes_task="rotation",
+    (outcome,) = run_batch(root, out, subjects=["01"], progress=False,
+                           axes_task="rotation,humeralrotation",
                            notebooks=("03_track", "04_validate_optical"))
     assert outcome["ok"], outcome
     folder = out / "subjects" / "sub-01"
@@ -174,7 +175,8 @@ def test_batch_calibrates_each_subjects_axes_first(tmp_path):
     assert "pronation axis known to (deg)" in page
     assert "upper arm&#x27;s long axis known to (deg)" in page or \
         "upper arm's long axis known to (deg)" in page
-    assert "calibrated on each subject" in (out / "index.html").read_text()
+    index = (out / "index.html").read_text()
+    assert "calibrated on each subject" in index and "<b>humeralrotation</b>" in index
     # a subject without the calibration task's recording: the step names it (and the batch
     # reports a failing step with its reason, as the failing-subject test shows)
     from armtrack.core.errors import ArmtrackError

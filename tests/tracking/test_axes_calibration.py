@@ -52,15 +52,15 @@ def test_a_fit_far_from_its_calibration_falls_back_to_the_calibration_axes():
     npt.assert_allclose(given.pronation_axis, turned, atol=1e-6)
 
 
-def _subject_session(task, seed):
+def _subject_session(task, seed, **options):
     """The benchmark's subject ``seed`` (geometry 1000 + seed, odd seeds left arms): the
-    same straps in every task of that seed."""
+    same straps in every task of that seed (``options``: more of ``simulate_task``'s)."""
     geometry = random_geometry(np.random.default_rng(1000 + seed))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return simulate_task(task, geometry, fs=FS, seed=seed, optical=False,
                              realism=Realism.realistic(),
-                             side=("right", "left")[seed % 2])
+                             side=("right", "left")[seed % 2], **options)
 
 
 def _quiet(function, *args, **kwargs):

@@ -119,3 +119,14 @@ def test_a_humeral_rotation_of_another_subject_or_arm_is_refused():
     left.imu.metadata["TrackedArm"] = "left"
     with pytest.raises(ArmtrackError, match="left arm, the axes calibration of a right arm"):
         _quiet(upper_arm_axis_of, left.imu, side="right")
+
+
+@pytest.mark.parametrize("coupling, low, high", [(0.0, 0.0, 0.5), (0.02, 1.8, 3.2)])
+def test_an_abduction_coupled_to_the_rotation_tilts_the_axis_found(coupling, low, high):
+    # the axis found is the one the upper arm turns about: the README's warning (seed 8:
+    # 0.4 deg off without coupling, measured 2.5 deg RMS over 10 subjects with 2 %)
+    session = _subject_session("humeralrotation", 8, abduction_coupling=coupling)
+    assert session.info.get("abduction_coupling", 0.0) == coupling
+    found = _quiet(upper_arm_axis_of, session.imu)
+    assert found.refusal() is None  # nothing in the recording shows the coupling
+    assert low <= _angle_deg(found.axis, _bone_axis(session)) <= high
