@@ -11,7 +11,8 @@ ROWS = {"reaching wrist (cm)": ("reaching", "wrist"),
         "shrugging shoulder (cm)": ("shrugging", "shoulder"),
         "forearm rotation (deg)": ("rotation", "rotation")}
 COLUMNS = [(profile, method) for profile in ("ideal", "realistic")
-           for method in ("armtrack", "armtrack, axes calibration", "vqf", "zhou2008")]
+           for method in ("armtrack", "armtrack, axes calibration",
+                          "armtrack, axes + upper-arm calibration", "vqf", "zhou2008")]
 
 
 def _table(lines, start):
