@@ -235,13 +235,15 @@ def _cmd_calibrate_axes(args) -> int:
                                           humeral_rotation=humeral)
     calibration.save(out)
     flexion_sd, pronation_sd = calibration.axis_sd_deg
-    upper = ("; the upper arm's long axis to "
-             f"{calibration.upper_arm_axis_sd_deg:.1f} deg from the humeral rotation"
-             if calibration.upper_arm_axis is not None else "")
+    upper = (f"; the upper arm's long axis to {calibration.upper_arm_axis_sd_deg:.1f} deg "
+             "from the humeral rotation" if calibration.upper_arm_axis is not None else "")
     print(f"elbow axes of a {calibration.side} arm from {calibration.samples} samples: "
-          f"pronation axis to {pronation_sd:.1f} deg, flexion axis to {flexion_sd:.1f} deg"
-          f"{upper} (the recordings tracked with it refine the elbow's axes where they show "
-          f"them): {out}")
+          f"pronation axis to {pronation_sd:.1f} deg, flexion axis to {flexion_sd:.1f} deg "
+          f"(the recordings tracked with it refine them where they show them){upper}: {out}")
+    if calibration.upper_arm_axis is not None:
+        print("note: the upper arm's axis holds only if the elbow stayed against the trunk: an "
+              "abduction that went with the rotation tilts it, and the recording cannot show "
+              "that (README, \"Calibrate the elbow's axes once per visit\")")
     return 0
 
 

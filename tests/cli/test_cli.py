@@ -324,7 +324,8 @@ def test_calibrate_axes_with_the_humeral_rotation_test(tmp_path, capsys):
     capsys.readouterr()
     assert main(["calibrate-axes", str(rotation), "--humeral-rotation", str(humeral),
                  "--out", str(axes)]) == 0
-    assert "the upper arm's long axis to" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "the upper arm's long axis to" in printed and "against the trunk" in printed
     saved = json.loads(axes.read_text())
     assert saved["upper_arm_axis_source"] == str(humeral)
     out = tmp_path / "track.tsv"
