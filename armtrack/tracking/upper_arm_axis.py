@@ -98,9 +98,10 @@ def humeral_rotation_axis(upper_arm_rate: np.ndarray, fs: float, start: int, *,
         Check :meth:`UpperArmAxis.refusal` before using it.
     """
     rate = np.asarray(upper_arm_rate, dtype=float)
-    rate = rate[np.all(np.isfinite(rate), axis=1)]
-    bias = rate[:max(1, start)].mean(axis=0) if len(rate) else np.zeros(3)
-    moving = rate[start:] - bias
+    finite = np.all(np.isfinite(rate), axis=1)
+    still = rate[:start][finite[:start]]
+    bias = still.mean(axis=0) if len(still) else np.zeros(3)
+    moving = rate[start:][finite[start:]] - bias
     if len(moving) < 2:
         return UpperArmAxis(np.array([1.0, 0.0, 0.0]), float("inf"), 0.0, float("inf"), 0.0)
     scatter = moving.T @ moving / len(moving)

@@ -70,7 +70,10 @@ def test_rates_about_two_axes_are_refused():
     found = humeral_rotation_axis(rate, FS, int(2 * FS))
     assert "more than one axis" in found.refusal()
     rate[:, 1] *= 0.01  # nearly about x alone: found, and its uncertainty small
-    found = humeral_rotation_axis(rate + [0.01, -0.02, 0.005], FS, int(2 * FS))  # a bias
+    biased = rate + [0.01, -0.02, 0.005]  # the gyro's bias, from the still start
+    biased[10:20] = np.nan  # a gap in the start, another in the motion
+    biased[200:230] = np.nan
+    found = humeral_rotation_axis(biased, FS, int(2 * FS))
     assert found.refusal() is None
     assert _angle_deg(found.axis, X_AXIS) < 0.1
 
