@@ -235,15 +235,14 @@ def _cmd_calibrate_axes(args) -> int:
                                           humeral_rotation=humeral)
     calibration.save(out)
     flexion_sd, pronation_sd = calibration.axis_sd_deg
-    upper = (f"; the upper arm's long axis to {calibration.upper_arm_axis_sd_deg:.1f} deg "
-             "from the humeral rotation" if calibration.upper_arm_axis is not None else "")
+    upper = ""
+    if calibration.upper_arm_axis is not None:
+        upper = (f"; the upper arm's long axis to {calibration.upper_arm_axis_sd_deg:.1f} deg "
+                 "from the humeral rotation (a swing with the rotation of "
+                 f"{100 * calibration.upper_arm_swing:.0f} % taken out)")
     print(f"elbow axes of a {calibration.side} arm from {calibration.samples} samples: "
           f"pronation axis to {pronation_sd:.1f} deg, flexion axis to {flexion_sd:.1f} deg "
           f"(the recordings tracked with it refine them where they show them){upper}: {out}")
-    if calibration.upper_arm_axis is not None:
-        print("note: the upper arm's axis holds only if the elbow stayed against the trunk: an "
-              "abduction that went with the rotation tilts it, and the recording cannot show "
-              "that (README, \"Calibrate the elbow's axes once per visit\")")
     return 0
 
 

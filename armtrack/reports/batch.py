@@ -186,6 +186,9 @@ def step_calibrate_axes(dataset, subject: str, task: str, out_dir) -> AxesStep:
             "upper arm's long axis (upper-arm sensor frame)": np.round(
                 calibration.upper_arm_axis, 4),
             "upper arm's long axis known to (deg)": round(calibration.upper_arm_axis_sd_deg, 2),
+            "swing with the rotation taken out (%)": (
+                "n/a" if calibration.upper_arm_swing is None
+                else round(100 * calibration.upper_arm_swing, 1)),
             "upper arm's axis from": f"task {humeral_task}"})
     else:
         summary["upper arm's long axis"] = "sensor x axis (no humeral rotation recording)"

@@ -75,7 +75,7 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
                   tracing: TracingError | None = TRACING,
                   sample_timing: str = "instant", realism: Realism | None = None,
                   increments: bool = False, side: str = "right",
-                  abduction_coupling: float = 0.0) -> Session:
+                  abduction_coupling: float = 0.0, abduction_lag: float = 0.0) -> Session:
     """Simulate one task for one subject.
 
     Parameters
@@ -118,9 +118,9 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         The arm.  A left arm is the mirror image of the right arm the same arguments give
         (:func:`mirrored_session`): a person's two sides are mirror images, and every effect
         of the realistic profile is drawn from a distribution the mirror leaves unchanged.
-    abduction_coupling : float
-        ``humeralrotation``: abduction in phase with the humerus's axial rotation, rad per
-        rad (how far a subject strays from a pure axial rotation).
+    abduction_coupling, abduction_lag : float
+        ``humeralrotation``: abduction with the humerus's axial rotation, rad per rad, and
+        how far it lags behind, s (how a subject strays from a pure axial rotation).
 
     Returns
     -------
@@ -140,7 +140,8 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
     geometry = adjust_geometry(geometry, realism, extra[0])
     trajectory = task_trajectory(task, geometry, streams[0], duration, tracing,
                                  continuous_shrugs=realism.continuous_shrugs,
-                                 abduction_coupling=abduction_coupling)
+                                 abduction_coupling=abduction_coupling,
+                                 abduction_lag=abduction_lag)
     if realism.any():
         # a λ calibration is made with the shoulder held still: no scapular motion there
         moving_shoulder = replace(realism, protraction=realism.protraction and
@@ -222,7 +223,8 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         "geometry": {**asdict(geometry)},
         "earth_field_uT": field_world.tolist(),
         "error_models": {k: m.describe() for k, m in error_models.items()},
-        **({"abduction_coupling": abduction_coupling} if abduction_coupling else {}),
+        **({"abduction_coupling": abduction_coupling, "abduction_lag_s": abduction_lag}
+           if abduction_coupling else {}),
     }
 
     optical_recording = None

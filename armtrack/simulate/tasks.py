@@ -147,20 +147,21 @@ def rotation(geometry: ArmGeometry, rng: np.random.Generator,
 
 
 def humeral_rotation(geometry: ArmGeometry, rng: np.random.Generator,
-                     duration: float, abduction_coupling: float = 0.0
-                     ) -> tuple[np.ndarray, np.ndarray]:
+                     duration: float, abduction_coupling: float = 0.0,
+                     abduction_lag: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The shoulder's internal/external rotation test: the upper arm at the side, the elbow
     at 90 deg, the forearm swung in and out by turning the humerus about its own axis
     (about +-35 deg, as in a range-of-motion test of a patient's shoulder).
 
-    ``abduction_coupling``: the upper arm also abducts, in phase, by this fraction of the
-    axial rotation (a subject whose elbow leaves the trunk as the forearm swings out)."""
+    ``abduction_coupling``: the upper arm also abducts by this fraction of the axial
+    rotation (a subject whose elbow leaves the trunk as the forearm swings out),
+    ``abduction_lag`` s behind it."""
     t, pose = _swung_with_elbow_at_90(rng, duration, "axial", (0.3, 0.4), (30, 40))
     if abduction_coupling:
         elevation, plane, axial = (POSE_CHANNELS.index(c) for c in ("elevation", "plane",
                                                                     "axial"))
-        lateral = pose[:, elevation] * np.cos(pose[:, plane]) + abduction_coupling * pose[
-            :, axial]
+        behind = np.interp(t - abduction_lag, t, pose[:, axial])
+        lateral = pose[:, elevation] * np.cos(pose[:, plane]) + abduction_coupling * behind
         anterior = pose[:, elevation] * np.sin(pose[:, plane])
         pose[:, elevation] = np.hypot(lateral, anterior)
         pose[:, plane] = np.where(pose[:, elevation] > 1e-9, np.arctan2(anterior, lateral),
@@ -379,7 +380,8 @@ def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
                     duration: float | None = None,
                     tracing: TracingError | None = TRACING,
                     continuous_shrugs: bool = False,
-                    abduction_coupling: float = 0.0) -> Trajectory:
+                    abduction_coupling: float = 0.0,
+                    abduction_lag: float = 0.0) -> Trajectory:
     """Pose trajectory (8 channels, :data:`~armtrack.simulate.arm.POSE_CHANNELS`) of a task.
 
     Parameters
@@ -395,9 +397,9 @@ def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
         How the subject strays from a printed path (circle, rectangle); None: exactly on it.
     continuous_shrugs : bool
         Shrugging without pauses.
-    abduction_coupling : float
+    abduction_coupling, abduction_lag : float
         ``humeralrotation``: the abduction that goes with each radian of the humerus's
-        axial rotation, rad per rad (:func:`humeral_rotation`).
+        axial rotation, rad per rad, and how far it lags, s (:func:`humeral_rotation`).
     """
     if task not in _TASK_FUNCTIONS:
         raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS + EXTRA_TASKS)})")
@@ -409,7 +411,8 @@ def task_trajectory(task: str, geometry: ArmGeometry, rng: np.random.Generator,
     elif task == "shrugging":
         t, pose = shrugging(geometry, rng, duration, continuous=continuous_shrugs)
     elif task == "humeralrotation":
-        t, pose = humeral_rotation(geometry, rng, duration, abduction_coupling)
+        t, pose = humeral_rotation(geometry, rng, duration, abduction_coupling,
+                                   abduction_lag)
     else:
         t, pose = _TASK_FUNCTIONS[task](geometry, rng, duration)
     return Trajectory(t, pose)

@@ -75,6 +75,9 @@ class AxesCalibration:
         deg, its standard error.
     upper_arm_axis_source : str or None
         The humeral rotation recording.
+    upper_arm_swing : float or None
+        rad/s per rad/s, the swing of the upper arm that went with its rotation there and
+        was taken out (:attr:`~armtrack.tracking.upper_arm_axis.UpperArmAxis.swing`).
     """
 
     flexion_axis: list
@@ -94,6 +97,7 @@ class AxesCalibration:
     upper_arm_axis: list | None = None
     upper_arm_axis_sd_deg: float | None = None
     upper_arm_axis_source: str | None = None
+    upper_arm_swing: float | None = None
 
     @classmethod
     def of(cls, axes: ElbowAxes, *, side: str, subject: str | None, source: str,
@@ -123,7 +127,7 @@ class AxesCalibration:
         """This calibration with the upper arm's long axis found in ``source``."""
         return replace(self, upper_arm_axis=np.asarray(found.axis, dtype=float).tolist(),
                        upper_arm_axis_sd_deg=float(np.rad2deg(found.sd)),
-                       upper_arm_axis_source=source)
+                       upper_arm_axis_source=source, upper_arm_swing=float(found.swing))
 
     @property
     def axis_sd_deg(self) -> tuple[float, float]:

@@ -10,12 +10,28 @@ axis, and the upper-arm sensor turns about that axis too.  Its skin follows only
 the humerus's axial rotation (about 70 %: Cutti et al. 2005), but about the same axis, so
 the direction of the sensor's angular velocity is the long axis however much it lags.
 
-The axis is the principal direction of the rates (the eigenvector of ``sum w w^T`` with
-the largest eigenvalue), after the gyro's bias in the static start is taken out.  Motion
-about other axes (sway, the arm drifting forward) spreads the rates off that direction; a
-fit is refused unless the humerus turns far enough about one axis, and that axis lies
-within the strap convention's reach of the sensor's x axis (the same plausibility as the
-elbow's fitted axes).
+A subject seldom turns the humerus about its axis alone: the elbow leaves the trunk as the
+forearm swings out, a swing of the humerus about an axis fixed in the trunk, in step with
+the rotation.  The rates' principal direction (the eigenvector of ``sum w w^T`` with the
+largest eigenvalue) then tilts towards that axis, within the flexion plane for an
+abduction: 2.5 deg for an abduction of 2 % of the rotation (0.7 deg per 35 deg), as much
+as a strap's tilt.  Seen from the sensor, though, that swing's axis turns with the sensor
+about the long axis, while the long axis stays put.  So the rates are fitted as
+
+``w(t) = (w . u) [u + Rot(u, -phi(t)) b]``
+
+with ``u`` the long axis, ``phi(t)`` the sensor's turn about it (the integral of ``w . u``)
+and ``b``, perpendicular to ``u``, the swing's axis scaled by its rate per rate of turn:
+the swing is taken out whatever its axis, size, or lag behind the rotation (realistic
+profile, 10 subjects, ``reports/benchmarks.md``: 0.26 deg RMS left of the principal
+direction's 2.50 with an abduction of 2 %, 0.24 of 2.00 with it lagging by 0.25 s, 0.87 of
+6.21 with 5 %; 0.23 against 0.08 without any, the price of the two more parameters).  A
+swing that does not follow the rotation's sign (an elbow that leaves the trunk both ways)
+averages out of the principal direction, and the fit leaves it there too.
+
+The gyro's bias in the static start is taken out first.  A fit is refused unless the
+humerus turns far enough about one axis, and that axis lies within the strap convention's
+reach of the sensor's x axis (the same plausibility as the elbow's fitted axes).
 """
 
 from __future__ import annotations
@@ -23,8 +39,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import least_squares
 
-from armtrack.tracking.elbow_axes import CORRELATION_TIME, PLAUSIBLE_SPREADS, PRIOR_SPREAD
+from armtrack.tracking.elbow_axes import (
+    PLAUSIBLE_SPREADS,
+    PRIOR_SPREAD,
+    _tangent_basis,
+    _turned,
+)
 
 #: rad, RMS excursion about the principal axis the humerus must turn by (an internal/
 #: external rotation test of +-30 deg has about 0.35; a forearm rotation test, whose upper
@@ -33,6 +55,12 @@ MIN_TURN = np.deg2rad(10.0)
 #: the rates off the principal axis may carry at most this fraction of those along it (its
 #: second eigenvalue against the first): the humerus turned about one axis
 OFF_AXIS_MAX = 0.05
+#: rad, how far from the principal direction the fit of the long axis also starts (a
+#: swing of 5 % of the rotation tilts that direction by about 6 deg, and the fit started
+#: there alone found a wrong minimum for 1 subject of 5)
+START_SPREAD = np.deg2rad(5.0)
+#: starts of the fit on a circle of :data:`START_SPREAD` about the principal direction
+STARTS = 8
 
 
 @dataclass(frozen=True)
@@ -42,15 +70,20 @@ class UpperArmAxis:
     Attributes
     ----------
     axis : ndarray (3,)
-        Unit vector, upper-arm sensor frame, pointing distally (towards the elbow).
+        Unit vector, upper-arm sensor frame, pointing distally (towards the elbow): the
+        long axis with the swing that went with the rotation taken out.
     sd : float
-        rad, its standard error (from the rates off the axis and the independent samples).
+        rad, its standard error in its least determined direction (the fit's).
     turn : float
         rad, RMS excursion of the sensor about the axis over the recording.
     off_axis : float
         Second eigenvalue of the rates' scatter against the first.
     from_sensor_x : float
         rad, angle between the axis and the sensor's x axis.
+    principal_axis : ndarray (3,)
+        Unit vector, sensor frame: the rates' principal direction, the swing still in it.
+    swing : float
+        rad/s per rad/s: the swing's rate per rate of the sensor's turn about the axis.
     """
 
     axis: np.ndarray
@@ -58,6 +91,8 @@ class UpperArmAxis:
     turn: float
     off_axis: float
     from_sensor_x: float
+    principal_axis: np.ndarray
+    swing: float = 0.0
 
     def refusal(self) -> str | None:
         """Why the axis cannot be used (None: it can)."""
@@ -77,8 +112,7 @@ class UpperArmAxis:
         return None
 
 
-def humeral_rotation_axis(upper_arm_rate: np.ndarray, fs: float, start: int, *,
-                          correlation_time: float = CORRELATION_TIME) -> UpperArmAxis:
+def humeral_rotation_axis(upper_arm_rate: np.ndarray, fs: float, start: int) -> UpperArmAxis:
     """The upper arm's long axis from its sensor's rates during humeral rotation.
 
     Parameters
@@ -89,8 +123,6 @@ def humeral_rotation_axis(upper_arm_rate: np.ndarray, fs: float, start: int, *,
         Hz.
     start : int
         Rows of the static start (their mean rate is the gyro's bias, taken out).
-    correlation_time : float
-        s; the rates count as ``N / (fs correlation_time)`` independent samples.
 
     Returns
     -------
@@ -102,16 +134,64 @@ def humeral_rotation_axis(upper_arm_rate: np.ndarray, fs: float, start: int, *,
     still = rate[:start][finite[:start]]
     bias = still.mean(axis=0) if len(still) else np.zeros(3)
     moving = rate[start:][finite[start:]] - bias
-    if len(moving) < 2:
-        return UpperArmAxis(np.array([1.0, 0.0, 0.0]), float("inf"), 0.0, float("inf"), 0.0)
+    x_axis = np.array([1.0, 0.0, 0.0])
+    if len(moving) < 10:
+        return UpperArmAxis(x_axis, float("inf"), 0.0, float("inf"), 0.0, x_axis)
     scatter = moving.T @ moving / len(moving)
     values, vectors = np.linalg.eigh(scatter)
-    axis = vectors[:, -1] * (1.0 if vectors[0, -1] >= 0.0 else -1.0)
+    principal = _distal(vectors[:, -1])
     off_axis = float(values[1] / values[2]) if values[2] > 0.0 else float("inf")
+    axis, swing, sd = _without_swing(moving, fs, principal)
     # the excursion about the axis: the rate along it integrated, its mean taken out
     along = np.cumsum(moving @ axis) / fs
     turn = float(np.sqrt(np.mean((along - along.mean()) ** 2)))
-    independent = max(1.0, len(moving) / (fs * correlation_time))
-    sd = float(np.sqrt(max(values[1], 0.0) / max(values[2], 1e-300) / independent))
-    return UpperArmAxis(axis, sd, turn, off_axis,
-                        float(np.arccos(np.clip(axis[0], -1.0, 1.0))))
+    return UpperArmAxis(axis, sd, turn, off_axis, float(np.arccos(np.clip(axis[0], -1.0, 1.0))),
+                        principal, swing)
+
+
+def _distal(axis: np.ndarray) -> np.ndarray:
+    """``axis`` or its opposite, whichever points along the sensor's x (distally)."""
+    return axis if axis[0] >= 0.0 else -axis
+
+
+def _turned_about(axis: np.ndarray, angle: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """``vector`` (3,) turned about the unit ``axis`` by each ``angle`` (N,), rad: (N, 3)."""
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return vector * c + np.cross(axis, vector) * s + axis * (vector @ axis) * (1.0 - c)
+
+
+def _without_swing(rate: np.ndarray, fs: float, principal: np.ndarray
+                   ) -> tuple[np.ndarray, float, float]:
+    """The long axis with the swing that goes with the rotation taken out (the module's
+    model, fitted by least squares from the principal direction and from
+    :data:`STARTS` directions about it); returns the axis (3,), the swing's size and the
+    axis's standard error (rad)."""
+    basis = _tangent_basis(principal)
+
+    def parts(x):
+        axis = _turned(principal, basis, x[:2])
+        swing = x[2:4] @ _tangent_basis(axis)
+        along = rate @ axis
+        turned = np.cumsum(along) / fs
+        fitted = along[:, None] * (axis + _turned_about(axis, -(turned - turned.mean()), swing))
+        return axis, swing, fitted
+
+    def residuals(x):
+        return (rate - parts(x)[2]).ravel()
+
+    starts = [np.zeros(4)] + [
+        np.r_[START_SPREAD * np.cos(angle), START_SPREAD * np.sin(angle), 0.0, 0.0]
+        for angle in np.linspace(0.0, 2.0 * np.pi, STARTS, endpoint=False)]
+    best = min((least_squares(residuals, x0) for x0 in starts), key=lambda fit: fit.cost)
+    axis, swing, _ = parts(best.x)
+    # the axis's covariance from the residuals' variance, their samples taken as
+    # independent (what is left is mostly sensor noise and the skin's 5-8 Hz wobble); on
+    # the realistic profile it says 0.5-0.6 deg where the axes found lie 0.1-0.4 deg off
+    dof = max(1, best.fun.size - len(best.x))
+    variance = 2.0 * best.cost / dof
+    try:
+        covariance = variance * np.linalg.inv(best.jac.T @ best.jac)[:2, :2]
+        sd = float(np.sqrt(max(np.linalg.eigvalsh(covariance)[-1], 0.0)))
+    except np.linalg.LinAlgError:
+        sd = float("inf")
+    return _distal(axis), float(np.linalg.norm(swing)), sd

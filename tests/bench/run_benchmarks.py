@@ -31,7 +31,14 @@ from armtrack.io import bids
 from armtrack.reports.summary import recording_errors
 from armtrack.simulate import random_geometry, simulate_task
 from armtrack.tracking import orientation, zhou2008
-from armtrack.tracking.pipeline import calibrate_axes, calibrate_lambda, lambda_regression, track
+from armtrack.tracking.pipeline import (
+    calibrate_axes,
+    calibrate_lambda,
+    lambda_regression,
+    sensor_arrays,
+    track,
+)
+from armtrack.tracking.upper_arm_axis import humeral_rotation_axis
 from armtrack.validation.broad import broad_errors
 from armtrack.validation.metrics import aligned_position_errors, rms
 
@@ -1107,16 +1114,17 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-#: abduction in phase with the humerus's axial rotation, rad per rad (how far a subject strays
-#: from a pure axial rotation in the humeral rotation test)
-COUPLINGS = (0.0, 0.01, 0.02, 0.05)
+#: abduction with the humerus's axial rotation, rad per rad, and how far it lags, s (how a
+#: subject strays from a pure axial rotation in the humeral rotation test)
+COUPLINGS = ((0.0, 0.0), (0.01, 0.0), (0.02, 0.0), (0.05, 0.0), (0.02, 0.25))
 
 
 def humeral_coupling_table(seeds: int, couplings=COUPLINGS) -> pd.DataFrame:
-    """The humeral rotation test done with the upper arm abducting in phase with its axial
-    rotation: how far the upper arm's axis found lies from the bone's within the flexion
-    plane (what shifts flexion), and reaching's flexion tracked with the calibration, against
-    the elbow's calibration alone.  Realistic profile, 25 Hz, the matrix's subjects (seeds 0 to
+    """The humeral rotation test done with the upper arm abducting with its axial rotation
+    (``couplings``: (rad per rad, lag in s) pairs): how far the upper arm's axis found, and
+    the rates' principal direction, lie from the bone's within the flexion plane (what
+    shifts flexion), and reaching's flexion tracked with the calibration, against the
+    elbow's calibration alone.  Realistic profile, 25 Hz, the matrix's subjects (seeds 0 to
     ``seeds`` - 1), right arms (the truth's axes are then in the sensors' own frames)."""
     from armtrack.simulate import SensorMount
 
@@ -1128,12 +1136,17 @@ def humeral_coupling_table(seeds: int, couplings=COUPLINGS) -> pd.DataFrame:
         lengths = reaching.info["measured_lengths_m"]
         mount = SensorMount(**rotation.info["geometry"]["upper_arm_sensor"])
         bone, flexion_axis = (mount.segment_from_sensor().T @ np.eye(3)[i] for i in (0, 2))
-        for coupling in couplings:
-            humeral = _right_arm_session(HUMERAL_TASK, seed, abduction_coupling=coupling)
+        for coupling, lag in couplings:
+            humeral = _right_arm_session(HUMERAL_TASK, seed, abduction_coupling=coupling,
+                                         abduction_lag=lag)
             calibration = _axes_with_upper_arm(rotation, humeral, elbow_only)
             found = calibration is not None and calibration.upper_arm_axis is not None
-            row = {"seed": seed, "coupling": coupling, "refused": not found,
+            fs = humeral.imu.sampling_frequency
+            rates = sensor_arrays(humeral.imu.points["upper_arm"], fs, "bench", "rate")[1]
+            principal = humeral_rotation_axis(rates, fs, int(round(2.0 * fs))).principal_axis
+            row = {"seed": seed, "coupling": coupling, "lag": lag, "refused": not found,
                    "in_plane_error": np.nan,
+                   "principal_in_plane": _in_plane_angle(principal, bone, flexion_axis),
                    "sensor_x_in_plane": _in_plane_angle(np.eye(3)[0], bone, flexion_axis)}
             if found:
                 row["in_plane_error"] = _in_plane_angle(
@@ -1166,25 +1179,29 @@ def _in_plane_angle(axis: np.ndarray, bone: np.ndarray, flexion_axis: np.ndarray
 def _coupling_report(table: pd.DataFrame) -> list[str]:
     seeds = table.seed.nunique()
     lines = ["", "## The humeral rotation test with a coupled abduction", "",
-             f"The subject's upper arm abducts in phase with its axial rotation by the given "
-             f"fraction (rad per rad: 0.02 is 0.7 deg of abduction with each 35 deg of "
-             f"rotation) in the {HUMERAL_TASK} recording the upper arm's axis is found on "
-             "(`abduction_coupling` of `armtrack.simulate.tasks.humeral_rotation`). Realistic "
-             f"profile, 25 Hz, seeds 0-{seeds - 1} (the matrix's subjects, right arms). "
-             "`in-plane error`: RMS of the angle between the axis found and the bone's "
-             "within the flexion plane (what offsets flexion; the sensor's x axis: "
-             "the strap's own tilt); reaching flexion (RMS, deg, mean over the subjects) "
-             "tracked with the calibration, and with the elbow's calibration alone.", "",
-             "| coupling | upper-arm part refused | in-plane error (deg) | reaching flexion, "
-             "with (deg) | without (deg) |", "|---|---|---|---|---|",
-             f"| (the sensor's x axis) | | "
+             f"The subject's upper arm abducts with its axial rotation by the given fraction "
+             f"(rad per rad: 0.02 is 0.7 deg of abduction with each 35 deg of rotation), "
+             f"in phase or lagging by the given time, in the {HUMERAL_TASK} recording the "
+             "upper arm's axis is found on (`abduction_coupling`, `abduction_lag` of "
+             "`armtrack.simulate.tasks.humeral_rotation`). Realistic profile, 25 Hz, seeds "
+             f"0-{seeds - 1} (the matrix's subjects, right arms). In-plane errors: RMS of "
+             "the angle to the bone's axis within the flexion plane (what offsets flexion) "
+             "of the axis found (`armtrack.tracking.upper_arm_axis`: the swing that goes "
+             "with the rotation taken out), of the rates' principal direction (the swing "
+             "left in), and of the sensor's x axis (the strap's own tilt); reaching flexion "
+             "(RMS, deg, mean over the subjects) tracked with the calibration, and with the "
+             "elbow's calibration alone.", "",
+             "| coupling | lag (s) | upper-arm part refused | axis found, in-plane error (deg) "
+             "| principal direction (deg) | reaching flexion, with (deg) | without (deg) |",
+             "|---|---|---|---|---|---|---|",
+             f"| (the sensor's x axis) | | | "
              f"{_fmt(np.sqrt(np.mean(table.drop_duplicates('seed').sensor_x_in_plane ** 2)))}"
-             " | | |"]
-    for coupling, part in table.groupby("coupling"):
-        error = np.sqrt(np.nanmean(part.in_plane_error ** 2))
-        lines.append(f"| {coupling:g} | {int(part.refused.sum())} of {len(part)} | "
-                     f"{_fmt(error)} | {_fmt(part.flexion_with.mean())} | "
-                     f"{_fmt(part.flexion_without.mean())} |")
+             " | | | |"]
+    for (coupling, lag), part in table.groupby(["coupling", "lag"], sort=False):
+        lines.append(f"| {coupling:g} | {lag:g} | {int(part.refused.sum())} of {len(part)} | "
+                     f"{_fmt(np.sqrt(np.nanmean(part.in_plane_error ** 2)))} | "
+                     f"{_fmt(np.sqrt(np.mean(part.principal_in_plane ** 2)))} | "
+                     f"{_fmt(part.flexion_with.mean())} | {_fmt(part.flexion_without.mean())} |")
     return lines
 
 

@@ -325,7 +325,7 @@ def test_calibrate_axes_with_the_humeral_rotation_test(tmp_path, capsys):
     assert main(["calibrate-axes", str(rotation), "--humeral-rotation", str(humeral),
                  "--out", str(axes)]) == 0
     printed = capsys.readouterr().out
-    assert "the upper arm's long axis to" in printed and "against the trunk" in printed
+    assert "the upper arm's long axis to" in printed and "taken out" in printed
     saved = json.loads(axes.read_text())
     assert saved["upper_arm_axis_source"] == str(humeral)
     out = tmp_path / "track.tsv"

@@ -36,9 +36,9 @@ def test_the_humeral_rotation_test_shows_the_upper_arm_s_long_axis():
     bone = _bone_axis(session)
     found = _quiet(upper_arm_axis_of, session.imu)
     assert _angle_deg(X_AXIS, bone) > 4.0
-    assert _angle_deg(found.axis, bone) < 0.6  # measured 0.36
+    assert _angle_deg(found.axis, bone) < 0.6  # measured 0.21 (the principal direction 0.36)
     assert found.refusal() is None
-    assert np.rad2deg(found.sd) < 1.0  # what the calibration says of it: 0.7
+    assert np.rad2deg(found.sd) < 1.0  # what the calibration says of it
 
 
 def test_a_left_arm_gives_its_mirror_image_s_axis():
@@ -75,7 +75,8 @@ def test_rates_about_two_axes_are_refused():
     biased[200:230] = np.nan
     found = humeral_rotation_axis(biased, FS, int(2 * FS))
     assert found.refusal() is None
-    assert _angle_deg(found.axis, X_AXIS) < 0.1
+    assert _angle_deg(found.principal_axis, X_AXIS) < 0.1
+    assert _angle_deg(found.axis, X_AXIS) < 0.25  # a swing fitted to the other axis's rate
 
 
 @pytest.mark.parametrize("seed", [8, 7])  # a right arm and a left one
@@ -124,12 +125,16 @@ def test_a_humeral_rotation_of_another_subject_or_arm_is_refused():
         _quiet(upper_arm_axis_of, left.imu, side="right")
 
 
-@pytest.mark.parametrize("coupling, low, high", [(0.0, 0.0, 0.5), (0.02, 1.8, 3.2)])
-def test_an_abduction_coupled_to_the_rotation_tilts_the_axis_found(coupling, low, high):
-    # the axis found is the one the upper arm turns about: the README's warning (seed 8:
-    # 0.4 deg off without coupling, measured 2.5 deg RMS over 10 subjects with 2 %)
+@pytest.mark.parametrize("coupling", [0.0, 0.02])
+def test_a_swing_that_goes_with_the_rotation_is_taken_out(coupling):
+    # an abduction of 2 % of the rotation tilts the rates' principal direction by about as
+    # much as a strap (seed 8: 2.7 deg); the axis found is the bone's still (measured
+    # 0.21 deg off without the abduction, 0.27 with it)
     session = _subject_session("humeralrotation", 8, abduction_coupling=coupling)
     assert session.info.get("abduction_coupling", 0.0) == coupling
     found = _quiet(upper_arm_axis_of, session.imu)
-    assert found.refusal() is None  # nothing in the recording shows the coupling
-    assert low <= _angle_deg(found.axis, _bone_axis(session)) <= high
+    bone = _bone_axis(session)
+    assert found.refusal() is None  # nothing else in the recording shows the abduction
+    if coupling:
+        assert _angle_deg(found.principal_axis, bone) > 1.8
+    assert _angle_deg(found.axis, bone) < 0.6
