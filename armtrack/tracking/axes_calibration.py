@@ -164,20 +164,19 @@ class AxesCalibration:
 
 def check_axes(calibration: AxesCalibration) -> None:
     """Raise ValueError unless both axes are finite unit 3-vectors and both covariances
-    finite symmetric (3, 3) arrays."""
-    for name in ("flexion_axis", "pronation_axis"):
+    finite symmetric (3, 3) arrays, and the upper arm's axis, where there is one, a unit
+    3-vector too."""
+    axes = ("flexion_axis", "pronation_axis") + (
+        ("upper_arm_axis",) if calibration.upper_arm_axis is not None else ())
+    for name in axes:
         axis = np.asarray(getattr(calibration, name), dtype=float)
         if axis.shape != (3,) or not np.all(np.isfinite(axis)) or \
                 not np.isclose(np.linalg.norm(axis), 1.0, atol=1e-6):
             raise ValueError(f"{name} is not a unit 3-vector")
+    for name in ("flexion_axis", "pronation_axis"):
         covariance = np.asarray(getattr(calibration, f"{name}_covariance"), dtype=float)
         if covariance.shape != (3, 3) or not np.all(np.isfinite(covariance)) or \
                 not np.allclose(covariance, covariance.T):
             raise ValueError(f"{name}_covariance is not a symmetric 3 x 3 array")
-    if calibration.upper_arm_axis is not None:
-        axis = np.asarray(calibration.upper_arm_axis, dtype=float)
-        if axis.shape != (3,) or not np.all(np.isfinite(axis)) or \
-                not np.isclose(np.linalg.norm(axis), 1.0, atol=1e-6):
-            raise ValueError("upper_arm_axis is not a unit 3-vector")
     if calibration.side not in ("right", "left"):
         raise ValueError(f"side {calibration.side!r} is not right or left")

@@ -851,13 +851,13 @@ def _as_tracked(recording: bids.Recording, side: str | None
 
 
 def upper_arm_axis_of(recording: bids.Recording, *, side: str | None = None,
-                      increments: str | None = None) -> UpperArmAxis:
+                      increments: str | None = None, checked: bool = True) -> UpperArmAxis:
     """The upper arm's long axis (upper-arm sensor frame, a left arm's mirrored as tracked)
     in a humeral rotation recording (:mod:`armtrack.tracking.upper_arm_axis`); refused
-    (ArmtrackError naming the recording) where the humerus does not turn about one axis
-    near the sensor's x axis, or the recording is of the other arm."""
-    named = arm_side.named_side(recording)
-    if side is not None and named not in (None, side):
+    (ArmtrackError naming the recording) where the recording is of the other arm, and, if
+    ``checked``, where the humerus does not turn about one axis near the sensor's x axis
+    (unchecked, :meth:`UpperArmAxis.refusal` says so)."""
+    if side is not None and (named := arm_side.named_side(recording)) not in (None, side):
         raise ArmtrackError(recording.path or "recording",
                             f"is of a {named} arm, the axes calibration of a {side} arm")
     _, recording = _as_tracked(recording, side)
@@ -867,7 +867,7 @@ def upper_arm_axis_of(recording: bids.Recording, *, side: str | None = None,
     point = check_imu(recording)["upper_arm"]
     _, gyr, _, _ = sensor_arrays(point, fs, source, feed)
     found = humeral_rotation_axis(gyr, fs, int(round(calibration.START_DURATION * fs)))
-    reason = found.refusal()
+    reason = found.refusal() if checked else None
     if reason:
         raise ArmtrackError(source, f"{reason}; no upper-arm axis")
     return found

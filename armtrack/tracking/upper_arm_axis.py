@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from armtrack.core.rotations import quat_from_rotvec, quat_rotate
 from armtrack.tracking.elbow_axes import (
     PLAUSIBLE_SPREADS,
     PRIOR_SPREAD,
@@ -154,12 +155,6 @@ def _distal(axis: np.ndarray) -> np.ndarray:
     return axis if axis[0] >= 0.0 else -axis
 
 
-def _turned_about(axis: np.ndarray, angle: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """``vector`` (3,) turned about the unit ``axis`` by each ``angle`` (N,), rad: (N, 3)."""
-    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
-    return vector * c + np.cross(axis, vector) * s + axis * (vector @ axis) * (1.0 - c)
-
-
 def _without_swing(rate: np.ndarray, fs: float, principal: np.ndarray
                    ) -> tuple[np.ndarray, float, float]:
     """The long axis with the swing that goes with the rotation taken out (the module's
@@ -173,7 +168,10 @@ def _without_swing(rate: np.ndarray, fs: float, principal: np.ndarray
         swing = x[2:4] @ _tangent_basis(axis)
         along = rate @ axis
         turned = np.cumsum(along) / fs
-        fitted = along[:, None] * (axis + _turned_about(axis, -(turned - turned.mean()), swing))
+        # the swing's axis as the sensor sees it: turned back about the long axis by the
+        # sensor's own turn
+        seen = quat_rotate(quat_from_rotvec(-(turned - turned.mean())[:, None] * axis), swing)
+        fitted = along[:, None] * (axis + seen)
         return axis, swing, fitted
 
     def residuals(x):

@@ -35,10 +35,9 @@ from armtrack.tracking.pipeline import (
     calibrate_axes,
     calibrate_lambda,
     lambda_regression,
-    sensor_arrays,
     track,
+    upper_arm_axis_of,
 )
-from armtrack.tracking.upper_arm_axis import humeral_rotation_axis
 from armtrack.validation.broad import broad_errors
 from armtrack.validation.metrics import aligned_position_errors, rms
 
@@ -917,8 +916,7 @@ def optical_scores(seeds: int) -> pd.DataFrame:
                     humeral = _quiet(simulate_task, HUMERAL_TASK, geometry, fs=25.0, seed=seed,
                                      optical=False, realism=Realism.profile(profile),
                                      side=MATRIX_SIDES[seed % 2])
-                    upper[profile][seed] = _axes_with_upper_arm(rotation, humeral,
-                                                                axes[profile][seed])
+                    upper[profile][seed] = _axes_with_upper_arm(axes[profile][seed], humeral)
                 for method in ("armtrack", AXES_METHOD, AXES_UPPER_METHOD, "vqf", "zhou2008"):
                     options = ({"shoulder_mode": paper_mode(task),
                                 "lambda_calibration": lambdas[profile][seed]}
@@ -1064,16 +1062,19 @@ def _upper_arm_axis_errors(session, calibration) -> tuple[float, float]:
                  for axis in (calibration.upper_arm_axis, [1.0, 0.0, 0.0]))
 
 
-def _axes_with_upper_arm(session, humeral, elbow_only):
-    """The axes calibration of ``session`` with the upper arm's axis from ``humeral`` (a
-    humeral rotation session of the same straps); where that part is refused, the
-    elbow's alone (``elbow_only``), as a user would go on; None where both are."""
+def _axes_with_upper_arm(elbow_only, humeral, found=None):
+    """The elbow's axes calibration ``elbow_only`` with the upper arm's axis from
+    ``humeral`` (a humeral rotation session of the same straps; ``found``, its
+    :func:`upper_arm_axis_of` unchecked, where already at hand): what ``calibrate-axes
+    --humeral-rotation`` gives, the elbow's fit not made again.  Where the upper arm's
+    part is refused, the elbow's alone, as a user would go on; None where both are."""
     if elbow_only is None:
         return None
-    try:
-        return _quiet(calibrate_axes, session.imu, humeral_rotation=humeral.imu)
-    except ArmtrackError:
+    if found is None:
+        found = _quiet(upper_arm_axis_of, humeral.imu, side=elbow_only.side, checked=False)
+    if found.refusal():
         return elbow_only
+    return elbow_only.with_upper_arm_axis(found, str(humeral.imu.path or "recording"))
 
 
 def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
@@ -1091,8 +1092,8 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
             for seed in range(seeds):
                 _, cal = _matrix_session(AXES_TASK, fs, seed, realism)
                 axes = _axes_or_none(cal)
-                upper = _axes_with_upper_arm(cal, _matrix_session(HUMERAL_TASK, fs, seed,
-                                                                  realism)[1], axes)
+                upper = _axes_with_upper_arm(axes, _matrix_session(HUMERAL_TASK, fs, seed,
+                                                                   realism)[1])
                 found, sensor_x = _upper_arm_axis_errors(cal, upper)
                 for task in REALISM_TASKS:
                     _, session = _matrix_session(task, fs, seed, realism)
@@ -1139,11 +1140,10 @@ def humeral_coupling_table(seeds: int, couplings=COUPLINGS) -> pd.DataFrame:
         for coupling, lag in couplings:
             humeral = _right_arm_session(HUMERAL_TASK, seed, abduction_coupling=coupling,
                                          abduction_lag=lag)
-            calibration = _axes_with_upper_arm(rotation, humeral, elbow_only)
+            axis = _quiet(upper_arm_axis_of, humeral.imu, checked=False)
+            calibration = _axes_with_upper_arm(elbow_only, humeral, axis)
             found = calibration is not None and calibration.upper_arm_axis is not None
-            fs = humeral.imu.sampling_frequency
-            rates = sensor_arrays(humeral.imu.points["upper_arm"], fs, "bench", "rate")[1]
-            principal = humeral_rotation_axis(rates, fs, int(round(2.0 * fs))).principal_axis
+            principal = axis.principal_axis
             row = {"seed": seed, "coupling": coupling, "lag": lag, "refused": not found,
                    "in_plane_error": np.nan,
                    "principal_in_plane": _in_plane_angle(principal, bone, flexion_axis),
