@@ -1115,6 +1115,92 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: the simulation seed of a visit strapped anew, added to the matrix's seed: the same
+#: subject (geometry seed 1000 + seed) and arm, the sensors mounted again (strap tilts and
+#: positions drawn anew), a recording of its own
+RESTRAP_SEED = 100
+#: the re-strap table's methods: no calibration, one of the same straps, one of straps done
+#: again since, plain VQF
+RESTRAP_METHODS = ("armtrack", "same straps", "straps re-done", "vqf")
+
+
+def restrap_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """What an axes calibration costs where the straps were done again after it: each task
+    of the matrix's subjects (seeds 0 to ``seeds`` - 1, realistic profile) tracked with the
+    calibration of the subject's forearm rotation test of the same straps, and with that of
+    a rotation test whose sensors were strapped anew (:data:`RESTRAP_SEED`), beside the
+    default and plain VQF, against the truth.  What a dataset-wide calibration default
+    would do to a visit whose straps were re-done between its tasks."""
+    from armtrack.simulate import Realism
+
+    realism = Realism.realistic()
+    rows = []
+    for seed in range(seeds):
+        geometry = random_geometry(np.random.default_rng(1000 + seed))
+        restrapped = _quiet(simulate_task, AXES_TASK, geometry, fs=fs,
+                            seed=seed + RESTRAP_SEED, optical=False,
+                            duration=DURATION.get(AXES_TASK), realism=realism,
+                            side=MATRIX_SIDES[seed % 2])
+        given = {"armtrack": None, "vqf": None,
+                 "same straps": _axes_or_none(_matrix_session(AXES_TASK, fs, seed, realism)[1]),
+                 "straps re-done": _axes_or_none(restrapped)}
+        for task in REALISM_TASKS:
+            _, session = _matrix_session(task, fs, seed, realism)
+            lengths = session.info["measured_lengths_m"]
+            for label in RESTRAP_METHODS:
+                result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                lengths["forearm_length"],
+                                "vqf" if label == "vqf" else "armtrack",
+                                axes_calibration=given[label])
+                rows.append({"task": task, "seed": seed, "method": label,
+                             "calibrated": given[label] is not None,
+                             **_scored(result, session.truth)})
+    return pd.DataFrame(rows)
+
+
+def _restrap_report(table: pd.DataFrame) -> list[str]:
+    metrics = list(RATIO_METRICS)
+    mean = table.groupby(["task", "method"], sort=False)[metrics].mean()
+    seeds = table.seed.nunique()
+    refused = {label: int((~table[(table.method == label)].drop_duplicates("seed")
+                            .calibrated).sum()) for label in RESTRAP_METHODS[1:3]}
+    lines = ["", "## An axes calibration after the straps were done again", "",
+             f"The robustness matrix's subjects (seeds 0-{seeds - 1}, odd seeds left arms, "
+             "realistic profile, 25 Hz): every task tracked with the axes calibration of the "
+             f"subject's {AXES_TASK} recording of the same straps (as in the section above), "
+             f"and with that of a {AXES_TASK} recording whose sensors were strapped anew "
+             f"(simulation seed + {RESTRAP_SEED}: the same subject and arm, new strap tilts "
+             "and positions), as a calibration taken for a whole visit or dataset would be "
+             "applied where the straps were re-done between its tasks. Calibrations refused: "
+             f"{refused['same straps']} and {refused['straps re-done']} of {seeds} (those "
+             "tasks tracked without). Against the truth (cm, deg; positions after one rigid "
+             "alignment); each cell: armtrack / with the calibration of the same straps / of "
+             "straps re-done / plain VQF, and in brackets the two calibrated / VQF. "
+             "(This section: `rb._restrap_report(rb.restrap_table(10))` of "
+             "tests/bench/run_benchmarks.py.)", "",
+             "| task | " + " | ".join(metrics) + " |",
+             "|---|" + "---|" * len(metrics)]
+    ratios = {label: [] for label in RESTRAP_METHODS[:3]}
+    for task in REALISM_TASKS:
+        cells = []
+        for metric in metrics:
+            values = [mean.loc[(task, label), metric] for label in RESTRAP_METHODS]
+            for label, value in zip(RESTRAP_METHODS[:3], values[:3], strict=True):
+                ratios[label].append((metric, value / values[3]))
+            cells.append(" / ".join(_fmt(v) for v in values)
+                         + f" ({_fmt(values[1] / values[3])}, {_fmt(values[2] / values[3])})")
+        lines.append(f"| {task} | " + " | ".join(cells) + " |")
+    summary = []
+    for label in RESTRAP_METHODS[:3]:
+        pairs = ratios[label]
+        above = sum(r > TIE for _, r in pairs)
+        means = {m: np.mean([r for k, r in pairs if k == m]) for m in ("wrist", "flexion")}
+        summary.append(f"{label}: above 1 in {above} of {len(pairs)} cells, mean ratio to VQF "
+                       f"wrist {_fmt(means['wrist'])}, flexion {_fmt(means['flexion'])}")
+    lines += ["", "- " + "; ".join(summary) + "."]
+    return lines
+
+
 #: abduction with the humerus's axial rotation, rad per rad, and how far it lags, s (how a
 #: subject strays from a pure axial rotation in the humeral rotation test)
 COUPLINGS = ((0.0, 0.0), (0.01, 0.0), (0.02, 0.0), (0.05, 0.0), (0.02, 0.25))
@@ -1886,7 +1972,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            load=None, timing=None, replay=None, captures=None, matrix=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
-           imported=None, raw_imported=None, six_d=None, coupling=None) -> str:
+           imported=None, raw_imported=None, six_d=None, coupling=None,
+           restrap=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -2008,6 +2095,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _axes_report(axes, args)
     if coupling is not None:
         lines += _coupling_report(coupling)
+    if restrap is not None:
+        lines += _restrap_report(restrap)
     if six_d is not None:
         lines += _six_d_report(six_d, args)
     if human is not None:
@@ -2381,6 +2470,7 @@ def main() -> int:
     t = time.perf_counter()
     axes = axes_calibration_table(2 * args.seeds, rates)
     coupling = humeral_coupling_table(2 * args.seeds)
+    restrap = restrap_table(2 * args.seeds)
     print(f"axes calibration: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
@@ -2405,7 +2495,7 @@ def main() -> int:
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
-                  coupling)
+                  coupling, restrap)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

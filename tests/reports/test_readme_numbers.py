@@ -43,3 +43,24 @@ def test_readme_accuracy_table_is_the_benchmarks():
         for (profile, method), cell in zip(COLUMNS, row[2:], strict=True):
             value = cell.split()[0]  # "1.29 (held fixed)"
             assert value == measured[(profile, task, method)][column], (row[0], profile, method)
+
+
+def test_readme_quotes_the_restrapped_calibration_as_measured():
+    """The README's warning against a calibration of straps done again quotes the
+    benchmark's summary line (cells worse than VQF, mean ratios) and reaching flexion."""
+    import re
+
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    start = _section(bench, "## An axes calibration after the straps were done again")
+    summary = next(line for line in bench[start:] if line.startswith("- armtrack:"))
+    found = re.search(r"straps re-done: above 1 in (\d+) of (\d+) cells, mean ratio to VQF "
+                      r"wrist (\d+\.\d+), flexion (\d+\.\d+)", summary)
+    worse, cells, wrist, flexion = found.groups()
+    reaching = next(r for r in _table(bench, start) if r[0] == "reaching")
+    flexions = [float(v) for v in reaching[3].split("(")[0].split("/")]
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"worse than plain VQF in {worse} of {cells} cells" in readme
+    assert f"mean ratio to it {wrist} for the wrist and {flexion} for flexion" in readme
+    restrapped, none, same, vqf = (f"{flexions[i]:.1f}°" for i in (2, 0, 1, 3))
+    assert (f"reaching flexion {restrapped} against {none} without a calibration, {same} "
+            f"with one of the same straps and {vqf} for plain VQF") in readme
