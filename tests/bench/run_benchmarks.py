@@ -1115,6 +1115,112 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: Hz, the band the length fit's accelerations are compared in (Gaussian band-pass): above
+#: the slow gravity leak of the orientations' errors, below the skin's wobble
+LENGTH_BAND = (0.1, 6.0)
+
+
+def _band_passed(values: np.ndarray, fs: float, band=LENGTH_BAND) -> np.ndarray:
+    """``values`` (N, ...) less their Gaussian mean below ``band[0]`` Hz and smoothed above
+    ``band[1]`` Hz, along time."""
+    from scipy.ndimage import gaussian_filter1d
+
+    flat = values.reshape(len(values), -1)
+    smooth = [gaussian_filter1d(flat, fs / (2 * np.pi * f), axis=0, mode="nearest")
+              for f in band[::-1]]
+    return (smooth[0] - smooth[1]).reshape(values.shape)
+
+
+def upper_arm_length_from_motion(recording, fs: float) -> float:
+    """The upper arm's length, m, as the sensors' accelerations alone would give it (tried
+    for the default, not built): with each sensor's offline VQF orientation, the upper-arm
+    sensor's free acceleration is ``K_u R_u r_u`` about a still shoulder (``K = [alpha x] +
+    [omega x]^2`` in the world frame, ``r_u`` the sensor from the shoulder in its frame), and
+    the two sensors' difference ``K_u R_u o_u + K_f R_f o_f`` whatever the shoulder does
+    (the elbow's relation of Seel et al. 2012: ``o_u``, ``o_f`` the elbow from each sensor);
+    ``r_u``, ``o_u`` and ``o_f`` by least squares in :data:`LENGTH_BAND`, the length the x
+    (bone) component of ``r_u + o_u``."""
+    from armtrack.core.rotations import quat_matrix, skew
+
+    parts = []
+    for name in ("upper_arm", "forearm"):
+        point = recording.points[name]
+        rotation = quat_matrix(orientation.vqf_orientation(point.gyr, point.acc, point.mag,
+                                                           fs)["quat"])
+        free = np.einsum("nij,nj->ni", rotation, point.acc)
+        free -= free[:int(2 * fs)].mean(axis=0)  # gravity: the static start
+        rate = np.einsum("nij,nj->ni", rotation, point.gyr)
+        turn = np.gradient(_smoothed(rate, fs), 1 / fs, axis=0)  # alpha
+        design = (skew(turn) + skew(rate) @ skew(rate)) @ rotation
+        parts.append((_band_passed(free, fs), _band_passed(design, fs)))
+    (upper, upper_design), (fore, fore_design) = parts
+    zero = np.zeros_like(upper_design)
+    design = np.concatenate([np.concatenate([upper_design, zero, zero], axis=2),
+                             np.concatenate([upper_design, upper_design, fore_design], axis=2)])
+    found = np.linalg.lstsq(design.reshape(-1, 9), np.concatenate([upper, fore]).reshape(-1),
+                            rcond=None)[0]
+    return float(found[0] + found[3])
+
+
+def _smoothed(values: np.ndarray, fs: float) -> np.ndarray:
+    """``values`` (N, 3) smoothed (a Gaussian of S.D. 1 / (4 pi f) s, f the upper edge of
+    :data:`LENGTH_BAND`) before they are differentiated."""
+    from scipy.ndimage import gaussian_filter1d
+
+    return gaussian_filter1d(values, fs / (4 * np.pi * LENGTH_BAND[1]), axis=0)
+
+
+#: (profile or effect, rate) of the length table
+LENGTH_CASES = (("ideal", 100.0), ("soft_tissue", 100.0), ("protraction", 100.0),
+                ("realistic", 100.0), ("realistic", 25.0))
+
+
+def length_table(seeds: int, task: str = "reaching") -> pd.DataFrame:
+    """The upper arm's length from the motion (:func:`upper_arm_length_from_motion`) and
+    from the tape (participants.tsv), against the truth, on the matrix's ``task`` sessions
+    (seeds 0 to ``seeds`` - 1) in :data:`LENGTH_CASES`."""
+    from armtrack.simulate import Realism
+
+    rows = []
+    for condition, fs in LENGTH_CASES:
+        realism = (Realism.profile(condition) if condition in ("ideal", "realistic")
+                   else Realism.only(condition))
+        for seed in range(seeds):
+            _, session = _matrix_session(task, fs, seed, realism)
+            true = session.info["geometry"]["upper_arm_length"]
+            rows.append({"condition": condition, "fs": fs, "seed": seed, "true": true,
+                         "tape": session.info["measured_lengths_m"]["upper_arm_length"],
+                         "motion": upper_arm_length_from_motion(session.imu, fs)})
+    return pd.DataFrame(rows)
+
+
+def _length_report(table: pd.DataFrame) -> list[str]:
+    seeds = table.seed.nunique()
+    lines = ["", "## The upper arm's length from the motion (tried, not built)", "",
+             f"Reaching, the matrix's subjects (seeds 0-{seeds - 1}, odd seeds left arms): "
+             "the upper arm's length as the accelerations alone give it "
+             "(`upper_arm_length_from_motion` of tests/bench/run_benchmarks.py: least "
+             "squares, in the band "
+             f"{LENGTH_BAND[0]:g}-{LENGTH_BAND[1]:g} Hz, of the upper-arm sensor about a still "
+             "shoulder and of the elbow's relation between the two sensors, Seel et al. "
+             "2012), against the truth, beside the tape's (participants.tsv; `length_error`: "
+             "about 1 cm S.D.). Error of the length, cm.", "",
+             "| condition | fs (Hz) | from the motion: RMS | mean | from the tape: RMS |",
+             "|---|---|---|---|---|"]
+    for (condition, fs), part in table.groupby(["condition", "fs"], sort=False):
+        motion, tape = (100 * (part[k] - part.true) for k in ("motion", "tape"))
+        lines.append(f"| {condition} | {fs:.0f} | {_fmt(np.sqrt(np.mean(motion ** 2)))} | "
+                     f"{motion.mean():+.2f} | {_fmt(np.sqrt(np.mean(tape ** 2)))} |")
+    lines += ["", "A shoulder that moves along the upper arm's own direction accelerates the "
+              "sensors as a longer upper arm would (the shoulder's path `c u`, with `u` "
+              "the humerus's direction, is the sensors' `r_u` and the elbow moved by `c` "
+              "along the bone), and the scapula's protraction with each reach is partly "
+              "that: the fit reads it as length (its bias with the protraction alone), and "
+              "nothing the two sensors record tells the two apart. So the default keeps the "
+              "tape's lengths."]
+    return lines
+
+
 #: the simulation seed of a visit strapped anew, added to the matrix's seed: the same
 #: subject (geometry seed 1000 + seed) and arm, the sensors mounted again (strap tilts and
 #: positions drawn anew), a recording of its own
@@ -1973,7 +2079,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
-           restrap=None) -> str:
+           restrap=None, lengths=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -2097,6 +2203,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _coupling_report(coupling)
     if restrap is not None:
         lines += _restrap_report(restrap)
+    if lengths is not None:
+        lines += _length_report(lengths)
     if six_d is not None:
         lines += _six_d_report(six_d, args)
     if human is not None:
@@ -2471,6 +2579,7 @@ def main() -> int:
     axes = axes_calibration_table(2 * args.seeds, rates)
     coupling = humeral_coupling_table(2 * args.seeds)
     restrap = restrap_table(2 * args.seeds)
+    lengths = length_table(2 * args.seeds)
     print(f"axes calibration: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
@@ -2495,7 +2604,7 @@ def main() -> int:
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
-                  coupling, restrap)
+                  coupling, restrap, lengths)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

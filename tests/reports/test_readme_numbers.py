@@ -64,3 +64,14 @@ def test_readme_quotes_the_restrapped_calibration_as_measured():
     restrapped, none, same, vqf = (f"{flexions[i]:.1f}°" for i in (2, 0, 1, 3))
     assert (f"reaching flexion {restrapped} against {none} without a calibration, {same} "
             f"with one of the same straps and {vqf} for plain VQF") in readme
+
+
+def test_readme_quotes_the_length_from_the_motion_as_measured():
+    """The README's reason for keeping the tape's lengths quotes the benchmark's realistic
+    100 Hz row (the length fitted to the accelerations against the tape's)."""
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    rows = _table(bench, _section(bench, "## The upper arm's length from the motion"))
+    motion, _, tape = next(r[2:] for r in rows if r[:2] == ["realistic", "100"])
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"the upper arm's length fitted to the accelerations is {motion} cm off (RMS) on "
+            f"realistic reaching at 100 Hz, against the tape's {tape} cm") in readme
