@@ -952,7 +952,7 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0),
     against the truth, with the lengths a tape measure gives.  ``realistic_seeds``: seeds
     of the realistic rows, the targets' (``seeds`` by default; the first ``seeds`` of them
     are the other rows' seeds)."""
-    from armtrack.simulate import EFFECTS, Realism
+    from armtrack.simulate import EFFECTS
 
     conditions = [("ideal", task) for task in REALISM_TASKS]
     conditions += [("realistic", task) for task in REALISM_TASKS]
@@ -962,8 +962,7 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0),
     rows = []
     for fs in rates:
         for condition, task in conditions:
-            realism = (Realism.profile(condition) if condition in ("ideal", "realistic")
-                       else Realism.only(condition))
+            realism = _condition_realism(condition)
             count = realistic_seeds if condition == "realistic" and realistic_seeds else seeds
             for seed in range(count):
                 geometry, session = _matrix_session(task, fs, seed, realism)
@@ -994,14 +993,27 @@ REALISM_TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
 MATRIX_SIDES = ("right", "left")
 
 
-def _matrix_session(task: str, fs: float, seed: int, realism):
+def _matrix_session(task: str, fs: float, seed: int, realism,
+                    simulation_seed: int | None = None):
     """The robustness matrix's session of ``seed``: its subject (geometry and mounting
-    drawn with seed 1000 + ``seed``) and arm (:data:`MATRIX_SIDES`), no optical markers;
-    returns ``(geometry, session)``."""
+    drawn with seed 1000 + ``seed``) and arm (:data:`MATRIX_SIDES`), no optical markers,
+    simulated with ``simulation_seed`` (default ``seed``: another one mounts the sensors
+    anew and records another session of the same subject); returns
+    ``(geometry, session)``."""
     geometry = random_geometry(np.random.default_rng(1000 + seed))
-    return geometry, _quiet(simulate_task, task, geometry, fs=fs, seed=seed, optical=False,
-                            duration=DURATION.get(task), realism=realism,
+    return geometry, _quiet(simulate_task, task, geometry, fs=fs,
+                            seed=seed if simulation_seed is None else simulation_seed,
+                            optical=False, duration=DURATION.get(task), realism=realism,
                             side=MATRIX_SIDES[seed % 2])
+
+
+def _condition_realism(condition: str):
+    """The :class:`~armtrack.simulate.Realism` of a matrix condition: a profile (``ideal``,
+    ``realistic``) or one effect alone."""
+    from armtrack.simulate import Realism
+
+    return (Realism.profile(condition) if condition in ("ideal", "realistic")
+            else Realism.only(condition))
 
 
 #: the tasks of the left-one-out table (reaching with protraction, continuous shrugs, and a
@@ -1120,15 +1132,12 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
 LENGTH_BAND = (0.1, 6.0)
 
 
-def _band_passed(values: np.ndarray, fs: float, band=LENGTH_BAND) -> np.ndarray:
-    """``values`` (N, ...) less their Gaussian mean below ``band[0]`` Hz and smoothed above
-    ``band[1]`` Hz, along time."""
-    from scipy.ndimage import gaussian_filter1d
+def _band_passed(values: np.ndarray, fs: float) -> np.ndarray:
+    """``values`` (N, ...) through the shoulder smoother's Gaussian band-pass
+    (:func:`armtrack.tracking.shoulder.band_pass`) in :data:`LENGTH_BAND`, along time."""
+    from armtrack.tracking.shoulder import band_pass
 
-    flat = values.reshape(len(values), -1)
-    smooth = [gaussian_filter1d(flat, fs / (2 * np.pi * f), axis=0, mode="nearest")
-              for f in band[::-1]]
-    return (smooth[0] - smooth[1]).reshape(values.shape)
+    return band_pass(values.reshape(len(values), -1), fs, LENGTH_BAND).reshape(values.shape)
 
 
 def upper_arm_length_from_motion(recording, fs: float) -> float:
@@ -1179,12 +1188,9 @@ def length_table(seeds: int, task: str = "reaching") -> pd.DataFrame:
     """The upper arm's length from the motion (:func:`upper_arm_length_from_motion`) and
     from the tape (participants.tsv), against the truth, on the matrix's ``task`` sessions
     (seeds 0 to ``seeds`` - 1) in :data:`LENGTH_CASES`."""
-    from armtrack.simulate import Realism
-
     rows = []
     for condition, fs in LENGTH_CASES:
-        realism = (Realism.profile(condition) if condition in ("ideal", "realistic")
-                   else Realism.only(condition))
+        realism = _condition_realism(condition)
         for seed in range(seeds):
             _, session = _matrix_session(task, fs, seed, realism)
             true = session.info["geometry"]["upper_arm_length"]
@@ -1242,16 +1248,13 @@ def restrap_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
     realism = Realism.realistic()
     rows = []
     for seed in range(seeds):
-        geometry = random_geometry(np.random.default_rng(1000 + seed))
-        restrapped = _quiet(simulate_task, AXES_TASK, geometry, fs=fs,
-                            seed=seed + RESTRAP_SEED, optical=False,
-                            duration=DURATION.get(AXES_TASK), realism=realism,
-                            side=MATRIX_SIDES[seed % 2])
+        sessions = {task: _matrix_session(task, fs, seed, realism)[1] for task in REALISM_TASKS}
+        restrapped = _matrix_session(AXES_TASK, fs, seed, realism,
+                                     simulation_seed=seed + RESTRAP_SEED)[1]
         given = {"armtrack": None, "vqf": None,
-                 "same straps": _axes_or_none(_matrix_session(AXES_TASK, fs, seed, realism)[1]),
+                 "same straps": _axes_or_none(sessions[AXES_TASK]),
                  "straps re-done": _axes_or_none(restrapped)}
-        for task in REALISM_TASKS:
-            _, session = _matrix_session(task, fs, seed, realism)
+        for task, session in sessions.items():
             lengths = session.info["measured_lengths_m"]
             for label in RESTRAP_METHODS:
                 result = _quiet(track, session.imu, lengths["upper_arm_length"],
