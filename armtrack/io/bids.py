@@ -650,6 +650,19 @@ def read_participants(root: str | Path) -> pd.DataFrame:
     return table
 
 
+def chosen_subjects(root: str | Path, subjects=None) -> list[str]:
+    """The subject labels (without ``sub-``) a batch over the dataset at ``root`` runs on:
+    ``subjects`` where given, every row of ``participants.tsv`` otherwise; an
+    :class:`ArmtrackError` names the labels ``participants.tsv`` lacks."""
+    participants = read_participants(root)
+    chosen = list(participants.index) if not subjects else list(subjects)
+    unknown = [s for s in chosen if s not in participants.index]
+    if unknown:
+        raise ArmtrackError(Path(root) / "participants.tsv",
+                            f"no subject(s) {', '.join(unknown)}")
+    return chosen
+
+
 def write_participants(root: str | Path, table: pd.DataFrame) -> Path:
     """Write ``participants.tsv`` (index = subject label) and its JSON description."""
     root = Path(root)

@@ -229,6 +229,13 @@ class TrackStep:
         values[ok] = np.rad2deg(to_rotation(q[ok]).as_euler("xyz"))
         return np.unwrap(values, axis=0, period=360)
 
+    def elbow_constraint_misfit(self) -> np.ndarray:
+        """rad (N,): how far the tracked forearm leaves the plane its elbow flexes in
+        (:func:`armtrack.tracking.kinematics.elbow_constraint_misfit`)."""
+        from armtrack.tracking.kinematics import elbow_constraint_misfit
+
+        return elbow_constraint_misfit(self.result.upper_arm, self.result.forearm)
+
     def angles(self) -> pd.DataFrame:
         """Elbow flexion and forearm rotation (deg) indexed by time (s)."""
         return pd.DataFrame({"elbow flexion (deg)": np.rad2deg(self.result.elbow_flexion),
@@ -255,6 +262,8 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
                "upper-arm roll found from": info.roll_source,
                "arm": info.side,
                "segment frames from": info.alignment,
+               **({"elbow axes not used because": info.alignment_refused}
+                  if info.alignment_refused else {}),
                "forearm's long axis from": info.forearm_axis,
                "upper-arm skin's missed twist (rad per rad)": round(info.upper_arm_skin_twist, 3),
                "largest heading correction (deg)":
@@ -532,11 +541,7 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     """
     dataset, out = Path(dataset), Path(out)
     check_axes_task(axes_task, method)
-    participants = bids.read_participants(dataset)
-    chosen = list(participants.index) if not subjects else list(subjects)
-    unknown = [s for s in chosen if s not in participants.index]
-    if unknown:
-        raise ArmtrackError(dataset / "participants.tsv", f"no subject(s) {', '.join(unknown)}")
+    chosen = bids.chosen_subjects(dataset, subjects)
     source = notebook_dir()
     out.mkdir(parents=True, exist_ok=True)
     outcomes = []

@@ -69,11 +69,7 @@ def plan(dataset: str | Path, out: str | Path, method: str,
 
     dataset, out = Path(dataset).resolve(), Path(out).resolve()
     check_axes_task(axes_task, method)
-    participants = bids.read_participants(dataset)
-    chosen = list(participants.index) if not subjects else list(subjects)
-    unknown = [s for s in chosen if s not in participants.index]
-    if unknown:
-        raise ArmtrackError(dataset / "participants.tsv", f"no subject(s) {', '.join(unknown)}")
+    chosen = bids.chosen_subjects(dataset, subjects)
     jobs = []
     for subject in chosen:
         files = bids.find_recordings(dataset, subject=subject, tracking_system="imu")

@@ -278,6 +278,27 @@ def start_window(time, rates: dict, accelerations: dict, start_samples: int):
     return _done(fig)
 
 
+def elbow_constraint(time, misfit, flexion, min_flexion: float):
+    """The elbow's constraint over a recording: how far the tracked forearm leaves the
+    plane its elbow flexes in (deg; ``misfit`` and ``flexion`` (N,) rad,
+    :func:`armtrack.tracking.kinematics.elbow_constraint_misfit`), shaded where the elbow
+    is straighter than ``min_flexion`` (rad), where the constraint shows little."""
+    fig, ax = plt.subplots(figsize=(10, 2.8))
+    misfit_deg = np.rad2deg(misfit)
+    bent = flexion >= min_flexion
+    ax.plot(time, misfit_deg, lw=0.8, color="C0")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.fill_between(time, 0, 1, where=~bent, transform=ax.get_xaxis_transform(),
+                    color="0.6", alpha=0.25, lw=0, label="elbow nearly straight")
+    if bent.any():
+        rms = float(np.sqrt(np.nanmean(misfit_deg[bent] ** 2)))
+        ax.set_title(f"RMS with the elbow bent: {rms:.1f} deg", fontsize=9)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("forearm out of the\nflexion plane (deg)")
+    ax.legend(fontsize=8, loc="upper right")
+    return _done(fig)
+
+
 def heading_correction(time, correction):
     """The forearm's heading correction (deg) over time: the turn onto the upper arm's
     heading found by the elbow's constraint without magnetometers

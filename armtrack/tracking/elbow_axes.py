@@ -147,6 +147,9 @@ class ElbowAxes:
         Unit vector, upper-arm sensor frame: the humerus's long axis, where an axes
         calibration found it (:mod:`armtrack.tracking.upper_arm_axis`); None: the sensor's x
         axis is taken (:func:`segment_frames`).
+    refused : str
+        Why :func:`checked_elbow_axes` found the fit unfit for use, in one line (empty where
+        it is used or was not checked).
     """
 
     flexion_axis: np.ndarray
@@ -168,6 +171,7 @@ class ElbowAxes:
     pronation_axis_covariance: np.ndarray | None = None
     origin: str = "fitted"
     upper_arm_axis: np.ndarray | None = None
+    refused: str = ""
 
 
 def _tangent_basis(axis: np.ndarray) -> np.ndarray:
@@ -346,10 +350,8 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
                           prior_spread=1e-9, heading_spread=heading_spread)
     axes = replace(axes, prior_residual=held.residual, halves_disagree=disagree,
                    halves_apart=apart)
-    plausible = (_near_prior(axes, prior_spread, heading_spread)
-                 and disagree <= HALVES_AGREEMENT
-                 and axes.residual <= RESIDUAL_GAIN * held.residual)
-    axes = replace(axes, plausible=plausible)
+    refused = _refusal(axes, prior_spread, heading_spread)
+    axes = replace(axes, plausible=not refused, refused=refused)
     if upper_arm_twist is None:
         return axes
     # with the axes free about their assumed directions: held, a wrong axis would pass for
@@ -372,6 +374,31 @@ def _halves(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs
     disagree = max(_angle(first.flexion_axis, second.flexion_axis),
                    _angle(first.pronation_axis, second.pronation_axis))
     return disagree, halves_apart(first, second)
+
+
+def _refusal(axes: ElbowAxes, prior_spread: float, heading_spread: float) -> str:
+    """Why a fit with its halves and held residual measured is not to be used, in one
+    line for the user (empty: it is): the first of :func:`checked_elbow_axes`'s checks it
+    fails."""
+    if not _near_prior(axes, prior_spread, heading_spread):
+        limit = np.rad2deg(PLAUSIBLE_SPREADS * prior_spread)
+        if not np.isfinite(axes.residual):
+            return "the fit found no axes (too few samples without gaps)"
+        change = np.rad2deg(max(axes.flexion_change, axes.pronation_change))
+        if change > limit:
+            return (f"the fitted axes lie up to {change:.1f} deg from the sensor axes "
+                    f"(a strap within a few degrees of its bone: at most {limit:.1f})")
+        return (f"the forearm's fitted heading error, {np.rad2deg(abs(axes.heading)):.0f} "
+                f"deg, is beyond {np.rad2deg(PLAUSIBLE_SPREADS * heading_spread):.0f}")
+    if not axes.halves_disagree <= HALVES_AGREEMENT:
+        return (f"the recording's two halves give axes {np.rad2deg(axes.halves_disagree):.1f}"
+                f" deg apart (at most {np.rad2deg(HALVES_AGREEMENT):.1f}): the fit follows "
+                "the motion, not the straps (skin sliding over the bone, say)")
+    if not axes.residual <= RESIDUAL_GAIN * axes.prior_residual:
+        return (f"the fitted axes leave {axes.residual / axes.prior_residual:.2f} of the "
+                f"sensor axes' misfit of the elbow's constraint (at most {RESIDUAL_GAIN:.2f})"
+                ": they explain little more than the sensor axes do")
+    return ""
 
 
 def _near_prior(axes: ElbowAxes, prior_spread: float, heading_spread: float) -> bool:

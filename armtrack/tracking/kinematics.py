@@ -76,6 +76,26 @@ def elbow_flexion(upper_arm_quat: np.ndarray, forearm_quat: np.ndarray) -> np.nd
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
+def elbow_constraint_misfit(upper_arm_segment: np.ndarray,
+                            forearm_segment: np.ndarray) -> np.ndarray:
+    """How far the forearm leaves the plane its elbow flexes in, rad (N,).
+
+    The elbow flexes about the upper arm's z axis and pronates about the forearm's x axis,
+    so with exact segment frames the forearm's long axis stays perpendicular to the
+    flexion axis whatever the arm does (Laidig et al. 2017); this is the angle between the
+    forearm's axis and that plane, signed towards the upper arm's +z.  Orientation errors
+    and skin moving over the bone show in it where the elbow is bent; with the elbow
+    straight it stays near 0 whatever the errors.
+
+    Parameters
+    ----------
+    upper_arm_segment, forearm_segment : ndarray (N, 4)
+        ``world_from_segment`` quaternions.
+    """
+    across = np.sum(quat_axis(upper_arm_segment, 2) * segment_axis(forearm_segment), axis=1)
+    return np.arcsin(np.clip(across, -1.0, 1.0))
+
+
 def forearm_rotation(upper_arm_segment: np.ndarray, forearm_segment: np.ndarray) -> np.ndarray:
     """Pronation/supination, rad (N,): twist about the forearm axis relative to the upper arm.
 

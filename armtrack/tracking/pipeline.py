@@ -166,6 +166,20 @@ class TrackInfo:
         return ALIGNMENTS[self.elbow_axes.origin]
 
     @property
+    def alignment_refused(self) -> str:
+        """Why the segment frames do not follow the elbow's axes fitted to this recording,
+        in one line (:attr:`~armtrack.tracking.elbow_axes.ElbowAxes.refused`; empty where
+        they do, or where no fit was tried)."""
+        axes = self.elbow_axes
+        if axes is None:
+            if self.method == "armtrack" and self.roll_source == "assumed":
+                return (f"the elbow never flexes by "
+                        f"{np.rad2deg(calibration.MIN_FLEXION_FOR_ROLL):.0f} deg, which the "
+                        "fit needs")
+            return ""
+        return "" if axes.plausible else axes.refused
+
+    @property
     def forearm_axis(self) -> str:
         """Where the forearm's long axis in its sensor's frame came from: ``axes
         calibration`` (:func:`calibrate_axes`, given as ``axes_calibration``), ``this
@@ -210,7 +224,10 @@ class TrackInfo:
         """What a track table's JSON sidecar says of it: the arm and how it was tracked."""
         return {"GeneratedBy": [bids.generated_by_entry()],
                 "TrackedArm": self.side, "Method": self.method, "Shoulder": self.shoulder,
-                "SegmentFrames": self.alignment, "ForearmAxis": self.forearm_axis,
+                "SegmentFrames": self.alignment,
+                **({"ElbowAxesRefused": self.alignment_refused}
+                   if self.alignment_refused else {}),
+                "ForearmAxis": self.forearm_axis,
                 "UpperArmAxis": self.upper_arm_axis,
                 "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
                 **({"RelativeHeading": self.relative_headings[0].summary()}

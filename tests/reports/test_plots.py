@@ -54,3 +54,16 @@ def test_error_over_time_is_the_rms_of_each_window():
     npt.assert_allclose(wrist.get_xdata(), 5.0 + 10.0 * np.arange(20))
     npt.assert_allclose(wrist.get_ydata(), np.repeat([1.0, 2.0], 10), atol=1e-9)  # cm
     npt.assert_allclose(angles.lines[0].get_ydata(), np.repeat([1.0, 3.0], 10), atol=1e-9)
+
+
+def test_elbow_constraint_states_the_rms_where_the_elbow_is_bent():
+    """2 deg out of the plane while bent, 10 deg while straight (where the constraint says
+    little): the title's RMS counts only the bent samples; a straight arm draws no RMS."""
+    time = np.arange(100) / 10.0
+    flexion = np.deg2rad(np.where(time < 5.0, 5.0, 60.0))
+    misfit = np.deg2rad(np.where(time < 5.0, 10.0, 2.0))
+    figure = plots.elbow_constraint(time, misfit, flexion, np.deg2rad(20.0))
+    npt.assert_allclose(figure.axes[0].lines[0].get_ydata(), np.rad2deg(misfit))
+    assert figure.axes[0].get_title() == "RMS with the elbow bent: 2.0 deg"
+    straight = plots.elbow_constraint(time, misfit, np.zeros(100), np.deg2rad(20.0))
+    assert straight.axes[0].get_title() == ""

@@ -201,3 +201,31 @@ def test_the_skin_twist_holds_where_the_arm_points_straight_up():
     plain, _ = calibration.segments(sensor, sensor, calibration.ArmCalibration(0.0, 0.0, "flexion"))
     extra = rotations.quat_multiply(rotations.quat_conjugate(plain), upper)
     npt.assert_allclose(rotations.quat_to_rotvec(extra)[:, 0], [0.0, 0.2, 0.2, 0.2], atol=1e-12)
+
+
+def _prior_turned(prior: np.ndarray, degrees: float) -> np.ndarray:
+    """The flexion prior turned about the sensor's x axis (a roll calibration that far off)."""
+    from armtrack.core.rotations import axis_turn, quat_rotate
+
+    return quat_rotate(axis_turn(np.deg2rad(degrees), 0), prior)
+
+
+@pytest.mark.parametrize("arm, prior_off_deg, samples, reason", [
+    ({}, 0.0, None, ""),  # tilted sensors: the fit is used
+    ({"tilt_deg": (0.0, 0.0)}, 0.0, None, "explain little more than the sensor axes"),
+    ({"sliding": True}, 0.0, None, "two halves give axes"),
+    ({}, 20.0, None, "lie up to 20.0 deg from the sensor axes"),
+    ({}, 0.0, 3, "found no axes"),
+])
+def test_a_refused_fit_says_why(arm, prior_off_deg, samples, reason):
+    """The one line a user reads where the segment frames keep the sensor axes: the check
+    the fit failed, with its number and limit; nothing where the fit is used."""
+    upper, fore, _, _, prior = _synthetic_arm(**arm)
+    rows = slice(0, samples)
+    axes = elbow_axes.checked_elbow_axes(upper[rows], fore[rows],
+                                         _prior_turned(prior, prior_off_deg), X_AXIS, FS)
+    assert axes.plausible == (reason == "")
+    if reason:
+        assert reason in axes.refused and "\n" not in axes.refused
+    else:
+        assert axes.refused == ""

@@ -86,5 +86,30 @@ def test_realistic_rotation_gains_from_the_fitted_axes():
     session, results = _both("rotation", Realism.realistic(), 3)
     ours, theirs = (recording_errors(results[m], session.truth) for m in ("armtrack", "vqf"))
     assert results["armtrack"].info.alignment == "elbow axes"
+    assert "ElbowAxesRefused" not in results["armtrack"].info.sidecar()
     assert ours["elbow_flexion_rms_deg"] < 0.6 * theirs["elbow_flexion_rms_deg"]
     assert ours["wrist_rms_cm"] < 0.6 * theirs["wrist_rms_cm"]
+
+
+def _bent_misfit_deg(result) -> float:
+    """deg, RMS of the elbow constraint's misfit with the elbow bent by 20 deg or more."""
+    from armtrack.tracking.kinematics import elbow_constraint_misfit
+
+    bent = result.elbow_flexion >= np.deg2rad(20.0)
+    misfit = elbow_constraint_misfit(result.upper_arm, result.forearm)[bent]
+    return float(np.rad2deg(np.sqrt(np.mean(misfit ** 2))))
+
+
+def test_where_the_skin_slides_the_tracking_says_so():
+    """Drawing circles, the humerus turns under a skin that follows 70 % of it: no fixed
+    axes fit, the default says why it kept the sensor axes (also in the track's sidecar),
+    and the tracked forearm leaves its flexion plane by degrees, where on the ideal profile
+    it stays within half a degree (the tracking notebook's figure of it)."""
+    _, realistic = _both("circle", Realism.realistic(), 0)
+    _, ideal = _both("circle", Realism.ideal(), 0)
+    info = realistic["armtrack"].info
+    assert info.alignment == "rolls"
+    assert "deg from the sensor axes" in info.alignment_refused
+    assert info.sidecar()["ElbowAxesRefused"] == info.alignment_refused
+    assert _bent_misfit_deg(ideal["armtrack"]) < 0.5
+    assert _bent_misfit_deg(realistic["armtrack"]) > 2.0
