@@ -1227,6 +1227,68 @@ def _length_report(table: pd.DataFrame) -> list[str]:
     return lines
 
 
+#: the tasks of the constraint-misfit table (the matrix's, less shrugging: its elbow hardly
+#: bends, where the constraint shows nothing)
+MISFIT_TASKS = ("reaching", "rotation", "circle", "rectangle")
+
+
+def misfit_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """The tracking notebook's check of a recording's frames against its elbow
+    (:func:`armtrack.tracking.kinematics.elbow_constraint_misfit`, RMS with the elbow bent
+    by 20 deg or more) on the matrix's sessions (seeds 0 to ``seeds`` - 1), both profiles,
+    beside the default's errors against the truth: whether it tells the better tracked
+    recordings from the worse."""
+    from armtrack.tracking.calibration import MIN_FLEXION_FOR_ROLL
+    from armtrack.tracking.kinematics import elbow_constraint_misfit
+
+    rows = []
+    for task in MISFIT_TASKS:
+        for condition in ("ideal", "realistic"):
+            for seed in range(seeds):
+                _, session = _matrix_session(task, fs, seed, _condition_realism(condition))
+                lengths = session.info["measured_lengths_m"]
+                result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                lengths["forearm_length"], "armtrack")
+                bent = result.elbow_flexion >= MIN_FLEXION_FOR_ROLL
+                misfit = elbow_constraint_misfit(result.upper_arm, result.forearm)[bent]
+                rows.append({"task": task, "condition": condition, "seed": seed,
+                             "misfit": float(np.rad2deg(np.sqrt(np.mean(misfit ** 2)))),
+                             "alignment": result.info.alignment,
+                             **_scored(result, session.truth)})
+    return pd.DataFrame(rows)
+
+
+def _misfit_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
+    seeds = table.seed.nunique()
+    lines = ["", "## The elbow's constraint as a check of a recording", "",
+             f"The matrix's subjects (seeds 0-{seeds - 1}, odd seeds left arms), {fs:.0f} Hz, "
+             "tracked by the default: how far the tracked forearm leaves the plane its elbow "
+             "flexes in, RMS over the samples with the elbow bent by 20 deg or more (the "
+             "tracking notebook's figure, `armtrack.tracking.kinematics."
+             "elbow_constraint_misfit`), and how well that ranks the recordings by their "
+             "errors against the truth (Spearman's rho over the subjects; positions after one "
+             "rigid alignment). (This section: `rb._misfit_report(rb.misfit_table(10))` of "
+             "tests/bench/run_benchmarks.py.)", "",
+             "| task | profile | misfit (deg): median | range | rho with wrist | "
+             "rho with flexion | rho with rotation | frames from the elbow's axes |",
+             "|---|---|---|---|---|---|---|---|"]
+    for (task, condition), part in table.groupby(["task", "condition"], sort=False):
+        rho = {m: part.misfit.corr(part[m], method="spearman")
+               for m in ("wrist", "flexion", "rotation")}
+        lines.append(f"| {task} | {condition} | {part.misfit.median():.2f} | "
+                     f"{part.misfit.min():.2f}-{part.misfit.max():.2f} | "
+                     f"{rho['wrist']:+.2f} | {rho['flexion']:+.2f} | {rho['rotation']:+.2f} | "
+                     f"{int((part.alignment != 'rolls').sum())} of {len(part)} |")
+    realistic = table[table.condition == "realistic"]
+    lines += ["", "Realistic, all four tasks together: rho with the wrist's error "
+              f"{realistic.misfit.corr(realistic.wrist, method='spearman'):+.2f}, with "
+              f"flexion's {realistic.misfit.corr(realistic.flexion, method='spearman'):+.2f}. "
+              "The misfit tests the two-hinge model with fixed mountings on a recording "
+              "(skin sliding over a turning humerus raises it: circles and rectangles), not "
+              "the recording's accuracy: the notebook says so beside the figure."]
+    return lines
+
+
 #: the simulation seed of a visit strapped anew, added to the matrix's seed: the same
 #: subject (geometry seed 1000 + seed) and arm, the sensors mounted again (strap tilts and
 #: positions drawn anew), a recording of its own
@@ -2082,7 +2144,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
-           restrap=None, lengths=None) -> str:
+           restrap=None, lengths=None, misfits=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -2208,6 +2270,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _restrap_report(restrap)
     if lengths is not None:
         lines += _length_report(lengths)
+    if misfits is not None:
+        lines += _misfit_report(misfits)
     if six_d is not None:
         lines += _six_d_report(six_d, args)
     if human is not None:
@@ -2583,6 +2647,7 @@ def main() -> int:
     coupling = humeral_coupling_table(2 * args.seeds)
     restrap = restrap_table(2 * args.seeds)
     lengths = length_table(2 * args.seeds)
+    misfits = misfit_table(2 * args.seeds)
     print(f"axes calibration: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
@@ -2607,7 +2672,7 @@ def main() -> int:
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
-                  coupling, restrap, lengths)
+                  coupling, restrap, lengths, misfits)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

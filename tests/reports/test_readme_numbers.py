@@ -75,3 +75,14 @@ def test_readme_quotes_the_length_from_the_motion_as_measured():
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert (f"the upper arm's length fitted to the accelerations is {motion} cm off (RMS) on "
             f"realistic reaching at 100 Hz, against the tape's {tape} cm") in readme
+
+
+def test_readme_quotes_the_constraint_misfit_as_measured():
+    """The README's figures for the tracking notebook's check of the frames (the elbow
+    constraint's misfit) are the benchmark's realistic medians, to the tenth."""
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    rows = _table(bench, _section(bench, "## The elbow's constraint as a check"))
+    median = {r[0]: float(r[2]) for r in rows if r[1] == "realistic"}
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"median {median['reaching']:.1f}° on realistic reaching, "
+            f"{median['circle']:.1f}° on circles") in readme
