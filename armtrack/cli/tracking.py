@@ -108,7 +108,15 @@ def _cmd_track(args) -> int:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) of a "
               f"{result.info.side} arm with {args.method}: {out} ({sidecar.name})")
         _forearm_axis_note(args.method, [result.info.forearm_axis])
+        _refused_axes_note(result.info)
     return 0
+
+
+def _refused_axes_note(info: tracking.TrackInfo) -> None:
+    """Say why the segment frames kept the sensor axes, where the elbow's fit was refused
+    (one recording; a batch's sidecars say it each)."""
+    if info.alignment_refused:
+        print(f"note: the segment frames keep the sensor axes: {info.alignment_refused}")
 
 
 def _forearm_axis_note(method: str, forearm_axes) -> None:
@@ -203,6 +211,7 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float,
         print(f"tracked {rows} samples of a {last[0].side} arm in windows with "
               f"{args.method}: {out} ({sidecar.name})")
         _forearm_axis_note(args.method, [last[0].forearm_axis])
+        _refused_axes_note(last[0])
     return 0
 
 

@@ -426,6 +426,26 @@ def collect_rows(out: Path, subjects: list[str], method: str) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: the tracking summary's items the study report tables for each recording
+TRACKING_ITEMS = ("segment frames from", "forearm's long axis from",
+                  "elbow axes not used because")
+
+
+def collect_tracking(out: Path, subjects: list[str], method: str) -> pd.DataFrame:
+    """How each recording the notebooks tracked was tracked: one row per subject and task
+    with :data:`TRACKING_ITEMS` (empty where an item does not apply), from the JSON
+    summaries :func:`step_track` wrote."""
+    rows = []
+    for subject in subjects:
+        folder = out / "subjects" / f"sub-{subject}"
+        for path in sorted(folder.glob(f"sub-{subject}_task-*_{method}_track.json")):
+            summary = json.loads(path.read_text())
+            task = path.name.removeprefix(f"sub-{subject}_task-").split("_")[0]
+            rows.append({"subject": subject, "task": task,
+                         **{item: summary.get(item, "") for item in TRACKING_ITEMS}})
+    return pd.DataFrame(rows, columns=["subject", "task", *TRACKING_ITEMS])
+
+
 _STYLE = """<style>
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 70em; }
 table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
@@ -457,10 +477,19 @@ _STUDY_SENTENCE = (
     "Positions in m, angles in deg.")
 
 
+_TRACKING_SENTENCE = (
+    "What set each segment's frame: the elbow's axes fitted to the recording where the fit "
+    "holds (else the sensors' own axes, rolls, with the check the fit failed), and where the "
+    "forearm's long axis came from (assumed along the sensor's x axis, a strap's tilt "
+    "offsets elbow flexion by a constant; an axes calibration of the same straps finds it).")
+
+
 def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame,
-                study: pd.DataFrame | None = None, axes_task: str | None = None) -> Path:
-    """``index.html``: a link per subject and notebook, failures, and the study summary
-    (``axes_task``: the task that calibrated each subject's elbow axes, if one did)."""
+                study: pd.DataFrame | None = None, axes_task: str | None = None,
+                tracking: pd.DataFrame | None = None) -> Path:
+    """``index.html``: a link per subject and notebook, failures, how each recording was
+    tracked (``tracking``, :func:`collect_tracking`), and the study summary (``axes_task``:
+    the task that calibrated each subject's elbow axes, if one did)."""
     from armtrack import __version__
     from armtrack.reports.paper_tables import html as tables_html
 
@@ -484,6 +513,10 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
             f" <span class='fail'>failed: {html.escape(outcome['error'] or '')}</span>")
         parts.append(f"<li>sub-{html.escape(outcome['subject'])}: {links}{status}</li>")
     parts.append("</ul>")
+    if tracking is not None and len(tracking):
+        parts += ["<h2>How each recording was tracked</h2>",
+                  f"<p>{html.escape(_TRACKING_SENTENCE)}</p>",
+                  tracking.to_html(index=False, escape=True)]
     if study is not None and len(study):
         from armtrack.reports.reader_tables import for_reader
 
@@ -568,5 +601,8 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     study = study_agreement(differences) if len(differences) else pd.DataFrame()
     if len(study):
         study.to_csv(out / "summary_agreement.tsv", sep="\t", index=False, float_format="%.6g")
-    write_index(out, outcomes, method, rows, study, axes_task)
+    tracking = collect_tracking(out, [o["subject"] for o in outcomes], method)
+    if len(tracking):
+        tracking.to_csv(out / "summary_tracking.tsv", sep="\t", index=False)
+    write_index(out, outcomes, method, rows, study, axes_task, tracking)
     return outcomes

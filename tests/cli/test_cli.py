@@ -223,7 +223,8 @@ def test_summary_on_a_dataset(dataset, capsys):
 
 
 @pytest.mark.parametrize("task, forearm_axis", [("rotation", "this recording"),
-                                                 ("reaching", "sensor x axis")])
+                                                 ("reaching", "sensor x axis"),
+                                                 ("circle", "sensor x axis")])
 def test_track_says_where_the_forearm_axis_was_assumed(tmp_path, capsys, task, forearm_axis):
     # realistic straps sit off the bones: only a forearm that rotates shows its long axis
     root = tmp_path / "visit"
@@ -234,8 +235,15 @@ def test_track_says_where_the_forearm_axis_was_assumed(tmp_path, capsys, task, f
     assert main(["track", str(bids.motion_path(root, "01", task, "imu")), "--out",
                  str(out)]) == 0
     printed = capsys.readouterr().out
-    assert json.loads(out.with_suffix(".json").read_text())["ForearmAxis"] == forearm_axis
+    sidecar = json.loads(out.with_suffix(".json").read_text())
+    assert sidecar["ForearmAxis"] == forearm_axis
     assert ("calibrate-axes" in printed) == (forearm_axis == "sensor x axis")
+    # where the elbow's fit was refused, the command says why, as the sidecar does (on
+    # circles: the skin's lag behind the turning humerus passes for axes far off the straps)
+    refused = sidecar.get("ElbowAxesRefused")
+    assert (f"the segment frames keep the sensor axes: {refused}" in printed) == bool(refused)
+    if task == "circle":
+        assert sidecar["SegmentFrames"] == "rolls" and "from the sensor axes" in refused
 
 
 def test_calibrate_axes_and_track_with_them(tmp_path, capsys):

@@ -71,10 +71,15 @@ def test_batch_on_two_subjects(demo, tmp_path):
     # the subjects' pages are for readers: neither code nor In/Out prompts
     page = (folder / "03_track.html").read_text()
     assert not re.search(r"(Out|In)\s*\[\d+\]:", page) and "step_track(" not in page
-    # where the sensor axes were kept, the summary says why
+    # where the sensor axes were kept, the summary says why, and the study report tables it
     summary = json.loads((folder / "sub-01_task-reaching_armtrack_track.json").read_text())
     assert (summary["segment frames from"] == "rolls") == (
         "elbow axes not used because" in summary)
+    assert "How each recording was tracked" in index
+    tracked = pd.read_csv(out / "summary_tracking.tsv", sep="\t", dtype=str).fillna("")
+    assert {("01", "reaching"), ("02", "rotation")} <= set(zip(tracked.subject, tracked.task))
+    npt.assert_array_equal(tracked["segment frames from"] == "rolls",
+                           tracked["elbow axes not used because"] != "")
     assert "<table" in index and ">paper<" in index
     assert "zhou2008 (n=2)" in index and "armtrack (n=2)" in index  # the paper's beside ours
     from importlib.metadata import version
