@@ -1230,6 +1230,8 @@ def _length_report(table: pd.DataFrame) -> list[str]:
 #: the tasks of the constraint-misfit table (the matrix's, less shrugging: its elbow hardly
 #: bends, where the constraint shows nothing)
 MISFIT_TASKS = ("reaching", "rotation", "circle", "rectangle")
+#: sessions (sensor rolls and noise) synthesised from the real racing markers
+MISFIT_RACING_SEEDS = 3
 
 
 def misfit_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
@@ -1238,24 +1240,50 @@ def misfit_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
     by 20 deg or more) on the matrix's sessions (seeds 0 to ``seeds`` - 1), both profiles,
     beside the default's errors against the truth: whether it tells the better tracked
     recordings from the worse."""
+    from armtrack.io.markers import read_markers
+    from armtrack.simulate.from_markers import simulate_from_markers
     from armtrack.tracking.calibration import MIN_FLEXION_FOR_ROLL
     from armtrack.tracking.kinematics import elbow_constraint_misfit
 
-    rows = []
-    for task in MISFIT_TASKS:
-        for condition in ("ideal", "realistic"):
-            for seed in range(seeds):
-                _, session = _matrix_session(task, fs, seed, _condition_realism(condition))
-                lengths = session.info["measured_lengths_m"]
-                result = _quiet(track, session.imu, lengths["upper_arm_length"],
-                                lengths["forearm_length"], "armtrack")
-                bent = result.elbow_flexion >= MIN_FLEXION_FOR_ROLL
-                misfit = elbow_constraint_misfit(result.upper_arm, result.forearm)[bent]
-                rows.append({"task": task, "condition": condition, "seed": seed,
-                             "misfit": float(np.rad2deg(np.sqrt(np.mean(misfit ** 2)))),
-                             "alignment": result.info.alignment,
-                             **_scored(result, session.truth)})
+    def row(task, condition, seed, session):
+        lengths = session.info["measured_lengths_m"]
+        result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                        lengths["forearm_length"], "armtrack")
+        bent = result.elbow_flexion >= MIN_FLEXION_FOR_ROLL
+        misfit = elbow_constraint_misfit(result.upper_arm, result.forearm)[bent]
+        return {"task": task, "condition": condition, "seed": seed,
+                "misfit": float(np.rad2deg(np.sqrt(np.mean(misfit ** 2)))),
+                "alignment": result.info.alignment, **_scored(result, session.truth)}
+
+    rows = [row(task, condition, seed,
+                _matrix_session(task, fs, seed, _condition_realism(condition))[1])
+            for task in MISFIT_TASKS for condition in ("ideal", "realistic")
+            for seed in range(seeds)]
+    racing = SHARED / "human-motion" / "kinematics_racing_full.c3d"
+    if racing.exists():  # a real arm's motion: the IMUs follow its markers' segments
+        table = read_markers(racing)
+        across = _forearm_across_epicondyles(table)
+        rows += [row("racing", "real markers", seed,
+                     _quiet(simulate_from_markers, table, up="y", fs=fs, seed=seed))
+                 | {"markers_across_mean": float(np.mean(across)),
+                    "markers_across_sd": float(np.std(across))}
+                 for seed in range(MISFIT_RACING_SEEDS)]
     return pd.DataFrame(rows)
+
+
+def _forearm_across_epicondyles(table) -> np.ndarray:
+    """deg (N,): how far a right arm's forearm axis (the epicondyles' midpoint to the
+    styloids') leaves the plane perpendicular to the epicondyles' axis, from its markers."""
+    def unit(v):
+        return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+    marker = {name: np.asarray(table.marker(name + "R"), float)
+              for name in ("LateralEpicondyle", "MedialEpicondyle", "RadialStyloid",
+                           "UlnarStyloid")}
+    axis = unit(marker["LateralEpicondyle"] - marker["MedialEpicondyle"])
+    forearm = unit((marker["RadialStyloid"] + marker["UlnarStyloid"]
+                    - marker["LateralEpicondyle"] - marker["MedialEpicondyle"]) / 2)
+    return np.rad2deg(np.arcsin(np.clip(np.sum(axis * forearm, axis=1), -1.0, 1.0)))
 
 
 def _misfit_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
@@ -1273,12 +1301,23 @@ def _misfit_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
              "rho with flexion | rho with rotation | frames from the elbow's axes |",
              "|---|---|---|---|---|---|---|---|"]
     for (task, condition), part in table.groupby(["task", "condition"], sort=False):
-        rho = {m: part.misfit.corr(part[m], method="spearman")
-               for m in ("wrist", "flexion", "rotation")}
+        # a rank correlation over fewer sessions says nothing
+        rho = {m: (f"{part.misfit.corr(part[m], method='spearman'):+.2f}" if len(part) >= 5
+                   else "n/a") for m in ("wrist", "flexion", "rotation")}
         lines.append(f"| {task} | {condition} | {part.misfit.median():.2f} | "
                      f"{part.misfit.min():.2f}-{part.misfit.max():.2f} | "
-                     f"{rho['wrist']:+.2f} | {rho['flexion']:+.2f} | {rho['rotation']:+.2f} | "
+                     f"{rho['wrist']} | {rho['flexion']} | {rho['rotation']} | "
                      f"{int((part.alignment != 'rolls').sum())} of {len(part)} |")
+    real = table[table.condition == "real markers"]
+    if len(real):
+        lines += ["", f"`racing`: IMUs synthesised from the real wheelchair-racing markers "
+                  f"(../shared/data/human-motion, right arm; {len(real)} sessions, each its own "
+                  "sensor rolls and noise; no strap tilt or skin of the simulator's): a real "
+                  "elbow is no pair of perpendicular hinges (the forearm's axis from the "
+                  "styloids leaves the plane across the epicondyles' axis by "
+                  f"{real.markers_across_mean.iloc[0]:+.1f} deg on average, S.D. "
+                  f"{real.markers_across_sd.iloc[0]:.1f} deg over the capture), so on a real "
+                  "arm the figure's level says little of the tracking."]
     realistic = table[table.condition == "realistic"]
     lines += ["", "Realistic, all four tasks together: rho with the wrist's error "
               f"{realistic.misfit.corr(realistic.wrist, method='spearman'):+.2f}, with "

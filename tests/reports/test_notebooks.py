@@ -77,7 +77,7 @@ def test_batch_on_two_subjects(demo, tmp_path):
         "elbow axes not used because" in summary)
     assert "How each recording was tracked" in index
     tracked = pd.read_csv(out / "summary_tracking.tsv", sep="\t", dtype=str).fillna("")
-    assert {("01", "reaching"), ("02", "rotation")} <= set(zip(tracked.subject, tracked.task))
+    assert {("01", "reaching"), ("02", "rotation")} <= set(zip(tracked.subject, tracked.task, strict=True))
     npt.assert_array_equal(tracked["segment frames from"] == "rolls",
                            tracked["elbow axes not used because"] != "")
     assert "<table" in index and ">paper<" in index

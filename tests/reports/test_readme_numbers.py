@@ -82,7 +82,8 @@ def test_readme_quotes_the_constraint_misfit_as_measured():
     constraint's misfit) are the benchmark's realistic medians, to the tenth."""
     bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
     rows = _table(bench, _section(bench, "## The elbow's constraint as a check"))
-    median = {r[0]: float(r[2]) for r in rows if r[1] == "realistic"}
+    median = {r[0]: float(r[2]) for r in rows if r[1] in ("realistic", "real markers")}
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert (f"median {median['reaching']:.1f}° on realistic reaching, "
             f"{median['circle']:.1f}° on circles") in readme
+    assert f"about {median['racing']:.0f}° on IMUs synthesised from a real arm's markers" in readme
