@@ -85,7 +85,10 @@ def elbow_constraint_misfit(upper_arm_segment: np.ndarray,
     flexion axis whatever the arm does (Laidig et al. 2017); this is the angle between the
     forearm's axis and that plane, signed towards the upper arm's +z.  Orientation errors
     and skin moving over the bone show in it where the elbow is bent; with the elbow
-    straight it stays near 0 whatever the errors.
+    straight the forearm's axis is the upper arm's, and the forearm's commonest error, a
+    turn about the vertical while the arm hangs, leaves it in the plane.  A real elbow is
+    no exact pair of perpendicular hinges, so on a real arm it is not 0 even with exact
+    frames (``reports/benchmarks.md``, "The elbow's constraint as a check of a recording").
 
     Parameters
     ----------

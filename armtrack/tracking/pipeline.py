@@ -168,8 +168,10 @@ class TrackInfo:
     @property
     def alignment_refused(self) -> str:
         """Why the segment frames do not follow the elbow's axes fitted to this recording,
-        in one line (:attr:`~armtrack.tracking.elbow_axes.ElbowAxes.refused`; empty where
-        they do, or where no fit was tried)."""
+        in one line: the check the fit failed
+        (:attr:`~armtrack.tracking.elbow_axes.ElbowAxes.refused`), or, for ``armtrack``, an
+        elbow that never flexed enough to be fitted; empty where they do follow them, or
+        where no fit was asked for (another method, ``fit_axes=False``)."""
         axes = self.elbow_axes
         if axes is None:
             if self.method == "armtrack" and self.roll_source == "assumed":
