@@ -71,6 +71,9 @@ class StartWindow:
         S.D. of the specific-force magnitude, m/s^2.
     still : bool
         Whether the window passes the stillness limits.
+    specific_force : ndarray (3,)
+        Mean specific force in the window, m/s^2, sensor frame: at rest, the upward
+        vertical times g.
     """
 
     samples: int
@@ -78,6 +81,17 @@ class StartWindow:
     gyro_motion: float
     acc_spread: float
     still: bool
+    specific_force: np.ndarray
+
+    @property
+    def x_axis_from_down(self) -> float:
+        """rad: the angle between the sensor's x axis and the downward vertical in the
+        window (0 for a sensor whose x axis runs along a hanging bone to the hand; NaN
+        without a finite specific force)."""
+        size = float(np.linalg.norm(self.specific_force))
+        if not size > 0:
+            return float("nan")
+        return float(np.arccos(np.clip(-self.specific_force[0] / size, -1.0, 1.0)))
 
 
 def start_window(gyr: np.ndarray, acc: np.ndarray, fs: float,
@@ -89,7 +103,7 @@ def start_window(gyr: np.ndarray, acc: np.ndarray, fs: float,
     motion = float(np.sqrt(np.nanmean(np.sum((g - bias) ** 2, axis=1))))
     spread = float(np.nanstd(np.linalg.norm(a, axis=1)))
     still = motion < STILL_GYRO_LIMIT and spread < STILL_ACC_LIMIT
-    return StartWindow(n, bias, motion, spread, still)
+    return StartWindow(n, bias, motion, spread, still, np.nanmean(a, axis=0))
 
 
 def _mean_twist(quat: np.ndarray) -> float:

@@ -21,6 +21,10 @@ from armtrack.tracking import calibration
 #: sit at its extreme value
 SATURATION_FRACTION = 0.001
 KINDS = (("gyroscope", "gyr"), ("accelerometer", "acc"))
+#: rad: a sensor's x axis further than this from the downward vertical in a still start is
+#: not along a hanging bone (the realistic simulator's relaxed start with strap tilt: up to
+#: 20 deg on the forearm; an axis mixed up is 90 deg off, one reversed 180)
+HANGING_LIMIT = np.deg2rad(45.0)
 
 
 @dataclass
@@ -147,3 +151,10 @@ class ImuChecks:
                               f"{name} are not static (rate "
                               f"{np.rad2deg(window.gyro_motion):.1f} deg/s RMS); calibration "
                               "is uncertain", ArmtrackWarning, stacklevel=3)
+            elif window.x_axis_from_down > HANGING_LIMIT:
+                warnings.warn(f"{source}: in the static start the {name} sensor's x axis lies "
+                              f"{np.rad2deg(window.x_axis_from_down):.0f} deg from the downward "
+                              "vertical; tracking takes each sensor's x axis along its bone, "
+                              "pointing to the hand, with the arm hanging: check how the "
+                              "sensor is strapped (or which of its axes the device calls x), "
+                              "or whether the arm hung", ArmtrackWarning, stacklevel=3)

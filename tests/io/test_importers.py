@@ -63,6 +63,23 @@ def test_vqf_on_the_mtmanager_export_agrees_with_the_device():
                                         1))) < 2.0
 
 
+def test_the_start_check_reads_a_real_sensor_s_x_axis_as_its_device_does():
+    """A real MTi at rest (the MT Manager export's first 2 s): the angle of its x axis from
+    the downward vertical, from the accelerometer as the start check reads it, against the
+    device's own orientation matrix (its x axis's vertical component, Mat[3][1]).  This
+    sensor lies with its x axis horizontal, so tracking would warn that it is no hanging
+    bone's."""
+    from armtrack.tracking.calibration import start_window
+    from armtrack.tracking.imu_checks import HANGING_LIMIT
+
+    table, _ = read_mtmanager(shared("mtmanager", "MT_012005D6_009-001_00B421E6.txt"))
+    acc = table[["Acc_X", "Acc_Y", "Acc_Z"]].to_numpy()[:200]
+    window = start_window(np.zeros_like(acc), acc, 100.0)  # the export has no gyroscope
+    device = np.arccos(-table["Mat[3][1]"].iloc[:200].mean())
+    npt.assert_allclose(np.rad2deg(window.x_axis_from_down), np.rad2deg(device), atol=0.5)
+    assert window.x_axis_from_down > HANGING_LIMIT
+
+
 def _write_export(path, rows: int, seed: int, *, late_peak: float = 1.0) -> None:
     """An MT Manager-like export: ``//`` header, PacketCounter, empty UTC columns, Acc, Gyr,
     Mag, Quat, a trailing tab; the gyro's largest values only in rows 900-904."""

@@ -357,3 +357,34 @@ def test_tracking_uses_the_recordings_arrays_and_leaves_them_as_they_were(sessio
     for (name, kind), values in before.items():
         npt.assert_array_equal(getattr(rec.points[name], kind), values,
                                err_msg=f"{name} {kind}")
+
+
+def _turned_about_z(point, degrees: float) -> None:
+    """The sensor as if strapped turned by ``degrees`` about its own z axis: its x axis no
+    longer along the bone (at 90 deg the device's y is along it, at 180 its x is reversed)."""
+    c, s = np.cos(np.deg2rad(degrees)), np.sin(np.deg2rad(degrees))
+    sensor_from_strapped = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    point.acc, point.gyr, point.mag = (v @ sensor_from_strapped.T
+                                       for v in (point.acc, point.gyr, point.mag))
+
+
+@pytest.mark.parametrize("point, degrees, warned", [
+    ("forearm", 90.0, "forearm sensor's x axis lies 90 deg"),
+    ("upper_arm", 180.0, "upper_arm sensor's x axis lies 180 deg"),
+    ("forearm", 10.0, None),  # a strap a little off its bone: within the relaxed start's
+])
+def test_a_sensor_whose_x_axis_is_not_along_the_hanging_bone_warns(sessions, point, degrees,
+                                                                   warned):
+    import copy
+    import warnings
+
+    imu = copy.deepcopy(sessions("reaching").imu)
+    _turned_about_z(imu.points[point], degrees)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        track(imu, L_UA, L_FA)
+    said = [str(w.message) for w in caught if "from the downward vertical" in str(w.message)]
+    if warned is None:
+        assert said == []
+    else:
+        assert len(said) == 1 and warned in said[0]
