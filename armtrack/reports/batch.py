@@ -229,6 +229,17 @@ class TrackStep:
         values[ok] = np.rad2deg(to_rotation(q[ok]).as_euler("xyz"))
         return np.unwrap(values, axis=0, period=360)
 
+    def x_axis_from_down(self) -> dict[str, float]:
+        """rad, by sensor: the angle of its x axis from the downward vertical in the static
+        start (:attr:`armtrack.tracking.calibration.StartWindow.x_axis_from_down`; 0 for a
+        sensor along a hanging bone)."""
+        from armtrack.tracking.calibration import start_window
+
+        fs = self.recording.sampling_frequency
+        return {name: start_window(point.gyr, point.acc, fs).x_axis_from_down
+                for name, point in self.recording.points.items()
+                if name in ("upper_arm", "forearm")}
+
     def elbow_constraint_misfit(self) -> np.ndarray:
         """rad (N,): how far the tracked forearm leaves the plane its elbow flexes in
         (:func:`armtrack.tracking.kinematics.elbow_constraint_misfit`)."""

@@ -260,13 +260,20 @@ def designed_path(mean_path_2d: np.ndarray, template_2d: np.ndarray, title: str 
     return _done(fig)
 
 
-def start_window(time, rates: dict, accelerations: dict, start_samples: int):
+def start_window(time, rates: dict, accelerations: dict, start_samples: int,
+                 x_axis_from_down: dict | None = None):
     """The static start each calibration rests on: rate of turn (deg/s) and specific force
     magnitude (m/s^2) per sensor, the start window shaded; ``rates`` and
-    ``accelerations`` map a sensor name to (N, 3) rad/s and m/s^2."""
+    ``accelerations`` map a sensor name to (N, 3) rad/s and m/s^2, ``x_axis_from_down``
+    (optional) to the angle of its x axis from the downward vertical in the window (rad,
+    :attr:`armtrack.tracking.calibration.StartWindow.x_axis_from_down`), shown in the
+    legend."""
     fig, axes = plt.subplots(2, 1, figsize=(10, 4.5), sharex=True)
     for name in rates:
-        axes[0].plot(time, np.rad2deg(np.linalg.norm(rates[name], axis=1)), lw=0.8, label=name)
+        label = name if not x_axis_from_down else (
+            f"{name} (x axis {np.rad2deg(x_axis_from_down[name]):.0f} deg from down)")
+        axes[0].plot(time, np.rad2deg(np.linalg.norm(rates[name], axis=1)), lw=0.8,
+                     label=label)
         axes[1].plot(time, np.linalg.norm(accelerations[name], axis=1), lw=0.8, label=name)
     for ax in axes:
         ax.axvspan(time[0], time[min(start_samples, len(time) - 1)], color="0.85",

@@ -67,3 +67,15 @@ def test_elbow_constraint_states_the_rms_where_the_elbow_is_bent():
     assert figure.axes[0].get_title() == "RMS with the elbow bent: 2.0 deg"
     straight = plots.elbow_constraint(time, misfit, np.zeros(100), np.deg2rad(20.0))
     assert straight.axes[0].get_title() == ""
+
+
+def test_start_window_names_each_sensor_s_x_axis_angle():
+    time = np.arange(100) / 25.0
+    rates = {"upper_arm": np.zeros((100, 3)), "forearm": np.zeros((100, 3))}
+    forces = {name: np.tile([-9.81, 0.0, 0.0], (100, 1)) for name in rates}
+    figure = plots.start_window(time, rates, forces, 50,
+                                {"upper_arm": np.deg2rad(3.0), "forearm": np.deg2rad(91.0)})
+    labels = [line.get_label() for line in figure.axes[0].lines]
+    assert labels == ["upper_arm (x axis 3 deg from down)", "forearm (x axis 91 deg from down)"]
+    plain = plots.start_window(time, rates, forces, 50)
+    assert [line.get_label() for line in plain.axes[0].lines] == ["upper_arm", "forearm"]
