@@ -463,6 +463,7 @@ table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
 th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
 th { background: #eee; } td:first-child, td:nth-child(2), td:nth-child(3) { text-align: left; }
 tr.paper td { color: #555; font-style: italic; } .fail { color: #b00; }
+table.words td { text-align: left; }
 </style>"""
 
 
@@ -527,7 +528,7 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
     if tracking is not None and len(tracking):
         parts += ["<h2>How each recording was tracked</h2>",
                   f"<p>{html.escape(_TRACKING_SENTENCE)}</p>",
-                  tracking.to_html(index=False, escape=True)]
+                  tracking.to_html(index=False, escape=True, classes="words")]
     if study is not None and len(study):
         from armtrack.reports.reader_tables import for_reader
 

@@ -386,16 +386,17 @@ def _refusal(axes: ElbowAxes, prior_spread: float, heading_spread: float) -> str
             return "the fit found no axes (too few samples without gaps)"
         change = np.rad2deg(max(axes.flexion_change, axes.pronation_change))
         if change > limit:
-            return (f"the fitted axes lie up to {change:.1f} deg from the sensor axes "
+            return (f"the fitted axes lie up to {change:.2f} deg from the sensor axes "
                     f"(a strap within a few degrees of its bone: at most {limit:.1f})")
         return (f"the forearm's fitted heading error, {np.rad2deg(abs(axes.heading)):.0f} "
                 f"deg, is beyond {np.rad2deg(PLAUSIBLE_SPREADS * heading_spread):.0f}")
     if not axes.halves_disagree <= HALVES_AGREEMENT:
-        return (f"the recording's two halves give axes {np.rad2deg(axes.halves_disagree):.1f}"
+        # one digit more than the limit's, so that a value just beyond it does not read as it
+        return (f"the recording's two halves give axes {np.rad2deg(axes.halves_disagree):.2f}"
                 f" deg apart (at most {np.rad2deg(HALVES_AGREEMENT):.1f}): the fit follows "
                 "the motion, not the straps (skin sliding over the bone, say)")
     if not axes.residual <= RESIDUAL_GAIN * axes.prior_residual:
-        return (f"the fitted axes leave {axes.residual / axes.prior_residual:.2f} of the "
+        return (f"the fitted axes leave {axes.residual / axes.prior_residual:.3f} of the "
                 f"sensor axes' misfit of the elbow's constraint (at most {RESIDUAL_GAIN:.2f})"
                 ": they explain little more than the sensor axes do")
     return ""
