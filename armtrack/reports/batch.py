@@ -254,6 +254,12 @@ class TrackStep:
                             index=pd.Index(self.result.time, name="time (s)"))
 
 
+def track_file(out_dir, subject: str, task: str, method: str) -> Path:
+    """The track TSV :func:`step_track` writes for a session (its JSON summary beside it,
+    ``.json``); ``task`` ``*`` gives the glob pattern of a subject's."""
+    return Path(out_dir) / f"sub-{subject}_task-{task}_{method}_track.tsv"
+
+
 def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> TrackStep:
     """Track one session; writes the track TSV and a JSON summary beside it.
     ``axes_file``: an ``armtrack calibrate-axes`` file of the subject's straps (optional)."""
@@ -262,7 +268,7 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     recording, result = _track(dataset, subject, task, method, out_dir, axes_file)
-    target = out_dir / f"sub-{subject}_task-{task}_{method}_track.tsv"
+    target = track_file(out_dir, subject, task, method)
     target.unlink(missing_ok=True)
     write_side_by_side(target, result.columns_in_order(), tracking.TRACK_COLUMNS)
     info = result.info
@@ -284,8 +290,7 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
         summary["shoulder path from"] = ", ".join(sorted({f.mode for f in info.shoulder_fits}))
         summary["shoulder acceleration explained by the path"] = round(
             max(f.fit for f in info.shoulder_fits), 2)
-    (out_dir / f"sub-{subject}_task-{task}_{method}_track.json").write_text(
-        json.dumps(summary, indent=2) + "\n")
+    target.with_suffix(".json").write_text(json.dumps(summary, indent=2) + "\n")
     table = pd.DataFrame({"value": pd.Series(summary, dtype=object)})
     return TrackStep(recording, result, table, target)
 
@@ -448,8 +453,8 @@ def collect_tracking(out: Path, subjects: list[str], method: str) -> pd.DataFram
     summaries :func:`step_track` wrote."""
     rows = []
     for subject in subjects:
-        folder = out / "subjects" / f"sub-{subject}"
-        for path in sorted(folder.glob(f"sub-{subject}_task-*_{method}_track.json")):
+        pattern = track_file(out / "subjects" / f"sub-{subject}", subject, "*", method)
+        for path in sorted(pattern.parent.glob(pattern.with_suffix(".json").name)):
             summary = json.loads(path.read_text())
             task = path.name.removeprefix(f"sub-{subject}_task-").split("_")[0]
             rows.append({"subject": subject, "task": task,

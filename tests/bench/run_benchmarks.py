@@ -1277,12 +1277,13 @@ def _forearm_across_epicondyles(table) -> np.ndarray:
     def unit(v):
         return v / np.linalg.norm(v, axis=1, keepdims=True)
 
-    marker = {name: np.asarray(table.marker(name + "R"), float)
-              for name in ("LateralEpicondyle", "MedialEpicondyle", "RadialStyloid",
-                           "UlnarStyloid")}
-    axis = unit(marker["LateralEpicondyle"] - marker["MedialEpicondyle"])
-    forearm = unit((marker["RadialStyloid"] + marker["UlnarStyloid"]
-                    - marker["LateralEpicondyle"] - marker["MedialEpicondyle"]) / 2)
+    from armtrack.simulate.from_markers import landmark_labels
+
+    marker = {key: np.asarray(table.marker(label), float)
+              for key, label in landmark_labels("right").items()}
+    axis = unit(marker["lateral_epicondyle"] - marker["medial_epicondyle"])
+    forearm = unit((marker["radial_styloid"] + marker["ulnar_styloid"]
+                    - marker["lateral_epicondyle"] - marker["medial_epicondyle"]) / 2)
     return np.rad2deg(np.arcsin(np.clip(np.sum(axis * forearm, axis=1), -1.0, 1.0)))
 
 
