@@ -248,10 +248,33 @@ class TrackStep:
         return elbow_constraint_misfit(self.result.upper_arm, self.result.forearm)
 
     def angles(self) -> pd.DataFrame:
-        """Elbow flexion and forearm rotation (deg) indexed by time (s)."""
-        return pd.DataFrame({"elbow flexion (deg)": np.rad2deg(self.result.elbow_flexion),
-                             "forearm rotation (deg)": np.rad2deg(self.result.forearm_rotation)},
-                            index=pd.Index(self.result.time, name="time (s)"))
+        """The joint angles (deg) indexed by time (s): elbow flexion, forearm rotation and
+        the ISB shoulder angles, columns named as
+        :data:`armtrack.tracking.range_of_motion.ANGLE_NAMES`."""
+        from armtrack.tracking.range_of_motion import ANGLE_NAMES
+
+        result = self.result
+        values = np.rad2deg(np.column_stack([result.elbow_flexion, result.forearm_rotation,
+                                             result.shoulder_angles]))
+        return pd.DataFrame(values, columns=list(ANGLE_NAMES),
+                            index=pd.Index(result.time, name="time (s)"))
+
+    def range_of_motion(self) -> pd.DataFrame:
+        """Each angle's range of motion over the recording (deg): its least and greatest
+        value and the arc between them, and the samples they were taken over
+        (:func:`armtrack.tracking.range_of_motion.arm_range_of_motion`), one row per
+        angle."""
+        from armtrack.tracking.range_of_motion import arm_range_of_motion
+
+        result = self.result
+        ranges = arm_range_of_motion(result.elbow_flexion, result.forearm_rotation,
+                                     result.shoulder_angles)
+        return pd.DataFrame(
+            {"least (deg)": [np.rad2deg(r.minimum) for r in ranges],
+             "greatest (deg)": [np.rad2deg(r.maximum) for r in ranges],
+             "range (deg)": [np.rad2deg(r.extent) for r in ranges],
+             "samples": [r.samples for r in ranges]},
+            index=pd.Index([r.angle for r in ranges], name="angle")).round(1)
 
 
 def track_file(out_dir, subject: str, task: str, method: str) -> Path:
@@ -468,7 +491,7 @@ table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
 th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
 th { background: #eee; } td:first-child, td:nth-child(2), td:nth-child(3) { text-align: left; }
 tr.paper td { color: #555; font-style: italic; } .fail { color: #b00; }
-table.words td { text-align: left; }
+table.words td, table.words th { text-align: left; }
 </style>"""
 
 

@@ -306,6 +306,41 @@ def elbow_constraint(time, misfit, flexion, min_flexion: float):
     return _done(fig)
 
 
+def joint_angles(time, angles: dict, raised=None, title: str = ""):
+    """The joint angles over a recording: the elbow's (flexion, forearm rotation) above,
+    the shoulder's (ISB plane of elevation, elevation, axial rotation) below, where
+    ``angles`` holds them (deg, (N,) each, keyed by
+    :data:`armtrack.tracking.range_of_motion.ANGLE_NAMES`).  ``raised`` (N,) bool: where
+    the arm is raised enough for the plane of elevation and the axial rotation to mean
+    something; they are drawn only there, the rest shaded.  Long recordings as for
+    :func:`traces`."""
+    rows, note = _excerpt(time, None)
+    time = np.asarray(time)[rows]
+    panels = [[k for k in ("elbow flexion", "forearm rotation") if k in angles],
+              [k for k in ("shoulder plane of elevation", "shoulder elevation",
+                           "shoulder axial rotation") if k in angles]]
+    panels = [keys for keys in panels if keys]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.9 * len(panels)), sharex=True,
+                             squeeze=False)
+    hanging = None if raised is None else ~np.asarray(raised, dtype=bool)[rows]
+    for ax, keys in zip(axes[:, 0], panels, strict=True):
+        for key in keys:
+            values = np.asarray(angles[key], dtype=float)[rows]
+            if hanging is not None and key in ("shoulder plane of elevation",
+                                               "shoulder axial rotation"):
+                values = np.where(hanging, np.nan, values)
+            ax.plot(time, values, lw=1, label=key)
+        ax.set_ylabel("angle (deg)")
+        ax.legend(fontsize=8, loc="best")
+        if hanging is not None and keys is panels[-1] and hanging.any():
+            ax.fill_between(time, 0, 1, where=hanging, transform=ax.get_xaxis_transform(),
+                            color="0.6", alpha=0.2, lw=0)
+    axes[-1, 0].set_xlabel("time (s)")
+    if title or note:
+        fig.suptitle(" ".join(part for part in (title, note) if part), fontsize=10)
+    return _done(fig)
+
+
 def heading_correction(time, correction):
     """The forearm's heading correction (deg) over time: the turn onto the upper arm's
     heading found by the elbow's constraint without magnetometers
@@ -319,10 +354,13 @@ def heading_correction(time, correction):
     return _done(fig)
 
 
-def shoulder_smoother(time, path, weight, rest):
+def shoulder_smoother(time, path, weight, rest, title: str = ""):
     """The shoulder path (cm) with what pinned it: the weight of the measured acceleration
-    (log scale) and the zero-velocity samples (shaded)."""
+    (log scale) and the zero-velocity samples (shaded); ``title``: what set the path
+    (:meth:`armtrack.tracking.shoulder.ShoulderFit.why`)."""
     fig, axes = plt.subplots(2, 1, figsize=(10, 4.5), sharex=True)
+    if title:
+        axes[0].set_title(title, fontsize=9)
     for k, axis_name in enumerate(_AXES):
         axes[0].plot(time, 100 * path[:, k], lw=1, label=axis_name)
     axes[0].set_ylabel("shoulder (cm)")

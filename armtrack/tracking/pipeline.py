@@ -222,6 +222,15 @@ class TrackInfo:
         (NaN unless the smoother ran)."""
         return max((f.rhythm.fit for f in self.shoulder_fits), default=float("nan"))
 
+    @property
+    def shoulder_path_why(self) -> str:
+        """What set the smoother's shoulder path, in one line per gap-free stretch
+        (:meth:`armtrack.tracking.shoulder.ShoulderFit.why`; empty unless it ran)."""
+        if len(self.shoulder_fits) == 1:
+            return self.shoulder_fits[0].why()
+        return "\n".join(f"stretch {k + 1}: {fit.why()}"
+                         for k, fit in enumerate(self.shoulder_fits))
+
     def sidecar(self) -> dict:
         """What a track table's JSON sidecar says of it: the arm and how it was tracked."""
         return {"GeneratedBy": [bids.generated_by_entry()],

@@ -834,6 +834,19 @@ class ShoulderFit:
         """``held still``, ``rhythm`` (the prior followed the rhythm) or ``smoother``."""
         return "held still" if self.held_still else "rhythm" if self.rhythm.used else "smoother"
 
+    def why(self, settings: ShoulderSettings | None = None) -> str:
+        """One line saying what set the path and why (``settings``: those it was found
+        with, the defaults if not given)."""
+        settings = settings or ShoulderSettings()
+        explained = f"the path explains {100 * self.fit:.0f} % of the shoulder's acceleration"
+        if self.held_still:
+            return (f"held still: {explained} (at least {100 * settings.path_min_fit:.0f} % "
+                    "needed), too little to tell movement from noise")
+        if self.rhythm.used:
+            return (f"rhythm: the upper arm's direction explains {100 * self.rhythm.fit:.0f} % "
+                    f"of the shoulder's acceleration, and the path is held about it; {explained}")
+        return f"smoother: {explained}"
+
 
 def estimate_shoulder(arm: ArmSignals, levers: LeverArms | None = None,
                       settings: ShoulderSettings | None = None,

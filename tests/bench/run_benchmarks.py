@@ -1329,6 +1329,120 @@ def _misfit_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
     return lines
 
 
+#: sessions (sensor rolls and noise) synthesised from the real racing markers for the
+#: range-of-motion table
+RANGE_RACING_SEEDS = 3
+#: the range table's methods
+RANGE_METHODS = ("armtrack", "vqf")
+#: the angles' columns of a truth table, in the order of
+#: :data:`armtrack.tracking.range_of_motion.ANGLE_NAMES`
+_ANGLE_TRUTH = ("elbow_flexion", "forearm_rotation", "shoulder_plane_of_elevation",
+                "shoulder_elevation", "shoulder_axial_rotation")
+
+
+def range_of_motion_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """Each angle's range of motion over a recording (the tracking notebook's table,
+    :func:`armtrack.tracking.range_of_motion.arm_range_of_motion`), tracked by the default
+    and by plain VQF, against the same of the truth: the matrix's sessions (seeds 0 to
+    ``seeds`` - 1, both profiles, every task) and IMUs synthesised from the real racing
+    markers.  One row per session, method and angle, deg."""
+    from armtrack.io.markers import read_markers
+    from armtrack.simulate.from_markers import simulate_from_markers
+    from armtrack.tracking.range_of_motion import arm_range_of_motion
+
+    def rows(task, profile, seed, session):
+        truth = np.deg2rad(session.truth[list(_ANGLE_TRUTH)].to_numpy())
+        true = arm_range_of_motion(truth[:, 0], truth[:, 1], truth[:, 2:])
+        lengths = session.info["measured_lengths_m"]
+        out = []
+        for method in RANGE_METHODS:
+            result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                            lengths["forearm_length"], method)
+            found = arm_range_of_motion(result.elbow_flexion, result.forearm_rotation,
+                                        result.shoulder_angles)
+            out += [{"task": task, "profile": profile, "seed": seed, "method": method,
+                     "angle": t.angle, "true_range": np.rad2deg(t.extent),
+                     "range_error": np.rad2deg(f.extent - t.extent),
+                     "minimum_error": np.rad2deg(f.minimum - t.minimum),
+                     "maximum_error": np.rad2deg(f.maximum - t.maximum)}
+                    for f, t in zip(found, true, strict=True)]
+        return out
+
+    table = []
+    for profile in ("ideal", "realistic"):
+        for task in TASKS:
+            for seed in range(seeds):
+                table += rows(task, profile, seed,
+                              _matrix_session(task, fs, seed, _condition_realism(profile))[1])
+    racing = SHARED / "human-motion" / "kinematics_racing_full.c3d"
+    if racing.exists():
+        markers = read_markers(racing)
+        for seed in range(RANGE_RACING_SEEDS):
+            table += rows("racing", "real markers", seed,
+                          _quiet(simulate_from_markers, markers, up="y", fs=fs, seed=seed))
+    return pd.DataFrame(table)
+
+
+def _range_summary(table: pd.DataFrame) -> pd.DataFrame:
+    """Per task, profile, angle and method: the mean true range, and the range's and the
+    extremes' errors (RMS over the sessions; the extremes' over both), deg; angles whose
+    true range is undefined (the plane of elevation of an arm never raised 20 deg) left
+    out."""
+    table = table[np.isfinite(table.true_range)]
+
+    def summary(part):
+        extremes = np.concatenate([part.minimum_error, part.maximum_error])
+        return pd.Series({"true_range": part.true_range.mean(),
+                          "range_rms": float(np.sqrt(np.mean(part.range_error ** 2))),
+                          "range_mean": part.range_error.mean(),
+                          "extremes_rms": float(np.sqrt(np.mean(extremes ** 2)))})
+
+    return table.groupby(["profile", "task", "angle", "method"], sort=False).apply(
+        summary, include_groups=False).reset_index()
+
+
+def _range_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
+    seeds = table[table.profile == "realistic"].seed.nunique()
+    summary = _range_summary(table)
+    lines = ["", "## Range of motion", "",
+             f"The matrix's subjects (seeds 0-{seeds - 1}, odd seeds left arms), {fs:.0f} Hz, "
+             "every task, and IMUs synthesised from the real racing markers "
+             f"({RANGE_RACING_SEEDS} sessions): each angle's range of motion over the "
+             "recording (the least and greatest value it reaches; the tracking notebook's "
+             "table, `armtrack.tracking.range_of_motion`), tracked against the same of the "
+             "truth. The ISB plane of elevation and axial rotation only where the arm is "
+             "raised 20 deg or more (below it they cannot be told apart), and left out "
+             "where it never is; forearm rotation is relative to the start pose, so only its "
+             "range is absolute. Each cell: armtrack / plain VQF; `mean` is armtrack's. "
+             "(This section: `rb._range_report(rb.range_of_motion_table(10))` of "
+             "tests/bench/run_benchmarks.py.)", "",
+             "| profile | task | angle | true range (deg) | range error, RMS (deg) | "
+             "range error, mean (deg) | extremes' error, RMS (deg) |",
+             "|---|---|---|---|---|---|---|"]
+    cells = summary.set_index(["profile", "task", "angle", "method"])
+    for profile, task, angle in cells.index.droplevel("method").unique():
+        ours, vqf = (cells.loc[(profile, task, angle, m)] for m in RANGE_METHODS)
+        lines.append(f"| {profile} | {task} | {angle} | {ours.true_range:.1f} | "
+                     f"{ours.range_rms:.2f} / {vqf.range_rms:.2f} | {ours.range_mean:+.2f} | "
+                     f"{ours.extremes_rms:.2f} / {vqf.extremes_rms:.2f} |")
+    real = summary[(summary.profile == "realistic") & (summary.method == "armtrack")]
+    flexion = real[real.angle == "elbow flexion"]
+    rotation = real[(real.angle == "forearm rotation") & (real.task == "rotation")]
+    lines += ["", "Realistic, armtrack, elbow flexion: range error "
+              f"{flexion.range_rms.min():.2f}-{flexion.range_rms.max():.2f} deg RMS over the "
+              f"tasks, its extremes' {flexion.extremes_rms.min():.2f}-"
+              f"{flexion.extremes_rms.max():.2f} deg: a strap tilted within the flexion plane "
+              "moves both extremes by one constant and leaves the range as it was. Forearm "
+              "rotation in the rotation test: range error "
+              f"{rotation.range_mean.iloc[0]:+.2f} deg on a true range of "
+              f"{rotation.true_range.iloc[0]:.0f} deg: the skin under the forearm's sensor "
+              "follows about 90 % of the radius's pronation (`soft_tissue`, Cutti et al. "
+              "2005), and nothing the sensors record tells a smaller turn from a skin that "
+              "follows less of it, so forearm rotation's range is the skin's, about a tenth "
+              "short of the bones'."]
+    return lines
+
+
 #: the simulation seed of a visit strapped anew, added to the matrix's seed: the same
 #: subject (geometry seed 1000 + seed) and arm, the sensors mounted again (strap tilts and
 #: positions drawn anew), a recording of its own
@@ -2184,7 +2298,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
-           restrap=None, lengths=None, misfits=None) -> str:
+           restrap=None, lengths=None, misfits=None, ranges=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -2312,6 +2426,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _length_report(lengths)
     if misfits is not None:
         lines += _misfit_report(misfits)
+    if ranges is not None:
+        lines += _range_report(ranges)
     if six_d is not None:
         lines += _six_d_report(six_d, args)
     if human is not None:
@@ -2688,6 +2804,7 @@ def main() -> int:
     restrap = restrap_table(2 * args.seeds)
     lengths = length_table(2 * args.seeds)
     misfits = misfit_table(2 * args.seeds)
+    ranges = range_of_motion_table(2 * args.seeds)
     print(f"axes calibration: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
@@ -2712,7 +2829,7 @@ def main() -> int:
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
-                  coupling, restrap, lengths, misfits)
+                  coupling, restrap, lengths, misfits, ranges)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

@@ -71,6 +71,7 @@ def test_batch_on_two_subjects(demo, tmp_path):
     # the subjects' pages are for readers: neither code nor In/Out prompts
     page = (folder / "03_track.html").read_text()
     assert not re.search(r"(Out|In)\s*\[\d+\]:", page) and "step_track(" not in page
+    assert "range (deg)" in page and "shoulder elevation" in page  # the range of motion
     # where the sensor axes were kept, the summary says why, and the study report tables it
     summary = json.loads((folder / "sub-01_task-reaching_armtrack_track.json").read_text())
     assert (summary["segment frames from"] == "rolls") == (

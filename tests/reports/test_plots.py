@@ -79,3 +79,21 @@ def test_start_window_names_each_sensor_s_x_axis_angle():
     assert labels == ["upper_arm (x axis 3 deg from down)", "forearm (x axis 91 deg from down)"]
     plain = plots.start_window(time, rates, forces, 50)
     assert [line.get_label() for line in plain.axes[0].lines] == ["upper_arm", "forearm"]
+
+
+def test_joint_angles_leave_the_shoulder_s_plane_out_where_the_arm_hangs():
+    time = np.arange(100) / 10.0
+    elevation = np.linspace(0.0, 60.0, 100)
+    raised = elevation >= 20.0
+    angles = {"elbow flexion": 30 + 0 * time, "forearm rotation": 0 * time,
+              "shoulder plane of elevation": 75 + 0 * time, "shoulder elevation": elevation,
+              "shoulder axial rotation": -80 + 0 * time}
+    figure = plots.joint_angles(time, angles, raised, title="left arm")
+    elbow, shoulder = figure.axes
+    assert [line.get_label() for line in elbow.lines] == ["elbow flexion", "forearm rotation"]
+    drawn = {line.get_label(): np.asarray(line.get_ydata()) for line in shoulder.lines}
+    for name in ("shoulder plane of elevation", "shoulder axial rotation"):
+        npt.assert_array_equal(np.isnan(drawn[name]), ~raised)
+    npt.assert_allclose(drawn["shoulder elevation"], elevation)  # drawn throughout
+    assert len(shoulder.collections) == 1  # the hanging stretch shaded
+    assert figure._suptitle.get_text() == "left arm"

@@ -219,6 +219,7 @@ def test_continuous_shrugs_beat_a_fixed_shoulder():
     ours = _track(session)
     fixed = _track(session, shoulder_mode="fixed")
     assert ours.info.shoulder_fits[0].mode == "rhythm"
+    assert ours.info.shoulder_path_why.startswith("rhythm: the upper arm's direction explains")
     assert _per_axis_rms(ours.shoulder, truth) < 0.45 * _per_axis_rms(fixed.shoulder, truth)
 
 
@@ -256,6 +257,10 @@ def test_a_path_that_explains_no_acceleration_is_held_still(task):
     assert fit.held_still and fit.mode == "held still"
     assert fit.fit < 0.5 * shoulder.ShoulderSettings().path_min_fit
     npt.assert_array_equal(ours.shoulder, 0.0)
+    # the notebook's figure says so, with the fraction and the limit
+    assert ours.info.shoulder_path_why == (
+        f"held still: the path explains {100 * fit.fit:.0f} % of the shoulder's acceleration "
+        "(at least 50 % needed), too little to tell movement from noise")
 
 
 def test_slow_part_is_a_drifting_error_not_the_movement():
