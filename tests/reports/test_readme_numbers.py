@@ -87,3 +87,20 @@ def test_readme_quotes_the_constraint_misfit_as_measured():
     assert (f"median {median['reaching']:.1f}° on realistic reaching, "
             f"{median['circle']:.1f}° on circles") in readme
     assert f"about {median['racing']:.0f}° on IMUs synthesised from a real arm's markers" in readme
+
+
+def test_readme_quotes_the_range_of_motion_as_measured():
+    """The README's range-of-motion figures are the benchmark's realistic armtrack cells:
+    reaching flexion's range and ends, the rotation test's forearm rotation."""
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    rows = {(r[0], r[1], r[2]): r for r in _table(bench, _section(bench, "## Range of motion"))}
+    flexion = rows[("realistic", "reaching", "elbow flexion")]
+    rotation = rows[("realistic", "rotation", "forearm rotation")]
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    ours = {name: row[k].split(" / ")[0] for name, row, k in (
+        ("range", flexion, 4), ("ends", flexion, 6))}
+    assert (f"flexion's range is {ours['range']}° RMS off the truth and its ends "
+            f"{ours['ends']}°") in readme
+    short = rotation[5].lstrip("-")
+    assert f"comes out {short}° short of a {float(rotation[3]):.0f}° range" in readme
+    assert rotation[5].startswith("-")
