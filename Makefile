@@ -35,4 +35,4 @@ lint: $(VENV)/.installed
 	$(VENV)/bin/lint-imports --no-cache
 
 clean:
-	rm -rf $(VENV) $(DEMO) reports/subjects reports/index.html reports/summary_tables.* reports/summary_agreement.tsv
+	rm -rf $(VENV) $(DEMO) reports/subjects reports/index.html reports/summary_tables.* reports/summary_agreement.tsv reports/summary_tracking.tsv reports/summary_range_of_motion.tsv

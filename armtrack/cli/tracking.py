@@ -103,7 +103,7 @@ def _cmd_track(args) -> int:
                             orientation_worker=getattr(args, "orientation_worker", None),
                             axes_calibration=axes)
     write_side_by_side(out, result.columns_in_order(), tracking.TRACK_COLUMNS)
-    sidecar = write_track_sidecar(out, result.info.sidecar())
+    sidecar = write_track_sidecar(out, result.sidecar())
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) of a "
               f"{result.info.side} arm with {args.method}: {out} ({sidecar.name})")
@@ -187,7 +187,7 @@ def _axes_calibration(args):
 def _track_in_windows(args, out: Path, upper: float, fore: float, window: float,
                       axes=None) -> int:
     """``armtrack track`` of a long recording: windows written as they are done."""
-    from armtrack.tracking import long_recordings
+    from armtrack.tracking import long_recordings, range_of_motion
 
     chunks = bids.iter_motion(args.imu, long_recordings.READ_ROWS)
     results = long_recordings.track_windows(
@@ -198,15 +198,20 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float,
         window=None if window == "auto" else window, progress=not args.quiet,
         fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
         orientation_worker=getattr(args, "orientation_worker", None), axes_calibration=axes)
-    last = []
+    last, ranges = [], [None]
 
     def blocks():
         for result in results:
             last[:] = [result.info]
+            ranges[0] = range_of_motion.arm_range_sums(
+                result.elbow_flexion, result.forearm_rotation, result.shoulder_angles,
+                ranges[0])
             yield result.to_array()
 
     rows = _write_blocks(out, tracking.TRACK_COLUMNS, blocks())
-    sidecar = write_track_sidecar(out, last[0].sidecar())
+    sidecar = write_track_sidecar(out, {**last[0].sidecar(), "RangeOfMotion":
+                                        range_of_motion.ranges_record(
+                                            range_of_motion.summed_ranges(ranges[0]))})
     if not args.quiet:
         print(f"tracked {rows} samples of a {last[0].side} arm in windows with "
               f"{args.method}: {out} ({sidecar.name})")

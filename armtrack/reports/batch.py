@@ -25,6 +25,7 @@ from armtrack.io import bids
 from armtrack.reports.cluster import run_tasks
 from armtrack.reports.summary import track_for_tables
 from armtrack.tracking import pipeline as tracking
+from armtrack.tracking.range_of_motion import ranges_record
 from armtrack.validation import designed_paths
 
 #: the notebooks of a source checkout; an installed wheel carries them in
@@ -264,11 +265,7 @@ class TrackStep:
         value and the arc between them, and the samples they were taken over
         (:func:`armtrack.tracking.range_of_motion.arm_range_of_motion`), one row per
         angle."""
-        from armtrack.tracking.range_of_motion import arm_range_of_motion
-
-        result = self.result
-        ranges = arm_range_of_motion(result.elbow_flexion, result.forearm_rotation,
-                                     result.shoulder_angles)
+        ranges = self.result.range_of_motion()
         return pd.DataFrame(
             {"least (deg)": [np.rad2deg(r.minimum) for r in ranges],
              "greatest (deg)": [np.rad2deg(r.maximum) for r in ranges],
@@ -313,8 +310,10 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
         summary["shoulder path from"] = ", ".join(sorted({f.mode for f in info.shoulder_fits}))
         summary["shoulder acceleration explained by the path"] = round(
             max(f.fit for f in info.shoulder_fits), 2)
-    target.with_suffix(".json").write_text(json.dumps(summary, indent=2) + "\n")
     table = pd.DataFrame({"value": pd.Series(summary, dtype=object)})
+    # the study report's table of ranges reads them here (the notebook tables them apart)
+    ranges = {RANGES_KEY: ranges_record(result.range_of_motion())}
+    target.with_suffix(".json").write_text(json.dumps(summary | ranges, indent=2) + "\n")
     return TrackStep(recording, result, table, target)
 
 
@@ -485,6 +484,46 @@ def collect_tracking(out: Path, subjects: list[str], method: str) -> pd.DataFram
     return pd.DataFrame(rows, columns=["subject", "task", *TRACKING_ITEMS])
 
 
+#: the key of the ranges of motion in :func:`step_track`'s JSON summary
+RANGES_KEY = "range of motion"
+
+
+def collect_ranges(out: Path, subjects: list[str], method: str) -> pd.DataFrame:
+    """Each tracked recording's range of motion: one row per subject, task and angle, with
+    the least and greatest value and the range (deg), from the JSON summaries
+    :func:`step_track` wrote."""
+    rows = []
+    for subject in subjects:
+        pattern = track_file(out / "subjects" / f"sub-{subject}", subject, "*", method)
+        for path in sorted(pattern.parent.glob(pattern.with_suffix(".json").name)):
+            task = path.name.removeprefix(f"sub-{subject}_task-").split("_")[0]
+            for angle, found in json.loads(path.read_text()).get(RANGES_KEY, {}).items():
+                rows.append({"subject": subject, "task": task, "angle": angle,
+                             "least_deg": found["LeastDeg"],
+                             "greatest_deg": found["GreatestDeg"],
+                             "range_deg": found["RangeDeg"]})
+    return pd.DataFrame(rows, columns=["subject", "task", "angle", "least_deg",
+                                       "greatest_deg", "range_deg"])
+
+
+def ranges_for_reader(ranges: pd.DataFrame) -> pd.DataFrame:
+    """:func:`collect_ranges` as the study report shows it: one row per subject and task,
+    a column per angle holding ``range (least to greatest)`` in deg ("-" where the angle is
+    undefined: the shoulder's plane of an arm never raised 20 deg)."""
+    from armtrack.tracking.range_of_motion import ANGLE_NAMES
+
+    def cell(row):
+        if row.range_deg is None or pd.isna(row.range_deg):
+            return "-"
+        return f"{row.range_deg:.1f} ({row.least_deg:.1f} to {row.greatest_deg:.1f})"
+
+    shown = ranges.assign(cell=ranges.apply(cell, axis=1))
+    table = shown.pivot(index=["subject", "task"], columns="angle", values="cell")
+    table = table[[a for a in ANGLE_NAMES if a in table.columns]]
+    table.columns = [f"{angle} (deg)" for angle in table.columns]
+    return table.reset_index()
+
+
 _STYLE = """<style>
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 70em; }
 table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
@@ -517,6 +556,15 @@ _STUDY_SENTENCE = (
     "Positions in m, angles in deg.")
 
 
+_RANGES_SENTENCE = (
+    "Each angle's range of motion over each recording: the arc between the least and "
+    "greatest value it reaches (in brackets), deg. The arc holds up better than its ends, "
+    "which a strap's tilt moves alike (reports/benchmarks.md, \"Range of motion\"); forearm "
+    "rotation is relative to the start pose and is the skin's, about a tenth short of the "
+    "bones' turn; the shoulder's plane of elevation and axial rotation only with the arm "
+    "raised 20 deg or more.")
+
+
 _TRACKING_SENTENCE = (
     "What set each segment's frame: the elbow's axes fitted to the recording where the fit "
     "holds (else the sensors' own axes, rolls, with the check the fit failed), and where the "
@@ -526,10 +574,12 @@ _TRACKING_SENTENCE = (
 
 def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame,
                 study: pd.DataFrame | None = None, axes_task: str | None = None,
-                tracking: pd.DataFrame | None = None) -> Path:
+                tracking: pd.DataFrame | None = None,
+                ranges: pd.DataFrame | None = None) -> Path:
     """``index.html``: a link per subject and notebook, failures, how each recording was
-    tracked (``tracking``, :func:`collect_tracking`), and the study summary (``axes_task``:
-    the task that calibrated each subject's elbow axes, if one did)."""
+    tracked (``tracking``, :func:`collect_tracking`), the ranges of motion (``ranges``,
+    :func:`collect_ranges`) and the study summary (``axes_task``: the task that calibrated
+    each subject's elbow axes, if one did)."""
     from armtrack import __version__
     from armtrack.reports.paper_tables import html as tables_html
 
@@ -557,6 +607,9 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
         parts += ["<h2>How each recording was tracked</h2>",
                   f"<p>{html.escape(_TRACKING_SENTENCE)}</p>",
                   tracking.to_html(index=False, escape=True, classes="words")]
+    if ranges is not None and len(ranges):
+        parts += ["<h2>Range of motion</h2>", f"<p>{html.escape(_RANGES_SENTENCE)}</p>",
+                  ranges_for_reader(ranges).to_html(index=False, escape=True)]
     if study is not None and len(study):
         from armtrack.reports.reader_tables import for_reader
 
@@ -644,5 +697,8 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     tracking = collect_tracking(out, [o["subject"] for o in outcomes], method)
     if len(tracking):
         tracking.to_csv(out / "summary_tracking.tsv", sep="\t", index=False)
-    write_index(out, outcomes, method, rows, study, axes_task, tracking)
+    ranges = collect_ranges(out, [o["subject"] for o in outcomes], method)
+    if len(ranges):
+        ranges.to_csv(out / "summary_range_of_motion.tsv", sep="\t", index=False)
+    write_index(out, outcomes, method, rows, study, axes_task, tracking, ranges)
     return outcomes

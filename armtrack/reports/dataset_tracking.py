@@ -104,7 +104,7 @@ def track_subject(job: SubjectJob) -> list[str]:
                                   axes_calibration=axes)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
         write_side_by_side(Path(target), result.columns_in_order(), tracking.TRACK_COLUMNS)
-        write_track_sidecar(target, result.info.sidecar())
+        write_track_sidecar(target, result.sidecar())
         written.append(target)
     return written
 

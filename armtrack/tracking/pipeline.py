@@ -53,6 +53,7 @@ from armtrack.tracking import (
     elbow_axes,
     kinematics,
     orientation,
+    range_of_motion,
     shoulder,
     zhou2008,
 )
@@ -297,6 +298,20 @@ class TrackResult:
     def side(self) -> str:
         """The arm tracked, ``right`` or ``left``."""
         return self.info.side
+
+    def range_of_motion(self) -> list:
+        """Each joint angle's range of motion over the recording
+        (:func:`armtrack.tracking.range_of_motion.arm_range_of_motion`): a list of
+        :class:`~armtrack.tracking.range_of_motion.AngleRange`, rad."""
+        return range_of_motion.arm_range_of_motion(self.elbow_flexion, self.forearm_rotation,
+                                                   self.shoulder_angles)
+
+    def sidecar(self) -> dict:
+        """The track table's JSON sidecar: :meth:`TrackInfo.sidecar` and the range of
+        motion (``RangeOfMotion``, deg, :func:`~armtrack.tracking.range_of_motion.
+        ranges_record`)."""
+        return {**self.info.sidecar(),
+                "RangeOfMotion": range_of_motion.ranges_record(self.range_of_motion())}
 
     def mirrored(self) -> TrackResult:
         """The result of the mirror-image arm (:mod:`armtrack.core.mirror`): positions and

@@ -16,11 +16,12 @@ Angles (rad) are those of :class:`armtrack.tracking.kinematics.JointAngles`:
   has no plane).  Their ranges leave out those samples, and they are NaN where the arm
   never rises that far.
 
-An angle's extremes are taken about its circular mean, so a range that straddles
-+-180 deg (a plane of elevation behind the body) is not read as a full turn.  The
-extremes are then the mean plus the least and greatest offsets: the minimum can fall
-below -180 deg, or the maximum rise above 180 deg, and the maximum is never below the
-minimum.
+An angle is read two ways, within +-180 deg and within 0-360 deg, and the narrower of its
+two spans is its range, so that a range straddling +-180 deg (a plane of elevation behind
+the body) is not read as a full turn; its extremes are then given within 0-360 deg, the
+maximum never below the minimum.  Both readings need only each reading's least and
+greatest value, so a recording tracked in windows gets the same range from its windows'
+(:class:`RangeSums`) as from the whole.
 """
 
 from __future__ import annotations
@@ -64,21 +65,48 @@ class AngleRange:
         return self.maximum - self.minimum
 
 
+@dataclass(frozen=True)
+class RangeSums:
+    """What an angle's range needs of the samples seen so far: its least and greatest value
+    read within +-180 deg and within 0-360 deg, rad, and how many samples.  Windows add up
+    (:meth:`add`), and :meth:`range` is the same as :func:`angle_range` of all of them."""
+
+    low: float = np.inf
+    high: float = -np.inf
+    low_turned: float = np.inf
+    high_turned: float = -np.inf
+    samples: int = 0
+
+    def add(self, values: np.ndarray, use: np.ndarray | None = None) -> RangeSums:
+        """These sums and those of ``values`` (N,) rad, where finite and ``use`` (N,)
+        bool holds."""
+        values = np.asarray(values, dtype=float)
+        keep = np.isfinite(values)
+        if use is not None:
+            keep &= np.asarray(use, dtype=bool)
+        taken = wrap_angle(values[keep])
+        if not len(taken):
+            return self
+        turned = np.mod(taken, 2.0 * np.pi)
+        return RangeSums(min(self.low, float(taken.min())), max(self.high, float(taken.max())),
+                         min(self.low_turned, float(turned.min())),
+                         max(self.high_turned, float(turned.max())),
+                         self.samples + int(len(taken)))
+
+    def range(self, angle: str) -> AngleRange:
+        """The :class:`AngleRange` of the samples summed, named ``angle``."""
+        if not self.samples:
+            return AngleRange(angle, float("nan"), float("nan"), 0)
+        if self.high - self.low <= self.high_turned - self.low_turned:
+            return AngleRange(angle, self.low, self.high, self.samples)
+        return AngleRange(angle, self.low_turned, self.high_turned, self.samples)
+
+
 def angle_range(angle: str, values: np.ndarray, use: np.ndarray | None = None) -> AngleRange:
     """The extremes of one angle (N,) rad over the samples where it is finite and ``use``
-    (N,) bool holds (every finite sample by default), taken about its circular mean (module
-    docstring)."""
-    values = np.asarray(values, dtype=float)
-    keep = np.isfinite(values)
-    if use is not None:
-        keep &= np.asarray(use, dtype=bool)
-    taken = values[keep]
-    if not len(taken):
-        return AngleRange(angle, float("nan"), float("nan"), 0)
-    centre = float(np.angle(np.mean(np.exp(1j * taken))))
-    offsets = wrap_angle(taken - centre)
-    return AngleRange(angle, centre + float(offsets.min()), centre + float(offsets.max()),
-                      int(len(taken)))
+    (N,) bool holds (every finite sample by default), read so that a range across +-180
+    deg is not a whole turn (module docstring)."""
+    return RangeSums().add(values, use).range(angle)
 
 
 def shoulder_raised(shoulder_angles: np.ndarray,
@@ -91,6 +119,22 @@ def shoulder_raised(shoulder_angles: np.ndarray,
         raise ValueError(f"shoulder angles must be (N, 3), not {shoulder_angles.shape}")
     with np.errstate(invalid="ignore"):
         return shoulder_angles[:, 1] >= min_elevation
+
+
+def arm_range_sums(elbow_flexion: np.ndarray, forearm_rotation: np.ndarray,
+                   shoulder_angles: np.ndarray, sums: list[RangeSums] | None = None,
+                   min_elevation: float = MIN_ELEVATION_FOR_PLANE) -> list[RangeSums]:
+    """:class:`RangeSums` of the arm's five angles (in the order of :data:`ANGLE_NAMES`;
+    arguments as :func:`arm_range_of_motion`'s), added to ``sums`` (those of the windows
+    before, if any)."""
+    raised = shoulder_raised(shoulder_angles, min_elevation)
+    shoulder_angles = np.asarray(shoulder_angles, dtype=float)
+    columns = (elbow_flexion, forearm_rotation, shoulder_angles[:, 0], shoulder_angles[:, 1],
+               shoulder_angles[:, 2])
+    uses = (None, None, raised, None, raised)
+    sums = sums or [RangeSums()] * len(ANGLE_NAMES)
+    return [before.add(values, use)
+            for before, values, use in zip(sums, columns, uses, strict=True)]
 
 
 def arm_range_of_motion(elbow_flexion: np.ndarray, forearm_rotation: np.ndarray,
@@ -113,10 +157,20 @@ def arm_range_of_motion(elbow_flexion: np.ndarray, forearm_rotation: np.ndarray,
     list of AngleRange
         In the order of :data:`ANGLE_NAMES`.
     """
-    raised = shoulder_raised(shoulder_angles, min_elevation)
-    shoulder_angles = np.asarray(shoulder_angles, dtype=float)
-    columns = (elbow_flexion, forearm_rotation, shoulder_angles[:, 0], shoulder_angles[:, 1],
-               shoulder_angles[:, 2])
-    uses = (None, None, raised, None, raised)
-    return [angle_range(name, values, use)
-            for name, values, use in zip(ANGLE_NAMES, columns, uses, strict=True)]
+    return summed_ranges(arm_range_sums(elbow_flexion, forearm_rotation, shoulder_angles,
+                                        min_elevation=min_elevation))
+
+
+def summed_ranges(sums: list[RangeSums]) -> list[AngleRange]:
+    """The :class:`AngleRange` of each of :func:`arm_range_sums`'s five sums."""
+    return [total.range(name) for total, name in zip(sums, ANGLE_NAMES, strict=True)]
+
+
+def ranges_record(ranges: list[AngleRange]) -> dict:
+    """``ranges`` as a JSON sidecar holds them: by angle, the least and greatest value and
+    the range in deg (rounded to 0.1; None where no sample was used), and the samples."""
+    def degrees(value: float):
+        return round(float(np.rad2deg(value)), 1) if np.isfinite(value) else None
+
+    return {r.angle: {"LeastDeg": degrees(r.minimum), "GreatestDeg": degrees(r.maximum),
+                      "RangeDeg": degrees(r.extent), "Samples": r.samples} for r in ranges}

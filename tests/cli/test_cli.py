@@ -261,7 +261,7 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
     assert "pronation axis to" in capsys.readouterr().out
     saved = json.loads(axes.read_text())
     assert saved["subject"] == "01" and saved["side"] == "right"
-    tables = {}
+    tables, ranges = {}, {}
     for label, extra in (("whole", ["--window", "0"]), ("windows", ["--window", "10"])):
         out = tmp_path / f"{label}.tsv"
         assert main(["track", str(reaching), "--axes", str(axes), "--out", str(out),
@@ -271,8 +271,20 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
         assert sidecar["SegmentFrames"].startswith("elbow axes")
         assert "calibration" in sidecar["SegmentFrames"]
         assert sidecar["ForearmAxis"] == "axes calibration"
+        ranges[label] = sidecar["RangeOfMotion"]
     # tracked in windows, the same rows as whole (positions to 1 um, angles to 1e-4 deg)
     npt.assert_allclose(tables["windows"].to_numpy(), tables["whole"].to_numpy(), atol=2e-4)
+    # and the same ranges of motion, summed window by window: the table's own extremes
+    assert ranges["windows"] == ranges["whole"]
+    whole = tables["whole"]
+    for angle, column in (("elbow flexion", "elbow_flexion"),
+                          ("shoulder elevation", "shoulder_elevation")):
+        found = ranges["whole"][angle]
+        npt.assert_allclose([found["LeastDeg"], found["GreatestDeg"]],
+                            [whole[column].min(), whole[column].max()], atol=0.05)
+        assert found["Samples"] == len(whole)
+    raised = whole.shoulder_elevation >= 20.0
+    assert ranges["whole"]["shoulder plane of elevation"]["Samples"] == raised.sum()
     # the tracking notebook's step (its axes_file parameter): the same rows as the command
     from armtrack.reports.batch import step_track
 
@@ -288,6 +300,8 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
     assert json.loads((batch / "sub-01" / "sub-01_axes.json").read_text())["pronation_axis"] \
         == saved["pronation_axis"]
     batched = next((batch / "sub-01").glob("*task-reaching*_track.tsv"))
+    assert json.loads(batched.with_suffix(".json").read_text())["RangeOfMotion"] == \
+        ranges["whole"]
     npt.assert_array_equal(pd.read_csv(batched, sep="\t").to_numpy(),
                            tables["whole"].to_numpy())
     code = main(["track", "--all", "--data", str(root), "--out", str(tmp_path / "b2"),

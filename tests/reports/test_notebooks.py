@@ -81,6 +81,16 @@ def test_batch_on_two_subjects(demo, tmp_path):
     assert {("01", "reaching"), ("02", "rotation")} <= set(zip(tracked.subject, tracked.task, strict=True))
     npt.assert_array_equal(tracked["segment frames from"] == "rolls",
                            tracked["elbow axes not used because"] != "")
+    # each recording's range of motion: the table's extremes, in the study report too
+    ranges = pd.read_csv(out / "summary_range_of_motion.tsv", sep="\t", dtype={"subject": str})
+    flexion = ranges[(ranges.subject == "01") & (ranges.task == "reaching")
+                     & (ranges.angle == "elbow flexion")].iloc[0]
+    table = pd.read_csv(folder / "sub-01_task-reaching_armtrack_track.tsv", sep="\t")
+    npt.assert_allclose([flexion.least_deg, flexion.greatest_deg],
+                        [table.elbow_flexion.min(), table.elbow_flexion.max()], atol=0.05)
+    assert "<h2>Range of motion</h2>" in index
+    assert (f"{flexion.range_deg:.1f} ({flexion.least_deg:.1f} to "
+            f"{flexion.greatest_deg:.1f})") in index
     assert "<table" in index and ">paper<" in index
     assert "zhou2008 (n=2)" in index and "armtrack (n=2)" in index  # the paper's beside ours
     from importlib.metadata import version

@@ -9,6 +9,9 @@ from armtrack.tracking.range_of_motion import (
     MIN_ELEVATION_FOR_PLANE,
     angle_range,
     arm_range_of_motion,
+    arm_range_sums,
+    ranges_record,
+    summed_ranges,
 )
 
 TIME = np.linspace(0.0, 10.0, 501)
@@ -135,3 +138,28 @@ def test_forearm_rotation_s_range_is_the_skin_s():
     found, true = _tracked_and_true("rotation", Realism.realistic(), 0)
     ratio = found["forearm rotation"].extent / true["forearm rotation"].extent
     npt.assert_allclose(ratio, 0.91, atol=0.03)  # 0.909 on seed 0
+
+
+@pytest.mark.parametrize("cut", [1, 137, 400])
+def test_windows_add_up_to_the_whole(cut):
+    """A recording tracked in windows: the ranges of its windows' sums are the whole's,
+    a plane of elevation across +-180 deg included."""
+    elevation = _swing(0.0, 90.0)
+    plane = np.angle(np.exp(1j * _swing(150.0, 210.0)))
+    shoulder = np.column_stack([plane, elevation, _swing(-30.0, 40.0)])
+    angles = (_swing(5, 130), _swing(-70, 80), shoulder)
+    whole = arm_range_of_motion(*angles)
+    first = arm_range_sums(*(a[:cut] for a in angles))
+    both = arm_range_sums(*(a[cut:] for a in angles), sums=first)
+    assert summed_ranges(both) == whole
+    record = ranges_record(whole)
+    assert list(record) == list(ANGLE_NAMES)
+    assert record["elbow flexion"] == {"LeastDeg": 5.0, "GreatestDeg": 130.0,
+                                       "RangeDeg": 125.0, "Samples": len(TIME)}
+    raised = elevation >= MIN_ELEVATION_FOR_PLANE  # the plane only there, read in 0-360
+    expected = np.rad2deg(np.ptp(np.mod(plane[raised], 2 * np.pi)))
+    assert expected < 60.0 and np.rad2deg(np.ptp(plane[raised])) > 300.0
+    npt.assert_allclose(record["shoulder plane of elevation"]["RangeDeg"], expected, atol=0.05)
+    assert ranges_record(arm_range_of_motion(*angles[:2], np.zeros((len(TIME), 3))))[
+        "shoulder axial rotation"] == {"LeastDeg": None, "GreatestDeg": None,
+                                       "RangeDeg": None, "Samples": 0}
