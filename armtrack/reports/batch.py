@@ -553,7 +553,8 @@ _STUDY_SENTENCE = (
     "95 % CI from a mixed model with the subject as a random effect (a CI that contains 0: "
     "no detectable bias), the 95 % limits of agreement for repeated measures (Bland & Altman "
     "2007: where a single cycle of a new subject falls), and Wilcoxon over the subject means. "
-    "Positions in m, angles in deg.")
+    "Positions in m, angles in deg; a 'range' row is each repetition's range of motion by "
+    "the IMUs minus the markers' (range_of_motion.tsv of the validation), deg.")
 
 
 _RANGES_SENTENCE = (

@@ -211,10 +211,47 @@ def angle_traces(time, tracked: dict, reference: dict, span: float | None = None
     return _done(fig)
 
 
+def cycle_ranges(ranges, agreement=None, title: str = ""):
+    """Bland-Altman plots of each repetition's range of motion: one panel per angle of
+    ``ranges`` (``range_of_motion.tsv``, :mod:`armtrack.validation.ranges`), the IMU range
+    minus the optical range (deg) against their mean, one point per cycle; the bias and 95 %
+    limits are ``agreement``'s range rows where given (the classical limits over the
+    cycles).  None where ``ranges`` is empty."""
+    from armtrack.validation.ranges import RANGE_QUANTITY
+
+    ranges = ranges.dropna(subset=["difference"])
+    angles = list(dict.fromkeys(ranges["angle"]))
+    if not angles:
+        return None
+    fig, axes = plt.subplots(1, len(angles), figsize=(5.5 * len(angles), 3.5), squeeze=False)
+    for ax, angle in zip(axes[0], angles, strict=True):
+        part = ranges[ranges["angle"] == angle]
+        ax.scatter(0.5 * (part.imu_range + part.optical_range), part.difference, s=12)
+        row = None
+        if agreement is not None and len(agreement):
+            found = agreement[(agreement.location == angle)
+                              & (agreement.quantity == RANGE_QUANTITY)]
+            row = found.iloc[0] if len(found) and np.isfinite(found.iloc[0].loa_low) else None
+        if row is not None:
+            for value, style, label in ((row.bias, "-", f"bias {row.bias:.2f}"),
+                                        (row.loa_low, "--", f"lower {row.loa_low:.2f}"),
+                                        (row.loa_high, "--", f"upper {row.loa_high:.2f}")):
+                ax.axhline(value, color="k", linestyle=style, linewidth=1)
+                ax.annotate(label, (1.0, value), xycoords=("axes fraction", "data"),
+                            ha="right", va="bottom", fontsize=8)
+        ax.axhline(0.0, color="0.6", lw=0.5)
+        ax.set_title(f"{angle.replace('_', ' ')}: {len(part)} repetitions", fontsize=9)
+        ax.set_xlabel("mean of IMU and optical range (deg)")
+        ax.set_ylabel("IMU - optical range (deg)")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return _done(fig)
+
+
 def validation_figures(result, out_dir: Path) -> dict:
     """The standard figures of a validation, written as PNG into ``out_dir``, each named as
     :data:`armtrack.reports.validation_files.FIGURES` names it (``angle_traces`` only where
-    the validation has angles)."""
+    the validation has angles, ``range_of_motion`` where it has the ranges of repetitions)."""
     from armtrack.reports.validation_files import FIGURES
 
     time, tracked, reference = result.time, result.tracked, result.reference
@@ -224,6 +261,8 @@ def validation_figures(result, out_dir: Path) -> dict:
         "bland_altman": lambda: bland_altman(tracked, reference, agreement=result.agreement),
         "angle_traces": lambda: angle_traces(time, tracked, reference),
         "error_over_time": lambda: error_over_time(time, tracked, reference),
+        "range_of_motion": lambda: cycle_ranges(result.ranges, result.agreement,
+                                                title=result.test),
     }
     written = {}
     for name in FIGURES:

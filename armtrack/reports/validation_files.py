@@ -11,8 +11,9 @@ from armtrack.validation.validate import Validation
 #: the tables a validation writes, and its figures (``.png``, made by
 #: :func:`armtrack.reports.plots.validation_figures` under these names, in this order)
 TABLES = ("positions.tsv", "angles.tsv", "cycles.tsv", "bland_altman.tsv", "agreement.tsv",
-          "cycle_differences.tsv")
-FIGURES = ("traces", "error_histograms", "bland_altman", "angle_traces", "error_over_time")
+          "cycle_differences.tsv", "range_of_motion.tsv")
+FIGURES = ("traces", "error_histograms", "bland_altman", "angle_traces", "error_over_time",
+           "range_of_motion")
 
 
 def validation_outputs() -> tuple[str, ...]:
@@ -22,7 +23,8 @@ def validation_outputs() -> tuple[str, ...]:
 
 def write_validation(result: Validation, out_dir: str | Path, *, figures: bool = True) -> dict:
     """Write ``positions.tsv``, ``angles.tsv``, ``cycles.tsv``, ``bland_altman.tsv``,
-    ``agreement.tsv``, ``cycle_differences.tsv``, ``sync.json`` and the figures
+    ``agreement.tsv``, ``cycle_differences.tsv``, ``range_of_motion.tsv`` (with cycles),
+    ``sync.json`` and the figures
     (:data:`FIGURES`) into ``out_dir``; nothing is written if any of them exists already."""
     out = Path(out_dir)
     for name in validation_outputs():
@@ -49,6 +51,10 @@ def write_validation(result: Validation, out_dir: str | Path, *, figures: bool =
         result.cycle_differences.to_csv(out / "cycle_differences.tsv", sep="\t", index=False,
                                         float_format="%.6g")
         written["cycle_differences"] = out / "cycle_differences.tsv"
+    if len(result.ranges):
+        result.ranges.to_csv(out / "range_of_motion.tsv", sep="\t", index=False,
+                             float_format="%.4f")
+        written["range_of_motion_table"] = out / "range_of_motion.tsv"
     (out / "sync.json").write_text(json.dumps(result.sync, indent=2) + "\n")
     written["sync"] = out / "sync.json"
     if figures:

@@ -41,7 +41,7 @@ from armtrack.core.steps import StepCounts
 from armtrack.io.track_table import JOINTS
 from armtrack.validation import agreement as agr
 from armtrack.validation import joint_centres as jc
-from armtrack.validation import stats, sync
+from armtrack.validation import ranges, stats, sync
 from armtrack.validation import streamed_stats as streamed
 from armtrack.validation import validate as whole
 
@@ -606,12 +606,26 @@ def _statistics(store: SeriesStore, test: str, angle_names: list, cycles: list, 
         agreement_rows.append({"test": test, "location": key, "quantity": "angle",
                                **series.agreement})
         difference_rows += agr.difference_rows(test, key, "angle", series.unit_means)
+    ranged = ranges.range_tables(test, [_cycle_ranges(store, key, cycles)
+                                        for key in angle_names])
     return {
         **rows.tables(),
-        "agreement": pd.DataFrame(agreement_rows, columns=agr.AGREEMENT_COLUMNS),
-        "cycle_differences": pd.DataFrame(difference_rows,
+        "agreement": pd.DataFrame(agreement_rows + ranged.agreement,
+                                  columns=agr.AGREEMENT_COLUMNS),
+        "cycle_differences": pd.DataFrame(difference_rows + ranged.differences,
                                           columns=agr.CYCLE_DIFFERENCE_COLUMNS),
+        "ranges": ranged.ranges,
     }
+
+
+def _cycle_ranges(store: SeriesStore, angle: str, cycles: list) -> ranges.CycleRanges:
+    """:func:`armtrack.validation.ranges.cycle_ranges` of an angle, read in batches of
+    cycles."""
+    parts = [ranges.cycle_ranges(angle, store.read(angle, span),
+                                 store.read(f"reference:{angle}", span), shifted, span.start)
+             for span, shifted in _unit_batches(cycles, UNIT_BATCH_ROWS)]
+    return (ranges.CycleRanges.join(parts) if parts
+            else ranges.cycle_ranges(angle, np.zeros(0), np.zeros(0), []))
 
 
 def _mean_over_axes(per_axis: list[pd.DataFrame]) -> pd.DataFrame:

@@ -22,6 +22,7 @@ from armtrack.io.track_table import JOINTS
 from armtrack.validation import joint_centres as jc
 from armtrack.validation import stats, sync
 from armtrack.validation.agreement import agreement_table, cycle_differences
+from armtrack.validation.ranges import RANGE_COLUMNS, cycle_ranges, range_tables
 
 ANGLES = ("elbow_flexion", "forearm_rotation")
 START_SECONDS = 2.0
@@ -57,7 +58,11 @@ class Validation:
         (:func:`armtrack.validation.agreement.agreement_table`): the statistics to report;
         the paper-style tables are for comparison with Zhou et al.
     cycle_differences : DataFrame
-        The mean difference of every cycle per joint axis and angle (what a study pools).
+        The mean difference of every cycle per joint axis and angle, and every cycle's
+        range-of-motion difference (quantity ``"range"``): what a study pools.
+    ranges : DataFrame
+        Each cycle's range of motion of each angle by both systems, deg
+        (:mod:`armtrack.validation.ranges`); empty without cycles.
     """
 
     test: str
@@ -72,6 +77,7 @@ class Validation:
     lag: sync.Lag | None = None
     agreement: pd.DataFrame = field(default_factory=pd.DataFrame)
     cycle_differences: pd.DataFrame = field(default_factory=pd.DataFrame)
+    ranges: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=RANGE_COLUMNS))
 
 
 @dataclass
@@ -294,10 +300,15 @@ def validate(tracked, reference: MarkerTable, *,
             if cycles:
                 rows.per_cycle(key, stats.cycle_agreement(tracked_angles[key],
                                                           reference_angles[key], cycles))
+    ranged = range_tables(test, [cycle_ranges(key, tracked_angles[key], reference_angles[key],
+                                              cycles)
+                                 for key in ANGLES
+                                 if key in tracked_angles and key in reference_angles])
+    both_tracked = {**tracked_joints, **tracked_angles}
+    both_reference = {**reference_joints, **reference_angles}
     return Validation(
         test=test, time=np.asarray(tracked.time, dtype=float),
-        tracked={**tracked_joints, **tracked_angles},
-        reference={**reference_joints, **reference_angles},
+        tracked=both_tracked, reference=both_reference,
         **rows.tables(),
         sync={"lag_s": lag.seconds, "correlation": lag.correlation, "signal": name,
               "rotation_imu_from_reference": rotation.tolist(),
@@ -306,9 +317,16 @@ def validate(tracked, reference: MarkerTable, *,
               "cycle_signal": driver,
               "joint_centres": method, "reference": source},
         lag=lag,
-        agreement=agreement_table(test, {**tracked_joints, **tracked_angles},
-                                  {**reference_joints, **reference_angles}, cycles, fs),
-        cycle_differences=cycle_differences(test, {**tracked_joints, **tracked_angles},
-                                            {**reference_joints, **reference_angles}, cycles,
-                                            fs),
+        agreement=with_rows(agreement_table(test, both_tracked, both_reference, cycles, fs),
+                            ranged.agreement),
+        cycle_differences=with_rows(cycle_differences(test, both_tracked, both_reference,
+                                                      cycles, fs), ranged.differences),
+        ranges=ranged.ranges,
     )
+
+
+def with_rows(table: pd.DataFrame, rows: list[dict]) -> pd.DataFrame:
+    """``table`` with ``rows`` (dicts of its columns) appended."""
+    if not rows:
+        return table
+    return pd.concat([table, pd.DataFrame(rows, columns=table.columns)], ignore_index=True)

@@ -1443,6 +1443,90 @@ def _range_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
     return lines
 
 
+#: the tasks of the per-repetition range table: those that move an elbow angle 10 deg or
+#: more in each cycle (:data:`armtrack.validation.ranges.MIN_MOVED_RANGE`; shrugging moves
+#: none)
+CYCLE_RANGE_TASKS = ("reaching", "rotation", "circle", "rectangle")
+
+
+def cycle_range_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """Each repetition's range of motion by the IMUs against the optical markers', as
+    ``validate`` writes them (``range_of_motion.tsv``,
+    :mod:`armtrack.validation.ranges`): the tasks of :data:`CYCLE_RANGE_TASKS`, both
+    profiles, seeds 0 to ``seeds`` - 1 (odd seeds left arms), armtrack and plain VQF, with
+    the simulated optical markers (their tracing errors) as the reference.  One row per
+    session, method, angle and cycle, deg."""
+    from armtrack.io.markers import from_recording
+    from armtrack.validation.validate import validate
+
+    rows = []
+    for profile in ("ideal", "realistic"):
+        for task in CYCLE_RANGE_TASKS:
+            for seed in range(seeds):
+                geometry = random_geometry(np.random.default_rng(1000 + seed))
+                session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
+                                 duration=DURATION.get(task),
+                                 realism=_condition_realism(profile),
+                                 side=MATRIX_SIDES[seed % 2])
+                lengths = session.info["measured_lengths_m"]
+                optical = from_recording(session.optical)
+                for method in RANGE_METHODS:
+                    result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                    lengths["forearm_length"], method)
+                    ranges = _quiet(validate, result, optical, test=task).ranges
+                    rows += [{"profile": profile, "task": task, "seed": seed,
+                              "method": method, "angle": r.angle, "cycle": r.cycle,
+                              "optical_range": r.optical_range, "difference": r.difference}
+                             for r in ranges.itertuples()]
+    return pd.DataFrame(rows)
+
+
+def _cycle_range_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
+    seeds = table.seed.nunique()
+    table = table[np.isfinite(table.difference)]
+    lines = ["", "## Range of motion per repetition, against the optical markers", "",
+             f"Seeds 0-{seeds - 1} (odd seeds left arms), {fs:.0f} Hz, each simulated session "
+             "validated against its optical markers as `armtrack validate` does (sync, rigid "
+             "alignment, joint centres from the markers, the markers' tracing errors): each "
+             "repetition's range of motion (`range_of_motion.tsv`, "
+             "`armtrack.validation.ranges`: the arc between the angle's extremes in the "
+             "cycle, over the samples both systems have), the IMUs' minus the optical "
+             "markers'. Only the angles a test moves 10 deg or more per cycle. Pooled over "
+             "the subjects' cycles: bias (mean difference), SD and the limits bias +- 1.96 "
+             "SD; each cell armtrack / plain VQF. (This section: "
+             "`rb._cycle_range_report(rb.cycle_range_table(10))` of "
+             "tests/bench/run_benchmarks.py.)", "",
+             "| profile | task | angle | cycles | optical range (deg) | bias (deg) | "
+             "SD (deg) | limits of agreement (deg) |",
+             "|---|---|---|---|---|---|---|---|"]
+    groups = table.groupby(["profile", "task", "angle", "method"], sort=False)
+    cells = groups.difference.agg(["count", "mean", "std"]).join(
+        groups.optical_range.mean())
+    for profile, task, angle in cells.index.droplevel("method").unique():
+        ours, vqf = (cells.loc[(profile, task, angle, m)] for m in RANGE_METHODS)
+        limits = (f"{ours['mean'] - 1.96 * ours['std']:+.2f} to "
+                  f"{ours['mean'] + 1.96 * ours['std']:+.2f}")
+        lines.append(f"| {profile} | {task} | {angle.replace('_', ' ')} | "
+                     f"{int(ours['count'])} | {ours.optical_range:.1f} | "
+                     f"{ours['mean']:+.2f} / {vqf['mean']:+.2f} | "
+                     f"{ours['std']:.2f} / {vqf['std']:.2f} | {limits} |")
+    real = cells.xs(("realistic", "armtrack"), level=("profile", "method"))
+    flexion = real.xs("elbow_flexion", level="angle")
+    rotation = real.loc[("rotation", "forearm_rotation")]
+    vqf_rotation = cells.loc[("realistic", "rotation", "forearm_rotation", "vqf")]
+    lines += ["", "Realistic, armtrack: elbow flexion's range per repetition "
+              f"{flexion['mean'].min():+.2f} to {flexion['mean'].max():+.2f} deg off the "
+              f"optical markers' on average over the tasks (SD {flexion['std'].min():.2f}-"
+              f"{flexion['std'].max():.2f} deg); forearm rotation's in the rotation test "
+              f"{rotation['mean']:+.2f} deg of {rotation.optical_range:.0f}: the skin under "
+              "the sensor follows about 90 % of the radius's pronation (section \"Range of "
+              "motion\"), while the markers' wand reads the bones'. Plain VQF "
+              f"comes out less short on average ({vqf_rotation['mean']:+.2f} deg) with "
+              f"{vqf_rotation['std'] / rotation['std']:.1f} times the spread (SD "
+              f"{vqf_rotation['std']:.2f} deg against {rotation['std']:.2f})."]
+    return lines
+
+
 #: the simulation seed of a visit strapped anew, added to the matrix's seed: the same
 #: subject (geometry seed 1000 + seed) and arm, the sensors mounted again (strap tilts and
 #: positions drawn anew), a recording of its own
@@ -2298,7 +2382,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            optical=None, calibration=None, zhou=None, batch=None, increments=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
-           restrap=None, lengths=None, misfits=None, ranges=None) -> str:
+           restrap=None, lengths=None, misfits=None, ranges=None,
+           cycle_ranges=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -2428,6 +2513,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _misfit_report(misfits)
     if ranges is not None:
         lines += _range_report(ranges)
+    if cycle_ranges is not None:
+        lines += _cycle_range_report(cycle_ranges)
     if six_d is not None:
         lines += _six_d_report(six_d, args)
     if human is not None:
@@ -2805,6 +2892,7 @@ def main() -> int:
     lengths = length_table(2 * args.seeds)
     misfits = misfit_table(2 * args.seeds)
     ranges = range_of_motion_table(2 * args.seeds)
+    cycle_ranges = cycle_range_table(2 * args.seeds)
     print(f"axes calibration: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
@@ -2829,7 +2917,7 @@ def main() -> int:
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
-                  coupling, restrap, lengths, misfits, ranges)
+                  coupling, restrap, lengths, misfits, ranges, cycle_ranges)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

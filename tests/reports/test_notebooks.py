@@ -101,8 +101,17 @@ def test_batch_on_two_subjects(demo, tmp_path):
     study = pd.read_csv(out / "summary_agreement.tsv", sep="\t")
     assert (study.subjects == 2).all() and {"reaching", "shrugging", "rotation"} <= set(study.test)
     assert (study.loa_low <= study.bias).all() and (study.bias <= study.loa_high).all()
+    # each repetition's range of motion, IMUs against markers, pooled over the subjects
+    moved = study[study.quantity == "range"].set_index(["test", "location"])
+    assert {("reaching", "elbow_flexion"), ("rotation", "forearm_rotation")} <= set(moved.index)
+    assert (moved.subjects == 2).all()
+    repetitions = pd.read_csv(out / "subjects" / "sub-02" / "rotation_armtrack"
+                              / "range_of_motion.tsv", sep="\t")
+    rotation = repetitions[repetitions.angle == "forearm_rotation"].dropna()
+    assert len(rotation) >= 3 and (rotation.optical_range > 100).all()
     html = (out / "subjects" / "sub-02" / "04_validate_optical.html").read_text()
     assert "<img" in html and "RMS" in html
+    assert "Range of motion per repetition" in html and "optical range (deg)" in html
     assert "step_validate(" not in html  # inputs hidden
     assert (out / "subjects" / "sub-01" / "04_validate_optical.ipynb").exists()
     # the paper's pipeline beside ours, computed in each subject's task on the cluster: the

@@ -14,7 +14,13 @@ def test_agreement_columns_read_as_words_without_row_numbers():
     assert "-0.0123" in html and "-0.01234" not in html  # four decimals
 
 
-def test_every_heading_renames_a_column_the_agreement_tables_have():
+def test_every_heading_renames_a_column_the_validation_tables_have():
     from armtrack.validation.agreement import AGREEMENT_COLUMNS, STUDY_COLUMNS
+    from armtrack.validation.ranges import RANGE_COLUMNS
 
-    assert set(HEADINGS) <= set(AGREEMENT_COLUMNS) | set(STUDY_COLUMNS)
+    assert set(HEADINGS) <= set(AGREEMENT_COLUMNS) | set(STUDY_COLUMNS) | set(RANGE_COLUMNS)
+
+
+def test_a_missing_value_reads_as_a_dash():
+    html = for_reader(pd.DataFrame({"difference": [1.5, float("nan")]})).to_html()
+    assert "—" in html and "nan" not in html.lower()

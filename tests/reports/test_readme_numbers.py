@@ -104,3 +104,18 @@ def test_readme_quotes_the_range_of_motion_as_measured():
     short = rotation[5].lstrip("-")
     assert f"comes out {short}° short of a {float(rotation[3]):.0f}° range" in readme
     assert rotation[5].startswith("-")
+
+
+def test_readme_quotes_the_ranges_per_repetition_as_measured():
+    """The README's per-repetition range figures are the benchmark's realistic reaching
+    flexion row (bias, limits of agreement, repetitions)."""
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    start = _section(bench, "## Range of motion per repetition")
+    row = next(r for r in _table(bench, start) if r[:3] == ["realistic", "reaching",
+                                                           "elbow flexion"])
+    bias = row[5].split(" / ")[0]
+    low, high = row[7].split(" to ")
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"realistic reaching's flexion range comes out {bias}° off the markers' on "
+            f"average, limits of agreement {low}° to {high}°") in readme
+    assert f"{row[3]} repetitions" in readme

@@ -25,7 +25,8 @@ from armtrack.validation.validate import validate
 
 pytestmark = pytest.mark.filterwarnings("ignore:Mean of empty slice")
 
-TABLES = ("positions", "angles", "cycles", "bland_altman", "agreement", "cycle_differences")
+TABLES = ("positions", "angles", "cycles", "bland_altman", "agreement", "cycle_differences",
+          "ranges")
 
 
 def _recordings(folder, task, seed, side="right", gaps=False):
