@@ -10,7 +10,12 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids, json_files
-from armtrack.io.track_table import track_sidecar_path, write_track_sidecar
+from armtrack.io.track_table import (
+    track_outputs,
+    track_sidecar_path,
+    write_track_repetitions,
+    write_track_sidecar,
+)
 from armtrack.io.tsv import write_array, write_frame, write_side_by_side
 from armtrack.tracking import pipeline as tracking
 from armtrack.tracking.orientation import RATE_TIMINGS
@@ -31,7 +36,7 @@ INCREMENTS_HELP = ("what orientation estimation is fed: rate (the sampled rate o
 
 def _check_output(out: Path, sidecar: bool = False) -> Path:
     out = Path(out)
-    for path in (out, track_sidecar_path(out)) if sidecar else (out,):
+    for path in track_outputs(out) if sidecar else (out,):
         if path.exists():
             raise ArmtrackError(path, "exists already; not overwritten (remove it or choose "
                                 "another --out)")
@@ -102,11 +107,14 @@ def _cmd_track(args) -> int:
                             fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
                             orientation_worker=getattr(args, "orientation_worker", None),
                             axes_calibration=axes)
+    cut = result.repetitions()
     write_side_by_side(out, result.columns_in_order(), tracking.TRACK_COLUMNS)
-    sidecar = write_track_sidecar(out, result.sidecar())
+    sidecar = write_track_sidecar(out, result.sidecar(cut))
+    repetitions = write_track_repetitions(out, cut.table())
     if not args.quiet:
         print(f"tracked {len(result.time)} samples ({recording.duration:.1f} s) of a "
-              f"{result.info.side} arm with {args.method}: {out} ({sidecar.name})")
+              f"{result.info.side} arm with {args.method}: {out} ({sidecar.name}"
+              f"{', ' + repetitions.name if repetitions else ''}); {cut.why}")
         _forearm_axis_note(args.method, [result.info.forearm_axis])
         _refused_axes_note(result.info)
     return 0
@@ -184,6 +192,11 @@ def _axes_calibration(args):
     return AxesCalibration.load(args.axes_file)
 
 
+#: why a recording tracked in windows has no repetitions
+WINDOWED_REPETITIONS = ("tracked in windows: repetitions are cut only in a recording tracked "
+                        "whole (--window 0)")
+
+
 def _track_in_windows(args, out: Path, upper: float, fore: float, window: float,
                       axes=None) -> int:
     """``armtrack track`` of a long recording: windows written as they are done."""
@@ -211,7 +224,9 @@ def _track_in_windows(args, out: Path, upper: float, fore: float, window: float,
     rows = _write_blocks(out, tracking.TRACK_COLUMNS, blocks())
     sidecar = write_track_sidecar(out, {**last[0].sidecar(), "RangeOfMotion":
                                         range_of_motion.ranges_record(
-                                            range_of_motion.summed_ranges(ranges[0]))})
+                                            range_of_motion.summed_ranges(ranges[0])),
+                                        "Repetitions": {"Count": 0, "CutOn": None,
+                                                        "Why": WINDOWED_REPETITIONS}})
     if not args.quiet:
         print(f"tracked {rows} samples of a {last[0].side} arm in windows with "
               f"{args.method}: {out} ({sidecar.name})")

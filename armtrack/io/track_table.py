@@ -133,6 +133,31 @@ def track_sidecar_path(table: str | Path) -> Path:
     return Path(table).with_suffix(".json")
 
 
+def track_repetitions_path(table: str | Path) -> Path:
+    """The repetitions' TSV beside a track table: ``OUT_repetitions.tsv`` for ``OUT.tsv``,
+    and for a BIDS name's ``_track`` suffix the suffix ``_repetitions``
+    (``sub-01_task-reaching_desc-armtrack_repetitions.tsv``)."""
+    table = Path(table)
+    return table.with_name(f"{table.stem.removesuffix('_track')}_repetitions.tsv")
+
+
+def track_outputs(table: str | Path) -> tuple[Path, Path, Path]:
+    """Every file ``track`` writes for the table ``table``: the table, its JSON sidecar and
+    its repetitions' TSV (none of them may exist before it writes)."""
+    return Path(table), track_sidecar_path(table), track_repetitions_path(table)
+
+
+def write_track_repetitions(table: str | Path, repetitions: pd.DataFrame) -> Path | None:
+    """Write ``repetitions`` (one row per repetition and angle,
+    :meth:`armtrack.tracking.repetitions.Repetitions.table`) as the TSV beside the track
+    table, four decimals; nothing where there are none.  Returns its path, or None."""
+    if not len(repetitions):
+        return None
+    path = track_repetitions_path(table)
+    repetitions.to_csv(path, sep="\t", index=False, float_format="%.4f")
+    return path
+
+
 def write_track_sidecar(table: str | Path, fields: dict) -> Path:
     """Write ``fields`` (which arm the table describes and how it was tracked, e.g.
     ``TrackInfo.sidecar()``) as the JSON beside the track table; returns its path."""

@@ -22,10 +22,12 @@ import pandas as pd
 
 from armtrack.core.errors import ArmtrackError, quietly
 from armtrack.io import bids
+from armtrack.io.track_table import track_outputs, write_track_repetitions
 from armtrack.reports.cluster import run_tasks
 from armtrack.reports.summary import track_for_tables
 from armtrack.tracking import pipeline as tracking
 from armtrack.tracking.range_of_motion import ranges_record
+from armtrack.tracking.repetitions import REPETITION_COLUMNS, Repetitions
 from armtrack.validation import designed_paths
 
 #: the notebooks of a source checkout; an installed wheel carries them in
@@ -212,12 +214,16 @@ class TrackStep:
         One row per calibration item and value (written as JSON beside the track file).
     file : Path
         The track TSV written.
+    repetitions : Repetitions, optional
+        The session's repetitions and each one's range of motion
+        (:meth:`armtrack.tracking.pipeline.TrackResult.repetitions`).
     """
 
     recording: bids.Recording
     result: tracking.TrackResult
     summary: pd.DataFrame
     file: Path
+    repetitions: Repetitions | None = None
 
     def euler(self, segment: str) -> np.ndarray:
         """Euler angles (x-y-z, deg, unwrapped over time) of ``upper_arm`` or ``forearm``,
@@ -274,6 +280,20 @@ class TrackStep:
             index=pd.Index([r.angle for r in ranges], name="angle")).round(1)
 
 
+    def repetition_ranges(self) -> pd.DataFrame:
+        """Each repetition's start and stop (s) and each angle's range of motion in it
+        (deg), one row per repetition (numbered from 1); empty without repetitions."""
+        table = self.repetitions.table() if self.repetitions is not None else pd.DataFrame(
+            columns=REPETITION_COLUMNS)
+        if table.empty:
+            return pd.DataFrame()
+        times = table.groupby("repetition")[["start", "stop"]].first().rename(
+            columns={"start": "start (s)", "stop": "stop (s)"})
+        ranges = table.pivot(index="repetition", columns="angle", values="range")[
+            list(dict.fromkeys(table.angle))].add_suffix(" range (deg)")
+        return times.join(ranges).round(1)
+
+
 def track_file(out_dir, subject: str, task: str, method: str) -> Path:
     """The track TSV :func:`step_track` writes for a session (its JSON summary beside it,
     ``.json``); ``task`` ``*`` gives the glob pattern of a subject's."""
@@ -289,8 +309,11 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
     out_dir.mkdir(parents=True, exist_ok=True)
     recording, result = _track(dataset, subject, task, method, out_dir, axes_file)
     target = track_file(out_dir, subject, task, method)
-    target.unlink(missing_ok=True)
+    for earlier in track_outputs(target):  # this step's own outputs of an earlier run
+        earlier.unlink(missing_ok=True)
     write_side_by_side(target, result.columns_in_order(), tracking.TRACK_COLUMNS)
+    cut = result.repetitions()
+    write_track_repetitions(target, cut.table())
     info = result.info
     summary = {"samples": len(result.time), "duration (s)": recording.duration,
                "method": method, "shoulder": info.shoulder,
@@ -305,6 +328,7 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
                "upper-arm skin's missed twist (rad per rad)": round(info.upper_arm_skin_twist, 3),
                "largest heading correction (deg)":
                    round(float(np.rad2deg(info.max_heading_correction)), 2),
+               "repetitions": cut.why,
                "file": target.name}
     if info.shoulder_fits:
         summary["shoulder path from"] = ", ".join(sorted({f.mode for f in info.shoulder_fits}))
@@ -312,9 +336,10 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
             max(f.fit for f in info.shoulder_fits), 2)
     table = pd.DataFrame({"value": pd.Series(summary, dtype=object)})
     # the study report's table of ranges reads them here (the notebook tables them apart)
-    ranges = {RANGES_KEY: ranges_record(result.range_of_motion())}
+    ranges = {RANGES_KEY: ranges_record(result.range_of_motion()),
+              REPETITIONS_KEY: cut.record()}
     target.with_suffix(".json").write_text(json.dumps(summary | ranges, indent=2) + "\n")
-    return TrackStep(recording, result, table, target)
+    return TrackStep(recording, result, table, target, cut)
 
 
 def step_validate(dataset, subject, tasks, method, out_dir, axes_file=None) -> dict:
@@ -486,6 +511,8 @@ def collect_tracking(out: Path, subjects: list[str], method: str) -> pd.DataFram
 
 #: the key of the ranges of motion in :func:`step_track`'s JSON summary
 RANGES_KEY = "range of motion"
+#: the key of the repetitions' (:meth:`armtrack.tracking.repetitions.Repetitions.record`)
+REPETITIONS_KEY = "range of motion per repetition"
 
 
 def collect_ranges(out: Path, subjects: list[str], method: str) -> pd.DataFrame:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids
-from armtrack.io.track_table import track_sidecar_path, write_track_sidecar
+from armtrack.io.track_table import track_outputs, write_track_repetitions, write_track_sidecar
 from armtrack.io.tsv import write_side_by_side
 from armtrack.reports.cluster import TaskOutcome, run_tasks
 from armtrack.reports.summary import subject_lambda, track_for_tables
@@ -76,7 +76,7 @@ def plan(dataset: str | Path, out: str | Path, method: str,
         pairs = tuple((str(f), str(out / f"sub-{subject}" / output_name(f, method)))
                       for f in files)
         axes_file = str(axes_file_of(out / f"sub-{subject}", subject)) if axes_task else None
-        outputs = [p for _, t in pairs for p in (Path(t), track_sidecar_path(t))]
+        outputs = [p for _, t in pairs for p in track_outputs(t)]
         for path in outputs + ([Path(axes_file)] if axes_file else []):
             if path.exists():
                 raise ArmtrackError(path, "exists already; not overwritten (remove it or "
@@ -104,7 +104,9 @@ def track_subject(job: SubjectJob) -> list[str]:
                                   axes_calibration=axes)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
         write_side_by_side(Path(target), result.columns_in_order(), tracking.TRACK_COLUMNS)
-        write_track_sidecar(target, result.sidecar())
+        cut = result.repetitions()
+        write_track_sidecar(target, result.sidecar(cut))
+        write_track_repetitions(target, cut.table())
         written.append(target)
     return written
 

@@ -211,6 +211,46 @@ def angle_traces(time, tracked: dict, reference: dict, span: float | None = None
     return _done(fig)
 
 
+def _titled(fig, title: str):
+    """``fig`` laid out under ``title`` (none where empty); None where ``fig`` is."""
+    if fig is None:
+        return None
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return _done(fig)
+
+
+def _panels_by_angle(table, width: float, height: float):
+    """A figure of one panel per angle of ``table`` (its ``angle`` column, in the order
+    they first appear; ``width`` x ``height`` in per panel) and each panel's
+    ``(axes, angle, rows)``; ``(None, [])`` where ``table`` has no rows."""
+    angles = list(dict.fromkeys(table["angle"]))
+    if not angles:
+        return None, []
+    fig, axes = plt.subplots(1, len(angles), figsize=(width * len(angles), height),
+                             squeeze=False)
+    return fig, [(ax, angle, table[table["angle"] == angle])
+                 for ax, angle in zip(axes[0], angles, strict=True)]
+
+
+def repetition_ranges(table, title: str = ""):
+    """Each repetition's range of motion over the session: one panel per angle of ``table``
+    (:meth:`armtrack.tracking.repetitions.Repetitions.table`, deg), the range against the
+    repetition's number from 0 deg, the session's mean dashed, so that a trend (fatigue,
+    warming up) shows.  None where ``table`` is empty."""
+    fig, panels = _panels_by_angle(table, 3.6, 3.2)
+    for ax, angle, part in panels:
+        ax.plot(part.repetition, part["range"], "o-", ms=4)
+        ax.axhline(np.nanmean(part["range"]), color="k", linestyle="--", linewidth=1)
+        # from 0, so that a degree's change reads as small beside a range of 90 deg
+        ax.set_ylim(0.0, max(10.0, 1.15 * float(np.nanmax(part["range"]))))
+        ax.set_title(angle, fontsize=9)
+        ax.set_xlabel("repetition")
+        ax.set_ylabel("range of motion (deg)")
+        ax.xaxis.get_major_locator().set_params(integer=True)
+    return _titled(fig, title)
+
+
 def cycle_ranges(ranges, agreement=None, title: str = ""):
     """Bland-Altman plots of each repetition's range of motion: one panel per angle of
     ``ranges`` (``range_of_motion.tsv``, :mod:`armtrack.validation.ranges`), the IMU range
@@ -219,13 +259,8 @@ def cycle_ranges(ranges, agreement=None, title: str = ""):
     cycles).  None where ``ranges`` is empty."""
     from armtrack.validation.ranges import RANGE_QUANTITY
 
-    ranges = ranges.dropna(subset=["difference"])
-    angles = list(dict.fromkeys(ranges["angle"]))
-    if not angles:
-        return None
-    fig, axes = plt.subplots(1, len(angles), figsize=(5.5 * len(angles), 3.5), squeeze=False)
-    for ax, angle in zip(axes[0], angles, strict=True):
-        part = ranges[ranges["angle"] == angle]
+    fig, panels = _panels_by_angle(ranges.dropna(subset=["difference"]), 5.5, 3.5)
+    for ax, angle, part in panels:
         ax.scatter(0.5 * (part.imu_range + part.optical_range), part.difference, s=12)
         row = None
         if agreement is not None and len(agreement):
@@ -243,9 +278,7 @@ def cycle_ranges(ranges, agreement=None, title: str = ""):
         ax.set_title(f"{angle.replace('_', ' ')}: {len(part)} repetitions", fontsize=9)
         ax.set_xlabel("mean of IMU and optical range (deg)")
         ax.set_ylabel("IMU - optical range (deg)")
-    if title:
-        fig.suptitle(title, fontsize=10)
-    return _done(fig)
+    return _titled(fig, title)
 
 
 def validation_figures(result, out_dir: Path) -> dict:

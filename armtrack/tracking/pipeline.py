@@ -54,6 +54,7 @@ from armtrack.tracking import (
     kinematics,
     orientation,
     range_of_motion,
+    repetitions,
     shoulder,
     zhou2008,
 )
@@ -306,12 +307,24 @@ class TrackResult:
         return range_of_motion.arm_range_of_motion(self.elbow_flexion, self.forearm_rotation,
                                                    self.shoulder_angles)
 
-    def sidecar(self) -> dict:
-        """The track table's JSON sidecar: :meth:`TrackInfo.sidecar` and the range of
-        motion (``RangeOfMotion``, deg, :func:`~armtrack.tracking.range_of_motion.
-        ranges_record`)."""
+    def repetitions(self) -> repetitions.Repetitions:
+        """The recording's repetitions and each one's range of motion
+        (:func:`armtrack.tracking.repetitions.arm_repetitions`), cut on the tracked wrist
+        path and elbow angles."""
+        fs = 1.0 / float(np.median(np.diff(self.time))) if len(self.time) > 1 else 1.0
+        return repetitions.arm_repetitions(self.time, self.wrist, self.elbow_flexion,
+                                           self.forearm_rotation, self.shoulder_angles, fs)
+
+    def sidecar(self, cut: repetitions.Repetitions | None = None) -> dict:
+        """The track table's JSON sidecar: :meth:`TrackInfo.sidecar`, the range of motion
+        (``RangeOfMotion``, deg, :func:`~armtrack.tracking.range_of_motion.ranges_record`)
+        and the repetitions' (``Repetitions``, :meth:`~armtrack.tracking.repetitions.
+        Repetitions.record`; ``cut``, those of :meth:`repetitions` already cut, if
+        any)."""
+        cut = self.repetitions() if cut is None else cut
         return {**self.info.sidecar(),
-                "RangeOfMotion": range_of_motion.ranges_record(self.range_of_motion())}
+                "RangeOfMotion": range_of_motion.ranges_record(self.range_of_motion()),
+                "Repetitions": cut.record()}
 
     def mirrored(self) -> TrackResult:
         """The result of the mirror-image arm (:mod:`armtrack.core.mirror`): positions and

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from armtrack.core import cycles as cycle_cutting
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.core.geometry import RigidSums
 from armtrack.core.row_store import RowStore, row_blocks
@@ -373,9 +374,9 @@ def _compare(store: SeriesStore, tracked: _Tracked, optical: _Optical, test: str
 
     driver, cycles = (None, [])
     if periodic:
-        driver, cycles = whole.choose_cycles(
+        driver, cycles = cycle_cutting.choose_cycles(
             _cycle_candidates(store, valid, angle_names, n, rows, int(whole.START_SECONDS * fs)),
-            fs)
+            fs, _returns_to_start(store, valid, n, rows))
     tables = _statistics(store, test, angle_names, cycles, fs, n, rows)
     step = max(1, -(-n // FIGURE_SAMPLES))
     tracked_shown = {j: _every(store, _columns(j), step, n, rows) for j in JOINTS}
@@ -436,13 +437,13 @@ def _projection(store: SeriesStore, valid: np.ndarray, mean, direction, n: int, 
 
 def _cycle_candidates(store: SeriesStore, valid: np.ndarray, angle_names: list, n: int,
                       rows: int, start: int):
-    """``validate._cycles``'s candidates, one series at a time."""
+    """:func:`armtrack.core.cycles.movement_cycles`'s candidates, one series at a time."""
     def everywhere(part):
         return valid[part]
 
     mean, direction = _principal_direction(store, everywhere, n, rows, 0)
     yield "wrist", _projection(store, valid, mean, direction, n, rows), \
-        whole.CYCLE_POSITION_RANGE
+        cycle_cutting.CYCLE_POSITION_RANGE
     span = _active_span(store, valid, n, rows, start)
     if span is not None:
         for component in (0, 1):
@@ -452,10 +453,35 @@ def _cycle_candidates(store: SeriesStore, valid: np.ndarray, angle_names: list, 
             mean, direction = _principal_direction(store, inside, n, rows, component)
             yield (f"wrist, working part, direction {component + 1}",
                    _projection(store, valid, mean, direction, n, rows, span),
-                   whole.CYCLE_POSITION_RANGE)
-    for key in whole.CYCLE_ANGLES:
+                   cycle_cutting.CYCLE_POSITION_RANGE)
+    for key in cycle_cutting.CYCLE_ANGLES:
         if key in angle_names:
-            yield key, store.read(f"reference:{key}"), whole.CYCLE_ANGLE_RANGE
+            yield key, store.read(f"reference:{key}"), cycle_cutting.CYCLE_ANGLE_RANGE
+
+
+def _returns_to_start(store: SeriesStore, valid: np.ndarray, n: int, rows: int):
+    """:func:`armtrack.core.cycles.returns_to_start` of the (valid) reference wrist, read
+    a block of rows at a time: a function of the cycles."""
+    names = _columns("wrist", "reference:")
+
+    def returns(cycles: list) -> bool:
+        bounds = cycle_cutting.cycle_boundaries(cycles, n)
+        starts, end = bounds[:-1], cycles[-1].stop
+        points = np.full((len(bounds), 3), np.nan)
+        excursions = np.zeros(len(cycles))
+        for part in row_blocks(n, rows):
+            path = np.where(valid[part, None], store.read_columns(names, part), np.nan)
+            here = (bounds >= part.start) & (bounds < part.stop)
+            points[here] = path[bounds[here] - part.start]  # a cycle's start before its rows
+            index = np.arange(part.start, part.stop)
+            owner = np.searchsorted(starts, index, side="right") - 1
+            inside = (owner >= 0) & (index < end)
+            distance = np.linalg.norm(path[inside] - points[owner[inside]], axis=1)
+            known = np.isfinite(distance)
+            np.maximum.at(excursions, owner[inside][known], distance[known])
+        return cycle_cutting.returned(points, excursions)
+
+    return returns
 
 
 def _active_span(store: SeriesStore, valid: np.ndarray, n: int, rows: int, start: int):

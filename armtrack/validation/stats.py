@@ -12,6 +12,14 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from armtrack.core.cycles import (  # noqa: F401 (validation's names for them)
+    active_span,
+    principal_signal,
+    regular_cycles,
+    segment_cycles,
+    signed_direction,
+)
+
 STAT_COLUMNS = ["Mean", "S.D.", "RMS", "Correlation", "p-Value"]
 #: S.D.s either side of the bias within which 95 % of normally distributed differences
 #: fall: the limits of agreement (Bland & Altman 1986, who round it so)
@@ -64,73 +72,6 @@ def bland_altman(estimate: np.ndarray, reference: np.ndarray) -> pd.DataFrame:
     sd = diff.std(axis=0, ddof=1)
     lower, upper = limits_of_agreement(bias, sd)
     return pd.DataFrame({"bias": bias, "lower": lower, "upper": upper, "sd": sd})
-
-
-def segment_cycles(signal: np.ndarray, fs: float, *, min_period: float = 0.8,
-                   prominence: float = 0.3) -> list[slice]:
-    """Cycles of a periodic movement: from one trough of ``signal`` (N,) to the next.
-
-    Troughs must be ``prominence`` x the signal's range deep and ``min_period`` s apart.
-    Returns an empty list when fewer than two troughs are found.
-    """
-    from scipy.signal import find_peaks
-
-    x = np.array(signal, dtype=float)  # a copy, negated in place below
-    ok = np.isfinite(x)
-    if ok.sum() < 3:
-        return []
-    if not ok.all():  # gaps filled linearly (held beyond the ends)
-        x[~ok] = np.interp(np.flatnonzero(~ok), np.flatnonzero(ok), x[ok])
-    del ok
-    span = np.ptp(x)
-    if span == 0:
-        return []
-    np.negative(x, out=x)  # the troughs as peaks
-    troughs, _ = find_peaks(x, prominence=prominence * span,
-                            distance=max(1, int(min_period * fs)))
-    return [slice(int(a), int(b)) for a, b in zip(troughs[:-1], troughs[1:], strict=True)]
-
-
-def principal_signal(path: np.ndarray, component: int = 0) -> np.ndarray:
-    """Projection of a (N, 3) path on its principal direction number ``component`` (N,)
-    (0: the direction of largest variance), the direction signed by :func:`signed_direction`."""
-    ok = np.all(np.isfinite(path), axis=1)
-    centred = path - np.nanmean(path, axis=0)
-    _, _, vt = np.linalg.svd(centred[ok], full_matrices=False)
-    return centred @ signed_direction(vt[component])
-
-
-def signed_direction(direction: np.ndarray) -> np.ndarray:
-    """A principal direction (3,) with its largest component positive: an SVD or an
-    eigen-decomposition may give either sign, and the cycles are cut at the signal's troughs."""
-    return direction if direction[np.argmax(np.abs(direction))] >= 0 else -direction
-
-
-def active_span(path: np.ndarray, start: int) -> slice | None:
-    """The working part of a (N, 3) path: from the first to the last sample farther from
-    the start position (mean of the first ``start`` samples) than half the largest such
-    distance.  It leaves out the still start and end and half of the moves into and out
-    of a working posture away from the start (reaching), which otherwise dominate the
-    path's main direction and range.  None when the path is too short or never moves."""
-    path = np.asarray(path, dtype=float)
-    head = path[:max(1, start)]
-    head = head[np.all(np.isfinite(head), axis=1)]
-    if not len(head):
-        return None
-    distance = np.linalg.norm(path - head.mean(axis=0), axis=1)
-    if not np.isfinite(distance).any() or np.nanmax(distance) == 0:
-        return None
-    far = np.flatnonzero(distance > 0.5 * np.nanmax(distance))
-    return slice(int(far[0]), int(far[-1]) + 1) if len(far) >= 3 else None
-
-
-def regular_cycles(cycles: list[slice], tolerance: float = 0.25) -> bool:
-    """Whether at least two cycles were found and their durations vary by at most
-    ``tolerance`` (coefficient of variation): repetitions, not troughs of noise."""
-    if len(cycles) < 2:
-        return False
-    durations = np.array([c.stop - c.start for c in cycles], dtype=float)
-    return bool(durations.std() <= tolerance * durations.mean())
 
 
 def cycle_agreement(estimate: np.ndarray, reference: np.ndarray,

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from armtrack.core.cycles import choose_cycles, movement_cycles  # noqa: F401
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io.markers import MarkerTable
 from armtrack.io.track_table import JOINTS
@@ -142,51 +143,6 @@ def _sync_signal(tracked, fs: float, angles: dict):
 
 
 #: reference angles that can drive the cycles, and the range (deg) they must span
-CYCLE_ANGLES = ("forearm_rotation", "elbow_flexion")
-CYCLE_ANGLE_RANGE = 30.0
-#: range (m) a wrist signal must span to drive the cycles
-CYCLE_POSITION_RANGE = 0.02
-
-
-def _cycles(wrist: np.ndarray, angles: dict, fs: float, start: int) -> tuple[str | None, list]:
-    """Cycles of the reference movement and the signal that cut them.
-
-    Candidates: the wrist path along its main direction; along its first two directions
-    over its working part (:func:`stats.active_span`: repetitions around a posture away
-    from the start, as in reaching); the forearm rotation and elbow flexion angles
-    (rotation tests, where the wrist barely moves).  Each must span a real range
-    (:data:`CYCLE_POSITION_RANGE`, :data:`CYCLE_ANGLE_RANGE`) and cut regular cycles;
-    the one with the most cycles wins, the first listed on ties (:func:`choose_cycles`).
-    """
-    def candidates():
-        yield "wrist", stats.principal_signal(wrist), CYCLE_POSITION_RANGE
-        span = stats.active_span(wrist, start)
-        if span is not None:
-            for component in (0, 1):
-                signal = np.full(len(wrist), np.nan)
-                signal[span] = stats.principal_signal(wrist[span], component)
-                yield (f"wrist, working part, direction {component + 1}", signal,
-                       CYCLE_POSITION_RANGE)
-        for key in CYCLE_ANGLES:
-            if key in angles:
-                yield key, angles[key], CYCLE_ANGLE_RANGE
-
-    return choose_cycles(candidates(), fs)
-
-
-def choose_cycles(candidates, fs: float) -> tuple[str | None, list]:
-    """The candidate cutting the most regular cycles (the first on ties): ``candidates``
-    gives ``(name, signal (N,), range needed)`` in order of preference, one at a time."""
-    best_name, best = None, []
-    for name, signal, needed in candidates:
-        if np.isfinite(signal).sum() < 3 or np.nanmax(signal) - np.nanmin(signal) < needed:
-            continue
-        cycles = stats.segment_cycles(signal, fs)
-        if stats.regular_cycles(cycles) and len(cycles) > len(best):
-            best_name, best = name, cycles
-    return best_name, best
-
-
 def path_speed(path: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     """Speed (N,) m/s of a path (N, 3) m sampled at ``fs`` Hz: the path's gaps filled
     linearly, low-passed at ``cutoff`` Hz, differentiated; NaN where the path had a gap."""
@@ -282,8 +238,9 @@ def validate(tracked, reference: MarkerTable, *,
     rows = TableRows(test)
     cycles, driver = [], None
     if periodic:
-        driver, cycles = _cycles(np.where(valid[:, None], reference_joints["wrist"], np.nan),
-                                 reference_angles, fs, int(START_SECONDS * fs))
+        driver, cycles = movement_cycles(
+            np.where(valid[:, None], reference_joints["wrist"], np.nan), reference_angles, fs,
+            int(START_SECONDS * fs))
     for joint in JOINTS:
         rows.position(joint, stats.agreement(tracked_joints[joint], reference_joints[joint]))
         ba = stats.bland_altman(tracked_joints[joint], reference_joints[joint])

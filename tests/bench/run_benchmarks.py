@@ -1527,6 +1527,90 @@ def _cycle_range_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
     return lines
 
 
+def repetition_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """The repetitions cut on the tracked arm (:meth:`TrackResult.repetitions
+    <armtrack.tracking.pipeline.TrackResult.repetitions>`, the IMUs alone) against those cut
+    on the truth by the same rule: the matrix's sessions (seeds 0 to ``seeds`` - 1, the
+    realistic profile, every task), the default method.  One row per session and angle:
+    both counts, the largest shift of a cut (samples, where the counts agree), and each
+    repetition's range error against the truth's over the same samples (mean and RMS, deg)."""
+    from armtrack.tracking.range_of_motion import ANGLE_NAMES, arm_range_of_motion
+    from armtrack.tracking.repetitions import arm_repetitions
+
+    rows = []
+    for task in TASKS:
+        for seed in range(seeds):
+            session = _matrix_session(task, fs, seed, _condition_realism("realistic"))[1]
+            truth = session.truth
+            lengths = session.info["measured_lengths_m"]
+            result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                            lengths["forearm_length"])
+            true_angles = np.deg2rad(truth[list(_ANGLE_TRUTH)].to_numpy())
+            found = result.repetitions()
+            true = arm_repetitions(truth.time.to_numpy(),
+                                   truth[["wrist_x", "wrist_y", "wrist_z"]].to_numpy(),
+                                   true_angles[:, 0], true_angles[:, 1], true_angles[:, 2:], fs)
+            same = len(found.items) == len(true.items)
+            shift = (max(abs(a.start - b.start) for a, b in zip(found.items, true.items,
+                                                                 strict=True))
+                     if same and found.items else np.nan)
+            for k, angle in enumerate(ANGLE_NAMES):
+                errors = []
+                for r in found.items:
+                    part = slice(r.start, r.stop)
+                    reference = arm_range_of_motion(true_angles[part, 0], true_angles[part, 1],
+                                                    true_angles[part, 2:])[k].extent
+                    errors.append(np.rad2deg(r.ranges[k].extent - reference))
+                errors = np.array(errors, dtype=float)
+                errors = errors[np.isfinite(errors)]
+                rows.append({"task": task, "seed": seed, "angle": angle,
+                             "found": len(found.items), "true": len(true.items),
+                             "largest_shift": shift, "repetitions": len(errors),
+                             "mean_error": errors.mean() if len(errors) else np.nan,
+                             "squared_error": float(np.sum(errors ** 2))})
+    return pd.DataFrame(rows)
+
+
+def _repetition_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
+    seeds = table.seed.nunique()
+    sessions = table.drop_duplicates(["task", "seed"])
+    lines = ["", "## Range of motion per repetition, from the IMUs alone", "",
+             f"The matrix's subjects (seeds 0-{seeds - 1}, odd seeds left arms), realistic "
+             f"profile, {fs:.0f} Hz, the default method: the repetitions cut on the tracked "
+             "arm (`OUT_repetitions.tsv` of `armtrack track`, `armtrack.tracking.repetitions`) "
+             "against those the same rule cuts on the truth, and each repetition's range of "
+             "motion against the truth's over the same samples. A session's cuts agree where "
+             "both count the same repetitions; `largest shift` is then the farthest a cut "
+             "lies from the truth's (samples). (This section: "
+             "`rb._repetition_report(rb.repetition_table(10))` of "
+             "tests/bench/run_benchmarks.py.)", "",
+             "| task | sessions with the truth's count | repetitions per session | "
+             "largest shift (samples) | angle | range error, mean (deg) | "
+             "range error, RMS (deg) |", "|---|---|---|---|---|---|---|"]
+    for task, part in table.groupby("task", sort=False):
+        counted = sessions[sessions.task == task]
+        agree = int((counted.found == counted.true).sum())
+        shift = counted.largest_shift.max()
+        for angle, rows in part.groupby("angle", sort=False):
+            n = rows.repetitions.sum()
+            if not n:
+                continue
+            mean = float(np.sum(rows.mean_error.fillna(0) * rows.repetitions) / n)
+            rms = float(np.sqrt(rows.squared_error.sum() / n))
+            lines.append(f"| {task} | {agree} of {len(counted)} | "
+                         f"{counted.found.mean():.1f} | "
+                         f"{'-' if not np.isfinite(shift) else f'{shift:.0f}'} | {angle} | "
+                         f"{mean:+.2f} | {rms:.2f} |")
+    flexion = table[table.angle == "elbow flexion"].groupby("task", sort=False).apply(
+        lambda rows: np.sqrt(rows.squared_error.sum() / rows.repetitions.sum()),
+        include_groups=False)
+    lines += ["", f"The tracked arm's repetitions are the truth's in "
+              f"{int((sessions.found == sessions.true).sum())} of {len(sessions)} sessions; "
+              f"elbow flexion's range per repetition is {flexion.min():.2f}-"
+              f"{flexion.max():.2f} deg RMS off the truth's over the tasks."]
+    return lines
+
+
 #: the simulation seed of a visit strapped anew, added to the matrix's seed: the same
 #: subject (geometry seed 1000 + seed) and arm, the sensors mounted again (strap tilts and
 #: positions drawn anew), a recording of its own
@@ -2383,7 +2467,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
            restrap=None, lengths=None, misfits=None, ranges=None,
-           cycle_ranges=None) -> str:
+           cycle_ranges=None, repetitions=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -2515,6 +2599,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _range_report(ranges)
     if cycle_ranges is not None:
         lines += _cycle_range_report(cycle_ranges)
+    if repetitions is not None:
+        lines += _repetition_report(repetitions)
     if six_d is not None:
         lines += _six_d_report(six_d, args)
     if human is not None:
@@ -2893,6 +2979,7 @@ def main() -> int:
     misfits = misfit_table(2 * args.seeds)
     ranges = range_of_motion_table(2 * args.seeds)
     cycle_ranges = cycle_range_table(2 * args.seeds)
+    repetitions = repetition_table(2 * args.seeds)
     print(f"axes calibration: {time.perf_counter() - t:.0f} s", file=sys.stderr)
     optical = optical_scores(args.seeds)
     calibration = statistics_calibration()
@@ -2917,7 +3004,7 @@ def main() -> int:
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
-                  coupling, restrap, lengths, misfits, ranges, cycle_ranges)
+                  coupling, restrap, lengths, misfits, ranges, cycle_ranges, repetitions)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

@@ -75,6 +75,31 @@ def test_track_output_contract(dataset, tmp_path, capsys):
     assert 0 < np.abs(lagged.elbow_flexion - table.elbow_flexion).max() < 20
 
 
+def test_track_tables_each_repetitions_range(dataset, tmp_path, capsys):
+    """Beside the track table: one row per repetition and angle, the same count in the
+    sidecar; a repetitions file already there is refused before anything is written."""
+    out = tmp_path / "sub-01_task-reaching_desc-armtrack_track.tsv"
+    assert main(["track", str(_imu(dataset)), "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    written = tmp_path / "sub-01_task-reaching_desc-armtrack_repetitions.tsv"
+    table = pd.read_csv(written, sep="\t")
+    assert list(table.columns) == ["repetition", "start", "stop", "angle", "least",
+                                   "greatest", "range"]
+    sidecar = json.loads(out.with_suffix(".json").read_text())["Repetitions"]
+    assert sidecar["Count"] == table.repetition.nunique() >= 3
+    assert f"{sidecar['Count']} repetitions" in said and written.name in said
+    flexion = table[table.angle == "elbow flexion"]
+    npt.assert_allclose(flexion["range"], flexion.greatest - flexion.least, atol=2e-4)
+    npt.assert_allclose(sidecar["RangeOfMotion"]["elbow flexion"]["MeanRangeDeg"],
+                        flexion["range"].mean(), atol=0.05)
+    assert np.all(flexion.start.to_numpy()[1:] >= flexion.stop.to_numpy()[:-1])
+    again = tmp_path / "again_track.tsv"
+    (tmp_path / "again_repetitions.tsv").write_text("kept\n")
+    assert main(["track", str(_imu(dataset)), "--out", str(again)]) == 2
+    assert "again_repetitions.tsv: exists already" in capsys.readouterr().err
+    assert not again.exists() and (tmp_path / "again_repetitions.tsv").read_text() == "kept\n"
+
+
 @pytest.mark.parametrize("frames", ["elbow-axes", "rolls"])
 def test_track_segment_frames_option(tmp_path, frames):
     """``--segment-frames rolls`` keeps the sensor axes as the bones; the default fits the

@@ -340,7 +340,8 @@ def test_local_cluster_batch_is_byte_identical_to_serial(dataset, tmp_path):
     assert main(["track", "--all", "--data", str(dataset), "--out", str(tmp_path / "dask"),
                  "--jobs", "2", "--quiet"]) == 0
     serial, parallel = _tree(tmp_path / "serial"), _tree(tmp_path / "dask")
-    assert len(serial) == 4 and serial == parallel
+    # two subjects' two recordings: a track table and a repetitions table each
+    assert len(serial) == 8 and serial == parallel
     # nothing recorded is overwritten: a second run into the same folder is refused
     assert main(["track", "--all", "--data", str(dataset), "--out",
                  str(tmp_path / "serial")]) == 2
@@ -357,7 +358,7 @@ def test_a_failing_subject_is_reported_and_the_rest_complete(dataset, tmp_path, 
                  "--jobs", "2", "--quiet"])
     assert code == 1
     assert "sub-02 failed" in capsys.readouterr().out
-    assert len(list((tmp_path / "out" / "sub-01").glob("*.tsv"))) == 2
+    assert len(list((tmp_path / "out" / "sub-01").glob("*_track.tsv"))) == 2
 
 
 def _start(args, log):

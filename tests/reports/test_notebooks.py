@@ -76,6 +76,13 @@ def test_batch_on_two_subjects(demo, tmp_path):
     summary = json.loads((folder / "sub-01_task-reaching_armtrack_track.json").read_text())
     assert (summary["segment frames from"] == "rolls") == (
         "elbow axes not used because" in summary)
+    # each repetition's range, from the IMUs alone: the page, the file and the summary
+    assert "Range of motion per repetition" in page and "elbow flexion range (deg)" in page
+    repetitions = pd.read_csv(folder / "sub-01_task-reaching_armtrack_repetitions.tsv",
+                              sep="\t")
+    per_repetition = summary["range of motion per repetition"]
+    assert per_repetition["Count"] == repetitions.repetition.nunique() >= 3
+    assert summary["repetitions"].startswith(f"{per_repetition['Count']} repetitions")
     assert "How each recording was tracked" in index
     tracked = pd.read_csv(out / "summary_tracking.tsv", sep="\t", dtype=str).fillna("")
     assert {("01", "reaching"), ("02", "rotation")} <= set(zip(tracked.subject, tracked.task, strict=True))

@@ -97,3 +97,22 @@ def test_joint_angles_leave_the_shoulder_s_plane_out_where_the_arm_hangs():
     npt.assert_allclose(drawn["shoulder elevation"], elevation)  # drawn throughout
     assert len(shoulder.collections) == 1  # the hanging stretch shaded
     assert figure._suptitle.get_text() == "left arm"
+
+
+def test_repetition_and_range_figures_draw_a_panel_per_angle():
+    import pandas as pd
+
+    from armtrack.reports import plots
+
+    table = pd.DataFrame({"repetition": [1, 2, 1, 2], "angle": ["elbow flexion"] * 2
+                          + ["forearm rotation"] * 2, "range": [90.0, 88.0, 5.0, 6.0]})
+    figure = plots.repetition_ranges(table, title="reaching")
+    assert [ax.get_title() for ax in figure.axes] == ["elbow flexion", "forearm rotation"]
+    assert figure.axes[0].get_ylim()[0] == 0.0  # a range from 0 deg
+    assert plots.repetition_ranges(table.iloc[:0]) is None
+    ranges = pd.DataFrame({"angle": ["elbow_flexion"] * 3, "imu_range": [90.0, 91.0, np.nan],
+                           "optical_range": [91.0, 91.5, 90.0],
+                           "difference": [-1.0, -0.5, np.nan]})
+    figure = plots.cycle_ranges(ranges)
+    assert [ax.get_title() for ax in figure.axes] == ["elbow flexion: 2 repetitions"]
+    assert plots.cycle_ranges(ranges.iloc[2:]) is None  # no repetition with a range

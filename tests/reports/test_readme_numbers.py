@@ -119,3 +119,19 @@ def test_readme_quotes_the_ranges_per_repetition_as_measured():
     assert (f"realistic reaching's flexion range comes out {bias}° off the markers' on "
             f"average, limits of agreement {low}° to {high}°") in readme
     assert f"{row[3]} repetitions" in readme
+
+
+def test_readme_quotes_the_imu_repetitions_as_measured():
+    """The README's figures for repetitions cut on the tracked arm are the benchmark's
+    summary line."""
+    import re
+
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    start = _section(bench, "## Range of motion per repetition, from the IMUs alone")
+    line = next(line for line in bench[start:] if line.startswith("The tracked arm's"))
+    agree, total, low, high = re.search(
+        r"truth's in (\d+) of (\d+) sessions; elbow flexion's range per repetition is "
+        r"(\d+\.\d+)-(\d+\.\d+) deg RMS", line).groups()
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"the tracked arm's repetitions are the truth's in {agree} of {total} sessions, "
+            f"and elbow flexion's range per repetition is {low}-{high}° RMS") in readme

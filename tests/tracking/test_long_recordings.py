@@ -1,6 +1,7 @@
 """Long recordings tracked in windows equal the same recordings tracked whole."""
 
 import copy
+import json
 import warnings
 
 import numpy as np
@@ -236,6 +237,10 @@ def test_cli_track_in_windows(tmp_path, recording, capsys):
     positions = [c for c in whole.columns if c.endswith(("_x", "_y", "_z"))]
     assert_allclose(windows[positions], whole[positions], atol=POSITION_TOLERANCE + 1e-6)
     assert not (tmp_path / "windows.tsv.partial").exists()
+    # repetitions are cut only in a recording tracked whole, and the sidecar says so
+    repetitions = json.loads((tmp_path / "windows.json").read_text())["Repetitions"]
+    assert repetitions["Count"] == 0 and "tracked in windows" in repetitions["Why"]
+    assert not (tmp_path / "windows_repetitions.tsv").exists()
     capsys.readouterr()
     assert _cli("track", path, "--out", tmp_path / "other.tsv", "--window", 3, *common) == 2
     assert "at least 10 s" in capsys.readouterr().err

@@ -278,3 +278,31 @@ def test_bootstrap_in_blocks_draws_the_same_resamples(monkeypatch):
     whole = np.column_stack(agreement.limits_from_sums(*(part[picks] for part in sums)))
     monkeypatch.setattr(agreement, "BOOTSTRAP_BLOCK", 7000)  # 2 resamples a block
     npt.assert_array_equal(agreement._bootstrap_limits(sums, 0), whole)
+
+
+@pytest.mark.parametrize("swing_deg", [60.0, 110.0])
+@pytest.mark.parametrize("gap", [False, True])
+def test_the_return_check_in_blocks_is_the_whole_ones(tmp_path, swing_deg, gap):
+    """The cycles' return to their start (:func:`armtrack.core.cycles.returns_to_start`)
+    read 37 rows at a time, as the whole path gives it: halves of a swing refused, whole
+    repetitions kept, with and without a gap across a cycle's start."""
+    from armtrack.core import cycles as cycle_cutting
+    from armtrack.validation.long_validation import SeriesStore, _returns_to_start
+
+    t = np.arange(0.0, 14.0, 1.0 / 50.0)
+    flexion = np.deg2rad(10.0 + swing_deg * (1.0 - np.cos(np.pi * np.maximum(t - 2.0, 0))) / 2)
+    wrist = np.column_stack([0.25 * np.sin(flexion), np.zeros_like(t), -0.25 * np.cos(flexion)])
+    valid = np.ones(len(t), dtype=bool)
+    if gap:
+        valid[195:210] = False  # across the trough at 4 s
+    store = SeriesStore(str(tmp_path))
+    for k, axis in enumerate("xyz"):
+        store.append(f"reference:wrist_{axis}", wrist[:, k])
+    masked = np.where(valid[:, None], wrist, np.nan)
+    whole = [slice(a, a + 100) for a in range(200, 600, 100)]  # trough to trough
+    halves = [slice(a, a + 50) for a in range(150, 650, 50)]
+    streamed = _returns_to_start(store, valid, len(t), 37)
+    for cycles in (whole, halves):
+        assert streamed(cycles) == cycle_cutting.returns_to_start(masked, cycles)
+    assert streamed(whole) and not streamed(halves)  # a half ends at the swing's far end
+    store.close()
