@@ -125,3 +125,37 @@ def test_a_curl_past_90_deg_is_not_cut_in_halves():
     second[span] = principal_signal(wrist[span], 1)
     assert len(segment_cycles(second, FS)) == 10  # halves, from the first swing's top
     assert len(arm_repetitions(*_arm(110.0), FS).items) == 4
+
+
+def test_a_real_arms_pushes_are_cut_as_the_markers_show_them():
+    """Wheelchair racing (../shared/data/human-motion, right arm, 8 pushes), IMUs
+    synthesised from its markers: the tracked arm's repetitions are the markers' truth's,
+    each cut within 2 samples but one (measured at 25 Hz: 13 samples at the fifth push's
+    start, 0-1 elsewhere), and each flexion range within 2 deg of the truth's."""
+    from armtrack.io.markers import read_markers
+    from armtrack.simulate.from_markers import simulate_from_markers
+    from tests.conftest import shared
+
+    markers = read_markers(shared("human-motion", "kinematics_racing_full.c3d"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_from_markers(markers, up="y", fs=25.0, seed=0)
+        lengths = session.info["measured_lengths_m"]
+        result = track(session.imu, lengths["upper_arm_length"], lengths["forearm_length"])
+    truth = session.truth
+    true_angles = np.deg2rad(truth[["elbow_flexion", "forearm_rotation",
+                                    "shoulder_plane_of_elevation", "shoulder_elevation",
+                                    "shoulder_axial_rotation"]].to_numpy())
+    true_cut = arm_repetitions(truth.time.to_numpy(),
+                               truth[["wrist_x", "wrist_y", "wrist_z"]].to_numpy(),
+                               true_angles[:, 0], true_angles[:, 1], true_angles[:, 2:], 25.0)
+    cut = result.repetitions()
+    assert len(cut.items) == len(true_cut.items) == 8
+    shifts = np.abs([a.start - b.start for a, b in zip(cut.items, true_cut.items, strict=True)])
+    assert np.sum(shifts > 2) <= 1
+    flexion = [r.ranges[0].extent for r in cut.items]
+    true_flexion = [arm_range_of_motion(true_angles[r.start:r.stop, 0],
+                                        true_angles[r.start:r.stop, 1],
+                                        true_angles[r.start:r.stop, 2:])[0].extent
+                    for r in cut.items]
+    npt.assert_allclose(np.rad2deg(flexion), np.rad2deg(true_flexion), atol=2.0)
