@@ -524,13 +524,26 @@ def collect_ranges(out: Path, subjects: list[str], method: str) -> pd.DataFrame:
         pattern = track_file(out / "subjects" / f"sub-{subject}", subject, "*", method)
         for path in sorted(pattern.parent.glob(pattern.with_suffix(".json").name)):
             task = path.name.removeprefix(f"sub-{subject}_task-").split("_")[0]
-            for angle, found in json.loads(path.read_text()).get(RANGES_KEY, {}).items():
+            summary = json.loads(path.read_text())
+            repetitions = summary.get(REPETITIONS_KEY, {})
+            for angle, found in summary.get(RANGES_KEY, {}).items():
+                each = repetitions.get("RangeOfMotion", {}).get(angle, {})
                 rows.append({"subject": subject, "task": task, "angle": angle,
                              "least_deg": found["LeastDeg"],
                              "greatest_deg": found["GreatestDeg"],
-                             "range_deg": found["RangeDeg"]})
-    return pd.DataFrame(rows, columns=["subject", "task", "angle", "least_deg",
-                                       "greatest_deg", "range_deg"])
+                             "range_deg": found["RangeDeg"],
+                             "repetitions": repetitions.get("Count", 0),
+                             "repetition_range_mean_deg": each.get("MeanRangeDeg"),
+                             "repetition_range_sd_deg": each.get("SDRangeDeg")})
+    return pd.DataFrame(rows, columns=RANGE_SUMMARY_COLUMNS)
+
+
+#: columns of ``reports/summary_range_of_motion.tsv`` (:func:`collect_ranges`): the
+#: recording's range and its extremes, and the mean and S.D. of its repetitions' ranges
+#: (:mod:`armtrack.tracking.repetitions`), deg
+RANGE_SUMMARY_COLUMNS = ["subject", "task", "angle", "least_deg", "greatest_deg", "range_deg",
+                         "repetitions", "repetition_range_mean_deg",
+                         "repetition_range_sd_deg"]
 
 
 def ranges_for_reader(ranges: pd.DataFrame) -> pd.DataFrame:
@@ -542,12 +555,19 @@ def ranges_for_reader(ranges: pd.DataFrame) -> pd.DataFrame:
     def cell(row):
         if row.range_deg is None or pd.isna(row.range_deg):
             return "-"
-        return f"{row.range_deg:.1f} ({row.least_deg:.1f} to {row.greatest_deg:.1f})"
+        text = f"{row.range_deg:.1f} ({row.least_deg:.1f} to {row.greatest_deg:.1f})"
+        if pd.notna(row.repetition_range_mean_deg):
+            spread = ("" if pd.isna(row.repetition_range_sd_deg)
+                      else f" ± {row.repetition_range_sd_deg:.1f}")
+            text += f"; each {row.repetition_range_mean_deg:.1f}{spread}"
+        return text
 
     shown = ranges.assign(cell=ranges.apply(cell, axis=1))
     table = shown.pivot(index=["subject", "task"], columns="angle", values="cell")
     table = table[[a for a in ANGLE_NAMES if a in table.columns]]
     table.columns = [f"{angle} (deg)" for angle in table.columns]
+    counts = shown.groupby(["subject", "task"]).repetitions.first()
+    table.insert(0, "repetitions", counts.reindex(table.index).astype(int))
     return table.reset_index()
 
 
@@ -590,7 +610,8 @@ _RANGES_SENTENCE = (
     "which a strap's tilt moves alike (reports/benchmarks.md, \"Range of motion\"); forearm "
     "rotation is relative to the start pose and is the skin's, about a tenth short of the "
     "bones' turn; the shoulder's plane of elevation and axial rotation only with the arm "
-    "raised 20 deg or more.")
+    "raised 20 deg or more. 'each': the mean +- S.D. of the range over the recording's "
+    "repetitions, cut on the tracked arm (its *_repetitions.tsv).")
 
 
 _TRACKING_SENTENCE = (

@@ -98,6 +98,13 @@ def test_batch_on_two_subjects(demo, tmp_path):
     assert "<h2>Range of motion</h2>" in index
     assert (f"{flexion.range_deg:.1f} ({flexion.least_deg:.1f} to "
             f"{flexion.greatest_deg:.1f})") in index
+    # and its repetitions' ranges, those of the repetitions file
+    each = repetitions[repetitions.angle == "elbow flexion"]["range"]
+    assert flexion.repetitions == per_repetition["Count"]
+    npt.assert_allclose([flexion.repetition_range_mean_deg, flexion.repetition_range_sd_deg],
+                        [each.mean(), each.std(ddof=1)], atol=0.05)
+    assert (f"; each {flexion.repetition_range_mean_deg:.1f} ± "
+            f"{flexion.repetition_range_sd_deg:.1f}") in index
     assert "<table" in index and ">paper<" in index
     assert "zhou2008 (n=2)" in index and "armtrack (n=2)" in index  # the paper's beside ours
     from importlib.metadata import version
