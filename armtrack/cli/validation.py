@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from armtrack.core.errors import ArmtrackError
 
 
@@ -74,6 +76,23 @@ def _validation_window(args) -> float | None:
     return None
 
 
+def _range_lines(agreement) -> list[str]:
+    """One line per angle of the agreement's range rows: each repetition's range of motion,
+    the IMUs' minus the markers', its bias and limits over the repetitions (deg)."""
+    from armtrack.validation.ranges import RANGE_QUANTITY
+
+    if not len(agreement):
+        return []
+    lines = []
+    for row in agreement[agreement.quantity == RANGE_QUANTITY].itertuples():
+        limits = (f", limits {row.loa_low:+.2f} to {row.loa_high:+.2f}"
+                  if np.isfinite(row.loa_low) else "")
+        lines.append(f"range of motion per repetition, IMUs - markers: "
+                     f"{row.location.replace('_', ' ')} {row.bias:+.2f} deg{limits} "
+                     f"({row.n_cycles} repetitions)")
+    return lines
+
+
 def _report_validation(result, args) -> int:
     from armtrack.reports.validation_files import write_validation
 
@@ -81,6 +100,8 @@ def _report_validation(result, args) -> int:
     print(result.positions.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
     if len(result.angles):
         print(result.angles.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    for line in _range_lines(result.agreement):
+        print(line)
     print(f"lag {result.sync['lag_s']:+.3f} s ({result.sync['signal']}); "
           f"written to {Path(args.out)} ({', '.join(p.name for p in written.values())})")
     return 0

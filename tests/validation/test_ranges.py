@@ -164,3 +164,31 @@ def test_range_figure_one_panel_per_compared_angle():
     bias = result.agreement.query("quantity == 'range'").bias.iloc[0]
     assert f"bias {bias:.2f}" in texts
     assert plots.cycle_ranges(result.ranges.iloc[:0]) is None
+
+
+def test_validate_says_each_repetitions_range_agreement(tmp_path, capsys):
+    """``armtrack validate`` prints the range rows of its agreement.tsv, one line per angle."""
+    from armtrack.cli import main
+    from armtrack.io import bids
+    from armtrack.io.track_table import write_track_sidecar
+    from armtrack.io.tsv import write_array
+    from armtrack.tracking.pipeline import TRACK_COLUMNS
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_task("rotation", seed=2)
+        result = track(session.imu, 0.3, 0.26)
+    table = tmp_path / "rotation_track.tsv"
+    write_array(table, result.to_array(), TRACK_COLUMNS)
+    write_track_sidecar(table, result.info.sidecar())
+    optical = tmp_path / "sub-01_task-rotation_tracksys-optical_motion.tsv"
+    bids.write_motion(optical, session.optical)
+    assert main(["validate", str(table), str(optical), "--no-figures", "--test", "rotation",
+                 "--out", str(tmp_path / "v")]) == 0
+    said = capsys.readouterr().out
+    agreement = pd.read_csv(tmp_path / "v" / "agreement.tsv", sep="\t")
+    row = agreement[(agreement.quantity == "range")
+                    & (agreement.location == "forearm_rotation")].iloc[0]
+    assert (f"range of motion per repetition, IMUs - markers: forearm rotation "
+            f"{row.bias:+.2f} deg, limits {row.loa_low:+.2f} to {row.loa_high:+.2f} "
+            f"({row.n_cycles} repetitions)") in said
