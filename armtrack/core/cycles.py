@@ -38,18 +38,23 @@ def segment_cycles(signal: np.ndarray, fs: float, *, min_period: float = 0.8,
                             distance=max(1, int(min_period * fs)))
     return [slice(int(a), int(b)) for a, b in zip(troughs[:-1], troughs[1:], strict=True)]
 
+
 def principal_signal(path: np.ndarray, component: int = 0) -> np.ndarray:
     """Projection of a (N, 3) path on its principal direction number ``component`` (N,)
     (0: the direction of largest variance), the direction signed by :func:`signed_direction`."""
     ok = np.all(np.isfinite(path), axis=1)
+    if ok.sum() < 3:  # no direction to speak of
+        return np.full(len(path), np.nan)
     centred = path - np.nanmean(path, axis=0)
     _, _, vt = np.linalg.svd(centred[ok], full_matrices=False)
     return centred @ signed_direction(vt[component])
+
 
 def signed_direction(direction: np.ndarray) -> np.ndarray:
     """A principal direction (3,) with its largest component positive: an SVD or an
     eigen-decomposition may give either sign, and the cycles are cut at the signal's troughs."""
     return direction if direction[np.argmax(np.abs(direction))] >= 0 else -direction
+
 
 def active_span(path: np.ndarray, start: int) -> slice | None:
     """The working part of a (N, 3) path: from the first to the last sample farther from
@@ -67,6 +72,7 @@ def active_span(path: np.ndarray, start: int) -> slice | None:
         return None
     far = np.flatnonzero(distance > 0.5 * np.nanmax(distance))
     return slice(int(far[0]), int(far[-1]) + 1) if len(far) >= 3 else None
+
 
 def regular_cycles(cycles: list[slice], tolerance: float = 0.25) -> bool:
     """Whether at least two cycles were found and their durations vary by at most

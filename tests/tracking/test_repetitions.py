@@ -69,6 +69,15 @@ def test_a_still_recording_has_no_repetitions_and_says_why():
                             "RangeOfMotion": {}}
 
 
+def test_a_recording_without_a_wrist_path_has_no_repetitions():
+    """Every row lost (NaN): nothing to cut, no direction to take, and no error."""
+    time, wrist, flexion, rotation, shoulder = _arm(90.0)
+    lost = np.full_like(wrist, np.nan)
+    cut = arm_repetitions(time, lost, flexion * np.nan, rotation * np.nan, shoulder * np.nan,
+                          FS)
+    assert cut.items == [] and cut.why == NO_REPETITIONS
+
+
 def test_the_record_summarises_the_ranges():
     highs = 10.0 + np.linspace(100.0, 80.0, len(TIME))
     cut = arm_repetitions(*_arm(highs), FS)
