@@ -59,7 +59,8 @@ def _cmd_track_dataset(args) -> int:
                             "--shoulder and the length options apply to one recording")
     outcomes = track_dataset(args.data, args.out, method=args.method, subjects=args.subject,
                              jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet,
-                             cluster=getattr(args, "cluster", None), axes_task=args.axes_from)
+                             cluster=getattr(args, "cluster", None), axes_task=args.axes_from,
+                             repetitions=args.repetitions)
     failed = [o for o in outcomes if not o.ok]
     for outcome in failed:
         print(f"sub-{outcome.label} failed: {outcome.error}")
@@ -89,6 +90,9 @@ def _cmd_track(args) -> int:
     axes = _axes_calibration(args)
     window = _window_of(args)
     if window:
+        if args.repetitions == "on":
+            raise ArmtrackError(args.imu, "--repetitions on: a recording tracked in windows "
+                                "is not cut into repetitions; track it whole (--window 0)")
         return _track_in_windows(args, out, upper, fore, window, axes)
     recording = bids.read_motion(args.imu)
     lam = None
@@ -107,7 +111,7 @@ def _cmd_track(args) -> int:
                             fit_axes=args.segment_frames == "elbow-axes", side=args.arm,
                             orientation_worker=getattr(args, "orientation_worker", None),
                             axes_calibration=axes)
-    cut = result.repetitions()
+    cut = result.repetitions(args.repetitions)
     write_side_by_side(out, result.columns_in_order(), tracking.TRACK_COLUMNS)
     sidecar = write_track_sidecar(out, result.sidecar(cut))
     repetitions = write_track_repetitions(out, cut.table())
@@ -393,6 +397,10 @@ def add_commands(sub) -> None:
                     help="track in windows writing S s of rows each, in bounded memory, with "
                     "the same result (default: the whole recording up to 75 min, windows "
                     "beyond; 0: always whole)")
+    tr.add_argument("--repetitions", choices=("auto", "on", "off"), default="auto",
+                    help="cut the recording into repetitions and table each one's range of "
+                    "motion beside the track table (OUT_repetitions.tsv; auto: a recording "
+                    "of up to 30 min tracked whole)")
     tr.add_argument("--out", required=True, metavar="OUT.tsv",
                     help="the track table (a folder with --all)")
     tr.add_argument("--quiet", action="store_true")

@@ -312,7 +312,7 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
     for earlier in track_outputs(target):  # this step's own outputs of an earlier run
         earlier.unlink(missing_ok=True)
     write_side_by_side(target, result.columns_in_order(), tracking.TRACK_COLUMNS)
-    cut = result.repetitions()
+    cut = result.repetitions("auto")
     write_track_repetitions(target, cut.table())
     info = result.info
     summary = {"samples": len(result.time), "duration (s)": recording.duration,

@@ -43,6 +43,9 @@ class SubjectJob:
         The task whose recording calibrates the subject's elbow axes (None: none).
     axes_file : str or None
         Where that calibration is written.
+    repetitions : str
+        Whether each recording is cut into repetitions: ``auto``, ``on``, ``off``
+        (:func:`armtrack.tracking.repetitions.cut_by_default`).
     """
 
     dataset: str
@@ -51,6 +54,7 @@ class SubjectJob:
     method: str
     axes_task: str | None = None
     axes_file: str | None = None
+    repetitions: str = "auto"
 
 
 def output_name(recording: Path, method: str) -> str:
@@ -60,7 +64,8 @@ def output_name(recording: Path, method: str) -> str:
 
 
 def plan(dataset: str | Path, out: str | Path, method: str,
-         subjects: list[str] | None = None, axes_task: str | None = None) -> list[SubjectJob]:
+         subjects: list[str] | None = None, axes_task: str | None = None,
+         repetitions: str = "auto") -> list[SubjectJob]:
     """The jobs of a batch, refusing it (ArmtrackError) before any work when an output
     exists already, a subject is unknown, or ``axes_task`` is asked of another method than
     ``armtrack``."""
@@ -81,7 +86,8 @@ def plan(dataset: str | Path, out: str | Path, method: str,
             if path.exists():
                 raise ArmtrackError(path, "exists already; not overwritten (remove it or "
                                     "choose another --out)")
-        jobs.append(SubjectJob(str(dataset), subject, pairs, method, axes_task, axes_file))
+        jobs.append(SubjectJob(str(dataset), subject, pairs, method, axes_task, axes_file,
+                               repetitions))
     if not any(job.recordings for job in jobs):
         raise ArmtrackError(dataset, "no IMU recordings (*_tracksys-imu_motion.tsv) found")
     return jobs
@@ -104,7 +110,7 @@ def track_subject(job: SubjectJob) -> list[str]:
                                   axes_calibration=axes)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
         write_side_by_side(Path(target), result.columns_in_order(), tracking.TRACK_COLUMNS)
-        cut = result.repetitions()
+        cut = result.repetitions(job.repetitions)
         write_track_sidecar(target, result.sidecar(cut))
         write_track_repetitions(target, cut.table())
         written.append(target)
@@ -127,11 +133,13 @@ def _subject_axes(job: SubjectJob):
 def track_dataset(dataset: str | Path, out: str | Path, *, method: str = tracking.DEFAULT_METHOD,
                   subjects: list[str] | None = None, jobs: int = 1,
                   scheduler: str | None = None, progress: bool = True,
-                  cluster=None, axes_task: str | None = None) -> list[TaskOutcome]:
+                  cluster=None, axes_task: str | None = None,
+                  repetitions: str = "auto") -> list[TaskOutcome]:
     """Track a dataset, one task per subject (see :func:`run_tasks` for ``jobs``,
-    ``scheduler`` and ``cluster``; ``axes_task``: the module docstring); outcomes in the
-    subjects' order, each with the files written or its error."""
-    planned = plan(dataset, out, method, subjects, axes_task)
+    ``scheduler`` and ``cluster``; ``axes_task``: the module docstring; ``repetitions``:
+    :class:`SubjectJob`'s); outcomes in the subjects' order, each with the files written or
+    its error."""
+    planned = plan(dataset, out, method, subjects, axes_task, repetitions)
     return run_tasks(track_subject, planned, [job.subject for job in planned], jobs=jobs,
                      scheduler=scheduler, progress="subject" if progress else None,
                      cluster=cluster)

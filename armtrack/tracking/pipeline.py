@@ -307,11 +307,17 @@ class TrackResult:
         return range_of_motion.arm_range_of_motion(self.elbow_flexion, self.forearm_rotation,
                                                    self.shoulder_angles)
 
-    def repetitions(self) -> repetitions.Repetitions:
+    def repetitions(self, choice: str = "on") -> repetitions.Repetitions:
         """The recording's repetitions and each one's range of motion
         (:func:`armtrack.tracking.repetitions.arm_repetitions`), cut on the tracked wrist
-        path and elbow angles."""
+        path and elbow angles; ``choice`` ``auto`` cuts only a recording of up to
+        :data:`~armtrack.tracking.repetitions.MAX_SESSION_DURATION`, ``off`` none
+        (:func:`~armtrack.tracking.repetitions.cut_by_default`; the empty result says
+        why)."""
         fs = 1.0 / float(np.median(np.diff(self.time))) if len(self.time) > 1 else 1.0
+        duration = float(self.time[-1] - self.time[0]) + 1.0 / fs if len(self.time) else 0.0
+        if not repetitions.cut_by_default(duration, choice):
+            return repetitions.Repetitions.not_cut(repetitions.not_cut_reason(choice))
         return repetitions.arm_repetitions(self.time, self.wrist, self.elbow_flexion,
                                            self.forearm_rotation, self.shoulder_angles, fs)
 
@@ -320,8 +326,8 @@ class TrackResult:
         (``RangeOfMotion``, deg, :func:`~armtrack.tracking.range_of_motion.ranges_record`)
         and the repetitions' (``Repetitions``, :meth:`~armtrack.tracking.repetitions.
         Repetitions.record`; ``cut``, those of :meth:`repetitions` already cut, if
-        any)."""
-        cut = self.repetitions() if cut is None else cut
+        any; by default those of ``repetitions("auto")``)."""
+        cut = self.repetitions("auto") if cut is None else cut
         return {**self.info.sidecar(),
                 "RangeOfMotion": range_of_motion.ranges_record(self.range_of_motion()),
                 "Repetitions": cut.record()}

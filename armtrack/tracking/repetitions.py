@@ -31,6 +31,11 @@ REPETITION_COLUMNS = ["repetition", "start", "stop", "angle", "least", "greatest
 #: why no repetition was cut, for a reader
 NO_REPETITIONS = ("no regular repetitions: neither the wrist path (2 cm or more) nor an elbow "
                   "angle (30 deg or more) rises and falls at a steady period")
+#: s; by default a longer recording is not cut into repetitions (:func:`cut_by_default`)
+MAX_SESSION_DURATION = 30 * 60.0
+#: why a recording longer than :data:`MAX_SESSION_DURATION` was not cut
+LONG_RECORDING = ("not cut: the recording is longer than 30 min (a session of exercises is "
+                  "shorter; `armtrack track --repetitions on` cuts it)")
 
 
 @dataclass(frozen=True)
@@ -66,14 +71,24 @@ class Repetitions:
         ``"forearm_rotation"``, ``"elbow_flexion"``); None where none were found.
     items : list of Repetition
         In order; empty where none were found.
+    reason : str, optional
+        Why the recording was not cut into repetitions at all (:meth:`not_cut`).
     """
 
     signal: str | None
     items: list[Repetition]
+    reason: str | None = None
+
+    @classmethod
+    def not_cut(cls, reason: str) -> Repetitions:
+        """No repetitions, since the recording was not cut into them, and why."""
+        return cls(None, [], reason)
 
     @property
     def why(self) -> str:
         """One line for a reader: what cut the repetitions, or why there are none."""
+        if self.reason is not None:
+            return self.reason
         if not self.items:
             return NO_REPETITIONS
         return f"{len(self.items)} repetitions, cut on the tracked {self.signal.replace('_', ' ')}"
@@ -152,3 +167,19 @@ def arm_repetitions(time: np.ndarray, wrist: np.ndarray, elbow_flexion: np.ndarr
                                             shoulder_angles[c]))
              for c in cycles]
     return Repetitions(signal if items else None, items)
+
+
+def cut_by_default(duration: float, choice: str = "auto") -> bool:
+    """Whether a recording of ``duration`` s is cut into repetitions: ``choice`` ``"on"``
+    always, ``"off"`` never, ``"auto"`` up to :data:`MAX_SESSION_DURATION` (an hour of
+    daily life is no exercise session, and cutting it costs a second of ``track``'s time,
+    mostly to import the peak finder)."""
+    if choice not in ("auto", "on", "off"):
+        raise ValueError(f"repetitions: {choice!r} is none of auto, on, off")
+    return choice == "on" or (choice == "auto" and duration <= MAX_SESSION_DURATION)
+
+
+def not_cut_reason(choice: str) -> str:
+    """Why a recording was not cut into repetitions under ``choice`` (of
+    :func:`cut_by_default`)."""
+    return LONG_RECORDING if choice == "auto" else f"not cut (--repetitions {choice})"

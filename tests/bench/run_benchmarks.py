@@ -586,7 +586,7 @@ def speed(repeats: int = 5) -> dict:
     exe = Path(sys.executable).with_name("armtrack")
     with tempfile.TemporaryDirectory() as tmp:
         path = _long_recording(Path(tmp), 60, 100.0)
-        baseline, small, tracked, fixed = [], [], [], []
+        baseline, small, tracked, fixed, cut = [], [], [], [], []
         # the command chooses ordinary pages for its arrays and has freed ones reused
         # (armtrack.core.memory), and BLAS in the calling thread (armtrack.core.blas_threads);
         # the baseline as a plain process, and given the same choices
@@ -604,19 +604,21 @@ def speed(repeats: int = 5) -> dict:
                 subprocess.run([sys.executable, "-c", program, str(path)], check=True,
                                env=env)
                 times.append(time.perf_counter() - t)
-            for times, extra in ((tracked, []), (fixed, ["--shoulder", "fixed"])):
-                out = Path(tmp) / f"track{i}{len(extra)}.tsv"
+            for times, extra in ((tracked, []), (fixed, ["--shoulder", "fixed"]),
+                                 (cut, ["--repetitions", "on"])):
+                out = Path(tmp) / f"track{i}{len(extra)}{extra[-1] if extra else ''}.tsv"
                 t = time.perf_counter()
                 subprocess.run([str(exe), "track", str(path), "--out", str(out), "--quiet",
                                 *extra], check=True)
                 times.append(time.perf_counter() - t)
         samples = bids.read_motion(path).n_samples
-    b, p, k, f = (float(np.median(x)) for x in (baseline, small, tracked, fixed))
+    b, p, k, f, c = (float(np.median(x)) for x in (baseline, small, tracked, fixed, cut))
     # runs are interleaved (baselines, track, fixed); each run's own ratio shows the spread
     ratios = np.asarray(tracked) / np.asarray(baseline)
     return {"samples": samples, "baseline_s": b, "track_s": k, "ratio": k / b,
             "repeats": repeats, "ratio_range": (float(ratios.min()), float(ratios.max())),
             "fixed_s": f, "fixed_ratio": f / b, "samples_per_s": 2 * samples / k,
+            "repetitions_s": c, "repetitions_ratio": c / b,
             "small_pages_baseline_s": p, "small_pages_ratio": k / p}
 
 
@@ -2870,7 +2872,11 @@ def speed_section(s: dict) -> list[str]:
             f"machine's speed varies); {s['samples_per_s'] / 1e6:.2f} M sensor-samples/s "
             f"end to end. With `--shoulder fixed` (no shoulder smoother, which also "
             f"imports scipy.linalg): **{_fmt(s['fixed_s'])} s**, ratio "
-            f"**{_fmt(s['fixed_ratio'])}**. The command asks for ordinary pages for its "
+            f"**{_fmt(s['fixed_ratio'])}**. With `--repetitions on` (the default cuts a "
+            "recording into repetitions only up to 30 min, `armtrack.tracking.repetitions`; "
+            "an hour's cut costs the import of scipy.signal's peak finder, which imports "
+            f"scipy.stats): **{_fmt(s['repetitions_s'])} s**, ratio "
+            f"**{_fmt(s['repetitions_ratio'])}**. The command asks for ordinary pages for its "
             "arrays (`armtrack.core.memory.prefer_small_pages`: where the kernel compacts "
             "memory for transparent huge pages on demand, fresh arrays stall) and has "
             "glibc reuse freed ones (`armtrack.core.memory.reuse_freed_memory`), has "

@@ -93,6 +93,13 @@ def test_track_tables_each_repetitions_range(dataset, tmp_path, capsys):
     npt.assert_allclose(sidecar["RangeOfMotion"]["elbow flexion"]["MeanRangeDeg"],
                         flexion["range"].mean(), atol=0.05)
     assert np.all(flexion.start.to_numpy()[1:] >= flexion.stop.to_numpy()[:-1])
+    # --repetitions off: none cut, the sidecar says so, no repetitions file
+    off = tmp_path / "off_track.tsv"
+    assert main(["track", str(_imu(dataset)), "--out", str(off), "--repetitions", "off",
+                 "--quiet"]) == 0
+    assert json.loads(off.with_suffix(".json").read_text())["Repetitions"] == {
+        "Count": 0, "CutOn": None, "Why": "not cut (--repetitions off)", "RangeOfMotion": {}}
+    assert not (tmp_path / "off_repetitions.tsv").exists()
     again = tmp_path / "again_track.tsv"
     (tmp_path / "again_repetitions.tsv").write_text("kept\n")
     assert main(["track", str(_imu(dataset)), "--out", str(again)]) == 2

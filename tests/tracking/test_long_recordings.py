@@ -242,6 +242,10 @@ def test_cli_track_in_windows(tmp_path, recording, capsys):
     assert repetitions["Count"] == 0 and "tracked in windows" in repetitions["Why"]
     assert not (tmp_path / "windows_repetitions.tsv").exists()
     capsys.readouterr()
+    assert _cli("track", path, "--out", tmp_path / "on.tsv", "--window", WINDOW,
+                "--repetitions", "on", *common) == 2
+    assert "--repetitions on: a recording tracked in windows" in capsys.readouterr().err
+    assert not (tmp_path / "on.tsv").exists()
     assert _cli("track", path, "--out", tmp_path / "other.tsv", "--window", 3, *common) == 2
     assert "at least 10 s" in capsys.readouterr().err
     assert not (tmp_path / "other.tsv").exists()

@@ -168,3 +168,24 @@ def test_a_real_arms_pushes_are_cut_as_the_markers_show_them():
                                         true_angles[r.start:r.stop, 2:])[0].extent
                     for r in cut.items]
     npt.assert_allclose(np.rad2deg(flexion), np.rad2deg(true_flexion), atol=2.0)
+
+
+@pytest.mark.parametrize(("duration", "choice", "cut"),
+                         [(600.0, "auto", True), (1800.0, "auto", True),
+                          (1800.5, "auto", False), (7200.0, "on", True),
+                          (60.0, "off", False)])
+def test_which_recordings_are_cut(duration, choice, cut):
+    from armtrack.tracking.repetitions import cut_by_default
+
+    assert cut_by_default(duration, choice) is cut
+
+
+def test_a_recording_not_cut_says_why():
+    from armtrack.tracking.repetitions import LONG_RECORDING, Repetitions, not_cut_reason
+
+    long = Repetitions.not_cut(not_cut_reason("auto"))
+    assert long.why == LONG_RECORDING and long.record()["Count"] == 0
+    assert "--repetitions off" in Repetitions.not_cut(not_cut_reason("off")).why
+    with pytest.raises(ValueError, match="none of auto, on, off"):
+        from armtrack.tracking.repetitions import cut_by_default
+        cut_by_default(10.0, "sometimes")
