@@ -90,6 +90,18 @@ def test_the_record_summarises_the_ranges():
     assert cut.record()["Count"] == 4
 
 
+def _truth_repetitions(truth, fs: float):
+    """A simulation's true angles (N, 5) rad, in the order of ``ANGLE_NAMES``, and the
+    repetitions the same rule cuts on its true wrist path and angles."""
+    true_angles = np.deg2rad(truth[["elbow_flexion", "forearm_rotation",
+                                    "shoulder_plane_of_elevation", "shoulder_elevation",
+                                    "shoulder_axial_rotation"]].to_numpy())
+    return true_angles, arm_repetitions(truth.time.to_numpy(),
+                                        truth[["wrist_x", "wrist_y", "wrist_z"]].to_numpy(),
+                                        true_angles[:, 0], true_angles[:, 1],
+                                        true_angles[:, 2:], fs)
+
+
 @pytest.mark.parametrize(("task", "angle", "tolerance"),
                          [("reaching", "elbow flexion", 1.0),
                           ("rotation", "elbow flexion", 1.0)])
@@ -103,13 +115,7 @@ def test_a_tracked_arm_cuts_the_truths_repetitions(task, angle, tolerance):
                                 seed=0, optical=False, realism=Realism.profile("realistic"))
         lengths = session.info["measured_lengths_m"]
         result = track(session.imu, lengths["upper_arm_length"], lengths["forearm_length"])
-    truth = session.truth
-    true_angles = np.deg2rad(truth[["elbow_flexion", "forearm_rotation",
-                                    "shoulder_plane_of_elevation", "shoulder_elevation",
-                                    "shoulder_axial_rotation"]].to_numpy())
-    true_cut = arm_repetitions(truth.time.to_numpy(),
-                               truth[["wrist_x", "wrist_y", "wrist_z"]].to_numpy(),
-                               true_angles[:, 0], true_angles[:, 1], true_angles[:, 2:], 25.0)
+    true_angles, true_cut = _truth_repetitions(session.truth, 25.0)
     cut = result.repetitions()
     assert len(cut.items) >= 3
     assert len(cut.items) == len(true_cut.items)
@@ -151,13 +157,7 @@ def test_a_real_arms_pushes_are_cut_as_the_markers_show_them():
         session = simulate_from_markers(markers, up="y", fs=25.0, seed=0)
         lengths = session.info["measured_lengths_m"]
         result = track(session.imu, lengths["upper_arm_length"], lengths["forearm_length"])
-    truth = session.truth
-    true_angles = np.deg2rad(truth[["elbow_flexion", "forearm_rotation",
-                                    "shoulder_plane_of_elevation", "shoulder_elevation",
-                                    "shoulder_axial_rotation"]].to_numpy())
-    true_cut = arm_repetitions(truth.time.to_numpy(),
-                               truth[["wrist_x", "wrist_y", "wrist_z"]].to_numpy(),
-                               true_angles[:, 0], true_angles[:, 1], true_angles[:, 2:], 25.0)
+    true_angles, true_cut = _truth_repetitions(session.truth, 25.0)
     cut = result.repetitions()
     assert len(cut.items) == len(true_cut.items) == 8
     shifts = np.abs([a.start - b.start for a, b in zip(cut.items, true_cut.items, strict=True)])
