@@ -62,7 +62,10 @@ class ItemSpec:
     frame: bool = False
 
     def fits(self, data_id: int, size: int) -> bool:
-        """Whether ``size`` bytes are what this item is with the id's number format."""
+        """Whether ``size`` bytes are what this item is with the id's number format, and
+        the id names a coordinate system the protocol has (ENU, NED, NWU; 0xC is none)."""
+        if self.frame and data_id & 0x000C == 0x000C:
+            return False
         if self.kind == "numbers":
             return size == self.count * VALUE_SIZE[data_id & 0x0003]
         if self.kind == "integer":

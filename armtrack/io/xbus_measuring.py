@@ -50,10 +50,11 @@ MEASUREMENT_MESSAGES = {
 #: largest plausible magnitude of each component, in the device's units: twice the widest
 #: measuring range of the MTi family (20 g, 2000 deg/s), and a field far beyond any magnet
 #: a sensor survives whether it reports a.u. (about 1) or uT (about 50); DeltaV (m/s) and
-#: DeltaQ per sample
+#: DeltaQ per sample; Euler angles (deg: roll and yaw within +-180, pitch within +-90) and
+#: a rotation matrix's elements (within +-1) by definition
 LIMITS = {"Acceleration": 400.0, "FreeAcceleration": 400.0, "AccelerationHR": 400.0,
           "RateOfTurn": 70.0, "RateOfTurnHR": 70.0, "MagneticField": 1000.0, "DeltaV": 10.0,
-          "DeltaQ": 1.01, "Quaternion": 1.01}
+          "DeltaQ": 1.01, "Quaternion": 1.01, "EulerAngles": 180.01, "RotationMatrix": 1.01}
 _COUNTER_WRAP, _FINE_WRAP = 1 << 16, FINE_WRAP
 REANCHOR_FRAMES = 3
 #: data packets taken while the packet rate is learnt (rate not given); judged after

@@ -175,3 +175,23 @@ def test_wrong_item_sizes_are_skipped():
     items = xbus.decode_mtdata2(payload)
     assert "PacketCounter" not in items and 0x1020 in items.malformed and not items.intact
     npt.assert_allclose(items['Acceleration'], [1, 2, 3], rtol=1e-05, atol=1e-08)
+
+
+@pytest.mark.parametrize(("data_id", "intact"), [(0x2030, True), (0x2034, True), (0x2038, True),
+                                                 (0x203C, False), (0xD01C, False)])
+def test_a_coordinate_system_the_protocol_lacks_is_malformed(data_id, intact):
+    """ENU (0x0), NED (0x4) and NWU (0x8) in ``id & 0x000C``; 0xC names none."""
+    payload = xbus.encode_mtdata2([(data_id, [1.0, 2.0, 3.0])])
+    assert xbus.decode_mtdata2(payload).intact is intact
+
+
+@pytest.mark.parametrize(("name", "data_id", "values", "plausible"), [
+    ("EulerAngles", 0x2030, [179.9, -89.0, -180.0], True),
+    ("EulerAngles", 0x2030, [4.05e31, 0.0, 0.0], False),
+    ("RotationMatrix", 0x2020, [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0], True),
+    ("RotationMatrix", 0x2020, [1.5, 0, 0, 0, 1.0, 0, 0, 0, 1.0], False)])
+def test_orientation_outputs_are_held_to_their_definitions(name, data_id, values, plausible):
+    from armtrack.io.xbus_measuring import plausible as is_plausible
+
+    items = xbus.decode_mtdata2(xbus.encode_mtdata2([(data_id, values)]))
+    assert name in items and is_plausible(items) is plausible
