@@ -204,6 +204,7 @@ class XbusParser:
     skipped_bytes: int = 0
     _buffer: bytearray = field(default_factory=bytearray)
     _final: bool = False  # no more bytes will come (flush): what ends the buffer ends the data
+    _taken: bytes | None = None  # the frame last taken, until what follows it is known
 
     def feed(self, data: bytes) -> list[Message]:
         """Add bytes; return the messages completed by them."""
@@ -211,6 +212,14 @@ class XbusParser:
         out = []
         buf = self._buffer
         while True:
+            if self._taken is not None and buf:
+                recovered = self._swallowed(buf)
+                if recovered is None:
+                    break  # decided by bytes still to come
+                if recovered:
+                    out.append(recovered)
+                    self.frames += 1
+                    continue
             start = buf.find(PREAMBLE)
             if start < 0:
                 self.skipped_bytes += len(buf)
@@ -256,7 +265,42 @@ class XbusParser:
             out.append(message)
             self.frames += 1
             del buf[:total]
+            if self.validate is not None:
+                self._taken = frame
         return out
+
+    def _swallowed(self, buf: bytearray) -> Message | bool | None:
+        """The genuine frame the frame last taken swallowed, if it was a false one: the
+        taken frame is not followed by a frame start, and a frame starting inside it runs
+        past its end, passes the checksum and ``validate`` (whose checks of the counter, the
+        sample time and the values are what a frame on the device's grid must pass).  Such
+        a frame is taken (its bytes after the last taken frame leave ``buf``) and returned;
+        False where there is none (the last taken frame is then settled); None where the
+        bytes that decide it have not all arrived.
+        A false frame on the device's time grid that passed the checksum by chance would
+        otherwise cost the genuine one it ran into (the false one's row is kept: it was
+        taken before what follows it was known)."""
+        taken = self._taken
+        if buf[0] == PREAMBLE:
+            self._taken = None
+            return False
+        start = taken.find(PREAMBLE, 1)
+        while start > 0:
+            joined = bytes(taken[start:]) + bytes(buf)
+            length = self._frame_at(bytearray(joined), 0)
+            if length is None:
+                return None
+            if length > len(taken) - start:  # it runs past the taken frame's end
+                header = 6 if joined[3] == 0xFF else 4
+                frame = joined[:length]
+                message = Message(frame[2], frame[header:length - 1], frame[1], frame)
+                if self.validate(message):
+                    del buf[:length - (len(taken) - start)]
+                    self._taken = frame
+                    return message
+            start = taken.find(PREAMBLE, start + 1)
+        self._taken = None
+        return False
 
     def _overlapped(self, buf: bytearray, total: int) -> bool | None:
         """Whether the checksum-valid frame of ``total`` bytes that starts ``buf`` gives way
@@ -324,6 +368,7 @@ class XbusParser:
                 out += self.feed(b"")
         finally:
             self._final = False
+            self._taken = None  # the stream has ended: nothing follows its last frame
         return out
 
     @property

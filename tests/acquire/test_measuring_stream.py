@@ -109,6 +109,10 @@ _FIRST_FRAME_SWALLOWED = [
 @example([(45, [0.0, 0.0, 0.0]), (46, [1.0, 2.0, 3.0])],
          [_FIRST_FRAME_SWALLOWED[0]] + [b""] * 8, [80])
 @example([(578, [0.0, 0.0, 0.0])], [_FIRST_FRAME_SWALLOWED[2], b"\x00"] + [b""] * 7, [1])
+# a cut frame on the grid runs into the next one, itself followed by a stray byte
+@example([(0, [0.0] * 3), (1, [0.0] * 3), (2, [0.0] * 3), (187, [0.0] * 3)],
+         [b""] * 3 + [b"\xfa\xff6\x1b\x10 \x02\x00\x16\x10`\x04\x00\x00\x08\x98@ \x0c=",
+                      b"\x00"] + [b""] * 4, [1])
 def test_fuzz_measuring_stream_never_loses_or_alters_a_frame(values, junk, chunks):
     # a measuring device's counter only advances (packets may be missing)
     values = sorted({n: acc for n, acc in values}.items())
@@ -145,12 +149,16 @@ def test_the_truncated_frame_runs_into_the_next_and_passes_the_checksum():
     assert stream.find(data_frame(12656, (0, 0, 0))) < start + len(false)  # covered
 
 
-@pytest.mark.xfail(strict=True, reason="known limit, found by fuzzing: once the stream has "
-                   "a grid to judge by, a truncated frame that runs into the next one and "
-                   "passes the 8-bit checksum (1 in 256) is taken, and the frame it covers lost")
-def test_a_truncated_frame_passing_the_checksum_swallows_the_next():
-    samples = _fed(XbusStream(rate=FS), _truncated_stream())
-    assert 12656 in [s.counter for s in samples if s.acc is not None]
+@pytest.mark.parametrize("size", [1, 7, 200])
+def test_a_truncated_frame_passing_the_checksum_swallows_nothing(size):
+    """Found by fuzzing: once the stream has a grid to judge by, the cut frame is taken (its
+    counter and time lie on the grid), and the frame it ran into, confirmed by what follows
+    it, is taken after it (``XbusParser._swallowed``)."""
+    stream, reader, samples = _truncated_stream(), XbusStream(rate=FS), []
+    for i in range(0, len(stream), size):
+        samples += reader.feed(stream[i:i + size], 0.0)
+    samples += reader.flush(0.0)
+    assert [s.counter for s in samples] == [0, 1, 98, 12656]  # 98: the cut frame's row
 
 
 class _Port:
