@@ -135,3 +135,25 @@ def test_readme_quotes_the_imu_repetitions_as_measured():
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert (f"the tracked arm's repetitions are the truth's in {agree} of {total} sessions, "
             f"and elbow flexion's range per repetition is {low}-{high}° RMS") in readme
+
+
+def test_the_tracking_notebook_quotes_the_repetitions_as_measured():
+    """Step 9 of the tracking notebook quotes the two repetition sections' figures."""
+    import json
+    import re
+
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    start = _section(bench, "## Range of motion per repetition, from the IMUs alone")
+    line = next(line for line in bench[start:] if line.startswith("The tracked arm's"))
+    agree, total, low, high = re.search(
+        r"(\d+) of (\d+) sessions; elbow flexion's range per repetition is "
+        r"(\d+\.\d+)-(\d+\.\d+) deg", line).groups()
+    optical = next(r for r in _table(bench, _section(bench, "## Range of motion per repetition"))
+                   if r[:3] == ["realistic", "reaching", "elbow flexion"])
+    low_limit, high_limit = optical[7].split(" to ")
+    notebook = json.loads((ROOT / "notebooks" / "03_track.ipynb").read_text())
+    step = next("".join(c["source"]) for c in notebook["cells"]
+                if c.get("id") == "repetitions-why")
+    assert f"{agree} of {total} sessions" in step and f"{low}-{high}° RMS" in step
+    assert (f"{optical[5].split(' / ')[0]}° off on average (limits of agreement "
+            f"{low_limit}° to {high_limit}°") in step
