@@ -27,7 +27,9 @@ reports: $(VENV)/.installed demo
 test: $(VENV)/.installed
 	$(PY) -m pytest -q
 
+# qmt too (the bench extra): the benchmarks measure its estimators in armtrack's place
 bench: $(VENV)/.installed
+	$(PY) -m pip install --quiet -e '.[dev,bench]'
 	$(PY) tests/bench/run_benchmarks.py --out reports/benchmarks.md
 
 lint: $(VENV)/.installed

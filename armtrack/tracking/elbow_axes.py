@@ -41,6 +41,13 @@ with the forearm rotated, of the same straps) then gives the prior, with its cov
 :func:`calibrated_elbow_axes` (realistic profile, 25 Hz, 10 seeds: flexion 1.8 deg against
 3.0 deg on reaching; ``reports/benchmarks.md``).
 
+qmt's hinge-axis estimate (Olsson et al. 2020, ``qmt.jointAxisEstHingeOlsson``, from acc
+and gyr) was measured in this fit's place (``reports/benchmarks.md``, "qmt's estimators in
+armtrack's place"; realistic profile, 25 Hz, 10 right arms): a hinge's estimator, it finds
+the pronation axis where the forearm turns (81 deg off the flexion axis in the forearm
+rotation test) and is 14 deg off on circles, against 3.3-5.1 deg for the axes used here; its
+frames were worse in 15 of 16 task and metric cells.
+
 What the elbow's motion leaves unobservable: the upper arm's long axis within the flexion
 plane (a constant flexion offset; it is taken from the sensor's x axis, made perpendicular
 to ``j1``, unless an axes calibration found it in the shoulder's internal/external rotation

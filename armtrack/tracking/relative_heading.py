@@ -26,23 +26,40 @@ each gap-free stretch (the error drifts over tens of seconds):
   it); samples whose flexion would pass the human elbow's range (:data:`FLEXION_LIMIT`) are
   penalised: the heading turned by 180 deg (the roll found again, so turned too) keeps the
   constraint exactly, but folds an elevated arm's elbow past 150 deg;
-- the window whose best heading stands clearest (its other valleys cost at least
-  :data:`CLARITY` times as much) anchors the path, and the other windows follow their
+- the window whose best heading stands clearest (the ratio of its other valleys' cost to
+  its best's, its clarity, at least :data:`CLARITY`) anchors the path, and the other windows follow their
   neighbour within :data:`FOLLOW_RANGE`; each window's heading belongs to the mean time of
   its samples that show it, between those the heading is interpolated, beyond them held
   (the ends of a recording, and through pauses);
-- where no window stands clear, nothing is estimated (the forearm hardly leaves the
-  vertical, as in shrugging; or the upper arm hangs still while the forearm turns, as in
-  the forearm rotation test, where two headings fit equally) and the caller keeps what it
+- where no window stands that clear, the clearest of those whose upper arm moves (its
+  long axis spread by :data:`MIN_UPPER_SPREAD` or more) anchors the path all the same,
+  marked ambiguous (:attr:`RelativeHeading.ambiguous`; the tracker warns): a heading and
+  its mirror nearly tie there, and taking the better of the two was measured to beat
+  keeping the hinge correction (below);
+- where the upper arm hardly moves, no unclear window anchors: with the upper arm still, a
+  turn about the vertical keeps the constraint at two headings exactly (any heading, with
+  the upper arm vertical), so nothing in the motion tells them apart (the forearm rotation
+  test: the best of the two was a toss, wrong by 17 deg of flexion on 4 of 10 seeds of the
+  ideal profile);
+- where no window anchors, nothing is estimated (also where no window shows the heading:
+  the forearm hardly leaves the vertical, as in shrugging) and the caller keeps what it
   had (:func:`armtrack.tracking.calibration.hinge_heading_correction`).
 
-Measured (``reports/benchmarks.md``, "Without a magnetometer"): IMUs synthesised from the
-real wheelchair-racing markers, 6D, flexion 29 -> 1.8 deg and forearm rotation 71 -> 3.5
-deg (with magnetometers 0.9 and 1.7).  qmt's ``headingCorrection`` (Laidig's own
-implementation, 2-DOF ``euler`` constraint; its ``gyro`` and ``combined`` constraints fail
-in qmt 0.2.4) was tried in its place: on the racing IMUs it gave flexion 11-37 deg and
-forearm rotation 76-101 deg, whatever the window alignment and length, on the simulator's
-realistic reaching 38 deg.
+Anchoring on an unclear window where the upper arm moves, rather than keeping the hinge
+correction there, was measured (realistic profile, 10 seeds; ``reports/benchmarks.md``,
+"Without a magnetometer"): flexion on circles 10.9 -> 9.7 deg at 25 Hz and 13.8 -> 6.0 at
+100 Hz, on rectangles 9.6 -> 4.7 and 15.3 -> 4.5 (one session 49 -> 4.3 deg, another 6.4 ->
+24.1).  On IMUs synthesised from the real wheelchair-racing markers, 6D: flexion 29 -> 1.8
+deg and forearm rotation 71 -> 3.5 deg (with magnetometers 0.9 and 1.7).
+
+qmt's ``headingCorrection`` (Laidig's own implementation, 2-DOF ``euler`` constraint; its
+``gyro`` and ``combined`` constraints fail inside qmt 0.2.4) was measured in its place
+(``reports/benchmarks.md``, "qmt's estimators in armtrack's place"; realistic profile, 25 Hz,
+10 right arms): it left the forearm's rotation 16-121 deg off where this module leaves 3-11,
+even given the truth's axes; given them (no recording does), its flexion was 3.7-4.9 deg,
+better than this module's on circles, rectangles and the forearm rotation test.  On IMUs
+synthesised from the racing markers it gave flexion 11-37 deg and forearm rotation 76-101
+deg, whatever the window's alignment and length.
 """
 
 from __future__ import annotations
@@ -79,8 +96,17 @@ SKIN_TWISTS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 #: rad, beyond which flexion is penalised: past the human elbow's range (about 140-150 deg
 #: of active flexion, Soucie et al. 2011)
 FLEXION_LIMIT = np.deg2rad(150.0)
-#: a window anchors the path when its other valleys cost at least this many times its best
+#: below this clarity (its other valleys' cost over its best's) the anchor window's heading is
+#: ambiguous: the path is anchored on it all the same, and marked so
 CLARITY = 1.3
+#: rad, the spread of the upper arm's long axis over a window (90th percentile of its angle
+#: from their mean direction) from which an unclear window may anchor: the upper arm moves
+#: (circles and rectangles 17-25 deg, the forearm rotation test 1-3 deg, realistic profile)
+MIN_UPPER_SPREAD = np.deg2rad(10.0)
+#: rad, the least cost a clarity is taken over: an elbow constraint kept to within a
+#: microradian everywhere (exact data, a heading the motion cannot show at all) has a
+#: clarity near 0, and no window with a clarity below 1 anchors the path
+COST_FLOOR = 1e-6
 #: windows the anchor is looked for on at most (spread over the stretch)
 ANCHOR_CANDIDATES = 20
 #: an anchor's or a follower's refinement steps, rad
@@ -119,8 +145,14 @@ class RelativeHeading:
 
     @property
     def anchored(self) -> bool:
-        """Whether a window showed the heading clearly enough to estimate it."""
+        """Whether a window showed the heading, so that it was estimated."""
         return len(self.headings) > 0
+
+    @property
+    def ambiguous(self) -> bool:
+        """Whether it was estimated from an anchor whose clarity is below :data:`CLARITY`
+        (a heading and its mirror nearly tie)."""
+        return self.anchored and self.clarity < CLARITY
 
     def angle(self, rows: slice | None = None) -> np.ndarray:
         """rad, (M,): the turn at each of ``rows`` (all rows by default): interpolated
@@ -137,8 +169,21 @@ class RelativeHeading:
             return {"estimated": False}
         clarity = round(float(self.clarity), 2) if np.isfinite(self.clarity) else None
         return {"estimated": True, "clarity": clarity,  # None: the anchor had one valley
+                "ambiguous": bool(self.ambiguous),
                 "first_deg": round(float(np.rad2deg(self.headings[0])), 2),
                 "range_deg": round(float(np.rad2deg(np.ptp(self.headings))), 2)}
+
+
+def ambiguity_message(headings: list[RelativeHeading], source: str) -> str | None:
+    """The one-line warning for a recording whose forearm heading was anchored on an
+    ambiguous window (None where none was)."""
+    unclear = [found.clarity for found in headings if found.ambiguous]
+    if not unclear:
+        return None
+    return (f"{source}: without a magnetometer the forearm's heading is ambiguous (the "
+            f"elbow's constraint fits its next heading only {min(unclear):.2f} times worse, "
+            f"under {CLARITY}); elbow flexion and forearm rotation may be off by tens of "
+            "degrees")
 
 
 def turned_forearm(forearm_sensor: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -188,6 +233,7 @@ class _Window:
     upper: np.ndarray  # (M, 4) the upper-arm sensor
     twist: np.ndarray  # (M,) its axial twist since the start
     forearm_axis: np.ndarray  # (M, 3)
+    upper_spread: float  # rad, how far the upper arm's long axis moves (MIN_UPPER_SPREAD)
 
     def costs(self, headings: np.ndarray, twists=SKIN_TWISTS) -> np.ndarray:
         """(K, G): the constraint's cost for each skin twist and heading."""
@@ -239,7 +285,16 @@ def _window(read: Reader, rows: slice, reference: np.ndarray, fs: float) -> _Win
     # the heading is the shown samples': it belongs to their mean time, not the window's
     # middle (a window half in a pause, with the heading drifting)
     at = rows.start + thin * float(np.mean(np.flatnonzero(ok)[shown]))
-    return _Window(at, upper, calibration.upper_arm_twist(upper, reference), axis[shown])
+    return _Window(at, upper, calibration.upper_arm_twist(upper, reference), axis[shown],
+                   _spread(segment_axis(upper)))
+
+
+def _spread(axes: np.ndarray) -> float:
+    """rad, the 90th percentile of the angles of unit vectors (M, 3) from their mean
+    direction."""
+    mean = axes.mean(axis=0)
+    mean /= max(float(np.linalg.norm(mean)), 1e-12)
+    return float(np.percentile(np.arccos(np.clip(axes @ mean, -1.0, 1.0)), 90))
 
 
 def _clarity(costs: np.ndarray) -> tuple[int, float]:
@@ -252,7 +307,7 @@ def _clarity(costs: np.ndarray) -> tuple[int, float]:
     others = costs[valleys & (apart > np.deg2rad(20.0))]
     if not len(others):
         return best, float("inf")
-    return best, float(others.min() / max(costs[best], 1e-12))
+    return best, float(others.min() / max(costs[best], COST_FLOOR))
 
 
 def _neighbours(twist: float) -> tuple:
@@ -301,9 +356,12 @@ def estimate_relative_heading(read: Reader, n: int, fs: float, start: int
         if not np.isfinite(costs).any():
             continue
         best, clear = _clarity(costs)
+        # an unclear window anchors only where the upper arm moves (module docstring)
+        if clear < CLARITY and windows[k].upper_spread < MIN_UPPER_SPREAD:
+            continue
         if clear > clarity:
             anchor, clarity, grid_heading = k, clear, HEADING_GRID[best]
-    if anchor is None or clarity < CLARITY:
+    if anchor is None or clarity < 1.0:
         return RelativeHeading(np.empty(0), np.empty(0), clarity, 0.0, n)
     # (heading, skin twist, centre row) by window
     found = {anchor: (*windows[anchor].refined(grid_heading, ANCHOR_RANGE),

@@ -30,7 +30,7 @@ from armtrack.core.geometry import rigid_transform
 from armtrack.io import bids
 from armtrack.reports.summary import recording_errors
 from armtrack.simulate import random_geometry, simulate_task
-from armtrack.tracking import orientation, zhou2008
+from armtrack.tracking import orientation, relative_heading, zhou2008
 from armtrack.tracking.pipeline import (
     calibrate_axes,
     calibrate_lambda,
@@ -1823,8 +1823,247 @@ def six_d_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
                         rows.append({"fs": fs, "profile": profile, "task": task,
                                      "seed": seed, "method": label,
                                      "found": bool(found and found[0].anchored),
+                                     "ambiguous": bool(found and found[0].ambiguous),
                                      **_scored(result, session.truth)})
     return pd.DataFrame(rows)
+
+
+# --- qmt (Laidig and Seel's toolbox), measured against armtrack's own estimators -------
+
+#: the tasks qmt's estimators are measured on (right arms: the truth's axes are then in the
+#: sensors' own frames)
+QMT_TASKS = ("reaching", "circle", "rectangle", "rotation")
+#: qmt's joint-angle range check as given to it where it may choose between a heading and
+#: that heading turned by 180 deg (``useRomConstraints``): intrinsic z-x-y angles of the
+#: forearm sensor relative to the upper-arm sensor, rad (flexion turns the forearm sensor
+#: about its z axis by -2.7 to 0.2 rad in the sensors' mounting)
+QMT_ANGLE_RANGES = np.array([[-2.7, 0.2], [-np.pi, np.pi], [-0.6, 0.6]])
+#: the methods of the qmt table: (label, magnetometers, how the heading or axes are found)
+QMT_METHODS = (("armtrack", True, None), ("armtrack, Olsson's axes", True, "olsson"),
+               ("vqf", True, None), ("armtrack 6D", False, None),
+               ("qmt heading, Olsson's axes", False, "olsson"),
+               ("qmt heading, true axes", False, "true"),
+               ("qmt heading, true axes + range", False, "true+range"), ("vqf 6D", False, None))
+
+
+def _angle_between_axes(a: np.ndarray, b: np.ndarray) -> float:
+    """deg, the angle between two axes whatever their signs."""
+    cosine = abs(a @ b) / (np.linalg.norm(a) * np.linalg.norm(b))
+    return float(np.rad2deg(np.arccos(min(1.0, cosine))))
+
+
+def _olsson_axes(session) -> tuple[np.ndarray, np.ndarray]:
+    """qmt's hinge axes (Olsson et al. 2020) of a session: the flexion axis in the upper-arm
+    sensor's frame and in the forearm sensor's, unit (3,) each, from acc and gyr alone."""
+    import contextlib
+    import io
+
+    import qmt
+
+    upper, fore = session.imu.points["upper_arm"], session.imu.points["forearm"]
+    with contextlib.redirect_stdout(io.StringIO()):  # it prints its Gauss-Newton steps
+        j1, j2 = qmt.jointAxisEstHingeOlsson(upper.acc, fore.acc, upper.gyr, fore.gyr)
+    return np.ravel(j1), np.ravel(j2)
+
+
+def _true_axes(session) -> tuple[np.ndarray, np.ndarray]:
+    """The truth's flexion axis in the upper-arm sensor's frame and the forearm's long axis
+    in the forearm sensor's (a right arm's session)."""
+    from armtrack.simulate import SensorMount
+
+    geometry = session.info["geometry"]
+    upper, fore = (SensorMount(**geometry[f"{segment}_sensor"]).segment_from_sensor().T
+                   for segment in ("upper_arm", "forearm"))
+    return upper @ np.eye(3)[2], fore @ np.eye(3)[0]
+
+
+def _with_olsson_axes(flexion_axis: np.ndarray, hinge_axis_in_forearm: np.ndarray):
+    """A stand-in for :func:`armtrack.tracking.elbow_axes.checked_elbow_axes` that sets the
+    segment frames by Olsson's hinge axes, always: the flexion axis as found, the forearm's
+    long axis the forearm sensor's x axis made perpendicular to its hinge axis."""
+    from armtrack.tracking import elbow_axes
+
+    checked = elbow_axes.checked_elbow_axes
+
+    def olsson(upper, fore, flexion_prior, pronation_prior, fs, **options):
+        axes = checked(upper, fore, flexion_prior, pronation_prior, fs, **options)
+        x_axis = np.array([1.0, 0.0, 0.0])
+        long_axis = x_axis - (x_axis @ hinge_axis_in_forearm) * hinge_axis_in_forearm
+        return replace(axes, flexion_axis=flexion_axis * np.sign(flexion_axis @ flexion_prior),
+                       pronation_axis=long_axis / np.linalg.norm(long_axis), heading=0.0,
+                       skin_twist=0.0, plausible=True, refused="", origin="fitted")
+    return olsson
+
+
+def _with_qmt_heading(session, flexion_axis: np.ndarray, long_axis: np.ndarray,
+                      angle_ranges: np.ndarray | None):
+    """A stand-in for :func:`armtrack.tracking.pipeline.with_relative_heading` that turns the
+    forearm by qmt's ``headingCorrection`` (Laidig et al. 2017, two-degree-of-freedom joint,
+    its ``euler`` constraint, qmt's other settings as they come), given the joint's axes in
+    the sensors' frames (and ``angle_ranges``, :data:`QMT_ANGLE_RANGES`, where given)."""
+    import contextlib
+    import io
+    from types import SimpleNamespace
+
+    import qmt
+
+    from armtrack.core.rotations import quat_conjugate, quat_multiply
+
+    gyr_upper, gyr_fore = (session.imu.points[p].gyr for p in ("upper_arm", "forearm"))
+    settings = {"constraint": "euler"}
+    if angle_ranges is not None:
+        settings.update(useRomConstraints=True, convention="zxy", angleRanges=angle_ranges)
+
+    def heading(quats, fs, start):
+        n = len(quats["upper_arm"])
+        with contextlib.redirect_stdout(io.StringIO()):
+            turned = qmt.headingCorrection(gyr_upper[:n], gyr_fore[:n], quats["upper_arm"],
+                                           quats["forearm"], np.arange(n) / fs,
+                                           np.array([flexion_axis, long_axis]), None,
+                                           settings)[0]
+        turn = quat_multiply(turned, quat_conjugate(quats["forearm"]))
+        return ({**quats, "forearm": turned}, SimpleNamespace(anchored=True, ambiguous=False),
+                2.0 * np.arctan2(turn[:, 3], turn[:, 0]))
+    return heading
+
+
+def qmt_table(seeds: int) -> pd.DataFrame | None:
+    """qmt's estimators in armtrack's place (right arms of the matrix's subjects, realistic
+    profile, 25 Hz, :data:`QMT_TASKS`; None without qmt): the flexion axis each finds in the
+    upper-arm sensor's frame against the truth's (deg), and the arm tracked with
+    :data:`QMT_METHODS` against the truth (the lengths a tape measure gives).
+
+    Olsson's hinge axes (``qmt.jointAxisEstHingeOlsson``) set both segment frames in place of
+    armtrack's fitted ones; qmt's heading correction turns the 6D forearm in place of
+    :mod:`armtrack.tracking.relative_heading`, given Olsson's flexion axis and the sensor's x
+    axis, or the truth's two axes (knowledge no recording gives; with and without qmt's
+    range check choosing between the two headings that keep the constraint)."""
+    try:
+        import qmt  # noqa: F401
+    except ImportError:
+        return None
+    from armtrack.tracking import elbow_axes
+    from armtrack.tracking import pipeline as tracking_pipeline
+
+    checked, relative = elbow_axes.checked_elbow_axes, tracking_pipeline.with_relative_heading
+    rows = []
+    for task in QMT_TASKS:
+        for seed in range(seeds):
+            session = _right_arm_session(task, seed)
+            lengths = session.info["measured_lengths_m"]
+            true_flexion, true_long = _true_axes(session)
+            olsson_upper, olsson_fore = _olsson_axes(session)
+            six_d = _without_magnetometers(session.imu)
+            for label, nine_d, how in QMT_METHODS:
+                options = {}
+                if how == "olsson" and nine_d:
+                    elbow_axes.checked_elbow_axes = _with_olsson_axes(olsson_upper, olsson_fore)
+                elif how is not None:
+                    axes = ((olsson_upper, np.array([1.0, 0.0, 0.0])) if how == "olsson"
+                            else (true_flexion, true_long))
+                    tracking_pipeline.with_relative_heading = _with_qmt_heading(
+                        session, *axes, QMT_ANGLE_RANGES if how == "true+range" else None)
+                    options["relative_heading"] = True
+                try:
+                    result = _quiet(track, session.imu if nine_d else six_d,
+                                    lengths["upper_arm_length"], lengths["forearm_length"],
+                                    "vqf" if label.startswith("vqf") else "armtrack", **options)
+                finally:
+                    elbow_axes.checked_elbow_axes = checked
+                    tracking_pipeline.with_relative_heading = relative
+                row = {"task": task, "seed": seed, "method": label,
+                       **_scored(result, session.truth)}
+                if label == "armtrack":
+                    fitted = result.info.elbow_axes
+                    roll = result.info.upper_arm_roll
+                    # the assumed axis: sensor z turned by the roll about x (either sign)
+                    assumed = min(_angle_between_axes(np.array([0.0, sign * np.sin(roll),
+                                                                np.cos(roll)]), true_flexion)
+                                  for sign in (1.0, -1.0))
+                    found = _angle_between_axes(fitted.flexion_axis, true_flexion)
+                    row.update(axis_assumed=assumed, axis_fitted=found,
+                               axis_used=found if fitted.plausible else assumed,
+                               axis_olsson=_angle_between_axes(olsson_upper, true_flexion),
+                               fit_used=fitted.plausible)
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _qmt_report(table: pd.DataFrame | None) -> list[str]:
+    """The section of :func:`qmt_table`."""
+    lines = ["", "## qmt's estimators in armtrack's place", ""]
+    if table is None:
+        return lines + ["skipped: qmt not installed (`pip install -e '.[bench]'`)"]
+    seeds = table.seed.nunique()
+    lines += [f"qmt {_qmt_version()} (Laidig and "
+              "Seel's toolbox) holds Olsson et al. 2020's hinge-axis estimation "
+              "(`jointAxisEstHingeOlsson`) and Laidig et al. 2017's heading correction for "
+              "joints of one to three degrees of freedom (`headingCorrection`): each put in "
+              "the place of armtrack's own (`armtrack.tracking.elbow_axes`, "
+              "`armtrack.tracking.relative_heading`). The matrix's subjects as right arms "
+              f"(seeds 0-{seeds - 1}), realistic profile, 25 Hz; `python -c \"import sys; "
+              "sys.path.insert(0, 'tests/bench'); import run_benchmarks as rb; "
+              f"print(chr(10).join(rb._qmt_report(rb.qmt_table({seeds}))))\"`.", "",
+              "The flexion axis in the upper-arm sensor's frame, angle from the truth's (deg, "
+              "RMS over the seeds): `assumed`, the sensor's z axis turned by the roll the "
+              "flexion lean gives; `fitted`, armtrack's fit of the elbow's two axes; `used`, "
+              "the fit where its checks pass, else the assumed axis (armtrack's default); "
+              "`Olsson`, qmt's hinge estimate from acc and gyr.", "",
+              "| task | assumed | fitted | used (fits used) | Olsson |", "|---|---|---|---|---|"]
+    axes = table[table.method == "armtrack"]
+    for task, part in axes.groupby("task", sort=False):
+        cells = [_fmt(np.sqrt(np.mean(part[column] ** 2)))
+                 for column in ("axis_assumed", "axis_fitted", "axis_used", "axis_olsson")]
+        lines.append(f"| {task} | {cells[0]} | {cells[1]} | {cells[2]} "
+                     f"({int(part.fit_used.sum())} of {len(part)}) | {cells[3]} |")
+    labels = [label for label, *_ in QMT_METHODS]
+    metrics = ("wrist", "elbow", "flexion", "rotation")
+    means = table.groupby(["task", "method"], sort=False)[list(metrics)].mean()
+    lines += ["", "Tracked (mean of the sessions' RMS against the truth, cm and deg; positions "
+              "after one rigid alignment). With magnetometers: `armtrack` (default), "
+              "`armtrack, Olsson's axes` (both segment frames set by Olsson's hinge axes: the "
+              "flexion axis as found, the forearm's long axis the sensor's x axis made "
+              "perpendicular to its hinge axis), `vqf`. Without (6D): `armtrack 6D` "
+              "(default), qmt's heading correction of the forearm (2-DOF, `euler` "
+              "constraint) given Olsson's flexion axis and the sensor's x axis, given the "
+              "truth's two axes (what no recording gives), and given them with qmt's angle "
+              "range check choosing between the two headings that keep the constraint "
+              "(intrinsic z-x-y ranges, `QMT_ANGLE_RANGES`), then `vqf 6D`.", "",
+              "| task | method | wrist | elbow | flexion | rotation |",
+              "|---|---|---|---|---|---|"]
+    for task in table.task.unique():
+        for label in labels:
+            lines.append(f"| {task} | {label} | " + " | ".join(
+                _fmt(means.loc[(task, label), metric]) for metric in metrics) + " |")
+    lines += ["", "- " + "; ".join(
+        _qmt_tally(means, table.task.unique(), ours, theirs, metrics)
+        for ours, theirs in (("armtrack", ("armtrack, Olsson's axes",)),
+                             ("armtrack 6D", ("qmt heading, Olsson's axes",)),
+                             ("armtrack 6D", ("qmt heading, true axes",
+                                              "qmt heading, true axes + range")))) + "."]
+    return lines
+
+
+def _qmt_tally(means: pd.DataFrame, tasks, ours: str, theirs: tuple, metrics) -> str:
+    """How many task and metric cells ``ours`` is at or below the best of ``theirs`` in,
+    and the cells where it is not."""
+    worse = []
+    for task in tasks:
+        for metric in metrics:
+            best = min(means.loc[(task, label), metric] for label in theirs)
+            if means.loc[(task, ours), metric] > best:
+                worse.append(f"{task} {metric} {_fmt(means.loc[(task, ours), metric])} "
+                             f"against {_fmt(best)}")
+    cells = len(tasks) * len(metrics)
+    return (f"`{ours}` at or below {' or '.join(f'`{label}`' for label in theirs)} in "
+            f"{cells - len(worse)} of {cells} cells" +
+            (f" (not: {', '.join(worse)})" if worse else ""))
+
+
+def _qmt_version() -> str:
+    from importlib.metadata import version
+
+    return version("qmt")
 
 
 #: issue 13's targets on the idealised profile (the paper x 2, cm / deg); realistic: paper x 3
@@ -2340,8 +2579,8 @@ def _ablation_report(table: pd.DataFrame, args) -> list[str]:
 def _six_d_report(table: pd.DataFrame, args) -> list[str]:
     """The section of :func:`six_d_table`."""
     lines = ["", "## Without a magnetometer: the forearm's heading from the elbow", "",
-             f"The robustness matrix's sessions (seeds 0-{args.seeds - 1}, odd seeds left "
-             "arms) tracked without their magnetometers (6D): each sensor's orientation "
+             f"The robustness matrix's sessions (seeds 0-{table.seed.nunique() - 1}, odd "
+             "seeds left arms) tracked without their magnetometers (6D): each sensor's orientation "
              "filter keeps a heading of its own, which differ from the start and drift. "
              "`armtrack 6D` (the default) turns the forearm onto the upper arm's heading by "
              "the elbow's two-degree-of-freedom constraint, window by window "
@@ -2351,22 +2590,29 @@ def _six_d_report(table: pd.DataFrame, args) -> list[str]:
              "one rigid alignment). Each cell: armtrack 9D / armtrack 6D / hinge correction "
              "only / VQF 6D. `found`: sessions whose relative heading was estimated (the "
              "rest keep the hinge correction: the forearm hardly leaves the vertical in "
-             "shrugging, and in the forearm rotation test, upper arm hanging, two headings "
-             "fit the constraint equally).", "",
-             "| fs (Hz) | profile | task | found | wrist | elbow | flexion | rotation |",
+             "shrugging, and in the forearm rotation test, upper arm hanging still, two "
+             "headings keep the constraint exactly); `ambiguous`: of those, the ones "
+             "anchored on a window whose heading and its mirror nearly tie (clarity under "
+             f"{relative_heading.CLARITY}), taken because the upper arm moves there, with a "
+             "warning (before, the hinge correction was kept there too).", "",
+             "| fs (Hz) | profile | task | found (ambiguous) | wrist | elbow | flexion | "
+             "rotation |",
              "|---|---|---|---|---|---|---|---|"]
     labels = [label for label, *_ in SIX_D_METHODS]
     means = table.groupby(["fs", "profile", "task", "method"], sort=False)[
         ["wrist", "elbow", "flexion", "rotation"]].mean()
     found = table[table.method == "armtrack 6D"].groupby(
-        ["fs", "profile", "task"], sort=False)["found"].agg(["sum", "count"])
+        ["fs", "profile", "task"], sort=False).agg(found=("found", "sum"),
+                                                   ambiguous=("ambiguous", "sum"),
+                                                   count=("found", "count"))
     for (fs, profile, task), counts in found.iterrows():
         cells = [" / ".join(_fmt(means.loc[(fs, profile, task, label), metric])
                             for label in labels)
                  for metric in ("wrist", "elbow", "flexion", "rotation")]
-        lines.append(f"| {fs:g} | {profile} | {task} | {counts['sum']} of {counts['count']} | "
-                     + " | ".join(cells) + " |")
+        lines.append(f"| {fs:g} | {profile} | {task} | {counts['found']} of "
+                     f"{counts['count']} ({counts['ambiguous']}) | " + " | ".join(cells) + " |")
     return lines
+
 
 
 def _axes_report(table: pd.DataFrame, args) -> list[str]:
@@ -2469,7 +2715,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
            restrap=None, lengths=None, misfits=None, ranges=None,
-           cycle_ranges=None, repetitions=None) -> str:
+           cycle_ranges=None, repetitions=None, qmt=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -2605,6 +2851,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _repetition_report(repetitions)
     if six_d is not None:
         lines += _six_d_report(six_d, args)
+    lines += _qmt_report(qmt)
     if human is not None:
         lines += ["", "## Real human motion: IMUs synthesised from optical markers", "",
                   "`armtrack simulate --from-markers` on the wheelchair-racing capture "
@@ -2997,8 +3244,9 @@ def main() -> int:
     increments = increments_table(args.seeds)
     human = human_motion(args.seeds)
     t = time.perf_counter()
-    six_d = six_d_table(args.seeds, rates)
+    six_d = six_d_table(2 * args.seeds, rates)
     print(f"6D: {time.perf_counter() - t:.0f} s", file=sys.stderr)
+    qmt = qmt_table(2 * args.seeds)
     batch = dask_batch(4 if args.quick else 20)
     long = None if args.no_speed else long_tracking(4 if args.quick else 24)
     checked = None if args.no_speed else long_validation(
@@ -3010,7 +3258,8 @@ def main() -> int:
     text = report(acc, broad_table, speed_result, args, drift_table, load, timing, replay,
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
-                  coupling, restrap, lengths, misfits, ranges, cycle_ranges, repetitions)
+                  coupling, restrap, lengths, misfits, ranges, cycle_ranges, repetitions,
+                  qmt)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

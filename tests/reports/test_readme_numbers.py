@@ -157,3 +157,21 @@ def test_the_tracking_notebook_quotes_the_repetitions_as_measured():
     assert f"{agree} of {total} sessions" in step and f"{low}-{high}° RMS" in step
     assert (f"{optical[5].split(' / ')[0]}° off on average (limits of agreement "
             f"{low_limit}° to {high_limit}°") in step
+
+
+def test_readme_quotes_the_6d_table_as_measured():
+    """The README's paragraph on recording without magnetometers quotes the benchmark's
+    realistic 25-Hz rows (flexion: armtrack 9D / armtrack 6D / hinge correction only)."""
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    rows = _table(bench, _section(bench, "## Without a magnetometer"))
+    flexion = {r[2]: r[6].split(" / ") for r in rows if r[:2] == ["25", "realistic"]}
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    nine, six, hinge = flexion["reaching"][:3]
+    assert (f"{six}° on reaching (with magnetometers {nine}°, the hinge correction alone "
+            f"{hinge}°)") in readme
+    for task, name in (("circle", "circles"), ("rectangle", "rectangles")):
+        nine, six, hinge = flexion[task][:3]
+        assert f"{six}° on {name} ({nine}°, {hinge}°)" in readme
+    shrug, rotation = flexion["shrugging"], flexion["rotation"]
+    assert (f"flexion {shrug[1]}° and {rotation[1]}° against {shrug[0]}° and {rotation[0]}° "
+            "with magnetometers") in readme

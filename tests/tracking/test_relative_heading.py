@@ -13,6 +13,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 from scipy.spatial.transform import Rotation
 
+from armtrack.core.errors import ArmtrackWarning
 from armtrack.io import bids
 from armtrack.reports.summary import recording_errors
 from armtrack.simulate import random_geometry
@@ -75,7 +76,7 @@ def test_a_constant_heading_error_is_found(error_deg):
     upper, fore, _ = _two_hinge_arm()
     found = relative_heading.forearm_heading(
         upper, _with_heading_error(fore, np.deg2rad(error_deg)), FS, START)
-    assert found.anchored
+    assert found.anchored and not found.ambiguous
     # the turn that brings the forearm back is minus the error
     assert_allclose(_wrapped_deg(found.angle() + np.deg2rad(error_deg)), 0.0, atol=0.3)
 
@@ -122,6 +123,44 @@ def test_the_mirror_heading_is_refused_by_the_elbows_range(monkeypatch):
     costs = relative_heading.constraint_costs(upper, axis, grid)
     assert costs[np.argmin(np.abs(np.abs(grid) - np.pi))] < 1e-9
     assert relative_heading._clarity(costs)[1] < relative_heading.CLARITY
+
+
+def _noisy(quats: np.ndarray, rng, sd_deg: float = 1.0) -> np.ndarray:
+    """``quats`` (N, 4) each turned by a random rotation of ``sd_deg`` per axis (an
+    orientation filter's error)."""
+    noise = Rotation.from_rotvec(rng.normal(0.0, np.deg2rad(sd_deg), (len(quats), 3)))
+    return _wxyz(Rotation.from_quat(np.roll(quats, -1, axis=1)) * noise)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_heading_and_its_mirror_tied_are_estimated_and_marked(monkeypatch, seed):
+    """With the elbow's range out of the cost, a heading and its mirror keep the constraint
+    equally: on noisy orientations the clearest window anchors the path all the same, on
+    one of the two (within 1 deg), and the estimate is marked ambiguous."""
+    monkeypatch.setattr(relative_heading, "FLEXION_LIMIT", np.pi)
+    upper, fore, _ = _two_hinge_arm(seed=seed)
+    rng = np.random.default_rng(seed)
+    error = np.deg2rad(40.0)
+    found = relative_heading.forearm_heading(
+        _noisy(upper, rng), _noisy(_with_heading_error(fore, error), rng), FS, START)
+    assert found.anchored and found.ambiguous
+    assert 1.0 <= found.clarity < relative_heading.CLARITY
+    left = _wrapped_deg(found.angle()[START:] + error)
+    assert np.all((np.abs(left) < 1.0) | (np.abs(left) > 179.0))
+    assert found.summary()["ambiguous"] is True
+    message = relative_heading.ambiguity_message([found], "rec.tsv")
+    assert message.startswith("rec.tsv: ") and "ambiguous" in message
+
+
+def test_a_hanging_upper_arm_shows_no_heading_at_all():
+    """The upper arm hangs still while the elbow flexes and the forearm turns (exact
+    orientations): a turn about the vertical is a turn about the upper arm's own axis, so
+    every heading keeps the constraint; nothing is estimated."""
+    upper, fore, _ = _two_hinge_arm(elevation_peak=0.0)
+    found = relative_heading.forearm_heading(upper, _with_heading_error(fore, 0.7), FS,
+                                             START)
+    assert not found.anchored and not found.ambiguous
+    assert relative_heading.ambiguity_message([found], "rec.tsv") is None
 
 
 def test_a_forearm_near_the_vertical_shows_nothing():
@@ -188,6 +227,32 @@ def test_6d_reaching_tracks_as_9d():
     _, nine_d = _flexion_rms(session.imu, session)
     assert nine_d.info.relative_headings == []
     assert "RelativeHeading" not in nine_d.info.sidecar()
+
+
+def _realistic_6d(task: str, seed: int, side: str, duration: float | None = None):
+    """The robustness matrix's session of ``seed`` (subject 1000 + seed, realistic profile,
+    25 Hz), without its magnetometers, and the session."""
+    geometry = random_geometry(np.random.default_rng(1000 + seed))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_task(task, geometry, fs=FS, seed=seed, optical=False,
+                                duration=duration, realism=Realism.realistic(), side=side)
+    return _six_d(session), session
+
+
+def test_6d_rectangle_anchored_on_its_unclear_window():
+    """Seed 9's rectangle (a left arm): its clearest window's heading is ambiguous (clarity
+    1.08); anchored on it anyway, flexion is 4.3 deg RMS, where keeping the hinge
+    correction instead gave 49 deg (reports/benchmarks.md, "Without a magnetometer")."""
+    recording, session = _realistic_6d("rectangle", 9, "left", duration=40.0)
+    with pytest.warns(ArmtrackWarning, match="heading is ambiguous"):
+        lengths = session.info["measured_lengths_m"]
+        result = pipeline.track(recording, lengths["upper_arm_length"],
+                                lengths["forearm_length"])
+    found = result.info.relative_headings[0]
+    assert found.anchored and found.ambiguous
+    assert result.info.sidecar()["RelativeHeading"]["ambiguous"] is True
+    assert recording_errors(result, session.truth)["elbow_flexion_rms_deg"] < 6.0
 
 
 def test_6d_imus_from_real_racing_markers():
