@@ -27,10 +27,10 @@ each gap-free stretch (the error drifts over tens of seconds):
   penalised: the heading turned by 180 deg (the roll found again, so turned too) keeps the
   constraint exactly, but folds an elevated arm's elbow past 150 deg;
 - the window whose best heading stands clearest (the ratio of its other valleys' cost to
-  its best's, its clarity, at least :data:`CLARITY`) anchors the path, and the other windows follow their
-  neighbour within :data:`FOLLOW_RANGE`; each window's heading belongs to the mean time of
-  its samples that show it, between those the heading is interpolated, beyond them held
-  (the ends of a recording, and through pauses);
+  its best's, its clarity, at least :data:`CLARITY`) anchors the path, and the other
+  windows follow their neighbour within :data:`FOLLOW_RANGE`; each window's heading
+  belongs to the mean time of its samples that show it, between those the heading is
+  interpolated, beyond them held (the ends of a recording, and through pauses);
 - where no window stands that clear, the clearest of those whose upper arm moves (its
   long axis spread by :data:`MIN_UPPER_SPREAD` or more) anchors the path all the same,
   marked ambiguous (:attr:`RelativeHeading.ambiguous`; the tracker warns): a heading and
