@@ -406,7 +406,7 @@ def _every(store: SeriesStore, names: list[str], step: int, n: int, rows: int) -
 def _principal_direction(store: SeriesStore, rows_of, n: int, rows: int, component: int):
     """The mean (3,) and principal direction number ``component`` (3,) of the reference
     wrist over the rows ``rows_of(part)`` (bool) selects, from sums (as
-    :func:`armtrack.validation.stats.principal_signal`: the nanmean of each coordinate, the
+    :func:`armtrack.core.cycles.principal_signal`: the nanmean of each coordinate, the
     direction from the rows with all three)."""
     average = streamed.NanMean()
     names = _columns("wrist", "reference:")
@@ -419,7 +419,7 @@ def _principal_direction(store: SeriesStore, rows_of, n: int, rows: int, compone
         path = path[np.all(np.isfinite(path), axis=1)]
         scatter += path.T @ path
     _, vectors = np.linalg.eigh(scatter)  # ascending: the largest variance last
-    return mean, stats.signed_direction(vectors[:, 2 - component])
+    return mean, cycle_cutting.signed_direction(vectors[:, 2 - component])
 
 
 def _projection(store: SeriesStore, valid: np.ndarray, mean, direction, n: int, rows: int,
@@ -485,7 +485,7 @@ def _returns_to_start(store: SeriesStore, valid: np.ndarray, n: int, rows: int):
 
 
 def _active_span(store: SeriesStore, valid: np.ndarray, n: int, rows: int, start: int):
-    """:func:`armtrack.validation.stats.active_span` of the (valid) reference wrist."""
+    """:func:`armtrack.core.cycles.active_span` of the (valid) reference wrist."""
     names = _columns("wrist", "reference:")
     head = np.where(valid[:max(1, start), None],
                     store.read_columns(names, slice(0, min(n, max(1, start)))), np.nan)

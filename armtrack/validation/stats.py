@@ -12,14 +12,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from armtrack.core.cycles import (  # noqa: F401 (validation's names for them)
-    active_span,
-    principal_signal,
-    regular_cycles,
-    segment_cycles,
-    signed_direction,
-)
-
 STAT_COLUMNS = ["Mean", "S.D.", "RMS", "Correlation", "p-Value"]
 #: S.D.s either side of the bias within which 95 % of normally distributed differences
 #: fall: the limits of agreement (Bland & Altman 1986, who round it so)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from armtrack.core.cycles import choose_cycles, movement_cycles  # noqa: F401
+from armtrack.core.cycles import movement_cycles
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io.markers import MarkerTable
 from armtrack.io.track_table import JOINTS
@@ -142,7 +142,6 @@ def _sync_signal(tracked, fs: float, angles: dict):
     return "wrist_speed", path_speed(tracked.wrist, fs, fs / 2.5), None
 
 
-#: reference angles that can drive the cycles, and the range (deg) they must span
 def path_speed(path: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     """Speed (N,) m/s of a path (N, 3) m sampled at ``fs`` Hz: the path's gaps filled
     linearly, low-passed at ``cutoff`` Hz, differentiated; NaN where the path had a gap."""

@@ -121,17 +121,23 @@ def test_readme_quotes_the_ranges_per_repetition_as_measured():
     assert f"{row[3]} repetitions" in readme
 
 
+def _imu_repetition_figures(bench: list[str]) -> tuple[str, str, str, str]:
+    """The IMU-only repetitions section's summary line: sessions whose repetitions are the
+    truth's, of how many, and the range of flexion's per-repetition range RMS (deg)."""
+    import re
+
+    start = _section(bench, "## Range of motion per repetition, from the IMUs alone")
+    line = next(line for line in bench[start:] if line.startswith("The tracked arm's"))
+    return re.search(
+        r"truth's in (\d+) of (\d+) sessions; elbow flexion's range per repetition is "
+        r"(\d+\.\d+)-(\d+\.\d+) deg RMS", line).groups()
+
+
 def test_readme_quotes_the_imu_repetitions_as_measured():
     """The README's figures for repetitions cut on the tracked arm are the benchmark's
     summary line."""
-    import re
-
     bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
-    start = _section(bench, "## Range of motion per repetition, from the IMUs alone")
-    line = next(line for line in bench[start:] if line.startswith("The tracked arm's"))
-    agree, total, low, high = re.search(
-        r"truth's in (\d+) of (\d+) sessions; elbow flexion's range per repetition is "
-        r"(\d+\.\d+)-(\d+\.\d+) deg RMS", line).groups()
+    agree, total, low, high = _imu_repetition_figures(bench)
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert (f"the tracked arm's repetitions are the truth's in {agree} of {total} sessions, "
             f"and elbow flexion's range per repetition is {low}-{high}° RMS") in readme
@@ -140,14 +146,9 @@ def test_readme_quotes_the_imu_repetitions_as_measured():
 def test_the_tracking_notebook_quotes_the_repetitions_as_measured():
     """Step 9 of the tracking notebook quotes the two repetition sections' figures."""
     import json
-    import re
 
     bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
-    start = _section(bench, "## Range of motion per repetition, from the IMUs alone")
-    line = next(line for line in bench[start:] if line.startswith("The tracked arm's"))
-    agree, total, low, high = re.search(
-        r"(\d+) of (\d+) sessions; elbow flexion's range per repetition is "
-        r"(\d+\.\d+)-(\d+\.\d+) deg", line).groups()
+    agree, total, low, high = _imu_repetition_figures(bench)
     optical = next(r for r in _table(bench, _section(bench, "## Range of motion per repetition"))
                    if r[:3] == ["realistic", "reaching", "elbow flexion"])
     low_limit, high_limit = optical[7].split(" to ")

@@ -11,6 +11,7 @@ from scipy import stats as sps
 from scipy.spatial.transform import Rotation
 
 from armtrack.cli import main
+from armtrack.core import cycles as cycle_cutting
 from armtrack.core.errors import ArmtrackError, ArmtrackWarning
 from armtrack.io import bids, markers
 from armtrack.io.markers import read_markers
@@ -47,7 +48,7 @@ def test_cycle_segmentation():
     fs = 25.0
     t = np.arange(0, 20, 1 / fs)
     signal = np.sin(2 * np.pi * 0.5 * t) + 0.05 * np.random.default_rng(0).normal(size=t.size)
-    cycles = stats.segment_cycles(signal, fs)
+    cycles = cycle_cutting.segment_cycles(signal, fs)
     assert len(cycles) == 9  # 10 troughs in 20 s at 0.5 Hz
     lengths = [c.stop - c.start for c in cycles]
     npt.assert_allclose(lengths, 50, rtol=1e-05, atol=6)
@@ -62,14 +63,15 @@ def test_cycles_of_repetitions_away_from_the_start():
     path[:, 2] = 0.5 * posture  # the big move into the working posture
     held = (t > 5) & (t < 25)
     path[held, 0] = 0.05 * np.sin(2 * np.pi * 0.5 * (t[held] - 5))  # 10 repetitions
-    assert stats.segment_cycles(stats.principal_signal(path), fs) == []  # whole path: none
-    span = stats.active_span(path, int(2 * fs))
+    whole = cycle_cutting.principal_signal(path)
+    assert cycle_cutting.segment_cycles(whole, fs) == []  # whole path: none
+    span = cycle_cutting.active_span(path, int(2 * fs))
     assert abs(span.start - 3 * fs) <= 1 and abs(span.stop - 27 * fs) <= 1
-    along = stats.principal_signal(path[span], 1)  # the repetitions' direction
-    cycles = stats.segment_cycles(along, fs)
+    along = cycle_cutting.principal_signal(path[span], 1)  # the repetitions' direction
+    cycles = cycle_cutting.segment_cycles(along, fs)
     assert len(cycles) == 9 and all(abs(c.stop - c.start - 2 * fs) <= 1 for c in cycles)
-    assert stats.regular_cycles(cycles)
-    assert not stats.regular_cycles([slice(0, 10), slice(10, 40), slice(40, 45)])
+    assert cycle_cutting.regular_cycles(cycles)
+    assert not cycle_cutting.regular_cycles([slice(0, 10), slice(10, 40), slice(40, 45)])
 
 
 def test_rotation_cycles_follow_the_forearm(tmp_path):
