@@ -646,6 +646,13 @@ class ShoulderRhythm:
     acceleration is measurable, in :data:`ShoulderSettings.rhythm_band`, by weighted least
     squares of ``D2 u @ coupling`` on the acceleration.
 
+    A displacement ``c (u - u0)`` moves both sensors as an upper arm longer by ``c``
+    would, so the part of the rhythm along the arm's own change of direction (most of
+    the scapula's protraction with a forward reach) is a lever arm's error to the
+    sensors: the tape's lengths and the sensors' places on the bone make it invent
+    movement (``reports/benchmarks.md``, "The shoulder during reaching"), which is why
+    it is used only where it explains most of the acceleration.
+
     Attributes
     ----------
     coupling : ndarray (3, 3)

@@ -1229,6 +1229,124 @@ def _length_report(table: pd.DataFrame) -> list[str]:
     return lines
 
 
+#: the conditions of the shoulder-during-reaching table: the idealised profile, the
+#: scapula's protraction alone, the effects that give the rotation terms an error with the
+#: shoulder still, and all of them
+SHOULDER_REACH_CONDITIONS = ("ideal", "protraction", "mount_spread", "length_error",
+                             "strap_tilt", "acc_calibration", "realistic")
+
+
+def _rhythm_path(result) -> np.ndarray:
+    """The shoulder path (N, 3), m, world frame, that the first stretch's fitted shoulder
+    rhythm predicts (:class:`armtrack.tracking.shoulder.ShoulderRhythm`), whether or not
+    it explained enough to be used.  A left arm's rhythm was fitted on its mirror image
+    (:mod:`armtrack.core.mirror`: the upper arm's axis and the path map by the world's
+    mirror)."""
+    from armtrack.core.mirror import mirror_positions
+    from armtrack.tracking.kinematics import segment_axis
+
+    mirrored = result.info.side == "left"
+    axis = segment_axis(result.upper_arm)
+    axis = mirror_positions(axis) if mirrored else axis
+    origin = np.nanmean(axis[:max(1, result.info.start_samples)], axis=0)
+    path = (axis - origin) @ result.info.shoulder_fits[0].rhythm.coupling
+    return mirror_positions(path) if mirrored else path
+
+
+def _with_shoulder(result, path: np.ndarray):
+    """``result`` with the shoulder path (N, 3), m, in its world frame replaced by ``path``
+    and the elbow and wrist moved with it (the chain hangs from the shoulder)."""
+    shift = path - result.shoulder
+    return replace(result, shoulder=path, elbow=result.elbow + shift,
+                   wrist=result.wrist + shift)
+
+
+def _true_shoulder_path(result, truth) -> np.ndarray:
+    """The truth's shoulder path in ``result``'s world frame (N, 3), m, through the
+    scorer's rigid alignment of the result on the truth (:func:`recording_errors`)."""
+    joints = ("wrist", "elbow", "shoulder")
+    rotation, translation = rigid_transform(
+        np.vstack([getattr(result, j) for j in joints]),
+        np.vstack([truth[[f"{j}_{a}" for a in "xyz"]].to_numpy() for j in joints]))
+    return (truth[[f"shoulder_{a}" for a in "xyz"]].to_numpy() - translation) @ rotation
+
+
+def shoulder_reach_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """The shoulder on the matrix's reaching sessions (seeds 0 to ``seeds`` - 1) under
+    :data:`SHOULDER_REACH_CONDITIONS`, scored as the matrix scores it (cm, after one rigid
+    alignment on the three joints): the default's path, the path its fitted shoulder
+    rhythm predicts (used whatever it explains), the truth's path (what a perfect
+    shoulder estimate would score, the arm's other errors as they are), and how much of
+    the shoulder's acceleration the rhythm explains."""
+    rows = []
+    for condition in SHOULDER_REACH_CONDITIONS:
+        realism = _condition_realism(condition)
+        for seed in range(seeds):
+            _, session = _matrix_session("reaching", fs, seed, realism)
+            lengths = session.info["measured_lengths_m"]
+            result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                            lengths["forearm_length"], "armtrack")
+            scored = {name: _scored(_with_shoulder(result, path), session.truth)["shoulder"]
+                      for name, path in (
+                          ("default", result.shoulder), ("rhythm", _rhythm_path(result)),
+                          ("truth", _true_shoulder_path(result, session.truth)))}
+            rows.append({"condition": condition, "seed": seed, **scored,
+                         "rhythm_fit": result.info.shoulder_fits[0].rhythm.fit,
+                         "mode": result.info.shoulder_fits[0].mode})
+    return pd.DataFrame(rows)
+
+
+def _shoulder_reach_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
+    seeds = table.seed.nunique()
+    lines = ["", "## The shoulder during reaching: what its acceleration tells (tried, not "
+             "built)", "",
+             f"Reaching, the matrix's subjects (seeds 0-{seeds - 1}, odd seeds left arms), "
+             f"{fs:.0f} Hz, the lengths from participants.tsv; the shoulder's RMS error as the "
+             "robustness matrix scores it (cm, after one rigid alignment on the wrist, elbow "
+             "and shoulder). `default`: armtrack's smoother; `rhythm`: the path the shoulder "
+             "rhythm fitted to the recording predicts (the shoulder's displacement linear in "
+             "the upper arm's direction, `armtrack.tracking.shoulder.ShoulderRhythm`), taken "
+             "whatever it explains; `truth`: the true shoulder path put in its place, the "
+             "arm's other errors as they are (what a perfect shoulder estimate would score); "
+             "`explained`: median fraction of the shoulder's band-passed acceleration the "
+             "rhythm explains (the smoother follows it from 50 %). (This section: "
+             "`rb._shoulder_reach_report(rb.shoulder_reach_table(10))` of "
+             "tests/bench/run_benchmarks.py.)", "",
+             "| condition | default | rhythm | truth | explained | shoulder held still |",
+             "|---|---|---|---|---|---|"]
+    for condition, part in table.groupby("condition", sort=False):
+        lines.append(f"| {condition} | {_fmt(part['default'].mean())} | "
+                     f"{_fmt(part['rhythm'].mean())} | {_fmt(part['truth'].mean())} | "
+                     f"{100 * part.rhythm_fit.median():.0f} % | "
+                     f"{int((part['mode'] == 'held still').sum())} of {len(part)} |")
+    mean = table.groupby("condition", sort=False)[["default", "rhythm", "truth"]].mean()
+    alone = mean.loc[[c for c in SHOULDER_REACH_CONDITIONS[2:-1] if c in mean.index],
+                     "rhythm"]
+    lines += ["", "With the scapula's protraction alone the rhythm fitted to the accelerations "
+              f"follows it ({_fmt(mean.loc['protraction', 'rhythm'])} cm against "
+              f"{_fmt(mean.loc['protraction', 'default'])} cm held still, "
+              f"{_fmt(mean.loc['ideal', 'rhythm'])} cm its noise with the shoulder still). "
+              "With the shoulder still, each error of the rotation terms alone (the sensors' "
+              "places, the tape's lengths, the straps' tilt, the accelerometers' "
+              "calibration) makes it invent "
+              f"{_fmt(alone.min())}-{_fmt(alone.max())} cm of movement, and with all of them "
+              f"it scores {_fmt(mean.loc['realistic', 'rhythm'])} cm against the default's "
+              f"{_fmt(mean.loc['realistic', 'default'])}. A perfect shoulder estimate would "
+              f"score {_fmt(mean.loc['realistic', 'truth'])} cm there: the arm's other errors "
+              "leave room for the 0.5-cm target. What stops it: the scapula protracts and "
+              "rises as the arm comes forward and up, nearly along the change of the upper "
+              "arm's own direction `u`, and a shoulder that moves by `c (u - u0)` moves both "
+              "sensors as an upper arm longer by `c` would (the two differ by a constant, "
+              "which no accelerometer feels), with the same orientations. The tape's length "
+              "is about 1 cm off and the sensor's place on the bone unknown within 2-6 cm of "
+              "the elbow, against a protraction of 2-3 cm, so nothing the two sensors record "
+              "tells that part of the movement from a lever arm's error; the straps' tilt and "
+              "the accelerometers' calibration add movement of their own. The default holds "
+              "the shoulder still where the rhythm explains too little (every session here), "
+              "and the target is missed as measured."]
+    return lines
+
+
 #: the tasks of the constraint-misfit table (the matrix's, less shrugging: its elbow hardly
 #: bends, where the constraint shows nothing)
 MISFIT_TASKS = ("reaching", "rotation", "circle", "rectangle")
@@ -2715,7 +2833,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
            restrap=None, lengths=None, misfits=None, ranges=None,
-           cycle_ranges=None, repetitions=None, qmt=None) -> str:
+           cycle_ranges=None, repetitions=None, qmt=None, shoulder_reach=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -2841,6 +2959,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _restrap_report(restrap)
     if lengths is not None:
         lines += _length_report(lengths)
+    if shoulder_reach is not None:
+        lines += _shoulder_reach_report(shoulder_reach)
     if misfits is not None:
         lines += _misfit_report(misfits)
     if ranges is not None:
@@ -3229,6 +3349,7 @@ def main() -> int:
     coupling = humeral_coupling_table(2 * args.seeds)
     restrap = restrap_table(2 * args.seeds)
     lengths = length_table(2 * args.seeds)
+    shoulder_reach = shoulder_reach_table(2 * args.seeds)
     misfits = misfit_table(2 * args.seeds)
     ranges = range_of_motion_table(2 * args.seeds)
     cycle_ranges = cycle_range_table(2 * args.seeds)
@@ -3259,7 +3380,7 @@ def main() -> int:
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
                   coupling, restrap, lengths, misfits, ranges, cycle_ranges, repetitions,
-                  qmt)
+                  qmt, shoulder_reach)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

@@ -176,3 +176,20 @@ def test_readme_quotes_the_6d_table_as_measured():
     shrug, rotation = flexion["shrugging"], flexion["rotation"]
     assert (f"flexion {shrug[1]}° and {rotation[1]}° against {shrug[0]}° and {rotation[0]}° "
             "with magnetometers") in readme
+
+
+def test_readme_quotes_the_shoulder_during_reaching_as_measured():
+    """The README's reason for holding the shoulder still during reaching quotes the
+    benchmark's shoulder table (a perfect shoulder, the rhythm with the protraction alone,
+    the range the single effects invent, the realistic rhythm)."""
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    rows = _table(bench, _section(bench, "## The shoulder during reaching"))
+    cells = {r[0]: dict(zip(("default", "rhythm", "truth"), r[1:4], strict=True)) for r in rows}
+    invented = sorted(float(cells[c]["rhythm"]) for c in
+                      ("mount_spread", "length_error", "strap_tilt", "acc_calibration"))
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"A perfect shoulder estimate would score {cells['realistic']['truth']} cm" in readme
+    assert (f"follows it ({cells['protraction']['rhythm']} cm against "
+            f"{cells['protraction']['default']} cm held still)") in readme
+    assert f"invent {invented[0]:.2f}-{invented[-1]:.2f} cm of movement" in readme
+    assert f"and all of them {cells['realistic']['rhythm']} cm" in readme
