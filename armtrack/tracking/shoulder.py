@@ -616,18 +616,26 @@ def band_pass(x: np.ndarray, fs: float, band: tuple) -> np.ndarray:
 
 
 def slow_part(x: np.ndarray, fs: float, window: float) -> np.ndarray:
-    """The Gaussian-weighted mean (S.D. ``window`` s, truncated at 4 S.D.s, the ends
-    extended with the end values) of (N, D) rows about each row; rows with NaN are left
-    out of the means (and are NaN in the result).  Its support is finite (4 S.D.s each
-    side: long_recordings.MARGIN_DURATION covers it), so windows of a long recording
-    reproduce it."""
+    """The Gaussian-weighted mean (S.D. ``window`` s, truncated at 4 S.D.s) of (N, D) rows
+    about each row, over the rows that exist: rows with NaN are left out of the means (and
+    are NaN in the result), and near the recording's ends each mean is over the rows on
+    the recording's side (the end value is not extended: in a recording that stops during
+    a movement, the last row's acceleration extended read as the slow error of the last
+    seconds, and the path fitted without it bent away there, up to 13 cm in the last
+    second of a continuous shrug).  Its support is finite (4 S.D.s each side:
+    long_recordings.MARGIN_DURATION covers it), so windows of a long recording reproduce
+    it."""
     sigma = window * fs
     kernel = _gaussian(sigma, int(4.0 * sigma + 0.5))
+    radius = len(kernel) // 2
     ok = np.all(np.isfinite(x), axis=1)
-    if ok.all():  # the weights of every mean sum to 1
-        return _convolve(x, kernel)
-    sums = _convolve(np.where(ok[:, None], x, 0.0), kernel)
-    counts = _convolve(ok[:, None].astype(float), kernel)[:, 0]
+    # zeros beyond the ends (and in the gaps) count nothing: the means' weights are the
+    # kernel's over the rows that exist
+    values = np.pad(np.where(ok[:, None], x, 0.0), ((radius, radius), (0, 0)))
+    present = np.pad(ok.astype(float), radius)[:, None]
+    rows = slice(radius, radius + len(x))
+    sums = _convolve(values, kernel)[rows]
+    counts = _convolve(present, kernel)[rows, 0]
     with np.errstate(invalid="ignore", divide="ignore"):
         means = sums / counts[:, None]
     means[~ok] = np.nan

@@ -286,7 +286,8 @@ def test_a_session_ending_mid_shrug_keeps_its_shoulder_at_the_end():
     """Realistic continuous shrugs that stop mid-movement (seed 4: the worst of the
     benchmark's ten): with the acceleration's slow error left in, the path bent away in the
     last seconds, where nothing holds it (last 2 s: 5.3 cm RMS, up to 13 cm); without it
-    3.3 cm."""
+    3.3 cm, up to 7.3 cm; with the slow part's means not extending the last row, 3.2 cm,
+    up to 5.5 cm."""
     from armtrack.simulate import Realism, random_geometry, simulate_task
 
     session = simulate_task("shrugging", random_geometry(np.random.default_rng(1004)),
@@ -300,7 +301,46 @@ def test_a_session_ending_mid_shrug_keeps_its_shoulder_at_the_end():
                                  axis=1)
     last = error[-int(2 * FS):]
     assert np.sqrt(np.mean(last**2)) < 4.0
-    assert last.max() < 9.0
+    assert last.max() < 6.5
+
+
+def test_the_slow_part_does_not_extend_a_recording_stopped_mid_movement():
+    """A 0.5 Hz oscillation (a shrug's acceleration) that stops mid-cycle has no slow part
+    at either end: each mean is over the rows that exist (the end rows extended, it read
+    0.098 of the oscillation's 0.3 as slow in the last 2 s; now 0.031, the one-sided mean of
+    the last cycles)."""
+    fs = 25.0
+    t = np.arange(int(20 * fs)) / fs
+    x = np.column_stack([0.3 * np.sin(2 * np.pi * 0.5 * t + 1.0), np.zeros_like(t),
+                         np.zeros_like(t)])
+    slow = shoulder.slow_part(x, fs, shoulder.ShoulderSettings().slow_error_window)
+    ends = np.r_[:int(2 * fs), len(t) - int(2 * fs):len(t)]
+    assert np.abs(slow[ends, 0]).max() < 0.045
+    npt.assert_array_equal(slow[:, 1:], 0.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_continuous_shrugs_stopped_mid_movement_keep_the_shoulder_to_the_end(seed):
+    """Continuous shrugs that stop mid-movement, sensors otherwise ideal (the two effects
+    alone; seeds 0 and 1 were the worst of six): in the last 2 s the shoulder stays within
+    0.63 and 0.35 cm RMS of the truth (0.84 and 0.92 cm at most), where extending the
+    acceleration's last row into its slow part bent the path 2.47 and 1.38 cm away (up to
+    6.4 cm)."""
+    from armtrack.simulate import Realism, random_geometry, simulate_task
+
+    realism = Realism(continuous_shrugs=True, end_mid_movement=True)
+    session = simulate_task("shrugging", random_geometry(np.random.default_rng(1000 + seed)),
+                            fs=FS, seed=seed, optical=False, realism=realism)
+    lengths = session.info["measured_lengths_m"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ArmtrackWarning)
+        ours = track(session.imu, lengths["upper_arm_length"], lengths["forearm_length"])
+    truth = _shoulder_truth(session)
+    error = 100 * np.linalg.norm((ours.shoulder - ours.shoulder[0]) - (truth - truth[0]),
+                                 axis=1)
+    last = error[-int(2 * FS):]
+    assert np.sqrt(np.mean(last**2)) < 0.9
+    assert last.max() < 1.5
 
 
 @pytest.mark.parametrize("fs", [25.0, 100.0, 150.0])
