@@ -621,7 +621,7 @@ def slow_part(x: np.ndarray, fs: float, window: float) -> np.ndarray:
     are NaN in the result), and near the recording's ends each mean is over the rows on
     the recording's side (the end value is not extended: in a recording that stops during
     a movement, the last row's acceleration extended read as the slow error of the last
-    seconds, and the path fitted without it bent away there, up to 13 cm in the last
+    seconds, and the path fitted without it bent away there, up to 6 cm in the last
     second of a continuous shrug).  Its support is finite (4 S.D.s each side:
     long_recordings.MARGIN_DURATION covers it), so windows of a long recording reproduce
     it."""
