@@ -282,16 +282,14 @@ def test_slow_part_is_a_drifting_error_not_the_movement():
     npt.assert_allclose((x - slow)[inner, 1], -movement[inner], rtol=0, atol=2e-4)
 
 
-def test_a_session_ending_mid_shrug_keeps_its_shoulder_at_the_end():
-    """Realistic continuous shrugs that stop mid-movement (seed 4: the worst of the
-    benchmark's ten): with the acceleration's slow error left in, the path bent away in the
-    last seconds, where nothing holds it (last 2 s: 5.3 cm RMS, up to 13 cm); without it
-    3.3 cm, up to 7.3 cm; with the slow part's means not extending the last row, 3.2 cm,
-    up to 5.5 cm."""
-    from armtrack.simulate import Realism, random_geometry, simulate_task
+def _last_seconds_shoulder_error(realism, seed: int, seconds: float = 2.0) -> np.ndarray:
+    """cm, the tracked shoulder's distance from the truth (both from their first rows)
+    over the last ``seconds`` of the continuous shrugs of subject ``1000 + seed`` simulated
+    with ``realism``."""
+    from armtrack.simulate import random_geometry, simulate_task
 
-    session = simulate_task("shrugging", random_geometry(np.random.default_rng(1004)),
-                            fs=FS, seed=4, optical=False, realism=Realism.realistic())
+    session = simulate_task("shrugging", random_geometry(np.random.default_rng(1000 + seed)),
+                            fs=FS, seed=seed, optical=False, realism=realism)
     lengths = session.info["measured_lengths_m"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ArmtrackWarning)
@@ -299,7 +297,18 @@ def test_a_session_ending_mid_shrug_keeps_its_shoulder_at_the_end():
     truth = _shoulder_truth(session)
     error = 100 * np.linalg.norm((ours.shoulder - ours.shoulder[0]) - (truth - truth[0]),
                                  axis=1)
-    last = error[-int(2 * FS):]
+    return error[-int(seconds * FS):]
+
+
+def test_a_session_ending_mid_shrug_keeps_its_shoulder_at_the_end():
+    """Realistic continuous shrugs that stop mid-movement (seed 4: the worst of the
+    benchmark's ten): with the acceleration's slow error left in, the path bent away in the
+    last seconds, where nothing holds it (last 2 s: 5.3 cm RMS, up to 13 cm); without it
+    3.3 cm, up to 7.3 cm; with the slow part's means not extending the last row, 3.2 cm,
+    up to 5.5 cm."""
+    from armtrack.simulate import Realism
+
+    last = _last_seconds_shoulder_error(Realism.realistic(), seed=4)
     assert np.sqrt(np.mean(last**2)) < 4.0
     assert last.max() < 6.5
 
@@ -326,19 +335,10 @@ def test_continuous_shrugs_stopped_mid_movement_keep_the_shoulder_to_the_end(see
     0.63 and 0.35 cm RMS of the truth (0.84 and 0.92 cm at most), where extending the
     acceleration's last row into its slow part bent the path 2.47 and 1.38 cm away (up to
     6.4 cm)."""
-    from armtrack.simulate import Realism, random_geometry, simulate_task
+    from armtrack.simulate import Realism
 
-    realism = Realism(continuous_shrugs=True, end_mid_movement=True)
-    session = simulate_task("shrugging", random_geometry(np.random.default_rng(1000 + seed)),
-                            fs=FS, seed=seed, optical=False, realism=realism)
-    lengths = session.info["measured_lengths_m"]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ArmtrackWarning)
-        ours = track(session.imu, lengths["upper_arm_length"], lengths["forearm_length"])
-    truth = _shoulder_truth(session)
-    error = 100 * np.linalg.norm((ours.shoulder - ours.shoulder[0]) - (truth - truth[0]),
-                                 axis=1)
-    last = error[-int(2 * FS):]
+    last = _last_seconds_shoulder_error(
+        Realism(continuous_shrugs=True, end_mid_movement=True), seed=seed)
     assert np.sqrt(np.mean(last**2)) < 0.9
     assert last.max() < 1.5
 
