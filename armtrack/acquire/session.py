@@ -13,7 +13,8 @@ def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
     Parameters
     ----------
     ports : list of str
-        Serial ports, one per sensor (``/dev/ttyUSB0``, ``COM3``...).
+        Serial ports, one per sensor (``/dev/ttyUSB0``, ``COM3``...), or pyserial URLs
+        (``socket://127.0.0.1:PORT``: a virtual device without pseudo-terminals).
     points : list of str
         Tracked point names in the same order (``upper_arm``, ``forearm``).
     protocol : {"xbus", "lines"}
@@ -55,8 +56,11 @@ def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
     try:
         for port_name in ports:
             try:
-                opened.append(serial.Serial(port_name, baudrate=baudrate, timeout=0.05))
-            except (serial.SerialException, OSError) as exc:
+                # a port's name or a pyserial URL (socket://HOST:PORT: a virtual device
+                # where the platform has no pseudo-terminals)
+                opened.append(serial.serial_for_url(port_name, baudrate=baudrate,
+                                                    timeout=0.05))
+            except (serial.SerialException, OSError, ValueError) as exc:
                 raise ArmtrackError(port_name, f"cannot open serial port ({exc})") from None
         if protocol == "xbus":
             for port_name, port in zip(ports, opened, strict=True):

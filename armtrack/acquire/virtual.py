@@ -9,9 +9,13 @@ and GNSS items: LatLon, AltitudeEllipsoid, VelocityXYZ every packet, a 94-byte P
 asks for.  Its increments relate to its rates as the captured device's do: DeltaQ is the
 rate of turn's integral to the rounding, DeltaV the acceleration's to a little noise
 (:data:`DELTA_V_SPREAD`).  ``VirtualLineIMU`` prints CSV lines.  Both
-sit on the master side of an ``os.openpty()`` pair; pyserial opens ``.port`` (the slave)
-exactly as it opens hardware.  A fault mode corrupts bytes, drops packets, stalls and
-disconnects.  Everything sent is kept in ``sent`` for comparison.
+sit on the master side of an ``os.openpty()`` pair where the platform has pseudo-terminals
+(Linux, macOS), and pyserial opens ``.port`` (the slave) exactly as it opens hardware; on
+Windows, which has none, on a TCP socket of the loopback, and ``.port`` is its
+``socket://127.0.0.1:PORT`` URL, which pyserial opens as a port too
+(``serial.serial_for_url``, as the recorder opens every port).  A fault mode corrupts
+bytes, drops packets, stalls and disconnects.  Everything sent is kept in ``sent`` for
+comparison.
 """
 
 from __future__ import annotations
@@ -19,15 +23,129 @@ from __future__ import annotations
 import datetime
 import os
 import select
+import socket
 import threading
 import time
-import tty
 from dataclasses import dataclass
 
 import numpy as np
 
 from armtrack.io import xbus
 from armtrack.io.units import STANDARD_GRAVITY
+
+#: how a virtual device meets its host: a pseudo-terminal, or a TCP socket of the loopback
+TRANSPORTS = ("pty", "socket")
+
+
+def default_transport() -> str:
+    """``pty`` where the platform has pseudo-terminals (Linux, macOS), else ``socket``
+    (Windows)."""
+    try:
+        import termios  # noqa: F401  (POSIX only; tty needs it)
+    except ImportError:
+        return "socket"
+    return "pty" if hasattr(os, "openpty") else "socket"
+
+
+class _PseudoTerminal:
+    """The device's side of a pseudo-terminal pair; ``port`` is the other side's path,
+    which pyserial opens as it opens hardware."""
+
+    def __init__(self):
+        import tty  # POSIX only
+
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        os.set_blocking(self.master, False)
+        self.port = os.ttyname(self.slave)
+
+    def send(self, data: memoryview) -> int | None:
+        """Bytes of ``data`` the port took (None: none now, it is full)."""
+        try:
+            return os.write(self.master, data)
+        except BlockingIOError:
+            return None
+
+    def received(self) -> bytes:
+        """What the host sent since the last call (b"" if nothing)."""
+        ready, _, _ = select.select([self.master], [], [], 0)
+        if not ready:
+            return b""
+        try:
+            return os.read(self.master, 4096)
+        except OSError:
+            return b""
+
+    def close(self) -> None:
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+class _LoopbackSocket:
+    """A listening TCP socket of the loopback; ``port`` is its ``socket://`` URL, which
+    pyserial opens as a port (``serial.serial_for_url``).  Until the host connects, the
+    device waits to send, as it would on a pseudo-terminal nobody reads."""
+
+    def __init__(self):
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.server.setblocking(False)
+        self.port = f"socket://127.0.0.1:{self.server.getsockname()[1]}"
+        self.client: socket.socket | None = None
+
+    def _connection(self) -> socket.socket | None:
+        if self.client is None:
+            try:
+                self.client, _ = self.server.accept()
+            except (BlockingIOError, OSError):
+                return None
+            self.client.setblocking(False)
+            self.client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        return self.client
+
+    def send(self, data: memoryview) -> int | None:
+        """Bytes of ``data`` the host's socket took (None: none now, or nobody connected:
+        a host that closed the port leaves the device waiting for the next)."""
+        connection = self._connection()
+        if connection is None:
+            return None
+        try:
+            return connection.send(data)
+        except BlockingIOError:
+            return None
+        except OSError:  # the host closed the port
+            self._hang_up()
+            return None
+
+    def received(self) -> bytes:
+        """What the host sent since the last call (b"" if nothing)."""
+        connection = self._connection()
+        if connection is None:
+            return b""
+        try:
+            data = connection.recv(4096)
+        except BlockingIOError:
+            return b""
+        except OSError:
+            data = b""
+        if not data:  # the host closed the port
+            self._hang_up()
+        return data
+
+    def _hang_up(self) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+
+    def close(self) -> None:
+        for sock in (self.client, self.server):
+            if sock is not None:
+                try:
+                    sock.close()
+                except OSError:
+                    pass
 
 
 @dataclass
@@ -55,15 +173,18 @@ class Faults:
 
 class _VirtualDevice(threading.Thread):
     def __init__(self, acc, gyr, mag, fs: float, *, speed: float = 1.0,
-                 faults: Faults | None = None, seed: int = 0, name: str = "virtual"):
+                 faults: Faults | None = None, seed: int = 0, name: str = "virtual",
+                 transport: str | None = None):
         super().__init__(name=f"armtrack-{name}", daemon=True)
         self.acc, self.gyr, self.mag = (np.asarray(a, dtype=float) for a in (acc, gyr, mag))
         self.fs, self.speed = fs, speed
         self.faults = faults or Faults()
         self.rng = np.random.default_rng(seed)
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        self.port = os.ttyname(self.slave)
+        transport = transport or default_transport()
+        if transport not in TRANSPORTS:
+            raise ValueError(f"unknown transport {transport!r} (known: {', '.join(TRANSPORTS)})")
+        self.endpoint = _PseudoTerminal() if transport == "pty" else _LoopbackSocket()
+        self.port = self.endpoint.port
         self.sent: list[dict] = []  # per sample: index, dropped, corrupted
         self._halt = threading.Event()
         self.streaming = threading.Event()
@@ -72,15 +193,12 @@ class _VirtualDevice(threading.Thread):
 
     def stop(self) -> None:
         self._halt.set()
-        self.join(timeout=2)
+        if self.is_alive():
+            self.join(timeout=2)
         self._close()
 
     def _close(self):
-        for fd in (self.master, self.slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+        self.endpoint.close()
 
     def _corrupt(self, data: bytes) -> tuple[bytes, bool]:
         """The fault mode's byte corruption; also whether any byte was altered."""
@@ -110,12 +228,11 @@ class _VirtualDevice(threading.Thread):
         return b"".join(frame for frame in frames if frame is not None)
 
     def _write(self, data: bytes) -> None:
-        """Send bytes as they are (blocking until the pty takes them, or a stop)."""
+        """Send bytes as they are (waiting until the port takes them, or a stop)."""
         view = memoryview(data)
         while view and not self._halt.is_set():
-            try:
-                written = os.write(self.master, view)
-            except BlockingIOError:
+            written = self.endpoint.send(view)
+            if written is None:
                 time.sleep(0.001)
                 continue
             view = view[written:]
@@ -181,7 +298,8 @@ def _utc_time(ticks: int) -> dict:
 
 
 class VirtualMTi(_VirtualDevice):
-    """A simulated Xsens MTi on a pty (see the module docstring).
+    """A simulated Xsens MTi on a pseudo-terminal or a loopback socket (see the module
+    docstring).
 
     Parameters
     ----------
@@ -202,6 +320,10 @@ class VirtualMTi(_VirtualDevice):
         RateOfTurn, MagneticField only.
     number_format : int
         0 Float32 (the captures'), 1 FP12.20, 2 FP16.32, 3 Float64.
+    transport : {"pty", "socket"}, optional
+        How the host reaches it: a pseudo-terminal (``.port`` its path; the default where
+        the platform has them) or a TCP socket of the loopback (``.port`` a ``socket://``
+        URL; the default on Windows).
     """
 
     def __init__(self, acc, gyr, mag, fs, *, device_id: int = 0x00B421E6,
@@ -227,7 +349,6 @@ class VirtualMTi(_VirtualDevice):
         spread = np.random.default_rng([kwargs.get("seed", 0), 0x4010]).standard_normal(
             np.shape(self.acc)) * DELTA_V_SPREAD
         self.acc_increments = (self.acc + spread) / fs
-        os.set_blocking(self.master, False)
 
     #: item ids of each layout before number format: the captured MTi-G-710's, and what
     #: a recording configures (:data:`armtrack.acquire.devices.RECORDING_OUTPUTS`)
@@ -270,32 +391,28 @@ class VirtualMTi(_VirtualDevice):
         return xbus.encode(xbus.MID["MTData2"], xbus.encode_mtdata2(self.values(index)))
 
     def _commands(self) -> None:
-        ready, _, _ = select.select([self.master], [], [], 0)
-        if not ready:
-            return
-        try:
-            data = os.read(self.master, 4096)
-        except OSError:
+        data = self.endpoint.received()
+        if not data:
             return
         for message in self.parser.feed(data):
             mid = message.mid
             if mid == xbus.MID["GoToConfig"]:
                 self.streaming.clear()
-                os.write(self.master, xbus.encode(mid + 1))
+                self._write(xbus.encode(mid + 1))
             elif mid == xbus.MID["ReqDID"]:
-                os.write(self.master, xbus.encode(xbus.MID["DeviceID"],
+                self._write(xbus.encode(xbus.MID["DeviceID"],
                                                   self.device_id.to_bytes(4, "big")))
             elif mid == xbus.MID["SetOutputConfiguration"]:
                 if self.streaming.is_set():  # only in config mode, as the real device
-                    os.write(self.master, xbus.encode(xbus.MID["Error"], b"\x04"))
+                    self._write(xbus.encode(xbus.MID["Error"], b"\x04"))
                     continue
                 self.output_configuration = xbus.parse_output_configuration(message.payload)
-                os.write(self.master, xbus.encode(mid + 1, message.payload))
+                self._write(xbus.encode(mid + 1, message.payload))
             elif mid == xbus.MID["GoToMeasurement"]:
-                os.write(self.master, xbus.encode(mid + 1))
+                self._write(xbus.encode(mid + 1))
                 self.streaming.set()
             else:
-                os.write(self.master, xbus.encode(xbus.MID["Error"], b"\x04"))
+                self._write(xbus.encode(xbus.MID["Error"], b"\x04"))
 
 
 class VirtualLineIMU(_VirtualDevice):

@@ -39,7 +39,8 @@ def add_commands(sub) -> None:
     acq = sub.add_parser("acquire", help="record two (or more) serial IMUs as BIDS-Motion")
     acq.add_argument("--list", action="store_true", help="list serial ports and exit")
     acq.add_argument("--port", action="append", metavar="PORT",
-                     help="serial port, once per sensor (upper arm first)")
+                     help="serial port, once per sensor (upper arm first); a pyserial URL "
+                     "such as socket://127.0.0.1:PORT also (a virtual device on Windows)")
     acq.add_argument("--points", help="tracked point names, comma separated "
                      "(default upper_arm,forearm)")
     acq.add_argument("--protocol", choices=("xbus", "lines"), default="xbus")

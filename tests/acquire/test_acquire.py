@@ -1,4 +1,6 @@
-"""Recording from virtual serial devices on pseudo-terminals, as from hardware."""
+"""Recording from virtual serial devices on pseudo-terminals, as from hardware, and on
+loopback sockets (``socket://`` URLs: how they run on Windows, which has no
+pseudo-terminals)."""
 
 import json
 
@@ -16,6 +18,8 @@ from armtrack.io import bids, xbus
 from tests.conftest import device_signals
 
 FS = 100.0
+#: both ways a virtual device meets its host (the default where each platform runs)
+TRANSPORTS = ("pty", "socket")
 
 
 @pytest.fixture(scope="module")
@@ -33,10 +37,12 @@ def _record(tmp_path, devices, protocol="xbus", duration=3.0, extra=()):
 
 
 @pytest.mark.slow  # real-time streaming over pseudo-terminals
-def test_two_virtual_mti_lose_no_good_packet(tmp_path, signals):
-    devices = [VirtualMTi(*signals["upper_arm"], FS, counter_start=65500, seed=1),
+@pytest.mark.parametrize("transport", TRANSPORTS)
+def test_two_virtual_mti_lose_no_good_packet(tmp_path, signals, transport):
+    devices = [VirtualMTi(*signals["upper_arm"], FS, counter_start=65500, seed=1,
+                          transport=transport),
                VirtualMTi(*signals["forearm"], FS, time_offset=12.3, seed=2,
-                          faults=Faults(corrupt=0.01, drop=0.02))]
+                          faults=Faults(corrupt=0.01, drop=0.02), transport=transport)]
     for d in devices:
         d.start()
     try:
@@ -95,9 +101,11 @@ def test_existing_recording_is_never_overwritten(tmp_path):
 
 
 @pytest.mark.slow  # real-time streaming over pseudo-terminals
-def test_unplugged_device_leaves_valid_files(tmp_path, signals):
-    devices = [VirtualMTi(*signals["upper_arm"], FS, seed=3),
-               VirtualMTi(*signals["forearm"], FS, seed=4, faults=Faults(disconnect_at=1.5))]
+@pytest.mark.parametrize("transport", TRANSPORTS)
+def test_unplugged_device_leaves_valid_files(tmp_path, signals, transport):
+    devices = [VirtualMTi(*signals["upper_arm"], FS, seed=3, transport=transport),
+               VirtualMTi(*signals["forearm"], FS, seed=4, faults=Faults(disconnect_at=1.5),
+                          transport=transport)]
     for d in devices:
         d.start()
     try:
@@ -114,8 +122,9 @@ def test_unplugged_device_leaves_valid_files(tmp_path, signals):
 
 
 @pytest.mark.slow  # real-time streaming over pseudo-terminals
-def test_line_protocol_units(tmp_path, signals):
-    device = VirtualLineIMU(*signals["forearm"], FS, seed=5)
+@pytest.mark.parametrize("transport", TRANSPORTS)
+def test_line_protocol_units(tmp_path, signals, transport):
+    device = VirtualLineIMU(*signals["forearm"], FS, seed=5, transport=transport)
     device.start()
     try:
         assert _record(tmp_path, [device], protocol="lines", duration=1.5,
@@ -132,11 +141,12 @@ def test_line_protocol_units(tmp_path, signals):
 
 
 @pytest.mark.slow  # real-time streaming over pseudo-terminals
-def test_xbus_commands_and_errors(signals):
-    device = VirtualMTi(*signals["upper_arm"], FS, device_id=0x0123ABCD)
+@pytest.mark.parametrize("transport", TRANSPORTS)
+def test_xbus_commands_and_errors(signals, transport):
+    device = VirtualMTi(*signals["upper_arm"], FS, device_id=0x0123ABCD, transport=transport)
     device.start()
     try:
-        port = serial.Serial(device.port, timeout=0.05)
+        port = serial.serial_for_url(device.port, timeout=0.05)
         mti = XbusDevice(port)
         mti.go_to_config()
         assert mti.device_id() == 0x0123ABCD
@@ -148,6 +158,31 @@ def test_xbus_commands_and_errors(signals):
         port.close()
     finally:
         device.stop()
+
+
+def test_a_virtual_device_takes_the_transport_its_platform_has():
+    """Pseudo-terminals where the platform has them (Linux, macOS: a device path), a
+    loopback socket elsewhere (Windows: a ``socket://`` URL); an unknown transport is
+    refused."""
+    import os
+
+    from armtrack.acquire import virtual
+
+    expected = "pty" if hasattr(os, "openpty") and os.name == "posix" else "socket"
+    assert virtual.default_transport() == expected
+    zeros = np.zeros((10, 3))
+    device = VirtualMTi(zeros, zeros, zeros, FS)
+    try:
+        assert device.port.startswith("/dev/") == (expected == "pty")
+    finally:
+        device.stop()
+    sock = VirtualMTi(zeros, zeros, zeros, FS, transport="socket")
+    try:
+        assert sock.port.startswith("socket://127.0.0.1:")
+    finally:
+        sock.stop()
+    with pytest.raises(ValueError, match="unknown transport"):
+        VirtualMTi(zeros, zeros, zeros, FS, transport="usb")
 
 
 def test_line_format_parsing():

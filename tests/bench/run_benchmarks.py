@@ -790,7 +790,7 @@ def recorder_load(minutes: float = 10.0, speed: float = 5.0, fs: float = 100.0) 
         handles = recorder.open()
         threads, ports = [], []
         for device, point in zip(devices, points, strict=True):
-            port = serial.Serial(device.port, timeout=0.05)
+            port = serial.serial_for_url(device.port, timeout=0.05)
             mti = XbusDevice(port)
             mti.go_to_config()
             mti.set_output_configuration(int(fs))
