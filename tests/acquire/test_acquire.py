@@ -11,15 +11,23 @@ import serial
 
 from armtrack.acquire.devices import LineFormat, XbusDevice
 from armtrack.acquire.recorder import Recorder
-from armtrack.acquire.virtual import Faults, VirtualLineIMU, VirtualMTi, compare_sent
+from armtrack.acquire.virtual import (
+    Faults,
+    VirtualLineIMU,
+    VirtualMTi,
+    compare_sent,
+    default_transport,
+)
 from armtrack.cli import main
 from armtrack.core.errors import ArmtrackError
 from armtrack.io import bids, xbus
 from tests.conftest import device_signals
 
 FS = 100.0
-#: both ways a virtual device meets its host (the default where each platform runs)
-TRANSPORTS = ("pty", "socket")
+#: both ways a virtual device meets its host (the default where each platform runs);
+#: pseudo-terminals only where the platform has them
+TRANSPORTS = (pytest.param("pty", marks=pytest.mark.skipif(
+    default_transport() != "pty", reason="this platform has no pseudo-terminals")), "socket")
 
 
 @pytest.fixture(scope="module")
@@ -166,10 +174,8 @@ def test_a_virtual_device_takes_the_transport_its_platform_has():
     refused."""
     import os
 
-    from armtrack.acquire import virtual
-
     expected = "pty" if hasattr(os, "openpty") and os.name == "posix" else "socket"
-    assert virtual.default_transport() == expected
+    assert default_transport() == expected
     zeros = np.zeros((10, 3))
     device = VirtualMTi(zeros, zeros, zeros, FS)
     try:
