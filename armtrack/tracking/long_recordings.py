@@ -55,9 +55,9 @@ from armtrack.tracking import pipeline as whole
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.relative_heading import (
     RelativeHeading,
-    ambiguity_message,
     estimate_relative_heading,
     turned_forearm,
+    warn_if_ambiguous,
 )
 from armtrack.tracking.streamed_vqf import Workspace, stored_offline_vqf
 
@@ -428,9 +428,7 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
                                          worker=worker)
             headings = {k: turn_stored_forearm(quats, stretch, fs, start if k == 0 else 1)
                         for k, stretch in enumerate(stretches)} if relative_heading else {}
-            unclear = ambiguity_message(list(headings.values()), source)
-            if unclear:
-                warnings.warn(unclear, ArmtrackWarning, stacklevel=2)
+            warn_if_ambiguous(list(headings.values()), source)
             hinge = {k for k in range(len(stretches))
                      if whole.hinge_for(hinge_correction, six_d,
                                         k in headings and headings[k].anchored)}

@@ -63,9 +63,9 @@ from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.lambda_calibration import LambdaCalibration
 from armtrack.tracking.relative_heading import (
     RelativeHeading,
-    ambiguity_message,
     forearm_heading,
     turned_forearm,
+    warn_if_ambiguous,
 )
 from armtrack.tracking.upper_arm_axis import UpperArmAxis, humeral_rotation_axis
 
@@ -793,9 +793,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                 shoulder_weight.append((seg, estimate.weight))
                 shoulder_rest.append((seg, estimate.rest))
     upper, fore = _stitched(upper, n, (4,)), _stitched(fore, n, (4,))
-    unclear = ambiguity_message(headings, source)
-    if unclear:
-        warnings.warn(unclear, ArmtrackWarning, stacklevel=2)
+    warn_if_ambiguous(headings, source)
     heading, shoulder_path = _stitched(heading, n), _stitched(shoulder_path, n, (3,))
     shoulder_weight = _stitched(shoulder_weight, n)
     shoulder_rest = _stitched(shoulder_rest, n, fill=False, dtype=bool)

@@ -64,11 +64,13 @@ deg, whatever the window's alignment and length.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from armtrack.core.errors import ArmtrackWarning
 from armtrack.core.rotations import axis_turn, quat_conjugate, quat_multiply, quat_rotate
 from armtrack.tracking import calibration
 from armtrack.tracking.kinematics import segment_axis
@@ -184,6 +186,15 @@ def ambiguity_message(headings: list[RelativeHeading], source: str) -> str | Non
             f"elbow's constraint fits its next heading only {min(unclear):.2f} times worse, "
             f"under {CLARITY}); elbow flexion and forearm rotation may be off by tens of "
             "degrees")
+
+
+def warn_if_ambiguous(headings: list[RelativeHeading], source: str) -> None:
+    """Warn (:class:`~armtrack.core.errors.ArmtrackWarning`, :func:`ambiguity_message`,
+    attributed to the tracker's caller) where a heading was anchored on an ambiguous
+    window."""
+    unclear = ambiguity_message(headings, source)
+    if unclear:
+        warnings.warn(unclear, ArmtrackWarning, stacklevel=3)
 
 
 def turned_forearm(forearm_sensor: np.ndarray, angle: np.ndarray) -> np.ndarray:

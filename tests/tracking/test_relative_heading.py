@@ -245,10 +245,13 @@ def test_6d_rectangle_anchored_on_its_unclear_window():
     1.08); anchored on it anyway, flexion is 4.3 deg RMS, where keeping the hinge
     correction instead gave 49 deg (reports/benchmarks.md, "Without a magnetometer")."""
     recording, session = _realistic_6d("rectangle", 9, "left", duration=40.0)
-    with pytest.warns(ArmtrackWarning, match="heading is ambiguous"):
+    with pytest.warns(ArmtrackWarning, match="heading is ambiguous") as caught:
         lengths = session.info["measured_lengths_m"]
         result = pipeline.track(recording, lengths["upper_arm_length"],
                                 lengths["forearm_length"])
+    # the warning names the tracker's caller (here), as the tracker's other warnings do
+    ambiguous = [w for w in caught if "heading is ambiguous" in str(w.message)]
+    assert [w.filename for w in ambiguous] == [__file__]
     found = result.info.relative_headings[0]
     assert found.anchored and found.ambiguous
     assert result.info.sidecar()["RelativeHeading"]["ambiguous"] is True
