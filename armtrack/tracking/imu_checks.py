@@ -25,6 +25,17 @@ KINDS = (("gyroscope", "gyr"), ("accelerometer", "acc"))
 #: not along a hanging bone (the realistic simulator's relaxed start with strap tilt: up to
 #: 20 deg on the forearm; an axis mixed up is 90 deg off, one reversed 180)
 HANGING_LIMIT = np.deg2rad(45.0)
+#: the upper-arm sensor turning this many times as fast as the forearm's (RMS after the
+#: static start) says the two are swapped: the forearm turns with the upper arm and about
+#: the elbow besides (upper / forearm on the simulator's tasks, both profiles, 6 subjects:
+#: 0.02-0.03 forearm rotation, 0.39-0.44 the λ calibration, 0.46-0.60 reaching, 0.59-0.84
+#: the shoulder's rotation test, 0.78-1.04 shrugging, 0.92-1.12 rectangles, 1.09-1.24
+#: circles; IMUs from the real wheelchair-racing markers 0.82; swapped, forearm rotation
+#: reads over 30, the λ calibration 2.3-2.6, 20-s reaching 1.7-2.2, but 6-min reaching with
+#: its pauses and sway 1.4-1.5: a swap is caught where it is clear, not always)
+SWAPPED_RATE_RATIO = 1.5
+#: rad/s RMS: below this the upper arm hardly moved, and the ratio says nothing
+MOVING_RATE = np.deg2rad(10.0)
 
 
 @dataclass
@@ -56,7 +67,8 @@ class ImuChecks:
     ACCEL/GYRO channel, fewer than 2 s of data, a time column that disagrees with the
     sampling rate, a triad with no finite sample, a constant (stuck) triad.  Warnings (by
     :meth:`finish`): no magnetometer (6D, heading drifts), a constant axis, saturated samples
-    (many samples at the same extreme value), a non-static start.
+    (many samples at the same extreme value), a non-static start, an upper-arm sensor that
+    turns much faster than the forearm's (:data:`SWAPPED_RATE_RATIO`: the two swapped).
 
     Parameters
     ----------
@@ -74,6 +86,9 @@ class ImuChecks:
         self._last_time: float | None = None
         self._source = "recording"
         self._fs = None
+        #: per point: the sum of squared rates (rad^2/s^2) after the static start, and rows
+        self._rate_energy: dict[str, float] = {}
+        self._rate_rows: dict[str, int] = {}
 
     def update(self, chunk: bids.Recording) -> dict[str, bids.TrackedPoint]:
         """Take the next chunk (the first one must hold the start window); returns its
@@ -110,8 +125,34 @@ class ImuChecks:
             if first:
                 self._has_mag[name] = point.mag is not None
                 self._start[name] = calibration.start_window(point.gyr, point.acc, fs)
+            moving = point.gyr[max(0, self._start_rows(fs) - self.samples):]
+            squared = np.sum(moving**2, axis=1)
+            squared = squared[np.isfinite(squared)]
+            self._rate_energy[name] = self._rate_energy.get(name, 0.0) + float(squared.sum())
+            self._rate_rows[name] = self._rate_rows.get(name, 0) + len(squared)
         self.samples += chunk.n_samples
         return found
+
+    @staticmethod
+    def _start_rows(fs: float) -> int:
+        return int(round(calibration.START_DURATION * fs))
+
+    def _rms_rate(self, name: str) -> float:
+        """rad/s, the sensor's RMS rate of turn after the static start (0 without rows)."""
+        rows = self._rate_rows.get(name, 0)
+        return float(np.sqrt(self._rate_energy[name] / rows)) if rows else 0.0
+
+    def _warn_if_swapped(self, source) -> None:
+        if not {"upper_arm", "forearm"} <= set(self.points):
+            return
+        upper, fore = self._rms_rate("upper_arm"), self._rms_rate("forearm")
+        if upper > MOVING_RATE and upper > SWAPPED_RATE_RATIO * fore:
+            warnings.warn(f"{source}: the upper_arm sensor turned {upper / max(fore, 1e-12):.1f} "
+                          "times as fast as the forearm sensor; the forearm turns with the "
+                          "upper arm and about the elbow besides, so the two sensors may be "
+                          "swapped (the ports' or the channels' order; unless the forearm "
+                          "was held still in space while the upper arm moved)",
+                          ArmtrackWarning, stacklevel=4)
 
     def finish(self) -> None:
         """Raise the whole recording's errors and give its warnings."""
@@ -158,3 +199,4 @@ class ImuChecks:
                               "pointing to the hand, with the arm hanging: check how the "
                               "sensor is strapped (or which of its axes the device calls x), "
                               "or whether the arm hung", ArmtrackWarning, stacklevel=3)
+        self._warn_if_swapped(source)

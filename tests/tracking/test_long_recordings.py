@@ -207,6 +207,27 @@ def test_checks_in_chunks_equal_whole(recording, rows):
     assert messages(_chunks(clipped, rows)) == found
 
 
+def test_the_swap_check_reads_chunks_as_the_whole():
+    """Sensors swapped on a forearm rotation test: the rate ratio summed chunk by chunk
+    (the static start left out of the first) warns as the whole recording does."""
+    swapped = _session(task="rotation", duration=30.0)
+    upper, fore = swapped.points["upper_arm"], swapped.points["forearm"]
+    upper.gyr, fore.gyr = fore.gyr.copy(), upper.gyr.copy()
+
+    def messages(chunks):
+        checks = ImuChecks()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            for chunk in chunks:
+                checks.update(chunk)
+            checks.finish()
+        return sorted(str(w.message) for w in caught if "may be swapped" in str(w.message))
+
+    found = messages([swapped])
+    assert len(found) == 1
+    assert messages(_chunks(swapped, 37)) == found
+
+
 def test_iter_motion_reads_what_read_motion_reads(tmp_path, recording):
     path = bids.motion_path(tmp_path, "01", "long", "imu")
     bids.write_motion(path, recording)

@@ -368,6 +368,51 @@ def _turned_about_z(point, degrees: float) -> None:
                                        for v in (point.acc, point.gyr, point.mag))
 
 
+def _swapped(imu):
+    """The recording with its two sensors' signals swapped (the ports' order mixed up)."""
+    import copy
+
+    imu = copy.deepcopy(imu)
+    upper, fore = imu.points["upper_arm"], imu.points["forearm"]
+    for kind in ("acc", "gyr", "mag"):
+        first, second = getattr(upper, kind), getattr(fore, kind)
+        setattr(upper, kind, second)
+        setattr(fore, kind, first)
+    return imu
+
+
+def _swap_warnings(imu) -> list[str]:
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        track(imu, L_UA, L_FA)
+    return [str(w.message) for w in caught if "may be swapped" in str(w.message)]
+
+
+@pytest.mark.parametrize("task", ["reaching", "rotation", "lambdacal"])
+def test_swapped_sensors_warn(sessions, task):
+    """The upper-arm sensor turning much faster than the forearm's (reaching: 2.1 times
+    here) says the two were swapped; the other tasks' own sensors never do."""
+    said = _swap_warnings(_swapped(sessions(task).imu))
+    assert len(said) == 1 and "upper_arm sensor turned" in said[0]
+    assert _swap_warnings(sessions(task).imu) == []
+
+
+@pytest.mark.parametrize("task", ["shrugging", "circle", "rectangle"])
+@pytest.mark.parametrize("profile", ["ideal", "realistic"])
+def test_sensors_in_their_places_never_warn_of_a_swap(task, profile):
+    """Shrugs, circles and rectangles, where the upper arm turns about as fast as the
+    forearm (circles: up to 1.24 times), of a left arm on the realistic profile: no
+    warning."""
+    from armtrack.simulate import Realism, random_geometry, simulate_task
+
+    session = simulate_task(task, random_geometry(np.random.default_rng(1003)), fs=25.0,
+                            seed=3, optical=False, duration=20.0,
+                            realism=Realism.profile(profile), side="left")
+    assert _swap_warnings(session.imu) == []
+
+
 @pytest.mark.parametrize("point, degrees, warned", [
     ("forearm", 90.0, "forearm sensor's x axis lies 90 deg"),
     ("upper_arm", 180.0, "upper_arm sensor's x axis lies 180 deg"),
