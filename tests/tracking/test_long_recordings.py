@@ -186,25 +186,26 @@ def test_refuses_methods_that_need_the_whole_recording(recording):
                                            method="zhou2008"))
 
 
+def _check_messages(chunks) -> list[str]:
+    """The warnings :class:`ImuChecks` gives for a recording fed as ``chunks``, sorted."""
+    checks = ImuChecks()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for chunk in chunks:
+            checks.update(chunk)
+        checks.finish()
+    return sorted(str(w.message) for w in caught)
+
+
 @pytest.mark.parametrize("rows", [500, 4096])
 def test_checks_in_chunks_equal_whole(recording, rows):
     """Saturation found over the whole recording is found chunk by chunk."""
     clipped = copy.deepcopy(recording)
     gyr = clipped.points["upper_arm"].gyr
     gyr[:, 1] = np.minimum(gyr[:, 1], np.quantile(gyr[:, 1], 0.99))
-
-    def messages(chunks):
-        checks = ImuChecks()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            for chunk in chunks:
-                checks.update(chunk)
-            checks.finish()
-        return sorted(str(w.message) for w in caught)
-
-    found = messages([clipped])
+    found = _check_messages([clipped])
     assert any("saturated" in m for m in found)
-    assert messages(_chunks(clipped, rows)) == found
+    assert _check_messages(_chunks(clipped, rows)) == found
 
 
 def test_the_swap_check_reads_chunks_as_the_whole():
@@ -213,19 +214,9 @@ def test_the_swap_check_reads_chunks_as_the_whole():
     swapped = _session(task="rotation", duration=30.0)
     upper, fore = swapped.points["upper_arm"], swapped.points["forearm"]
     upper.gyr, fore.gyr = fore.gyr.copy(), upper.gyr.copy()
-
-    def messages(chunks):
-        checks = ImuChecks()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            for chunk in chunks:
-                checks.update(chunk)
-            checks.finish()
-        return sorted(str(w.message) for w in caught if "may be swapped" in str(w.message))
-
-    found = messages([swapped])
-    assert len(found) == 1
-    assert messages(_chunks(swapped, 37)) == found
+    found = _check_messages([swapped])
+    assert sum("may be swapped" in m for m in found) == 1
+    assert _check_messages(_chunks(swapped, 37)) == found
 
 
 def test_iter_motion_reads_what_read_motion_reads(tmp_path, recording):
