@@ -1326,7 +1326,7 @@ def _shoulder_reach_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
               f"follows it ({_fmt(mean.loc['protraction', 'rhythm'])} cm against "
               f"{_fmt(mean.loc['protraction', 'default'])} cm held still, "
               f"{_fmt(mean.loc['ideal', 'rhythm'])} cm its noise with the shoulder still). "
-              "With the shoulder still, each error of the rotation terms alone (the sensors' "
+              "With the shoulder still, each of these errors alone (the sensors' "
               "places, the tape's lengths, the straps' tilt, the accelerometers' "
               "calibration) makes it invent "
               f"{_fmt(alone.min())}-{_fmt(alone.max())} cm of movement, and with all of them "

@@ -185,11 +185,13 @@ def test_readme_quotes_the_shoulder_during_reaching_as_measured():
     bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
     rows = _table(bench, _section(bench, "## The shoulder during reaching"))
     cells = {r[0]: dict(zip(("default", "rhythm", "truth"), r[1:4], strict=True)) for r in rows}
-    invented = sorted(float(cells[c]["rhythm"]) for c in
-                      ("mount_spread", "length_error", "strap_tilt", "acc_calibration"))
+    invented = {c: cells[c]["rhythm"] for c in
+                ("length_error", "mount_spread", "strap_tilt", "acc_calibration")}
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert f"A perfect shoulder estimate would score {cells['realistic']['truth']} cm" in readme
     assert (f"follows it ({cells['protraction']['rhythm']} cm against "
             f"{cells['protraction']['default']} cm held still)") in readme
-    assert f"invent {invented[0]:.2f}-{invented[-1]:.2f} cm of movement" in readme
+    assert (f"invent movement ({invented['length_error']} and {invented['mount_spread']} cm), "
+            f"as the straps' tilt and the accelerometers' calibration do "
+            f"({invented['strap_tilt']} and {invented['acc_calibration']} cm)") in readme
     assert f"and all of them {cells['realistic']['rhythm']} cm" in readme
