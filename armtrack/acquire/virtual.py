@@ -99,7 +99,7 @@ class _LoopbackSocket:
         if self.client is None:
             try:
                 self.client, _ = self.server.accept()
-            except (BlockingIOError, OSError):
+            except OSError:  # nobody connected yet (BlockingIOError), or closed
                 return None
             self.client.setblocking(False)
             self.client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)

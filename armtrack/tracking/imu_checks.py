@@ -125,17 +125,13 @@ class ImuChecks:
             if first:
                 self._has_mag[name] = point.mag is not None
                 self._start[name] = calibration.start_window(point.gyr, point.acc, fs)
-            moving = point.gyr[max(0, self._start_rows(fs) - self.samples):]
+            moving = point.gyr[max(0, self._start[name].samples - self.samples):]
             squared = np.sum(moving**2, axis=1)
             squared = squared[np.isfinite(squared)]
             self._rate_energy[name] = self._rate_energy.get(name, 0.0) + float(squared.sum())
             self._rate_rows[name] = self._rate_rows.get(name, 0) + len(squared)
         self.samples += chunk.n_samples
         return found
-
-    @staticmethod
-    def _start_rows(fs: float) -> int:
-        return int(round(calibration.START_DURATION * fs))
 
     def _rms_rate(self, name: str) -> float:
         """rad/s, the sensor's RMS rate of turn after the static start (0 without rows)."""

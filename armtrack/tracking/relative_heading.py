@@ -105,9 +105,12 @@ CLARITY = 1.3
 #: from their mean direction) from which an unclear window may anchor: the upper arm moves
 #: (circles and rectangles 17-25 deg, the forearm rotation test 1-3 deg, realistic profile)
 MIN_UPPER_SPREAD = np.deg2rad(10.0)
+#: the least clarity that anchors the path at all (a clarity below 1 comes only from costs
+#: under :data:`COST_FLOOR`: every heading keeps the constraint)
+MIN_CLARITY = 1.0
 #: rad, the least cost a clarity is taken over: an elbow constraint kept to within a
 #: microradian everywhere (exact data, a heading the motion cannot show at all) has a
-#: clarity near 0, and no window with a clarity below 1 anchors the path
+#: clarity near 0, below :data:`MIN_CLARITY`, so no such window anchors the path
 COST_FLOOR = 1e-6
 #: windows the anchor is looked for on at most (spread over the stretch)
 ANCHOR_CANDIDATES = 20
@@ -372,7 +375,7 @@ def estimate_relative_heading(read: Reader, n: int, fs: float, start: int
             continue
         if clear > clarity:
             anchor, clarity, grid_heading = k, clear, HEADING_GRID[best]
-    if anchor is None or clarity < 1.0:
+    if anchor is None or clarity < MIN_CLARITY:
         return RelativeHeading(np.empty(0), np.empty(0), clarity, 0.0, n)
     # (heading, skin twist, centre row) by window
     found = {anchor: (*windows[anchor].refined(grid_heading, ANCHOR_RANGE),

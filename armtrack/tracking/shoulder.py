@@ -591,15 +591,14 @@ def _gaussian(sigma: float, radius: int) -> np.ndarray:
     return gauss / gauss.sum()
 
 
-def _convolve(x: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+def _convolve(x: np.ndarray, kernel: np.ndarray, extend_ends: bool = True) -> np.ndarray:
     """``x`` (N, D) convolved with a symmetric kernel (2 R + 1,), the ends extended with the
-    end values; one FFT convolution (``scipy.fft``: ``scipy.signal`` takes most of a second
-    to import)."""
+    end values (zeros beyond them where not ``extend_ends``); one FFT convolution
+    (``scipy.fft``: ``scipy.signal`` takes most of a second to import)."""
     from scipy import fft
 
     radius = len(kernel) // 2
-    padded = np.concatenate([np.repeat(x[:1], radius, axis=0), x,
-                             np.repeat(x[-1:], radius, axis=0)])
+    padded = np.pad(x, ((radius, radius), (0, 0)), mode="edge" if extend_ends else "constant")
     size = fft.next_fast_len(len(padded) + len(kernel) - 1, real=True)
     spectrum = fft.rfft(padded, size, axis=0) * fft.rfft(kernel, size)[:, None]
     return fft.irfft(spectrum, size, axis=0)[2 * radius:2 * radius + len(x)]
@@ -627,15 +626,11 @@ def slow_part(x: np.ndarray, fs: float, window: float) -> np.ndarray:
     it."""
     sigma = window * fs
     kernel = _gaussian(sigma, int(4.0 * sigma + 0.5))
-    radius = len(kernel) // 2
     ok = np.all(np.isfinite(x), axis=1)
     # zeros beyond the ends (and in the gaps) count nothing: the means' weights are the
     # kernel's over the rows that exist
-    values = np.pad(np.where(ok[:, None], x, 0.0), ((radius, radius), (0, 0)))
-    present = np.pad(ok.astype(float), radius)[:, None]
-    rows = slice(radius, radius + len(x))
-    sums = _convolve(values, kernel)[rows]
-    counts = _convolve(present, kernel)[rows, 0]
+    sums = _convolve(np.where(ok[:, None], x, 0.0), kernel, extend_ends=False)
+    counts = _convolve(ok[:, None].astype(float), kernel, extend_ends=False)[:, 0]
     with np.errstate(invalid="ignore", divide="ignore"):
         means = sums / counts[:, None]
     means[~ok] = np.nan

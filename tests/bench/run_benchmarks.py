@@ -1238,18 +1238,16 @@ SHOULDER_REACH_CONDITIONS = ("ideal", "protraction", "mount_spread", "length_err
 
 def _rhythm_path(result) -> np.ndarray:
     """The shoulder path (N, 3), m, world frame, that the first stretch's fitted shoulder
-    rhythm predicts (:class:`armtrack.tracking.shoulder.ShoulderRhythm`), whether or not
-    it explained enough to be used.  A left arm's rhythm was fitted on its mirror image
-    (:mod:`armtrack.core.mirror`: the upper arm's axis and the path map by the world's
-    mirror)."""
-    from armtrack.core.mirror import mirror_positions
-    from armtrack.tracking.kinematics import segment_axis
+    rhythm predicts (:func:`armtrack.tracking.shoulder.rhythm_prior`), whether or not it
+    explained enough to be used.  A left arm's rhythm was fitted on its mirror image
+    (:mod:`armtrack.core.mirror`), so it is applied there and its path mirrored back."""
+    from armtrack.core.mirror import mirror_orientations, mirror_positions
+    from armtrack.tracking.shoulder import rhythm_origin, rhythm_prior
 
     mirrored = result.info.side == "left"
-    axis = segment_axis(result.upper_arm)
-    axis = mirror_positions(axis) if mirrored else axis
-    origin = np.nanmean(axis[:max(1, result.info.start_samples)], axis=0)
-    path = (axis - origin) @ result.info.shoulder_fits[0].rhythm.coupling
+    upper = mirror_orientations(result.upper_arm) if mirrored else result.upper_arm
+    path = rhythm_prior(upper, rhythm_origin(upper, result.info.start_samples),
+                        result.info.shoulder_fits[0].rhythm)
     return mirror_positions(path) if mirrored else path
 
 
