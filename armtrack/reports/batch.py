@@ -325,6 +325,10 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
                **({"elbow axes not used because": info.alignment_refused}
                   if info.alignment_refused else {}),
                "forearm's long axis from": info.forearm_axis,
+               "upper arm's long axis from": info.upper_arm_axis,
+               **({"upper arm's long axis turned by (deg)": round(
+                   float(np.rad2deg(info.upper_arm_lever.used)), 2)}
+                  if info.upper_arm_axis == tracking.UPPER_ARM_AXIS_FROM_ACCELERATIONS else {}),
                "upper-arm skin's missed twist (rad per rad)": round(info.upper_arm_skin_twist, 3),
                "largest heading correction (deg)":
                    round(float(np.rad2deg(info.max_heading_correction)), 2),

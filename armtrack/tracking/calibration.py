@@ -12,7 +12,10 @@ that, which is how :func:`hinge_heading_correction` finds and removes it.
 The rolls take each sensor's x axis as its bone.  A strap leaves it a few degrees off; where
 the motion shows the elbow's flexion and pronation axes well enough
 (:mod:`armtrack.tracking.elbow_axes`), :func:`align_to_elbow_axes` sets both segment frames
-from them (and removes a constant heading error of the forearm found with them).
+from them (and removes a constant heading error of the forearm found with them).  The upper
+arm's long axis within the flexion plane, which the elbow's motion does not show, is turned
+as the accelerations show it where the upper arm swings about the shoulder
+(:mod:`armtrack.tracking.lever_arms`), about the fitted flexion axis or the rolls'.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from armtrack.core.rotations import (
     quat_rotate,
     twist_angle,
 )
-from armtrack.tracking import elbow_axes
+from armtrack.tracking import elbow_axes, lever_arms
 from armtrack.tracking.kinematics import (
     X_AXIS,
     roll_quaternion,
@@ -253,6 +256,10 @@ class ArmCalibration:
     twist_reference : ndarray (4,), optional
         The upper-arm sensor's ``world_from_sensor`` at the start, from which its axial
         twist is measured (:func:`~armtrack.core.rotations.axial_twist`).
+    upper_arm_lever : InPlaneAxis, optional
+        The upper arm's long axis within the flexion plane as the accelerations gave it
+        (:mod:`armtrack.tracking.lever_arms`; None where they were not asked), which set the
+        upper arm's frame where its turn is not 0 and no axes calibration gave the axis.
     """
 
     upper_arm_roll: float
@@ -264,6 +271,7 @@ class ArmCalibration:
     forearm_heading: float = 0.0
     upper_arm_skin_twist: float = 0.0
     twist_reference: np.ndarray | None = None
+    upper_arm_lever: lever_arms.InPlaneAxis | None = None
 
 
 def calibrate_rolls(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, start: int,
@@ -302,7 +310,8 @@ def calibrate_rolls(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray, st
 
 def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarray,
                         forearm_sensor: np.ndarray, start: int, fs: float,
-                        prior: elbow_axes.ElbowAxes | None = None) -> ArmCalibration:
+                        prior: elbow_axes.ElbowAxes | None = None,
+                        signals: lever_arms.SensorSignals | None = None) -> ArmCalibration:
     """The calibration with both segment frames set by the elbow's fitted axes, where the
     fit is plausible (:func:`~armtrack.tracking.elbow_axes.checked_elbow_axes`; the rolls
     alone otherwise, with the rejected fit kept in ``axes``).
@@ -324,6 +333,13 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
         the axes are then :func:`~armtrack.tracking.elbow_axes.calibrated_elbow_axes`, always
         used, and the upper arm's long axis the calibration's where it found one
         (:mod:`armtrack.tracking.upper_arm_axis`), else the sensor's x axis.
+    signals : SensorSignals, optional
+        The same rows' specific forces and rates: the sensors' levers are then fitted to
+        them (:func:`~armtrack.tracking.lever_arms.fit_sensor_levers`, the forearm on the
+        upper arm's heading as the axes' fit found it), and the upper arm's long axis within
+        the flexion plane is theirs (:func:`~armtrack.tracking.lever_arms.in_plane_axis`)
+        where no calibration gives it: about the fitted flexion axis, or about the rolls'
+        where the fit is refused (the forearm then keeps its roll).
     """
     x_axis = np.array([1.0, 0.0, 0.0])
     flexion_prior = quat_rotate(roll_quaternion(-calibration.upper_arm_roll),
@@ -340,9 +356,30 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
     calibration = replace(calibration, upper_arm_skin_twist=axes.skin_twist,
                           twist_reference=reference if axes.skin_twist else None)
     if not axes.plausible:
-        return replace(calibration, axes=axes)
+        calibration = replace(calibration, axes=axes)
+        if signals is None:
+            return calibration
+        # the rolls' frames, the upper arm turned within the flexion plane as its
+        # accelerations show
+        found = lever_arms.in_plane_axis(
+            signals.levers(upper_arm_sensor, forearm_sensor, start, fs), flexion_prior,
+            signals.upper_arm_length)
+        calibration = replace(calibration, upper_arm_lever=found)
+        if found.used == 0.0:
+            return calibration
+        upper = np.column_stack([found.axis, np.cross(flexion_prior, found.axis),
+                                 flexion_prior])
+        return replace(calibration, upper_arm_alignment=from_rotation(
+            Rotation.from_matrix(upper)), forearm_alignment=roll_quaternion(
+            -calibration.forearm_roll))
     turn = heading_turn(-axes.heading)
     long_axis = x_axis if axes.upper_arm_axis is None else axes.upper_arm_axis
+    if axes.upper_arm_axis is None and signals is not None:
+        found = lever_arms.in_plane_axis(
+            signals.levers(upper_arm_sensor, quat_multiply(turn, forearm_sensor), start, fs),
+            axes.flexion_axis, signals.upper_arm_length)
+        calibration = replace(calibration, upper_arm_lever=found)
+        long_axis = found.axis
     upper, fore = elbow_axes.segment_frames(axes, long_axis, upper_arm_sensor[:max(1, start)],
                                             quat_multiply(turn, forearm_sensor[:max(1, start)]))
     return replace(calibration, upper_arm_alignment=from_rotation(Rotation.from_matrix(upper)),

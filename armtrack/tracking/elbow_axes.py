@@ -50,9 +50,10 @@ frames were worse in 15 of 16 task and metric cells.
 
 What the elbow's motion leaves unobservable: the upper arm's long axis within the flexion
 plane (a constant flexion offset; it is taken from the sensor's x axis, made perpendicular
-to ``j1``, unless an axes calibration found it in the shoulder's internal/external rotation
-test: :mod:`armtrack.tracking.upper_arm_axis`) and the zero of forearm rotation (the start
-pose's, as before).
+to ``j1``, turned as the accelerations show where the upper arm swings about the shoulder,
+:mod:`armtrack.tracking.lever_arms`, unless an axes calibration found it in the shoulder's
+internal/external rotation test: :mod:`armtrack.tracking.upper_arm_axis`) and the zero of
+forearm rotation (the start pose's, as before).
 """
 
 from __future__ import annotations

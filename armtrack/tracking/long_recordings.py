@@ -494,7 +494,8 @@ def _segment_pass(stored, windows, quat_stores, lean, method, mode, lengths, sta
                                     _stretch_end(windows, windows[0].stretch)))
             calib = whole.first_calibration(
                 method, {name: store.read(span) for name, store in quat_stores.items()}, fs,
-                start, source, fit_axes=fit_axes, lean=lean, axes_prior=axes_prior)
+                start, source, fit_axes=fit_axes, lean=lean, axes_prior=axes_prior,
+                arrays=stored.arrays(span), upper_arm_length=lengths[0])
         upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
         heading = np.zeros(len(upper))
         if (window.stretch in hinge and method == "armtrack"
@@ -695,7 +696,7 @@ def _track_pass(stored, stretches, windows, quat_stores, lean, method, mode, len
                 shoulder_weight=values[:, 9], shoulder_rest=values[:, 10] > 0,
                 shoulder_fits=fits, long_gaps_s=long_gaps,
                 rate_timing=stored.rate_timing, increments=stored.increments,
-                elbow_axes=calib.axes,
+                elbow_axes=calib.axes, upper_arm_lever=calib.upper_arm_lever,
                 relative_headings=[headings[k] for k in sorted(headings)])
             if window.core.start > written:
                 yield _gap_result(slice(written, window.core.start), fs, info)

@@ -52,6 +52,7 @@ from armtrack.tracking import (
     calibration,
     elbow_axes,
     kinematics,
+    lever_arms,
     orientation,
     range_of_motion,
     repetitions,
@@ -78,6 +79,8 @@ DEFAULT_METHOD = "armtrack"
 FOREARM_AXIS_ASSUMED = "sensor x axis"
 #: :attr:`TrackInfo.upper_arm_axis` without a humeral rotation recording's
 UPPER_ARM_AXIS_ASSUMED = "sensor x axis"
+#: :attr:`TrackInfo.upper_arm_axis` where the recording's accelerations turned it
+UPPER_ARM_AXIS_FROM_ACCELERATIONS = "accelerations"
 #: what a user is told where the forearm's long axis was assumed (``armtrack track``)
 FOREARM_AXIS_HINT = ("the forearm's long axis was taken as its sensor's x axis (the motion "
                      "did not show it: the forearm hardly rotates, or the fit of the elbow's "
@@ -140,6 +143,10 @@ class TrackInfo:
         The forearm's heading relative to the upper arm found for each gap-free stretch
         (:mod:`armtrack.tracking.relative_heading`; empty where it was not looked for, with
         a magnetometer); its turn is part of ``heading_correction``.
+    upper_arm_lever : InPlaneAxis or None
+        The upper arm's long axis within the flexion plane as the accelerations gave it
+        (:mod:`armtrack.tracking.lever_arms`; None where it was not looked for: another
+        method, an axes calibration's axis, an elbow that never flexed).
     """
 
     method: str
@@ -158,6 +165,7 @@ class TrackInfo:
     elbow_axes: elbow_axes.ElbowAxes | None = None
     side: str = "right"
     relative_headings: list = field(default_factory=list)
+    upper_arm_lever: lever_arms.InPlaneAxis | None = None
 
     @property
     def alignment(self) -> str:
@@ -204,13 +212,17 @@ class TrackInfo:
     @property
     def upper_arm_axis(self) -> str:
         """Where the upper arm's long axis in its sensor's frame came from: ``axes
-        calibration`` (a humeral rotation recording's, :func:`calibrate_axes`) or ``sensor x
-        axis`` (assumed: a strap's tilt within the flexion plane then offsets elbow flexion
-        by a constant, the upper arm's half of it)."""
+        calibration`` (a humeral rotation recording's, :func:`calibrate_axes`),
+        ``accelerations`` (this recording's, within the flexion plane:
+        :mod:`armtrack.tracking.lever_arms`) or ``sensor x axis`` (assumed: a strap's tilt
+        within the flexion plane then offsets elbow flexion by a constant, the upper arm's
+        half of it)."""
         axes = self.elbow_axes
-        if axes is None or not axes.plausible or axes.upper_arm_axis is None:
-            return UPPER_ARM_AXIS_ASSUMED
-        return "axes calibration"
+        if axes is not None and axes.plausible and axes.upper_arm_axis is not None:
+            return "axes calibration"
+        if self.upper_arm_lever is not None and self.upper_arm_lever.used != 0.0:
+            return UPPER_ARM_AXIS_FROM_ACCELERATIONS
+        return UPPER_ARM_AXIS_ASSUMED
 
     @property
     def upper_arm_skin_twist(self) -> float:
@@ -243,6 +255,9 @@ class TrackInfo:
                    if self.alignment_refused else {}),
                 "ForearmAxis": self.forearm_axis,
                 "UpperArmAxis": self.upper_arm_axis,
+                **({"UpperArmAxisTurnDeg": round(float(np.rad2deg(self.upper_arm_lever.used)),
+                                                 2)}
+                   if self.upper_arm_axis == UPPER_ARM_AXIS_FROM_ACCELERATIONS else {}),
                 "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
                 **({"RelativeHeading": self.relative_headings[0].summary()}
                    if self.relative_headings else {}),
@@ -518,21 +533,30 @@ def orientations_of(method: str, arrays: dict, fs: float, rate_timing: str = "in
 
 def first_calibration(method: str, quats: dict, fs: float, start: int, source: str, *,
                       fit_axes: bool = True, lean: calibration.FlexionLean | None = None,
-                      axes_prior: elbow_axes.ElbowAxes | None = None
-                      ) -> calibration.ArmCalibration:
+                      axes_prior: elbow_axes.ElbowAxes | None = None,
+                      arrays: dict | None = None,
+                      upper_arm_length: float | None = None) -> calibration.ArmCalibration:
     """The calibration from the first gap-free stretch's sensor quaternions (N, 4) each:
     the rolls, and for ``armtrack`` (``fit_axes``) the elbow's fitted axes over its first
     :data:`~armtrack.tracking.elbow_axes.FIT_DURATION` s (from ``axes_prior``, an axes
-    calibration's, where given: then even where the elbow hardly flexes)."""
+    calibration's, where given: then even where the elbow hardly flexes), with the upper
+    arm's long axis from the accelerations where ``arrays`` gives the stretch's ``{name:
+    (acc, gyr, mag)}`` from its first row and ``upper_arm_length`` (m) the length they are
+    checked against (:mod:`armtrack.tracking.lever_arms`)."""
     calib = calibration.calibrate_rolls(quats["upper_arm"], quats["forearm"], start,
                                         functional=method != "zhou2008", source=source,
                                         lean=lean)
     if fit_axes and method == "armtrack" and (calib.roll_source == "flexion"
                                               or axes_prior is not None):
         rows = slice(0, int(round(elbow_axes.FIT_DURATION * fs)))
+        signals = None
+        if arrays is not None and upper_arm_length is not None:
+            (acc_u, gyr_u, _), (acc_f, gyr_f, _) = arrays["upper_arm"], arrays["forearm"]
+            signals = lever_arms.SensorSignals(acc_u[rows], acc_f[rows], gyr_u[rows],
+                                               gyr_f[rows], upper_arm_length)
         calib = calibration.align_to_elbow_axes(calib, quats["upper_arm"][rows],
                                                 quats["forearm"][rows], start, fs,
-                                                prior=axes_prior)
+                                                prior=axes_prior, signals=signals)
     return calib
 
 
@@ -587,13 +611,16 @@ def hinge_axis_known(calib: calibration.ArmCalibration) -> bool:
 
 def _track_segment(method, arrays, fs, start, calib, source, quats=None,
                    rate_timing: str = "interval", reading=None, hinge_correction=False,
-                   fit_axes=True, axes_prior=None):
-    """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib)."""
+                   fit_axes=True, axes_prior=None, upper_arm_length=None):
+    """Orientations of one gap-free stretch: (sensor quats, segment quats, heading, calib;
+    the calibration found here where ``calib`` is None, the upper arm's axis checked against
+    ``upper_arm_length``, m, where given)."""
     if quats is None:
         quats = orientations_of(method, arrays, fs, rate_timing, start, reading)
     if calib is None:
         calib = first_calibration(method, quats, fs, start, source, fit_axes=fit_axes,
-                                  axes_prior=axes_prior)
+                                  axes_prior=axes_prior, arrays=arrays,
+                                  upper_arm_length=upper_arm_length)
     upper, fore = calibration.segments(quats["upper_arm"], quats["forearm"], calib)
     heading = np.zeros(len(upper))
     # the hinge axis must be known for its constraint to say anything about heading
@@ -769,7 +796,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
             _, u, f, h, calib = _track_segment(
                 method, part, fs, start if first else 1, calib, source, quats,
                 hinge_correction=hinge_for(hinge_correction, six_d, turn is not None),
-                fit_axes=fit_axes, axes_prior=axes_prior)
+                fit_axes=fit_axes, axes_prior=axes_prior, upper_arm_length=upper_arm_length)
             if turn is not None:
                 h = h + turn
             motion = motion.result()
@@ -814,6 +841,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        shoulder_fits=fits,
                        long_gaps_s=[g for r in reports.values() for g in r.long_gaps],
                        rate_timing=timing, increments=feed, elbow_axes=calib.axes,
+                       upper_arm_lever=calib.upper_arm_lever,
                        side=arm, relative_headings=headings),
     )
     return result.mirrored() if arm == "left" else result

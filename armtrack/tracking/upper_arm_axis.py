@@ -4,11 +4,14 @@ rotation.
 Neither the elbow's constraint nor gravity shows where the humerus points within the plane
 the elbow flexes in (:mod:`armtrack.tracking.elbow_axes`: a relaxed arm hangs up to 8 deg
 off the vertical), so a strap's tilt in that plane shifts elbow flexion by a constant.  The
-shoulder's internal/external rotation test shows it: with the upper arm at the side and the
-elbow at 90 deg, the forearm is swung in and out by turning the humerus about its own long
-axis, and the upper-arm sensor turns about that axis too.  Its skin follows only part of
-the humerus's axial rotation (about 70 %: Cutti et al. 2005), but about the same axis, so
-the direction of the sensor's angular velocity is the long axis however much it lags.
+accelerations show it where the upper arm swings about the shoulder, to a degree or so
+(:mod:`armtrack.tracking.lever_arms`), not where the arm hangs (shrugs, the forearm rotation
+test).  The shoulder's internal/external rotation test shows it better: with the upper arm
+at the side and the elbow at 90 deg, the forearm is swung in and out by turning the humerus
+about its own long axis, and the upper-arm sensor turns about that axis too.  Its skin
+follows only part of the humerus's axial rotation (about 70 %: Cutti et al. 2005), but
+about the same axis, so the direction of the sensor's angular velocity is the long axis
+however much it lags.
 
 A subject seldom turns the humerus about its axis alone: the elbow leaves the trunk as the
 forearm swings out, a swing of the humerus about an axis fixed in the trunk, in step with

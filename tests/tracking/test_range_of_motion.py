@@ -121,12 +121,14 @@ def test_tracked_ranges_on_the_ideal_simulator():
 
 
 def test_a_strap_tilt_moves_flexion_s_extremes_not_its_range():
-    """Realistic reaching, seed 3: flexion's ends 7-9 deg off, its range 1.7 deg."""
+    """Realistic reaching, seed 3: flexion's ends 4.1 and 5.7 deg off (7-9 before the upper
+    arm's axis was turned as the accelerations show, armtrack.tracking.lever_arms: the
+    forearm's strap is tilted too), its range 1.7 deg."""
     from armtrack.simulate import Realism
 
     found, true = _tracked_and_true("reaching", Realism.realistic(), 3)
     flexion, truth = found["elbow flexion"], true["elbow flexion"]
-    assert abs(np.rad2deg(flexion.minimum - truth.minimum)) > 5.0
+    assert abs(np.rad2deg(flexion.minimum - truth.minimum)) > 3.0
     assert abs(np.rad2deg(flexion.extent - truth.extent)) < 2.5
 
 
