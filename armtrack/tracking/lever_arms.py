@@ -234,26 +234,26 @@ def fit_sensor_levers(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     elbow_rows = np.concatenate([lever_u, lever_u, lever_f, zero9, residue_f], axis=2)
     design = np.concatenate([shoulder_rows, elbow_rows]).reshape(-1, 27)
     target = np.concatenate([free_u, free_f]).reshape(-1)
-    first = np.linalg.lstsq(design, target, rcond=None)[0]
-    residual = target - design @ first
+    # the normal equations (27 x 27): the rows are many, the unknowns few
+    gram, moment = design.T @ design, design.T @ target
+    residual = target - design @ np.linalg.lstsq(gram, moment, rcond=None)[0]
     noise = float(np.sqrt(residual @ residual / max(1, len(target) - 27)))
     if not noise > 0:
         return None
-    # weight the rows as independent samples, then add the elbow levers' prior
+    # weight the rows as independent samples, then add the priors
     independent = max(1.0, n / (fs * CORRELATION_TIME))
-    scale = np.sqrt(independent / n) / noise
+    weight = independent / n / noise**2
     nominal = np.zeros(27)
     nominal[3:6], nominal[6:9] = (NOMINAL_ELBOW_LEVERS[k] for k in ("upper_arm", "forearm"))
     spreads = np.concatenate([np.full(6, ELBOW_LEVER_SPREAD), np.full(18, RESIDUE_SPREAD)])
-    prior = np.zeros((24, 27))
-    prior[:, 3:] = np.diag(1.0 / spreads)
-    system = np.vstack([scale * design, prior])
-    found = np.linalg.lstsq(system, np.concatenate([scale * target, prior @ nominal]),
-                            rcond=None)[0]
+    precision = np.zeros(27)
+    precision[3:] = 1.0 / spreads**2
+    system = weight * gram + np.diag(precision)
     try:
-        covariance = np.linalg.inv(system.T @ system)
+        covariance = np.linalg.inv(system)
     except np.linalg.LinAlgError:
         return None
+    found = np.linalg.solve(system, weight * moment + precision * nominal)
     pick = np.zeros((3, 27))
     pick[:, 0:3] = pick[:, 3:6] = np.eye(3)
     return SensorLevers(found[0:3], found[3:6], found[6:9], pick @ covariance @ pick.T, n)

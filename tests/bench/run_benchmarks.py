@@ -1345,6 +1345,93 @@ def _shoulder_reach_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
     return lines
 
 
+#: the tasks and profiles of the upper-arm-axis table (the matrix's)
+LEVER_TASKS = REALISM_TASKS
+LEVER_PROFILES = ("ideal", "realistic")
+
+
+def lever_axis_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
+    """The upper arm's long axis within the flexion plane as the default finds it from the
+    accelerations (:mod:`armtrack.tracking.lever_arms`) on the matrix's subjects as right
+    arms (seeds 0 to ``seeds`` - 1; a left arm's is its mirror image's, tested): the in-plane
+    angle (deg, about the true flexion axis) from the humerus's true axis of the sensor's x
+    axis, of the turn found and of the axis used, and the session's flexion error."""
+    from armtrack.simulate import SensorMount
+
+    rows = []
+    for fs in rates:
+        for profile in LEVER_PROFILES:
+            realism = _condition_realism(profile)
+            for task in LEVER_TASKS:
+                for seed in range(seeds):
+                    geometry = random_geometry(np.random.default_rng(1000 + seed))
+                    session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
+                                     optical=False, duration=DURATION.get(task),
+                                     realism=realism, side="right")
+                    lengths = session.info["measured_lengths_m"]
+                    result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                    lengths["forearm_length"])
+                    mount = SensorMount(**session.info["geometry"]["upper_arm_sensor"])
+                    to_sensor = mount.segment_from_sensor().T
+                    bone, flexion_axis = to_sensor @ [1.0, 0.0, 0.0], to_sensor @ [0.0, 0.0, 1.0]
+                    lever = result.info.upper_arm_lever
+                    sensor_x = _in_plane_angle(np.array([1.0, 0.0, 0.0]), bone, flexion_axis)
+                    found = (sensor_x + float(np.rad2deg(lever.turn))
+                             if lever is not None else float("nan"))
+                    used = (_in_plane_angle(lever.axis, bone, flexion_axis)
+                            if lever is not None else sensor_x)
+                    rows.append({"fs": fs, "profile": profile, "task": task, "seed": seed,
+                                 "sensor_x": sensor_x, "found": found, "used": used,
+                                 "taken": result.info.upper_arm_axis == "accelerations",
+                                 "refused": "" if lever is None else lever.refused,
+                                 "flexion": _scored(result, session.truth)["flexion"]})
+    return pd.DataFrame(rows)
+
+
+def _rms(values) -> float:
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    return float(np.sqrt(np.mean(values ** 2))) if len(values) else float("nan")
+
+
+def _lever_report(table: pd.DataFrame) -> list[str]:
+    seeds = table.seed.nunique()
+    lines = ["", "## The upper arm's axis from the accelerations", "",
+             f"The robustness matrix's subjects as right arms (seeds 0-{seeds - 1}), both "
+             "profiles, lengths from participants.tsv: where the upper arm points within the "
+             "plane the elbow flexes in (what the elbow's motion cannot show, and a strap's "
+             "tilt offsets flexion by), as the default finds it from the sensors' "
+             "accelerations (`armtrack.tracking.lever_arms`: the shoulder-to-elbow line of the "
+             "lever arms, Seel et al. 2012). In-plane angle from the humerus's true axis "
+             "(deg RMS over the subjects): the sensor's x axis (the strap's tilt), the line "
+             "found (every fit, taken or not), the axis used (the line shrunk towards the "
+             "sensor's x axis by two standard errors, or that axis where refused); `taken`: "
+             "sessions whose axis was turned; flexion RMS (deg, against the truth). (This "
+             "section: `rb._lever_report(rb.lever_axis_table(10))` of "
+             "tests/bench/run_benchmarks.py.)", "",
+             "| fs (Hz) | profile | task | sensor x axis | line found | axis used | taken | "
+             "flexion |", "|---|---|---|---|---|---|---|---|"]
+    for (fs, profile, task), part in table.groupby(["fs", "profile", "task"], sort=False):
+        lines.append(f"| {fs:.0f} | {profile} | {task} | {_fmt(_rms(part.sensor_x))} | "
+                     f"{_fmt(_rms(part.found))} | {_fmt(_rms(part.used))} | "
+                     f"{int(part.taken.sum())} of {len(part)} | {_fmt(part.flexion.mean())} |")
+    refusals = table[~table.taken & (table.refused != "")]
+    reasons = refusals.refused.str.extract(
+        r"(hardly swings|shoulder moved|points away|no lever|lies)", expand=False).replace(
+        {"hardly swings": "the upper arm hardly swings", "shoulder moved": "too long",
+         "lies": "beyond a strap's reach", "no lever": "no fit"})
+    shrunk = int((~table.taken & (table.refused == "")).sum())
+    lines += ["", f"Not taken, of {len(table)} sessions: "
+              + ", ".join(f"{reason} {count}" for reason, count in
+                          reasons.value_counts().items())
+              + f", shrunk to the sensor's x axis {shrunk} (a line within two standard "
+              "errors of it). The arm hanging (shrugs, the forearm rotation test) fixes "
+              "nothing; a line longer than the tape's upper arm by a quarter (a shoulder that "
+              "moves with the trunk) is refused (IMUs from the real racing markers: 0.42 m "
+              "against 0.22)."]
+    return lines
+
+
 #: the tasks of the constraint-misfit table (the matrix's, less shrugging: its elbow hardly
 #: bends, where the constraint shows nothing)
 MISFIT_TASKS = ("reaching", "rotation", "circle", "rectangle")
@@ -2831,7 +2918,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            human=None, long=None, checked=None, ablated=None, axes=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
            restrap=None, lengths=None, misfits=None, ranges=None,
-           cycle_ranges=None, repetitions=None, qmt=None, shoulder_reach=None) -> str:
+           cycle_ranges=None, repetitions=None, qmt=None, shoulder_reach=None,
+           lever=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -2959,6 +3047,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _length_report(lengths)
     if shoulder_reach is not None:
         lines += _shoulder_reach_report(shoulder_reach)
+    if lever is not None:
+        lines += _lever_report(lever)
     if misfits is not None:
         lines += _misfit_report(misfits)
     if ranges is not None:
@@ -3348,6 +3438,7 @@ def main() -> int:
     restrap = restrap_table(2 * args.seeds)
     lengths = length_table(2 * args.seeds)
     shoulder_reach = shoulder_reach_table(2 * args.seeds)
+    lever = lever_axis_table(2 * args.seeds, rates)
     misfits = misfit_table(2 * args.seeds)
     ranges = range_of_motion_table(2 * args.seeds)
     cycle_ranges = cycle_range_table(2 * args.seeds)
@@ -3378,7 +3469,7 @@ def main() -> int:
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
                   coupling, restrap, lengths, misfits, ranges, cycle_ranges, repetitions,
-                  qmt, shoulder_reach)
+                  qmt, shoulder_reach, lever)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
