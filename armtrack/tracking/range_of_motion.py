@@ -65,6 +65,10 @@ class AngleRange:
         return self.maximum - self.minimum
 
 
+#: rad: two readings' spans closer than this are the same span
+TIE = 1e-9
+
+
 @dataclass(frozen=True)
 class RangeSums:
     """What an angle's range needs of the samples seen so far: its least and greatest value
@@ -97,7 +101,9 @@ class RangeSums:
         """The :class:`AngleRange` of the samples summed, named ``angle``."""
         if not self.samples:
             return AngleRange(angle, float("nan"), float("nan"), 0)
-        if self.high - self.low <= self.high_turned - self.low_turned:
+        # a tie (every value within -180..0 deg: both spans the same but for rounding) is
+        # read within +-180 deg, so that windows and the whole agree on it
+        if self.high - self.low <= self.high_turned - self.low_turned + TIE:
             return AngleRange(angle, self.low, self.high, self.samples)
         return AngleRange(angle, self.low_turned, self.high_turned, self.samples)
 

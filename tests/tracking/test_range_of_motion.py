@@ -7,6 +7,7 @@ import pytest
 from armtrack.tracking.range_of_motion import (
     ANGLE_NAMES,
     MIN_ELEVATION_FOR_PLANE,
+    RangeSums,
     angle_range,
     arm_range_of_motion,
     arm_range_sums,
@@ -140,6 +141,20 @@ def test_forearm_rotation_s_range_is_the_skin_s():
     found, true = _tracked_and_true("rotation", Realism.realistic(), 0)
     ratio = found["forearm rotation"].extent / true["forearm rotation"].extent
     npt.assert_allclose(ratio, 0.91, atol=0.03)  # 0.909 on seed 0
+
+
+@pytest.mark.parametrize("cut", [1, 137, 400])
+def test_a_range_below_zero_is_read_within_180_in_windows_too(cut):
+    # both readings span the same but for rounding (these two ends: the 0-360 reading's
+    # span came out narrower by an ulp, and the range was given as 288.6-291.8 deg); the
+    # +-180 one is taken, in windows as in the whole
+    low, high = -71.35347484267422, -68.19518113256325
+    values = np.deg2rad(low + (high - low) * np.sin(np.linspace(0.0, 9.0, 500)) ** 2)
+    values[[0, -1]] = np.deg2rad([low, high])
+    whole = angle_range("shoulder axial rotation", values)
+    summed = RangeSums().add(values[:cut]).add(values[cut:]).range("shoulder axial rotation")
+    assert whole == summed
+    npt.assert_allclose(np.rad2deg([whole.minimum, whole.maximum]), [low, high])
 
 
 @pytest.mark.parametrize("cut", [1, 137, 400])
