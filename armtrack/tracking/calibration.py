@@ -367,8 +367,7 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
         calibration = replace(calibration, upper_arm_lever=found)
         if found.used == 0.0:
             return calibration
-        upper = np.column_stack([found.axis, np.cross(flexion_prior, found.axis),
-                                 flexion_prior])
+        upper = elbow_axes.upper_arm_frame(flexion_prior, found.axis)
         return replace(calibration, upper_arm_alignment=from_rotation(
             Rotation.from_matrix(upper)), forearm_alignment=roll_quaternion(
             -calibration.forearm_roll))

@@ -539,6 +539,16 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
 
 
+def upper_arm_frame(flexion_axis: np.ndarray, long_axis: np.ndarray) -> np.ndarray:
+    """``sensor_from_segment`` (3, 3) of the upper arm: z the flexion axis (3,), x the long
+    axis (3,) made perpendicular to it, y their cross product (both unit vectors in the
+    upper-arm sensor's frame; columns: the segment's x, y, z)."""
+    z = np.asarray(flexion_axis, dtype=float)
+    x = long_axis - z * (long_axis @ z)
+    x = x / np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
 def segment_frames(axes: ElbowAxes, upper_arm_long_axis: np.ndarray,
                    upper_arm_sensor_start: np.ndarray,
                    forearm_sensor_start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -556,9 +566,7 @@ def segment_frames(axes: ElbowAxes, upper_arm_long_axis: np.ndarray,
         the sensor frame).
     """
     z_ua = axes.flexion_axis
-    x_ua = upper_arm_long_axis - z_ua * (upper_arm_long_axis @ z_ua)
-    x_ua /= np.linalg.norm(x_ua)
-    upper = np.column_stack([x_ua, np.cross(z_ua, x_ua), z_ua])
+    upper = upper_arm_frame(z_ua, upper_arm_long_axis)
     x_fa = axes.pronation_axis
     relative = quat_multiply(quat_conjugate(forearm_sensor_start), upper_arm_sensor_start)
     z_fa = np.nanmean(quat_rotate(relative, z_ua), axis=0)  # forearm sensor frame

@@ -41,7 +41,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from armtrack.core.rotations import quat_matrix, skew
-from armtrack.tracking import shoulder
+from armtrack.tracking import elbow_axes, shoulder
 
 #: Hz, the band the levers are fitted in (the movement's, above the orientation's slow
 #: errors and below the skin's wobble)
@@ -279,10 +279,9 @@ def in_plane_axis(levers: SensorLevers | None, flexion_axis: np.ndarray,
         ``axis`` the sensor's x axis made perpendicular to ``flexion_axis``, turned about it
         by ``used``.
     """
-    z = np.asarray(flexion_axis, dtype=float)
-    along = np.array([1.0, 0.0, 0.0]) - z * z[0]
-    along /= np.linalg.norm(along)
-    across = np.cross(z, along)
+    # the upper arm's frame with the sensor's x axis as its bone: x along, y across
+    frame = elbow_axes.upper_arm_frame(flexion_axis, np.array([1.0, 0.0, 0.0]))
+    along, across = frame[:, 0], frame[:, 1]
 
     def result(turn, sd, used, refused=""):
         return InPlaneAxis(float(turn), float(sd), float(used),
