@@ -30,7 +30,7 @@ from armtrack.core.geometry import rigid_transform
 from armtrack.io import bids
 from armtrack.reports.summary import recording_errors
 from armtrack.simulate import random_geometry, simulate_task
-from armtrack.tracking import orientation, relative_heading, zhou2008
+from armtrack.tracking import lever_arms, orientation, relative_heading, zhou2008
 from armtrack.tracking.pipeline import (
     calibrate_axes,
     calibrate_lambda,
@@ -1129,56 +1129,19 @@ def axes_calibration_table(seeds: int, rates=(25.0, 100.0)) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-#: Hz, the band the length fit's accelerations are compared in (Gaussian band-pass): above
-#: the slow gravity leak of the orientations' errors, below the skin's wobble
-LENGTH_BAND = (0.1, 6.0)
-
-
-def _band_passed(values: np.ndarray, fs: float) -> np.ndarray:
-    """``values`` (N, ...) through the shoulder smoother's Gaussian band-pass
-    (:func:`armtrack.tracking.shoulder.band_pass`) in :data:`LENGTH_BAND`, along time."""
-    from armtrack.tracking.shoulder import band_pass
-
-    return band_pass(values.reshape(len(values), -1), fs, LENGTH_BAND).reshape(values.shape)
-
-
 def upper_arm_length_from_motion(recording, fs: float) -> float:
     """The upper arm's length, m, as the sensors' accelerations alone would give it (tried
-    for the default, not built): with each sensor's offline VQF orientation, the upper-arm
-    sensor's free acceleration is ``K_u R_u r_u`` about a still shoulder (``K = [alpha x] +
-    [omega x]^2`` in the world frame, ``r_u`` the sensor from the shoulder in its frame), and
-    the two sensors' difference ``K_u R_u o_u + K_f R_f o_f`` whatever the shoulder does
-    (the elbow's relation of Seel et al. 2012: ``o_u``, ``o_f`` the elbow from each sensor);
-    ``r_u``, ``o_u`` and ``o_f`` by least squares in :data:`LENGTH_BAND`, the length the x
-    (bone) component of ``r_u + o_u``."""
-    from armtrack.core.rotations import quat_matrix, skew
-
-    parts = []
-    for name in ("upper_arm", "forearm"):
-        point = recording.points[name]
-        rotation = quat_matrix(orientation.vqf_orientation(point.gyr, point.acc, point.mag,
-                                                           fs)["quat"])
-        free = np.einsum("nij,nj->ni", rotation, point.acc)
-        free -= free[:int(2 * fs)].mean(axis=0)  # gravity: the static start
-        rate = np.einsum("nij,nj->ni", rotation, point.gyr)
-        turn = np.gradient(_smoothed(rate, fs), 1 / fs, axis=0)  # alpha
-        design = (skew(turn) + skew(rate) @ skew(rate)) @ rotation
-        parts.append((_band_passed(free, fs), _band_passed(design, fs)))
-    (upper, upper_design), (fore, fore_design) = parts
-    zero = np.zeros_like(upper_design)
-    design = np.concatenate([np.concatenate([upper_design, zero, zero], axis=2),
-                             np.concatenate([upper_design, upper_design, fore_design], axis=2)])
-    found = np.linalg.lstsq(design.reshape(-1, 9), np.concatenate([upper, fore]).reshape(-1),
-                            rcond=None)[0]
-    return float(found[0] + found[3])
-
-
-def _smoothed(values: np.ndarray, fs: float) -> np.ndarray:
-    """``values`` (N, 3) smoothed (a Gaussian of S.D. 1 / (4 pi f) s, f the upper edge of
-    :data:`LENGTH_BAND`) before they are differentiated."""
-    from scipy.ndimage import gaussian_filter1d
-
-    return gaussian_filter1d(values, fs / (4 * np.pi * LENGTH_BAND[1]), axis=0)
+    for the default, not built): the shoulder-to-elbow line of the sensors' levers
+    (:func:`armtrack.tracking.lever_arms.fit_sensor_levers`, Seel et al. 2012: the upper-arm
+    sensor about a still shoulder and the elbow's relation between the two sensors, in
+    :data:`~armtrack.tracking.lever_arms.LEVER_BAND`), with each sensor's offline VQF
+    orientation; the length is its x (bone) component."""
+    upper, fore = (recording.points[name] for name in ("upper_arm", "forearm"))
+    quats = [orientation.vqf_orientation(point.gyr, point.acc, point.mag, fs)["quat"]
+             for point in (upper, fore)]
+    levers = lever_arms.fit_sensor_levers(*quats, upper.acc, fore.acc, upper.gyr, fore.gyr,
+                                          fs, int(2 * fs))  # the 2-s static start
+    return float("nan") if levers is None else float(levers.shoulder_to_elbow[0])
 
 
 #: (profile or effect, rate) of the length table
@@ -1207,11 +1170,13 @@ def _length_report(table: pd.DataFrame) -> list[str]:
     lines = ["", "## The upper arm's length from the motion (tried, not built)", "",
              f"Reaching, the matrix's subjects (seeds 0-{seeds - 1}, odd seeds left arms): "
              "the upper arm's length as the accelerations alone give it "
-             "(`upper_arm_length_from_motion` of tests/bench/run_benchmarks.py: least "
-             "squares, in the band "
-             f"{LENGTH_BAND[0]:g}-{LENGTH_BAND[1]:g} Hz, of the upper-arm sensor about a still "
-             "shoulder and of the elbow's relation between the two sensors, Seel et al. "
-             "2012), against the truth, beside the tape's (participants.tsv; `length_error`: "
+             "(`upper_arm_length_from_motion` of tests/bench/run_benchmarks.py: the "
+             "shoulder-to-elbow line of `armtrack.tracking.lever_arms.fit_sensor_levers`, "
+             "least squares in the band "
+             f"{lever_arms.LEVER_BAND[0]:g}-{lever_arms.LEVER_BAND[1]:g} Hz of the upper-arm "
+             "sensor about a still shoulder and of the elbow's relation between the two sensors, Seel et al. "
+             "2012, with the default's priors and accelerometer residues), against the "
+             "truth, beside the tape's (participants.tsv; `length_error`: "
              "about 1 cm S.D.). Error of the length, cm.", "",
              "| condition | fs (Hz) | from the motion: RMS | mean | from the tape: RMS |",
              "|---|---|---|---|---|"]
