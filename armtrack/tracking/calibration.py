@@ -313,8 +313,11 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
                         prior: elbow_axes.ElbowAxes | None = None,
                         signals: lever_arms.SensorSignals | None = None) -> ArmCalibration:
     """The calibration with both segment frames set by the elbow's fitted axes, where the
-    fit is plausible (:func:`~armtrack.tracking.elbow_axes.checked_elbow_axes`; the rolls
-    alone otherwise, with the rejected fit kept in ``axes``).
+    fit is plausible (:func:`~armtrack.tracking.elbow_axes.checked_elbow_axes`), else by the
+    flexion axis of its fit with the skin's lag where there is one
+    (:attr:`~armtrack.tracking.elbow_axes.ElbowAxes.lag_flexion_axis`: the forearm's long
+    axis then its sensor's x axis, the heading not turned), else by the rolls alone; a
+    rejected fit is kept in ``axes``.
 
     Parameters
     ----------
@@ -338,8 +341,9 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
         them (:func:`~armtrack.tracking.lever_arms.fit_sensor_levers`, the forearm on the
         upper arm's heading as the axes' fit found it), and the upper arm's long axis within
         the flexion plane is theirs (:func:`~armtrack.tracking.lever_arms.in_plane_axis`)
-        where no calibration gives it: about the fitted flexion axis, or about the rolls'
-        where the fit is refused (the forearm then keeps its roll).
+        where no calibration gives it: about the fitted flexion axis, or where the fit is
+        refused about the flexion axis of the fit with the skin's lag, else the rolls' (the
+        forearm then keeps its roll).
     """
     x_axis = np.array([1.0, 0.0, 0.0])
     flexion_prior = quat_rotate(roll_quaternion(-calibration.upper_arm_roll),
@@ -357,20 +361,32 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
                           twist_reference=reference if axes.skin_twist else None)
     if not axes.plausible:
         calibration = replace(calibration, axes=axes)
-        if signals is None:
-            return calibration
-        # the rolls' frames, the upper arm turned within the flexion plane as its
-        # accelerations show
-        found = lever_arms.in_plane_axis(
-            signals.levers(upper_arm_sensor, forearm_sensor, start, fs), flexion_prior,
-            signals.upper_arm_length)
-        calibration = replace(calibration, upper_arm_lever=found)
-        if found.used == 0.0:
-            return calibration
-        upper = elbow_axes.upper_arm_frame(flexion_prior, found.axis)
+        lagged = axes.lag_flexion_axis
+        flexion_axis = flexion_prior if lagged is None else lagged
+        found = None
+        if signals is not None:
+            # the upper arm turned within the flexion plane as its accelerations show
+            found = lever_arms.in_plane_axis(
+                signals.levers(upper_arm_sensor, forearm_sensor, start, fs), flexion_axis,
+                signals.upper_arm_length)
+            calibration = replace(calibration, upper_arm_lever=found)
+        if lagged is None:  # the rolls' frames
+            if found is None or found.used == 0.0:
+                return calibration
+            upper = elbow_axes.upper_arm_frame(flexion_prior, found.axis)
+            return replace(calibration, upper_arm_alignment=from_rotation(
+                Rotation.from_matrix(upper)), forearm_alignment=roll_quaternion(
+                -calibration.forearm_roll))
+        # the flexion axis of the fit with the skin's lag sets both frames, the forearm's
+        # long axis its sensor's x axis (that fit's own forearm axis and heading follow the
+        # lag's correlations where the forearm does not turn: elbow_axes's docstring)
+        upper, fore = elbow_axes.segment_frames(
+            replace(axes, flexion_axis=lagged, pronation_axis=x_axis),
+            x_axis if found is None else found.axis, upper_arm_sensor[:max(1, start)],
+            forearm_sensor[:max(1, start)])
         return replace(calibration, upper_arm_alignment=from_rotation(
-            Rotation.from_matrix(upper)), forearm_alignment=roll_quaternion(
-            -calibration.forearm_roll))
+            Rotation.from_matrix(upper)), forearm_alignment=from_rotation(
+            Rotation.from_matrix(fore)))
     turn = heading_turn(-axes.heading)
     long_axis = x_axis if axes.upper_arm_axis is None else axes.upper_arm_axis
     if axes.upper_arm_axis is None and signals is not None:

@@ -30,9 +30,17 @@ twist the sensor misses per radian of its own) as a further parameter, used only
 motion determines it (its standard error within :data:`SKIN_TWIST_MAX_SD`: humeral
 rotation with the elbow bent, as in drawing a circle) and it is a lag of at least
 :data:`SKIN_TWIST_MIN`.  It is fitted with the axes (free about their assumed
-directions: held, a wrong axis passes for a lag), but which axes are used is decided
+directions: held, a wrong axis passes for a lag), but whether the axes are used is decided
 without it (decided with it, the axes were taken on circles at 100 Hz and made flexion
-worse than VQF's).
+worse than VQF's).  Where the fit without it is refused (circles, rectangles: the skin's
+lag passes for axes 20-30 deg off), the fit with it keeps only its flexion axis
+(:attr:`ElbowAxes.lag_flexion_axis`), which sets the upper arm's frame in place of the
+rolls' (:func:`~armtrack.tracking.calibration.align_to_elbow_axes`): its forearm axis
+within the flexion plane, which nothing fixes where the forearm does not turn, and its
+heading, which trades against the lag where the upper arm hangs (a twist about a vertical
+arm is a turn about the vertical), follow the parameters' correlations, and taken with them
+flexion moved by 2-3 deg per subject either way (``reports/benchmarks.md``, "The elbow's
+axes with the skin's lag fitted").
 
 Where the forearm hardly rotates (reaching, drawing) the fit leaves the pronation axis at
 its prior within the flexion plane, which is where a strap's tilt shifts flexion
@@ -158,6 +166,13 @@ class ElbowAxes:
     refused : str
         Why :func:`checked_elbow_axes` found the fit unfit for use, in one line (empty where
         it is used or was not checked).
+    lag_flexion_axis : ndarray (3,) or None
+        Unit vector, upper-arm sensor frame: the flexion axis of the fit with the skin's lag
+        (:func:`checked_elbow_axes`), where the lag is shown and that fit stays within
+        :data:`PLAUSIBLE_SPREADS` of the assumed axes and heading; None elsewhere.  Where
+        the fit without the lag is refused (circles, rectangles: the humerus turns under the
+        skin with the elbow bent), it sets the upper arm's frame in place of the rolls'
+        (:func:`~armtrack.tracking.calibration.align_to_elbow_axes`).
     """
 
     flexion_axis: np.ndarray
@@ -180,6 +195,7 @@ class ElbowAxes:
     origin: str = "fitted"
     upper_arm_axis: np.ndarray | None = None
     refused: str = ""
+    lag_flexion_axis: np.ndarray | None = None
 
 
 def _tangent_basis(axis: np.ndarray) -> np.ndarray:
@@ -347,8 +363,9 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     With ``upper_arm_twist`` the skin's missed twist is then fitted with the axes and the
     heading (the fit on all samples again, with one more parameter), and kept where the
     motion determines it (standard error within :data:`SKIN_TWIST_MAX_SD`) and shows a lag
-    of at least :data:`SKIN_TWIST_MIN` (skin does not turn further than its bone).  Which
-    axes are used does not depend on it."""
+    of at least :data:`SKIN_TWIST_MIN` (skin does not turn further than its bone).  Whether
+    the axes are used does not depend on it; that fit's flexion axis is kept too
+    (:attr:`ElbowAxes.lag_flexion_axis`), for where they are not."""
     options = {"prior_spread": prior_spread, "heading_spread": heading_spread}
     axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
                           **options)
@@ -366,8 +383,11 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     # a lag, and its standard error would not show it
     lag = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
                          **options, upper_arm_twist=upper_arm_twist)
-    return replace(axes, skin_twist=lag.skin_twist if _lag_shown(lag) else 0.0,
-                   skin_twist_sd=lag.skin_twist_sd)
+    shown = _lag_shown(lag)
+    return replace(axes, skin_twist=lag.skin_twist if shown else 0.0,
+                   skin_twist_sd=lag.skin_twist_sd,
+                   lag_flexion_axis=lag.flexion_axis if shown and _near_prior(
+                       lag, prior_spread, heading_spread) else None)
 
 
 def _halves(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,

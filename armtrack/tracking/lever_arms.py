@@ -98,6 +98,8 @@ class SensorLevers:
         m^2, the covariance of :attr:`shoulder_to_elbow`.
     samples : int
         Samples fitted.
+    elbow_to_forearm_sensor_covariance : ndarray (3, 3) or None
+        m^2, the covariance of :attr:`elbow_to_forearm_sensor` (its prior included).
     """
 
     shoulder_to_sensor: np.ndarray
@@ -105,6 +107,7 @@ class SensorLevers:
     elbow_to_forearm_sensor: np.ndarray
     shoulder_to_elbow_covariance: np.ndarray
     samples: int
+    elbow_to_forearm_sensor_covariance: np.ndarray | None = None
 
     @property
     def shoulder_to_elbow(self) -> np.ndarray:
@@ -256,7 +259,8 @@ def fit_sensor_levers(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     found = np.linalg.solve(system, weight * moment + precision * nominal)
     pick = np.zeros((3, 27))
     pick[:, 0:3] = pick[:, 3:6] = np.eye(3)
-    return SensorLevers(found[0:3], found[3:6], found[6:9], pick @ covariance @ pick.T, n)
+    return SensorLevers(found[0:3], found[3:6], found[6:9], pick @ covariance @ pick.T, n,
+                        covariance[6:9, 6:9])
 
 
 def in_plane_axis(levers: SensorLevers | None, flexion_axis: np.ndarray,

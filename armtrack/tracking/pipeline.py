@@ -74,6 +74,8 @@ METHODS = ("armtrack", "vqf", "zhou2008")
 #: what set the segment frames (TrackInfo.alignment), by the elbow axes' origin
 ALIGNMENTS = {"fitted": "elbow axes", "calibration": "elbow axes of the calibration",
               "calibration and recording": "elbow axes, calibration refined"}
+#: ... and where the fit was refused but its fit with the skin's lag gave the flexion axis
+LAG_ALIGNMENT = "flexion axis with the skin's lag"
 DEFAULT_METHOD = "armtrack"
 #: :attr:`TrackInfo.forearm_axis` where nothing showed it
 FOREARM_AXIS_ASSUMED = "sensor x axis"
@@ -114,7 +116,8 @@ class TrackInfo:
         What set the upper-arm roll: ``flexion`` (the elbow's flexion axis) or ``assumed``.
     elbow_axes : ElbowAxes or None
         The elbow's axes fitted to the motion (``armtrack``); the segment frames follow
-        them where ``elbow_axes.plausible``, else the rolls alone.
+        them where ``elbow_axes.plausible``, else its fit with the skin's lag gives the
+        flexion axis where it can (``elbow_axes.lag_flexion_axis``), else the rolls alone.
     start_samples : int
         Samples of the static start window.
     heading_correction : ndarray (N,)
@@ -171,7 +174,12 @@ class TrackInfo:
     def alignment(self) -> str:
         """What set the segment frames: ``elbow axes`` (fitted to this recording), ``elbow
         axes of the calibration`` (an axes calibration's, held), ``elbow axes, calibration
-        refined`` (fitted here with the calibration's as prior) or ``rolls``."""
+        refined`` (fitted here with the calibration's as prior), ``flexion axis with the
+        skin's lag`` (the fit refused, its fit with the skin's lag giving the flexion axis:
+        :attr:`~armtrack.tracking.elbow_axes.ElbowAxes.lag_flexion_axis`) or ``rolls``."""
+        if self.elbow_axes is not None and not self.elbow_axes.plausible \
+                and self.elbow_axes.lag_flexion_axis is not None:
+            return LAG_ALIGNMENT
         if self.elbow_axes is None or not self.elbow_axes.plausible:
             return "rolls"
         return ALIGNMENTS[self.elbow_axes.origin]

@@ -1397,6 +1397,304 @@ def _lever_report(table: pd.DataFrame) -> list[str]:
     return lines
 
 
+class _Recorded:
+    """``function``, keeping the arguments and the result of its last call (what the
+    pipeline handed one of its stages and got back), for :func:`unittest.mock.patch`."""
+
+    def __init__(self, function):
+        self.function, self.args, self.kwargs, self.result = function, None, None, None
+
+    def __call__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+        self.result = self.function(*args, **kwargs)
+        return self.result
+
+
+#: the tasks of the forearm's axis table: the elbow bends and the forearm does not turn
+#: about its own axis (where it turns, the elbow's fit shows the forearm's axis)
+FOREARM_AXIS_TASKS = ("reaching", "circle", "rectangle")
+#: m, the forearm sensor's distance from the forearm's axis, along its z axis (the skin's
+#: normal), taken as known (the distal forearm's radius and the sensor's half height: 3-5
+#: cm), and its S.D.
+FOREARM_SKIN_OFFSET, FOREARM_SKIN_OFFSET_SD = 0.04, 0.01
+
+
+def _true_forearm_axes(session) -> tuple[np.ndarray, np.ndarray]:
+    """The forearm's true long axis and flexion axis in its sensor's frame (unit vectors):
+    the wrist from the elbow, and the normal of the two bones' plane, in the sensor's true
+    orientation, averaged over the rows flexed by more than 30 deg."""
+    from armtrack.core.rotations import quat_matrix
+
+    truth = session.truth
+    rotation = quat_matrix(truth[[f"forearm_q{c}" for c in "wxyz"]].to_numpy())
+    wrist, elbow, shoulder = (truth[[f"{joint}_{c}" for c in "xyz"]].to_numpy()
+                              for joint in ("wrist", "elbow", "shoulder"))
+    bent = truth.elbow_flexion.to_numpy() > 30.0
+    forearm, upper = wrist - elbow, elbow - shoulder
+    normal = np.cross(upper[bent], forearm[bent])
+
+    def in_sensor(vectors, rows):
+        unit = vectors / np.linalg.norm(vectors, axis=1)[:, None]
+        mean = np.einsum("nji,nj->ni", rotation[rows], unit).mean(axis=0)
+        return mean / np.linalg.norm(mean)
+
+    return in_sensor(forearm, slice(None)), in_sensor(normal, bent)
+
+
+def forearm_axis_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """The forearm's long axis within the flexion plane (what offsets flexion by a
+    constant), right arms (seeds 0 to ``seeds`` - 1), both profiles: the sensor's x axis,
+    the default's axis, and the forearm's lever from the accelerations
+    (:func:`~armtrack.tracking.lever_arms.fit_sensor_levers`, the skin's offset
+    :data:`FOREARM_SKIN_OFFSET` taken off along the sensor's z axis), used as the upper
+    arm's line is (:func:`~armtrack.tracking.lever_arms.in_plane_axis`'s checks and soft
+    threshold, its standard error with the skin offset's and, where the elbow's fit is used,
+    combined with the fitted pronation axis's); in-plane angles from the true axis, deg."""
+    from unittest import mock
+
+    from armtrack.core.rotations import quat_matrix
+    from armtrack.tracking import calibration
+
+    x_axis, z_axis = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    rows = []
+    for profile in LEVER_PROFILES:
+        realism = _condition_realism(profile)
+        for task in FOREARM_AXIS_TASKS:
+            for seed in range(seeds):
+                geometry = random_geometry(np.random.default_rng(1000 + seed))
+                session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed,
+                                 optical=False, duration=DURATION.get(task), realism=realism,
+                                 side="right")
+                lengths = session.info["measured_lengths_m"]
+                fit = _Recorded(lever_arms.fit_sensor_levers)
+                align = _Recorded(calibration.align_to_elbow_axes)
+                with mock.patch.object(lever_arms, "fit_sensor_levers", fit), \
+                        mock.patch.object(calibration, "align_to_elbow_axes", align):
+                    result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                    lengths["forearm_length"])
+                bone, flexion_axis = _true_forearm_axes(session)
+                calib, levers = align.result, fit.result
+                frame = (quat_matrix(calib.forearm_alignment)
+                         if calib.forearm_alignment is not None else np.eye(3))
+                used_axis, method_flexion_axis = frame[:, 0], frame[:, 2]
+                line = levers.elbow_to_forearm_sensor - FOREARM_SKIN_OFFSET * z_axis
+                # the line's in-plane turn from the axis used, about the method's own axes
+                along = used_axis - method_flexion_axis * (used_axis @ method_flexion_axis)
+                along /= np.linalg.norm(along)
+                across = np.cross(method_flexion_axis, along)
+                a, b = line @ along, line @ across
+                turn = np.arctan2(b, a)
+                gradient = (a * across - b * along) / (a * a + b * b)
+                covariance = (levers.elbow_to_forearm_sensor_covariance
+                              + FOREARM_SKIN_OFFSET_SD**2 * np.outer(z_axis, z_axis))
+                sd = float(np.sqrt(gradient @ covariance @ gradient))
+                axes = calib.axes
+                if (axes is not None and axes.plausible
+                        and axes.pronation_axis_covariance is not None):
+                    fitted_sd = float(np.sqrt(across @ axes.pronation_axis_covariance @ across))
+                    weight = fitted_sd**2 / (fitted_sd**2 + sd**2)
+                    turn, sd = weight * turn, float(np.sqrt(weight) * sd)
+                taken = (a > 0 and sd <= lever_arms.MAX_TURN_SD
+                         and abs(turn) <= lever_arms.MAX_TURN)
+                shrunk = (np.sign(turn) * max(abs(turn) - lever_arms.SHRINK
+                                              * max(sd, lever_arms.TURN_SD_FLOOR), 0.0)
+                          if taken else 0.0)
+                thresholded = np.cos(shrunk) * along + np.sin(shrunk) * across
+                rows.append({"profile": profile, "task": task, "seed": seed,
+                             "sensor_x": _in_plane_angle(x_axis, bone, flexion_axis),
+                             "used": _in_plane_angle(used_axis, bone, flexion_axis),
+                             "line": _in_plane_angle(line, bone, flexion_axis),
+                             "line_sd": float(np.rad2deg(sd)), "taken": bool(shrunk != 0.0),
+                             "thresholded": _in_plane_angle(thresholded, bone, flexion_axis),
+                             "flexion": _scored(result, session.truth)["flexion"]})
+    return pd.DataFrame(rows)
+
+
+def _forearm_axis_report(table: pd.DataFrame) -> list[str]:
+    seeds = table.seed.nunique()
+    lines = ["", "## The forearm's axis from the accelerations (tried, not built)", "",
+             f"The robustness matrix's subjects as right arms (seeds 0-{seeds - 1}), 25 Hz, "
+             "the tasks where the elbow bends and the forearm does not turn about its own "
+             "axis (where it turns, the elbow's fit finds that axis: the forearm rotation "
+             "test). Where the forearm points within the plane the elbow flexes in, in its "
+             "sensor's frame (a strap's tilt there offsets flexion by a constant, as the upper "
+             "arm's does), as angles from the forearm's true axis (deg RMS over the "
+             "subjects): the sensor's x axis (the strap's tilt); the axis the default uses "
+             "(the fitted pronation axis, or the sensor's x axis where the fit is refused); "
+             "the forearm's lever from the elbow (`lever_arms.fit_sensor_levers`, the "
+             f"sensor's skin offset of {100 * FOREARM_SKIN_OFFSET:.0f} cm taken off along its "
+             f"z axis), with its median standard error (the fit's and the offset's "
+             f"{100 * FOREARM_SKIN_OFFSET_SD:.0f} cm S.D.); and that line used as the "
+             "default uses the upper arm's (the same checks and soft threshold; combined "
+             "with the fitted pronation axis where the fit is used): sessions turned, and "
+             "the axis that gives. Flexion: the default's RMS (deg, against the truth). "
+             "(This section: `rb._forearm_axis_report(rb.forearm_axis_table(10))` of "
+             "tests/bench/run_benchmarks.py.)", "",
+             "| profile | task | sensor x axis | axis used | lever's line | its S.E. | "
+             "turned | axis so turned | flexion |", "|---|---|---|---|---|---|---|---|---|"]
+    for (profile, task), part in table.groupby(["profile", "task"], sort=False):
+        lines.append(f"| {profile} | {task} | {_fmt(_rms(part.sensor_x))} | "
+                     f"{_fmt(_rms(part.used))} | {_fmt(_rms(part.line))} | "
+                     f"{_fmt(part.line_sd.median())} | {int(part.taken.sum())} of {len(part)} "
+                     f"| {_fmt(_rms(part.thresholded))} | {_fmt(part.flexion.mean())} |")
+    return lines
+
+
+#: (condition, task) of the skin-lag table: the humerus turns under a bent elbow
+LAG_CASES = tuple((condition, task) for condition in ("soft_tissue", "field_gradient",
+                                                      "realistic")
+                  for task in ("circle", "rectangle"))
+
+
+def _with_lag_axes(checked):
+    """``elbow_axes.checked_elbow_axes`` whose axes are those fitted with the skin's lag
+    (the fit :func:`~armtrack.tracking.elbow_axes.checked_elbow_axes` measures the lag with),
+    taken wherever they stay within the fit's plausible spread of the assumed axes."""
+    from dataclasses import replace
+
+    from armtrack.tracking import elbow_axes
+
+    def lag_axes(upper, fore, flexion_prior, pronation_prior, fs, **options):
+        axes = checked(upper, fore, flexion_prior, pronation_prior, fs, **options)
+        twist = options.get("upper_arm_twist")
+        if twist is None or not axes.skin_twist:
+            return axes
+        lag = elbow_axes.fit_elbow_axes(upper, fore, flexion_prior, pronation_prior, fs,
+                                        heading_spread=elbow_axes.HEADING_SPREAD,
+                                        upper_arm_twist=twist)
+        limit = elbow_axes.PLAUSIBLE_SPREADS * elbow_axes.PRIOR_SPREAD
+        if max(lag.flexion_change, lag.pronation_change) > limit:
+            return axes
+        return replace(lag, plausible=True, refused="", prior_residual=axes.prior_residual,
+                       halves_disagree=axes.halves_disagree, halves_apart=axes.halves_apart)
+
+    return lag_axes
+
+
+def _without_lag_axis(checked):
+    """``elbow_axes.checked_elbow_axes`` without the flexion axis of its fit with the skin's
+    lag (the rolls' frames wherever the fit is refused: the default before it)."""
+    from dataclasses import replace
+
+    def rolls(*args, **options):
+        return replace(checked(*args, **options), lag_flexion_axis=None)
+
+    return rolls
+
+
+def lag_axes_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """The elbow's axes where the humerus turns under a bent elbow (circles, rectangles),
+    right arms (seeds 0 to ``seeds`` - 1): each axis's angle from the truth (deg) as assumed
+    (the rolls'), as fitted (the default's check), and fitted with the skin's lag, from the
+    default's VQF orientations and from the simulation's true sensor orientations (the same
+    assumed axes); and the session tracked by the default (the lag fit's flexion axis), by
+    the default with the rolls' frames instead, with all of the lag fit's axes and heading,
+    and by plain VQF."""
+    from unittest import mock
+
+    from armtrack.simulate import SensorMount
+    from armtrack.tracking import calibration, elbow_axes
+
+    def angle(a, b):
+        return float(np.rad2deg(np.arccos(min(1.0, abs(a @ b) / np.linalg.norm(a)
+                                               / np.linalg.norm(b)))))
+
+    rows = []
+    for condition, task in LAG_CASES:
+        realism = _condition_realism(condition)
+        for seed in range(seeds):
+            geometry = random_geometry(np.random.default_rng(1000 + seed))
+            session = _quiet(simulate_task, task, geometry, fs=fs, seed=seed, optical=False,
+                             duration=DURATION.get(task), realism=realism, side="right")
+            lengths = (session.info["measured_lengths_m"]["upper_arm_length"],
+                       session.info["measured_lengths_m"]["forearm_length"])
+            checked = _Recorded(elbow_axes.checked_elbow_axes)
+            with mock.patch.object(elbow_axes, "checked_elbow_axes", checked):
+                default = _quiet(track, session.imu, *lengths)
+            with mock.patch.object(elbow_axes, "checked_elbow_axes",
+                                   _with_lag_axes(elbow_axes.checked_elbow_axes)):
+                lagged = _quiet(track, session.imu, *lengths)
+            with mock.patch.object(elbow_axes, "checked_elbow_axes",
+                                   _without_lag_axis(elbow_axes.checked_elbow_axes)):
+                rolled = _quiet(track, session.imu, *lengths)
+            plain = _quiet(track, session.imu, *lengths, method="vqf")
+            (upper, fore, flexion_prior, pronation_prior, rate), options = (checked.args,
+                                                                            checked.kwargs)
+            mounts = [SensorMount(**session.info["geometry"][f"{name}_sensor"])
+                      for name in ("upper_arm", "forearm")]
+            flexion_axis = mounts[0].segment_from_sensor().T @ [0.0, 0.0, 1.0]
+            pronation_axis = mounts[1].segment_from_sensor().T @ [1.0, 0.0, 0.0]
+            truth = session.truth
+            true_quats = [truth[[f"{name}_q{c}" for c in "wxyz"]].to_numpy()[:len(upper)]
+                          for name in ("upper_arm", "forearm")]
+            reference = true_quats[0][:int(2 * fs)].mean(axis=0)
+            for source, (u, f, twist) in (
+                    ("VQF", (upper, fore, options["upper_arm_twist"])),
+                    ("true", (*true_quats, calibration.upper_arm_twist(
+                        true_quats[0], reference / np.linalg.norm(reference))))):
+                fits = {"fitted": elbow_axes.fit_elbow_axes(
+                            u, f, flexion_prior, pronation_prior, rate,
+                            heading_spread=elbow_axes.HEADING_SPREAD),
+                        "with the lag": elbow_axes.fit_elbow_axes(
+                            u, f, flexion_prior, pronation_prior, rate,
+                            heading_spread=elbow_axes.HEADING_SPREAD, upper_arm_twist=twist)}
+                row = {"condition": condition, "task": task, "seed": seed,
+                       "orientations": source,
+                       "flexion assumed": angle(flexion_prior, flexion_axis),
+                       "pronation assumed": angle(pronation_prior, pronation_axis)}
+                for label, fit in fits.items():
+                    row[f"flexion {label}"] = angle(fit.flexion_axis, flexion_axis)
+                    row[f"pronation {label}"] = angle(fit.pronation_axis, pronation_axis)
+                for label, result in (("default", default), ("rolls", rolled),
+                                      ("lag axes", lagged), ("vqf", plain)):
+                    scored = _scored(result, truth)
+                    for metric in ("wrist", "flexion", "rotation"):
+                        row[f"{label} {metric}"] = scored[metric]
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _lag_axes_report(table: pd.DataFrame) -> list[str]:
+    seeds = table.seed.nunique()
+    lines = ["", "## The elbow's axes with the skin's lag fitted", "",
+             f"Circles and rectangles, the robustness matrix's subjects as right arms (seeds "
+             f"0-{seeds - 1}), 25 Hz, with the upper arm's skin lagging its humerus "
+             "(`soft_tissue`), the room's field gradient (`field_gradient`) and every effect "
+             "(`realistic`). The elbow's fit is refused on every such session (its axes 20-30 "
+             "deg off); `armtrack.tracking.elbow_axes` fits the skin's lag with the axes, and "
+             "where the lag is shown and that fit stays within the plausible spread the "
+             "default takes its flexion axis for the upper arm's frame (the forearm's long "
+             "axis its sensor's x axis; `SegmentFrames`: `flexion axis with the skin's lag`). "
+             "Here each axis's angle from the truth "
+             "(deg RMS; flexion axis in the upper-arm sensor's frame, pronation axis in the "
+             "forearm's): as assumed (the rolls'), as fitted, and fitted with the lag, from "
+             "the default's VQF orientations and from the simulation's true sensor "
+             "orientations (the same assumed axes). Then the sessions tracked (mean RMS, cm "
+             "and deg): the default; the rolls' frames in its place (the default before); "
+             "all of the lag fit's axes and its heading taken (where within the fit's "
+             "plausible spread: tried, not built); plain VQF. (This section: "
+             "`rb._lag_axes_report(rb.lag_axes_table(10))` of tests/bench/run_benchmarks.py.)",
+             "", "| condition | task | orientations | flexion axis: assumed / fitted / with "
+             "the lag | pronation axis: assumed / fitted / with the lag |",
+             "|---|---|---|---|---|"]
+    for (condition, task, source), part in table.groupby(
+            ["condition", "task", "orientations"], sort=False):
+        cells = [" / ".join(_fmt(_rms(part[f"{axis} {label}"]))
+                            for label in ("assumed", "fitted", "with the lag"))
+                 for axis in ("flexion", "pronation")]
+        lines.append(f"| {condition} | {task} | {source} | {cells[0]} | {cells[1]} |")
+    lines += ["", "| condition | task | method | wrist | flexion | rotation |",
+              "|---|---|---|---|---|---|"]
+    tracked = table[table.orientations == "VQF"]
+    for (condition, task), part in tracked.groupby(["condition", "task"], sort=False):
+        for label, name in (("default", "armtrack"), ("rolls", "armtrack, the rolls' frames"),
+                            ("lag axes", "armtrack, all the lag fit's axes"), ("vqf", "vqf")):
+            lines.append(f"| {condition} | {task} | {name} | "
+                         + " | ".join(_fmt(part[f"{label} {metric}"].mean())
+                                      for metric in ("wrist", "flexion", "rotation")) + " |")
+    return lines
+
+
 #: the tasks of the constraint-misfit table (the matrix's, less shrugging: its elbow hardly
 #: bends, where the constraint shows nothing)
 MISFIT_TASKS = ("reaching", "rotation", "circle", "rectangle")
@@ -2884,7 +3182,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
            restrap=None, lengths=None, misfits=None, ranges=None,
            cycle_ranges=None, repetitions=None, qmt=None, shoulder_reach=None,
-           lever=None) -> str:
+           lever=None, forearm_axis=None, lag_axes=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -3014,6 +3312,10 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _shoulder_reach_report(shoulder_reach)
     if lever is not None:
         lines += _lever_report(lever)
+    if forearm_axis is not None:
+        lines += _forearm_axis_report(forearm_axis)
+    if lag_axes is not None:
+        lines += _lag_axes_report(lag_axes)
     if misfits is not None:
         lines += _misfit_report(misfits)
     if ranges is not None:
@@ -3404,6 +3706,8 @@ def main() -> int:
     lengths = length_table(2 * args.seeds)
     shoulder_reach = shoulder_reach_table(2 * args.seeds)
     lever = lever_axis_table(2 * args.seeds, rates)
+    forearm_axis = forearm_axis_table(2 * args.seeds)
+    lag_axes = lag_axes_table(2 * args.seeds)
     misfits = misfit_table(2 * args.seeds)
     ranges = range_of_motion_table(2 * args.seeds)
     cycle_ranges = cycle_range_table(2 * args.seeds)
@@ -3434,7 +3738,7 @@ def main() -> int:
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
                   coupling, restrap, lengths, misfits, ranges, cycle_ranges, repetitions,
-                  qmt, shoulder_reach, lever)
+                  qmt, shoulder_reach, lever, forearm_axis, lag_axes)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)

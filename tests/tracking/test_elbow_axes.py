@@ -99,13 +99,26 @@ def test_the_skin_lag_of_the_upper_arm_is_found(follow, used):
     npt.assert_allclose(axes.skin_twist, used, atol=0.01)
 
 
+
+def test_the_fit_with_the_skin_lag_keeps_its_flexion_axis():
+    """Where the lag is shown, the fit with it gives the flexion axis (the strap 3 deg off
+    its bone in the flexion plane's normal direction): to a tenth of a degree on an exact
+    arm, where the assumed axis is 3 deg off."""
+    upper, fore, prior = _skin_lagging_arm()
+    axes = elbow_axes.checked_elbow_axes(upper, fore, prior, X_AXIS, FS,
+                                         upper_arm_twist=_twist(upper))
+    true_axis = Rotation.from_euler("xyz", [0.9, np.deg2rad(3.0), 0.0]).inv().apply(Z_AXIS)
+    assert axes.lag_flexion_axis is not None
+    assert _angle_deg(axes.lag_flexion_axis, true_axis) < 0.1
+    assert _angle_deg(prior, true_axis) > 2.9
+
 def test_without_humeral_rotation_the_skin_lag_is_not_fitted():
     """No axial rotation: the lag is undetermined, and the fit is the one without it."""
     upper, fore, prior = _skin_lagging_arm(axial_deg=0.0)
     with_twist = elbow_axes.checked_elbow_axes(upper, fore, prior, X_AXIS, FS,
                                                upper_arm_twist=_twist(upper))
     without = elbow_axes.checked_elbow_axes(upper, fore, prior, X_AXIS, FS)
-    assert with_twist.skin_twist == 0.0
+    assert with_twist.skin_twist == 0.0 and with_twist.lag_flexion_axis is None
     npt.assert_array_equal(with_twist.flexion_axis, without.flexion_axis)
     npt.assert_array_equal(with_twist.pronation_axis, without.pronation_axis)
     assert with_twist.plausible == without.plausible
@@ -186,6 +199,41 @@ def test_forearm_rotation_drawing_a_circle_on_soft_tissue_improves():
     npt.assert_allclose(ours.info.elbow_axes.skin_twist, 0.3 / 0.7, atol=0.05)
     assert ours_rms < 0.85 * plain_rms  # 8.8 against 11.2 deg
 
+
+
+def test_drawing_a_circle_the_lag_fit_sets_the_upper_arms_flexion_axis():
+    """A realistic circle (every effect): the elbow's fit is refused (the humerus turns
+    under the skin with the elbow bent), and the flexion axis of its fit with the skin's lag
+    sets the frames: nearer the truth than the rolls' axis, and the wrist and the forearm's
+    rotation nearer the truth than plain VQF's (the benchmark's circle rows)."""
+    from armtrack.core.rotations import quat_rotate
+    from armtrack.reports.summary import recording_errors
+    from armtrack.simulate import random_geometry
+    from armtrack.tracking import calibration
+    from armtrack.tracking.pipeline import LAG_ALIGNMENT
+
+    geometry = random_geometry(np.random.default_rng(1006))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        session = simulate_task("circle", geometry, fs=FS, seed=6, optical=False,
+                                duration=40.0, realism=Realism.realistic(), side="right")
+        lengths = session.info["measured_lengths_m"]
+        ours, plain = (track(session.imu, lengths["upper_arm_length"],
+                             lengths["forearm_length"], method=method)
+                       for method in ("armtrack", "vqf"))
+    info = ours.info
+    assert not info.elbow_axes.plausible and info.alignment == LAG_ALIGNMENT
+    mount = SensorMount(**session.info["geometry"]["upper_arm_sensor"])
+    true_axis = mount.segment_from_sensor().T @ Z_AXIS
+    rolls_axis = quat_rotate(calibration.roll_quaternion(-info.upper_arm_roll), Z_AXIS)
+    assert _angle_deg(info.elbow_axes.lag_flexion_axis, true_axis) < (
+        0.5 * _angle_deg(rolls_axis, true_axis))  # 1.7 against 4.6 deg
+    ours_errors, plain_errors = (recording_errors(result, session.truth)
+                                 for result in (ours, plain))
+    # wrist 0.54 against 0.73 cm, forearm rotation 1.4 against 9.4 deg
+    assert ours_errors["wrist_rms_cm"] < 0.85 * plain_errors["wrist_rms_cm"]
+    assert ours_errors["forearm_rotation_rms_deg"] < (
+        0.5 * plain_errors["forearm_rotation_rms_deg"])
 
 def test_the_skin_twist_holds_where_the_arm_points_straight_up():
     """The twist is undefined with the arm straight up: the row before's is kept."""

@@ -95,6 +95,24 @@ def test_levers_of_a_rigid_arm_are_where_its_sensors_sit():
     assert_allclose(found.axis @ truth["flexion_axis"], 0.0, atol=1e-12)
 
 
+
+def test_forearm_lever_covariance_is_the_priors_along_the_hinge_only():
+    """Along the flexion axis the elbow's relation leaves the elbow levers to their priors
+    (every point of a hinge's axis keeps it: the two levers share the shift, so each keeps
+    about half its prior's variance); across it the motion fixes the forearm's lever to a
+    small fraction of the prior (noise-free signals)."""
+    signals, truth, fs, start = _rigid_arm()
+    (qu, fu, wu), (qf, ff, wf) = signals["upper_arm"], signals["forearm"]
+    levers = lever_arms.fit_sensor_levers(qu, qf, fu, ff, wu, wf, fs, start)
+    covariance = levers.elbow_to_forearm_sensor_covariance
+    assert_allclose(covariance, covariance.T)
+    axis = truth["forearm_flexion_axis"]
+    along = np.sqrt(axis @ covariance @ axis)
+    assert 0.5 * lever_arms.ELBOW_LEVER_SPREAD < along < lever_arms.ELBOW_LEVER_SPREAD
+    across = np.linalg.svd(np.eye(3) - np.outer(axis, axis))[0][:, :2]
+    assert np.sqrt(np.linalg.eigvalsh(across.T @ covariance @ across).max()) < (
+        0.05 * lever_arms.ELBOW_LEVER_SPREAD)
+
 def _levers(line, sd):
     return lever_arms.SensorLevers(np.asarray(line, dtype=float), np.zeros(3), np.zeros(3),
                                    np.eye(3) * (sd * np.linalg.norm(line)) ** 2, 1000)
