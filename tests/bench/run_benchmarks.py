@@ -1767,7 +1767,7 @@ def _misfit_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
              "rigid alignment). (This section: `rb._misfit_report(rb.misfit_table(10))` of "
              "tests/bench/run_benchmarks.py.)", "",
              "| task | profile | misfit (deg): median | range | rho with wrist | "
-             "rho with flexion | rho with rotation | frames from the elbow's axes |",
+             "rho with flexion | rho with rotation | frames from the elbow's fits (not the rolls) |",
              "|---|---|---|---|---|---|---|---|"]
     for (task, condition), part in table.groupby(["task", "condition"], sort=False):
         # a rank correlation over fewer sessions says nothing
