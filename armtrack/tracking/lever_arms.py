@@ -283,22 +283,19 @@ def in_plane_axis(levers: SensorLevers | None, flexion_axis: np.ndarray,
         ``axis`` the sensor's x axis made perpendicular to ``flexion_axis``, turned about it
         by ``used``.
     """
-    # the upper arm's frame with the sensor's x axis as its bone: x along, y across
-    frame = elbow_axes.upper_arm_frame(flexion_axis, np.array([1.0, 0.0, 0.0]))
-    along, across = frame[:, 0], frame[:, 1]
+    x_axis = np.array([1.0, 0.0, 0.0])
+    # without a fit, the sensor's x axis itself (turn 0): the frame the axis is given in
+    line = x_axis if levers is None else levers.shoulder_to_elbow
+    found = in_plane_turn(line, np.zeros((3, 3)) if levers is None
+                          else levers.shoulder_to_elbow_covariance, flexion_axis)
+    turn, sd = found.turn, found.sd
 
     def result(turn, sd, used, refused=""):
-        return InPlaneAxis(float(turn), float(sd), float(used),
-                           np.cos(used) * along + np.sin(used) * across, refused)
+        return InPlaneAxis(float(turn), float(sd), float(used), found.turned(used), refused)
 
     if levers is None:
         return result(np.nan, np.nan, 0.0, "no lever fit (gaps or too few rows)")
-    line = levers.shoulder_to_elbow
-    a, b = line @ along, line @ across
-    turn = np.arctan2(b, a)
-    gradient = (a * across - b * along) / (a * a + b * b)  # d turn / d line
-    sd = float(np.sqrt(max(gradient @ levers.shoulder_to_elbow_covariance @ gradient, 0.0)))
-    if not a > 0:
+    if not found.along_length > 0:
         return result(turn, sd, 0.0, "the shoulder-to-elbow line found points away from "
                       "the sensor's x axis")
     length = float(np.linalg.norm(line))
@@ -315,5 +312,53 @@ def in_plane_axis(levers: SensorLevers | None, flexion_axis: np.ndarray,
         return result(turn, sd, 0.0, f"the upper arm's axis found lies {np.rad2deg(turn):.1f}"
                       f" deg from the sensor's x axis (a strap within a few degrees of its "
                       f"bone: at most {np.rad2deg(MAX_TURN):.0f}); the shoulder moved?")
-    credited = max(sd, TURN_SD_FLOOR)
-    return result(turn, sd, np.sign(turn) * max(abs(turn) - SHRINK * credited, 0.0))
+    return result(turn, sd, shrunk_turn(turn, sd))
+
+
+@dataclass
+class InPlaneTurn:
+    """A line's turn from a long axis about a flexion axis (:func:`in_plane_turn`).
+
+    Attributes
+    ----------
+    turn : float
+        rad, from ``along`` towards ``across``.
+    sd : float
+        rad, its standard error from the line's covariance.
+    along, across : ndarray (3,)
+        Unit vectors: the long axis made perpendicular to the flexion axis, and the
+        flexion axis crossed with it (the plane the turn lies in).
+    along_length : float
+        The line's component along ``along`` (its units: negative where it points away).
+    """
+
+    turn: float
+    sd: float
+    along: np.ndarray
+    across: np.ndarray
+    along_length: float
+
+    def turned(self, angle: float) -> np.ndarray:
+        """Unit vector (3,): ``along`` turned by ``angle`` (rad) towards ``across``."""
+        return np.cos(angle) * self.along + np.sin(angle) * self.across
+
+
+def in_plane_turn(line: np.ndarray, covariance: np.ndarray, flexion_axis: np.ndarray,
+                  long_axis: np.ndarray | None = None) -> InPlaneTurn:
+    """How far ``line`` (3,) turns from ``long_axis`` (3,; the sensor's x axis by default)
+    about ``flexion_axis`` (3,, unit), both made perpendicular to it, all in one sensor's
+    frame; its standard error from the line's ``covariance`` (3, 3) (the line's units
+    squared)."""
+    frame = elbow_axes.upper_arm_frame(
+        flexion_axis, np.array([1.0, 0.0, 0.0]) if long_axis is None else long_axis)
+    along, across = frame[:, 0], frame[:, 1]
+    a, b = line @ along, line @ across
+    gradient = (a * across - b * along) / (a * a + b * b)  # d turn / d line
+    sd = float(np.sqrt(max(gradient @ covariance @ gradient, 0.0)))
+    return InPlaneTurn(float(np.arctan2(b, a)), sd, along, across, float(a))
+
+
+def shrunk_turn(turn: float, sd: float) -> float:
+    """rad, ``turn`` (rad) less :data:`SHRINK` times its standard error ``sd`` (rad, at
+    least :data:`TURN_SD_FLOOR`), towards 0 (the soft threshold of :func:`in_plane_axis`)."""
+    return float(np.sign(turn) * max(abs(turn) - SHRINK * max(sd, TURN_SD_FLOOR), 0.0))

@@ -177,12 +177,11 @@ class TrackInfo:
         refined`` (fitted here with the calibration's as prior), ``flexion axis with the
         skin's lag`` (the fit refused, its fit with the skin's lag giving the flexion axis:
         :attr:`~armtrack.tracking.elbow_axes.ElbowAxes.lag_flexion_axis`) or ``rolls``."""
-        if self.elbow_axes is not None and not self.elbow_axes.plausible \
-                and self.elbow_axes.lag_flexion_axis is not None:
-            return LAG_ALIGNMENT
-        if self.elbow_axes is None or not self.elbow_axes.plausible:
-            return "rolls"
-        return ALIGNMENTS[self.elbow_axes.origin]
+        axes = self.elbow_axes
+        if axes is not None and axes.plausible:
+            return ALIGNMENTS[axes.origin]
+        return LAG_ALIGNMENT if axes is not None and axes.lag_flexion_axis is not None \
+            else "rolls"
 
     @property
     def alignment_refused(self) -> str:

@@ -1479,27 +1479,22 @@ def forearm_axis_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
                 used_axis, method_flexion_axis = frame[:, 0], frame[:, 2]
                 line = levers.elbow_to_forearm_sensor - FOREARM_SKIN_OFFSET * z_axis
                 # the line's in-plane turn from the axis used, about the method's own axes
-                along = used_axis - method_flexion_axis * (used_axis @ method_flexion_axis)
-                along /= np.linalg.norm(along)
-                across = np.cross(method_flexion_axis, along)
-                a, b = line @ along, line @ across
-                turn = np.arctan2(b, a)
-                gradient = (a * across - b * along) / (a * a + b * b)
-                covariance = (levers.elbow_to_forearm_sensor_covariance
-                              + FOREARM_SKIN_OFFSET_SD**2 * np.outer(z_axis, z_axis))
-                sd = float(np.sqrt(gradient @ covariance @ gradient))
+                found = lever_arms.in_plane_turn(
+                    line, levers.elbow_to_forearm_sensor_covariance
+                    + FOREARM_SKIN_OFFSET_SD**2 * np.outer(z_axis, z_axis),
+                    method_flexion_axis, used_axis)
+                turn, sd = found.turn, found.sd
                 axes = calib.axes
                 if (axes is not None and axes.plausible
                         and axes.pronation_axis_covariance is not None):
-                    fitted_sd = float(np.sqrt(across @ axes.pronation_axis_covariance @ across))
+                    fitted_sd = float(np.sqrt(found.across @ axes.pronation_axis_covariance
+                                              @ found.across))
                     weight = fitted_sd**2 / (fitted_sd**2 + sd**2)
                     turn, sd = weight * turn, float(np.sqrt(weight) * sd)
-                taken = (a > 0 and sd <= lever_arms.MAX_TURN_SD
+                taken = (found.along_length > 0 and sd <= lever_arms.MAX_TURN_SD
                          and abs(turn) <= lever_arms.MAX_TURN)
-                shrunk = (np.sign(turn) * max(abs(turn) - lever_arms.SHRINK
-                                              * max(sd, lever_arms.TURN_SD_FLOOR), 0.0)
-                          if taken else 0.0)
-                thresholded = np.cos(shrunk) * along + np.sin(shrunk) * across
+                shrunk = lever_arms.shrunk_turn(turn, sd) if taken else 0.0
+                thresholded = found.turned(shrunk)
                 rows.append({"profile": profile, "task": task, "seed": seed,
                              "sensor_x": _in_plane_angle(x_axis, bone, flexion_axis),
                              "used": _in_plane_angle(used_axis, bone, flexion_axis),
@@ -1595,10 +1590,6 @@ def lag_axes_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
     from armtrack.simulate import SensorMount
     from armtrack.tracking import calibration, elbow_axes
 
-    def angle(a, b):
-        return float(np.rad2deg(np.arccos(min(1.0, abs(a @ b) / np.linalg.norm(a)
-                                               / np.linalg.norm(b)))))
-
     rows = []
     for condition, task in LAG_CASES:
         realism = _condition_realism(condition)
@@ -1640,11 +1631,11 @@ def lag_axes_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
                             heading_spread=elbow_axes.HEADING_SPREAD, upper_arm_twist=twist)}
                 row = {"condition": condition, "task": task, "seed": seed,
                        "orientations": source,
-                       "flexion assumed": angle(flexion_prior, flexion_axis),
-                       "pronation assumed": angle(pronation_prior, pronation_axis)}
+                       "flexion assumed": _angle_between_axes(flexion_prior, flexion_axis),
+                       "pronation assumed": _angle_between_axes(pronation_prior, pronation_axis)}
                 for label, fit in fits.items():
-                    row[f"flexion {label}"] = angle(fit.flexion_axis, flexion_axis)
-                    row[f"pronation {label}"] = angle(fit.pronation_axis, pronation_axis)
+                    row[f"flexion {label}"] = _angle_between_axes(fit.flexion_axis, flexion_axis)
+                    row[f"pronation {label}"] = _angle_between_axes(fit.pronation_axis, pronation_axis)
                 for label, result in (("default", default), ("rolls", rolled),
                                       ("lag axes", lagged), ("vqf", plain)):
                     scored = _scored(result, truth)
