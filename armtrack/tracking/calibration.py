@@ -97,10 +97,15 @@ class StartWindow:
         return float(np.arccos(np.clip(-self.specific_force[0] / size, -1.0, 1.0)))
 
 
+def start_window_rows(fs: float, duration: float = START_DURATION) -> int:
+    """Rows of the start window (its first ``duration`` s, at least 2) at ``fs`` Hz."""
+    return max(2, int(round(duration * fs)))
+
+
 def start_window(gyr: np.ndarray, acc: np.ndarray, fs: float,
                  duration: float = START_DURATION) -> StartWindow:
     """Measure the start window (first ``duration`` s) of one sensor (arrays (N, 3))."""
-    n = max(2, int(round(duration * fs)))
+    n = start_window_rows(fs, duration)
     g, a = gyr[:n], acc[:n]
     bias = np.nanmean(g, axis=0)
     motion = float(np.sqrt(np.nanmean(np.sum((g - bias) ** 2, axis=1))))

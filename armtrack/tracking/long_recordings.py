@@ -245,9 +245,19 @@ def _progress(total: int, show: bool, what: str):
     return tqdm(total=total, desc=what, unit="step", disable=not show, mininterval=0.5)
 
 
+def start_gyro_biases(stored: StoredRecording, method: str) -> dict[str, np.ndarray]:
+    """:func:`armtrack.tracking.pipeline.gyro_biases_of` the stored recording's static
+    start (its first rows, as the whole recording's tracking takes them)."""
+    rows = stored.store.read(slice(0, min(stored.samples,
+                                          calibration.start_window_rows(stored.fs))))
+    arrays = {name: (rows[:, columns][:, 0:3], rows[:, columns][:, 3:6], None)
+              for name, columns in stored.columns.items()}
+    return whole.gyro_biases_of(method, arrays, stored.fs)
+
+
 def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoint: bool,
                          directory=None, progress=None, *, magnetometer: bool = True,
-                         worker=None) -> dict[str, RowStore]:
+                         worker=None, gyro_bias: dict | None = None) -> dict[str, RowStore]:
     """Pass 1: each sensor's offline VQF orientation over each stretch
     (:func:`~armtrack.tracking.streamed_vqf.stored_offline_vqf`), ``world_from_sensor``
     quaternions in one :class:`RowStore` (4 columns) per sensor.  ``midpoint``: feed
@@ -255,8 +265,10 @@ def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoi
     vqf_orientation` does); ``magnetometer`` False: 6-D even where there is one.
     ``worker``: an :class:`~armtrack.tracking.orientation_worker.OrientationWorker` that
     filters the last sensor meanwhile, if the recording is in a shared store
-    (:func:`store_recording` with ``shared``)."""
+    (:func:`store_recording` with ``shared``).  ``gyro_bias``: ``{name: (3,) rad/s}`` taken
+    off each named sensor's rate (:func:`start_gyro_biases`)."""
     names = list(stored.columns)
+    gyro_bias = gyro_bias or {}
     stores = {}
     remote = None
     workspace = Workspace(directory)
@@ -264,7 +276,7 @@ def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoi
     def filter_here(name, done=None):
         stored_offline_vqf(stored.store, stored.columns[name], stretches, stored.fs,
                            stores[name], midpoint=midpoint, magnetometer=magnetometer,
-                           workspace=workspace, done=done)
+                           workspace=workspace, done=done, gyro_bias=gyro_bias.get(name))
 
     try:
         if worker is not None and len(names) > 1 and stored.store.path is not None:
@@ -272,7 +284,8 @@ def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoi
             stores[names[-1]] = RowStore.shared(4, directory)  # closed with the others
             if worker.send_stored(stored.store, stored.columns[names[-1]], stretches,
                                   stored.fs, stores[names[-1]], midpoint=midpoint,
-                                  magnetometer=magnetometer, directory=directory):
+                                  magnetometer=magnetometer, directory=directory,
+                                  gyro_bias=gyro_bias.get(names[-1])):
                 remote = names[-1]
             else:
                 stores.pop(names[-1]).close()
@@ -424,8 +437,9 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
         with _progress(len(windows) + len(names) * len(stretches), progress,
                        "tracking") as bar:
             midpoint = method == "armtrack" and stored.rate_timing == "instant"
+            gyro_bias = start_gyro_biases(stored, method)
             quats = stretch_orientations(stored, stretches, midpoint, directory, bar,
-                                         worker=worker)
+                                         worker=worker, gyro_bias=gyro_bias)
             headings = {k: turn_stored_forearm(quats, stretch, fs, start if k == 0 else 1)
                         for k, stretch in enumerate(stretches)} if relative_heading else {}
             warn_if_ambiguous(list(headings.values()), source)
@@ -435,7 +449,8 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
             lean = flexion_lean(quats, stretches[0])
             yield from _track_pass(stored, stretches, windows, quats, lean, method, mode,
                                    (upper_arm_length, forearm_length), start,
-                                   hinge, bar, directory, fit_axes, axes_prior, headings)
+                                   hinge, bar, directory, fit_axes, axes_prior, headings,
+                                   gyro_bias)
     finally:
         stored.store.close()
         for store in (quats or {}).values():
@@ -652,9 +667,10 @@ def _hold_if_unexplained(blocks, energy, path, targets, fs, settings) -> float:
 
 
 def _track_pass(stored, stretches, windows, quat_stores, lean, method, mode, lengths, start,
-                hinge, bar, directory=None, fit_axes=True, axes_prior=None, headings=None):
+                hinge, bar, directory=None, fit_axes=True, axes_prior=None, headings=None,
+                gyro_bias=None):
     """Passes 2-4 (module docstring): yields each window's rows, and NaN rows for long
-    gaps."""
+    gaps; ``gyro_bias`` as :attr:`~armtrack.tracking.pipeline.TrackInfo.gyro_bias`."""
     fs = stored.fs
     interpolated = np.zeros(stored.samples, dtype=bool)
     for report in stored.reports.values():
@@ -697,7 +713,8 @@ def _track_pass(stored, stretches, windows, quat_stores, lean, method, mode, len
                 shoulder_fits=fits, long_gaps_s=long_gaps,
                 rate_timing=stored.rate_timing, increments=stored.increments,
                 elbow_axes=calib.axes, upper_arm_lever=calib.upper_arm_lever,
-                relative_headings=[headings[k] for k in sorted(headings)])
+                relative_headings=[headings[k] for k in sorted(headings)],
+                gyro_bias=gyro_bias or {})
             if window.core.start > written:
                 yield _gap_result(slice(written, window.core.start), fs, info)
             elbow, wrist = kinematics.joint_positions(upper, fore, lengths[0], lengths[1],

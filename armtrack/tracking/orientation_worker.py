@@ -99,12 +99,13 @@ class OrientationWorker:
             self._request({"kind": "prepare stored"})
 
     def send_stored(self, store, columns: slice, stretches: list[slice], fs: float, out, *,
-                    midpoint: bool, magnetometer: bool = True, directory=None) -> bool:
+                    midpoint: bool, magnetometer: bool = True, directory=None,
+                    gyro_bias: np.ndarray | None = None) -> bool:
         """Hand over a sensor of a long recording kept in a shared
         :class:`~armtrack.core.row_store.RowStore` (its ``columns``, filtered over each
-        gap-free stretch by :func:`~armtrack.tracking.streamed_vqf.stored_offline_vqf`, the
-        quaternions written to the shared store ``out``); False if the worker cannot take
-        it."""
+        gap-free stretch by :func:`~armtrack.tracking.streamed_vqf.stored_offline_vqf`,
+        ``gyro_bias`` (3,) rad/s taken off its rate, the quaternions written to the shared
+        store ``out``); False if the worker cannot take it."""
         if not self.alive or store.path is None or out.path is None:
             return False
         head = {"kind": "stored", "store": str(store.path), "width": store.columns,
@@ -112,7 +113,9 @@ class OrientationWorker:
                 "stretches": [[int(s.start), int(s.stop)] for s in stretches], "fs": float(fs),
                 "out": str(out.path), "midpoint": bool(midpoint),
                 "magnetometer": bool(magnetometer),
-                "directory": None if directory is None else str(directory)}
+                "directory": None if directory is None else str(directory),
+                # floats written as repr: read back to the bit
+                "gyro_bias": None if gyro_bias is None else [float(b) for b in gyro_bias]}
         return self._request(head)
 
     def receive_stored(self) -> bool:
@@ -259,7 +262,9 @@ def _filter_stored(head: dict) -> None:
         stored_offline_vqf(store, slice(*head["columns"]),
                            [slice(a, b) for a, b in head["stretches"]], head["fs"], out,
                            midpoint=head["midpoint"], magnetometer=head["magnetometer"],
-                           workspace=workspace)
+                           workspace=workspace,
+                           gyro_bias=None if head.get("gyro_bias") is None
+                           else np.asarray(head["gyro_bias"], dtype=float))
         out.flush()
     finally:
         workspace.close()

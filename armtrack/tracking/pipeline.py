@@ -150,6 +150,10 @@ class TrackInfo:
         The upper arm's long axis within the flexion plane as the accelerations gave it
         (:mod:`armtrack.tracking.lever_arms`; None where it was not looked for: another
         method, an axes calibration's axis, an elbow that never flexed).
+    gyro_bias : dict of ndarray (3,)
+        rad/s, each gyroscope's bias taken off before VQF, in its sensor's frame as tracked
+        (a left arm's mirrored): the static start's (:func:`start_gyro_biases`; ``armtrack``
+        only, where the start was still).
     """
 
     method: str
@@ -169,6 +173,7 @@ class TrackInfo:
     side: str = "right"
     relative_headings: list = field(default_factory=list)
     upper_arm_lever: lever_arms.InPlaneAxis | None = None
+    gyro_bias: dict = field(default_factory=dict)
 
     @property
     def alignment(self) -> str:
@@ -268,6 +273,9 @@ class TrackInfo:
                 "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
                 **({"RelativeHeading": self.relative_headings[0].summary()}
                    if self.relative_headings else {}),
+                **({"StartGyroBiasDegPerS": {
+                    name: round(float(np.rad2deg(np.linalg.norm(bias))), 3)
+                    for name, bias in self.gyro_bias.items()}} if self.gyro_bias else {}),
                 "RateTiming": self.rate_timing,
                 "Increments": self.increments,
                 "AnglesNote": "forearm_rotation and the ISB shoulder angles mean the same "
@@ -520,17 +528,41 @@ def rate_timing_of(recording: bids.Recording, rate_timing: str | None = None,
     return "interval" if increments != "rate" else timing
 
 
+def start_gyro_biases(arrays: dict, fs: float) -> dict[str, np.ndarray]:
+    """Each gyroscope's bias as the static start shows it: rad/s (3,), sensor frame.
+
+    The mean rate over the first :data:`~armtrack.tracking.calibration.START_DURATION` s of
+    ``{name: (acc, gyr, mag)}`` arrays ((N, 3) each), for each sensor whose start window
+    is still (:func:`~armtrack.tracking.calibration.start_window`; one that is not is left
+    out, and its bias is left to the orientation filter).  The protocol holds the arm still
+    there, so the mean is the bias to within the noise (0.1 deg/s RMS on the realistic
+    simulator with its postural sway, against 0.6 deg/s for offline VQF's own estimate
+    there: VQF detects rest only below 2 deg/s of rate, bias included, and only after 1.5 s
+    of it).
+    """
+    biases = {}
+    for name, (acc, gyr, _) in arrays.items():
+        window = calibration.start_window(gyr, acc, fs)
+        if window.still:
+            biases[name] = window.gyro_bias
+    return biases
+
+
 def orientations_of(method: str, arrays: dict, fs: float, rate_timing: str = "interval",
                     start: int = 1, reading: zhou2008.PaperReading | None = None,
-                    worker=None) -> dict[str, np.ndarray]:
+                    worker=None, gyro_bias: dict | None = None) -> dict[str, np.ndarray]:
     """Each sensor's ``world_from_sensor`` quaternions (N, 4) as ``method`` estimates them,
     from ``{name: (acc, gyr, mag)}`` gap-free arrays; ``start`` samples of static start
     (the paper's strapdown integration starts there); ``worker``: an
-    :class:`~armtrack.tracking.orientation_worker.OrientationWorker` for VQF."""
+    :class:`~armtrack.tracking.orientation_worker.OrientationWorker` for VQF;
+    ``gyro_bias``: ``{name: (3,) rad/s}`` taken off each named sensor's rate before VQF
+    (:func:`start_gyro_biases`)."""
     if method != "zhou2008":
+        gyro_bias = gyro_bias or {}
+        sensors = [(g if name not in gyro_bias else g - gyro_bias[name], a, m)
+                   for name, (a, g, m) in arrays.items()]
         # instantaneous rates are fed at mid-step (armtrack); plain VQF takes them as they are
-        quats = orientation.vqf_orientations([(g, a, m) for a, g, m in arrays.values()], fs,
-                                             midpoint=method == "armtrack"
+        quats = orientation.vqf_orientations(sensors, fs, midpoint=method == "armtrack"
                                              and rate_timing == "instant", worker=worker)
         return dict(zip(arrays, quats, strict=True))
     gyro_reading = (reading or zhou2008.PaperReading()).gyro
@@ -623,7 +655,8 @@ def _track_segment(method, arrays, fs, start, calib, source, quats=None,
     the calibration found here where ``calib`` is None, the upper arm's axis checked against
     ``upper_arm_length``, m, where given)."""
     if quats is None:
-        quats = orientations_of(method, arrays, fs, rate_timing, start, reading)
+        quats = orientations_of(method, arrays, fs, rate_timing, start, reading,
+                                gyro_bias=gyro_biases_of(method, arrays, fs))
     if calib is None:
         calib = first_calibration(method, quats, fs, start, source, fit_axes=fit_axes,
                                   axes_prior=axes_prior, arrays=arrays,
@@ -634,6 +667,13 @@ def _track_segment(method, arrays, fs, start, calib, source, quats=None,
     if hinge_correction and method == "armtrack" and hinge_axis_known(calib):
         fore, heading = calibration.hinge_heading_correction(upper, fore, fs)
     return quats, upper, fore, heading, calib
+
+
+def gyro_biases_of(method: str, arrays: dict, fs: float) -> dict[str, np.ndarray]:
+    """The gyroscope biases ``method`` takes off before VQF: for ``armtrack`` those of the
+    static start (:func:`start_gyro_biases` of the first stretch's ``{name: (acc, gyr,
+    mag)}``), none for plain VQF (the package as it is) or the paper's pipeline."""
+    return start_gyro_biases(arrays, fs) if method == "armtrack" else {}
 
 
 def _sensor_motion(mode, arrays, quats, fs, start):
@@ -778,6 +818,8 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     n = recording.n_samples
     start = int(round(calibration.START_DURATION * fs))
     segments = gap_free_stretches(list(reports.values()), n, fs, source, start=start)
+    # the static start's bias, taken off every stretch (later ones have no rest of their own)
+    gyro_bias = gyro_biases_of(method, _rows_of(arrays, segments[0]), fs)
 
     # each stretch's arrays, put at their rows once all are tracked (_stitched)
     upper, fore, heading, shoulder_path, shoulder_weight, shoulder_rest = ([] for _ in range(6))
@@ -794,7 +836,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
             # later stretches have no static start: nothing pins their shoulder
             shoulder_start = start if first else 0
             quats = orientations_of(method, part, fs, timing, start if first else 1,
-                                    paper_reading, orientation_worker)
+                                    paper_reading, orientation_worker, gyro_bias)
             turn = None
             if relative_heading:
                 quats, found, turn = with_relative_heading(quats, fs, start if first else 1)
@@ -849,7 +891,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
                        long_gaps_s=[g for r in reports.values() for g in r.long_gaps],
                        rate_timing=timing, increments=feed, elbow_axes=calib.axes,
                        upper_arm_lever=calib.upper_arm_lever,
-                       side=arm, relative_headings=headings),
+                       side=arm, relative_headings=headings, gyro_bias=gyro_bias),
     )
     return result.mirrored() if arm == "left" else result
 
@@ -905,7 +947,8 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
     first = gap_free_stretches(list(reports.values()), recording.n_samples, fs, source,
                                start=start)[0]
     part = _rows_of(arrays, first)
-    quats = orientations_of("armtrack", part, fs, timing, start)
+    quats = orientations_of("armtrack", part, fs, timing, start,
+                            gyro_bias=gyro_biases_of("armtrack", part, fs))
     six_d = any(point.mag is None for point in points.values())
     if relative_heading_for(None, six_d, "armtrack"):  # as track() turns it
         quats, _, _ = with_relative_heading(quats, fs, start)

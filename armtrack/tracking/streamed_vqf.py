@@ -286,8 +286,8 @@ def streamed_offline_vqf(read: Callable[[slice], tuple], rows: slice, fs: float,
 
 def stored_offline_vqf(store: RowStore, columns: slice, stretches: list[slice], fs: float,
                        out: RowStore, *, midpoint: bool, magnetometer: bool = True,
-                       workspace: Workspace | None = None, done: Callable[[], None] | None = None
-                       ) -> None:
+                       workspace: Workspace | None = None, done: Callable[[], None] | None = None,
+                       gyro_bias: np.ndarray | None = None) -> None:
     """:func:`streamed_offline_vqf` of one sensor kept in a :class:`RowStore`, over each
     gap-free stretch.
 
@@ -312,6 +312,9 @@ def stored_offline_vqf(store: RowStore, columns: slice, stretches: list[slice], 
         Temporary files to reuse.
     done : callable, optional
         Called after each stretch (progress).
+    gyro_bias : ndarray (3,), optional
+        rad/s taken off the rate before anything else
+        (:func:`armtrack.tracking.pipeline.start_gyro_biases`).
     """
     from armtrack.tracking.orientation import midpoint_rates
 
@@ -320,6 +323,8 @@ def stored_offline_vqf(store: RowStore, columns: slice, stretches: list[slice], 
             before = max(stretch.start, rows.start - 1)
             values = store.read(slice(before, rows.stop))[:, columns]
             acc, gyr = values[:, 0:3], values[:, 3:6]
+            if gyro_bias is not None:
+                gyr = gyr - gyro_bias
             mag = values[:, 6:9] if values.shape[1] == 9 and magnetometer else None
             if midpoint:  # instantaneous rates fed at mid-step, as track() does
                 gyr = midpoint_rates(gyr)

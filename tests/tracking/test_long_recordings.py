@@ -85,7 +85,13 @@ def test_windows_equal_whole_recording(recording, method):
     windowed, parts = _windowed(recording, method=method)
     assert sum(p.info.method == method for p in parts) == len(parts)
     assert len(parts) == 4, "the recording must need several windows"
-    _assert_equal(windowed, _whole(recording, method=method))
+    whole = _whole(recording, method=method)
+    _assert_equal(windowed, whole)
+    # the static start's gyroscope biases (armtrack only), taken off alike
+    assert set(whole.info.gyro_bias) == ({"upper_arm", "forearm"} if method == "armtrack"
+                                         else set())
+    for name, bias in whole.info.gyro_bias.items():
+        assert_array_equal(parts[-1].info.gyro_bias[name], bias, err_msg=name)
 
 
 @pytest.mark.parametrize("task, seed, expect_fallback", [
