@@ -245,7 +245,7 @@ def _progress(total: int, show: bool, what: str):
     return tqdm(total=total, desc=what, unit="step", disable=not show, mininterval=0.5)
 
 
-def start_gyro_biases(stored: StoredRecording, method: str) -> dict[str, np.ndarray]:
+def stored_start_gyro_biases(stored: StoredRecording, method: str) -> dict[str, np.ndarray]:
     """:func:`armtrack.tracking.pipeline.gyro_biases_of` the stored recording's static
     start (its first rows, as the whole recording's tracking takes them)."""
     rows = stored.store.read(slice(0, min(stored.samples,
@@ -266,7 +266,7 @@ def stretch_orientations(stored: StoredRecording, stretches: list[slice], midpoi
     ``worker``: an :class:`~armtrack.tracking.orientation_worker.OrientationWorker` that
     filters the last sensor meanwhile, if the recording is in a shared store
     (:func:`store_recording` with ``shared``).  ``gyro_bias``: ``{name: (3,) rad/s}`` taken
-    off each named sensor's rate (:func:`start_gyro_biases`)."""
+    off each named sensor's rate (:func:`stored_start_gyro_biases`)."""
     names = list(stored.columns)
     gyro_bias = gyro_bias or {}
     stores = {}
@@ -437,7 +437,7 @@ def _track_right_arm(chunks, upper_arm_length, forearm_length, method, shoulder_
         with _progress(len(windows) + len(names) * len(stretches), progress,
                        "tracking") as bar:
             midpoint = method == "armtrack" and stored.rate_timing == "instant"
-            gyro_bias = start_gyro_biases(stored, method)
+            gyro_bias = stored_start_gyro_biases(stored, method)
             quats = stretch_orientations(stored, stretches, midpoint, directory, bar,
                                          worker=worker, gyro_bias=gyro_bias)
             headings = {k: turn_stored_forearm(quats, stretch, fs, start if k == 0 else 1)
