@@ -300,6 +300,17 @@ def track_file(out_dir, subject: str, task: str, method: str) -> Path:
     return Path(out_dir) / f"sub-{subject}_task-{task}_{method}_track.tsv"
 
 
+def _gyro_bias_note(info: tracking.TrackInfo) -> str:
+    """The static start's gyroscope biases taken off before VQF, deg/s per sensor (their
+    size), or why none was."""
+    if info.method != "armtrack":
+        return f"none ({info.method} takes the rates as they are)"
+    if not info.gyro_bias:
+        return "none (the start was not still)"
+    return ", ".join(f"{name} {np.rad2deg(np.linalg.norm(bias)):.2f}"
+                     for name, bias in info.gyro_bias.items())
+
+
 def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> TrackStep:
     """Track one session; writes the track TSV and a JSON summary beside it.
     ``axes_file``: an ``armtrack calibrate-axes`` file of the subject's straps (optional)."""
@@ -330,6 +341,7 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
                    float(np.rad2deg(info.upper_arm_lever.used)), 2)}
                   if info.upper_arm_axis == tracking.UPPER_ARM_AXIS_FROM_ACCELERATIONS else {}),
                "upper-arm skin's missed twist (rad per rad)": round(info.upper_arm_skin_twist, 3),
+               "gyroscope bias taken off (deg/s)": _gyro_bias_note(info),
                "largest heading correction (deg)":
                    round(float(np.rad2deg(info.max_heading_correction)), 2),
                "repetitions": cut.why,

@@ -322,6 +322,11 @@ def test_calibrate_axes_and_track_with_them(tmp_path, capsys):
 
     step = step_track(root, "01", "reaching", "armtrack", tmp_path / "notebook", str(axes))
     assert "calibration" in step.summary.loc["segment frames from", "value"]
+    # the static start's gyroscope biases, as big as the ones taken off
+    assert step.summary.loc["gyroscope bias taken off (deg/s)", "value"] == ", ".join(
+        f"{name} {np.rad2deg(np.linalg.norm(bias)):.2f}"
+        for name, bias in step.result.info.gyro_bias.items())
+    assert set(step.result.info.gyro_bias) == {"upper_arm", "forearm"}
     npt.assert_allclose(pd.read_csv(step.file, sep="\t").to_numpy(),
                         tables["whole"].to_numpy(), atol=2e-6)
     # a batch of the visit, each subject calibrated on its own rotation recording: the
