@@ -307,8 +307,7 @@ def _gyro_bias_note(info: tracking.TrackInfo) -> str:
         return f"none ({info.method} takes the rates as they are)"
     if not info.gyro_bias:
         return "none (the start was not still)"
-    return ", ".join(f"{name} {np.rad2deg(np.linalg.norm(bias)):.2f}"
-                     for name, bias in info.gyro_bias.items())
+    return ", ".join(f"{name} {size:.2f}" for name, size in info.gyro_bias_sizes.items())
 
 
 def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> TrackStep:

@@ -237,6 +237,13 @@ class TrackInfo:
         return UPPER_ARM_AXIS_ASSUMED
 
     @property
+    def gyro_bias_sizes(self) -> dict[str, float]:
+        """deg/s, the size of each gyroscope bias taken off (:attr:`gyro_bias`): the same
+        for a left arm as for its mirror image."""
+        return {name: float(np.rad2deg(np.linalg.norm(bias)))
+                for name, bias in self.gyro_bias.items()}
+
+    @property
     def upper_arm_skin_twist(self) -> float:
         """rad per rad: the twist the upper-arm sensor's skin was found to miss per radian
         of its own axial twist, by which the upper arm was turned further (0: not found;
@@ -273,9 +280,9 @@ class TrackInfo:
                 "UpperArmSkinTwist": round(self.upper_arm_skin_twist, 4),
                 **({"RelativeHeading": self.relative_headings[0].summary()}
                    if self.relative_headings else {}),
-                **({"StartGyroBiasDegPerS": {
-                    name: round(float(np.rad2deg(np.linalg.norm(bias))), 3)
-                    for name, bias in self.gyro_bias.items()}} if self.gyro_bias else {}),
+                **({"StartGyroBiasDegPerS": {name: round(size, 3) for name, size
+                                             in self.gyro_bias_sizes.items()}}
+                   if self.gyro_bias else {}),
                 "RateTiming": self.rate_timing,
                 "Increments": self.increments,
                 "AnglesNote": "forearm_rotation and the ISB shoulder angles mean the same "
@@ -671,8 +678,8 @@ def _track_segment(method, arrays, fs, start, calib, source, quats=None,
 
 def gyro_biases_of(method: str, arrays: dict, fs: float) -> dict[str, np.ndarray]:
     """The gyroscope biases ``method`` takes off before VQF: for ``armtrack`` those of the
-    static start (:func:`start_gyro_biases` of the first stretch's ``{name: (acc, gyr,
-    mag)}``), none for plain VQF (the package as it is) or the paper's pipeline."""
+    static start (:func:`start_gyro_biases` of ``{name: (acc, gyr, mag)}`` arrays that
+    begin with it), none for plain VQF (the package as it is) or the paper's pipeline."""
     return start_gyro_biases(arrays, fs) if method == "armtrack" else {}
 
 
@@ -819,7 +826,7 @@ def track(recording: bids.Recording, upper_arm_length: float, forearm_length: fl
     start = int(round(calibration.START_DURATION * fs))
     segments = gap_free_stretches(list(reports.values()), n, fs, source, start=start)
     # the static start's bias, taken off every stretch (later ones have no rest of their own)
-    gyro_bias = gyro_biases_of(method, _rows_of(arrays, segments[0]), fs)
+    gyro_bias = gyro_biases_of(method, arrays, fs)
 
     # each stretch's arrays, put at their rows once all are tracked (_stitched)
     upper, fore, heading, shoulder_path, shoulder_weight, shoulder_rest = ([] for _ in range(6))
