@@ -1730,6 +1730,134 @@ def misfit_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def miss_parts_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
+    """The realistic profile's flexion and forearm-rotation errors taken apart, on the
+    matrix's sessions (seeds 0 to ``seeds`` - 1, every task of :data:`REALISM_TASKS`), for
+    armtrack and plain VQF: each session's flexion error as its mean (a constant offset)
+    and its S.D. about it, and its rotation error as a proportion of the true rotation
+    (the slope, deg per deg, of a line through 0: both are 0 in the start pose) and the
+    RMS left about it; deg."""
+    rows = []
+    realism = _condition_realism("realistic")
+    for task in REALISM_TASKS:
+        for seed in range(seeds):
+            _, session = _matrix_session(task, fs, seed, realism)
+            lengths = session.info["measured_lengths_m"]
+            flexion = session.truth.elbow_flexion.to_numpy()
+            rotation = session.truth.forearm_rotation.to_numpy()
+            for method in ("armtrack", "vqf"):
+                result = _quiet(track, session.imu, lengths["upper_arm_length"],
+                                lengths["forearm_length"], method)
+                flexion_error = np.rad2deg(result.elbow_flexion) - flexion
+                rotation_error = np.rad2deg(result.forearm_rotation) - rotation
+                turned = float(rotation @ rotation)
+                slope = float(rotation @ rotation_error) / turned if turned > 0 else 0.0
+                rows.append({"task": task, "seed": seed, "method": method,
+                             "flexion": float(np.sqrt(np.mean(flexion_error ** 2))),
+                             "flexion_offset": float(np.mean(flexion_error)),
+                             "flexion_sd": float(np.std(flexion_error)),
+                             "rotation": float(np.sqrt(np.mean(rotation_error ** 2))),
+                             "rotation_slope": slope,
+                             "rotation_left": float(np.sqrt(np.mean(
+                                 (rotation_error - slope * rotation) ** 2))),
+                             "rotation_mean": float(np.mean(rotation)),
+                             "rotation_range": float(np.ptp(rotation))})
+    return pd.DataFrame(rows)
+
+
+def _seed_list(seeds: list) -> str:
+    """``seeds 0 and 3``, ``seed 2``, ``no seed``."""
+    if not seeds:
+        return "no seed"
+    names = [str(s) for s in seeds]
+    return ("seed " if len(names) == 1 else "seeds ") + (
+        names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1])
+
+
+#: deg: a session whose forearm turns less than this has no rotation slope to report
+MISS_PARTS_MIN_RANGE = 10.0
+
+
+def _miss_parts_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
+    from armtrack.simulate.realism import SKIN_AXIAL_FOLLOW
+
+    seeds = table.seed.nunique()
+    follow = SKIN_AXIAL_FOLLOW["forearm"]
+    lines = ["", "## What the realistic flexion and rotation errors are made of", "",
+             f"The robustness matrix's realistic sessions (seeds 0-{seeds - 1}, odd seeds left "
+             f"arms), {fs:.0f} Hz, against the truth; every figure a root mean square over "
+             "the subjects (so that the parts' squares add up to the whole's; the matrix "
+             "gives the mean of the sessions' RMS instead). Flexion: each session's RMS "
+             "error, its constant part (the session's mean error) and what varies about it "
+             "(its S.D.). Forearm rotation: each session's RMS error, the error fitted as a "
+             "proportion of the true rotation (a line through 0, where both are in the start "
+             "pose): its slope (deg of error per deg of rotation, mean over the subjects; "
+             f"where the forearm turns by {MISS_PARTS_MIN_RANGE:.0f} deg or more) and the "
+             "RMS left about it; and the true rotation's mean and range over the session "
+             "(deg, mean over the subjects). Each cell: armtrack / plain VQF. (This section: "
+             "`rb._miss_parts_report(rb.miss_parts_table(10))` of "
+             "tests/bench/run_benchmarks.py.)", "",
+             "| task | flexion | constant | varying | rotation | slope | left | "
+             "true rotation: mean | range |",
+             "|---|---|---|---|---|---|---|---|---|"]
+
+    def rms(x):
+        return float(np.sqrt(np.mean(np.square(x))))
+
+    summary = {}
+    for task, rows in table.groupby("task", sort=False):
+        cells = {}
+        for method in ("armtrack", "vqf"):
+            r = rows[rows.method == method]
+            turned = r.rotation_range >= MISS_PARTS_MIN_RANGE
+            cells[method] = {
+                "flexion": rms(r.flexion), "offset": rms(r.flexion_offset),
+                "varying": rms(r.flexion_sd), "rotation": rms(r.rotation),
+                "left": rms(r.rotation_left),
+                "slope": r.rotation_slope[turned].mean() if turned.all() else np.nan,
+                "mean": r.rotation_mean.mean(), "range": r.rotation_range.mean()}
+        summary[task] = cells
+        a, v = cells["armtrack"], cells["vqf"]
+        slope = ("-" if np.isnan(a["slope"])
+                 else f"{a['slope']:+.3f} / {v['slope']:+.3f}")
+        lines.append(
+            f"| {task} | {a['flexion']:.2f} / {v['flexion']:.2f} | {a['offset']:.2f} / "
+            f"{v['offset']:.2f} | {a['varying']:.2f} / {v['varying']:.2f} | "
+            f"{a['rotation']:.2f} / {v['rotation']:.2f} | {slope} | {a['left']:.2f} / "
+            f"{v['left']:.2f} | {a['mean']:+.0f} | {a['range']:.0f} |")
+    shares = [summary[t]["armtrack"]["offset"] ** 2 / summary[t]["armtrack"]["flexion"] ** 2
+              for t in summary]
+    turned_tasks = [t for t in summary if not np.isnan(summary[t]["armtrack"]["slope"])]
+    by_seed = table[table.task == "rotation"].pivot(index="seed", columns="method",
+                                                    values="rotation")
+    vqf_below = list(by_seed.index[by_seed.vqf < by_seed.armtrack])
+    lines += ["", f"In every task the constant carries {100 * min(shares):.0f}-"
+              f"{100 * max(shares):.0f} % of armtrack's flexion error (of its square): a "
+              "strap's tilt within the plane the elbow flexes in offsets flexion by a "
+              "constant, and neither the elbow's constraint nor, within their standard "
+              "errors, the accelerations show it in a session of its own (the sections on "
+              "the upper arm's and the forearm's axes above). A shrug, where the elbow "
+              "hardly moves, shows nothing of the straps: there armtrack's flexion is "
+              f"{summary['shrugging']['armtrack']['flexion']:.2f} deg against VQF's "
+              f"{summary['shrugging']['vqf']['flexion']:.2f}. An axes calibration of the same straps shows the tilts (the section "
+              "\"Elbow axes from a calibration recording\"). Where the forearm turns (the "
+              "forearm rotation test, circles and rectangles, where it is held turned by "
+              f"{summary['circle']['armtrack']['mean']:+.0f} deg on average), armtrack's "
+              "rotation error is mostly a proportion of the rotation, slopes "
+              f"{min(summary[t]['armtrack']['slope'] for t in turned_tasks):+.3f} to "
+              f"{max(summary[t]['armtrack']['slope'] for t in turned_tasks):+.3f}: the "
+              f"forearm's skin turns with {100 * follow:.0f} % of the radius's pronation "
+              f"(`soft_tissue`, a slope of {follow - 1:+.2f}), which no sensor on that skin "
+              "can see. What is left about the line is "
+              f"{min(summary[t]['armtrack']['left'] for t in turned_tasks):.2f}-"
+              f"{max(summary[t]['armtrack']['left'] for t in turned_tasks):.2f} deg for "
+              f"armtrack and {min(summary[t]['vqf']['left'] for t in turned_tasks):.2f}-"
+              f"{max(summary[t]['vqf']['left'] for t in turned_tasks):.2f} for VQF. VQF's "
+              "own errors can cancel part of the skin's: in the forearm rotation test its "
+              f"rotation is below armtrack's for {_seed_list(vqf_below)}.", ""]
+    return lines
+
+
 def _forearm_across_epicondyles(table) -> np.ndarray:
     """deg (N,): how far a right arm's forearm axis (the epicondyles' midpoint to the
     styloids') leaves the plane perpendicular to the epicondyles' axis, from its markers."""
@@ -3173,7 +3301,7 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
            imported=None, raw_imported=None, six_d=None, coupling=None,
            restrap=None, lengths=None, misfits=None, ranges=None,
            cycle_ranges=None, repetitions=None, qmt=None, shoulder_reach=None,
-           lever=None, forearm_axis=None, lag_axes=None) -> str:
+           lever=None, forearm_axis=None, lag_axes=None, miss_parts=None) -> str:
     lines = ["# Benchmarks", "",
              f"Written by `python tests/bench/run_benchmarks.py` ({' '.join(sys.argv[1:])}) on "
              f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, Python {platform.python_version()}, "
@@ -3309,6 +3437,8 @@ def report(acc: pd.DataFrame, broad_table, speed_result, args, drift_table=None,
         lines += _lag_axes_report(lag_axes)
     if misfits is not None:
         lines += _misfit_report(misfits)
+    if miss_parts is not None:
+        lines += _miss_parts_report(miss_parts)
     if ranges is not None:
         lines += _range_report(ranges)
     if cycle_ranges is not None:
@@ -3700,6 +3830,7 @@ def main() -> int:
     forearm_axis = forearm_axis_table(2 * args.seeds)
     lag_axes = lag_axes_table(2 * args.seeds)
     misfits = misfit_table(2 * args.seeds)
+    miss_parts = miss_parts_table(2 * args.seeds)
     ranges = range_of_motion_table(2 * args.seeds)
     cycle_ranges = cycle_range_table(2 * args.seeds)
     repetitions = repetition_table(2 * args.seeds)
@@ -3729,7 +3860,7 @@ def main() -> int:
                   real_captures(), matrix, optical, calibration, zhou, batch, increments,
                   human, long, checked, ablated, axes, imported, raw_imported, six_d,
                   coupling, restrap, lengths, misfits, ranges, cycle_ranges, repetitions,
-                  qmt, shoulder_reach, lever, forearm_axis, lag_axes)
+                  qmt, shoulder_reach, lever, forearm_axis, lag_axes, miss_parts)
     Path(args.out).write_text(text)
     acc.to_csv(Path(args.out).with_suffix(".tsv"), sep="\t", index=False, float_format="%.5f")
     print(text)
