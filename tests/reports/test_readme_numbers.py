@@ -195,3 +195,18 @@ def test_readme_quotes_the_shoulder_during_reaching_as_measured():
             f"as the straps' tilt and the accelerometers' calibration do "
             f"({invented['strap_tilt']} and {invented['acc_calibration']} cm)") in readme
     assert f"and all of them {cells['realistic']['rhythm']} cm" in readme
+
+
+def test_readme_quotes_what_the_realistic_errors_are_made_of():
+    """The README's account of the realistic misses quotes the benchmark's decomposition:
+    the constant's share of the flexion error and the rotation error's slopes."""
+    import re
+
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    start = _section(bench, "## What the realistic flexion and rotation errors are made of")
+    text = next(line for line in bench[start:] if line.startswith("In every task"))
+    share = re.search(r"the constant carries (\d+)-(\d+) %", text).groups()
+    slopes = re.search(r"slopes ([+-]\d\.\d+) to ([+-]\d\.\d+)", text).groups()
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"{share[0]}-{share[1]} % of its square" in readme
+    assert f"slopes of {slopes[0]} to {slopes[1]} deg per deg" in readme
