@@ -210,3 +210,29 @@ def test_readme_quotes_what_the_realistic_errors_are_made_of():
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert f"{share[0]}-{share[1]} % of its square" in readme
     assert f"slopes of {slopes[0]} to {slopes[1]} deg per deg" in readme
+
+
+def test_readme_summary_quotes_the_realistic_matrix_as_measured():
+    """The README's summary of the realistic profile quotes the robustness matrix's 25-Hz
+    summary line (cells worse than VQF, mean ratios, shoulder) and the axes calibration's
+    mean ratios."""
+    import re
+
+    bench = (ROOT / "reports" / "benchmarks.md").read_text().splitlines()
+    matrix = next(line for line in bench if line.startswith("- 25 Hz, realistic profile:"))
+    worse, cells = re.search(r"above 1 in (\d+) of (\d+) cells", matrix).groups()
+    wrist, flexion = re.search(r"mean ratio wrist (\d\.\d+), flexion (\d\.\d+)", matrix).groups()
+    shrugs = re.search(r"realistic continuous shrugs (\d\.\d+) cm", matrix).group(1)
+    reaching = re.search(r"realistic reaching \(protraction\) (\d\.\d+) cm", matrix).group(1)
+    axes = next(line for line in bench if line.startswith("- 25 Hz, realistic:"))
+    ratios = re.search(r"with the axes calibration wrist (\d\.\d+), flexion (\d\.\d+), .*"
+                       r"with the axes and upper-arm calibration wrist (\d\.\d+), flexion "
+                       r"(\d\.\d+)", axes).groups()
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"worse than plain VQF in {worse} of {cells} task and quantity cells" in readme
+    assert f"mean ratio to VQF is {wrist} for the wrist and {flexion} for flexion" in readme
+    assert (f"same straps (`calibrate-axes` on a forearm rotation recording) {ratios[0]} and "
+            f"{ratios[1]}, and with a humeral rotation test too {ratios[2]} and {ratios[3]}"
+            ) in readme
+    assert (f"the shoulder is {shrugs} cm during continuous shrugs and {reaching} cm during "
+            "reaching") in readme
