@@ -1753,13 +1753,12 @@ def miss_parts_table(seeds: int, fs: float = 25.0) -> pd.DataFrame:
                 turned = float(rotation @ rotation)
                 slope = float(rotation @ rotation_error) / turned if turned > 0 else 0.0
                 rows.append({"task": task, "seed": seed, "method": method,
-                             "flexion": float(np.sqrt(np.mean(flexion_error ** 2))),
+                             "flexion": _rms(flexion_error),
                              "flexion_offset": float(np.mean(flexion_error)),
                              "flexion_sd": float(np.std(flexion_error)),
-                             "rotation": float(np.sqrt(np.mean(rotation_error ** 2))),
+                             "rotation": _rms(rotation_error),
                              "rotation_slope": slope,
-                             "rotation_left": float(np.sqrt(np.mean(
-                                 (rotation_error - slope * rotation) ** 2))),
+                             "rotation_left": _rms(rotation_error - slope * rotation),
                              "rotation_mean": float(np.mean(rotation)),
                              "rotation_range": float(np.ptp(rotation))})
     return pd.DataFrame(rows)
@@ -1800,10 +1799,6 @@ def _miss_parts_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
              "| task | flexion | constant | varying | rotation | slope | left | "
              "true rotation: mean | range |",
              "|---|---|---|---|---|---|---|---|---|"]
-
-    def rms(x):
-        return float(np.sqrt(np.mean(np.square(x))))
-
     summary = {}
     for task, rows in table.groupby("task", sort=False):
         cells = {}
@@ -1811,9 +1806,9 @@ def _miss_parts_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
             r = rows[rows.method == method]
             turned = r.rotation_range >= MISS_PARTS_MIN_RANGE
             cells[method] = {
-                "flexion": rms(r.flexion), "offset": rms(r.flexion_offset),
-                "varying": rms(r.flexion_sd), "rotation": rms(r.rotation),
-                "left": rms(r.rotation_left),
+                "flexion": _rms(r.flexion), "offset": _rms(r.flexion_offset),
+                "varying": _rms(r.flexion_sd), "rotation": _rms(r.rotation),
+                "left": _rms(r.rotation_left),
                 "slope": r.rotation_slope[turned].mean() if turned.all() else np.nan,
                 "mean": r.rotation_mean.mean(), "range": r.rotation_range.mean()}
         summary[task] = cells
@@ -1828,6 +1823,13 @@ def _miss_parts_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
     shares = [summary[t]["armtrack"]["offset"] ** 2 / summary[t]["armtrack"]["flexion"] ** 2
               for t in summary]
     turned_tasks = [t for t in summary if not np.isnan(summary[t]["armtrack"]["slope"])]
+
+    def span(method: str, key: str, digits: str) -> tuple[str, str]:
+        values = [summary[t][method][key] for t in turned_tasks]
+        return f"{min(values):{digits}}", f"{max(values):{digits}}"
+
+    slopes, left, vqf_left = (span("armtrack", "slope", "+.3f"), span("armtrack", "left", ".2f"),
+                              span("vqf", "left", ".2f"))
     by_seed = table[table.task == "rotation"].pivot(index="seed", columns="method",
                                                     values="rotation")
     vqf_below = list(by_seed.index[by_seed.vqf < by_seed.armtrack])
@@ -1839,20 +1841,17 @@ def _miss_parts_report(table: pd.DataFrame, fs: float = 25.0) -> list[str]:
               "the upper arm's and the forearm's axes above). A shrug, where the elbow "
               "hardly moves, shows nothing of the straps: there armtrack's flexion is "
               f"{summary['shrugging']['armtrack']['flexion']:.2f} deg against VQF's "
-              f"{summary['shrugging']['vqf']['flexion']:.2f}. An axes calibration of the same straps shows the tilts (the section "
+              f"{summary['shrugging']['vqf']['flexion']:.2f}. An axes calibration of the "
+              "same straps shows the tilts (the section "
               "\"Elbow axes from a calibration recording\"). Where the forearm turns (the "
               "forearm rotation test, circles and rectangles, where it is held turned by "
               f"{summary['circle']['armtrack']['mean']:+.0f} deg on average), armtrack's "
-              "rotation error is mostly a proportion of the rotation, slopes "
-              f"{min(summary[t]['armtrack']['slope'] for t in turned_tasks):+.3f} to "
-              f"{max(summary[t]['armtrack']['slope'] for t in turned_tasks):+.3f}: the "
+              f"rotation error is mostly a proportion of the rotation, slopes {slopes[0]} to "
+              f"{slopes[1]}: the "
               f"forearm's skin turns with {100 * follow:.0f} % of the radius's pronation "
               f"(`soft_tissue`, a slope of {follow - 1:+.2f}), which no sensor on that skin "
-              "can see. What is left about the line is "
-              f"{min(summary[t]['armtrack']['left'] for t in turned_tasks):.2f}-"
-              f"{max(summary[t]['armtrack']['left'] for t in turned_tasks):.2f} deg for "
-              f"armtrack and {min(summary[t]['vqf']['left'] for t in turned_tasks):.2f}-"
-              f"{max(summary[t]['vqf']['left'] for t in turned_tasks):.2f} for VQF. VQF's "
+              f"can see. What is left about the line is {left[0]}-{left[1]} deg for "
+              f"armtrack and {vqf_left[0]}-{vqf_left[1]} for VQF. VQF's "
               "own errors can cancel part of the skin's: in the forearm rotation test its "
               f"rotation is below armtrack's for {_seed_list(vqf_below)}.", ""]
     return lines
