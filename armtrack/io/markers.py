@@ -56,8 +56,8 @@ class MarkerTable:
     def marker(self, label: str) -> np.ndarray:
         """Positions (N, 3) of ``label``; ArmtrackError naming the file when it is absent."""
         if label not in self.positions:
-            raise ArmtrackError(self.source or "markers", f"no marker {label!r} "
-                                f"(has: {', '.join(self.labels) or 'none'})")
+            raise ArmtrackError(self.source or "markers",
+                                missing_marker_message(label, self.source, self.labels))
         return self.positions[label]
 
 
@@ -555,6 +555,56 @@ def marker_duration(path: str | Path) -> float | None:
         return motion_duration(path)
     extent = _extent(path)
     return None if extent is None or not extent[1] > 0 else extent[0] / extent[1]
+
+
+#: labels a missing marker's error lists at most (a whole-body set of a lab's is 40-100)
+LISTED_LABELS = 100
+
+
+def marker_labels(path: str | Path) -> list[str] | None:
+    """The labels of the markers an optical file holds, in file order, from its header
+    alone (a C3D's parameters, a TRC's label row, a CODA export's ``_x`` columns, a
+    BIDS-Motion recording's tracked points with POS channels); None where the file cannot
+    be read or does not tell (what a missing marker's error lists: a validation keeps only
+    the markers it uses, so its tables cannot)."""
+    path = Path(path)
+    name = path.name.lower()
+    try:
+        if name.endswith(".c3d"):
+            with _C3DReader(path) as (reader, _):
+                return [str(label).strip()
+                        for label in reader.point_labels][:int(reader.point_used)]
+        if name.endswith(".trc"):
+            with open(path, encoding="utf-8", errors="replace") as handle:
+                lines = [line.rstrip("\r\n") for line, _ in zip(handle, range(4),
+                                                                  strict=False)]
+            return [n.strip() for n in lines[3].split("\t")[2:] if n.strip()]
+        if name.endswith("_motion.tsv"):
+            from armtrack.io.bids import sidecar_paths
+
+            channels = pd.read_csv(sidecar_paths(path)[0], sep="\t", dtype=str)
+            positions = channels[channels["type"].str.upper() == "POS"]
+            return list(dict.fromkeys(positions["tracked_point"]))
+        if name.endswith((".tsv", ".csv", ".txt")):
+            columns = _coda_layout(path, labels=None).columns
+            return [c[:-2] for c in columns if c.endswith("_x")]
+    except (ArmtrackError, OSError, KeyError, IndexError, ValueError,
+            pd.errors.ParserError, pd.errors.EmptyDataError):
+        return None
+    return None
+
+
+def missing_marker_message(label: str, source, kept) -> str:
+    """The error of a marker ``label`` absent from ``source`` (a file's path): the labels
+    the file holds (:func:`marker_labels`; the ``kept`` ones where it does not tell), the
+    first :data:`LISTED_LABELS` of them."""
+    held = marker_labels(source) if source else None
+    held = list(kept) if held is None else held
+    if not held:
+        return f"no marker {label!r} (the file holds none)"
+    listed = ", ".join(held[:LISTED_LABELS]) + (", ..." if len(held) > LISTED_LABELS else "")
+    return (f"no marker {label!r} (the file holds {len(held)}: {listed}; "
+            "--labels landmark=LABEL or --markers names the ones to use)")
 
 
 def _trc_header_of(lines: list[str]) -> dict:

@@ -26,7 +26,7 @@ import numpy as np
 from armtrack.core.errors import ArmtrackError
 from armtrack.core.geometry import circular_mean
 from armtrack.core.row_store import row_blocks
-from armtrack.io.markers import MarkerTable
+from armtrack.io.markers import MarkerTable, missing_marker_message
 from armtrack.validation.streamed_stats import NanMean
 
 DEFAULT_LABELS = {
@@ -107,8 +107,7 @@ class MarkerBlock(dict):
     def need(self, label: str) -> np.ndarray:
         """Positions of ``label``; ArmtrackError naming the file when it is absent."""
         if label not in self:
-            raise ArmtrackError(self.source, f"no marker {label!r} "
-                                f"(has: {', '.join(self) or 'none'})")
+            raise ArmtrackError(self.source, missing_marker_message(label, self.source, self))
         return self[label]
 
 

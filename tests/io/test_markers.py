@@ -294,3 +294,46 @@ def test_a_trc_reads_its_frames_whatever_its_header_states(stated, tmp_path, mon
     assert read.n_frames == 240
     for label in ("WRIST", "ELB"):
         npt.assert_allclose(read.marker(label), table.marker(label), atol=1e-6, err_msg=label)
+
+
+@pytest.mark.parametrize("kind", ["c3d", "trc", "coda", "bids"])
+def test_marker_labels_come_from_the_header_of_each_format(kind, tmp_path):
+    table = _table(rate=100.0)
+    if kind == "c3d":
+        path = markers.write_c3d(tmp_path / "trial.c3d", table)
+    elif kind == "trc":
+        path = markers.write_trc(tmp_path / "trial.trc", table)
+    elif kind == "coda":
+        path = _coda_file(table, tmp_path)
+    else:
+        from armtrack.io import bids
+
+        recording = bids.Recording(100.0, {label: bids.TrackedPoint(label, pos=p)
+                                           for label, p in table.positions.items()},
+                                   task="reaching", tracking_system="optical")
+        path = bids.motion_path(tmp_path, "01", "reaching", "optical")
+        bids.write_motion(path, recording)
+    assert markers.marker_labels(path) == ["WRIST", "ELB"]
+    # a reader that kept one marker still names the file's others in its error
+    kept = markers.read_markers(path, labels={"ELB"})
+    with pytest.raises(ArmtrackError, match=r"no marker 'HAND' \(the file holds 2: WRIST, ELB;"):
+        kept.marker("HAND")
+
+
+def test_marker_labels_of_what_is_no_marker_file(tmp_path):
+    assert markers.marker_labels(tmp_path / "absent.c3d") is None
+    (tmp_path / "junk.c3d").write_bytes(b"not a c3d file at all" * 40)
+    assert markers.marker_labels(tmp_path / "junk.c3d") is None
+    # a table of no file lists what it holds
+    with pytest.raises(ArmtrackError, match=r"holds 2: WRIST, ELB;"):
+        _table().marker("HAND")
+
+
+def test_real_c3d_labels_match_ezc3d():
+    """A lab's C3D (kineticstoolkit's wheelchair racing capture): the header's labels are
+    those ezc3d, an independent reader, finds."""
+    path = shared("human-motion", "kinematics_racing_full.c3d")
+    theirs = [label.strip() for label in
+              ezc3d.c3d(str(path))["parameters"]["POINT"]["LABELS"]["value"]]
+    ours = markers.marker_labels(path)
+    assert ours == theirs and len(ours) == 46 and "RadialStyloidR" in ours

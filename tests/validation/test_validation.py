@@ -20,7 +20,7 @@ from armtrack.reports.validation_files import write_validation
 from armtrack.simulate import OpticalSettings, simulate_task
 from armtrack.validation import designed_paths, joint_centres, stats, sync
 from armtrack.validation.validate import validate
-from tests.conftest import GEOMETRY
+from tests.conftest import GEOMETRY, shared
 
 
 def test_statistics_against_hand_values_and_scipy():
@@ -405,3 +405,16 @@ def test_a_reference_of_the_models_markers_alone_validates_as_the_whole(without)
         pd.testing.assert_frame_equal(getattr(scores[1], frame), getattr(scores[0], frame))
     assert joint_centres.marker_labels(direct={"wrist": "W", "elbow": "E", "shoulder": "S"}) \
         == {"W", "E", "S"}
+
+
+def test_validate_against_a_labs_c3d_names_the_markers_it_holds(tracked, tmp_path, capsys):
+    """A lab's C3D whose labels are not the model's: one line, exit 2, that lists the
+    file's markers (the reader keeps only the model's, so it used to say it had none)."""
+    c3d = shared("human-motion", "kinematics_racing_full.c3d")
+    out, _, _ = tracked
+    code = main(["validate", str(out), str(c3d), "--no-figures", "--out", str(tmp_path / "d")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "kinematics_racing_full.c3d: no marker 'chair_top' (the file holds 46:" in err
+    assert "RadialStyloidR" in err and "--labels landmark=LABEL" in err
+    assert not (tmp_path / "d").exists()
