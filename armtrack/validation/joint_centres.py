@@ -51,9 +51,33 @@ def marker_labels(labels: dict | None = None, direct: dict | None = None) -> set
     joint-centre model's landmarks under ``labels`` (what a reader need keep of a lab's
     marker set)."""
     if direct:
-        return set(direct.values())
+        return {label for spec in direct.values() for label in direct_labels(spec)}
     labels = {**DEFAULT_LABELS, **(labels or {})}
     return {labels[landmark] for landmark in MODEL_LANDMARKS}
+
+
+#: joins the markers whose midpoint a ``--markers`` joint is (``A+B``)
+MIDPOINT_JOIN = "+"
+
+
+def direct_labels(spec: str) -> list[str]:
+    """The marker labels of one joint of a ``direct`` map: ``LABEL``, or ``A+B(+...)`` for
+    their midpoint (ISB, Wu et al. 2005: the elbow's centre midway between the epicondyles,
+    the wrist's between the styloids)."""
+    return [label.strip() for label in spec.split(MIDPOINT_JOIN)]
+
+
+def direct_centre(spec: str, positions) -> np.ndarray:
+    """One joint of a ``direct`` map: the positions (M, 3), m, of its marker, or the mean of
+    its markers' where ``spec`` joins several (:func:`direct_labels`; NaN in a frame where
+    any of them is); ``positions(label)`` gives a marker's (M, 3) or raises
+    ArmtrackError naming the file."""
+    parts = [positions(label) for label in direct_labels(spec)]
+    if len(parts) == 1:
+        return parts[0]
+    centre = np.mean(parts, axis=0)
+    centre[~np.all(np.isfinite(centre), axis=1)] = np.nan  # a marker unseen: no centre
+    return centre
 
 
 @dataclass
@@ -382,7 +406,8 @@ def joint_centres(table: MarkerTable, labels: dict | None = None, *,
         Landmark name to marker label (see :data:`DEFAULT_LABELS`).
     direct : dict, optional
         ``{"wrist": LABEL, "elbow": LABEL, "shoulder": LABEL}``: take those markers as the
-        joint centres with no anatomical offset (the CLI's ``--markers``).
+        joint centres with no anatomical offset (the CLI's ``--markers``); ``A+B`` for the
+        midpoint of markers ``A`` and ``B`` (:func:`direct_centre`).
     shoulder : {"acromion", "functional"}
         Shoulder from the acromion with the documented offset, or the sphere fit.
     start : int, optional
@@ -393,7 +418,8 @@ def joint_centres(table: MarkerTable, labels: dict | None = None, *,
     source = table.source or "markers"
     if direct:
         check_direct(direct, source)
-        return JointCentres(*(table.marker(direct[j]) for j in ("wrist", "elbow", "shoulder")),
+        return JointCentres(*(direct_centre(direct[j], table.marker)
+                              for j in ("wrist", "elbow", "shoulder")),
                             method={"direct": dict(direct)})
     labels = {**DEFAULT_LABELS, **(labels or {})}
     block = _table_block(table, labels)
@@ -407,6 +433,10 @@ def check_direct(direct: dict, source) -> None:
     missing = {"wrist", "elbow", "shoulder"} - set(direct)
     if missing:
         raise ArmtrackError(source, f"--markers lacks {', '.join(sorted(missing))}")
+    for joint, spec in direct.items():
+        if not all(direct_labels(spec)):
+            raise ArmtrackError(source, f"--markers: {joint}={spec} names an empty label "
+                                f"(LABEL, or LABEL{MIDPOINT_JOIN}LABEL for a midpoint)")
 
 
 def _table_block(table: MarkerTable, labels: dict) -> MarkerBlock:

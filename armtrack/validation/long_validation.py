@@ -245,7 +245,8 @@ def _optical_centres(store: SeriesStore, markers: _Markers, direct, labels, shou
         for part in row_blocks(markers.n, rows):
             block = _marker_block(store, markers, part)
             for joint in JOINTS:
-                _put_joint(store, valid, joint, part, block.need(direct[joint]))
+                _put_joint(store, valid, joint, part,
+                           jc.direct_centre(direct[joint], block.need))
         return _Optical(markers.n, markers.fs, [], {"direct": dict(direct)}, valid)
     labels = {**jc.DEFAULT_LABELS, **(labels or {})}
     model = jc.fit_centre_model(

@@ -418,3 +418,46 @@ def test_validate_against_a_labs_c3d_names_the_markers_it_holds(tracked, tmp_pat
     assert "kinematics_racing_full.c3d: no marker 'chair_top' (the file holds 46:" in err
     assert "RadialStyloidR" in err and "--labels landmark=LABEL" in err
     assert not (tmp_path / "d").exists()
+
+
+@pytest.mark.parametrize("window", ["0", "10"])
+def test_direct_markers_take_a_midpoint(tracked, tmp_path, window):
+    """``--markers wrist=A+B``: the joint centre midway between two markers (a lab's
+    styloids), whole and in windows: the same tables as the centre's own marker."""
+    out, optical, _ = tracked
+    recording = bids.read_motion(optical)
+    centre = recording.points["wrist_centre"].pos
+    # a radial and an ulnar styloid 3 cm either side of the centre, turning with time
+    t = np.arange(len(centre))[:, None] / recording.sampling_frequency
+    across = 0.03 * np.hstack([np.cos(t), np.sin(t), 0.2 * np.ones_like(t)])
+    across[100:140] = np.nan  # occluded frames stay missing in the midpoint
+    for name, sign in (("radial_styloid", 1.0), ("ulnar_styloid", -1.0)):
+        recording.points[name] = bids.TrackedPoint(name, pos=centre + sign * across)
+    styloids = tmp_path / "lab" / optical.name
+    bids.write_motion(styloids, recording)
+    tables = {}
+    for label, reference, wrist in (("centre", optical, "wrist_centre"),
+                                    ("midpoint", styloids, "radial_styloid+ulnar_styloid")):
+        folder = tmp_path / label
+        code = main(["validate", str(out), str(reference), "--markers",
+                     f"wrist={wrist},elbow=lateral_epicondyle,shoulder=acromion",
+                     "--window", window, "--no-figures", "--quiet", "--out", str(folder)])
+        assert code == 0
+        tables[label] = pd.read_csv(folder / "positions.tsv", sep="\t")
+    # the midpoint is the centre but where the styloids were occluded
+    # (the 40 frames go from every joint's comparison: the shoulder's RMS moves by 1e-4 cm)
+    npt.assert_allclose(tables["midpoint"].RMS, tables["centre"].RMS, rtol=0, atol=5e-4)
+    assert list(tables["midpoint"].Location) == ["Wrist", "Elbow", "Shoulder"]
+
+
+def test_direct_centre_is_the_mean_of_its_markers():
+    a = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0], [np.nan, 0.0, 0.0]])
+    b = np.array([[2.0, 0.0, 0.0], [3.0, 2.0, 1.0], [1.0, 1.0, 1.0]])
+    held = {"A": a, "B": b}
+    npt.assert_array_equal(joint_centres.direct_centre("A", held.__getitem__), a)
+    npt.assert_allclose(joint_centres.direct_centre("A + B", held.__getitem__),
+                        [[1.0, 0.0, 0.0], [2.0, 2.0, 2.0], [np.nan] * 3])
+    assert joint_centres.marker_labels(direct={"wrist": "A+B", "elbow": "C",
+                                               "shoulder": "D"}) == {"A", "B", "C", "D"}
+    with pytest.raises(ArmtrackError, match=r"--markers: wrist=A\+ names an empty label"):
+        joint_centres.check_direct({"wrist": "A+", "elbow": "C", "shoulder": "D"}, "f.c3d")
