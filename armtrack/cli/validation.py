@@ -168,7 +168,8 @@ def add_commands(sub) -> None:
     val.add_argument("--markers", metavar="wrist=LABEL,elbow=LABEL,shoulder=LABEL",
                      help="joint centres straight from these markers (no offsets); "
                      "LABEL+LABEL: their midpoint (ISB: elbow=lateral+medial epicondyle, "
-                     "wrist=radial+ulnar styloid)")
+                     "wrist=radial+ulnar styloid, in that order: forearm rotation is then "
+                     "compared too)")
     val.add_argument("--labels", metavar="landmark=LABEL,...",
                      help="rename the default landmarks (wrist, epicondyle, acromion, C7, "
                      "forearm_wand, upper_arm_wand, chair_top, chair_bottom, ...)")

@@ -25,6 +25,7 @@ import numpy as np
 
 from armtrack.core.errors import ArmtrackError
 from armtrack.core.geometry import circular_mean
+from armtrack.core.rotations import from_rotation, twist_angle
 from armtrack.core.row_store import row_blocks
 from armtrack.io.markers import MarkerTable, missing_marker_message
 from armtrack.validation.streamed_stats import NanMean
@@ -471,28 +472,101 @@ def marker_angles(table: MarkerTable, centres: JointCentres, labels: dict | None
     return finish_marker_angles(raw, rotation_offset(raw, start), side)
 
 
+def direct_marker_angles(table: MarkerTable, centres: JointCentres, direct: dict,
+                         start: int | None = None, side: str = "right"
+                         ) -> dict[str, np.ndarray]:
+    """:func:`marker_angles` of a ``direct`` map (:func:`direct_raw_angles`): elbow
+    flexion, and forearm rotation where the elbow and the wrist are midpoints of two
+    markers, referred to the first ``start`` frames (the neutral start pose), rad (N,)."""
+    raw = direct_raw_angles(table.marker, centres, direct, side)
+    return finish_marker_angles(raw, rotation_offset(raw, start), side)
+
+
 def raw_marker_angles(block: MarkerBlock, centres: JointCentres, labels: dict
                       ) -> dict[str, np.ndarray]:
-    """Elbow flexion and the wands' uncorrected angle (``wand_angle``, rad, right-arm
-    sense, not yet referred to the start pose), (M,) each, of a block of frames."""
+    """Elbow flexion and the wands' uncorrected angle (``wand_angle``, rad, not yet
+    referred to the start pose nor signed for the arm's side: :func:`finish_marker_angles`),
+    (M,) each, of a block of frames."""
+    wands = labels["forearm_wand"] in block and labels["upper_arm_wand"] in block
+
+    def twist_vectors(rows, shoulder, elbow, wrist):
+        # each wand from its segment's middle
+        return (block[labels["upper_arm_wand"]][rows] - 0.5 * (shoulder + elbow),
+                block[labels["forearm_wand"]][rows] - 0.5 * (elbow + wrist))
+
+    return _flexion_and_twist(centres, twist_vectors if wands else None)
+
+
+def direct_raw_angles(positions, centres: JointCentres, direct: dict, side: str = "right"
+                      ) -> dict[str, np.ndarray]:
+    """:func:`raw_marker_angles` of a ``direct`` map's joint centres: elbow flexion, and
+    where the elbow and the wrist are each the midpoint of two markers (lateral and medial
+    epicondyle, radial and ulnar styloid, in that order: :func:`direct_labels`) the
+    forearm's twist as the tracker defines it (``wand_angle``, as :func:`raw_marker_angles`
+    gives the wands': not yet referred to the start pose nor signed for the side), rad
+    (M,).
+
+    The segments' frames are built from the pairs as
+    :mod:`armtrack.simulate.from_markers` builds them (upper arm: x shoulder to elbow, z
+    towards the lateral epicondyle; forearm: x elbow to wrist, y towards the radial styloid
+    on a right arm, away from it on a left), and the twist is that of
+    :func:`armtrack.tracking.kinematics.forearm_rotation`: about the forearm's axis, of the
+    forearm's rotation from the upper arm (swing-twist), so that a real elbow's carrying
+    angle and its axes' departures from a hinge count as the tracker counts them.
+    ``positions(label)`` gives a marker's (M, 3), m.
+    """
+    pairs = [direct_labels(direct[joint]) for joint in ("elbow", "wrist")]
+    raw = _flexion_and_twist(centres, None)
+    if not all(len(pair) == 2 for pair in pairs):
+        return raw
+    from scipy.spatial.transform import Rotation
+
+    (lateral, medial), (radial, ulnar) = pairs
+    thumb = 1.0 if side == "right" else -1.0
+    twist = np.full(len(centres.wrist), np.nan)
+    for rows in _blocks(len(twist)):
+        x_upper = _unit(centres.elbow[rows] - centres.shoulder[rows])
+        z_upper = _perpendicular(positions(lateral)[rows] - positions(medial)[rows], x_upper)
+        x_fore = _unit(centres.wrist[rows] - centres.elbow[rows])
+        y_fore = _perpendicular(thumb * (positions(radial)[rows] - positions(ulnar)[rows]),
+                                x_fore)
+        upper = np.stack([x_upper, np.cross(z_upper, x_upper), z_upper], axis=2)
+        fore = np.stack([x_fore, y_fore, np.cross(x_fore, y_fore)], axis=2)
+        seen = np.all(np.isfinite(upper), axis=(1, 2)) & np.all(np.isfinite(fore),
+                                                                 axis=(1, 2))
+        relative = np.einsum("nji,njk->nik", upper[seen], fore[seen])  # upper_from_fore
+        if len(relative):
+            quat = from_rotation(Rotation.from_matrix(relative))
+            twist[np.flatnonzero(seen) + rows.start] = twist_angle(quat, _X_AXIS)
+    # a left arm's in its mirrored frames, as the wands' angle: finish_marker_angles gives
+    # it the right arm's sign
+    return raw | {"wand_angle": twist}
+
+
+_X_AXIS = np.array([1.0, 0.0, 0.0])
+
+
+def _flexion_and_twist(centres: JointCentres, twist_vectors) -> dict[str, np.ndarray]:
+    """Elbow flexion (the angle between the upper arm's and the forearm's lines) and, with
+    ``twist_vectors(rows, shoulder, elbow, wrist)`` giving an upper-arm-fixed and a
+    forearm-fixed vector (M, 3) each, the signed angle about the forearm from the first
+    to the second, both made perpendicular to it (``wand_angle``), rad (N,)."""
     n = len(centres.wrist)
     flexion = np.empty(n)
-    wands = labels["forearm_wand"] in block and labels["upper_arm_wand"] in block
-    angle = np.empty(n) if wands else None
+    angle = None if twist_vectors is None else np.empty(n)
     for rows in _blocks(n):
         shoulder, elbow, wrist = (centres.shoulder[rows], centres.elbow[rows],
                                   centres.wrist[rows])
         upper = _unit(elbow - shoulder)
         fore = _unit(wrist - elbow)
         flexion[rows] = np.arccos(np.clip(np.sum(upper * fore, axis=1), -1, 1))
-        if wands:
-            w_fore = _perpendicular(block[labels["forearm_wand"]][rows]
-                                    - 0.5 * (elbow + wrist), fore)
-            w_upper = _perpendicular(block[labels["upper_arm_wand"]][rows]
-                                     - 0.5 * (shoulder + elbow), fore)
+        if angle is not None:
+            upper_vector, fore_vector = twist_vectors(rows, shoulder, elbow, wrist)
+            w_upper = _perpendicular(upper_vector, fore)
+            w_fore = _perpendicular(fore_vector, fore)
             angle[rows] = np.arctan2(np.sum(np.cross(w_upper, w_fore) * fore, axis=1),
                                      np.sum(w_upper * w_fore, axis=1))
-    return {"elbow_flexion": flexion} | ({"wand_angle": angle} if wands else {})
+    return {"elbow_flexion": flexion} | ({} if angle is None else {"wand_angle": angle})
 
 
 def rotation_offset(raw: dict, start: int | None) -> float:

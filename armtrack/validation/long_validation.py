@@ -242,12 +242,21 @@ def _optical_centres(store: SeriesStore, markers: _Markers, direct, labels, shou
     angles: list = []
     if direct:
         jc.check_direct(direct, markers.source)
+        offset = 0.0
         for part in row_blocks(markers.n, rows):
             block = _marker_block(store, markers, part)
+            centres = jc.JointCentres(*(jc.direct_centre(direct[joint], block.need)
+                                        for joint in JOINTS))
+            raw = jc.direct_raw_angles(block.need, centres, direct, side)
+            if part.start == 0:  # the first window holds the start (rows >= start)
+                offset = jc.rotation_offset(raw, start)
+            finished = jc.finish_marker_angles(raw, offset, side)
             for joint in JOINTS:
-                _put_joint(store, valid, joint, part,
-                           jc.direct_centre(direct[joint], block.need))
-        return _Optical(markers.n, markers.fs, [], {"direct": dict(direct)}, valid)
+                _put_joint(store, valid, joint, part, getattr(centres, joint))
+            for name, values in finished.items():
+                store.append(f"optical:{name}", values)
+            angles = list(finished)
+        return _Optical(markers.n, markers.fs, angles, {"direct": dict(direct)}, valid)
     labels = {**jc.DEFAULT_LABELS, **(labels or {})}
     model = jc.fit_centre_model(
         lambda: (_marker_block(store, markers, part) for part in row_blocks(markers.n, rows)),

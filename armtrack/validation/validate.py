@@ -199,8 +199,9 @@ def validate(tracked, reference: MarkerTable, *,
     side = side or getattr(tracked, "side", None) or "right"
     centres = jc.joint_centres(reference, labels, direct=direct, shoulder=shoulder_centre,
                                start=start_frames, side=side)
-    marker_angles = {} if direct else jc.marker_angles(reference, centres, labels,
-                                                       start_frames, side)
+    marker_angles = (jc.direct_marker_angles(reference, centres, direct, start_frames, side)
+                     if direct else jc.marker_angles(reference, centres, labels, start_frames,
+                                                     side))
     # the markers are done with: a caller that handed them over (the CLI) gets their
     # memory back before the comparison needs its own (a long recording's largest part)
     del reference

@@ -461,3 +461,89 @@ def test_direct_centre_is_the_mean_of_its_markers():
                                                "shoulder": "D"}) == {"A", "B", "C", "D"}
     with pytest.raises(ArmtrackError, match=r"--markers: wrist=A\+ names an empty label"):
         joint_centres.check_direct({"wrist": "A+", "elbow": "C", "shoulder": "D"}, "f.c3d")
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_direct_isb_angles_are_the_truth_of_the_same_markers(side):
+    """A lab's ISB markers (the racing capture's acromion, epicondyles and styloids) in
+    ``--markers`` pairs: the elbow flexion and forearm rotation validation reads from them
+    are those the simulator's truth gives of the same markers
+    (:mod:`armtrack.simulate.from_markers`, its own segment frames on its own time grid),
+    the markers low-passed alike; a left arm as the capture's mirror image."""
+    from armtrack.core.signals import lowpass
+    from armtrack.simulate import from_markers
+
+    table = read_markers(shared("human-motion", "kinematics_racing_full.c3d"))
+    if side == "left":  # the lab's x negated: the right arm's labels name a left arm's
+        table = markers.mirror_markers(table, 0)
+    names = from_markers.landmark_labels("right")
+    fs = table.sampling_frequency
+    smooth = markers.MarkerTable(fs, {label: lowpass(table.positions[label], fs,
+                                                     from_markers.MARKER_LOWPASS_HZ)
+                                      for label in names.values()}, table.source)
+    direct = {"wrist": f"{names['radial_styloid']}+{names['ulnar_styloid']}",
+              "elbow": f"{names['lateral_epicondyle']}+{names['medial_epicondyle']}",
+              "shoulder": names["acromion"]}
+    centres = joint_centres.joint_centres(smooth, direct=direct, side=side)
+    ours = joint_centres.direct_marker_angles(smooth, centres, direct, start=10, side=side)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        truth = from_markers.simulate_from_markers(table, side=side, labels=names, noise=0.0,
+                                                   seed=0).truth
+    # the capture's clock on the session's, through its still start and ease-in (the
+    # movement's own clock runs from EASE / 2 of it on)
+    tau = np.arange(table.n_frames) / fs
+    moving = (tau > 1.0) & (tau < tau[-1] - 1.0)
+    at = tau[moving] + from_markers.START_STILL + 0.5 * from_markers.EASE
+    for key in ("elbow_flexion", "forearm_rotation"):
+        difference = (np.rad2deg(ours[key][moving]) - np.interp(at, truth.time, truth[key]))
+        # the two refer rotation to different start poses: a constant apart
+        assert np.ptp(np.rad2deg(ours[key][moving])) > 30.0  # a real range, not a constant
+        npt.assert_allclose(difference - difference.mean(), 0.0, rtol=0, atol=0.4)
+        assert difference.std() < 0.12
+
+
+def test_direct_isb_pairs_validate_angles_whole_and_in_windows(tracked, tmp_path):
+    """Epicondyle and styloid pairs made from the simulator's markers about the model's
+    joint centres: ``--markers`` with pairs compares flexion and forearm rotation too, the
+    same whole and in windows, and near the model's (its wands' angle; that the pairs'
+    swing-twist is the truth's is tested on the racing capture above)."""
+    out, optical, _ = tracked
+    recording = bids.read_motion(optical)
+    table = read_markers(optical)
+    model = joint_centres.joint_centres(table, start=int(2.0 * table.sampling_frequency))
+    pos = {name: point.pos for name, point in recording.points.items()}
+    lateral = pos["lateral_epicondyle"]
+    pos["medial_epicondyle"] = 2.0 * model.elbow - lateral
+    fore = model.wrist - model.elbow
+    fore /= np.linalg.norm(fore, axis=1, keepdims=True)
+    wand = pos["forearm_wand"] - 0.5 * (model.elbow + model.wrist)
+    across = wand - np.sum(wand * fore, axis=1, keepdims=True) * fore
+    across *= 0.03 / np.linalg.norm(across, axis=1, keepdims=True)
+    pos["radial_styloid"], pos["ulnar_styloid"] = model.wrist + across, model.wrist - across
+    # the model's humeral head, not its acromion: the upper arm's line as the model's
+    pos["humeral_head"] = model.shoulder
+    for name in ("medial_epicondyle", "radial_styloid", "ulnar_styloid", "humeral_head"):
+        recording.points[name] = bids.TrackedPoint(name, pos=pos[name])
+    isb = tmp_path / "lab" / optical.name
+    bids.write_motion(isb, recording)
+    pairs = ("wrist=radial_styloid+ulnar_styloid,"
+             "elbow=lateral_epicondyle+medial_epicondyle,shoulder=humeral_head")
+    angles = {}
+    for label, options in (("whole", ["--markers", pairs, "--window", "0"]),
+                           ("windows", ["--markers", pairs, "--window", "10"]),
+                           ("model", [])):
+        folder = tmp_path / label
+        assert main(["validate", str(out), str(isb), *options, "--no-figures", "--quiet",
+                     "--out", str(folder)]) == 0
+        angles[label] = pd.read_csv(folder / "angles.tsv", sep="\t").set_index("Quantity")
+    assert set(angles["whole"].index) == {"elbow flexion", "forearm rotation"}
+    npt.assert_allclose(angles["windows"].RMS, angles["whole"].RMS, rtol=0, atol=1e-3)
+    # the same centres: the same flexion; the rotation to within what the constructed
+    # epicondyle line costs (it follows the model's flexion axis, which the model finds
+    # frame by frame, not fixed in the upper arm: about 2 deg of mean against the truth)
+    model = angles["model"].loc[angles["whole"].index]
+    npt.assert_allclose(angles["whole"].RMS["elbow flexion"], model.RMS["elbow flexion"],
+                        rtol=0, atol=1e-3)
+    npt.assert_allclose(angles["whole"].RMS["forearm rotation"], model.RMS["forearm rotation"],
+                        rtol=0, atol=0.3)
