@@ -33,3 +33,21 @@ def test_the_misfit_is_the_forearm_out_of_the_flexion_plane(out_of_plane_deg):
                         atol=1e-9)
     if out_of_plane_deg == 0.0:  # and flexion is the hinge's angle
         npt.assert_allclose(elbow_flexion(upper, fore), flexion, atol=1e-7)
+
+
+@pytest.mark.parametrize(("hinge_deg", "flexion_deg", "twist_deg"),
+                         [(0.0, 12.0, 0.0), (30.0, 32.1, -3.2), (90.0, 90.0, -12.0),
+                          (120.0, 119.3, -20.6)])
+def test_a_carrying_angle_in_the_angles_as_defined(hinge_deg, flexion_deg, twist_deg):
+    """The README's figures: an elbow flexed by ``hinge_deg`` about the upper arm's flexion
+    axis with a 12-deg carrying angle (the forearm turned out of the flexion plane, then
+    not pronated at all) reads, in the project's definitions (the angle between the long
+    axes; the swing-twist about the forearm's axis), the flexion and rotation given; ISB's
+    joint coordinate system (Wu et al. 2005) would read ``hinge_deg`` and 0."""
+    from armtrack.tracking.kinematics import forearm_rotation
+
+    upper = np.array([[1.0, 0.0, 0.0, 0.0]])
+    relative = Rotation.from_euler("ZY", [hinge_deg, 12.0], degrees=True)  # intrinsic
+    fore = relative.as_quat()[None, [3, 0, 1, 2]]  # w, x, y, z
+    npt.assert_allclose(np.rad2deg(elbow_flexion(upper, fore)), [flexion_deg], atol=0.05)
+    npt.assert_allclose(np.rad2deg(forearm_rotation(upper, fore)), [twist_deg], atol=0.05)
