@@ -467,6 +467,17 @@ def add_commands(sub) -> None:
         importer.add_argument("--arm", choices=("right", "left"), help="the arm the sensors "
                               "were on (the sidecar's TrackedArm)")
         importer.set_defaults(func=command)
+    optical = kinds.add_parser("markers", help="a lab's optical recording (C3D, TRC, CODA-style "
+                               "TSV/CSV) as the dataset's BIDS-Motion optical recording of "
+                               "the subject and task, every marker kept")
+    optical.add_argument("file", metavar="FILE.c3d")
+    optical.add_argument("--out", required=True, metavar="DATASET")
+    optical.add_argument("--subject", default="01")
+    optical.add_argument("--task", default="imported", help="the task of the IMU recording "
+                         "it validates (default imported)")
+    optical.add_argument("--arm", choices=("right", "left"), help="the arm the markers are on "
+                         "(the sidecar's TrackedArm)")
+    optical.set_defaults(func=_cmd_import_markers)
 
     summ = sub.add_parser("summary", help="track every IMU recording of a dataset and "
                           "tabulate the errors against the simulation truth or optical data")
@@ -495,6 +506,19 @@ def _cmd_import_mtmanager(args) -> int:
     path = import_mtmanager(args.files, args.out, subject=args.subject, task=args.task,
                             points=points, arm=args.arm, progress=None)
     print(f"imported: {path}")
+    return 0
+
+
+def _cmd_import_markers(args) -> int:
+    import json
+
+    from armtrack.io.importers import import_markers
+
+    path = import_markers(args.file, args.out, subject=args.subject, task=args.task,
+                          arm=args.arm, progress=None)
+    meta = json.loads(bids.sidecar_paths(path)[1].read_text())
+    print(f"imported {meta['TrackedPointsCount']} markers, {meta['RecordingDuration']:.2f} s "
+          f"at {meta['SamplingFrequency']:g} Hz: {path}")
     return 0
 
 

@@ -237,6 +237,84 @@ def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, 
                                         overwrite=overwrite, units=units)
 
 
+def import_markers(path: str | Path, out: str | Path, *, subject: str = "01",
+                   task: str = "imported", overwrite: bool = False, arm: str | None = None,
+                   progress: bool | None = False) -> Path:
+    """A lab's optical recording (C3D, TRC or CODA-style TSV/CSV) as a BIDS-Motion optical
+    recording of the dataset ``out``: every marker a tracked point with POS channels, m, in
+    the optical system's own frame and clock, NaN (``n/a``) where it was unseen.  Beside the
+    IMU recording of the same subject and task, ``armtrack report`` and the validation
+    notebook find it (``tracksys-optical``).
+
+    Read a block of frames at a time (:func:`armtrack.io.markers.iter_markers`), twice: once
+    for each column's decimals (:func:`armtrack.io.bids.motion_decimals`), once to write
+    the rows (:func:`armtrack.io.bids.write_motion_blocks`), so memory follows the block.
+
+    Parameters
+    ----------
+    path : str or Path
+        The optical file.
+    out : str or Path
+        BIDS-Motion dataset folder.
+    subject, task : str
+        Labels of the recording written.
+    overwrite : bool
+        Refuse (ArmtrackError) to replace an existing recording unless True.
+    arm : {"right", "left"}, optional
+        The arm the markers are on, for the sidecar's ``TrackedArm``.
+    progress : bool or None
+        A progress bar (tqdm) over the frames; None: where stderr is a terminal.
+
+    Returns
+    -------
+    Path
+        The ``_motion.tsv`` written.
+    """
+    from tqdm import tqdm
+
+    from armtrack.io.markers import iter_markers, marker_frame_count
+
+    path = Path(path)
+    if path.name.lower().endswith("_motion.tsv"):
+        raise ArmtrackError(path, "a BIDS-Motion recording already: copy it into the "
+                            "dataset instead")
+    target = bids.motion_path(out, subject, task, "optical")
+    bids.check_targets(target, overwrite)
+    metadata = {"TaskDescription": f"optical markers imported from {path.name}",
+                **({} if arm is None else {SIDE_FIELD: arm})}
+
+    def blocks():
+        for table in iter_markers(path, READ_ROWS):
+            points = {label: bids.TrackedPoint(label, pos=values)
+                      for label, values in table.positions.items()}
+            if not points:
+                raise ArmtrackError(path, "no markers in the file")
+            yield bids.Recording(sampling_frequency=table.sampling_frequency, points=points,
+                                 task=task, tracking_system="optical",
+                                 metadata={**metadata, "TrackedPointsCount": len(points)})
+
+    expected = marker_frame_count(path) or 0
+    peaks = None
+    with tqdm(total=2 * expected, desc="importing", unit="frame", unit_scale=True,
+              mininterval=0.5, disable=None if progress is None else not progress) as bar:
+        for block in blocks():  # the columns' largest magnitudes choose their decimals
+            _, columns = bids.motion_channels(block)
+            with np.errstate(invalid="ignore"):
+                peak = np.nanmax(np.abs(np.column_stack(columns)), axis=0, initial=0.0)
+            peaks = peak if peaks is None else np.fmax(peaks, peak)
+            bar.update(block.n_samples)
+        if peaks is None:
+            raise ArmtrackError(path, "no frames in the file")
+
+        def counted():
+            for block in blocks():
+                yield block
+                bar.update(block.n_samples)
+
+        return bids.write_motion_blocks(target, counted(), bids.motion_decimals(peaks),
+                                        overwrite=overwrite)
+
+
 def _cut(point: bids.TrackedPoint, rows: int) -> bids.TrackedPoint:
     """``point`` with its signals cut to their first ``rows`` rows."""
     for kind in ("acc", "gyr", "mag", "quat"):

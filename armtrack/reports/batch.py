@@ -357,9 +357,12 @@ def step_track(dataset, subject, task, method, out_dir, axes_file=None) -> Track
     return TrackStep(recording, result, table, target, cut)
 
 
-def step_validate(dataset, subject, tasks, method, out_dir, axes_file=None) -> dict:
+def step_validate(dataset, subject, tasks, method, out_dir, axes_file=None, *,
+                  markers: dict | None = None, labels: dict | None = None) -> dict:
     """Track and validate each optical task; writes ``<task>/positions.tsv`` etc.
-    ``axes_file``: as :func:`step_track`'s."""
+    ``axes_file``: as :func:`step_track`'s; ``markers``: joint centre to marker label (or
+    ``A+B`` for a midpoint), ``labels``: landmark to marker label, as ``armtrack validate
+    --markers`` and ``--labels`` (a lab's marker set; the model's labels without)."""
     from armtrack.io.markers import read_markers
     from armtrack.reports.validation_files import validation_outputs, write_validation
     from armtrack.validation import validate
@@ -374,7 +377,8 @@ def step_validate(dataset, subject, tasks, method, out_dir, axes_file=None) -> d
             continue
         tracked = step_track(dataset, subject, task, method, out_dir, axes_file)
         check = quietly(validate.validate, tracked.result,
-                        read_markers(optical[0], marker_labels()), test=task)
+                        read_markers(optical[0], marker_labels(labels, markers)),
+                        direct=markers, labels=labels, test=task)
         folder = out_dir / f"{task}_{method}"
         for name in validation_outputs():  # the batch's own outputs, regenerated
             (folder / name).unlink(missing_ok=True)

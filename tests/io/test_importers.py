@@ -1,5 +1,7 @@
 """Importers on real files: Xsens MT Manager export and raw Xbus logs (../shared/data)."""
 
+import json
+
 import numpy as np
 import numpy.testing as npt
 import pandas as pd
@@ -189,3 +191,79 @@ def test_a_bad_export_is_refused_in_one_line_and_nothing_is_written(tmp_path, ca
     error = capsys.readouterr().err
     assert message in error and error.count("\n") == 1 and str(path) in error
     assert not out.exists()
+
+
+def test_a_labs_c3d_imports_as_an_optical_recording(tmp_path, capsys):
+    """The racing capture (a lab's C3D, ezc3d-readable): every marker kept, the same values
+    (within 1e-9 m) and unseen frames as n/a, its rate, the arm."""
+    import ezc3d
+
+    from armtrack.io.markers import read_markers
+
+    c3d = shared("human-motion", "kinematics_racing_full.c3d")
+    code = main(["import", "markers", str(c3d), "--out", str(tmp_path), "--subject", "07",
+                 "--task", "racing", "--arm", "right"])
+    out = capsys.readouterr().out
+    assert code == 0 and "imported 46 markers, 10.00 s at 69.9926 Hz" in out
+    path = bids.motion_path(tmp_path, "07", "racing", "optical")
+    back = read_markers(path)
+    theirs = ezc3d.c3d(str(c3d))
+    labels = [label.strip() for label in theirs["parameters"]["POINT"]["LABELS"]["value"]]
+    unit = theirs["parameters"]["POINT"]["UNITS"]["value"][0].strip()
+    assert unit == "m"  # the capture's own unit (others write mm)
+    points = theirs["data"]["points"][:3]  # (3, markers, frames)
+    unseen = theirs["data"]["meta_points"]["residuals"][0] < 0
+    assert back.labels == labels and back.n_frames == points.shape[2]
+    npt.assert_allclose(back.sampling_frequency, 69.99261474609375, rtol=0, atol=1e-9)
+    for k, label in enumerate(labels):
+        expected = np.where(unseen[k][:, None], np.nan, points[:, k].T)
+        npt.assert_allclose(back.positions[label], expected, rtol=0, atol=1e-9)
+    meta = json.loads(bids.sidecar_paths(path)[1].read_text())
+    assert meta["TrackedArm"] == "right" and meta["TrackingSystemName"] == "optical"
+
+
+@pytest.mark.parametrize("kind", ["trc", "coda"])
+def test_trc_and_coda_exports_import_with_their_gaps(kind, tmp_path):
+    from armtrack.io import markers
+    from armtrack.io.importers import import_markers
+
+    t = np.arange(300) / 100.0
+    table = markers.MarkerTable(100.0, {"WRIST": np.column_stack([np.sin(t), t, 0 * t]),
+                                        "ELB": np.column_stack([t, np.cos(t), 1 + 0 * t])})
+    table.positions["ELB"][40:60] = np.nan
+    source = (markers.write_trc(tmp_path / "lab.trc", table) if kind == "trc" else
+              tmp_path / "lab.tsv")
+    if kind == "coda":
+        frame = pd.DataFrame({"time": t})
+        for label, values in table.positions.items():
+            for a, axis in enumerate("xyz"):
+                frame[f"{label}_{axis}"] = values[:, a] * 1000.0
+        frame.to_csv(source, sep="\t", index=False, na_rep="")
+    path = import_markers(source, tmp_path / "ds", task="reaching")
+    back = markers.read_markers(path)
+    assert back.labels == ["WRIST", "ELB"]
+    npt.assert_allclose(back.sampling_frequency, 100.0, rtol=1e-6)
+    for label, values in table.positions.items():
+        npt.assert_allclose(back.positions[label], values, rtol=0, atol=1e-6)
+    assert np.isnan(back.positions["ELB"][40:60]).all()
+
+
+def test_a_bad_optical_file_is_refused_in_one_line_and_nothing_is_replaced(tmp_path, capsys):
+    (tmp_path / "notes.c3d").write_bytes(b"not a c3d" * 100)
+    assert main(["import", "markers", str(tmp_path / "notes.c3d"), "--out",
+                 str(tmp_path / "ds")]) == 2
+    err = capsys.readouterr().err
+    assert "notes.c3d: cannot read C3D" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "ds").exists()
+    # an existing recording is kept as it was
+    from armtrack.io import markers
+
+    table = markers.MarkerTable(50.0, {"M": np.ones((100, 3))})
+    trc = markers.write_trc(tmp_path / "one.trc", table)
+    assert main(["import", "markers", str(trc), "--out", str(tmp_path / "ds")]) == 0
+    written = bids.motion_path(tmp_path / "ds", "01", "imported", "optical")
+    before = written.read_bytes()
+    capsys.readouterr()
+    assert main(["import", "markers", str(trc), "--out", str(tmp_path / "ds")]) == 2
+    assert "exists already; not overwritten" in capsys.readouterr().err
+    assert written.read_bytes() == before

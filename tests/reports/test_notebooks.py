@@ -242,3 +242,44 @@ def test_the_validation_step_runs_again_into_its_own_outputs(demo, tmp_path):
     again = step_validate(demo, "01", ["reaching"], "armtrack", tmp_path)
     assert {p.name for p in folder.iterdir()} == written
     npt.assert_allclose(again["reaching"].positions.RMS, first["reaching"].positions.RMS)
+
+
+def test_the_validation_notebook_with_a_labs_imported_markers(demo, tmp_path):
+    """A lab's optical export (a TRC of its own labels) imported beside the IMUs with
+    ``armtrack import markers``, then the validation notebook run with ``markers`` naming
+    them: the same tables as the demo's own optical recording with the same joint centres."""
+    import shutil
+
+    from armtrack.cli import main
+    from armtrack.io import markers
+    from armtrack.reports.batch import step_validate
+
+    dataset = tmp_path / "lab"
+    shutil.copytree(demo, dataset)
+    optical = bids.find_recordings(dataset, subject="01", task="reaching",
+                                   tracking_system="optical")[0]
+    own = markers.read_markers(optical)
+    renamed = {"wrist_centre": "WRJ", "lateral_epicondyle": "LEL", "acromion": "RSHO"}
+    lab = markers.MarkerTable(own.sampling_frequency,
+                              {renamed.get(k, k): v for k, v in own.positions.items()})
+    export = markers.write_trc(tmp_path / "reaching.trc", lab)
+    for path in (optical, *bids.sidecar_paths(optical)):
+        path.unlink()
+    assert main(["import", "markers", str(export), "--out", str(dataset), "--subject", "01",
+                 "--task", "reaching"]) == 0
+    executed = tmp_path / "04.ipynb"
+    papermill.execute_notebook(
+        str(notebook_dir() / "04_validate_optical.ipynb"), str(executed),
+        parameters={"dataset": str(dataset), "subject": "01", "out_dir": str(tmp_path / "out"),
+                    "tasks": ["reaching"],
+                    "markers": {"wrist": "WRJ", "elbow": "LEL", "shoulder": "RSHO"}},
+        progress_bar=False, kernel_name="python3", cwd=str(notebook_dir()))
+    check_executed(executed)
+    ours = pd.read_csv(tmp_path / "out" / "reaching_armtrack" / "angles.tsv", sep="\t")
+    theirs = step_validate(demo, "01", ["reaching"], "armtrack", tmp_path / "own",
+                           markers={"wrist": "wrist_centre", "elbow": "lateral_epicondyle",
+                                    "shoulder": "acromion"})["reaching"]
+    assert list(ours.Quantity) == ["elbow flexion"]  # no pairs: no forearm rotation
+    npt.assert_allclose(ours.RMS, theirs.angles.RMS, rtol=0, atol=1e-3)
+    positions = pd.read_csv(tmp_path / "out" / "reaching_armtrack" / "positions.tsv", sep="\t")
+    npt.assert_allclose(positions.RMS, theirs.positions.RMS, rtol=0, atol=1e-4)
