@@ -22,19 +22,37 @@ def _mapping(text: str | None, option: str) -> dict | None:
     return out
 
 
-def _cmd_validate(args) -> int:
-    from armtrack.io.markers import read_markers
-    from armtrack.io.track_table import read_track_table
-    from armtrack.validation.joint_centres import marker_labels
-    from armtrack.validation.validate import validate
-
+def _marker_options(args) -> tuple[dict | None, dict | None]:
+    """The ``--markers`` (joint centre to marker) and ``--labels`` (landmark to marker)
+    maps; one-line error on a joint that is not the wrist, elbow or shoulder."""
     direct = _mapping(args.markers, "--markers")
     if direct:
         unknown = set(direct) - {"wrist", "elbow", "shoulder"}
         if unknown:
             raise ArmtrackError(None, f"--markers: unknown joint(s) {', '.join(sorted(unknown))}"
                                 " (use wrist, elbow, shoulder)")
-    labels = _mapping(args.labels, "--labels")
+    return direct, _mapping(args.labels, "--labels")
+
+
+def _add_marker_options(parser) -> None:
+    """``--markers`` and ``--labels``: how an optical recording's markers are read."""
+    parser.add_argument("--markers", metavar="wrist=LABEL,elbow=LABEL,shoulder=LABEL",
+                        help="joint centres straight from these markers (no offsets); "
+                        "LABEL+LABEL: their midpoint (ISB: elbow=lateral+medial epicondyle, "
+                        "wrist=radial+ulnar styloid, in that order: forearm rotation is then "
+                        "compared too)")
+    parser.add_argument("--labels", metavar="landmark=LABEL,...",
+                        help="rename the default landmarks (wrist, epicondyle, acromion, C7, "
+                        "forearm_wand, upper_arm_wand, chair_top, chair_bottom, ...)")
+
+
+def _cmd_validate(args) -> int:
+    from armtrack.io.markers import read_markers
+    from armtrack.io.track_table import read_track_table
+    from armtrack.validation.joint_centres import marker_labels
+    from armtrack.validation.validate import validate
+
+    direct, labels = _marker_options(args)
     window = _validation_window(args)
     if window:
         from armtrack.validation.long_validation import validate_in_windows
@@ -113,8 +131,9 @@ def _cmd_paper_tables(args) -> int:
     out = Path(args.out)
     if out.exists() and not args.overwrite:
         raise ArmtrackError(out, "exists already; not overwritten (use --overwrite)")
+    markers, labels = _marker_options(args)
     write(args.data, out, methods=tuple(args.method or ("armtrack", "zhou2008")),
-          subjects=args.subject)
+          subjects=args.subject, markers=markers, labels=labels)
     print(f"written: {out}")
     return 0
 
@@ -125,10 +144,11 @@ def _cmd_report(args) -> int:
     if not args.all and not args.subject:
         raise ArmtrackError(None, "report needs --subject ID (repeatable) or --all")
     # --subject with --all: only those subjects, as track --all takes it
+    markers, labels = _marker_options(args)
     outcomes = run_batch(args.data, args.out, subjects=args.subject or None,
                          method=args.method, jobs=args.jobs, progress=not args.quiet,
                          scheduler=args.scheduler, cluster=getattr(args, "cluster", None),
-                         axes_task=args.axes_from)
+                         axes_task=args.axes_from, markers=markers, labels=labels)
     failed = [o for o in outcomes if not o["ok"]]
     for outcome in failed:
         print(f"sub-{outcome['subject']} failed: {outcome['error']}")
@@ -158,6 +178,7 @@ def add_commands(sub) -> None:
                      "given (e.g. humeralrotation), and track its sessions with them: a "
                      "dataset recorded as one visit per subject, the straps untouched "
                      "(armtrack only)")
+    _add_marker_options(rep)
     rep.add_argument("--quiet", action="store_true")
     rep.set_defaults(func=_cmd_report)
 
@@ -165,14 +186,7 @@ def add_commands(sub) -> None:
                          "reference (C3D, TRC, CODA TSV, BIDS-Motion)")
     val.add_argument("tracked", metavar="TRACKED.tsv")
     val.add_argument("reference", metavar="REFERENCE")
-    val.add_argument("--markers", metavar="wrist=LABEL,elbow=LABEL,shoulder=LABEL",
-                     help="joint centres straight from these markers (no offsets); "
-                     "LABEL+LABEL: their midpoint (ISB: elbow=lateral+medial epicondyle, "
-                     "wrist=radial+ulnar styloid, in that order: forearm rotation is then "
-                     "compared too)")
-    val.add_argument("--labels", metavar="landmark=LABEL,...",
-                     help="rename the default landmarks (wrist, epicondyle, acromion, C7, "
-                     "forearm_wand, upper_arm_wand, chair_top, chair_bottom, ...)")
+    _add_marker_options(val)
     val.add_argument("--shoulder-centre", choices=("acromion", "functional"),
                      default="acromion")
     val.add_argument("--test", help="name of the test in the tables (default: the task)")
@@ -195,4 +209,5 @@ def add_commands(sub) -> None:
     tab.add_argument("--method", action="append", choices=("armtrack", "vqf", "zhou2008"))
     tab.add_argument("--out", default="reports/paper_tables.md")
     tab.add_argument("--overwrite", action="store_true")
+    _add_marker_options(tab)
     tab.set_defaults(func=_cmd_paper_tables)

@@ -413,22 +413,28 @@ def step_designed_paths(dataset, subject, method, out_dir, axes_file=None) -> di
 # ------------------------------------------------------------------------------- batch
 
 def notebook_parameters(name: str, dataset, subject: str, method: str, folder: Path,
-                        axes_task: str | None = None) -> dict:
+                        axes_task: str | None = None, markers: dict | None = None,
+                        labels: dict | None = None) -> dict:
     """The papermill parameters of notebook ``name`` for one subject whose outputs go to
     ``folder``: with ``axes_task`` the tracking notebook calibrates the elbow's axes on that
     task's recording first (``axes_from``) and the notebooks after it track with the file it
-    writes (``axes_file``)."""
+    writes (``axes_file``); ``markers``, ``labels`` go to the validation notebook (a lab's
+    marker set, :func:`step_validate`)."""
     parameters = {"dataset": str(Path(dataset).resolve()), "subject": subject,
                   "method": method, "out_dir": str(folder.resolve())}
     if axes_task and name == "03_track":
         parameters["axes_from"] = axes_task
     elif axes_task and name in ("04_validate_optical", "05_designed_paths"):
         parameters["axes_file"] = str(axes_file_of(folder.resolve(), subject))
+    if name == "04_validate_optical":
+        parameters.update({key: value for key, value in (("markers", markers),
+                                                         ("labels", labels)) if value})
     return parameters
 
 
 def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
-                 source: str, axes_task: str | None = None) -> dict:
+                 source: str, axes_task: str | None = None, markers: dict | None = None,
+                 labels: dict | None = None) -> dict:
     """Execute and render one subject's notebooks from ``source``, then compute its rows of
     the other method (:func:`comparison_rows`, under ``"comparison"``) (in a worker
     process)."""
@@ -449,7 +455,7 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
             papermill.execute_notebook(
                 str(Path(source) / f"{name}.ipynb"), str(executed),
                 parameters=notebook_parameters(name, dataset, subject, method, folder,
-                                               axes_task),
+                                               axes_task, markers, labels),
                 progress_bar=False, kernel_name="python3", cwd=str(folder),
                 config=kernel_config,
                 # the notebook is done: stop its kernel at once.  jupyter_client (8.10)
@@ -466,7 +472,7 @@ def _run_subject(subject: str, dataset: str, out: str, method: str, notebooks,
             (folder / f"{name}.html").write_text(body, encoding="utf-8")
             done.append(name)
         return {"subject": subject, "ok": True, "notebooks": done, "error": None,
-                "comparison": comparison_rows(dataset, subject, method)}
+                "comparison": comparison_rows(dataset, subject, method, markers, labels)}
     except Exception as exc:  # report it in the index; the other subjects go on
         message = str(exc).strip().splitlines()
         return {"subject": subject, "ok": False, "notebooks": done,
@@ -695,7 +701,8 @@ def write_index(out: Path, outcomes: list[dict], method: str, rows: pd.DataFrame
     return path
 
 
-def comparison_rows(dataset, subject: str, method: str) -> pd.DataFrame:
+def comparison_rows(dataset, subject: str, method: str, markers: dict | None = None,
+                    labels: dict | None = None) -> pd.DataFrame:
     """Tables 1-5 rows of the other method for one subject (the paper's pipeline beside
     armtrack, or armtrack beside it), for the study summary: computed in the subject's task,
     so that a cluster spreads them with the notebooks; empty where the subject has no session
@@ -704,7 +711,8 @@ def comparison_rows(dataset, subject: str, method: str) -> pd.DataFrame:
 
     other = "zhou2008" if method != "zhou2008" else "armtrack"
     try:
-        return quietly(reproduce, dataset, methods=(other,), subjects=[subject])
+        return quietly(reproduce, dataset, methods=(other,), subjects=[subject],
+                       markers=markers, labels=labels)
     except ArmtrackError:  # e.g. no session the tables need
         return pd.DataFrame()
 
@@ -716,7 +724,8 @@ def _subject_task(arguments: tuple) -> dict:
 def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | None = None,
               method: str = tracking.DEFAULT_METHOD, jobs: int = 1, progress: bool = True,
               notebooks=BATCH_NOTEBOOKS, scheduler: str | None = None,
-              cluster=None, axes_task: str | None = None) -> list[dict]:
+              cluster=None, axes_task: str | None = None, markers: dict | None = None,
+              labels: dict | None = None) -> list[dict]:
     """Execute the notebooks for each subject; write HTML, ``index.html`` and summary TSV.
 
     One task per subject (its notebooks, then the other method's rows of Tables 1-5 for the
@@ -732,6 +741,9 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     notebook's first step, ``sub-XX_axes.json``) and its sessions tracked with them
     (``armtrack`` only); a subject without that recording, or whose calibration is refused,
     fails with the reason.
+
+    ``markers``, ``labels``: how the optical recordings' markers are read, for every
+    subject (a lab's marker set: :func:`step_validate`).
     """
     dataset, out = Path(dataset), Path(out)
     check_axes_task(axes_task, method)
@@ -739,8 +751,8 @@ def run_batch(dataset: str | Path, out: str | Path, *, subjects: list[str] | Non
     source = notebook_dir()
     out.mkdir(parents=True, exist_ok=True)
     outcomes = []
-    arguments = [(s, str(dataset), str(out), method, notebooks, str(source), axes_task)
-                 for s in chosen]
+    arguments = [(s, str(dataset), str(out), method, notebooks, str(source), axes_task,
+                  markers, labels) for s in chosen]
     done = run_tasks(_subject_task, arguments, chosen, jobs=jobs, scheduler=scheduler,
                      progress="subject" if progress else None, cluster=cluster)
     for subject, task in zip(chosen, done, strict=True):

@@ -47,8 +47,11 @@ OPTICAL_ITEMS = {"reaching": [(2, "wrist"), (2, "elbow"), (3, "elbow flexion")],
                  "rotation": [(5, "forearm rotation")]}
 
 
-def subject_rows(root: Path, subject: str, lengths, method: str, lambdas: dict) -> list[dict]:
-    """The table rows of one subject and method."""
+def subject_rows(root: Path, subject: str, lengths, method: str, lambdas: dict, *,
+                 markers: dict | None = None, labels: dict | None = None) -> list[dict]:
+    """The table rows of one subject and method; ``markers``, ``labels``: how the optical
+    recordings' markers are read (:func:`armtrack.validation.validate.validate`'s
+    ``direct`` and ``labels``)."""
     lam = subject_lambda(root, subject, lengths, lambdas) if method == "zhou2008" else None
     rows = []
 
@@ -80,8 +83,9 @@ def subject_rows(root: Path, subject: str, lengths, method: str, lambdas: dict) 
         if result is None or not optical:
             continue
         try:
-            check = quietly(validate.validate, result, read_markers(optical[0], marker_labels()),
-                            test=task)
+            check = quietly(validate.validate, result,
+                            read_markers(optical[0], marker_labels(labels, markers)),
+                            direct=markers, labels=labels, test=task)
         except ArmtrackError as exc:
             rows += [{"table": t, "test": task, "location": loc, "note": exc.problem,
                       **{c: np.nan for c in COLUMNS}} for t, loc in items]
@@ -100,8 +104,10 @@ def subject_rows(root: Path, subject: str, lengths, method: str, lambdas: dict) 
 
 
 def reproduce(root: str | Path, methods=("armtrack", "zhou2008"),
-              subjects: list[str] | None = None) -> pd.DataFrame:
-    """Rows of Tables 1-5 per subject and method (see the module docstring)."""
+              subjects: list[str] | None = None, *, markers: dict | None = None,
+              labels: dict | None = None) -> pd.DataFrame:
+    """Rows of Tables 1-5 per subject and method (see the module docstring); ``markers``,
+    ``labels``: as :func:`subject_rows`'s."""
     root = Path(root)
     participants = bids.read_participants(root)
     chosen = subjects or list(participants.index)
@@ -113,7 +119,8 @@ def reproduce(root: str | Path, methods=("armtrack", "zhou2008"),
         lengths = (float(participants.loc[subject, "upper_arm_length"]),
                    float(participants.loc[subject, "forearm_length"]))
         for method in methods:
-            rows += subject_rows(root, subject, lengths, method, lambdas)
+            rows += subject_rows(root, subject, lengths, method, lambdas, markers=markers,
+                                 labels=labels)
     if not rows:
         raise ArmtrackError(root, "no reaching/shrugging/rotation/circle/rectangle sessions "
                             "with the data they need")
@@ -215,10 +222,11 @@ def html(rows: pd.DataFrame) -> str:
 
 
 def write(root: str | Path, out: str | Path, methods=("armtrack", "zhou2008"),
-          subjects=None) -> Path:
-    """Reproduce the tables and write them as Markdown (plus a TSV of every row)."""
+          subjects=None, *, markers: dict | None = None, labels: dict | None = None) -> Path:
+    """Reproduce the tables and write them as Markdown (plus a TSV of every row);
+    ``markers``, ``labels``: as :func:`subject_rows`'s."""
     out = Path(out)
-    rows = reproduce(root, methods, subjects)
+    rows = reproduce(root, methods, subjects, markers=markers, labels=labels)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(markdown(rows) + "\n")
     _without_rounding_residue(rows).to_csv(out.with_suffix(".tsv"), sep="\t", index=False,

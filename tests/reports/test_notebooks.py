@@ -4,6 +4,7 @@ notebook, and the batch's failure and calibration paths."""
 import json
 import re
 
+import numpy as np
 import numpy.testing as npt
 import pandas as pd
 import papermill
@@ -244,42 +245,89 @@ def test_the_validation_step_runs_again_into_its_own_outputs(demo, tmp_path):
     npt.assert_allclose(again["reaching"].positions.RMS, first["reaching"].positions.RMS)
 
 
-def test_the_validation_notebook_with_a_labs_imported_markers(demo, tmp_path):
-    """A lab's optical export (a TRC of its own labels) imported beside the IMUs with
-    ``armtrack import markers``, then the validation notebook run with ``markers`` naming
-    them: the same tables as the demo's own optical recording with the same joint centres."""
+#: a lab's own labels for the simulator's markers the joint centres are read from
+LAB_LABELS = {"wrist_centre": "WRJ", "lateral_epicondyle": "LEL", "acromion": "RSHO"}
+LAB_MARKERS = {"wrist": "WRJ", "elbow": "LEL", "shoulder": "RSHO"}
+OWN_MARKERS = {"wrist": "wrist_centre", "elbow": "lateral_epicondyle", "shoulder": "acromion"}
+
+
+@pytest.fixture(scope="module")
+def lab_dataset(demo, tmp_path_factory):
+    """The demo with sub-01's optical recordings as a lab would bring them: TRC exports of
+    its own labels, imported with ``armtrack import markers``."""
     import shutil
 
     from armtrack.cli import main
     from armtrack.io import markers
+
+    root = tmp_path_factory.mktemp("lab")
+    dataset = root / "lab"
+    shutil.copytree(demo, dataset)
+    for optical in bids.find_recordings(dataset, subject="01", tracking_system="optical"):
+        task = bids.parse_entities(optical)["task"]
+        own = markers.read_markers(optical)
+        lab = markers.MarkerTable(own.sampling_frequency,
+                                  {LAB_LABELS.get(k, k): v for k, v in own.positions.items()})
+        export = markers.write_trc(root / f"{task}.trc", lab)
+        for path in (optical, *bids.sidecar_paths(optical)):
+            path.unlink()
+        assert main(["import", "markers", str(export), "--out", str(dataset), "--subject",
+                     "01", "--task", task]) == 0
+    return dataset
+
+
+def test_a_labs_imported_markers_through_the_report_batch(demo, lab_dataset, tmp_path):
+    """``report --markers``: the validation notebook and the study's other-method rows read
+    the lab's labels, and give what the demo's own recordings give with the same joint
+    centres."""
     from armtrack.reports.batch import step_validate
 
-    dataset = tmp_path / "lab"
-    shutil.copytree(demo, dataset)
-    optical = bids.find_recordings(dataset, subject="01", task="reaching",
-                                   tracking_system="optical")[0]
-    own = markers.read_markers(optical)
-    renamed = {"wrist_centre": "WRJ", "lateral_epicondyle": "LEL", "acromion": "RSHO"}
-    lab = markers.MarkerTable(own.sampling_frequency,
-                              {renamed.get(k, k): v for k, v in own.positions.items()})
-    export = markers.write_trc(tmp_path / "reaching.trc", lab)
-    for path in (optical, *bids.sidecar_paths(optical)):
-        path.unlink()
-    assert main(["import", "markers", str(export), "--out", str(dataset), "--subject", "01",
-                 "--task", "reaching"]) == 0
-    executed = tmp_path / "04.ipynb"
-    papermill.execute_notebook(
-        str(notebook_dir() / "04_validate_optical.ipynb"), str(executed),
-        parameters={"dataset": str(dataset), "subject": "01", "out_dir": str(tmp_path / "out"),
-                    "tasks": ["reaching"],
-                    "markers": {"wrist": "WRJ", "elbow": "LEL", "shoulder": "RSHO"}},
-        progress_bar=False, kernel_name="python3", cwd=str(notebook_dir()))
-    check_executed(executed)
-    ours = pd.read_csv(tmp_path / "out" / "reaching_armtrack" / "angles.tsv", sep="\t")
-    theirs = step_validate(demo, "01", ["reaching"], "armtrack", tmp_path / "own",
-                           markers={"wrist": "wrist_centre", "elbow": "lateral_epicondyle",
-                                    "shoulder": "acromion"})["reaching"]
-    assert list(ours.Quantity) == ["elbow flexion"]  # no pairs: no forearm rotation
-    npt.assert_allclose(ours.RMS, theirs.angles.RMS, rtol=0, atol=1e-3)
-    positions = pd.read_csv(tmp_path / "out" / "reaching_armtrack" / "positions.tsv", sep="\t")
-    npt.assert_allclose(positions.RMS, theirs.positions.RMS, rtol=0, atol=1e-4)
+    outcomes = run_batch(lab_dataset, tmp_path / "out", subjects=["01"],
+                         notebooks=("04_validate_optical",), progress=False,
+                         markers=LAB_MARKERS)
+    assert outcomes[0]["ok"], outcomes
+    folder = tmp_path / "out" / "subjects" / "sub-01"
+    check_executed(folder / "04_validate_optical.ipynb")
+    own = step_validate(demo, "01", ["reaching"], "armtrack", tmp_path / "own",
+                        markers=OWN_MARKERS)["reaching"]
+    for table, theirs, atol in (("positions", own.positions, 1e-4),
+                                ("angles", own.angles, 1e-3)):
+        ours = pd.read_csv(folder / "reaching_armtrack" / f"{table}.tsv", sep="\t")
+        assert list(ours.iloc[:, 1]) == list(theirs.iloc[:, 1])
+        npt.assert_allclose(ours.RMS, theirs.RMS, rtol=0, atol=atol)
+    # the paper's pipeline beside it, in the study's tables, from the lab's markers too
+    rows = pd.read_csv(tmp_path / "out" / "summary_tables.tsv", sep="\t", dtype={"subject": str})
+    other = rows[(rows.method == "zhou2008") & (rows.table.isin([2, 3]))]
+    assert len(other) and np.isfinite(other.RMS).all()
+
+
+def test_paper_tables_read_a_labs_markers(demo, lab_dataset, tmp_path, capsys):
+    from armtrack.cli import main
+
+    out = {}
+    for label, dataset, names in (("lab", lab_dataset, LAB_MARKERS),
+                                  ("own", demo, OWN_MARKERS)):
+        path = tmp_path / f"{label}.md"
+        given = ",".join(f"{k}={v}" for k, v in names.items())
+        assert main(["paper-tables", "--data", str(dataset), "--subject", "01", "--method",
+                     "armtrack", "--markers", given, "--out", str(path)]) == 0
+        out[label] = pd.read_csv(path.with_suffix(".tsv"), sep="\t")
+    optical = out["lab"][out["lab"].table.isin([2, 3, 4, 5])]
+    assert len(optical) >= 4 and optical.RMS.notna().all()
+    npt.assert_allclose(out["lab"].RMS, out["own"].RMS, rtol=0, atol=1e-6)
+    capsys.readouterr()
+    assert main(["paper-tables", "--data", str(lab_dataset), "--subject", "01",
+                 "--markers", "hand=WRJ", "--out", str(tmp_path / "x.md")]) == 2
+    assert "--markers: unknown joint(s) hand" in capsys.readouterr().err
+
+
+def test_only_the_validation_notebook_is_given_the_marker_names(tmp_path):
+    from armtrack.reports.batch import BATCH_NOTEBOOKS, notebook_parameters
+
+    for name in BATCH_NOTEBOOKS:
+        parameters = notebook_parameters(name, tmp_path, "01", "armtrack", tmp_path,
+                                         markers=LAB_MARKERS, labels={"C7": "C7X"})
+        given = {k: parameters.get(k) for k in ("markers", "labels")}
+        expected = ({"markers": LAB_MARKERS, "labels": {"C7": "C7X"}}
+                    if name == "04_validate_optical" else {"markers": None, "labels": None})
+        assert given == expected, name
