@@ -22,3 +22,19 @@ def for_reader(table: pd.DataFrame, precision: int = 4):
     shows it, ``.to_html()`` writes it)."""
     return (table.rename(columns=HEADINGS).style.hide(axis="index")
             .format(precision=precision, na_rep="—"))
+
+
+def joint_centres_line(method: dict) -> str:
+    """One line for a reader on how a validation's optical joint centres were made, from
+    its ``sync["joint_centres"]`` (:func:`armtrack.validation.validate.validate`): straight
+    from a lab's markers (``A+B`` a midpoint), or the paper's marker model with its offsets."""
+    direct = method.get("direct")
+    if direct:
+        named = ", ".join(f"{joint} {direct[joint]}" for joint in ("wrist", "elbow", "shoulder")
+                          if joint in direct)
+        return f"joint centres straight from the markers ({named}; A+B: their midpoint)"
+    offset = 100.0 * float(method.get("epicondyle_offset_m", float("nan")))
+    shoulder = ("a sphere fit to the humerus markers" if method.get("shoulder") == "functional"
+                else "the acromion marker's offset")
+    return (f"joint centres from the paper's marker model: the elbow {offset:.0f} cm medial "
+            f"of the lateral epicondyle, the shoulder from {shoulder}")

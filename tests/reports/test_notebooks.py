@@ -288,6 +288,8 @@ def test_a_labs_imported_markers_through_the_report_batch(demo, lab_dataset, tmp
     assert outcomes[0]["ok"], outcomes
     folder = tmp_path / "out" / "subjects" / "sub-01"
     check_executed(folder / "04_validate_optical.ipynb")
+    page = (folder / "04_validate_optical.html").read_text()
+    assert "reaching: joint centres straight from the markers (wrist WRJ, elbow LEL" in page
     own = step_validate(demo, "01", ["reaching"], "armtrack", tmp_path / "own",
                         markers=OWN_MARKERS)["reaching"]
     for table, theirs, atol in (("positions", own.positions, 1e-4),

@@ -24,3 +24,19 @@ def test_every_heading_renames_a_column_the_validation_tables_have():
 def test_a_missing_value_reads_as_a_dash():
     html = for_reader(pd.DataFrame({"difference": [1.5, float("nan")]})).to_html()
     assert "—" in html and "nan" not in html.lower()
+
+
+def test_the_joint_centres_read_as_they_were_made():
+    from armtrack.reports.reader_tables import joint_centres_line
+    from armtrack.validation.joint_centres import ACROMION_OFFSET, EPICONDYLE_OFFSET
+
+    direct = {"direct": {"wrist": "RS+US", "elbow": "LE+ME", "shoulder": "AC"}}
+    assert joint_centres_line(direct) == ("joint centres straight from the markers (wrist "
+                                          "RS+US, elbow LE+ME, shoulder AC; A+B: their "
+                                          "midpoint)")
+    for shoulder, words in (("acromion", "the acromion marker's offset"),
+                            ("functional", "a sphere fit to the humerus markers")):
+        model = {"shoulder": shoulder, "epicondyle_offset_m": EPICONDYLE_OFFSET,
+                 "acromion_offset_m": ACROMION_OFFSET.tolist(), "arm": "right"}
+        line = joint_centres_line(model)
+        assert "the elbow 3 cm medial of the lateral epicondyle" in line and words in line
