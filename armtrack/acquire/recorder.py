@@ -66,6 +66,8 @@ class Recorder:
         with :data:`~armtrack.acquire.devices.RECORDING_OUTPUTS`), as MISC channels.
     arm : {"right", "left"}, optional
         The arm the sensors are on, for the sidecar's ``TrackedArm`` (not written if None).
+    generated_by : str
+        What wrote the recording, for a new dataset's ``dataset_description.json``.
     """
 
     root: Path
@@ -77,6 +79,7 @@ class Recorder:
     increments: bool = False
     stats: dict = field(default_factory=dict)
     arm: str | None = None
+    generated_by: str = "armtrack acquire"
 
     def __post_init__(self):
         self.root = Path(self.root)
@@ -103,8 +106,10 @@ class Recorder:
 
     # ------------------------------------------------------------------ files
     def open(self) -> dict:
-        """Create the sidecars, the empty data file and the raw logs; returns raw handles."""
+        """Create the sidecars, the empty data file and the raw logs (and the dataset's
+        description, where this is its first recording); returns raw handles."""
         self.motion.parent.mkdir(parents=True, exist_ok=True)
+        bids.ensure_dataset_description(self.root, self.generated_by)
         rows = []
         for point in self.points:
             for kind, unit in (*KINDS, ("MAGN", self.mag_unit)):

@@ -193,7 +193,8 @@ def import_xbus(logs: list[str | Path], out: str | Path, *, subject: str, task: 
     # the devices' own increments are kept where every log carries them
     increments = all(log.increments for log in scanned)
     recorder = Recorder(Path(out), subject, task, round(rates[0], 6), list(points),
-                        mag_unit="a.u.", increments=increments, arm=arm)
+                        mag_unit="a.u.", increments=increments, arm=arm,
+                        generated_by="armtrack import xbus")
     handles = recorder.open()
     status = "complete"
     try:

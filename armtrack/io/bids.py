@@ -42,6 +42,7 @@ __all__ = [
     "read_participants",
     "write_participants",
     "write_dataset_description",
+    "ensure_dataset_description",
     "find_recordings",
     "parse_entities",
 ]
@@ -685,6 +686,16 @@ def generated_by_entry(name: str = "armtrack") -> dict:
     from armtrack import __version__
 
     return {"Name": name, "Version": __version__}
+
+
+def ensure_dataset_description(root: str | Path, generated_by: str) -> Path:
+    """The dataset's ``dataset_description.json``, written (named after the folder) where a
+    recording is the first of a new dataset: BIDS requires one, and an existing one is the
+    study's own, kept as it is."""
+    path = Path(root) / "dataset_description.json"
+    if path.exists():
+        return path
+    return write_dataset_description(root, Path(root).resolve().name, generated_by)
 
 
 def write_dataset_description(root: str | Path, name: str, generated_by: str,

@@ -233,8 +233,10 @@ def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, 
 
         if peaks is None:
             raise ArmtrackError(files[0], "no rows in the table")
-        return bids.write_motion_blocks(target, counted(), bids.motion_decimals(peaks),
-                                        overwrite=overwrite, units=units)
+        written = bids.write_motion_blocks(target, counted(), bids.motion_decimals(peaks),
+                                           overwrite=overwrite, units=units)
+    bids.ensure_dataset_description(out, "armtrack import mtmanager")
+    return written
 
 
 def import_markers(path: str | Path, out: str | Path, *, subject: str = "01",
@@ -311,8 +313,10 @@ def import_markers(path: str | Path, out: str | Path, *, subject: str = "01",
                 yield block
                 bar.update(block.n_samples)
 
-        return bids.write_motion_blocks(target, counted(), bids.motion_decimals(peaks),
-                                        overwrite=overwrite)
+        written = bids.write_motion_blocks(target, counted(), bids.motion_decimals(peaks),
+                                           overwrite=overwrite)
+    bids.ensure_dataset_description(out, "armtrack import markers")
+    return written
 
 
 def _cut(point: bids.TrackedPoint, rows: int) -> bids.TrackedPoint:

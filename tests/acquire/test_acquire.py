@@ -235,3 +235,21 @@ def test_status_line_shows_rate_drops_and_errors_per_device(tmp_path):
     assert 90 <= rate <= 100  # 100 samples in a little over 1 s
     assert bar.values["forearm"].endswith("miss 3 crc 7")
     assert shown[0] == {"upper_arm": 200, "forearm": 150}
+
+
+def test_a_first_recording_describes_its_dataset_and_keeps_a_studys_own(tmp_path):
+    import json
+
+    rec = Recorder(tmp_path / "new", "01", "reaching", FS, ["upper_arm", "forearm"])
+    rec.open()
+    rec.close()
+    description = json.loads((tmp_path / "new" / "dataset_description.json").read_text())
+    assert description["Name"] == "new" and description["BIDSVersion"] == "1.9.0"
+    assert description["GeneratedBy"][0]["Name"] == "armtrack acquire"
+    own = tmp_path / "study" / "dataset_description.json"
+    own.parent.mkdir()
+    own.write_text('{"Name": "our study", "BIDSVersion": "1.9.0"}\n')
+    rec = Recorder(tmp_path / "study", "01", "reaching", FS, ["upper_arm", "forearm"])
+    rec.open()
+    rec.close()
+    assert own.read_text() == '{"Name": "our study", "BIDSVersion": "1.9.0"}\n'

@@ -103,7 +103,10 @@ def _write_export(path, rows: int, seed: int, *, late_peak: float = 1.0) -> None
 
 
 def _tree(root):
-    return {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    """The recording files under ``root`` (a new dataset's description, named after its
+    folder, left out)."""
+    return {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and p.name != "dataset_description.json"}
 
 
 @pytest.fixture
