@@ -104,14 +104,18 @@ def start_window_rows(fs: float, duration: float = START_DURATION) -> int:
 
 def start_window(gyr: np.ndarray, acc: np.ndarray, fs: float,
                  duration: float = START_DURATION) -> StartWindow:
-    """Measure the start window (first ``duration`` s) of one sensor (arrays (N, 3))."""
+    """Measure the start window (first ``duration`` s) of one sensor (arrays (N, 3)); a
+    window without a finite sample measures NaN and is not still."""
     n = start_window_rows(fs, duration)
     g, a = gyr[:n], acc[:n]
-    bias = np.nanmean(g, axis=0)
-    motion = float(np.sqrt(np.nanmean(np.sum((g - bias) ** 2, axis=1))))
-    spread = float(np.nanstd(np.linalg.norm(a, axis=1)))
+    with warnings.catch_warnings():  # numpy's "Mean of empty slice": the NaN says it
+        warnings.simplefilter("ignore", RuntimeWarning)
+        bias = np.nanmean(g, axis=0)
+        motion = float(np.sqrt(np.nanmean(np.sum((g - bias) ** 2, axis=1))))
+        spread = float(np.nanstd(np.linalg.norm(a, axis=1)))
+        gravity = np.nanmean(a, axis=0)
     still = motion < STILL_GYRO_LIMIT and spread < STILL_ACC_LIMIT
-    return StartWindow(n, bias, motion, spread, still, np.nanmean(a, axis=0))
+    return StartWindow(n, bias, motion, spread, still, gravity)
 
 
 def _mean_twist(quat: np.ndarray) -> float:

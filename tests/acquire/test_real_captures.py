@@ -248,3 +248,37 @@ def test_a_frame_sent_twice_is_taken_once(layout, repeated):
     npt.assert_array_equal(counters, [xbus.decode_mtdata2(m.payload).get("PacketCounter")
                                       for m in frames[:200]])
     assert stream.check.refused["continuity"] == 1
+
+
+def test_tracking_the_short_captures_says_why_in_one_line(tmp_path, capsys):
+    """The captures (under 1 s) imported, then tracked: the refusal is one line naming the
+    file, after the arm's warning, with none of numpy's warnings about the sensor whose
+    start window holds no sample (it leaked 'Mean of empty slice' four times)."""
+    files = [str(shared("xbus", name, "output.bin")) for name in ("capture1", "capture5")]
+    assert main(["import", "xbus", *files, "--out", str(tmp_path), "--task", "reaching"]) == 0
+    capsys.readouterr()
+    import warnings
+
+    recording = bids.motion_path(tmp_path, "01", "reaching", "imu")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert main(["track", str(recording), "--out", str(tmp_path / "t.tsv"),
+                     "--upper-arm-length", "0.3", "--forearm-length", "0.26"]) == 2
+    said = [str(w.message) for w in caught]
+    assert len(said) == 1 and "no arm named" in said[0], said
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].endswith(
+        "only 0.96 s of data; tracking needs at least 2 s (the static start)"), lines
+    assert not (tmp_path / "t.tsv").exists()
+
+
+def test_a_start_window_without_a_sample_is_not_still():
+    import warnings
+
+    from armtrack.tracking.calibration import start_window
+
+    empty = np.full((50, 3), np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        window = start_window(empty, empty, 25.0)
+    assert not window.still and np.isnan(window.gyro_bias).all()
