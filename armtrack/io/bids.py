@@ -643,7 +643,9 @@ def read_participants(root: str | Path) -> pd.DataFrame:
     """
     path = Path(root) / "participants.tsv"
     if not path.exists():
-        raise ArmtrackError(path, "participants file not found")
+        raise ArmtrackError(path, "participants file not found (a TSV with columns "
+                            "participant_id, upper_arm_length and forearm_length in m, and arm "
+                            "right or left: one row per subject, e.g. sub-01)")
     table = pd.read_csv(path, sep="\t", na_values=["n/a"])
     if "participant_id" not in table.columns:
         raise ArmtrackError(path, "participants table lacks column participant_id")

@@ -184,3 +184,20 @@ def test_count_rows_counts_what_pandas_parses(tmp_path, monkeypatch, content, bl
     monkeypatch.setattr(bids, "_COUNT_BLOCK", block)
     parsed = pd.read_csv(io.BytesIO(content), sep="\t", header=None, skip_blank_lines=True)
     assert bids.count_rows(path) == len(parsed)
+
+
+def test_a_missing_participants_file_says_what_it_holds(tmp_path, capsys):
+    from armtrack.cli import main
+
+    assert main(["report", "--all", "--data", str(tmp_path), "--out",
+                 str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert err.endswith("participants.tsv: participants file not found (a TSV with columns "
+                        "participant_id, upper_arm_length and forearm_length in m, and arm "
+                        "right or left: one row per subject, e.g. sub-01)")
+    # and it is read as written: the lengths, the arm
+    (tmp_path / "participants.tsv").write_text(
+        "participant_id\tupper_arm_length\tforearm_length\tarm\nsub-01\t0.31\t0.27\tleft\n")
+    table = bids.read_participants(tmp_path)
+    assert table.loc["01", "arm"] == "left" and table.loc["01", "upper_arm_length"] == 0.31
