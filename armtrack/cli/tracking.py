@@ -480,7 +480,9 @@ def add_commands(sub) -> None:
     optical.set_defaults(func=_cmd_import_markers)
 
     summ = sub.add_parser("summary", help="track every IMU recording of a dataset and "
-                          "tabulate the errors against the simulation truth or optical data")
+                          "tabulate the errors against the simulation truth (recordings "
+                          "without one are tracked and counted; against optical markers: "
+                          "validate, report)")
     summ.add_argument("dataset", metavar="DATASET")
     summ.add_argument("--method", action="append", choices=tracking.METHODS,
                       help="method(s) to run (default: all)")
