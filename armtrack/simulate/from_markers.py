@@ -38,6 +38,7 @@ import pandas as pd
 from scipy.interpolate import make_interp_spline
 from scipy.spatial.transform import Rotation
 
+from armtrack.core.arm_frames import arm_segment_frames
 from armtrack.core.errors import ArmtrackError
 from armtrack.core.mirror import BODY_MIRROR, WORLD_MIRROR
 from armtrack.core.rotations import from_rotation
@@ -112,11 +113,6 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def _unit_normal_to(v: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """The unit part of vectors ``v`` (N, 3) normal to unit ``axis`` vectors (N, 3)."""
-    return _unit(v - np.sum(v * axis, axis=1, keepdims=True) * axis)
-
-
 def _warp(t: np.ndarray, duration: float) -> np.ndarray:
     """Movement time tau (s) at real time ``t`` (s): 0 through the still start, eased in
     over ``EASE`` s (minimum-jerk speed, so the pose is left with zero velocity and
@@ -172,13 +168,9 @@ def arm_from_markers(table: MarkerTable, *, side: str = "right", up: str = "z",
     elbow = 0.5 * (at["lateral_epicondyle"] + at["medial_epicondyle"])
     wrist = 0.5 * (at["radial_styloid"] + at["ulnar_styloid"])
     shoulder = at["acromion"] + ACROMION_DROP * _unit(elbow - at["acromion"])
-    x_ua = _unit(elbow - shoulder)
-    z_ua = _unit_normal_to(at["lateral_epicondyle"] - at["medial_epicondyle"], x_ua)
-    upper = np.stack([x_ua, np.cross(z_ua, x_ua), z_ua], axis=2)
-    x_fa = _unit(wrist - elbow)
-    thumb = 1.0 if side == "right" else -1.0  # a left forearm's y points away from it
-    y_fa = _unit_normal_to(thumb * (at["radial_styloid"] - at["ulnar_styloid"]), x_fa)
-    fore = np.stack([x_fa, y_fa, np.cross(x_fa, y_fa)], axis=2)
+    upper, fore = arm_segment_frames(shoulder, elbow, wrist,
+                                     at["lateral_epicondyle"] - at["medial_epicondyle"],
+                                     at["radial_styloid"] - at["ulnar_styloid"], side)
     _calibration_start(time, shoulder, elbow, wrist, upper, fore, start_pose_of(side))
     return MarkerArm(time, shoulder, elbow, wrist, upper, fore)
 

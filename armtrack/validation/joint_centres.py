@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from armtrack.core.arm_frames import arm_segment_frames
 from armtrack.core.errors import ArmtrackError
 from armtrack.core.geometry import circular_mean
 from armtrack.core.rotations import from_rotation, twist_angle
@@ -506,10 +507,9 @@ def direct_raw_angles(positions, centres: JointCentres, direct: dict, side: str 
     gives the wands': not yet referred to the start pose nor signed for the side), rad
     (M,).
 
-    The segments' frames are built from the pairs as
-    :mod:`armtrack.simulate.from_markers` builds them (upper arm: x shoulder to elbow, z
-    towards the lateral epicondyle; forearm: x elbow to wrist, y towards the radial styloid
-    on a right arm, away from it on a left), and the twist is that of
+    The segments' frames are built from the pairs as the simulator builds them from a
+    lab's markers (:func:`armtrack.core.arm_frames.arm_segment_frames`), and the twist is
+    that of
     :func:`armtrack.tracking.kinematics.forearm_rotation`: about the forearm's axis, of the
     forearm's rotation from the upper arm (swing-twist), so that a real elbow's carrying
     angle and its axes' departures from a hinge count as the tracker counts them.
@@ -522,16 +522,12 @@ def direct_raw_angles(positions, centres: JointCentres, direct: dict, side: str 
     from scipy.spatial.transform import Rotation
 
     (lateral, medial), (radial, ulnar) = pairs
-    thumb = 1.0 if side == "right" else -1.0
     twist = np.full(len(centres.wrist), np.nan)
     for rows in _blocks(len(twist)):
-        x_upper = _unit(centres.elbow[rows] - centres.shoulder[rows])
-        z_upper = _perpendicular(positions(lateral)[rows] - positions(medial)[rows], x_upper)
-        x_fore = _unit(centres.wrist[rows] - centres.elbow[rows])
-        y_fore = _perpendicular(thumb * (positions(radial)[rows] - positions(ulnar)[rows]),
-                                x_fore)
-        upper = np.stack([x_upper, np.cross(z_upper, x_upper), z_upper], axis=2)
-        fore = np.stack([x_fore, y_fore, np.cross(x_fore, y_fore)], axis=2)
+        upper, fore = arm_segment_frames(
+            centres.shoulder[rows], centres.elbow[rows], centres.wrist[rows],
+            positions(lateral)[rows] - positions(medial)[rows],
+            positions(radial)[rows] - positions(ulnar)[rows], side)
         seen = np.all(np.isfinite(upper), axis=(1, 2)) & np.all(np.isfinite(fore),
                                                                  axis=(1, 2))
         relative = np.einsum("nji,njk->nik", upper[seen], fore[seen])  # upper_from_fore
