@@ -79,6 +79,22 @@ def test_tracking_real_motion(session, method, flexion_limit, rotation_limit):
     assert flexion < flexion_limit and rotation < rotation_limit
 
 
+def test_a_real_elbow_is_no_pair_of_perpendicular_axes(session):
+    """The README's limitation, as it stands: on the racing capture's real elbow (exact
+    straps: the sensors' x axes on the bones) the elbow's fit, which takes its two axes as
+    perpendicular, lands far from the sensor axes and is refused, so the segment frames are
+    the sensor axes'.  A fit that models the carrying angle should make this fail, and the
+    README's sentence change with it."""
+    lengths = session.info["measured_lengths_m"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = track(session.imu, lengths["upper_arm_length"], lengths["forearm_length"])
+    assert result.info.alignment == "rolls"
+    assert result.info.alignment_refused.startswith("the fitted axes lie up to ")
+    off = float(result.info.alignment_refused.split("up to ")[1].split(" deg")[0])
+    assert off > 15.0  # far beyond a strap's few degrees (the check's bound: 8.6)
+
+
 def test_cli_writes_a_dataset_and_refuses_bad_labels(tmp_path, capsys):
     c3d = str(shared("human-motion", "kinematics_racing_full.c3d"))
     assert main(["simulate", "--from-markers", c3d, "--up", "y", "--out",
