@@ -7,7 +7,8 @@ from armtrack.core.errors import ArmtrackError
 
 def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
             columns=None, units=None, baudrate=115200, progress=True,
-            arm: str | None = None) -> str:
+            arm: str | None = None, upper_arm_length: float | None = None,
+            forearm_length: float | None = None) -> str:
     """Open the ports, configure Xbus devices, record until done; returns the status.
 
     Parameters
@@ -31,6 +32,10 @@ def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
         s; until interrupted otherwise.
     columns, units : str, optional
         ``lines`` protocol: value names and units (see ``armtrack acquire --help``).
+    upper_arm_length, forearm_length : float, optional
+        m, the subject's tape-measured lengths, added to the dataset's ``participants.tsv``
+        once the recording is made (checked before it starts: a different value already
+        there is refused, :func:`armtrack.io.bids.participant_update`).
 
     Returns
     -------
@@ -47,8 +52,11 @@ def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
         XbusStream,
     )
     from armtrack.acquire.recorder import Recorder, record
+    from armtrack.io import bids
     from armtrack.io.xbus import XbusError
 
+    lengths = {"upper_arm_length": upper_arm_length, "forearm_length": forearm_length}
+    bids.participant_update(out, subject, **lengths)  # refused before, not after, recording
     recorder = Recorder(out, subject, task, rate, points,
                         mag_unit="a.u." if protocol == "xbus" else "uT",
                         increments=protocol == "xbus", arm=arm)
@@ -77,7 +85,9 @@ def acquire(ports, points, *, protocol, rate, subject, task, out, duration=None,
             stream = XbusStream(rate=rate) if protocol == "xbus" else LineStream(
                 LineFormat.parse(columns or "t,ax,ay,az,gx,gy,gz,mx,my,mz", ",", units))
             threads.append(DeviceThread(point, port, stream, handles[point]))
-        return record(recorder, threads, duration=duration, progress=progress)
+        status = record(recorder, threads, duration=duration, progress=progress)
+        bids.record_participant(out, subject, **lengths)
+        return status
     finally:
         for port in opened:
             port.close()

@@ -30,7 +30,9 @@ def _cmd_acquire(args) -> int:
     status = acquire(args.port, points, protocol=args.protocol, rate=args.rate,
                      subject=args.subject, task=args.task, out=Path(args.out),
                      duration=args.duration, columns=args.columns, units=args.units,
-                     baudrate=args.baudrate, progress=not args.quiet, arm=args.arm)
+                     baudrate=args.baudrate, progress=not args.quiet, arm=args.arm,
+                     upper_arm_length=args.upper_arm_length,
+                     forearm_length=args.forearm_length)
     print(f"recording {status}")
     return 0 if status in ("complete", "interrupted") else 1
 
@@ -50,6 +52,10 @@ def add_commands(sub) -> None:
     acq.add_argument("--arm", choices=("right", "left"), help="the arm the sensors are on "
                      "(written to the sidecar as TrackedArm; else participants.tsv names it)")
     acq.add_argument("--out", metavar="DATASET")
+    acq.add_argument("--upper-arm-length", type=float, metavar="M", help="the subject's "
+                     "shoulder-to-elbow length, m, added to participants.tsv")
+    acq.add_argument("--forearm-length", type=float, metavar="M", help="elbow to wrist "
+                     "centre, m, added to participants.tsv")
     acq.add_argument("--duration", type=float, metavar="S", help="stop after S s")
     acq.add_argument("--columns", help="lines protocol: value names, e.g. t,ax,ay,az,gx,gy,gz")
     acq.add_argument("--units", help="lines protocol: e.g. acc=g,gyr=deg/s,mag=uT,t=ms")

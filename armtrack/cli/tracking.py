@@ -466,6 +466,11 @@ def add_commands(sub) -> None:
                               "(default: upper_arm,forearm for two files)")
         importer.add_argument("--arm", choices=("right", "left"), help="the arm the sensors "
                               "were on (the sidecar's TrackedArm)")
+        importer.add_argument("--upper-arm-length", type=float, metavar="M",
+                              help="the subject's shoulder-to-elbow length, m, added to "
+                              "participants.tsv")
+        importer.add_argument("--forearm-length", type=float, metavar="M",
+                              help="elbow to wrist centre, m, added to participants.tsv")
         importer.set_defaults(func=command)
     optical = kinds.add_parser("markers", help="a lab's optical recording (C3D, TRC, CODA-style "
                                "TSV/CSV) as the dataset's BIDS-Motion optical recording of "
@@ -501,12 +506,23 @@ def _cmd_xbus_decode(args) -> int:
     return 0
 
 
+def _participant_lengths(args) -> dict:
+    """An import's ``--upper-arm-length`` / ``--forearm-length`` (m), checked against the
+    dataset's participants.tsv before anything is imported."""
+    lengths = {"upper_arm_length": args.upper_arm_length,
+               "forearm_length": args.forearm_length}
+    bids.participant_update(args.out, args.subject, **lengths)
+    return lengths
+
+
 def _cmd_import_mtmanager(args) -> int:
     from armtrack.io.importers import import_mtmanager
 
     points = args.points.split(",") if args.points else None
+    lengths = _participant_lengths(args)
     path = import_mtmanager(args.files, args.out, subject=args.subject, task=args.task,
                             points=points, arm=args.arm, progress=None)
+    bids.record_participant(args.out, args.subject, **lengths)
     print(f"imported: {path}")
     return 0
 
@@ -530,8 +546,10 @@ def _cmd_import_xbus(args) -> int:
     from armtrack.acquire.replay import import_xbus
 
     points = args.points.split(",") if args.points else None
+    lengths = _participant_lengths(args)
     path = import_xbus(args.files, args.out, subject=args.subject, task=args.task,
                        points=points, progress=None, arm=args.arm)
+    bids.record_participant(args.out, args.subject, **lengths)
     meta = json.loads(bids.sidecar_paths(path)[1].read_text())
     print(f"imported {meta['RecordingDuration']:.2f} s at {meta['SamplingFrequency']:g} Hz, "
           f"missing rows {meta['MissingSamples']}: {path}")

@@ -666,21 +666,71 @@ def chosen_subjects(root: str | Path, subjects=None) -> list[str]:
     return chosen
 
 
+#: ``participants.json``'s description of the columns armtrack reads
+PARTICIPANT_COLUMNS = {
+    "upper_arm_length": {"Description": "shoulder (humeral head centre) to elbow",
+                         "Units": "m"},
+    "forearm_length": {"Description": "elbow to wrist centre", "Units": "m"},
+}
+
+
 def write_participants(root: str | Path, table: pd.DataFrame) -> Path:
-    """Write ``participants.tsv`` (index = subject label) and its JSON description."""
+    """Write ``participants.tsv`` (index = subject label) and its JSON description (a
+    study's own descriptions of other columns kept)."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     out = table.copy()
     out.insert(0, "participant_id", ["sub-" + s for s in out.index])
     path = root / "participants.tsv"
     out.to_csv(path, sep="\t", index=False, na_rep="n/a")
-    description = {
-        "upper_arm_length": {"Description": "shoulder (humeral head centre) to elbow",
-                             "Units": "m"},
-        "forearm_length": {"Description": "elbow to wrist centre", "Units": "m"},
-    }
-    (root / "participants.json").write_text(json.dumps(description, indent=2) + "\n")
+    described = root / "participants.json"
+    description = json.loads(described.read_text()) if described.exists() else {}
+    described.write_text(json.dumps({**description, **PARTICIPANT_COLUMNS}, indent=2) + "\n")
     return path
+
+
+def check_segment_lengths(source, upper_arm_length: float, forearm_length: float) -> None:
+    """Refuse (ArmtrackError naming ``source``) segment lengths that are not metres (None:
+    not given, not checked)."""
+    for label, value in (("upper arm", upper_arm_length), ("forearm", forearm_length)):
+        if value is not None and not (np.isfinite(value) and 0.05 < value < 1.0):
+            raise ArmtrackError(source, f"{label} length {value} m is implausible "
+                                "(expected metres, 0.05 to 1)")
+
+
+def participant_update(root: str | Path, subject: str, *,
+                       upper_arm_length: float | None = None,
+                       forearm_length: float | None = None) -> pd.DataFrame | None:
+    """``participants.tsv`` with sub-``subject``'s tape-measured lengths (m) added, not yet
+    written (None where none is given): a value already there is kept, and a different one
+    refused (ArmtrackError naming the file: a study's table is changed by hand)."""
+    values = {key: value for key, value in (("upper_arm_length", upper_arm_length),
+                                            ("forearm_length", forearm_length))
+              if value is not None}
+    if not values:
+        return None
+    path = Path(root) / "participants.tsv"
+    check_segment_lengths(path, upper_arm_length, forearm_length)
+    table = read_participants(root) if path.exists() else pd.DataFrame()
+    for key, value in values.items():
+        if subject in table.index and key in table.columns and pd.notna(table.loc[subject, key]):
+            held = float(table.loc[subject, key])
+            if not np.isclose(held, value, rtol=0, atol=5e-4):
+                raise ArmtrackError(path, f"sub-{subject}'s {key} is {held:g} m already; not "
+                                    f"changed to {value:g} m (edit the table to change it)")
+    for key, value in values.items():
+        table.loc[subject, key] = float(value)
+    return table
+
+
+def record_participant(root: str | Path, subject: str, *,
+                       upper_arm_length: float | None = None,
+                       forearm_length: float | None = None) -> Path | None:
+    """Add sub-``subject``'s lengths to ``participants.tsv`` (:func:`participant_update`)
+    and write it; None where none is given."""
+    table = participant_update(root, subject, upper_arm_length=upper_arm_length,
+                               forearm_length=forearm_length)
+    return None if table is None else write_participants(root, table)
 
 
 def generated_by_entry(name: str = "armtrack") -> dict:

@@ -710,11 +710,11 @@ def _shoulder_path(mode, arrays, quats, upper, fore, fs, start, lengths, lam, so
 
 
 def check_lengths(source: str, upper_arm_length: float, forearm_length: float) -> None:
-    """Refuse (ArmtrackError naming ``source``) segment lengths that are not metres."""
-    for label, value in (("upper arm", upper_arm_length), ("forearm", forearm_length)):
-        if not (np.isfinite(value) and 0.05 < value < 1.0):
-            raise ArmtrackError(source, f"{label} length {value} m is implausible "
-                                "(expected metres, 0.05 to 1)")
+    """Refuse (ArmtrackError naming ``source``) segment lengths that are not metres
+    (:func:`armtrack.io.bids.check_segment_lengths`)."""
+    if upper_arm_length is None or forearm_length is None:
+        raise ArmtrackError(source, "segment lengths unknown")
+    bids.check_segment_lengths(source, upper_arm_length, forearm_length)
 
 
 def track(recording: bids.Recording, upper_arm_length: float, forearm_length: float,

@@ -253,3 +253,17 @@ def test_a_first_recording_describes_its_dataset_and_keeps_a_studys_own(tmp_path
     rec.open()
     rec.close()
     assert own.read_text() == '{"Name": "our study", "BIDSVersion": "1.9.0"}\n'
+
+
+def test_a_conflicting_length_is_refused_before_any_port_is_opened(tmp_path, capsys):
+    from armtrack.io import bids as bids_io
+
+    bids_io.record_participant(tmp_path, "01", upper_arm_length=0.30, forearm_length=0.26)
+    before = (tmp_path / "participants.tsv").read_bytes()
+    assert main(["acquire", "--port", str(tmp_path / "no-such-port"), "--port",
+                 str(tmp_path / "nor-this"), "--subject", "01", "--task", "reaching",
+                 "--out", str(tmp_path), "--upper-arm-length", "0.34", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "sub-01's upper_arm_length is 0.3 m already; not changed to 0.34 m" in err
+    assert (tmp_path / "participants.tsv").read_bytes() == before
+    assert not list(tmp_path.rglob("*_motion.tsv"))

@@ -201,3 +201,42 @@ def test_a_missing_participants_file_says_what_it_holds(tmp_path, capsys):
         "participant_id\tupper_arm_length\tforearm_length\tarm\nsub-01\t0.31\t0.27\tleft\n")
     table = bids.read_participants(tmp_path)
     assert table.loc["01", "arm"] == "left" and table.loc["01", "upper_arm_length"] == 0.31
+
+
+def test_a_subjects_lengths_join_the_participants_table_without_losing_anything(tmp_path):
+    (tmp_path / "participants.tsv").write_text(
+        "participant_id\tage\tupper_arm_length\nsub-01\t54\t0.31\n")
+    (tmp_path / "participants.json").write_text('{"age": {"Units": "years"}}\n')
+    bids.record_participant(tmp_path, "01", upper_arm_length=0.31, forearm_length=0.26)
+    bids.record_participant(tmp_path, "02", upper_arm_length=0.29, forearm_length=0.25)
+    table = bids.read_participants(tmp_path)
+    assert list(table.index) == ["01", "02"] and table.loc["01", "age"] == 54
+    npt.assert_allclose(table.loc[["01", "02"], ["upper_arm_length", "forearm_length"]],
+                        [[0.31, 0.26], [0.29, 0.25]])
+    described = json.loads((tmp_path / "participants.json").read_text())
+    assert described["age"] == {"Units": "years"} and "forearm_length" in described
+    before = (tmp_path / "participants.tsv").read_bytes()
+    with pytest.raises(ArmtrackError, match=r"participants.tsv: sub-01's upper_arm_length is "
+                       r"0.31 m already; not changed to 0.35 m"):
+        bids.record_participant(tmp_path, "01", upper_arm_length=0.35)
+    with pytest.raises(ArmtrackError, match="upper arm length 31.0 m is implausible"):
+        bids.record_participant(tmp_path, "03", upper_arm_length=31.0)
+    assert (tmp_path / "participants.tsv").read_bytes() == before
+    assert bids.record_participant(tmp_path, "04") is None
+
+
+def test_an_import_with_lengths_is_trackable_and_a_conflict_imports_nothing(tmp_path, capsys):
+    from armtrack.cli import main
+    from armtrack.tracking.pipeline import segment_lengths
+    from tests.conftest import shared
+
+    captures = [str(shared("xbus", name, "output.bin")) for name in ("capture1", "capture5")]
+    assert main(["import", "xbus", *captures, "--out", str(tmp_path), "--task", "reaching",
+                 "--upper-arm-length", "0.3", "--forearm-length", "0.26"]) == 0
+    path = bids.motion_path(tmp_path, "01", "reaching", "imu")
+    assert segment_lengths(path, None, None) == (0.3, 0.26)
+    capsys.readouterr()
+    assert main(["import", "xbus", *captures, "--out", str(tmp_path), "--task", "rotation",
+                 "--upper-arm-length", "0.33"]) == 2
+    assert "sub-01's upper_arm_length is 0.3 m already" in capsys.readouterr().err
+    assert not bids.motion_path(tmp_path, "01", "rotation", "imu").exists()

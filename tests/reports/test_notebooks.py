@@ -46,7 +46,8 @@ def test_acquire_notebook_with_virtual_devices(tmp_path):
     papermill.execute_notebook(str(notebook_dir() / "01_acquire.ipynb"), str(executed),
                                parameters={"dataset": str(tmp_path / "rec"), "subject": "07",
                                            "duration": 2.0, "out_dir": str(tmp_path),
-                                           "arm": "left"},
+                                           "arm": "left", "upper_arm_length": 0.31,
+                                           "forearm_length": 0.265},
                                progress_bar=False, kernel_name="python3", cwd=str(tmp_path))
     check_executed(executed)
     summary = json.loads((tmp_path / "sub-07_acquired.json").read_text())
@@ -54,6 +55,10 @@ def test_acquire_notebook_with_virtual_devices(tmp_path):
     # the arm named in the notebook's parameters is in the recording's sidecar
     recording = bids.read_motion(summary["file"])
     assert recording.metadata["TrackedArm"] == "left"
+    # and the subject's lengths in the dataset's participants.tsv, where tracking finds them
+    from armtrack.tracking.pipeline import segment_lengths
+
+    assert segment_lengths(summary["file"], None, None) == (0.31, 0.265)
 
 
 def test_batch_on_two_subjects(demo, tmp_path):
