@@ -184,8 +184,6 @@ def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, 
     progress : bool or None
         Show a progress bar (tqdm) over the rows; None: where stderr is a terminal.
     """
-    from tqdm import tqdm
-
     files = [Path(f) for f in files]
     if points is None:
         points = ["upper_arm", "forearm"] if len(files) == 2 else [f.stem for f in files]
@@ -216,8 +214,24 @@ def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, 
             yield bids.Recording(sampling_frequency=rate, points=tracked, task=task,
                                  tracking_system="imu", metadata=metadata)
 
+    return _write_in_two_passes(target, blocks, 2 * length, "row", progress,
+                                ArmtrackError(files[0], "no rows in the table"),
+                                out, "armtrack import mtmanager", overwrite=overwrite,
+                                units=units)
+
+
+def _write_in_two_passes(target: Path, blocks, total: int, unit: str, progress,
+                         empty: ArmtrackError, out, generated_by: str, *, overwrite: bool,
+                         units: dict | None = None) -> Path:
+    """Write the recording ``blocks()`` yields (a generator function, read twice: once for
+    each column's decimals, :func:`armtrack.io.bids.motion_decimals`, once to write the rows,
+    :func:`armtrack.io.bids.write_motion_blocks`) to ``target``, with a progress bar of
+    ``total`` ``unit`` s; ``empty`` raised where there is no block; then the dataset ``out``'s
+    description where it is new."""
+    from tqdm import tqdm
+
     peaks = None
-    with tqdm(total=2 * length, desc="importing", unit="row", unit_scale=True,
+    with tqdm(total=total, desc="importing", unit=unit, unit_scale=True,
               mininterval=0.5, disable=None if progress is None else not progress) as bar:
         for block in blocks():  # the columns' largest magnitudes choose their decimals
             _, columns = bids.motion_channels(block, units)
@@ -225,17 +239,17 @@ def import_mtmanager(files: list[str | Path], out: str | Path, *, subject: str, 
                 peak = np.nanmax(np.abs(np.column_stack(columns)), axis=0, initial=0.0)
             peaks = peak if peaks is None else np.fmax(peaks, peak)
             bar.update(block.n_samples)
+        if peaks is None:
+            raise empty
 
         def counted():
             for block in blocks():
                 yield block
                 bar.update(block.n_samples)
 
-        if peaks is None:
-            raise ArmtrackError(files[0], "no rows in the table")
         written = bids.write_motion_blocks(target, counted(), bids.motion_decimals(peaks),
                                            overwrite=overwrite, units=units)
-    bids.ensure_dataset_description(out, "armtrack import mtmanager")
+    bids.ensure_dataset_description(out, generated_by)
     return written
 
 
@@ -272,8 +286,6 @@ def import_markers(path: str | Path, out: str | Path, *, subject: str = "01",
     Path
         The ``_motion.tsv`` written.
     """
-    from tqdm import tqdm
-
     from armtrack.io.markers import iter_markers, marker_frame_count
 
     path = Path(path)
@@ -295,28 +307,9 @@ def import_markers(path: str | Path, out: str | Path, *, subject: str = "01",
                                  task=task, tracking_system="optical",
                                  metadata={**metadata, "TrackedPointsCount": len(points)})
 
-    expected = marker_frame_count(path) or 0
-    peaks = None
-    with tqdm(total=2 * expected, desc="importing", unit="frame", unit_scale=True,
-              mininterval=0.5, disable=None if progress is None else not progress) as bar:
-        for block in blocks():  # the columns' largest magnitudes choose their decimals
-            _, columns = bids.motion_channels(block)
-            with np.errstate(invalid="ignore"):
-                peak = np.nanmax(np.abs(np.column_stack(columns)), axis=0, initial=0.0)
-            peaks = peak if peaks is None else np.fmax(peaks, peak)
-            bar.update(block.n_samples)
-        if peaks is None:
-            raise ArmtrackError(path, "no frames in the file")
-
-        def counted():
-            for block in blocks():
-                yield block
-                bar.update(block.n_samples)
-
-        written = bids.write_motion_blocks(target, counted(), bids.motion_decimals(peaks),
-                                           overwrite=overwrite)
-    bids.ensure_dataset_description(out, "armtrack import markers")
-    return written
+    return _write_in_two_passes(target, blocks, 2 * (marker_frame_count(path) or 0), "frame",
+                                progress, ArmtrackError(path, "no frames in the file"), out,
+                                "armtrack import markers", overwrite=overwrite)
 
 
 def _cut(point: bids.TrackedPoint, rows: int) -> bids.TrackedPoint:

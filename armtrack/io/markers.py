@@ -104,6 +104,12 @@ def c3d_frame_count(path: str | Path) -> tuple[int, float]:
         return int(reader.frame_count), float(reader.point_rate)
 
 
+def _c3d_labels(reader) -> list[str]:
+    """The labels of a C3D's markers (its POINT:USED first labels), from the ``c3d``
+    package's reader."""
+    return [str(label).strip() for label in reader.point_labels][:int(reader.point_used)]
+
+
 class _C3DReader:
     """``with _C3DReader(path) as (reader, handle)``: the ``c3d`` package's reader of the
     header and parameters (not the data), with a one-line error naming a file it cannot
@@ -151,7 +157,7 @@ def iter_c3d(path: str | Path, rows: int = 65_536,
 
     path = Path(path)
     with _C3DReader(path) as (reader, handle):
-        names = [str(label).strip() for label in reader.point_labels]
+        names = _c3d_labels(reader)
         rate = float(reader.point_rate)
         units = reader.get("POINT:UNITS")
         unit = (units.string_value.strip() if units is not None else "") or "mm"
@@ -162,7 +168,7 @@ def iter_c3d(path: str | Path, rows: int = 65_536,
         point_bytes = 4 * points * word
         frame_bytes = point_bytes + int(reader.analog_used) * int(reader.analog_per_frame) * word
         order = ">" if reader.proc_type == "MIPS" else "<"
-        kept = [i for i, label in enumerate(names[:points]) if _keeps(labels, label)]
+        kept = [i for i, label in enumerate(names) if _keeps(labels, label)]
         handle.seek((reader.header.data_block - 1) * 512)
         done = 0
         while done < frames:
@@ -381,8 +387,7 @@ def iter_trc(path: str | Path, rows: int = 65_536,
     except (KeyError, ValueError):
         raise ArmtrackError(path, "TRC header lacks DataRate") from None
     factor = _unit_factor(header.get("Units", "mm"), path)
-    names = [n.strip() for n in lines[3].split("\t")]
-    found = [n for n in names[2:] if n]
+    found = _trc_labels(lines)
     width = 2 + 3 * len(found)
     kept = [k for k, label in enumerate(found) if _keeps(labels, label)]
     columns = [0, 1] + [2 + 3 * k + a for k in kept for a in range(3)]
@@ -572,13 +577,12 @@ def marker_labels(path: str | Path) -> list[str] | None:
     try:
         if name.endswith(".c3d"):
             with _C3DReader(path) as (reader, _):
-                return [str(label).strip()
-                        for label in reader.point_labels][:int(reader.point_used)]
+                return _c3d_labels(reader)
         if name.endswith(".trc"):
             with open(path, encoding="utf-8", errors="replace") as handle:
                 lines = [line.rstrip("\r\n") for line, _ in zip(handle, range(4),
                                                                   strict=False)]
-            return [n.strip() for n in lines[3].split("\t")[2:] if n.strip()]
+            return _trc_labels(lines)
         if name.endswith("_motion.tsv"):
             from armtrack.io.bids import sidecar_paths
 
@@ -605,6 +609,11 @@ def missing_marker_message(label: str, source, kept) -> str:
     listed = ", ".join(held[:LISTED_LABELS]) + (", ..." if len(held) > LISTED_LABELS else "")
     return (f"no marker {label!r} (the file holds {len(held)}: {listed}; "
             "--labels landmark=LABEL or --markers names the ones to use)")
+
+
+def _trc_labels(lines: list[str]) -> list[str]:
+    """The marker labels of a TRC file's fourth line (after its Frame# and Time columns)."""
+    return [n.strip() for n in lines[3].split("\t")[2:] if n.strip()]
 
 
 def _trc_header_of(lines: list[str]) -> dict:
