@@ -18,7 +18,12 @@ Pose parameters (columns of a pose trajectory, rad and m):
     ``-(plane + axial)``.
 ``flexion``, ``pronation``
     forearm ``R_fa = R_ua Rz(flexion) Rx(pronation)``: a hinge about the upper arm's lateral
-    axis, then rotation about the forearm's own axis.
+    axis, then rotation about the forearm's own axis.  With a carrying angle ``c``
+    (:attr:`ArmGeometry.carrying_angle`) the hinge's axis is oblique to both bones, as a
+    real elbow's is: ``R_fa = R_ua Ry(-k c) Rz(flexion) Ry(-(1 - k) c) Rx(pronation)``, with
+    ``k`` :data:`CARRYING_AXIS_SHARE`; the straight arm's forearm then leans ``c`` laterally
+    (valgus), and the lean fades with flexion to a slight varus at full flexion (Van Roy et
+    al. 2005).
 ``shoulder_x``, ``shoulder_y``, ``shoulder_z``
     shoulder (humeral head centre) displacement from its start, subject frame, m.
 """
@@ -39,6 +44,10 @@ POSE_CHANNELS = ("plane", "elevation", "axial", "flexion", "pronation",
 GRAVITY = 9.81  # m/s^2, world z up (the package conventions)
 #: segment frame in the start pose, world_from_segment when facing = 0
 START_POSE = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+#: the share of a carrying angle by which the flexion axis leans off the humerus's normal
+#: (the rest off the forearm's): a little over half, so that the valgus of the straight arm
+#: turns into the slight varus Van Roy et al. (2005) measured at full flexion
+CARRYING_AXIS_SHARE = 0.55
 
 
 @dataclass
@@ -88,6 +97,9 @@ class ArmGeometry:
     facing : float
         Heading of the subject's anterior direction: the subject frame is ``Rz(facing)``
         of the world frame, rad.
+    carrying_angle : float
+        rad, the straight arm's valgus: the forearm's lateral lean off the upper arm's line
+        (0: a hinge perpendicular to both bones; the module docstring).
     shoulder_height : float
         Height of the shoulder above the floor (seated tasks use a 0.75 m desk), m.
     """
@@ -98,6 +110,7 @@ class ArmGeometry:
     forearm_sensor: SensorMount | None = None
     facing: float = 0.0
     shoulder_height: float = 1.05
+    carrying_angle: float = 0.0
 
     def __post_init__(self):
         if self.upper_arm_sensor is None:
@@ -153,7 +166,11 @@ def arm_state(geometry: ArmGeometry, pose: Trajectory, time: np.ndarray) -> ArmS
     facing = elementary_rotation(2, geometry.facing)
     upper_arm = chain_state(n, [facing, joint(2, 0), joint(1, 1, -1.0), joint(2, 0, -1.0),
                                 START_POSE, joint(0, 2)])
-    forearm = chain_state(n, [joint(2, 3), joint(0, 4)], start=upper_arm)
+    carrying = geometry.carrying_angle
+    hinge = ([joint(2, 3)] if carrying == 0.0 else  # the oblique hinge of a real elbow
+             [elementary_rotation(1, -CARRYING_AXIS_SHARE * carrying), joint(2, 3),
+              elementary_rotation(1, -(1.0 - CARRYING_AXIS_SHARE) * carrying)])
+    forearm = chain_state(n, [*hinge, joint(0, 4)], start=upper_arm)
 
     shoulder = q[:, 5:8] @ facing.T
     shoulder_acc = qdd[:, 5:8] @ facing.T
@@ -174,6 +191,40 @@ def arm_state(geometry: ArmGeometry, pose: Trajectory, time: np.ndarray) -> ArmS
         forearm_sensor_acceleration=elbow_acc + point_acceleration(forearm, r_fa),
         pose=q,
     )
+
+
+def flexion_axis_in_upper_arm(geometry: ArmGeometry) -> np.ndarray:
+    """The elbow's hinge axis (3,), unit, upper-arm segment frame: z, leaned by the
+    carrying angle's share :data:`CARRYING_AXIS_SHARE` about y (the module docstring)."""
+    return elementary_rotation(1, -CARRYING_AXIS_SHARE * geometry.carrying_angle) @ np.array(
+        [0.0, 0.0, 1.0])
+
+
+def elbow_angles(state: ArmState) -> tuple[np.ndarray, np.ndarray]:
+    """Elbow flexion and forearm rotation as the project defines them (SPEC), rad (N,) each:
+    the angle between the segments' long axes, and the twist about the forearm's axis of
+    its rotation from the upper arm (swing-twist), unwrapped.  On a hinge perpendicular to
+    both bones these are the ``flexion`` and ``pronation`` pose parameters (for flexion
+    that is not negative); with a carrying angle they are not (the straight arm reads the
+    carrying angle of flexion)."""
+    if state.pose.shape[0] and np.all(state.pose[:, 3] >= 0.0) and _is_hinge(state):
+        return state.pose[:, 3].copy(), state.pose[:, 4].copy()
+    upper, fore = state.upper_arm.rotation, state.forearm.rotation
+    flexion = np.arccos(np.clip(np.sum(upper[:, :, 0] * fore[:, :, 0], axis=1), -1.0, 1.0))
+    relative = np.einsum("nji,njk->nik", upper, fore)  # upper_arm_from_forearm
+    # the twist about x of a rotation matrix R: its quaternion's x and scalar parts are
+    # proportional to R[2,1] - R[1,2] and 1 + trace(R)
+    twist = 2.0 * np.arctan2(relative[:, 2, 1] - relative[:, 1, 2],
+                             1.0 + np.trace(relative, axis1=1, axis2=2))
+    return flexion, np.unwrap(twist)
+
+
+def _is_hinge(state: ArmState) -> bool:
+    """Whether the forearm's long axis stays perpendicular to the upper arm's z (a hinge
+    perpendicular to both bones), to rounding."""
+    across = np.sum(state.upper_arm.rotation[:, :, 2] * state.forearm.rotation[:, :, 0],
+                    axis=1)
+    return bool(np.all(np.abs(across) < 1e-12))
 
 
 def isb_shoulder_angles(pose: np.ndarray) -> np.ndarray:

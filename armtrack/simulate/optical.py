@@ -32,7 +32,7 @@ from scipy.spatial.transform import Rotation
 
 from armtrack.core.rotations import elementary_rotation
 
-from .arm import ArmGeometry, ArmState
+from .arm import ArmGeometry, ArmState, flexion_axis_in_upper_arm
 
 LATERAL_EPICONDYLE_OFFSET = 0.03  # m
 ACROMION_OFFSET = np.array([0.01, 0.0, 0.04])  # m, subject frame (lateral, anterior, up)
@@ -88,7 +88,9 @@ def marker_positions(geometry: ArmGeometry, state: ArmState,
     start_shoulder = np.zeros(3)
     markers = {
         "wrist_centre": state.wrist,
-        "lateral_epicondyle": state.elbow + LATERAL_EPICONDYLE_OFFSET * ua[:, :, 2],
+        # on the hinge's axis (oblique to the humerus where the elbow has a carrying angle)
+        "lateral_epicondyle": state.elbow + LATERAL_EPICONDYLE_OFFSET * (
+            ua @ flexion_axis_in_upper_arm(geometry)),
         "acromion": state.shoulder + facing @ ACROMION_OFFSET,
         "trapezius": 0.5 * state.shoulder + facing @ np.array([-0.08, -0.03, 0.07]),
         "C7": np.tile(start_shoulder + facing @ np.array([-0.18, -0.06, 0.09]), (n, 1)),

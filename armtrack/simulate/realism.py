@@ -33,10 +33,23 @@ effect                  what it does (source of the magnitude)
                         reach (scapulohumeral rhythm; Inman et al. 1944)
 ``continuous_shrugs``   shrugs follow each other without pauses
 ``end_mid_movement``    the recording stops during the last movement, not at rest
+``carrying_angle``      the elbow's hinge is oblique to both bones: the straight arm's
+                        forearm leans 14 +- 3.5 deg laterally (valgus), less as it flexes
+                        (Van Roy et al. 2005: 11.6 +- 3.2 deg in men, 16.7 +- 2.6 in
+                        women, turning into about 2 deg of varus at full flexion)
 ======================  ==============================================================
 
 :meth:`Realism.ideal` switches everything off (the simulator's idealised profile),
-:meth:`Realism.realistic` everything on, :meth:`Realism.only` one effect.
+:meth:`Realism.realistic` everything on but :data:`PENDING_EFFECTS`, :meth:`Realism.only`
+one effect, :meth:`Realism.everything` all of them.
+
+A pending effect is one the realistic profile does not include yet because the tracker does
+not model it: ``carrying_angle`` turns the default's elbow-axes fit into a refusal (its
+axes are perpendicular) and makes it lose to plain VQF on circles and rectangles (wrist
+0.91-0.93 cm against 0.84-0.86, realistic profile with it, 25 Hz, 10 seeds), as on the one
+real elbow we have (``README.md``, "The carrying angle").  It is measured alone in the
+robustness matrix, and on top of the realistic profile (``realistic+carrying_angle``),
+until the tracker's fit of an oblique hinge lets it join the profile.
 """
 
 from __future__ import annotations
@@ -48,8 +61,12 @@ import numpy as np
 #: effect names, in the order of the table above
 EFFECTS = ("strap_tilt", "mount_spread", "relaxed_start", "soft_tissue", "length_error",
            "gyro_drift", "acc_calibration", "field_gradient", "period_means", "protraction",
-           "continuous_shrugs", "end_mid_movement")
-PROFILES = ("ideal", "realistic")
+           "continuous_shrugs", "end_mid_movement", "carrying_angle")
+#: effects the realistic profile leaves out until the tracker models them (the module
+#: docstring)
+PENDING_EFFECTS = ("carrying_angle",)
+#: the named profiles: none, the realistic one, and every effect (the pending ones too)
+PROFILES = ("ideal", "realistic", "+".join(["realistic", *PENDING_EFFECTS]))
 
 
 @dataclass
@@ -68,6 +85,7 @@ class Realism:
     protraction: bool = False
     continuous_shrugs: bool = False
     end_mid_movement: bool = False
+    carrying_angle: bool = False
 
     @classmethod
     def ideal(cls) -> Realism:
@@ -76,7 +94,12 @@ class Realism:
 
     @classmethod
     def realistic(cls) -> Realism:
-        """Every effect."""
+        """Every effect but :data:`PENDING_EFFECTS`."""
+        return cls(**{name: name not in PENDING_EFFECTS for name in EFFECTS})
+
+    @classmethod
+    def everything(cls) -> Realism:
+        """Every effect, the pending ones too (named ``realistic+`` those)."""
         return cls(**{name: True for name in EFFECTS})
 
     @classmethod
@@ -88,17 +111,20 @@ class Realism:
 
     @classmethod
     def profile(cls, name: str) -> Realism:
-        """``ideal`` or ``realistic``."""
+        """One of :data:`PROFILES`: ``ideal``, ``realistic`` or every effect."""
         if name not in PROFILES:
             raise ValueError(f"unknown profile {name!r} (known: {', '.join(PROFILES)})")
-        return cls.realistic() if name == "realistic" else cls.ideal()
+        return {"ideal": cls.ideal, "realistic": cls.realistic}.get(name, cls.everything)()
 
     @property
     def name(self) -> str:
         on = [f.name for f in fields(self) if getattr(self, f.name)]
         if not on:
             return "ideal"
-        return "realistic" if len(on) == len(EFFECTS) else "+".join(on)
+        realistic = [name for name in EFFECTS if name not in PENDING_EFFECTS]
+        if set(realistic) <= set(on):
+            return "+".join(["realistic", *(name for name in on if name not in realistic)])
+        return "+".join(on)
 
     def any(self) -> bool:
         return any(getattr(self, f.name) for f in fields(self))
@@ -125,6 +151,9 @@ FIELD_GRADIENT = 15.0             # uT/m (Frobenius norm of the gradient tensor)
 HARD_IRON = 1.5                   # uT
 PROTRACTION = (0.02, 0.03)        # m forward at full reach
 SHOULDER_RISE = 0.02              # m up at full reach
+CARRYING_ANGLE = (np.deg2rad(14.0), np.deg2rad(3.5))   # mean and S.D. (Van Roy et al. 2005)
+CARRYING_ANGLE_RANGE = np.deg2rad([7.0, 22.0])         # the normal range (Atkinson and
+                                                       # Elftman 1945)
 
 
 def random_gradient(rng: np.random.Generator, norm: float = FIELD_GRADIENT) -> np.ndarray:
@@ -166,6 +195,9 @@ def adjust_geometry(geometry, realism: Realism, rng: np.random.Generator):
             mount = replace(mount, tilt=(float(size * np.cos(direction)),
                                          float(size * np.sin(direction))))
         mounts[name] = mount
+    if realism.carrying_angle:  # drawn after the mounts: their draws stay as they were
+        carrying = float(np.clip(rng.normal(*CARRYING_ANGLE), *CARRYING_ANGLE_RANGE))
+        return replace(geometry, carrying_angle=carrying, **mounts)
     return replace(geometry, **mounts)
 
 

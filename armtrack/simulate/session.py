@@ -15,7 +15,7 @@ from armtrack.core.errors import ArmtrackError
 from armtrack.core.rotations import from_rotation
 from armtrack.io import arm_side, bids
 
-from .arm import ArmGeometry, SensorMount, arm_state, isb_shoulder_angles
+from .arm import ArmGeometry, SensorMount, arm_state, elbow_angles, isb_shoulder_angles
 from .increments import orientation_increments, velocity_increments
 from .optical import (
     MARKERS,
@@ -197,9 +197,10 @@ def simulate_task(task: str, geometry: ArmGeometry | None = None, *, fs: float =
         for k, axis in enumerate("xyz"):
             truth[f"{joint}_{axis}"] = getattr(state, joint)[:, k]
     angles = np.rad2deg(isb_shoulder_angles(state.pose))
-    truth["elbow_flexion"] = np.rad2deg(state.pose[:, 3])
+    flexion, rotation = elbow_angles(state)
+    truth["elbow_flexion"] = np.rad2deg(flexion)
     # forearm rotation relative to the start pose (neutral is not observable)
-    truth["forearm_rotation"] = np.rad2deg(state.pose[:, 4] - state.pose[0, 4])
+    truth["forearm_rotation"] = np.rad2deg(rotation - rotation[0])
     truth["shoulder_plane_of_elevation"] = angles[:, 0]
     truth["shoulder_elevation"] = angles[:, 1]
     truth["shoulder_axial_rotation"] = angles[:, 2]

@@ -203,18 +203,23 @@ def inverse_kinematics(geometry: ArmGeometry, wrist: np.ndarray, pronation: floa
     if np.any(distance >= la + lf) or np.any(distance <= abs(la - lf)):
         raise ValueError("target out of the arm's reach")
     n = wrist / distance[:, None]
-    along = (la**2 - lf**2 + distance**2) / (2 * distance)
-    radius = np.sqrt(la**2 - along**2)
     hint = np.array([0.6, -0.2, -1.0])
     perp = hint - (n @ hint)[:, None] * n
     perp /= np.linalg.norm(perp, axis=1, keepdims=True)
-    elbow = along[:, None] * n + radius[:, None] * perp
-    u = elbow / la
-    v = (wrist - elbow) / lf
-    z = np.cross(u, v)
-    z /= np.linalg.norm(z, axis=1, keepdims=True)
-    y = np.cross(z, u)
-    upper = np.stack([u, y, z], axis=-1)  # subject_from_segment
+    if geometry.carrying_angle != 0.0:
+        upper, hinge_flexion = _oblique_upper_arm(geometry, n, distance, perp)
+    else:
+        along = (la**2 - lf**2 + distance**2) / (2 * distance)
+        radius = np.sqrt(la**2 - along**2)
+        elbow = along[:, None] * n + radius[:, None] * perp
+        u = elbow / la
+        v = (wrist - elbow) / lf
+        z = np.cross(u, v)
+        z /= np.linalg.norm(z, axis=1, keepdims=True)
+        y = np.cross(z, u)
+        upper = np.stack([u, y, z], axis=-1)  # subject_from_segment
+        hinge_flexion = np.arccos(np.clip(np.sum(u * v, axis=1), -1, 1))
+    u = upper[:, :, 0]
     elevation = np.arccos(np.clip(-u[:, 2], -1, 1))
     plane = np.unwrap(np.arctan2(u[:, 1], u[:, 0]))
     # remainder after plane/elevation is Rx(axial)
@@ -227,11 +232,44 @@ def inverse_kinematics(geometry: ArmGeometry, wrist: np.ndarray, pronation: floa
     swing = rz @ ry @ np.transpose(rz, (0, 2, 1)) @ START_POSE
     rest = np.transpose(swing, (0, 2, 1)) @ upper
     axial = np.unwrap(np.arctan2(rest[:, 2, 1], rest[:, 1, 1]))
-    flexion = np.arccos(np.clip(np.sum(u * v, axis=1), -1, 1))
     pose = np.zeros((len(u), len(POSE_CHANNELS)))
-    pose[:, 0], pose[:, 1], pose[:, 2], pose[:, 3] = plane, elevation, axial, flexion
+    pose[:, 0], pose[:, 1], pose[:, 2], pose[:, 3] = plane, elevation, axial, hinge_flexion
     pose[:, 4] = pronation
     return pose
+
+
+def _oblique_upper_arm(geometry: ArmGeometry, target: np.ndarray, distance: np.ndarray,
+                       towards: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``subject_from_segment`` of the upper arm (M, 3, 3) and the hinge's flexion (M,), rad,
+    placing the wrist at ``distance`` (M,) m along the unit ``target`` (M, 3) on an elbow
+    with a carrying angle (:mod:`armtrack.simulate.arm`: ``Ry(-a) Rz(flexion) Ry(-b)``), the
+    elbow swung towards the unit ``towards`` (M, 3), normal to the target."""
+    from .arm import CARRYING_AXIS_SHARE
+
+    la, lf = geometry.upper_arm_length, geometry.forearm_length
+    a = CARRYING_AXIS_SHARE * geometry.carrying_angle
+    b = geometry.carrying_angle - a
+    # the wrist's distance sets the hinge's angle: |la x + lf A x|^2, A00 closed form
+    a00 = (distance**2 - la**2 - lf**2) / (2.0 * la * lf)
+    flexion = np.arccos(np.clip((a00 + np.sin(a) * np.sin(b)) / (np.cos(a) * np.cos(b)),
+                                -1.0, 1.0))
+    # the wrist in the upper arm's frame, then the rotation taking it onto the target
+    across = np.column_stack([np.cos(flexion) * np.cos(b), np.sin(flexion) * np.cos(b),
+                              np.full_like(flexion, np.sin(b))])
+    ry = np.array([[np.cos(a), 0.0, -np.sin(a)], [0.0, 1.0, 0.0], [np.sin(a), 0.0, np.cos(a)]])
+    reach = np.array([la, 0.0, 0.0]) + lf * across @ ry.T  # (M, 3) upper-arm frame
+    reach_unit = reach / np.linalg.norm(reach, axis=1, keepdims=True)
+    # the elbow's angle off the target line is the wrist's off the humerus
+    cos_alpha = np.clip(reach_unit[:, 0], -1.0, 1.0)
+    u = cos_alpha[:, None] * target + np.sqrt(1.0 - cos_alpha**2)[:, None] * towards
+    segment_m = reach_unit - reach_unit[:, :1] * np.array([1.0, 0.0, 0.0])
+    segment_m /= np.linalg.norm(segment_m, axis=1, keepdims=True)
+    subject_m = target - np.sum(target * u, axis=1, keepdims=True) * u
+    subject_m /= np.linalg.norm(subject_m, axis=1, keepdims=True)
+    x = np.broadcast_to(np.array([1.0, 0.0, 0.0]), segment_m.shape)
+    segment = np.stack([x, segment_m, np.cross(x, segment_m)], axis=-1)
+    subject = np.stack([u, subject_m, np.cross(u, subject_m)], axis=-1)
+    return subject @ np.transpose(segment, (0, 2, 1)), flexion
 
 
 def _designed_path(geometry, duration, wrist_path) -> tuple[np.ndarray, np.ndarray]:

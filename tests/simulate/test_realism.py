@@ -10,6 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from armtrack.simulate import EFFECTS, ArmGeometry, Realism, simulate_task
+from armtrack.simulate.realism import PENDING_EFFECTS
 from tests.conftest import GEOMETRY
 
 TASK_OF = {"continuous_shrugs": "shrugging"}
@@ -38,7 +39,8 @@ def test_each_effect_alone_changes_the_session(effect):
         lengths = real.info["measured_lengths_m"]
         assert 0 < abs(lengths["upper_arm_length"] - GEOMETRY.upper_arm_length) < 0.04
         return
-    a, b = ideal.imu.points["upper_arm"], real.imu.points["upper_arm"]
+    point = "forearm" if effect == "carrying_angle" else "upper_arm"  # the elbow's own
+    a, b = ideal.imu.points[point], real.imu.points[point]
     n = min(len(a.acc), len(b.acc))
     assert not np.allclose(np.hstack([a.acc[:n], a.gyr[:n], a.mag[:n]]),
                            np.hstack([b.acc[:n], b.gyr[:n], b.mag[:n]]), atol=1e-6)
@@ -127,3 +129,75 @@ def test_geometry_is_left_untouched():
     before = ArmGeometry()
     _session("reaching", Realism.realistic())
     assert before == ArmGeometry()
+
+
+def test_a_carrying_angle_leans_the_straight_forearm_and_fades_with_flexion():
+    """The oblique hinge (Van Roy et al. 2005): the straight arm's forearm leans laterally by
+    the carrying angle, which the truth's flexion (the angle between the long axes, SPEC)
+    reads; the lean fades as the elbow flexes, to a slight varus at full flexion."""
+    from dataclasses import replace
+
+    from armtrack.simulate.arm import arm_state
+    from armtrack.simulate.profiles import Trajectory
+    from armtrack.simulate.realism import CARRYING_ANGLE_RANGE
+
+    session = _session("reaching", Realism.only("carrying_angle"))
+    carrying = session.info["geometry"]["carrying_angle"]
+    assert CARRYING_ANGLE_RANGE[0] <= carrying <= CARRYING_ANGLE_RANGE[1]
+    npt.assert_allclose(session.truth.elbow_flexion.iloc[0], np.rad2deg(carrying), atol=1e-9)
+    # the forearm's lean across the flexion plane (off the upper arm's z), by flexion
+    grid = np.linspace(0.0, 1.0, 1001)  # flexion from 0 to 180 deg in 1 s
+    pose = np.zeros((len(grid), 8))
+    pose[:, 3] = np.pi * grid
+    state = arm_state(replace(GEOMETRY, carrying_angle=carrying), Trajectory(grid, pose),
+                      np.array([0.0, 0.5, 1.0]))
+    lean = np.arcsin(np.sum(state.upper_arm.rotation[:, :, 2]
+                            * state.forearm.rotation[:, :, 0], axis=1))
+    npt.assert_allclose(lean[0], carrying, atol=1e-12)
+    assert 0.0 < lean[1] < carrying and -np.deg2rad(3.0) < lean[2] < 0.0
+
+
+def test_a_carrying_angle_leaves_the_designed_paths_on_their_path():
+    """The inverse kinematics of an oblique hinge: a circle traced with a carrying angle
+    puts the wrist where the idealised arm puts it (the person traces the same path); the
+    hanging start differs (the straight forearm leans by the carrying angle)."""
+    ideal = _session("circle", Realism.ideal())
+    carried = _session("circle", Realism.only("carrying_angle"))
+    wrist = ["wrist_x", "wrist_y", "wrist_z"]
+    drawing = (ideal.truth.time >= 5.0).to_numpy()  # after the start and the move to the desk
+    npt.assert_allclose(carried.truth[wrist].to_numpy()[drawing],
+                        ideal.truth[wrist].to_numpy()[drawing], rtol=0, atol=1e-9)
+    assert not np.allclose(carried.truth.elbow_flexion, ideal.truth.elbow_flexion, atol=0.5)
+
+
+def test_the_realistic_profile_leaves_out_only_the_pending_carrying_angle():
+    """The tracker does not model the carrying angle yet, so the realistic profile (the
+    demo's, the published figures') is every other effect; ``everything`` and its profile
+    name add it, and the name says so."""
+    realistic, everything = Realism.realistic(), Realism.everything()
+    assert PENDING_EFFECTS == ("carrying_angle",)
+    assert not realistic.carrying_angle and everything.carrying_angle
+    assert all(getattr(realistic, effect) for effect in EFFECTS if effect not in PENDING_EFFECTS)
+    assert realistic.name == "realistic"
+    assert everything.name == "realistic+carrying_angle"
+    assert Realism.profile(everything.name) == everything
+    assert Realism.only("carrying_angle").name == "carrying_angle"
+    with pytest.raises(ValueError, match="realistic\\+carrying_angle"):
+        Realism.profile("real")
+
+
+def test_simulate_takes_the_profile_with_the_carrying_angle(tmp_path):
+    """``armtrack simulate --profile realistic+carrying_angle`` writes a session whose
+    straight arm reads its carrying angle as flexion (the SPEC's angle between the long axes),
+    which the realistic profile's does not."""
+    from armtrack.cli import main
+
+    flexions = {}
+    for profile in ("realistic", "realistic+carrying_angle"):
+        out = tmp_path / profile
+        assert main(["simulate", "--task", "reaching", "--profile", profile, "--seed", "3",
+                     "--out", str(out)]) == 0
+        truth = pd.read_csv(next(out.rglob("*truth*.tsv")), sep="\t")
+        flexions[profile] = truth.elbow_flexion.iloc[0]
+    assert flexions["realistic"] < 13.0  # the relaxed start's 4-12 deg
+    assert flexions["realistic+carrying_angle"] > flexions["realistic"] + 3.0
