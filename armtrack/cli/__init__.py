@@ -110,7 +110,6 @@ def _simulate_from_markers(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``armtrack`` (subcommands)."""
     from armtrack import __version__
-    from armtrack.simulate.realism import PROFILES
 
     parser = argparse.ArgumentParser(prog="armtrack", description=__doc__)
     # the version a result was produced with, for a methods section or a reviewer
@@ -119,12 +118,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="simulate recordings (or the demo dataset)")
     sim.add_argument("--demo", metavar="DIR", help="write the 4-subject demo dataset to DIR")
-    sim.add_argument("--profile", choices=PROFILES,
+    sim.add_argument("--profile", choices=("ideal", "realistic"),
                      help="realistic: people and sensors as they are (strap tilt, relaxed "
                      "start, soft tissue, tape-measured lengths, drift, field gradient, "
-                     "period-mean samples, ...); realistic+carrying_angle: that and the "
-                     "elbow's carrying angle, which the tracker does not model yet; ideal: "
-                     "none of it (default: realistic for --demo, ideal for one --task)")
+                     "period-mean samples, ...); ideal: none of it (default: realistic for "
+                     "--demo, ideal for one --task)")
     sim.add_argument("--task", help="task to simulate")
     sim.add_argument("--from-markers", metavar="FILE", help="synthesise the two IMUs from an "
                      "arm's optical markers (C3D, TRC, CODA TSV; task 'markers'): "

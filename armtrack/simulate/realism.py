@@ -40,16 +40,7 @@ effect                  what it does (source of the magnitude)
 ======================  ==============================================================
 
 :meth:`Realism.ideal` switches everything off (the simulator's idealised profile),
-:meth:`Realism.realistic` everything on but :data:`PENDING_EFFECTS`, :meth:`Realism.only`
-one effect, :meth:`Realism.everything` all of them.
-
-A pending effect is one the realistic profile does not include yet because the tracker does
-not model it: ``carrying_angle`` turns the default's elbow-axes fit into a refusal (its
-axes are perpendicular) and makes it lose to plain VQF on circles and rectangles (wrist
-0.91-0.93 cm against 0.84-0.86, realistic profile with it, 25 Hz, 10 seeds), as on the one
-real elbow we have (``README.md``, "The carrying angle").  It is measured alone in the
-robustness matrix, and on top of the realistic profile (``realistic+carrying_angle``),
-until the tracker's fit of an oblique hinge lets it join the profile.
+:meth:`Realism.realistic` everything on, :meth:`Realism.only` one effect.
 """
 
 from __future__ import annotations
@@ -62,11 +53,7 @@ import numpy as np
 EFFECTS = ("strap_tilt", "mount_spread", "relaxed_start", "soft_tissue", "length_error",
            "gyro_drift", "acc_calibration", "field_gradient", "period_means", "protraction",
            "continuous_shrugs", "end_mid_movement", "carrying_angle")
-#: effects the realistic profile leaves out until the tracker models them (the module
-#: docstring)
-PENDING_EFFECTS = ("carrying_angle",)
-#: the named profiles: none, the realistic one, and every effect (the pending ones too)
-PROFILES = ("ideal", "realistic", "+".join(["realistic", *PENDING_EFFECTS]))
+PROFILES = ("ideal", "realistic")
 
 
 @dataclass
@@ -94,12 +81,7 @@ class Realism:
 
     @classmethod
     def realistic(cls) -> Realism:
-        """Every effect but :data:`PENDING_EFFECTS`."""
-        return cls(**{name: name not in PENDING_EFFECTS for name in EFFECTS})
-
-    @classmethod
-    def everything(cls) -> Realism:
-        """Every effect, the pending ones too (named ``realistic+`` those)."""
+        """Every effect."""
         return cls(**{name: True for name in EFFECTS})
 
     @classmethod
@@ -111,20 +93,17 @@ class Realism:
 
     @classmethod
     def profile(cls, name: str) -> Realism:
-        """One of :data:`PROFILES`: ``ideal``, ``realistic`` or every effect."""
+        """``ideal`` or ``realistic``."""
         if name not in PROFILES:
             raise ValueError(f"unknown profile {name!r} (known: {', '.join(PROFILES)})")
-        return {"ideal": cls.ideal, "realistic": cls.realistic}.get(name, cls.everything)()
+        return cls.realistic() if name == "realistic" else cls.ideal()
 
     @property
     def name(self) -> str:
         on = [f.name for f in fields(self) if getattr(self, f.name)]
         if not on:
             return "ideal"
-        realistic = [name for name in EFFECTS if name not in PENDING_EFFECTS]
-        if set(realistic) <= set(on):
-            return "+".join(["realistic", *(name for name in on if name not in realistic)])
-        return "+".join(on)
+        return "realistic" if len(on) == len(EFFECTS) else "+".join(on)
 
     def any(self) -> bool:
         return any(getattr(self, f.name) for f in fields(self))

@@ -32,10 +32,6 @@ from armtrack.tracking.elbow_axes import ElbowAxes
 from armtrack.tracking.upper_arm_axis import UpperArmAxis
 
 AXES_FORMAT = "armtrack-elbow-axes/1"
-#: rad: a calibration is refused unless the forearm's long axis is known to this (standard
-#: error in its least determined direction; a forearm rotation test gives 0.9-1.1 deg, a
-#: reaching session 2.8 deg, which is the prior's: nothing shown)
-PRONATION_AXIS_SD_MAX = np.deg2rad(1.5)
 
 
 @dataclass

@@ -379,18 +379,20 @@ def align_to_elbow_axes(calibration: ArmCalibration, upper_arm_sensor: np.ndarra
                 signals.levers(upper_arm_sensor, forearm_sensor, start, fs), flexion_axis,
                 signals.upper_arm_length)
             calibration = replace(calibration, upper_arm_lever=found)
-        if lagged is None:  # the rolls' frames
+        if lagged is None and not axes.pronation_shown:  # the rolls' frames
             if found is None or found.used == 0.0:
                 return calibration
             upper = elbow_axes.upper_arm_frame(flexion_prior, found.axis)
             return replace(calibration, upper_arm_alignment=from_rotation(
                 Rotation.from_matrix(upper)), forearm_alignment=roll_quaternion(
                 -calibration.forearm_roll))
-        # the flexion axis of the fit with the skin's lag sets both frames, the forearm's
-        # long axis its sensor's x axis (that fit's own forearm axis and heading follow the
-        # lag's correlations where the forearm does not turn: elbow_axes's docstring)
+        # the flexion axis of the fit with the skin's lag (else the rolls') sets both frames,
+        # the forearm's long axis the fit's pronation axis where the motion fixed it, else
+        # its sensor's x axis (the lag fit's own forearm axis and heading follow the lag's
+        # correlations where the forearm does not turn: elbow_axes's docstring)
         upper, fore = elbow_axes.segment_frames(
-            replace(axes, flexion_axis=lagged, pronation_axis=x_axis),
+            replace(axes, flexion_axis=flexion_prior if lagged is None else lagged,
+                    pronation_axis=axes.pronation_axis if axes.pronation_shown else x_axis),
             x_axis if found is None else found.axis, upper_arm_sensor[:max(1, start)],
             forearm_sensor[:max(1, start)])
         return replace(calibration, upper_arm_alignment=from_rotation(

@@ -4,14 +4,23 @@ The elbow is two hinges in series: flexion about an axis fixed in the upper arm,
 pronation about the forearm's own long axis (the package's arm model,
 :mod:`armtrack.simulate.arm`).  With ``j1`` the flexion axis in the upper-arm sensor's
 frame and ``j2`` the pronation axis in the forearm sensor's frame, every relative
-orientation ``R = R_ua^T R_fa`` (upper-arm sensor from forearm sensor) keeps them
-perpendicular:
+orientation ``R = R_ua^T R_fa`` (upper-arm sensor from forearm sensor) keeps the angle
+between them:
 
-``j1 . (R j2) = 0``
+``j1 . (R j2) = sin(axes_angle)``
 
 (the two-degree-of-freedom joint constraint of Laidig et al. 2017, Seel et al. 2014 for
-the hinge part).  Flexion alone fixes ``j1`` and the part of ``j2`` across the flexion
-plane; pronation then fixes the rest of ``j2``.  A strap leaves a sensor's x axis up to 5
+the hinge part).  A real elbow's two axes are not perpendicular: its flexion axis is
+oblique to both bones, which gives the straight arm its carrying angle (11.6 +- 3.2 deg in
+men, 16.7 +- 2.6 in women, fading with flexion: Van Roy et al. 2005), and the forearm's
+share of it is ``axes_angle``, fitted with the axes (prior 0 +- :data:`AXES_ANGLE_SPREAD`).
+Flexion alone fixes ``j1``; pronation then fixes ``j2``, and with both the angle.  Where the
+forearm hardly pronates, a perpendicular fit would take the pronation axis's part along the
+flexion axis from the constraint, which on a real elbow puts it the forearm's share of the
+carrying angle off the bone (held at 0 on the simulator's realistic arms with a carrying
+angle, the fit was refused in 17 of 20 sessions and lost to plain VQF on circles and
+rectangles); with the angle free that part stays at its prior, the sensor's x axis or an
+axes calibration's.  A strap leaves a sensor's x axis up to 5
 degrees off its bone, so the assumed axes (sensor x along the bone, the flexion axis from
 the roll calibration) carry that error into flexion, forearm rotation and the positions;
 the fitted axes do not, where the motion shows them.
@@ -109,6 +118,15 @@ SKIN_TWIST_MAX_SD = 0.05
 #: small lag (IMUs synthesised from the racing markers, which have no skin lag of their
 #: own: -0.04 +- 0.006)
 SKIN_TWIST_MIN = 0.1
+#: rad: the pronation axis counts as shown by the motion where its standard error in its
+#: least determined direction is within this (a forearm rotation test gives 0.9-1.2 deg, a
+#: reaching session 2.8 deg, which is the prior's: nothing shown); a refused fit's pronation
+#: axis then still sets the forearm's frame, and an axes calibration needs it
+PRONATION_AXIS_SD_MAX = np.deg2rad(1.5)
+#: rad, S.D. of the angle between the axes off perpendicular (the forearm's share of the
+#: carrying angle, of which the whole is 7-22 deg: Atkinson and Elftman 1945, Van Roy et al.
+#: 2005): wide, so that the motion decides where it shows it
+AXES_ANGLE_SPREAD = 0.1
 
 
 @dataclass
@@ -173,6 +191,14 @@ class ElbowAxes:
         the fit without the lag is refused (circles, rectangles: the humerus turns under the
         skin with the elbow bent), it sets the upper arm's frame in place of the rolls'
         (:func:`~armtrack.tracking.calibration.align_to_elbow_axes`).
+    axes_angle : float
+        rad, how far the forearm's axis leans off the plane perpendicular to the flexion
+        axis, towards it (the forearm's share of the carrying angle; 0 where it was held).
+    pronation_shown : bool
+        A refused fit whose pronation axis the motion fixed all the same (the forearm
+        rotated with the elbow held bent, where the flexion axis and the axes' angle trade
+        against each other and the flexion axis is refused): it then sets the forearm's
+        frame (:func:`~armtrack.tracking.calibration.align_to_elbow_axes`).
     """
 
     flexion_axis: np.ndarray
@@ -196,6 +222,8 @@ class ElbowAxes:
     upper_arm_axis: np.ndarray | None = None
     refused: str = ""
     lag_flexion_axis: np.ndarray | None = None
+    axes_angle: float = 0.0
+    pronation_shown: bool = False
 
 
 def _tangent_basis(axis: np.ndarray) -> np.ndarray:
@@ -224,7 +252,8 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
                    heading_spread: float | None = None,
                    upper_arm_twist: np.ndarray | None = None,
                    skin_twist_spread: float = SKIN_TWIST_SPREAD,
-                   prior_covariances: tuple | None = None) -> ElbowAxes:
+                   prior_covariances: tuple | None = None,
+                   axes_angle_spread: float | None = AXES_ANGLE_SPREAD) -> ElbowAxes:
     """Fit the flexion and pronation axes to the elbow's two-degree-of-freedom constraint.
 
     Parameters
@@ -253,6 +282,9 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
         rad^2, the flexion and the pronation prior's covariances in their sensors' frames
         (an axes calibration's, :func:`calibrated_elbow_axes`), in place of the isotropic
         ``prior_spread``.
+    axes_angle_spread : float or None
+        rad, S.D. of the angle between the axes off perpendicular (fitted about 0); None
+        holds them perpendicular.
 
     Returns
     -------
@@ -275,8 +307,10 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
         twist = np.where(np.isfinite(twist), twist, 0.0)  # x straight up: no twist known
 
     spreads = np.array([prior_spread] * 4 + ([heading_spread] if heading_spread else [])
+                       + ([axes_angle_spread] if axes_angle_spread else [])
                        + ([skin_twist_spread] if twist is not None else []))
     heading_at = 4 if heading_spread else None
+    angle_at = 4 + bool(heading_spread) if axes_angle_spread else None
 
     def constraint(x):
         flexion_axis = _turned(flexion_prior, basis_1, x[:2])
@@ -289,7 +323,8 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
             c, s = np.cos(x[heading_at]), np.sin(x[heading_at])
             j2 = np.column_stack([c * j2[:, 0] + s * j2[:, 1], -s * j2[:, 0] + c * j2[:, 1],
                                   j2[:, 2]])
-        return np.einsum("ij,ij->i", j1, j2)
+        across = np.einsum("ij,ij->i", j1, j2)
+        return across if angle_at is None else across - np.sin(x[angle_at])
 
     # the axes' prior: isotropic about the assumed axes, or (an axes calibration of the
     # same mounting) the calibration's own covariance, in this fit's tangent bases
@@ -317,7 +352,8 @@ def fit_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
                      pronation_axis_sd=_largest_sd(covariance, slice(2, 4)),
                      flexion_axis_covariance=_axis_covariance(covariance, slice(0, 2), basis_1),
                      pronation_axis_covariance=_axis_covariance(covariance, slice(2, 4),
-                                                                basis_2))
+                                                                basis_2),
+                     axes_angle=float(x[angle_at]) if angle_at is not None else 0.0)
     if twist is None:
         return axes
     index = len(x) - 1
@@ -369,14 +405,16 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
     options = {"prior_spread": prior_spread, "heading_spread": heading_spread}
     axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
                           **options)
-    disagree, apart = _halves(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior,
-                              fs, options)
+    disagree, apart, pronation = _halves(upper_arm_sensor, forearm_sensor, flexion_prior,
+                                         pronation_prior, fs, options)
     held = fit_elbow_axes(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
                           prior_spread=1e-9, heading_spread=heading_spread)
     axes = replace(axes, prior_residual=held.residual, halves_disagree=disagree,
                    halves_apart=apart)
     refused = _refusal(axes, prior_spread, heading_spread)
-    axes = replace(axes, plausible=not refused, refused=refused)
+    axes = replace(axes, plausible=not refused, refused=refused,
+                   pronation_shown=bool(refused and _pronation_shown(axes, pronation,
+                                                                     prior_spread)))
     if upper_arm_twist is None:
         return axes
     # with the axes free about their assumed directions: held, a wrong axis would pass for
@@ -391,17 +429,17 @@ def checked_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
 
 
 def _halves(upper_arm_sensor, forearm_sensor, flexion_prior, pronation_prior, fs,
-            options: dict) -> tuple[float, float]:
+            options: dict) -> tuple[float, float, float]:
     """The axes fitted on each half of the samples (``options`` of :func:`fit_elbow_axes`):
-    the larger angle between them (rad) and how many standard deviations apart they are
-    (:func:`halves_apart`)."""
+    the larger angle between them (rad), how many standard deviations apart they are
+    (:func:`halves_apart`) and the angle between their pronation axes (rad)."""
     half = len(upper_arm_sensor) // 2
     first, second = (fit_elbow_axes(upper_arm_sensor[rows], forearm_sensor[rows],
                                     flexion_prior, pronation_prior, fs, **options)
                      for rows in (slice(0, half), slice(half, None)))
-    disagree = max(_angle(first.flexion_axis, second.flexion_axis),
-                   _angle(first.pronation_axis, second.pronation_axis))
-    return disagree, halves_apart(first, second)
+    pronation = _angle(first.pronation_axis, second.pronation_axis)
+    disagree = max(_angle(first.flexion_axis, second.flexion_axis), pronation)
+    return disagree, halves_apart(first, second), pronation
 
 
 def _refusal(axes: ElbowAxes, prior_spread: float, heading_spread: float) -> str:
@@ -416,6 +454,10 @@ def _refusal(axes: ElbowAxes, prior_spread: float, heading_spread: float) -> str
         if change > limit:
             return (f"the fitted axes lie up to {change:.2f} deg from the sensor axes "
                     f"(a strap within a few degrees of its bone: at most {limit:.1f})")
+        if not _angle_plausible(axes):
+            return (f"the fitted axes are {np.rad2deg(abs(axes.axes_angle)):.1f} deg off "
+                    "perpendicular (the forearm's share of a carrying angle: at most "
+                    f"{np.rad2deg(PLAUSIBLE_SPREADS * AXES_ANGLE_SPREAD):.0f})")
         return (f"the forearm's fitted heading error, {np.rad2deg(abs(axes.heading)):.0f} "
                 f"deg, is beyond {np.rad2deg(PLAUSIBLE_SPREADS * heading_spread):.0f}")
     if not axes.halves_disagree <= HALVES_AGREEMENT:
@@ -435,8 +477,25 @@ def _near_prior(axes: ElbowAxes, prior_spread: float, heading_spread: float) -> 
     priors' spreads."""
     limit = PLAUSIBLE_SPREADS * prior_spread
     return bool(np.isfinite(axes.residual) and axes.flexion_change <= limit
-                and axes.pronation_change <= limit
+                and axes.pronation_change <= limit and _angle_plausible(axes)
                 and abs(axes.heading) <= PLAUSIBLE_SPREADS * heading_spread)
+
+
+def _angle_plausible(axes: ElbowAxes) -> bool:
+    """Whether the fitted axes' angle off perpendicular stays within
+    :data:`PLAUSIBLE_SPREADS` of its prior's spread."""
+    return bool(abs(axes.axes_angle) <= PLAUSIBLE_SPREADS * AXES_ANGLE_SPREAD)
+
+
+def _pronation_shown(axes: ElbowAxes, halves_apart_rad: float, prior_spread: float) -> bool:
+    """Whether a refused fit's pronation axis can still set the forearm's frame: the motion
+    fixes it (standard error within :data:`PRONATION_AXIS_SD_MAX` in every direction), it
+    stays within :data:`PLAUSIBLE_SPREADS` of the sensor's x axis, and the halves' pronation
+    axes (``halves_apart_rad``, rad) agree within :data:`HALVES_AGREEMENT`."""
+    return bool(np.isfinite(axes.residual) and axes.pronation_axis_sd <= PRONATION_AXIS_SD_MAX
+                and _angle_plausible(axes)
+                and axes.pronation_change <= PLAUSIBLE_SPREADS * prior_spread
+                and halves_apart_rad <= HALVES_AGREEMENT)
 
 
 def _lag_shown(lag: ElbowAxes) -> bool:
@@ -453,10 +512,14 @@ def fit_holds(axes: ElbowAxes, *, prior_spread: float = PRIOR_SPREAD,
     since a calibration hands on its covariance too: a forearm rotation test shows the
     forearm's axis, and the flexion axis in one direction only (there its halves may differ
     by 4 deg, both uncertain by 3), and where the straps sit on the bones the fit explains
-    no more than the sensor axes do, and confirms them.
+    no more than the sensor axes do, and confirms them.  A fit refused all the same may serve
+    where its pronation axis was shown (:attr:`ElbowAxes.pronation_shown`): on a real elbow
+    the forearm rotation test leaves the flexion axis to trade against the axes' angle,
+    up to the humerus's share of the carrying angle off the sensor's (its covariance says
+    how little the test fixed it).
     """
-    return _near_prior(axes, prior_spread, heading_spread) and bool(
-        axes.halves_apart <= PLAUSIBLE_SPREADS)
+    return axes.pronation_shown or (_near_prior(axes, prior_spread, heading_spread) and bool(
+        axes.halves_apart <= PLAUSIBLE_SPREADS))
 
 
 def calibrated_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarray,
@@ -503,7 +566,7 @@ def calibrated_elbow_axes(upper_arm_sensor: np.ndarray, forearm_sensor: np.ndarr
     options = {"heading_spread": heading_spread, "prior_covariances": covariances}
     j1, j2 = prior.flexion_axis, prior.pronation_axis
     axes = fit_elbow_axes(upper_arm_sensor, forearm_sensor, j1, j2, fs, **options)
-    disagree, apart = _halves(upper_arm_sensor, forearm_sensor, j1, j2, fs, options)
+    disagree, apart, _ = _halves(upper_arm_sensor, forearm_sensor, j1, j2, fs, options)
     held = fit_elbow_axes(upper_arm_sensor, forearm_sensor, j1, j2, fs, prior_spread=1e-9,
                           heading_spread=heading_spread)
     within = all(_mahalanobis(fitted, assumed, covariance) <= PLAUSIBLE_SPREADS
@@ -560,12 +623,21 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def upper_arm_frame(flexion_axis: np.ndarray, long_axis: np.ndarray) -> np.ndarray:
-    """``sensor_from_segment`` (3, 3) of the upper arm: z the flexion axis (3,), x the long
+    """``sensor_from_segment`` (3, 3) of the upper arm: x the long axis (3,), z the flexion
     axis (3,) made perpendicular to it, y their cross product (both unit vectors in the
-    upper-arm sensor's frame; columns: the segment's x, y, z)."""
-    z = np.asarray(flexion_axis, dtype=float)
-    x = long_axis - z * (long_axis @ z)
+    upper-arm sensor's frame; columns: the segment's x, y, z).
+
+    The long axis is kept and the flexion axis bent to it, not the other way round: a real
+    elbow's flexion axis leans off the humerus's normal by the humerus's share of the
+    carrying angle (its trochlea reaches further down than its capitellum), so a long axis
+    made perpendicular to the flexion axis would be that far off the bone, where the
+    sensor's x axis is within a strap's tilt of it (realistic profile, 25 Hz, 10 seeds:
+    wrist on circles 0.92 against 0.84 cm kept, VQF's 0.85).
+    """
+    x = np.asarray(long_axis, dtype=float)
     x = x / np.linalg.norm(x)
+    z = flexion_axis - x * (flexion_axis @ x)
+    z = z / np.linalg.norm(z)
     return np.column_stack([x, np.cross(z, x), z])
 
 
@@ -574,7 +646,8 @@ def segment_frames(axes: ElbowAxes, upper_arm_long_axis: np.ndarray,
                    forearm_sensor_start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Both segments' frames in their sensors' frames, from the fitted axes.
 
-    Upper arm: z the flexion axis, x the given long axis made perpendicular to it.
+    Upper arm: x the given long axis, z the flexion axis made perpendicular to it
+    (:func:`upper_arm_frame`).
     Forearm: x the pronation axis; z the upper arm's z in the start pose (mean over the
     given start quaternions (M, 4)) made perpendicular to x, so that forearm rotation is 0
     in the start pose.

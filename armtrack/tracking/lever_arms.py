@@ -144,7 +144,7 @@ class InPlaneAxis:
     ----------
     turn : float
         rad, the levers' shoulder-to-elbow line from the sensor's x axis about the flexion
-        axis (both made perpendicular to it); NaN without a fit.
+        axis made perpendicular to that x axis (:func:`in_plane_turn`); NaN without a fit.
     turn_sd : float
         rad, its standard error.
     used : float
@@ -280,8 +280,8 @@ def in_plane_axis(levers: SensorLevers | None, flexion_axis: np.ndarray,
     Returns
     -------
     InPlaneAxis
-        ``axis`` the sensor's x axis made perpendicular to ``flexion_axis``, turned about it
-        by ``used``.
+        ``axis`` the sensor's x axis turned by ``used`` about ``flexion_axis`` made
+        perpendicular to it (:func:`in_plane_turn`).
     """
     x_axis = np.array([1.0, 0.0, 0.0])
     # without a fit, the sensor's x axis itself (turn 0): the frame the axis is given in
@@ -326,8 +326,9 @@ class InPlaneTurn:
     sd : float
         rad, its standard error from the line's covariance.
     along, across : ndarray (3,)
-        Unit vectors: the long axis made perpendicular to the flexion axis, and the
-        flexion axis crossed with it (the plane the turn lies in).
+        Unit vectors: the long axis, and the flexion axis made perpendicular to it
+        crossed with it (the plane the turn lies in: a real elbow's flexion axis is
+        oblique to the humerus, :func:`~armtrack.tracking.elbow_axes.upper_arm_frame`).
     along_length : float
         The line's component along ``along`` (its units: negative where it points away).
     """
@@ -346,7 +347,8 @@ class InPlaneTurn:
 def in_plane_turn(line: np.ndarray, covariance: np.ndarray, flexion_axis: np.ndarray,
                   long_axis: np.ndarray | None = None) -> InPlaneTurn:
     """How far ``line`` (3,) turns from ``long_axis`` (3,; the sensor's x axis by default)
-    about ``flexion_axis`` (3,, unit), both made perpendicular to it, all in one sensor's
+    about ``flexion_axis`` (3,, unit) made perpendicular to it, the line projected on the
+    plane of the turn, all in one sensor's
     frame; its standard error from the line's ``covariance`` (3, 3) (the line's units
     squared)."""
     frame = elbow_axes.upper_arm_frame(

@@ -59,7 +59,8 @@ from armtrack.tracking import (
     shoulder,
     zhou2008,
 )
-from armtrack.tracking.axes_calibration import PRONATION_AXIS_SD_MAX, AxesCalibration
+from armtrack.tracking.axes_calibration import AxesCalibration
+from armtrack.tracking.elbow_axes import PRONATION_AXIS_SD_MAX
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.lambda_calibration import LambdaCalibration
 from armtrack.tracking.relative_heading import (
@@ -76,6 +77,9 @@ ALIGNMENTS = {"fitted": "elbow axes", "calibration": "elbow axes of the calibrat
               "calibration and recording": "elbow axes, calibration refined"}
 #: ... and where the fit was refused but its fit with the skin's lag gave the flexion axis
 LAG_ALIGNMENT = "flexion axis with the skin's lag"
+#: ... or the refused fit's pronation axis the forearm's long axis (the motion fixed it:
+#: :attr:`~armtrack.tracking.elbow_axes.ElbowAxes.pronation_shown`)
+PRONATION_ALIGNMENT = "pronation axis"
 DEFAULT_METHOD = "armtrack"
 #: :attr:`TrackInfo.forearm_axis` where nothing showed it
 FOREARM_AXIS_ASSUMED = "sensor x axis"
@@ -181,12 +185,18 @@ class TrackInfo:
         axes of the calibration`` (an axes calibration's, held), ``elbow axes, calibration
         refined`` (fitted here with the calibration's as prior), ``flexion axis with the
         skin's lag`` (the fit refused, its fit with the skin's lag giving the flexion axis:
-        :attr:`~armtrack.tracking.elbow_axes.ElbowAxes.lag_flexion_axis`) or ``rolls``."""
+        :attr:`~armtrack.tracking.elbow_axes.ElbowAxes.lag_flexion_axis`), ``pronation
+        axis`` (the fit refused, its pronation axis, which the motion fixed, giving the
+        forearm's long axis: :attr:`~armtrack.tracking.elbow_axes.ElbowAxes.pronation_shown`),
+        both (joined by "and") or ``rolls``."""
         axes = self.elbow_axes
         if axes is not None and axes.plausible:
             return ALIGNMENTS[axes.origin]
-        return LAG_ALIGNMENT if axes is not None and axes.lag_flexion_axis is not None \
-            else "rolls"
+        if axes is None:
+            return "rolls"
+        parts = [LAG_ALIGNMENT] * (axes.lag_flexion_axis is not None) + [
+            PRONATION_ALIGNMENT] * axes.pronation_shown
+        return " and ".join(parts) or "rolls"
 
     @property
     def alignment_refused(self) -> str:
@@ -209,11 +219,13 @@ class TrackInfo:
         """Where the forearm's long axis in its sensor's frame came from: ``axes
         calibration`` (:func:`calibrate_axes`, given as ``axes_calibration``), ``this
         recording`` (its forearm rotated enough to show it: the fit's standard error within
-        :data:`~armtrack.tracking.axes_calibration.PRONATION_AXIS_SD_MAX`) or ``sensor x
+        :data:`~armtrack.tracking.elbow_axes.PRONATION_AXIS_SD_MAX`) or ``sensor x
         axis`` (assumed).  Assumed, a strap's tilt within the flexion plane offsets elbow
         flexion by a constant (a few degrees; the robustness matrix's flexion errors are
         almost all such offsets, ``reports/benchmarks.md``)."""
         axes = self.elbow_axes
+        if axes is not None and axes.pronation_shown:
+            return "this recording"
         if axes is None or not axes.plausible:
             return FOREARM_AXIS_ASSUMED
         if axes.origin != "fitted":
@@ -927,10 +939,11 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
     The axes are fitted as :func:`track` fits them (``armtrack``, the first gap-free
     stretch's first :data:`~armtrack.tracking.elbow_axes.FIT_DURATION` s; without a
     magnetometer, on the forearm turned onto the upper arm's heading).  Refused
-    (ArmtrackError naming the recording) where the elbow never flexes, where the fit fails
-    its checks, or where the forearm's long axis stays undetermined (standard error above
-    :data:`~armtrack.tracking.axes_calibration.PRONATION_AXIS_SD_MAX`: the forearm hardly
-    rotates).
+    (ArmtrackError naming the recording) where the elbow never flexes, where the forearm's
+    long axis stays undetermined (standard error above
+    :data:`~armtrack.tracking.elbow_axes.PRONATION_AXIS_SD_MAX`: the forearm hardly
+    rotates), or where the fit fails its checks (:func:`~armtrack.tracking.elbow_axes.
+    fit_holds`).
 
     Parameters
     ----------
@@ -967,17 +980,17 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
         raise ArmtrackError(source, "the elbow never flexes by "
                             f"{np.rad2deg(calibration.MIN_FLEXION_FOR_ROLL):.0f} deg: no axes "
                             "calibration (flex the elbow and rotate the forearm)")
+    if not axes.pronation_axis_sd <= PRONATION_AXIS_SD_MAX:
+        raise ArmtrackError(source, "the forearm hardly rotates here: its long axis is known "
+                            f"to {np.rad2deg(axes.pronation_axis_sd):.1f} deg only (at most "
+                            f"{np.rad2deg(PRONATION_AXIS_SD_MAX):.1f}); no axes calibration "
+                            "(rotate the forearm a few times, elbow flexed)")
     if not elbow_axes.fit_holds(axes):
         raise ArmtrackError(source, "the elbow's axes fitted here fail their checks "
                             f"(moved {np.rad2deg(axes.flexion_change):.1f} and "
                             f"{np.rad2deg(axes.pronation_change):.1f} deg, halves "
                             f"{axes.halves_apart:.1f} S.D. apart, heading "
                             f"{np.rad2deg(axes.heading):.1f} deg): no axes calibration")
-    if not axes.pronation_axis_sd <= PRONATION_AXIS_SD_MAX:
-        raise ArmtrackError(source, "the forearm hardly rotates here: its long axis is known "
-                            f"to {np.rad2deg(axes.pronation_axis_sd):.1f} deg only (at most "
-                            f"{np.rad2deg(PRONATION_AXIS_SD_MAX):.1f}); no axes calibration "
-                            "(rotate the forearm a few times, elbow flexed)")
     calibrated = AxesCalibration.of(axes, side=arm, subject=recording.subject, source=source,
                                     sampling_frequency=fs)
     if humeral_rotation is None:

@@ -958,8 +958,6 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0),
 
     conditions = [("ideal", task) for task in REALISM_TASKS]
     conditions += [("realistic", task) for task in REALISM_TASKS]
-    # the effects the realistic profile leaves out until the tracker models them, on top of it
-    conditions += [(EVERYTHING, task) for task in REALISM_TASKS]
     conditions += [(effect, "reaching") for effect in EFFECTS
                    if effect != "continuous_shrugs"]
     conditions += [("continuous_shrugs", "shrugging")]
@@ -990,9 +988,6 @@ def realism_matrix(seeds: int, rates=(25.0, 100.0),
 
 
 REALISM_TASKS = ("reaching", "shrugging", "rotation", "circle", "rectangle")
-#: the matrix condition with every effect, the realistic profile's pending ones too
-#: (:data:`armtrack.simulate.realism.PENDING_EFFECTS`)
-EVERYTHING = "realistic+carrying_angle"
 
 
 #: the matrix's arms by seed: odd seeds are left arms (the mirror images of the right arms
@@ -1019,8 +1014,6 @@ def _condition_realism(condition: str):
     ``realistic``) or one effect alone."""
     from armtrack.simulate import Realism
 
-    if condition == EVERYTHING:
-        return Realism.everything()
     return (Realism.profile(condition) if condition in ("ideal", "realistic")
             else Realism.only(condition))
 
@@ -1035,14 +1028,11 @@ def ablation(seeds: int, fs: float = 25.0) -> pd.DataFrame:
     VQF + kinematics on :data:`ABLATION_TASKS`, against the truth, seeds and subjects as in
     :func:`realism_matrix` (its realistic rows on the same seeds are the first row)."""
     from armtrack.simulate import EFFECTS, Realism
-    from armtrack.simulate.realism import PENDING_EFFECTS
 
-    profile = [effect for effect in EFFECTS if effect not in PENDING_EFFECTS]
     rows = []
     for task in ABLATION_TASKS:
-        for left_out in (None, *profile):
-            realism = Realism(**{effect: effect in profile and effect != left_out
-                                 for effect in EFFECTS})
+        for left_out in (None, *EFFECTS):
+            realism = Realism(**{effect: effect != left_out for effect in EFFECTS})
             for seed in range(seeds):
                 _, session = _matrix_session(task, fs, seed, realism)
                 lengths = session.info["measured_lengths_m"]
@@ -3069,7 +3059,7 @@ def _ratio_figure(ratios: pd.DataFrame, path: Path) -> None:
 
     rates = sorted(ratios.fs.unique())
     first = ratios[ratios.fs == rates[0]]
-    labels = [f"{c} / {t}" if c in ("ideal", "realistic", EVERYTHING) else c
+    labels = [f"{c} / {t}" if c in ("ideal", "realistic") else c
               for c, t in zip(first.condition, first.task, strict=True)]
     fig, axes = plt.subplots(1, len(rates), figsize=(3.2 + 2.6 * len(rates), 0.3 * len(labels)
                                                      + 1.5), sharey=True, squeeze=False)
@@ -3102,9 +3092,7 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
              "left arms: they score as their right arms do, to rounding), noise 1, "
              "lengths as participants.tsv would give them; RMS against the simulation truth "
              "(cm, deg; positions after one rigid alignment). `ideal`: the simulator's "
-             "idealised profile; `realistic`: every effect of `armtrack.simulate.realism` but "
-             f"the ones it leaves out until the tracker models them; `{EVERYTHING}`: every "
-             f"effect ({args.seeds} seeds); the "
+             "idealised profile; `realistic`: every effect of `armtrack.simulate.realism`; the "
              "other rows: reaching (or continuous shrugging) with that effect alone. Each cell: "
              "armtrack / plain VQF / zhou2008 (the paper's protocol: λ from a separate "
              "still-shoulder session where the shoulder moves, held fixed elsewhere), and in "
@@ -3148,15 +3136,6 @@ def _realism_report(matrix: pd.DataFrame, args) -> list[str]:
             f"{'met' if max(shoulder.values()) <= SHOULDER_TARGET else 'missed'}). "
             f"Seeds 0-{args.seeds - 1} alone: above 1 in {first_worse} cells, mean ratio "
             f"wrist {first.wrist.mean():.2f}, flexion {first.flexion.mean():.2f}.")
-        every = ratios[(ratios.fs == fs) & (ratios.condition == EVERYTHING)]
-        if len(every):
-            every_cells = every[list(RATIO_METRICS)].to_numpy()
-            lines.append(
-                f"- {fs:.0f} Hz, {EVERYTHING} (seeds 0-{args.seeds - 1}): armtrack/VQF above 1"
-                f" in {int(np.sum(every_cells > TIE))} of {every_cells.size} cells; mean ratio "
-                f"wrist {every.wrist.mean():.2f}, flexion {every.flexion.mean():.2f}; against "
-                f"the realistic profile on the same seeds: {first.wrist.mean():.2f}, "
-                f"{first.flexion.mean():.2f}.")
     return lines
 
 

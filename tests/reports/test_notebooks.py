@@ -80,7 +80,8 @@ def test_batch_on_two_subjects(demo, tmp_path):
     assert "range (deg)" in page and "shoulder elevation" in page  # the range of motion
     # where the sensor axes were kept, the summary says why, and the study report tables it
     summary = json.loads((folder / "sub-01_task-reaching_armtrack_track.json").read_text())
-    assert (summary["segment frames from"] == "rolls") == (
+    # (not "elbow axes ...": the rolls, or a refused fit's lag flexion axis or pronation axis)
+    assert (not summary["segment frames from"].startswith("elbow axes")) == (
         "elbow axes not used because" in summary)
     # each repetition's range, from the IMUs alone: the page, the file and the summary
     assert "Range of motion per repetition" in page and "elbow flexion range (deg)" in page
@@ -92,7 +93,7 @@ def test_batch_on_two_subjects(demo, tmp_path):
     assert "How each recording was tracked" in index
     tracked = pd.read_csv(out / "summary_tracking.tsv", sep="\t", dtype=str).fillna("")
     assert {("01", "reaching"), ("02", "rotation")} <= set(zip(tracked.subject, tracked.task, strict=True))
-    npt.assert_array_equal(tracked["segment frames from"] == "rolls",
+    npt.assert_array_equal(~tracked["segment frames from"].str.startswith("elbow axes"),
                            tracked["elbow axes not used because"] != "")
     # each recording's range of motion: the table's extremes, in the study report too
     ranges = pd.read_csv(out / "summary_range_of_motion.tsv", sep="\t", dtype={"subject": str})
@@ -119,16 +120,22 @@ def test_batch_on_two_subjects(demo, tmp_path):
     # the statistics to report come first, the paper-style tables after them
     assert index.index("agreement for repeated measures") < index.index("Tables 1-5")
     study = pd.read_csv(out / "summary_agreement.tsv", sep="\t")
-    assert (study.subjects == 2).all() and {"reaching", "shrugging", "rotation"} <= set(study.test)
-    assert (study.loa_low <= study.bias).all() and (study.bias <= study.loa_high).all()
+    # every position and angle pooled over both subjects (a repetition's range only where
+    # both subjects' repetitions were cut: below)
+    assert (study[study.quantity != "range"].subjects == 2).all()
+    assert {"reaching", "shrugging", "rotation"} <= set(study.test)
+    spanned = study[study.subjects == 2]  # one subject's row has no limits of agreement
+    assert (spanned.loa_low <= spanned.bias).all() and (spanned.bias <= spanned.loa_high).all()
     # each repetition's range of motion, IMUs against markers, pooled over the subjects
     moved = study[study.quantity == "range"].set_index(["test", "location"])
-    assert {("reaching", "elbow_flexion"), ("rotation", "forearm_rotation")} <= set(moved.index)
-    assert (moved.subjects == 2).all()
+    pooled = [("reaching", "elbow_flexion"), ("rotation", "forearm_rotation")]
+    assert set(pooled) <= set(moved.index)
+    assert (moved.loc[pooled].subjects == 2).all()
     repetitions = pd.read_csv(out / "subjects" / "sub-02" / "rotation_armtrack"
                               / "range_of_motion.tsv", sep="\t")
     rotation = repetitions[repetitions.angle == "forearm_rotation"].dropna()
-    assert len(rotation) >= 3 and (rotation.optical_range > 100).all()
+    # (a cycle whose markers were hidden for over a tenth of it is left out: 2 of 4 here)
+    assert len(rotation) >= 2 and (rotation.optical_range > 100).all()
     html = (out / "subjects" / "sub-02" / "04_validate_optical.html").read_text()
     assert "<img" in html and "RMS" in html
     assert "Range of motion per repetition" in html and "optical range (deg)" in html
@@ -321,7 +328,8 @@ def test_paper_tables_read_a_labs_markers(demo, lab_dataset, tmp_path, capsys):
         out[label] = pd.read_csv(path.with_suffix(".tsv"), sep="\t")
     optical = out["lab"][out["lab"].table.isin([2, 3, 4, 5])]
     assert len(optical) >= 4 and optical.RMS.notna().all()
-    npt.assert_allclose(out["lab"].RMS, out["own"].RMS, rtol=0, atol=1e-6)
+    # the TRC export rounds the markers (1e-5 deg on flexion here)
+    npt.assert_allclose(out["lab"].RMS, out["own"].RMS, rtol=0, atol=1e-4)
     capsys.readouterr()
     assert main(["paper-tables", "--data", str(lab_dataset), "--subject", "01",
                  "--markers", "hand=WRJ", "--out", str(tmp_path / "x.md")]) == 2

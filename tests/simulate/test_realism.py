@@ -10,7 +10,6 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from armtrack.simulate import EFFECTS, ArmGeometry, Realism, simulate_task
-from armtrack.simulate.realism import PENDING_EFFECTS
 from tests.conftest import GEOMETRY
 
 TASK_OF = {"continuous_shrugs": "shrugging"}
@@ -169,35 +168,3 @@ def test_a_carrying_angle_leaves_the_designed_paths_on_their_path():
                         ideal.truth[wrist].to_numpy()[drawing], rtol=0, atol=1e-9)
     assert not np.allclose(carried.truth.elbow_flexion, ideal.truth.elbow_flexion, atol=0.5)
 
-
-def test_the_realistic_profile_leaves_out_only_the_pending_carrying_angle():
-    """The tracker does not model the carrying angle yet, so the realistic profile (the
-    demo's, the published figures') is every other effect; ``everything`` and its profile
-    name add it, and the name says so."""
-    realistic, everything = Realism.realistic(), Realism.everything()
-    assert PENDING_EFFECTS == ("carrying_angle",)
-    assert not realistic.carrying_angle and everything.carrying_angle
-    assert all(getattr(realistic, effect) for effect in EFFECTS if effect not in PENDING_EFFECTS)
-    assert realistic.name == "realistic"
-    assert everything.name == "realistic+carrying_angle"
-    assert Realism.profile(everything.name) == everything
-    assert Realism.only("carrying_angle").name == "carrying_angle"
-    with pytest.raises(ValueError, match="realistic\\+carrying_angle"):
-        Realism.profile("real")
-
-
-def test_simulate_takes_the_profile_with_the_carrying_angle(tmp_path):
-    """``armtrack simulate --profile realistic+carrying_angle`` writes a session whose
-    straight arm reads its carrying angle as flexion (the SPEC's angle between the long axes),
-    which the realistic profile's does not."""
-    from armtrack.cli import main
-
-    flexions = {}
-    for profile in ("realistic", "realistic+carrying_angle"):
-        out = tmp_path / profile
-        assert main(["simulate", "--task", "reaching", "--profile", profile, "--seed", "3",
-                     "--out", str(out)]) == 0
-        truth = pd.read_csv(next(out.rglob("*truth*.tsv")), sep="\t")
-        flexions[profile] = truth.elbow_flexion.iloc[0]
-    assert flexions["realistic"] < 13.0  # the relaxed start's 4-12 deg
-    assert flexions["realistic+carrying_angle"] > flexions["realistic"] + 3.0

@@ -84,15 +84,22 @@ def test_levers_of_a_rigid_arm_are_where_its_sensors_sit():
     found = lever_arms.in_plane_axis(levers, truth["flexion_axis"])
     bone = truth["shoulder_to_elbow"] / np.linalg.norm(truth["shoulder_to_elbow"])
     sensor_x = np.array([1.0, 0.0, 0.0])
-    expected = np.arctan2(np.cross(sensor_x - truth["flexion_axis"] * truth["flexion_axis"][0],
-                                   bone) @ truth["flexion_axis"], bone @ sensor_x)
+    # the turn about the flexion axis made perpendicular to the sensor's x axis (the upper
+    # arm's frame keeps its long axis: elbow_axes.upper_arm_frame), from that x axis to the
+    # bone's projection on the plane of the turn
+    normal = truth["flexion_axis"] - sensor_x * truth["flexion_axis"][0]
+    normal /= np.linalg.norm(normal)
+    expected = np.arctan2(np.cross(sensor_x, bone) @ normal, bone @ sensor_x)
     assert abs(expected) > np.deg2rad(2.5)  # the strap's tilt within the flexion plane
     assert found.refused == ""
     assert_allclose(found.turn, expected, atol=np.deg2rad(0.2))
     # the soft threshold: the turn less its credited error, towards 0
     credited = max(found.turn_sd, lever_arms.TURN_SD_FLOOR)
     assert_allclose(abs(found.used), abs(found.turn) - lever_arms.SHRINK * credited)
-    assert_allclose(found.axis @ truth["flexion_axis"], 0.0, atol=1e-12)
+    # turned about that normal, the axis keeps the sensor x axis's lean off the flexion axis
+    # (a real elbow's flexion axis is oblique to the humerus), shortened by the turn's cosine
+    assert_allclose(found.axis @ truth["flexion_axis"],
+                    np.cos(found.used) * truth["flexion_axis"][0], atol=1e-12)
 
 
 

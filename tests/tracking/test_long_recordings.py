@@ -97,7 +97,7 @@ def test_windows_equal_whole_recording(recording, method):
 @pytest.mark.parametrize("task, seed, expect_fallback", [
     ("shrugging", 1, False),   # continuous shrugs: no rest ties the smoother down locally
     ("reaching", 2, True),     # an implausible path, re-solved with the tight prior
-    ("rotation", 1, False),    # elbow axes fitted over 240 s, more than two windows
+    ("rotation", 1, False),    # the pronation axis fitted over 240 s, more than two windows
     ("circle", 0, False),      # the upper-arm skin's lag found, the upper arm turned by it
 ])
 def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback, monkeypatch):
@@ -117,7 +117,9 @@ def test_windows_equal_whole_recording_hard_cases(task, seed, expect_fallback, m
     assert_allclose(parts[-1].info.shoulder_fits[0].fit, whole.info.shoulder_fits[0].fit,
                     rtol=1e-9)
     assert parts[-1].info.alignment == whole.info.alignment
-    assert (whole.info.alignment == "elbow axes") == (task == "rotation")
+    # the carrying angle's oblique hinge refuses the flexion axis; the forearm's rotation
+    # shows its pronation axis
+    assert (whole.info.alignment == pipeline.PRONATION_ALIGNMENT) == (task == "rotation")
     skin_twist = 0.0 if whole.info.elbow_axes is None else whole.info.elbow_axes.skin_twist
     assert (skin_twist != 0.0) == (task == "circle")
     if whole.info.elbow_axes is not None:  # to the least-squares fit's stopping tolerance

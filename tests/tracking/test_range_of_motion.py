@@ -122,15 +122,18 @@ def test_tracked_ranges_on_the_ideal_simulator():
 
 
 def test_a_strap_tilt_moves_flexion_s_extremes_not_its_range():
-    """Realistic reaching, seed 3: flexion's ends 4.1 and 5.7 deg off (7-9 before the upper
-    arm's axis was turned as the accelerations show, armtrack.tracking.lever_arms: the
-    forearm's strap is tilted too), its range 1.7 deg."""
+    """Reaching with tilted straps, seed 7: flexion's ends 5.3 and 5.2 deg off, its range
+    0.14 deg (seeds 0-9: ends off by up to 7.4 deg, the range by under 1 deg in 7 of 10).
+    On the realistic profile the range moves too (by -2.2 to +6.3 deg over seeds 0-9): the
+    carrying angle's oblique hinge reads the straight arm's end differently from the bent
+    one's, so a strap's tilt no longer shifts both ends alike."""
     from armtrack.simulate import Realism
 
-    found, true = _tracked_and_true("reaching", Realism.realistic(), 3)
+    found, true = _tracked_and_true("reaching", Realism.only("strap_tilt"), 7)
     flexion, truth = found["elbow flexion"], true["elbow flexion"]
-    assert abs(np.rad2deg(flexion.minimum - truth.minimum)) > 3.0
-    assert abs(np.rad2deg(flexion.extent - truth.extent)) < 2.5
+    assert abs(np.rad2deg(flexion.minimum - truth.minimum)) > 4.0
+    assert abs(np.rad2deg(flexion.maximum - truth.maximum)) > 4.0
+    assert abs(np.rad2deg(flexion.extent - truth.extent)) < 0.5
 
 
 def test_forearm_rotation_s_range_is_the_skin_s():

@@ -77,17 +77,17 @@ def test_default_is_no_worse_than_plain_vqf(task, realism, duration, metrics):
 def test_realistic_forearm_rotation_is_what_the_skin_turns():
     """The distal forearm's skin turns with 90 % of pronation (soft tissue): the default
     reads the sensor's own turn about the fitted pronation axis, so its error is that 10 %
-    and little else.  Plain VQF reads it about the strap's x axis; on this subject the
-    strap's tilt couples flexion into that reading and happens to offset part of the lag
-    (its RMS is lower here, 2.95 deg against 4.24; over seeds 5-20 the default's is lower,
-    4.45 against 5.18 deg)."""
+    and little else (1.04 deg S.D. once the 10 % is taken out, where the carrying angle's
+    oblique hinge and the strap's tilt turn with flexion).  Plain VQF reads it about the
+    strap's x axis; on this subject the strap's tilt couples flexion into that reading and
+    happens to offset part of the lag (its RMS is lower here, 3.01 deg against 4.35)."""
     session, results = _both("rotation", Realism.realistic(), 3)
     truth = session.truth.forearm_rotation.to_numpy()
     error = np.rad2deg(results["armtrack"].forearm_rotation) - truth
     design = np.column_stack([np.ones_like(truth), truth])
     (offset, gain), *_ = np.linalg.lstsq(design, error, rcond=None)
     assert -0.12 < gain < -0.08  # the skin's 10 %
-    assert np.std(error - design @ [offset, gain]) < 1.0  # deg, what is left
+    assert np.std(error - design @ [offset, gain]) < 1.2  # deg, what is left
 
 
 def test_a_session_ending_mid_movement_does_not_diverge_at_its_end():
@@ -107,12 +107,20 @@ def test_a_session_ending_mid_movement_does_not_diverge_at_its_end():
 
 
 def test_realistic_rotation_gains_from_the_fitted_axes():
-    """Realistic rotation task (the matrix's strongest cell): the fitted elbow axes bring
-    flexion and wrist well under plain VQF's."""
+    """Realistic rotation task (the matrix's strongest cell): the elbow's carrying angle
+    leaves the flexion axis to trade against the axes' angle, so the fit is refused, but
+    its pronation axis, which the forearm's rotation fixes, sets the forearm's frame and
+    brings flexion and wrist well under plain VQF's (3.4 against 6.5 deg, 0.39 against
+    1.03 cm); the track says so."""
+    from armtrack.tracking.pipeline import PRONATION_ALIGNMENT
+
     session, results = _both("rotation", Realism.realistic(), 3)
     ours, theirs = (recording_errors(results[m], session.truth) for m in ("armtrack", "vqf"))
-    assert results["armtrack"].info.alignment == "elbow axes"
-    assert "ElbowAxesRefused" not in results["armtrack"].info.sidecar()
+    info = results["armtrack"].info
+    assert info.alignment == PRONATION_ALIGNMENT
+    assert info.forearm_axis == "this recording"
+    assert info.sidecar()["SegmentFrames"] == PRONATION_ALIGNMENT
+    assert "deg from the sensor axes" in info.sidecar()["ElbowAxesRefused"]
     assert ours["elbow_flexion_rms_deg"] < 0.6 * theirs["elbow_flexion_rms_deg"]
     assert ours["wrist_rms_cm"] < 0.6 * theirs["wrist_rms_cm"]
 

@@ -229,22 +229,28 @@ def test_6d_reaching_tracks_as_9d():
     assert "RelativeHeading" not in nine_d.info.sidecar()
 
 
-def _realistic_6d(task: str, seed: int, side: str, duration: float | None = None):
-    """The robustness matrix's session of ``seed`` (subject 1000 + seed, realistic profile,
-    25 Hz), without its magnetometers, and the session."""
+def _realistic_6d(task: str, seed: int, side: str, duration: float | None = None,
+                  realism: Realism | None = None):
+    """The robustness matrix's session of ``seed`` (subject 1000 + seed, realistic profile
+    unless ``realism`` says otherwise, 25 Hz), without its magnetometers, and the session."""
     geometry = random_geometry(np.random.default_rng(1000 + seed))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         session = simulate_task(task, geometry, fs=FS, seed=seed, optical=False,
-                                duration=duration, realism=Realism.realistic(), side=side)
+                                duration=duration, realism=realism or Realism.realistic(),
+                                side=side)
     return _six_d(session), session
 
 
 def test_6d_rectangle_anchored_on_its_unclear_window():
-    """Seed 9's rectangle (a left arm): its clearest window's heading is ambiguous (clarity
-    1.08); anchored on it anyway, flexion is 4.3 deg RMS, where keeping the hinge
-    correction instead gave 49 deg (reports/benchmarks.md, "Without a magnetometer")."""
-    recording, session = _realistic_6d("rectangle", 9, "left", duration=40.0)
+    """Seed 9's rectangle (a left arm) on the realistic profile without the carrying angle:
+    its clearest window's heading is ambiguous (clarity 1.08); anchored on it anyway,
+    flexion is 4.3 deg RMS, where keeping the hinge correction instead gave 49 deg
+    (reports/benchmarks.md, "Without a magnetometer").  With the carrying angle none of
+    seeds 0-9's rectangles is ambiguous (clarity 1.5-5.4), so the case is made without it."""
+    recording, session = _realistic_6d("rectangle", 9, "left", duration=40.0,
+                                       realism=replace(Realism.realistic(),
+                                                       carrying_angle=False))
     with pytest.warns(ArmtrackWarning, match="heading is ambiguous") as caught:
         lengths = session.info["measured_lengths_m"]
         result = pipeline.track(recording, lengths["upper_arm_length"],

@@ -92,10 +92,10 @@ def test_the_upper_arm_axis_removes_the_rest_of_a_strap_s_flexion_offset(seed, t
     for label, axes in (("elbow axes", elbow_only), ("and upper arm", both)):
         errors[label], info = tracked_flexion_error(session, axes)
         assert info.upper_arm_axis == ("axes calibration" if axes is both else "sensor x axis")
-    # measured (deg): seed 8 reaching 0.70 -> 0.52, shrugging 0.82 -> 0.26; seed 7 reaching
-    # 1.08 -> 0.52, shrugging 0.68 -> 0.52
+    # measured (deg): seed 8 reaching 2.36 -> 0.30, shrugging 3.77 -> 0.34; seed 7 reaching
+    # 1.53 -> 0.58, shrugging 3.25 -> 1.03
     assert errors["and upper arm"] < errors["elbow axes"]
-    assert errors["and upper arm"] < 0.7
+    assert errors["and upper arm"] < 1.1
 
 
 def test_an_axes_calibration_keeps_its_upper_arm_axis_through_json(tmp_path):
