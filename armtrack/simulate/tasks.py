@@ -10,7 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arm import POSE_CHANNELS, START_POSE, ArmGeometry
+from armtrack.core.rotations import elementary_rotation
+
+from .arm import CARRYING_AXIS_SHARE, POSE_CHANNELS, START_POSE, ArmGeometry
 from .profiles import INTERNAL_RATE, Trajectory, keyframes, minimum_jerk, smooth_window
 
 START_STILL = 2.0  # s
@@ -244,8 +246,6 @@ def _oblique_upper_arm(geometry: ArmGeometry, target: np.ndarray, distance: np.n
     placing the wrist at ``distance`` (M,) m along the unit ``target`` (M, 3) on an elbow
     with a carrying angle (:mod:`armtrack.simulate.arm`: ``Ry(-a) Rz(flexion) Ry(-b)``), the
     elbow swung towards the unit ``towards`` (M, 3), normal to the target."""
-    from .arm import CARRYING_AXIS_SHARE
-
     la, lf = geometry.upper_arm_length, geometry.forearm_length
     a = CARRYING_AXIS_SHARE * geometry.carrying_angle
     b = geometry.carrying_angle - a
@@ -256,8 +256,8 @@ def _oblique_upper_arm(geometry: ArmGeometry, target: np.ndarray, distance: np.n
     # the wrist in the upper arm's frame, then the rotation taking it onto the target
     across = np.column_stack([np.cos(flexion) * np.cos(b), np.sin(flexion) * np.cos(b),
                               np.full_like(flexion, np.sin(b))])
-    ry = np.array([[np.cos(a), 0.0, -np.sin(a)], [0.0, 1.0, 0.0], [np.sin(a), 0.0, np.cos(a)]])
-    reach = np.array([la, 0.0, 0.0]) + lf * across @ ry.T  # (M, 3) upper-arm frame
+    # (M, 3) upper-arm frame: the hinge's lean off the humerus, Ry(-a)
+    reach = np.array([la, 0.0, 0.0]) + lf * across @ elementary_rotation(1, -a).T
     reach_unit = reach / np.linalg.norm(reach, axis=1, keepdims=True)
     # the elbow's angle off the target line is the wrist's off the humerus
     cos_alpha = np.clip(reach_unit[:, 0], -1.0, 1.0)

@@ -17,13 +17,13 @@ share of it is ``axes_angle``, fitted with the axes (prior 0 +- :data:`AXES_ANGL
 Flexion alone fixes ``j1``; pronation then fixes ``j2``, and with both the angle.  Where the
 forearm hardly pronates, a perpendicular fit would take the pronation axis's part along the
 flexion axis from the constraint, which on a real elbow puts it the forearm's share of the
-carrying angle off the bone (held at 0 on the simulator's realistic arms with a carrying
-angle, the fit was refused in 17 of 20 sessions and lost to plain VQF on circles and
-rectangles); with the angle free that part stays at its prior, the sensor's x axis or an
-axes calibration's.  A strap leaves a sensor's x axis up to 5
-degrees off its bone, so the assumed axes (sensor x along the bone, the flexion axis from
-the roll calibration) carry that error into flexion, forearm rotation and the positions;
-the fitted axes do not, where the motion shows them.
+carrying angle off the bone (held at 0 on the simulator's realistic arms, the fit was
+refused in all 12 sessions of reaching, the forearm rotation test and shrugging, seeds 0-3,
+and the default lost to plain VQF on circles and rectangles); with the angle free that
+part stays at its prior, the sensor's x axis or an axes calibration's.  A strap leaves a
+sensor's x axis up to 5 degrees off its bone, so the assumed axes (sensor x along the bone,
+the flexion axis from the roll calibration) carry that error into flexion, forearm rotation
+and the positions; the fitted axes do not, where the motion shows them.
 
 The fit is a Gauss-Newton least-squares problem in four angles (two per axis, tangent to
 the assumed axes), with a Gaussian prior about the assumed axes (``prior_spread``): where
@@ -631,8 +631,9 @@ def upper_arm_frame(flexion_axis: np.ndarray, long_axis: np.ndarray) -> np.ndarr
     elbow's flexion axis leans off the humerus's normal by the humerus's share of the
     carrying angle (its trochlea reaches further down than its capitellum), so a long axis
     made perpendicular to the flexion axis would be that far off the bone, where the
-    sensor's x axis is within a strap's tilt of it (realistic profile, 25 Hz, 10 seeds:
-    wrist on circles 0.92 against 0.84 cm kept, VQF's 0.85).
+    sensor's x axis is within a strap's tilt of it (realistic profile, 25 Hz, 10 seeds, with
+    the axes' angle fitted too: wrist on circles 0.83 cm, against 0.92 with the long axis
+    made perpendicular and the axes held perpendicular; VQF's 0.85).
     """
     x = np.asarray(long_axis, dtype=float)
     x = x / np.linalg.norm(x)

@@ -60,7 +60,6 @@ from armtrack.tracking import (
     zhou2008,
 )
 from armtrack.tracking.axes_calibration import AxesCalibration
-from armtrack.tracking.elbow_axes import PRONATION_AXIS_SD_MAX
 from armtrack.tracking.imu_checks import ImuChecks
 from armtrack.tracking.lambda_calibration import LambdaCalibration
 from armtrack.tracking.relative_heading import (
@@ -230,7 +229,7 @@ class TrackInfo:
             return FOREARM_AXIS_ASSUMED
         if axes.origin != "fitted":
             return "axes calibration"
-        return ("this recording" if axes.pronation_axis_sd <= PRONATION_AXIS_SD_MAX
+        return ("this recording" if axes.pronation_axis_sd <= elbow_axes.PRONATION_AXIS_SD_MAX
                 else FOREARM_AXIS_ASSUMED)
 
     @property
@@ -980,11 +979,11 @@ def calibrate_axes(recording: bids.Recording, *, side: str | None = None,
         raise ArmtrackError(source, "the elbow never flexes by "
                             f"{np.rad2deg(calibration.MIN_FLEXION_FOR_ROLL):.0f} deg: no axes "
                             "calibration (flex the elbow and rotate the forearm)")
-    if not axes.pronation_axis_sd <= PRONATION_AXIS_SD_MAX:
+    if not axes.pronation_axis_sd <= elbow_axes.PRONATION_AXIS_SD_MAX:
         raise ArmtrackError(source, "the forearm hardly rotates here: its long axis is known "
                             f"to {np.rad2deg(axes.pronation_axis_sd):.1f} deg only (at most "
-                            f"{np.rad2deg(PRONATION_AXIS_SD_MAX):.1f}); no axes calibration "
-                            "(rotate the forearm a few times, elbow flexed)")
+                            f"{np.rad2deg(elbow_axes.PRONATION_AXIS_SD_MAX):.1f}); no axes "
+                            "calibration (rotate the forearm a few times, elbow flexed)")
     if not elbow_axes.fit_holds(axes):
         raise ArmtrackError(source, "the elbow's axes fitted here fail their checks "
                             f"(moved {np.rad2deg(axes.flexion_change):.1f} and "
